@@ -10,11 +10,13 @@ import pytest
 
 import servoctc.trajectories
 
-README = Path(__file__).resolve().parents[1] / "README.md"
+ROOT = Path(__file__).resolve().parents[1]
+README = ROOT / "README.md"
+DOCS = sorted((ROOT / "docs").glob("*.md"))
 
 
-def python_blocks():
-    return re.findall(r"```python\n(.*?)```", README.read_text(), flags=re.S)
+def python_blocks(path: Path = README):
+    return re.findall(r"```python\n(.*?)```", path.read_text(), flags=re.S)
 
 
 def test_readme_examples_run(tmp_path, monkeypatch):
@@ -24,6 +26,15 @@ def test_readme_examples_run(tmp_path, monkeypatch):
     for k, block in enumerate(python_blocks()):
         exec(compile(block, f"README.md block {k}", "exec"), namespace)
     assert namespace["loop"].steps == 100
+
+
+@pytest.mark.parametrize("path", DOCS, ids=[p.name for p in DOCS])
+def test_docs_examples_run(path, tmp_path, monkeypatch):
+    """Each page under docs/ runs on its own, its blocks in order in one namespace."""
+    monkeypatch.chdir(tmp_path)
+    namespace: dict = {}
+    for k, block in enumerate(python_blocks(path)):
+        exec(compile(block, f"{path.name} block {k}", "exec"), namespace)
 
 
 def test_readme_has_examples():

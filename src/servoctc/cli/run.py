@@ -1,66 +1,14 @@
-"""Command-line interface: a thin layer over the API.
-
-``servoctc run`` simulates the built-in paper scenario and writes
-``result.csv``, ``result.json`` and ``figure3.png`` into ``--out``.
-
-User errors (bad options, invalid models or states) print one line and exit
-with code 2; a run that fails numerically (non-convergence, unstable plant)
-prints one line and exits with code 1. No tracebacks.
-"""
+"""``servoctc run``: simulate the built-in paper scenario and write its files."""
 
 from __future__ import annotations
 
 import sys
-from enum import StrEnum
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
-from ._version import __version__
-from .errors import ConvergenceError, ModelError, ServoctcError, SimulationError
-
-app = typer.Typer(
-    name="servoctc",
-    help="Servo-constraint computed-torque control of underactuated multibody robots.",
-    add_completion=False,
-    no_args_is_help=True,
-    pretty_exceptions_enable=False,
-)
-
-
-class Jacobian(StrEnum):
-    exact = "exact"
-    finite_difference = "finite-difference"
-
-
-class InertiaAbout(StrEnum):
-    com = "com"
-    first_point = "first_point"
-
-
-def _positive(value: float) -> float:
-    if not value > 0:
-        raise typer.BadParameter(f"{value!r} is invalid; expected a number > 0")
-    return value
-
-
-def _version(value: bool) -> None:
-    if value:
-        typer.echo(f"servoctc {__version__}")
-        raise typer.Exit()
-
-
-@app.callback()
-def _root(
-    version: Annotated[
-        bool,
-        typer.Option(
-            "--version", callback=_version, is_eager=True, help="Print the version and exit."
-        ),
-    ] = False,
-) -> None:
-    """servoctc command line."""
+from ._app import InertiaAbout, Jacobian, _positive, app
 
 
 @app.command()
@@ -93,9 +41,9 @@ def run(
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No summary table.")] = False,
 ) -> None:
     """Run the built-in paper scenario (planar ACROBOTER, Zelei & Stepan, Fig. 3)."""
-    from .models.acroboter_planar import AcroboterParameters, paper_scenario
-    from .options import NewtonOptions
-    from .output import write_run
+    from ..models.acroboter_planar import AcroboterParameters, paper_scenario
+    from ..options import NewtonOptions
+    from ..output import write_run
 
     if out.exists() and not out.is_dir():
         raise typer.BadParameter(f"{str(out)!r} is a file; expected a folder", param_hint="'--out'")
@@ -165,51 +113,3 @@ def _print_summary(result, paths) -> None:
         f"(median step {s['step_time_s']['median'] * 1e6:.0f} us)"
     )
     con.print("wrote: " + ", ".join(str(p) for p in paths.values()))
-
-
-# Typer raises click's exceptions (vendored in recent Typer releases); find their base
-# class through a public Typer name so that both layouts work.
-_CLICK_ERROR: type[Exception] = next(
-    c for c in typer.BadParameter.__mro__ if c.__name__ == "ClickException"
-)
-
-
-def _fail(message: str, code: int) -> int:
-    first = " ".join(str(message).split())
-    print(f"servoctc: error: {first}", file=sys.stderr)
-    return code
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Entry point; returns the exit code (2 for user errors, 1 for failed runs)."""
-    cmd = typer.main.get_command(app)
-    args = sys.argv[1:] if argv is None else list(argv)
-    if not args:  # no command: show the help, and say so in the exit code
-        cmd.main(args=["--help"], prog_name="servoctc", standalone_mode=False)
-        return 2
-    try:
-        rv = cmd.main(args=args, prog_name="servoctc", standalone_mode=False)
-    except _CLICK_ERROR as exc:
-        return _fail(exc.format_message(), int(getattr(exc, "exit_code", 2)) or 2)
-    except ModelError as exc:
-        return _fail(str(exc), 2)
-    except (ConvergenceError, SimulationError) as exc:
-        return _fail(str(exc), 1)
-    except ServoctcError as exc:
-        return _fail(str(exc), 2)
-    except OSError as exc:
-        return _fail(f"{exc.strerror or exc}: {exc.filename}" if exc.filename else str(exc), 2)
-    except MemoryError:
-        return _fail("out of memory; choose a larger step --dt or a shorter --t-final", 2)
-    except (KeyboardInterrupt, typer.Abort):
-        return _fail("aborted", 130)
-    return rv if isinstance(rv, int) else 0
-
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
-
-
-def _entry() -> None:
-    """Console-script entry point."""
-    sys.exit(main())

@@ -1,0 +1,71 @@
+"""Command-line interface: a thin layer over the API.
+
+``servoctc run`` simulates the built-in paper scenario and writes
+``result.csv``, ``result.json`` and ``figure3.png`` into ``--out``.
+
+User errors (bad options, invalid models or states) print one line and exit
+with code 2; a run that fails numerically (non-convergence, unstable plant)
+prints one line and exits with code 1. No tracebacks.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import typer
+
+from ..errors import ConvergenceError, ModelError, ServoctcError, SimulationError
+
+# Commands register themselves on ``app`` when their module is imported.
+from . import run  # noqa: F401
+from ._app import app
+
+__all__ = ["app", "main"]
+
+
+# Typer raises click's exceptions (vendored in recent Typer releases); find their base
+# class through a public Typer name so that both layouts work.
+_CLICK_ERROR: type[Exception] = next(
+    c for c in typer.BadParameter.__mro__ if c.__name__ == "ClickException"
+)
+
+
+def _fail(message: str, code: int) -> int:
+    first = " ".join(str(message).split())
+    print(f"servoctc: error: {first}", file=sys.stderr)
+    return code
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point; returns the exit code (2 for user errors, 1 for failed runs)."""
+    cmd = typer.main.get_command(app)
+    args = sys.argv[1:] if argv is None else list(argv)
+    if not args:  # no command: show the help, and say so in the exit code
+        cmd.main(args=["--help"], prog_name="servoctc", standalone_mode=False)
+        return 2
+    try:
+        rv = cmd.main(args=args, prog_name="servoctc", standalone_mode=False)
+    except _CLICK_ERROR as exc:
+        return _fail(exc.format_message(), int(getattr(exc, "exit_code", 2)) or 2)
+    except ModelError as exc:
+        return _fail(str(exc), 2)
+    except (ConvergenceError, SimulationError) as exc:
+        return _fail(str(exc), 1)
+    except ServoctcError as exc:
+        return _fail(str(exc), 2)
+    except OSError as exc:
+        return _fail(f"{exc.strerror or exc}: {exc.filename}" if exc.filename else str(exc), 2)
+    except MemoryError:
+        return _fail("out of memory; choose a larger step --dt or a shorter --t-final", 2)
+    except (KeyboardInterrupt, typer.Abort):
+        return _fail("aborted", 130)
+    return rv if isinstance(rv, int) else 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
+
+
+def _entry() -> None:
+    """Console-script entry point."""
+    sys.exit(main())

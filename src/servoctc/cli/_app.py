@@ -1,0 +1,56 @@
+"""The Typer application and the option helpers shared by the commands.
+
+Each command lives in its own module of this package and registers itself on
+:data:`app` when imported; :mod:`servoctc.cli` imports them all.
+"""
+
+from __future__ import annotations
+
+from enum import StrEnum
+from typing import Annotated
+
+import typer
+
+from .._version import __version__
+
+app = typer.Typer(
+    name="servoctc",
+    help="Servo-constraint computed-torque control of underactuated multibody robots.",
+    add_completion=False,
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+)
+
+
+class Jacobian(StrEnum):
+    exact = "exact"
+    finite_difference = "finite-difference"
+
+
+class InertiaAbout(StrEnum):
+    com = "com"
+    first_point = "first_point"
+
+
+def _positive(value: float) -> float:
+    if not value > 0:
+        raise typer.BadParameter(f"{value!r} is invalid; expected a number > 0")
+    return value
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"servoctc {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(
+    version: Annotated[
+        bool,
+        typer.Option(
+            "--version", callback=_version, is_eager=True, help="Print the version and exit."
+        ),
+    ] = False,
+) -> None:
+    """servoctc command line."""
