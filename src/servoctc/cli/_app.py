@@ -7,6 +7,7 @@ Each command lives in its own module of this package and registers itself on
 from __future__ import annotations
 
 from enum import StrEnum
+from pathlib import Path
 from typing import Annotated
 
 import typer
@@ -54,3 +55,20 @@ def _root(
     ] = False,
 ) -> None:
     """servoctc command line."""
+
+
+def resolve_scenario(path: Path | None):
+    """The scenario a command works on: the built-in paper scenario, or a scenario file.
+
+    Every command that takes an optional ``SCENARIO`` argument goes through here, so
+    that scenario files (TOML) are read in one place.
+    """
+    from ..models.acroboter_planar import paper_scenario
+
+    if path is None:
+        return paper_scenario()
+    raise typer.BadParameter(
+        f"{str(path)!r}: scenario files are not supported yet; omit SCENARIO to use the "
+        "built-in paper scenario",
+        param_hint="'SCENARIO'",
+    )
