@@ -15,7 +15,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-__all__ = ["FastFunction", "densified"]
+__all__ = ["FastFunction", "densified", "mapped"]
 
 
 def densified(f: ca.Function) -> ca.Function:
@@ -73,3 +73,24 @@ class FastFunction:
             self._buf.set_arg(i, memoryview(arr))
         self._trigger()
         return self._out
+
+
+_MAPPED: dict[tuple[int, int], tuple[ca.Function, FastFunction]] = {}
+_MAPPED_MAX = 64
+
+
+def mapped(f: ca.Function, X: np.ndarray) -> np.ndarray:
+    """``f`` (one input, one output) evaluated on every row of ``X``: the output of row ``i``
+    flattened column-major into row ``i`` of the result. The mapped functions and their
+    buffers are cached by function and row count."""
+    X = np.asarray(X, dtype=float)
+    k = X.shape[0]
+    key = (id(f), k)
+    hit = _MAPPED.get(key)
+    if hit is None or hit[0] is not f:
+        if len(_MAPPED) >= _MAPPED_MAX:
+            _MAPPED.pop(next(iter(_MAPPED)))
+        hit = _MAPPED[key] = (f, FastFunction(f.map(k)))
+    out = hit[1](X.T)[0]  # rows x (k * cols), column blocks per map instance
+    r, c = f.size_out(0)
+    return out.reshape(r * c, k, order="F").T.copy() if out.ndim > 1 else out.reshape(k, 1).copy()

@@ -61,6 +61,7 @@ import numpy as np
 
 from ._fastcall import FastFunction
 from ._validate import positive
+from .compiled._library import resolve_backend
 from .errors import ConvergenceError, ModelError
 from .model import Model
 from .options import NewtonOptions
@@ -150,6 +151,10 @@ class StepSolution:
         return self.desired.u
 
 
+#: step status codes, as in the compiled runtime (servoctc_rt.h)
+STATUS_OK, STATUS_MAX_ITER, STATUS_SINGULAR, STATUS_NONFINITE = 0, 1, 2, 3
+
+
 class ServoConstraintCTC:
     """The servo-constraint computed-torque controller (paper eqs. 3-10).
 
@@ -168,10 +173,23 @@ class ServoConstraintCTC:
         Control step, s.
     newton : NewtonOptions
         Tolerance, iteration cap and Jacobian kind.
+    backend : {"compiled", "vm"}
+        ``"compiled"`` (default): the Newton loop runs in C generated from the model and
+        compiled on first use (cached on disk; see :mod:`servoctc.compiled`); without a C
+        compiler it falls back to ``"vm"`` with one warning. ``"vm"``: CasADi's virtual
+        machine with the loop in Python. Both solve the same equations with the same
+        iteration and stopping rule.
     """
 
     def __init__(
-        self, model: Model, KP: Any, KD: Any, h: float, *, newton: NewtonOptions | None = None
+        self,
+        model: Model,
+        KP: Any,
+        KD: Any,
+        h: float,
+        *,
+        newton: NewtonOptions | None = None,
+        backend: str = "compiled",
     ) -> None:
         if not isinstance(model, Model):
             raise ModelError(
@@ -191,6 +209,9 @@ class ServoConstraintCTC:
         self.KD = gain_matrix(KD, model.n, "KD")
         self.h = float(h)
         self.newton = newton
+        #: the backend in use (``"vm"`` when ``"compiled"`` was asked for without a compiler)
+        self.backend = resolve_backend(backend, "ServoConstraintCTC")
+        self._binding: Any = None
         n, l, m = model.n, model.l, model.m
         self.nz = 2 * n + l + m
         self._slices = (
@@ -216,14 +237,23 @@ class ServoConstraintCTC:
         Phi_q = f["Phi_q"](qd1)
         H = f["H"](qd1)
         Ke = ca.mtimes(KP, qd1 - q) + ca.mtimes(KD, yd1 - qdot)
-        force = -ca.mtimes(Phi_q.T, lam1) + ca.DM(md.Q_g) + ca.mtimes(H, u1) - Ke
-        F = ca.vertcat(
-            qd1 - qd0 - h * yd1,
-            yd1 - yd0 - h * ca.mtimes(ca.DM(md.M_inv), force),
-            f["g"](qd1) - p,
-            f["phi"](qd1),
-        )
+
+        def residual(Minv: Any, Qg: Any) -> ca.SX:
+            force = -ca.mtimes(Phi_q.T, lam1) + Qg + ca.mtimes(H, u1) - Ke
+            return ca.vertcat(
+                qd1 - qd0 - h * yd1,
+                yd1 - yd0 - h * ca.mtimes(Minv, force),
+                f["g"](qd1) - p,
+                f["phi"](qd1),
+            )
+
+        # the model's constant M^-1 and Q_g: for the VM functions
+        F = residual(ca.DM(md.M_inv), ca.DM(md.Q_g))
         J = ca.jacobian(F, z)
+        # M^-1 and Q_g as inputs: for generated code, which then serves every model that
+        # differs from this one in its inertial parameters only
+        Minv_s, Qg_s = ca.SX.sym("Minv", n, n), ca.SX.sym("Qg", n)
+        Fp = residual(Minv_s, Qg_s)
         args = [z, qd0, yd0, q, qdot, p, KP, KD, h]
         names = ["z", "qd_i", "yd_i", "q_i", "qdot_i", "p", "KP", "KD", "h"]
         #: ``F(z, qd_i, yd_i, q_i, qdot_i, p_{i+1}, KP, KD, h)``, eq. (8)
@@ -237,6 +267,14 @@ class ServoConstraintCTC:
             self.residual_function.map(
                 "servo_residual_fd", "serial", self.nz, list(range(1, len(args))), []
             )
+        )
+        pnames = [*names, "Minv", "Qg"]
+        pargs = [*args, Minv_s, Qg_s]
+        #: ``F`` of eq. (8) with ``M^-1`` and ``Q_g`` as the last two inputs
+        self.parametric_residual_function = ca.Function("sv_ctrl_F", pargs, [Fp], pnames, ["F"])
+        #: ``(F, dF/dz)`` (dense) with ``M^-1`` and ``Q_g`` as the last two inputs
+        self.parametric_residual_jacobian_function = ca.Function(
+            "sv_ctrl_FJ", pargs, [Fp, ca.densify(ca.jacobian(Fp, z))], pnames, ["F", "J"]
         )
         self._fast_F = FastFunction(self.residual_function)
         self._fast_FJ = FastFunction(self.residual_jacobian_function)
@@ -356,6 +394,8 @@ class ServoConstraintCTC:
                 raise ModelError(
                     f"{label} is not finite for {bad}; check the measurement or the reference"
                 )
+        if self.backend == "compiled":
+            return self._step_compiled(desired, q, qdot, p_next, t_next, t0)
         z = desired.z
         opts = self.newton
         nres = njac = 0
@@ -373,16 +413,7 @@ class ServoConstraintCTC:
             if it == 0:
                 res0 = res
             if not np.isfinite(res):
-                raise self._failure(
-                    "diverged",
-                    "the residual became non-finite",
-                    t_next,
-                    it,
-                    res,
-                    res0,
-                    q,
-                    "reduce the step h or check the gains",
-                )
+                raise self.status_error(STATUS_NONFINITE, t_next, it, res, res0, q)
             if res <= opts.tol:
                 s = self._slices
                 sol = DesiredState(z[s[0]].copy(), z[s[1]].copy(), z[s[2]].copy(), z[s[3]].copy())
@@ -396,26 +427,82 @@ class ServoConstraintCTC:
             try:
                 z = z - np.linalg.solve(J, F)
             except np.linalg.LinAlgError:
-                raise self._failure(
-                    "failed",
-                    "the Jacobian of eq. (8) is singular",
-                    t_next,
-                    it,
-                    res,
-                    res0,
-                    q,
-                    "the servo-constraints may be dependent, inconsistent or of higher index "
-                    "at this configuration",
-                ) from None
-        raise self._failure(
-            "did not converge",
-            f"residual {res:.3g} > tol {opts.tol:g}",
-            t_next,
-            opts.max_iter,
-            res,
-            res0,
-            q,
-            "increase max_iter, relax tol or reduce the step h",
+                raise self.status_error(STATUS_SINGULAR, t_next, it, res, res0, q) from None
+        raise self.status_error(STATUS_MAX_ITER, t_next, opts.max_iter, res, res0, q)
+
+    def _step_compiled(
+        self,
+        desired: DesiredState,
+        q: np.ndarray,
+        qdot: np.ndarray,
+        p_next: np.ndarray,
+        t_next: float,
+        t0: float,
+    ) -> StepSolution:
+        if self._binding is None:
+            from .compiled._bind import ControllerBinding
+
+            self._binding = ControllerBinding(self)
+        b = self._binding
+        info = b.solve(desired.qd, desired.yd, desired.u, desired.lam, q, qdot, p_next)
+        it, res = info.iterations, info.residual
+        if info.status:
+            raise self.status_error(info.status, t_next, it, res, info.residual0, q)
+        z, s = b.z, self._slices
+        sol = DesiredState(z[s[0]].copy(), z[s[1]].copy(), z[s[2]].copy(), z[s[3]].copy())
+        njac, nres = self.evaluations(it)
+        return StepSolution(t_next, sol, it, res, time.perf_counter() - t0, njac, nres)
+
+    def evaluations(self, iterations: Any) -> tuple[Any, Any]:
+        """Jacobian and residual evaluations of a step that took ``iterations`` updates."""
+        if self.newton.jacobian == "exact":
+            return iterations + 1, iterations + 1
+        return iterations, iterations + 1 + iterations * self.nz
+
+    def status_error(
+        self, status: int, t_next: float, it: int, res: float, res0: float, q: np.ndarray
+    ) -> ConvergenceError:
+        """The error for a failed step, by the runtime's status code (shared by backends)."""
+        if status == STATUS_NONFINITE:
+            return self._failure(
+                "diverged",
+                "the residual became non-finite",
+                t_next,
+                it,
+                res,
+                res0,
+                q,
+                "reduce the step h or check the gains",
+            )
+        if status == STATUS_SINGULAR:
+            return self._failure(
+                "failed",
+                "the Jacobian of eq. (8) is singular",
+                t_next,
+                it,
+                res,
+                res0,
+                q,
+                "the servo-constraints may be dependent, inconsistent or of higher index "
+                "at this configuration",
+            )
+        if status == STATUS_MAX_ITER:
+            return self._failure(
+                "did not converge",
+                f"residual {res:.3g} > tol {self.newton.tol:g}",
+                t_next,
+                it,
+                res,
+                res0,
+                q,
+                "increase max_iter, relax tol or reduce the step h",
+            )
+        return ConvergenceError(
+            f"Newton-Raphson failed at t = {t_next:.6g} s: the generated code reported "
+            f"status {status}; rerun with backend='vm' and report the case",
+            t=t_next,
+            residual=res,
+            iterations=it,
         )
 
     def _failure(
@@ -482,6 +569,7 @@ class ServoConstraintCTC:
             "h": self.h,
             "gains": describe_gains(self.KP, self.KD, self.model.coordinates),
             "newton": self.newton.to_dict(),
+            "backend": self.backend,
         }
 
 

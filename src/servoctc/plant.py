@@ -24,6 +24,7 @@ import numpy as np
 
 from ._fastcall import FastFunction
 from ._validate import integer
+from .compiled._library import resolve_backend
 from .errors import ModelError, SimulationError
 from .model import Model
 from .options import Baumgarte
@@ -43,7 +44,12 @@ class BaumgartePlant:
         RK4 steps per control step (default 1, the paper's choice): the plant
         advances ``h`` in ``substeps`` equal RK4 steps with the same held input.
     linear_solver : str
-        CasADi linear solver plugin for the KKT system (default ``"qr"``).
+        CasADi linear solver plugin for the KKT system of the ``"vm"`` backend (default
+        ``"qr"``); the compiled backend uses LU with partial pivoting.
+    backend : {"compiled", "vm"}
+        ``"compiled"`` (default): the RK4 step runs in C generated from the model (see
+        :mod:`servoctc.compiled`); without a C compiler it falls back to ``"vm"`` with one
+        warning. ``"vm"``: CasADi's virtual machine.
     """
 
     def __init__(
@@ -53,6 +59,7 @@ class BaumgartePlant:
         *,
         substeps: int = 1,
         linear_solver: str = "qr",
+        backend: str = "compiled",
     ) -> None:
         if not isinstance(model, Model):
             raise ModelError(f"BaumgartePlant: model must be a Model, got {type(model).__name__}")
@@ -69,6 +76,9 @@ class BaumgartePlant:
         self.baumgarte = baumgarte
         self.substeps = substeps
         self.linear_solver = linear_solver
+        #: the backend in use (``"vm"`` when ``"compiled"`` was asked for without a compiler)
+        self.backend = resolve_backend(backend, "BaumgartePlant")
+        self._binding: Any = None
         self._build()
 
     def _build(self) -> None:
@@ -78,9 +88,25 @@ class BaumgartePlant:
         q, qdot, u = ca.SX.sym("q", n), ca.SX.sym("qdot", n), ca.SX.sym("u", l)
         f = md.functions
         Phi_q = f["Phi_q"](q)
-        rhs_c = -f["gamma"](q, qdot) - 2 * al * ca.mtimes(Phi_q, qdot) - be**2 * f["phi"](q)
-        A = ca.blockcat([[ca.DM(md.M), Phi_q.T], [Phi_q, ca.SX(m, m)]])
-        b = ca.vertcat(ca.DM(md.Q_g) + ca.mtimes(f["H"](q), u), rhs_c)
+        al_s, be_s = ca.SX.sym("alpha"), ca.SX.sym("beta")
+        M_s, Qg_s = ca.SX.sym("M", n, n), ca.SX.sym("Qg", n)
+
+        def kkt_system(M: Any, Qg: Any, al: Any, be: Any) -> tuple[ca.SX, ca.SX]:
+            rhs_c = -f["gamma"](q, qdot) - 2 * al * ca.mtimes(Phi_q, qdot) - be**2 * f["phi"](q)
+            A = ca.blockcat([[M, Phi_q.T], [Phi_q, ca.SX(m, m)]])
+            return A, ca.vertcat(Qg + ca.mtimes(f["H"](q), u), rhs_c)
+
+        A, b = kkt_system(ca.DM(md.M), ca.DM(md.Q_g), al, be)
+        Ap, bp = kkt_system(M_s, Qg_s, al_s, be_s)
+        #: ``(q, qdot, u, M, Qg, alpha, beta) -> (A, b)`` of eq. (15), A dense: for generated
+        #: code, which then serves every model differing from this one in inertia only
+        self.parametric_kkt_function = ca.Function(
+            "sv_kkt",
+            [q, qdot, u, M_s, Qg_s, al_s, be_s],
+            [ca.densify(Ap), bp],
+            ["q", "qdot", "u", "M", "Qg", "alpha", "beta"],
+            ["A", "b"],
+        )
         kkt = ca.Function("kkt", [q, qdot, u], [A, b], ["q", "qdot", "u"], ["A", "b"])
 
         Q, Qd, U, Hs = ca.MX.sym("q", n), ca.MX.sym("qdot", n), ca.MX.sym("u", l), ca.MX.sym("h")
@@ -120,12 +146,27 @@ class BaumgartePlant:
 
         Raises :class:`~servoctc.errors.SimulationError` if the new state is not finite.
         """
+        if self.backend == "compiled":
+            if self._binding is None:
+                from .compiled._bind import PlantBinding
+
+                self._binding = PlantBinding(self)
+            b = self._binding
+            status = b.step(q, qdot, u, h)
+            if status:
+                raise SimulationError(self.status_message(status), t=float("nan"))
+            return b.q1.copy(), b.qdot1.copy()
         q1, v1 = self._fast_step(q, qdot, u, h)
         if not (np.all(np.isfinite(q1)) and np.all(np.isfinite(v1))):
-            raise SimulationError(
-                "the plant state became non-finite in an RK4 step", t=float("nan")
-            )
+            raise SimulationError(self.status_message(5), t=float("nan"))
         return q1.copy(), v1.copy()
+
+    @staticmethod
+    def status_message(status: int) -> str:
+        """What a failed plant step means, by the runtime's status code."""
+        if status == 6:
+            return "the KKT matrix of eq. (15) became singular in an RK4 step"
+        return "the plant state became non-finite in an RK4 step"
 
     def describe(self) -> dict[str, Any]:
         return {
@@ -133,5 +174,6 @@ class BaumgartePlant:
             "integrator": "RK4",
             "baumgarte": self.baumgarte.to_dict(),
             "substeps": self.substeps,
-            "linear_solver": self.linear_solver,
+            "linear_solver": self.linear_solver if self.backend == "vm" else "lu",
+            "backend": self.backend,
         }

@@ -19,6 +19,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from ._fastcall import mapped
 from ._validate import positive
 from .controller import ServoConstraintCTC
 from .errors import ConvergenceError, ModelError, SimulationError
@@ -52,9 +53,8 @@ def _steps(t_final: float, h: float) -> int:
 
 
 def _mapped(f: ca.Function, X: np.ndarray) -> np.ndarray:
-    """Evaluate a one-input function on every row of ``X``."""
-    out = np.array(f.map(X.shape[0])(X.T), dtype=float)
-    return out.T
+    """Evaluate a one-input function with a column-vector output on every row of ``X``."""
+    return mapped(f, X)
 
 
 def simulate(
@@ -148,6 +148,8 @@ def simulate(
 
     run_info = {"controller": controller.describe(), "plant": plant.describe(), **(info or {})}
     trace = _Trace(model, plant_model, reference, t, run_info)
+    if controller.backend == "compiled" and plant.backend == "compiled":
+        return _run_compiled(trace, controller, plant, loop.desired, q, qdot, p_all, N, callback)
     for i in range(N + 1):
         trace.state(i, q, qdot, loop.desired)
         try:
@@ -160,17 +162,84 @@ def simulate(
             try:
                 q, qdot = plant.step(q, qdot, sol.u, h)
             except SimulationError as exc:
-                err = SimulationError(
-                    f"at t = {(i + 1) * h:.6g} s: {exc}; the closed loop is unstable (check the "
-                    "gains, the step h and the Baumgarte parameters)",
-                    t=(i + 1) * h,
-                )
+                err = _plant_failure(exc, (i + 1) * h)
                 err.result = trace.result(i + 1, "failed", str(err))
                 raise err from None
             trace.counters["plant_steps"] += 1
         if callback is not None:
             callback(i, N)
     return trace.result(N + 1, "success", f"completed {N} steps of h = {h:g} s")
+
+
+def _plant_failure(exc: SimulationError, t: float) -> SimulationError:
+    return SimulationError(
+        f"at t = {t:.6g} s: {exc}; the closed loop is unstable (check the gains, the step h "
+        "and the Baumgarte parameters)",
+        t=t,
+    )
+
+
+def _run_compiled(
+    trace: _Trace,
+    controller: ServoConstraintCTC,
+    plant: BaumgartePlant,
+    desired: Any,
+    q: np.ndarray,
+    qdot: np.ndarray,
+    p_all: np.ndarray,
+    N: int,
+    callback: Callable[[int, int], None] | None,
+) -> SimulationResult:
+    """The whole closed loop in generated C (``sv_simulate``), in chunks when a callback
+    wants progress; fills ``trace`` as the Python loop would."""
+    from .compiled._bind import ClosedLoopBinding
+
+    cl = ClosedLoopBinding(controller, plant)
+    n, l, h = controller.model.n, controller.model.l, controller.h
+    Z = np.empty((N + 2, controller.nz))
+    Z[0] = desired.z
+    trace.Q[0], trace.Qdot[0] = q, qdot
+    iters = np.zeros(N + 1, dtype=np.intc)
+    p_all = np.ascontiguousarray(p_all, dtype=float)
+    chunk = N + 1 if callback is None else max(1, (N + 1) // 100)
+    i, rows, fail = 0, N + 1, None
+    while i < N + 1:
+        i1 = min(N + 1, i + chunk)
+        done, fail = cl.run(
+            i, i1, N, p_all, trace.Q, trace.Qdot, Z, iters, trace.resid, trace.tstep
+        )
+        if done < i1:
+            rows = done
+            break
+        i = i1
+        if callback is not None:
+            callback(i1 - 1, N)
+    k = rows
+    trace.Qd[:k], trace.Yd[:k] = Z[:k, :n], Z[:k, n : 2 * n]
+    trace.U[:k], trace.Lam[:k] = Z[1 : k + 1, 2 * n : 2 * n + l], Z[1 : k + 1, 2 * n + l :]
+    trace.iters[:k] = iters[:k]
+    c = trace.counters
+    # rows 0 .. k-1 have a solved step (a failed controller step is row k; a failed plant
+    # step follows row k-1)
+    solved = k
+    njac, nres = controller.evaluations(iters[:solved].astype(int))
+    c["newton_iterations"] = int(iters[:solved].sum())
+    c["jacobian_evaluations"], c["residual_evaluations"] = int(np.sum(njac)), int(np.sum(nres))
+    c["controller_steps"] = solved
+    if fail is None:
+        c["plant_steps"] = N
+        return trace.result(N + 1, "success", f"completed {N} steps of h = {h:g} s")
+    if fail.status >= 5:
+        c["plant_steps"] = k - 1
+        err = _plant_failure(SimulationError(plant.status_message(fail.status), t=k * h), k * h)
+        err.result = trace.result(k, "failed", str(err))
+        raise err
+    c["plant_steps"] = k
+    exc = controller.status_error(
+        fail.status, (k + 1) * h, fail.iterations, fail.residual, fail.residual0, trace.Q[k]
+    )
+    exc.result = trace.result(k, "failed", str(exc))
+    raise exc
 
 
 class _Trace:
@@ -230,18 +299,18 @@ class _Trace:
             # measured quantities on the plant's model (the robot), the task on the controller's
             phi = _mapped(fp["phi"], Q)
             dist = _mapped(fp["distance_error"], Q)
-            P = np.array(fp["positions"].map(k)(Q.T), dtype=float)
+            P = mapped(fp["positions"], Q)
             phis = _mapped(f["g"], Q) - self.reference(t)
-            Pd = np.array(f["positions"].map(k)(Qd.T), dtype=float)
+            Pd = mapped(f["positions"], Qd)
         else:
             phi, phis = np.zeros((0, plant.m)), np.zeros((0, model.l))
             dist = np.zeros((0, n_dist))
-            P = Pd = np.zeros((dim, 0))
+            P = Pd = np.zeros((0, dim * npt))
 
         def split(A: np.ndarray) -> dict[str, np.ndarray]:
-            # positions(q) is dim x npt; mapped over k rows it is dim x (npt * k)
-            A3 = A.reshape(dim, k, npt)
-            return {nm: A3[:, :, j].T.copy() for j, nm in enumerate(model.point_names)}
+            # positions(q) is dim x npt; row i of A is it flattened column-major
+            A3 = A.reshape(k, npt, dim)
+            return {nm: A3[:, j, :].copy() for j, nm in enumerate(model.point_names)}
 
         info = {"model": model.describe(), "reference": self.reference.describe(), **self.info}
         if plant is not model:

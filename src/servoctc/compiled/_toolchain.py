@@ -1,0 +1,128 @@
+"""The C toolchain: finding a compiler, the on-disk cache of shared libraries, building.
+
+The cache lives in the user cache directory (``platformdirs.user_cache_dir("servoctc")``,
+or ``$SERVOCTC_CACHE_DIR``). Each library sits in a folder named by the SHA-256 of
+everything that determines it: the generated sources, the compiler and its version, the
+flags, and the servoctc and CasADi versions. A cache hit therefore never recompiles, and
+a change of any of those builds a new library. Libraries are built in a temporary folder
+and renamed into place, so concurrent processes never see a half-written one.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import casadi as ca
+import platformdirs
+
+from .._version import __version__
+from ..errors import ServoctcError
+
+__all__ = ["CFLAGS", "BuildInfo", "build_library", "cache_dir", "compiler_version", "find_compiler"]
+
+#: Flags of every build. ``-ffp-contract=off`` keeps the arithmetic that of the CasADi
+#: virtual machine (no fused multiply-adds), so the backends agree to round-off.
+CFLAGS = ("-O3", "-fPIC", "-shared", "-ffp-contract=off")
+
+
+class CompilerError(ServoctcError):
+    """The C compiler failed on generated code (a bug: please report it with the log)."""
+
+
+def find_compiler() -> str | None:
+    """The C compiler: ``$CC`` if set (``None`` if it does not resolve), else the first of
+    ``cc``, ``gcc``, ``clang`` on the PATH, else ``None``."""
+    return _find_compiler(os.environ.get("CC"))
+
+
+@functools.lru_cache(maxsize=8)
+def _find_compiler(cc_env: str | None) -> str | None:
+    if cc_env:
+        return shutil.which(cc_env)
+    for name in ("cc", "gcc", "clang"):
+        path = shutil.which(name)
+        if path:
+            return path
+    return None
+
+
+@functools.lru_cache(maxsize=8)
+def compiler_version(cc: str) -> str:
+    """The first line ``cc --version`` prints (part of the cache key)."""
+    try:
+        out = subprocess.run([cc, "--version"], capture_output=True, text=True, timeout=30)
+    except (OSError, subprocess.SubprocessError) as exc:  # pragma: no cover - broken cc
+        return f"unknown ({exc})"
+    return (out.stdout or out.stderr).splitlines()[0].strip() if (out.stdout or out.stderr) else ""
+
+
+def cache_dir() -> Path:
+    """Where compiled libraries are kept (created on demand)."""
+    env = os.environ.get("SERVOCTC_CACHE_DIR")
+    return Path(env) if env else Path(platformdirs.user_cache_dir("servoctc"))
+
+
+@dataclass(frozen=True)
+class BuildInfo:
+    """How a library was obtained: ``compiled`` is False on a cache hit."""
+
+    path: Path
+    key: str
+    compiled: bool
+    seconds: float
+    compiler: str
+
+
+def build_library(sources: dict[str, str], cc: str, main_sources: tuple[str, ...]) -> BuildInfo:
+    """Compile ``sources`` (file name -> text) into a shared library, or find it cached.
+
+    ``main_sources`` are the ``.c`` files passed to the compiler; the others (headers) are
+    only written.
+    """
+    t0 = time.perf_counter()
+    version = compiler_version(cc)
+    h = hashlib.sha256()
+    for part in (__version__, ca.__version__, cc, version, " ".join(CFLAGS)):
+        h.update(part.encode() + b"\0")
+    for name in sorted(sources):
+        h.update(name.encode() + b"\0" + sources[name].encode() + b"\0")
+    key = h.hexdigest()[:20]
+    root = cache_dir()
+    final = root / f"servoctc-{key}"
+    lib = final / "libservoctc_model.so"
+    if lib.is_file():
+        return BuildInfo(lib, key, False, time.perf_counter() - t0, cc)
+    root.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".build-{key}-", dir=root))
+    try:
+        for name, text in sources.items():
+            (tmp / name).write_text(text)
+        cmd = [cc, *CFLAGS, *main_sources, "-o", "libservoctc_model.so", "-lm"]
+        proc = subprocess.run(cmd, cwd=tmp, capture_output=True, text=True, timeout=600)
+        if proc.returncode != 0:
+            log = (proc.stderr or proc.stdout).strip().splitlines()
+            keep, tmp = tmp, None  # keep the sources and the log for the report
+            (keep / "build.log").write_text(proc.stderr + proc.stdout)
+            raise CompilerError(
+                f"{cc} failed ({proc.returncode}) on the generated code in {keep}: "
+                + " | ".join(log[:5])
+            )
+        try:
+            os.replace(tmp, final)
+        except OSError:  # another process finished first: use its library
+            if not lib.is_file():
+                raise
+            shutil.rmtree(tmp, ignore_errors=True)
+        return BuildInfo(lib, key, True, time.perf_counter() - t0, cc)
+    except BaseException:
+        if tmp is not None and tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+        raise

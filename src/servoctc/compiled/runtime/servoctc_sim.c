@@ -1,0 +1,106 @@
+/* servoctc runtime, plant and closed loop: RK4 on the Baumgarte-stabilised eq. (15) and
+ * the loop of the paper's Fig. 2. See servoctc_rt.h for the conventions. */
+#define _POSIX_C_SOURCE 199309L /* clock_gettime */
+#include <math.h>
+#include <string.h>
+#include <time.h>
+
+#include "servoctc_rt.h"
+
+#define SV_NK (SV_N + SV_M)
+
+int sv_plant_acc(const sv_plant_params *P, const double *q, const double *qdot,
+                 const double *u, double *qdd, double *lam) {
+  double A[SV_NK * SV_NK + 1], b[SV_NK + 1];
+  const double *arg[SV_SZ_ARG];
+  double *res[SV_SZ_RES];
+  sv_casadi_int iw[SV_SZ_IW + 1];
+  double w[SV_SZ_W + 1];
+  arg[0] = q; arg[1] = qdot; arg[2] = u; arg[3] = P->M; arg[4] = P->Qg;
+  arg[5] = &P->alpha; arg[6] = &P->beta;
+  res[0] = A; res[1] = b;
+  if (sv_kkt(arg, res, iw, w, 0)) return SV_EVAL_ERROR;
+  if (sv_lu_solve(SV_NK, A, b)) return SV_PLANT_SINGULAR;
+  memcpy(qdd, b, sizeof(double) * SV_N);
+  if (lam) memcpy(lam, b + SV_N, sizeof(double) * SV_M);
+  return SV_OK;
+}
+
+int sv_plant_step(const sv_plant_params *P, const double *q, const double *qdot,
+                  const double *u, double h, double *q_next, double *qdot_next) {
+  double qq[SV_N], vv[SV_N], qt[SV_N], vt[SV_N];
+  double k1v[SV_N], k2q[SV_N], k2v[SV_N], k3q[SV_N], k3v[SV_N], k4q[SV_N], k4v[SV_N];
+  int st;
+  const double hs = h / P->substeps, h2 = hs / 2, h6 = hs / 6;
+  memcpy(qq, q, sizeof qq);
+  memcpy(vv, qdot, sizeof vv);
+  for (int s = 0; s < P->substeps; ++s) {
+    /* k1q = vv */
+    if ((st = sv_plant_acc(P, qq, vv, u, k1v, 0))) return st;
+    for (int i = 0; i < SV_N; ++i) { qt[i] = qq[i] + h2 * vv[i]; vt[i] = vv[i] + h2 * k1v[i]; }
+    memcpy(k2q, vt, sizeof k2q);
+    if ((st = sv_plant_acc(P, qt, vt, u, k2v, 0))) return st;
+    for (int i = 0; i < SV_N; ++i) { qt[i] = qq[i] + h2 * k2q[i]; vt[i] = vv[i] + h2 * k2v[i]; }
+    memcpy(k3q, vt, sizeof k3q);
+    if ((st = sv_plant_acc(P, qt, vt, u, k3v, 0))) return st;
+    for (int i = 0; i < SV_N; ++i) { qt[i] = qq[i] + hs * k3q[i]; vt[i] = vv[i] + hs * k3v[i]; }
+    memcpy(k4q, vt, sizeof k4q);
+    if ((st = sv_plant_acc(P, qt, vt, u, k4v, 0))) return st;
+    for (int i = 0; i < SV_N; ++i) {
+      qq[i] = qq[i] + h6 * (vv[i] + 2 * k2q[i] + 2 * k3q[i] + k4q[i]);
+      vv[i] = vv[i] + h6 * (k1v[i] + 2 * k2v[i] + 2 * k3v[i] + k4v[i]);
+    }
+  }
+  for (int i = 0; i < SV_N; ++i)
+    if (!isfinite(qq[i]) || !isfinite(vv[i])) return SV_PLANT_NONFINITE;
+  memcpy(q_next, qq, sizeof qq);
+  memcpy(qdot_next, vv, sizeof vv);
+  return SV_OK;
+}
+
+#ifndef SV_PLANT_ONLY
+static double sv_now(void) {
+  struct timespec ts;
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+long sv_simulate(const sv_ctrl_params *C, const sv_plant_params *P, long i0, long i1, long N,
+                 const double *p_all, double *Q, double *Qdot, double *Z, int *iters,
+                 double *resid, double *tstep, sv_step_info *fail) {
+  sv_step_info info;
+  for (long i = i0; i < i1; ++i) {
+    const double *zi = Z + i * SV_NZ;
+    double *z1 = Z + (i + 1) * SV_NZ;
+    double *q = Q + i * SV_N, *qdot = Qdot + i * SV_N;
+    memcpy(z1, zi, sizeof(double) * SV_NZ);
+    double t0 = sv_now();
+    int st = sv_ctrl_step(C, zi, zi + SV_N, q, qdot, p_all + (i + 1) * SV_L, z1, &info);
+    tstep[i] = sv_now() - t0;
+    iters[i] = info.iterations;
+    resid[i] = info.residual;
+    if (st) { *fail = info; return i; }
+    if (i < N) {
+      st = sv_plant_step(P, q, qdot, z1 + 2 * SV_N, C->h, q + SV_N, qdot + SV_N);
+      if (st) {
+        fail->status = st; fail->iterations = 0;
+        fail->residual = NAN; fail->residual0 = NAN;
+        return i + 1;
+      }
+    }
+  }
+  fail->status = SV_OK;
+  return i1;
+}
+
+void sv_simulate_batch(long ncases, const sv_ctrl_params *C, const sv_plant_params *P, long N,
+                       const double *p_all, double *Q, double *Qdot, double *Z, int *iters,
+                       double *resid, double *tstep, long *rows, sv_step_info *fail) {
+  for (long k = 0; k < ncases; ++k) {
+    rows[k] = sv_simulate(C + k, P + k, 0, N + 1, N, p_all + k * (N + 2) * SV_L,
+                          Q + k * (N + 1) * SV_N, Qdot + k * (N + 1) * SV_N,
+                          Z + k * (N + 2) * SV_NZ, iters + k * (N + 1), resid + k * (N + 1),
+                          tstep + k * (N + 1), fail + k);
+  }
+}
+#endif /* SV_PLANT_ONLY */
