@@ -6,6 +6,7 @@ Pipeline: model elements -> :class:`Model` -> :mod:`trajectories` ->
 """
 
 from ._version import __version__
+from .batch import simulate_batch
 from .controller import DesiredState, ServoConstraintCTC, StepSolution
 from .errors import ConvergenceError, ModelError, ServoctcError, SimulationError
 from .model import Model
@@ -37,4 +38,5 @@ __all__ = [
     "profile",
     "ramp",
     "simulate",
+    "simulate_batch",
 ]

@@ -315,14 +315,17 @@ class ServoConstraintCTC:
         p0: Any | None = None,
         tol: float = 1e-8,
         label: str = "desired start qd0",
+        model: Model | None = None,
     ) -> DesiredState:
         """The desired start ``z_0``.
 
         ``qd0`` must satisfy the geometric constraints and, when ``p0`` is given,
         the servo-constraints ``g(qd0) = p0`` within ``tol``. ``u_0`` and
-        ``lambda_0`` come from static equilibrium at ``qd0`` by least squares.
+        ``lambda_0`` come from static equilibrium at ``qd0`` by least squares, on
+        ``model`` (default the controller's; a batch passes each case's model, which may
+        differ in inertia).
         """
-        md = self.model
+        md = self.model if model is None else model
         qd0 = md.coordinate_vector(qd0, label)
         yd0 = np.zeros(md.n) if yd0 is None else md.coordinate_vector(yd0, "desired start yd0")
         md.check_state(qd0, yd0, tol=tol, label=label)

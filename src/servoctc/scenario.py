@@ -60,6 +60,9 @@ class Scenario:
     phases : tuple of float
         Boundaries of the phases ``(a, b]`` of the summary's servo errors; default one
         phase ``(0, t_final]``.
+    backend : {"compiled", "vm"}
+        Backend of the controller and the plant (see :class:`ServoConstraintCTC`); not part
+        of the scenario's meaning, so :meth:`to_dict` leaves it out (results record it).
     plot_hints : dict
         Optional hints for figures: ``trace_point`` (a point whose path is drawn),
         ``phase_times`` (times marked in the time plots), ``ceiling_z``.
@@ -86,6 +89,7 @@ class Scenario:
     phases: tuple[float, ...] = (0.0,)
     parameters: Mapping[str, Any] = field(default_factory=dict)
     plot_hints: Mapping[str, Any] = field(default_factory=dict)
+    backend: str = "compiled"
 
     def __post_init__(self) -> None:
         md = self.model
@@ -137,10 +141,14 @@ class Scenario:
         )
 
     def controller(self) -> ServoConstraintCTC:
-        return ServoConstraintCTC(self.model, self.KP, self.KD, self.h, newton=self.newton)
+        return ServoConstraintCTC(
+            self.model, self.KP, self.KD, self.h, newton=self.newton, backend=self.backend
+        )
 
     def plant(self) -> BaumgartePlant:
-        return BaumgartePlant(self.model, self.baumgarte, substeps=self.substeps)
+        return BaumgartePlant(
+            self.model, self.baumgarte, substeps=self.substeps, backend=self.backend
+        )
 
     def run(self, *, callback: Callable[[int, int], None] | None = None) -> SimulationResult:
         """Simulate the scenario; the result's ``info["scenario"]`` is :meth:`to_dict`."""

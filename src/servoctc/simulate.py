@@ -195,7 +195,6 @@ def _run_compiled(
     from .compiled._bind import ClosedLoopBinding
 
     cl = ClosedLoopBinding(controller, plant)
-    n, l, h = controller.model.n, controller.model.l, controller.h
     Z = np.empty((N + 2, controller.nz))
     Z[0] = desired.z
     trace.Q[0], trace.Qdot[0] = q, qdot
@@ -214,6 +213,21 @@ def _run_compiled(
         i = i1
         if callback is not None:
             callback(i1 - 1, N)
+    return _finish_compiled(trace, controller, plant, Z, iters, rows, fail, N)
+
+
+def _finish_compiled(
+    trace: _Trace,
+    controller: ServoConstraintCTC,
+    plant: BaumgartePlant,
+    Z: np.ndarray,
+    iters: np.ndarray,
+    rows: int,
+    fail: Any,
+    N: int,
+) -> SimulationResult:
+    """Copy a compiled run's arrays into ``trace``; the result, or the error with it."""
+    n, l, h = controller.model.n, controller.model.l, controller.h
     k = rows
     trace.Qd[:k], trace.Yd[:k] = Z[:k, :n], Z[:k, n : 2 * n]
     trace.U[:k], trace.Lam[:k] = Z[1 : k + 1, 2 * n : 2 * n + l], Z[1 : k + 1, 2 * n + l :]
@@ -221,12 +235,11 @@ def _run_compiled(
     c = trace.counters
     # rows 0 .. k-1 have a solved step (a failed controller step is row k; a failed plant
     # step follows row k-1)
-    solved = k
-    njac, nres = controller.evaluations(iters[:solved].astype(int))
-    c["newton_iterations"] = int(iters[:solved].sum())
+    njac, nres = controller.evaluations(iters[:k].astype(int))
+    c["newton_iterations"] = int(iters[:k].sum())
     c["jacobian_evaluations"], c["residual_evaluations"] = int(np.sum(njac)), int(np.sum(nres))
-    c["controller_steps"] = solved
-    if fail is None:
+    c["controller_steps"] = k
+    if fail is None or fail.status == 0:
         c["plant_steps"] = N
         return trace.result(N + 1, "success", f"completed {N} steps of h = {h:g} s")
     if fail.status >= 5:

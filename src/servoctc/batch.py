@@ -1,0 +1,172 @@
+"""Many independent closed-loop runs in one call of the compiled runtime.
+
+``simulate_batch(scenarios)`` runs scenarios that share the model's *geometry* (points,
+bodies' basic points, constraints, actuators, outputs), the step ``h``, ``t_final`` and the
+numerical options, and may differ in everything the generated code takes as input: masses
+and inertias (``M``, ``Q_g``), gains, initial states and references. One controller and
+one plant are built (for the first scenario) and the C loop runs every case; each case
+comes back as its own :class:`~servoctc.SimulationResult`, as ``scenario.run()`` would
+give it. A case that fails numerically comes back with ``status == "failed"`` and the
+error's message; it never stops the others.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Sequence
+
+import numpy as np
+
+from .controller import describe_gains
+from .errors import ConvergenceError, ModelError, SimulationError
+from .result import SimulationResult
+from .scenario import Scenario
+from .simulate import _finish_compiled, _steps, _Trace
+
+__all__ = ["simulate_batch"]
+
+_SAME = ("h", "t_final", "newton", "baumgarte", "substeps")
+
+
+def _check_geometry(template: Scenario, case: Scenario, k: int) -> None:
+    """Case ``k`` must have the template's structure and geometry (compared numerically at
+    the case's initial state: phi, its Jacobian, H, g and the point positions)."""
+    a, b = template.model, case.model
+    for what in ("coordinates", "input_names", "output_names", "point_names", "axes"):
+        if tuple(getattr(a, what)) != tuple(getattr(b, what)):
+            raise ModelError(
+                f"simulate_batch: case {k} ({case.name!r}) differs from case 0 in {what}; "
+                "a batch shares one geometry: run it separately"
+            )
+    for key in _SAME:
+        va, vb = getattr(template, key), getattr(case, key)
+        if va != vb:
+            raise ModelError(
+                f"simulate_batch: case {k} ({case.name!r}) has {key}={vb!r}, case 0 has "
+                f"{va!r}; a batch shares {', '.join(_SAME)}"
+            )
+    if a is b:
+        return
+    q = case.q0
+    for fname in ("phi", "Phi_q", "H", "g", "g_q", "positions"):
+        fa, fb = a.functions[fname], b.functions[fname]
+        va, vb = np.array(fa(q), dtype=float), np.array(fb(q), dtype=float)
+        if va.shape != vb.shape or not np.allclose(va, vb, rtol=1e-13, atol=1e-13):
+            raise ModelError(
+                f"simulate_batch: case {k} ({case.name!r}) differs from case 0 in its geometry "
+                f"({fname} at q0); a batch may vary masses, inertias, gains, initial states "
+                "and references only: run it separately"
+            )
+
+
+def simulate_batch(scenarios: Sequence[Scenario]) -> list[SimulationResult]:
+    """Run ``scenarios`` in one call of the compiled closed loop; results in order.
+
+    Raises
+    ------
+    ModelError
+        If the scenarios do not share geometry and options (the message names the case),
+        or an initial state is inconsistent. Numerical failures do not raise: the case's
+        result has ``status == "failed"`` and the error message.
+    """
+    from .compiled._bind import ctrl_params, plant_params
+    from .compiled._library import CtrlParams, PlantParams, StepInfo, library_for
+
+    scenarios = list(scenarios)
+    if not scenarios:
+        raise ModelError("simulate_batch: no scenarios given")
+    for k, sc in enumerate(scenarios):
+        if not isinstance(sc, Scenario):
+            raise ModelError(f"simulate_batch: case {k} is {type(sc).__name__}, not a Scenario")
+    t0 = time.perf_counter()
+    tpl = scenarios[0]
+    for k, sc in enumerate(scenarios[1:], start=1):
+        _check_geometry(tpl, sc, k)
+    ctrl = tpl.controller()
+    plant = tpl.plant()
+    if ctrl.backend != "compiled" or plant.backend != "compiled":  # no compiler: one by one
+        return [_run_one(sc) for sc in scenarios]
+    lib = library_for(ctrl, plant)
+    md, h = tpl.model, tpl.h
+    N = _steps(tpl.t_final, h)
+    K, n, l, nz = len(scenarios), md.n, md.l, ctrl.nz
+    t = np.arange(N + 1) * h
+    tp = np.arange(N + 2) * h
+    P = np.empty((K, N + 2, l))
+    Q, Qdot = np.full((K, N + 1, n), np.nan), np.full((K, N + 1, n), np.nan)
+    Z = np.empty((K, N + 2, nz))
+    iters = np.zeros((K, N + 1), dtype=np.intc)
+    resid, tstep = np.full((K, N + 1), np.nan), np.full((K, N + 1), np.nan)
+    rows = np.zeros(K, dtype=np.int_)
+    cps, pps, fails = (CtrlParams * K)(), (PlantParams * K)(), (StepInfo * K)()
+    keep: list = []
+    base_ctrl, base_plant = ctrl.describe(), plant.describe()
+    for k, sc in enumerate(scenarios):
+        cm = sc.model
+        cm.check_state(sc.q0, sc.qdot0, tol=1e-8, label=f"case {k}: initial state q0")
+        P[k] = sc.reference(tp)
+        if not np.all(np.isfinite(P[k])):
+            raise ModelError(f"simulate_batch: case {k}: the reference is not finite")
+        d = ctrl.initial_state(
+            sc.qd0, sc.yd0, p0=P[k, 0], model=cm, label=f"case {k}: desired start qd0"
+        )
+        Z[k, 0] = d.z
+        Q[k, 0], Qdot[k, 0] = sc.q0, sc.qdot0
+        # the case's inertia and gains, with the template's options
+        ctrl_k = _Numbers(ctrl, cm, sc.KP, sc.KD)
+        cps[k] = ctrl_params(ctrl_k, keep)
+        pps[k] = plant_params(_Numbers(plant, cm), keep)
+    lib.simulate_batch(
+        K,
+        _addr(cps),
+        _addr(pps),
+        N,
+        *(a.ctypes.data for a in (P, Q, Qdot, Z, iters, resid, tstep, rows)),
+        _addr(fails),
+    )
+    per_case = (time.perf_counter() - t0) / K
+    results = []
+    for k, sc in enumerate(scenarios):
+        info = {
+            "controller": {**base_ctrl, "gains": describe_gains(sc.KP, sc.KD, md.coordinates)},
+            "plant": base_plant,
+            "scenario": sc.to_dict(),
+            "phases": list(sc.phases),
+            "plot_hints": dict(sc.plot_hints),
+            "batch": {"index": k, "size": K},
+        }
+        trace = _Trace(sc.model, sc.model, sc.reference, t, info)
+        trace.Q, trace.Qdot, trace.resid, trace.tstep = Q[k], Qdot[k], resid[k], tstep[k]
+        fail = fails[k]
+        try:
+            res = _finish_compiled(trace, ctrl, plant, Z[k], iters[k], int(rows[k]), fail, N)
+        except (ConvergenceError, SimulationError) as exc:
+            res = exc.result
+        results.append(dataclasses.replace(res, wall_time_s=per_case))
+    return results
+
+
+def _run_one(sc: Scenario) -> SimulationResult:
+    try:
+        return sc.run()
+    except (ConvergenceError, SimulationError) as exc:
+        return exc.result
+
+
+class _Numbers:
+    """The numbers ``ctrl_params``/``plant_params`` read, for one case."""
+
+    def __init__(self, base, model, KP=None, KD=None) -> None:
+        self.model = model
+        self.h = getattr(base, "h", None)
+        self.newton = getattr(base, "newton", None)
+        self.KP, self.KD = KP, KD
+        self.baumgarte = getattr(base, "baumgarte", None)
+        self.substeps = getattr(base, "substeps", None)
+
+
+def _addr(obj) -> int:
+    import ctypes
+
+    return ctypes.addressof(obj)
