@@ -91,6 +91,6 @@ def mapped(f: ca.Function, X: np.ndarray) -> np.ndarray:
         if len(_MAPPED) >= _MAPPED_MAX:
             _MAPPED.pop(next(iter(_MAPPED)))
         hit = _MAPPED[key] = (f, FastFunction(f.map(k)))
-    out = hit[1](X.T)[0]  # rows x (k * cols), column blocks per map instance
-    r, c = f.size_out(0)
-    return out.reshape(r * c, k, order="F").T.copy() if out.ndim > 1 else out.reshape(k, 1).copy()
+    out = hit[1](X.T)[0]  # rows x (k * cols): one column block per map instance
+    flat = out.ravel(order="F") if out.ndim > 1 else out
+    return flat.reshape(k, f.numel_out(0)).copy()

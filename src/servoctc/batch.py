@@ -135,8 +135,11 @@ def simulate_batch(scenarios: Sequence[Scenario]) -> list[SimulationResult]:
             "phases": list(sc.phases),
             "plot_hints": dict(sc.plot_hints),
             "batch": {"index": k, "size": K},
+            "model": sc.model.describe(),
         }
-        trace = _Trace(sc.model, sc.model, sc.reference, t, info)
+        # the template's functions (same geometry, checked above) evaluate the derived
+        # columns, so their mapped forms are built once for the whole batch
+        trace = _Trace(md, md, sc.reference, t, info)
         trace.Q, trace.Qdot, trace.resid, trace.tstep = Q[k], Qdot[k], resid[k], tstep[k]
         fail = fails[k]
         try:

@@ -26,6 +26,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from ._fastcall import FastFunction, mapped
 from .errors import ModelError
 
 __all__ = ["Profile", "Reference", "constant", "profile", "ramp"]
@@ -193,6 +194,7 @@ class Reference:
         self.names = tuple(self.profiles)
         expr = ca.vertcat(*[p.expr for p in self.profiles.values()])
         self._fn = ca.Function("reference", [T], [expr])
+        self._fast: FastFunction | None = None  # buffered calls for scalar t, made on demand
         self.expr = expr
 
     def ordered_for(self, output_names: tuple[str, ...]) -> Reference:
@@ -218,9 +220,10 @@ class Reference:
         """``p(t)``: shape ``(l,)`` for scalar ``t``, ``(len(t), l)`` for an array."""
         ta = np.asarray(t, dtype=float)
         if ta.ndim == 0:
-            return np.array(self._fn(float(ta)), dtype=float).reshape(-1)
-        out = np.array(self._fn.map(ta.size)(ta.reshape(1, -1)), dtype=float)
-        return out.T.reshape(ta.size, len(self.names))
+            if self._fast is None:
+                self._fast = FastFunction(self._fn)
+            return self._fast(ta.reshape(1))[0].copy()
+        return mapped(self._fn, ta.reshape(-1, 1))
 
     def derivative(self, order: int = 1) -> Reference:
         return Reference({k: p.derivative(order) for k, p in self.profiles.items()})

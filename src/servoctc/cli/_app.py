@@ -28,6 +28,11 @@ class Jacobian(StrEnum):
     finite_difference = "finite-difference"
 
 
+class Backend(StrEnum):
+    compiled = "compiled"
+    vm = "vm"
+
+
 class InertiaAbout(StrEnum):
     com = "com"
     first_point = "first_point"

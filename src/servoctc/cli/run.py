@@ -8,7 +8,7 @@ from typing import Annotated
 
 import typer
 
-from ._app import InertiaAbout, Jacobian, _positive, app
+from ._app import Backend, InertiaAbout, Jacobian, _positive, app
 
 
 @app.command()
@@ -37,6 +37,14 @@ def run(
     max_iter: Annotated[
         int, typer.Option("--max-iter", min=1, help="Newton iterations per step.")
     ] = 20,
+    backend: Annotated[
+        Backend,
+        typer.Option(
+            "--backend",
+            help="compiled: generated C (compiled on first use, cached); vm: CasADi's "
+            "virtual machine. Both give the same trajectory to round-off.",
+        ),
+    ] = Backend.compiled,
     figure: Annotated[bool, typer.Option("--figure/--no-figure", help="Write figure3.png.")] = True,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No summary table.")] = False,
 ) -> None:
@@ -52,7 +60,7 @@ def run(
         h=dt,
         newton=NewtonOptions(tol=tol, max_iter=max_iter, jacobian=jacobian.value),
         params=AcroboterParameters(inertia_about=inertia_about.value),
-    )
+    ).replace(backend=backend.value)
     result = _run_with_progress(scenario, quiet)
     paths = write_run(result, out, figure=figure)
     if not quiet:

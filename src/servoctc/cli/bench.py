@@ -1,0 +1,65 @@
+"""``servoctc bench``: the closed-loop step, servoctc against the alternatives."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from ._app import app
+
+
+@app.command()
+def bench(
+    repeats: Annotated[int, typer.Option("--repeats", min=1, help="Runs of each method.")] = 3,
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+    out: Annotated[
+        Path | None, typer.Option("--out", help="Also write the JSON to this file.")
+    ] = None,
+) -> None:
+    """Time one closed-loop step on the paper scenario (a benchmark, takes a minute or two)."""
+    from ..benchmark import run_benchmark
+
+    def progress(msg: str) -> None:
+        if not as_json and sys.stderr.isatty():
+            print(f"\r{msg:60s}", end="", file=sys.stderr, flush=True)
+
+    res = run_benchmark(repeats=repeats, progress=progress)
+    text = json.dumps(res, indent=1)
+    if out is not None:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(text + "\n")
+    if as_json:
+        typer.echo(text)
+        return
+    if sys.stderr.isatty():
+        print(file=sys.stderr)
+    from rich.console import Console
+    from rich.table import Table
+
+    m = res["machine"]
+    tab = Table(
+        title=f"closed-loop step, paper scenario ({m['cpu']}, {m['cores']} cores, "
+        f"load {m['load_1min']})"
+    )
+    for col in ("method", "median step, us", "x vs paper_fd", "iterations/step", "max |dq|, m"):
+        tab.add_column(col, justify="right" if col != "method" else "left")
+    for name, e in res["methods"].items():
+        tab.add_row(
+            name,
+            f"{e['step_us']:.1f}",
+            f"{e['speedup_vs_paper_fd']:.0f}",
+            f"{e['newton_iterations_mean']:.2f}",
+            f"{e['max_dq_m']:.1e}",
+        )
+    con = Console()
+    con.print(tab)
+    con.print(
+        f"arithmetic floor: {res['floor_us']:.2f} us per step "
+        f"({res['floor']['flops_per_step']:.0f} flops at "
+        f"{res['floor']['lapack_lu_gflops']:.2f} GFLOP/s LAPACK LU); "
+        f"6-s scenario end to end: {res['end_to_end_ms']:.1f} ms"
+    )
