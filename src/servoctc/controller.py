@@ -224,60 +224,19 @@ class ServoConstraintCTC:
 
     # -- symbolic residual --------------------------------------------------------
     def _build(self) -> None:
-        md = self.model
-        n, l = md.n, md.l
-        z = ca.SX.sym("z", self.nz)
-        qd1, yd1, u1, lam1 = (z[s] for s in self._slices)
-        qd0, yd0 = ca.SX.sym("qd_i", n), ca.SX.sym("yd_i", n)
-        q, qdot = ca.SX.sym("q_i", n), ca.SX.sym("qdot_i", n)
-        p = ca.SX.sym("p", l)
-        KP, KD = ca.SX.sym("KP", n, n), ca.SX.sym("KD", n, n)
-        h = ca.SX.sym("h")
-        f = md.functions
-        Phi_q = f["Phi_q"](qd1)
-        H = f["H"](qd1)
-        Ke = ca.mtimes(KP, qd1 - q) + ca.mtimes(KD, yd1 - qdot)
-
-        def residual(Minv: Any, Qg: Any) -> ca.SX:
-            force = -ca.mtimes(Phi_q.T, lam1) + Qg + ca.mtimes(H, u1) - Ke
-            return ca.vertcat(
-                qd1 - qd0 - h * yd1,
-                yd1 - yd0 - h * ca.mtimes(Minv, force),
-                f["g"](qd1) - p,
-                f["phi"](qd1),
-            )
-
-        # the model's constant M^-1 and Q_g: for the VM functions
-        F = residual(ca.DM(md.M_inv), ca.DM(md.Q_g))
-        J = ca.jacobian(F, z)
-        # M^-1 and Q_g as inputs: for generated code, which then serves every model that
-        # differs from this one in its inertial parameters only
-        Minv_s, Qg_s = ca.SX.sym("Minv", n, n), ca.SX.sym("Qg", n)
-        Fp = residual(Minv_s, Qg_s)
-        args = [z, qd0, yd0, q, qdot, p, KP, KD, h]
-        names = ["z", "qd_i", "yd_i", "q_i", "qdot_i", "p", "KP", "KD", "h"]
+        fns = _symbolic_step(self.model)
         #: ``F(z, qd_i, yd_i, q_i, qdot_i, p_{i+1}, KP, KD, h)``, eq. (8)
-        self.residual_function = ca.Function("servo_residual", args, [F], names, ["F"])
+        self.residual_function = fns["F"]
         #: ``(F, dF/dz)`` with the exact Jacobian
-        self.residual_jacobian_function = ca.Function(
-            "servo_residual_jac", args, [F, J], names, ["F", "J"]
-        )
-        # all perturbed residuals in one call; inputs other than z are shared
-        self._fd_map = FastFunction(
-            self.residual_function.map(
-                "servo_residual_fd", "serial", self.nz, list(range(1, len(args))), []
-            )
-        )
-        pnames = [*names, "Minv", "Qg"]
-        pargs = [*args, Minv_s, Qg_s]
+        self.residual_jacobian_function = fns["FJ"]
         #: ``F`` of eq. (8) with ``M^-1`` and ``Q_g`` as the last two inputs
-        self.parametric_residual_function = ca.Function("sv_ctrl_F", pargs, [Fp], pnames, ["F"])
+        self.parametric_residual_function = fns["sv_ctrl_F"]
         #: ``(F, dF/dz)`` (dense) with ``M^-1`` and ``Q_g`` as the last two inputs
-        self.parametric_residual_jacobian_function = ca.Function(
-            "sv_ctrl_FJ", pargs, [Fp, ca.densify(ca.jacobian(Fp, z))], pnames, ["F", "J"]
-        )
-        self._fast_F = FastFunction(self.residual_function)
-        self._fast_FJ = FastFunction(self.residual_jacobian_function)
+        self.parametric_residual_jacobian_function = fns["sv_ctrl_FJ"]
+        # buffers are per controller (the functions are shared by all on this model)
+        self._fd_map = FastFunction(fns["F_map"])
+        self._fast_F = FastFunction(fns["F"])
+        self._fast_FJ = FastFunction(fns["FJ_dense"])
         self._h_arr = np.array([self.h])
 
     # -- numeric pieces -------------------------------------------------------------
@@ -620,3 +579,56 @@ class ControlLoop:
         self.steps += 1
         self.newton_iterations += sol.iterations
         return sol
+
+
+def _symbolic_step(md: Model) -> dict[str, ca.Function]:
+    """The CasADi functions of eq. (8) for ``md``, built once per model: gains, ``h`` and
+    the states are inputs, so every controller on the model shares them."""
+    cache = md.__dict__.setdefault("_servoctc_derived", {})
+    if "controller" in cache:
+        return cache["controller"]
+    n, l, m = md.n, md.l, md.m
+    nz = 2 * n + l + m
+    z = ca.SX.sym("z", nz)
+    qd1, yd1, u1, lam1 = z[:n], z[n : 2 * n], z[2 * n : 2 * n + l], z[2 * n + l :]
+    qd0, yd0 = ca.SX.sym("qd_i", n), ca.SX.sym("yd_i", n)
+    q, qdot = ca.SX.sym("q_i", n), ca.SX.sym("qdot_i", n)
+    p = ca.SX.sym("p", l)
+    KP, KD = ca.SX.sym("KP", n, n), ca.SX.sym("KD", n, n)
+    h = ca.SX.sym("h")
+    f = md.functions
+    Phi_q = f["Phi_q"](qd1)
+    H = f["H"](qd1)
+    Ke = ca.mtimes(KP, qd1 - q) + ca.mtimes(KD, yd1 - qdot)
+
+    def residual(Minv: Any, Qg: Any) -> ca.SX:
+        force = -ca.mtimes(Phi_q.T, lam1) + Qg + ca.mtimes(H, u1) - Ke
+        return ca.vertcat(
+            qd1 - qd0 - h * yd1,
+            yd1 - yd0 - h * ca.mtimes(Minv, force),
+            f["g"](qd1) - p,
+            f["phi"](qd1),
+        )
+
+    # the model's constant M^-1 and Q_g: for the VM functions
+    F = residual(ca.DM(md.M_inv), ca.DM(md.Q_g))
+    J = ca.jacobian(F, z)
+    # M^-1 and Q_g as inputs: for generated code, which then serves every model that
+    # differs from this one in its inertial parameters only
+    Minv_s, Qg_s = ca.SX.sym("Minv", n, n), ca.SX.sym("Qg", n)
+    Fp = residual(Minv_s, Qg_s)
+    args = [z, qd0, yd0, q, qdot, p, KP, KD, h]
+    names = ["z", "qd_i", "yd_i", "q_i", "qdot_i", "p", "KP", "KD", "h"]
+    fns: dict[str, ca.Function] = {}
+    fns["F"] = ca.Function("servo_residual", args, [F], names, ["F"])
+    fns["FJ"] = ca.Function("servo_residual_jac", args, [F, J], names, ["F", "J"])
+    fns["FJ_dense"] = ca.Function("servo_residual_jac", args, [F, ca.densify(J)], names, ["F", "J"])
+    # all perturbed residuals in one call; inputs other than z are shared
+    fns["F_map"] = fns["F"].map("servo_residual_fd", "serial", nz, list(range(1, len(args))), [])
+    pnames, pargs = [*names, "Minv", "Qg"], [*args, Minv_s, Qg_s]
+    fns["sv_ctrl_F"] = ca.Function("sv_ctrl_F", pargs, [Fp], pnames, ["F"])
+    fns["sv_ctrl_FJ"] = ca.Function(
+        "sv_ctrl_FJ", pargs, [Fp, ca.densify(ca.jacobian(Fp, z))], pnames, ["F", "J"]
+    )
+    cache["controller"] = fns
+    return fns

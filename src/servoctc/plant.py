@@ -82,58 +82,15 @@ class BaumgartePlant:
         self._build()
 
     def _build(self) -> None:
-        md = self.model
-        n, m, l = md.n, md.m, md.l
-        al, be = self.baumgarte.alpha, self.baumgarte.beta
-        q, qdot, u = ca.SX.sym("q", n), ca.SX.sym("qdot", n), ca.SX.sym("u", l)
-        f = md.functions
-        Phi_q = f["Phi_q"](q)
-        al_s, be_s = ca.SX.sym("alpha"), ca.SX.sym("beta")
-        M_s, Qg_s = ca.SX.sym("M", n, n), ca.SX.sym("Qg", n)
-
-        def kkt_system(M: Any, Qg: Any, al: Any, be: Any) -> tuple[ca.SX, ca.SX]:
-            rhs_c = -f["gamma"](q, qdot) - 2 * al * ca.mtimes(Phi_q, qdot) - be**2 * f["phi"](q)
-            A = ca.blockcat([[M, Phi_q.T], [Phi_q, ca.SX(m, m)]])
-            return A, ca.vertcat(Qg + ca.mtimes(f["H"](q), u), rhs_c)
-
-        A, b = kkt_system(ca.DM(md.M), ca.DM(md.Q_g), al, be)
-        Ap, bp = kkt_system(M_s, Qg_s, al_s, be_s)
+        bg = self.baumgarte
+        fns = _symbolic_plant(self.model, bg.alpha, bg.beta, self.substeps, self.linear_solver)
         #: ``(q, qdot, u, M, Qg, alpha, beta) -> (A, b)`` of eq. (15), A dense: for generated
         #: code, which then serves every model differing from this one in inertia only
-        self.parametric_kkt_function = ca.Function(
-            "sv_kkt",
-            [q, qdot, u, M_s, Qg_s, al_s, be_s],
-            [ca.densify(Ap), bp],
-            ["q", "qdot", "u", "M", "Qg", "alpha", "beta"],
-            ["A", "b"],
-        )
-        kkt = ca.Function("kkt", [q, qdot, u], [A, b], ["q", "qdot", "u"], ["A", "b"])
-
-        Q, Qd, U, Hs = ca.MX.sym("q", n), ca.MX.sym("qdot", n), ca.MX.sym("u", l), ca.MX.sym("h")
-        A_mx, b_mx = kkt(Q, Qd, U)
-        sol = ca.solve(A_mx, b_mx, self.linear_solver)
+        self.parametric_kkt_function = fns["kkt_parametric"]
         #: ``(q, qdot, u) -> (qdd, lambda)``, eq. (15)
-        self.acceleration_function = ca.Function(
-            "baumgarte_acc", [Q, Qd, U], [sol[:n], sol[n:]], ["q", "qdot", "u"], ["qdd", "lam"]
-        )
-        acc = self.acceleration_function
-
-        def deriv(qq: ca.MX, vv: ca.MX) -> tuple[ca.MX, ca.MX]:
-            return vv, acc(qq, vv, U)[0]
-
-        qq, vv = Q, Qd
-        hs = Hs / self.substeps
-        for _ in range(self.substeps):
-            k1q, k1v = deriv(qq, vv)
-            k2q, k2v = deriv(qq + hs / 2 * k1q, vv + hs / 2 * k1v)
-            k3q, k3v = deriv(qq + hs / 2 * k2q, vv + hs / 2 * k2v)
-            k4q, k4v = deriv(qq + hs * k3q, vv + hs * k3v)
-            qq = qq + hs / 6 * (k1q + 2 * k2q + 2 * k3q + k4q)
-            vv = vv + hs / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
+        self.acceleration_function = fns["acc"]
         #: ``(q, qdot, u, h) -> (q_next, qdot_next)``, one RK4 step (or ``substeps``)
-        self.step_function = ca.Function(
-            "rk4_step", [Q, Qd, U, Hs], [qq, vv], ["q", "qdot", "u", "h"], ["q_next", "qdot_next"]
-        )
+        self.step_function = fns["step"]
         self._fast_step = FastFunction(self.step_function)
 
     def acceleration(self, q: Any, qdot: Any, u: Any) -> tuple[np.ndarray, np.ndarray]:
@@ -177,3 +134,69 @@ class BaumgartePlant:
             "linear_solver": self.linear_solver if self.backend == "vm" else "lu",
             "backend": self.backend,
         }
+
+
+def _symbolic_plant(
+    md: Model, al: float, be: float, substeps: int, linear_solver: str
+) -> dict[str, ca.Function]:
+    """The CasADi functions of eq. (15) and the RK4 step, built once per model and options
+    (the plant's buffers stay per plant)."""
+    cache = md.__dict__.setdefault("_servoctc_derived", {})
+    key = ("plant", float(al), float(be), int(substeps), linear_solver)
+    if key in cache:
+        return cache[key]
+    fns: dict[str, ca.Function] = {}
+    n, m, l = md.n, md.m, md.l
+    q, qdot, u = ca.SX.sym("q", n), ca.SX.sym("qdot", n), ca.SX.sym("u", l)
+    f = md.functions
+    Phi_q = f["Phi_q"](q)
+    al_s, be_s = ca.SX.sym("alpha"), ca.SX.sym("beta")
+    M_s, Qg_s = ca.SX.sym("M", n, n), ca.SX.sym("Qg", n)
+
+    def kkt_system(M: Any, Qg: Any, al: Any, be: Any) -> tuple[ca.SX, ca.SX]:
+        rhs_c = -f["gamma"](q, qdot) - 2 * al * ca.mtimes(Phi_q, qdot) - be**2 * f["phi"](q)
+        A = ca.blockcat([[M, Phi_q.T], [Phi_q, ca.SX(m, m)]])
+        return A, ca.vertcat(Qg + ca.mtimes(f["H"](q), u), rhs_c)
+
+    A, b = kkt_system(ca.DM(md.M), ca.DM(md.Q_g), al, be)
+    Ap, bp = kkt_system(M_s, Qg_s, al_s, be_s)
+    # ``(q, qdot, u, M, Qg, alpha, beta) -> (A, b)`` of eq. (15), A dense: for generated
+    # code, which then serves every model differing from this one in inertia only
+    fns["kkt_parametric"] = ca.Function(
+        "sv_kkt",
+        [q, qdot, u, M_s, Qg_s, al_s, be_s],
+        [ca.densify(Ap), bp],
+        ["q", "qdot", "u", "M", "Qg", "alpha", "beta"],
+        ["A", "b"],
+    )
+    kkt = ca.Function("kkt", [q, qdot, u], [A, b], ["q", "qdot", "u"], ["A", "b"])
+
+    Q, Qd, U, Hs = ca.MX.sym("q", n), ca.MX.sym("qdot", n), ca.MX.sym("u", l), ca.MX.sym("h")
+    A_mx, b_mx = kkt(Q, Qd, U)
+    sol = ca.solve(A_mx, b_mx, linear_solver)
+    # ``(q, qdot, u) -> (qdd, lambda)``, eq. (15)
+    fns["acc"] = ca.Function(
+        "baumgarte_acc", [Q, Qd, U], [sol[:n], sol[n:]], ["q", "qdot", "u"], ["qdd", "lam"]
+    )
+    acc = fns["acc"]
+
+    def deriv(qq: ca.MX, vv: ca.MX) -> tuple[ca.MX, ca.MX]:
+        return vv, acc(qq, vv, U)[0]
+
+    qq, vv = Q, Qd
+    hs = Hs / substeps
+    for _ in range(substeps):
+        k1q, k1v = deriv(qq, vv)
+        k2q, k2v = deriv(qq + hs / 2 * k1q, vv + hs / 2 * k1v)
+        k3q, k3v = deriv(qq + hs / 2 * k2q, vv + hs / 2 * k2v)
+        k4q, k4v = deriv(qq + hs * k3q, vv + hs * k3v)
+        qq = qq + hs / 6 * (k1q + 2 * k2q + 2 * k3q + k4q)
+        vv = vv + hs / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
+    # ``(q, qdot, u, h) -> (q_next, qdot_next)``, one RK4 step (or ``substeps``)
+    fns["step"] = ca.Function(
+        "rk4_step", [Q, Qd, U, Hs], [qq, vv], ["q", "qdot", "u", "h"], ["q_next", "qdot_next"]
+    )
+    # independent of the options: one object per model, so one library lookup
+    fns["kkt_parametric"] = cache.setdefault("kkt_parametric", fns["kkt_parametric"])
+    cache[key] = fns
+    return fns

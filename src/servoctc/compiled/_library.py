@@ -193,6 +193,7 @@ class Library:
 
 _LOCK = threading.Lock()
 _LOADED: dict[str, Library] = {}
+_MEMO: dict[tuple[int, ...], tuple[tuple[ca.Function, ...], Library]] = {}
 
 
 def library_for(
@@ -207,10 +208,19 @@ def library_for(
     if controller is None and plant is None:
         raise ValueError("library_for: give a controller, a plant or both")
     kkt = _default_kkt(controller) if plant is None else plant.parametric_kkt_function
-    owner = controller if controller is not None else plant
-    memo = owner.__dict__.setdefault("_libraries", {})
-    hit = memo.get(id(kkt))
-    if hit is not None and hit[0] is kkt:
+    fns = (
+        (kkt,)
+        if controller is None
+        else (
+            controller.parametric_residual_function,
+            controller.parametric_residual_jacobian_function,
+            kkt,
+        )
+    )
+    # the functions are shared by all controllers and plants on a model: look up once
+    memo_key = tuple(id(f) for f in fns)
+    hit = _MEMO.get(memo_key)
+    if hit is not None and all(a is b for a, b in zip(hit[0], fns, strict=True)):
         return hit[1]
     cc = find_compiler()
     if cc is None:
@@ -233,15 +243,11 @@ def library_for(
             lib = _LOADED[info.key] = Library(info, sizes, plant_only=controller is None)
         else:
             lib.info = info
-    memo[id(kkt)] = (kkt, lib)
+    _MEMO[memo_key] = (fns, lib)
     return lib
 
 
 def _default_kkt(controller: ServoConstraintCTC) -> ca.Function:
-    cached = getattr(controller, "_default_kkt", None)
-    if cached is None:
-        from ..plant import BaumgartePlant
+    from ..plant import BaumgartePlant
 
-        cached = BaumgartePlant(controller.model, backend="vm").parametric_kkt_function
-        controller._default_kkt = cached
-    return cached
+    return BaumgartePlant(controller.model, backend="vm").parametric_kkt_function
