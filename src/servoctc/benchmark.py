@@ -261,6 +261,34 @@ def _floor_us(sc, iters: float) -> tuple[float, dict[str, float]]:
     }
 
 
+def compile_times() -> dict[str, float]:
+    """First compile into an empty cache, then a cache hit from a freshly built model (so
+    the lookup regenerates and hashes the sources, as a new process does)."""
+    import tempfile
+
+    from .compiled._library import library_for
+    from .models.acroboter_planar import paper_scenario
+
+    old = os.environ.get("SERVOCTC_CACHE_DIR")
+    with tempfile.TemporaryDirectory() as tmp:
+        os.environ["SERVOCTC_CACHE_DIR"] = tmp
+        try:
+            out = {}
+            for key in ("first_compile_s", "cache_hit_s"):
+                sc = paper_scenario()  # a new model: nothing memoised in this process
+                ctrl, plant = sc.controller(), sc.plant()
+                t0 = time.perf_counter()
+                lib = library_for(ctrl, plant)
+                out[key] = time.perf_counter() - t0
+                out[key.replace("_s", "_compiled")] = bool(lib.info.compiled)
+        finally:
+            if old is None:
+                os.environ.pop("SERVOCTC_CACHE_DIR", None)
+            else:
+                os.environ["SERVOCTC_CACHE_DIR"] = old
+    return out
+
+
 def run_benchmark(repeats: int = 5, t_final: float = 6.0, progress=None) -> dict[str, Any]:
     """Time every method on the paper scenario; the dict ``servoctc bench --json`` prints."""
     from .models.acroboter_planar import paper_scenario
@@ -306,6 +334,7 @@ def run_benchmark(repeats: int = 5, t_final: float = 6.0, progress=None) -> dict
             entry["max_final_residual"] = FSOLVE_WORST[0]
         out["methods"][m] = entry
     out["end_to_end_ms"] = statistics.median(e2e) * 1e3
+    out["compile"] = compile_times()
     out["floor_us"] = floor
     out["floor"] = {**floor_info, "newton_iterations_mean": mean_it}
     return out

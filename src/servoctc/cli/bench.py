@@ -63,3 +63,7 @@ def bench(
         f"{res['floor']['lapack_lu_gflops']:.2f} GFLOP/s LAPACK LU); "
         f"6-s scenario end to end: {res['end_to_end_ms']:.1f} ms"
     )
+    c = res["compile"]
+    con.print(
+        f"first compile: {c['first_compile_s']:.2f} s; cache hit: {c['cache_hit_s'] * 1e3:.0f} ms"
+    )
