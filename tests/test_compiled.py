@@ -183,10 +183,12 @@ def test_standalone_c_reproduces_the_python_input(tmp_path):
         timeout=300,
     )
     assert p.returncode == 0, p.stderr
-    text = (out / "servoctc_model.c").read_text() + (out / "servoctc_ctrl.c").read_text()
+    gen = sorted(f.name for f in out.glob("servoctc_gen_*.c"))
+    assert gen == ["servoctc_gen_sv_ctrl_F.c", "servoctc_gen_sv_ctrl_FJ.c"]
+    sources = ["test_controller.c", *gen, "servoctc_ctrl.c", "servoctc_params.c"]
+    text = "".join((out / f).read_text() for f in sources)
     assert "Python.h" not in text and "casadi/" not in text
     cc = shutil.which("cc") or shutil.which("gcc")
-    sources = ["test_controller.c", "servoctc_model.c", "servoctc_ctrl.c", "servoctc_params.c"]
     b = subprocess.run(
         [cc, "-O2", "-std=c99", "-Wall", "-Werror", "-o", "test_controller", *sources, "-lm"],
         cwd=out,

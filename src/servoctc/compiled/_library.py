@@ -122,12 +122,17 @@ def model_sources(
     controller_only: bool = False,
     plant_only: bool = False,
 ) -> dict[str, str]:
-    """``servoctc_model.c`` / ``.h`` for ``functions`` (CasADi code generation)."""
+    """``servoctc_gen_<function>.c`` (one translation unit per function, so that they
+    compile in parallel) and ``servoctc_model.h`` (CasADi code generation)."""
     n, l, m = sizes
-    cg = ca.CodeGenerator("servoctc_model", {"casadi_int": "long long int", "with_header": False})
+    files = {}
     for f in functions:
+        # one generator per file: its name prefixes the file's internal symbols
+        cg = ca.CodeGenerator(
+            f"servoctc_gen_{f.name()}", {"casadi_int": "long long int", "with_header": False}
+        )
         cg.add(f)
-    body = cg.dump()
+        files[f"servoctc_gen_{f.name()}.c"] = cg.dump()
 
     def most(attr: str) -> int:
         return max(1, *(int(getattr(f, attr)()) for f in functions))
@@ -153,7 +158,8 @@ typedef long long int sv_casadi_int;
 {decls}
 #endif
 """
-    return {"servoctc_model.c": body, "servoctc_model.h": header}
+    files["servoctc_model.h"] = header
+    return files
 
 
 class Library:
@@ -237,7 +243,7 @@ def library_for(
     for name in ("servoctc_rt.h", "servoctc_ctrl.c", "servoctc_sim.c"):
         sources[name] = runtime_source(name)
     with _LOCK:
-        info = build_library(sources, cc, ("servoctc_model.c", "servoctc_ctrl.c", "servoctc_sim.c"))
+        info = build_library(sources, cc, tuple(k for k in sorted(sources) if k.endswith(".c")))
         lib = _LOADED.get(info.key)
         if lib is None:
             lib = _LOADED[info.key] = Library(info, sizes, plant_only=controller is None)

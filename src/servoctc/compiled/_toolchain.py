@@ -31,6 +31,7 @@ __all__ = ["CFLAGS", "BuildInfo", "build_library", "cache_dir", "compiler_versio
 #: Flags of every build. ``-ffp-contract=off`` keeps the arithmetic that of the CasADi
 #: virtual machine (no fused multiply-adds), so the backends agree to round-off.
 CFLAGS = ("-O3", "-fPIC", "-shared", "-ffp-contract=off")
+COMPILE_FLAGS = tuple(f for f in CFLAGS if f != "-shared")
 
 
 class CompilerError(ServoctcError):
@@ -105,15 +106,45 @@ def build_library(sources: dict[str, str], cc: str, main_sources: tuple[str, ...
     try:
         for name, text in sources.items():
             (tmp / name).write_text(text)
-        cmd = [cc, *CFLAGS, *main_sources, "-o", "libservoctc_model.so", "-lm"]
-        proc = subprocess.run(cmd, cwd=tmp, capture_output=True, text=True, timeout=600)
-        if proc.returncode != 0:
-            log = (proc.stderr or proc.stdout).strip().splitlines()
+        # each translation unit on its own (in parallel), then one link
+        procs = [
+            (
+                src,
+                subprocess.Popen(
+                    [cc, *COMPILE_FLAGS, "-c", src, "-o", src[:-2] + ".o"],
+                    cwd=tmp,
+                    stdout=subprocess.PIPE,
+                    stderr=subprocess.STDOUT,
+                    text=True,
+                ),
+            )
+            for src in main_sources
+        ]
+        logs, failed = [], None
+        for src, proc in procs:
+            out, _ = proc.communicate(timeout=600)
+            logs.append(out)
+            if proc.returncode != 0 and failed is None:
+                failed = (src, proc.returncode, out)
+        if failed is None:
+            objs = [src[:-2] + ".o" for src in main_sources]
+            link = subprocess.run(
+                [cc, "-shared", *objs, "-o", "libservoctc_model.so", "-lm"],
+                cwd=tmp,
+                capture_output=True,
+                text=True,
+                timeout=600,
+            )
+            logs.append(link.stdout + link.stderr)
+            if link.returncode != 0:
+                failed = ("link", link.returncode, link.stdout + link.stderr)
+        if failed is not None:
             keep, tmp = tmp, None  # keep the sources and the log for the report
-            (keep / "build.log").write_text(proc.stderr + proc.stdout)
+            (keep / "build.log").write_text("\n".join(logs))
+            lines = failed[2].strip().splitlines()
             raise CompilerError(
-                f"{cc} failed ({proc.returncode}) on the generated code in {keep}: "
-                + " | ".join(log[:5])
+                f"{cc} failed ({failed[1]}) on {failed[0]} of the generated code in {keep}: "
+                + " | ".join(lines[:5])
             )
         try:
             os.replace(tmp, final)
