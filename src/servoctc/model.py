@@ -408,6 +408,13 @@ class Model:
                         f"(tolerance {tol:g}); correct the initial velocities"
                     )
 
+    def structural_check(self, q: Any, *, rtol: float = 1e-10) -> Any:
+        """Counts and the structural condition of the servo-constraint method at pose ``q``
+        (see :func:`servoctc.structure.structural_check`)."""
+        from .structure import structural_check
+
+        return structural_check(self, q, rtol=rtol)
+
     # -- description ---------------------------------------------------------------
     def describe(self) -> dict[str, Any]:
         """A JSON-serialisable description of the model (elements and sizes)."""
