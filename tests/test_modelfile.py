@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import copy
 import re
 
 import numpy as np
@@ -198,7 +197,8 @@ MALFORMED = [
     (
         "thruster at a missing local point",
         _set("actuators.T", {"type": "thruster", "body": "rod", "point": "N"}),
-        r"actuators\.T\.point: 'N' is not a local point of body 'rod' \(its local points: \['T'\]\)",
+        r"actuators\.T\.point: 'N' is not a local point of body 'rod' "
+        r"\(its local points: \['T'\]\)",
     ),
     (
         "thruster on a missing body",

@@ -167,7 +167,8 @@ def plot_figure3(
             ax.plot(t, result.phis[:, k] * scale, lw=1.0, label=label)
         ax.set_ylabel(ylabel)
         ax.set_title(f"{title} servo-constraint errors")
-        ax.legend(fontsize=7, ncol=3)
+        if rows:  # a model with one or two outputs leaves panel (d) empty
+            ax.legend(fontsize=7, ncol=3)
         ax.axhline(0, color="0.8", lw=0.6)
     ax_d.set_xlabel("t [s]")
     for ax in (ax_b, ax_c, ax_d):

@@ -87,7 +87,7 @@ class StructuralCheck:
     q: np.ndarray
     n: int
     m: int
-    l: int  # noqa: E741 - the paper's symbol
+    l: int
     constraint_rank: int
     dof: int
     underactuation: int

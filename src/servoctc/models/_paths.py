@@ -1,4 +1,4 @@
-"""Smooth rest-to-rest profiles for the benchmark scenarios (built from ``trajectories.profile``)."""
+"""Smooth rest-to-rest profiles for the benchmark scenarios (from ``trajectories.profile``)."""
 
 from __future__ import annotations
 

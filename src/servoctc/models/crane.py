@@ -48,13 +48,16 @@ def scenario(
     t_final: float = 6.0,
     h: float = 0.01,
     parameters: Mapping[str, float] | None = None,
-    KP: Any = (20.0, 20.0, 20.0),
-    KD: Any = (10.0, 10.0, 10.0),
+    KP: Any = (0.0, 20.0, 20.0),
+    KD: Any = (0.0, 10.0, 10.0),
     newton: NewtonOptions | None = None,
 ) -> Scenario:
     """The crane moving its load 2 m across and 0.5 m up in 4 s, from rest below the cart.
 
-    The plant starts 2 cm to the side of the desired start (cart and load), at rest.
+    The plant starts at the desired start (consistent: at rest, the load hanging); the
+    PD gains act on the load coordinates only (the cart's desired motion is left to
+    the internal dynamics). The servo error during the move is the Backward-Euler lag,
+    first order in ``h``: about 12 mm in ``x_load`` at ``h = 0.01 s``, 6 mm at 0.005 s.
     """
     mf = read_builtin("crane", parameters)
     qd0 = (0.0, 0.0, Z0)
@@ -66,7 +69,7 @@ def scenario(
         KD=KD,
         h=h,
         t_final=t_final,
-        q0=(0.02, 0.02, Z0),
+        q0=qd0,
         qd0=qd0,
         newton=NewtonOptions() if newton is None else newton,
         baumgarte=Baumgarte(),
