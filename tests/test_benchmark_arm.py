@@ -93,7 +93,7 @@ def run_loop(h, KP=0.0, KD=0.0, t_end=3.0, measure=None):
     q = read_builtin("two_link_arm").reference_pose
     loop = ctrl.loop(reference(), q)
     ts, us, qds = [], [], []
-    for i in range(int(round(t_end / h))):
+    for i in range(round(t_end / h)):
         qm, qdm = (q, np.zeros(4)) if measure is None else measure(i)
         sol = loop.step(qm, qdm)
         ts.append(sol.t)
@@ -136,7 +136,7 @@ def test_feedforward_converges_to_minimal_coordinate_inverse_dynamics():
     err = np.array(err)
     slopes = [np.polyfit(np.log(hs), np.log(err[:, k]), 1)[0] for k in range(2)]
     assert slopes == pytest.approx([1.0, 1.0], abs=0.1), (slopes, err)
-    assert err[-1].max() < 0.05  # N, against |F| up to ~8.6 N
+    assert err[-1].max() < 0.05  # N (measured 0.024 N), against |F| up to 8.1 N
 
 
 def test_static_holding_is_exact():

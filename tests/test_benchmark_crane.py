@@ -59,7 +59,7 @@ def feedforward(h: float, t_end: float = 5.0) -> tuple[np.ndarray, np.ndarray]:
     loop = ctrl.loop(reference(), (0.0, 0.0, Z0))
     q, qdot = np.array([0.0, 0.0, Z0]), np.zeros(3)
     ts, us = [], []
-    for _ in range(int(round(t_end / h))):
+    for _ in range(round(t_end / h)):
         sol = loop.step(q, qdot)
         ts.append(sol.t)
         us.append(sol.u)

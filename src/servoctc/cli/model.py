@@ -1,0 +1,136 @@
+"""``servoctc model show``: a model file's coordinates, matrices, counts and structure."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated
+
+import numpy as np
+import typer
+
+from ._app import app
+
+model_app = typer.Typer(
+    help="Inspect model files (TOML) and the built-in models.",
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+)
+app.add_typer(model_app, name="model")
+
+
+def _read(source: str):
+    from ..modelfile import read_model_file
+    from ..models import builtin_models, read_builtin
+
+    if source in builtin_models() and not Path(source).exists():
+        return read_builtin(source)
+    if not Path(source).exists():
+        raise typer.BadParameter(
+            f"{source!r} is neither a model file nor a built-in model "
+            f"({', '.join(builtin_models())})",
+            param_hint="'MODEL'",
+        )
+    return read_model_file(source)
+
+
+def _matrix(a: np.ndarray, rows, cols) -> str:
+    w = max([len(str(c)) for c in cols] + [10])
+    rw = max([len(str(r)) for r in rows] + [1])
+    head = " " * rw + "  " + "  ".join(f"{c:>{w}}" for c in cols)
+    body = [
+        f"{r!s:>{rw}}  " + "  ".join(f"{x + 0.0:>{w}.6g}" for x in row)
+        for r, row in zip(rows, a, strict=True)
+    ]
+    return "\n".join([head, *body])
+
+
+@model_app.command("show")
+def show(
+    model: Annotated[
+        str, typer.Argument(metavar="MODEL", help="A model file (.toml) or a built-in model name.")
+    ],
+    as_json: Annotated[bool, typer.Option("--json", help="Print JSON instead of text.")] = False,
+) -> None:
+    """Coordinates, M, constraints, H(q) at the reference pose, counts and the structural
+    check of the servo-constraint method."""
+    mf = _read(model)
+    md = mf.model
+    q = mf.reference_pose
+    if q is None:
+        raise typer.BadParameter(
+            f"{mf.source}: the file has no [reference_pose]; add one (a value per coordinate) "
+            "to see H(q) and the structural check",
+            param_hint="'MODEL'",
+        )
+    chk = md.structural_check(q)
+    phi = md.phi(q)
+    if as_json:
+        out = {
+            "source": mf.source,
+            "model": md.describe(),
+            "parameters": dict(mf.parameters),
+            "reference_pose": dict(zip(md.coordinates, q.tolist(), strict=True)),
+            "M": md.M.tolist(),
+            "Q_g": md.Q_g.tolist(),
+            "phi": dict(zip(md.constraint_names, phi.tolist(), strict=True)),
+            "Phi_q": md.Phi_q(q).tolist(),
+            "H": md.H(q).tolist(),
+            "g": dict(zip(md.output_names, md.g(q).tolist(), strict=True)),
+            "structural_check": chk.to_dict(),
+        }
+        typer.echo(json.dumps(out, indent=2))
+        return
+    coords = list(md.coordinates)
+    lines = [
+        f"model {md.name!r} from {mf.source}",
+        *([f"  {mf.description}"] if mf.description else []),
+        "",
+        "coordinates (m): " + ", ".join(coords),
+        "parameters: " + (", ".join(f"{k} = {v:g}" for k, v in mf.parameters.items()) or "none"),
+        "reference pose: " + ", ".join(f"{c} = {x:g}" for c, x in zip(coords, q, strict=True)),
+        "",
+        "mass matrix M (constant):",
+        _matrix(md.M, coords, coords),
+        "",
+        "gravity force Q_g: "
+        + ", ".join(f"{c}: {x:.6g}" for c, x in zip(coords, md.Q_g, strict=True)),
+        "",
+        "geometric constraints phi(q) = 0:",
+    ]
+    if md.constraints:
+        for c in md.constraints:
+            d = c.describe()
+            detail = ", ".join(f"{k}={v}" for k, v in d.items() if k not in ("type", "name"))
+            lines.append(f"  {c.name}: {d['type']}({detail})")
+        lines.append(
+            "  at the pose: "
+            + ", ".join(f"{n} = {x:.3g}" for n, x in zip(md.constraint_names, phi, strict=True))
+        )
+    else:
+        lines.append("  none")
+    lines += [
+        "",
+        "inputs u: " + ", ".join(f"{a.name} ({a.describe()['type']})" for a in md.actuators),
+        "H(q) at the reference pose:",
+        _matrix(md.H(q), coords, md.input_names),
+        "",
+        "servo-constraint outputs g(q): "
+        + ", ".join(f"{o.name} = {x:.6g}" for o, x in zip(md.outputs, md.g(q), strict=True)),
+        "",
+        f"counts: {chk.n} coordinates, {chk.m} geometric constraints "
+        f"({chk.constraint_rank} independent at the pose), DoF = {chk.dof}, "
+        f"{chk.l} inputs, {chk.l} servo-constraints, degree of underactuation "
+        f"{chk.underactuation}",
+        "",
+        "structural check at the reference pose:",
+        "  A = [[g_q M^-1 H, -g_q M^-1 Phi_q^T], [Phi_q M^-1 H, -Phi_q M^-1 Phi_q^T]]",
+        _matrix(
+            chk.matrix,
+            [*md.output_names, *md.constraint_names],
+            [*md.input_names, *(f"lambda[{c}]" for c in md.constraint_names)],
+        ),
+        "  singular values: " + ", ".join(f"{s:.3g}" for s in chk.singular_values),
+        "  " + chk.message,
+    ]
+    typer.echo("\n".join(lines))
