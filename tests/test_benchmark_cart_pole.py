@@ -50,6 +50,7 @@ def test_desired_zero_dynamics_is_backward_euler_of_the_pendulum():
     assert peaks[1] / peaks[0] == pytest.approx((1 + wh2) ** (-1.0 / h), rel=0.02)
 
 
+@pytest.mark.slow
 def test_plant_pendulum_swings_at_its_own_period_while_the_cart_holds():
     res = scenario(t_final=10.0).run()
     assert res.success

@@ -422,3 +422,12 @@ def test_structural_check_acroboter_and_arm_are_regular():
     md = model_from_dict(d)
     bad = md.structural_check([0.0, 0.0, -1.0])
     assert not bad.regular and bad.output_rank == 2 and "dependent" in bad.message
+
+
+def test_models_package_doctest():
+    import doctest
+
+    import servoctc.models
+
+    failed, attempted = doctest.testmod(servoctc.models)
+    assert attempted >= 2 and failed == 0
