@@ -431,3 +431,15 @@ def test_models_package_doctest():
 
     failed, attempted = doctest.testmod(servoctc.models)
     assert attempted >= 2 and failed == 0
+
+
+def test_paper_scenario_on_the_file_model_gives_the_same_run():
+    """The paper scenario run on the file's model reproduces the Python model's run."""
+    from servoctc.models.acroboter_planar import paper_scenario
+
+    sc = paper_scenario(t_final=1.0)
+    a = sc.run()
+    b = sc.replace(model=load_builtin("acroboter_planar")).run()
+    assert a.success and b.success
+    np.testing.assert_allclose(b.u, a.u, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(b.q, a.q, rtol=0, atol=1e-12)

@@ -28,6 +28,18 @@ def test_show_builtin_crane_text():
     assert " -0 " not in out
 
 
+def test_show_with_a_parameter_override():
+    p = servoctc("model", "show", "crane", "--set", "m_load=8", "--json")
+    assert p.returncode == 0, p.stderr
+    js = json.loads(p.stdout)
+    assert js["parameters"]["m_load"] == 8.0 and js["M"][1][1] == 8.0
+    assert js["structural_check"]["matrix"][1][1] == 1 / 8.0
+    bad = servoctc("model", "show", "crane", "--set", "m_lod=8")
+    assert bad.returncode == 2 and "parameter override 'm_lod' is not declared" in bad.stderr
+    bad = servoctc("model", "show", "crane", "--set", "m_load")
+    assert bad.returncode == 2 and "expected NAME=NUMBER" in bad.stderr
+
+
 def test_show_file_json_matches_the_api():
     path = builtin_model_path("acroboter_planar")
     p = servoctc("model", "show", str(path), "--json")

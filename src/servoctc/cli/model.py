@@ -19,19 +19,34 @@ model_app = typer.Typer(
 app.add_typer(model_app, name="model")
 
 
-def _read(source: str):
+def _overrides(items: list[str]) -> dict[str, float] | None:
+    out: dict[str, float] = {}
+    for item in items:
+        name, eq, value = item.partition("=")
+        try:
+            if not eq or not name.strip():
+                raise ValueError
+            out[name.strip()] = float(value)
+        except ValueError:
+            raise typer.BadParameter(
+                f"{item!r} is invalid; expected NAME=NUMBER, e.g. m_load=8", param_hint="'--set'"
+            ) from None
+    return out or None
+
+
+def _read(source: str, parameters: dict[str, float] | None = None):
     from ..modelfile import read_model_file
     from ..models import builtin_models, read_builtin
 
     if source in builtin_models() and not Path(source).exists():
-        return read_builtin(source)
+        return read_builtin(source, parameters)
     if not Path(source).exists():
         raise typer.BadParameter(
             f"{source!r} is neither a model file nor a built-in model "
             f"({', '.join(builtin_models())})",
             param_hint="'MODEL'",
         )
-    return read_model_file(source)
+    return read_model_file(source, parameters)
 
 
 def _matrix(a: np.ndarray, rows, cols) -> str:
@@ -51,10 +66,18 @@ def show(
         str, typer.Argument(metavar="MODEL", help="A model file (.toml) or a built-in model name.")
     ],
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON instead of text.")] = False,
+    set_: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--set",
+            metavar="NAME=VALUE",
+            help="Override a [parameters] entry of the file (repeatable).",
+        ),
+    ] = None,
 ) -> None:
     """Coordinates, M, constraints, H(q) at the reference pose, counts and the structural
     check of the servo-constraint method."""
-    mf = _read(model)
+    mf = _read(model, _overrides(set_ or []))
     md = mf.model
     q = mf.reference_pose
     if q is None:
