@@ -178,6 +178,24 @@ MALFORMED = [
         r"bodies\.rod\.inertia: 'J' is neither a number nor a parameter; \[parameters\]: L, m",
     ),
     (
+        "parameter that is not a number",
+        _set("parameters.m", "heavy"),
+        r"parameters\.m='heavy' is invalid; expected a number$",
+    ),
+    (
+        "infinite parameter",
+        _set("parameters.L", float("inf")),
+        r"parameters\.L: inf is invalid; expected a finite number",
+    ),
+    (
+        "actuator named like its type, a key missing",
+        lambda d: (
+            d["actuators"].pop("T"),
+            d["actuators"].update(cable={"type": "cable", "a": "C"}),
+        ),
+        r"actuators\.cable\.b: required key is missing$",
+    ),
+    (
         "unknown actuator type",
         _set("actuators.T.type", "rope"),
         r"actuators\.T\.type='rope' is invalid; expected one of 'linear_drive', 'cable', "

@@ -316,20 +316,31 @@ def model_file_from_dict(
     return _Builder(spec, source, parameters).build()
 
 
+def _clean_loc(err: Any) -> tuple[list[str], bool]:
+    """The key path of a pydantic error without the labels pydantic inserts: the
+    discriminator tag after an element name (``actuators.T.cable.a``) and the member type
+    of a number-or-parameter union at the end (``bodies.rod.mass.float``)."""
+    loc = [str(x) for x in err["loc"]]
+    if len(loc) >= 3 and loc[0] in _TAGGED and loc[2] in _TAGGED[loc[0]]:
+        del loc[2]
+    union = False
+    if loc and loc[-1] in _NUMBER_MEMBERS and err["type"] in _MEMBER_ERRORS:
+        loc.pop()
+        union = True
+    return loc, union
+
+
 def _pydantic_message(exc: ValidationError) -> str:
     """The first validation error as one line: key path, value, expectation."""
     errs = exc.errors()
     err = errs[0]
-    loc = [str(x) for x in err["loc"]]
-    # drop the discriminator tags pydantic inserts into the location
-    loc = [x for x in loc if x not in _TAGS]
-    # and the member names of a number-or-parameter union
-    union = [x for x in loc if x in _NUMBER_MEMBERS]
-    loc = [x for x in loc if x not in _NUMBER_MEMBERS]
+    loc, union = _clean_loc(err)
     where = ".".join(loc) or "(top level)"
     kind = err["type"]
     if union:
-        msg = f"{where}={err['input']!r} is invalid; expected a number or the name of a parameter"
+        numbers_only = loc[0] in ("parameters", "reference_pose")
+        expected = "a number" if numbers_only else "a number or the name of a parameter"
+        msg = f"{where}={err['input']!r} is invalid; expected {expected}"
     elif kind == "extra_forbidden":
         msg = f"{where}: unknown key; remove it or check its spelling"
     elif kind == "missing":
@@ -341,22 +352,18 @@ def _pydantic_message(exc: ValidationError) -> str:
         msg = f"{where}: key 'type' is missing; expected one of {_tags_for(loc)}"
     else:
         msg = f"{where}={err['input']!r} is invalid; {err['msg'][:1].lower()}{err['msg'][1:]}"
-    more = f" (and {len(errs) - 1} more problem(s))" if len(errs) > 1 else ""
+    # one problem per key path (a union reports one error per member)
+    n_more = len({tuple(_clean_loc(e)[0]) for e in errs}) - 1
+    more = f" (and {n_more} more problem(s))" if n_more > 0 else ""
     return msg + more
 
 
 _NUMBER_MEMBERS = {"float", "int", "str"}
-
-_TAGS = {
-    "distance",
-    "linear_drive",
-    "cable",
-    "thruster",
-    "coordinate",
-    "component",
-    "difference",
-    "linear",
-    "angle",
+_MEMBER_ERRORS = {"float_type", "int_type", "string_type", "finite_number"}
+_TAGGED = {
+    "constraints": {"distance"},
+    "actuators": {"linear_drive", "cable", "thruster"},
+    "outputs": {"coordinate", "component", "difference", "linear", "angle"},
 }
 
 
@@ -381,7 +388,10 @@ class _Builder:
         hdr = spec.model
         self.coords = list(hdr.coordinates)
         self.axes = list(hdr.axes)
-        self.params = dict(spec.parameters)
+        self.params = {k: float(v) for k, v in spec.parameters.items()}
+        for k, v in self.params.items():
+            if not math.isfinite(v):
+                raise self.fail(f"parameters.{k}", f"{v!r} is invalid; expected a finite number")
         self._check_overrides(overrides)
         self.overridden = bool(overrides)
         self.points = dict(spec.points)
