@@ -255,6 +255,10 @@ class ModelFile:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "parameters", MappingProxyType(dict(self.parameters)))
+        if self.reference_pose is not None:
+            pose = np.array(self.reference_pose, dtype=float)
+            pose.setflags(write=False)
+            object.__setattr__(self, "reference_pose", pose)
 
 
 def read_model_file(path: str | Path, parameters: Mapping[str, float] | None = None) -> ModelFile:
