@@ -17,8 +17,11 @@ import typer
 from ..errors import ConvergenceError, ModelError, ServoctcError, SimulationError
 
 # Commands register themselves on ``app`` when their module is imported.
-from . import model, run  # noqa: F401
+from . import run  # noqa: F401
 from ._app import app
+
+# isort: split
+from . import model  # noqa: F401  (servoctc model show)
 
 __all__ = ["app", "main"]
 
