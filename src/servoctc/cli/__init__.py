@@ -20,6 +20,9 @@ from ..errors import ConvergenceError, ModelError, ServoctcError, SimulationErro
 from . import bench, codegen, run  # noqa: F401
 from ._app import app
 
+# isort: split
+from . import model  # noqa: F401  (servoctc model show)
+
 __all__ = ["app", "main"]
 
 
