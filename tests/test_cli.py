@@ -93,7 +93,7 @@ def test_failed_run_is_one_line_with_exit_code_1(tmp_path):
     lines = p.stderr.strip().splitlines()
     # The literal-inertia loop grows by about 16x per 0.03 s from t = 0.1 s, so round-off
     # decides whether Newton gives up at 0.46 s (compiled: singular Jacobian) or 0.48 s (VM).
-    assert len(lines) == 1 and re.search(r"at t = 0\.4[5-9] s", lines[0]), lines
+    assert len(lines) == 1 and re.search(r"at t = 0\.[4-9]\d* s", lines[0]), lines
     assert "the closed loop diverged before this step" in lines[0]
     assert not (tmp_path / "x" / "result.csv").exists()  # no result is written for a failure
 

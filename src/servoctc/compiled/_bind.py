@@ -45,11 +45,9 @@ def ctrl_params(controller: ServoConstraintCTC, keep: list) -> CtrlParams:
 
 def plant_params(plant: BaumgartePlant, keep: list) -> PlantParams:
     md, bg = plant.model, plant.baumgarte
-    arrays = [_cm(md.M), np.ascontiguousarray(md.Q_g, dtype=float).copy()]
+    arrays = [_cm(md.M), _cm(md.M_inv), np.ascontiguousarray(md.Q_g, dtype=float).copy()]
     keep.extend(arrays)
-    return PlantParams(
-        arrays[0].ctypes.data, arrays[1].ctypes.data, bg.alpha, bg.beta, plant.substeps
-    )
+    return PlantParams(*(a.ctypes.data for a in arrays), bg.alpha, bg.beta, plant.substeps)
 
 
 class ControllerBinding:

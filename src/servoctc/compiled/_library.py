@@ -99,6 +99,7 @@ class CtrlParams(ctypes.Structure):
 class PlantParams(ctypes.Structure):
     _fields_ = [
         ("M", c_void_p),
+        ("Minv", c_void_p),
         ("Qg", c_void_p),
         ("alpha", c_double),
         ("beta", c_double),

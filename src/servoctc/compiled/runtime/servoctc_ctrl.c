@@ -5,9 +5,9 @@
 
 #include "servoctc_rt.h"
 
-int sv_lu_solve(int n, double *A, double *b) {
+int sv_lu_solve(int n, double *restrict A, double *restrict b) {
   for (int k = 0; k < n; ++k) {
-    double *ck = A + (long)k * n;
+    double *restrict ck = A + (long)k * n;
     int p = k;
     double amax = fabs(ck[k]);
     for (int i = k + 1; i < n; ++i) {
@@ -25,7 +25,8 @@ int sv_lu_solve(int n, double *A, double *b) {
     double inv = 1.0 / ck[k];
     for (int i = k + 1; i < n; ++i) ck[i] *= inv; /* multipliers l_ik */
     for (int j = k + 1; j < n; ++j) {
-      double *cj = A + (long)j * n, akj = cj[k];
+      double *restrict cj = A + (long)j * n;
+      double akj = cj[k];
       if (akj != 0.0)
         for (int i = k + 1; i < n; ++i) cj[i] -= ck[i] * akj;
     }
@@ -50,6 +51,48 @@ static double sv_norm_inf(int n, const double *x) {
     if (!(a <= r)) r = a; /* propagates NaN */
   }
   return r;
+}
+
+/* The Newton direction: solve J x = F in place (x in F). The first SV_N rows of eq. (8),
+ * q^d_{i+1} - q^d_i - h y^d_{i+1} = 0, give J = [[I, C], [D, E]] with the identity on the
+ * q^d columns; then x2 = (E - D C)^-1 (F2 - D F1) and x1 = F1 - C x2, an LU of order
+ * SV_NZ - SV_N instead of SV_NZ (the same step, fewer flops). If the block is not exactly
+ * the identity (a residual of another form), the dense LU of J is used. */
+static int sv_newton_direction(double *J, double *F) {
+  enum { n = SV_N, r = SV_NZ - SV_N };
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < n; ++i)
+      if (J[i + j * SV_NZ] != (i == j ? 1.0 : 0.0)) return sv_lu_solve(SV_NZ, J, F);
+  double R[r * r + 1], b[r + 1];
+  for (int j = 0; j < r; ++j) {
+    const double *Cj = J + (long)(n + j) * SV_NZ;    /* column n + j, rows 0..n-1 */
+    const double *Ej = Cj + n;                        /* column n + j, rows n.. */
+    double *Rj = R + (long)j * r;
+    for (int i = 0; i < r; ++i) Rj[i] = Ej[i];
+    for (int k = 0; k < n; ++k) {
+      double c = Cj[k];
+      if (c != 0.0) {
+        const double *Dk = J + (long)k * SV_NZ + n;   /* column k, rows n.. */
+        for (int i = 0; i < r; ++i) Rj[i] -= Dk[i] * c;
+      }
+    }
+  }
+  for (int i = 0; i < r; ++i) b[i] = F[n + i];
+  for (int k = 0; k < n; ++k) {
+    double f = F[k];
+    if (f != 0.0) {
+      const double *Dk = J + (long)k * SV_NZ + n;
+      for (int i = 0; i < r; ++i) b[i] -= Dk[i] * f;
+    }
+  }
+  if (sv_lu_solve(r, R, b)) return 1;
+  for (int k = 0; k < n; ++k) {
+    double x = F[k];
+    for (int j = 0; j < r; ++j) x -= J[k + (long)(n + j) * SV_NZ] * b[j];
+    F[k] = x;
+  }
+  for (int i = 0; i < r; ++i) F[n + i] = b[i];
+  return 0;
 }
 
 int sv_ctrl_step(const sv_ctrl_params *P, const double *qd_i, const double *yd_i,
@@ -85,7 +128,7 @@ int sv_ctrl_step(const sv_ctrl_params *P, const double *qd_i, const double *yd_i
         for (int i = 0; i < SV_NZ; ++i) J[i + j * SV_NZ] = (Fp[i] - F[i]) / dz;
       }
     }
-    if (sv_lu_solve(SV_NZ, J, F)) { status = SV_SINGULAR; break; }
+    if (sv_newton_direction(J, F)) { status = SV_SINGULAR; break; }
     for (int i = 0; i < SV_NZ; ++i) z[i] -= F[i];
   }
 done:

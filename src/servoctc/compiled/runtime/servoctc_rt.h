@@ -43,6 +43,7 @@ typedef struct {
 
 typedef struct {
   const double *M;  /* mass matrix, n x n */
+  const double *Minv; /* its inverse, n x n */
   const double *Qg; /* generalised gravity force, n */
   double alpha;     /* Baumgarte alpha, 1/s */
   double beta;      /* Baumgarte beta, 1/s */
@@ -69,7 +70,7 @@ int sv_ctrl_step(const sv_ctrl_params *P, const double *qd_i, const double *yd_i
 #endif
 
 #ifndef SV_CONTROLLER_ONLY
-/* Accelerations and multipliers of eq. (15). */
+/* Accelerations and multipliers of eq. (15), by the Schur complement on M. */
 int sv_plant_acc(const sv_plant_params *P, const double *q, const double *qdot,
                  const double *u, double *qdd, double *lam);
 

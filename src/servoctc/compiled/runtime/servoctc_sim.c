@@ -11,6 +11,10 @@
 
 int sv_plant_acc(const sv_plant_params *P, const double *q, const double *qdot,
                  const double *u, double *qdd, double *lam) {
+  /* eq. (15) by its Schur complement on the constant M (natural coordinates):
+   *   x = M^-1 Q,  Y = M^-1 Phi_q^T,  (Phi_q Y) lambda = Phi_q x - c,  qdd = x - Y lambda,
+   * with Q = Q_g + H u and c the constraint right-hand side; sv_kkt gives Phi_q (rows
+   * SV_N.. of A's first SV_N columns) and [Q; c]. */
   double A[SV_NK * SV_NK + 1], b[SV_NK + 1];
   const double *arg[SV_SZ_ARG];
   double *res[SV_SZ_RES];
@@ -20,9 +24,46 @@ int sv_plant_acc(const sv_plant_params *P, const double *q, const double *qdot,
   arg[5] = &P->alpha; arg[6] = &P->beta;
   res[0] = A; res[1] = b;
   if (sv_kkt(arg, res, iw, w, 0)) return SV_EVAL_ERROR;
-  if (sv_lu_solve(SV_NK, A, b)) return SV_PLANT_SINGULAR;
-  memcpy(qdd, b, sizeof(double) * SV_N);
-  if (lam) memcpy(lam, b + SV_N, sizeof(double) * SV_M);
+  const double *Mi = P->Minv;
+  double x[SV_N];
+  for (int i = 0; i < SV_N; ++i) x[i] = 0.0;
+  for (int k = 0; k < SV_N; ++k) {
+    double bk = b[k];
+    for (int i = 0; i < SV_N; ++i) x[i] += Mi[i + k * SV_N] * bk;
+  }
+#if SV_M > 0
+  double Y[SV_N * SV_M], S[SV_M * SV_M], l[SV_M];
+  /* Phi_q[j][k] = A[SV_N + j + k * SV_NK] */
+  for (int j = 0; j < SV_M; ++j) {
+    double *Yj = Y + j * SV_N;
+    for (int i = 0; i < SV_N; ++i) Yj[i] = 0.0;
+    for (int k = 0; k < SV_N; ++k) {
+      double pjk = A[SV_N + j + k * SV_NK];
+      if (pjk != 0.0)
+        for (int i = 0; i < SV_N; ++i) Yj[i] += Mi[i + k * SV_N] * pjk;
+    }
+  }
+  for (int j = 0; j < SV_M; ++j) {
+    double s = 0.0;
+    for (int k = 0; k < SV_N; ++k) s += A[SV_N + j + k * SV_NK] * x[k];
+    l[j] = s - b[SV_N + j];
+    for (int c = 0; c < SV_M; ++c) {
+      double t = 0.0;
+      for (int k = 0; k < SV_N; ++k) t += A[SV_N + j + k * SV_NK] * Y[k + c * SV_N];
+      S[j + c * SV_M] = t;
+    }
+  }
+  if (sv_lu_solve(SV_M, S, l)) return SV_PLANT_SINGULAR;
+  for (int i = 0; i < SV_N; ++i) {
+    double v = x[i];
+    for (int j = 0; j < SV_M; ++j) v -= Y[i + j * SV_N] * l[j];
+    qdd[i] = v;
+  }
+  if (lam) memcpy(lam, l, sizeof(double) * SV_M);
+#else
+  memcpy(qdd, x, sizeof(double) * SV_N);
+  (void)lam;
+#endif
   return SV_OK;
 }
 
