@@ -46,7 +46,11 @@ def summarize(result: SimulationResult, phases: tuple[float, ...] | None = None)
       ``newton_iterations_total`` and ``newton_iterations_max``;
     * ``min_input``, ``max_input`` -- per input;
     * ``step_time_s`` -- median and maximum controller solve time;
-    * ``wall_time_s`` -- wall time of the simulation loop.
+    * ``wall_time_s`` -- wall time of the simulation loop;
+    * ``min_cable_tension`` -- per cable input, its minimum tension (N);
+    * ``cable_push_intervals`` -- per cable, the intervals ``[a, b]`` (s) where the
+      computed tension is negative (the cable would have to push; see
+      :func:`servoctc.limits.intervals`).
 
     ``phases`` are the phase boundaries; default ``result.info["phases"]`` (set by a
     :class:`~servoctc.scenario.Scenario`), else ``(0,)``: one phase ``(0, t_final]``.
@@ -92,4 +96,27 @@ def summarize(result: SimulationResult, phases: tuple[float, ...] | None = None)
             "max": _reduce(np.max, result.step_time_s),
         },
         "wall_time_s": float(result.wall_time_s),
+        **_cable_metrics(result),
+    }
+
+
+def cable_inputs(result: SimulationResult) -> list[str]:
+    """Names of the inputs that are cable tensions (from the recorded model description)."""
+    acts = result.info.get("model", {}).get("actuators", [])
+    return [a["name"] for a in acts if a.get("type") == "Cable" and a.get("name") in result.inputs]
+
+
+def _cable_metrics(result: SimulationResult) -> dict[str, Any]:
+    from .limits import intervals
+
+    cab = cable_inputs(result)
+    idx = [result.inputs.index(c) for c in cab]
+    h = result.h if len(result) > 1 else None
+    return {
+        "min_cable_tension": {
+            c: _reduce(np.min, result.u[:, k]) for c, k in zip(cab, idx, strict=True)
+        },
+        "cable_push_intervals": {
+            c: intervals(result.t, result.u[:, k] < 0, h) for c, k in zip(cab, idx, strict=True)
+        },
     }

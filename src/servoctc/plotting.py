@@ -17,7 +17,13 @@ if TYPE_CHECKING:
 
     from .result import SimulationResult
 
-__all__ = ["draw_configuration", "plot_figure3", "plot_overview"]
+__all__ = [
+    "draw_configuration",
+    "plot_eigenvalues",
+    "plot_figure3",
+    "plot_overview",
+    "shade_push_intervals",
+]
 
 _MM = 1e3
 
@@ -191,6 +197,7 @@ def plot_overview(result: SimulationResult) -> Figure:
     for k, name in enumerate(result.inputs):
         axs[1].step(t, result.u[:, k], where="post", lw=1.0, label=name)
     axs[1].set_ylabel("input [N]")
+    shade_push_intervals(axs[1], result)
     de = result.distance_error
     if de.shape[1]:
         axs[2].plot(t, np.abs(de).max(axis=1) * _MM, lw=1.0)
@@ -212,3 +219,50 @@ def _cmap() -> Any:
     from matplotlib import colormaps
 
     return colormaps["viridis"]
+
+
+def shade_push_intervals(ax: Axes, result: SimulationResult) -> int:
+    """Shade, in an input panel, the intervals where a cable's tension is negative
+    (it would have to push); returns the number of shaded intervals."""
+    from .metrics import summarize
+
+    spans = summarize(result)["cable_push_intervals"]
+    k = 0
+    for ivs in spans.values():
+        for a, b in ivs:
+            ax.axvspan(a, b, color="tab:red", alpha=0.15, lw=0, label=None if k else "cable pushes")
+            k += 1
+    return k
+
+
+def plot_eigenvalues(analysis: Any, *, ax: Axes | None = None) -> Figure:
+    """Eigenvalues of the one-step map (:class:`servoctc.analysis.StabilityAnalysis`)
+    in the complex plane against the unit circle, by kind."""
+    if ax is None:
+        fig = Figure(figsize=(6, 6), layout="constrained")
+        ax = fig.add_subplot()
+    else:
+        fig = ax.figure
+    th = np.linspace(0, 2 * np.pi, 400)
+    ax.plot(np.cos(th), np.sin(th), color="0.5", lw=0.8, label="unit circle")
+    styles = {"physical": ("o", "tab:blue"), "baumgarte": ("s", "tab:orange"), "full": ("o", "k")}
+    for kind, (mk, col) in styles.items():
+        mus = [m.eigenvalue for m in analysis.modes if m.kind == kind]
+        mus += [mu.conjugate() for mu in mus if abs(mu.imag) > 0]
+        if mus:
+            ax.plot(
+                np.real(mus), np.imag(mus), mk, color=col, mfc="none", ms=6, ls="none", label=kind
+            )
+    if analysis.zero_eigenvalues:
+        ax.plot(0, 0, "x", color="tab:green", label=f"{analysis.zero_eigenvalues} x 0 (servo)")
+    ax.set_aspect("equal")
+    ax.set_xlabel("Re mu")
+    ax.set_ylabel("Im mu")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="lower left")
+    ax.set_title(
+        f"one-step map at pose {analysis.pose}: rho = {analysis.spectral_radius:.5f}"
+        f" ({'stable' if analysis.stable else 'unstable'})",
+        fontsize=9,
+    )
+    return fig

@@ -142,8 +142,11 @@ class Scenario:
     def plant(self) -> BaumgartePlant:
         return BaumgartePlant(self.model, self.baumgarte, substeps=self.substeps)
 
-    def run(self, *, callback: Callable[[int, int], None] | None = None) -> SimulationResult:
-        """Simulate the scenario; the result's ``info["scenario"]`` is :meth:`to_dict`."""
+    def run(
+        self, *, callback: Callable[[int, int], None] | None = None, limits: Any = None
+    ) -> SimulationResult:
+        """Simulate the scenario; the result's ``info["scenario"]`` is :meth:`to_dict`.
+        ``limits`` (:class:`~servoctc.limits.InputLimits`) is passed to ``simulate``."""
         ctrl, plant = self.controller(), self.plant()
         return simulate(
             self.model,
@@ -156,6 +159,7 @@ class Scenario:
             qd0=self.qd0,
             yd0=self.yd0,
             callback=callback,
+            limits=limits,
             info={
                 "scenario": self.to_dict(),
                 "phases": list(self.phases),

@@ -71,6 +71,7 @@ def simulate(
     constraint_tol: float = 1e-8,
     callback: Callable[[int, int], None] | None = None,
     info: dict[str, Any] | None = None,
+    limits: Any = None,
 ) -> SimulationResult:
     """Simulate the closed loop from ``t = 0`` to ``t_final``.
 
@@ -92,6 +93,10 @@ def simulate(
         Called after each step, e.g. for a progress bar.
     info : dict, optional
         Metadata stored in ``result.info`` (e.g. the resolved scenario).
+    limits : servoctc.limits.InputLimits, optional
+        Input limits checked after every controller step; the violations are in
+        ``result.info["input_limits"]``; with ``on_violation="raise"`` the run stops with
+        :class:`~servoctc.limits.InputLimitError` (``exc.result`` has the rows so far).
 
     Raises
     ------
@@ -156,6 +161,12 @@ def simulate(
             exc.result = trace.result(i, "failed", str(exc))
             raise
         trace.step(i, sol)
+        if limits is not None and limits.on_violation == "raise":
+            try:
+                limits.check(i * h, sol.u, model)
+            except SimulationError as exc:
+                exc.result = trace.result(i + 1, "failed", str(exc))
+                raise
         if i < N:
             try:
                 q, qdot = plant.step(q, qdot, sol.u, h)
@@ -170,6 +181,10 @@ def simulate(
             trace.counters["plant_steps"] += 1
         if callback is not None:
             callback(i, N)
+    if limits is not None:
+        viol = limits.violations(t, trace.U, model, h)
+        viol.pop("_mask")
+        trace.info["input_limits"] = {"limits": limits.to_dict(), "violations": viol}
     return trace.result(N + 1, "success", f"completed {N} steps of h = {h:g} s")
 
 

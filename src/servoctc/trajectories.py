@@ -28,7 +28,15 @@ import numpy as np
 
 from .errors import ModelError
 
-__all__ = ["Profile", "Reference", "constant", "profile", "ramp"]
+__all__ = [
+    "Profile",
+    "Reference",
+    "blended_ramp",
+    "constant",
+    "profile",
+    "quintic",
+    "ramp",
+]
 
 #: the time symbol shared by all profiles
 T = ca.SX.sym("t")
@@ -171,6 +179,66 @@ def ramp(t1: float, t2: float) -> Profile:
         raise ModelError(f"ramp: t2={t2!r} must be greater than t1={t1!r}")
     expr = ca.fmin(ca.fmax((T - a) / (b - a), 0.0), 1.0)
     return Profile(expr, f"w({_fmt(a)}, {_fmt(b)})")
+
+
+def _clip01(x: ca.SX) -> ca.SX:
+    return ca.fmin(ca.fmax(x, 0.0), 1.0)
+
+
+def quintic(t1: float, t2: float) -> Profile:
+    """Minimum-jerk step from 0 at ``t1`` to 1 at ``t2``, C2-smooth::
+
+        s = (t - t1)/(t2 - t1) clipped to [0, 1],   w = 10 s^3 - 15 s^4 + 6 s^5
+
+    Velocity and acceleration are zero at both ends; the peak velocity is
+    ``1.875/(t2 - t1)`` at the midpoint (the ramp's is ``1/(t2 - t1)``).
+
+    >>> w = quintic(2, 4)
+    >>> w(1.0), w(3.0), w(5.0)
+    (0.0, 0.5, 1.0)
+    >>> round(w.derivative()(3.0), 12), round(w.derivative(2)(2.0), 12)
+    (0.9375, 0.0)
+    """
+    a, b = _num(t1, "quintic t1"), _num(t2, "quintic t2")
+    if b <= a:
+        raise ModelError(f"quintic: t2={t2!r} must be greater than t1={t1!r}")
+    s = _clip01((T - a) / (b - a))
+    expr = s**3 * (10 - 15 * s + 6 * s**2)
+    return Profile(expr, f"quintic({_fmt(a)}, {_fmt(b)})")
+
+
+def blended_ramp(t1: float, t2: float, blend: float) -> Profile:
+    """The ramp ``w(t1, t2)`` with both corners blended over ``blend`` seconds, C2-smooth.
+
+    Each corner is replaced, on ``[t_k - blend/2, t_k + blend/2]``, by a piece whose
+    velocity rises (falls) by the cubic smoothstep, so velocity and acceleration are
+    continuous and zero outside the motion. Outside the blend windows the profile
+    equals the ramp exactly (the blends are centred on the corners, so the motion
+    starts ``blend/2`` before ``t1``). ``0 < blend <= t2 - t1``. The peak velocity is
+    the ramp's ``1/(t2 - t1)``; the peak acceleration is ``1.5/((t2 - t1) blend)``.
+
+    >>> w = blended_ramp(2, 4, 0.5)
+    >>> w(1.75), w(3.0), w(4.25)
+    (0.0, 0.5, 1.0)
+    >>> round(w.derivative()(3.0), 12), round(w.derivative(2)(2.0), 12)
+    (0.5, 1.5)
+    """
+    a, b = _num(t1, "blended_ramp t1"), _num(t2, "blended_ramp t2")
+    tb = _num(blend, "blended_ramp blend")
+    if b <= a:
+        raise ModelError(f"blended_ramp: t2={t2!r} must be greater than t1={t1!r}")
+    if not 0 < tb <= b - a:
+        raise ModelError(
+            f"blended_ramp: blend={blend!r} is invalid; expected 0 < blend <= t2 - t1 = {b - a:g}"
+        )
+
+    def corner(tau: ca.SX) -> ca.SX:
+        # smoothed max(tau, 0): tb (s^3 - s^4/2) on |tau| < tb/2, s = (tau + tb/2)/tb
+        s = _clip01((tau + tb / 2) / tb)
+        return ca.if_else(tau >= tb / 2, tau, tb * (s**3 - s**4 / 2))
+
+    expr = (corner(T - a) - corner(T - b)) / (b - a)
+    return Profile(expr, f"wb({_fmt(a)}, {_fmt(b)}, {_fmt(tb)})")
 
 
 class Reference:

@@ -39,6 +39,7 @@ def run(
     ] = 20,
     figure: Annotated[bool, typer.Option("--figure/--no-figure", help="Write figure3.png.")] = True,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No summary table.")] = False,
+    gains: Annotated[Path | None, typer.Option("--gains", help="Gains file (TOML).")] = None,
 ) -> None:
     """Run the built-in paper scenario (planar ACROBOTER, Zelei & Stepan, Fig. 3)."""
     from ..models.acroboter_planar import AcroboterParameters, paper_scenario
@@ -53,6 +54,9 @@ def run(
         newton=NewtonOptions(tol=tol, max_iter=max_iter, jacobian=jacobian.value),
         params=AcroboterParameters(inertia_about=inertia_about.value),
     )
+    from .analyze import scenario_with_gains
+
+    scenario = scenario_with_gains(scenario, gains)
     result = _run_with_progress(scenario, quiet)
     paths = write_run(result, out, figure=figure)
     if not quiet:

@@ -1,0 +1,101 @@
+"""``servoctc analyze``: stability of the linearised closed loop at a pose."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from ._app import app, resolve_scenario
+
+
+def _pose(value: str) -> str | float:
+    if value in ("start", "final"):
+        return value
+    try:
+        t = float(value)
+    except ValueError:
+        raise typer.BadParameter(
+            f"{value!r} is invalid; expected 'start', 'final' or a time in seconds"
+        ) from None
+    if not t >= 0:
+        raise typer.BadParameter(f"{value!r} is invalid; expected a time >= 0 s")
+    return t
+
+
+def scenario_with_gains(scenario, gains: Path | None):
+    """The scenario with the gains of a gains file (``--gains``), if given."""
+    if gains is None:
+        return scenario
+    from ..tuning import read_gains
+
+    KP, KD = read_gains(gains).for_model(scenario.model)
+    return scenario.replace(KP=KP, KD=KD)
+
+
+@app.command()
+def analyze(
+    scenario_path: Annotated[
+        Path | None, typer.Argument(metavar="[SCENARIO]", help="Scenario file (default: paper).")
+    ] = None,
+    pose: Annotated[
+        str, typer.Option("--pose", help="start | final | T_SECONDS (task frozen at p(T)).")
+    ] = "start",
+    gains: Annotated[Path | None, typer.Option("--gains", help="Gains file (TOML).")] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+    modes: Annotated[int, typer.Option("--modes", min=1, help="Modes to report.")] = 6,
+    plot: Annotated[
+        Path | None, typer.Option("--plot", help="Write the eigenvalue plot to this file.")
+    ] = None,
+) -> None:
+    """Linearise the sampled closed loop about the equilibrium of a pose; report its
+    spectral radius, the least-damped modes and whether it is stable."""
+    from ..analysis import analyze as run_analysis
+
+    p = _pose(pose)
+    sc = scenario_with_gains(resolve_scenario(scenario_path), gains)
+    a = run_analysis(sc, p)
+    if plot is not None:
+        a.plot().savefig(plot, dpi=120)
+    d = a.to_dict(modes=modes)
+    if as_json:
+        keep = ("abs", "frequency_hz", "damping_ratio", "time_constant_s", "kind", "shape")
+        out = {
+            "pose": d["pose"],
+            "spectral_radius": d["spectral_radius"],
+            "stable": d["stable"],
+            "equilibrium": d["equilibrium"],
+            "modes": [{k: m[k] for k in keep} for m in d["modes"]],
+            "spectral_radius_physical": d["spectral_radius_physical"],
+            "spectral_radius_baumgarte": d["spectral_radius_baumgarte"],
+            "h": d["h"],
+        }
+        typer.echo(json.dumps(out))
+        return
+    from rich.console import Console
+    from rich.table import Table
+
+    con = Console()
+    con.print(
+        f"pose {d['pose']}: spectral radius {d['spectral_radius']:.6f} per step of h = "
+        f"{d['h']:g} s (physical {d['spectral_radius_physical']:.6f}, Baumgarte "
+        f"{d['spectral_radius_baumgarte']:.6f}, {d['zero_eigenvalues']} zero): "
+        f"{'STABLE' if d['stable'] else 'UNSTABLE'}"
+    )
+    tab = Table(title="least-damped modes")
+    for col in ("kind", "|mu|", "f [Hz]", "zeta", "tau [s]", "shape (largest)"):
+        tab.add_column(col)
+    for m in d["modes"]:
+        top = sorted(m["shape"].items(), key=lambda kv: -abs(kv[1]))[:3]
+        tau = m["time_constant_s"]
+        tab.add_row(
+            m["kind"],
+            f"{m['abs']:.6f}",
+            f"{m['frequency_hz']:.3f}",
+            f"{m['damping_ratio']:.4f}",
+            "inf" if tau is None else f"{tau:.3f}",
+            ", ".join(f"{k} {w:+.2f}" for k, w in top),
+        )
+    con.print(tab)

@@ -1,0 +1,65 @@
+"""``servoctc check``: ideal inputs along the planned trajectory against input limits."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from ._app import app, resolve_scenario
+
+
+def _max_abs(items: list[str]) -> dict[str, float]:
+    out = {}
+    for it in items:
+        name, sep, val = it.partition("=")
+        try:
+            if not sep:
+                raise ValueError
+            out[name.strip()] = float(val)
+        except ValueError:
+            raise typer.BadParameter(
+                f"{it!r} is invalid; expected INPUT=NEWTONS, e.g. F_T=30", param_hint="'--max-abs'"
+            ) from None
+    return out
+
+
+@app.command()
+def check(
+    scenario_path: Annotated[
+        Path | None, typer.Argument(metavar="[SCENARIO]", help="Scenario file (default: paper).")
+    ] = None,
+    min_tension: Annotated[
+        float, typer.Option("--min-tension", help="Lowest admissible cable tension, N.")
+    ] = 0.0,
+    max_abs: Annotated[
+        list[str] | None,
+        typer.Option("--max-abs", help="INPUT=N: |input| limit, repeatable (e.g. F_T=30)."),
+    ] = None,
+    gains: Annotated[Path | None, typer.Option("--gains", help="Gains file (TOML).")] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+) -> None:
+    """Ideal inverse-dynamics inputs along the planned trajectory (controller with the
+    actual state equal to the desired): report slack cables and inputs beyond limits."""
+    from ..limits import InputLimits, feasibility
+    from .analyze import scenario_with_gains
+
+    sc = scenario_with_gains(resolve_scenario(scenario_path), gains)
+    lim = InputLimits(min_tension=min_tension, max_abs=_max_abs(max_abs or []))
+    rep = feasibility(sc, lim)
+    if as_json:
+        typer.echo(json.dumps(rep))
+        return
+    typer.echo(f"scenario {rep['scenario']}: {'feasible' if rep['feasible'] else 'INFEASIBLE'}")
+    for nm in rep["min_input"]:
+        typer.echo(
+            f"  {nm}: min {rep['min_input'][nm]:10.3f} N, max {rep['max_input'][nm]:10.3f} N"
+        )
+    for nm, v in rep["violations"].items():
+        ivs = ", ".join(f"[{a:.2f}, {b:.2f}]" for a, b in v["intervals"])
+        typer.echo(
+            f"  {nm} beyond limit {v['limit']:g} N in {v['steps']} steps, worst {v['worst']:.3f} N "
+            f"at t = {v['t_worst']:.2f} s; intervals (s): {ivs}"
+        )

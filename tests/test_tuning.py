@@ -1,0 +1,98 @@
+"""Gain design and gains files."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from servoctc.cli import main
+from servoctc.errors import ModelError
+from servoctc.models.acroboter_planar import PAPER_KD, PAPER_KP, paper_scenario
+from servoctc.tuning import GainSet, grid_spectral_radii, read_gains, tune, write_gains
+
+SHIPPED = Path(__file__).parents[1] / "docs" / "paper_tuned_gains.toml"
+
+
+def test_round_trip_diagonal_and_full(tmp_path, rng):
+    coords = ("a", "b", "c")
+    full = rng.normal(size=(3, 3))
+    for KP in (np.diag([1.0, 2.0, 3.5]), full):
+        gs = GainSet(coords, KP, 2 * KP, 0.01, {"note": "test", "n": 3, "ok": True})
+        back = read_gains(write_gains(tmp_path / "g.toml", gs))
+        np.testing.assert_array_equal(back.KP, KP)
+        np.testing.assert_array_equal(back.KD, 2 * KP)
+        assert back.coordinates == coords and back.h == 0.01
+        assert back.provenance == {"note": "test", "n": 3, "ok": True}
+
+
+def test_for_model_reorders_and_checks(paper_model):
+    coords = tuple(reversed(paper_model.coordinates))
+    gs = GainSet(coords, np.diag(np.arange(7.0)), np.eye(7))
+    KP, _ = gs.for_model(paper_model)
+    np.testing.assert_array_equal(np.diag(KP), np.arange(7.0)[::-1])
+    with pytest.raises(ModelError, match="coordinates"):
+        GainSet(("x",), np.eye(1), np.eye(1)).for_model(paper_model)
+
+
+@pytest.mark.parametrize(
+    ("text", "msg"),
+    [
+        ("[gains]\ncoordinates = ['a']\nKP = [1.0]\n", "KD"),
+        ("[gains]\ncoordinates = ['a', 'b']\nKP = [1.0]\nKD = [1.0, 2.0]\n", "KP has shape"),
+        ("[gains]\ncoordinates = ['a']\nKP = [1.0]\nKD = [1.0]\nkp = 3\n", "kp"),
+        ("[gains\n", "not valid TOML"),
+        ("[gains]\ncoordinates = ['a', 'a']\nKP = [1.0, 1.0]\nKD = [1.0, 1.0]\n", "distinct"),
+    ],
+)
+def test_invalid_files(tmp_path, text, msg):
+    p = tmp_path / "bad.toml"
+    p.write_text(text)
+    with pytest.raises(ModelError, match=msg):
+        read_gains(p)
+
+
+def test_shipped_gains_are_stable_over_the_workspace():
+    """The tuned gains in docs/ are stable on the 81-pose grid; the paper's are not."""
+    sc = paper_scenario()
+    gs = read_gains(SHIPPED)
+    assert gs.provenance["scenario"] == "paper" and gs.h == sc.h
+    KP, KD = gs.for_model(sc.model)
+    tuned = grid_spectral_radii(sc, KP, KD, levels=3)
+    paper = grid_spectral_radii(sc, levels=3)
+    assert tuned.size == 81
+    assert tuned.max() < 0.9996 and paper.max() > 1.006
+    assert (paper >= 1).sum() > 30
+
+
+@pytest.mark.slow
+def test_tune_lowers_the_largest_radius():
+    sc = paper_scenario()
+    res = tune(sc, levels=2, samples=0, sweeps=1, values=[0.0, 10.0, 100.0, 300.0])
+    assert res.radius_before.max() > 1.006 and res.radius_after.max() < 1.001
+    assert res.evaluations == 1 + 14 * 4
+    # the recorded radii are those of the returned gains on the same grid
+    again = grid_spectral_radii(sc, res.gains.KP, res.gains.KD, levels=2)
+    np.testing.assert_allclose(np.sort(again), np.sort(res.radius_after), atol=1e-12)
+    assert res.gains.provenance["target_met"] is False  # 0.995 is not reachable here
+
+
+def test_run_and_analyze_accept_gains(tmp_path, capsys):
+    KP, KD = np.array(PAPER_KP), np.array(PAPER_KD)
+    KP[4] = KP[6] = 100.0  # stiffer z3, z4
+    write_gains(
+        tmp_path / "g.toml", GainSet(paper_scenario().model.coordinates, np.diag(KP), np.diag(KD))
+    )
+    assert main(["analyze", "--pose", "final", "--json", "--gains", str(tmp_path / "g.toml")]) == 0
+    a = json.loads(capsys.readouterr().out)
+    assert main(["analyze", "--pose", "final", "--json"]) == 0
+    b = json.loads(capsys.readouterr().out)
+    assert a["spectral_radius"] != b["spectral_radius"]
+    out = tmp_path / "run"
+    args = ["run", "--t-final", "0.1", "--no-figure", "-q", "--out", str(out)]
+    assert main([*args, "--gains", str(tmp_path / "g.toml")]) == 0
+    gains = json.loads((out / "result.json").read_text())
+    assert "100.0" in json.dumps(gains)
+    assert main([*args, "--gains", str(tmp_path / "missing.toml")]) == 2
