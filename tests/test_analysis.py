@@ -195,3 +195,18 @@ def test_bad_pose_and_root_errors(scenario, cmap):
 def test_doctests():
     failed, attempted = doctest.testmod(an)
     assert attempted > 0 and failed == 0
+
+
+def test_analysis_tuning_limits_do_not_import_plotting():
+    import subprocess
+    import sys
+
+    code = (
+        "import sys\nfrom servoctc.models.acroboter_planar import paper_scenario\n"
+        "from servoctc import analysis, limits, tuning\n"
+        "sc = paper_scenario(t_final=0.05)\nanalysis.analyze(sc, 'final')\n"
+        "limits.feasibility(sc)\ntuning.grid_spectral_radii(sc, levels=2)\n"
+        "bad = [m for m in sys.modules if m.startswith('matplotlib')]\n"
+        "assert not bad, bad\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)

@@ -8,19 +8,21 @@ Pipeline: model elements -> :class:`Model` -> :mod:`trajectories` ->
 from ._version import __version__
 from .controller import DesiredState, ServoConstraintCTC, StepSolution
 from .errors import ConvergenceError, ModelError, ServoctcError, SimulationError
+from .limits import InputLimits
 from .model import Model
 from .options import Baumgarte, NewtonOptions
 from .plant import BaumgartePlant
 from .result import SimulationResult
 from .scenario import Scenario
 from .simulate import simulate
-from .trajectories import Profile, Reference, constant, profile, ramp
+from .trajectories import Profile, Reference, blended_ramp, constant, profile, quintic, ramp
 
 __all__ = [
     "Baumgarte",
     "BaumgartePlant",
     "ConvergenceError",
     "DesiredState",
+    "InputLimits",
     "Model",
     "ModelError",
     "NewtonOptions",
@@ -33,8 +35,10 @@ __all__ = [
     "SimulationResult",
     "StepSolution",
     "__version__",
+    "blended_ramp",
     "constant",
     "profile",
+    "quintic",
     "ramp",
     "simulate",
 ]

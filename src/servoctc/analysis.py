@@ -75,6 +75,7 @@ from typing import TYPE_CHECKING, Any
 import casadi as ca
 import numpy as np
 
+from ._fastcall import FastFunction
 from .controller import ServoConstraintCTC, gain_matrix
 from .errors import ConvergenceError, ModelError
 from .model import Model
@@ -236,6 +237,8 @@ class ClosedLoopMap:
             ca.jacobian(plant_next, X) + ca.mtimes(ca.jacobian(plant_next, Z), dz),
             dz[: 2 * n, :],
         )
+        self._fj = FastFunction(controller.residual_jacobian_function)
+        self._h = np.array([self.h])
         #: ``(x, z*, p, KP, KD) -> (A, F)``: the Jacobian at a root ``z*`` of eq. (8)
         self.jacobian_function = ca.Function(
             "closed_loop_jacobian",
@@ -253,18 +256,15 @@ class ClosedLoopMap:
 
     def root(self, x: Any, z_guess: Any, p: Any, KP: Any = None, KD: Any = None) -> np.ndarray:
         """``z*(x, p)``: Newton on eq. (8) at state ``x``, started from ``z_guess``."""
-        from .controller import DesiredState
-
         n = self.model.n
         x = np.asarray(x, dtype=float)
         z = np.asarray(z_guess, dtype=float).copy()
         KP, KD = self._gains(KP, KD)
         ctrl = self.controller
-        prev = DesiredState(x[2 * n : 3 * n], x[3 * n :], np.zeros(0), np.zeros(0))
-        args = (prev.qd, prev.yd, x[:n], x[n : 2 * n], np.asarray(p, float), KP, KD, ctrl._h_arr)
+        args = (x[2 * n : 3 * n], x[3 * n :], x[:n], x[n : 2 * n], np.asarray(p, float), KP, KD)
         res = float("nan")
         for it in range(ctrl.newton.max_iter + 1):
-            F, J = ctrl._fast_FJ(z, *args)
+            F, J = self._fj(z, *args, self._h)
             res = float(np.max(np.abs(F)))
             if res <= ctrl.newton.tol:
                 return z
