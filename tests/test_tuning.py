@@ -14,6 +14,7 @@ from servoctc.models.acroboter_planar import PAPER_KD, PAPER_KP, paper_scenario
 from servoctc.tuning import GainSet, grid_spectral_radii, read_gains, tune, write_gains
 
 SHIPPED = Path(__file__).parents[1] / "docs" / "paper_tuned_gains.toml"
+SHIPPED_DIAG = Path(__file__).parents[1] / "docs" / "paper_tuned_gains_diagonal.toml"
 
 
 def test_round_trip_diagonal_and_full(tmp_path, rng):
@@ -55,22 +56,35 @@ def test_invalid_files(tmp_path, text, msg):
 
 
 def test_shipped_gains_are_stable_over_the_workspace():
-    """The tuned gains in docs/ are stable on the 81-pose grid; the paper's are not."""
+    """The tuned gains in docs/ are stable on the 81-pose grid, the LQR set with the
+    margin asked for (<= 0.995 per step); the paper's are not stable everywhere."""
     sc = paper_scenario()
-    gs = read_gains(SHIPPED)
-    assert gs.provenance["scenario"] == "paper" and gs.h == sc.h
-    KP, KD = gs.for_model(sc.model)
-    tuned = grid_spectral_radii(sc, KP, KD, levels=3)
     paper = grid_spectral_radii(sc, levels=3)
-    assert tuned.size == 81
-    assert tuned.max() < 0.9996 and paper.max() > 1.006
-    assert (paper >= 1).sum() > 30
+    assert paper.size == 81 and paper.max() > 1.006 and (paper >= 1).sum() > 30
+    for path, bound in ((SHIPPED, 0.995), (SHIPPED_DIAG, 0.9996)):
+        gs = read_gains(path)
+        assert gs.provenance["scenario"] == "paper" and gs.h == sc.h
+        KP, KD = gs.for_model(sc.model)
+        assert grid_spectral_radii(sc, KP, KD, levels=3).max() < bound, path.name
+
+
+def test_lqr_design_meets_the_target():
+    sc = paper_scenario()
+    res = tune(sc, levels=2, samples=3, design_poses=("final",), r_values=(1e-3,))
+    assert res.evaluations == 2
+    assert res.radius_after.max() <= 0.995 < res.radius_before.max()
+    assert res.gains.provenance["target_met"] is True
+    KP = res.gains.KP
+    assert np.count_nonzero(KP - np.diag(np.diag(KP)))  # full matrices
+    assert not np.any(KP[1])  # the connector's free x2 row: a force there moves no input
 
 
 @pytest.mark.slow
 def test_tune_lowers_the_largest_radius():
     sc = paper_scenario()
-    res = tune(sc, levels=2, samples=0, sweeps=1, values=[0.0, 10.0, 100.0, 300.0])
+    res = tune(
+        sc, method="diagonal", levels=2, samples=0, sweeps=1, values=[0.0, 10.0, 100.0, 300.0]
+    )
     assert res.radius_before.max() > 1.006 and res.radius_after.max() < 1.001
     assert res.evaluations == 1 + 14 * 4
     # the recorded radii are those of the returned gains on the same grid

@@ -114,8 +114,13 @@ def write_gains(path: str | Path, gains: GainSet) -> Path:
     path = Path(path)
     lines = ["# servoctc gains file", "[gains]"]
     lines.append(f"coordinates = {_toml_value(list(gains.coordinates))}")
-    lines.append(f"KP = {_toml_value(_matrix_out(gains.KP))}")
-    lines.append(f"KD = {_toml_value(_matrix_out(gains.KD))}")
+    for key, mat in (("KP", gains.KP), ("KD", gains.KD)):
+        val = _matrix_out(mat)
+        if val and isinstance(val[0], list):  # one row per line
+            rows = ",\n".join(f"    {_toml_value(r)}" for r in val)
+            lines.append(f"{key} = [\n{rows},\n]")
+        else:
+            lines.append(f"{key} = {_toml_value(val)}")
     if gains.h is not None:
         lines.append(f"h = {_toml_value(float(gains.h))}")
     lines.append("")
@@ -208,34 +213,99 @@ class TuningResult:
         }
 
 
+def _lqr_gains(scenario: Scenario, plant: Any, eq: Any, r: float) -> tuple[np.ndarray, ...]:
+    """``(K_P, K_D)`` realising a discrete LQR of the plant at ``eq`` (see the module doc)."""
+    import casadi as ca
+    import scipy.linalg as sl
+
+    md, h = scenario.model, scenario.h
+    n, l = md.n, md.l
+    X, U = ca.MX.sym("x", 2 * n), ca.MX.sym("u", l)
+    q1, v1 = plant.step_function(X[:n], X[n:], U, h)
+    nxt = ca.vertcat(q1, v1)
+    jac = ca.Function("plant_lin", [X, U], [ca.jacobian(nxt, X), ca.jacobian(nxt, U)])
+    A, B = (np.array(a, dtype=float) for a in jac(np.r_[eq.q, np.zeros(n)], eq.u))
+    Phi = md.Phi_q(eq.q)
+    N = sl.null_space(Phi) if Phi.size else np.eye(n)
+    W = sl.block_diag(N, N)
+    Ar, Br = W.T @ A @ W, W.T @ B
+    k = Ar.shape[0]
+    P = sl.solve_discrete_are(Ar, Br, np.eye(k), r * np.eye(l))
+    K = np.linalg.solve(r * np.eye(l) + Br.T @ P @ Br, Br.T @ P @ Ar)
+    Kq, Kv = K[:, : k // 2] @ N.T, K[:, k // 2 :] @ N.T
+    G = np.vstack([md.g_q(eq.q), Phi])
+    V = sl.null_space(G)
+    S = np.hstack([md.H(eq.q), -Phi.T, -(md.M @ V)])
+    L = np.linalg.inv(S)[:l]
+    Lp = np.linalg.pinv(L)
+    KP, KD = Lp @ Kq, Lp @ Kv
+    for Kx in (KP, KD):  # round-off entries (rows the input cannot see) to exact zeros
+        Kx[np.abs(Kx) < 1e-10 * np.abs(Kx).max()] = 0.0
+    return KP, KD
+
+
 def tune(
     scenario: Scenario,
     *,
+    method: str = "lqr",
     levels: int = 2,
     samples: int = 7,
     values: Any = None,
     sweeps: int = 2,
     target: float = 0.995,
+    design_poses: Any = ("start", "middle", "final"),
+    r_values: Any = (3e-3, 1e-3, 5e-4),
 ) -> TuningResult:
-    """Diagonal gains minimising the largest spectral radius over the workspace grid.
+    """Gains minimising the largest spectral radius over the workspace grid.
 
-    The grid is ``pose_grid(scenario, levels, samples=samples)``; ``values`` are the
-    candidate values of every gain entry (default 0 and 16 values from 0.1 to 316,
-    log-spaced; larger gains buy little radius and cost transient error), tried in
-    ``sweeps`` coordinate sweeps from the scenario's gains. The search stops early when
-    every pose is at or below ``target``. The provenance records the grid, the method
-    and the radii.
+    ``method="lqr"``: LQR designs at each of ``design_poses`` (``"start"``,
+    ``"middle"`` = ``t_final/2``, ``"final"`` or times) with each input weight in
+    ``r_values`` (1/N^2 against 1/m^2 and s^2/m^2 state weights); the set whose largest
+    exact radius over the grid is smallest is kept (full matrices).
 
-    Why not more: with servo-constraints that fix every output, the connector's
-    horizontal swing (``x2``) is the zero dynamics of the task; the PD terms act only
-    through the desired motion, so no diagonal gain set found here damps it below
-    ``|mu| ~ 0.9995`` per step (``target_met`` says whether ``target`` was reached).
+    ``method="diagonal"``: ``values`` are the candidate values of every gain entry
+    (default 0 and 16 values from 0.1 to 316, log-spaced; larger gains buy little
+    radius and cost transient error), tried in ``sweeps`` coordinate sweeps from the
+    scenario's gains; it stops early when every pose is at or below ``target``.
+    Diagonal gains act on each coordinate's own error only; for the ACROBOTER they
+    cannot damp the connector's horizontal swing (``x2``, the zero dynamics of the
+    task) below ``|mu| ~ 0.9995`` per step, the full LQR matrices can.
+
+    The grid is ``pose_grid(scenario, levels, samples=samples)``. The provenance
+    records the grid, the method, the radii and whether ``target`` was met.
     """
+    from .analysis import resolve_pose
+
     md = scenario.model
     n = md.n
     cmap = _scenario_map(scenario)
     grid = pose_grid(scenario, levels, samples=samples)
     pts = _grid_points(scenario, cmap, grid)
+    if method == "lqr":
+        r0 = _radii(cmap, pts, scenario.KP, scenario.KD)
+        best = None
+        evals = 1
+        for pose in design_poses:
+            T = scenario.t_final / 2 if pose == "middle" else resolve_pose(scenario, pose)[1]
+            eq = equilibrium(md, scenario.reference(T), scenario.qd0)
+            for r in r_values:
+                KP, KD = _lqr_gains(scenario, cmap.plant, eq, float(r))
+                rad = _radii(cmap, pts, KP, KD)
+                evals += 1
+                if best is None or rad.max() < best[0].max():
+                    best = (rad, KP, KD, pose, float(r))
+        rad, KP, KD, pose, r = best
+        prov = _provenance(scenario, levels, samples, grid, r0, rad, target)
+        prov["method"] = (
+            "discrete LQR of the plant's RK4 step on its constraint manifold (Q = I, R = r I), "
+            "realised through the servo-constraint controller as K_P = L^+ K_q, K_D = L^+ K_v"
+        )
+        prov["design_pose"] = pose if isinstance(pose, str) else float(pose)
+        prov["lqr_r"] = r
+        prov["candidates"] = f"poses {list(design_poses)} x r {list(r_values)}"
+        return TuningResult(GainSet(md.coordinates, KP, KD, scenario.h, prov), r0, rad, grid, evals)
+    if method != "diagonal":
+        raise ModelError(f"tune: method={method!r} is invalid; expected 'lqr' or 'diagonal'")
     vals = np.r_[0.0, np.logspace(-1, 2.5, 16)] if values is None else np.asarray(values, float)
     kp, kd = np.diag(scenario.KP).copy(), np.diag(scenario.KD).copy()
     evals = 0
@@ -258,20 +328,26 @@ def tune(
                 o, r = objective(kp2, kd2)
                 if o < best - 1e-9:
                     best, kp, kd, r_best = o, kp2, kd2, r
-    prov = {
+    prov = _provenance(scenario, levels, samples, grid, r0, r_best, target)
+    prov["method"] = (
+        "coordinate search of diagonal gains minimising max+0.1*mean of the exact "
+        "one-step-map spectral radius over the pose grid"
+    )
+    prov["start_gains"] = "the scenario's"
+    prov["search"] = f"{sweeps} sweeps over {vals.size} values in [{vals.min():g}, {vals.max():g}]"
+    gs = GainSet(md.coordinates, np.diag(kp), np.diag(kd), scenario.h, prov)
+    return TuningResult(gs, r0, r_best, grid, evals)
+
+
+def _provenance(scenario, levels, samples, grid, r0, r1, target) -> dict[str, Any]:
+    return {
         "servoctc_version": __version__,
         "created_utc": _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
         "scenario": scenario.name,
-        "method": "coordinate search of diagonal gains minimising max+0.1*mean of the exact "
-        "one-step-map spectral radius over the pose grid",
         "grid": f"pose_grid(levels={levels}, samples={samples}): {grid.shape[0]} poses",
-        "start_gains": "the scenario's",
-        "search": f"{sweeps} sweeps over {vals.size} values in [{vals.min():g}, {vals.max():g}]",
         "spectral_radius_before_max": float(r0.max()),
-        "spectral_radius_after_max": float(r_best.max()),
-        "spectral_radius_after_min": float(r_best.min()),
+        "spectral_radius_after_max": float(r1.max()),
+        "spectral_radius_after_min": float(r1.min()),
         "target": float(target),
-        "target_met": bool(r_best.max() <= target),
+        "target_met": bool(r1.max() <= target),
     }
-    gs = GainSet(md.coordinates, np.diag(kp), np.diag(kd), scenario.h, prov)
-    return TuningResult(gs, r0, r_best, grid, evals)

@@ -3,12 +3,18 @@
 from __future__ import annotations
 
 import json
+from enum import StrEnum
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
 from ._app import app, resolve_scenario
+
+
+class Method(StrEnum):
+    lqr = "lqr"
+    diagonal = "diagonal"
 
 
 @app.command()
@@ -25,12 +31,18 @@ def tune(
     ] = 7,
     sweeps: Annotated[int, typer.Option("--sweeps", min=1, help="Coordinate sweeps.")] = 2,
     target: Annotated[float, typer.Option("--target", help="Spectral radius to reach.")] = 0.995,
+    method: Annotated[
+        Method, typer.Option("--method", help="lqr (full matrices) or diagonal (search).")
+    ] = Method.lqr,
 ) -> None:
-    """Search diagonal gains minimising the spectral radius over the task's pose grid."""
+    """Design gains minimising the spectral radius over the task's pose grid and write them
+    to a gains file (TOML) that `run` and `analyze` accept with --gains."""
     from ..tuning import tune as run_tune
     from ..tuning import write_gains
 
     sc = resolve_scenario(scenario_path)
-    res = run_tune(sc, levels=levels, samples=samples, sweeps=sweeps, target=target)
+    res = run_tune(
+        sc, method=method.value, levels=levels, samples=samples, sweeps=sweeps, target=target
+    )
     write_gains(out, res.gains)
     typer.echo(json.dumps({"out": str(out), **res.to_dict()}))
