@@ -176,10 +176,16 @@ def test_result_object(scenario):
 def test_analyze_json_cli(capsys):
     assert main(["analyze", "--pose", "final", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert {"pose", "spectral_radius", "stable", "equilibrium", "modes"} <= set(out)
+    assert set(out) == {"pose", "spectral_radius", "stable", "equilibrium", "modes"}
     assert out["pose"] == "final" and out["stable"] is False
+    assert out["spectral_radius"] == pytest.approx(1.00471, abs=1e-5)
     assert out["equilibrium"]["x1"] == pytest.approx(0.4)
-    assert {"abs", "frequency_hz", "damping_ratio", "shape"} <= set(out["modes"][0])
+    assert set(out["modes"][0]) == {"abs", "frequency_hz", "damping_ratio", "shape"}
+    assert set(out["modes"][0]["shape"]) == {"x1", "x2", "z2", "x3", "z3", "x4", "z4"}
+    assert main(["analyze", "--pose", "2.5", "--json", "--details", "--modes", "2"]) == 0
+    det = json.loads(capsys.readouterr().out)
+    assert det["pose"] == 2.5 and len(det["modes"]) == 2 and "time_constant_s" in det["modes"][0]
+    assert det["spectral_radius_baumgarte"] == pytest.approx(0.6702, abs=1e-4)
     assert main(["analyze", "--pose", "soon", "--json"]) == 2
 
 

@@ -78,6 +78,10 @@ def test_record_and_raise_agree():
     rec = sc.run(limits=InputLimits())
     viol = rec.info["input_limits"]["violations"]
     first = min(v["intervals"][0][0] for v in viol.values())
+    k = rec.inputs.index("F_1")
+    assert viol["F_1"]["values"] == rec.u[viol["F_1"]["rows"], k].tolist()
+    assert all(x < 0 for x in viol["F_1"]["values"])
+    json.dumps(rec.info["input_limits"])  # recorded per step, JSON-ready
     with pytest.raises(InputLimitError) as ei:
         sc.run(limits=InputLimits(on_violation="raise"))
     assert ei.value.t == pytest.approx(first)

@@ -155,9 +155,10 @@ class InputLimits:
     def violations(self, t: Any, U: Any, model: Model, h: float | None = None) -> dict[str, Any]:
         """Post-hoc pass over an input history ``U`` (rows at times ``t``).
 
-        Returns ``{input: {"steps": k, "worst": value, "t_worst": s, "limit": ...,
-        "intervals": [[a, b], ...]}}`` for the inputs that leave their bounds, and the
-        per-step mask under ``"_mask"`` (rows x inputs, bool).
+        Returns ``{input: {"steps": k, "rows": [i, ...], "values": [u_i, ...], "worst":
+        value, "t_worst": s, "limit": ..., "intervals": [[a, b], ...]}}`` for the inputs
+        that leave their bounds (one entry per violating step in ``rows``/``values``), and
+        the per-step mask under ``"_mask"`` (rows x inputs, bool).
         """
         t, U = np.asarray(t, float), np.asarray(U, float)
         lo, hi = self.bounds(model)
@@ -171,8 +172,11 @@ class InputLimits:
                 below[:, k], lo[k] - U[:, k], np.where(above[:, k], U[:, k] - hi[k], 0)
             )
             j = int(np.argmax(excess))
+            rows = np.flatnonzero(mask[:, k])
             out[nm] = {
-                "steps": int(mask[:, k].sum()),
+                "steps": int(rows.size),
+                "rows": rows.tolist(),
+                "values": U[rows, k].tolist(),
                 "worst": float(U[j, k]),
                 "t_worst": float(t[j]),
                 "limit": float(lo[k] if below[j, k] else hi[k]),

@@ -45,6 +45,14 @@ def analyze(
     ] = "start",
     gains: Annotated[Path | None, typer.Option("--gains", help="Gains file (TOML).")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+    details: Annotated[
+        bool,
+        typer.Option(
+            "--details",
+            help="With --json: add time constants, mode kinds and the physical and "
+            "Baumgarte radii.",
+        ),
+    ] = False,
     modes: Annotated[int, typer.Option("--modes", min=1, help="Modes to report.")] = 6,
     plot: Annotated[
         Path | None, typer.Option("--plot", help="Write the eigenvalue plot to this file.")
@@ -61,17 +69,19 @@ def analyze(
         a.plot().savefig(plot, dpi=120)
     d = a.to_dict(modes=modes)
     if as_json:
-        keep = ("abs", "frequency_hz", "damping_ratio", "time_constant_s", "kind", "shape")
+        keep = ["abs", "frequency_hz", "damping_ratio", "shape"]
+        if details:
+            keep += ["time_constant_s", "kind"]
         out = {
             "pose": d["pose"],
             "spectral_radius": d["spectral_radius"],
             "stable": d["stable"],
             "equilibrium": d["equilibrium"],
             "modes": [{k: m[k] for k in keep} for m in d["modes"]],
-            "spectral_radius_physical": d["spectral_radius_physical"],
-            "spectral_radius_baumgarte": d["spectral_radius_baumgarte"],
-            "h": d["h"],
         }
+        if details:
+            for k in ("spectral_radius_physical", "spectral_radius_baumgarte", "h", "inputs"):
+                out[k] = d[k]
         typer.echo(json.dumps(out))
         return
     from rich.console import Console
