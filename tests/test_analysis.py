@@ -198,6 +198,16 @@ def test_bad_pose_and_root_errors(scenario, cmap):
         cmap.jacobian(x, z + 0.1, eq.p)
 
 
+def test_analysis_is_of_the_nominal_loop(scenario):
+    from servoctc import BaumgartePlant
+    from servoctc.models.acroboter_planar import AcroboterParameters, build_model
+
+    heavy = BaumgartePlant(build_model(AcroboterParameters(m_su=12.0)))
+    cmap = an.ClosedLoopMap(scenario.controller(), heavy)
+    with pytest.raises(an.ModelError, match="not at rest in the plant"):
+        an.analyze(scenario, "start", closed_loop=cmap)
+
+
 def test_doctests():
     failed, attempted = doctest.testmod(an)
     assert attempted > 0 and failed == 0

@@ -104,6 +104,8 @@ def test_check_cli_reports_the_ramp_kinks(capsys):
     assert rep["violations"]["F_1"]["intervals"] == [[4.0, 4.01]]
     assert rep["violations"]["F_L"]["worst"] < -1000
     assert main(["check", "--max-abs", "F_L"]) == 2
+    assert main(["check", "--strict"]) == 1  # infeasible plan, for scripts
+    capsys.readouterr()
 
 
 def test_smooth_task_is_tension_feasible_before_running():

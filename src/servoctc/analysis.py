@@ -119,35 +119,36 @@ class Equilibrium:
     iterations: int
 
 
-_EQ_CACHE: dict[int, ca.Function] = {}
-
-
-def _static_function(model: Model) -> ca.Function:
-    key = id(model)
-    if key not in _EQ_CACHE:
-        n, l, m = model.n, model.l, model.m
-        w = ca.SX.sym("w", n + l + m)
-        p = ca.SX.sym("p", l)
-        q, u, lam = w[:n], w[n : n + l], w[n + l :]
-        f = model.functions
-        R = ca.vertcat(
-            f["g"](q) - p,
-            f["phi"](q),
-            ca.DM(model.Q_g) + ca.mtimes(f["H"](q), u) - ca.mtimes(f["Phi_q"](q).T, lam),
-        )
-        _EQ_CACHE.clear()  # one model at a time is enough
-        _EQ_CACHE[key] = ca.Function("static_balance", [w, p], [R, ca.jacobian(R, w)])
-    return _EQ_CACHE[key]
+def static_balance_function(model: Model) -> ca.Function:
+    """``(w = [q, u, lambda], p) -> (R, dR/dw)`` of the static problem (see :func:`equilibrium`)."""
+    n, l, m = model.n, model.l, model.m
+    w = ca.SX.sym("w", n + l + m)
+    p = ca.SX.sym("p", l)
+    q, u, lam = w[:n], w[n : n + l], w[n + l :]
+    f = model.functions
+    R = ca.vertcat(
+        f["g"](q) - p,
+        f["phi"](q),
+        ca.DM(model.Q_g) + ca.mtimes(f["H"](q), u) - ca.mtimes(f["Phi_q"](q).T, lam),
+    )
+    return ca.Function("static_balance", [w, p], [R, ca.jacobian(R, w)], ["w", "p"], ["R", "J"])
 
 
 def equilibrium(
-    model: Model, p: Any, guess: Any, *, tol: float = 1e-10, max_iter: int = 50
+    model: Model,
+    p: Any,
+    guess: Any,
+    *,
+    tol: float = 1e-10,
+    max_iter: int = 50,
+    function: ca.Function | None = None,
 ) -> Equilibrium:
     """The static equilibrium of the constant task ``p`` nearest (by Newton) to ``guess``.
 
     Solves ``g(q) = p, phi(q) = 0, Q_g + H(q) u - Phi_q^T lambda = 0`` for
     ``(q, u, lambda)``; the start is ``guess`` projected on the task by minimum-norm
-    Gauss-Newton with ``u, lambda`` from least squares. Raises
+    Gauss-Newton with ``u, lambda`` from least squares. ``function`` is a prebuilt
+    :func:`static_balance_function` of ``model`` (for many poses). Raises
     :class:`~servoctc.errors.ConvergenceError` if it does not converge.
     """
     n, l = model.n, model.l
@@ -167,7 +168,7 @@ def equilibrium(
     B = np.hstack([model.H(q), -model.Phi_q(q).T])
     ul = np.linalg.lstsq(B, -model.Q_g, rcond=None)[0]
     w = np.concatenate([q, ul])
-    fn = _static_function(model)
+    fn = static_balance_function(model) if function is None else function
     res = float("nan")
     for it in range(max_iter + 1):
         R, J = (np.array(a, dtype=float) for a in fn(w, p))
@@ -237,6 +238,8 @@ class ClosedLoopMap:
             ca.jacobian(plant_next, X) + ca.mtimes(ca.jacobian(plant_next, Z), dz),
             dz[: 2 * n, :],
         )
+        #: the static problem of the controller's model (:func:`static_balance_function`)
+        self.static_function = static_balance_function(md)
         self._fj = FastFunction(controller.residual_jacobian_function)
         self._h = np.array([self.h])
         #: ``(x, z*, p, KP, KD) -> (A, F)``: the Jacobian at a root ``z*`` of eq. (8)
@@ -601,9 +604,23 @@ def analyze_equilibrium(
     KD: Any = None,
     eq: Equilibrium | None = None,
 ) -> StabilityAnalysis:
-    """Linearise the closed loop about the equilibrium of the constant task ``p``."""
-    eq = equilibrium(cmap.model, p, guess) if eq is None else eq
+    """Linearise the closed loop about the equilibrium of the constant task ``p``.
+
+    Raises :class:`ModelError` if the equilibrium of the controller's model is not a
+    rest state of the plant (a plant built on a model with other parameters): the
+    analysis is of the nominal loop.
+    """
+    md = cmap.model
+    if eq is None:
+        eq = equilibrium(md, p, guess, function=cmap.static_function)
     x, z = cmap.equilibrium_point(eq)
+    _, v1 = cmap.plant.step(eq.q, np.zeros(md.n), eq.u, cmap.h)
+    if np.max(np.abs(v1)) > 1e-8:
+        raise ModelError(
+            "analysis: the controller's equilibrium is not at rest in the plant (max |qdot| "
+            f"after one step {np.max(np.abs(v1)):.3g} m/s); build the plant on the "
+            "controller's model to analyse the nominal loop"
+        )
     A = cmap.jacobian(x, z, eq.p, KP, KD)
     return _analysis(cmap, A, pose=pose, p=eq.p, q=eq.q, u=eq.u, classify=True)
 

@@ -159,7 +159,7 @@ def read_gains(path: str | Path) -> GainSet:
 def _grid_points(scenario: Scenario, cmap: ClosedLoopMap, grid: np.ndarray) -> list:
     pts, guess = [], scenario.qd0
     for p in grid:
-        eq = equilibrium(scenario.model, p, guess)
+        eq = equilibrium(scenario.model, p, guess, function=cmap.static_function)
         guess = eq.q
         pts.append((eq, *cmap.equilibrium_point(eq)))
     return pts
@@ -287,7 +287,7 @@ def tune(
         evals = 1
         for pose in design_poses:
             T = scenario.t_final / 2 if pose == "middle" else resolve_pose(scenario, pose)[1]
-            eq = equilibrium(md, scenario.reference(T), scenario.qd0)
+            eq = equilibrium(md, scenario.reference(T), scenario.qd0, function=cmap.static_function)
             for r in r_values:
                 KP, KD = _lqr_gains(scenario, cmap.plant, eq, float(r))
                 rad = _radii(cmap, pts, KP, KD)

@@ -40,6 +40,9 @@ def check(
     ] = None,
     gains: Annotated[Path | None, typer.Option("--gains", help="Gains file (TOML).")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+    strict: Annotated[
+        bool, typer.Option("--strict", help="Exit with code 1 when the plan is infeasible.")
+    ] = False,
 ) -> None:
     """Ideal inverse-dynamics inputs along the planned trajectory (controller with the
     actual state equal to the desired): report slack cables and inputs beyond limits."""
@@ -51,7 +54,13 @@ def check(
     rep = feasibility(sc, lim)
     if as_json:
         typer.echo(json.dumps(rep))
-        return
+    else:
+        _print(rep)
+    if strict and not rep["feasible"]:
+        raise typer.Exit(1)
+
+
+def _print(rep: dict) -> None:
     typer.echo(f"scenario {rep['scenario']}: {'feasible' if rep['feasible'] else 'INFEASIBLE'}")
     for nm in rep["min_input"]:
         typer.echo(
