@@ -110,3 +110,17 @@ def test_run_and_analyze_accept_gains(tmp_path, capsys):
     gains = json.loads((out / "result.json").read_text())
     assert "100.0" in json.dumps(gains)
     assert main([*args, "--gains", str(tmp_path / "missing.toml")]) == 2
+
+
+def test_settling_time_and_comparison(paper_result):
+    from servoctc.tuning import compare_runs, settling_time
+
+    assert np.isnan(settling_time(paper_result))  # dz_SU still 3.7 mm off at 6 s
+    assert settling_time(paper_result, tol=0.05) == 0.0  # never 5 cm off
+    t10 = settling_time(paper_result, tol=0.010)
+    e = np.abs(paper_result.phis).max(axis=1)
+    assert e[paper_result.t >= t10].max() <= 0.010 < e[paper_result.t < t10].max()
+    df = compare_runs({"paper": paper_result})
+    assert df.loc["paper", "min_F_1"] == pytest.approx(-105.988, abs=1e-3)
+    assert df.loc["paper", "peak_F_L"] == np.abs(paper_result.u[:, 0]).max()
+    assert df.loc["paper", "err_max_z_SU"] == pytest.approx(0.03)

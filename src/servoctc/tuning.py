@@ -46,7 +46,16 @@ from .errors import ModelError
 if TYPE_CHECKING:
     from .scenario import Scenario
 
-__all__ = ["GainSet", "TuningResult", "grid_spectral_radii", "read_gains", "tune", "write_gains"]
+__all__ = [
+    "GainSet",
+    "TuningResult",
+    "compare_runs",
+    "grid_spectral_radii",
+    "read_gains",
+    "settling_time",
+    "tune",
+    "write_gains",
+]
 
 
 class _GainsTable(BaseModel):
@@ -351,3 +360,46 @@ def _provenance(scenario, levels, samples, grid, r0, r1, target) -> dict[str, An
         "target": float(target),
         "target_met": bool(r1.max() <= target),
     }
+
+
+# -- comparison of runs -----------------------------------------------------------------
+
+
+def settling_time(result: Any, tol: float = 2e-3) -> float:
+    """The earliest row time after which every servo error stays within ``tol`` (output
+    units, m for the ACROBOTER) to the end of the run; ``nan`` if the last row is outside."""
+    e = np.abs(result.phis).max(axis=1)
+    bad = np.flatnonzero(e > tol)
+    if not bad.size:
+        return float(result.t[0])
+    if bad[-1] == len(result.t) - 1:
+        return float("nan")
+    return float(result.t[bad[-1] + 1])
+
+
+def compare_runs(
+    results: dict[str, Any], *, settle_tol: float = 2e-3, window: tuple[float, float] = (5.0, 6.0)
+) -> Any:
+    """One row per named result: max and final servo errors (``err_max_<out>``,
+    ``err_final_<out>``), ``settling_time_s`` (:func:`settling_time`), peak ``|u|`` per
+    input (``peak_<in>``), minimum cable tension (``min_<cable>``) and the residual
+    oscillation, the largest servo error in ``window`` (``resid_<out>``). SI units."""
+    import pandas as pd
+
+    rows = {}
+    for name, res in results.items():
+        s = res.summary()
+        row: dict[str, float] = {}
+        for out in res.outputs:
+            row[f"err_max_{out}"] = s["servo_error_max"][out]["all"]
+            row[f"err_final_{out}"] = s["servo_error_final"][out]
+        row["settling_time_s"] = settling_time(res, settle_tol)
+        for k, inp in enumerate(res.inputs):
+            row[f"peak_{inp}"] = float(np.abs(res.u[:, k]).max())
+        for cab, v in s["min_cable_tension"].items():
+            row[f"min_{cab}"] = v
+        sel = (res.t >= window[0]) & (res.t <= window[1])
+        for k, out in enumerate(res.outputs):
+            row[f"resid_{out}"] = float(np.abs(res.phis[sel, k]).max()) if sel.any() else np.nan
+        rows[name] = row
+    return pd.DataFrame.from_dict(rows, orient="index")
