@@ -94,9 +94,11 @@ def simulate(
     info : dict, optional
         Metadata stored in ``result.info`` (e.g. the resolved scenario).
     limits : servoctc.limits.InputLimits, optional
-        Input limits checked after every controller step; the violations are in
-        ``result.info["input_limits"]``; with ``on_violation="raise"`` the run stops with
-        :class:`~servoctc.limits.InputLimitError` (``exc.result`` has the rows so far).
+        Input limits. The violations of a completed run are in
+        ``result.info["input_limits"]`` (one pass over the input history); with
+        ``on_violation="raise"`` every step is checked and the run stops at the first
+        violation with :class:`~servoctc.limits.InputLimitError` (``exc.result`` has the
+        rows up to and including the violating step).
 
     Raises
     ------
