@@ -58,8 +58,10 @@ def analyze(
         Path | None, typer.Option("--plot", help="Write the eigenvalue plot to this file.")
     ] = None,
 ) -> None:
-    """Linearise the sampled closed loop about the equilibrium of a pose; report its
-    spectral radius, the least-damped modes and whether it is stable."""
+    """Stability of the sampled closed loop at the equilibrium of a pose.
+
+    Reports the spectral radius per step, the least-damped modes and whether it is stable.
+    """
     from ..analysis import analyze as run_analysis
 
     p = _pose(pose)

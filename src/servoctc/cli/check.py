@@ -44,8 +44,11 @@ def check(
         bool, typer.Option("--strict", help="Exit with code 1 when the plan is infeasible.")
     ] = False,
 ) -> None:
-    """Ideal inverse-dynamics inputs along the planned trajectory (controller with the
-    actual state equal to the desired): report slack cables and inputs beyond limits."""
+    """Check the planned motion for slack cables and inputs beyond limits.
+
+    The ideal inverse-dynamics inputs come from the controller with the actual state
+    equal to the desired one at every step.
+    """
     from ..limits import InputLimits, feasibility
     from .analyze import scenario_with_gains
 

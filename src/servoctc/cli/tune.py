@@ -35,8 +35,10 @@ def tune(
         Method, typer.Option("--method", help="lqr (full matrices) or diagonal (search).")
     ] = Method.lqr,
 ) -> None:
-    """Design gains minimising the spectral radius over the task's pose grid and write them
-    to a gains file (TOML) that `run` and `analyze` accept with --gains."""
+    """Design gains for a stable loop over the task's workspace; write a gains file.
+
+    The file (TOML) is what run, analyze and check accept with --gains.
+    """
     from ..tuning import tune as run_tune
     from ..tuning import write_gains
 
