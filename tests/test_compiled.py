@@ -213,3 +213,33 @@ def test_compiler_errors_keep_the_sources(tmp_path, monkeypatch):
         _toolchain.build_library({"bad.c": "this is not C"}, cc, ("bad.c",))
     (kept,) = tmp_path.glob(".build-*")
     assert (kept / "bad.c").is_file() and (kept / "build.log").read_text()
+
+
+@needs_cc
+@pytest.mark.parametrize("mode", ["record", "raise"])
+def test_input_limits_are_the_same_on_both_backends(mode):
+    """The compiled loop checks limits on the input history; it must stop (or record)
+    exactly where the step-by-step loop does."""
+    from servoctc.limits import InputLimitError, InputLimits
+
+    limits = InputLimits(min_tension=0.0, on_violation=mode)
+    sc = paper_scenario(t_final=4.5)
+    out = {}
+    for be in ("compiled", "vm"):
+        if mode == "raise":
+            with pytest.raises(InputLimitError) as info:
+                sc.replace(backend=be).run(limits=limits)
+            out[be] = (str(info.value), info.value.result)
+        else:
+            res = sc.replace(backend=be).run(limits=limits)
+            out[be] = (res.info["input_limits"], res)
+    (a, ra), (b, rb) = out["compiled"], out["vm"]
+    assert len(ra) == len(rb) and ra.counters == rb.counters
+    if mode == "raise":
+        assert a == b and "t = 4 s" in a and "cable would have to push" in a
+    else:  # the same rows and intervals; the values agree to round-off
+        va, vb = a["violations"], b["violations"]
+        assert va.keys() == vb.keys() == {"F_1", "F_2", "F_3"}
+        for nm in va:
+            assert va[nm]["rows"] == vb[nm]["rows"] and va[nm]["intervals"] == vb[nm]["intervals"]
+            np.testing.assert_allclose(va[nm]["values"], vb[nm]["values"], rtol=1e-9)

@@ -9,19 +9,21 @@ from ._version import __version__
 from .batch import simulate_batch
 from .controller import DesiredState, ServoConstraintCTC, StepSolution
 from .errors import ConvergenceError, ModelError, ServoctcError, SimulationError
+from .limits import InputLimits
 from .model import Model
 from .options import Baumgarte, NewtonOptions
 from .plant import BaumgartePlant
 from .result import SimulationResult
 from .scenario import Scenario
 from .simulate import simulate
-from .trajectories import Profile, Reference, constant, profile, ramp
+from .trajectories import Profile, Reference, blended_ramp, constant, profile, quintic, ramp
 
 __all__ = [
     "Baumgarte",
     "BaumgartePlant",
     "ConvergenceError",
     "DesiredState",
+    "InputLimits",
     "Model",
     "ModelError",
     "NewtonOptions",
@@ -34,8 +36,10 @@ __all__ = [
     "SimulationResult",
     "StepSolution",
     "__version__",
+    "blended_ramp",
     "constant",
     "profile",
+    "quintic",
     "ramp",
     "simulate",
     "simulate_batch",

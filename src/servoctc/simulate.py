@@ -71,6 +71,7 @@ def simulate(
     constraint_tol: float = 1e-8,
     callback: Callable[[int, int], None] | None = None,
     info: dict[str, Any] | None = None,
+    limits: Any = None,
 ) -> SimulationResult:
     """Simulate the closed loop from ``t = 0`` to ``t_final``.
 
@@ -92,6 +93,12 @@ def simulate(
         Called after each step, e.g. for a progress bar.
     info : dict, optional
         Metadata stored in ``result.info`` (e.g. the resolved scenario).
+    limits : servoctc.limits.InputLimits, optional
+        Input limits. The violations of a completed run are in
+        ``result.info["input_limits"]`` (one pass over the input history); with
+        ``on_violation="raise"`` every step is checked and the run stops at the first
+        violation with :class:`~servoctc.limits.InputLimitError` (``exc.result`` has the
+        rows up to and including the violating step).
 
     Raises
     ------
@@ -149,7 +156,9 @@ def simulate(
     run_info = {"controller": controller.describe(), "plant": plant.describe(), **(info or {})}
     trace = _Trace(model, plant_model, reference, t, run_info)
     if controller.backend == "compiled" and plant.backend == "compiled":
-        return _run_compiled(trace, controller, plant, loop.desired, q, qdot, p_all, N, callback)
+        return _run_compiled(
+            trace, controller, plant, loop.desired, q, qdot, p_all, N, callback, limits
+        )
     for i in range(N + 1):
         trace.state(i, q, qdot, loop.desired)
         try:
@@ -158,6 +167,12 @@ def simulate(
             exc.result = trace.result(i, "failed", str(exc))
             raise
         trace.step(i, sol)
+        if limits is not None and limits.on_violation == "raise":
+            try:
+                limits.check(i * h, sol.u, model)
+            except SimulationError as exc:
+                exc.result = trace.result(i + 1, "failed", str(exc))
+                raise
         if i < N:
             try:
                 q, qdot = plant.step(q, qdot, sol.u, h)
@@ -168,6 +183,10 @@ def simulate(
             trace.counters["plant_steps"] += 1
         if callback is not None:
             callback(i, N)
+    if limits is not None:
+        viol = limits.violations(t, trace.U, model, h)
+        viol.pop("_mask")
+        trace.info["input_limits"] = {"limits": limits.to_dict(), "violations": viol}
     return trace.result(N + 1, "success", f"completed {N} steps of h = {h:g} s")
 
 
@@ -189,6 +208,7 @@ def _run_compiled(
     p_all: np.ndarray,
     N: int,
     callback: Callable[[int, int], None] | None,
+    limits: Any = None,
 ) -> SimulationResult:
     """The whole closed loop in generated C (``sv_simulate``), in chunks when a callback
     wants progress; fills ``trace`` as the Python loop would."""
@@ -213,7 +233,7 @@ def _run_compiled(
         i = i1
         if callback is not None:
             callback(i1 - 1, N)
-    return _finish_compiled(trace, controller, plant, Z, iters, rows, fail, N)
+    return _finish_compiled(trace, controller, plant, Z, iters, rows, fail, N, limits)
 
 
 def _finish_compiled(
@@ -225,29 +245,52 @@ def _finish_compiled(
     rows: int,
     fail: Any,
     N: int,
+    limits: Any = None,
 ) -> SimulationResult:
-    """Copy a compiled run's arrays into ``trace``; the result, or the error with it."""
-    n, l, h = controller.model.n, controller.model.l, controller.h
+    """Copy a compiled run's arrays into ``trace``; the result, or the error with it, as
+    the Python loop would give them (input limits are checked on the input history: a run
+    with ``on_violation="raise"`` stops at the first violating row, as it does step by
+    step)."""
+    model = controller.model
+    n, l, h = model.n, model.l, controller.h
     k = rows
     trace.Qd[:k], trace.Yd[:k] = Z[:k, :n], Z[:k, n : 2 * n]
     trace.U[:k], trace.Lam[:k] = Z[1 : k + 1, 2 * n : 2 * n + l], Z[1 : k + 1, 2 * n + l :]
     trace.iters[:k] = iters[:k]
-    c = trace.counters
+
+    def count(solved: int, plant_steps: int) -> None:
+        c = trace.counters
+        njac, nres = controller.evaluations(iters[:solved].astype(int))
+        c["newton_iterations"] = int(iters[:solved].sum())
+        c["jacobian_evaluations"] = int(np.sum(njac))
+        c["residual_evaluations"] = int(np.sum(nres))
+        c["controller_steps"], c["plant_steps"] = solved, plant_steps
+
     # rows 0 .. k-1 have a solved step (a failed controller step is row k; a failed plant
     # step follows row k-1)
-    njac, nres = controller.evaluations(iters[:k].astype(int))
-    c["newton_iterations"] = int(iters[:k].sum())
-    c["jacobian_evaluations"], c["residual_evaluations"] = int(np.sum(njac)), int(np.sum(nres))
-    c["controller_steps"] = k
+    if limits is not None and limits.on_violation == "raise" and k:
+        bad = np.flatnonzero(limits.violations(trace.t[:k], trace.U[:k], model, h)["_mask"].any(1))
+        if bad.size:
+            i = int(bad[0])
+            count(i + 1, i)
+            try:
+                limits.check(trace.t[i], trace.U[i], model)
+            except SimulationError as exc:
+                exc.result = trace.result(i + 1, "failed", str(exc))
+                raise
     if fail is None or fail.status == 0:
-        c["plant_steps"] = N
+        count(k, N)
+        if limits is not None:
+            viol = limits.violations(trace.t, trace.U, model, h)
+            viol.pop("_mask")
+            trace.info["input_limits"] = {"limits": limits.to_dict(), "violations": viol}
         return trace.result(N + 1, "success", f"completed {N} steps of h = {h:g} s")
     if fail.status >= 5:
-        c["plant_steps"] = k - 1
+        count(k, k - 1)
         err = _plant_failure(SimulationError(plant.status_message(fail.status), t=k * h), k * h)
         err.result = trace.result(k, "failed", str(err))
         raise err
-    c["plant_steps"] = k
+    count(k, k)
     exc = controller.status_error(
         fail.status, (k + 1) * h, fail.iterations, fail.residual, fail.residual0, trace.Q[k]
     )
