@@ -26,14 +26,14 @@ run: $(STAMP)
 
 ## test: install the dev extras, lint, and run the whole test suite
 test: $(DEVSTAMP)
-	$(BIN)/ruff check src tests benchmarks
+	$(BIN)/ruff check src tests benchmarks docs
 	$(BIN)/python -m pytest
 
 lint: $(DEVSTAMP)
-	$(BIN)/ruff check src tests benchmarks
+	$(BIN)/ruff check src tests benchmarks docs
 
 format: $(DEVSTAMP)
-	$(BIN)/ruff format src tests benchmarks
+	$(BIN)/ruff format src tests benchmarks docs
 
 ## bench: per-step timings of the controller and the plant (not a test)
 bench: $(STAMP)

@@ -7,25 +7,16 @@ from pathlib import Path
 
 import pandas as pd
 
-from servoctc import Reference, blended_ramp, quintic, ramp
+from servoctc import blended_ramp, quintic, ramp
 from servoctc.analysis import analyze
-from servoctc.models.acroboter_planar import paper_scenario
+from servoctc.models.acroboter_planar import paper_reference, paper_scenario
 from servoctc.tuning import compare_runs, grid_spectral_radii, read_gains
 
 HERE = Path(__file__).parent
 
 
 def paper_task(w):
-    w24, w34 = w(2, 4), w(3, 4)
-    return Reference(
-        {
-            "x_CU": 0.4 * w34,
-            "h_CC": 0.8 - 0.2 * w24,
-            "x_SU": 0.2 * w24,
-            "z_SU": -1.5 + 0.4 * w24,
-            "dz_SU": 0.0,
-        }
-    )
+    return paper_reference(w)
 
 
 def main() -> None:

@@ -11,22 +11,13 @@ import pytest
 from servoctc.cli import main
 from servoctc.errors import ModelError
 from servoctc.limits import InputLimitError, InputLimits, feasibility, ideal_inputs, intervals
-from servoctc.models.acroboter_planar import paper_scenario
-from servoctc.trajectories import Reference, quintic
+from servoctc.models.acroboter_planar import paper_reference, paper_scenario
+from servoctc.trajectories import quintic
 
 
 def smooth_paper_reference():
     """The paper's task (eq. 13) with the ramps replaced by quintics on the same times."""
-    w24, w34 = quintic(2, 4), quintic(3, 4)
-    return Reference(
-        {
-            "x_CU": 0.4 * w34,
-            "h_CC": 0.8 - 0.2 * w24,
-            "x_SU": 0.2 * w24,
-            "z_SU": -1.5 + 0.4 * w24,
-            "dz_SU": 0.0,
-        }
-    )
+    return paper_reference(quintic)
 
 
 def test_intervals():

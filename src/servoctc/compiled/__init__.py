@@ -28,6 +28,7 @@ from ._library import (
     resolve_backend,
 )
 from ._toolchain import CFLAGS, BuildInfo, CompilerError, cache_dir, find_compiler
+from .standalone import write_standalone
 
 __all__ = [
     "BACKENDS",
@@ -41,4 +42,5 @@ __all__ = [
     "find_compiler",
     "library_for",
     "resolve_backend",
+    "write_standalone",
 ]

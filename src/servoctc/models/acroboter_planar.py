@@ -38,6 +38,7 @@ closed loop at the paper's ``h = 0.01 s`` does not survive it. The default
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from typing import Any, Literal
 
@@ -55,7 +56,7 @@ from ..errors import ModelError
 from ..model import Model
 from ..options import Baumgarte, NewtonOptions
 from ..scenario import Scenario
-from ..trajectories import Reference, ramp
+from ..trajectories import Profile, Reference, ramp
 
 __all__ = [
     "COORDINATES",
@@ -140,10 +141,13 @@ def build_model(params: AcroboterParameters | None = None) -> Model:
     )
 
 
-def paper_reference() -> Reference:
+def paper_reference(shape: Callable[[float, float], Profile] = ramp) -> Reference:
     """``p(t)`` of eq. (13): x_CU = 0.4 w(3,4), h_CC = 0.8 - 0.2 w(2,4),
-    x_SU = 0.2 w(2,4), z_SU = -1.5 + 0.4 w(2,4), and level SU (0)."""
-    w24, w34 = ramp(2, 4), ramp(3, 4)
+    x_SU = 0.2 w(2,4), z_SU = -1.5 + 0.4 w(2,4), and level SU (0).
+
+    ``w(t1, t2)`` is the paper's ramp by default; any transition from 0 to 1 on
+    ``[t1, t2]`` may replace it, e.g. :func:`~servoctc.trajectories.quintic`."""
+    w24, w34 = shape(2, 4), shape(3, 4)
     return Reference(
         {
             "x_CU": 0.4 * w34,
