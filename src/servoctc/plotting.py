@@ -7,8 +7,11 @@ carries the point trajectories and the model description.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+import functools
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any, TypeVar
 
+import matplotlib
 import numpy as np
 from matplotlib.figure import Figure
 
@@ -17,9 +20,50 @@ if TYPE_CHECKING:
 
     from .result import SimulationResult
 
-__all__ = ["draw_configuration", "plot_figure3", "plot_overview"]
+__all__ = [
+    "STYLE",
+    "draw_configuration",
+    "input_limits",
+    "plot_figure3",
+    "plot_inputs",
+    "plot_overview",
+    "plot_solver",
+]
 
 _MM = 1e3
+
+#: the one style of every figure of the package (applied while a figure is built)
+STYLE: dict[str, Any] = {
+    "font.size": 9,
+    "axes.titlesize": 10,
+    "axes.labelsize": 9,
+    "axes.grid": True,
+    "grid.alpha": 0.3,
+    "grid.linewidth": 0.6,
+    "axes.spines.top": False,
+    "axes.spines.right": False,
+    "legend.fontsize": 7,
+    "legend.framealpha": 0.85,
+    "lines.linewidth": 1.0,
+    "xtick.labelsize": 8,
+    "ytick.labelsize": 8,
+    "figure.facecolor": "white",
+    "svg.fonttype": "none",
+}
+PHASE_STYLE: dict[str, Any] = {"color": "0.45", "lw": 0.9, "ls": ":", "zorder": 0}
+
+_F = TypeVar("_F", bound=Callable[..., Figure])
+
+
+def styled(fn: _F) -> _F:
+    """Build the figure of ``fn`` under :data:`STYLE` (a temporary rc context)."""
+
+    @functools.wraps(fn)
+    def wrapper(*args: Any, **kwargs: Any) -> Figure:
+        with matplotlib.rc_context(STYLE):
+            return fn(*args, **kwargs)
+
+    return wrapper  # type: ignore[return-value]
 
 
 def _require_rows(result: SimulationResult) -> None:
@@ -44,9 +88,24 @@ def _hints(result: SimulationResult) -> dict[str, Any]:
     return dict(result.info.get("plot_hints", {}))
 
 
-def _mark_phases(ax: Axes, result: SimulationResult) -> None:
-    for tb in _hints(result).get("phase_times", []):
-        ax.axvline(tb, color="0.6", lw=0.8, ls=":", zorder=0)
+def _mark_phases(ax: Axes, result: SimulationResult, *, label: bool = False) -> None:
+    """Dotted vertical lines at ``plot_hints["phase_times"]``; with ``label`` the
+    first carries a legend entry and each is annotated with its time at the top."""
+    times = [float(tb) for tb in _hints(result).get("phase_times", [])]
+    for k, tb in enumerate(times):
+        text = "phase boundaries" if label and k == 0 else None
+        ax.axvline(tb, label=text, **PHASE_STYLE)
+        if label:
+            ax.annotate(
+                f"{tb:g} s",
+                (tb, 1.0),
+                xycoords=("data", "axes fraction"),
+                xytext=(2, -2),
+                textcoords="offset points",
+                va="top",
+                fontsize=7,
+                color="0.35",
+            )
 
 
 def draw_configuration(
@@ -99,6 +158,7 @@ def draw_configuration(
             )
 
 
+@styled
 def plot_figure3(
     result: SimulationResult, *, snapshots: int = 7, trace_point: str | None = None
 ) -> Figure:
@@ -148,7 +208,6 @@ def plot_figure3(
         for k, name in enumerate(result.distance_constraints):
             ax_b.plot(t, de[:, k] * _MM, lw=1.0, label=name)
         ax_b.set_ylabel("|r_j - r_i| - L [mm]")
-        ax_b.legend(fontsize=7)
     elif result.phi.shape[1]:
         ax_b.plot(t, result.phi, lw=1.0)
         ax_b.set_ylabel("phi (constraint units)")
@@ -171,13 +230,15 @@ def plot_figure3(
         ax.axhline(0, color="0.8", lw=0.6)
     ax_d.set_xlabel("t [s]")
     for ax in (ax_b, ax_c, ax_d):
-        _mark_phases(ax, result)
-        ax.grid(alpha=0.3)
+        _mark_phases(ax, result, label=ax is ax_b)
+    if de.shape[1] or result.phi.shape[1]:
+        ax_b.legend(fontsize=7)
     name = result.info.get("scenario", {}).get("name", "")
     fig.suptitle(f"servoctc: {name} scenario, h = {result.h:g} s" if name else "servoctc")
     return fig
 
 
+@styled
 def plot_overview(result: SimulationResult) -> Figure:
     """Servo errors, inputs, constraint violation and Newton iterations against time."""
     _require_rows(result)
@@ -201,10 +262,103 @@ def plot_overview(result: SimulationResult) -> Figure:
     axs[3].set_ylabel("Newton iterations")
     axs[3].set_xlabel("t [s]")
     for ax in axs:
-        _mark_phases(ax, result)
-        ax.grid(alpha=0.3)
+        _mark_phases(ax, result, label=ax is axs[0])
     axs[0].legend(fontsize=7, ncol=5)
     axs[1].legend(fontsize=7, ncol=5)
+    return fig
+
+
+def input_limits(result: SimulationResult) -> dict[str, tuple[float | None, float | None]]:
+    """Limits ``(low, high)`` per input (N), ``None`` where unbounded.
+
+    A cable cannot push: its low limit is 0 unless a higher minimum tension is
+    given. Further limits come from ``plot_hints["input_limits"]`` or the recorded
+    scenario's ``"input_limits"``, both ``{input: [low, high]}`` (``null`` for none).
+    """
+    info = result.info.get("model", {})
+    limits: dict[str, tuple[float | None, float | None]] = {
+        a["name"]: (0.0, None) for a in info.get("actuators", []) if a.get("type") == "Cable"
+    }
+    given = dict((result.info.get("scenario") or {}).get("input_limits") or {})
+    given.update(_hints(result).get("input_limits") or {})
+    for name, pair in given.items():
+        if name in result.inputs and isinstance(pair, list | tuple) and len(pair) == 2:
+            lo, hi = (None if v is None else float(v) for v in pair)
+            base = limits.get(name, (None, None))[0]
+            if base is not None and (lo is None or lo < base):
+                lo = base
+            limits[name] = (lo, hi)
+    return limits
+
+
+@styled
+def plot_inputs(result: SimulationResult) -> Figure:
+    """Each input against time (held on ``[t_i, t_{i+1}]``) with its limits; for
+    cables the stretches where the computed tension is negative (the cable would
+    have to push) are shaded red. Phase boundaries dotted."""
+    _require_rows(result)
+    nin = len(result.inputs)
+    fig = Figure(figsize=(10, 1.7 * max(nin, 1) + 0.6), layout="constrained")
+    axs = np.atleast_1d(fig.subplots(max(nin, 1), 1, sharex=True))
+    t = result.t
+    limits = input_limits(result)
+    kinds = {a["name"]: a["type"] for a in result.info.get("model", {}).get("actuators", [])}
+    for k, (ax, name) in enumerate(zip(axs, result.inputs, strict=False)):
+        u = result.u[:, k]
+        ax.step(t, u, where="post", color=f"C{k}", label=name)
+        lo, hi = limits.get(name, (None, None))
+        for val, what in ((lo, "min"), (hi, "max")):
+            if val is not None:
+                text = (
+                    "T >= 0 (cable cannot push)"
+                    if kinds.get(name) == "Cable" and val == 0
+                    else f"{what} {val:g} N"
+                )
+                ax.axhline(val, color="k", lw=0.9, ls="--", label=text)
+        if lo is not None:
+            below = u < lo
+            if below.any():
+                ax.fill_between(
+                    t,
+                    0,
+                    1,
+                    where=below,
+                    step="post",
+                    transform=ax.get_xaxis_transform(),
+                    color="tab:red",
+                    alpha=0.15,
+                    lw=0,
+                    label=f"below limit: {below.sum()} of {u.size} steps, min {u.min():.1f} N",
+                )
+        ax.set_ylabel(f"{name} [N]")
+        _mark_phases(ax, result, label=k == 0)
+        ax.legend(loc="upper right", ncol=4)
+    axs[-1].set_xlabel("t [s]")
+    fig.suptitle("inputs u (zero-order hold) and their limits")
+    return fig
+
+
+@styled
+def plot_solver(result: SimulationResult) -> Figure:
+    """Newton iterations per control step and the controller's solve time per step."""
+    _require_rows(result)
+    fig = Figure(figsize=(10, 4.2), layout="constrained")
+    ax_n, ax_t = fig.subplots(2, 1, sharex=True)
+    t = result.t
+    ax_n.step(t, result.newton_iters, where="post", color="C0", label="iterations per step")
+    ax_n.set_ylabel("Newton iterations")
+    ax_n.set_yticks(range(0, int(result.newton_iters.max()) + 2))
+    us = result.step_time_s * 1e6
+    ax_t.plot(t, us, ".", ms=2, color="C1", label="controller step")
+    med = float(np.nanmedian(us))
+    ax_t.axhline(med, color="k", lw=0.9, ls="--", label=f"median {med:.0f} us")
+    ax_t.set_ylabel("solve time [us]")
+    ax_t.set_yscale("log")
+    ax_t.set_xlabel("t [s]")
+    for ax in (ax_n, ax_t):
+        _mark_phases(ax, result, label=ax is ax_n)
+        ax.legend(loc="upper right", ncol=3)
+    fig.suptitle("Newton-Raphson: iterations and solve time per control step")
     return fig
 
 
