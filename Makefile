@@ -6,7 +6,7 @@ STAMP    := $(VENV)/.servoctc-installed
 DEVSTAMP := $(VENV)/.servoctc-dev-installed
 OUT ?= out/paper
 
-.PHONY: run test lint format bench clean
+.PHONY: run test lint format bench clean browser
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -24,8 +24,8 @@ $(DEVSTAMP): pyproject.toml | $(BIN)/python
 run: $(STAMP)
 	$(BIN)/servoctc run --out $(OUT)
 
-## test: install the dev extras, lint, and run the whole test suite
-test: $(DEVSTAMP)
+## test: install the dev extras (and the browser test's chromium + playwright-core), lint, test
+test: $(DEVSTAMP) browser
 	$(BIN)/ruff check src tests benchmarks
 	$(BIN)/python -m pytest
 
@@ -39,5 +39,9 @@ format: $(DEVSTAMP)
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_paper.py
 
+## browser: Debian's chromium (apt-get, if root/sudo) and playwright-core (npm) into .node/
+browser:
+	@bash tests/browser/setup.sh
+
 clean:
-	rm -rf $(VENV) out .pytest_cache .ruff_cache .hypothesis
+	rm -rf $(VENV) .node out .pytest_cache .ruff_cache .hypothesis

@@ -70,10 +70,16 @@ async function main() {
     await page.evaluate(() => { const s = document.getElementById("slider");
       s.value = 0; s.dispatchEvent(new Event("input")); });
     await page.selectOption("#speed", "4");
+    out.speed_value = await page.evaluate(() => document.getElementById("speed").value);
+    const t0 = Date.now();
     await page.click("#play");
+    out.button_after_fast_play = await page.textContent("#play");
     await page.waitForTimeout(500);
     await page.click("#play");
+    out.fast_wall_s = (Date.now() - t0) / 1000;
+    out.button_after_fast_pause = await page.textContent("#play");
     out.time_fast = await page.textContent("#time");
+    await page.evaluate(() => window.scrollTo(0, 0));
     await page.screenshot({ path: shot, fullPage: false });
     await page.locator("#player").screenshot({ path: shot.replace(/\.png$/, "-player.png") });
   } finally {

@@ -1,0 +1,185 @@
+"""Reloading a result folder, and the self-contained HTML report (structure, offline,
+embedded data equal to the run)."""
+
+from __future__ import annotations
+
+import json
+import re
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from servoctc import ModelError
+from servoctc.output import NOT_RECORDED, load_run, write_run
+from servoctc.report import report_html, write_report
+
+
+@pytest.fixture(scope="module")
+def paper_dir(paper_result, tmp_path_factory):
+    out = tmp_path_factory.mktemp("paper")
+    write_run(paper_result, out, figure=False)
+    return out
+
+
+@pytest.fixture(scope="module")
+def loaded(paper_dir):
+    return load_run(paper_dir)
+
+
+# -- load_run ------------------------------------------------------------------------
+def test_load_run_gives_back_the_run(paper_result, loaded):
+    r, back = paper_result, loaded
+    assert len(back) == len(r) == 601 and back.status == "success"
+    for name in ("t", "q", "qdot", "qd", "u", "phi", "phis", "step_time_s"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(r, name), err_msg=name)
+    np.testing.assert_array_equal(back.newton_iters, r.newton_iters)
+    # recomputed from q with the rebuilt model, not read from a file
+    np.testing.assert_allclose(back.distance_error, r.distance_error, atol=1e-15, rtol=0)
+    for k in r.points:
+        np.testing.assert_allclose(back.points[k], r.points[k], atol=1e-14, rtol=0)
+        np.testing.assert_allclose(back.points_desired[k], r.points_desired[k], atol=1e-14, rtol=0)
+    assert back.summary()["servo_error_max"] == r.summary()["servo_error_max"]
+    assert back.counters == r.counters
+    assert back.info["plot_hints"] == dict(r.info["plot_hints"])
+    assert back.info["phases"] == [0.0, 2.0, 4.0]
+    # what the files do not hold is NaN and said to be so
+    assert back.info["loaded_from"]["not_recorded"] == list(NOT_RECORDED)
+    assert np.isnan(back.yd).all() and np.isnan(back.lam_d).all()
+
+
+def test_load_run_refuses_foreign_or_broken_folders(paper_dir, tmp_path):
+    import shutil
+
+    with pytest.raises(ModelError, match="is not a folder"):
+        load_run(tmp_path / "missing")
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(ModelError, match=r"has no result\.csv"):
+        load_run(tmp_path / "empty")
+
+    def copy(name):
+        d = tmp_path / name
+        shutil.copytree(paper_dir, d)
+        return d, json.loads((d / "result.json").read_text())
+
+    d, meta = copy("mass")  # parameters no longer those of the recorded model
+    meta["scenario"]["parameters"]["m_su"] = 12.0
+    (d / "result.json").write_text(json.dumps(meta))
+    with pytest.raises(ModelError, match="differs from the recorded model description"):
+        load_run(d)
+    d, meta = copy("unknown")
+    meta["scenario"]["model"]["name"] = "crane"
+    (d / "result.json").write_text(json.dumps(meta))
+    with pytest.raises(ModelError, match="cannot rebuild model 'crane'"):
+        load_run(d)
+    d, _ = copy("phi")  # a csv whose positions do not satisfy the model's constraints
+    import pandas as pd
+
+    df = pd.read_csv(d / "result.csv")
+    df["q_x4"] += 1e-3
+    df.to_csv(d / "result.csv", index=False, float_format="%.17g")
+    with pytest.raises(ModelError, match="differs from the recorded phi columns"):
+        load_run(d)
+
+
+# -- the report ----------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def html(loaded):
+    return report_html(loaded)
+
+
+def _scene(html):
+    m = re.search(r'<script type="application/json" id="scene-data">(.*?)</script>', html, re.S)
+    return json.loads(m.group(1))
+
+
+def test_report_is_self_contained(html):
+    # nothing loaded from elsewhere: no external scripts, style sheets, images or fonts
+    assert not re.search(r"""(src|href)\s*=\s*["']?(https?:)?//""", html)
+    assert "<link" not in html and "@import" not in html
+    assert not re.search(r"url\((?!#)", html)  # only references within the page (SVG clips)
+    assert "<script src" not in html
+    assert html.count("<svg") == 3  # Fig. 3, inputs, Newton
+    for sid in ("player", "summary", "figure3", "inputs", "solver", "scenario"):
+        assert f'<section id="{sid}">' in html
+    for control in ('id="play"', 'id="slider"', 'id="speed"', 'id="time"', "<canvas"):
+        assert control in html
+    assert "@@" not in html  # every template slot filled
+
+
+def test_report_embeds_the_recorded_trajectory(html, paper_result):
+    sc = _scene(html)
+    assert len(sc["t"]) == len(paper_result) == 601
+    assert set(sc["points"]) == set(paper_result.points)
+    for k, v in paper_result.points.items():
+        np.testing.assert_allclose(np.array(sc["points"][k]), v, atol=5e-6, rtol=0)
+        np.testing.assert_allclose(
+            np.array(sc["desired"][k]), paper_result.points_desired[k], atol=5e-6, rtol=0
+        )
+    np.testing.assert_allclose(sc["inputs"]["F_1"], paper_result.u[:, 1], atol=5e-5)
+    assert sc["trace_point"] == "SU.O" and sc["ceiling_z"] == 0.0
+    assert [c["name"] for c in sc["cables"]] == ["F_1", "F_2", "F_3"]
+
+
+def test_report_tables_and_figures_carry_the_numbers(html, paper_result):
+    s = paper_result.summary()
+    # the largest servo error (z_SU, the initial 30 mm) and the most negative tension
+    assert f"{s['servo_error_max']['z_SU']['all'] * 1e3:.3f}" in html
+    assert f"{s['min_input']['F_1']:.2f}" in html
+    assert s["min_input"]["F_1"] < 0  # a cable that would have to push (README: -106 N)
+    # tension limits: every cable has steps below zero in the paper case, the table says so
+    for k in (1, 2, 3):
+        n_neg = int((paper_result.u[:, k] < 0).sum())
+        assert n_neg >= 1
+    assert html.count('class="num bad"') == 3
+    # figure text is kept as text in the SVG: axis labels with units, legends, phases
+    for text in (
+        "t [s]",
+        "x [m]",
+        "z [m]",
+        "servo error [mm]",
+        "F_1 [N]",
+        "Newton iterations",
+        "phase boundaries",
+        "T &gt;= 0 (cable cannot push)",
+        "solve time [us]",
+    ):
+        assert text in html, text
+    for tb in ("2 s", "3 s", "4 s"):
+        assert f">{tb}<" in html
+    # scenario section: gains and parameters as recorded
+    assert "m_su" in html and "9.3" in html and "KP" in html
+
+
+def test_write_report_and_cli(paper_dir, tmp_path):
+    from servoctc.output import load_run
+
+    info = write_report(load_run(paper_dir), tmp_path / "r" / "report.html")
+    assert info.path.is_file() and info.bytes == info.path.stat().st_size
+    assert info.player_frames == 601
+    p = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "servoctc",
+            "report",
+            str(paper_dir),
+            "-o",
+            str(tmp_path / "cli.html"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert p.returncode == 0, p.stderr
+    assert (tmp_path / "cli.html").stat().st_size > 100_000 and "601 frames" in p.stdout
+    p = subprocess.run(
+        [sys.executable, "-m", "servoctc", "report", str(tmp_path / "none")],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert (
+        p.returncode == 2 and p.stderr.startswith("servoctc: error:") and "not a folder" in p.stderr
+    )
