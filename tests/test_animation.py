@@ -174,3 +174,33 @@ def test_cli_animate_default_gif_and_errors(short_dir, tmp_path):
     assert p.returncode == 2 and "is not a folder" in p.stderr and "Traceback" not in p.stderr
     p = servoctc("animate", str(short_dir), "--speed", "0")
     assert p.returncode == 2 and "--speed" in p.stderr
+
+
+def test_any_planar_model_animates(tmp_path):
+    """The README's pendulum (a point mass on a rod, pushed along x): no cables, no
+    rigid body, no ceiling; the drive is drawn as an arrow at the bob."""
+    import servoctc as sc
+    from servoctc.elements import Coordinate, LinearDrive, Point, PointMass, RigidDistance
+
+    model = sc.Model(
+        coordinates=("x", "z"),
+        points=(Point("A", (0.0, 0.0)), Point("P", ("x", "z"))),
+        bodies=(PointMass("bob", "P", 1.5),),
+        constraints=(RigidDistance("A", "P", 1.0),),
+        actuators=(LinearDrive("x", name="F"),),
+        outputs=(Coordinate("x"),),
+    )
+    ref = sc.Reference({"x": 0.3 * sc.ramp(0.1, 0.4)})
+    ctrl = sc.ServoConstraintCTC(model, KP=[40.0, 0.0], KD=[15.0, 0.0], h=0.01)
+    plant = sc.BaumgartePlant(model, sc.Baumgarte(alpha=40.0, beta=60.0))
+    res = sc.simulate(model, ctrl, plant, ref, t_final=0.5, q0=[0.0, -1.0])
+    scene = build_scene(res)
+    assert scene.cables == () and scene.bodies == () and scene.ceiling_z is None
+    assert [(m["name"], m["on_rail"]) for m in scene.masses] == [("bob", False)]
+    (arrow,) = scene.arrows
+    assert arrow["point"] == "P" and arrow["kind"] == "LinearDrive"
+    np.testing.assert_array_equal(arrow["vector"][:, 0], res.u[:, 0])
+    info = animate(res, tmp_path / "pendulum.gif", fps=10, dpi=30)
+    frames, _, size = _gif_frames(tmp_path / "pendulum.gif")
+    assert len(frames) == info.frames == 6 and size == (192, 144)
+    assert np.any(frames[0] != frames[-1])

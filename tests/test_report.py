@@ -152,34 +152,36 @@ def test_report_tables_and_figures_carry_the_numbers(html, paper_result):
     assert "m_su" in html and "9.3" in html and "KP" in html
 
 
-def test_write_report_and_cli(paper_dir, tmp_path):
-    from servoctc.output import load_run
+def test_write_report_and_cli(tmp_path):
+    from servoctc.models.acroboter_planar import paper_scenario
 
-    info = write_report(load_run(paper_dir), tmp_path / "r" / "report.html")
+    run_dir = tmp_path / "run"
+    write_run(paper_scenario(t_final=1.0).run(), run_dir, figure=False)
+    info = write_report(load_run(run_dir), tmp_path / "r" / "report.html")
     assert info.path.is_file() and info.bytes == info.path.stat().st_size
-    assert info.player_frames == 601
+    assert info.player_frames == 101
     p = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "servoctc",
-            "report",
-            str(paper_dir),
-            "-o",
-            str(tmp_path / "cli.html"),
-        ],
+        [sys.executable, "-m", "servoctc", "report", str(run_dir)],
         capture_output=True,
         text=True,
         timeout=300,
     )
     assert p.returncode == 0, p.stderr
-    assert (tmp_path / "cli.html").stat().st_size > 100_000 and "601 frames" in p.stdout
+    assert (run_dir / "report.html").stat().st_size > 50_000 and "101 frames" in p.stdout
     p = subprocess.run(
         [sys.executable, "-m", "servoctc", "report", str(tmp_path / "none")],
         capture_output=True,
         text=True,
         timeout=300,
     )
-    assert (
-        p.returncode == 2 and p.stderr.startswith("servoctc: error:") and "not a folder" in p.stderr
+    assert p.returncode == 2 and p.stderr.startswith("servoctc: error:")
+    assert "not a folder" in p.stderr and "Traceback" not in p.stderr
+
+
+def test_load_run_does_not_import_plotting(paper_dir):
+    code = (
+        "import sys\nfrom servoctc.output import load_run\n"
+        f"r = load_run({str(paper_dir)!r})\nassert len(r) == 601\n"
+        "bad = [m for m in sys.modules if m.startswith('matplotlib')]\nassert not bad, bad\n"
     )
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=120)

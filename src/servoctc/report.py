@@ -121,7 +121,7 @@ def _svg(fig: Figure) -> str:
     """The figure as an inline ``<svg>`` element (text kept as text)."""
     buf = io.StringIO()
     with matplotlib.rc_context({"svg.fonttype": "none", "svg.hashsalt": "servoctc"}):
-        fig.savefig(buf, format="svg", bbox_inches="tight")
+        fig.savefig(buf, format="svg")  # constrained layout: no tight bbox pass needed
     svg = buf.getvalue()
     return svg[svg.index("<svg") :]
 
