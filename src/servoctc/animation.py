@@ -280,7 +280,7 @@ def build_scene(result: SimulationResult, rows: Any = None) -> Scene:
         trace_desired=None if trace is None else np.asarray(result.points_desired[trace]),
         ceiling_z=ceiling,
         bounds=bounds,
-        tension_max=max(tmax, 1e-9),
+        tension_max=max(tmax, 1.0),  # N: a colour scale even when no cable pulls
         tension_clipped=clipped,
         title=f"servoctc: {name}" if name else "servoctc",
     )
@@ -297,7 +297,7 @@ class _Renderer:
         self.scene, self.speed = scene, speed
         self.fig = fig = Figure(figsize=figsize, dpi=dpi)
         self.canvas = FigureCanvasAgg(fig)
-        ax = self.ax = fig.add_axes((0.09, 0.09, 0.76, 0.84))
+        ax = self.ax = fig.add_axes((0.11, 0.09, 0.74, 0.84))
         cax = fig.add_axes((0.88, 0.2, 0.025, 0.6))
         self.cmap = colormaps[TENSION_CMAP]
         self.norm = Normalize(0.0, scene.tension_max)
@@ -308,7 +308,7 @@ class _Renderer:
             extend="max" if scene.tension_clipped else "neither",
         )
         cax.tick_params(labelsize=7)
-        x0, x1, z0, z1 = _fit_equal(scene.bounds, (0.76 * figsize[0], 0.84 * figsize[1]))
+        x0, x1, z0, z1 = _fit_equal(scene.bounds, (0.74 * figsize[0], 0.84 * figsize[1]))
         ax.set_xlim(x0, x1)
         ax.set_ylim(z0, z1)  # equal scales on x and z by construction of the limits
         ax.set_xlabel("x [m]")
