@@ -99,12 +99,12 @@ def test_report_player_in_headless_chromium(tmp_path):
     assert obs["pixels_changed"] > 500, "the drawing did not move while playing"
     assert obs["button_after_pause"] == "Play" and obs["time_paused_stays"]
     assert _seconds(obs["time_at_end"]) == 6.0
-    # played at 4x from t = 0 for fast_wall_s of real time (0.5 s + the clicks): at 1x the
-    # display could not pass fast_wall_s, at 4x it cannot pass 4 fast_wall_s; paused before
-    # the end
-    assert obs["speed_value"] == "4"
+    # played at 2x from t = 0 for fast_wall_s of real time (0.5 s + the clicks): at 1x the
+    # display could not pass fast_wall_s, at 2x it cannot pass 2 fast_wall_s; paused
+    # before the end
+    assert obs["speed_value"] == "2"
     assert obs["button_after_fast_play"] == "Pause" and obs["button_after_fast_pause"] == "Play"
-    assert 1.2 * obs["fast_wall_s"] < _seconds(obs["time_fast"]) <= 4.0 * obs["fast_wall_s"] + 0.05
+    assert 1.2 * obs["fast_wall_s"] < _seconds(obs["time_fast"]) <= 2.0 * obs["fast_wall_s"] + 0.05
     for name in ("report-player.png", "report-player-before.png", "report-player-player.png"):
         data = (ARTIFACTS / name).read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 5000, name

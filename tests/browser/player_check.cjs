@@ -66,10 +66,10 @@ async function main() {
       s.value = s.max; s.dispatchEvent(new Event("input"));
     });
     out.time_at_end = await page.textContent("#time");
-    // speed 4x from the start: time advances about four times as fast
+    // speed 2x from the start: time advances about twice as fast
     await page.evaluate(() => { const s = document.getElementById("slider");
       s.value = 0; s.dispatchEvent(new Event("input")); });
-    await page.selectOption("#speed", "4");
+    await page.selectOption("#speed", "2");
     out.speed_value = await page.evaluate(() => document.getElementById("speed").value);
     const t0 = Date.now();
     await page.click("#play");
