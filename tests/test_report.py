@@ -49,6 +49,21 @@ def test_load_run_gives_back_the_run(paper_result, loaded):
     assert np.isnan(back.yd).all() and np.isnan(back.lam_d).all()
 
 
+def test_load_run_of_a_folder_without_plot_hints(paper_dir, paper_result, tmp_path):
+    """Folders written before result.json recorded the plot hints get the built-in
+    scenario's, and the loaded result says so."""
+    import shutil
+
+    d = tmp_path / "old"
+    shutil.copytree(paper_dir, d)
+    meta = json.loads((d / "result.json").read_text())
+    del meta["plot_hints"]
+    (d / "result.json").write_text(json.dumps(meta))
+    back = load_run(d)
+    assert back.info["plot_hints"] == dict(paper_result.info["plot_hints"])
+    assert "not in result.json" in back.info["loaded_from"]["plot_hints"]
+
+
 def test_load_run_refuses_foreign_or_broken_folders(paper_dir, tmp_path):
     import shutil
 
@@ -185,3 +200,28 @@ def test_load_run_does_not_import_plotting(paper_dir):
         "bad = [m for m in sys.modules if m.startswith('matplotlib')]\nassert not bad, bad\n"
     )
     subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
+
+
+@pytest.mark.parametrize("kind", ["plot_figure3", "plot_overview", "plot_inputs", "plot_solver"])
+def test_figures_label_units_legends_and_phases(paper_result, kind):
+    """Every panel has a y label with a unit (or a count), time panels mark t = 2, 3, 4 s,
+    every panel has a legend, and the bottom time axis says t [s]."""
+    from servoctc import plotting
+
+    fig = getattr(plotting, kind)(paper_result)
+    axes = [ax for ax in fig.axes if ax.get_visible()]
+    assert axes
+    for ax in axes:
+        ylabel = ax.get_ylabel()
+        assert re.search(r"\[.+\]|iterations", ylabel), (kind, ylabel)
+        assert ax.get_legend() is not None, (kind, ylabel)
+        if ax.get_xlabel() == "x [m]":  # the stroboscopic panel of Fig. 3
+            assert ylabel == "z [m]"
+            continue
+        phase_lines = sorted(
+            round(float(ln.get_xdata()[0]), 9)
+            for ln in ax.get_lines()
+            if ln.get_linestyle() == ":" and len(set(ln.get_xdata())) == 1
+        )
+        assert phase_lines == [2.0, 3.0, 4.0], (kind, ylabel, phase_lines)
+    assert any(ax.get_xlabel() == "t [s]" for ax in axes)

@@ -171,9 +171,15 @@ def load_run(path: str | Path) -> SimulationResult:
         "controller": meta.get("controller", {}),
         "plant": meta.get("plant", {}),
         "phases": list(scenario.get("phases", [0.0])),
-        "plot_hints": dict(meta.get("plot_hints") or {}),
         "loaded_from": {"path": str(folder), "not_recorded": list(NOT_RECORDED)},
     }
+    if "plot_hints" in meta:
+        info["plot_hints"] = dict(meta["plot_hints"] or {})
+    else:  # written before result.json recorded them: the built-in scenario's, and say so
+        info["plot_hints"] = _builtin_plot_hints(scenario)
+        info["loaded_from"]["plot_hints"] = "not in result.json; " + (
+            "the built-in scenario's" if info["plot_hints"] else "none known"
+        )
     if "reference" in scenario:
         info["reference"] = scenario["reference"]
     summary = meta.get("summary") or {}
@@ -212,6 +218,17 @@ def _mapped_rows(fn: Any, Q: np.ndarray, width: int) -> np.ndarray:
     if not rows or not width:
         return np.zeros((rows, width))
     return np.array(fn.map(rows)(Q.T), dtype=float).reshape(width, rows).T.copy()
+
+
+def _builtin_plot_hints(scenario: dict[str, Any]) -> dict[str, Any]:
+    """Plot hints of the built-in scenario a recorded run names (``{}`` if none)."""
+    if scenario.get("name") == "paper" and (scenario.get("model") or {}).get("name") == (
+        "acroboter_planar"
+    ):
+        from .models.acroboter_planar import paper_scenario
+
+        return dict(paper_scenario().plot_hints)
+    return {}
 
 
 def _model_for_run(path: Path, meta: dict[str, Any]) -> Model:

@@ -254,17 +254,16 @@ def plot_overview(result: SimulationResult) -> Figure:
     axs[1].set_ylabel("input [N]")
     de = result.distance_error
     if de.shape[1]:
-        axs[2].plot(t, np.abs(de).max(axis=1) * _MM, lw=1.0)
+        axs[2].plot(t, np.abs(de).max(axis=1) * _MM, lw=1.0, label="over all distance constraints")
     else:
         axs[2].text(0.5, 0.5, "no distance constraints", ha="center", transform=axs[2].transAxes)
     axs[2].set_ylabel("max |distance error| [mm]")
-    axs[3].step(t, result.newton_iters, where="post", lw=1.0)
+    axs[3].step(t, result.newton_iters, where="post", lw=1.0, label="iterations per step")
     axs[3].set_ylabel("Newton iterations")
     axs[3].set_xlabel("t [s]")
     for ax in axs:
         _mark_phases(ax, result, label=ax is axs[0])
-    axs[0].legend(fontsize=7, ncol=5)
-    axs[1].legend(fontsize=7, ncol=5)
+        ax.legend(fontsize=7, ncol=6, loc="upper right")
     return fig
 
 
