@@ -225,3 +225,29 @@ def test_figures_label_units_legends_and_phases(paper_result, kind):
         )
         assert phase_lines == [2.0, 3.0, 4.0], (kind, ylabel, phase_lines)
     assert any(ax.get_xlabel() == "t [s]" for ax in axes)
+
+
+def test_report_of_a_model_without_cables_or_hints():
+    """The README's pendulum: no cables, no rigid body, no plot hints; no warnings."""
+    import warnings
+
+    import servoctc as sc
+    from servoctc.elements import Coordinate, LinearDrive, Point, PointMass, RigidDistance
+
+    model = sc.Model(
+        coordinates=("x", "z"),
+        points=(Point("A", (0.0, 0.0)), Point("P", ("x", "z"))),
+        bodies=(PointMass("bob", "P", 1.5),),
+        constraints=(RigidDistance("A", "P", 1.0),),
+        actuators=(LinearDrive("x", name="F"),),
+        outputs=(Coordinate("x"),),
+    )
+    ref = sc.Reference({"x": 0.3 * sc.ramp(0.1, 0.4)})
+    ctrl = sc.ServoConstraintCTC(model, KP=[40.0, 0.0], KD=[15.0, 0.0], h=0.01)
+    res = sc.simulate(model, ctrl, sc.BaumgartePlant(model), ref, t_final=0.5, q0=[0.0, -1.0])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        html = report_html(res)
+    scene = _scene(html)
+    assert scene["cables"] == [] and scene["ceiling_z"] is None and len(scene["t"]) == 51
+    assert html.count("<svg") == 3 and 'class="num bad"' not in html

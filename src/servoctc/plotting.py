@@ -88,6 +88,12 @@ def _hints(result: SimulationResult) -> dict[str, Any]:
     return dict(result.info.get("plot_hints", {}))
 
 
+def _legend(ax: Axes, **kwargs: Any) -> None:
+    """A legend if the axes have labelled artists (none, and no warning, otherwise)."""
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(**kwargs)
+
+
 def _mark_phases(ax: Axes, result: SimulationResult, *, label: bool = False) -> None:
     """Dotted vertical lines at ``plot_hints["phase_times"]``; with ``label`` the
     first carries a legend entry and each is annotated with its time at the top."""
@@ -226,7 +232,7 @@ def plot_figure3(
             ax.plot(t, result.phis[:, k] * scale, lw=1.0, label=label)
         ax.set_ylabel(ylabel)
         ax.set_title(f"{title} servo-constraint errors")
-        ax.legend(fontsize=7, ncol=3)
+        _legend(ax, fontsize=7, ncol=3)
         ax.axhline(0, color="0.8", lw=0.6)
     ax_d.set_xlabel("t [s]")
     for ax in (ax_b, ax_c, ax_d):
@@ -263,7 +269,7 @@ def plot_overview(result: SimulationResult) -> Figure:
     axs[3].set_xlabel("t [s]")
     for ax in axs:
         _mark_phases(ax, result, label=ax is axs[0])
-        ax.legend(fontsize=7, ncol=6, loc="upper right")
+        _legend(ax, fontsize=7, ncol=6, loc="upper right")
     return fig
 
 
@@ -331,7 +337,7 @@ def plot_inputs(result: SimulationResult) -> Figure:
                 )
         ax.set_ylabel(f"{name} [N]")
         _mark_phases(ax, result, label=k == 0)
-        ax.legend(loc="upper right", ncol=4)
+        _legend(ax, loc="upper right", ncol=4)
     axs[-1].set_xlabel("t [s]")
     fig.suptitle("inputs u (zero-order hold) and their limits")
     return fig
@@ -356,7 +362,7 @@ def plot_solver(result: SimulationResult) -> Figure:
     ax_t.set_xlabel("t [s]")
     for ax in (ax_n, ax_t):
         _mark_phases(ax, result, label=ax is ax_n)
-        ax.legend(loc="upper right", ncol=3)
+        _legend(ax, loc="upper right", ncol=3)
     fig.suptitle("Newton-Raphson: iterations and solve time per control step")
     return fig
 
