@@ -17,7 +17,16 @@ import typer
 from ..errors import ConvergenceError, ModelError, ServoctcError, SimulationError
 
 # Commands register themselves on ``app`` when their module is imported.
-from . import analyze, bench, check, codegen, run, tune  # noqa: F401
+from . import (  # noqa: F401
+    analyze,
+    animate,
+    bench,
+    check,
+    codegen,
+    report,
+    run,
+    tune,
+)
 from ._app import app
 
 # isort: split
