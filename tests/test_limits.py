@@ -133,3 +133,15 @@ def test_push_intervals_are_shaded(paper_result):
     ax = Figure().add_subplot()
     assert shade_push_intervals(ax, paper_result) == 3
     assert len(ax.patches) == 3
+
+
+def test_run_limits_reach_the_figures():
+    """The bounds a run was given are recorded and drawn by the input figures."""
+    from servoctc.plotting import input_limits
+
+    lim = InputLimits(min_tension=5.0, max_abs={"F_T": 50.0})
+    res = paper_scenario(t_final=1.0).run(limits=lim)
+    assert res.info["input_limits"]["bounds"]["F_T"] == [-50.0, 50.0]
+    drawn = input_limits(res)
+    assert drawn["F_1"] == (5.0, None) and drawn["F_T"] == (-50.0, 50.0)
+    assert "F_L" not in drawn  # unbounded inputs get no lines

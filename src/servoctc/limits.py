@@ -185,6 +185,20 @@ class InputLimits:
         out["_mask"] = mask
         return out
 
+    def record(self, t: Any, U: Any, model: Model, h: float | None = None) -> dict[str, Any]:
+        """What a run records in ``result.info["input_limits"]``: the limits, the resolved
+        bounds ``{input: [low, high]}`` (``None`` where unbounded; figures draw them) and
+        the violations of the input history ``U``."""
+        viol = self.violations(t, U, model, h)
+        viol.pop("_mask")
+        lo, hi = self.bounds(model)
+        bounds = {
+            nm: [None if np.isinf(a) else float(a), None if np.isinf(b) else float(b)]
+            for nm, a, b in zip(model.input_names, lo, hi, strict=True)
+            if np.isfinite(a) or np.isfinite(b)
+        }
+        return {"limits": self.to_dict(), "bounds": bounds, "violations": viol}
+
     def to_dict(self) -> dict[str, Any]:
         return {
             "min_tension": self.min_tension,

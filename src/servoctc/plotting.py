@@ -280,14 +280,16 @@ def input_limits(result: SimulationResult) -> dict[str, tuple[float | None, floa
     """Limits ``(low, high)`` per input (N), ``None`` where unbounded.
 
     A cable cannot push: its low limit is 0 unless a higher minimum tension is
-    given. Further limits come from ``plot_hints["input_limits"]`` or the recorded
-    scenario's ``"input_limits"``, both ``{input: [low, high]}`` (``null`` for none).
+    given. Further limits come from the run's :class:`~servoctc.limits.InputLimits`
+    (``info["input_limits"]["bounds"]``), ``plot_hints["input_limits"]`` or the recorded
+    scenario's ``"input_limits"``, all ``{input: [low, high]}`` (``null`` for none).
     """
     info = result.info.get("model", {})
     limits: dict[str, tuple[float | None, float | None]] = {
         a["name"]: (0.0, None) for a in info.get("actuators", []) if a.get("type") == "Cable"
     }
     given = dict((result.info.get("scenario") or {}).get("input_limits") or {})
+    given.update((result.info.get("input_limits") or {}).get("bounds") or {})
     given.update(_hints(result).get("input_limits") or {})
     for name, pair in given.items():
         if name in result.inputs and isinstance(pair, list | tuple) and len(pair) == 2:

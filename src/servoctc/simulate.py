@@ -184,9 +184,7 @@ def simulate(
         if callback is not None:
             callback(i, N)
     if limits is not None:
-        viol = limits.violations(t, trace.U, model, h)
-        viol.pop("_mask")
-        trace.info["input_limits"] = {"limits": limits.to_dict(), "violations": viol}
+        trace.info["input_limits"] = limits.record(t, trace.U, model, h)
     return trace.result(N + 1, "success", f"completed {N} steps of h = {h:g} s")
 
 
@@ -281,9 +279,7 @@ def _finish_compiled(
     if fail is None or fail.status == 0:
         count(k, N)
         if limits is not None:
-            viol = limits.violations(trace.t, trace.U, model, h)
-            viol.pop("_mask")
-            trace.info["input_limits"] = {"limits": limits.to_dict(), "violations": viol}
+            trace.info["input_limits"] = limits.record(trace.t, trace.U, model, h)
         return trace.result(N + 1, "success", f"completed {N} steps of h = {h:g} s")
     if fail.status >= 5:
         count(k, k - 1)
