@@ -346,16 +346,8 @@ class ServoConstraintCTC:
                 f"p_next has shape {p_next.shape}; expected ({md.l},) for outputs "
                 f"{list(md.output_names)}"
             )
-        for label, vec, names in (
-            ("measured q", q, md.coordinates),
-            ("measured qdot", qdot, md.coordinates),
-            (f"reference p(t = {t_next:.6g} s)", p_next, md.output_names),
-        ):
-            if not np.all(np.isfinite(vec)):
-                bad = [nm for nm, x in zip(names, vec, strict=True) if not np.isfinite(x)]
-                raise ModelError(
-                    f"{label} is not finite for {bad}; check the measurement or the reference"
-                )
+        if not (np.isfinite(q).all() and np.isfinite(qdot).all() and np.isfinite(p_next).all()):
+            self._reject_nonfinite(q, qdot, p_next, t_next)
         if self.backend == "compiled":
             return self._step_compiled(desired, q, qdot, p_next, t_next, t0)
         z = desired.z
@@ -391,6 +383,21 @@ class ServoConstraintCTC:
             except np.linalg.LinAlgError:
                 raise self.status_error(STATUS_SINGULAR, t_next, it, res, res0, q) from None
         raise self.status_error(STATUS_MAX_ITER, t_next, opts.max_iter, res, res0, q)
+
+    def _reject_nonfinite(
+        self, q: np.ndarray, qdot: np.ndarray, p_next: np.ndarray, t_next: float
+    ) -> None:
+        md = self.model
+        for label, vec, names in (
+            ("measured q", q, md.coordinates),
+            ("measured qdot", qdot, md.coordinates),
+            (f"reference p(t = {t_next:.6g} s)", p_next, md.output_names),
+        ):
+            if not np.all(np.isfinite(vec)):
+                bad = [nm for nm, x in zip(names, vec, strict=True) if not np.isfinite(x)]
+                raise ModelError(
+                    f"{label} is not finite for {bad}; check the measurement or the reference"
+                )
 
     def _step_compiled(
         self,
