@@ -1,4 +1,5 @@
-"""Writing a run's results to a folder: ``result.csv``, ``result.json`` and ``figure3.png``."""
+"""Writing a run's results to a folder: ``result.csv``, ``result.json``, ``result.nc``
+(netCDF/HDF5), ``scenario.toml`` (when the scenario came from a spec) and ``figure3.png``."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ import numpy as np
 from ._version import __version__
 from .result import SimulationResult
 
-__all__ = ["result_json", "write_run"]
+__all__ = ["result_json", "write_netcdf", "write_run"]
 
 
 def _clean(obj: Any) -> Any:
@@ -54,12 +55,32 @@ def result_json(result: SimulationResult) -> dict[str, Any]:
     )
 
 
-def write_run(result: SimulationResult, out: str | Path, *, figure: bool = True) -> dict[str, Path]:
-    """Write ``result.csv``, ``result.json`` and (optionally) ``figure3.png`` into ``out``."""
+def write_netcdf(result: SimulationResult, path: str | Path) -> Path:
+    """Write :meth:`SimulationResult.to_xarray` as netCDF-4 (HDF5, h5netcdf engine)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    result.to_xarray().to_netcdf(path, engine="h5netcdf")
+    return path
+
+
+def write_run(
+    result: SimulationResult,
+    out: str | Path,
+    *,
+    figure: bool = True,
+    scenario_toml: str | None = None,
+) -> dict[str, Path]:
+    """Write ``result.csv``, ``result.json``, ``result.nc``, ``scenario.toml`` (the fully
+    resolved scenario, when its TOML text is given) and (optionally) ``figure3.png``
+    into ``out``."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     paths = {"csv": result.to_csv(out / "result.csv"), "json": out / "result.json"}
     paths["json"].write_text(json.dumps(result_json(result), indent=2) + "\n")
+    paths["netcdf"] = write_netcdf(result, out / "result.nc")
+    if scenario_toml is not None:
+        paths["scenario"] = out / "scenario.toml"
+        paths["scenario"].write_text(scenario_toml)
     if figure:
         fig = result.plot("figure3")
         paths["figure"] = out / "figure3.png"

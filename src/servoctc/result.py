@@ -20,6 +20,7 @@ import numpy as np
 
 if TYPE_CHECKING:
     import pandas as pd
+    import xarray as xr
     from matplotlib.figure import Figure
 
 __all__ = ["SimulationResult"]
@@ -108,6 +109,101 @@ class SimulationResult:
         import pandas as pd
 
         return pd.DataFrame(self.columns())
+
+    def to_xarray(self) -> xr.Dataset:
+        """A labelled :class:`xarray.Dataset` of the run.
+
+        Dimensions ``time`` (s), ``coordinate``, ``input``, ``output``,
+        ``constraint``, ``multiplier`` (the controller's constraint rows),
+        ``distance_constraint``, ``point`` and ``axis``; every variable has ``units``
+        and ``long_name`` attributes. Dataset attributes: ``servoctc_version``,
+        ``status``, ``message``, ``wall_time_s``, ``created`` (UTC, ISO 8601) and, as
+        JSON text, ``scenario`` (the resolved scenario), ``counters``, ``controller``
+        and ``plant``. Write it with ``ds.to_netcdf(path, engine="h5netcdf")``.
+        """
+        import datetime
+        import json
+
+        import xarray as xr
+
+        from ._version import __version__
+        from .output import _clean
+
+        T, C = ("time",), ("time", "coordinate")
+        pts = list(self.points)
+
+        def stack(d: dict[str, np.ndarray]) -> np.ndarray:
+            ax = len(self.info.get("model", {}).get("axes", [])) or 2
+            if not d:
+                return np.zeros((len(self), 0, ax))
+            return np.stack([d[p] for p in pts], axis=1)
+
+        axes = self.info.get("model", {}).get("axes") or ["x", "z"][: stack(self.points).shape[2]]
+        data = {
+            "q": (C, self.q, "m", "measured coordinates q"),
+            "qdot": (C, self.qdot, "m/s", "measured velocities"),
+            "qd": (C, self.qd, "m", "desired coordinates q^d"),
+            "yd": (C, self.yd, "m/s", "desired velocities y^d"),
+            "u": (("time", "input"), self.u, "N", "input held on [t_i, t_i+1]"),
+            "lam_d": (("time", "multiplier"), self.lam_d, "N/m", "desired multipliers"),
+            "phi": (
+                ("time", "constraint"),
+                self.phi,
+                "constraint units (m^2 for distances)",
+                "geometric constraints phi(q)",
+            ),
+            "phis": (
+                ("time", "output"),
+                self.phis,
+                "output units (m)",
+                "servo-constraint errors g(q) - p(t)",
+            ),
+            "distance_error": (
+                ("time", "distance_constraint"),
+                self.distance_error,
+                "m",
+                "distance-constraint violation",
+            ),
+            "newton_iters": (T, self.newton_iters, "1", "Newton iterations of the step"),
+            "newton_residual": (T, self.newton_residual, "1", "final residual norm"),
+            "step_time_s": (T, self.step_time_s, "s", "controller solve time"),
+            "position": (("time", "point", "axis"), stack(self.points), "m", "point positions"),
+            "position_desired": (
+                ("time", "point", "axis"),
+                stack(self.points_desired),
+                "m",
+                "point positions of the desired motion",
+            ),
+        }
+        ds = xr.Dataset(
+            {
+                k: xr.Variable(dims, arr, attrs={"units": u, "long_name": ln})
+                for k, (dims, arr, u, ln) in data.items()
+            },
+            coords={
+                "time": ("time", self.t, {"units": "s"}),
+                "coordinate": list(self.coordinates),
+                "input": list(self.inputs),
+                "output": list(self.outputs),
+                "constraint": list(self.constraints),
+                "multiplier": [f"lambda_{k + 1}" for k in range(self.lam_d.shape[1])],
+                "distance_constraint": list(self.distance_constraints),
+                "point": pts,
+                "axis": list(axes),
+            },
+        )
+        ds.attrs = {
+            "servoctc_version": __version__,
+            "status": self.status,
+            "message": self.message,
+            "wall_time_s": float(self.wall_time_s),
+            "created": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
+            "scenario": json.dumps(_clean(self.info.get("scenario", {}))),
+            "counters": json.dumps(_clean(self.counters)),
+            "controller": json.dumps(_clean(self.info.get("controller", {}))),
+            "plant": json.dumps(_clean(self.info.get("plant", {}))),
+        }
+        return ds
 
     def to_csv(self, path: str | Path) -> Path:
         """Write :meth:`to_pandas` as CSV (full float precision) and return the path."""

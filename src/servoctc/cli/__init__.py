@@ -48,7 +48,9 @@ def main(argv: list[str] | None = None) -> int:
     except _CLICK_ERROR as exc:
         return _fail(exc.format_message(), int(getattr(exc, "exit_code", 2)) or 2)
     except ModelError as exc:
-        return _fail(str(exc), 2)
+        for line in getattr(exc, "errors", None) or [str(exc)]:  # one line per problem
+            code = _fail(line, 2)
+        return code
     except (ConvergenceError, SimulationError) as exc:
         return _fail(str(exc), 1)
     except ServoctcError as exc:

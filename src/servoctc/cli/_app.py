@@ -6,9 +6,10 @@ Each command lives in its own module of this package and registers itself on
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from enum import StrEnum
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
@@ -57,18 +58,15 @@ def _root(
     """servoctc command line."""
 
 
-def resolve_scenario(path: Path | None):
+def resolve_scenario(path: Path | None, overrides: Sequence[Any] = ()):
     """The scenario a command works on: the built-in paper scenario, or a scenario file.
 
     Every command that takes an optional ``SCENARIO`` argument goes through here, so
-    that scenario files (TOML) are read in one place.
+    that scenario files (TOML) are read in one place. ``overrides`` are ``--set``
+    strings ``key.path=value`` applied before validation. Problems raise
+    :class:`~servoctc.scenario_file.ScenarioFileError` (one line per problem, exit 2).
+    The resolved TOML of the result is ``scenario_file.scenario_to_toml(scenario)``.
     """
-    from ..models.acroboter_planar import paper_scenario
+    from ..scenario_file import load_scenario
 
-    if path is None:
-        return paper_scenario()
-    raise typer.BadParameter(
-        f"{str(path)!r}: scenario files are not supported yet; omit SCENARIO to use the "
-        "built-in paper scenario",
-        param_hint="'SCENARIO'",
-    )
+    return load_scenario(path, overrides)

@@ -1,4 +1,4 @@
-"""``servoctc run``: simulate the built-in paper scenario and write its files."""
+"""``servoctc run [SCENARIO]``: simulate a scenario (default the paper's) and write its files."""
 
 from __future__ import annotations
 
@@ -8,53 +8,102 @@ from typing import Annotated
 
 import typer
 
-from ._app import InertiaAbout, Jacobian, _positive, app
+from ._app import InertiaAbout, Jacobian, _positive, app, resolve_scenario
+
+
+def _positive_or_none(value: float | None) -> float | None:
+    return None if value is None else _positive(value)
 
 
 @app.command()
 def run(
+    scenario_file: Annotated[
+        Path | None,
+        typer.Argument(
+            metavar="[SCENARIO]",
+            help="Scenario file (TOML, see docs/scenarios.md); default the paper scenario.",
+            show_default=False,
+        ),
+    ] = None,
+    set_: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--set",
+            metavar="KEY.PATH=VALUE",
+            help="Override a scenario field, e.g. --set h=0.02 --set gains.KP.x1=120 "
+            "(repeatable; applied after the options below).",
+        ),
+    ] = None,
     t_final: Annotated[
-        float, typer.Option("--t-final", callback=_positive, help="Final time, s.")
-    ] = 6.0,
+        float | None,
+        typer.Option(
+            "--t-final",
+            callback=_positive_or_none,
+            help="Final time, s. Default: the scenario's (paper: 6).",
+            show_default=False,
+        ),
+    ] = None,
     dt: Annotated[
-        float, typer.Option("--dt", callback=_positive, help="Control and plant step h, s.")
-    ] = 0.01,
-    jacobian: Annotated[Jacobian, typer.Option("--jacobian", help="Newton Jacobian.")] = (
-        Jacobian.exact
-    ),
+        float | None,
+        typer.Option(
+            "--dt",
+            callback=_positive_or_none,
+            help="Control and plant step h, s. Default: the scenario's (paper: 0.01).",
+            show_default=False,
+        ),
+    ] = None,
+    jacobian: Annotated[
+        Jacobian | None,
+        typer.Option("--jacobian", help="Newton Jacobian (paper: exact).", show_default=False),
+    ] = None,
     out: Annotated[Path, typer.Option("--out", help="Output folder.")] = Path("out/paper"),
     inertia_about: Annotated[
-        InertiaAbout,
+        InertiaAbout | None,
         typer.Option(
             "--inertia-about",
             help="Read the paper's I_SU = 0.4 kg m^2 about the CoG (default) or "
             "about P3 (the literal reading, unstable at h = 0.01 s).",
+            show_default=False,
         ),
-    ] = InertiaAbout.com,
+    ] = None,
     tol: Annotated[
-        float, typer.Option("--tol", callback=_positive, help="Newton tolerance on ||F||_inf.")
-    ] = 1e-10,
+        float | None,
+        typer.Option(
+            "--tol",
+            callback=_positive_or_none,
+            help="Newton tolerance on ||F||_inf (paper: 1e-10).",
+            show_default=False,
+        ),
+    ] = None,
     max_iter: Annotated[
-        int, typer.Option("--max-iter", min=1, help="Newton iterations per step.")
-    ] = 20,
+        int | None,
+        typer.Option(
+            "--max-iter", min=1, help="Newton iterations per step (paper: 20).", show_default=False
+        ),
+    ] = None,
     figure: Annotated[bool, typer.Option("--figure/--no-figure", help="Write figure3.png.")] = True,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No summary table.")] = False,
 ) -> None:
-    """Run the built-in paper scenario (planar ACROBOTER, Zelei & Stepan, Fig. 3)."""
-    from ..models.acroboter_planar import AcroboterParameters, paper_scenario
-    from ..options import NewtonOptions
+    """Run a scenario: the built-in paper scenario (planar ACROBOTER, Zelei & Stepan,
+    Fig. 3) or a scenario file. Writes result.csv, result.json, result.nc,
+    scenario.toml (the fully resolved scenario) and figure3.png into --out."""
     from ..output import write_run
+    from ..scenario_file import scenario_to_toml
 
     if out.exists() and not out.is_dir():
         raise typer.BadParameter(f"{str(out)!r} is a file; expected a folder", param_hint="'--out'")
-    scenario = paper_scenario(
-        t_final=t_final,
-        h=dt,
-        newton=NewtonOptions(tol=tol, max_iter=max_iter, jacobian=jacobian.value),
-        params=AcroboterParameters(inertia_about=inertia_about.value),
-    )
+    options = {
+        "t_final": t_final,
+        "h": dt,
+        "newton.jacobian": None if jacobian is None else jacobian.value,
+        "newton.tol": tol,
+        "newton.max_iter": max_iter,
+        "model.parameters.inertia_about": None if inertia_about is None else inertia_about.value,
+    }
+    overrides = [(k, v) for k, v in options.items() if v is not None]
+    scenario = resolve_scenario(scenario_file, [*overrides, *(set_ or [])])
     result = _run_with_progress(scenario, quiet)
-    paths = write_run(result, out, figure=figure)
+    paths = write_run(result, out, figure=figure, scenario_toml=scenario_to_toml(scenario))
     if not quiet:
         _print_summary(result, paths)
 
