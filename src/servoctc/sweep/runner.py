@@ -1,0 +1,258 @@
+"""Running a sweep: cases in chunks through an executor, rows into the store.
+
+The parent process splits the missing case indices into chunks and hands
+``(sweep, indices)`` to the executor; a worker (:func:`run_chunk`) builds each
+case's scenario from its index, runs it with :func:`run_case`, computes the
+metrics row and returns the rows (and the trajectories asked for). The parent
+writes each chunk's rows as one part file the moment the chunk comes back.
+
+Failures of a case -- the Newton iteration not converging
+(:class:`~servoctc.errors.ConvergenceError`), an unstable plant
+(:class:`~servoctc.errors.SimulationError`), a non-finite metric, or case values
+that make an invalid scenario (:class:`~servoctc.errors.ModelError`, status
+``"invalid"``) -- are recorded in the case's row with the error type and
+message; they never stop the sweep.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import ConvergenceError, ModelError, SimulationError
+from ..result import SimulationResult
+from ..scenario import Scenario
+from .executors import Executor, ProcessExecutor
+from .metrics import case_metrics, failed_metrics, metric_columns
+from .spec import Sweep, load_sweep
+from .store import SweepStore
+
+__all__ = ["SweepReport", "run_case", "run_chunk", "run_sweep"]
+
+#: the bookkeeping columns of every row, before the parameters and the metrics
+ROW_COLUMNS = ("case", "status", "error_type", "error", "failed_at_s")
+
+
+def run_case(scenario: Scenario) -> SimulationResult:
+    """Run one case. The single place a sweep runs a simulation.
+
+    Integration point for the compiled backend (issue 3): choose the backend
+    here (e.g. ``scenario.run(backend=...)``); a batch call over a whole chunk
+    belongs in :func:`run_chunk`.
+    """
+    return scenario.run()
+
+
+def _scalar(v: Any) -> Any:
+    """Parameter values as Parquet-friendly scalars (vectors as JSON text)."""
+    if isinstance(v, bool | int | float | str):
+        return v
+    return json.dumps(v)
+
+
+def _one(sweep: Sweep, index: int) -> tuple[dict[str, Any], SimulationResult | None]:
+    """The row of case ``index`` and its (possibly partial) result."""
+    row: dict[str, Any] = {
+        "case": index,
+        "status": "success",
+        "error_type": "",
+        "error": "",
+        "failed_at_s": math.nan,
+    }
+    values = sweep.case(index)
+    row.update({k: _scalar(values[k]) for k in sweep.parameters})
+    model = result = None
+    try:
+        scenario = sweep.scenario(index)
+        model = scenario.model
+        result = run_case(scenario)
+        if not (np.isfinite(result.q).all() and np.isfinite(result.u).all()):
+            raise SimulationError("non-finite state or input in a completed run", t=math.nan)
+        m = sweep.spec.metrics
+        row.update(case_metrics(result, model, settle_tol=m.settle_tol, settle_hold=m.settle_hold))
+    except (ConvergenceError, SimulationError) as exc:
+        row.update(
+            status="failed", error_type=type(exc).__name__, error=str(exc), failed_at_s=exc.t
+        )
+        result = exc.result if exc.result is not None else result
+    except ModelError as exc:
+        row.update(
+            status="invalid", error_type=type(exc).__name__, error=" ".join(str(exc).split())
+        )
+    except Exception as exc:  # a bug must not stop the sweep either; it is recorded
+        row.update(status="error", error_type=type(exc).__name__, error=str(exc))
+    cols = metric_columns(model if model is not None else _base_model(sweep))
+    if row["status"] != "success":
+        row = {**row, **failed_metrics(model if model is not None else _base_model(sweep))}
+    order = [*ROW_COLUMNS, *sweep.parameters, *cols]
+    return {c: row[c] for c in order}, result
+
+
+_BASE_MODELS: dict[str, Any] = {}
+
+
+def _base_model(sweep: Sweep) -> Any:
+    """The model of case 0 (for the columns of a case that has no model)."""
+    key = sweep.definition_hash()
+    if key not in _BASE_MODELS:
+        _BASE_MODELS[key] = sweep.scenario(0).model
+    return _BASE_MODELS[key]
+
+
+def _keep(sweep: Sweep, index: int, status: str) -> bool:
+    sel = sweep.spec.store.trajectories
+    if sel in ("all", "none"):
+        return sel == "all"
+    if sel == "failed":
+        return status != "success"
+    return index in sel
+
+
+def run_chunk(task: tuple[Sweep, Sequence[int]]) -> tuple[list[dict], list[tuple[int, Any]]]:
+    """Worker function: the rows (and kept trajectories) of a chunk of case indices.
+
+    Models are built once per process and reused (the cache of
+    :func:`servoctc.scenario_file.build_model`); a batch backend would run the
+    chunk's scenarios here in one call.
+    """
+    sweep, indices = task
+    rows, trajs = [], []
+    for i in indices:
+        row, result = _one(sweep, int(i))
+        rows.append(row)
+        if result is not None and len(result) and _keep(sweep, int(i), row["status"]):
+            trajs.append((int(i), result.to_xarray()))
+    return rows, trajs
+
+
+@dataclass(frozen=True)
+class SweepReport:
+    """What a :func:`run_sweep` call did."""
+
+    store: Path
+    n_cases: int
+    already_done: int
+    computed: int
+    succeeded: int
+    failed: int
+    wall_time_s: float
+    executor: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def rate(self) -> float:
+        """Cases computed per second of wall time."""
+        return self.computed / self.wall_time_s if self.wall_time_s > 0 else math.nan
+
+    @property
+    def rate_per_worker(self) -> float:
+        return self.rate / max(1, int(self.executor.get("workers", 1)))
+
+
+def default_chunk_size(n: int, workers: int) -> int:
+    """About four chunks per worker, at most 32 cases per chunk."""
+    return max(1, min(32, math.ceil(n / (4 * max(1, workers)))))
+
+
+def run_sweep(
+    sweep: Sweep | str | Path,
+    out: str | Path,
+    *,
+    executor: Executor | None = None,
+    overwrite: bool = False,
+    chunk_size: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> SweepReport:
+    """Run (or resume) a sweep into the store ``out``.
+
+    Parameters
+    ----------
+    sweep : Sweep or path of a sweep file
+    out : path
+        The store folder: created, or resumed if it holds the same sweep (only the
+        missing cases are computed). A different sweep's store is refused.
+    executor : Executor, optional
+        Default: a :class:`ProcessExecutor` on all cores (closed at the end).
+    overwrite : bool
+        Delete an existing store first.
+    chunk_size : int, optional
+        Cases per task; default :func:`default_chunk_size`.
+    progress : callable(done, total), optional
+        Called after each chunk with the cases computed so far in this call.
+    """
+    if not isinstance(sweep, Sweep):
+        sweep = load_sweep(sweep)
+    model = sweep.scenario(0).model
+    metrics = metric_columns(model)
+    extra = {"base_scenario.toml": sweep.base_scenario_toml()}
+    if Path(sweep.source).is_file():
+        extra["sweep.toml"] = Path(sweep.source).read_text()
+    store = SweepStore.create_or_resume(
+        out,
+        definition=sweep.definition(),
+        definition_sha256=sweep.definition_hash(),
+        n_cases=sweep.n_cases,
+        parameters=list(sweep.parameters),
+        metrics=metrics,
+        extra_files=extra,
+        overwrite=overwrite,
+    )
+    own = executor is None
+    try:
+        done = store.done()
+        missing = [i for i in range(sweep.n_cases) if i not in done]
+        ex = ProcessExecutor() if (own and missing) else executor
+        size = chunk_size or default_chunk_size(len(missing), ex.workers if ex else 1)
+        chunks = [missing[k : k + size] for k in range(0, len(missing), size)]
+        t0 = time.perf_counter()
+        computed = 0
+        if progress is not None:
+            progress(0, len(missing))
+        try:
+            if chunks:
+                assert ex is not None
+                for rows, trajs in ex.imap_unordered(run_chunk, [(sweep, c) for c in chunks]):
+                    for i, ds in trajs:
+                        store.write_trajectory(i, ds)
+                    store.write_rows(rows)
+                    computed += len(rows)
+                    if progress is not None:
+                        progress(computed, len(missing))
+        finally:
+            if own and ex is not None:
+                ex.close()
+        wall = time.perf_counter() - t0
+        df = store.read()
+        ok = int((df["status"] == "success").sum()) if len(df) else 0
+        report = SweepReport(
+            store=Path(out),
+            n_cases=sweep.n_cases,
+            already_done=len(done),
+            computed=computed,
+            succeeded=ok,
+            failed=len(df) - ok,
+            wall_time_s=wall,
+            executor=ex.describe() if ex is not None else {"executor": "none", "workers": 0},
+        )
+        store.finish(
+            {
+                "computed": computed,
+                "wall_time_s": wall,
+                "executor": report.executor,
+                "chunk_size": size,
+            }
+        )
+        return report
+    finally:
+        store.close()
+
+
+def columns(sweep: Sweep) -> list[str]:
+    """All columns of the store's rows, in order."""
+    return [*ROW_COLUMNS, *sweep.parameters, *metric_columns(sweep.scenario(0).model)]

@@ -1,0 +1,363 @@
+r"""The sweep file and the cases it defines.
+
+A sweep file (TOML) names a base scenario file and what varies::
+
+    name = "paper: gains x payload"
+    base = "paper.toml"            # relative to this file
+    seed = 20100607                # Monte Carlo seed
+    samples = 1                    # Monte Carlo draws per grid point
+
+    [fixed]                        # overrides applied to every case
+    t_final = 6.0
+
+    [grid]                         # Cartesian product, in file order
+    gains.KP.x1 = [100.0, 150.0, 200.0]                          # a list of values
+    model.parameters.m_su = { start = 7.44, stop = 11.16, num = 5 }   # linspace
+    h = { start = 0.005, stop = 0.02, step = 0.005 }             # arange, stop included
+
+    [draws]                        # Monte Carlo, `samples` per grid point
+    model.parameters.m_su = { dist = "uniform", low = -0.2, high = 0.2, mode = "relative" }
+    initial_state.q0.z2 = { dist = "normal", mean = 0.0, std = 0.005, mode = "offset" }
+
+    [metrics]
+    settle_tol = 1e-3              # |servo error| tolerance of "settled", output units (m)
+    settle_hold = 0.5              # settled: within tolerance for at least this long, s
+
+    [store]
+    trajectories = [0, 7]          # cases whose full time series are kept ("all", "failed")
+
+Keys of ``[fixed]``, ``[grid]`` and ``[draws]`` are scenario key paths as for
+``servoctc run --set`` (``gains.KD[2]`` for list entries; quote such keys in TOML).
+A draw's ``mode`` is ``"absolute"`` (the value is the draw), ``"offset"`` (base +
+draw) or ``"relative"`` (base * (1 + draw)).
+
+Case numbering and reproducibility: there are ``G * samples`` cases, ``G`` the
+grid size (1 without a grid). Case ``i`` is grid point ``i // samples`` (the grid
+in C order: the last axis varies fastest) and sample ``i % samples``; its draws
+come from ``numpy.random.default_rng(SeedSequence(seed, spawn_key=(i,)))`` in
+the order the draws are written. So every case depends on its index and the
+seed only, never on which worker ran it or what ran before.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import numpy as np
+from pydantic import Field, ValidationError, model_validator
+
+from ..errors import ModelError
+from ..scenario import Scenario
+from ..scenario_file import (
+    LoadedSpec,
+    ScenarioFileError,
+    _Errors,
+    _Strict,
+    apply_overrides,
+    build_scenario,
+    get_path,
+    parse_path,
+    read_toml,
+    scenario_to_toml,
+    validate_spec,
+)
+
+__all__ = ["Sweep", "SweepSpec", "load_sweep"]
+
+#: the most cases one sweep may define
+MAX_CASES = 10_000_000
+
+
+class RangeSpec(_Strict):
+    """``{ start, stop, num }`` (linspace, both ends) or ``{ start, stop, step }``
+    (``start, start + step, ...`` up to and including ``stop``)."""
+
+    start: float
+    stop: float
+    num: Annotated[int, Field(ge=1)] | None = None
+    step: Annotated[float, Field(gt=0)] | None = None
+
+    @model_validator(mode="after")
+    def _one(self) -> RangeSpec:
+        if (self.num is None) == (self.step is None):
+            raise ValueError("expected exactly one of 'num' and 'step'")
+        if self.step is not None and self.stop < self.start:
+            raise ValueError(f"expected stop >= start, got start={self.start}, stop={self.stop}")
+        return self
+
+    def values(self) -> list[float]:
+        if self.num is not None:
+            return [float(v) for v in np.linspace(self.start, self.stop, self.num)]
+        assert self.step is not None
+        k = math.floor((self.stop - self.start) / self.step + 1e-9)
+        return [self.start + j * self.step for j in range(k + 1)]
+
+
+class DrawSpec(_Strict):
+    """One Monte Carlo draw: ``uniform(low, high)`` or ``normal(mean, std)``."""
+
+    dist: Literal["uniform", "normal"]
+    low: float | None = None
+    high: float | None = None
+    mean: float | None = None
+    std: Annotated[float, Field(ge=0)] | None = None
+    mode: Literal["absolute", "offset", "relative"] = "absolute"
+
+    @model_validator(mode="after")
+    def _params(self) -> DrawSpec:
+        if self.dist == "uniform":
+            if (
+                self.low is None
+                or self.high is None
+                or self.mean is not None
+                or self.std is not None
+            ):
+                raise ValueError("expected 'low' and 'high' (and no mean/std) for dist = 'uniform'")
+            if self.high < self.low:
+                raise ValueError(f"expected high >= low, got low={self.low}, high={self.high}")
+        elif self.mean is None or self.std is None or self.low is not None or self.high is not None:
+            raise ValueError("expected 'mean' and 'std' (and no low/high) for dist = 'normal'")
+        return self
+
+    def draw(self, rng: np.random.Generator) -> float:
+        if self.dist == "uniform":
+            return float(rng.uniform(self.low, self.high))
+        return float(rng.normal(self.mean, self.std))
+
+
+class MetricsSpec(_Strict):
+    """``[metrics]``: the settling criterion (see :func:`~servoctc.sweep.case_metrics`)."""
+
+    settle_tol: Annotated[float, Field(gt=0)] = 1e-3
+    settle_hold: Annotated[float, Field(ge=0)] = 0.5
+
+
+class StoreSpec(_Strict):
+    """``[store]``: which cases keep their full trajectories (netCDF)."""
+
+    trajectories: list[Annotated[int, Field(ge=0)]] | Literal["none", "all", "failed"] = "none"
+
+
+class SweepSpec(_Strict):
+    """A whole sweep file (key paths flattened)."""
+
+    name: str = "sweep"
+    base: str
+    seed: Annotated[int, Field(ge=0)] = 0
+    samples: Annotated[int, Field(ge=1)] = 1
+    fixed: dict[str, Any] = Field(default_factory=dict)
+    grid: dict[str, list[Any] | RangeSpec] = Field(default_factory=dict)
+    draws: dict[str, DrawSpec] = Field(default_factory=dict)
+    metrics: MetricsSpec = Field(default_factory=MetricsSpec)
+    store: StoreSpec = Field(default_factory=StoreSpec)
+
+
+def _flatten(table: Any, is_leaf: Any, prefix: str = "") -> dict[str, Any]:
+    """TOML dotted keys make nested tables: turn them back into key paths."""
+    if not isinstance(table, dict):
+        return table
+    out: dict[str, Any] = {}
+    for k, v in table.items():
+        key = f"{prefix}.{k}" if prefix else str(k)
+        if isinstance(v, dict) and not is_leaf(v):
+            out.update(_flatten(v, is_leaf, key))
+        else:
+            out[key] = v
+    return out
+
+
+def _range_like(v: dict) -> bool:
+    return bool(v) and set(v) <= {"start", "stop", "num", "step"}
+
+
+def _draw_like(v: dict) -> bool:
+    return "dist" in v
+
+
+@dataclass(frozen=True, eq=False)
+class Sweep:
+    """A validated sweep: the base scenario and the cases, each built from its index.
+
+    Plain data only (picklable): workers receive it and rebuild scenarios.
+    """
+
+    spec: SweepSpec
+    base_raw: dict[str, Any]
+    base_dir: str | None
+    source: str
+    grid_axes: tuple[tuple[str, tuple[Any, ...]], ...]
+
+    # -- sizes and names ------------------------------------------------------------
+    @property
+    def grid_shape(self) -> tuple[int, ...]:
+        return tuple(len(v) for _, v in self.grid_axes)
+
+    @property
+    def n_cases(self) -> int:
+        return math.prod(self.grid_shape) * self.spec.samples
+
+    @property
+    def parameters(self) -> tuple[str, ...]:
+        """The varied key paths: grid axes, then draws."""
+        return (
+            *(k for k, _ in self.grid_axes),
+            *(k for k in self.spec.draws if k not in dict(self.grid_axes)),
+        )
+
+    def definition(self) -> dict[str, Any]:
+        """What the results depend on: the sweep (without the base file's name) and the
+        base scenario's content. Stored with the results; resuming requires equality."""
+        sweep = self.spec.model_dump(mode="json")
+        sweep.pop("base")
+        return {"sweep": sweep, "base_scenario": self.base_raw}
+
+    def definition_hash(self) -> str:
+        text = json.dumps(self.definition(), sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(text.encode()).hexdigest()
+
+    # -- cases ----------------------------------------------------------------------
+    def case(self, index: int) -> dict[str, Any]:
+        """The varied values of case ``index``: ``{key path: value}``."""
+        if not 0 <= index < self.n_cases:
+            raise ModelError(
+                f"case index {index} is out of range; the sweep has {self.n_cases} cases"
+            )
+        samples = self.spec.samples
+        g, _ = divmod(index, samples)
+        values: dict[str, Any] = {}
+        if self.grid_axes:
+            idx = np.unravel_index(g, self.grid_shape)
+            for (key, vals), j in zip(self.grid_axes, idx, strict=True):
+                values[key] = vals[int(j)]
+        if self.spec.draws:
+            rng = np.random.default_rng(np.random.SeedSequence(self.spec.seed, spawn_key=(index,)))
+            raw = apply_overrides(self.base_raw, values.items())
+            for key, d in self.spec.draws.items():
+                x = d.draw(rng)
+                if d.mode == "absolute":
+                    values[key] = x
+                else:
+                    base = float(get_path(raw, parse_path(key)))
+                    values[key] = base + x if d.mode == "offset" else base * (1.0 + x)
+        return values
+
+    def case_raw(self, index: int) -> dict[str, Any]:
+        """The raw scenario dict of case ``index`` (base with the case's values set)."""
+        return apply_overrides(self.base_raw, self.case(index).items())
+
+    def case_loaded(self, index: int) -> LoadedSpec:
+        source = f"{self.source} case {index}"
+        base_dir = None if self.base_dir is None else Path(self.base_dir)
+        return LoadedSpec(validate_spec(self.case_raw(index), source), base_dir, source)
+
+    def scenario(self, index: int) -> Scenario:
+        """The :class:`Scenario` of case ``index`` (raises ScenarioFileError if the case's
+        values make an invalid scenario, e.g. a negative drawn mass)."""
+        return build_scenario(self.case_loaded(index))
+
+    def base_scenario_toml(self) -> str:
+        base_dir = None if self.base_dir is None else Path(self.base_dir)
+        spec = validate_spec(self.base_raw, self.source)
+        return scenario_to_toml(LoadedSpec(spec, base_dir, self.source).spec)
+
+    def describe(self) -> dict[str, Any]:
+        return {
+            "name": self.spec.name,
+            "source": self.source,
+            "n_cases": self.n_cases,
+            "grid": {k: list(v) for k, v in self.grid_axes},
+            "samples": self.spec.samples,
+            "draws": {k: d.model_dump(exclude_none=True) for k, d in self.spec.draws.items()},
+            "seed": self.spec.seed,
+            "parameters": list(self.parameters),
+            "definition_sha256": self.definition_hash(),
+        }
+
+
+def load_sweep(
+    path: str | Path | Mapping[str, Any], *, base_dir: str | Path | None = None
+) -> Sweep:
+    """Read and validate a sweep file (or an already-parsed dict with ``base_dir``).
+
+    Checks everything that is wrong for every case: unknown keys, bad ranges and
+    distributions, key paths that do not exist in the base scenario, and that case 0
+    is a valid scenario. Raises :class:`ScenarioFileError` listing the problems."""
+    if isinstance(path, Mapping):
+        raw, source = dict(path), "sweep"
+        folder = Path(base_dir) if base_dir is not None else Path.cwd()
+    else:
+        path = Path(path)
+        raw, source, folder = read_toml(path, "sweep"), str(path), path.parent
+    errs = _Errors(source)
+    raw = copy.deepcopy(raw)
+    for key, leaf in (("fixed", lambda v: False), ("grid", _range_like), ("draws", _draw_like)):
+        if isinstance(raw.get(key), dict):
+            raw[key] = _flatten(raw[key], leaf)
+    try:
+        spec = SweepSpec.model_validate(raw)
+    except ValidationError as exc:
+        errs.pydantic(exc, (), SweepSpec)
+        errs.raise_if_any()
+    # key paths
+    for section in ("fixed", "grid", "draws"):
+        for key in getattr(spec, section):
+            try:
+                parse_path(key)
+            except ModelError as exc:
+                errs.add((section, key), str(exc))
+    for key, vals in spec.grid.items():
+        if isinstance(vals, list) and not vals:
+            errs.add(("grid", key), "expected a non-empty list of values or a range table", vals)
+    both = [k for k in spec.grid if k in spec.draws]
+    for k in both:
+        errs.add(("draws", k), "is also a grid axis; vary a parameter one way only")
+    if spec.samples > 1 and not spec.draws:
+        errs.add(
+            ("samples",), "expected 1 without [draws] (the cases would be identical)", spec.samples
+        )
+    errs.raise_if_any()
+    base_path = folder / spec.base
+    base_raw = read_toml(base_path, "base scenario")
+    try:
+        base_raw = apply_overrides(base_raw, spec.fixed.items())
+    except ModelError as exc:
+        errs.add(("fixed",), str(exc))
+        errs.raise_if_any()
+    for key, d in spec.draws.items():
+        if d.mode != "absolute":
+            try:
+                v = get_path(base_raw, parse_path(key))
+                ok = isinstance(v, int | float) and not isinstance(v, bool)
+            except (KeyError, IndexError, TypeError):
+                v, ok = None, False
+            if not ok:
+                errs.add(
+                    ("draws", key, "mode"),
+                    f"expected a number at {key} in the base scenario {base_path} for mode = "
+                    f"{d.mode!r}, found {v!r}",
+                )
+    errs.raise_if_any()
+    axes = tuple(
+        (k, tuple(v.values() if isinstance(v, RangeSpec) else v)) for k, v in spec.grid.items()
+    )
+    sweep = Sweep(spec, base_raw, str(base_path.parent), source, axes)
+    if sweep.n_cases > MAX_CASES:
+        errs.add((), f"defines {sweep.n_cases} cases, more than {MAX_CASES}; shrink the grid")
+        errs.raise_if_any()
+    # every case shares the key paths: a bad path shows in case 0
+    try:
+        build_scenario(sweep.case_loaded(0))
+    except ScenarioFileError as exc:
+        raise ScenarioFileError(
+            [f"{source}: case 0 is not a valid scenario: {e}" for e in exc.errors]
+        ) from None
+    except ModelError as exc:
+        raise ScenarioFileError([f"{source}: case 0: {exc}"]) from None
+    return sweep

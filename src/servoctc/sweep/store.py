@@ -1,0 +1,270 @@
+"""The results store of a sweep: a folder of Parquet part files, crash-safe and resumable.
+
+Layout::
+
+    STORE/
+      sweep.json              format, definition (sweep + base scenario) and its SHA-256,
+                              number of cases, parameter and metric columns, version, dates
+      sweep.toml              the sweep as given, for reading
+      base_scenario.toml      the fully resolved base scenario
+      cases/part-*.parquet    one row per case (columns: case, status, error_type, error,
+                              failed_at_s, the varied parameters, the metrics)
+      trajectories/case-000012.nc   full time series of selected cases (netCDF)
+      .lock                   held (flock) while a sweep writes
+
+Durability: every part file and trajectory is written to a temporary name,
+flushed, fsync'ed and renamed into place (``os.replace`` is atomic), so a kill
+-9 or a crash leaves complete files or none; leftover temporary files are
+removed on the next open. Which cases are done is read from the part files
+themselves, so a resumed sweep computes only the missing ones and never
+duplicates a case. One writer at a time: the lock refuses a second sweep on the
+same store.
+"""
+
+from __future__ import annotations
+
+import datetime
+import fcntl
+import json
+import os
+import shutil
+import uuid
+from pathlib import Path
+from typing import Any
+
+from .._version import __version__
+from ..errors import ModelError
+
+__all__ = ["FORMAT", "SweepStore"]
+
+FORMAT = "servoctc-sweep-store/1"
+
+
+def _now() -> str:
+    return datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
+
+
+def _atomic_write(path: Path, write: Any) -> None:
+    """``write(tmp_path)`` then fsync and rename to ``path``."""
+    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex}.tmp")
+    try:
+        write(tmp)
+        fd = os.open(tmp, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    dfd = os.open(path.parent, os.O_RDONLY)
+    try:
+        os.fsync(dfd)
+    finally:
+        os.close(dfd)
+
+
+class SweepStore:
+    """A sweep's results folder. Open with :meth:`create_or_resume` (writing) or
+    :meth:`open` (reading)."""
+
+    def __init__(self, path: str | Path, meta: dict[str, Any]) -> None:
+        self.path = Path(path)
+        self.meta = meta
+        self._lock_fd: int | None = None
+
+    # -- opening --------------------------------------------------------------------
+    @staticmethod
+    def _read_meta(path: Path) -> dict[str, Any]:
+        f = path / "sweep.json"
+        if not f.is_file():
+            raise ModelError(
+                f"{path}: not a sweep store (no sweep.json); give the --out of a sweep"
+            )
+        meta = json.loads(f.read_text())
+        if meta.get("format") != FORMAT:
+            raise ModelError(f"{path}: store format {meta.get('format')!r}; expected {FORMAT!r}")
+        return meta
+
+    @classmethod
+    def open(cls, path: str | Path) -> SweepStore:
+        """An existing store, for reading."""
+        path = Path(path)
+        return cls(path, cls._read_meta(path))
+
+    @classmethod
+    def create_or_resume(
+        cls,
+        path: str | Path,
+        *,
+        definition: dict[str, Any],
+        definition_sha256: str,
+        n_cases: int,
+        parameters: list[str],
+        metrics: list[str],
+        extra_files: dict[str, str],
+        overwrite: bool = False,
+    ) -> SweepStore:
+        """Open ``path`` for writing: a new store, or the same sweep's store to resume.
+
+        Refuses (ModelError) a folder that is not an empty folder or a store, a store
+        of a different sweep definition, and a store another sweep is writing;
+        ``overwrite=True`` deletes an existing store first (never any other folder).
+        """
+        path = Path(path)
+        if path.exists() and not path.is_dir():
+            raise ModelError(f"--out {str(path)!r} is a file; expected a folder for the store")
+        is_store = (path / "sweep.json").is_file()
+        if path.is_dir() and any(path.iterdir()) and not is_store:
+            raise ModelError(
+                f"--out {str(path)!r} is a non-empty folder that is not a sweep store; "
+                "choose a new folder"
+            )
+        if is_store and overwrite:
+            old = cls._read_meta(path)  # only ever delete a sweep store
+            store = cls(path, old)
+            store._lock()
+            shutil.rmtree(path / "cases", ignore_errors=True)
+            shutil.rmtree(path / "trajectories", ignore_errors=True)
+            (path / "sweep.json").unlink()
+            store._unlock()
+            is_store = False
+        if is_store:
+            meta = cls._read_meta(path)
+            if meta["definition_sha256"] != definition_sha256:
+                raise ModelError(
+                    f"{path}: the store holds a different sweep (definition "
+                    f"{meta['definition_sha256'][:12]}, this one {definition_sha256[:12]}); "
+                    "resume only with the same sweep file and base scenario, or pass --overwrite "
+                    "or another --out"
+                )
+            store = cls(path, meta)
+            store._lock()
+            store._clean_tmp()
+            return store
+        path.mkdir(parents=True, exist_ok=True)
+        (path / "cases").mkdir(exist_ok=True)
+        (path / "trajectories").mkdir(exist_ok=True)
+        meta = {
+            "format": FORMAT,
+            "servoctc_version": __version__,
+            "created": _now(),
+            "definition_sha256": definition_sha256,
+            "n_cases": n_cases,
+            "parameters": parameters,
+            "metrics": metrics,
+            "definition": definition,
+        }
+        store = cls(path, meta)
+        store._lock()
+        for name, text in extra_files.items():
+            _atomic_write(path / name, lambda p, t=text: p.write_text(t))
+        _atomic_write(path / "sweep.json", lambda p: p.write_text(json.dumps(meta, indent=1)))
+        return store
+
+    def _lock(self) -> None:
+        fd = os.open(self.path / ".lock", os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            raise ModelError(
+                f"{self.path}: another sweep is writing this store; wait for it or stop it"
+            ) from None
+        self._lock_fd = fd
+
+    def _unlock(self) -> None:
+        if self._lock_fd is not None:
+            fcntl.flock(self._lock_fd, fcntl.LOCK_UN)
+            os.close(self._lock_fd)
+            self._lock_fd = None
+
+    def close(self) -> None:
+        self._unlock()
+
+    def __enter__(self) -> SweepStore:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def _clean_tmp(self) -> None:
+        for sub in ("cases", "trajectories"):
+            for f in (self.path / sub).glob(".*.tmp"):
+                f.unlink(missing_ok=True)
+
+    # -- properties -----------------------------------------------------------------
+    @property
+    def n_cases(self) -> int:
+        return int(self.meta["n_cases"])
+
+    @property
+    def parameters(self) -> list[str]:
+        return list(self.meta["parameters"])
+
+    @property
+    def metrics(self) -> list[str]:
+        return list(self.meta["metrics"])
+
+    def parts(self) -> list[Path]:
+        return sorted((self.path / "cases").glob("part-*.parquet"))
+
+    # -- writing --------------------------------------------------------------------
+    def write_rows(self, rows: list[dict[str, Any]]) -> Path:
+        """One part file holding ``rows`` (atomic)."""
+        import pandas as pd
+
+        if not rows:
+            raise ValueError("write_rows: no rows")
+        df = pd.DataFrame(rows)
+        first = int(df["case"].min())
+        name = f"part-{first:09d}-{uuid.uuid4().hex[:8]}.parquet"
+        path = self.path / "cases" / name
+        _atomic_write(path, lambda p: df.to_parquet(p, engine="pyarrow", index=False))
+        return path
+
+    def write_trajectory(self, case: int, dataset: Any) -> Path:
+        """The full time series of one case as netCDF (atomic)."""
+        path = self.path / "trajectories" / f"case-{case:09d}.nc"
+        _atomic_write(path, lambda p: dataset.to_netcdf(p, engine="h5netcdf"))
+        return path
+
+    def finish(self, summary: dict[str, Any]) -> None:
+        """Record that a run of the sweep ended (sweep.json ``runs``)."""
+        self.meta.setdefault("runs", []).append({"ended": _now(), **summary})
+        _atomic_write(
+            self.path / "sweep.json", lambda p: p.write_text(json.dumps(self.meta, indent=1))
+        )
+
+    # -- reading --------------------------------------------------------------------
+    def read(self) -> Any:
+        """All finished cases as a DataFrame sorted by ``case`` (index = case)."""
+        import pandas as pd
+
+        frames = [pd.read_parquet(p, engine="pyarrow") for p in self.parts()]
+        if not frames:
+            cols = ["case", "status", "error_type", "error", "failed_at_s"]
+            return pd.DataFrame(columns=cols + self.parameters + self.metrics).set_index("case")
+        df = pd.concat(frames, ignore_index=True).sort_values("case")
+        return df.set_index("case", drop=False).rename_axis(None)
+
+    def done(self) -> set[int]:
+        """Indices of the finished cases."""
+        import pyarrow.parquet as pq
+
+        out: set[int] = set()
+        for p in self.parts():
+            out.update(
+                int(c) for c in pq.read_table(p, columns=["case"]).column("case").to_pylist()
+            )
+        return out
+
+    def trajectory(self, case: int) -> Any:
+        """The stored trajectory of ``case`` as an xarray Dataset."""
+        import xarray as xr
+
+        path = self.path / "trajectories" / f"case-{case:09d}.nc"
+        if not path.is_file():
+            raise ModelError(f"{self.path}: no trajectory stored for case {case}")
+        return xr.load_dataset(path, engine="h5netcdf")
