@@ -17,7 +17,11 @@ import typer
 from ..errors import ConvergenceError, ModelError, ServoctcError, SimulationError
 
 # Commands register themselves on ``app`` when their module is imported.
-from . import run  # noqa: F401
+from . import (
+    run,  # noqa: F401
+    sweep,  # noqa: F401
+    sweep_report,  # noqa: F401
+)
 from ._app import app
 
 __all__ = ["app", "main"]

@@ -1,0 +1,165 @@
+"""``servoctc sweep SWEEP --out STORE``: run (or resume) a parameter sweep."""
+
+from __future__ import annotations
+
+import sys
+from enum import StrEnum
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from ._app import app
+
+
+class ExecutorKind(StrEnum):
+    serial = "serial"
+    processes = "processes"
+    dask = "dask"
+
+
+@app.command()
+def sweep(
+    sweep_file: Annotated[
+        Path, typer.Argument(metavar="SWEEP", help="Sweep file (TOML, see docs/sweeps.md).")
+    ],
+    out: Annotated[Path, typer.Option("--out", help="Results store (a folder).")],
+    executor: Annotated[
+        ExecutorKind | None,
+        typer.Option(
+            "--executor",
+            help="Where cases run: serial, processes (default, all cores) or dask.",
+            show_default=False,
+        ),
+    ] = None,
+    workers: Annotated[
+        int | None,
+        typer.Option("--workers", min=1, help="Local processes (default: one per core)."),
+    ] = None,
+    dask_local: Annotated[
+        int | None,
+        typer.Option(
+            "--dask-local", min=1, metavar="N", help="Start a Dask LocalCluster of N workers."
+        ),
+    ] = None,
+    dask_scheduler: Annotated[
+        str | None,
+        typer.Option(
+            "--dask-scheduler", metavar="tcp://HOST:PORT", help="Use a running Dask scheduler."
+        ),
+    ] = None,
+    overwrite: Annotated[
+        bool, typer.Option("--overwrite", help="Delete an existing store and start again.")
+    ] = False,
+    chunk_size: Annotated[
+        int | None, typer.Option("--chunk-size", min=1, help="Cases per task (default: auto).")
+    ] = None,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress, no table.")] = False,
+) -> None:
+    """Run a sweep into STORE, one row per case as each chunk finishes. Running the same
+    command again resumes: only missing cases are computed. Failed cases are recorded
+    with their error and do not stop the sweep."""
+    from ..sweep import load_sweep, make_executor, run_sweep
+
+    sw = load_sweep(sweep_file)
+    ex = make_executor(
+        None if executor is None else executor.value,
+        workers=workers,
+        dask_local=dask_local,
+        dask_scheduler=dask_scheduler,
+    )
+    try:
+        if quiet or not sys.stderr.isatty():
+            report = run_sweep(sw, out, executor=ex, overwrite=overwrite, chunk_size=chunk_size)
+        else:
+            report = _with_progress(sw, out, ex, overwrite, chunk_size)
+    finally:
+        ex.close()
+    if not quiet:
+        _print_summary(report)
+
+
+def _with_progress(sw, out, ex, overwrite, chunk_size):
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        ProgressColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+    from rich.text import Text
+
+    from ..sweep import run_sweep
+
+    class Rate(ProgressColumn):
+        def render(self, task):
+            return Text("-- cases/s" if task.speed is None else f"{task.speed:.1f} cases/s")
+
+    with Progress(
+        "[progress.description]{task.description}",
+        BarColumn(),
+        MofNCompleteColumn(),
+        Rate(),
+        TimeElapsedColumn(),
+        "ETA",
+        TimeRemainingColumn(),
+        transient=True,
+    ) as prog:
+        task = prog.add_task(f"sweep {sw.spec.name!r} ({ex.name})", total=None)
+
+        def cb(done: int, total: int) -> None:
+            prog.update(task, completed=done, total=total)
+
+        return run_sweep(
+            sw, out, executor=ex, overwrite=overwrite, chunk_size=chunk_size, progress=cb
+        )
+
+
+def _print_summary(report) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    from ..sweep import SweepStore
+
+    df = SweepStore.open(report.store).read()
+    con = Console()
+    tab = Table(title=f"sweep store {report.store}")
+    tab.add_column("")
+    tab.add_column("value", justify="right")
+    ex = report.executor
+    rows = [
+        ("cases in the sweep", f"{report.n_cases}"),
+        ("already in the store", f"{report.already_done}"),
+        ("computed now", f"{report.computed}"),
+        ("succeeded / failed (store)", f"{report.succeeded} / {report.failed}"),
+        ("executor", f"{ex.get('executor')} x {ex.get('workers')}"),
+        ("wall time", f"{report.wall_time_s:.2f} s"),
+    ]
+    if report.computed:
+        rows.append(
+            ("rate", f"{report.rate:.2f} cases/s ({report.rate_per_worker:.2f} per worker)")
+        )
+    for r in rows:
+        tab.add_row(*r)
+    con.print(tab)
+    ok = df[df["status"] == "success"] if len(df) else df
+    if len(ok):
+        met = Table(title="metrics over the completed cases")
+        for c in ("metric", "min", "median", "max"):
+            met.add_column(c, justify="right" if c != "metric" else "left")
+        for m, scale, unit in (
+            ("servo_error_max", 1e3, "mm"),
+            ("servo_error_final", 1e3, "mm"),
+            ("max_constraint_violation_m", 1e3, "mm"),
+            ("min_cable_tension", 1.0, "N"),
+            ("settling_time", 1.0, "s"),
+            ("newton_iterations_max", 1.0, ""),
+        ):
+            v = ok[m].astype(float) * scale
+            met.add_row(
+                f"{m} {unit}".strip(), f"{v.min():.4g}", f"{v.median():.4g}", f"{v.max():.4g}"
+            )
+        met.add_row("settled", "", f"{int(ok['settled'].sum())} of {len(ok)}", "")
+        con.print(met)
+    con.print(f"report: servoctc sweep-report {report.store}")
