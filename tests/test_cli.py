@@ -23,7 +23,13 @@ def test_run_writes_results_and_summary(tmp_path):
     out = tmp_path / "paper"
     p = servoctc("run", "--t-final", "2.5", "--out", str(out))
     assert p.returncode == 0, p.stderr
-    assert {f.name for f in out.iterdir()} == {"result.csv", "result.json", "figure3.png"}
+    assert {f.name for f in out.iterdir()} == {
+        "result.csv",
+        "result.json",
+        "result.nc",
+        "scenario.toml",
+        "figure3.png",
+    }
     js = json.loads((out / "result.json").read_text())
     assert js["scenario"]["t_final"] == 2.5 and js["summary"]["steps"] == 250
     assert "(2,2.5]" in js["summary"]["servo_error_max"]["x_SU"]

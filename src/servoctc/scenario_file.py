@@ -135,19 +135,37 @@ class _Errors:
             self.lines.append(f"{self.source}: {where} = {_short(value)} is invalid; {message}")
 
     def pydantic(self, exc: ValidationError, prefix: Loc = (), model: Any = None) -> None:
+        """Record pydantic's errors in their order; a union fails once per member type,
+        so errors at one key are merged into one line."""
+        order: list[tuple[str, Any]] = []
+        merged: dict[Loc, tuple[Any, list[str]]] = {}
+        model_level: set[Loc] = set()
         for err in exc.errors(include_url=False):
             loc = tuple(p for p in err["loc"] if not _is_union_tag(p))
             kind, msg = err["type"], err["msg"]
             if kind == "extra_forbidden":
                 allowed = _allowed_keys(model, loc[:-1])
                 hint = f"; expected one of {', '.join(allowed)}" if allowed else ""
-                self.add((*prefix, *loc), f"unknown key{hint}")
+                order.append(("line", ((*prefix, *loc), f"unknown key{hint}")))
             elif kind == "missing":
-                self.add((*prefix, *loc), "missing; this key is required")
+                order.append(("line", ((*prefix, *loc), "missing; this key is required")))
+            elif kind == "value_error":  # a model-level check: the message says it all
+                model_level.add(loc)
+                order.append(("line", ((*prefix, *loc), msg.removeprefix("Value error, "))))
             else:
                 text = msg[0].lower() + msg[1:] if msg else kind
-                text = text.removeprefix("value error, ")
-                self.add(loc, f"expected {_expectation(text)}", err.get("input"), prefix)
+                text = _expectation(text.replace(" after validation", ""))
+                if loc not in merged:
+                    merged[loc] = (err.get("input"), [])
+                    order.append(("merged", loc))
+                if text not in merged[loc][1]:
+                    merged[loc][1].append(text)
+        for what, item in order:
+            if what == "line":
+                self.add(*item)
+            elif item not in model_level:  # a table was given: its own check says more
+                value, texts = merged[item]
+                self.add(item, "expected " + " or ".join(texts), value, prefix)
 
     def raise_if_any(self) -> None:
         if self.lines:
@@ -156,18 +174,40 @@ class _Errors:
 
 def _is_union_tag(p: Any) -> bool:
     """pydantic puts the tried member type of a union into the location."""
+
+    def spec_names(cls: type) -> set[str]:
+        return {c.__name__ for c in cls.__subclasses__()}.union(
+            *(spec_names(c) for c in cls.__subclasses__())
+        )
+
     return isinstance(p, str) and (
-        p in ("float", "int", "str", "bool", "list[float]", "dict[str,float]")
-        or p.startswith(("list[", "dict[", "function-", "constrained-"))
+        p in ("float", "int", "str", "bool")
+        or p.startswith(("list[", "dict[", "function-", "constrained-", "literal["))
+        or p in spec_names(_Strict)
     )
 
 
+_WORDING = (
+    (r"a valid dictionary or instance of \w+", "a table"),
+    (r"a valid dictionary", "a table"),
+    (r"a valid list", "a list"),
+    (r"a valid number", "a number"),
+    (r"a valid string", "a string"),
+    (r"a valid integer", "an integer"),
+    (r"a valid boolean", "true or false"),
+    (r"list should have at least (\d+) items?, not (\d+)", r"at least \1 entries, got \2"),
+    (r"list should have at most (\d+) items?, not (\d+)", r"at most \1 entries, got \2"),
+)
+
+
 def _expectation(text: str) -> str:
-    """pydantic's 'input should be X' -> 'X'."""
+    """pydantic's 'input should be X' -> 'X', in the words of a TOML file."""
     for lead in ("input should be ", "value should be "):
         if text.startswith(lead):
             text = text[len(lead) :]
             break
+    for pat, rep in _WORDING:
+        text = re.sub(pat, rep, text)
     if text.startswith(("greater than", "less than")):
         return "a number " + text
     return text
@@ -715,6 +755,13 @@ def resolve_gains(loaded: LoadedSpec) -> tuple[Any, Any]:
     if g.file is None:
         return g.KP, g.KD
     path = Path(g.file) if loaded.base_dir is None else loaded.base_dir / g.file
+    if not path.is_file():
+        raise ScenarioFileError(
+            [
+                f"{loaded.source}: gains.file = {g.file!r} is invalid; expected a TOML file "
+                f"with KP and KD ({path} does not exist)"
+            ]
+        )
     raw = read_toml(path, "gains")
     errs = _Errors(str(path))
     try:
@@ -793,6 +840,8 @@ def build_scenario(loaded: LoadedSpec) -> Scenario:
             parameters=parameters,
             plot_hints=hints,
         )
+        # the same check simulate() makes, reported now and naming the file's key
+        model.check_state(scenario.q0, scenario.qdot0, tol=1e-8, label="initial_state q0")
     except ModelError as exc:
         raise ScenarioFileError([f"{source}: {exc}"]) from None
     _SOURCES[scenario] = LoadedSpec(_resolved(loaded, parameters, KP, KD), loaded.base_dir, source)

@@ -351,13 +351,24 @@ def load_sweep(
     if sweep.n_cases > MAX_CASES:
         errs.add((), f"defines {sweep.n_cases} cases, more than {MAX_CASES}; shrink the grid")
         errs.raise_if_any()
-    # every case shares the key paths: a bad path shows in case 0
+    # the key paths must exist in the scenario schema: build the base scenario with each
+    # varied path set to its base value (or, where the base has none, case 0's value);
+    # values that are wrong for some cases only (a drawn negative mass) fail those cases
+    probe = copy.deepcopy(base_raw)
+    case0 = sweep.case(0)
+    for key in sweep.parameters:
+        loc = parse_path(key)
+        try:
+            value = get_path(base_raw, loc)
+        except (KeyError, IndexError, TypeError):
+            value = case0[key]
+        probe = apply_overrides(probe, [(loc, value)])
     try:
-        build_scenario(sweep.case_loaded(0))
+        build_scenario(LoadedSpec(validate_spec(probe, source), base_path.parent, source))
     except ScenarioFileError as exc:
         raise ScenarioFileError(
-            [f"{source}: case 0 is not a valid scenario: {e}" for e in exc.errors]
+            [f"{source}: the varied keys do not make a valid scenario: {e}" for e in exc.errors]
         ) from None
     except ModelError as exc:
-        raise ScenarioFileError([f"{source}: case 0: {exc}"]) from None
+        raise ScenarioFileError([f"{source}: {exc}"]) from None
     return sweep
