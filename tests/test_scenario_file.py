@@ -113,7 +113,7 @@ def test_set_overrides_are_typed_and_recorded(tmp_path):
     assert toml["model"]["parameters"]["m_su"] == 10.5
     with pytest.raises(ScenarioFileError, match=r"h = 'fast' is invalid; expected a number"):
         load_scenario(PAPER, ["h=fast"])
-    with pytest.raises(ModelError, match="expected key.path=value"):
+    with pytest.raises(ModelError, match=r"expected key\.path=value"):
         load_scenario(PAPER, ["h"])
     with pytest.raises(ModelError, match=r"index \[9\] is invalid; gains.KD is a list of 7"):
         apply_overrides({"gains": {"KD": [1.0] * 7}}, ["gains.KD[9]=1"])

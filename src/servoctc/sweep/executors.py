@@ -159,6 +159,7 @@ class DaskExecutor(Executor):
             raise ModelError("DaskExecutor: give a scheduler address or n_workers, not both")
         self.address = address
         self._cluster = None
+        self._workers = 1
         if address is None:
             n = (
                 cpu_count()
@@ -184,8 +185,12 @@ class DaskExecutor(Executor):
 
     @property
     def workers(self) -> int:
-        info = self._client.scheduler_info()
-        return max(1, sum(w.get("nthreads", 1) for w in info.get("workers", {}).values()))
+        """Worker threads known to the scheduler (the last count once closed)."""
+        if self._client is not None:
+            info = self._client.scheduler_info()
+            n = sum(w.get("nthreads", 1) for w in info.get("workers", {}).values())
+            self._workers = max(1, n)
+        return self._workers
 
     def imap_unordered(self, fn: Callable[[Any], Any], items: Iterable[Any]) -> Iterator[Any]:
         from distributed import as_completed
