@@ -8,7 +8,8 @@ Each executor is started and warmed (its workers import servoctc and build the m
 before the timed sweep, so the rates are steady-state; the start-up times are printed
 separately. ``bare run`` is ``Scenario.run()`` in a loop without the sweep machinery:
 the difference to ``serial`` is the runner's overhead (case build, metrics, store).
-The machine is shared: the load average is printed with the results.
+The machine is shared: the load average is printed with the results, and each executor
+is measured in ``--repeats`` interleaved rounds, keeping its best rate.
 """
 
 from __future__ import annotations
@@ -40,6 +41,7 @@ def main() -> None:
     ap.add_argument("--cases", type=int, default=40, help="cases per parallel executor")
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--mc", type=int, default=10_000, help="Monte Carlo size to project")
+    ap.add_argument("--repeats", type=int, default=2, help="rounds; the best rate is kept")
     args = ap.parse_args()
 
     tmp = Path(tempfile.mkdtemp(prefix="bench_sweep_"))
@@ -61,18 +63,25 @@ def main() -> None:
         rows = [("bare run (no sweep machinery)", 1, bare, 0.0, n_serial)]
         warm = make_sweep(2 * args.workers)
 
-        def timed(label, make, n_cases):
+        best: dict[str, tuple] = {}
+
+        def timed(label, make, n_cases, r):
             t0 = time.perf_counter()
             ex = make()
-            run_sweep(warm, tmp / f"warm-{label}", executor=ex, chunk_size=1)  # warm workers
+            run_sweep(warm, tmp / f"warm-{label}-{r}", executor=ex, chunk_size=1)  # warm up
             startup = time.perf_counter() - t0
-            rep = run_sweep(make_sweep(n_cases), tmp / f"store-{label}", executor=ex)
+            rep = run_sweep(make_sweep(n_cases), tmp / f"store-{label}-{r}", executor=ex)
             ex.close()
-            rows.append((label, ex.workers, rep.rate, startup, rep.computed))
+            row = (label, ex.workers, rep.rate, startup, rep.computed)
+            if label not in best or row[2] > best[label][2]:
+                best[label] = row
+            print(f"  round {r}: {label}: {rep.rate:.2f} sims/s", flush=True)
 
-        timed("serial", SerialExecutor, n_serial)
-        timed("processes", lambda: ProcessExecutor(args.workers), args.cases)
-        timed("dask LocalCluster", lambda: DaskExecutor(n_workers=args.workers), args.cases)
+        for r in range(args.repeats):  # rounds, so that load changes hit every executor
+            timed("serial", SerialExecutor, n_serial, r)
+            timed("processes", lambda: ProcessExecutor(args.workers), args.cases, r)
+            timed("dask LocalCluster", lambda: DaskExecutor(n_workers=args.workers), args.cases, r)
+        rows += list(best.values())
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 
@@ -87,11 +96,11 @@ def main() -> None:
     )
     for label, w, rate, startup, n in rows:
         print(f"{label:32s} {w:7d} {n:6d} {rate:8.2f} {rate / w:9.2f} {startup:9.2f}")
-    best = max(rows[1:], key=lambda r: r[2])
-    print(
-        f"projected {args.mc}-case Monte Carlo sweep with {best[0]} x {best[1]}: "
-        f"{args.mc / best[2]:.0f} s ({args.mc / best[2] / 60:.1f} min) + {best[3]:.1f} s start-up"
-    )
+    for label, w, rate, startup, _ in rows[1:]:
+        print(
+            f"projected {args.mc}-case Monte Carlo sweep, {label} x {w}: "
+            f"{args.mc / rate:.0f} s ({args.mc / rate / 60:.1f} min) + {startup:.1f} s start-up"
+        )
 
 
 if __name__ == "__main__":

@@ -299,3 +299,15 @@ def test_sweep_cli_and_report(tmp_path):
     assert "the store holds a different sweep" in refused.stderr
     nope = cli("sweep-report", str(tmp_path))
     assert nope.returncode == 2 and "not a sweep store" in nope.stderr
+
+
+def test_the_sweep_engine_does_not_import_plotting(tmp_path):
+    sw = write_sweep(tmp_path, "[fixed]\nt_final = 0.05\n")
+    code = (
+        "import sys\nfrom servoctc.sweep import SerialExecutor, run_sweep\n"
+        f"run_sweep({str(sw)!r}, {str(tmp_path / 'store')!r}, executor=SerialExecutor())\n"
+        "bad = [m for m in sys.modules if m.startswith('matplotlib')]\n"
+        "assert not bad, bad\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
+    assert len(SweepStore.open(tmp_path / "store").done()) == 1

@@ -106,7 +106,7 @@ def _with_progress(sw, out, ex, overwrite, chunk_size):
         TimeRemainingColumn(),
         transient=True,
     ) as prog:
-        task = prog.add_task(f"sweep {sw.spec.name!r} ({ex.name})", total=None)
+        task = prog.add_task(f"sweep ({ex.name} x{ex.workers})", total=None)
 
         def cb(done: int, total: int) -> None:
             prog.update(task, completed=done, total=total)
