@@ -35,7 +35,14 @@ initial_state.q0.z2 = {{ dist = "normal", mean = 0.0, std = 0.005, mode = "offse
 
 
 def main() -> None:
-    from servoctc.sweep import DaskExecutor, ProcessExecutor, SerialExecutor, load_sweep, run_sweep
+    from servoctc.sweep import (
+        DaskExecutor,
+        ProcessExecutor,
+        SerialExecutor,
+        SweepStore,
+        load_sweep,
+        run_sweep,
+    )
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", type=int, default=40, help="cases per parallel executor")
@@ -56,11 +63,12 @@ def main() -> None:
         sweep = make_sweep(n_serial)
         scenarios = [sweep.scenario(i) for i in range(n_serial)]
         scenarios[0].run()  # warm
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         for s in scenarios:
             s.run()
         bare = n_serial / (time.perf_counter() - t0)
-        rows = [("bare run (no sweep machinery)", 1, bare, 0.0, n_serial)]
+        bare_cpu = n_serial / (time.process_time() - c0)
+        rows = [("bare run (no sweep machinery)", 1, bare, 0.0, n_serial, bare_cpu)]
         warm = make_sweep(2 * args.workers)
 
         best: dict[str, tuple] = {}
@@ -72,7 +80,9 @@ def main() -> None:
             startup = time.perf_counter() - t0
             rep = run_sweep(make_sweep(n_cases), tmp / f"store-{label}-{r}", executor=ex)
             ex.close()
-            row = (label, ex.workers, rep.rate, startup, rep.computed)
+            df = SweepStore.open(tmp / f"store-{label}-{r}").read()
+            cpu_rate = 1.0 / float(df["cpu_time_s"].median())
+            row = (label, ex.workers, rep.rate, startup, rep.computed, cpu_rate)
             if label not in best or row[2] > best[label][2]:
                 best[label] = row
             print(f"  round {r}: {label}: {rep.rate:.2f} sims/s", flush=True)
@@ -91,15 +101,19 @@ def main() -> None:
     )
     print(f"load average during the run: {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}")
     print(
-        f"{'executor':32s} {'workers':>7s} {'cases':>6s} {'sims/s':>8s} {'per core':>9s} "
-        f"{'startup s':>9s}"
+        f"{'executor':30s} {'workers':>7s} {'cases':>6s} {'sims/s':>7s} {'per core':>8s} "
+        f"{'startup s':>9s} {'sims/CPU-s':>10s}"
     )
-    for label, w, rate, startup, n in rows:
-        print(f"{label:32s} {w:7d} {n:6d} {rate:8.2f} {rate / w:9.2f} {startup:9.2f}")
-    for label, w, rate, startup, _ in rows[1:]:
+    for label, w, rate, startup, n, cpu_rate in rows:
+        print(
+            f"{label:30s} {w:7d} {n:6d} {rate:7.2f} {rate / w:8.2f} {startup:9.2f} {cpu_rate:10.2f}"
+        )
+    print("sims/CPU-s: simulations per CPU-second of a worker (median case; load-independent)")
+    for label, w, rate, _, _, cpu_rate in rows[1:]:
         print(
             f"projected {args.mc}-case Monte Carlo sweep, {label} x {w}: "
-            f"{args.mc / rate:.0f} s ({args.mc / rate / 60:.1f} min) + {startup:.1f} s start-up"
+            f"{args.mc / rate:.0f} s ({args.mc / rate / 60:.1f} min) at the measured rate; "
+            f"{args.mc / (cpu_rate * w):.0f} s on {w} idle cores"
         )
 
 

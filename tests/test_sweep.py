@@ -40,9 +40,9 @@ def write_sweep(folder: Path, text: str, name: str = "sweep.toml") -> Path:
 
 
 def rows(store: Path) -> pd.DataFrame:
-    """The store's rows without the wall-clock columns."""
+    """The store's rows without the timing columns."""
     df = SweepStore.open(store).read()
-    return df.drop(columns=["wall_time_s"])
+    return df.drop(columns=["wall_time_s", "cpu_time_s"])
 
 
 MC = """

@@ -13,7 +13,9 @@ Columns (``<o>`` an output, ``<u>`` an input, ``<c>`` a cable input)::
                             (cables: actuators of type Cable; negative = the cable
                             would have to push)
     peak_input.<u>          max_t |u_u|, N
-    newton_iterations_total, newton_iterations_max, steps, wall_time_s
+    newton_iterations_total, newton_iterations_max, steps
+    wall_time_s, cpu_time_s the simulation's wall-clock and CPU time (the runner
+                            adds cpu_time_s; both vary from run to run)
 
 Settling: output ``o`` has settled at ``T`` when ``|e_o(t)| <= settle_tol`` for
 every sample ``t >= T`` up to ``t_final``, and ``settled.<o>`` is true when the
@@ -54,6 +56,7 @@ def metric_columns(model: Model) -> list[str]:
     cols += [f"min_tension.{c}" for c in cables] + ["min_cable_tension"]
     cols += [f"peak_input.{u}" for u in ins]
     cols += ["newton_iterations_total", "newton_iterations_max", "steps", "wall_time_s"]
+    cols += ["cpu_time_s"]
     return cols
 
 

@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ConvergenceError, ModelError, SimulationError
+from ..errors import ConvergenceError, ModelError, ServoctcError, SimulationError
 from ..result import SimulationResult
 from ..scenario import Scenario
 from .executors import Executor, ProcessExecutor
@@ -72,17 +72,20 @@ def _one(sweep: Sweep, index: int) -> tuple[dict[str, Any], SimulationResult | N
     try:
         scenario = sweep.scenario(index)
         model = scenario.model
+        cpu0 = time.process_time()
         result = run_case(scenario)
+        cpu = time.process_time() - cpu0
         if not (np.isfinite(result.q).all() and np.isfinite(result.u).all()):
             raise SimulationError("non-finite state or input in a completed run", t=math.nan)
         m = sweep.spec.metrics
         row.update(case_metrics(result, model, settle_tol=m.settle_tol, settle_hold=m.settle_hold))
+        row["cpu_time_s"] = cpu
     except (ConvergenceError, SimulationError) as exc:
         row.update(
             status="failed", error_type=type(exc).__name__, error=str(exc), failed_at_s=exc.t
         )
         result = exc.result if exc.result is not None else result
-    except ModelError as exc:
+    except ModelError as exc:  # the case's values make no valid scenario
         row.update(
             status="invalid", error_type=type(exc).__name__, error=" ".join(str(exc).split())
         )
@@ -217,7 +220,18 @@ def run_sweep(
         try:
             if chunks:
                 assert ex is not None
-                for rows, trajs in ex.imap_unordered(run_chunk, [(sweep, c) for c in chunks]):
+                results = ex.imap_unordered(run_chunk, [(sweep, c) for c in chunks])
+                while True:
+                    try:
+                        rows, trajs = next(results)
+                    except StopIteration:
+                        break
+                    except Exception as exc:  # a worker died (killed, out of memory, ...)
+                        raise ServoctcError(
+                            f"the {ex.name} executor failed ({type(exc).__name__}: {exc}); the "
+                            f"{len(done) + computed} finished cases are kept in {out}; run the "
+                            "same command again to resume"
+                        ) from exc
                     for i, ds in trajs:
                         store.write_trajectory(i, ds)
                     store.write_rows(rows)
