@@ -15,6 +15,7 @@ from __future__ import annotations
 import dataclasses
 import time
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -24,7 +25,7 @@ from .result import SimulationResult
 from .scenario import Scenario
 from .simulate import _finish_compiled, _steps, _Trace
 
-__all__ = ["simulate_batch"]
+__all__ = ["batch_groups", "simulate_batch"]
 
 _SAME = ("h", "t_final", "newton", "baumgarte", "substeps")
 
@@ -48,16 +49,51 @@ def _check_geometry(template: Scenario, case: Scenario, k: int) -> None:
             )
     if a is b:
         return
-    q = case.q0
-    for fname in ("phi", "Phi_q", "H", "g", "g_q", "positions"):
-        fa, fb = a.functions[fname], b.functions[fname]
-        va, vb = np.array(fa(q), dtype=float), np.array(fb(q), dtype=float)
-        if va.shape != vb.shape or not np.allclose(va, vb, rtol=1e-13, atol=1e-13):
+    fa, fb = _fingerprint(a), _fingerprint(b)
+    for fname in _GEOMETRY:
+        va, vb = fa[fname], fb[fname]
+        if va.shape != vb.shape or not np.allclose(va, vb, rtol=1e-13, atol=1e-13, equal_nan=True):
             raise ModelError(
                 f"simulate_batch: case {k} ({case.name!r}) differs from case 0 in its geometry "
-                f"({fname} at q0); a batch may vary masses, inertias, gains, initial states "
-                "and references only: run it separately"
+                f"({fname}); a batch may vary masses, inertias, gains, initial states and "
+                "references only: run it separately"
             )
+
+
+_GEOMETRY = ("phi", "Phi_q", "H", "g", "g_q", "positions")
+
+
+def _fingerprint(model: Any) -> dict[str, np.ndarray]:
+    """The geometric functions of ``model`` at two fixed generic states (cached on the
+    model): equal fingerprints mean equal geometry, up to a coincidence of measure zero."""
+    cache = model.__dict__.setdefault("_servoctc_derived", {})
+    fp = cache.get("geometry_fingerprint")
+    if fp is None:
+        probes = np.random.default_rng(20100607).standard_normal((2, model.n))
+        with np.errstate(all="ignore"):
+            fp = {
+                f: np.stack([np.array(model.functions[f](q), dtype=float) for q in probes])
+                for f in _GEOMETRY
+            }
+        cache["geometry_fingerprint"] = fp
+    return fp
+
+
+def batch_groups(scenarios: Sequence[Scenario]) -> list[list[int]]:
+    """Indices of ``scenarios`` in groups that :func:`simulate_batch` can run together
+    (same geometry and options as the group's first case), in order of first appearance."""
+    groups: list[list[int]] = []
+    for k, sc in enumerate(scenarios):
+        for g in groups:
+            try:
+                _check_geometry(scenarios[g[0]], sc, k)
+            except ModelError:
+                continue
+            g.append(k)
+            break
+        else:
+            groups.append([k])
+    return groups
 
 
 def simulate_batch(scenarios: Sequence[Scenario]) -> list[SimulationResult]:
@@ -145,7 +181,7 @@ def simulate_batch(scenarios: Sequence[Scenario]) -> list[SimulationResult]:
         try:
             res = _finish_compiled(trace, ctrl, plant, Z[k], iters[k], int(rows[k]), fail, N)
         except (ConvergenceError, SimulationError) as exc:
-            res = exc.result
+            res = _failed(exc)
         results.append(dataclasses.replace(res, wall_time_s=per_case))
     return results
 
@@ -154,7 +190,14 @@ def _run_one(sc: Scenario) -> SimulationResult:
     try:
         return sc.run()
     except (ConvergenceError, SimulationError) as exc:
-        return exc.result
+        return _failed(exc)
+
+
+def _failed(exc: ConvergenceError | SimulationError) -> SimulationResult:
+    """The partial result of a failed case, recording what stopped it."""
+    res = exc.result
+    res.info["error"] = {"type": type(exc).__name__, "t": exc.t, "message": str(exc)}
+    return res
 
 
 class _Numbers:

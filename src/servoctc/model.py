@@ -20,6 +20,7 @@ Jacobian, plant right-hand side).
 
 from __future__ import annotations
 
+import json
 from collections.abc import Sequence
 from typing import Any
 
@@ -417,7 +418,14 @@ class Model:
 
     # -- description ---------------------------------------------------------------
     def describe(self) -> dict[str, Any]:
-        """A JSON-serialisable description of the model (elements and sizes)."""
+        """A JSON-serialisable description of the model (elements and sizes); a fresh copy
+        of a description made once (the model is immutable)."""
+        cache = self.__dict__.setdefault("_servoctc_derived", {})
+        if "describe" not in cache:
+            cache["describe"] = json.dumps(self._describe())
+        return json.loads(cache["describe"])
+
+    def _describe(self) -> dict[str, Any]:
         return {
             "name": self.name,
             "axes": list(self.axes),

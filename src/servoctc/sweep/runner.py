@@ -34,20 +34,48 @@ from .metrics import case_metrics, failed_metrics, metric_columns
 from .spec import Sweep, load_sweep
 from .store import SweepStore
 
-__all__ = ["SweepReport", "run_case", "run_chunk", "run_sweep"]
+__all__ = ["SweepReport", "run_case", "run_cases", "run_chunk", "run_sweep"]
 
 #: the bookkeeping columns of every row, before the parameters and the metrics
 ROW_COLUMNS = ("case", "status", "error_type", "error", "failed_at_s")
 
 
 def run_case(scenario: Scenario) -> SimulationResult:
-    """Run one case. The single place a sweep runs a simulation.
-
-    Integration point for the compiled backend (issue 3): choose the backend
-    here (e.g. ``scenario.run(backend=...)``); a batch call over a whole chunk
-    belongs in :func:`run_chunk`.
-    """
+    """Run one case on its own (cases that cannot share a batch, or a batch that a
+    case's inconsistent data stopped)."""
     return scenario.run()
+
+
+def run_cases(scenarios: Sequence[Scenario]) -> list[tuple[SimulationResult | None, Any]]:
+    """Run cases; ``(result, error)`` per case, in order. The place a sweep runs
+    simulations.
+
+    Consecutive cases that share their geometry and numerical options (masses, gains,
+    initial states and references may differ) run in one call of the compiled closed
+    loop (:func:`servoctc.simulate_batch`); a group that a case's invalid data stops is
+    run case by case, so that only that case is recorded as invalid.
+    """
+    from ..batch import batch_groups, simulate_batch
+
+    out: list[tuple[SimulationResult | None, Any]] = [(None, None)] * len(scenarios)
+    for group in batch_groups(scenarios):
+        if len(group) > 1:
+            try:
+                results = simulate_batch([scenarios[k] for k in group])
+            except ModelError:
+                results = None
+            if results is not None:
+                for k, res in zip(group, results, strict=True):
+                    out[k] = (res, res.info.get("error"))
+                continue
+        for k in group:
+            try:
+                out[k] = (run_case(scenarios[k]), None)
+            except (ConvergenceError, SimulationError) as exc:
+                out[k] = (exc.result, exc)
+            except Exception as exc:  # recorded in the row (invalid, or a bug)
+                out[k] = (None, exc)
+    return out
 
 
 def _scalar(v: Any) -> Any:
@@ -57,8 +85,16 @@ def _scalar(v: Any) -> Any:
     return json.dumps(v)
 
 
-def _one(sweep: Sweep, index: int) -> tuple[dict[str, Any], SimulationResult | None]:
-    """The row of case ``index`` and its (possibly partial) result."""
+def _row(
+    sweep: Sweep,
+    index: int,
+    model: Any,
+    result: SimulationResult | None,
+    error: Any,
+    cpu: float,
+) -> dict[str, Any]:
+    """The store row of case ``index``. ``error`` is the exception that stopped the case,
+    or a batch's record of it (``{"type", "t", "message"}``), or None."""
     row: dict[str, Any] = {
         "case": index,
         "status": "success",
@@ -68,34 +104,40 @@ def _one(sweep: Sweep, index: int) -> tuple[dict[str, Any], SimulationResult | N
     }
     values = sweep.case(index)
     row.update({k: _scalar(values[k]) for k in sweep.parameters})
-    model = result = None
-    try:
-        scenario = sweep.scenario(index)
-        model = scenario.model
-        cpu0 = time.process_time()
-        result = run_case(scenario)
-        cpu = time.process_time() - cpu0
-        if not (np.isfinite(result.q).all() and np.isfinite(result.u).all()):
-            raise SimulationError("non-finite state or input in a completed run", t=math.nan)
-        m = sweep.spec.metrics
-        row.update(case_metrics(result, model, settle_tol=m.settle_tol, settle_hold=m.settle_hold))
-        row["cpu_time_s"] = cpu
-    except (ConvergenceError, SimulationError) as exc:
+    if isinstance(error, dict):
         row.update(
-            status="failed", error_type=type(exc).__name__, error=str(exc), failed_at_s=exc.t
+            status="failed",
+            error_type=error["type"],
+            error=error["message"],
+            failed_at_s=error["t"],
         )
-        result = exc.result if exc.result is not None else result
-    except ModelError as exc:  # the case's values make no valid scenario
+    elif isinstance(error, ConvergenceError | SimulationError):
         row.update(
-            status="invalid", error_type=type(exc).__name__, error=" ".join(str(exc).split())
+            status="failed", error_type=type(error).__name__, error=str(error), failed_at_s=error.t
         )
-    except Exception as exc:  # a bug must not stop the sweep either; it is recorded
-        row.update(status="error", error_type=type(exc).__name__, error=str(exc))
-    cols = metric_columns(model if model is not None else _base_model(sweep))
+    elif isinstance(error, ModelError):  # the case's values make no valid scenario
+        row.update(
+            status="invalid", error_type=type(error).__name__, error=" ".join(str(error).split())
+        )
+    elif error is not None:  # a bug must not stop the sweep either; it is recorded
+        row.update(status="error", error_type=type(error).__name__, error=str(error))
+    elif result is not None:
+        try:
+            if not (np.isfinite(result.q).all() and np.isfinite(result.u).all()):
+                raise SimulationError("non-finite state or input in a completed run", t=math.nan)
+            m = sweep.spec.metrics
+            row.update(
+                case_metrics(result, model, settle_tol=m.settle_tol, settle_hold=m.settle_hold)
+            )
+            row["cpu_time_s"] = cpu
+        except SimulationError as exc:
+            row.update(status="failed", error_type=type(exc).__name__, error=str(exc))
+    base = model if model is not None else _base_model(sweep)
+    cols = metric_columns(base)
     if row["status"] != "success":
-        row = {**row, **failed_metrics(model if model is not None else _base_model(sweep))}
+        row = {**row, **failed_metrics(base)}
     order = [*ROW_COLUMNS, *sweep.parameters, *cols]
-    return {c: row[c] for c in order}, result
+    return {c: row[c] for c in order}
 
 
 _BASE_MODELS: dict[str, Any] = {}
@@ -121,17 +163,30 @@ def _keep(sweep: Sweep, index: int, status: str) -> bool:
 def run_chunk(task: tuple[Sweep, Sequence[int]]) -> tuple[list[dict], list[tuple[int, Any]]]:
     """Worker function: the rows (and kept trajectories) of a chunk of case indices.
 
-    Models are built once per process and reused (the cache of
-    :func:`servoctc.scenario_file.build_model`); a batch backend would run the
-    chunk's scenarios here in one call.
+    Each case's scenario is built from its index (models are cached per process by
+    :func:`servoctc.scenario_file.build_model`), then the chunk runs through
+    :func:`run_cases`, in batches of the compiled loop where the cases allow.
     """
     sweep, indices = task
+    built: list[tuple[int, Scenario | None, Any]] = []
+    for i in map(int, indices):
+        try:
+            built.append((i, sweep.scenario(i), None))
+        except Exception as exc:  # ModelError: invalid values; anything else: recorded
+            built.append((i, None, exc))
+    runnable = [(i, sc) for i, sc, _ in built if sc is not None]
+    cpu0 = time.process_time()
+    outcomes = dict(
+        zip((i for i, _ in runnable), run_cases([sc for _, sc in runnable]), strict=True)
+    )
+    cpu = (time.process_time() - cpu0) / max(1, len(runnable))
     rows, trajs = [], []
-    for i in indices:
-        row, result = _one(sweep, int(i))
+    for i, sc, err in built:
+        result, error = outcomes.get(i, (None, err))
+        row = _row(sweep, i, None if sc is None else sc.model, result, error, cpu)
         rows.append(row)
-        if result is not None and len(result) and _keep(sweep, int(i), row["status"]):
-            trajs.append((int(i), result.to_xarray()))
+        if result is not None and len(result) and _keep(sweep, i, row["status"]):
+            trajs.append((i, result.to_xarray()))
     return rows, trajs
 
 
