@@ -153,6 +153,7 @@ class StepSolution:
 
 #: step status codes, as in the compiled runtime (servoctc_rt.h)
 STATUS_OK, STATUS_MAX_ITER, STATUS_SINGULAR, STATUS_NONFINITE = 0, 1, 2, 3
+STATUS_BAD_INPUT = 7
 
 
 class ServoConstraintCTC:
@@ -346,10 +347,10 @@ class ServoConstraintCTC:
                 f"p_next has shape {p_next.shape}; expected ({md.l},) for outputs "
                 f"{list(md.output_names)}"
             )
+        if self.backend == "compiled":  # the generated code checks finiteness
+            return self._step_compiled(desired, q, qdot, p_next, t_next, t0)
         if not (np.isfinite(q).all() and np.isfinite(qdot).all() and np.isfinite(p_next).all()):
             self._reject_nonfinite(q, qdot, p_next, t_next)
-        if self.backend == "compiled":
-            return self._step_compiled(desired, q, qdot, p_next, t_next, t0)
         z = desired.z
         opts = self.newton
         nres = njac = 0
@@ -416,9 +417,11 @@ class ServoConstraintCTC:
         info = b.solve(desired.qd, desired.yd, desired.u, desired.lam, q, qdot, p_next)
         it, res = info.iterations, info.residual
         if info.status:
+            if info.status == STATUS_BAD_INPUT:
+                self._reject_nonfinite(q, qdot, p_next, t_next)
             raise self.status_error(info.status, t_next, it, res, info.residual0, q)
-        z, s = b.z, self._slices
-        sol = DesiredState(z[s[0]].copy(), z[s[1]].copy(), z[s[2]].copy(), z[s[3]].copy())
+        z, s = b.z.copy(), self._slices  # the new state's parts are views of one copy
+        sol = DesiredState(z[s[0]], z[s[1]], z[s[2]], z[s[3]])
         njac, nres = self.evaluations(it)
         return StepSolution(t_next, sol, it, res, time.perf_counter() - t0, njac, nres)
 
@@ -465,6 +468,17 @@ class ServoConstraintCTC:
                 res0,
                 q,
                 "increase max_iter, relax tol or reduce the step h",
+            )
+        if status == STATUS_BAD_INPUT:
+            return self._failure(
+                "was not started",
+                "the measured state or the reference is not finite",
+                t_next,
+                it,
+                res,
+                res0,
+                q,
+                "check the measurement and the reference",
             )
         return ConvergenceError(
             f"Newton-Raphson failed at t = {t_next:.6g} s: the generated code reported "

@@ -263,6 +263,7 @@ class Reference:
         expr = ca.vertcat(*[p.expr for p in self.profiles.values()])
         self._fn = ca.Function("reference", [T], [expr])
         self._fast: FastFunction | None = None  # buffered calls for scalar t, made on demand
+        self._t = np.zeros(1)
         self.expr = expr
 
     def ordered_for(self, output_names: tuple[str, ...]) -> Reference:
@@ -288,9 +289,13 @@ class Reference:
         """``p(t)``: shape ``(l,)`` for scalar ``t``, ``(len(t), l)`` for an array."""
         ta = np.asarray(t, dtype=float)
         if ta.ndim == 0:
-            if self._fast is None:
+            if self._fast is None:  # a buffered call with the time bound once
                 self._fast = FastFunction(self._fn)
-            return self._fast(ta.reshape(1))[0].copy()
+                self._fast(np.zeros(1))
+                self._t = self._fast._keep[0]
+            self._t[0] = ta
+            self._fast._trigger()
+            return self._fast._out[0].copy()
         return mapped(self._fn, ta.reshape(-1, 1))
 
     def derivative(self, order: int = 1) -> Reference:

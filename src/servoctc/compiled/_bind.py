@@ -64,6 +64,7 @@ class ControllerBinding:
         self.qd, self.yd = b[0:n], b[n : 2 * n]
         self.q, self.qdot = b[2 * n : 3 * n], b[3 * n : 4 * n]
         self.p, self.z = b[4 * n : 4 * n + l], b[4 * n + l :]
+        self._inputs = b[: 4 * n + l]
         self.info = StepInfo()
         base, it = b.ctypes.data, b.itemsize
         self._args = (
@@ -80,17 +81,9 @@ class ControllerBinding:
 
     def solve(self, qd, yd, u, lam, q, qdot, p) -> StepInfo:
         """Newton from the warm start ``[qd, yd, u, lam]``; the solution is left in ``self.z``."""
-        n, l = self.qd.size, self.p.size
-        self.qd[:] = qd
-        self.yd[:] = yd
-        self.q[:] = q
-        self.qdot[:] = qdot
-        self.p[:] = p
-        z = self.z
-        z[:n] = qd
-        z[n : 2 * n] = yd
-        z[2 * n : 2 * n + l] = u
-        z[2 * n + l :] = lam
+        # two copies into the bound buffer (inputs, then the warm start)
+        np.concatenate((qd, yd, q, qdot, p), out=self._inputs)
+        np.concatenate((qd, yd, u, lam), out=self.z)
         self._call(*self._args)
         return self.info
 
@@ -115,6 +108,7 @@ class PlantBinding:
         b = self.buf
         self.q, self.qdot, self.u = b[0:n], b[n : 2 * n], b[2 * n : 2 * n + l]
         self.q1, self.qdot1 = b[2 * n + l : 3 * n + l], b[3 * n + l :]
+        self._inputs = b[: 2 * n + l]
         base, it = b.ctypes.data, b.itemsize
         self._pa = ctypes_addr(self.params)
         self._ptrs = (base, base + n * it, base + 2 * n * it)
@@ -122,9 +116,7 @@ class PlantBinding:
         self._call = self.lib.plant_step
 
     def step(self, q, qdot, u, h: float) -> int:
-        self.q[:] = q
-        self.qdot[:] = qdot
-        self.u[:] = u
+        np.concatenate((q, qdot, u), out=self._inputs)
         return self._call(self._pa, *self._ptrs, h, *self._out)
 
 

@@ -104,6 +104,10 @@ int sv_ctrl_step(const sv_ctrl_params *P, const double *qd_i, const double *yd_i
   sv_casadi_int iw[SV_SZ_IW + 1];
   double w[SV_SZ_W + 1];
   const double h = P->h;
+  for (int i = 0; i < SV_N; ++i)
+    if (!isfinite(q[i]) || !isfinite(qdot[i])) goto bad_input;
+  for (int i = 0; i < SV_L; ++i)
+    if (!isfinite(p[i])) goto bad_input;
   arg[0] = z; arg[1] = qd_i; arg[2] = yd_i; arg[3] = q; arg[4] = qdot; arg[5] = p;
   arg[6] = P->KP; arg[7] = P->KD; arg[8] = &h; arg[9] = P->Minv; arg[10] = P->Qg;
   double r = NAN, r0 = NAN;
@@ -131,6 +135,13 @@ int sv_ctrl_step(const sv_ctrl_params *P, const double *qd_i, const double *yd_i
     if (sv_newton_direction(J, F)) { status = SV_SINGULAR; break; }
     for (int i = 0; i < SV_NZ; ++i) z[i] -= F[i];
   }
+  goto done;
+bad_input:
+  info->iterations = 0;
+  info->status = SV_BAD_INPUT;
+  info->residual = NAN;
+  info->residual0 = NAN;
+  return SV_BAD_INPUT;
 done:
   info->iterations = it;
   info->status = status;

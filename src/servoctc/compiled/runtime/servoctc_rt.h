@@ -28,6 +28,7 @@ extern "C" {
 #define SV_EVAL_ERROR 4      /* a generated function reported an error */
 #define SV_PLANT_NONFINITE 5 /* the plant state became NaN or Inf */
 #define SV_PLANT_SINGULAR 6  /* the KKT matrix of eq. (15) is exactly singular */
+#define SV_BAD_INPUT 7       /* a measurement or the reference is NaN or Inf */
 
 typedef struct {
   const double *Minv; /* M^-1, n x n */
