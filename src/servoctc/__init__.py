@@ -16,7 +16,16 @@ from .plant import BaumgartePlant
 from .result import SimulationResult
 from .scenario import Scenario
 from .simulate import simulate
-from .trajectories import Profile, Reference, blended_ramp, constant, profile, quintic, ramp
+from .trajectories import (
+    Profile,
+    Reference,
+    blended_ramp,
+    constant,
+    profile,
+    quintic,
+    ramp,
+    smoothstep,
+)
 
 __all__ = [
     "Baumgarte",
@@ -43,4 +52,5 @@ __all__ = [
     "ramp",
     "simulate",
     "simulate_batch",
+    "smoothstep",
 ]

@@ -8,9 +8,11 @@ A scenario file holds everything :class:`~servoctc.scenario.Scenario` needs::
     phases = [0.0, 2.0, 4.0]      # boundaries of the summary's phases, s
 
     [model]
-    name = "acroboter_planar"     # a built-in model (or file = "robot.toml", issue 7)
-    [model.parameters]            # overrides of the model's physical parameters (SI)
-    m_su = 9.3
+    name = "acroboter_planar"     # a built-in model: acroboter_planar, crane,
+                                  # two_link_arm, cart_pole; or instead
+    # file = "robot.toml"         # a model file (docs/models.md), relative to this file
+    [model.parameters]            # overrides of the model's physical parameters (SI);
+    m_su = 9.3                    # for a model file: entries of its [parameters]
 
     [gains]                       # K_P, K_D: a number, a diagonal (list or
     KP = { x1 = 150.0, ... }      # {coordinate = value}), a matrix (list of rows),
@@ -19,6 +21,7 @@ A scenario file holds everything :class:`~servoctc.scenario.Scenario` needs::
     [trajectory]                  # one profile p_k(t) per model output
     dz_SU = 0.0                                        # a number: constant
     x_CU = { kind = "ramp", t1 = 3.0, t2 = 4.0, start = 0.0, rise = 0.4 }
+    # kinds: constant, ramp, quintic, blended_ramp, smoothstep, sum
 
     [initial_state]               # q0 (required), qdot0, qd0, yd0: lists or tables
     q0 = { x1 = 0.0, ... }
@@ -41,8 +44,9 @@ entries are addressed as ``gains.KD[2]``.
 
 Three functions are the seams where other backends plug in:
 
-* :func:`build_model` -- the model of a ``[model]`` section (built-in registry
-  :data:`BUILTIN_MODELS`; model files are reserved for ``servoctc.modelfile``);
+* :func:`build_model` -- the model of a ``[model]`` section (Python-built models
+  :data:`BUILTIN_MODELS`, the built-in model files of :mod:`servoctc.models`, or a
+  model file read by :func:`servoctc.modelfile.read_model_file`);
 * :func:`build_profile` -- one trajectory profile (registry :data:`PROFILE_KINDS`;
   add a kind with :func:`register_profile`);
 * :func:`build_scenario` -- the :class:`Scenario` of a validated spec.
@@ -51,6 +55,7 @@ Three functions are the seams where other backends plug in:
 from __future__ import annotations
 
 import copy
+import hashlib
 import json
 import math
 import re
@@ -68,7 +73,15 @@ from .errors import ModelError
 from .model import Model
 from .options import Baumgarte, NewtonOptions
 from .scenario import Scenario
-from .trajectories import Profile, constant, ramp
+from .trajectories import (
+    SMOOTHSTEP_MAX_ORDER,
+    Profile,
+    blended_ramp,
+    constant,
+    quintic,
+    ramp,
+    smoothstep,
+)
 
 __all__ = [
     "BUILTIN_MODELS",
@@ -79,8 +92,10 @@ __all__ = [
     "build_model",
     "build_profile",
     "build_scenario",
+    "file_builtin_models",
     "load_scenario",
     "load_spec",
+    "model_names",
     "paper_spec",
     "parse_override",
     "register_profile",
@@ -242,8 +257,9 @@ Gain = float | list[float] | list[list[float]] | dict[str, float]
 
 
 class ModelSpec(_Strict):
-    """``[model]``: a built-in model ``name`` or a model ``file`` (reserved), with
-    ``parameters`` overriding the model's physical parameters."""
+    """``[model]``: a built-in model ``name`` (:func:`model_names`) or a model ``file``
+    (relative to the scenario file), with ``parameters`` overriding the model's
+    physical parameters (see :func:`build_model`)."""
 
     name: str | None = None
     file: str | None = None
@@ -373,33 +389,71 @@ BUILTIN_MODELS: dict[str, BuiltinModel] = {
 _MODEL_CACHE: dict[str, tuple[Model, dict[str, Any]]] = {}
 
 
+def file_builtin_models() -> tuple[str, ...]:
+    """The built-in model files :data:`BUILTIN_MODELS` does not build in Python (``crane``,
+    ``two_link_arm``, ``cart_pole``): ``name = "crane"`` loads the file shipped in
+    :mod:`servoctc.models` (:func:`servoctc.models.read_builtin`)."""
+    from .models import builtin_models
+
+    return tuple(n for n in builtin_models() if n not in BUILTIN_MODELS)
+
+
+def model_names() -> tuple[str, ...]:
+    """Every name ``[model] name`` accepts: :data:`BUILTIN_MODELS`, then the built-in
+    model files."""
+    return (*BUILTIN_MODELS, *file_builtin_models())
+
+
 def build_model(
     spec: ModelSpec, base_dir: Path | None = None, *, source: str = "scenario"
 ) -> tuple[Model, dict[str, Any]]:
     """The model of a ``[model]`` section and its resolved parameters.
 
-    Models are cached per process by name and parameters (they are immutable), so
+    * ``name`` in :data:`BUILTIN_MODELS` (``acroboter_planar``): the Python
+      constructor, with its parameter schema
+      (:class:`AcroboterParametersSpec`: the masses, ``L34``, ``I_su``,
+      ``inertia_about``, ``r_C``, ``r_T``, ``r_O``, ``g``). The shipped file
+      ``acroboter_planar.toml`` describes the same model (a test checks M, Q_g, phi,
+      H, g and their Jacobians agree) but fixes ``r_C``, ``r_T``, ``r_O`` and
+      ``inertia_about``; load it with ``file = ...`` to edit the model itself.
+    * any other built-in name (:func:`file_builtin_models`: ``crane``,
+      ``two_link_arm``, ``cart_pole``): the model file shipped in
+      :mod:`servoctc.models`;
+    * ``file``: a model file (:mod:`servoctc.modelfile`, ``docs/models.md``),
+      relative to ``base_dir`` (the scenario file's folder).
+
+    For a model file, ``parameters`` override entries of its ``[parameters]``
+    table (each must be declared there and be a finite number); the resolved
+    parameters are all of the file's, overrides applied.
+
+    Models are cached per process by source and parameters (they are immutable), so
     that a sweep builds (and, with a compiled backend, compiles) each distinct
     model once per worker.
-
-    Integration point for model files (issue 7): ``spec.file`` is resolved
-    relative to ``base_dir`` and will be loaded here by
-    ``servoctc.modelfile.load_model(path, parameters)``.
     """
     errs = _Errors(source)
     if spec.file is not None:
         path = Path(spec.file) if base_dir is None else base_dir / spec.file
-        errs.add(
-            ("model", "file"),
-            "expected a built-in model name; model files are not supported yet "
-            f"(built-in models: {', '.join(BUILTIN_MODELS)})",
-            str(path),
-        )
-        errs.raise_if_any()
+        if not path.is_file():
+            errs.add(
+                ("model", "file"),
+                f"expected a model file (TOML, see docs/models.md); {path} does not exist",
+                spec.file,
+            )
+            errs.raise_if_any()
+        return _file_model(path, spec, ("model", "file"), spec.file, errs)
     entry = BUILTIN_MODELS.get(str(spec.name))
     if entry is None:
+        if spec.name in file_builtin_models():
+            from .models import builtin_model_path
+
+            path = builtin_model_path(str(spec.name))
+            label = f"the built-in model {spec.name!r}"
+            return _file_model(path, spec, ("model", "name"), spec.name, errs, label)
         errs.add(
-            ("model", "name"), f"expected one of {', '.join(map(repr, BUILTIN_MODELS))}", spec.name
+            ("model", "name"),
+            f"expected one of {', '.join(map(repr, model_names()))} "
+            '(or file = "<model file>.toml" instead of name)',
+            spec.name,
         )
         errs.raise_if_any()
     assert entry is not None
@@ -415,6 +469,53 @@ def build_model(
         except ModelError as exc:
             raise ScenarioFileError([f"{source}: model: {exc}"]) from None
     return _MODEL_CACHE[key]
+
+
+def _file_model(
+    path: Path, spec: ModelSpec, loc: Loc, value: Any, errs: _Errors, label: str = ""
+) -> tuple[Model, dict[str, Any]]:
+    """A model file with the ``[model.parameters]`` overrides checked against its
+    ``[parameters]`` (names declared, values finite numbers) before it is built."""
+    from .modelfile import read_model_file
+
+    try:
+        text = path.read_text(encoding="utf-8")
+        declared = tomllib.loads(text).get("parameters", {})
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+        text, declared = "", None  # read_model_file says what is wrong with the file
+    overrides: dict[str, float] = {}
+    if isinstance(declared, dict):
+        known = ", ".join(declared) or "none (the file declares no [parameters])"
+        for k, v in spec.parameters.items():
+            if k not in declared:
+                errs.add(
+                    ("model", "parameters", k),
+                    f"unknown parameter; expected one of {known} "
+                    f"(the [parameters] of {label or path})",
+                )
+            elif isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+                errs.add(("model", "parameters", k), "expected a finite number", v)
+            else:
+                overrides[k] = float(v)
+        errs.raise_if_any()
+    digest = hashlib.sha256(text.encode()).hexdigest()  # an edited file is another model
+    key = json.dumps(["file", str(path.resolve()), digest, sorted(overrides.items())])
+    if key not in _MODEL_CACHE:
+        try:
+            mf = read_model_file(path, overrides or None)
+        except ModelError as exc:
+            if overrides:
+                errs.add(
+                    ("model", "parameters"),
+                    f"expected parameters giving a valid model; {exc}",
+                    overrides,
+                )
+            else:
+                errs.add(loc, f"expected a valid model file; {exc}", value)
+            errs.raise_if_any()
+        _MODEL_CACHE[key] = (mf.model, dict(mf.parameters))
+    model, params = _MODEL_CACHE[key]
+    return model, dict(params)
 
 
 # -- trajectory profiles ------------------------------------------------------------------
@@ -487,6 +588,73 @@ class RampSpec(ProfileSpecBase):
         return self
 
 
+def _check_step(spec: Any) -> None:
+    """The checks shared by the steps ``start + rise * w(t1, t2)``."""
+    if (spec.rise is None) == (spec.end is None):
+        raise ValueError("expected exactly one of 'rise' and 'end'")
+    if spec.t2 <= spec.t1:
+        raise ValueError(f"expected t2 > t1, got t1={spec.t1!r}, t2={spec.t2!r}")
+
+
+class QuinticSpec(ProfileSpecBase):
+    """``start + rise * quintic(t1, t2)``: the minimum-jerk step (C2,
+    :func:`~servoctc.trajectories.quintic`); ``rise`` or ``end`` as for ``ramp``."""
+
+    kind: Literal["quintic"]
+    t1: float
+    t2: float
+    start: float = 0.0
+    rise: float | None = None
+    end: float | None = None
+
+    @model_validator(mode="after")
+    def _check(self) -> QuinticSpec:
+        _check_step(self)
+        return self
+
+
+class BlendedRampSpec(ProfileSpecBase):
+    """``start + rise * blended_ramp(t1, t2, blend)``: the ramp with its corners blended
+    over ``blend`` s (C2, :func:`~servoctc.trajectories.blended_ramp`),
+    ``0 < blend <= t2 - t1``."""
+
+    kind: Literal["blended_ramp"]
+    t1: float
+    t2: float
+    blend: Positive
+    start: float = 0.0
+    rise: float | None = None
+    end: float | None = None
+
+    @model_validator(mode="after")
+    def _check(self) -> BlendedRampSpec:
+        _check_step(self)
+        if self.blend > self.t2 - self.t1:
+            raise ValueError(
+                f"expected 0 < blend <= t2 - t1 = {self.t2 - self.t1:g}, got blend={self.blend!r}"
+            )
+        return self
+
+
+class SmoothstepSpec(ProfileSpecBase):
+    """``start + rise * smoothstep(t1, t2, order)``: the polynomial step whose first
+    ``order`` derivatives vanish at both ends (C^order, degree ``2 order + 1``,
+    :func:`~servoctc.trajectories.smoothstep`); ``order = 4`` for the crane."""
+
+    kind: Literal["smoothstep"]
+    t1: float
+    t2: float
+    order: Annotated[int, Field(ge=1, le=SMOOTHSTEP_MAX_ORDER)]
+    start: float = 0.0
+    rise: float | None = None
+    end: float | None = None
+
+    @model_validator(mode="after")
+    def _check(self) -> SmoothstepSpec:
+        _check_step(self)
+        return self
+
+
 class SumSpec(ProfileSpecBase):
     """``{ kind = "sum", terms = [profile, ...] }``: the sum of profiles."""
 
@@ -499,15 +667,34 @@ def _constant(s: ConstantSpec) -> Profile:
     return constant(s.value)
 
 
-@register_profile("ramp", RampSpec)
-def _ramp(s: RampSpec) -> Profile:
-    rise = s.rise if s.rise is not None else float(s.end) - s.start  # type: ignore[arg-type]
-    w = ramp(s.t1, s.t2)
+def _step(s: Any, w: Profile) -> Profile:
+    """``start + rise * w`` of a step spec (``rise = end - start`` if ``end`` is given)."""
+    rise = s.rise if s.rise is not None else float(s.end) - s.start
     # written as the paper writes eq. (13): 0.4 w, 0.8 - 0.2 w, -1.5 + 0.4 w
     body = (-rise) * w if rise < 0 else rise * w
     if s.start == 0.0:
         return -body if rise < 0 else body
     return s.start - body if rise < 0 else s.start + body
+
+
+@register_profile("ramp", RampSpec)
+def _ramp(s: RampSpec) -> Profile:
+    return _step(s, ramp(s.t1, s.t2))
+
+
+@register_profile("quintic", QuinticSpec)
+def _quintic(s: QuinticSpec) -> Profile:
+    return _step(s, quintic(s.t1, s.t2))
+
+
+@register_profile("blended_ramp", BlendedRampSpec)
+def _blended_ramp(s: BlendedRampSpec) -> Profile:
+    return _step(s, blended_ramp(s.t1, s.t2, s.blend))
+
+
+@register_profile("smoothstep", SmoothstepSpec)
+def _smoothstep(s: SmoothstepSpec) -> Profile:
+    return _step(s, smoothstep(s.t1, s.t2, order=s.order))
 
 
 @register_profile("sum", SumSpec)

@@ -12,6 +12,10 @@ with ``+``, ``-``, ``*`` and ``/`` by numbers and by other profiles::
     >>> h_cc.text
     '0.8 - 0.2*w(2, 4)'
 
+Rest-to-rest steps from 0 to 1: :func:`ramp` (C0, the paper's), :func:`quintic` and
+:func:`blended_ramp` (C2), :func:`smoothstep` (C^k for an order ``k`` from 1 to 10;
+the overhead crane needs C4).
+
 A :class:`Reference` pairs one profile with each task output of a model.
 """
 
@@ -37,6 +41,8 @@ __all__ = [
     "profile",
     "quintic",
     "ramp",
+    "smoothstep",
+    "smoothstep_coefficients",
 ]
 
 #: the time symbol shared by all profiles
@@ -240,6 +246,80 @@ def blended_ramp(t1: float, t2: float, blend: float) -> Profile:
 
     expr = (corner(T - a) - corner(T - b)) / (b - a)
     return Profile(expr, f"wb({_fmt(a)}, {_fmt(b)}, {_fmt(tb)})")
+
+
+#: highest order accepted by :func:`smoothstep` (degree 2*order + 1)
+SMOOTHSTEP_MAX_ORDER = 10
+
+
+def smoothstep_coefficients(order: int) -> tuple[int, ...]:
+    """Integer coefficients ``c_j`` of the smoothstep of ``order`` ``k``,
+    ``s = tau^(k+1) * sum_j c_j tau^j`` (``j = 0..k``), with
+    ``c_j = (-1)^j C(k+j, j) C(2k+1, k-j)``.
+
+    >>> smoothstep_coefficients(2)  # 10 tau^3 - 15 tau^4 + 6 tau^5, the quintic
+    (10, -15, 6)
+    >>> smoothstep_coefficients(4)  # degree 9, C4
+    (126, -420, 540, -315, 70)
+    """
+    k = _order(order)
+    return tuple(
+        (-1) ** j * math.comb(k + j, j) * math.comb(2 * k + 1, k - j) for j in range(k + 1)
+    )
+
+
+def _order(order: Any) -> int:
+    if (
+        isinstance(order, bool)
+        or not isinstance(order, numbers.Integral)
+        or not 1 <= order <= SMOOTHSTEP_MAX_ORDER
+    ):
+        raise ModelError(
+            f"smoothstep: order={order!r} is invalid; expected an integer from 1 to "
+            f"{SMOOTHSTEP_MAX_ORDER} (the number of derivatives that vanish at both ends)"
+        )
+    return int(order)
+
+
+def smoothstep(t1: float, t2: float, *, order: int) -> Profile:
+    """Rest-to-rest step from 0 at ``t1`` to 1 at ``t2`` whose first ``order``
+    derivatives vanish at both ends: C^order, a polynomial of degree
+    ``2 order + 1`` in between::
+
+        tau = (t - t1)/(t2 - t1) clipped to [0, 1]
+        s   = tau^(k+1) * sum_{j=0..k} (-1)^j C(k+j, j) C(2k+1, k-j) tau^j,   k = order
+
+        order 1: 3 tau^2 - 2 tau^3                (cubic, C1)
+        order 2: 10 tau^3 - 15 tau^4 + 6 tau^5   (the polynomial of quintic(), C2)
+        order 4: 126 tau^5 - 420 tau^6 + 540 tau^7 - 315 tau^8 + 70 tau^9   (C4)
+
+    It is the unique polynomial of that degree with these end conditions; it is
+    antisymmetric about the midpoint (``s(1/2) = 1/2``) and its derivative of order
+    ``order + 1`` jumps at the ends. Derivatives are exact (algorithmic
+    differentiation of the expression, evaluated by Horner's rule). Use order 4 where
+    the inverse dynamics needs the 4th derivative of the path, as the overhead crane's
+    does (:mod:`servoctc.models.crane`); ``quintic(t1, t2)`` is order 2 with the
+    polynomial written out.
+
+    >>> s = smoothstep(0.5, 4.5, order=4)
+    >>> s(0.0), s(2.5), s(9.0)
+    (0.0, 0.5, 1.0)
+    >>> round(s.derivative()(2.5), 12)  # 315/128 / (t2 - t1)
+    0.615234375
+    >>> s.text
+    'smoothstep4(0.5, 4.5)'
+    """
+    k = _order(order)
+    a, b = _num(t1, "smoothstep t1"), _num(t2, "smoothstep t2")
+    if b <= a:
+        raise ModelError(f"smoothstep: t2={t2!r} must be greater than t1={t1!r}")
+    coef = smoothstep_coefficients(k)
+    tau = _clip01((T - a) / (b - a))
+    poly = coef[-2] + coef[-1] * tau  # Horner's rule, innermost first
+    for c in reversed(coef[:-2]):
+        poly = c + tau * poly
+    expr = tau ** (k + 1) * poly
+    return Profile(expr, f"smoothstep{k}({_fmt(a)}, {_fmt(b)})")
 
 
 class Reference:

@@ -23,9 +23,8 @@ from typing import Any
 
 from ..options import Baumgarte, NewtonOptions
 from ..scenario import Scenario
-from ..trajectories import Reference
+from ..trajectories import Reference, smoothstep
 from . import read_builtin
-from ._paths import smoothstep9
 
 __all__ = ["reference", "scenario"]
 
@@ -35,7 +34,7 @@ DX, T1, T2 = 0.5, 0.5, 2.0
 
 def reference(dx: float = DX, t1: float = T1, t2: float = T2) -> Reference:
     """Rest-to-rest cart move by ``dx`` (m) with the C4 smoothstep."""
-    return Reference({"x_cart": dx * smoothstep9(t1, t2)})
+    return Reference({"x_cart": dx * smoothstep(t1, t2, order=4)})
 
 
 def scenario(

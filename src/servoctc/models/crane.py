@@ -14,7 +14,7 @@ sits where that line meets the rail, ``xc = xL - zL xL''/(zL'' + g)``, and
 up to the 4th: the servo-constraint DAE has index 5 (the structural matrix of
 :mod:`servoctc.structure` is singular, the cart force does not reach the load's
 acceleration directly) and the reference must be at least C4 -- the scenario uses
-the degree-9 smoothstep.
+the degree-9 smoothstep, ``trajectories.smoothstep(t1, t2, order=4)``.
 """
 
 from __future__ import annotations
@@ -24,14 +24,19 @@ from typing import Any
 
 from ..options import Baumgarte, NewtonOptions
 from ..scenario import Scenario
-from ..trajectories import Reference
+from ..trajectories import Reference, smoothstep
 from . import read_builtin
-from ._paths import smoothstep9
 
 __all__ = ["reference", "scenario"]
 
 #: default move: the load travels 2 m and is lifted 0.5 m between t = 0.5 s and 4.5 s
 DX, DZ, Z0, T1, T2 = 2.0, 0.5, -2.0, 0.5, 4.5
+
+#: Newton tolerance of the scenario (the default is 1e-10): in this index-5 DAE a
+#: residual error delta shows in the cart force as about delta / h^4, so the
+#: scenario (and ``scenarios/crane.toml``) asks for 1e-12; at h = 0.01 s that costs
+#: no more iterations (at most 2 per step)
+NEWTON_TOL = 1e-12
 
 
 def reference(
@@ -39,7 +44,7 @@ def reference(
 ) -> Reference:
     """Rest-to-rest load path: ``xL = dx s(t)``, ``zL = z0 + dz s(t)`` with the C4
     smoothstep ``s`` rising from 0 at ``t1`` to 1 at ``t2`` (m)."""
-    s = smoothstep9(t1, t2)
+    s = smoothstep(t1, t2, order=4)
     return Reference({"x_load": dx * s, "z_load": z0 + dz * s})
 
 
@@ -58,6 +63,9 @@ def scenario(
     PD gains act on the load coordinates only (the cart's desired motion is left to
     the internal dynamics). The servo error during the move is the Backward-Euler lag,
     first order in ``h``: about 12 mm in ``x_load`` at ``h = 0.01 s``, 6 mm at 0.005 s.
+    ``newton`` defaults to ``NewtonOptions(tol=NEWTON_TOL)`` (1e-12, see
+    :data:`NEWTON_TOL`). ``scenarios/crane.toml`` is this scenario as a file (a test
+    checks that the two runs are equal).
     """
     mf = read_builtin("crane", parameters)
     qd0 = (0.0, 0.0, Z0)
@@ -71,7 +79,7 @@ def scenario(
         t_final=t_final,
         q0=qd0,
         qd0=qd0,
-        newton=NewtonOptions() if newton is None else newton,
+        newton=NewtonOptions(tol=NEWTON_TOL) if newton is None else newton,
         baumgarte=Baumgarte(),
         parameters=dict(mf.parameters),
         phases=(0.0, T1, T2),

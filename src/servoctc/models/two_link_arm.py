@@ -25,9 +25,8 @@ from typing import Any
 
 from ..options import Baumgarte, NewtonOptions
 from ..scenario import Scenario
-from ..trajectories import Reference
+from ..trajectories import Reference, smoothstep
 from . import read_builtin
-from ._paths import smoothstep9
 
 __all__ = ["reference", "scenario"]
 
@@ -37,7 +36,7 @@ START, END, T1, T2 = (0.8, -1.0), (0.3, -0.4), 0.5, 2.5
 
 def reference(start=START, end=END, t1: float = T1, t2: float = T2) -> Reference:
     """Rest-to-rest straight tip path from ``start`` to ``end`` (m) with the C4 smoothstep."""
-    s = smoothstep9(t1, t2)
+    s = smoothstep(t1, t2, order=4)
     return Reference(
         {
             "x_tip": start[0] + (end[0] - start[0]) * s,
