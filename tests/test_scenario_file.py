@@ -294,9 +294,41 @@ BAD_SCENARIOS = [
         "model: expected exactly one of 'name' (a built-in model) and 'file'",
     ),
     (
-        "model file reserved",
+        "model file missing",
         lambda d: d.update(model={"file": "robot.toml"}),
-        "model files are not supported yet",
+        "model.file = 'robot.toml' is invalid; expected a model file (TOML, see docs/models.md); ",
+    ),
+    (
+        "model name list",
+        lambda d: d.update(model={"name": "quadcopter"}),
+        "model.name = 'quadcopter' is invalid; expected one of 'acroboter_planar', 'crane', "
+        "'two_link_arm', 'cart_pole' (or file = ",
+    ),
+    (
+        "file model unknown parameter",
+        lambda d: d.update(model={"name": "crane", "parameters": {"m_su": 9.3}}),
+        "model.parameters.m_su: unknown parameter; expected one of m_cart, m_load, g (the "
+        "[parameters] of the built-in model 'crane')",
+    ),
+    (
+        "file model parameter not a number",
+        lambda d: d.update(model={"name": "cart_pole", "parameters": {"L": "long"}}),
+        "model.parameters.L = 'long' is invalid; expected a finite number",
+    ),
+    (
+        "file model parameter a boolean",
+        lambda d: d.update(model={"name": "cart_pole", "parameters": {"g": True}}),
+        "model.parameters.g = True is invalid; expected a finite number",
+    ),
+    (
+        "file model parameter invalid for the model",
+        lambda d: d.update(model={"name": "two_link_arm", "parameters": {"m2": -1.5}}),
+        "model.parameters = {'m2': -1.5} is invalid; expected parameters giving a valid model; ",
+    ),
+    (
+        "file model with the ACROBOTER's trajectory",
+        lambda d: d.update(model={"name": "crane"}),
+        "trajectory.x_CU: unknown output; the model's outputs are ['x_load', 'z_load']",
     ),
     (
         "vector of 2",
@@ -344,7 +376,55 @@ BAD_SCENARIOS = [
     (
         "unknown profile kind",
         _set(["trajectory", "x_CU", "kind"], "spline"),
-        "trajectory.x_CU.kind = 'spline' is invalid; expected one of 'constant', 'ramp', 'sum'",
+        "trajectory.x_CU.kind = 'spline' is invalid; expected one of 'constant', 'ramp', "
+        "'quintic', 'blended_ramp', 'smoothstep', 'sum'",
+    ),
+    (
+        "smoothstep without order",
+        _set(["trajectory", "x_CU"], {"kind": "smoothstep", "t1": 3.0, "t2": 4.0, "rise": 0.4}),
+        "trajectory.x_CU.order: missing; this key is required",
+    ),
+    (
+        "smoothstep order too high",
+        _set(
+            ["trajectory", "x_CU"],
+            {"kind": "smoothstep", "t1": 3.0, "t2": 4.0, "order": 11, "rise": 0.4},
+        ),
+        "trajectory.x_CU.order = 11 is invalid; expected a number less than or equal to 10",
+    ),
+    (
+        "smoothstep order not an integer",
+        _set(
+            ["trajectory", "x_CU"],
+            {"kind": "smoothstep", "t1": 3.0, "t2": 4.0, "order": 4.0, "rise": 0.4},
+        ),
+        "trajectory.x_CU.order = 4.0 is invalid; expected an integer",
+    ),
+    (
+        "quintic t2 before t1",
+        _set(["trajectory", "x_CU"], {"kind": "quintic", "t1": 3.0, "t2": 2.0, "rise": 0.4}),
+        "trajectory.x_CU: expected t2 > t1, got t1=3.0, t2=2.0",
+    ),
+    (
+        "blended_ramp blend too long",
+        _set(
+            ["trajectory", "x_CU"],
+            {"kind": "blended_ramp", "t1": 3.0, "t2": 4.0, "blend": 1.5, "rise": 0.4},
+        ),
+        "trajectory.x_CU: expected 0 < blend <= t2 - t1 = 1, got blend=1.5",
+    ),
+    (
+        "blended_ramp blend zero",
+        _set(
+            ["trajectory", "x_CU"],
+            {"kind": "blended_ramp", "t1": 3.0, "t2": 4.0, "blend": 0.0, "rise": 0.4},
+        ),
+        "trajectory.x_CU.blend = 0.0 is invalid; expected a number greater than 0",
+    ),
+    (
+        "quintic unknown key",
+        _set(["trajectory", "x_CU"], {"kind": "quintic", "t1": 3.0, "t2": 4.0, "blend": 0.2}),
+        "trajectory.x_CU.blend: unknown key; expected one of kind, t1, t2, start, rise, end",
     ),
     (
         "ramp t2 before t1",

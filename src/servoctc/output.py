@@ -107,8 +107,9 @@ def load_run(path: str | Path) -> SimulationResult:
     """Read a folder written by :func:`write_run` (``servoctc run --out DIR``) back
     into a :class:`~servoctc.result.SimulationResult`.
 
-    The model is rebuilt from the scenario recorded in ``result.json`` (see
-    :func:`_model_for_run`) and checked against the recorded model description;
+    The model is rebuilt from the folder's ``scenario.toml`` (older folders: from
+    the parameters recorded in ``result.json``; see :func:`_model_for_run`) and
+    checked against the model description recorded in ``result.json``;
     the point trajectories (measured and desired) and the distance errors are
     recomputed from ``q`` and ``q^d`` in ``result.csv`` with that model, and the
     recomputed ``phi(q)`` must match the recorded ``phi_<i>`` columns (else the
@@ -253,18 +254,39 @@ def _builtin_plot_hints(scenario: dict[str, Any]) -> dict[str, Any]:
 
 
 def _model_for_run(path: Path, meta: dict[str, Any]) -> Model:
-    """The model a recorded run used, rebuilt from its ``result.json``.
+    """The model a recorded run used, rebuilt for :func:`load_run`.
 
-    The one place that turns a result folder into a model. Today it knows the
-    built-in models by name (``acroboter_planar``, with the recorded physical
-    parameters); the rebuilt model's description must equal the recorded one.
-    Extension point: a resolved scenario file written next to the results.
+    The one place that turns a result folder into a model:
+
+    * a folder with ``scenario.toml`` (every ``servoctc run`` writes the fully
+      resolved scenario): the model of that scenario
+      (:func:`servoctc.scenario_file.load_scenario`), so any model a scenario can
+      name -- a built-in model or a model file (recorded by its absolute path, which
+      must still exist) -- with the recorded parameters;
+    * an older folder without it: the built-in ``acroboter_planar`` from the
+      physical parameters recorded in ``result.json``.
+
+    Either way the rebuilt model's description must equal the one recorded in
+    ``result.json``, so an edited model file or another version is reported, not
+    silently used.
     """
     scenario = meta.get("scenario") or {}
     recorded = scenario.get("model") or {}
     name = recorded.get("name")
     where = f"{Path(path) / 'result.json'}"
-    if name == "acroboter_planar":
+    resolved = Path(path) / "scenario.toml"
+    if resolved.is_file():
+        from .scenario_file import load_scenario
+
+        try:
+            model = load_scenario(resolved).model
+        except ModelError as exc:
+            lines = getattr(exc, "errors", None) or [str(exc)]
+            raise ModelError(
+                f"{resolved}: cannot rebuild the model of this run: {'; '.join(lines)}"
+            ) from None
+        source = f"{resolved}"
+    elif name == "acroboter_planar":
         from .models.acroboter_planar import AcroboterParameters, build_model
 
         raw = dict(scenario.get("parameters") or {})
@@ -277,15 +299,16 @@ def _model_for_run(path: Path, meta: dict[str, Any]) -> Model:
                 f"{where}: scenario.parameters {raw} do not fit AcroboterParameters ({exc})"
             ) from None
         model = build_model(params)
+        source = "the recorded parameters"
     else:
         raise ModelError(
-            f"{where}: cannot rebuild model {name!r}; the models that can be reloaded are "
-            "['acroboter_planar']"
+            f"{where}: cannot rebuild model {name!r}: the folder has no scenario.toml (the "
+            "resolved scenario every 'servoctc run' writes), and without it only "
+            "'acroboter_planar' can be rebuilt (from the parameters in result.json)"
         )
     if _clean(model.describe()) != _clean(recorded):
         raise ModelError(
-            f"{where}: the model rebuilt from the recorded parameters differs from the "
-            f"recorded model description of {name!r}; the file was written by another "
-            "version or edited"
+            f"{where}: the model rebuilt from {source} differs from the recorded model "
+            f"description of {name!r}; the file was written by another version or edited"
         )
     return model
