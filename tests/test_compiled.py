@@ -243,3 +243,17 @@ def test_input_limits_are_the_same_on_both_backends(mode):
         for nm in va:
             assert va[nm]["rows"] == vb[nm]["rows"] and va[nm]["intervals"] == vb[nm]["intervals"]
             np.testing.assert_allclose(va[nm]["values"], vb[nm]["values"], rtol=1e-9)
+
+
+@needs_cc
+def test_batch_applies_each_cases_input_limits():
+    from servoctc.limits import InputLimits
+
+    base = paper_scenario(t_final=4.5)
+    strict = base.replace(limits=InputLimits(on_violation="raise"))
+    lenient = base.replace(limits=InputLimits())
+    out = simulate_batch([base, strict, lenient])
+    assert [r.status for r in out] == ["success", "failed", "success"]
+    assert out[1].info["error"]["type"] == "InputLimitError" and len(out[1]) == 401
+    assert "input_limits" not in out[0].info
+    assert set(out[2].info["input_limits"]["violations"]) == {"F_1", "F_2", "F_3"}

@@ -468,9 +468,19 @@ BAD_SCENARIOS = [
         "plant.baumgarte.alpha = -1.0 is invalid; expected a number greater than or equal to 0",
     ),
     (
-        "input limits reserved",
+        "input limits: unknown key",
         _set(["input_limits"], {"F_1": [0.0, 100.0]}),
-        "input_limits = {'F_1': [0.0, 100.0]} is invalid; expected an empty table",
+        "input_limits.F_1: unknown key",
+    ),
+    (
+        "input limits: unknown input",
+        _set(["input_limits"], {"max_abs": {"F_X": 10.0}}),
+        "input_limits.max_abs.F_X: unknown input; the model's inputs are",
+    ),
+    (
+        "input limits: bad mode",
+        _set(["input_limits"], {"on_violation": "warn"}),
+        "input_limits.on_violation = 'warn' is invalid",
     ),
     (
         "phases not increasing",
@@ -590,3 +600,24 @@ def test_cli_prints_one_line_per_error_and_exits_2(tmp_path):
     assert "model.parameters.m_cc = -0.5 is invalid; expected a number greater than 0" in (
         badset.stderr
     )
+
+
+def test_input_limits_from_the_file_apply_to_the_run(tmp_path):
+    """``[input_limits]`` becomes the scenario's InputLimits: recorded, round-tripped by the
+    resolved TOML, and a raising limit stops the run at the ramp's kink (t = 4 s)."""
+    from servoctc.limits import InputLimitError, InputLimits
+
+    raw = paper_spec()
+    raw["t_final"] = 4.5
+    raw["input_limits"] = {"min_tension": 0.0, "max_abs": {"F_T": 500.0}}
+    path = tmp_path / "lim.toml"
+    path.write_text(tomli_w.dumps(raw))
+    sc = load_scenario(path)
+    assert sc.limits == InputLimits(min_tension=0.0, max_abs={"F_T": 500.0})
+    res = sc.run()
+    assert set(res.info["input_limits"]["violations"]) == {"F_1", "F_2", "F_3"}
+    again = tmp_path / "again.toml"
+    again.write_text(scenario_to_toml(sc))
+    assert load_scenario(again).limits == sc.limits
+    with pytest.raises(InputLimitError, match=r"'F_1' = -10\d\.\d+ N at t = 4 s"):
+        load_scenario(path, ["input_limits.on_violation=raise"]).run()

@@ -179,7 +179,9 @@ def simulate_batch(scenarios: Sequence[Scenario]) -> list[SimulationResult]:
         trace.Q, trace.Qdot, trace.resid, trace.tstep = Q[k], Qdot[k], resid[k], tstep[k]
         fail = fails[k]
         try:
-            res = _finish_compiled(trace, ctrl, plant, Z[k], iters[k], int(rows[k]), fail, N)
+            res = _finish_compiled(
+                trace, ctrl, plant, Z[k], iters[k], int(rows[k]), fail, N, sc.limits
+            )
         except (ConvergenceError, SimulationError) as exc:
             res = _failed(exc)
         results.append(dataclasses.replace(res, wall_time_s=per_case))

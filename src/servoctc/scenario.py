@@ -60,6 +60,8 @@ class Scenario:
     phases : tuple of float
         Boundaries of the phases ``(a, b]`` of the summary's servo errors; default one
         phase ``(0, t_final]``.
+    limits : servoctc.limits.InputLimits, optional
+        Input limits checked by :meth:`run` (recorded, or raising, per ``on_violation``).
     backend : {"compiled", "vm"}
         Backend of the controller and the plant (see :class:`ServoConstraintCTC`); not part
         of the scenario's meaning, so :meth:`to_dict` leaves it out (results record it).
@@ -90,6 +92,7 @@ class Scenario:
     parameters: Mapping[str, Any] = field(default_factory=dict)
     plot_hints: Mapping[str, Any] = field(default_factory=dict)
     backend: str = "compiled"
+    limits: Any = None
 
     def __post_init__(self) -> None:
         md = self.model
@@ -111,6 +114,15 @@ class Scenario:
                 f"Scenario {self.name!r}: phases={self.phases!r} must be increasing boundaries"
             )
         object.__setattr__(self, "phases", phases)
+        if self.limits is not None:
+            from .limits import InputLimits
+
+            if not isinstance(self.limits, InputLimits):
+                raise ModelError(
+                    f"Scenario {self.name!r}: limits must be servoctc.InputLimits, got "
+                    f"{type(self.limits).__name__}"
+                )
+            self.limits.bounds(md)  # names unknown inputs now
         object.__setattr__(self, "parameters", MappingProxyType(dict(self.parameters)))
         object.__setattr__(self, "plot_hints", MappingProxyType(dict(self.plot_hints)))
         object.__setattr__(self, "reference", self.reference.ordered_for(md.output_names))
@@ -154,7 +166,8 @@ class Scenario:
         self, *, callback: Callable[[int, int], None] | None = None, limits: Any = None
     ) -> SimulationResult:
         """Simulate the scenario; the result's ``info["scenario"]`` is :meth:`to_dict`.
-        ``limits`` (:class:`~servoctc.limits.InputLimits`) is passed to ``simulate``."""
+        ``limits`` (:class:`~servoctc.limits.InputLimits`, default the scenario's) is
+        passed to ``simulate``."""
         ctrl, plant = self.controller(), self.plant()
         return simulate(
             self.model,
@@ -167,7 +180,7 @@ class Scenario:
             qd0=self.qd0,
             yd0=self.yd0,
             callback=callback,
-            limits=limits,
+            limits=self.limits if limits is None else limits,
             info={
                 "scenario": self.to_dict(),
                 "phases": list(self.phases),
@@ -196,6 +209,7 @@ class Scenario:
                 "yd0": dict(zip(coords, self.yd0.tolist(), strict=True)),
             },
             "newton": self.newton.to_dict(),
+            "input_limits": None if self.limits is None else self.limits.to_dict(),
             "plant": {
                 "integrator": "RK4",
                 "baumgarte": self.baumgarte.to_dict(),

@@ -28,7 +28,8 @@ A scenario file holds everything :class:`~servoctc.scenario.Scenario` needs::
 
     [newton]                      # tol, max_iter, jacobian, fd_step
     [plant]                       # substeps, baumgarte = { alpha, beta }
-    [input_limits]                # reserved (input limits arrive with issue 4)
+    [input_limits]                # min_tension, max_abs/lower/upper = { input = N },
+                                  # on_violation = "record" | "raise" (InputLimits)
     [plot_hints]                  # trace_point, phase_times, ceiling_z
 
 Unknown keys are errors; so are wrong types, wrong vector lengths, non-finite
@@ -321,6 +322,16 @@ class PlantSpec(_Strict):
     baumgarte: BaumgarteSpec = Field(default_factory=BaumgarteSpec)
 
 
+class InputLimitsSpec(_Strict):
+    """``[input_limits]``: :class:`~servoctc.limits.InputLimits` (N). Absent: no limits."""
+
+    min_tension: float | None = 0.0
+    max_abs: dict[str, Positive] = Field(default_factory=dict)
+    lower: dict[str, float] = Field(default_factory=dict)
+    upper: dict[str, float] = Field(default_factory=dict)
+    on_violation: Literal["record", "raise"] = "record"
+
+
 class PlotHintsSpec(_Strict):
     """``[plot_hints]``: optional figure hints (see :class:`Scenario`)."""
 
@@ -343,7 +354,7 @@ class ScenarioSpec(_Strict):
     phases: list[float] = Field(default_factory=lambda: [0.0])
     newton: NewtonSpec = Field(default_factory=NewtonSpec)
     plant: PlantSpec = Field(default_factory=PlantSpec)
-    input_limits: dict[str, Any] = Field(default_factory=dict)
+    input_limits: InputLimitsSpec | None = None
     plot_hints: PlotHintsSpec = Field(default_factory=PlotHintsSpec)
 
 
@@ -847,6 +858,27 @@ def read_toml(path: str | Path, what: str = "scenario") -> dict[str, Any]:
         raise ScenarioFileError([f"{path}: not a text (UTF-8) file"]) from None
 
 
+def _limits(spec: InputLimitsSpec | None, model: Model, errs: _Errors) -> Any:
+    """The :class:`~servoctc.limits.InputLimits` of ``[input_limits]``, its input names
+    checked against the model (errors name the key)."""
+    if spec is None:
+        return None
+    from .limits import InputLimits
+
+    for key in ("max_abs", "lower", "upper"):
+        for name in getattr(spec, key):
+            if name not in model.input_names:
+                errs.add(
+                    ("input_limits", key, name),
+                    f"unknown input; the model's inputs are {list(model.input_names)}",
+                )
+    try:
+        return InputLimits(**spec.model_dump())
+    except ModelError as exc:
+        errs.add(("input_limits",), str(exc))
+        return None
+
+
 def validate_spec(raw: Mapping[str, Any], source: str = "scenario") -> ScenarioSpec:
     """Validate a raw scenario dict; all problems at once as :class:`ScenarioFileError`."""
     errs = _Errors(source)
@@ -855,12 +887,6 @@ def validate_spec(raw: Mapping[str, Any], source: str = "scenario") -> ScenarioS
     except ValidationError as exc:
         errs.pydantic(exc, (), ScenarioSpec)
         errs.raise_if_any()
-    if spec.input_limits:
-        errs.add(
-            ("input_limits",),
-            "expected an empty table; input limits are not supported yet",
-            spec.input_limits,
-        )
     for out, prof in spec.trajectory.items():
         _validate_profile(prof, ("trajectory", out), errs)
     errs.raise_if_any()
@@ -1029,6 +1055,8 @@ def build_scenario(loaded: LoadedSpec) -> Scenario:
     from .trajectories import Reference
 
     hints = spec.plot_hints.model_dump(exclude_none=True)
+    limits = _limits(spec.input_limits, model, errs)
+    errs.raise_if_any()
     try:
         scenario = Scenario(
             name=spec.name,
@@ -1048,6 +1076,7 @@ def build_scenario(loaded: LoadedSpec) -> Scenario:
             phases=tuple(spec.phases),
             parameters=parameters,
             plot_hints=hints,
+            limits=limits,
         )
         # the same check simulate() makes, reported now and naming the file's key
         model.check_state(scenario.q0, scenario.qdot0, tol=1e-8, label="initial_state q0")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import sys
 from pathlib import Path
 from typing import Annotated
@@ -56,7 +57,12 @@ def run(
         Jacobian | None,
         typer.Option("--jacobian", help="Newton Jacobian (paper: exact).", show_default=False),
     ] = None,
-    out: Annotated[Path, typer.Option("--out", help="Output folder.")] = Path("out/paper"),
+    out: Annotated[
+        Path | None,
+        typer.Option(
+            "--out", help="Output folder. Default: out/<scenario name>.", show_default=False
+        ),
+    ] = None,
     inertia_about: Annotated[
         InertiaAbout | None,
         typer.Option(
@@ -99,7 +105,7 @@ def run(
     from ..output import write_run
     from ..scenario_file import scenario_to_toml
 
-    if out.exists() and not out.is_dir():
+    if out is not None and out.exists() and not out.is_dir():
         raise typer.BadParameter(f"{str(out)!r} is a file; expected a folder", param_hint="'--out'")
     options = {
         "t_final": t_final,
@@ -113,6 +119,12 @@ def run(
     if gains is not None:
         overrides.append(("gains", {"file": str(gains.resolve())}))
     scenario = resolve_scenario(scenario_file, [*overrides, *(set_ or [])])
+    if out is None:
+        out = Path("out") / (re.sub(r"[^A-Za-z0-9._-]+", "_", scenario.name).strip("._") or "run")
+        if out.exists() and not out.is_dir():
+            raise typer.BadParameter(
+                f"{str(out)!r} is a file; expected a folder", param_hint="'--out'"
+            )
     resolved = scenario_to_toml(scenario)  # the backend is a numerical choice, not recorded
     result = _run_with_progress(scenario.replace(backend=backend.value), quiet)
     paths = write_run(result, out, figure=figure, scenario_toml=resolved)
