@@ -562,6 +562,7 @@ def register_profile(kind: str, spec: type[BaseModel]) -> Callable:
 
     def deco(build: Callable[[Any], Profile]) -> Callable[[Any], Profile]:
         PROFILE_KINDS[kind] = ProfileKind(spec, build)
+        _PROFILE_CACHE.clear()  # a kind may be registered anew
         return build
 
     return deco
@@ -752,8 +753,19 @@ def build_profile(raw: float | Mapping[str, Any]) -> Profile:
     norm = _validate_profile(dict(raw) if isinstance(raw, Mapping) else raw, (), errs)
     errs.raise_if_any()
     assert norm is not None
-    entry = PROFILE_KINDS[norm["kind"]]
-    return entry.build(entry.spec.model_validate(norm))
+    # profiles are immutable: one per distinct table and process (a sweep builds each
+    # case's reference from the same few tables)
+    key = json.dumps(norm, sort_keys=True, default=str)
+    hit = _PROFILE_CACHE.get(key)
+    if hit is None:
+        entry = PROFILE_KINDS[norm["kind"]]
+        if len(_PROFILE_CACHE) > 4096:
+            _PROFILE_CACHE.clear()
+        hit = _PROFILE_CACHE[key] = entry.build(entry.spec.model_validate(norm))
+    return hit
+
+
+_PROFILE_CACHE: dict[str, Profile] = {}
 
 
 # -- overrides ------------------------------------------------------------------------------
