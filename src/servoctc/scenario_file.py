@@ -541,6 +541,7 @@ class ProfileKind:
 
 #: profile kinds by name; add one with :func:`register_profile`
 PROFILE_KINDS: dict[str, ProfileKind] = {}
+_PROFILE_CACHE: dict[str, Profile] = {}  # built profiles by their normalised table
 
 
 def register_profile(kind: str, spec: type[BaseModel]) -> Callable:
@@ -763,9 +764,6 @@ def build_profile(raw: float | Mapping[str, Any]) -> Profile:
             _PROFILE_CACHE.clear()
         hit = _PROFILE_CACHE[key] = entry.build(entry.spec.model_validate(norm))
     return hit
-
-
-_PROFILE_CACHE: dict[str, Profile] = {}
 
 
 # -- overrides ------------------------------------------------------------------------------
