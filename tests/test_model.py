@@ -254,3 +254,19 @@ def test_elements_are_frozen_and_reject_unknown_keywords():
     )
     with pytest.raises(TypeError, match="read-only"):
         body.local_points["U"] = (0.0, 0.0)  # type: ignore[index]
+
+
+def test_with_inertia_equals_a_fresh_build_and_shares_the_geometry():
+    from servoctc.models.acroboter_planar import AcroboterParameters, build_model
+
+    base = build_model()
+    P = AcroboterParameters(m_su=11.0, m_cu=25.0, I_su=0.5, inertia_about="first_point")
+    fresh, fast = build_model(P), build_model(P, like=base)
+    assert np.array_equal(fresh.M, fast.M) and np.array_equal(fresh.Q_g, fast.Q_g)
+    assert np.array_equal(fresh.M_inv, fast.M_inv)
+    assert fresh.describe() == fast.describe() != base.describe()
+    assert fast.functions is base.functions  # one geometry, one set of functions
+    with pytest.raises(ModelError, match=r"body 'SU' differs in 'length' \(0.4 -> 0.5\)"):
+        build_model(AcroboterParameters(L34=0.5), like=base)
+    with pytest.raises(ModelError, match=r"body 'SU' differs in 'com'"):
+        build_model(AcroboterParameters(r_C=(0.2, 0.1)), like=base)

@@ -20,6 +20,7 @@ Jacobian, plant right-hand side).
 
 from __future__ import annotations
 
+import copy
 import json
 from collections.abc import Sequence
 from typing import Any
@@ -226,6 +227,52 @@ class Model:
             ),
             "positions": F("positions", [q], [pos], ["q"], ["positions"]),
         }
+
+    def with_inertia(self, bodies: Sequence[InertialElement], *, name: str | None = None) -> Model:
+        """The same model with other masses and moments of inertia, built in microseconds.
+
+        ``bodies`` must match this model's bodies one to one in everything but ``mass``,
+        ``inertia`` and ``inertia_about`` (type, name, points, length, centre of mass,
+        local points): the geometry and therefore every symbolic function are shared,
+        and only ``M``, ``M^-1`` and ``Q_g`` are recomputed. For studies over masses
+        (sweeps, Monte Carlo) where rebuilding the model would dominate the run time.
+
+        Raises ModelError naming the body and the key that differs.
+        """
+        owner = f"Model {self.name!r}.with_inertia"
+        bodies = _as_tuple(owner, "bodies", bodies, InertialElement)
+        if len(bodies) != len(self.bodies):
+            raise ModelError(
+                f"{owner}: {len(bodies)} bodies given; the model has {len(self.bodies)} "
+                f"({', '.join(b.name for b in self.bodies)})"
+            )
+        for old, new in zip(self.bodies, bodies, strict=True):
+            a, b = old.describe(), new.describe()
+            for key in sorted(set(a) | set(b)):
+                if key not in _INERTIAL_KEYS and a.get(key) != b.get(key):
+                    raise ModelError(
+                        f"{owner}: body {old.name!r} differs in {key!r} ({a.get(key)!r} -> "
+                        f"{b.get(key)!r}); only mass and inertia may change: build a new Model"
+                    )
+        clone = copy.copy(self)
+        clone.bodies = bodies
+        if name is not None:
+            clone.name = name
+        n, kin = self.n, self._kin
+        g_vec = self.gravity.vector(self.axes)
+        parts = _each(
+            owner, "body", bodies, lambda b: (b.mass_matrix(kin), b.gravity_force(kin, g_vec))
+        )
+        M = sum((m for m, _ in parts), np.zeros((n, n)))
+        self._check_mass_matrix(owner, M)
+        clone.M, clone.M_inv = _readonly(M), _readonly(np.linalg.inv(M))
+        clone.Q_g = _readonly(sum((f for _, f in parts), np.zeros(n)))
+        # derived data of the geometry only is shared; anything holding M is not
+        mine = self.__dict__.get("_servoctc_derived", {})
+        clone.__dict__["_servoctc_derived"] = {
+            k: v for k, v in mine.items() if k in ("geometry_fingerprint", "kkt_parametric")
+        }
+        return clone
 
     # -- construction helpers ---------------------------------------------------
     def _add_points(self, owner: str, kin: Kinematics) -> None:
@@ -444,6 +491,10 @@ class Model:
             f"Model({self.name!r}, n={self.n}, m={self.m}, inputs={list(self.input_names)}, "
             f"outputs={list(self.output_names)})"
         )
+
+
+#: keys of a body's description that are inertia, not geometry (see Model.with_inertia)
+_INERTIAL_KEYS = frozenset({"mass", "inertia", "inertia_about", "inertia_com"})
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:

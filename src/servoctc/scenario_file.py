@@ -376,12 +376,23 @@ class AcroboterParametersSpec(_Strict):
 
 
 def _acroboter(params: dict[str, Any]) -> tuple[Model, dict[str, Any]]:
-    from .models.acroboter_planar import AcroboterParameters
+    from .models.acroboter_planar import INERTIAL_PARAMETERS, AcroboterParameters
     from .models.acroboter_planar import build_model as build
 
     kw = {k: tuple(v) if isinstance(v, list) else v for k, v in params.items()}
     p = AcroboterParameters(**kw)
-    return build(p), p.to_dict()
+    # models that differ in inertia only share one geometry (Model.with_inertia)
+    geo = json.dumps(
+        {k: v for k, v in params.items() if k not in INERTIAL_PARAMETERS}, sort_keys=True
+    )
+    base = _GEOMETRY_CACHE.get(geo)
+    model = build(p, like=base)
+    if base is None:
+        _GEOMETRY_CACHE[geo] = model
+    return model, p.to_dict()
+
+
+_GEOMETRY_CACHE: dict[str, Model] = {}
 
 
 @dataclass(frozen=True)

@@ -102,6 +102,18 @@ class Kinematics:
             f"or '<point>.<axis>' with axis in {list(self.axes)}"
         )
 
+    def selection(self, *refs: str) -> np.ndarray:
+        """``d [r_ref1; r_ref2; ...] / d q`` of points whose positions are affine in ``q``
+        (basic points, body points), as a constant numpy array; cached per ``refs``.
+        Inertial elements build their constant mass matrices from it."""
+        cache = self.__dict__.setdefault("_selections", {})
+        if refs not in cache:
+            qb = ca.vertcat(*(self.position(r) for r in refs))
+            E = self.constant_matrix(ca.jacobian(qb, self.q))
+            E.setflags(write=False)
+            cache[refs] = E
+        return cache[refs]
+
     def constant_matrix(self, expr: ca.SX) -> np.ndarray:
         """Evaluate an expression that must not depend on ``q`` (e.g. a Jacobian of
         an affine map) and return it as a numpy array."""

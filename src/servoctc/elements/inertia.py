@@ -34,7 +34,7 @@ class PointMass(InertialElement):
         object.__setattr__(self, "mass", v.positive(f"PointMass {self.name!r}", "mass", self.mass))
 
     def _E(self, kin: Kinematics) -> np.ndarray:
-        return kin.constant_matrix(kin.point_jacobian(self.point))
+        return kin.selection(self.point)
 
     def mass_matrix(self, kin: Kinematics) -> np.ndarray:
         E = self._E(kin)
@@ -221,8 +221,7 @@ class RigidBody2D(InertialElement):
         kin.bodies[self.name] = self
 
     def _E(self, kin: Kinematics) -> np.ndarray:
-        qb = ca.vertcat(kin.position(self.first), kin.position(self.second))
-        return kin.constant_matrix(ca.jacobian(qb, kin.q))
+        return kin.selection(self.first, self.second)
 
     def mass_matrix(self, kin: Kinematics) -> np.ndarray:
         E = self._E(kin)

@@ -93,11 +93,43 @@ class AcroboterParameters:
         return d
 
 
-def build_model(params: AcroboterParameters | None = None) -> Model:
-    """The planar ACROBOTER model of the paper."""
+def _bodies(p: AcroboterParameters) -> tuple:
+    return (
+        PointMass("CU", "P1", p.m_cu),
+        PointMass("CC", "P2", p.m_cc),
+        RigidBody2D(
+            "SU",
+            "P3",
+            "P4",
+            length=p.L34,
+            mass=p.m_su,
+            com=p.r_C,
+            inertia=p.I_su,
+            inertia_about=p.inertia_about,
+            zbar_side="right",
+            local_points={"T": p.r_T, "O": p.r_O},
+        ),
+    )
+
+
+#: the inertial parameters (Model.with_inertia changes them without a rebuild)
+INERTIAL_PARAMETERS = ("m_cu", "m_cc", "m_su", "I_su", "inertia_about")
+
+
+def build_model(params: AcroboterParameters | None = None, *, like: Model | None = None) -> Model:
+    """The planar ACROBOTER model of the paper.
+
+    ``like``: a model built by this function with the same geometric parameters (``L34``,
+    ``r_C``, ``r_T``, ``r_O``, ``g``); the new model then shares its symbolic functions
+    (:meth:`Model.with_inertia`) and is built about a thousand times faster.
+    """
     p = AcroboterParameters() if params is None else params
     if not isinstance(p, AcroboterParameters):
         raise ModelError(f"build_model: params must be AcroboterParameters, got {p!r}")
+    if like is not None:
+        if like.gravity.describe() != Gravity(p.g).describe():
+            raise ModelError("build_model: like= has another gravity; build a new model")
+        return like.with_inertia(_bodies(p))
     return Model(
         name="acroboter_planar",
         coordinates=COORDINATES,
@@ -107,22 +139,7 @@ def build_model(params: AcroboterParameters | None = None) -> Model:
             Point("P3", ("x3", "z3")),
             Point("P4", ("x4", "z4")),
         ),
-        bodies=(
-            PointMass("CU", "P1", p.m_cu),
-            PointMass("CC", "P2", p.m_cc),
-            RigidBody2D(
-                "SU",
-                "P3",
-                "P4",
-                length=p.L34,
-                mass=p.m_su,
-                com=p.r_C,
-                inertia=p.I_su,
-                inertia_about=p.inertia_about,
-                zbar_side="right",
-                local_points={"T": p.r_T, "O": p.r_O},
-            ),
-        ),
+        bodies=_bodies(p),
         actuators=(
             LinearDrive("x1", name="F_L"),
             Cable("P1", "P2", name="F_1"),
