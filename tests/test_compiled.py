@@ -257,3 +257,26 @@ def test_batch_applies_each_cases_input_limits():
     assert out[1].info["error"]["type"] == "InputLimitError" and len(out[1]) == 401
     assert "input_limits" not in out[0].info
     assert set(out[2].info["input_limits"]["violations"]) == {"F_1", "F_2", "F_3"}
+
+
+@needs_cc
+@pytest.mark.slow
+def test_bench_json_compares_the_same_problem():
+    """`servoctc bench --json` prints one JSON object in the agreed layout, and every
+    method solved the same closed loop (same trajectory) -- not a timing test."""
+    import json
+
+    from servoctc.benchmark import METHODS, run_benchmark
+
+    res = run_benchmark(repeats=1, t_final=0.3)
+    json.dumps(res)
+    assert (
+        set(res["methods"])
+        == set(METHODS)
+        == {"paper_fd", "fsolve", "casadi_rootfinder", "vm", "compiled_api", "compiled_batch"}
+    )
+    for name, m in res["methods"].items():
+        assert m["step_us"] > 0 and m["max_dq_m"] < 1e-9, name
+    assert res["methods"]["paper_fd"]["speedup_vs_paper_fd"] == 1.0
+    assert res["floor_us"] > 0 and res["machine"]["cores"] >= 1
+    assert res["compile"]["first_compile_compiled"] and not res["compile"]["cache_hit_compiled"]
