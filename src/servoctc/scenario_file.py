@@ -591,12 +591,12 @@ class ConstantSpec(ProfileSpecBase):
     value: float
 
 
-class RampSpec(ProfileSpecBase):
-    """``start + rise * w(t1, t2)`` with the paper's ramp ``w`` (Fig. 2): ``start``
-    before ``t1``, a straight line to ``start + rise`` at ``t2``. Give ``rise`` or
-    ``end`` (then ``rise = end - start``, rounded in floating point)."""
+class StepSpec(ProfileSpecBase):
+    """The fields of the steps ``start + rise * w(t1, t2)``: ``start`` before ``t1``,
+    ``start + rise`` from ``t2`` on. Give ``rise`` or ``end`` (then ``rise = end -
+    start``, rounded in floating point)."""
 
-    kind: Literal["ramp"]
+    kind: str  # each kind narrows it to its Literal (declared first: messages list it first)
     t1: float
     t2: float
     start: float = 0.0
@@ -604,7 +604,7 @@ class RampSpec(ProfileSpecBase):
     end: float | None = None
 
     @model_validator(mode="after")
-    def _check(self) -> RampSpec:
+    def _check_step(self) -> StepSpec:
         if (self.rise is None) == (self.end is None):
             raise ValueError("expected exactly one of 'rise' and 'end'")
         if self.t2 <= self.t1:
@@ -612,47 +612,30 @@ class RampSpec(ProfileSpecBase):
         return self
 
 
-def _check_step(spec: Any) -> None:
-    """The checks shared by the steps ``start + rise * w(t1, t2)``."""
-    if (spec.rise is None) == (spec.end is None):
-        raise ValueError("expected exactly one of 'rise' and 'end'")
-    if spec.t2 <= spec.t1:
-        raise ValueError(f"expected t2 > t1, got t1={spec.t1!r}, t2={spec.t2!r}")
+class RampSpec(StepSpec):
+    """``start + rise * w(t1, t2)`` with the paper's ramp ``w`` (Fig. 2): a straight line
+    from ``start`` at ``t1`` to ``start + rise`` at ``t2``."""
+
+    kind: Literal["ramp"]
 
 
-class QuinticSpec(ProfileSpecBase):
+class QuinticSpec(StepSpec):
     """``start + rise * quintic(t1, t2)``: the minimum-jerk step (C2,
-    :func:`~servoctc.trajectories.quintic`); ``rise`` or ``end`` as for ``ramp``."""
+    :func:`~servoctc.trajectories.quintic`)."""
 
     kind: Literal["quintic"]
-    t1: float
-    t2: float
-    start: float = 0.0
-    rise: float | None = None
-    end: float | None = None
-
-    @model_validator(mode="after")
-    def _check(self) -> QuinticSpec:
-        _check_step(self)
-        return self
 
 
-class BlendedRampSpec(ProfileSpecBase):
+class BlendedRampSpec(StepSpec):
     """``start + rise * blended_ramp(t1, t2, blend)``: the ramp with its corners blended
     over ``blend`` s (C2, :func:`~servoctc.trajectories.blended_ramp`),
     ``0 < blend <= t2 - t1``."""
 
     kind: Literal["blended_ramp"]
-    t1: float
-    t2: float
     blend: Positive
-    start: float = 0.0
-    rise: float | None = None
-    end: float | None = None
 
     @model_validator(mode="after")
-    def _check(self) -> BlendedRampSpec:
-        _check_step(self)
+    def _check_blend(self) -> BlendedRampSpec:
         if self.blend > self.t2 - self.t1:
             raise ValueError(
                 f"expected 0 < blend <= t2 - t1 = {self.t2 - self.t1:g}, got blend={self.blend!r}"
@@ -660,23 +643,13 @@ class BlendedRampSpec(ProfileSpecBase):
         return self
 
 
-class SmoothstepSpec(ProfileSpecBase):
+class SmoothstepSpec(StepSpec):
     """``start + rise * smoothstep(t1, t2, order)``: the polynomial step whose first
     ``order`` derivatives vanish at both ends (C^order, degree ``2 order + 1``,
     :func:`~servoctc.trajectories.smoothstep`); ``order = 4`` for the crane."""
 
     kind: Literal["smoothstep"]
-    t1: float
-    t2: float
     order: Annotated[int, Field(ge=1, le=SMOOTHSTEP_MAX_ORDER)]
-    start: float = 0.0
-    rise: float | None = None
-    end: float | None = None
-
-    @model_validator(mode="after")
-    def _check(self) -> SmoothstepSpec:
-        _check_step(self)
-        return self
 
 
 class SumSpec(ProfileSpecBase):
