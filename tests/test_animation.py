@@ -5,8 +5,6 @@ the model's geometry."""
 from __future__ import annotations
 
 import itertools
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -20,6 +18,7 @@ from servoctc.animation import (
     frame_rows,
 )
 from servoctc.output import load_run, write_run
+from tests.helpers import pendulum_model, servoctc
 
 
 @pytest.fixture(scope="module")
@@ -158,12 +157,6 @@ def test_animation_errors_name_what_to_do(short, tmp_path):
         frame_rows(short, speed=1e-5)
 
 
-def servoctc(*args):
-    return subprocess.run(
-        [sys.executable, "-m", "servoctc", *args], capture_output=True, text=True, timeout=300
-    )
-
-
 def test_cli_animate_default_gif_and_errors(short_dir, tmp_path):
     p = servoctc("animate", str(short_dir), "--fps", "10", "--dpi", "30")
     assert p.returncode == 0, p.stderr
@@ -180,16 +173,8 @@ def test_any_planar_model_animates(tmp_path):
     """The README's pendulum (a point mass on a rod, pushed along x): no cables, no
     rigid body, no ceiling; the drive is drawn as an arrow at the bob."""
     import servoctc as sc
-    from servoctc.elements import Coordinate, LinearDrive, Point, PointMass, RigidDistance
 
-    model = sc.Model(
-        coordinates=("x", "z"),
-        points=(Point("A", (0.0, 0.0)), Point("P", ("x", "z"))),
-        bodies=(PointMass("bob", "P", 1.5),),
-        constraints=(RigidDistance("A", "P", 1.0),),
-        actuators=(LinearDrive("x", name="F"),),
-        outputs=(Coordinate("x"),),
-    )
+    model = pendulum_model()
     ref = sc.Reference({"x": 0.3 * sc.ramp(0.1, 0.4)})
     ctrl = sc.ServoConstraintCTC(model, KP=[40.0, 0.0], KD=[15.0, 0.0], h=0.01)
     plant = sc.BaumgartePlant(model, sc.Baumgarte(alpha=40.0, beta=60.0))

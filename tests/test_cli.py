@@ -4,20 +4,10 @@ from __future__ import annotations
 
 import json
 import re
-import subprocess
-import sys
 
 import pytest
 
-
-def servoctc(*args, cwd=None):
-    return subprocess.run(
-        [sys.executable, "-m", "servoctc", *args],
-        capture_output=True,
-        text=True,
-        cwd=cwd,
-        timeout=300,
-    )
+from tests.helpers import servoctc
 
 
 def test_run_writes_results_and_summary(tmp_path):

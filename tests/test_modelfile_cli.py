@@ -3,19 +3,12 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
 from servoctc.models import builtin_model_path, read_builtin
-
-
-def servoctc(*args):
-    return subprocess.run(
-        [sys.executable, "-m", "servoctc", *args], capture_output=True, text=True, timeout=120
-    )
+from tests.helpers import servoctc
 
 
 def test_show_builtin_crane_text():

@@ -14,6 +14,7 @@ import pytest
 from servoctc import ModelError
 from servoctc.output import NOT_RECORDED, load_run, write_run
 from servoctc.report import report_html, write_report
+from tests.helpers import pendulum_model
 
 
 @pytest.fixture(scope="module")
@@ -232,16 +233,8 @@ def test_report_of_a_model_without_cables_or_hints():
     import warnings
 
     import servoctc as sc
-    from servoctc.elements import Coordinate, LinearDrive, Point, PointMass, RigidDistance
 
-    model = sc.Model(
-        coordinates=("x", "z"),
-        points=(Point("A", (0.0, 0.0)), Point("P", ("x", "z"))),
-        bodies=(PointMass("bob", "P", 1.5),),
-        constraints=(RigidDistance("A", "P", 1.0),),
-        actuators=(LinearDrive("x", name="F"),),
-        outputs=(Coordinate("x"),),
-    )
+    model = pendulum_model()
     ref = sc.Reference({"x": 0.3 * sc.ramp(0.1, 0.4)})
     ctrl = sc.ServoConstraintCTC(model, KP=[40.0, 0.0], KD=[15.0, 0.0], h=0.01)
     res = sc.simulate(model, ctrl, sc.BaumgartePlant(model), ref, t_final=0.5, q0=[0.0, -1.0])

@@ -5,8 +5,6 @@ messages that name the key, the value and what is expected."""
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 import tomllib
 from pathlib import Path
 
@@ -30,19 +28,10 @@ from servoctc.scenario_file import (
     source_of,
 )
 from servoctc.sweep import load_sweep
+from tests.helpers import servoctc
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "scenarios" / "paper.toml"
-
-
-def servoctc(*args, cwd=None):
-    return subprocess.run(
-        [sys.executable, "-m", "servoctc", *args],
-        capture_output=True,
-        text=True,
-        cwd=cwd,
-        timeout=300,
-    )
 
 
 def test_paper_toml_is_the_paper_scenario():
