@@ -150,9 +150,8 @@ def simulate_batch(scenarios: Sequence[Scenario]) -> list[SimulationResult]:
         Z[k, 0] = d.z
         Q[k, 0], Qdot[k, 0] = sc.q0, sc.qdot0
         # the case's inertia and gains, with the template's options
-        ctrl_k = _Numbers(ctrl, cm, sc.KP, sc.KD)
-        cps[k] = ctrl_params(ctrl_k, keep)
-        pps[k] = plant_params(_Numbers(plant, cm), keep)
+        cps[k] = ctrl_params(ctrl, keep, model=cm, KP=sc.KP, KD=sc.KD)
+        pps[k] = plant_params(plant, keep, model=cm)
     lib.simulate_batch(
         K,
         _addr(cps),
@@ -200,18 +199,6 @@ def _failed(exc: ConvergenceError | SimulationError) -> SimulationResult:
     res = exc.result
     res.info["error"] = {"type": type(exc).__name__, "t": exc.t, "message": str(exc)}
     return res
-
-
-class _Numbers:
-    """The numbers ``ctrl_params``/``plant_params`` read, for one case."""
-
-    def __init__(self, base, model, KP=None, KD=None) -> None:
-        self.model = model
-        self.h = getattr(base, "h", None)
-        self.newton = getattr(base, "newton", None)
-        self.KP, self.KD = KP, KD
-        self.baumgarte = getattr(base, "baumgarte", None)
-        self.substeps = getattr(base, "substeps", None)
 
 
 def _addr(obj) -> int:

@@ -23,14 +23,17 @@ def _cm(a: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(np.asarray(a, dtype=float).T).copy()
 
 
-def ctrl_params(controller: ServoConstraintCTC, keep: list) -> CtrlParams:
-    """The runtime's parameter struct for ``controller``; arrays are appended to ``keep``."""
-    md, nw = controller.model, controller.newton
+def ctrl_params(
+    controller: ServoConstraintCTC, keep: list, *, model=None, KP=None, KD=None
+) -> CtrlParams:
+    """The runtime's parameter struct for ``controller`` (``model``, ``KP``, ``KD``
+    replace its inertia and gains, for a batch case); arrays are appended to ``keep``."""
+    md, nw = controller.model if model is None else model, controller.newton
     arrays = [
         _cm(md.M_inv),
         np.ascontiguousarray(md.Q_g, dtype=float).copy(),
-        _cm(controller.KP),
-        _cm(controller.KD),
+        _cm(controller.KP if KP is None else KP),
+        _cm(controller.KD if KD is None else KD),
     ]
     keep.extend(arrays)
     return CtrlParams(
@@ -43,8 +46,9 @@ def ctrl_params(controller: ServoConstraintCTC, keep: list) -> CtrlParams:
     )
 
 
-def plant_params(plant: BaumgartePlant, keep: list) -> PlantParams:
-    md, bg = plant.model, plant.baumgarte
+def plant_params(plant: BaumgartePlant, keep: list, *, model=None) -> PlantParams:
+    """The runtime's parameter struct for ``plant`` (``model`` replaces its inertia)."""
+    md, bg = plant.model if model is None else model, plant.baumgarte
     arrays = [_cm(md.M), _cm(md.M_inv), np.ascontiguousarray(md.Q_g, dtype=float).copy()]
     keep.extend(arrays)
     return PlantParams(*(a.ctypes.data for a in arrays), bg.alpha, bg.beta, plant.substeps)
