@@ -224,7 +224,26 @@ class Sweep:
 
     # -- cases ----------------------------------------------------------------------
     def case(self, index: int) -> dict[str, Any]:
-        """The varied values of case ``index``: ``{key path: value}``."""
+        """The varied values of case ``index``: ``{key path: value}`` (a copy; the last
+        few cases are remembered, as a worker asks for each twice)."""
+        memo = self.__dict__.setdefault("_case_memo", {})
+        if index not in memo:
+            if len(memo) >= 64:
+                memo.pop(next(iter(memo)))
+            memo[index] = self._case(index)
+        return dict(memo[index])
+
+    def _grid_raw(self, g: int, values: dict[str, Any]) -> dict[str, Any]:
+        """The base scenario with grid point ``g``'s values set (read only; one per grid
+        point is remembered, so draws need not copy the scenario per case)."""
+        memo = self.__dict__.setdefault("_grid_memo", {})
+        if g not in memo:
+            if len(memo) >= 16:
+                memo.pop(next(iter(memo)))
+            memo[g] = apply_overrides(self.base_raw, values.items())
+        return memo[g]
+
+    def _case(self, index: int) -> dict[str, Any]:
         if not 0 <= index < self.n_cases:
             raise ModelError(
                 f"case index {index} is out of range; the sweep has {self.n_cases} cases"
@@ -238,7 +257,7 @@ class Sweep:
                 values[key] = vals[int(j)]
         if self.spec.draws:
             rng = np.random.default_rng(np.random.SeedSequence(self.spec.seed, spawn_key=(index,)))
-            raw = apply_overrides(self.base_raw, values.items())
+            raw = self._grid_raw(int(g), values)
             for key, d in self.spec.draws.items():
                 x = d.draw(rng)
                 if d.mode == "absolute":
