@@ -47,7 +47,7 @@ def _check_geometry(template: Scenario, case: Scenario, k: int) -> None:
                 f"simulate_batch: case {k} ({case.name!r}) has {key}={vb!r}, case 0 has "
                 f"{va!r}; a batch shares {', '.join(_SAME)}"
             )
-    if a is b:
+    if a is b or a.functions is b.functions:  # one model, or one geometry (with_inertia)
         return
     fa, fb = _fingerprint(a), _fingerprint(b)
     for fname in _GEOMETRY:

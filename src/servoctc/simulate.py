@@ -364,7 +364,9 @@ class _Trace:
             A3 = A.reshape(k, npt, dim)
             return {nm: A3[:, j, :].copy() for j, nm in enumerate(model.point_names)}
 
-        info = {"model": model.describe(), "reference": self.reference.describe(), **self.info}
+        info = {"reference": self.reference.describe(), **self.info}
+        if "model" not in info:  # a batch records each case's own model
+            info = {"model": model.describe(), **info}
         if plant is not model:
             info["plant_model"] = plant.describe()
         return SimulationResult(
