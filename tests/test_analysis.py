@@ -11,7 +11,7 @@ import math
 import numpy as np
 import pytest
 
-import servoctc.analysis as an
+import servoctc.analysis.stability as an
 from servoctc.cli import main
 from servoctc.models.acroboter_planar import paper_scenario
 
@@ -119,7 +119,8 @@ def test_paper_gains_start_stable_final_unstable(scenario):
 def test_predicted_growth_at_final_pose_matches_a_simulation(scenario):
     """Started on the unstable eigenvector of the paper's final pose, the nonlinear loop
     moves away at the rate |mu| per step predicted by the linearisation."""
-    from servoctc import Reference, simulate
+    from servoctc import Reference
+    from servoctc.simulation import simulate
 
     f = an.analyze(scenario, "final")
     lead = f.modes[0]

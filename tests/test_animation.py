@@ -10,14 +10,8 @@ import numpy as np
 import pytest
 
 from servoctc import ModelError
-from servoctc.animation import (
-    PUSH_COLOR,
-    _Renderer,
-    animate,
-    build_scene,
-    frame_rows,
-)
-from servoctc.output import load_run, write_run
+from servoctc.output.animation import PUSH_COLOR, _Renderer, animate, build_scene, frame_rows
+from servoctc.output.io import load_run, write_run
 from tests.helpers import pendulum_model, servoctc
 
 

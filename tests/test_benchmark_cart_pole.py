@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from servoctc import NewtonOptions, ServoConstraintCTC
-from servoctc.models import read_builtin
+from servoctc.model.library import read_builtin
 from servoctc.models.cart_pole import T2, reference, scenario
 
 G, L = 9.81, 0.5

@@ -15,19 +15,13 @@ import numpy as np
 import pytest
 
 import servoctc
-from servoctc import (
-    BaumgartePlant,
-    ModelError,
-    NewtonOptions,
-    ServoConstraintCTC,
-    simulate,
-    simulate_batch,
-)
-from servoctc.compiled import _library, _toolchain
+from servoctc import BaumgartePlant, ModelError, NewtonOptions, ServoConstraintCTC, simulate_batch
+from servoctc.backends.compiled import _library, _toolchain
 from servoctc.models.acroboter_planar import AcroboterParameters, build_model, paper_scenario
+from servoctc.simulation import simulate
 
 needs_cc = pytest.mark.skipif(
-    not servoctc.compiled.compiler_available(), reason="no C compiler on this machine"
+    not servoctc.backends.compiled.compiler_available(), reason="no C compiler on this machine"
 )
 
 
@@ -103,7 +97,7 @@ def test_without_a_compiler_the_vm_is_used_with_one_warning(monkeypatch):
         res = sc.run()
     assert ctrl.backend == "vm" and plant.backend == "vm"
     assert res.success and res.info["controller"]["backend"] == "vm"
-    hits = [w for w in caught if issubclass(w.category, servoctc.compiled.CompilerWarning)]
+    hits = [w for w in caught if issubclass(w.category, servoctc.backends.compiled.CompilerWarning)]
     assert len(hits) == 1 and "no C compiler found" in str(hits[0].message)
 
 
@@ -220,7 +214,7 @@ def test_compiler_errors_keep_the_sources(tmp_path, monkeypatch):
 def test_input_limits_are_the_same_on_both_backends(mode):
     """The compiled loop checks limits on the input history; it must stop (or record)
     exactly where the step-by-step loop does."""
-    from servoctc.limits import InputLimitError, InputLimits
+    from servoctc.simulation.limits import InputLimitError, InputLimits
 
     limits = InputLimits(min_tension=0.0, on_violation=mode)
     sc = paper_scenario(t_final=4.5)
@@ -247,7 +241,7 @@ def test_input_limits_are_the_same_on_both_backends(mode):
 
 @needs_cc
 def test_batch_applies_each_cases_input_limits():
-    from servoctc.limits import InputLimits
+    from servoctc.simulation.limits import InputLimits
 
     base = paper_scenario(t_final=4.5)
     strict = base.replace(limits=InputLimits(on_violation="raise"))

@@ -14,12 +14,12 @@ from servoctc import (
     Reference,
     ServoConstraintCTC,
     profile,
-    simulate,
 )
+from servoctc._core.errors import ModelError
 from servoctc.elements import Coordinate, LinearDrive, Point, PointMass, RigidDistance
-from servoctc.errors import ModelError
-from servoctc.model import Model
+from servoctc.model.model import Model
 from servoctc.models.acroboter_planar import AcroboterParameters, paper_scenario
+from servoctc.simulation import simulate
 
 G = 9.81
 

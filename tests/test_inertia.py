@@ -7,9 +7,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from servoctc._core.errors import ModelError
 from servoctc.elements import Point, PointMass, RigidBody2D
-from servoctc.errors import ModelError
-from servoctc.model import Model
+from servoctc.model.model import Model
 
 
 def su_body(**kw):

@@ -8,10 +8,16 @@ import json
 import numpy as np
 import pytest
 
+from servoctc._core.errors import ModelError
 from servoctc.cli import main
-from servoctc.errors import ModelError
-from servoctc.limits import InputLimitError, InputLimits, feasibility, ideal_inputs, intervals
 from servoctc.models.acroboter_planar import paper_reference, paper_scenario
+from servoctc.simulation.limits import (
+    InputLimitError,
+    InputLimits,
+    feasibility,
+    ideal_inputs,
+    intervals,
+)
 from servoctc.trajectories import quintic
 
 
@@ -110,7 +116,7 @@ def test_tension_feasible_configuration_of_the_paper_task():
     """Quintic profiles and the tuned gains: every cable pulls throughout the run."""
     from pathlib import Path
 
-    from servoctc.tuning import read_gains
+    from servoctc.analysis.tuning import read_gains
 
     sc = paper_scenario()
     KP, KD = read_gains(Path(__file__).parents[1] / "docs" / "paper_tuned_gains.toml").for_model(
@@ -128,7 +134,7 @@ def test_tension_feasible_configuration_of_the_paper_task():
 def test_push_intervals_are_shaded(paper_result):
     from matplotlib.figure import Figure
 
-    from servoctc.plotting import shade_push_intervals
+    from servoctc.output.plotting import shade_push_intervals
 
     ax = Figure().add_subplot()
     assert shade_push_intervals(ax, paper_result) == 3
@@ -137,7 +143,7 @@ def test_push_intervals_are_shaded(paper_result):
 
 def test_run_limits_reach_the_figures():
     """The bounds a run was given are recorded and drawn by the input figures."""
-    from servoctc.plotting import input_limits
+    from servoctc.output.plotting import input_limits
 
     lim = InputLimits(min_tension=5.0, max_abs={"F_T": 50.0})
     res = paper_scenario(t_final=1.0).run(limits=lim)

@@ -7,7 +7,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from servoctc import Baumgarte, BaumgartePlant, ServoConstraintCTC, simulate
+from servoctc import Baumgarte, BaumgartePlant, ServoConstraintCTC
+from servoctc.simulation import simulate
 
 from .test_controller import pendulum_on_a_rail_task
 

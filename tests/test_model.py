@@ -8,6 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
+from servoctc._core.errors import ModelError
 from servoctc.elements import (
     Cable,
     Coordinate,
@@ -19,8 +20,7 @@ from servoctc.elements import (
     RigidDistance,
     Thruster,
 )
-from servoctc.errors import ModelError
-from servoctc.model import Model
+from servoctc.model.model import Model
 from servoctc.models.acroboter_planar import PAPER_QD0, build_model
 
 MODEL = build_model()

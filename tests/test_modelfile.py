@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from servoctc import ModelError
-from servoctc.modelfile import load_model, model_file_from_dict, model_from_dict, read_model_file
-from servoctc.models import builtin_model_path, builtin_models, load_builtin, read_builtin
+from servoctc.model.file import load_model, model_file_from_dict, model_from_dict, read_model_file
+from servoctc.model.library import builtin_model_path, builtin_models, load_builtin, read_builtin
 from servoctc.models.acroboter_planar import AcroboterParameters, build_model
 
 BASE = """
@@ -445,7 +445,7 @@ def test_structural_check_acroboter_and_arm_are_regular():
 def test_models_package_doctest():
     import doctest
 
-    import servoctc.models
+    import servoctc.model.library
 
     failed, attempted = doctest.testmod(servoctc.models)
     assert attempted >= 2 and failed == 0

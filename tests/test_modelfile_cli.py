@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from servoctc.models import builtin_model_path, read_builtin
+from servoctc.model.library import builtin_model_path, read_builtin
 from tests.helpers import servoctc
 
 

@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from servoctc.models.acroboter_planar import COORDINATES, INPUTS
-from servoctc.output import write_run
+from servoctc.output.io import write_run
 
 from . import independent_acroboter as oracle
 

@@ -7,9 +7,9 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from servoctc import Baumgarte, BaumgartePlant
+from servoctc._core.errors import ModelError
 from servoctc.elements import Gravity, Point, PointMass, RigidBody2D, RigidDistance
-from servoctc.errors import ModelError
-from servoctc.model import Model
+from servoctc.model.model import Model
 from servoctc.models.acroboter_planar import AcroboterParameters, build_model
 
 G = 9.81

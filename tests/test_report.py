@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from servoctc import ModelError
-from servoctc.output import NOT_RECORDED, load_run, write_run
-from servoctc.report import report_html, write_report
+from servoctc.output.io import NOT_RECORDED, load_run, write_run
+from servoctc.output.report import report_html, write_report
 from tests.helpers import pendulum_model
 
 
@@ -207,7 +207,7 @@ def test_load_run_does_not_import_plotting(paper_dir):
 def test_figures_label_units_legends_and_phases(paper_result, kind):
     """Every panel has a y label with a unit (or a count), time panels mark t = 2, 3, 4 s,
     every panel has a legend, and the bottom time axis says t [s]."""
-    from servoctc import plotting
+    from servoctc.output import plotting
 
     fig = getattr(plotting, kind)(paper_result)
     axes = [ax for ax in fig.axes if ax.get_visible()]

@@ -67,8 +67,8 @@ def test_report_player_in_headless_chromium(tmp_path):
             + "; `make test` installs them (tests/browser/setup.sh, needs root or sudo for apt-get)"
         )
     from servoctc.models.acroboter_planar import paper_scenario
-    from servoctc.output import load_run, write_run
-    from servoctc.report import write_report
+    from servoctc.output.io import load_run, write_run
+    from servoctc.output.report import write_report
 
     write_run(paper_scenario().run(), tmp_path / "run", figure=False)
     info = write_report(load_run(tmp_path / "run"), tmp_path / "report.html")

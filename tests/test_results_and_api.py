@@ -11,7 +11,7 @@ from matplotlib.figure import Figure
 
 import servoctc
 from servoctc import Baumgarte, NewtonOptions, Reference, constant, ramp
-from servoctc.errors import ModelError
+from servoctc._core.errors import ModelError
 
 
 def test_ramp_is_the_papers_modified_ramp():
@@ -141,9 +141,10 @@ def test_unconstrained_models_and_non_length_outputs_summarise_and_plot():
 
     import casadi as ca
 
-    from servoctc import BaumgartePlant, ServoConstraintCTC, simulate
+    from servoctc import BaumgartePlant, ServoConstraintCTC
     from servoctc.elements import Coordinate, FunctionOutput, LinearDrive, Point, PointMass
-    from servoctc.model import Model
+    from servoctc.model.model import Model
+    from servoctc.simulation import simulate
 
     def angle(kin):
         p = kin.position("P")

@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 import tomli_w
 
-from servoctc.errors import ModelError
+from servoctc._core.errors import ModelError
 from servoctc.models.acroboter_planar import AcroboterParameters, paper_scenario
-from servoctc.scenario_file import (
+from servoctc.scenario.files import (
     PROFILE_KINDS,
     ProfileSpecBase,
     ScenarioFileError,
@@ -50,7 +50,7 @@ def test_paper_toml_is_the_paper_scenario():
 def test_the_parameter_schema_follows_the_dataclass():
     from dataclasses import fields
 
-    from servoctc.scenario_file import AcroboterParametersSpec
+    from servoctc.scenario.files import AcroboterParametersSpec
 
     assert list(AcroboterParametersSpec.model_fields) == [
         f.name for f in fields(AcroboterParameters)
@@ -594,7 +594,7 @@ def test_cli_prints_one_line_per_error_and_exits_2(tmp_path):
 def test_input_limits_from_the_file_apply_to_the_run(tmp_path):
     """``[input_limits]`` becomes the scenario's InputLimits: recorded, round-tripped by the
     resolved TOML, and a raising limit stops the run at the ramp's kink (t = 4 s)."""
-    from servoctc.limits import InputLimitError, InputLimits
+    from servoctc.simulation.limits import InputLimitError, InputLimits
 
     raw = paper_spec()
     raw["t_final"] = 4.5

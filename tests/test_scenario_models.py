@@ -15,9 +15,10 @@ import pytest
 
 from servoctc import ModelError
 from servoctc.cli import main
-from servoctc.models import builtin_model_path, cart_pole, crane, two_link_arm
-from servoctc.output import load_run, write_run
-from servoctc.scenario_file import (
+from servoctc.model.library import builtin_model_path
+from servoctc.models import cart_pole, crane, two_link_arm
+from servoctc.output.io import load_run, write_run
+from servoctc.scenario.files import (
     ScenarioFileError,
     file_builtin_models,
     load_scenario,

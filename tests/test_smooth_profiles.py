@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from servoctc.errors import ModelError
+from servoctc._core.errors import ModelError
 from servoctc.trajectories import blended_ramp, quintic, ramp
 
 EPS = 1e-9
@@ -195,7 +195,7 @@ def test_smoothstep_invalid(kwargs, msg):
 def test_scenario_profile_kinds_are_the_trajectory_functions(table, expected):
     """The scenario file's smooth kinds are ``start + rise * w`` with the functions of
     servoctc.trajectories, bit for bit (``end`` gives ``rise = end - start``)."""
-    from servoctc.scenario_file import build_profile
+    from servoctc.scenario.files import build_profile
     from servoctc.trajectories import smoothstep
 
     p = build_profile(table)

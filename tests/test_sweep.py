@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from servoctc.errors import ModelError
+from servoctc._core.errors import ModelError
 from servoctc.sweep import (
     DaskExecutor,
     ProcessExecutor,

@@ -8,10 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from servoctc._core.errors import ModelError
+from servoctc.analysis.tuning import GainSet, grid_spectral_radii, read_gains, tune, write_gains
 from servoctc.cli import main
-from servoctc.errors import ModelError
 from servoctc.models.acroboter_planar import PAPER_KD, PAPER_KP, paper_scenario
-from servoctc.tuning import GainSet, grid_spectral_radii, read_gains, tune, write_gains
 
 SHIPPED = Path(__file__).parents[1] / "docs" / "paper_tuned_gains.toml"
 SHIPPED_DIAG = Path(__file__).parents[1] / "docs" / "paper_tuned_gains_diagonal.toml"
@@ -113,7 +113,7 @@ def test_run_and_analyze_accept_gains(tmp_path, capsys):
 
 
 def test_settling_time_and_comparison(paper_result):
-    from servoctc.tuning import compare_runs, settling_time
+    from servoctc.analysis.tuning import compare_runs, settling_time
 
     assert np.isnan(settling_time(paper_result))  # dz_SU still 3.7 mm off at 6 s
     assert settling_time(paper_result, tol=0.05) == 0.0  # never 5 cm off

@@ -5,17 +5,17 @@ Pipeline: model elements -> :class:`Model` -> :mod:`trajectories` ->
 :class:`SimulationResult` -> :mod:`plotting` -> :mod:`cli`.
 """
 
+from ._core.errors import ConvergenceError, ModelError, ServoctcError, SimulationError
 from ._version import __version__
-from .batch import simulate_batch
-from .controller import DesiredState, ServoConstraintCTC, StepSolution
-from .errors import ConvergenceError, ModelError, ServoctcError, SimulationError
-from .limits import InputLimits
-from .model import Model
-from .options import Baumgarte, NewtonOptions
-from .plant import BaumgartePlant
-from .result import SimulationResult
-from .scenario import Scenario
-from .simulate import simulate
+from .control.controller import DesiredState, ServoConstraintCTC, StepSolution
+from .control.options import Baumgarte, NewtonOptions
+from .control.plant import BaumgartePlant
+from .model.model import Model
+from .scenario.batch import simulate_batch
+from .scenario.scenario import Scenario
+from .simulation.limits import InputLimits
+from .simulation.result import SimulationResult
+from .simulation.simulate import simulate
 from .trajectories import (
     Profile,
     Reference,

@@ -113,7 +113,7 @@ def _methods(sc) -> dict[str, Any]:
     import casadi as ca
     from scipy.optimize import fsolve
 
-    from .plant import BaumgartePlant
+    from .control.plant import BaumgartePlant
 
     md, tol = sc.model, sc.newton.tol
     vm_ctrl = sc.replace(backend="vm").controller()
@@ -178,7 +178,7 @@ def _methods(sc) -> dict[str, Any]:
         return np.array(out).ravel(), int(rf.stats()["iter_count"]) if rf.stats() else -1
 
     def vm_step(z, q, qdot, p):
-        from .controller import DesiredState
+        from .control.controller import DesiredState
 
         d = DesiredState(z[:n], z[n : 2 * n], z[2 * n : 2 * n + md.l], z[2 * n + md.l :])
         s = vm_ctrl.step(d, q, qdot, p)
@@ -212,7 +212,7 @@ def _compiled_api(sc) -> tuple[np.ndarray, list[float], list[int]]:
 
 def _compiled_batch(sc) -> tuple[np.ndarray, float, list[int], float]:
     """The C loop alone (one call over all rows), and simulate() end to end."""
-    from .compiled._bind import ClosedLoopBinding
+    from .backends.compiled._bind import ClosedLoopBinding
 
     ctrl, plant = sc.controller(), sc.plant()
     N = round(sc.t_final / sc.h)
@@ -266,7 +266,7 @@ def compile_times() -> dict[str, float]:
     the lookup regenerates and hashes the sources, as a new process does)."""
     import tempfile
 
-    from .compiled._library import library_for
+    from .backends.compiled._library import library_for
     from .models.acroboter_planar import paper_scenario
 
     old = os.environ.get("SERVOCTC_CACHE_DIR")

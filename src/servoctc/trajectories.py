@@ -30,8 +30,8 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from ._fastcall import FastFunction, mapped
-from .errors import ModelError
+from ._core.errors import ModelError
+from ._core.fastcall import FastFunction, mapped
 
 __all__ = [
     "Profile",

@@ -14,7 +14,7 @@ import sys
 
 import typer
 
-from ..errors import ConvergenceError, ModelError, ServoctcError, SimulationError
+from .._core.errors import ConvergenceError, ModelError, ServoctcError, SimulationError
 
 # Commands register themselves on ``app`` when their module is imported.
 from . import (  # noqa: F401

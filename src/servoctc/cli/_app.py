@@ -69,9 +69,9 @@ def resolve_scenario(path: Path | None, overrides: Sequence[Any] = ()):
     Every command that takes an optional ``SCENARIO`` argument goes through here, so
     that scenario files (TOML) are read in one place. ``overrides`` are ``--set``
     strings ``key.path=value`` applied before validation. Problems raise
-    :class:`~servoctc.scenario_file.ScenarioFileError` (one line per problem, exit 2).
+    :class:`~servoctc.scenario.files.ScenarioFileError` (one line per problem, exit 2).
     The resolved TOML of the result is ``scenario_file.scenario_to_toml(scenario)``.
     """
-    from ..scenario_file import load_scenario
+    from ..scenario.files import load_scenario
 
     return load_scenario(path, overrides)

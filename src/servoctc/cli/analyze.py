@@ -29,7 +29,7 @@ def scenario_with_gains(scenario, gains: Path | None):
     """The scenario with the gains of a gains file (``--gains``), if given."""
     if gains is None:
         return scenario
-    from ..tuning import read_gains
+    from ..analysis.tuning import read_gains
 
     KP, KD = read_gains(gains).for_model(scenario.model)
     return scenario.replace(KP=KP, KD=KD)
@@ -62,7 +62,7 @@ def analyze(
 
     Reports the spectral radius per step, the least-damped modes and whether it is stable.
     """
-    from ..analysis import analyze as run_analysis
+    from ..analysis.stability import analyze as run_analysis
 
     p = _pose(pose)
     sc = scenario_with_gains(resolve_scenario(scenario_path), gains)

@@ -32,8 +32,8 @@ def animate(
     ] = 100.0,
 ) -> None:
     """Animate a recorded run: cables coloured by tension, thrust, desired ghost, trace."""
-    from ..animation import animate as write_animation
-    from ..output import load_run
+    from ..output.animation import animate as write_animation
+    from ..output.io import load_run
 
     out = result_dir / "animation.gif" if output is None else output
     if out.suffix.lower() not in (".gif", ".mp4"):

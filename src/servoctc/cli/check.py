@@ -49,7 +49,7 @@ def check(
     The ideal inverse-dynamics inputs come from the controller with the actual state
     equal to the desired one at every step.
     """
-    from ..limits import InputLimits, feasibility
+    from ..simulation.limits import InputLimits, feasibility
     from .analyze import scenario_with_gains
 
     sc = scenario_with_gains(resolve_scenario(scenario_path), gains)

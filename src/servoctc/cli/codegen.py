@@ -25,7 +25,7 @@ def codegen(
     ] = 3.0,
 ) -> None:
     """Write the controller step of the paper scenario as C99 (no Python, no CasADi)."""
-    from ..compiled.standalone import write_standalone
+    from ..backends.compiled.standalone import write_standalone
     from ..models.acroboter_planar import paper_scenario
 
     if out.exists() and not out.is_dir():
@@ -42,7 +42,7 @@ def codegen(
     start = ctrl.initial_state(sc.qd0, sc.yd0)
     u_prev = start.u if i == 0 else res.u[i - 1]
     lam_prev = start.lam if i == 0 else res.lam_d[i - 1]
-    from ..controller import DesiredState
+    from ..control.controller import DesiredState
 
     desired = DesiredState(res.qd[i], res.yd[i], u_prev, lam_prev)
     p_next = sc.reference((i + 1) * sc.h)

@@ -35,8 +35,8 @@ def _overrides(items: list[str]) -> dict[str, float] | None:
 
 
 def _read(source: str, parameters: dict[str, float] | None = None):
-    from ..modelfile import read_model_file
-    from ..models import builtin_models, read_builtin
+    from ..model.file import read_model_file
+    from ..model.library import builtin_models, read_builtin
 
     if source in builtin_models() and not Path(source).exists():
         return read_builtin(source, parameters)

@@ -21,8 +21,8 @@ def report(
     ] = None,
 ) -> None:
     """Write an offline HTML report: scenario, summary, figures and a motion player."""
-    from ..output import load_run
-    from ..report import write_report
+    from ..output.io import load_run
+    from ..output.report import write_report
 
     out = result_dir / "report.html" if output is None else output
     if out.is_dir():

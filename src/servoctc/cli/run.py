@@ -102,8 +102,8 @@ def run(
     """Run a scenario: the built-in paper scenario (planar ACROBOTER, Zelei & Stepan,
     Fig. 3) or a scenario file. Writes result.csv, result.json, result.nc,
     scenario.toml (the fully resolved scenario) and figure3.png into --out."""
-    from ..output import write_run
-    from ..scenario_file import scenario_to_toml
+    from ..output.io import write_run
+    from ..scenario.files import scenario_to_toml
 
     if out is not None and out.exists() and not out.is_dir():
         raise typer.BadParameter(f"{str(out)!r} is a file; expected a folder", param_hint="'--out'")

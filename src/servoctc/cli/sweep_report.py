@@ -33,7 +33,7 @@ def sweep_report(
     from rich.console import Console
     from rich.table import Table
 
-    from ..plotting_sweeps import plot_sweep_heatmap, plot_sweep_metric
+    from ..output.plotting_sweeps import plot_sweep_heatmap, plot_sweep_metric
     from ..sweep import SweepStore
 
     st = SweepStore.open(store)

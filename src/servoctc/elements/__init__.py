@@ -5,13 +5,7 @@ docstring is the contract a new element implements.
 """
 
 from .actuators import Cable, LinearDrive, Thruster
-from .base import (
-    ActuatorElement,
-    ConstraintElement,
-    InertialElement,
-    Kinematics,
-    OutputElement,
-)
+from .base import ActuatorElement, ConstraintElement, InertialElement, Kinematics, OutputElement
 from .constraints import RigidDistance
 from .gravity import Gravity
 from .inertia import PointMass, RigidBody2D

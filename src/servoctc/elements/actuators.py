@@ -7,8 +7,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from .. import _validate as v
-from ..errors import ModelError
+from .._core import validate as v
+from .._core.errors import ModelError
 from .base import ActuatorElement, Kinematics
 
 

@@ -1,6 +1,6 @@
 """Contracts of the model elements and the kinematic context they are built in.
 
-A :class:`~servoctc.model.Model` is assembled from elements. Each element
+A :class:`~servoctc.Model` is assembled from elements. Each element
 family has one base class whose docstring states what a subclass must
 implement; the model calls nothing else.
 
@@ -59,7 +59,7 @@ class Kinematics:
     # -- queries used by elements -------------------------------------------
     def coordinate(self, name: str) -> ca.SX:
         """Symbol of coordinate ``name``."""
-        from ..errors import ModelError
+        from .._core.errors import ModelError
 
         if name not in self.index:
             raise ModelError(
@@ -77,7 +77,7 @@ class Kinematics:
 
     def position(self, ref: str) -> ca.SX:
         """Position (``dim`` x 1 SX) of the point ``ref`` (see module docstring)."""
-        from ..errors import ModelError
+        from .._core.errors import ModelError
 
         if ref not in self._points:
             known = ", ".join(sorted(self._points))
@@ -90,7 +90,7 @@ class Kinematics:
 
     def quantity(self, ref: str) -> ca.SX:
         """Scalar quantity: a coordinate name or ``"<point>.<axis>"``."""
-        from ..errors import ModelError
+        from .._core.errors import ModelError
 
         if ref in self.index:
             return self.coordinate(ref)
@@ -131,7 +131,7 @@ class InertialElement(ABC):
        context, called once before any other method;
     3. :meth:`mass_matrix` -- its constant contribution to ``M`` (n x n); it must
        be positive definite on the coordinates it moves, otherwise raise
-       :class:`~servoctc.errors.ModelError` naming the element;
+       :class:`~servoctc._core.errors.ModelError` naming the element;
     4. :meth:`gravity_force` -- its constant contribution to ``Q_g`` for the
        gravity acceleration vector ``g_vec``;
     5. :meth:`constraints` -- geometric constraints it implies (a rigid body's

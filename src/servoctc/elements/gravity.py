@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import _validate as v
+from .._core import validate as v
 
 
 @dataclass(frozen=True, slots=True)
@@ -23,7 +23,7 @@ class Gravity:
     def __post_init__(self) -> None:
         g = v.finite("Gravity", "g", self.g)
         if g < 0:
-            from ..errors import ModelError
+            from .._core.errors import ModelError
 
             raise ModelError(
                 f"Gravity: g={self.g!r} is invalid; expected >= 0 (it acts along -axis)"
@@ -32,7 +32,7 @@ class Gravity:
         v.name("Gravity", "axis", self.axis)
 
     def vector(self, axes: tuple[str, ...]) -> np.ndarray:
-        from ..errors import ModelError
+        from .._core.errors import ModelError
 
         if self.axis not in axes:
             raise ModelError(f"Gravity: axis={self.axis!r} is not one of the model's axes {axes}")

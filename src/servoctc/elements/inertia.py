@@ -9,8 +9,8 @@ from typing import Literal
 import casadi as ca
 import numpy as np
 
-from .. import _validate as v
-from ..errors import ModelError
+from .._core import validate as v
+from .._core.errors import ModelError
 from .base import InertialElement, Kinematics
 from .constraints import RigidDistance
 

@@ -7,8 +7,8 @@ from dataclasses import dataclass, field
 
 import casadi as ca
 
-from .. import _validate as v
-from ..errors import ModelError
+from .._core import validate as v
+from .._core.errors import ModelError
 from .base import Kinematics, OutputElement
 
 

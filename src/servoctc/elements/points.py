@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .. import _validate as v
-from ..errors import ModelError
+from .._core import validate as v
+from .._core.errors import ModelError
 
 
 @dataclass(frozen=True, slots=True)

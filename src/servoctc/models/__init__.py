@@ -1,14 +1,8 @@
-"""Built-in models and scenarios.
+"""Layer 8: the built-in cases as public modules (``servoctc.models.acroboter_planar``,
+``.crane``, ``.two_link_arm``, ``.cart_pole``), each with its model builder and scenario.
 
-Each built-in model is a TOML model file shipped in this package (the format is in
-:mod:`servoctc.modelfile` and ``docs/models.md``):
-
-* ``acroboter_planar`` -- the paper's planar ACROBOTER (also
-  :func:`servoctc.models.acroboter_planar.build_model`);
-* ``crane`` -- overhead crane with hoist (:mod:`servoctc.models.crane`);
-* ``two_link_arm`` -- fully actuated two-link arm (:mod:`servoctc.models.two_link_arm`);
-* ``cart_pole`` -- cart-pole with the cart position as the output
-  (:mod:`servoctc.models.cart_pole`).
+The model files themselves live in :mod:`servoctc.model.library`; this package re-exports
+its look-ups so that ``from servoctc.models import builtin_models`` keeps working.
 
 >>> from servoctc.models import builtin_models, load_builtin
 >>> builtin_models()
@@ -17,46 +11,6 @@ Each built-in model is a TOML model file shipped in this package (the format is 
 [10.0, 8.0, 8.0]
 """
 
-from __future__ import annotations
-
-from collections.abc import Mapping
-from importlib import resources
-from pathlib import Path
-from typing import TYPE_CHECKING
-
-from ..errors import ModelError
-
-if TYPE_CHECKING:
-    from ..model import Model
-    from ..modelfile import ModelFile
+from ..model.library import builtin_model_path, builtin_models, load_builtin, read_builtin
 
 __all__ = ["builtin_model_path", "builtin_models", "load_builtin", "read_builtin"]
-
-_BUILTIN = ("acroboter_planar", "crane", "two_link_arm", "cart_pole")
-
-
-def builtin_models() -> tuple[str, ...]:
-    """Names of the built-in model files."""
-    return _BUILTIN
-
-
-def builtin_model_path(name: str) -> Path:
-    """Path of the built-in model file ``name`` (see :func:`builtin_models`)."""
-    if name not in _BUILTIN:
-        raise ModelError(f"unknown built-in model {name!r}; expected one of {', '.join(_BUILTIN)}")
-    path = resources.files(__name__).joinpath(f"{name}.toml")
-    return Path(str(path))
-
-
-def read_builtin(name: str, parameters: Mapping[str, float] | None = None) -> ModelFile:
-    """The built-in model file ``name`` read with :func:`servoctc.modelfile.read_model_file`
-    (model, parameters, reference pose)."""
-    from ..modelfile import read_model_file
-
-    return read_model_file(builtin_model_path(name), parameters)
-
-
-def load_builtin(name: str, parameters: Mapping[str, float] | None = None) -> Model:
-    """The :class:`~servoctc.model.Model` of the built-in model file ``name``, with optional
-    overrides of its ``[parameters]``."""
-    return read_builtin(name, parameters).model

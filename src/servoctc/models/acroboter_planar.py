@@ -42,6 +42,8 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from typing import Any, Literal
 
+from .._core.errors import ModelError
+from ..control.options import Baumgarte, NewtonOptions
 from ..elements import (
     Cable,
     Gravity,
@@ -52,10 +54,8 @@ from ..elements import (
     RigidBody2D,
     Thruster,
 )
-from ..errors import ModelError
-from ..model import Model
-from ..options import Baumgarte, NewtonOptions
-from ..scenario import Scenario
+from ..model.model import Model
+from ..scenario.scenario import Scenario
 from ..trajectories import Profile, Reference, ramp
 
 __all__ = [

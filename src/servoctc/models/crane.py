@@ -12,7 +12,7 @@ so the cable is parallel to ``r''_L - g_vec`` and ``T = m_L |r''_L - g_vec|``; t
 sits where that line meets the rail, ``xc = xL - zL xL''/(zL'' + g)``, and
 ``F = m_c xc'' + m_L xL''``. The inputs thus depend on the load path's derivatives
 up to the 4th: the servo-constraint DAE has index 5 (the structural matrix of
-:mod:`servoctc.structure` is singular, the cart force does not reach the load's
+:mod:`servoctc.model.structure` is singular, the cart force does not reach the load's
 acceleration directly) and the reference must be at least C4 -- the scenario uses
 the degree-9 smoothstep, ``trajectories.smoothstep(t1, t2, order=4)``.
 """
@@ -22,10 +22,10 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from ..options import Baumgarte, NewtonOptions
-from ..scenario import Scenario
+from ..control.options import Baumgarte, NewtonOptions
+from ..model.library import read_builtin
+from ..scenario.scenario import Scenario
 from ..trajectories import Reference, smoothstep
-from . import read_builtin
 
 __all__ = ["reference", "scenario"]
 

@@ -23,10 +23,10 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from ..options import Baumgarte, NewtonOptions
-from ..scenario import Scenario
+from ..control.options import Baumgarte, NewtonOptions
+from ..model.library import read_builtin
+from ..scenario.scenario import Scenario
 from ..trajectories import Reference, smoothstep
-from . import read_builtin
 
 __all__ = ["reference", "scenario"]
 

@@ -5,7 +5,7 @@ item, results yielded as they complete, in any order) and :meth:`Executor.close`
 ``fn`` and the items must be picklable (module-level functions and plain data):
 CasADi objects are not, so workers receive case specifications and build
 models and controllers themselves, once per process (see
-:func:`servoctc.scenario_file.build_model`'s cache).
+:func:`servoctc.scenario.files.build_model`'s cache).
 
 * :class:`SerialExecutor` -- in this process, in order;
 * :class:`ProcessExecutor` -- local processes (``concurrent.futures``, ``spawn``
@@ -23,8 +23,8 @@ from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterable, Iterator
 from typing import Any
 
-from .._validate import integer
-from ..errors import ModelError
+from .._core.errors import ModelError
+from .._core.validate import integer
 
 __all__ = ["DaskExecutor", "Executor", "ProcessExecutor", "SerialExecutor", "make_executor"]
 

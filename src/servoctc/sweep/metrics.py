@@ -32,8 +32,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 if TYPE_CHECKING:
-    from ..model import Model
-    from ..result import SimulationResult
+    from ..model.model import Model
+    from ..simulation.result import SimulationResult
 
 __all__ = ["case_metrics", "metric_columns"]
 

@@ -7,9 +7,9 @@ metrics row and returns the rows (and the trajectories asked for). The parent
 writes each chunk's rows as one part file the moment the chunk comes back.
 
 Failures of a case -- the Newton iteration not converging
-(:class:`~servoctc.errors.ConvergenceError`), an unstable plant
-(:class:`~servoctc.errors.SimulationError`), a non-finite metric, or case values
-that make an invalid scenario (:class:`~servoctc.errors.ModelError`, status
+(:class:`~servoctc._core.errors.ConvergenceError`), an unstable plant
+(:class:`~servoctc._core.errors.SimulationError`), a non-finite metric, or case values
+that make an invalid scenario (:class:`~servoctc._core.errors.ModelError`, status
 ``"invalid"``) -- are recorded in the case's row with the error type and
 message; they never stop the sweep.
 """
@@ -26,9 +26,9 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ConvergenceError, ModelError, ServoctcError, SimulationError
-from ..result import SimulationResult
-from ..scenario import Scenario
+from .._core.errors import ConvergenceError, ModelError, ServoctcError, SimulationError
+from ..scenario.scenario import Scenario
+from ..simulation.result import SimulationResult
 from .executors import Executor, ProcessExecutor
 from .metrics import case_metrics, failed_metrics, metric_columns
 from .spec import Sweep, load_sweep
@@ -55,7 +55,7 @@ def run_cases(scenarios: Sequence[Scenario]) -> list[tuple[SimulationResult | No
     loop (:func:`servoctc.simulate_batch`); a group that a case's invalid data stops is
     run case by case, so that only that case is recorded as invalid.
     """
-    from ..batch import batch_groups, simulate_batch
+    from ..scenario.batch import batch_groups, simulate_batch
 
     out: list[tuple[SimulationResult | None, Any]] = [(None, None)] * len(scenarios)
     for group in batch_groups(scenarios):
@@ -164,7 +164,7 @@ def run_chunk(task: tuple[Sweep, Sequence[int]]) -> tuple[list[dict], list[tuple
     """Worker function: the rows (and kept trajectories) of a chunk of case indices.
 
     Each case's scenario is built from its index (models are cached per process by
-    :func:`servoctc.scenario_file.build_model`), then the chunk runs through
+    :func:`servoctc.scenario.files.build_model`), then the chunk runs through
     :func:`run_cases`, in batches of the compiled loop where the cases allow.
     """
     sweep, indices = task

@@ -53,9 +53,8 @@ from typing import Annotated, Any, Literal
 import numpy as np
 from pydantic import Field, ValidationError, model_validator
 
-from ..errors import ModelError
-from ..scenario import Scenario
-from ..scenario_file import (
+from .._core.errors import ModelError
+from ..scenario.files import (
     LoadedSpec,
     ScenarioFileError,
     _Errors,
@@ -68,6 +67,7 @@ from ..scenario_file import (
     scenario_to_toml,
     validate_spec,
 )
+from ..scenario.scenario import Scenario
 
 __all__ = ["Sweep", "SweepSpec", "load_sweep"]
 

@@ -32,8 +32,8 @@ import uuid
 from pathlib import Path
 from typing import Any
 
+from .._core.errors import ModelError
 from .._version import __version__
-from ..errors import ModelError
 
 __all__ = ["FORMAT", "SweepStore"]
 

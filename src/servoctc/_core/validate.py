@@ -1,6 +1,6 @@
 """Small validators shared by the elements, options and the API's entry points.
 
-They raise :class:`~servoctc.errors.ModelError` with a message naming the
+They raise :class:`~servoctc._core.errors.ModelError` with a message naming the
 element, the key, the value given and what was expected.
 """
 

@@ -126,8 +126,8 @@ class SimulationResult:
 
         import xarray as xr
 
-        from ._version import __version__
-        from .output import _clean
+        from .._version import __version__
+        from ..output.io import _clean
 
         T, C = ("time",), ("time", "coordinate")
         pts = list(self.points)
@@ -213,8 +213,8 @@ class SimulationResult:
         return path
 
     def plot(self, kind: Literal["overview", "figure3"] = "overview", **kwargs: Any) -> Figure:
-        """A matplotlib figure of the run (see :mod:`servoctc.plotting`)."""
-        from . import plotting
+        """A matplotlib figure of the run (see :mod:`servoctc.output.plotting`)."""
+        from ..output import plotting
 
         if kind == "overview":
             return plotting.plot_overview(self, **kwargs)

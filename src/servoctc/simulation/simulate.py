@@ -19,14 +19,14 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from ._fastcall import mapped
-from ._validate import positive
-from .controller import ServoConstraintCTC
-from .errors import ConvergenceError, ModelError, SimulationError
-from .model import Model
-from .plant import BaumgartePlant
+from .._core.errors import ConvergenceError, ModelError, SimulationError
+from .._core.fastcall import mapped
+from .._core.validate import positive
+from ..control.controller import ServoConstraintCTC
+from ..control.plant import BaumgartePlant
+from ..model.model import Model
+from ..trajectories import Reference
 from .result import SimulationResult
-from .trajectories import Reference
 
 __all__ = ["simulate"]
 
@@ -93,11 +93,11 @@ def simulate(
         Called after each step, e.g. for a progress bar.
     info : dict, optional
         Metadata stored in ``result.info`` (e.g. the resolved scenario).
-    limits : servoctc.limits.InputLimits, optional
+    limits : servoctc.simulation.limits.InputLimits, optional
         Input limits. The violations of a completed run are in
         ``result.info["input_limits"]`` (one pass over the input history); with
         ``on_violation="raise"`` every step is checked and the run stops at the first
-        violation with :class:`~servoctc.limits.InputLimitError` (``exc.result`` has the
+        violation with :class:`~servoctc.simulation.limits.InputLimitError` (``exc.result`` has the
         rows up to and including the violating step).
 
     Raises
@@ -210,7 +210,7 @@ def _run_compiled(
 ) -> SimulationResult:
     """The whole closed loop in generated C (``sv_simulate``), in chunks when a callback
     wants progress; fills ``trace`` as the Python loop would."""
-    from .compiled._bind import ClosedLoopBinding
+    from ..backends.compiled._bind import ClosedLoopBinding
 
     cl = ClosedLoopBinding(controller, plant)
     Z = np.empty((N + 2, controller.nz))

@@ -28,7 +28,8 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from .elements import (
+from .._core.errors import ModelError
+from ..elements import (
     ActuatorElement,
     ConstraintElement,
     Gravity,
@@ -38,7 +39,6 @@ from .elements import (
     Point,
     RigidDistance,
 )
-from .errors import ModelError
 
 __all__ = ["Model"]
 
@@ -458,7 +458,7 @@ class Model:
 
     def structural_check(self, q: Any, *, rtol: float = 1e-10) -> Any:
         """Counts and the structural condition of the servo-constraint method at pose ``q``
-        (see :func:`servoctc.structure.structural_check`)."""
+        (see :func:`servoctc.model.structure.structural_check`)."""
         from .structure import structural_check
 
         return structural_check(self, q, rtol=rtol)

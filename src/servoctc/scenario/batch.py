@@ -19,11 +19,11 @@ from typing import Any
 
 import numpy as np
 
-from .controller import describe_gains
-from .errors import ConvergenceError, ModelError, SimulationError
-from .result import SimulationResult
+from .._core.errors import ConvergenceError, ModelError, SimulationError
+from ..control.controller import describe_gains
+from ..simulation.result import SimulationResult
+from ..simulation.simulate import _finish_compiled, _steps, _Trace
 from .scenario import Scenario
-from .simulate import _finish_compiled, _steps, _Trace
 
 __all__ = ["batch_groups", "simulate_batch"]
 
@@ -106,8 +106,8 @@ def simulate_batch(scenarios: Sequence[Scenario]) -> list[SimulationResult]:
         or an initial state is inconsistent. Numerical failures do not raise: the case's
         result has ``status == "failed"`` and the error message.
     """
-    from .compiled._bind import ctrl_params, plant_params
-    from .compiled._library import CtrlParams, PlantParams, StepInfo, library_for
+    from ..backends.compiled._bind import ctrl_params, plant_params
+    from ..backends.compiled._library import CtrlParams, PlantParams, StepInfo, library_for
 
     scenarios = list(scenarios)
     if not scenarios:

@@ -10,8 +10,8 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 from typing import Any, Literal
 
-from . import _validate as v
-from .errors import ModelError
+from .._core import validate as v
+from .._core.errors import ModelError
 
 __all__ = ["Baumgarte", "NewtonOptions"]
 
@@ -31,7 +31,7 @@ class NewtonOptions:
         constraints (m^2 for distance constraints).
     max_iter : int
         Maximum number of Newton updates per control step; reaching it without
-        convergence raises :class:`~servoctc.errors.ConvergenceError`.
+        convergence raises :class:`~servoctc._core.errors.ConvergenceError`.
     jacobian : {"exact", "finite-difference"}
         ``"exact"`` evaluates ``dF/dz`` by CasADi's algorithmic differentiation
         of the symbolic model; ``"finite-difference"`` uses forward differences

@@ -16,16 +16,16 @@ from typing import Any
 
 import numpy as np
 
-from ._validate import integer, positive
-from ._version import __version__
-from .controller import ServoConstraintCTC, describe_gains, gain_matrix
-from .errors import ModelError
-from .model import Model
-from .options import Baumgarte, NewtonOptions
-from .plant import BaumgartePlant
-from .result import SimulationResult
-from .simulate import simulate
-from .trajectories import Reference
+from .._core.errors import ModelError
+from .._core.validate import integer, positive
+from .._version import __version__
+from ..control.controller import ServoConstraintCTC, describe_gains, gain_matrix
+from ..control.options import Baumgarte, NewtonOptions
+from ..control.plant import BaumgartePlant
+from ..model.model import Model
+from ..simulation.result import SimulationResult
+from ..simulation.simulate import simulate
+from ..trajectories import Reference
 
 __all__ = ["Scenario"]
 
@@ -60,7 +60,7 @@ class Scenario:
     phases : tuple of float
         Boundaries of the phases ``(a, b]`` of the summary's servo errors; default one
         phase ``(0, t_final]``.
-    limits : servoctc.limits.InputLimits, optional
+    limits : servoctc.simulation.limits.InputLimits, optional
         Input limits checked by :meth:`run` (recorded, or raising, per ``on_violation``).
     backend : {"compiled", "vm"}
         Backend of the controller and the plant (see :class:`ServoConstraintCTC`); not part
@@ -115,7 +115,7 @@ class Scenario:
             )
         object.__setattr__(self, "phases", phases)
         if self.limits is not None:
-            from .limits import InputLimits
+            from ..simulation.limits import InputLimits
 
             if not isinstance(self.limits, InputLimits):
                 raise ModelError(
@@ -166,7 +166,7 @@ class Scenario:
         self, *, callback: Callable[[int, int], None] | None = None, limits: Any = None
     ) -> SimulationResult:
         """Simulate the scenario; the result's ``info["scenario"]`` is :meth:`to_dict`.
-        ``limits`` (:class:`~servoctc.limits.InputLimits`, default the scenario's) is
+        ``limits`` (:class:`~servoctc.simulation.limits.InputLimits`, default the scenario's) is
         passed to ``simulate``."""
         ctrl, plant = self.controller(), self.plant()
         return simulate(

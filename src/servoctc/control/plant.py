@@ -22,11 +22,11 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from ._fastcall import FastFunction
-from ._validate import integer
-from .compiled._library import resolve_backend
-from .errors import ModelError, SimulationError
-from .model import Model
+from .._core.errors import ModelError, SimulationError
+from .._core.fastcall import FastFunction
+from .._core.validate import integer
+from ..backends.compiled._library import resolve_backend
+from ..model.model import Model
 from .options import Baumgarte
 
 __all__ = ["BaumgartePlant"]
@@ -48,7 +48,7 @@ class BaumgartePlant:
         ``"qr"``); the compiled backend uses LU with partial pivoting.
     backend : {"compiled", "vm"}
         ``"compiled"`` (default): the RK4 step runs in C generated from the model (see
-        :mod:`servoctc.compiled`); without a C compiler it falls back to ``"vm"`` with one
+        :mod:`servoctc.backends.compiled`); without a C compiler it falls back to ``"vm"`` with one
         warning. ``"vm"``: CasADi's virtual machine.
     """
 
@@ -101,11 +101,11 @@ class BaumgartePlant:
     def step(self, q: Any, qdot: Any, u: Any, h: float) -> tuple[np.ndarray, np.ndarray]:
         """Advance ``(q, qdot)`` by ``h`` with ``u`` held constant.
 
-        Raises :class:`~servoctc.errors.SimulationError` if the new state is not finite.
+        Raises :class:`~servoctc._core.errors.SimulationError` if the new state is not finite.
         """
         if self.backend == "compiled":
             if self._binding is None:
-                from .compiled._bind import PlantBinding
+                from ..backends.compiled._bind import PlantBinding
 
                 self._binding = PlantBinding(self)
             b = self._binding

@@ -59,13 +59,13 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from ._fastcall import FastFunction
-from ._validate import positive
-from .compiled._library import resolve_backend
-from .errors import ConvergenceError, ModelError
-from .model import Model
+from .._core.errors import ConvergenceError, ModelError
+from .._core.fastcall import FastFunction
+from .._core.validate import positive
+from ..backends.compiled._library import resolve_backend
+from ..model.model import Model
+from ..trajectories import Reference
 from .options import NewtonOptions
-from .trajectories import Reference
 
 __all__ = [
     "ControlLoop",
@@ -176,7 +176,7 @@ class ServoConstraintCTC:
         Tolerance, iteration cap and Jacobian kind.
     backend : {"compiled", "vm"}
         ``"compiled"`` (default): the Newton loop runs in C generated from the model and
-        compiled on first use (cached on disk; see :mod:`servoctc.compiled`); without a C
+        compiled on first use (cached on disk; see :mod:`servoctc.backends.compiled`); without a C
         compiler it falls back to ``"vm"`` with one warning. ``"vm"``: CasADi's virtual
         machine with the loop in Python. Both solve the same equations with the same
         iteration and stopping rule.
@@ -410,7 +410,7 @@ class ServoConstraintCTC:
         t0: float,
     ) -> StepSolution:
         if self._binding is None:
-            from .compiled._bind import ControllerBinding
+            from ..backends.compiled._bind import ControllerBinding
 
             self._binding = ControllerBinding(self)
         b = self._binding
@@ -590,7 +590,7 @@ class ControlLoop:
         """One control step with the state measured at ``self.t``.
 
         ``p_next`` defaults to ``reference(t + h)``; on success the loop advances to
-        ``t + h``. A :class:`~servoctc.errors.ConvergenceError` leaves it unchanged.
+        ``t + h``. A :class:`~servoctc._core.errors.ConvergenceError` leaves it unchanged.
         """
         t_next = self.t0 + (self.steps + 1) * self.controller.h
         if p_next is None:

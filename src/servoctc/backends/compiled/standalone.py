@@ -24,7 +24,7 @@ import numpy as np
 from ._library import model_sources, runtime_source
 
 if TYPE_CHECKING:  # pragma: no cover
-    from ..controller import DesiredState, ServoConstraintCTC, StepSolution
+    from ...control.controller import DesiredState, ServoConstraintCTC, StepSolution
 
 __all__ = ["write_standalone"]
 

@@ -75,18 +75,18 @@ from typing import TYPE_CHECKING, Any
 import casadi as ca
 import numpy as np
 
-from ._fastcall import FastFunction
-from .controller import ServoConstraintCTC, gain_matrix
-from .errors import ConvergenceError, ModelError
-from .model import Model
-from .plant import BaumgartePlant
+from .._core.errors import ConvergenceError, ModelError
+from .._core.fastcall import FastFunction
+from ..control.controller import ServoConstraintCTC, gain_matrix
+from ..control.plant import BaumgartePlant
+from ..model.model import Model
 
 if TYPE_CHECKING:
     import pandas as pd
     from matplotlib.figure import Figure
 
-    from .result import SimulationResult
-    from .scenario import Scenario
+    from ..scenario.scenario import Scenario
+    from ..simulation.result import SimulationResult
 
 __all__ = [
     "ClosedLoopMap",
@@ -149,7 +149,7 @@ def equilibrium(
     ``(q, u, lambda)``; the start is ``guess`` projected on the task by minimum-norm
     Gauss-Newton with ``u, lambda`` from least squares. ``function`` is a prebuilt
     :func:`static_balance_function` of ``model`` (for many poses). Raises
-    :class:`~servoctc.errors.ConvergenceError` if it does not converge.
+    :class:`~servoctc._core.errors.ConvergenceError` if it does not converge.
     """
     n, l = model.n, model.l
     p = np.asarray(p, dtype=float).reshape(-1)
@@ -519,8 +519,9 @@ class StabilityAnalysis:
         return pd.DataFrame(rows)
 
     def plot(self, **kwargs: Any) -> Figure:
-        """Eigenvalues against the unit circle (see :func:`servoctc.plotting.plot_eigenvalues`)."""
-        from .plotting import plot_eigenvalues
+        """Eigenvalues against the unit circle (see
+        :func:`servoctc.output.plotting.plot_eigenvalues`)."""
+        from ..output.plotting import plot_eigenvalues
 
         return plot_eigenvalues(self, **kwargs)
 

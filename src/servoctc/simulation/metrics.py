@@ -1,4 +1,4 @@
-"""Summary metrics of a :class:`~servoctc.result.SimulationResult`."""
+"""Summary metrics of a :class:`~servoctc.simulation.result.SimulationResult`."""
 
 from __future__ import annotations
 
@@ -50,7 +50,7 @@ def summarize(result: SimulationResult, phases: tuple[float, ...] | None = None)
     * ``min_cable_tension`` -- per cable input, its minimum tension (N);
     * ``cable_push_intervals`` -- per cable, the intervals ``[a, b]`` (s) where the
       computed tension is negative (the cable would have to push; see
-      :func:`servoctc.limits.intervals`).
+      :func:`servoctc.simulation.limits.intervals`).
 
     ``phases`` are the phase boundaries; default ``result.info["phases"]`` (set by a
     :class:`~servoctc.scenario.Scenario`), else ``(0,)``: one phase ``(0, t_final]``.

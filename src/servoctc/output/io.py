@@ -2,7 +2,7 @@
 (netCDF/HDF5), ``scenario.toml`` (when the scenario came from a spec) and ``figure3.png``.
 
 :func:`write_run` writes them; :func:`load_run` reads them back into a
-:class:`~servoctc.result.SimulationResult` (for figures, animations and reports made
+:class:`~servoctc.simulation.result.SimulationResult` (for figures, animations and reports made
 after the run).
 """
 
@@ -15,12 +15,12 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ._version import __version__
-from .errors import ModelError
-from .result import SimulationResult
+from .._core.errors import ModelError
+from .._version import __version__
+from ..simulation.result import SimulationResult
 
 if TYPE_CHECKING:
-    from .model import Model
+    from ..model.model import Model
 
 __all__ = ["load_run", "result_json", "write_netcdf", "write_run"]
 
@@ -105,7 +105,7 @@ NOT_RECORDED = ("yd", "lam_d", "newton_residual")
 
 def load_run(path: str | Path) -> SimulationResult:
     """Read a folder written by :func:`write_run` (``servoctc run --out DIR``) back
-    into a :class:`~servoctc.result.SimulationResult`.
+    into a :class:`~servoctc.simulation.result.SimulationResult`.
 
     The model is rebuilt from the folder's ``scenario.toml`` (older folders: from
     the parameters recorded in ``result.json``; see :func:`_model_for_run`) and
@@ -247,7 +247,7 @@ def _builtin_plot_hints(scenario: dict[str, Any]) -> dict[str, Any]:
     if scenario.get("name") == "paper" and (scenario.get("model") or {}).get("name") == (
         "acroboter_planar"
     ):
-        from .models.acroboter_planar import paper_scenario
+        from ..models.acroboter_planar import paper_scenario
 
         return dict(paper_scenario().plot_hints)
     return {}
@@ -260,7 +260,7 @@ def _model_for_run(path: Path, meta: dict[str, Any]) -> Model:
 
     * a folder with ``scenario.toml`` (every ``servoctc run`` writes the fully
       resolved scenario): the model of that scenario
-      (:func:`servoctc.scenario_file.load_scenario`), so any model a scenario can
+      (:func:`servoctc.scenario.files.load_scenario`), so any model a scenario can
       name -- a built-in model or a model file (recorded by its absolute path, which
       must still exist) -- with the recorded parameters;
     * an older folder without it: the built-in ``acroboter_planar`` from the
@@ -276,7 +276,7 @@ def _model_for_run(path: Path, meta: dict[str, Any]) -> Model:
     where = f"{Path(path) / 'result.json'}"
     resolved = Path(path) / "scenario.toml"
     if resolved.is_file():
-        from .scenario_file import load_scenario
+        from ..scenario.files import load_scenario
 
         try:
             model = load_scenario(resolved).model
@@ -287,7 +287,7 @@ def _model_for_run(path: Path, meta: dict[str, Any]) -> Model:
             ) from None
         source = f"{resolved}"
     elif name == "acroboter_planar":
-        from .models.acroboter_planar import AcroboterParameters, build_model
+        from ..models.acroboter_planar import AcroboterParameters, build_model
 
         raw = dict(scenario.get("parameters") or {})
         try:

@@ -14,8 +14,8 @@ import numpy as np
 from ._library import CtrlParams, Library, PlantParams, StepInfo, library_for
 
 if TYPE_CHECKING:  # pragma: no cover
-    from ..controller import ServoConstraintCTC
-    from ..plant import BaumgartePlant
+    from ...control.controller import ServoConstraintCTC
+    from ...control.plant import BaumgartePlant
 
 
 def _cm(a: np.ndarray) -> np.ndarray:
@@ -96,8 +96,8 @@ class PlantBinding:
     """``sv_plant_step`` for one plant."""
 
     def __init__(self, plant: BaumgartePlant) -> None:
-        from ..controller import ServoConstraintCTC
-        from ..errors import ModelError
+        from ..._core.errors import ModelError
+        from ...control.controller import ServoConstraintCTC
 
         md = plant.model
         try:  # a controller on the plant's model shares its library (gains are inputs)

@@ -23,8 +23,8 @@ from pathlib import Path
 import casadi as ca
 import platformdirs
 
-from .._version import __version__
-from ..errors import ServoctcError
+from ..._core.errors import ServoctcError
+from ..._version import __version__
 
 __all__ = ["CFLAGS", "BuildInfo", "build_library", "cache_dir", "compiler_version", "find_compiler"]
 

@@ -22,8 +22,8 @@ import casadi as ca
 from ._toolchain import BuildInfo, build_library, find_compiler
 
 if TYPE_CHECKING:  # pragma: no cover
-    from ..controller import ServoConstraintCTC
-    from ..plant import BaumgartePlant
+    from ...control.controller import ServoConstraintCTC
+    from ...control.plant import BaumgartePlant
 
 __all__ = [
     "BACKENDS",
@@ -53,14 +53,14 @@ _warned = False
 
 
 def compiler_available() -> bool:
-    """Whether a C compiler was found (see :func:`servoctc.compiled.find_compiler`)."""
+    """Whether a C compiler was found (see :func:`servoctc.backends.compiled.find_compiler`)."""
     return find_compiler() is not None
 
 
 def resolve_backend(backend: str, owner: str) -> str:
     """``"compiled"`` or ``"vm"``; ``"compiled"`` without a compiler falls back to ``"vm"``
     with one :class:`CompilerWarning` per process."""
-    from .._validate import choice
+    from ..._core.validate import choice
 
     backend = choice(owner, "backend", backend, BACKENDS)
     if backend == "compiled" and not compiler_available():
@@ -255,6 +255,6 @@ def library_for(
 
 
 def _default_kkt(controller: ServoConstraintCTC) -> ca.Function:
-    from ..plant import BaumgartePlant
+    from ...control.plant import BaumgartePlant
 
     return BaumgartePlant(controller.model, backend="vm").parametric_kkt_function

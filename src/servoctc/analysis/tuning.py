@@ -1,0 +1,405 @@
+"""Gain design on the linearised closed loop, and gains files.
+
+:func:`tune` searches diagonal gains ``K_P, K_D`` that minimise the largest
+physical spectral radius of the one-step map (:mod:`servoctc.analysis`) over a
+grid of constant poses covering the task's workspace (:func:`~servoctc.analysis.pose_grid`).
+The search is a coordinate search over a logarithmic set of values per gain
+(objective ``max rho + 0.1 mean rho`` over the grid), started from the scenario's
+gains; the equilibria are solved once, each objective evaluation is one exact
+Jacobian and one ``eig`` per pose.
+
+Gains files (TOML) hold the gains with their provenance::
+
+    [gains]
+    coordinates = ["x1", "x2", ...]
+    KP = [150.0, 0.0, ...]            # a diagonal, or a list of rows
+    KD = [1000.0, 0.5, ...]
+    h = 0.01                          # the step they were designed for, s
+
+    [provenance]
+    servoctc_version = "..."
+    created_utc = "..."
+    scenario = "paper"
+    method = "..."
+    spectral_radius_max = 0.99998      # ... and the grid's figures
+
+:func:`read_gains` validates a file (pydantic) and :func:`write_gains` writes one.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, ValidationError, field_validator
+
+from .._core.errors import ModelError
+from .._version import __version__
+from ..control.controller import gain_matrix
+from .stability import ClosedLoopMap, _scenario_map, equilibrium, pose_grid
+
+if TYPE_CHECKING:
+    from ..scenario.scenario import Scenario
+
+__all__ = [
+    "GainSet",
+    "TuningResult",
+    "compare_runs",
+    "grid_spectral_radii",
+    "read_gains",
+    "settling_time",
+    "tune",
+    "write_gains",
+]
+
+
+class _GainsTable(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    coordinates: list[str]
+    KP: list[float] | list[list[float]]
+    KD: list[float] | list[list[float]]
+    h: float | None = None
+
+    @field_validator("coordinates")
+    @classmethod
+    def _nonempty(cls, v: list[str]) -> list[str]:
+        if not v or len(set(v)) != len(v):
+            raise ValueError("must be a non-empty list of distinct coordinate names")
+        return v
+
+
+class _GainsFile(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    gains: _GainsTable
+    provenance: dict[str, Any] = {}
+
+
+@dataclass(frozen=True, eq=False)
+class GainSet:
+    """Gain matrices ``KP`` (N/m) and ``KD`` (N s/m) on named coordinates, with provenance."""
+
+    coordinates: tuple[str, ...]
+    KP: np.ndarray
+    KD: np.ndarray
+    h: float | None = None
+    provenance: dict[str, Any] = field(default_factory=dict)
+
+    def for_model(self, model: Any) -> tuple[np.ndarray, np.ndarray]:
+        """``(KP, KD)`` in the model's coordinate order; a ModelError if the names differ."""
+        if set(self.coordinates) != set(model.coordinates):
+            raise ModelError(
+                f"gains are for coordinates {list(self.coordinates)}, the model has "
+                f"{list(model.coordinates)}"
+            )
+        idx = [self.coordinates.index(c) for c in model.coordinates]
+        return self.KP[np.ix_(idx, idx)], self.KD[np.ix_(idx, idx)]
+
+
+def _matrix_out(a: np.ndarray) -> list:
+    if not np.count_nonzero(a - np.diag(np.diag(a))):
+        return [float(x) for x in np.diag(a)]
+    return [[float(x) for x in row] for row in a]
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int | float):
+        return repr(float(v)) if isinstance(v, float) else str(v)
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, list | tuple):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise TypeError(f"cannot write {type(v).__name__} to TOML")
+
+
+def write_gains(path: str | Path, gains: GainSet) -> Path:
+    """Write ``gains`` as a TOML gains file (see the module doc) and return the path."""
+    path = Path(path)
+    lines = ["# servoctc gains file", "[gains]"]
+    lines.append(f"coordinates = {_toml_value(list(gains.coordinates))}")
+    for key, mat in (("KP", gains.KP), ("KD", gains.KD)):
+        val = _matrix_out(mat)
+        if val and isinstance(val[0], list):  # one row per line
+            rows = ",\n".join(f"    {_toml_value(r)}" for r in val)
+            lines.append(f"{key} = [\n{rows},\n]")
+        else:
+            lines.append(f"{key} = {_toml_value(val)}")
+    if gains.h is not None:
+        lines.append(f"h = {_toml_value(float(gains.h))}")
+    lines.append("")
+    lines.append("[provenance]")
+    for k, v in gains.provenance.items():
+        if v is None:
+            continue
+        lines.append(f"{k} = {_toml_value(v)}")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def read_gains(path: str | Path) -> GainSet:
+    """Read and validate a gains file; :class:`ModelError` names the problem."""
+    path = Path(path)
+    try:
+        raw = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise ModelError(f"gains file {str(path)!r} is not valid TOML: {exc}") from None
+    try:
+        doc = _GainsFile.model_validate(raw)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        loc = ".".join(str(x) for x in err["loc"])
+        raise ModelError(f"gains file {str(path)!r}: {loc}: {err['msg']}") from None
+    n = len(doc.gains.coordinates)
+    KP = gain_matrix(doc.gains.KP, n, f"gains file {str(path)!r}: KP")
+    KD = gain_matrix(doc.gains.KD, n, f"gains file {str(path)!r}: KD")
+    return GainSet(tuple(doc.gains.coordinates), KP, KD, doc.gains.h, dict(doc.provenance))
+
+
+# -- design -----------------------------------------------------------------------------
+
+
+def _grid_points(scenario: Scenario, cmap: ClosedLoopMap, grid: np.ndarray) -> list:
+    pts, guess = [], scenario.qd0
+    for p in grid:
+        eq = equilibrium(scenario.model, p, guess, function=cmap.static_function)
+        guess = eq.q
+        pts.append((eq, *cmap.equilibrium_point(eq)))
+    return pts
+
+
+def _radii(cmap: ClosedLoopMap, pts: list, KP: np.ndarray, KD: np.ndarray) -> np.ndarray:
+    """Whole-map spectral radius per pose (the Baumgarte part is gain-independent and
+    smaller, so this is the physical radius wherever that exceeds it)."""
+    return np.array(
+        [np.max(np.abs(np.linalg.eigvals(cmap.jacobian(x, z, eq.p, KP, KD)))) for eq, x, z in pts]
+    )
+
+
+def grid_spectral_radii(
+    scenario: Scenario, KP: Any = None, KD: Any = None, *, levels: int = 3
+) -> np.ndarray:
+    """Spectral radius of the one-step map at every pose of ``pose_grid(scenario, levels)``."""
+    cmap = _scenario_map(scenario)
+    pts = _grid_points(scenario, cmap, pose_grid(scenario, levels))
+    n = scenario.model.n
+    KP = scenario.KP if KP is None else gain_matrix(KP, n, "KP")
+    KD = scenario.KD if KD is None else gain_matrix(KD, n, "KD")
+    return _radii(cmap, pts, KP, KD)
+
+
+@dataclass(frozen=True, eq=False)
+class TuningResult:
+    """Designed gains and the spectral radii over the design grid before and after."""
+
+    gains: GainSet
+    radius_before: np.ndarray
+    radius_after: np.ndarray
+    grid: np.ndarray
+    evaluations: int
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "KP": _matrix_out(self.gains.KP),
+            "KD": _matrix_out(self.gains.KD),
+            "coordinates": list(self.gains.coordinates),
+            "spectral_radius_before": [
+                float(self.radius_before.min()),
+                float(self.radius_before.max()),
+            ],
+            "spectral_radius_after": [
+                float(self.radius_after.min()),
+                float(self.radius_after.max()),
+            ],
+            "poses": int(self.grid.shape[0]),
+            "evaluations": self.evaluations,
+        }
+
+
+def _lqr_gains(scenario: Scenario, plant: Any, eq: Any, r: float) -> tuple[np.ndarray, ...]:
+    """``(K_P, K_D)`` realising a discrete LQR of the plant at ``eq`` (see the module doc)."""
+    import casadi as ca
+    import scipy.linalg as sl
+
+    md, h = scenario.model, scenario.h
+    n, l = md.n, md.l
+    X, U = ca.MX.sym("x", 2 * n), ca.MX.sym("u", l)
+    q1, v1 = plant.step_function(X[:n], X[n:], U, h)
+    nxt = ca.vertcat(q1, v1)
+    jac = ca.Function("plant_lin", [X, U], [ca.jacobian(nxt, X), ca.jacobian(nxt, U)])
+    A, B = (np.array(a, dtype=float) for a in jac(np.r_[eq.q, np.zeros(n)], eq.u))
+    Phi = md.Phi_q(eq.q)
+    N = sl.null_space(Phi) if Phi.size else np.eye(n)
+    W = sl.block_diag(N, N)
+    Ar, Br = W.T @ A @ W, W.T @ B
+    k = Ar.shape[0]
+    P = sl.solve_discrete_are(Ar, Br, np.eye(k), r * np.eye(l))
+    K = np.linalg.solve(r * np.eye(l) + Br.T @ P @ Br, Br.T @ P @ Ar)
+    Kq, Kv = K[:, : k // 2] @ N.T, K[:, k // 2 :] @ N.T
+    G = np.vstack([md.g_q(eq.q), Phi])
+    V = sl.null_space(G)
+    S = np.hstack([md.H(eq.q), -Phi.T, -(md.M @ V)])
+    L = np.linalg.inv(S)[:l]
+    Lp = np.linalg.pinv(L)
+    KP, KD = Lp @ Kq, Lp @ Kv
+    for Kx in (KP, KD):  # round-off entries (rows the input cannot see) to exact zeros
+        Kx[np.abs(Kx) < 1e-10 * np.abs(Kx).max()] = 0.0
+    return KP, KD
+
+
+def tune(
+    scenario: Scenario,
+    *,
+    method: str = "lqr",
+    levels: int = 2,
+    samples: int = 7,
+    values: Any = None,
+    sweeps: int = 2,
+    target: float = 0.995,
+    design_poses: Any = ("start", "middle", "final"),
+    r_values: Any = (3e-3, 1e-3, 5e-4),
+) -> TuningResult:
+    """Gains minimising the largest spectral radius over the workspace grid.
+
+    ``method="lqr"``: LQR designs at each of ``design_poses`` (``"start"``,
+    ``"middle"`` = ``t_final/2``, ``"final"`` or times) with each input weight in
+    ``r_values`` (1/N^2 against 1/m^2 and s^2/m^2 state weights); the set whose largest
+    exact radius over the grid is smallest is kept (full matrices).
+
+    ``method="diagonal"``: ``values`` are the candidate values of every gain entry
+    (default 0 and 16 values from 0.1 to 316, log-spaced; larger gains buy little
+    radius and cost transient error), tried in ``sweeps`` coordinate sweeps from the
+    scenario's gains; it stops early when every pose is at or below ``target``.
+    Diagonal gains act on each coordinate's own error only; for the ACROBOTER they
+    cannot damp the connector's horizontal swing (``x2``, the zero dynamics of the
+    task) below ``|mu| ~ 0.9995`` per step, the full LQR matrices can.
+
+    The grid is ``pose_grid(scenario, levels, samples=samples)``. The provenance
+    records the grid, the method, the radii and whether ``target`` was met.
+    """
+    from .stability import resolve_pose
+
+    md = scenario.model
+    n = md.n
+    cmap = _scenario_map(scenario)
+    grid = pose_grid(scenario, levels, samples=samples)
+    pts = _grid_points(scenario, cmap, grid)
+    if method == "lqr":
+        r0 = _radii(cmap, pts, scenario.KP, scenario.KD)
+        best = None
+        evals = 1
+        for pose in design_poses:
+            T = scenario.t_final / 2 if pose == "middle" else resolve_pose(scenario, pose)[1]
+            eq = equilibrium(md, scenario.reference(T), scenario.qd0, function=cmap.static_function)
+            for r in r_values:
+                KP, KD = _lqr_gains(scenario, cmap.plant, eq, float(r))
+                rad = _radii(cmap, pts, KP, KD)
+                evals += 1
+                if best is None or rad.max() < best[0].max():
+                    best = (rad, KP, KD, pose, float(r))
+        rad, KP, KD, pose, r = best
+        prov = _provenance(scenario, levels, samples, grid, r0, rad, target)
+        prov["method"] = (
+            "discrete LQR of the plant's RK4 step on its constraint manifold (Q = I, R = r I), "
+            "realised through the servo-constraint controller as K_P = L^+ K_q, K_D = L^+ K_v"
+        )
+        prov["design_pose"] = pose if isinstance(pose, str) else float(pose)
+        prov["lqr_r"] = r
+        prov["candidates"] = f"poses {list(design_poses)} x r {list(r_values)}"
+        return TuningResult(GainSet(md.coordinates, KP, KD, scenario.h, prov), r0, rad, grid, evals)
+    if method != "diagonal":
+        raise ModelError(f"tune: method={method!r} is invalid; expected 'lqr' or 'diagonal'")
+    vals = np.r_[0.0, np.logspace(-1, 2.5, 16)] if values is None else np.asarray(values, float)
+    kp, kd = np.diag(scenario.KP).copy(), np.diag(scenario.KD).copy()
+    evals = 0
+
+    def objective(kp: np.ndarray, kd: np.ndarray) -> tuple[float, np.ndarray]:
+        nonlocal evals
+        evals += 1
+        r = _radii(cmap, pts, np.diag(kp), np.diag(kd))
+        return float(r.max() + 0.1 * r.mean()), r
+
+    best, r0 = objective(kp, kd)
+    r_best = r0
+    for _ in range(sweeps):
+        if r_best.max() <= target:
+            break
+        for j in range(2 * n):
+            for v in vals:
+                kp2, kd2 = kp.copy(), kd.copy()
+                (kp2 if j < n else kd2)[j % n] = v
+                o, r = objective(kp2, kd2)
+                if o < best - 1e-9:
+                    best, kp, kd, r_best = o, kp2, kd2, r
+    prov = _provenance(scenario, levels, samples, grid, r0, r_best, target)
+    prov["method"] = (
+        "coordinate search of diagonal gains minimising max+0.1*mean of the exact "
+        "one-step-map spectral radius over the pose grid"
+    )
+    prov["start_gains"] = "the scenario's"
+    prov["search"] = f"{sweeps} sweeps over {vals.size} values in [{vals.min():g}, {vals.max():g}]"
+    gs = GainSet(md.coordinates, np.diag(kp), np.diag(kd), scenario.h, prov)
+    return TuningResult(gs, r0, r_best, grid, evals)
+
+
+def _provenance(scenario, levels, samples, grid, r0, r1, target) -> dict[str, Any]:
+    return {
+        "servoctc_version": __version__,
+        "created_utc": _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        "scenario": scenario.name,
+        "grid": f"pose_grid(levels={levels}, samples={samples}): {grid.shape[0]} poses",
+        "spectral_radius_before_max": float(r0.max()),
+        "spectral_radius_after_max": float(r1.max()),
+        "spectral_radius_after_min": float(r1.min()),
+        "target": float(target),
+        "target_met": bool(r1.max() <= target),
+    }
+
+
+# -- comparison of runs -----------------------------------------------------------------
+
+
+def settling_time(result: Any, tol: float = 2e-3) -> float:
+    """The earliest row time after which every servo error stays within ``tol`` (output
+    units, m for the ACROBOTER) to the end of the run; ``nan`` if the last row is outside."""
+    e = np.abs(result.phis).max(axis=1)
+    bad = np.flatnonzero(e > tol)
+    if not bad.size:
+        return float(result.t[0])
+    if bad[-1] == len(result.t) - 1:
+        return float("nan")
+    return float(result.t[bad[-1] + 1])
+
+
+def compare_runs(
+    results: dict[str, Any], *, settle_tol: float = 2e-3, window: tuple[float, float] = (5.0, 6.0)
+) -> Any:
+    """One row per named result: max and final servo errors (``err_max_<out>``,
+    ``err_final_<out>``), ``settling_time_s`` (:func:`settling_time`), peak ``|u|`` per
+    input (``peak_<in>``), minimum cable tension (``min_<cable>``) and the residual
+    oscillation, the largest servo error in ``window`` (``resid_<out>``). SI units."""
+    import pandas as pd
+
+    rows = {}
+    for name, res in results.items():
+        s = res.summary()
+        row: dict[str, float] = {}
+        for out in res.outputs:
+            row[f"err_max_{out}"] = s["servo_error_max"][out]["all"]
+            row[f"err_final_{out}"] = s["servo_error_final"][out]
+        row["settling_time_s"] = settling_time(res, settle_tol)
+        for k, inp in enumerate(res.inputs):
+            row[f"peak_{inp}"] = float(np.abs(res.u[:, k]).max())
+        for cab, v in s["min_cable_tension"].items():
+            row[f"min_{cab}"] = v
+        sel = (res.t >= window[0]) & (res.t <= window[1])
+        for k, out in enumerate(res.outputs):
+            row[f"resid_{out}"] = float(np.abs(res.phis[sel, k]).max()) if sel.any() else np.nan
+        rows[name] = row
+    return pd.DataFrame.from_dict(rows, orient="index")

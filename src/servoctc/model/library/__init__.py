@@ -1,0 +1,62 @@
+"""Built-in models and scenarios.
+
+Each built-in model is a TOML model file shipped in this package (the format is in
+:mod:`servoctc.model.file` and ``docs/models.md``):
+
+* ``acroboter_planar`` -- the paper's planar ACROBOTER (also
+  :func:`servoctc.models.acroboter_planar.build_model`);
+* ``crane`` -- overhead crane with hoist (:mod:`servoctc.models.crane`);
+* ``two_link_arm`` -- fully actuated two-link arm (:mod:`servoctc.models.two_link_arm`);
+* ``cart_pole`` -- cart-pole with the cart position as the output
+  (:mod:`servoctc.models.cart_pole`).
+
+>>> from servoctc.models import builtin_models, load_builtin
+>>> builtin_models()
+('acroboter_planar', 'crane', 'two_link_arm', 'cart_pole')
+>>> load_builtin("crane", {"m_load": 8.0}).M.diagonal().tolist()
+[10.0, 8.0, 8.0]
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from importlib import resources
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from ..._core.errors import ModelError
+
+if TYPE_CHECKING:
+    from ..file import ModelFile
+    from ..model import Model
+
+__all__ = ["builtin_model_path", "builtin_models", "load_builtin", "read_builtin"]
+
+_BUILTIN = ("acroboter_planar", "crane", "two_link_arm", "cart_pole")
+
+
+def builtin_models() -> tuple[str, ...]:
+    """Names of the built-in model files."""
+    return _BUILTIN
+
+
+def builtin_model_path(name: str) -> Path:
+    """Path of the built-in model file ``name`` (see :func:`builtin_models`)."""
+    if name not in _BUILTIN:
+        raise ModelError(f"unknown built-in model {name!r}; expected one of {', '.join(_BUILTIN)}")
+    path = resources.files(__name__).joinpath(f"{name}.toml")
+    return Path(str(path))
+
+
+def read_builtin(name: str, parameters: Mapping[str, float] | None = None) -> ModelFile:
+    """The built-in model file ``name`` read with :func:`servoctc.model.file.read_model_file`
+    (model, parameters, reference pose)."""
+    from ..file import read_model_file
+
+    return read_model_file(builtin_model_path(name), parameters)
+
+
+def load_builtin(name: str, parameters: Mapping[str, float] | None = None) -> Model:
+    """The :class:`~servoctc.Model` of the built-in model file ``name``, with optional
+    overrides of its ``[parameters]``."""
+    return read_builtin(name, parameters).model

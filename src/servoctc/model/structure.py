@@ -1,0 +1,186 @@
+r"""Structural conditions of the servo-constraint method at a pose.
+
+Differentiating the servo-constraints ``g(q) - p(t) = 0`` and the geometric
+constraints ``phi(q) = 0`` twice and inserting the equations of motion
+``qdd = M^-1 (Q_g + H u - Phi_q^T lambda)`` gives, for the unknowns ``u`` and
+``lambda``, the linear system::
+
+    [ g_q M^-1 H     -g_q M^-1 Phi_q^T   ] [ u      ]   [ pdd - (d g_q/dt) qdot - g_q M^-1 Q_g ]
+    [ Phi_q M^-1 H   -Phi_q M^-1 Phi_q^T ] [ lambda ] = [ -gamma - Phi_q M^-1 Q_g             ]
+
+If this matrix ``A`` (``(l + m) x (l + m)``) is regular, ``u`` and ``lambda``
+follow from the accelerations: the servo-constraint DAE has differentiation
+index 3, like a mechanical system with geometric constraints only, and the
+Backward-Euler step of the controller (eq. 8) computes inputs that converge at
+first order in ``h`` from a consistent start.
+
+If ``A`` is singular, some inputs do not appear in the second derivatives of the
+constraints: they reach the outputs only through the internal dynamics (e.g. the
+cart force of an overhead crane acts on the load only through the cable angle).
+The DAE then has a higher index there (5 for the crane), and for the method this
+means: the reference must be smoother (``p`` continuous up to its
+``index - 1``-th derivative for bounded inputs), the desired start must be
+consistent with the higher derivatives (otherwise the computed inputs show an
+initial transient over the first steps), the Newton matrix of eq. (8) becomes
+ill-conditioned as ``h -> 0`` (its condition number grows like a higher power of
+``1/h``), and the desired internal motion is more sensitive to the gains. The
+step itself may still be solvable; if ``[g_q; Phi_q]`` is rank-deficient the
+Jacobian of eq. (8) is singular and the step fails.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .._core.errors import ModelError
+from .model import Model
+
+__all__ = ["StructuralCheck", "structural_check", "structural_matrix"]
+
+
+def structural_matrix(model: Model, q: Any) -> np.ndarray:
+    """``A = [[g_q M^-1 H, -g_q M^-1 Phi_q^T], [Phi_q M^-1 H, -Phi_q M^-1 Phi_q^T]]`` at ``q``."""
+    q = model.coordinate_vector(q)
+    if not model.outputs:
+        raise ModelError(
+            f"Model {model.name!r} has no servo-constraint outputs; the structural check needs "
+            "as many outputs as inputs"
+        )
+    Minv, H, P, G = model.M_inv, model.H(q), model.Phi_q(q), model.g_q(q)
+    return np.block([[G @ Minv @ H, -G @ Minv @ P.T], [P @ Minv @ H, -P @ Minv @ P.T]])
+
+
+@dataclass(frozen=True)
+class StructuralCheck:
+    """The counts of a model and its structural condition at a pose ``q``.
+
+    Attributes
+    ----------
+    q : numpy.ndarray
+        The pose, m.
+    n, m, l : int
+        Coordinates, geometric constraint rows, inputs (= servo-constraints).
+    constraint_rank : int
+        Rank of ``Phi_q(q)`` (independent geometric constraints).
+    dof : int
+        ``n - constraint_rank``.
+    underactuation : int
+        ``dof - l`` (0: fully actuated).
+    matrix : numpy.ndarray
+        ``A`` of :func:`structural_matrix`.
+    singular_values : numpy.ndarray
+        Of ``A``, descending.
+    rank : int
+        Numerical rank of ``A`` (singular values above ``rtol`` times the largest).
+    condition : float
+        2-norm condition number of ``A`` (``inf`` if singular).
+    regular : bool
+        ``rank == l + m``.
+    output_rank : int
+        Rank of ``[g_q; Phi_q]``; below ``l + m`` the servo-constraints are dependent
+        on each other or on the geometric constraints at ``q``.
+    """
+
+    q: np.ndarray
+    n: int
+    m: int
+    l: int
+    constraint_rank: int
+    dof: int
+    underactuation: int
+    matrix: np.ndarray
+    singular_values: np.ndarray
+    rank: int
+    condition: float
+    regular: bool
+    output_rank: int
+
+    @property
+    def message(self) -> str:
+        """What the check means for the method, in one paragraph."""
+        k = self.l + self.m
+        if self.output_rank < k:
+            return (
+                f"[g_q; Phi_q] has rank {self.output_rank} < {k}: the servo-constraints are "
+                "dependent on each other or on the geometric constraints at this pose; the "
+                "Jacobian of eq. (8) is singular here and the control step fails. Choose "
+                "independent outputs."
+            )
+        if self.regular:
+            return (
+                f"regular (rank {self.rank} of {k}, condition number {self.condition:.3g}): "
+                "u and lambda follow from the accelerations, the servo-constraint DAE has "
+                "index 3 at this pose and the Backward-Euler inputs converge at first order "
+                "in h."
+            )
+        return (
+            f"singular (rank {self.rank} of {k}): some inputs do not appear in the second "
+            "derivatives of the servo- and geometric constraints, so the servo-constraint DAE "
+            "has a higher index than 3 at this pose (the inputs act on the outputs only "
+            "through the internal dynamics). For the method this means: the reference p(t) "
+            "must be smoother (more continuous derivatives for bounded inputs), the desired "
+            "start must be consistent with the higher derivatives or the inputs show a "
+            "transient over the first steps, and the Newton matrix of eq. (8) becomes "
+            "ill-conditioned as h -> 0. The Backward-Euler step can still be solvable."
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "q": self.q.tolist(),
+            "n": self.n,
+            "m": self.m,
+            "l": self.l,
+            "constraint_rank": self.constraint_rank,
+            "dof": self.dof,
+            "inputs": self.l,
+            "servo_constraints": self.l,
+            "underactuation": self.underactuation,
+            "matrix": self.matrix.tolist(),
+            "singular_values": self.singular_values.tolist(),
+            "rank": self.rank,
+            "condition": self.condition if np.isfinite(self.condition) else None,
+            "regular": self.regular,
+            "output_rank": self.output_rank,
+            "message": self.message,
+        }
+
+
+def _rank(a: np.ndarray, rtol: float) -> tuple[int, np.ndarray]:
+    if a.size == 0:
+        return 0, np.zeros(0)
+    s = np.linalg.svd(a, compute_uv=False)
+    return int(np.sum(s > rtol * max(s[0], np.finfo(float).tiny))), s
+
+
+def structural_check(model: Model, q: Any, *, rtol: float = 1e-10) -> StructuralCheck:
+    """Counts and the regularity of the matrix ``A`` (module docstring) at pose ``q``.
+
+    ``rtol`` is the relative singular-value threshold of the numerical ranks.
+    """
+    q = model.coordinate_vector(q)
+    A = structural_matrix(model, q)
+    rank, s = _rank(A, rtol)
+    k = A.shape[0]
+    cond = float(s[0] / s[-1]) if rank == k and k else float("inf")
+    P = model.Phi_q(q)
+    crank, _ = _rank(P, rtol)
+    orank, _ = _rank(np.vstack([model.g_q(q), P]), rtol)
+    dof = model.n - crank
+    return StructuralCheck(
+        q=q.copy(),
+        n=model.n,
+        m=model.m,
+        l=model.l,
+        constraint_rank=crank,
+        dof=dof,
+        underactuation=dof - model.l,
+        matrix=A,
+        singular_values=s,
+        rank=rank,
+        condition=cond,
+        regular=rank == k,
+        output_rank=orank,
+    )

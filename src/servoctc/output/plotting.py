@@ -1,0 +1,425 @@
+"""Figures of simulation results (matplotlib, no GUI backend).
+
+Only this module (and the CLI) imports matplotlib; the numerics never do.
+Figures are drawn from a :class:`~servoctc.simulation.result.SimulationResult` alone: it
+carries the point trajectories and the model description.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any, TypeVar
+
+import matplotlib
+import numpy as np
+from matplotlib.figure import Figure
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+
+    from ..simulation.result import SimulationResult
+
+__all__ = [
+    "STYLE",
+    "draw_configuration",
+    "input_limits",
+    "plot_eigenvalues",
+    "plot_figure3",
+    "plot_inputs",
+    "plot_overview",
+    "plot_solver",
+    "shade_push_intervals",
+]
+
+_MM = 1e3
+
+#: the one style of every figure of the package (applied while a figure is built)
+STYLE: dict[str, Any] = {
+    "font.size": 9,
+    "axes.titlesize": 10,
+    "axes.labelsize": 9,
+    "axes.grid": True,
+    "grid.alpha": 0.3,
+    "grid.linewidth": 0.6,
+    "axes.spines.top": False,
+    "axes.spines.right": False,
+    "legend.fontsize": 7,
+    "legend.framealpha": 0.85,
+    "lines.linewidth": 1.0,
+    "xtick.labelsize": 8,
+    "ytick.labelsize": 8,
+    "figure.facecolor": "white",
+    "svg.fonttype": "none",
+}
+PHASE_STYLE: dict[str, Any] = {"color": "0.45", "lw": 0.9, "ls": ":", "zorder": 0}
+
+_F = TypeVar("_F", bound=Callable[..., Figure])
+
+
+def styled(fn: _F) -> _F:
+    """Build the figure of ``fn`` under :data:`STYLE` (a temporary rc context)."""
+
+    @functools.wraps(fn)
+    def wrapper(*args: Any, **kwargs: Any) -> Figure:
+        with matplotlib.rc_context(STYLE):
+            return fn(*args, **kwargs)
+
+    return wrapper  # type: ignore[return-value]
+
+
+def _require_rows(result: SimulationResult) -> None:
+    if len(result) == 0:
+        raise ValueError(
+            f"nothing to plot: the result has no rows (status {result.status!r}: {result.message})"
+        )
+
+
+def _servo_units(result: SimulationResult) -> tuple[float, str, list[str]]:
+    """Scale, axis label and per-output unit of the servo errors: millimetres when every
+    output is a length (m), the outputs' own units otherwise."""
+    outs = result.info.get("model", {}).get("outputs", [])
+    units = [o.get("unit", "") for o in outs] if len(outs) == len(result.outputs) else []
+    if units and all(u == "m" for u in units):
+        return 1e3, "servo error [mm]", ["mm"] * len(units)
+    units = units or [""] * len(result.outputs)
+    return 1.0, "servo error [output units]", [u or "-" for u in units]
+
+
+def _hints(result: SimulationResult) -> dict[str, Any]:
+    return dict(result.info.get("plot_hints", {}))
+
+
+def _legend(ax: Axes, **kwargs: Any) -> None:
+    """A legend if the axes have labelled artists (none, and no warning, otherwise)."""
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(**kwargs)
+
+
+def _mark_phases(ax: Axes, result: SimulationResult, *, label: bool = False) -> None:
+    """Dotted vertical lines at ``plot_hints["phase_times"]``; with ``label`` the
+    first carries a legend entry and each is annotated with its time at the top."""
+    times = [float(tb) for tb in _hints(result).get("phase_times", [])]
+    for k, tb in enumerate(times):
+        text = "phase boundaries" if label and k == 0 else None
+        ax.axvline(tb, label=text, **PHASE_STYLE)
+        if label:
+            ax.annotate(
+                f"{tb:g} s",
+                (tb, 1.0),
+                xycoords=("data", "axes fraction"),
+                xytext=(2, -2),
+                textcoords="offset points",
+                va="top",
+                fontsize=7,
+                color="0.35",
+            )
+
+
+def draw_configuration(
+    ax: Axes,
+    model_info: dict[str, Any],
+    points: dict[str, np.ndarray],
+    k: int,
+    *,
+    color: Any = "k",
+    ls: str = "-",
+    alpha: float = 1.0,
+    lw: float = 1.0,
+) -> None:
+    """Draw the robot at row ``k`` of ``points`` (actual or desired positions):
+    cables as thin lines, rigid bodies as thick lines with their centre of mass,
+    point masses as markers."""
+
+    def xy(ref: str) -> np.ndarray:
+        return points[ref][k]
+
+    for act in model_info.get("actuators", []):
+        if act["type"] == "Cable":
+            a, b = xy(act["a"]), xy(act["b"])
+            ax.plot([a[0], b[0]], [a[1], b[1]], color=color, ls=ls, lw=0.7 * lw, alpha=alpha)
+    for body in model_info.get("bodies", []):
+        if body["type"] == "RigidBody2D":
+            a, b = xy(body["first"]), xy(body["second"])
+            ax.plot(
+                [a[0], b[0]],
+                [a[1], b[1]],
+                color=color,
+                ls=ls,
+                lw=2.5 * lw,
+                alpha=alpha,
+                solid_capstyle="round",
+            )
+            c = xy(f"{body['name']}.C")
+            ax.plot(c[0], c[1], marker="o", ms=2.5, color=color, alpha=alpha)
+        elif body["type"] == "PointMass":
+            p = xy(body["point"])
+            marker = "s" if body["mass"] >= 5 else "o"
+            ax.plot(
+                p[0],
+                p[1],
+                marker=marker,
+                ms=5 if marker == "s" else 3,
+                color=color,
+                alpha=alpha,
+                mfc=color if ls == "-" else "none",
+            )
+
+
+@styled
+def plot_figure3(
+    result: SimulationResult, *, snapshots: int = 7, trace_point: str | None = None
+) -> Figure:
+    """The paper's Fig. 3: (a) stroboscopic motion, realised (solid) and desired
+    (dashed), with the path of the traced point; (b) geometric constraint
+    violation; (c), (d) servo-constraint errors. Phase boundaries dotted."""
+    _require_rows(result)
+    hints = _hints(result)
+    info = result.info.get("model", {})
+    trace_point = trace_point or hints.get("trace_point")
+    fig = Figure(figsize=(11, 8), layout="constrained")
+    gs = fig.add_gridspec(3, 2, width_ratios=[1.15, 1])
+    ax_a = fig.add_subplot(gs[:, 0])
+    ax_b = fig.add_subplot(gs[0, 1])
+    ax_c = fig.add_subplot(gs[1, 1], sharex=ax_b)
+    ax_d = fig.add_subplot(gs[2, 1], sharex=ax_b)
+    t = result.t
+
+    # (a) stroboscopic motion
+    idx = np.unique(np.linspace(0, t.size - 1, snapshots).round().astype(int))
+    cmap = _cmap()
+    for j, k in enumerate(idx):
+        col = cmap(j / max(1, len(idx) - 1))
+        draw_configuration(ax_a, info, result.points_desired, k, color=col, ls="--", alpha=0.6)
+        draw_configuration(ax_a, info, result.points, k, color=col)
+        ax_a.plot([], [], color=col, label=f"t = {t[k]:.1f} s")
+    if trace_point and trace_point in result.points:
+        pd_, pa = result.points_desired[trace_point], result.points[trace_point]
+        ax_a.plot(pd_[:, 0], pd_[:, 1], color="0.3", lw=0.8, label=f"{trace_point} desired")
+        ax_a.plot(pa[:, 0], pa[:, 1], color="tab:red", lw=2.0, label=f"{trace_point} realised")
+    if "ceiling_z" in hints:
+        xs = np.concatenate([p[:, 0] for p in result.points.values()])
+        lo, hi = float(xs.min()) - 0.2, float(xs.max()) + 0.2
+        ax_a.plot([lo, hi], [hints["ceiling_z"]] * 2, color="k", lw=3, solid_capstyle="butt")
+        ax_a.text(lo, hints["ceiling_z"] + 0.03, "ceiling", fontsize=8)
+    ax_a.plot([], [], color="k", ls="-", label="realised")
+    ax_a.plot([], [], color="k", ls="--", label="desired")
+    ax_a.set_aspect("equal", adjustable="datalim")
+    ax_a.set_xlabel("x [m]")
+    ax_a.set_ylabel("z [m]")
+    ax_a.set_title("(a) stroboscopic motion")
+    ax_a.legend(fontsize=7, loc="lower right", ncol=2)
+
+    # (b) geometric constraint violation
+    de = result.distance_error
+    if de.shape[1]:
+        for k, name in enumerate(result.distance_constraints):
+            ax_b.plot(t, de[:, k] * _MM, lw=1.0, label=name)
+        ax_b.set_ylabel("|r_j - r_i| - L [mm]")
+    elif result.phi.shape[1]:
+        ax_b.plot(t, result.phi, lw=1.0)
+        ax_b.set_ylabel("phi (constraint units)")
+    else:
+        ax_b.text(0.5, 0.5, "no geometric constraints", ha="center", transform=ax_b.transAxes)
+    ax_b.set_title("(b) geometric constraint violation")
+
+    # (c), (d) servo-constraint errors
+    ls = result.phis.shape[1]
+    first = list(range(min(2, ls)))
+    rest = list(range(len(first), ls))
+    scale, ylabel, units = _servo_units(result)
+    for ax, rows, title in ((ax_c, first, "(c)"), (ax_d, rest, "(d)")):
+        for k in rows:
+            label = f"phi_s,{k + 1} ({result.outputs[k]}, {units[k]})"
+            ax.plot(t, result.phis[:, k] * scale, lw=1.0, label=label)
+        ax.set_ylabel(ylabel)
+        ax.set_title(f"{title} servo-constraint errors")
+        _legend(ax, fontsize=7, ncol=3)  # skips a panel left empty (one or two outputs)
+        ax.axhline(0, color="0.8", lw=0.6)
+    ax_d.set_xlabel("t [s]")
+    for ax in (ax_b, ax_c, ax_d):
+        _mark_phases(ax, result, label=ax is ax_b)
+    if de.shape[1] or result.phi.shape[1]:
+        ax_b.legend(fontsize=7)
+    name = result.info.get("scenario", {}).get("name", "")
+    fig.suptitle(f"servoctc: {name} scenario, h = {result.h:g} s" if name else "servoctc")
+    return fig
+
+
+@styled
+def plot_overview(result: SimulationResult) -> Figure:
+    """Servo errors, inputs, constraint violation and Newton iterations against time."""
+    _require_rows(result)
+    fig = Figure(figsize=(10, 8), layout="constrained")
+    axs = fig.subplots(4, 1, sharex=True)
+    t = result.t
+    scale, ylabel, units = _servo_units(result)
+    for k, name in enumerate(result.outputs):
+        axs[0].plot(t, result.phis[:, k] * scale, lw=1.0, label=f"{name} ({units[k]})")
+    axs[0].set_ylabel(ylabel)
+    for k, name in enumerate(result.inputs):
+        axs[1].step(t, result.u[:, k], where="post", lw=1.0, label=name)
+    axs[1].set_ylabel("input [N]")
+    shade_push_intervals(axs[1], result)
+    de = result.distance_error
+    if de.shape[1]:
+        axs[2].plot(t, np.abs(de).max(axis=1) * _MM, lw=1.0, label="over all distance constraints")
+    else:
+        axs[2].text(0.5, 0.5, "no distance constraints", ha="center", transform=axs[2].transAxes)
+    axs[2].set_ylabel("max |distance error| [mm]")
+    axs[3].step(t, result.newton_iters, where="post", lw=1.0, label="iterations per step")
+    axs[3].set_ylabel("Newton iterations")
+    axs[3].set_xlabel("t [s]")
+    for ax in axs:
+        _mark_phases(ax, result, label=ax is axs[0])
+        _legend(ax, fontsize=7, ncol=6, loc="upper right")
+    return fig
+
+
+def input_limits(result: SimulationResult) -> dict[str, tuple[float | None, float | None]]:
+    """Limits ``(low, high)`` per input (N), ``None`` where unbounded.
+
+    A cable cannot push: its low limit is 0 unless a higher minimum tension is
+    given. Further limits come from the run's :class:`~servoctc.simulation.limits.InputLimits`
+    (``info["input_limits"]["bounds"]``), ``plot_hints["input_limits"]`` or the recorded
+    scenario's ``"input_limits"``, all ``{input: [low, high]}`` (``null`` for none).
+    """
+    info = result.info.get("model", {})
+    limits: dict[str, tuple[float | None, float | None]] = {
+        a["name"]: (0.0, None) for a in info.get("actuators", []) if a.get("type") == "Cable"
+    }
+    given = dict((result.info.get("scenario") or {}).get("input_limits") or {})
+    given.update((result.info.get("input_limits") or {}).get("bounds") or {})
+    given.update(_hints(result).get("input_limits") or {})
+    for name, pair in given.items():
+        if name in result.inputs and isinstance(pair, list | tuple) and len(pair) == 2:
+            lo, hi = (None if v is None else float(v) for v in pair)
+            base = limits.get(name, (None, None))[0]
+            if base is not None and (lo is None or lo < base):
+                lo = base
+            limits[name] = (lo, hi)
+    return limits
+
+
+@styled
+def plot_inputs(result: SimulationResult) -> Figure:
+    """Each input against time (held on ``[t_i, t_{i+1}]``) with its limits; for
+    cables the stretches where the computed tension is negative (the cable would
+    have to push) are shaded red. Phase boundaries dotted."""
+    _require_rows(result)
+    nin = len(result.inputs)
+    fig = Figure(figsize=(10, 1.7 * max(nin, 1) + 0.6), layout="constrained")
+    axs = np.atleast_1d(fig.subplots(max(nin, 1), 1, sharex=True))
+    t = result.t
+    limits = input_limits(result)
+    kinds = {a["name"]: a["type"] for a in result.info.get("model", {}).get("actuators", [])}
+    for k, (ax, name) in enumerate(zip(axs, result.inputs, strict=False)):
+        u = result.u[:, k]
+        ax.step(t, u, where="post", color=f"C{k}", label=name)
+        lo, hi = limits.get(name, (None, None))
+        for val, what in ((lo, "min"), (hi, "max")):
+            if val is not None:
+                text = (
+                    "T >= 0 (cable cannot push)"
+                    if kinds.get(name) == "Cable" and val == 0
+                    else f"{what} {val:g} N"
+                )
+                ax.axhline(val, color="k", lw=0.9, ls="--", label=text)
+        if lo is not None:
+            below = u < lo
+            if below.any():
+                ax.fill_between(
+                    t,
+                    0,
+                    1,
+                    where=below,
+                    step="post",
+                    transform=ax.get_xaxis_transform(),
+                    color="tab:red",
+                    alpha=0.15,
+                    lw=0,
+                    label=f"below limit: {below.sum()} of {u.size} steps, min {u.min():.1f} N",
+                )
+        ax.set_ylabel(f"{name} [N]")
+        _mark_phases(ax, result, label=k == 0)
+        _legend(ax, loc="upper right", ncol=4)
+    axs[-1].set_xlabel("t [s]")
+    fig.suptitle("inputs u (zero-order hold) and their limits")
+    return fig
+
+
+@styled
+def plot_solver(result: SimulationResult) -> Figure:
+    """Newton iterations per control step and the controller's solve time per step."""
+    _require_rows(result)
+    fig = Figure(figsize=(10, 4.2), layout="constrained")
+    ax_n, ax_t = fig.subplots(2, 1, sharex=True)
+    t = result.t
+    ax_n.step(t, result.newton_iters, where="post", color="C0", label="iterations per step")
+    ax_n.set_ylabel("Newton iterations")
+    ax_n.set_yticks(range(0, int(result.newton_iters.max()) + 2))
+    us = result.step_time_s * 1e6
+    ax_t.plot(t, us, ".", ms=2, color="C1", label="controller step")
+    med = float(np.nanmedian(us))
+    ax_t.axhline(med, color="k", lw=0.9, ls="--", label=f"median {med:.0f} us")
+    ax_t.set_ylabel("solve time [us]")
+    ax_t.set_yscale("log")
+    ax_t.set_xlabel("t [s]")
+    for ax in (ax_n, ax_t):
+        _mark_phases(ax, result, label=ax is ax_n)
+        _legend(ax, loc="upper right", ncol=3)
+    fig.suptitle("Newton-Raphson: iterations and solve time per control step")
+    return fig
+
+
+def _cmap() -> Any:
+    from matplotlib import colormaps
+
+    return colormaps["viridis"]
+
+
+def shade_push_intervals(ax: Axes, result: SimulationResult) -> int:
+    """Shade, in an input panel, the intervals where a cable's tension is negative
+    (it would have to push); returns the number of shaded intervals."""
+    from ..simulation.metrics import summarize
+
+    spans = summarize(result)["cable_push_intervals"]
+    k = 0
+    for ivs in spans.values():
+        for a, b in ivs:
+            ax.axvspan(a, b, color="tab:red", alpha=0.15, lw=0, label=None if k else "cable pushes")
+            k += 1
+    return k
+
+
+def plot_eigenvalues(analysis: Any, *, ax: Axes | None = None) -> Figure:
+    """Eigenvalues of the one-step map (:class:`servoctc.analysis.StabilityAnalysis`)
+    in the complex plane against the unit circle, by kind."""
+    if ax is None:
+        fig = Figure(figsize=(6, 6), layout="constrained")
+        ax = fig.add_subplot()
+    else:
+        fig = ax.figure
+    th = np.linspace(0, 2 * np.pi, 400)
+    ax.plot(np.cos(th), np.sin(th), color="0.5", lw=0.8, label="unit circle")
+    styles = {"physical": ("o", "tab:blue"), "baumgarte": ("s", "tab:orange"), "full": ("o", "k")}
+    for kind, (mk, col) in styles.items():
+        mus = [m.eigenvalue for m in analysis.modes if m.kind == kind]
+        mus += [mu.conjugate() for mu in mus if abs(mu.imag) > 0]
+        if mus:
+            ax.plot(
+                np.real(mus), np.imag(mus), mk, color=col, mfc="none", ms=6, ls="none", label=kind
+            )
+    if analysis.zero_eigenvalues:
+        ax.plot(0, 0, "x", color="tab:green", label=f"{analysis.zero_eigenvalues} x 0 (servo)")
+    ax.set_aspect("equal")
+    ax.set_xlabel("Re mu")
+    ax.set_ylabel("Im mu")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="lower left")
+    ax.set_title(
+        f"one-step map at pose {analysis.pose}: rho = {analysis.spectral_radius:.5f}"
+        f" ({'stable' if analysis.stable else 'unstable'})",
+        fontsize=9,
+    )
+    return fig
