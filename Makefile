@@ -24,13 +24,15 @@ $(DEVSTAMP): pyproject.toml | $(BIN)/python
 run: $(STAMP)
 	$(BIN)/servoctc run --out $(OUT)
 
-## test: install the dev extras (and the browser test's chromium + playwright-core), lint, test
+## test: install the dev extras (and the browser test's chromium + playwright-core), lint, check the layers, test
 test: $(DEVSTAMP) browser
 	$(BIN)/ruff check src tests benchmarks docs
+	$(BIN)/lint-imports
 	$(BIN)/python -m pytest
 
 lint: $(DEVSTAMP)
 	$(BIN)/ruff check src tests benchmarks docs
+	$(BIN)/lint-imports
 
 format: $(DEVSTAMP)
 	$(BIN)/ruff format src tests benchmarks docs

@@ -3,8 +3,10 @@
 Every error names the element, key or value that is wrong and says what was
 expected, so that it can be shown to a user as one line.
 
-* :class:`ModelError` -- a model, element or option is ill-defined (raised at
-  construction). It is a :class:`ValueError`.
+* :class:`ModelError` -- a model or one of its elements is ill-defined (raised at
+  construction), or a state does not fit the model. It is a :class:`ValueError`.
+* :class:`ConfigError` -- an option, argument, scenario, sweep or gains file, result
+  folder or command-line input is invalid. It is a :class:`ValueError`.
 * :class:`ConvergenceError` -- the controller's Newton-Raphson iteration did
   not converge. Carries the time, the residual norm, the iteration count and,
   when raised from :func:`servoctc.simulate`, the partial result up to the
@@ -22,7 +24,12 @@ class ServoctcError(Exception):
 
 
 class ModelError(ServoctcError, ValueError):
-    """An ill-defined model, element, option or initial state."""
+    """An ill-defined model or element, or a state or task inconsistent with the model."""
+
+
+class ConfigError(ServoctcError, ValueError):
+    """An invalid option, argument, file (scenario, sweep, gains, result folder) or
+    command-line input: what to run, rather than what is modelled."""
 
 
 class ConvergenceError(ServoctcError, RuntimeError):

@@ -9,13 +9,13 @@ after the run).
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from .._core.errors import ModelError
+from .._core.jsonsafe import json_safe
 from .._version import __version__
 from ..simulation.result import SimulationResult
 
@@ -25,24 +25,9 @@ if TYPE_CHECKING:
 __all__ = ["load_run", "result_json", "write_netcdf", "write_run"]
 
 
-def _clean(obj: Any) -> Any:
-    """JSON-safe copy: numpy to Python, non-finite floats to None."""
-    if isinstance(obj, dict):
-        return {str(k): _clean(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_clean(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _clean(obj.tolist())
-    if isinstance(obj, np.generic):
-        return _clean(obj.item())
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj
-
-
 def result_json(result: SimulationResult) -> dict[str, Any]:
     """The content of ``result.json``: version, resolved scenario, summary, counters."""
-    return _clean(
+    return json_safe(
         {
             "servoctc_version": __version__,
             "status": result.status,
@@ -306,7 +291,7 @@ def _model_for_run(path: Path, meta: dict[str, Any]) -> Model:
             "resolved scenario every 'servoctc run' writes), and without it only "
             "'acroboter_planar' can be rebuilt (from the parameters in result.json)"
         )
-    if _clean(model.describe()) != _clean(recorded):
+    if json_safe(model.describe()) != json_safe(recorded):
         raise ModelError(
             f"{where}: the model rebuilt from {source} differs from the recorded model "
             f"description of {name!r}; the file was written by another version or edited"

@@ -31,10 +31,10 @@ from typing import TYPE_CHECKING, Any
 import matplotlib
 import numpy as np
 
+from .._core.jsonsafe import json_safe
 from .._version import __version__
 from . import plotting
 from .animation import build_scene
-from .io import _clean
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -96,7 +96,7 @@ def _render(result: SimulationResult) -> tuple[str, int]:
     if rows.size > MAX_PLAYER_FRAMES:
         rows = np.unique(np.linspace(0, rows.size - 1, MAX_PLAYER_FRAMES).round().astype(int))
     scene = build_scene(result, rows)
-    scene_json = json.dumps(_clean(scene.to_json()), separators=(",", ":"), allow_nan=False)
+    scene_json = json.dumps(json_safe(scene.to_json()), separators=(",", ":"), allow_nan=False)
     parts = {
         "@@VERSION@@": html.escape(__version__),
         "@@TITLE@@": html.escape(title),

@@ -18,6 +18,8 @@ from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
+from .._core.jsonsafe import json_safe
+
 if TYPE_CHECKING:
     import pandas as pd
     import xarray as xr
@@ -127,7 +129,6 @@ class SimulationResult:
         import xarray as xr
 
         from .._version import __version__
-        from ..output.io import _clean
 
         T, C = ("time",), ("time", "coordinate")
         pts = list(self.points)
@@ -198,10 +199,10 @@ class SimulationResult:
             "message": self.message,
             "wall_time_s": float(self.wall_time_s),
             "created": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
-            "scenario": json.dumps(_clean(self.info.get("scenario", {}))),
-            "counters": json.dumps(_clean(self.counters)),
-            "controller": json.dumps(_clean(self.info.get("controller", {}))),
-            "plant": json.dumps(_clean(self.info.get("plant", {}))),
+            "scenario": json.dumps(json_safe(self.info.get("scenario", {}))),
+            "counters": json.dumps(json_safe(self.counters)),
+            "controller": json.dumps(json_safe(self.info.get("controller", {}))),
+            "plant": json.dumps(json_safe(self.info.get("plant", {}))),
         }
         return ds
 
