@@ -169,3 +169,18 @@ def test_unconstrained_models_and_non_length_outputs_summarise_and_plot():
         fig = res.plot("overview")
     assert fig.axes[0].get_ylabel() == "servo error [output units]"
     assert [t.get_text() for t in fig.axes[0].get_legend().get_texts()] == ["x (m)", "phi (rad)"]
+
+
+def test_unilateral_inputs_have_one_answer(paper_model, paper_result, tmp_path):
+    """Cables are the unilateral inputs: on the element class, the model and the result
+    (also when read back from files, through the recorded model description)."""
+    from servoctc.elements import Cable, LinearDrive, Thruster
+    from servoctc.elements.actuators import unilateral_names
+    from servoctc.output.io import load_run, write_run
+
+    assert Cable.unilateral and not LinearDrive.unilateral and not Thruster.unilateral
+    assert paper_model.unilateral_inputs == ("F_1", "F_2", "F_3")
+    assert paper_result.unilateral_inputs == paper_model.unilateral_inputs
+    assert unilateral_names(paper_model.describe()["actuators"]) == ("F_1", "F_2", "F_3")
+    write_run(paper_result, tmp_path, figure=False)
+    assert load_run(tmp_path).unilateral_inputs == ("F_1", "F_2", "F_3")

@@ -1,8 +1,18 @@
-"""Actuators: each is one scalar input and one column of ``H(q)``."""
+"""Actuators: each is one scalar input and one column of ``H(q)``.
+
+An actuator whose input can act in one direction only is *unilateral*: a
+:class:`Cable` can pull but not push (its tension must stay >= 0). The class
+attribute ``unilateral`` says so (False for drives and thrusters);
+:attr:`servoctc.Model.unilateral_inputs` and ``SimulationResult.unilateral_inputs``
+(from a recorded model description: :func:`unilateral_names`) are the one way the
+package asks.
+"""
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
+from typing import Any, ClassVar
 
 import casadi as ca
 import numpy as np
@@ -10,6 +20,14 @@ import numpy as np
 from .._core import validate as v
 from .._core.errors import ModelError
 from .base import ActuatorElement, Kinematics
+
+__all__ = [
+    "UNILATERAL_TYPES",
+    "Cable",
+    "LinearDrive",
+    "Thruster",
+    "unilateral_names",
+]
 
 
 @dataclass(frozen=True, slots=True)
@@ -19,6 +37,9 @@ class LinearDrive(ActuatorElement):
     ``H[:, k] = e_coordinate``: a positive input pushes the coordinate in its
     positive direction. The climbing unit's drive ``F_L`` on ``x1`` is one.
     """
+
+    #: the input may take either sign
+    unilateral: ClassVar[bool] = False
 
     coordinate: str
     name: str = ""
@@ -58,6 +79,9 @@ class Cable(ActuatorElement):
     real cable (the controller does not forbid it).
     """
 
+    #: the tension cannot be negative (a cable cannot push)
+    unilateral: ClassVar[bool] = True
+
     a: str
     b: str
     name: str = ""
@@ -96,6 +120,9 @@ class Thruster(ActuatorElement):
     by the *actual* base length. For the ACROBOTER's thruster,
     ``local_direction = (1, 0)``: along x-bar, from P3 towards P4.
     """
+
+    #: the thrust may take either sign
+    unilateral: ClassVar[bool] = False
 
     body: str
     local_point: str
@@ -137,3 +164,20 @@ class Thruster(ActuatorElement):
             "local_point": self.local_point,
             "local_direction": list(self.local_direction),
         }
+
+
+#: the ``"type"`` of the actuator descriptions (``describe()``) whose input is unilateral
+UNILATERAL_TYPES: frozenset[str] = frozenset(
+    cls.__name__ for cls in (LinearDrive, Cable, Thruster) if cls.unilateral
+)
+
+
+def unilateral_names(descriptions: Iterable[Mapping[str, Any]]) -> tuple[str, ...]:
+    """The names of the unilateral inputs among recorded actuator descriptions (the
+    ``"actuators"`` list of ``Model.describe()``, as a result file records it), in
+    their order."""
+    return tuple(
+        str(d["name"])
+        for d in descriptions
+        if d.get("type") in UNILATERAL_TYPES and d.get("name") is not None
+    )

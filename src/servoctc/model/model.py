@@ -492,6 +492,12 @@ class Model:
             f"outputs={list(self.output_names)})"
         )
 
+    @property
+    def unilateral_inputs(self) -> tuple[str, ...]:
+        """Names of the inputs that act one way only (cable tensions: an actuator whose
+        class sets ``unilateral = True``), in input order."""
+        return tuple(a.name for a in self.actuators if getattr(a, "unilateral", False))
+
 
 #: keys of a body's description that are inertia, not geometry (see Model.with_inertia)
 _INERTIAL_KEYS = frozenset({"mass", "inertia", "inertia_about", "inertia_com"})

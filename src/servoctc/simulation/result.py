@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING, Any, Literal
 import numpy as np
 
 from .._core.jsonsafe import json_safe
+from ..elements.actuators import unilateral_names
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -91,6 +92,14 @@ class SimulationResult:
 
     def __len__(self) -> int:
         return int(self.t.size)
+
+    @property
+    def unilateral_inputs(self) -> tuple[str, ...]:
+        """Names of the inputs that act one way only (cable tensions), in input order,
+        from the run's model (for a result read back from files: its recorded model
+        description)."""
+        acts = self.info.get("model", {}).get("actuators", [])
+        return tuple(nm for nm in unilateral_names(acts) if nm in self.inputs)
 
     def columns(self) -> dict[str, np.ndarray]:
         """The tabular view, in the order of ``result.csv``: ``t, q_<c>, qdot_<c>,
