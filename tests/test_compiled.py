@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 
 import servoctc
-from servoctc import BaumgartePlant, ModelError, NewtonOptions, ServoConstraintCTC, simulate_batch
+from servoctc import BaumgartePlant, ConfigError, NewtonOptions, ServoConstraintCTC, simulate_batch
+from servoctc.backends import registry
 from servoctc.backends.compiled import _library, _toolchain
 from servoctc.models.acroboter_planar import AcroboterParameters, build_model, paper_scenario
 from servoctc.simulation import simulate
@@ -72,37 +73,37 @@ def test_per_step_api_equals_the_vm():
 def test_a_cache_hit_does_not_recompile(tmp_path, monkeypatch):
     monkeypatch.setenv("SERVOCTC_CACHE_DIR", str(tmp_path))
     model = build_model()
-    first = _library.library_for(ServoConstraintCTC(model, 1.0, 1.0, 0.01))
+    first = _library.library_for(ServoConstraintCTC(model, 1.0, 1.0, 0.01).model)
     assert first.info.compiled and first.path.parent.parent == tmp_path
     mtime = first.path.stat().st_mtime_ns
     # a new controller on a model with other masses and gains: same geometry, same library
     other = build_model(AcroboterParameters(m_su=12.0))
-    again = _library.library_for(ServoConstraintCTC(other, 5.0, 2.0, 0.02))
+    again = _library.library_for(ServoConstraintCTC(other, 5.0, 2.0, 0.02).model)
     assert not again.info.compiled and again.path == first.path
     assert again.path.stat().st_mtime_ns == mtime
     assert len(list(tmp_path.glob("servoctc-*"))) == 1
     # another geometry is another library
     longer = build_model(AcroboterParameters(L34=0.5))
-    third = _library.library_for(ServoConstraintCTC(longer, 1.0, 1.0, 0.01))
+    third = _library.library_for(ServoConstraintCTC(longer, 1.0, 1.0, 0.01).model)
     assert third.info.compiled and third.path != first.path
 
 
 def test_without_a_compiler_the_vm_is_used_with_one_warning(monkeypatch):
     monkeypatch.setenv("CC", "/nonexistent/cc")
-    monkeypatch.setattr(_library, "_warned", False)
+    monkeypatch.setattr(registry, "_warned", set())
     sc = paper_scenario(t_final=0.2)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         ctrl, plant = sc.controller(), sc.plant()
         res = sc.run()
-    assert ctrl.backend == "vm" and plant.backend == "vm"
+    assert ctrl.backend.name == "vm" and plant.backend.name == "vm"
     assert res.success and res.info["controller"]["backend"] == "vm"
     hits = [w for w in caught if issubclass(w.category, servoctc.backends.compiled.CompilerWarning)]
     assert len(hits) == 1 and "no C compiler found" in str(hits[0].message)
 
 
 def test_backend_is_validated():
-    with pytest.raises(ModelError, match=r"backend.*'gpu'.*compiled.*vm"):
+    with pytest.raises(ConfigError, match=r"backend.*'gpu'.*compiled.*vm"):
         ServoConstraintCTC(build_model(), 1.0, 1.0, 0.01, backend="gpu")
 
 
@@ -159,9 +160,9 @@ def test_batch_equals_single_runs_and_keeps_going_after_a_failure():
 def test_batch_rejects_another_geometry_by_case():
     base = paper_scenario(t_final=1.0)
     other = paper_scenario(t_final=1.0, params=AcroboterParameters(L34=0.5))
-    with pytest.raises(ModelError, match=r"case 1 .*differs from case 0 in its geometry"):
+    with pytest.raises(ConfigError, match=r"case 1 .*differs from case 0 in its geometry"):
         simulate_batch([base, other])
-    with pytest.raises(ModelError, match=r"case 1 .*h=0.02"):
+    with pytest.raises(ConfigError, match=r"case 1 .*h=0.02"):
         simulate_batch([base, paper_scenario(t_final=1.0, h=0.02)])
 
 

@@ -15,7 +15,7 @@ from servoctc import (
     ServoConstraintCTC,
     profile,
 )
-from servoctc._core.errors import ModelError
+from servoctc._core.errors import ConfigError, ModelError
 from servoctc.elements import Coordinate, LinearDrive, Point, PointMass, RigidDistance
 from servoctc.model.model import Model
 from servoctc.models.acroboter_planar import AcroboterParameters, paper_scenario
@@ -188,14 +188,14 @@ def test_static_equilibrium_guess_balances_the_weight(paper_model):
 
 def test_controller_validation(paper_model):
     with pytest.raises(
-        ModelError,
+        ConfigError,
         match=r"KP has shape \(3,\); expected a scalar, a diagonal of "
         r"length 7 or a 7x7 matrix",
     ):
         ServoConstraintCTC(paper_model, KP=[1, 2, 3], KD=1.0, h=0.01)
-    with pytest.raises(ModelError, match=r"h=0 is invalid"):
+    with pytest.raises(ConfigError, match=r"h=0 is invalid"):
         ServoConstraintCTC(paper_model, KP=1.0, KD=1.0, h=0)
-    with pytest.raises(ModelError, match=r"jacobian='newton' is invalid"):
+    with pytest.raises(ConfigError, match=r"jacobian='newton' is invalid"):
         NewtonOptions(jacobian="newton")  # type: ignore[arg-type]
     with pytest.raises(TypeError):
         NewtonOptions(tolerance=1e-8)  # type: ignore[call-arg]
@@ -212,7 +212,7 @@ def test_controller_validation(paper_model):
 def test_simulate_rejects_inconsistent_arguments(paper_model):
     sc = paper_scenario()
     ctrl, plant = sc.controller(), sc.plant()
-    with pytest.raises(ModelError, match=r"t_final=0\.015 s is not a whole number"):
+    with pytest.raises(ConfigError, match=r"t_final=0\.015 s is not a whole number"):
         simulate(sc.model, ctrl, plant, sc.reference, t_final=0.015, q0=sc.q0, qd0=sc.qd0)
     bad = sc.q0.copy()
     bad[6] += 0.02
@@ -225,7 +225,7 @@ def test_simulate_rejects_inconsistent_arguments(paper_model):
     with pytest.raises(ModelError, match=r"no profile for output\(s\) \['dz_SU'\]"):
         ref = Reference({k: v for k, v in sc.reference.profiles.items() if k != "dz_SU"})
         simulate(sc.model, ctrl, plant, ref, t_final=0.1, q0=sc.q0, qd0=sc.qd0)
-    with pytest.raises(ModelError, match="built on the given model"):
+    with pytest.raises(ConfigError, match="built on the given model"):
         simulate(paper_model, ctrl, plant, sc.reference, t_final=0.1, q0=sc.q0)
 
 
@@ -355,7 +355,7 @@ def test_bad_measurements_are_named():
         loop.step(sc.q0, np.zeros(3))
     assert loop.steps == 0  # a rejected measurement does not advance the loop
     with pytest.raises(
-        ModelError, match=r"t_final=100000\.01 s with h=0\.01 s is 1e\+07 steps, more than"
+        ConfigError, match=r"t_final=100000\.01 s with h=0\.01 s is 1e\+07 steps, more than"
     ):
         paper_scenario(t_final=1e5 + 0.01).run()
 

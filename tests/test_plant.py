@@ -7,7 +7,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from servoctc import Baumgarte, BaumgartePlant
-from servoctc._core.errors import ModelError
+from servoctc._core.errors import ConfigError
 from servoctc.elements import Gravity, Point, PointMass, RigidBody2D, RigidDistance
 from servoctc.model.model import Model
 from servoctc.models.acroboter_planar import AcroboterParameters, build_model
@@ -181,9 +181,9 @@ def test_acceleration_solves_eq15(paper_model, rng):
 
 
 def test_plant_options_are_validated(paper_model):
-    with pytest.raises(ModelError, match="substeps=0 is invalid"):
+    with pytest.raises(ConfigError, match="substeps=0 is invalid"):
         BaumgartePlant(paper_model, substeps=0)
-    with pytest.raises(ModelError, match="alpha=-1 is invalid"):
+    with pytest.raises(ConfigError, match="alpha=-1 is invalid"):
         Baumgarte(alpha=-1)
     with pytest.raises(TypeError):
         Baumgarte(alpha=1, gamma=2)  # type: ignore[call-arg]

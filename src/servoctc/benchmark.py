@@ -46,7 +46,11 @@ from typing import Any
 
 import numpy as np
 
+from ._core.fastcall import FastFunction
 from ._version import __version__
+from .backends.compiled import library_for
+from .control import BaumgartePlant, DesiredState
+from .models.acroboter_planar import paper_scenario
 
 __all__ = ["machine", "run_benchmark"]
 
@@ -113,8 +117,6 @@ def _methods(sc) -> dict[str, Any]:
     import casadi as ca
     from scipy.optimize import fsolve
 
-    from .control.plant import BaumgartePlant
-
     md, tol = sc.model, sc.newton.tol
     vm_ctrl = sc.replace(backend="vm").controller()
     vm_plant = BaumgartePlant(md, sc.baumgarte, backend="vm")
@@ -142,7 +144,8 @@ def _methods(sc) -> dict[str, Any]:
             z = z - np.linalg.solve(J, F)
         raise RuntimeError("paper_fd did not converge")
 
-    fastF, fastFJ = vm_ctrl._fast_F, vm_ctrl._fast_FJ
+    fastF = FastFunction(vm_ctrl.residual_function)
+    fastFJ = FastFunction(vm_ctrl.residual_jacobian_function)
     fsolve_worst = FSOLVE_WORST
 
     def fsolve_step(z, q, qdot, p):
@@ -178,8 +181,6 @@ def _methods(sc) -> dict[str, Any]:
         return np.array(out).ravel(), int(rf.stats()["iter_count"]) if rf.stats() else -1
 
     def vm_step(z, q, qdot, p):
-        from .control.controller import DesiredState
-
         d = DesiredState(z[:n], z[n : 2 * n], z[2 * n : 2 * n + md.l], z[2 * n + md.l :])
         s = vm_ctrl.step(d, q, qdot, p)
         return s.desired.z, s.iterations
@@ -212,13 +213,11 @@ def _compiled_api(sc) -> tuple[np.ndarray, list[float], list[int]]:
 
 def _compiled_batch(sc) -> tuple[np.ndarray, float, list[int], float]:
     """The C loop alone (one call over all rows), and simulate() end to end."""
-    from .backends.compiled._bind import ClosedLoopBinding
-
     ctrl, plant = sc.controller(), sc.plant()
     N = round(sc.t_final / sc.h)
     p_all = np.ascontiguousarray(sc.reference(np.arange(N + 2) * sc.h))
     d = ctrl.initial_state(sc.qd0, sc.yd0, p0=p_all[0])
-    cl = ClosedLoopBinding(ctrl, plant)
+    cl = ctrl.backend.closed_loop(ctrl.spec, plant.spec)
     Q, Qd = np.full((N + 1, sc.model.n), np.nan), np.full((N + 1, sc.model.n), np.nan)
     Z = np.empty((N + 2, ctrl.nz))
     Z[0], Q[0], Qd[0] = d.z, sc.q0, sc.qdot0
@@ -266,9 +265,6 @@ def compile_times() -> dict[str, float]:
     the lookup regenerates and hashes the sources, as a new process does)."""
     import tempfile
 
-    from .backends.compiled._library import library_for
-    from .models.acroboter_planar import paper_scenario
-
     old = os.environ.get("SERVOCTC_CACHE_DIR")
     with tempfile.TemporaryDirectory() as tmp:
         os.environ["SERVOCTC_CACHE_DIR"] = tmp
@@ -278,7 +274,7 @@ def compile_times() -> dict[str, float]:
                 sc = paper_scenario()  # a new model: nothing memoised in this process
                 ctrl, plant = sc.controller(), sc.plant()
                 t0 = time.perf_counter()
-                lib = library_for(ctrl, plant)
+                lib = library_for(ctrl.model, plant.model)
                 out[key] = time.perf_counter() - t0
                 out[key.replace("_s", "_compiled")] = bool(lib.info.compiled)
         finally:
@@ -291,8 +287,6 @@ def compile_times() -> dict[str, float]:
 
 def run_benchmark(repeats: int = 5, t_final: float = 6.0, progress=None) -> dict[str, Any]:
     """Time every method on the paper scenario; the dict ``servoctc bench --json`` prints."""
-    from .models.acroboter_planar import paper_scenario
-
     sc = paper_scenario(t_final=t_final)
     meths = _methods(sc)
     times: dict[str, list[float]] = {m: [] for m in METHODS}

@@ -1,7 +1,8 @@
 """Small validators shared by the elements, options and the API's entry points.
 
-They raise :class:`~servoctc._core.errors.ModelError` with a message naming the
-element, the key, the value given and what was expected.
+They raise :class:`~servoctc._core.errors.ModelError` (or, with ``error=ConfigError``, the
+error for options and user input) with a message naming the element, the key, the value
+given and what was expected.
 """
 
 from __future__ import annotations
@@ -12,55 +13,59 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .errors import ModelError
+from .errors import ModelError, ServoctcError
+
+Error = type[ServoctcError]
 
 
-def name(owner: str, key: str, value: object) -> str:
+def name(owner: str, key: str, value: object, *, error: Error = ModelError) -> str:
     if not isinstance(value, str) or not value.strip():
-        raise ModelError(f"{owner}: {key}={value!r} is invalid; expected a non-empty string")
+        raise error(f"{owner}: {key}={value!r} is invalid; expected a non-empty string")
     return value
 
 
-def finite(owner: str, key: str, value: object) -> float:
+def finite(owner: str, key: str, value: object, *, error: Error = ModelError) -> float:
     if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
-        raise ModelError(f"{owner}: {key}={value!r} is invalid; expected a finite number")
+        raise error(f"{owner}: {key}={value!r} is invalid; expected a finite number")
     return float(value)
 
 
-def positive(owner: str, key: str, value: object) -> float:
-    v = finite(owner, key, value)
+def positive(owner: str, key: str, value: object, *, error: Error = ModelError) -> float:
+    v = finite(owner, key, value, error=error)
     if v <= 0:
-        raise ModelError(f"{owner}: {key}={value!r} is invalid; expected a number > 0")
+        raise error(f"{owner}: {key}={value!r} is invalid; expected a number > 0")
     return v
 
 
-def non_negative(owner: str, key: str, value: object) -> float:
-    v = finite(owner, key, value)
+def non_negative(owner: str, key: str, value: object, *, error: Error = ModelError) -> float:
+    v = finite(owner, key, value, error=error)
     if v < 0:
-        raise ModelError(f"{owner}: {key}={value!r} is invalid; expected a number >= 0")
+        raise error(f"{owner}: {key}={value!r} is invalid; expected a number >= 0")
     return v
 
 
-def vector(owner: str, key: str, value: object, length: int) -> tuple[float, ...]:
+def vector(
+    owner: str, key: str, value: object, length: int, *, error: Error = ModelError
+) -> tuple[float, ...]:
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
-        raise ModelError(
-            f"{owner}: {key}={value!r} is invalid; expected {length} numbers"
-        ) from None
+        raise error(f"{owner}: {key}={value!r} is invalid; expected {length} numbers") from None
     if arr.shape != (length,) or not np.all(np.isfinite(arr)):
-        raise ModelError(f"{owner}: {key}={value!r} is invalid; expected {length} finite numbers")
+        raise error(f"{owner}: {key}={value!r} is invalid; expected {length} finite numbers")
     return tuple(float(x) for x in arr)
 
 
-def choice(owner: str, key: str, value: object, allowed: Sequence[str]) -> str:
+def choice(
+    owner: str, key: str, value: object, allowed: Sequence[str], *, error: Error = ModelError
+) -> str:
     if value not in allowed:
         opts = ", ".join(repr(a) for a in allowed)
-        raise ModelError(f"{owner}: {key}={value!r} is invalid; expected one of {opts}")
+        raise error(f"{owner}: {key}={value!r} is invalid; expected one of {opts}")
     return str(value)
 
 
-def integer(owner: str, key: str, value: object, minimum: int) -> int:
+def integer(owner: str, key: str, value: object, minimum: int, *, error: Error = ModelError) -> int:
     if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < minimum:
-        raise ModelError(f"{owner}: {key}={value!r} is invalid; expected an integer >= {minimum}")
+        raise error(f"{owner}: {key}={value!r} is invalid; expected an integer >= {minimum}")
     return int(value)

@@ -79,6 +79,7 @@ from .._core.errors import ConvergenceError, ModelError
 from .._core.fastcall import FastFunction
 from ..control.controller import ServoConstraintCTC, gain_matrix
 from ..control.plant import BaumgartePlant
+from ..equations import static_balance
 from ..model.model import Model
 
 if TYPE_CHECKING:
@@ -120,18 +121,9 @@ class Equilibrium:
 
 
 def static_balance_function(model: Model) -> ca.Function:
-    """``(w = [q, u, lambda], p) -> (R, dR/dw)`` of the static problem (see :func:`equilibrium`)."""
-    n, l, m = model.n, model.l, model.m
-    w = ca.SX.sym("w", n + l + m)
-    p = ca.SX.sym("p", l)
-    q, u, lam = w[:n], w[n : n + l], w[n + l :]
-    f = model.functions
-    R = ca.vertcat(
-        f["g"](q) - p,
-        f["phi"](q),
-        ca.DM(model.Q_g) + ca.mtimes(f["H"](q), u) - ca.mtimes(f["Phi_q"](q).T, lam),
-    )
-    return ca.Function("static_balance", [w, p], [R, ca.jacobian(R, w)], ["w", "p"], ["R", "J"])
+    """``(w = [q, u, lambda], p) -> (R, dR/dw)`` of the static problem (see :func:`equilibrium`);
+    :func:`servoctc.equations.static_balance`."""
+    return static_balance(model)
 
 
 def equilibrium(

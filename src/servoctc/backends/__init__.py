@@ -1,5 +1,25 @@
 """Layer 4: numeric backends that evaluate the equations layer's CasADi functions: the
-CasADi virtual machine and generated, compiled C.
+CasADi virtual machine (:class:`VMBackend`) and generated, compiled C
+(:class:`CompiledBackend`, see :mod:`servoctc.backends.compiled`).
 
-Imports equations, model and _core; never control or anything above.
+Backends are given values (:class:`ControllerSpec`, :class:`PlantSpec`), never controller
+or plant objects. Imports equations, solvers, model and _core; never control or above.
 """
+
+from .base import Backend, ControllerSpec, PlantRunner, PlantSpec, StepRunner
+from .compiled.backend import CompiledBackend, CompilerWarning
+from .registry import BACKENDS, resolve_backend
+from .vm import VMBackend
+
+__all__ = [
+    "BACKENDS",
+    "Backend",
+    "CompiledBackend",
+    "CompilerWarning",
+    "ControllerSpec",
+    "PlantRunner",
+    "PlantSpec",
+    "StepRunner",
+    "VMBackend",
+    "resolve_backend",
+]

@@ -1,12 +1,13 @@
 """Layer 5: the servo-constraint controller (eqs. 3-10), the plant (eq. 15 + RK4), their
 options and gains.
 
-Imports backends, equations, model, trajectories, elements and _core.
+Imports backends, equations, solvers, model, trajectories, elements and _core.
 """
 
 from .controller import ControlLoop, DesiredState, ServoConstraintCTC, StepSolution
+from .gains import describe_gains, gain_matrix
 from .options import Baumgarte, NewtonOptions
-from .plant import BaumgartePlant
+from .plant import BaumgartePlant, Plant, native_closed_loop
 
 __all__ = [
     "Baumgarte",
@@ -14,6 +15,10 @@ __all__ = [
     "ControlLoop",
     "DesiredState",
     "NewtonOptions",
+    "Plant",
     "ServoConstraintCTC",
     "StepSolution",
+    "describe_gains",
+    "gain_matrix",
+    "native_closed_loop",
 ]

@@ -42,12 +42,13 @@ The Newton iteration starts from the previous solution ``z_i``
 geometric constraints; the initial guess of ``u, lambda`` comes from static
 equilibrium ``H u - Phi_q^T lambda = -Q_g`` at ``q^d_0`` by least squares.
 
-Jacobian
---------
-``jacobian="exact"`` evaluates ``J = dF/dz`` from CasADi's algorithmic
-differentiation of the symbolic model; ``"finite-difference"`` uses forward
-differences of ``F`` (the paper's numerical Jacobian). Both converge to the
-same root within the tolerance.
+Strategies
+----------
+The equations are :mod:`servoctc.equations.servo_step`'s; the iteration is the step
+solver's (``solver=``, default :class:`~servoctc.solvers.Newton`, whose
+``jacobian="exact"`` evaluates ``J = dF/dz`` by CasADi's algorithmic differentiation and
+``"finite-difference"`` by forward differences of ``F``, the paper's numerical Jacobian);
+the evaluation is the backend's (``backend=``, see :mod:`servoctc.backends`).
 """
 
 from __future__ import annotations
@@ -56,16 +57,19 @@ import time
 from dataclasses import dataclass
 from typing import Any
 
-import casadi as ca
 import numpy as np
 
-from .._core.errors import ConvergenceError, ModelError
-from .._core.fastcall import FastFunction
+from .._core.errors import ConfigError, ConvergenceError, ModelError
+from .._core.status import Status
 from .._core.validate import positive
-from ..backends.compiled._library import resolve_backend
-from ..model.model import Model
+from ..backends import Backend, ControllerSpec, StepRunner, resolve_backend
+from ..backends.vm import VMStepProblem
+from ..equations import parametric_servo_step, servo_step, unknowns
+from ..model import Model
+from ..solvers import Newton, StepSolver
 from ..trajectories import Reference
-from .options import NewtonOptions
+from .diagnostics import step_failure
+from .gains import describe_gains, gain_matrix
 
 __all__ = [
     "ControlLoop",
@@ -77,42 +81,18 @@ __all__ = [
 ]
 
 
-def gain_matrix(value: Any, n: int, key: str) -> np.ndarray:
-    """A gain as an ``n x n`` matrix: a scalar, a diagonal of ``n`` entries or a matrix."""
-    try:
-        a = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ModelError(
-            f"{key}={value!r} is invalid; expected a number, {n} numbers or a {n}x{n} matrix"
-        ) from None
-    if a.ndim == 0:
-        a = a * np.eye(n)
-    elif a.shape == (n,):
-        a = np.diag(a)
-    elif a.shape != (n, n):
-        raise ModelError(
-            f"{key} has shape {a.shape}; expected a scalar, a diagonal of length {n} or a "
-            f"{n}x{n} matrix (one entry per coordinate)"
+def _solver(owner: str, solver: Any, newton: Any) -> Any:
+    if solver is not None and newton is not None:
+        raise ConfigError(f"{owner}: give solver= or newton= (its earlier name), not both")
+    s = solver if solver is not None else newton
+    if s is None:
+        return Newton()
+    if not (callable(getattr(s, "solve", None)) and callable(getattr(s, "to_dict", None))):
+        raise ConfigError(
+            f"{owner}: solver={s!r} is invalid; expected a step solver such as "
+            "servoctc.solvers.Newton(...) (an object with solve() and to_dict())"
         )
-    if not np.all(np.isfinite(a)):
-        raise ModelError(f"{key} contains non-finite entries")
-    return a
-
-
-def describe_gains(KP: np.ndarray, KD: np.ndarray, coordinates: tuple[str, ...]) -> dict:
-    """Gains for result files: the diagonals when both matrices are exactly diagonal,
-    else the full matrices (rows and columns in ``coordinates`` order)."""
-
-    def diagonal(a: np.ndarray) -> bool:
-        return not np.count_nonzero(a - np.diag(np.diag(a)))
-
-    diag = diagonal(KP) and diagonal(KD)
-    return {
-        "KP": np.diag(KP).tolist() if diag else KP.tolist(),
-        "KD": np.diag(KD).tolist() if diag else KD.tolist(),
-        "form": "diagonal" if diag else "matrix",
-        "coordinates": list(coordinates),
-    }
+    return s
 
 
 @dataclass(frozen=True, slots=True)
@@ -151,11 +131,6 @@ class StepSolution:
         return self.desired.u
 
 
-#: step status codes, as in the compiled runtime (servoctc_rt.h)
-STATUS_OK, STATUS_MAX_ITER, STATUS_SINGULAR, STATUS_NONFINITE = 0, 1, 2, 3
-STATUS_BAD_INPUT = 7
-
-
 class ServoConstraintCTC:
     """The servo-constraint computed-torque controller (paper eqs. 3-10).
 
@@ -172,14 +147,17 @@ class ServoConstraintCTC:
         what feeds the error back to the robot.
     h : float
         Control step, s.
-    newton : NewtonOptions
-        Tolerance, iteration cap and Jacobian kind.
-    backend : {"compiled", "vm"}
-        ``"compiled"`` (default): the Newton loop runs in C generated from the model and
-        compiled on first use (cached on disk; see :mod:`servoctc.backends.compiled`); without a C
-        compiler it falls back to ``"vm"`` with one warning. ``"vm"``: CasADi's virtual
-        machine with the loop in Python. Both solve the same equations with the same
-        iteration and stopping rule.
+    solver : step solver, optional
+        The iteration on the step's residual (:mod:`servoctc.solvers`): default
+        :class:`~servoctc.solvers.Newton` (tolerance, iteration cap, Jacobian kind).
+    newton : NewtonOptions, optional
+        The earlier name of ``solver`` for a Newton solver; give one of the two.
+    backend : {"compiled", "vm"} or a backend object
+        ``"compiled"`` (default): the step runs in C generated from the model and
+        compiled on first use (cached on disk; see :mod:`servoctc.backends.compiled`);
+        without a C compiler, or for a solver with no C implementation, it falls back to
+        ``"vm"`` with one warning. ``"vm"``: CasADi's virtual machine with the iteration in
+        Python. Both solve the same equations with the same iteration and stopping rule.
     """
 
     def __init__(
@@ -189,82 +167,71 @@ class ServoConstraintCTC:
         KD: Any,
         h: float,
         *,
-        newton: NewtonOptions | None = None,
-        backend: str = "compiled",
+        solver: StepSolver | None = None,
+        newton: Newton | None = None,
+        backend: str | Backend = "compiled",
     ) -> None:
+        owner = "ServoConstraintCTC"
         if not isinstance(model, Model):
-            raise ModelError(
-                f"ServoConstraintCTC: model must be a Model, got {type(model).__name__}"
-            )
+            raise ConfigError(f"{owner}: model must be a Model, got {type(model).__name__}")
         if not model.outputs:
             raise ModelError(
-                f"ServoConstraintCTC: model {model.name!r} has no task outputs; "
-                "define one output per input"
+                f"{owner}: model {model.name!r} has no task outputs; define one output per input"
             )
-        newton = NewtonOptions() if newton is None else newton
-        if not isinstance(newton, NewtonOptions):
-            raise ModelError(f"ServoConstraintCTC: newton must be NewtonOptions, got {newton!r}")
-        h = positive("ServoConstraintCTC", "h", h)
         self.model = model
         self.KP = gain_matrix(KP, model.n, "KP")
         self.KD = gain_matrix(KD, model.n, "KD")
-        self.h = float(h)
-        self.newton = newton
-        #: the backend in use (``"vm"`` when ``"compiled"`` was asked for without a compiler)
-        self.backend = resolve_backend(backend, "ServoConstraintCTC")
-        self._binding: Any = None
-        n, l, m = model.n, model.l, model.m
-        self.nz = 2 * n + l + m
+        self.h = float(positive(owner, "h", h, error=ConfigError))
+        #: the step solver (:mod:`servoctc.solvers`)
+        self.solver = _solver(owner, solver, newton)
+        #: the numbers the backend runs: model, gains, h, solver
+        self.spec = ControllerSpec(model, self.KP, self.KD, self.h, self.solver)
+        #: the backend in use (the VM when "compiled" was asked for without a compiler)
+        self.backend: Backend = resolve_backend(backend, owner, self.spec)
+        self._runner: StepRunner | None = None
+        n, l = model.n, model.l
+        self.nz = unknowns(model)
         self._slices = (
             slice(0, n),
             slice(n, 2 * n),
             slice(2 * n, 2 * n + l),
             slice(2 * n + l, self.nz),
         )
-        self._build()
-
-    # -- symbolic residual --------------------------------------------------------
-    def _build(self) -> None:
-        fns = _symbolic_step(self.model)
+        fns, par = servo_step(model), parametric_servo_step(model)
         #: ``F(z, qd_i, yd_i, q_i, qdot_i, p_{i+1}, KP, KD, h)``, eq. (8)
-        self.residual_function = fns["F"]
+        self.residual_function = fns.F
         #: ``(F, dF/dz)`` with the exact Jacobian
-        self.residual_jacobian_function = fns["FJ"]
+        self.residual_jacobian_function = fns.FJ
         #: ``F`` of eq. (8) with ``M^-1`` and ``Q_g`` as the last two inputs
-        self.parametric_residual_function = fns["sv_ctrl_F"]
+        self.parametric_residual_function = par.F
         #: ``(F, dF/dz)`` (dense) with ``M^-1`` and ``Q_g`` as the last two inputs
-        self.parametric_residual_jacobian_function = fns["sv_ctrl_FJ"]
-        # buffers are per controller (the functions are shared by all on this model)
-        self._fd_map = FastFunction(fns["F_map"])
-        self._fast_F = FastFunction(fns["F"])
-        self._fast_FJ = FastFunction(fns["FJ_dense"])
-        self._h_arr = np.array([self.h])
+        self.parametric_residual_jacobian_function = par.FJ
+        self._problem = VMStepProblem(self.spec)
+
+    @property
+    def newton(self) -> Any:
+        """The step solver (its earlier name, from when it could only be Newton)."""
+        return self.solver
 
     # -- numeric pieces -------------------------------------------------------------
-    def _args(self, desired: DesiredState, q: Any, qdot: Any, p_next: Any) -> tuple:
-        """The arguments after ``z`` of the residual functions."""
-        return (desired.qd, desired.yd, q, qdot, p_next, self.KP, self.KD, self._h_arr)
-
     def residual(self, z: Any, desired: DesiredState, q: Any, qdot: Any, p_next: Any) -> np.ndarray:
         """``F(z)`` of eq. (8) for the given previous desired state and measurement."""
-        return self._fast_F(z, *self._args(desired, q, qdot, p_next))[0].copy()
+        pb = self._problem.bind(desired.qd, desired.yd, q, qdot, p_next)
+        return pb.residual(np.asarray(z, dtype=float)).copy()
 
     def jacobian(
         self, z: Any, desired: DesiredState, q: Any, qdot: Any, p_next: Any, kind: str | None = None
     ) -> np.ndarray:
         """``dF/dz``: ``kind="exact"`` (AD) or ``"finite-difference"`` (default: the
-        controller's ``newton.jacobian``)."""
-        args = self._args(desired, q, qdot, p_next)
+        solver's ``jacobian``, exact for solvers without one; the finite differences use
+        the solver's ``fd_step``, or Newton's default)."""
+        pb = self._problem.bind(desired.qd, desired.yd, q, qdot, p_next)
         z = np.asarray(z, dtype=float)
-        if (kind or self.newton.jacobian) == "exact":
-            return self._fast_FJ(z, *args)[1].copy()
-        return self._fd_jacobian(z, args, self._fast_F(z, *args)[0].copy())
-
-    def _fd_jacobian(self, z: np.ndarray, args: tuple, F0: np.ndarray) -> np.ndarray:
-        """Forward differences, all ``nz`` perturbed residuals in one mapped call."""
-        dz = self.newton.fd_step * np.maximum(1.0, np.abs(z))
-        Fs = self._fd_map(z[:, None] + np.diag(dz), *args)[0]
-        return (Fs - F0[:, None]) / dz
+        kind = kind or getattr(self.solver, "jacobian", "exact")
+        if kind == "exact":
+            return pb.residual_and_jacobian(z)[1].copy()
+        fd = self.solver if isinstance(self.solver, Newton) else Newton()
+        return fd.fd_jacobian(pb, z, pb.residual(z).copy())
 
     # -- initialisation -----------------------------------------------------------
     def initial_state(
@@ -334,8 +301,10 @@ class ServoConstraintCTC:
         Raises
         ------
         ConvergenceError
-            If ``||F||_inf > tol`` after ``max_iter`` Newton updates, or the
-            iterate becomes non-finite.
+            If the solver does not reach its tolerance (for Newton: ``||F||_inf > tol``
+            after ``max_iter`` updates), or the iterate becomes non-finite.
+        ModelError
+            If the measurement or the reference is not finite (naming the entries).
         """
         t0 = time.perf_counter()
         md = self.model
@@ -347,43 +316,24 @@ class ServoConstraintCTC:
                 f"p_next has shape {p_next.shape}; expected ({md.l},) for outputs "
                 f"{list(md.output_names)}"
             )
-        if self.backend == "compiled":  # the generated code checks finiteness
-            return self._step_compiled(desired, q, qdot, p_next, t_next, t0)
-        if not (np.isfinite(q).all() and np.isfinite(qdot).all() and np.isfinite(p_next).all()):
-            self._reject_nonfinite(q, qdot, p_next, t_next)
-        z = desired.z
-        opts = self.newton
-        nres = njac = 0
-        exact = opts.jacobian == "exact"
-        args = self._args(desired, q, qdot, p_next)
-        res0 = float("nan")
-        for it in range(opts.max_iter + 1):
-            if exact:
-                F, J = self._fast_FJ(z, *args)
-                njac += 1
-            else:
-                F, J = self._fast_F(z, *args)[0], None
-            nres += 1
-            res = float(np.max(np.abs(F))) if F.size else 0.0
-            if it == 0:
-                res0 = res
-            if not np.isfinite(res):
-                raise self.status_error(STATUS_NONFINITE, t_next, it, res, res0, q)
-            if res <= opts.tol:
-                s = self._slices
-                sol = DesiredState(z[s[0]].copy(), z[s[1]].copy(), z[s[2]].copy(), z[s[3]].copy())
-                return StepSolution(t_next, sol, it, res, time.perf_counter() - t0, njac, nres)
-            if it == opts.max_iter:
-                break
-            if J is None:
-                J = self._fd_jacobian(z, args, F)
-                njac += 1
-                nres += self.nz
-            try:
-                z = z - np.linalg.solve(J, F)
-            except np.linalg.LinAlgError:
-                raise self.status_error(STATUS_SINGULAR, t_next, it, res, res0, q) from None
-        raise self.status_error(STATUS_MAX_ITER, t_next, opts.max_iter, res, res0, q)
+        if self._runner is None:
+            self._runner = self.backend.step_runner(self.spec)
+        rep = self._runner.solve(desired.qd, desired.yd, desired.u, desired.lam, q, qdot, p_next)
+        if rep.status is not Status.OK:
+            if rep.status is Status.BAD_INPUT:
+                self._reject_nonfinite(q, qdot, p_next, t_next)
+            raise self.failure(rep.status, t_next, rep.iterations, rep.residual, rep.residual0, q)
+        z, s = rep.z, self._slices  # the new state's parts are views of one copy
+        sol = DesiredState(z[s[0]], z[s[1]], z[s[2]], z[s[3]])
+        return StepSolution(
+            t_next,
+            sol,
+            rep.iterations,
+            rep.residual,
+            time.perf_counter() - t0,
+            rep.jacobian_evaluations,
+            rep.residual_evaluations,
+        )
 
     def _reject_nonfinite(
         self, q: np.ndarray, qdot: np.ndarray, p_next: np.ndarray, t_next: float
@@ -400,129 +350,16 @@ class ServoConstraintCTC:
                     f"{label} is not finite for {bad}; check the measurement or the reference"
                 )
 
-    def _step_compiled(
-        self,
-        desired: DesiredState,
-        q: np.ndarray,
-        qdot: np.ndarray,
-        p_next: np.ndarray,
-        t_next: float,
-        t0: float,
-    ) -> StepSolution:
-        if self._binding is None:
-            from ..backends.compiled._bind import ControllerBinding
-
-            self._binding = ControllerBinding(self)
-        b = self._binding
-        info = b.solve(desired.qd, desired.yd, desired.u, desired.lam, q, qdot, p_next)
-        it, res = info.iterations, info.residual
-        if info.status:
-            if info.status == STATUS_BAD_INPUT:
-                self._reject_nonfinite(q, qdot, p_next, t_next)
-            raise self.status_error(info.status, t_next, it, res, info.residual0, q)
-        z, s = b.z.copy(), self._slices  # the new state's parts are views of one copy
-        sol = DesiredState(z[s[0]], z[s[1]], z[s[2]], z[s[3]])
-        njac, nres = self.evaluations(it)
-        return StepSolution(t_next, sol, it, res, time.perf_counter() - t0, njac, nres)
-
     def evaluations(self, iterations: Any) -> tuple[Any, Any]:
         """Jacobian and residual evaluations of a step that took ``iterations`` updates."""
-        if self.newton.jacobian == "exact":
-            return iterations + 1, iterations + 1
-        return iterations, iterations + 1 + iterations * self.nz
+        return self.solver.evaluations(iterations, self.nz)
 
-    def status_error(
-        self, status: int, t_next: float, it: int, res: float, res0: float, q: np.ndarray
+    def failure(
+        self, status: Status | int, t_next: float, it: int, res: float, res0: float, q: Any
     ) -> ConvergenceError:
-        """The error for a failed step, by the runtime's status code (shared by backends)."""
-        if status == STATUS_NONFINITE:
-            return self._failure(
-                "diverged",
-                "the residual became non-finite",
-                t_next,
-                it,
-                res,
-                res0,
-                q,
-                "reduce the step h or check the gains",
-            )
-        if status == STATUS_SINGULAR:
-            return self._failure(
-                "failed",
-                "the Jacobian of eq. (8) is singular",
-                t_next,
-                it,
-                res,
-                res0,
-                q,
-                "the servo-constraints may be dependent, inconsistent or of higher index "
-                "at this configuration",
-            )
-        if status == STATUS_MAX_ITER:
-            return self._failure(
-                "did not converge",
-                f"residual {res:.3g} > tol {self.newton.tol:g}",
-                t_next,
-                it,
-                res,
-                res0,
-                q,
-                "increase max_iter, relax tol or reduce the step h",
-            )
-        if status == STATUS_BAD_INPUT:
-            return self._failure(
-                "was not started",
-                "the measured state or the reference is not finite",
-                t_next,
-                it,
-                res,
-                res0,
-                q,
-                "check the measurement and the reference",
-            )
-        return ConvergenceError(
-            f"Newton-Raphson failed at t = {t_next:.6g} s: the generated code reported "
-            f"status {status}; rerun with backend='vm' and report the case",
-            t=t_next,
-            residual=res,
-            iterations=it,
-        )
-
-    def _failure(
-        self,
-        verb: str,
-        what: str,
-        t_next: float,
-        it: int,
-        res: float,
-        res0: float,
-        q: np.ndarray,
-        default_hint: str,
-    ) -> ConvergenceError:
-        """A ConvergenceError whose hint names the likely cause: a measured state already far
-        off the geometric constraints (the loop diverged before this step), an iteration
-        whose residual grew, or the default for the kind of failure."""
-        phi = self.model.phi(q)
-        off = float(np.max(np.abs(phi))) if phi.size else 0.0
-        if off > 1e-2:
-            hint = (
-                f"the measured state is already far off the geometric constraints (max |phi| = "
-                f"{off:.3g}): the closed loop diverged before this step; check the gains, the "
-                "step h, the model, and whether the outputs have stable internal dynamics"
-            )
-        elif np.isfinite(res) and res > 1e3 * max(res0, self.newton.tol):
-            hint = (
-                f"the iteration diverged (residual grew from {res0:.3g}); reduce the step h "
-                "or check the gains"
-            )
-        else:
-            hint = default_hint
-        return ConvergenceError(
-            f"Newton-Raphson {verb} at t = {t_next:.6g} s after {it} iterations: {what}; {hint}",
-            t=t_next,
-            residual=res,
-            iterations=it,
-        )
+        """The error of a failed step, by its status (shared by every backend)."""
+        tol = float(getattr(self.solver, "tol", float("nan")))
+        return step_failure(status, self.model, tol, t_next, it, res, res0, q)
 
     def loop(
         self,
@@ -541,7 +378,9 @@ class ServoConstraintCTC:
         current time ``t_i`` and returns the input to hold until ``t_{i+1} = t_i + h``.
         """
         if not isinstance(reference, Reference):
-            raise ModelError(f"loop: reference must be a Reference, got {type(reference).__name__}")
+            raise ConfigError(
+                f"loop: reference must be a Reference, got {type(reference).__name__}"
+            )
         reference = reference.ordered_for(self.model.output_names)
         desired = self.initial_state(qd0, yd0, p0=reference(t0), tol=tol, label=label)
         return ControlLoop(self, reference, desired, float(t0))
@@ -551,8 +390,8 @@ class ServoConstraintCTC:
             "type": "ServoConstraintCTC",
             "h": self.h,
             "gains": describe_gains(self.KP, self.KD, self.model.coordinates),
-            "newton": self.newton.to_dict(),
-            "backend": self.backend,
+            "newton": self.solver.to_dict(),
+            "backend": self.backend.name,
         }
 
 
@@ -600,56 +439,3 @@ class ControlLoop:
         self.steps += 1
         self.newton_iterations += sol.iterations
         return sol
-
-
-def _symbolic_step(md: Model) -> dict[str, ca.Function]:
-    """The CasADi functions of eq. (8) for ``md``, built once per model: gains, ``h`` and
-    the states are inputs, so every controller on the model shares them."""
-    cache = md.__dict__.setdefault("_servoctc_derived", {})
-    if "controller" in cache:
-        return cache["controller"]
-    n, l, m = md.n, md.l, md.m
-    nz = 2 * n + l + m
-    z = ca.SX.sym("z", nz)
-    qd1, yd1, u1, lam1 = z[:n], z[n : 2 * n], z[2 * n : 2 * n + l], z[2 * n + l :]
-    qd0, yd0 = ca.SX.sym("qd_i", n), ca.SX.sym("yd_i", n)
-    q, qdot = ca.SX.sym("q_i", n), ca.SX.sym("qdot_i", n)
-    p = ca.SX.sym("p", l)
-    KP, KD = ca.SX.sym("KP", n, n), ca.SX.sym("KD", n, n)
-    h = ca.SX.sym("h")
-    f = md.functions
-    Phi_q = f["Phi_q"](qd1)
-    H = f["H"](qd1)
-    Ke = ca.mtimes(KP, qd1 - q) + ca.mtimes(KD, yd1 - qdot)
-
-    def residual(Minv: Any, Qg: Any) -> ca.SX:
-        force = -ca.mtimes(Phi_q.T, lam1) + Qg + ca.mtimes(H, u1) - Ke
-        return ca.vertcat(
-            qd1 - qd0 - h * yd1,
-            yd1 - yd0 - h * ca.mtimes(Minv, force),
-            f["g"](qd1) - p,
-            f["phi"](qd1),
-        )
-
-    # the model's constant M^-1 and Q_g: for the VM functions
-    F = residual(ca.DM(md.M_inv), ca.DM(md.Q_g))
-    J = ca.jacobian(F, z)
-    # M^-1 and Q_g as inputs: for generated code, which then serves every model that
-    # differs from this one in its inertial parameters only
-    Minv_s, Qg_s = ca.SX.sym("Minv", n, n), ca.SX.sym("Qg", n)
-    Fp = residual(Minv_s, Qg_s)
-    args = [z, qd0, yd0, q, qdot, p, KP, KD, h]
-    names = ["z", "qd_i", "yd_i", "q_i", "qdot_i", "p", "KP", "KD", "h"]
-    fns: dict[str, ca.Function] = {}
-    fns["F"] = ca.Function("servo_residual", args, [F], names, ["F"])
-    fns["FJ"] = ca.Function("servo_residual_jac", args, [F, J], names, ["F", "J"])
-    fns["FJ_dense"] = ca.Function("servo_residual_jac", args, [F, ca.densify(J)], names, ["F", "J"])
-    # all perturbed residuals in one call; inputs other than z are shared
-    fns["F_map"] = fns["F"].map("servo_residual_fd", "serial", nz, list(range(1, len(args))), [])
-    pnames, pargs = [*names, "Minv", "Qg"], [*args, Minv_s, Qg_s]
-    fns["sv_ctrl_F"] = ca.Function("sv_ctrl_F", pargs, [Fp], pnames, ["F"])
-    fns["sv_ctrl_FJ"] = ca.Function(
-        "sv_ctrl_FJ", pargs, [Fp, ca.densify(ca.jacobian(Fp, z))], pnames, ["F", "J"]
-    )
-    cache["controller"] = fns
-    return fns

@@ -6,50 +6,77 @@ At every evaluation the plant solves the paper's eq. (15)::
     [ Phi_q  0       ] [ lambda ] = [ -dPhi_q/dt qdot - 2 alpha Phi_q qdot - beta^2 phi(q) ]
 
 for the accelerations and multipliers (scleronomic constraints), and advances
-``(q, qdot)`` by the classical fourth-order Runge-Kutta method with step ``h``
-and the input ``u`` held constant over the step (zero-order hold).
+``(q, qdot)`` by an integrator (default the classical fourth-order Runge-Kutta method,
+:class:`~servoctc.solvers.RK4`) with step ``h`` and the input ``u`` held constant over
+the step (zero-order hold).
 
-The right-hand side and the RK4 step are CasADi functions generated from the
-model's symbolic expressions; the KKT system is solved numerically inside
-them by a dense linear solver (not symbolically), so that the same functions
-can be code-generated.
+The equations are :mod:`servoctc.equations.baumgarte`'s: CasADi functions generated from
+the model's symbolic expressions, in which the KKT system is solved numerically by a
+dense linear solver (not symbolically), so that the same functions can be code-generated.
+
+Any object with ``model`` and ``step(q, qdot, u, h) -> (q, qdot)`` is a plant
+(:class:`Plant`): :func:`servoctc.simulate` accepts it in place of a
+:class:`BaumgartePlant`, e.g. another simulator of the same robot.
 """
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
 
 import casadi as ca
 import numpy as np
 
-from .._core.errors import ModelError, SimulationError
-from .._core.fastcall import FastFunction
+from .._core.errors import ConfigError, SimulationError
+from .._core.status import Status
 from .._core.validate import integer
-from ..backends.compiled._library import resolve_backend
-from ..model.model import Model
+from ..backends import Backend, PlantRunner, PlantSpec, resolve_backend
+from ..equations import acceleration, kkt_parametric, plant_step
+from ..model import Model
+from ..solvers import RK4
 from .options import Baumgarte
 
-__all__ = ["BaumgartePlant"]
+__all__ = ["BaumgartePlant", "Plant"]
+
+
+@runtime_checkable
+class Plant(Protocol):
+    """What :func:`servoctc.simulate` needs of a plant.
+
+    ``model`` is the :class:`~servoctc.Model` whose coordinates ``q`` the plant reports
+    (same coordinates, inputs and points as the controller's model); ``step`` advances
+    the measured state by ``h`` (s) with ``u`` held and returns the new ``(q, qdot)``,
+    raising :class:`~servoctc.SimulationError` if it cannot. ``describe()`` (optional)
+    gives a JSON-serialisable description for result files.
+    """
+
+    model: Model
+
+    def step(self, q: Any, qdot: Any, u: Any, h: float) -> tuple[np.ndarray, np.ndarray]: ...
 
 
 class BaumgartePlant:
-    """RK4 integration of the Baumgarte-stabilised constrained dynamics.
+    """Integration of the Baumgarte-stabilised constrained dynamics, eq. (15).
 
     Parameters
     ----------
     model : Model
     baumgarte : Baumgarte
         Stabilisation parameters ``alpha``, ``beta`` (1/s); default the paper's 40, 60.
+    integrator : Integrator, optional
+        Default :class:`~servoctc.solvers.RK4` with ``substeps`` steps (the paper's RK4);
+        :class:`~servoctc.solvers.Heun` runs on the VM backend only.
     substeps : int
         RK4 steps per control step (default 1, the paper's choice): the plant
-        advances ``h`` in ``substeps`` equal RK4 steps with the same held input.
+        advances ``h`` in ``substeps`` equal RK4 steps with the same held input. Give
+        either this or ``integrator``.
     linear_solver : str
         CasADi linear solver plugin for the KKT system of the ``"vm"`` backend (default
         ``"qr"``); the compiled backend uses LU with partial pivoting.
-    backend : {"compiled", "vm"}
-        ``"compiled"`` (default): the RK4 step runs in C generated from the model (see
-        :mod:`servoctc.backends.compiled`); without a C compiler it falls back to ``"vm"`` with one
-        warning. ``"vm"``: CasADi's virtual machine.
+    backend : {"compiled", "vm"} or a backend object
+        ``"compiled"`` (default): the step runs in C generated from the model (see
+        :mod:`servoctc.backends.compiled`); without a C compiler, or for an integrator with
+        no C implementation, it falls back to ``"vm"`` with one warning. ``"vm"``: CasADi's
+        virtual machine.
     """
 
     def __init__(
@@ -57,41 +84,54 @@ class BaumgartePlant:
         model: Model,
         baumgarte: Baumgarte | None = None,
         *,
-        substeps: int = 1,
+        integrator: Any = None,
+        substeps: int | None = None,
         linear_solver: str = "qr",
-        backend: str = "compiled",
+        backend: str | Backend = "compiled",
     ) -> None:
+        owner = "BaumgartePlant"
         if not isinstance(model, Model):
-            raise ModelError(f"BaumgartePlant: model must be a Model, got {type(model).__name__}")
+            raise ConfigError(f"{owner}: model must be a Model, got {type(model).__name__}")
         baumgarte = Baumgarte() if baumgarte is None else baumgarte
         if not isinstance(baumgarte, Baumgarte):
-            raise ModelError(f"BaumgartePlant: baumgarte must be Baumgarte, got {baumgarte!r}")
-        substeps = integer("BaumgartePlant", "substeps", substeps, 1)
+            raise ConfigError(f"{owner}: baumgarte must be Baumgarte, got {baumgarte!r}")
+        if integrator is not None and substeps is not None:
+            raise ConfigError(f"{owner}: give integrator= or substeps= (RK4's), not both")
+        if integrator is None:
+            substeps = 1 if substeps is None else substeps
+            integrator = RK4(integer(owner, "substeps", substeps, 1, error=ConfigError))
+        elif not callable(getattr(integrator, "symbolic_step", None)):
+            raise ConfigError(
+                f"{owner}: integrator={integrator!r} is invalid; expected an integrator such as "
+                "servoctc.solvers.RK4(substeps=...)"
+            )
         if not ca.Linsol.has_plugin(linear_solver):
-            raise ModelError(
-                f"BaumgartePlant: linear_solver={linear_solver!r} is not a CasADi "
+            raise ConfigError(
+                f"{owner}: linear_solver={linear_solver!r} is not a CasADi "
                 "linear solver plugin (try 'qr' or 'ldl')"
             )
         self.model = model
         self.baumgarte = baumgarte
-        self.substeps = substeps
+        self.integrator = integrator
         self.linear_solver = linear_solver
-        #: the backend in use (``"vm"`` when ``"compiled"`` was asked for without a compiler)
-        self.backend = resolve_backend(backend, "BaumgartePlant")
-        self._binding: Any = None
-        self._build()
-
-    def _build(self) -> None:
-        bg = self.baumgarte
-        fns = _symbolic_plant(self.model, bg.alpha, bg.beta, self.substeps, self.linear_solver)
+        #: the numbers the backend runs
+        self.spec = PlantSpec(model, baumgarte.alpha, baumgarte.beta, integrator, linear_solver)
+        #: the backend in use (the VM when "compiled" was asked for without a compiler)
+        self.backend: Backend = resolve_backend(backend, owner, self.spec)
+        self._runner: PlantRunner | None = None
+        al, be = baumgarte.alpha, baumgarte.beta
         #: ``(q, qdot, u, M, Qg, alpha, beta) -> (A, b)`` of eq. (15), A dense: for generated
         #: code, which then serves every model differing from this one in inertia only
-        self.parametric_kkt_function = fns["kkt_parametric"]
+        self.parametric_kkt_function = kkt_parametric(model)
         #: ``(q, qdot, u) -> (qdd, lambda)``, eq. (15)
-        self.acceleration_function = fns["acc"]
-        #: ``(q, qdot, u, h) -> (q_next, qdot_next)``, one RK4 step (or ``substeps``)
-        self.step_function = fns["step"]
-        self._fast_step = FastFunction(self.step_function)
+        self.acceleration_function = acceleration(model, al, be, linear_solver)
+        #: ``(q, qdot, u, h) -> (q_next, qdot_next)``, one step of the integrator
+        self.step_function = plant_step(model, al, be, integrator, linear_solver)
+
+    @property
+    def substeps(self) -> int:
+        """Integrator steps per control step."""
+        return int(self.integrator.substeps)
 
     def acceleration(self, q: Any, qdot: Any, u: Any) -> tuple[np.ndarray, np.ndarray]:
         """Accelerations ``qdd`` (m/s^2) and multipliers ``lambda`` of eq. (15)."""
@@ -101,102 +141,32 @@ class BaumgartePlant:
     def step(self, q: Any, qdot: Any, u: Any, h: float) -> tuple[np.ndarray, np.ndarray]:
         """Advance ``(q, qdot)`` by ``h`` with ``u`` held constant.
 
-        Raises :class:`~servoctc._core.errors.SimulationError` if the new state is not finite.
+        Raises :class:`~servoctc.SimulationError` if the new state is not finite or the
+        KKT matrix is singular.
         """
-        if self.backend == "compiled":
-            if self._binding is None:
-                from ..backends.compiled._bind import PlantBinding
-
-                self._binding = PlantBinding(self)
-            b = self._binding
-            status = b.step(q, qdot, u, h)
-            if status:
-                raise SimulationError(self.status_message(status), t=float("nan"))
-            return b.q1.copy(), b.qdot1.copy()
-        q1, v1 = self._fast_step(q, qdot, u, h)
-        if not (np.all(np.isfinite(q1)) and np.all(np.isfinite(v1))):
-            raise SimulationError(self.status_message(5), t=float("nan"))
+        if self._runner is None:
+            self._runner = self.backend.plant_runner(self.spec)
+        status, q1, v1 = self._runner.step(q, qdot, u, h)
+        if status is not Status.OK:
+            raise SimulationError(status.message, t=float("nan"))
         return q1.copy(), v1.copy()
-
-    @staticmethod
-    def status_message(status: int) -> str:
-        """What a failed plant step means, by the runtime's status code."""
-        if status == 6:
-            return "the KKT matrix of eq. (15) became singular in an RK4 step"
-        return "the plant state became non-finite in an RK4 step"
 
     def describe(self) -> dict[str, Any]:
         return {
             "type": "BaumgartePlant",
-            "integrator": "RK4",
+            "integrator": self.integrator.name,
             "baumgarte": self.baumgarte.to_dict(),
             "substeps": self.substeps,
-            "linear_solver": self.linear_solver if self.backend == "vm" else "lu",
-            "backend": self.backend,
+            "linear_solver": self.linear_solver if self.backend.name == "vm" else "lu",
+            "backend": self.backend.name,
         }
 
 
-def _symbolic_plant(
-    md: Model, al: float, be: float, substeps: int, linear_solver: str
-) -> dict[str, ca.Function]:
-    """The CasADi functions of eq. (15) and the RK4 step, built once per model and options
-    (the plant's buffers stay per plant)."""
-    cache = md.__dict__.setdefault("_servoctc_derived", {})
-    key = ("plant", float(al), float(be), int(substeps), linear_solver)
-    if key in cache:
-        return cache[key]
-    fns: dict[str, ca.Function] = {}
-    n, m, l = md.n, md.m, md.l
-    q, qdot, u = ca.SX.sym("q", n), ca.SX.sym("qdot", n), ca.SX.sym("u", l)
-    f = md.functions
-    Phi_q = f["Phi_q"](q)
-    al_s, be_s = ca.SX.sym("alpha"), ca.SX.sym("beta")
-    M_s, Qg_s = ca.SX.sym("M", n, n), ca.SX.sym("Qg", n)
-
-    def kkt_system(M: Any, Qg: Any, al: Any, be: Any) -> tuple[ca.SX, ca.SX]:
-        rhs_c = -f["gamma"](q, qdot) - 2 * al * ca.mtimes(Phi_q, qdot) - be**2 * f["phi"](q)
-        A = ca.blockcat([[M, Phi_q.T], [Phi_q, ca.SX(m, m)]])
-        return A, ca.vertcat(Qg + ca.mtimes(f["H"](q), u), rhs_c)
-
-    A, b = kkt_system(ca.DM(md.M), ca.DM(md.Q_g), al, be)
-    Ap, bp = kkt_system(M_s, Qg_s, al_s, be_s)
-    # ``(q, qdot, u, M, Qg, alpha, beta) -> (A, b)`` of eq. (15), A dense: for generated
-    # code, which then serves every model differing from this one in inertia only
-    fns["kkt_parametric"] = ca.Function(
-        "sv_kkt",
-        [q, qdot, u, M_s, Qg_s, al_s, be_s],
-        [ca.densify(Ap), bp],
-        ["q", "qdot", "u", "M", "Qg", "alpha", "beta"],
-        ["A", "b"],
-    )
-    kkt = ca.Function("kkt", [q, qdot, u], [A, b], ["q", "qdot", "u"], ["A", "b"])
-
-    Q, Qd, U, Hs = ca.MX.sym("q", n), ca.MX.sym("qdot", n), ca.MX.sym("u", l), ca.MX.sym("h")
-    A_mx, b_mx = kkt(Q, Qd, U)
-    sol = ca.solve(A_mx, b_mx, linear_solver)
-    # ``(q, qdot, u) -> (qdd, lambda)``, eq. (15)
-    fns["acc"] = ca.Function(
-        "baumgarte_acc", [Q, Qd, U], [sol[:n], sol[n:]], ["q", "qdot", "u"], ["qdd", "lam"]
-    )
-    acc = fns["acc"]
-
-    def deriv(qq: ca.MX, vv: ca.MX) -> tuple[ca.MX, ca.MX]:
-        return vv, acc(qq, vv, U)[0]
-
-    qq, vv = Q, Qd
-    hs = Hs / substeps
-    for _ in range(substeps):
-        k1q, k1v = deriv(qq, vv)
-        k2q, k2v = deriv(qq + hs / 2 * k1q, vv + hs / 2 * k1v)
-        k3q, k3v = deriv(qq + hs / 2 * k2q, vv + hs / 2 * k2v)
-        k4q, k4v = deriv(qq + hs * k3q, vv + hs * k3v)
-        qq = qq + hs / 6 * (k1q + 2 * k2q + 2 * k3q + k4q)
-        vv = vv + hs / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
-    # ``(q, qdot, u, h) -> (q_next, qdot_next)``, one RK4 step (or ``substeps``)
-    fns["step"] = ca.Function(
-        "rk4_step", [Q, Qd, U, Hs], [qq, vv], ["q", "qdot", "u", "h"], ["q_next", "qdot_next"]
-    )
-    # independent of the options: one object per model, so one library lookup
-    fns["kkt_parametric"] = cache.setdefault("kkt_parametric", fns["kkt_parametric"])
-    cache[key] = fns
-    return fns
+def native_closed_loop(controller: Any, plant: Any) -> Any:
+    """The backend's whole-loop runner for ``controller`` and ``plant`` when both run on one
+    backend that offers it (the compiled one), else ``None`` (then the loop is stepped
+    from Python, which works with any :class:`Plant`)."""
+    if not isinstance(plant, BaumgartePlant) or plant.backend is not controller.backend:
+        return None
+    closed_loop = getattr(controller.backend, "closed_loop", None)
+    return None if closed_loop is None else closed_loop(controller.spec, plant.spec)

@@ -3,3 +3,29 @@ AD Jacobian, the Baumgarte-stabilised KKT system of eq. (15) with RK4, and the s
 
 Imports model, trajectories, elements and _core.
 """
+
+from .baumgarte import acceleration, kkt_parametric, plant_step
+from .cache import DerivedCache, of_geometry, of_model
+from .servo_step import (
+    ParametricServoStep,
+    ServoStepFunctions,
+    parametric_servo_step,
+    servo_step,
+    unknowns,
+)
+from .static import static_balance
+
+__all__ = [
+    "DerivedCache",
+    "ParametricServoStep",
+    "ServoStepFunctions",
+    "acceleration",
+    "kkt_parametric",
+    "of_geometry",
+    "of_model",
+    "parametric_servo_step",
+    "plant_step",
+    "servo_step",
+    "static_balance",
+    "unknowns",
+]

@@ -125,6 +125,7 @@ class Model:
     ) -> None:
         owner = f"Model {name!r}"
         self.name = name
+        self._description: str | None = None
         self.gravity = Gravity() if gravity is None else gravity
         if not isinstance(self.gravity, Gravity):
             raise ModelError(f"{owner}: gravity must be a Gravity, got {self.gravity!r}")
@@ -144,6 +145,9 @@ class Model:
 
         kin = Kinematics(coords, self.axes)
         self._kin = kin
+        #: identity of the geometry: shared by the models that :meth:`with_inertia` makes, so
+        #: that functions of the geometry alone are built once for all of them
+        self.geometry = Geometry()
         self._add_points(owner, kin)
         _unique(
             owner,
@@ -256,6 +260,7 @@ class Model:
                     )
         clone = copy.copy(self)
         clone.bodies = bodies
+        clone._description = None
         if name is not None:
             clone.name = name
         n, kin = self.n, self._kin
@@ -267,11 +272,8 @@ class Model:
         self._check_mass_matrix(owner, M)
         clone.M, clone.M_inv = _readonly(M), _readonly(np.linalg.inv(M))
         clone.Q_g = _readonly(sum((f for _, f in parts), np.zeros(n)))
-        # derived data of the geometry only is shared; anything holding M is not
-        mine = self.__dict__.get("_servoctc_derived", {})
-        clone.__dict__["_servoctc_derived"] = {
-            k: v for k, v in mine.items() if k in ("geometry_fingerprint", "kkt_parametric")
-        }
+        # ``clone.geometry is self.geometry``: what is derived from the geometry alone is
+        # shared (servoctc.equations.cache); anything holding M is the clone's own
         return clone
 
     # -- construction helpers ---------------------------------------------------
@@ -467,10 +469,9 @@ class Model:
     def describe(self) -> dict[str, Any]:
         """A JSON-serialisable description of the model (elements and sizes); a fresh copy
         of a description made once (the model is immutable)."""
-        cache = self.__dict__.setdefault("_servoctc_derived", {})
-        if "describe" not in cache:
-            cache["describe"] = json.dumps(self._describe())
-        return json.loads(cache["describe"])
+        if self._description is None:
+            self._description = json.dumps(self._describe())
+        return json.loads(self._description)
 
     def _describe(self) -> dict[str, Any]:
         return {
@@ -497,6 +498,16 @@ class Model:
         """Names of the inputs that act one way only (cable tensions: an actuator whose
         class sets ``unilateral = True``), in input order."""
         return tuple(a.name for a in self.actuators if getattr(a, "unilateral", False))
+
+
+class Geometry:
+    """An identity token of a model's geometry (points, bodies' basic points, constraints,
+    actuators, outputs): models that share one share every function of the geometry."""
+
+    __slots__ = ("__weakref__",)
+
+    def __repr__(self) -> str:
+        return f"<Geometry {id(self):#x}>"
 
 
 #: keys of a body's description that are inertia, not geometry (see Model.with_inertia)

@@ -19,10 +19,12 @@ from typing import Any
 
 import numpy as np
 
-from .._core.errors import ConvergenceError, ModelError, SimulationError
-from ..control.controller import describe_gains
-from ..simulation.result import SimulationResult
-from ..simulation.simulate import _finish_compiled, _steps, _Trace
+from .._core.errors import ConfigError, ConvergenceError, ModelError, SimulationError
+from ..control import describe_gains
+from ..equations import of_geometry
+from ..simulation import SimulationResult
+from ..simulation.simulate import steps
+from ..simulation.trace import Trace, finish_native
 from .scenario import Scenario
 
 __all__ = ["batch_groups", "simulate_batch"]
@@ -36,24 +38,24 @@ def _check_geometry(template: Scenario, case: Scenario, k: int) -> None:
     a, b = template.model, case.model
     for what in ("coordinates", "input_names", "output_names", "point_names", "axes"):
         if tuple(getattr(a, what)) != tuple(getattr(b, what)):
-            raise ModelError(
+            raise ConfigError(
                 f"simulate_batch: case {k} ({case.name!r}) differs from case 0 in {what}; "
                 "a batch shares one geometry: run it separately"
             )
     for key in _SAME:
         va, vb = getattr(template, key), getattr(case, key)
         if va != vb:
-            raise ModelError(
+            raise ConfigError(
                 f"simulate_batch: case {k} ({case.name!r}) has {key}={vb!r}, case 0 has "
                 f"{va!r}; a batch shares {', '.join(_SAME)}"
             )
-    if a is b or a.functions is b.functions:  # one model, or one geometry (with_inertia)
+    if a is b or a.geometry is b.geometry:  # one model, or one geometry (with_inertia)
         return
     fa, fb = _fingerprint(a), _fingerprint(b)
     for fname in _GEOMETRY:
         va, vb = fa[fname], fb[fname]
         if va.shape != vb.shape or not np.allclose(va, vb, rtol=1e-13, atol=1e-13, equal_nan=True):
-            raise ModelError(
+            raise ConfigError(
                 f"simulate_batch: case {k} ({case.name!r}) differs from case 0 in its geometry "
                 f"({fname}); a batch may vary masses, inertias, gains, initial states and "
                 "references only: run it separately"
@@ -63,20 +65,23 @@ def _check_geometry(template: Scenario, case: Scenario, k: int) -> None:
 _GEOMETRY = ("phi", "Phi_q", "H", "g", "g_q", "positions")
 
 
+#: seed of the generic states at which geometries are compared
+FINGERPRINT_SEED = 20100607
+
+
 def _fingerprint(model: Any) -> dict[str, np.ndarray]:
-    """The geometric functions of ``model`` at two fixed generic states (cached on the
-    model): equal fingerprints mean equal geometry, up to a coincidence of measure zero."""
-    cache = model.__dict__.setdefault("_servoctc_derived", {})
-    fp = cache.get("geometry_fingerprint")
-    if fp is None:
-        probes = np.random.default_rng(20100607).standard_normal((2, model.n))
-        with np.errstate(all="ignore"):
-            fp = {
-                f: np.stack([np.array(model.functions[f](q), dtype=float) for q in probes])
-                for f in _GEOMETRY
-            }
-        cache["geometry_fingerprint"] = fp
-    return fp
+    """The geometric functions of ``model`` at two fixed generic states (built once per
+    geometry): equal fingerprints mean equal geometry, up to a coincidence of measure zero."""
+    return of_geometry(model).get("geometry_fingerprint", lambda: _evaluate_geometry(model))
+
+
+def _evaluate_geometry(model: Any) -> dict[str, np.ndarray]:
+    probes = np.random.default_rng(FINGERPRINT_SEED).standard_normal((2, model.n))
+    with np.errstate(all="ignore"):
+        return {
+            f: np.stack([np.array(model.functions[f](q), dtype=float) for q in probes])
+            for f in _GEOMETRY
+        }
 
 
 def batch_groups(scenarios: Sequence[Scenario]) -> list[list[int]]:
@@ -87,7 +92,7 @@ def batch_groups(scenarios: Sequence[Scenario]) -> list[list[int]]:
         for g in groups:
             try:
                 _check_geometry(scenarios[g[0]], sc, k)
-            except ModelError:
+            except ConfigError:
                 continue
             g.append(k)
             break
@@ -101,42 +106,45 @@ def simulate_batch(scenarios: Sequence[Scenario]) -> list[SimulationResult]:
 
     Raises
     ------
+    ConfigError
+        If the scenarios do not share geometry and options (the message names the case).
     ModelError
-        If the scenarios do not share geometry and options (the message names the case),
-        or an initial state is inconsistent. Numerical failures do not raise: the case's
-        result has ``status == "failed"`` and the error message.
+        If an initial state or a reference is inconsistent with the model. Numerical
+        failures do not raise: the case's result has ``status == "failed"`` and the error
+        message.
     """
-    from ..backends.compiled._bind import ctrl_params, plant_params
-    from ..backends.compiled._library import CtrlParams, PlantParams, StepInfo, library_for
-
     scenarios = list(scenarios)
     if not scenarios:
-        raise ModelError("simulate_batch: no scenarios given")
+        raise ConfigError("simulate_batch: no scenarios given")
     for k, sc in enumerate(scenarios):
         if not isinstance(sc, Scenario):
-            raise ModelError(f"simulate_batch: case {k} is {type(sc).__name__}, not a Scenario")
+            raise ConfigError(f"simulate_batch: case {k} is {type(sc).__name__}, not a Scenario")
     t0 = time.perf_counter()
     tpl = scenarios[0]
     for k, sc in enumerate(scenarios[1:], start=1):
         _check_geometry(tpl, sc, k)
     ctrl = tpl.controller()
     plant = tpl.plant()
-    if ctrl.backend != "compiled" or plant.backend != "compiled":  # no compiler: one by one
+    run_batch = getattr(ctrl.backend, "simulate_batch", None)
+    if run_batch is None or plant.backend is not ctrl.backend:  # e.g. no compiler: one by one
         return [_run_one(sc) for sc in scenarios]
-    lib = library_for(ctrl, plant)
     md, h = tpl.model, tpl.h
-    N = _steps(tpl.t_final, h)
+    N = steps(tpl.t_final, h)
     K, n, l, nz = len(scenarios), md.n, md.l, ctrl.nz
     t = np.arange(N + 1) * h
     tp = np.arange(N + 2) * h
-    P = np.empty((K, N + 2, l))
-    Q, Qdot = np.full((K, N + 1, n), np.nan), np.full((K, N + 1, n), np.nan)
-    Z = np.empty((K, N + 2, nz))
-    iters = np.zeros((K, N + 1), dtype=np.intc)
-    resid, tstep = np.full((K, N + 1), np.nan), np.full((K, N + 1), np.nan)
-    rows = np.zeros(K, dtype=np.int_)
-    cps, pps, fails = (CtrlParams * K)(), (PlantParams * K)(), (StepInfo * K)()
-    keep: list = []
+    arrays = {
+        "P": np.empty((K, N + 2, l)),
+        "Q": np.full((K, N + 1, n), np.nan),
+        "Qdot": np.full((K, N + 1, n), np.nan),
+        "Z": np.empty((K, N + 2, nz)),
+        "iters": np.zeros((K, N + 1), dtype=np.intc),
+        "resid": np.full((K, N + 1), np.nan),
+        "tstep": np.full((K, N + 1), np.nan),
+        "rows": np.zeros(K, dtype=np.int_),
+    }
+    P, Q, Qdot, Z = arrays["P"], arrays["Q"], arrays["Qdot"], arrays["Z"]
+    cspecs, pspecs = [], []
     base_ctrl, base_plant = ctrl.describe(), plant.describe()
     for k, sc in enumerate(scenarios):
         cm = sc.model
@@ -150,16 +158,10 @@ def simulate_batch(scenarios: Sequence[Scenario]) -> list[SimulationResult]:
         Z[k, 0] = d.z
         Q[k, 0], Qdot[k, 0] = sc.q0, sc.qdot0
         # the case's inertia and gains, with the template's options
-        cps[k] = ctrl_params(ctrl, keep, model=cm, KP=sc.KP, KD=sc.KD)
-        pps[k] = plant_params(plant, keep, model=cm)
-    lib.simulate_batch(
-        K,
-        _addr(cps),
-        _addr(pps),
-        N,
-        *(a.ctypes.data for a in (P, Q, Qdot, Z, iters, resid, tstep, rows)),
-        _addr(fails),
-    )
+        cspecs.append(ctrl.spec.for_case(cm, sc.KP, sc.KD))
+        pspecs.append(plant.spec.for_case(cm))
+    fails = run_batch(cspecs, pspecs, N, arrays)
+    iters, resid, tstep, rows = arrays["iters"], arrays["resid"], arrays["tstep"], arrays["rows"]
     per_case = (time.perf_counter() - t0) / K
     results = []
     for k, sc in enumerate(scenarios):
@@ -174,13 +176,11 @@ def simulate_batch(scenarios: Sequence[Scenario]) -> list[SimulationResult]:
         }
         # the template's functions (same geometry, checked above) evaluate the derived
         # columns, so their mapped forms are built once for the whole batch
-        trace = _Trace(md, md, sc.reference, t, info)
+        trace = Trace(md, md, sc.reference, t, info)
         trace.Q, trace.Qdot, trace.resid, trace.tstep = Q[k], Qdot[k], resid[k], tstep[k]
         fail = fails[k]
         try:
-            res = _finish_compiled(
-                trace, ctrl, plant, Z[k], iters[k], int(rows[k]), fail, N, sc.limits
-            )
+            res = finish_native(trace, ctrl, Z[k], iters[k], int(rows[k]), fail, N, sc.limits)
         except (ConvergenceError, SimulationError) as exc:
             res = _failed(exc)
         results.append(dataclasses.replace(res, wall_time_s=per_case))
@@ -199,9 +199,3 @@ def _failed(exc: ConvergenceError | SimulationError) -> SimulationResult:
     res = exc.result
     res.info["error"] = {"type": type(exc).__name__, "t": exc.t, "message": str(exc)}
     return res
-
-
-def _addr(obj) -> int:
-    import ctypes
-
-    return ctypes.addressof(obj)

@@ -19,21 +19,15 @@ The runtime is plain C99 with no allocation and no globals; :func:`write_standal
 the controller step alone, with no Python or CasADi dependency, for a real-time target.
 """
 
-from ._library import (
-    BACKENDS,
-    CompilerWarning,
-    Library,
-    compiler_available,
-    library_for,
-    resolve_backend,
-)
+from ._library import Library, compiler_available, library_for
 from ._toolchain import CFLAGS, BuildInfo, CompilerError, cache_dir, find_compiler
+from .backend import CompiledBackend, CompilerWarning
 from .standalone import write_standalone
 
 __all__ = [
-    "BACKENDS",
     "CFLAGS",
     "BuildInfo",
+    "CompiledBackend",
     "CompilerError",
     "CompilerWarning",
     "Library",
@@ -41,6 +35,5 @@ __all__ = [
     "compiler_available",
     "find_compiler",
     "library_for",
-    "resolve_backend",
     "write_standalone",
 ]

@@ -2,67 +2,78 @@
 
 Every call passes addresses of numpy arrays that live as long as the binding; inputs are
 copied into those arrays, so a call costs one ctypes transition and a few small copies.
-Not thread-safe (one set of buffers per binding), like the VM backend.
+Not thread-safe (one set of buffers per binding), like the VM backend. Bindings are made
+from :class:`~servoctc.backends.base.ControllerSpec` and
+:class:`~servoctc.backends.base.PlantSpec` values only.
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+import ctypes
 
 import numpy as np
 
+from ..._core.status import Status
+from ...solvers import StepReport
+from ..base import ControllerSpec, PlantSpec, cm
 from ._library import CtrlParams, Library, PlantParams, StepInfo, library_for
 
-if TYPE_CHECKING:  # pragma: no cover
-    from ...control.controller import ServoConstraintCTC
-    from ...control.plant import BaumgartePlant
+__all__ = [
+    "ClosedLoopBinding",
+    "ControllerBinding",
+    "PlantBinding",
+    "address",
+    "ctrl_params",
+    "plant_params",
+]
 
 
-def _cm(a: np.ndarray) -> np.ndarray:
-    """A matrix as a contiguous column-major buffer (the runtime's storage)."""
-    return np.ascontiguousarray(np.asarray(a, dtype=float).T).copy()
+def address(obj: ctypes.Structure | ctypes.Array) -> int:
+    """The address of a ctypes structure or array, for a call of the runtime."""
+    return ctypes.addressof(obj)
 
 
-def ctrl_params(
-    controller: ServoConstraintCTC, keep: list, *, model=None, KP=None, KD=None
-) -> CtrlParams:
-    """The runtime's parameter struct for ``controller`` (``model``, ``KP``, ``KD``
-    replace its inertia and gains, for a batch case); arrays are appended to ``keep``."""
-    md, nw = controller.model if model is None else model, controller.newton
+def ctrl_params(spec: ControllerSpec, keep: list) -> CtrlParams:
+    """The runtime's parameter struct of ``spec`` (its solver must be a Newton); the arrays
+    it points to are appended to ``keep``, which must outlive the struct."""
+    md, nw = spec.model, spec.solver
     arrays = [
-        _cm(md.M_inv),
+        cm(md.M_inv),
         np.ascontiguousarray(md.Q_g, dtype=float).copy(),
-        _cm(controller.KP if KP is None else KP),
-        _cm(controller.KD if KD is None else KD),
+        cm(spec.KP),
+        cm(spec.KD),
     ]
     keep.extend(arrays)
     return CtrlParams(
         *(a.ctypes.data for a in arrays),
-        controller.h,
+        spec.h,
         nw.tol,
         nw.fd_step,
         nw.max_iter,
-        1 if nw.jacobian == "exact" else 0,
+        1 if nw.exact else 0,
     )
 
 
-def plant_params(plant: BaumgartePlant, keep: list, *, model=None) -> PlantParams:
-    """The runtime's parameter struct for ``plant`` (``model`` replaces its inertia)."""
-    md, bg = plant.model if model is None else model, plant.baumgarte
-    arrays = [_cm(md.M), _cm(md.M_inv), np.ascontiguousarray(md.Q_g, dtype=float).copy()]
+def plant_params(spec: PlantSpec, keep: list) -> PlantParams:
+    """The runtime's parameter struct of ``spec`` (its integrator must be an RK4)."""
+    md = spec.model
+    arrays = [cm(md.M), cm(md.M_inv), np.ascontiguousarray(md.Q_g, dtype=float).copy()]
     keep.extend(arrays)
-    return PlantParams(*(a.ctypes.data for a in arrays), bg.alpha, bg.beta, plant.substeps)
+    return PlantParams(
+        *(a.ctypes.data for a in arrays), spec.alpha, spec.beta, spec.integrator.substeps
+    )
 
 
 class ControllerBinding:
     """``sv_ctrl_step`` for one controller."""
 
-    def __init__(self, controller: ServoConstraintCTC) -> None:
-        self.lib: Library = library_for(controller)
-        md = controller.model
-        n, l, nz = md.n, md.l, controller.nz
+    def __init__(self, spec: ControllerSpec) -> None:
+        self.spec = spec
+        self.lib: Library = library_for(spec.model)
+        md = spec.model
+        n, l, nz = md.n, md.l, spec.nz
         self._keep: list = []
-        self.params = ctrl_params(controller, self._keep)
+        self.params = ctrl_params(spec, self._keep)
         self.buf = np.zeros(4 * n + l + nz)
         b = self.buf
         self.qd, self.yd = b[0:n], b[n : 2 * n]
@@ -72,95 +83,121 @@ class ControllerBinding:
         self.info = StepInfo()
         base, it = b.ctypes.data, b.itemsize
         self._args = (
-            ctypes_addr(self.params),
+            address(self.params),
             base,
             base + n * it,
             base + 2 * n * it,
             base + 3 * n * it,
             base + 4 * n * it,
             base + (4 * n + l) * it,
-            ctypes_addr(self.info),
+            address(self.info),
         )
         self._call = self.lib.ctrl_step
 
-    def solve(self, qd, yd, u, lam, q, qdot, p) -> StepInfo:
-        """Newton from the warm start ``[qd, yd, u, lam]``; the solution is left in ``self.z``."""
+    def solve(self, qd, yd, u, lam, q, qdot, p) -> StepReport:
+        """Newton from the warm start ``[qd, yd, u, lam]``; ``z`` of the report is a copy."""
         # two copies into the bound buffer (inputs, then the warm start)
         np.concatenate((qd, yd, q, qdot, p), out=self._inputs)
         np.concatenate((qd, yd, u, lam), out=self.z)
         self._call(*self._args)
-        return self.info
+        info = self.info
+        it = info.iterations
+        njac, nres = self.spec.solver.evaluations(it, self.spec.nz)
+        return StepReport(
+            self.z.copy(), Status(info.status), it, info.residual, info.residual0, njac, nres
+        )
 
 
 class PlantBinding:
     """``sv_plant_step`` for one plant."""
 
-    def __init__(self, plant: BaumgartePlant) -> None:
-        from ..._core.errors import ModelError
-        from ...control.controller import ServoConstraintCTC
-
-        md = plant.model
-        try:  # a controller on the plant's model shares its library (gains are inputs)
-            probe = ServoConstraintCTC(md, 0.0, 0.0, 1.0, backend="vm")
-        except ModelError:  # no task outputs: the plant part alone
-            probe = None
-        self.lib: Library = library_for(probe, plant)
+    def __init__(self, spec: PlantSpec) -> None:
+        md = spec.model
+        # a model with task outputs shares the library of its controllers
+        self.lib: Library = library_for(md, controller=bool(md.outputs))
         n, l = md.n, md.l
         self._keep: list = []
-        self.params = plant_params(plant, self._keep)
+        self.params = plant_params(spec, self._keep)
         self.buf = np.zeros(4 * n + l)
         b = self.buf
-        self.q, self.qdot, self.u = b[0:n], b[n : 2 * n], b[2 * n : 2 * n + l]
         self.q1, self.qdot1 = b[2 * n + l : 3 * n + l], b[3 * n + l :]
         self._inputs = b[: 2 * n + l]
         base, it = b.ctypes.data, b.itemsize
-        self._pa = ctypes_addr(self.params)
+        self._pa = address(self.params)
         self._ptrs = (base, base + n * it, base + 2 * n * it)
         self._out = (base + (2 * n + l) * it, base + (3 * n + l) * it)
         self._call = self.lib.plant_step
 
-    def step(self, q, qdot, u, h: float) -> int:
+    def step(self, q, qdot, u, h: float) -> tuple[Status, np.ndarray, np.ndarray]:
         np.concatenate((q, qdot, u), out=self._inputs)
-        return self._call(self._pa, *self._ptrs, h, *self._out)
+        status = self._call(self._pa, *self._ptrs, h, *self._out)
+        return Status(status), self.q1, self.qdot1
 
 
 class ClosedLoopBinding:
     """``sv_simulate`` for one controller and plant (possibly on models differing in
     inertia, geometry or Baumgarte parameters)."""
 
-    def __init__(self, controller: ServoConstraintCTC, plant: BaumgartePlant) -> None:
-        self.lib: Library = library_for(controller, plant)
+    def __init__(self, cspec: ControllerSpec, pspec: PlantSpec) -> None:
+        self.cspec = cspec
+        self.lib: Library = library_for(cspec.model, pspec.model)
         self._keep: list = []
-        self.cparams = ctrl_params(controller, self._keep)
-        self.pparams = plant_params(plant, self._keep)
+        self.cparams = ctrl_params(cspec, self._keep)
+        self.pparams = plant_params(pspec, self._keep)
         self.fail = StepInfo()
-        self._fixed = (ctypes_addr(self.cparams), ctypes_addr(self.pparams))
+        self._fixed = (address(self.cparams), address(self.pparams))
 
     def run(self, i0, i1, N, p_all, Q, Qdot, Z, iters, resid, tstep):
         """Rows ``i0 <= i < i1``; returns ``(rows completed, None or the failure info)``."""
-        for a, dt in (
-            (p_all, float),
-            (Q, float),
-            (Qdot, float),
-            (Z, float),
-            (resid, float),
-            (tstep, float),
-            (iters, np.intc),
-        ):
-            if not (a.flags.c_contiguous and a.dtype == dt):
-                raise TypeError("ClosedLoopBinding.run: arrays must be C-contiguous")
+        _check_arrays(p_all, Q, Qdot, Z, resid, tstep, iters=iters)
         done = self.lib.simulate(
             *self._fixed,
             i0,
             i1,
             N,
             *(a.ctypes.data for a in (p_all, Q, Qdot, Z, iters, resid, tstep)),
-            ctypes_addr(self.fail),
+            address(self.fail),
         )
-        return int(done), (None if self.fail.status == 0 else self.fail)
+        return int(done), (None if self.fail.status == Status.OK else self.fail)
 
 
-def ctypes_addr(obj) -> int:
-    import ctypes
+def _check_arrays(*floats: np.ndarray, iters: np.ndarray) -> None:
+    for a in floats:
+        if not (a.flags.c_contiguous and a.dtype == float):
+            raise TypeError("compiled closed loop: arrays must be C-contiguous float64")
+    if not (iters.flags.c_contiguous and iters.dtype == np.intc):
+        raise TypeError("compiled closed loop: iteration counts must be C-contiguous intc")
 
-    return ctypes.addressof(obj)
+
+def simulate_batch(
+    cspecs: list[ControllerSpec],
+    pspecs: list[PlantSpec],
+    N: int,
+    P: np.ndarray,
+    Q: np.ndarray,
+    Qdot: np.ndarray,
+    Z: np.ndarray,
+    iters: np.ndarray,
+    resid: np.ndarray,
+    tstep: np.ndarray,
+    rows: np.ndarray,
+) -> list[StepInfo]:
+    """``sv_simulate_batch``: case ``k`` runs ``cspecs[k]`` with ``pspecs[k]`` (one geometry
+    for all) over the ``k``-th slices of the arrays; returns each case's failure info."""
+    K = len(cspecs)
+    lib = library_for(cspecs[0].model, pspecs[0].model)
+    cps, pps, fails = (CtrlParams * K)(), (PlantParams * K)(), (StepInfo * K)()
+    keep: list = []
+    for k in range(K):
+        cps[k] = ctrl_params(cspecs[k], keep)
+        pps[k] = plant_params(pspecs[k], keep)
+    _check_arrays(P, Q, Qdot, Z, resid, tstep, iters=iters)
+    lib.simulate_batch(
+        K,
+        address(cps),
+        address(pps),
+        N,
+        *(a.ctypes.data for a in (P, Q, Qdot, Z, iters, resid, tstep, rows)),
+        address(fails),
+    )
+    return list(fails)

@@ -20,15 +20,8 @@
 extern "C" {
 #endif
 
-/* status codes */
-#define SV_OK 0
-#define SV_MAX_ITER 1        /* ||F||_inf > tol after max_iter Newton updates */
-#define SV_SINGULAR 2        /* the Jacobian of eq. (8) is exactly singular */
-#define SV_NONFINITE 3       /* the residual became NaN or Inf */
-#define SV_EVAL_ERROR 4      /* a generated function reported an error */
-#define SV_PLANT_NONFINITE 5 /* the plant state became NaN or Inf */
-#define SV_PLANT_SINGULAR 6  /* the KKT matrix of eq. (15) is exactly singular */
-#define SV_BAD_INPUT 7       /* a measurement or the reference is NaN or Inf */
+/* status codes: SV_OK, SV_MAX_ITER, ... (generated from servoctc's Status enum) */
+#include "servoctc_status.h"
 
 typedef struct {
   const double *Minv; /* M^-1, n x n */

@@ -1,0 +1,123 @@
+r"""What a backend is given and what it offers.
+
+A backend evaluates the equations layer's functions for one model and runs the numerical
+methods on them. It is given *values*, never controller or plant objects::
+
+    ControllerSpec(model, KP, KD, h, solver)            -> backend.step_runner(spec)
+    PlantSpec(model, alpha, beta, integrator, solver)   -> backend.plant_runner(spec)
+
+and offers, by capability (``getattr(backend, "closed_loop", None)``), whole closed loops
+and batches of them. :func:`servoctc.backends.resolve_backend` turns ``"compiled"``,
+``"vm"`` or a backend object into a backend, in one place (as scipy's
+``solve_ivp(method=...)`` takes a name or a class).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+from .._core.status import Status
+from ..equations import unknowns
+from ..model import Model
+from ..solvers import RK4, Newton, StepReport
+
+__all__ = [
+    "Backend",
+    "ControllerSpec",
+    "PlantRunner",
+    "PlantSpec",
+    "StepRunner",
+    "cm",
+]
+
+
+@dataclass(frozen=True, eq=False)
+class ControllerSpec:
+    """The numbers of one controller: model, gains (``n x n``), step ``h`` (s), solver."""
+
+    model: Model
+    KP: np.ndarray
+    KD: np.ndarray
+    h: float
+    solver: Any  # a step solver (servoctc.solvers.StepSolver)
+
+    @property
+    def nz(self) -> int:
+        return unknowns(self.model)
+
+    def for_case(self, model: Model, KP: np.ndarray, KD: np.ndarray) -> ControllerSpec:
+        """The same controller with another model of this geometry and other gains."""
+        return ControllerSpec(model, KP, KD, self.h, self.solver)
+
+
+@dataclass(frozen=True, eq=False)
+class PlantSpec:
+    """The numbers of one Baumgarte plant: model, ``alpha``, ``beta`` (1/s), integrator and
+    the CasADi linear solver of the VM's KKT solve."""
+
+    model: Model
+    alpha: float
+    beta: float
+    integrator: Any  # servoctc.solvers.Integrator
+    linear_solver: str = "qr"
+
+    def for_case(self, model: Model) -> PlantSpec:
+        return PlantSpec(model, self.alpha, self.beta, self.integrator, self.linear_solver)
+
+
+class StepRunner(Protocol):
+    """One controller step on a backend."""
+
+    def solve(
+        self,
+        qd: np.ndarray,
+        yd: np.ndarray,
+        u: np.ndarray,
+        lam: np.ndarray,
+        q: np.ndarray,
+        qdot: np.ndarray,
+        p: np.ndarray,
+    ) -> StepReport:
+        """Solve eq. (8) from the warm start ``[qd, yd, u, lam]`` for the measurement
+        ``(q, qdot)`` and ``p = p(t_{i+1})``; status ``BAD_INPUT`` for non-finite inputs."""
+        ...
+
+
+class PlantRunner(Protocol):
+    """One plant step on a backend: ``(status, q_next, qdot_next)``."""
+
+    def step(
+        self, q: np.ndarray, qdot: np.ndarray, u: np.ndarray, h: float
+    ) -> tuple[Status, np.ndarray, np.ndarray]: ...
+
+
+@runtime_checkable
+class Backend(Protocol):
+    """A numeric backend (see the module docstring)."""
+
+    name: str
+
+    def unsupported(self, spec: ControllerSpec | PlantSpec) -> str | None:
+        """Why this backend cannot run ``spec`` (``None`` when it can)."""
+        ...
+
+    def step_runner(self, spec: ControllerSpec) -> StepRunner: ...
+
+    def plant_runner(self, spec: PlantSpec) -> PlantRunner: ...
+
+
+def native_methods(spec: ControllerSpec | PlantSpec) -> str | None:
+    """Why the generated C (Newton and RK4 only) cannot run ``spec``, or ``None``."""
+    if isinstance(spec, ControllerSpec) and not isinstance(spec.solver, Newton):
+        return f"the step solver {type(spec.solver).__name__} has no C implementation"
+    if isinstance(spec, PlantSpec) and not isinstance(spec.integrator, RK4):
+        return f"the integrator {type(spec.integrator).__name__} has no C implementation"
+    return None
+
+
+def cm(a: Any) -> np.ndarray:
+    """A matrix as a contiguous column-major buffer (the C runtime's storage)."""
+    return np.ascontiguousarray(np.asarray(a, dtype=float).T).copy()

@@ -1,0 +1,67 @@
+"""The compiled backend: the step solver and the integrator run in C generated from the
+model (Newton and RK4; see ``runtime/``), with whole closed loops and batches of them in
+one call."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..base import ControllerSpec, PlantSpec, native_methods
+from ._bind import ClosedLoopBinding, ControllerBinding, PlantBinding, simulate_batch
+from ._library import StepInfo
+
+__all__ = ["CompiledBackend", "CompilerWarning"]
+
+
+class CompilerWarning(UserWarning):
+    """No C compiler was found, or a method has no C implementation: the CasADi virtual
+    machine is used instead."""
+
+
+class CompiledBackend:
+    """C generated from the model, compiled on first use and cached on disk (see
+    :mod:`servoctc.backends.compiled`). Runs :class:`~servoctc.solvers.Newton` and
+    :class:`~servoctc.solvers.RK4`; offers whole closed loops (:meth:`closed_loop`) and
+    batches of them (:meth:`simulate_batch`)."""
+
+    name = "compiled"
+
+    def unsupported(self, spec: ControllerSpec | PlantSpec) -> str | None:
+        return native_methods(spec)
+
+    def step_runner(self, spec: ControllerSpec) -> ControllerBinding:
+        return ControllerBinding(spec)
+
+    def plant_runner(self, spec: PlantSpec) -> PlantBinding:
+        return PlantBinding(spec)
+
+    def closed_loop(self, cspec: ControllerSpec, pspec: PlantSpec) -> ClosedLoopBinding:
+        """The whole loop of controller and plant in one call per chunk of rows."""
+        return ClosedLoopBinding(cspec, pspec)
+
+    def simulate_batch(
+        self,
+        cspecs: list[ControllerSpec],
+        pspecs: list[PlantSpec],
+        N: int,
+        arrays: dict[str, np.ndarray],
+    ) -> list[StepInfo]:
+        """Independent closed loops of one geometry in one call; ``arrays`` holds ``P, Q,
+        Qdot, Z, iters, resid, tstep, rows`` with the cases along the first axis."""
+        a = arrays
+        return simulate_batch(
+            cspecs,
+            pspecs,
+            N,
+            a["P"],
+            a["Q"],
+            a["Qdot"],
+            a["Z"],
+            a["iters"],
+            a["resid"],
+            a["tstep"],
+            a["rows"],
+        )
+
+    def __repr__(self) -> str:
+        return "CompiledBackend()"

@@ -1,0 +1,88 @@
+"""The CasADi virtual-machine backend: the equations' functions evaluated through
+preallocated buffers (:class:`~servoctc._core.fastcall.FastFunction`), the step solver's
+iteration in Python."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .._core.fastcall import FastFunction
+from .._core.status import Status
+from ..equations import plant_step, servo_step
+from ..solvers import StepReport
+from .base import ControllerSpec, PlantSpec
+
+__all__ = ["VMBackend", "VMStepProblem"]
+
+
+class VMStepProblem:
+    """Eq. (8) for one controller, bound to one step's measurement and reference (the
+    :class:`~servoctc.solvers.StepProblem` a step solver iterates on)."""
+
+    def __init__(self, spec: ControllerSpec) -> None:
+        fns = servo_step(spec.model)
+        # buffers are per problem (the functions are shared by all on this model)
+        self._F = FastFunction(fns.F)
+        self._FJ = FastFunction(fns.FJ_dense)
+        self._F_map = FastFunction(fns.F_map)
+        self._fixed = (spec.KP, spec.KD, np.array([spec.h]))
+        self._args: tuple = ()
+
+    def bind(self, qd, yd, q, qdot, p) -> VMStepProblem:
+        """The arguments after ``z``: previous desired state, measurement, ``p(t_{i+1})``."""
+        self._args = (qd, yd, q, qdot, p, *self._fixed)
+        return self
+
+    def residual(self, z: np.ndarray) -> np.ndarray:
+        return self._F(z, *self._args)[0]
+
+    def residual_and_jacobian(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        F, J = self._FJ(z, *self._args)
+        return F, J
+
+    def residual_columns(self, Z: np.ndarray) -> np.ndarray:
+        return self._F_map(Z, *self._args)[0]
+
+
+class _VMStepRunner:
+    def __init__(self, spec: ControllerSpec) -> None:
+        self.spec = spec
+        self.problem = VMStepProblem(spec)
+
+    def solve(self, qd, yd, u, lam, q, qdot, p) -> StepReport:
+        z0 = np.concatenate([qd, yd, u, lam])
+        if not (np.isfinite(q).all() and np.isfinite(qdot).all() and np.isfinite(p).all()):
+            nan = float("nan")
+            return StepReport(z0, Status.BAD_INPUT, 0, nan, nan, 0, 0)
+        return self.spec.solver.solve(self.problem.bind(qd, yd, q, qdot, p), z0)
+
+
+class _VMPlantRunner:
+    def __init__(self, spec: PlantSpec) -> None:
+        self._step = FastFunction(
+            plant_step(spec.model, spec.alpha, spec.beta, spec.integrator, spec.linear_solver)
+        )
+
+    def step(self, q, qdot, u, h) -> tuple[Status, np.ndarray, np.ndarray]:
+        q1, v1 = self._step(q, qdot, u, h)
+        if not (np.all(np.isfinite(q1)) and np.all(np.isfinite(v1))):
+            return Status.PLANT_NONFINITE, q1, v1
+        return Status.OK, q1, v1
+
+
+class VMBackend:
+    """CasADi's virtual machine; runs every step solver and integrator."""
+
+    name = "vm"
+
+    def unsupported(self, spec: ControllerSpec | PlantSpec) -> str | None:
+        return None
+
+    def step_runner(self, spec: ControllerSpec) -> _VMStepRunner:
+        return _VMStepRunner(spec)
+
+    def plant_runner(self, spec: PlantSpec) -> _VMPlantRunner:
+        return _VMPlantRunner(spec)
+
+    def __repr__(self) -> str:
+        return "VMBackend()"

@@ -1,0 +1,107 @@
+r"""The plant's equations: the Baumgarte-stabilised KKT system of the paper's eq. (15)::
+
+    [ M      Phi_q^T ] [ qdd    ]   [ Q_g + H(q) u                                        ]
+    [ Phi_q  0       ] [ lambda ] = [ -dPhi_q/dt qdot - 2 alpha Phi_q qdot - beta^2 phi(q) ]
+
+as CasADi functions: the parametric system for generated code (``M``, ``Q_g``, ``alpha``,
+``beta`` as inputs, built once per geometry), the accelerations with the model's constants
+(solved numerically by a CasADi linear solver, never symbolically), and one step of an
+integrator (an object with ``symbolic_step``, e.g. :class:`servoctc.solvers.RK4`).
+"""
+
+from __future__ import annotations
+
+from typing import Any, Protocol
+
+import casadi as ca
+
+from ..model import Model
+from .cache import of_geometry, of_model
+
+__all__ = ["SymbolicIntegrator", "acceleration", "kkt_parametric", "plant_step"]
+
+
+class SymbolicIntegrator(Protocol):
+    """What the equations need of an integrator: one step, built symbolically."""
+
+    def symbolic_step(self, rhs: Any, q: ca.MX, v: ca.MX, h: ca.MX) -> tuple[ca.MX, ca.MX]:
+        """``(q, v)`` after ``h`` of ``(q', v') = rhs(q, v)``."""
+        ...
+
+
+def _kkt_system(md: Model, q: Any, qdot: Any, u: Any, M: Any, Qg: Any, al: Any, be: Any):
+    f = md.functions
+    Phi_q = f["Phi_q"](q)
+    rhs_c = -f["gamma"](q, qdot) - 2 * al * ca.mtimes(Phi_q, qdot) - be**2 * f["phi"](q)
+    A = ca.blockcat([[M, Phi_q.T], [Phi_q, ca.SX(md.m, md.m)]])
+    return A, ca.vertcat(Qg + ca.mtimes(f["H"](q), u), rhs_c)
+
+
+def kkt_parametric(model: Model) -> ca.Function:
+    """``sv_kkt: (q, qdot, u, M, Qg, alpha, beta) -> (A, b)`` of eq. (15), ``A`` dense:
+    for generated code, which then serves every model of this geometry."""
+    return of_geometry(model).get("kkt_parametric", lambda: _build_kkt_parametric(model))
+
+
+def _build_kkt_parametric(md: Model) -> ca.Function:
+    n, l = md.n, md.l
+    q, qdot, u = ca.SX.sym("q", n), ca.SX.sym("qdot", n), ca.SX.sym("u", l)
+    al_s, be_s = ca.SX.sym("alpha"), ca.SX.sym("beta")
+    M_s, Qg_s = ca.SX.sym("M", n, n), ca.SX.sym("Qg", n)
+    Ap, bp = _kkt_system(md, q, qdot, u, M_s, Qg_s, al_s, be_s)
+    return ca.Function(
+        "sv_kkt",
+        [q, qdot, u, M_s, Qg_s, al_s, be_s],
+        [ca.densify(Ap), bp],
+        ["q", "qdot", "u", "M", "Qg", "alpha", "beta"],
+        ["A", "b"],
+    )
+
+
+def acceleration(model: Model, alpha: float, beta: float, linear_solver: str) -> ca.Function:
+    """``baumgarte_acc: (q, qdot, u) -> (qdd, lambda)`` of eq. (15) with the model's ``M``,
+    ``Q_g`` and the given Baumgarte parameters (1/s); the KKT system is solved by the CasADi
+    linear solver plugin ``linear_solver``."""
+    key = ("acceleration", float(alpha), float(beta), linear_solver)
+    return of_model(model).get(key, lambda: _build_acceleration(model, alpha, beta, linear_solver))
+
+
+def _build_acceleration(md: Model, al: float, be: float, linear_solver: str) -> ca.Function:
+    n, l = md.n, md.l
+    q, qdot, u = ca.SX.sym("q", n), ca.SX.sym("qdot", n), ca.SX.sym("u", l)
+    A, b = _kkt_system(md, q, qdot, u, ca.DM(md.M), ca.DM(md.Q_g), al, be)
+    kkt = ca.Function("kkt", [q, qdot, u], [A, b], ["q", "qdot", "u"], ["A", "b"])
+    Q, Qd, U = ca.MX.sym("q", n), ca.MX.sym("qdot", n), ca.MX.sym("u", l)
+    A_mx, b_mx = kkt(Q, Qd, U)
+    sol = ca.solve(A_mx, b_mx, linear_solver)
+    return ca.Function(
+        "baumgarte_acc", [Q, Qd, U], [sol[:n], sol[n:]], ["q", "qdot", "u"], ["qdd", "lam"]
+    )
+
+
+def plant_step(
+    model: Model, alpha: float, beta: float, integrator: SymbolicIntegrator, linear_solver: str
+) -> ca.Function:
+    """``rk4_step: (q, qdot, u, h) -> (q_next, qdot_next)``: one step of ``integrator`` on
+    eq. (15) with ``u`` held (the name is kept for every integrator: result files and
+    callers know it by it)."""
+    key = ("plant_step", float(alpha), float(beta), integrator, linear_solver)
+    return of_model(model).get(
+        key, lambda: _build_step(model, alpha, beta, integrator, linear_solver)
+    )
+
+
+def _build_step(
+    md: Model, al: float, be: float, integrator: SymbolicIntegrator, linear_solver: str
+) -> ca.Function:
+    acc = acceleration(md, al, be, linear_solver)
+    n, l = md.n, md.l
+    Q, Qd, U, Hs = ca.MX.sym("q", n), ca.MX.sym("qdot", n), ca.MX.sym("u", l), ca.MX.sym("h")
+
+    def rhs(qq: ca.MX, vv: ca.MX) -> tuple[ca.MX, ca.MX]:
+        return vv, acc(qq, vv, U)[0]
+
+    qq, vv = integrator.symbolic_step(rhs, Q, Qd, Hs)
+    return ca.Function(
+        "rk4_step", [Q, Qd, U, Hs], [qq, vv], ["q", "qdot", "u", "h"], ["q_next", "qdot_next"]
+    )

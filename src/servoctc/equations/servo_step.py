@@ -1,0 +1,138 @@
+r"""The Backward-Euler servo-constraint step of the paper, eq. (8), as CasADi functions.
+
+For the unknowns ``z = [q^d, y^d, u, lambda^d]`` of step ``i -> i+1``::
+
+    F(z) = [ q^d_{i+1} - q^d_i - h y^d_{i+1}
+             y^d_{i+1} - y^d_i - h M^-1 ( -Phi_q^T(q^d_{i+1}) lambda^d_{i+1} + Q_g
+                                         + H(q^d_{i+1}) u_{i+1} - K e )
+             g(q^d_{i+1}) - p(t_{i+1})
+             phi(q^d_{i+1}) ]
+
+with ``K e = K_P (q^d_{i+1} - q_i) + K_D (y^d_{i+1} - qdot_i)`` (eq. 9) and the exact
+Jacobian ``dF/dz`` by algorithmic differentiation. Gains, ``h`` and the states are
+inputs, so every controller on a model shares the functions.
+
+Two families:
+
+* :func:`servo_step` -- ``M^-1`` and ``Q_g`` of the model as constants (for the VM);
+* :func:`parametric_servo_step` -- ``M^-1`` and ``Q_g`` as the last two inputs (for
+  generated code, which then serves every model of the same geometry).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+
+from ..model import Model
+from .cache import of_geometry, of_model
+
+__all__ = [
+    "ARGUMENTS",
+    "ParametricServoStep",
+    "ServoStepFunctions",
+    "parametric_servo_step",
+    "servo_step",
+    "unknowns",
+]
+
+#: input names of the residual functions after ``z`` (then ``Minv``, ``Qg`` when parametric)
+ARGUMENTS = ("qd_i", "yd_i", "q_i", "qdot_i", "p", "KP", "KD", "h")
+
+
+def unknowns(model: Model) -> int:
+    """``nz = 2 n + l + m``, the number of unknowns of one step."""
+    return 2 * model.n + model.l + model.m
+
+
+@dataclass(frozen=True)
+class ServoStepFunctions:
+    """eq. (8) with the model's constant ``M^-1``, ``Q_g``: inputs ``(z, *ARGUMENTS)``."""
+
+    F: ca.Function  #: ``F``
+    FJ: ca.Function  #: ``(F, dF/dz)``, J sparse
+    FJ_dense: ca.Function  #: ``(F, dF/dz)``, J dense
+    F_map: ca.Function  #: ``F`` at ``nz`` columns of ``z`` at once (finite differences)
+
+
+@dataclass(frozen=True)
+class ParametricServoStep:
+    """eq. (8) with ``M^-1`` and ``Q_g`` as the last two inputs; ``J`` dense."""
+
+    F: ca.Function  #: ``sv_ctrl_F``
+    FJ: ca.Function  #: ``sv_ctrl_FJ``
+
+
+class _Symbols:
+    """The symbols and the model terms of eq. (8) that both families share."""
+
+    def __init__(self, md: Model) -> None:
+        n, l = md.n, md.l
+        nz = unknowns(md)
+        self.z = z = ca.SX.sym("z", nz)
+        self.qd1, self.yd1 = z[:n], z[n : 2 * n]
+        self.u1, self.lam1 = z[2 * n : 2 * n + l], z[2 * n + l :]
+        self.qd0, self.yd0 = ca.SX.sym("qd_i", n), ca.SX.sym("yd_i", n)
+        self.q, self.qdot = ca.SX.sym("q_i", n), ca.SX.sym("qdot_i", n)
+        self.p = ca.SX.sym("p", l)
+        self.KP, self.KD = ca.SX.sym("KP", n, n), ca.SX.sym("KD", n, n)
+        self.h = ca.SX.sym("h")
+        f = md.functions
+        self.f = f
+        self.Phi_q = f["Phi_q"](self.qd1)
+        self.H = f["H"](self.qd1)
+        self.Ke = ca.mtimes(self.KP, self.qd1 - self.q) + ca.mtimes(self.KD, self.yd1 - self.qdot)
+
+    @property
+    def args(self) -> list[ca.SX]:
+        return [self.z, self.qd0, self.yd0, self.q, self.qdot, self.p, self.KP, self.KD, self.h]
+
+    def residual(self, Minv: Any, Qg: Any) -> ca.SX:
+        force = -ca.mtimes(self.Phi_q.T, self.lam1) + Qg + ca.mtimes(self.H, self.u1) - self.Ke
+        return ca.vertcat(
+            self.qd1 - self.qd0 - self.h * self.yd1,
+            self.yd1 - self.yd0 - self.h * ca.mtimes(Minv, force),
+            self.f["g"](self.qd1) - self.p,
+            self.f["phi"](self.qd1),
+        )
+
+
+def servo_step(model: Model) -> ServoStepFunctions:
+    """The functions of eq. (8) for ``model`` (built once per model)."""
+    return of_model(model).get("servo_step", lambda: _build(model))
+
+
+def _build(md: Model) -> ServoStepFunctions:
+    s = _Symbols(md)
+    F = s.residual(ca.DM(md.M_inv), ca.DM(md.Q_g))
+    J = ca.jacobian(F, s.z)
+    args, names = s.args, ["z", *ARGUMENTS]
+    fF = ca.Function("servo_residual", args, [F], names, ["F"])
+    return ServoStepFunctions(
+        F=fF,
+        FJ=ca.Function("servo_residual_jac", args, [F, J], names, ["F", "J"]),
+        FJ_dense=ca.Function("servo_residual_jac", args, [F, ca.densify(J)], names, ["F", "J"]),
+        # all perturbed residuals in one call; inputs other than z are shared
+        F_map=fF.map("servo_residual_fd", "serial", unknowns(md), list(range(1, len(args))), []),
+    )
+
+
+def parametric_servo_step(model: Model) -> ParametricServoStep:
+    """The functions of eq. (8) with ``M^-1``, ``Q_g`` as inputs (built once per geometry)."""
+    return of_geometry(model).get("parametric_servo_step", lambda: _build_parametric(model))
+
+
+def _build_parametric(md: Model) -> ParametricServoStep:
+    s = _Symbols(md)
+    n = md.n
+    Minv_s, Qg_s = ca.SX.sym("Minv", n, n), ca.SX.sym("Qg", n)
+    Fp = s.residual(Minv_s, Qg_s)
+    pnames, pargs = ["z", *ARGUMENTS, "Minv", "Qg"], [*s.args, Minv_s, Qg_s]
+    return ParametricServoStep(
+        F=ca.Function("sv_ctrl_F", pargs, [Fp], pnames, ["F"]),
+        FJ=ca.Function(
+            "sv_ctrl_FJ", pargs, [Fp, ca.densify(ca.jacobian(Fp, s.z))], pnames, ["F", "J"]
+        ),
+    )

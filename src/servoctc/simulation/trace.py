@@ -1,0 +1,190 @@
+"""The time series of one closed-loop run, and how a backend's whole-loop arrays become
+its result (the same result, or the same error, as the stepped loop gives)."""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+
+from .._core.errors import SimulationError
+from .._core.fastcall import mapped
+from .._core.status import Status
+from ..control import ServoConstraintCTC
+from ..control.diagnostics import plant_failure
+from ..model import Model
+from ..trajectories import Reference
+from .limits import InputLimits
+from .result import SimulationResult
+
+__all__ = ["Trace", "finish_native"]
+
+
+def finish_native(
+    trace: Trace,
+    controller: ServoConstraintCTC,
+    Z: np.ndarray,
+    iters: np.ndarray,
+    rows: int,
+    fail: Any,
+    N: int,
+    limits: InputLimits | None = None,
+) -> SimulationResult:
+    """Copy a backend's closed-loop arrays into ``trace``; the result, or the error with
+    it, as the stepped loop would give them (input limits are checked on the input history: a run
+    with ``on_violation="raise"`` stops at the first violating row, as it does step by
+    step)."""
+    model = controller.model
+    n, l, h = model.n, model.l, controller.h
+    k = rows
+    trace.Qd[:k], trace.Yd[:k] = Z[:k, :n], Z[:k, n : 2 * n]
+    trace.U[:k], trace.Lam[:k] = Z[1 : k + 1, 2 * n : 2 * n + l], Z[1 : k + 1, 2 * n + l :]
+    trace.iters[:k] = iters[:k]
+
+    def count(solved: int, plant_steps: int) -> None:
+        c = trace.counters
+        njac, nres = controller.evaluations(iters[:solved].astype(int))
+        c["newton_iterations"] = int(iters[:solved].sum())
+        c["jacobian_evaluations"] = int(np.sum(njac))
+        c["residual_evaluations"] = int(np.sum(nres))
+        c["controller_steps"], c["plant_steps"] = solved, plant_steps
+
+    # rows 0 .. k-1 have a solved step (a failed controller step is row k; a failed plant
+    # step follows row k-1)
+    if limits is not None and limits.on_violation == "raise" and k:
+        bad = np.flatnonzero(limits.violations(trace.t[:k], trace.U[:k], model, h)["_mask"].any(1))
+        if bad.size:
+            i = int(bad[0])
+            count(i + 1, i)
+            try:
+                limits.check(trace.t[i], trace.U[i], model)
+            except SimulationError as exc:
+                exc.result = trace.result(i + 1, "failed", str(exc))
+                raise
+    status = Status.OK if fail is None else Status(fail.status)
+    if status is Status.OK:
+        count(k, N)
+        if limits is not None:
+            trace.info["input_limits"] = limits.record(trace.t, trace.U, model, h)
+        return trace.result(N + 1, "success", f"completed {N} steps of h = {h:g} s")
+    if status.is_plant:
+        count(k, k - 1)
+        err = plant_failure(status, k * h)
+        err.result = trace.result(k, "failed", str(err))
+        raise err
+    count(k, k)
+    exc = controller.failure(
+        status, (k + 1) * h, fail.iterations, fail.residual, fail.residual0, trace.Q[k]
+    )
+    exc.result = trace.result(k, "failed", str(exc))
+    raise exc
+
+
+class Trace:
+    """Preallocated time series of one run, turned into a SimulationResult at the end.
+
+    Filled row by row by the stepped loop (:meth:`state`, :meth:`step`), or in place by
+    a backend's closed loop (then :func:`finish_native` turns the arrays into the result,
+    or the error, exactly as the stepped loop would).
+    """
+
+    def __init__(
+        self,
+        model: Model,
+        plant_model: Model,
+        reference: Reference,
+        t: np.ndarray,
+        info: dict[str, Any],
+    ) -> None:
+        rows, n = t.size, model.n
+        self.model, self.reference, self.t, self.info = model, reference, t, info
+        self.plant_model = plant_model
+        self.Q, self.Qdot = np.full((rows, n), np.nan), np.full((rows, n), np.nan)
+        self.Qd, self.Yd = np.full((rows, n), np.nan), np.full((rows, n), np.nan)
+        self.U = np.full((rows, model.l), np.nan)
+        self.Lam = np.full((rows, model.m), np.nan)
+        self.iters = np.zeros(rows, dtype=int)
+        self.resid = np.full(rows, np.nan)
+        self.tstep = np.full(rows, np.nan)
+        self.counters = dict.fromkeys(
+            (
+                "newton_iterations",
+                "jacobian_evaluations",
+                "residual_evaluations",
+                "plant_steps",
+                "controller_steps",
+            ),
+            0,
+        )
+        self.wall0 = time.perf_counter()
+
+    def state(self, i: int, q: np.ndarray, qdot: np.ndarray, desired: Any) -> None:
+        self.Q[i], self.Qdot[i], self.Qd[i], self.Yd[i] = q, qdot, desired.qd, desired.yd
+
+    def step(self, i: int, sol: Any) -> None:
+        self.U[i], self.Lam[i] = sol.desired.u, sol.desired.lam
+        self.iters[i], self.resid[i], self.tstep[i] = sol.iterations, sol.residual, sol.time_s
+        c = self.counters
+        c["newton_iterations"] += sol.iterations
+        c["jacobian_evaluations"] += sol.jacobian_evaluations
+        c["residual_evaluations"] += sol.residual_evaluations
+        c["controller_steps"] += 1
+
+    def result(self, rows: int, status: str, message: str) -> SimulationResult:
+        """The first ``rows`` rows (those with a solved step) as a result."""
+        wall = time.perf_counter() - self.wall0
+        model, plant, k = self.model, self.plant_model, rows
+        t, Q, Qd = self.t[:k], self.Q[:k], self.Qd[:k]
+        f, fp = model.functions, plant.functions
+        dim, npt = len(model.axes), len(model.point_names)
+        n_dist = len(plant.distance_constraint_names)
+        if k:
+            # measured quantities on the plant's model (the robot), the task on the controller's
+            phi = mapped(fp["phi"], Q)
+            dist = mapped(fp["distance_error"], Q)
+            P = mapped(fp["positions"], Q)
+            phis = mapped(f["g"], Q) - self.reference(t)
+            Pd = mapped(f["positions"], Qd)
+        else:
+            phi, phis = np.zeros((0, plant.m)), np.zeros((0, model.l))
+            dist = np.zeros((0, n_dist))
+            P = Pd = np.zeros((0, dim * npt))
+
+        def split(A: np.ndarray) -> dict[str, np.ndarray]:
+            # positions(q) is dim x npt; row i of A is it flattened column-major
+            A3 = A.reshape(k, npt, dim)
+            return {nm: A3[:, j, :].copy() for j, nm in enumerate(model.point_names)}
+
+        info = {"reference": self.reference.describe(), **self.info}
+        if "model" not in info:  # a batch records each case's own model
+            info = {"model": model.describe(), **info}
+        if plant is not model:
+            info["plant_model"] = plant.describe()
+        return SimulationResult(
+            t=t.copy(),
+            q=Q.copy(),
+            qdot=self.Qdot[:k].copy(),
+            qd=Qd.copy(),
+            yd=self.Yd[:k].copy(),
+            u=self.U[:k].copy(),
+            lam_d=self.Lam[:k].copy(),
+            phi=phi.reshape(k, plant.m),
+            phis=phis.reshape(k, model.l),
+            distance_error=dist.reshape(k, n_dist),
+            newton_iters=self.iters[:k].copy(),
+            newton_residual=self.resid[:k].copy(),
+            step_time_s=self.tstep[:k].copy(),
+            coordinates=model.coordinates,
+            inputs=model.input_names,
+            outputs=model.output_names,
+            constraints=plant.constraint_names,
+            distance_constraints=plant.distance_constraint_names,
+            points=split(P),
+            points_desired=split(Pd),
+            status=status,  # type: ignore[arg-type]
+            message=message,
+            wall_time_s=wall,
+            counters=dict(self.counters),
+            info=info,
+        )

@@ -1,0 +1,24 @@
+"""Layer 3 (beside equations): numerical methods that know nothing of models.
+
+* step solvers, which own the iteration on one control step's residual ``F(z) = 0``
+  (:class:`Newton`, the paper's Newton-Raphson, is the default);
+* integrators of ``(q', v') = f(q, v)`` over one plant step (:class:`RK4`, the paper's,
+  and :class:`Heun`).
+
+Imports _core only. The backends evaluate the equations and run these methods (the
+compiled backend has a C implementation of :class:`Newton` and :class:`RK4`).
+"""
+
+from .integrators import RK4, Heun, Integrator
+from .step import Newton, NewtonOptions, StepProblem, StepReport, StepSolver
+
+__all__ = [
+    "RK4",
+    "Heun",
+    "Integrator",
+    "Newton",
+    "NewtonOptions",
+    "StepProblem",
+    "StepReport",
+    "StepSolver",
+]

@@ -1,0 +1,183 @@
+r"""Step solvers: the iteration on one control step's residual ``F(z) = 0``.
+
+A step solver is an object with ``solve(problem, z0) -> StepReport`` (the
+:class:`StepSolver` protocol). The *problem* (:class:`StepProblem`) evaluates the
+residual of eq. (8) and its Jacobian for the current measurement and reference; the
+solver owns everything else: the iteration, the stopping rule and the counters. The
+controller is given a solver (``ServoConstraintCTC(..., solver=Newton(...))``); a backend
+may run a solver natively (the compiled backend runs :class:`Newton` in C with the same
+iteration and stopping rule).
+
+Contract for a solver author:
+
+1. ``solve`` starts from ``z0`` (the warm start, the previous step's solution) and
+   returns a :class:`StepReport` whose ``status`` is :attr:`Status.OK` only when the
+   solver's own tolerance was met at the returned ``z``;
+2. it never raises for a numerical failure: it returns the report with the status
+   (``MAX_ITER``, ``SINGULAR``, ``NONFINITE``), the last residual norm and the counts;
+3. it counts residual and Jacobian evaluations and iterations (updates of ``z``);
+4. it is immutable and hashable (a frozen dataclass), with ``to_dict()`` for result files.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Any, Literal, Protocol
+
+import numpy as np
+
+from .._core import validate as v
+from .._core.errors import ConfigError
+from .._core.status import Status
+
+__all__ = ["Newton", "NewtonOptions", "StepProblem", "StepReport", "StepSolver"]
+
+JacobianKind = Literal["exact", "finite-difference"]
+
+
+class StepProblem(Protocol):
+    """One step's residual, bound to the measurement and the reference by the backend."""
+
+    def residual(self, z: np.ndarray) -> np.ndarray:
+        """``F(z)`` (a reused buffer: copy it to keep it)."""
+        ...
+
+    def residual_and_jacobian(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(F(z), dF/dz)`` with the exact (AD) Jacobian, dense."""
+        ...
+
+    def residual_columns(self, Z: np.ndarray) -> np.ndarray:
+        """``F`` at every column of ``Z`` (``nz x k``), as the columns of the result."""
+        ...
+
+
+@dataclass(frozen=True, slots=True)
+class StepReport:
+    """What a step solve did: the returned ``z`` and how it got there."""
+
+    z: np.ndarray
+    status: Status
+    iterations: int  #: updates of z
+    residual: float  #: ``||F||_inf`` at the returned z
+    residual0: float  #: ``||F||_inf`` at the warm start
+    jacobian_evaluations: int
+    residual_evaluations: int
+
+    @property
+    def converged(self) -> bool:
+        return self.status is Status.OK
+
+
+class StepSolver(Protocol):
+    """The protocol every step solver satisfies (see the module docstring)."""
+
+    def solve(self, problem: StepProblem, z0: np.ndarray) -> StepReport: ...
+
+    def to_dict(self) -> dict[str, Any]: ...
+
+
+@dataclass(frozen=True, slots=True)
+class Newton:
+    """Newton-Raphson on the Backward-Euler residual, eq. (10): ``z <- z - J(z)^-1 F(z)``.
+
+    Parameters
+    ----------
+    tol : float
+        Convergence when the infinity norm of the residual ``F(z)`` is ``<= tol``.
+        The residual rows are, in order: desired positions (m), desired
+        velocities (m/s), servo-constraints (their output units) and geometric
+        constraints (m^2 for distance constraints).
+    max_iter : int
+        Maximum number of Newton updates per control step; reaching it without
+        convergence is status ``MAX_ITER`` (the controller raises
+        :class:`~servoctc.ConvergenceError`).
+    jacobian : {"exact", "finite-difference"}
+        ``"exact"`` evaluates ``dF/dz`` by CasADi's algorithmic differentiation
+        of the symbolic model; ``"finite-difference"`` uses forward differences
+        of ``F`` as in the paper.
+    fd_step : float
+        Relative step of the forward differences: ``dz_j = fd_step * max(1, |z_j|)``.
+
+    ``NewtonOptions`` is the same class under its earlier name.
+    """
+
+    tol: float = 1e-10
+    max_iter: int = 20
+    jacobian: JacobianKind = "exact"
+    fd_step: float = 1e-7
+
+    def __post_init__(self) -> None:
+        object.__setattr__(
+            self, "tol", v.positive("NewtonOptions", "tol", self.tol, error=ConfigError)
+        )
+        object.__setattr__(
+            self, "fd_step", v.positive("NewtonOptions", "fd_step", self.fd_step, error=ConfigError)
+        )
+        if (
+            not isinstance(self.max_iter, int)
+            or isinstance(self.max_iter, bool)
+            or self.max_iter < 1
+        ):
+            raise ConfigError(
+                f"NewtonOptions: max_iter={self.max_iter!r} is invalid; expected an integer >= 1"
+            )
+        if self.jacobian not in ("exact", "finite-difference"):
+            raise ConfigError(
+                f"NewtonOptions: jacobian={self.jacobian!r} is invalid; "
+                "expected 'exact' or 'finite-difference'"
+            )
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @property
+    def exact(self) -> bool:
+        return self.jacobian == "exact"
+
+    def evaluations(self, iterations: Any, nz: int) -> tuple[Any, Any]:
+        """Jacobian and residual evaluations of a solve that took ``iterations`` updates
+        (elementwise for an array of iteration counts)."""
+        if self.exact:
+            return iterations + 1, iterations + 1
+        return iterations, iterations + 1 + iterations * nz
+
+    def fd_jacobian(self, problem: StepProblem, z: np.ndarray, F0: np.ndarray) -> np.ndarray:
+        """Forward differences of ``F`` at ``z``, all ``nz`` columns in one evaluation."""
+        dz = self.fd_step * np.maximum(1.0, np.abs(z))
+        Fs = problem.residual_columns(z[:, None] + np.diag(dz))
+        return (Fs - F0[:, None]) / dz
+
+    def solve(self, problem: StepProblem, z0: np.ndarray) -> StepReport:
+        z = np.asarray(z0, dtype=float)
+        nres = njac = 0
+        exact = self.exact
+        res = res0 = float("nan")
+        for it in range(self.max_iter + 1):
+            if exact:
+                F, J = problem.residual_and_jacobian(z)
+                njac += 1
+            else:
+                F, J = problem.residual(z), None
+            nres += 1
+            res = float(np.max(np.abs(F))) if F.size else 0.0
+            if it == 0:
+                res0 = res
+            if not np.isfinite(res):
+                return StepReport(z, Status.NONFINITE, it, res, res0, njac, nres)
+            if res <= self.tol:
+                return StepReport(z, Status.OK, it, res, res0, njac, nres)
+            if it == self.max_iter:
+                break
+            if J is None:
+                J = self.fd_jacobian(problem, z, F.copy())
+                njac += 1
+                nres += z.size
+            try:
+                z = z - np.linalg.solve(J, F)
+            except np.linalg.LinAlgError:
+                return StepReport(z, Status.SINGULAR, it, res, res0, njac, nres)
+        return StepReport(z, Status.MAX_ITER, self.max_iter, res, res0, njac, nres)
+
+
+#: the earlier name of :class:`Newton` (same class; scenario files and results say "newton")
+NewtonOptions = Newton
