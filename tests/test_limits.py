@@ -8,16 +8,12 @@ import json
 import numpy as np
 import pytest
 
-from servoctc._core.errors import ModelError
+from servoctc._core.errors import ConfigError
+from servoctc.analysis.feasibility import feasibility, ideal_inputs
 from servoctc.cli import main
 from servoctc.models.acroboter_planar import paper_reference, paper_scenario
-from servoctc.simulation.limits import (
-    InputLimitError,
-    InputLimits,
-    feasibility,
-    ideal_inputs,
-    intervals,
-)
+from servoctc.simulation.limits import InputLimitError, InputLimits
+from servoctc.simulation.metrics import intervals
 from servoctc.trajectories import quintic
 
 
@@ -38,11 +34,11 @@ def test_bounds_and_validation(paper_model):
     lo, hi = lim.bounds(paper_model)
     np.testing.assert_array_equal(lo, [-500, 20, 5, 5, -30])
     np.testing.assert_array_equal(hi, [500, np.inf, np.inf, np.inf, 30])
-    with pytest.raises(ModelError, match="'F_X'"):
+    with pytest.raises(ConfigError, match="'F_X'"):
         InputLimits(max_abs={"F_X": 1.0}).bounds(paper_model)
-    with pytest.raises(ModelError, match="on_violation"):
+    with pytest.raises(ConfigError, match="on_violation"):
         InputLimits(on_violation="stop")
-    with pytest.raises(ModelError, match=">= 0"):
+    with pytest.raises(ConfigError, match=">= 0"):
         InputLimits(max_abs={"F_T": -1.0})
     with pytest.raises(TypeError):
         InputLimits(tension=1.0)

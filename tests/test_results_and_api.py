@@ -11,7 +11,7 @@ from matplotlib.figure import Figure
 
 import servoctc
 from servoctc import Baumgarte, NewtonOptions, Reference, constant, ramp
-from servoctc._core.errors import ModelError
+from servoctc._core.errors import ConfigError, ModelError
 
 
 def test_ramp_is_the_papers_modified_ramp():
@@ -45,7 +45,7 @@ def test_result_frame_and_plots(paper_result):
     assert df.shape == (601, 1 + 7 * 3 + 5 + 1 + 5 + 2)
     np.testing.assert_array_equal(df["newton_iters"].to_numpy(), paper_result.newton_iters)
     assert np.all(df["step_time_s"] > 0)
-    for kind in ("overview", "figure3"):
+    for kind in ("overview", "motion", "figure3"):
         fig = paper_result.plot(kind)
         assert isinstance(fig, Figure) and len(fig.axes) == 4
     with pytest.raises(ValueError, match="kind='bode'"):
@@ -184,3 +184,79 @@ def test_unilateral_inputs_have_one_answer(paper_model, paper_result, tmp_path):
     assert unilateral_names(paper_model.describe()["actuators"]) == ("F_1", "F_2", "F_3")
     write_run(paper_result, tmp_path, figure=False)
     assert load_run(tmp_path).unilateral_inputs == ("F_1", "F_2", "F_3")
+
+
+def test_run_info_is_typed_frozen_and_reads_as_the_former_dict(paper_result):
+    from servoctc.simulation.result import RunInfo
+    from servoctc.simulation.run_info import BatchPosition, RunError
+
+    info = paper_result.info
+    assert isinstance(info, RunInfo) and info.scenario["name"] == "paper"
+    assert info.phases == (0.0, 2.0, 4.0) and info.model["name"] == "acroboter_planar"
+    assert info.batch is None and info.error is None and info.input_limits is None
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        info.scenario = {}  # type: ignore[misc]
+    # the deprecated mapping view: the keys that are set, values as the dict had them
+    assert info["scenario"] is info.scenario and info["phases"] == [0.0, 2.0, 4.0]
+    assert "batch" not in info and info.get("error") is None and set(info) == set(dict(info))
+    legacy = {
+        "model": {"name": "m", "actuators": [{"type": "Cable", "name": "T"}]},
+        "phases": [0, 1.5],
+        "batch": {"index": 3, "size": 5},
+        "error": {"type": "ConvergenceError", "t": 0.5, "message": "diverged"},
+        "loaded_from": {"path": "/x", "not_recorded": ["yd"]},
+        "custom": {"anything": 1},
+    }
+    ri = RunInfo.from_mapping(legacy)
+    assert ri.batch == BatchPosition(3, 5) and ri.error == RunError(
+        "ConvergenceError", 0.5, "diverged"
+    )
+    assert ri.loaded_from.not_recorded == ("yd",) and ri.extra == {"custom": {"anything": 1}}
+    assert ri.unilateral_inputs == ("T",)  # from the recorded model description
+    assert dict(ri) == legacy and ri == legacy
+    with pytest.raises(ConfigError, match="model='m' is invalid; expected a mapping"):
+        RunInfo.from_mapping({"model": "m"})
+    with pytest.raises(ConfigError, match=r"batch=\{'i': 1\} is invalid; expected the keys"):
+        RunInfo.from_mapping({"batch": {"i": 1}})
+    # a copy with a field replaced; writing into the view still works, deprecated
+    failed = paper_result.with_info(error=RunError("SimulationError", 1.0, "nan"))
+    assert failed.info.error.t == 1.0 and paper_result.info.error is None
+    assert failed.q is paper_result.q and failed.info.scenario is info.scenario
+    copy = dataclasses.replace(paper_result)
+    with pytest.warns(DeprecationWarning, match="with_info"):
+        copy.info["batch"] = {"index": 0, "size": 1}  # type: ignore[index]
+    assert copy.info.batch == BatchPosition(0, 1)
+
+
+def test_from_states_computes_the_derived_columns_as_a_run(paper_model, paper_result):
+    from servoctc.models.acroboter_planar import paper_scenario
+    from servoctc.simulation.result import SimulationResult
+
+    r = paper_result
+    names = "t q qdot qd yd u lam_d newton_iters newton_residual step_time_s".split()
+    states = {k: getattr(r, k) for k in names}
+    back = SimulationResult.from_states(
+        paper_model,
+        reference=paper_scenario().reference,
+        **states,
+        counters=r.counters,
+        info={k: v for k, v in r.info.items() if k not in ("model", "reference")},
+    )
+    for name in ("phi", "phis", "distance_error"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(r, name), err_msg=name)
+    for k in r.points:
+        np.testing.assert_array_equal(back.points[k], r.points[k])
+        np.testing.assert_array_equal(back.points_desired[k], r.points_desired[k])
+    assert back.constraints == r.constraints and back.inputs == r.inputs
+    assert back.info.model == r.info.model and back.info.reference == r.info.reference
+    assert back.unilateral_inputs == ("F_1", "F_2", "F_3") and back.info.plant_model is None
+    # recorded errors instead of a reference (a result read back from files); no rows
+    again = SimulationResult.from_states(paper_model, **states, phi=r.phi, phis=r.phis)
+    np.testing.assert_array_equal(again.phis, r.phis)
+    empty = SimulationResult.from_states(
+        paper_model, **{k: v[:0] for k, v in states.items()}, phis=r.phis[:0]
+    )
+    assert len(empty) == 0 and empty.phi.shape == (0, paper_model.m)
+    assert empty.points["P3"].shape == (0, 2)
+    with pytest.raises(ConfigError, match="give the servo errors phis or the reference"):
+        SimulationResult.from_states(paper_model, **states)

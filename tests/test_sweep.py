@@ -16,6 +16,7 @@ import pandas as pd
 import pytest
 
 from servoctc._core.errors import ModelError
+from servoctc.simulation.metrics import settling
 from servoctc.sweep import (
     DaskExecutor,
     ProcessExecutor,
@@ -25,7 +26,6 @@ from servoctc.sweep import (
     load_sweep,
     run_sweep,
 )
-from servoctc.sweep.metrics import cable_inputs, settling
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "scenarios" / "paper.toml"
@@ -122,7 +122,7 @@ def test_settling_of_an_exponential():
 
 def test_case_metrics_follow_the_result(paper_result, paper_model):
     m = case_metrics(paper_result, paper_model, settle_tol=1e-2, settle_hold=0.5)
-    assert cable_inputs(paper_model) == ("F_1", "F_2", "F_3")  # not the drive, not the thruster
+    assert paper_model.unilateral_inputs == ("F_1", "F_2", "F_3")  # not the drive, not the thruster
     for k, o in enumerate(paper_result.outputs):
         assert m[f"servo_error_max.{o}"] == np.abs(paper_result.phis[:, k]).max()
         assert m[f"servo_error_final.{o}"] == abs(paper_result.phis[-1, k])

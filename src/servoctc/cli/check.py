@@ -49,7 +49,8 @@ def check(
     The ideal inverse-dynamics inputs come from the controller with the actual state
     equal to the desired one at every step.
     """
-    from ..simulation.limits import InputLimits, feasibility
+    from ..analysis.feasibility import feasibility
+    from ..simulation.limits import InputLimits
     from .analyze import scenario_with_gains
 
     sc = scenario_with_gains(resolve_scenario(scenario_path), gains)

@@ -3,6 +3,10 @@
 Only this module (and the CLI) imports matplotlib; the numerics never do.
 Figures are drawn from a :class:`~servoctc.simulation.result.SimulationResult` alone: it
 carries the point trajectories and the model description.
+
+:func:`plot_motion` is the generic motion figure (``result.plot("motion")``); its
+layout follows the paper's Fig. 3, and ``plot_figure3`` / ``result.plot("figure3")``
+are the same figure under the old name.
 """
 
 from __future__ import annotations
@@ -14,6 +18,9 @@ from typing import TYPE_CHECKING, Any, TypeVar
 import matplotlib
 import numpy as np
 from matplotlib.figure import Figure
+
+from ..elements.actuators import unilateral_names
+from ..simulation.metrics import push_intervals
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -27,6 +34,7 @@ __all__ = [
     "plot_eigenvalues",
     "plot_figure3",
     "plot_inputs",
+    "plot_motion",
     "plot_overview",
     "plot_solver",
     "shade_push_intervals",
@@ -78,7 +86,7 @@ def _require_rows(result: SimulationResult) -> None:
 def _servo_units(result: SimulationResult) -> tuple[float, str, list[str]]:
     """Scale, axis label and per-output unit of the servo errors: millimetres when every
     output is a length (m), the outputs' own units otherwise."""
-    outs = result.info.get("model", {}).get("outputs", [])
+    outs = (result.info.model or {}).get("outputs", [])
     units = [o.get("unit", "") for o in outs] if len(outs) == len(result.outputs) else []
     if units and all(u == "m" for u in units):
         return 1e3, "servo error [mm]", ["mm"] * len(units)
@@ -87,7 +95,7 @@ def _servo_units(result: SimulationResult) -> tuple[float, str, list[str]]:
 
 
 def _hints(result: SimulationResult) -> dict[str, Any]:
-    return dict(result.info.get("plot_hints", {}))
+    return dict(result.info.plot_hints or {})
 
 
 def _legend(ax: Axes, **kwargs: Any) -> None:
@@ -127,15 +135,18 @@ def draw_configuration(
     alpha: float = 1.0,
     lw: float = 1.0,
 ) -> None:
-    """Draw the robot at row ``k`` of ``points`` (actual or desired positions):
-    cables as thin lines, rigid bodies as thick lines with their centre of mass,
-    point masses as markers."""
+    """Draw the robot at row ``k`` of ``points`` (actual or desired positions) from
+    its description ``model_info`` (``Model.describe()``): cables (the unilateral
+    inputs) as thin lines between their ends, rigid bodies as thick lines with their
+    centre of mass, point masses as markers."""
 
     def xy(ref: str) -> np.ndarray:
         return points[ref][k]
 
-    for act in model_info.get("actuators", []):
-        if act["type"] == "Cable":
+    actuators = model_info.get("actuators", [])
+    cables = set(unilateral_names(actuators))
+    for act in actuators:
+        if act["name"] in cables:
             a, b = xy(act["a"]), xy(act["b"])
             ax.plot([a[0], b[0]], [a[1], b[1]], color=color, ls=ls, lw=0.7 * lw, alpha=alpha)
     for body in model_info.get("bodies", []):
@@ -167,15 +178,17 @@ def draw_configuration(
 
 
 @styled
-def plot_figure3(
+def plot_motion(
     result: SimulationResult, *, snapshots: int = 7, trace_point: str | None = None
 ) -> Figure:
-    """The paper's Fig. 3: (a) stroboscopic motion, realised (solid) and desired
-    (dashed), with the path of the traced point; (b) geometric constraint
-    violation; (c), (d) servo-constraint errors. Phase boundaries dotted."""
+    """The motion of a run, laid out as the paper's Fig. 3: (a) stroboscopic motion,
+    realised (solid) and desired (dashed), with the path of the traced point
+    (``trace_point``, default the plot hint's); (b) geometric constraint violation;
+    (c), (d) servo-constraint errors. Phase boundaries dotted. ``snapshots``: the
+    number of configurations drawn in (a)."""
     _require_rows(result)
     hints = _hints(result)
-    info = result.info.get("model", {})
+    info = result.info.model or {}
     trace_point = trace_point or hints.get("trace_point")
     fig = Figure(figsize=(11, 8), layout="constrained")
     gs = fig.add_gridspec(3, 2, width_ratios=[1.15, 1])
@@ -241,9 +254,13 @@ def plot_figure3(
         _mark_phases(ax, result, label=ax is ax_b)
     if de.shape[1] or result.phi.shape[1]:
         ax_b.legend(fontsize=7)
-    name = result.info.get("scenario", {}).get("name", "")
+    name = (result.info.scenario or {}).get("name", "")
     fig.suptitle(f"servoctc: {name} scenario, h = {result.h:g} s" if name else "servoctc")
     return fig
+
+
+#: the paper's name of :func:`plot_motion` (``result.plot("figure3")``)
+plot_figure3 = plot_motion
 
 
 @styled
@@ -284,12 +301,11 @@ def input_limits(result: SimulationResult) -> dict[str, tuple[float | None, floa
     (``info["input_limits"]["bounds"]``), ``plot_hints["input_limits"]`` or the recorded
     scenario's ``"input_limits"``, all ``{input: [low, high]}`` (``null`` for none).
     """
-    info = result.info.get("model", {})
     limits: dict[str, tuple[float | None, float | None]] = {
-        a["name"]: (0.0, None) for a in info.get("actuators", []) if a.get("type") == "Cable"
+        c: (0.0, None) for c in result.unilateral_inputs
     }
-    given = dict((result.info.get("scenario") or {}).get("input_limits") or {})
-    given.update((result.info.get("input_limits") or {}).get("bounds") or {})
+    given = dict((result.info.scenario or {}).get("input_limits") or {})
+    given.update((result.info.input_limits or {}).get("bounds") or {})
     given.update(_hints(result).get("input_limits") or {})
     for name, pair in given.items():
         if name in result.inputs and isinstance(pair, list | tuple) and len(pair) == 2:
@@ -312,7 +328,7 @@ def plot_inputs(result: SimulationResult) -> Figure:
     axs = np.atleast_1d(fig.subplots(max(nin, 1), 1, sharex=True))
     t = result.t
     limits = input_limits(result)
-    kinds = {a["name"]: a["type"] for a in result.info.get("model", {}).get("actuators", [])}
+    cables = result.unilateral_inputs
     for k, (ax, name) in enumerate(zip(axs, result.inputs, strict=False)):
         u = result.u[:, k]
         ax.step(t, u, where="post", color=f"C{k}", label=name)
@@ -321,7 +337,7 @@ def plot_inputs(result: SimulationResult) -> Figure:
             if val is not None:
                 text = (
                     "T >= 0 (cable cannot push)"
-                    if kinds.get(name) == "Cable" and val == 0
+                    if name in cables and val == 0
                     else f"{what} {val:g} N"
                 )
                 ax.axhline(val, color="k", lw=0.9, ls="--", label=text)
@@ -380,10 +396,9 @@ def _cmap() -> Any:
 
 def shade_push_intervals(ax: Axes, result: SimulationResult) -> int:
     """Shade, in an input panel, the intervals where a cable's tension is negative
-    (it would have to push); returns the number of shaded intervals."""
-    from ..simulation.metrics import summarize
-
-    spans = summarize(result)["cable_push_intervals"]
+    (it would have to push; :func:`servoctc.simulation.metrics.push_intervals`);
+    returns the number of shaded intervals."""
+    spans = push_intervals(result)
     k = 0
     for ivs in spans.values():
         for a, b in ivs:

@@ -2,7 +2,8 @@
 
 Both functions take the DataFrame of :meth:`servoctc.sweep.SweepStore.read` (one
 row per case; parameter columns named by their key paths, metric columns as in
-:mod:`servoctc.sweep.metrics`) and return a matplotlib figure.
+:mod:`servoctc.simulation.metrics`, the flat row a sweep stores) and return a
+matplotlib figure.
 """
 
 from __future__ import annotations

@@ -1,7 +1,8 @@
-"""Input limits and tension feasibility.
+"""Input limits: the run-time value object of ``simulate(..., limits=...)``.
 
 A cable cannot push: its tension must stay at or above a minimum ``T_min`` (N),
-and drives and thrusters have force limits. :class:`InputLimits` states the limits;
+and drives and thrusters have force limits. :class:`InputLimits` states the limits
+(the cables are the model's unilateral inputs, :attr:`servoctc.Model.unilateral_inputs`);
 they are checked against the controller's inputs
 
 * during a run, one step at a time, with ``simulate(..., limits=...)`` (the hook
@@ -11,7 +12,8 @@ they are checked against the controller's inputs
 * after a run or on any input history, with :meth:`InputLimits.violations` (a
   post-hoc pass over the ``u`` array, usable with any simulation backend);
 * before running, on the ideal inverse-dynamics inputs along the planned trajectory
-  (:func:`ideal_inputs`, :func:`feasibility`; ``servoctc check``).
+  (:func:`servoctc.analysis.feasibility.ideal_inputs`,
+  :func:`servoctc.analysis.feasibility.feasibility`; ``servoctc check``).
 
 Input rows follow the result convention: ``u`` of row ``i`` is held on
 ``[t_i, t_i + h]``; an interval of violating rows ``i..j`` is reported as
@@ -27,19 +29,13 @@ from typing import TYPE_CHECKING, Any, Literal
 import numpy as np
 
 from .._core import validate as v
-from .._core.errors import ModelError, SimulationError
+from .._core.errors import ConfigError, SimulationError
+from .metrics import intervals
 
 if TYPE_CHECKING:
     from ..model.model import Model
-    from ..scenario.scenario import Scenario
 
-__all__ = [
-    "InputLimitError",
-    "InputLimits",
-    "feasibility",
-    "ideal_inputs",
-    "intervals",
-]
+__all__ = ["InputLimitError", "InputLimits"]
 
 
 class InputLimitError(SimulationError):
@@ -59,11 +55,11 @@ def _pairs(owner: str, key: str, value: Any) -> tuple[tuple[str, float], ...]:
     try:
         out = tuple((str(k), float(x)) for k, x in value)
     except (TypeError, ValueError):
-        raise ModelError(
+        raise ConfigError(
             f"{owner}: {key}={value!r} is invalid; expected a mapping input name -> number"
         ) from None
     for k, x in out:
-        v.finite(owner, f"{key}[{k!r}]", x)
+        v.finite(owner, f"{key}[{k!r}]", x, error=ConfigError)
     return out
 
 
@@ -74,8 +70,8 @@ class InputLimits:
     Parameters
     ----------
     min_tension : float or None
-        Lower bound of every cable's tension (default 0: a cable may go slack but not
-        push); ``None`` for no cable bound.
+        Lower bound of every cable's tension (the model's unilateral inputs; default 0:
+        a cable may go slack but not push); ``None`` for no cable bound.
     max_abs : mapping of input name to float
         ``|u_k| <= max`` for the named inputs (e.g. ``{"F_T": 30, "F_L": 500}``).
     lower, upper : mapping of input name to float
@@ -94,20 +90,21 @@ class InputLimits:
     def __post_init__(self) -> None:
         o = "InputLimits"
         if self.min_tension is not None:
-            object.__setattr__(self, "min_tension", v.finite(o, "min_tension", self.min_tension))
+            tension = v.finite(o, "min_tension", self.min_tension, error=ConfigError)
+            object.__setattr__(self, "min_tension", tension)
         for key in ("max_abs", "lower", "upper"):
             object.__setattr__(self, key, _pairs(o, key, getattr(self, key)))
         for k, x in self.max_abs:
             if x < 0:
-                raise ModelError(f"{o}: max_abs[{k!r}]={x!r} is invalid; expected a number >= 0")
-        v.choice(o, "on_violation", self.on_violation, ("record", "raise"))
+                raise ConfigError(f"{o}: max_abs[{k!r}]={x!r} is invalid; expected a number >= 0")
+        v.choice(o, "on_violation", self.on_violation, ("record", "raise"), error=ConfigError)
 
     def bounds(self, model: Model) -> tuple[np.ndarray, np.ndarray]:
         """Per-input lower and upper bounds in the model's input order (``-inf``/``inf``
-        where unbounded); a ModelError names an unknown input."""
+        where unbounded); a ConfigError names an unknown input."""
         names = tuple(model.input_names)
         lo, hi = np.full(len(names), -np.inf), np.full(len(names), np.inf)
-        cables = {a.name for a in model.actuators if type(a).__name__ == "Cable"}
+        cables = set(model.unilateral_inputs)
         if self.min_tension is not None:
             for k, nm in enumerate(names):
                 if nm in cables:
@@ -115,7 +112,7 @@ class InputLimits:
         for key, pairs in (("max_abs", self.max_abs), ("lower", self.lower), ("upper", self.upper)):
             for nm, x in pairs:
                 if nm not in names:
-                    raise ModelError(
+                    raise ConfigError(
                         f"InputLimits: {key} names input {nm!r}; the model's inputs are "
                         f"{list(names)}"
                     )
@@ -142,7 +139,9 @@ class InputLimits:
         if out and self.on_violation == "raise":
             nm, val, lim = out[0]
             side = "below its lower" if val < lim else "above its upper"
-            hint = "; a cable would have to push" if nm in _cables(model) and val < 0 else ""
+            hint = (
+                "; a cable would have to push" if nm in model.unilateral_inputs and val < 0 else ""
+            )
             raise InputLimitError(
                 f"input {nm!r} = {val:.6g} N at t = {t:.6g} s is {side} limit {lim:.6g} N{hint}",
                 t=float(t),
@@ -186,7 +185,7 @@ class InputLimits:
         return out
 
     def record(self, t: Any, U: Any, model: Model, h: float | None = None) -> dict[str, Any]:
-        """What a run records in ``result.info["input_limits"]``: the limits, the resolved
+        """What a run records in ``result.info.input_limits``: the limits, the resolved
         bounds ``{input: [low, high]}`` (``None`` where unbounded; figures draw them) and
         the violations of the input history ``U``."""
         viol = self.violations(t, U, model, h)
@@ -207,67 +206,3 @@ class InputLimits:
             "upper": dict(self.upper),
             "on_violation": self.on_violation,
         }
-
-
-def _cables(model: Model) -> set[str]:
-    return {a.name for a in model.actuators if type(a).__name__ == "Cable"}
-
-
-def intervals(t: Any, mask: Any, h: float | None = None) -> list[list[float]]:
-    """Runs of ``True`` in ``mask`` as ``[t_first, t_last + h]`` (``h`` default the
-    spacing of ``t``; the end is clipped to ``t[-1]``)."""
-    t, mask = np.asarray(t, float), np.asarray(mask, bool)
-    if not mask.any():
-        return []
-    if h is None:
-        h = float(t[1] - t[0]) if t.size > 1 else 0.0
-    d = np.diff(np.r_[0, mask.astype(int), 0])
-    starts, ends = np.flatnonzero(d == 1), np.flatnonzero(d == -1) - 1
-    return [[float(t[a]), float(min(t[b] + h, t[-1]))] for a, b in zip(starts, ends, strict=True)]
-
-
-def ideal_inputs(scenario: Scenario) -> dict[str, np.ndarray]:
-    """Ideal inverse-dynamics inputs along the planned trajectory.
-
-    The scenario's controller is run with the measured state equal to its own desired
-    state at every step (``q_i = q^d_i, qdot_i = y^d_i``, from the desired start
-    ``qd0``), so the PD terms see only the one-step lag of Backward Euler. Returns
-    ``{"t", "u", "qd", "yd"}`` with the rows of a result (``u`` of row ``i`` held on
-    ``[t_i, t_i + h]``).
-    """
-    from .simulate import _steps
-
-    ctrl = scenario.controller()
-    N = _steps(scenario.t_final, scenario.h)
-    loop = ctrl.loop(scenario.reference, scenario.qd0, scenario.yd0)
-    md = scenario.model
-    U = np.empty((N + 1, md.l))
-    Qd, Yd = np.empty((N + 1, md.n)), np.empty((N + 1, md.n))
-    for i in range(N + 1):
-        Qd[i], Yd[i] = loop.desired.qd, loop.desired.yd
-        U[i] = loop.step(loop.desired.qd, loop.desired.yd).u
-    return {"t": np.arange(N + 1) * scenario.h, "u": U, "qd": Qd, "yd": Yd}
-
-
-def feasibility(scenario: Scenario, limits: InputLimits | None = None) -> dict[str, Any]:
-    """Check the planned trajectory: ideal inputs (:func:`ideal_inputs`) against
-    ``limits`` (default: cables must not push). Returns a JSON-ready report with
-    ``feasible``, per-input ``min``/``max``, ``min_cable_tension`` and the violations."""
-    limits = InputLimits() if limits is None else limits
-    md = scenario.model
-    ideal = ideal_inputs(scenario)
-    t, U = ideal["t"], ideal["u"]
-    viol = limits.violations(t, U, md, scenario.h)
-    viol.pop("_mask")
-    cables = _cables(md)
-    return {
-        "scenario": scenario.name,
-        "feasible": not viol,
-        "limits": limits.to_dict(),
-        "min_input": {nm: float(U[:, k].min()) for k, nm in enumerate(md.input_names)},
-        "max_input": {nm: float(U[:, k].max()) for k, nm in enumerate(md.input_names)},
-        "min_cable_tension": {
-            nm: float(U[:, k].min()) for k, nm in enumerate(md.input_names) if nm in cables
-        },
-        "violations": viol,
-    }

@@ -1,17 +1,68 @@
-"""Summary metrics of a :class:`~servoctc.simulation.result.SimulationResult`."""
+"""Metrics of a :class:`~servoctc.simulation.result.SimulationResult`: the one place they
+are computed, for single runs, sweeps and run comparisons.
+
+* :func:`summarize` -- the nested summary of a run (``result.summary()``, the
+  ``"summary"`` of ``result.json``);
+* :func:`case_metrics` -- the flat metrics row of a run (the metric columns of a
+  sweep's store, :func:`metric_columns`; :func:`failed_metrics` for a case without a
+  result), and :func:`comparison_row`, the row of
+  :func:`servoctc.analysis.tuning.compare_runs` derived from it;
+* :func:`settling` / :func:`settling_time` -- the settling rule;
+* :func:`intervals` -- runs of ``True`` of a per-row mask as time intervals, and
+  :func:`push_intervals`, where a cable's tension is negative.
+
+Flat row columns (``<o>`` an output, ``<u>`` an input, ``<c>`` a unilateral input,
+i.e. a cable)::
+
+    servo_error_max.<o>     max_t |g_o(q) - p_o(t)|  (output units, m)
+    servo_error_final.<o>   |g_o(q) - p_o(t)| at t_final
+    servo_error_max         max over outputs of servo_error_max.<o>
+    servo_error_final       max over outputs of servo_error_final.<o>
+    settled.<o>, settled    see below; ``settled`` = every output settled
+    settling_time.<o>       s, NaN if not settled; ``settling_time`` the latest
+    max_constraint_violation_m   max_t max_k | |r_i - r_j| - L_k |, m
+    min_tension.<c>, min_cable_tension   min_t of the cable tensions u_c, N
+                            (negative = the cable would have to push)
+    peak_input.<u>          max_t |u_u|, N
+    newton_iterations_total, newton_iterations_max, steps
+    wall_time_s, cpu_time_s the simulation's wall-clock and CPU time (a sweep's
+                            runner adds cpu_time_s; both vary from run to run)
+
+Settling: an error signal has settled at ``T`` when ``|e(t)| <= tol`` for every
+sample ``t >= T`` up to ``t_final``, and it counts as settled when the earliest such
+``T`` leaves at least ``hold`` seconds before ``t_final``. The settling time is that
+earliest ``T`` (``t_0`` if the error never left the band), NaN if not settled.
+"""
 
 from __future__ import annotations
 
 import itertools
+import math
 from collections import Counter
+from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 if TYPE_CHECKING:
+    from ..model.model import Model
     from .result import SimulationResult
 
-__all__ = ["phase_intervals", "summarize"]
+__all__ = [
+    "case_metrics",
+    "comparison_row",
+    "failed_metrics",
+    "intervals",
+    "metric_columns",
+    "phase_intervals",
+    "push_intervals",
+    "settling",
+    "settling_time",
+    "summarize",
+]
+
+#: slack of the phase boundaries and of the settling hold (s), against round-off of t_i = i h
+TIME_EPS = 1e-12
 
 
 def phase_intervals(t_final: float, phases: tuple[float, ...]) -> list[tuple[float, float]]:
@@ -21,6 +72,47 @@ def phase_intervals(t_final: float, phases: tuple[float, ...]) -> list[tuple[flo
     return list(itertools.pairwise(bounds))
 
 
+def intervals(t: Any, mask: Any, h: float | None = None) -> list[list[float]]:
+    """Runs of ``True`` in ``mask`` as ``[t_first, t_last + h]`` (``h`` default the
+    spacing of ``t``; the end is clipped to ``t[-1]``). With the row convention (the
+    input of row ``i`` is held on ``[t_i, t_i + h]``) these are the times a per-row
+    condition of the inputs holds."""
+    t, mask = np.asarray(t, float), np.asarray(mask, bool)
+    if not mask.any():
+        return []
+    if h is None:
+        h = float(t[1] - t[0]) if t.size > 1 else 0.0
+    d = np.diff(np.r_[0, mask.astype(int), 0])
+    starts, ends = np.flatnonzero(d == 1), np.flatnonzero(d == -1) - 1
+    return [[float(t[a]), float(min(t[b] + h, t[-1]))] for a, b in zip(starts, ends, strict=True)]
+
+
+def settling(t: Any, err: Any, tol: float, hold: float = 0.0) -> tuple[bool, float]:
+    """``(settled, settling_time)`` of an error signal (see the module docstring):
+    ``err`` one value per row of ``t``, or rows x signals (then the largest ``|e|``
+    of each row counts)."""
+    t, e = np.asarray(t, float), np.abs(np.asarray(err, float))
+    if e.ndim > 1:
+        e = e.max(axis=1)
+    outside = np.flatnonzero(e > tol)
+    if outside.size == 0:
+        T = float(t[0])
+    elif outside[-1] + 1 < t.size:
+        T = float(t[outside[-1] + 1])
+    else:
+        return False, math.nan
+    if float(t[-1]) - T < hold - TIME_EPS:
+        return False, math.nan
+    return True, T
+
+
+def settling_time(result: SimulationResult, tol: float = 2e-3, hold: float = 0.0) -> float:
+    """The earliest row time after which every servo error stays within ``tol`` (output
+    units, m for the ACROBOTER) to the end of the run, with at least ``hold`` seconds
+    left; ``nan`` if the last row is outside (:func:`settling` of all outputs)."""
+    return settling(result.t, result.phis, tol, hold)[1]
+
+
 def _key(a: float, b: float) -> str:
     return f"({a:g},{b:g}]"
 
@@ -28,6 +120,25 @@ def _key(a: float, b: float) -> str:
 def _reduce(fn: Any, a: np.ndarray) -> float:
     """``fn`` over ``a``, NaN for an empty array (a failed run may have no rows)."""
     return float(fn(a)) if a.size else float("nan")
+
+
+def _final_errors(result: SimulationResult) -> dict[str, float]:
+    """The signed servo error of each output at the last row (NaN without rows)."""
+    t = result.t
+    return {
+        name: float(result.phis[-1, k]) if t.size else float("nan")
+        for k, name in enumerate(result.outputs)
+    }
+
+
+def push_intervals(result: SimulationResult) -> dict[str, list[list[float]]]:
+    """Per cable (unilateral input), the intervals ``[a, b]`` (s) where its computed
+    tension is negative: the cable would have to push (:func:`intervals`)."""
+    h = result.h if len(result) > 1 else None
+    return {
+        c: intervals(result.t, result.u[:, result.inputs.index(c)] < 0, h)
+        for c in result.unilateral_inputs
+    }
 
 
 def summarize(result: SimulationResult, phases: tuple[float, ...] | None = None) -> dict[str, Any]:
@@ -50,27 +161,28 @@ def summarize(result: SimulationResult, phases: tuple[float, ...] | None = None)
     * ``min_cable_tension`` -- per cable input, its minimum tension (N);
     * ``cable_push_intervals`` -- per cable, the intervals ``[a, b]`` (s) where the
       computed tension is negative (the cable would have to push; see
-      :func:`servoctc.simulation.limits.intervals`).
+      :func:`push_intervals`).
 
-    ``phases`` are the phase boundaries; default ``result.info["phases"]`` (set by a
+    ``phases`` are the phase boundaries; default ``result.info.phases`` (set by a
     :class:`~servoctc.scenario.Scenario`), else ``(0,)``: one phase ``(0, t_final]``.
     Values are NaN where a (failed) result has no rows.
     """
     if phases is None:
-        phases = tuple(result.info.get("phases", (0.0,)))
+        phases = (0.0,) if result.info.phases is None else result.info.phases
     t = result.t
     t_final = float(t[-1]) if t.size else 0.0
-    intervals = phase_intervals(t_final, tuple(phases)) if t.size else []
+    spans = phase_intervals(t_final, tuple(phases)) if t.size else []
     servo: dict[str, dict[str, float]] = {}
     for k, name in enumerate(result.outputs):
         e = np.abs(result.phis[:, k])
         row = {}
-        for a, b in intervals:
-            sel = (t > a + 1e-12) & (t <= b + 1e-12)
+        for a, b in spans:
+            sel = (t > a + TIME_EPS) & (t <= b + TIME_EPS)
             row[_key(a, b)] = _reduce(np.max, e[sel])
         row["all"] = _reduce(np.max, e)
         servo[name] = row
     hist = Counter(int(i) for i in result.newton_iters)
+    cables = result.unilateral_inputs
     return {
         "status": result.status,
         "steps": max(int(t.size) - 1, 0),
@@ -82,10 +194,7 @@ def summarize(result: SimulationResult, phases: tuple[float, ...] | None = None)
         if result.phi.shape[1] or not t.size
         else 0.0,
         "servo_error_max": servo,
-        "servo_error_final": {
-            name: float(result.phis[-1, k]) if t.size else float("nan")
-            for k, name in enumerate(result.outputs)
-        },
+        "servo_error_final": _final_errors(result),
         "newton_iterations": {str(k): v for k, v in sorted(hist.items())},
         "newton_iterations_total": int(result.newton_iters.sum()),
         "newton_iterations_max": int(result.newton_iters.max()) if t.size else 0,
@@ -96,27 +205,112 @@ def summarize(result: SimulationResult, phases: tuple[float, ...] | None = None)
             "max": _reduce(np.max, result.step_time_s),
         },
         "wall_time_s": float(result.wall_time_s),
-        **_cable_metrics(result),
-    }
-
-
-def cable_inputs(result: SimulationResult) -> list[str]:
-    """Names of the inputs that are cable tensions (from the recorded model description)."""
-    acts = result.info.get("model", {}).get("actuators", [])
-    return [a["name"] for a in acts if a.get("type") == "Cable" and a.get("name") in result.inputs]
-
-
-def _cable_metrics(result: SimulationResult) -> dict[str, Any]:
-    from .limits import intervals
-
-    cab = cable_inputs(result)
-    idx = [result.inputs.index(c) for c in cab]
-    h = result.h if len(result) > 1 else None
-    return {
         "min_cable_tension": {
-            c: _reduce(np.min, result.u[:, k]) for c, k in zip(cab, idx, strict=True)
+            c: _reduce(np.min, result.u[:, result.inputs.index(c)]) for c in cables
         },
-        "cable_push_intervals": {
-            c: intervals(result.t, result.u[:, k] < 0, h) for c, k in zip(cab, idx, strict=True)
-        },
+        "cable_push_intervals": push_intervals(result),
     }
+
+
+# -- the flat metrics row ----------------------------------------------------------------
+
+
+def metric_columns(model: Model) -> list[str]:
+    """The columns of :func:`case_metrics` for runs of ``model`` (in order)."""
+    outs, ins, cables = model.output_names, model.input_names, model.unilateral_inputs
+    return _columns(outs, ins, cables)
+
+
+def _columns(outs: Sequence[str], ins: Sequence[str], cables: Sequence[str]) -> list[str]:
+    cols = [f"servo_error_max.{o}" for o in outs] + [f"servo_error_final.{o}" for o in outs]
+    cols += ["servo_error_max", "servo_error_final"]
+    cols += [f"settled.{o}" for o in outs] + ["settled"]
+    cols += [f"settling_time.{o}" for o in outs] + ["settling_time"]
+    cols += ["max_constraint_violation_m"]
+    cols += [f"min_tension.{c}" for c in cables] + ["min_cable_tension"]
+    cols += [f"peak_input.{u}" for u in ins]
+    cols += ["newton_iterations_total", "newton_iterations_max", "steps", "wall_time_s"]
+    cols += ["cpu_time_s"]
+    return cols
+
+
+def failed_metrics(model: Model) -> dict[str, Any]:
+    """The metrics row of a case without a result: NaN, not settled."""
+    return {c: (False if c.startswith("settled") else math.nan) for c in metric_columns(model)}
+
+
+def case_metrics(
+    result: SimulationResult,
+    model: Model | None = None,
+    *,
+    settle_tol: float,
+    settle_hold: float = 0.0,
+) -> dict[str, Any]:
+    """The flat metrics row of a run with rows (the columns of :func:`metric_columns`
+    but ``cpu_time_s``, which the sweep's runner measures). The cables are ``model``'s
+    unilateral inputs (default the result's); settling as in :func:`settling`
+    with ``tol = settle_tol`` and ``hold = settle_hold`` (s)."""
+    t, e = result.t, result.phis
+    row: dict[str, Any] = {}
+    outs = result.outputs
+    emax = np.max(np.abs(e), axis=0)
+    efin = np.abs(e[-1])
+    for k, o in enumerate(outs):
+        row[f"servo_error_max.{o}"] = float(emax[k])
+    for k, o in enumerate(outs):
+        row[f"servo_error_final.{o}"] = float(efin[k])
+    row["servo_error_max"] = float(emax.max())
+    row["servo_error_final"] = float(efin.max())
+    settle = [settling(t, e[:, k], settle_tol, settle_hold) for k in range(len(outs))]
+    for (ok, _), o in zip(settle, outs, strict=True):
+        row[f"settled.{o}"] = bool(ok)
+    row["settled"] = all(ok for ok, _ in settle)
+    for (_, T), o in zip(settle, outs, strict=True):
+        row[f"settling_time.{o}"] = T
+    row["settling_time"] = max(T for _, T in settle) if row["settled"] else math.nan
+    dist = result.distance_error
+    row["max_constraint_violation_m"] = float(np.max(np.abs(dist))) if dist.size else 0.0
+    cables = result.unilateral_inputs if model is None else model.unilateral_inputs
+    idx = {u: k for k, u in enumerate(result.inputs)}
+    mins = [float(np.min(result.u[:, idx[c]])) for c in cables]
+    for c, v in zip(cables, mins, strict=True):
+        row[f"min_tension.{c}"] = v
+    row["min_cable_tension"] = min(mins) if mins else math.nan
+    for k, u in enumerate(result.inputs):
+        row[f"peak_input.{u}"] = float(np.max(np.abs(result.u[:, k])))
+    row["newton_iterations_total"] = int(result.newton_iters.sum())
+    row["newton_iterations_max"] = int(result.newton_iters.max())
+    row["steps"] = len(result) - 1
+    row["wall_time_s"] = float(result.wall_time_s)
+    return row
+
+
+def comparison_row(
+    result: SimulationResult,
+    *,
+    settle_tol: float = 2e-3,
+    window: tuple[float, float] | None = None,
+) -> dict[str, float]:
+    """The row of a comparison of runs (:func:`servoctc.analysis.tuning.compare_runs`),
+    from :func:`case_metrics`: per output ``err_max_<o>`` (= ``servo_error_max.<o>``)
+    and ``err_final_<o>`` (the *signed* final error, as in :func:`summarize`),
+    ``settling_time_s`` (:func:`settling_time` with ``tol = settle_tol``, no hold),
+    ``peak_<u>`` (= ``peak_input.<u>``), ``min_<c>`` (= ``min_tension.<c>``) and, with
+    a ``window = (a, b)`` (s), the residual oscillation ``resid_<o>``: the largest
+    ``|e_o|`` on ``a <= t <= b`` (NaN if no row is in it). SI units."""
+    m = case_metrics(result, settle_tol=settle_tol)
+    final = _final_errors(result)
+    row: dict[str, float] = {}
+    for o in result.outputs:
+        row[f"err_max_{o}"] = m[f"servo_error_max.{o}"]
+        row[f"err_final_{o}"] = final[o]
+    row["settling_time_s"] = settling_time(result, settle_tol)
+    for u in result.inputs:
+        row[f"peak_{u}"] = m[f"peak_input.{u}"]
+    for c in result.unilateral_inputs:
+        row[f"min_{c}"] = m[f"min_tension.{c}"]
+    if window is not None:
+        sel = (result.t >= window[0]) & (result.t <= window[1])
+        for k, o in enumerate(result.outputs):
+            row[f"resid_{o}"] = float(np.abs(result.phis[sel, k]).max()) if sel.any() else np.nan
+    return row

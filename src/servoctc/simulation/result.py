@@ -12,21 +12,32 @@ every row has an input.
 
 from __future__ import annotations
 
+import dataclasses
+import datetime
+import json
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
+from .._core.errors import ConfigError
+from .._core.fastcall import mapped
 from .._core.jsonsafe import json_safe
-from ..elements.actuators import unilateral_names
+from .._version import __version__
+from .metrics import summarize
+from .run_info import RunInfo
 
 if TYPE_CHECKING:
     import pandas as pd
     import xarray as xr
     from matplotlib.figure import Figure
 
-__all__ = ["SimulationResult"]
+    from ..model.model import Model
+    from ..trajectories import Reference
+
+__all__ = ["RunInfo", "SimulationResult"]
 
 Status = Literal["success", "failed"]
 
@@ -46,6 +57,14 @@ class SimulationResult:
 
     ``constraints`` labels the columns of ``phi`` (one per constraint row) and
     ``distance_constraints`` those of ``distance_error`` (m).
+
+    ``info`` is the run's typed metadata, a :class:`~servoctc.simulation.run_info.RunInfo`
+    (``result.info.scenario``, ``result.info.plot_hints``, ...); a plain dict given as
+    ``info`` is converted (:meth:`RunInfo.from_mapping`). Reading it as a dict
+    (``result.info["scenario"]``) works for one more release and is deprecated.
+
+    Build a result from a run's states with :meth:`from_states`, which computes the
+    derived columns (constraint values, servo errors, point positions).
     """
 
     t: np.ndarray
@@ -72,7 +91,127 @@ class SimulationResult:
     message: str = ""
     wall_time_s: float = 0.0
     counters: dict[str, int] = field(default_factory=dict)
-    info: dict[str, Any] = field(default_factory=dict)
+    info: RunInfo = field(default_factory=RunInfo)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.info, RunInfo):
+            if not isinstance(self.info, Mapping):
+                raise ConfigError(
+                    f"SimulationResult: info={self.info!r} is invalid; expected a RunInfo or a dict"
+                )
+            object.__setattr__(self, "info", RunInfo.from_mapping(self.info))
+
+    @classmethod
+    def from_states(
+        cls,
+        model: Model,
+        *,
+        t: Any,
+        q: Any,
+        qdot: Any,
+        qd: Any,
+        yd: Any,
+        u: Any,
+        lam_d: Any,
+        newton_iters: Any,
+        newton_residual: Any,
+        step_time_s: Any,
+        reference: Reference | None = None,
+        plant_model: Model | None = None,
+        phi: Any = None,
+        phis: Any = None,
+        status: Status = "success",
+        message: str = "",
+        wall_time_s: float = 0.0,
+        counters: Mapping[str, int] | None = None,
+        info: RunInfo | Mapping[str, Any] | None = None,
+    ) -> SimulationResult:
+        """A result from the rows of a run (arrays with one row per time ``t``; they
+        are copied), with the derived columns computed row by row:
+
+        * ``phi`` (constraint values), ``distance_error`` and the measured ``points``
+          on ``plant_model`` (default ``model``), the robot that was measured;
+        * ``phis = g(q) - p(t)`` (servo errors) on ``model`` with ``reference``, and
+          ``points_desired`` of ``qd`` on ``model``.
+
+        ``phi`` and ``phis`` may be given instead (as recorded in a file); ``phis``
+        needs either them or ``reference``. The names of the columns are ``model``'s
+        (the plant's for the constraints).
+
+        ``info`` (a dict, as ``simulate`` records it, or a :class:`RunInfo`) is
+        completed with what the arguments describe: ``model`` (unless given: a batch
+        records each case's own), ``reference`` (when given), ``plant_model`` (when it
+        is not ``model``) and the unilateral inputs of ``model``.
+        """
+        plant = model if plant_model is None else plant_model
+        t = np.array(t, dtype=float)
+        k = t.size
+        Q, Qd = np.array(q, dtype=float), np.array(qd, dtype=float)
+        f, fp = model.functions, plant.functions
+        dim, npt = len(model.axes), len(model.point_names)
+        n_dist = len(plant.distance_constraint_names)
+        if phis is None and reference is None:
+            raise ConfigError(
+                "SimulationResult.from_states: give the servo errors phis or the reference "
+                "to compute them"
+            )
+        if k:
+            # measured quantities on the plant's model (the robot), the task on the controller's
+            phi = mapped(fp["phi"], Q) if phi is None else phi
+            dist = mapped(fp["distance_error"], Q)
+            P = mapped(fp["positions"], Q)
+            phis = mapped(f["g"], Q) - reference(t) if phis is None else phis
+            Pd = mapped(f["positions"], Qd)
+        else:
+            phi = np.zeros((0, plant.m)) if phi is None else phi
+            phis = np.zeros((0, model.l)) if phis is None else phis
+            dist = np.zeros((0, n_dist))
+            P = Pd = np.zeros((0, dim * npt))
+
+        def split(A: np.ndarray) -> dict[str, np.ndarray]:
+            # positions(q) is dim x npt; row i of A is it flattened column-major
+            A3 = A.reshape(k, npt, dim)
+            return {nm: A3[:, j, :].copy() for j, nm in enumerate(model.point_names)}
+
+        meta = dict(info or {})
+        if reference is not None:
+            meta = {"reference": reference.describe(), **meta}
+        if "model" not in meta:
+            meta = {"model": model.describe(), **meta}
+        if plant is not model:
+            meta["plant_model"] = plant.describe()
+        return cls(
+            t=t,
+            q=Q,
+            qdot=np.array(qdot, dtype=float),
+            qd=Qd,
+            yd=np.array(yd, dtype=float),
+            u=np.array(u, dtype=float),
+            lam_d=np.array(lam_d, dtype=float),
+            phi=np.array(phi, dtype=float).reshape(k, plant.m),
+            phis=np.array(phis, dtype=float).reshape(k, model.l),
+            distance_error=dist.reshape(k, n_dist),
+            newton_iters=np.array(newton_iters),
+            newton_residual=np.array(newton_residual, dtype=float),
+            step_time_s=np.array(step_time_s, dtype=float),
+            coordinates=model.coordinates,
+            inputs=model.input_names,
+            outputs=model.output_names,
+            constraints=plant.constraint_names,
+            distance_constraints=plant.distance_constraint_names,
+            points=split(P),
+            points_desired=split(Pd),
+            status=status,
+            message=message,
+            wall_time_s=float(wall_time_s),
+            counters=dict(counters or {}),
+            info=RunInfo.from_mapping(meta, unilateral_inputs=model.unilateral_inputs),
+        )
+
+    def with_info(self, **fields: Any) -> SimulationResult:
+        """A copy with fields of :attr:`info` replaced (the arrays are shared), e.g.
+        ``result.with_info(error=RunError.from_exception(exc))``."""
+        return dataclasses.replace(self, info=dataclasses.replace(self.info, **fields))
 
     def __repr__(self) -> str:
         t_end = float(self.t[-1]) if self.t.size else float("nan")
@@ -98,8 +237,7 @@ class SimulationResult:
         """Names of the inputs that act one way only (cable tensions), in input order,
         from the run's model (for a result read back from files: its recorded model
         description)."""
-        acts = self.info.get("model", {}).get("actuators", [])
-        return tuple(nm for nm in unilateral_names(acts) if nm in self.inputs)
+        return tuple(nm for nm in self.info.unilateral_inputs or () if nm in self.inputs)
 
     def columns(self) -> dict[str, np.ndarray]:
         """The tabular view, in the order of ``result.csv``: ``t, q_<c>, qdot_<c>,
@@ -132,23 +270,20 @@ class SimulationResult:
         JSON text, ``scenario`` (the resolved scenario), ``counters``, ``controller``
         and ``plant``. Write it with ``ds.to_netcdf(path, engine="h5netcdf")``.
         """
-        import datetime
-        import json
-
         import xarray as xr
-
-        from .._version import __version__
 
         T, C = ("time",), ("time", "coordinate")
         pts = list(self.points)
 
+        model_axes = (self.info.model or {}).get("axes")
+
         def stack(d: dict[str, np.ndarray]) -> np.ndarray:
-            ax = len(self.info.get("model", {}).get("axes", [])) or 2
+            ax = len(model_axes or []) or 2
             if not d:
                 return np.zeros((len(self), 0, ax))
             return np.stack([d[p] for p in pts], axis=1)
 
-        axes = self.info.get("model", {}).get("axes") or ["x", "z"][: stack(self.points).shape[2]]
+        axes = model_axes or ["x", "z"][: stack(self.points).shape[2]]
         data = {
             "q": (C, self.q, "m", "measured coordinates q"),
             "qdot": (C, self.qdot, "m/s", "measured velocities"),
@@ -208,10 +343,10 @@ class SimulationResult:
             "message": self.message,
             "wall_time_s": float(self.wall_time_s),
             "created": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
-            "scenario": json.dumps(json_safe(self.info.get("scenario", {}))),
+            "scenario": json.dumps(json_safe(_or_empty(self.info.scenario))),
             "counters": json.dumps(json_safe(self.counters)),
-            "controller": json.dumps(json_safe(self.info.get("controller", {}))),
-            "plant": json.dumps(json_safe(self.info.get("plant", {}))),
+            "controller": json.dumps(json_safe(_or_empty(self.info.controller))),
+            "plant": json.dumps(json_safe(_or_empty(self.info.plant))),
         }
         return ds
 
@@ -222,18 +357,30 @@ class SimulationResult:
         self.to_pandas().to_csv(path, index=False, float_format="%.17g")
         return path
 
-    def plot(self, kind: Literal["overview", "figure3"] = "overview", **kwargs: Any) -> Figure:
-        """A matplotlib figure of the run (see :mod:`servoctc.output.plotting`)."""
+    def plot(
+        self, kind: Literal["overview", "motion", "figure3"] = "overview", **kwargs: Any
+    ) -> Figure:
+        """A matplotlib figure of the run: ``"overview"`` (errors, inputs, constraint
+        violation, Newton iterations against time) or ``"motion"`` (stroboscopic motion,
+        constraint violation, servo errors; ``"figure3"``, after the paper's Fig. 3, is
+        the same figure). See :mod:`servoctc.output.plotting`."""
         from ..output import plotting
 
-        if kind == "overview":
-            return plotting.plot_overview(self, **kwargs)
-        if kind == "figure3":
-            return plotting.plot_figure3(self, **kwargs)
-        raise ValueError(f"plot: kind={kind!r} is invalid; expected 'overview' or 'figure3'")
+        figures = {
+            "overview": plotting.plot_overview,
+            "motion": plotting.plot_motion,
+            "figure3": plotting.plot_motion,
+        }
+        if kind not in figures:
+            raise ValueError(
+                f"plot: kind={kind!r} is invalid; expected 'overview', 'motion' or 'figure3'"
+            )
+        return figures[kind](self, **kwargs)
 
     def summary(self, phases: tuple[float, ...] | None = None) -> dict[str, Any]:
-        """Summary metrics (see :func:`servoctc.metrics.summarize`)."""
-        from .metrics import summarize
-
+        """Summary metrics (see :func:`servoctc.simulation.metrics.summarize`)."""
         return summarize(self, phases=phases)
+
+
+def _or_empty(value: Mapping[str, Any] | None) -> Mapping[str, Any]:
+    return {} if value is None else value
