@@ -23,13 +23,11 @@ point reference with an axis (``"P2.z"``, ``"SU.O.x"``).
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
 
-if TYPE_CHECKING:
-    from .inertia import RigidBody2D
+from .._core.errors import ModelError
 
 
 class Kinematics:
@@ -50,7 +48,7 @@ class Kinematics:
         self.q = ca.SX.sym("q", len(coordinates))
         self.index = {c: i for i, c in enumerate(coordinates)}
         self._points: dict[str, ca.SX] = {}
-        self.bodies: dict[str, RigidBody2D] = {}
+        self.bodies: dict[str, InertialElement] = {}
 
     # -- registration (used by Model) --------------------------------------
     def add_point(self, name: str, position: ca.SX) -> None:
@@ -59,8 +57,6 @@ class Kinematics:
     # -- queries used by elements -------------------------------------------
     def coordinate(self, name: str) -> ca.SX:
         """Symbol of coordinate ``name``."""
-        from .._core.errors import ModelError
-
         if name not in self.index:
             raise ModelError(
                 f"unknown coordinate {name!r}; the model's coordinates are {list(self.coordinates)}"
@@ -77,8 +73,6 @@ class Kinematics:
 
     def position(self, ref: str) -> ca.SX:
         """Position (``dim`` x 1 SX) of the point ``ref`` (see module docstring)."""
-        from .._core.errors import ModelError
-
         if ref not in self._points:
             known = ", ".join(sorted(self._points))
             raise ModelError(f"unknown point {ref!r}; the model's points are: {known}")
@@ -90,8 +84,6 @@ class Kinematics:
 
     def quantity(self, ref: str) -> ca.SX:
         """Scalar quantity: a coordinate name or ``"<point>.<axis>"``."""
-        from .._core.errors import ModelError
-
         if ref in self.index:
             return self.coordinate(ref)
         point, _, axis = ref.rpartition(".")

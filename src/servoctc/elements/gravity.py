@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._core import validate as v
+from .._core.errors import ModelError
 
 
 @dataclass(frozen=True, slots=True)
@@ -23,8 +24,6 @@ class Gravity:
     def __post_init__(self) -> None:
         g = v.finite("Gravity", "g", self.g)
         if g < 0:
-            from .._core.errors import ModelError
-
             raise ModelError(
                 f"Gravity: g={self.g!r} is invalid; expected >= 0 (it acts along -axis)"
             )

@@ -39,6 +39,7 @@ from ..elements import (
     Point,
     RigidDistance,
 )
+from .structure import StructuralCheck, structural_check
 
 __all__ = ["Model"]
 
@@ -458,11 +459,9 @@ class Model:
                         f"(tolerance {tol:g}); correct the initial velocities"
                     )
 
-    def structural_check(self, q: Any, *, rtol: float = 1e-10) -> Any:
+    def structural_check(self, q: Any, *, rtol: float = 1e-10) -> StructuralCheck:
         """Counts and the structural condition of the servo-constraint method at pose ``q``
         (see :func:`servoctc.model.structure.structural_check`)."""
-        from .structure import structural_check
-
         return structural_check(self, q, rtol=rtol)
 
     # -- description ---------------------------------------------------------------

@@ -31,14 +31,30 @@ Jacobian of eq. (8) is singular and the step fails.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
 from .._core.errors import ModelError
-from .model import Model
 
 __all__ = ["StructuralCheck", "structural_check", "structural_matrix"]
+
+
+class Model(Protocol):
+    """What the check needs of a :class:`servoctc.Model` (so that this module, which the
+    model imports, does not import it back)."""
+
+    name: str
+    n: int
+    m: int
+    l: int
+    outputs: tuple
+    M_inv: np.ndarray
+
+    def coordinate_vector(self, q: Any, key: str = ...) -> np.ndarray: ...
+    def H(self, q: Any) -> np.ndarray: ...
+    def Phi_q(self, q: Any) -> np.ndarray: ...
+    def g_q(self, q: Any) -> np.ndarray: ...
 
 
 def structural_matrix(model: Model, q: Any) -> np.ndarray:
