@@ -72,3 +72,32 @@ def test_empty_results_do_not_plot(paper_result):
     )
     with pytest.raises(ValueError, match="nothing to plot: the result has no rows"):
         empty.plot()
+
+
+def test_one_settling_rule_and_one_row_for_sweeps_and_comparisons(paper_result):
+    from servoctc.simulation.metrics import (
+        case_metrics,
+        comparison_row,
+        push_intervals,
+        settling,
+        settling_time,
+    )
+
+    r = paper_result
+    for tol in (0.05, 0.01, 2e-3):
+        m = case_metrics(r, settle_tol=tol)  # no hold: the rule of a comparison
+        T = settling_time(r, tol)
+        assert T == m["settling_time"] or (np.isnan(T) and np.isnan(m["settling_time"]))
+        # over all outputs: the latest of the per-output settling times
+        per_output = [settling(r.t, r.phis[:, k], tol)[1] for k in range(len(r.outputs))]
+        assert T == max(per_output) or np.isnan(T)
+    row = comparison_row(r, settle_tol=0.01, window=(5.0, 6.0))
+    m = case_metrics(r, settle_tol=0.01)
+    assert row["err_max_z_SU"] == m["servo_error_max.z_SU"] == pytest.approx(0.03)
+    assert row["err_final_z_SU"] == r.summary()["servo_error_final"]["z_SU"] < 0  # signed
+    assert row["peak_F_L"] == m["peak_input.F_L"] and row["min_F_2"] == m["min_tension.F_2"]
+    sel = (r.t >= 5.0) & (r.t <= 6.0)
+    assert row["resid_h_CC"] == np.abs(r.phis[sel, 1]).max()
+    assert "resid_h_CC" not in comparison_row(r)  # no window, no residual columns
+    assert push_intervals(r) == r.summary()["cable_push_intervals"]
+    assert set(push_intervals(r)) == set(r.unilateral_inputs) == {"F_1", "F_2", "F_3"}

@@ -372,7 +372,7 @@ class SimulationResult:
             "figure3": plotting.plot_motion,
         }
         if kind not in figures:
-            raise ValueError(
+            raise ConfigError(
                 f"plot: kind={kind!r} is invalid; expected 'overview', 'motion' or 'figure3'"
             )
         return figures[kind](self, **kwargs)
