@@ -16,6 +16,7 @@ from ._core.errors import (
     ServoctcError,
     SimulationError,
 )
+from ._core.status import Status
 from ._version import __version__
 from .control.controller import DesiredState, ServoConstraintCTC, StepSolution
 from .control.options import Baumgarte, NewtonOptions
@@ -59,6 +60,7 @@ __all__ = [
     "ServoctcError",
     "SimulationError",
     "SimulationResult",
+    "Status",
     "StepSolution",
     "__version__",
     "blended_ramp",

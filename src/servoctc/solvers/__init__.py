@@ -9,6 +9,7 @@ Imports _core only. The backends evaluate the equations and run these methods (t
 compiled backend has a C implementation of :class:`Newton` and :class:`RK4`).
 """
 
+from .._core.status import Status
 from .integrators import RK4, Heun, Integrator
 from .step import Newton, NewtonOptions, StepProblem, StepReport, StepSolver
 
@@ -18,6 +19,7 @@ __all__ = [
     "Integrator",
     "Newton",
     "NewtonOptions",
+    "Status",
     "StepProblem",
     "StepReport",
     "StepSolver",

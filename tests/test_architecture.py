@@ -1,0 +1,123 @@
+"""The layered layout: the deprecated aliases of the old flat module paths, and the
+package's own import graph (no cycles, no private names imported across modules)."""
+
+from __future__ import annotations
+
+import ast
+import importlib
+from pathlib import Path
+
+import pytest
+
+SRC = Path(__file__).resolve().parents[1] / "src" / "servoctc"
+
+ALIASES = {
+    "servoctc.errors": "servoctc._core.errors",
+    "servoctc.modelfile": "servoctc.model.file",
+    "servoctc.structure": "servoctc.model.structure",
+    "servoctc.scenario_file": "servoctc.scenario.files",
+    "servoctc.tuning": "servoctc.analysis.tuning",
+    "servoctc.limits": "servoctc.simulation.limits",
+    "servoctc.compiled": "servoctc.backends.compiled",
+    "servoctc.plotting": "servoctc.output.plotting",
+    "servoctc.plotting_sweeps": "servoctc.output.plotting_sweeps",
+    "servoctc.animation": "servoctc.output.animation",
+    "servoctc.report": "servoctc.output.report",
+}
+
+
+@pytest.mark.parametrize(("old", "new"), sorted(ALIASES.items()))
+def test_old_module_paths_are_the_new_modules(old, new):
+    assert importlib.import_module(old) is importlib.import_module(new)
+
+
+def _modules() -> dict[str, tuple[Path, bool]]:
+    out = {}
+    for p in SRC.rglob("*.py"):
+        parts = list(p.relative_to(SRC.parent).with_suffix("").parts)
+        pkg = parts[-1] == "__init__"
+        out[".".join(parts[:-1] if pkg else parts)] = (p, pkg)
+    return out
+
+
+def _imports(mods):
+    """(importer, imported module, names, is function-local, is TYPE_CHECKING) of servoctc."""
+    for name, (path, pkg) in mods.items():
+        yield from _walk(name, pkg, ast.parse(path.read_text()), False, False)
+
+
+def _walk(name, pkg, node, local, tc):
+    for ch in ast.iter_child_nodes(node):
+        lo = local or isinstance(ch, ast.FunctionDef | ast.AsyncFunctionDef)
+        t = tc or (isinstance(ch, ast.If) and "TYPE_CHECKING" in ast.unparse(ch.test))
+        if isinstance(ch, ast.ImportFrom) and (ch.level or ch.module.startswith("servoctc")):
+            if ch.level:
+                base = name.split(".") if pkg else name.split(".")[:-1]
+                base = base[: len(base) - ch.level + 1]
+                target = ".".join(base + ([ch.module] if ch.module else []))
+            else:
+                target = ch.module
+            yield name, target, [a.name for a in ch.names], local, tc
+        yield from _walk(name, pkg, ch, lo, t)
+
+
+def _strongly_connected(graph: dict[str, set[str]]) -> list[list[str]]:
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    out: list[list[str]] = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        for w in graph[v]:
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                out.append(sorted(comp))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return out
+
+
+#: the two sanctioned upward delegates (python-control's idiom), as in pyproject's contract
+DELEGATES = {
+    ("servoctc.simulation.result", "servoctc.output.plotting"),
+    ("servoctc.analysis.stability", "servoctc.output.plotting"),
+}
+
+
+def test_the_import_graph_has_no_cycles_even_with_local_and_type_checking_imports():
+    mods = _modules()
+    graph: dict[str, set[str]] = {m: set() for m in mods}
+    for src, target, names, _local, _tc in _imports(mods):
+        for n in names:
+            t = f"{target}.{n}" if f"{target}.{n}" in mods else target
+            while t not in mods and "." in t:
+                t = t.rsplit(".", 1)[0]
+            if t != src and (src, t) not in DELEGATES:
+                graph[src].add(t)
+    assert _strongly_connected(graph) == []
+
+
+def test_no_private_name_is_imported_from_another_module():
+    mods = _modules()
+    bad = [
+        f"{src} imports {target}.{n}"
+        for src, target, names, _l, _t in _imports(mods)
+        for n in names
+        if n.startswith("_") and n != "__version__" and f"{target}.{n}" not in mods
+    ]
+    assert not bad, bad
