@@ -1,5 +1,5 @@
 """``python -m servoctc`` is the ``servoctc`` command."""
 
-from .cli import _entry
+from .cli import entry
 
-_entry()
+entry()

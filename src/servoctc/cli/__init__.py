@@ -14,7 +14,13 @@ import sys
 
 import typer
 
-from .._core.errors import ConvergenceError, ModelError, ServoctcError, SimulationError
+from .._core.errors import (
+    ConfigError,
+    ConvergenceError,
+    ModelError,
+    ServoctcError,
+    SimulationError,
+)
 
 # Commands register themselves on ``app`` when their module is imported.
 from . import (  # noqa: F401
@@ -34,7 +40,7 @@ from ._app import app
 # isort: split
 from . import model  # noqa: F401  (servoctc model show)
 
-__all__ = ["app", "main"]
+__all__ = ["app", "entry", "main"]
 
 
 # Typer raises click's exceptions (vendored in recent Typer releases); find their base
@@ -61,7 +67,7 @@ def main(argv: list[str] | None = None) -> int:
         rv = cmd.main(args=args, prog_name="servoctc", standalone_mode=False)
     except _CLICK_ERROR as exc:
         return _fail(exc.format_message(), int(getattr(exc, "exit_code", 2)) or 2)
-    except ModelError as exc:
+    except (ModelError, ConfigError) as exc:
         for line in getattr(exc, "errors", None) or [str(exc)]:  # one line per problem
             code = _fail(line, 2)
         return code
@@ -78,10 +84,10 @@ def main(argv: list[str] | None = None) -> int:
     return rv if isinstance(rv, int) else 0
 
 
+def entry() -> None:
+    """Console-script entry point (``servoctc``, ``python -m servoctc``)."""
+    sys.exit(main())
+
+
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
-
-
-def _entry() -> None:
-    """Console-script entry point."""
-    sys.exit(main())
+    entry()
