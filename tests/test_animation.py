@@ -9,7 +9,7 @@ import itertools
 import numpy as np
 import pytest
 
-from servoctc import ModelError
+from servoctc._core.errors import ConfigError
 from servoctc.output.animation import PUSH_COLOR, _Renderer, animate, build_scene, frame_rows
 from servoctc.output.io import load_run, write_run
 from tests.helpers import pendulum_model, servoctc
@@ -141,13 +141,13 @@ def test_cable_colour_follows_tension_and_pushing_is_dashed_red(paper_result):
 
 
 def test_animation_errors_name_what_to_do(short, tmp_path):
-    with pytest.raises(ModelError, match=r"expected \.gif or \.mp4"):
+    with pytest.raises(ConfigError, match=r"expected \.gif or \.mp4"):
         animate(short, tmp_path / "a.avi")
-    with pytest.raises(ModelError, match=r"fps <= 50 or write \.mp4"):
+    with pytest.raises(ConfigError, match=r"fps <= 50 or write \.mp4"):
         animate(short, tmp_path / "a.gif", fps=60)
-    with pytest.raises(ModelError, match="speed=0"):
+    with pytest.raises(ConfigError, match="speed=0"):
         frame_rows(short, speed=0)
-    with pytest.raises(ModelError, match="larger speed or a lower fps"):
+    with pytest.raises(ConfigError, match="larger speed or a lower fps"):
         frame_rows(short, speed=1e-5)
 
 

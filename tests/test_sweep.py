@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from servoctc._core.errors import ModelError
+from servoctc._core.errors import ConfigError
 from servoctc.simulation.metrics import settling
 from servoctc.sweep import (
     DaskExecutor,
@@ -80,7 +80,7 @@ def test_cases_are_reproducible_from_index_and_seed(tmp_path):
     assert (
         s3.q0[2] == sw.case(3)["initial_state.q0.z2"] and s3.KP[4, 4] == sw.case(3)["gains.KP.z3"]
     )
-    with pytest.raises(ModelError, match="case index 6 is out of range; the sweep has 6"):
+    with pytest.raises(ConfigError, match="case index 6 is out of range; the sweep has 6"):
         sw.case(6)
 
 
@@ -201,19 +201,19 @@ def test_store_resumes_only_missing_cases_and_refuses_others(tmp_path):
     assert nothing.computed == 0 and len(SweepStore.open(store).parts()) == 3
     # a different sweep (or base scenario) is refused, unless --overwrite
     other = write_sweep(tmp_path, SMALL.replace("t_final = 0.2", "t_final = 0.3"), "other.toml")
-    with pytest.raises(ModelError, match="the store holds a different sweep"):
+    with pytest.raises(ConfigError, match="the store holds a different sweep"):
         run_sweep(other, store, executor=SerialExecutor())
     over = run_sweep(other, store, executor=SerialExecutor(), overwrite=True)
     assert over.computed == 6 and SweepStore.open(store).read()["steps"].eq(30).all()
     # never into a folder that is not a store; never two writers at once
     (tmp_path / "data").mkdir()
     (tmp_path / "data" / "precious.txt").write_text("x")
-    with pytest.raises(ModelError, match="non-empty folder that is not a sweep store"):
+    with pytest.raises(ConfigError, match="non-empty folder that is not a sweep store"):
         run_sweep(sw, tmp_path / "data", executor=SerialExecutor(), overwrite=True)
     holder = SweepStore.open(store)
     holder._lock()
     try:
-        with pytest.raises(ModelError, match="another sweep is writing this store"):
+        with pytest.raises(ConfigError, match="another sweep is writing this store"):
             run_sweep(other, store, executor=SerialExecutor())
     finally:
         holder.close()

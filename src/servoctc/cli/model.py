@@ -4,12 +4,17 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated, Any
 
 import numpy as np
 import typer
 
 from ._app import app
+
+if TYPE_CHECKING:
+    from ..model.file import ModelFile
+    from ..model.model import Model
+    from ..model.structure import StructuralCheck
 
 model_app = typer.Typer(
     help="Inspect model files (TOML) and the built-in models.",
@@ -60,6 +65,91 @@ def _matrix(a: np.ndarray, rows, cols) -> str:
     return "\n".join([head, *body])
 
 
+def _as_json(mf: ModelFile, q: np.ndarray, chk: StructuralCheck) -> dict[str, Any]:
+    """What ``show --json`` prints."""
+    md = mf.model
+    return {
+        "source": mf.source,
+        "model": md.describe(),
+        "parameters": dict(mf.parameters),
+        "reference_pose": dict(zip(md.coordinates, q.tolist(), strict=True)),
+        "M": md.M.tolist(),
+        "Q_g": md.Q_g.tolist(),
+        "phi": dict(zip(md.constraint_names, md.phi(q).tolist(), strict=True)),
+        "Phi_q": md.Phi_q(q).tolist(),
+        "H": md.H(q).tolist(),
+        "g": dict(zip(md.output_names, md.g(q).tolist(), strict=True)),
+        "structural_check": chk.to_dict(),
+    }
+
+
+def _model_lines(mf: ModelFile, q: np.ndarray) -> list[str]:
+    """Name, source, coordinates, parameters, reference pose, M and Q_g."""
+    md = mf.model
+    coords = list(md.coordinates)
+    return [
+        f"model {md.name!r} from {mf.source}",
+        *([f"  {mf.description}"] if mf.description else []),
+        "",
+        "coordinates (m): " + ", ".join(coords),
+        "parameters: " + (", ".join(f"{k} = {v:g}" for k, v in mf.parameters.items()) or "none"),
+        "reference pose: " + ", ".join(f"{c} = {x:g}" for c, x in zip(coords, q, strict=True)),
+        "",
+        "mass matrix M (constant):",
+        _matrix(md.M, coords, coords),
+        "",
+        "gravity force Q_g: "
+        + ", ".join(f"{c}: {x:.6g}" for c, x in zip(coords, md.Q_g, strict=True)),
+        "",
+    ]
+
+
+def _constraint_lines(md: Model, q: np.ndarray) -> list[str]:
+    """The geometric constraints and their residuals at the pose."""
+    lines = ["geometric constraints phi(q) = 0:"]
+    if not md.constraints:
+        return [*lines, "  none"]
+    for c in md.constraints:
+        d = c.describe()
+        detail = ", ".join(f"{k}={v}" for k, v in d.items() if k not in ("type", "name"))
+        lines.append(f"  {c.name}: {d['type']}({detail})")
+    phi = md.phi(q)
+    lines.append(
+        "  at the pose: "
+        + ", ".join(f"{n} = {x:.3g}" for n, x in zip(md.constraint_names, phi, strict=True))
+    )
+    return lines
+
+
+def _servo_lines(md: Model, q: np.ndarray, chk: StructuralCheck) -> list[str]:
+    """Inputs, H(q), the servo-constraint outputs, the counts and the structural check."""
+    coords = list(md.coordinates)
+    return [
+        "",
+        "inputs u: " + ", ".join(f"{a.name} ({a.describe()['type']})" for a in md.actuators),
+        "H(q) at the reference pose:",
+        _matrix(md.H(q), coords, md.input_names),
+        "",
+        "servo-constraint outputs g(q): "
+        + ", ".join(f"{o.name} = {x:.6g}" for o, x in zip(md.outputs, md.g(q), strict=True)),
+        "",
+        f"counts: {chk.n} coordinates, {chk.m} geometric constraints "
+        f"({chk.constraint_rank} independent at the pose), DoF = {chk.dof}, "
+        f"{chk.l} inputs, {chk.l} servo-constraints, degree of underactuation "
+        f"{chk.underactuation}",
+        "",
+        "structural check at the reference pose:",
+        "  A = [[g_q M^-1 H, -g_q M^-1 Phi_q^T], [Phi_q M^-1 H, -Phi_q M^-1 Phi_q^T]]",
+        _matrix(
+            chk.matrix,
+            [*md.output_names, *md.constraint_names],
+            [*md.input_names, *(f"lambda[{c}]" for c in md.constraint_names)],
+        ),
+        "  singular values: " + ", ".join(f"{s:.3g}" for s in chk.singular_values),
+        "  " + chk.message,
+    ]
+
+
 @model_app.command("show")
 def show(
     model: Annotated[
@@ -87,73 +177,8 @@ def show(
             param_hint="'MODEL'",
         )
     chk = md.structural_check(q)
-    phi = md.phi(q)
     if as_json:
-        out = {
-            "source": mf.source,
-            "model": md.describe(),
-            "parameters": dict(mf.parameters),
-            "reference_pose": dict(zip(md.coordinates, q.tolist(), strict=True)),
-            "M": md.M.tolist(),
-            "Q_g": md.Q_g.tolist(),
-            "phi": dict(zip(md.constraint_names, phi.tolist(), strict=True)),
-            "Phi_q": md.Phi_q(q).tolist(),
-            "H": md.H(q).tolist(),
-            "g": dict(zip(md.output_names, md.g(q).tolist(), strict=True)),
-            "structural_check": chk.to_dict(),
-        }
-        typer.echo(json.dumps(out, indent=2))
+        typer.echo(json.dumps(_as_json(mf, q, chk), indent=2))
         return
-    coords = list(md.coordinates)
-    lines = [
-        f"model {md.name!r} from {mf.source}",
-        *([f"  {mf.description}"] if mf.description else []),
-        "",
-        "coordinates (m): " + ", ".join(coords),
-        "parameters: " + (", ".join(f"{k} = {v:g}" for k, v in mf.parameters.items()) or "none"),
-        "reference pose: " + ", ".join(f"{c} = {x:g}" for c, x in zip(coords, q, strict=True)),
-        "",
-        "mass matrix M (constant):",
-        _matrix(md.M, coords, coords),
-        "",
-        "gravity force Q_g: "
-        + ", ".join(f"{c}: {x:.6g}" for c, x in zip(coords, md.Q_g, strict=True)),
-        "",
-        "geometric constraints phi(q) = 0:",
-    ]
-    if md.constraints:
-        for c in md.constraints:
-            d = c.describe()
-            detail = ", ".join(f"{k}={v}" for k, v in d.items() if k not in ("type", "name"))
-            lines.append(f"  {c.name}: {d['type']}({detail})")
-        lines.append(
-            "  at the pose: "
-            + ", ".join(f"{n} = {x:.3g}" for n, x in zip(md.constraint_names, phi, strict=True))
-        )
-    else:
-        lines.append("  none")
-    lines += [
-        "",
-        "inputs u: " + ", ".join(f"{a.name} ({a.describe()['type']})" for a in md.actuators),
-        "H(q) at the reference pose:",
-        _matrix(md.H(q), coords, md.input_names),
-        "",
-        "servo-constraint outputs g(q): "
-        + ", ".join(f"{o.name} = {x:.6g}" for o, x in zip(md.outputs, md.g(q), strict=True)),
-        "",
-        f"counts: {chk.n} coordinates, {chk.m} geometric constraints "
-        f"({chk.constraint_rank} independent at the pose), DoF = {chk.dof}, "
-        f"{chk.l} inputs, {chk.l} servo-constraints, degree of underactuation "
-        f"{chk.underactuation}",
-        "",
-        "structural check at the reference pose:",
-        "  A = [[g_q M^-1 H, -g_q M^-1 Phi_q^T], [Phi_q M^-1 H, -Phi_q M^-1 Phi_q^T]]",
-        _matrix(
-            chk.matrix,
-            [*md.output_names, *md.constraint_names],
-            [*md.input_names, *(f"lambda[{c}]" for c in md.constraint_names)],
-        ),
-        "  singular values: " + ", ".join(f"{s:.3g}" for s in chk.singular_values),
-        "  " + chk.message,
-    ]
+    lines = [*_model_lines(mf, q), *_constraint_lines(md, q), *_servo_lines(md, q, chk)]
     typer.echo("\n".join(lines))

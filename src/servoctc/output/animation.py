@@ -4,7 +4,7 @@ What is drawn comes from the result alone (``result.points``,
 ``result.points_desired``, ``result.u`` and the model description in
 ``result.info["model"]``), so any planar model animates:
 
-* **cables** (:class:`~servoctc.elements.Cable`) as lines between their
+* **cables** (the unilateral inputs, ``result.unilateral_inputs``) as lines between their
   attachment points, coloured by their tension (the cable's input ``u``,
   colour bar in N); a cable whose computed tension is negative (it would have
   to push) is drawn **dashed red**;
@@ -44,7 +44,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import FancyArrowPatch, Rectangle, Wedge
 
-from .._core.errors import ModelError
+from .._core.errors import ConfigError
 
 if TYPE_CHECKING:
     from ..simulation.result import SimulationResult
@@ -59,6 +59,23 @@ BODY_COLOR = "#4a6fa5"
 TRACE_COLOR = "#d62728"
 ARROW_COLORS = {"Thruster": "#ff7f0e", "LinearDrive": "#8c564b"}
 MAX_FRAMES = 20_000
+#: where the drawing and the tension colour bar sit in the figure (left, bottom, width,
+#: height as fractions of the figure)
+AXES_BOX = (0.11, 0.09, 0.74, 0.84)
+COLORBAR_BOX = (0.88, 0.2, 0.025, 0.6)
+#: the largest force of each arrow kind is drawn this fraction of the drawing's size long
+ARROW_FRACTION = 0.15
+#: free space around everything drawn, as a fraction of the drawing's size
+MARGIN_FRACTION = 0.12
+#: the tension colour scale ends at this percentile of the positive tensions
+TENSION_PERCENTILE = 99
+#: N: the least top of the tension colour scale (a scale even when no cable pulls)
+MIN_TENSION_SCALE = 1.0
+#: the centre-of-mass symbol's radius and a trolley's width, as fractions of the width shown
+COM_RADIUS_FRACTION = 0.018
+TROLLEY_WIDTH_FRACTION = 0.07
+#: m: a point mass within this distance of the ceiling for the whole run rides on the rail
+ON_RAIL_TOL = 1e-9
 _S = {"left": np.array([[0.0, -1.0], [1.0, 0.0]]), "right": np.array([[0.0, 1.0], [-1.0, 0.0]])}
 
 
@@ -146,16 +163,16 @@ def frame_rows(result: SimulationResult, *, speed: float = 1.0, fps: float = 25.
     """Result rows shown by the frames: frame ``j`` shows the row nearest to
     ``t = j * speed / fps`` (``t`` from 0 to the last row)."""
     if not speed > 0 or not np.isfinite(speed):
-        raise ModelError(f"animation: speed={speed!r} is invalid; expected a number > 0")
+        raise ConfigError(f"animation: speed={speed!r} is invalid; expected a number > 0")
     if not fps > 0 or not np.isfinite(fps):
-        raise ModelError(f"animation: fps={fps!r} is invalid; expected a number > 0")
+        raise ConfigError(f"animation: fps={fps!r} is invalid; expected a number > 0")
     if len(result) == 0:
-        raise ModelError(f"animation: the result has no rows (status {result.status!r})")
+        raise ConfigError(f"animation: the result has no rows (status {result.status!r})")
     t = result.t
     dt_frame = speed / fps
     n = int(np.floor((t[-1] - t[0]) / dt_frame + 1e-9)) + 1
     if n > MAX_FRAMES:
-        raise ModelError(
+        raise ConfigError(
             f"animation: {n} frames at speed {speed:g} and {fps:g} fps exceed {MAX_FRAMES}; "
             "choose a larger speed or a lower fps"
         )
@@ -165,23 +182,23 @@ def frame_rows(result: SimulationResult, *, speed: float = 1.0, fps: float = 25.
     return np.where(np.abs(t[lo] - times) <= np.abs(t[hi] - times), lo, hi)
 
 
-def build_scene(result: SimulationResult, rows: Any = None) -> Scene:
-    """The :class:`Scene` of ``result`` at the given rows (default: every row)."""
+def _planar_model(result: SimulationResult) -> dict[str, Any]:
+    """The model description of ``result``; refuses an empty result or a non-planar model."""
     if len(result) == 0:
-        raise ModelError(f"animation: the result has no rows (status {result.status!r})")
+        raise ConfigError(f"animation: the result has no rows (status {result.status!r})")
     info = result.info.get("model") or {}
     axes = tuple(info.get("axes", ("x", "z")))
     if len(axes) != 2:
-        raise ModelError(f"animation: the model has axes {axes}; only planar models are drawn")
-    idx = np.arange(len(result)) if rows is None else np.asarray(rows, dtype=int)
-    hints = dict(result.info.get("plot_hints") or {})
-    pts = {k: np.asarray(v, dtype=float)[idx] for k, v in result.points.items()}
-    des = {k: np.asarray(v, dtype=float)[idx] for k, v in result.points_desired.items()}
-    inputs = {nm: result.u[idx, k] for k, nm in enumerate(result.inputs)}
-    ceiling = hints.get("ceiling_z")
-    ceiling = None if ceiling is None else float(ceiling)
+        raise ConfigError(f"animation: the model has axes {axes}; only planar models are drawn")
+    return info
 
-    cables, bodies, masses, arrows = [], [], [], []
+
+def _bodies_and_masses(
+    info: dict[str, Any], result: SimulationResult, ceiling: float | None
+) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    """Rigid bodies (a bar and the centre of mass) and point masses (a disc, or a trolley
+    when the point stays on the ceiling for the whole run)."""
+    bodies, masses = [], []
     for b in info.get("bodies", []):
         if b.get("type") == "RigidBody2D":
             bodies.append(
@@ -195,75 +212,134 @@ def build_scene(result: SimulationResult, rows: Any = None) -> Scene:
             )
         elif b.get("type") == "PointMass":
             z = result.points[b["point"]][:, 1]
-            on_rail = ceiling is not None and bool(np.all(np.abs(z - ceiling) < 1e-9))
+            on_rail = ceiling is not None and bool(np.all(np.abs(z - ceiling) < ON_RAIL_TOL))
             masses.append(
                 {"name": b["name"], "point": b["point"], "mass": b["mass"], "on_rail": on_rail}
             )
+    return bodies, masses
+
+
+def _thruster_arrow(
+    a: dict[str, Any], body: dict[str, Any], pts: dict[str, np.ndarray], u: np.ndarray
+) -> dict[str, Any]:
+    """A thruster's force along its body-fixed direction, at its point on the body."""
+    r1, r2 = pts[body["first"]], pts[body["second"]]
+    ex = (r2 - r1) / np.linalg.norm(r2 - r1, axis=1, keepdims=True)
+    ez = ex @ _S[body.get("zbar_side", "left")].T
+    dx, dz = a["local_direction"]
+    d = dx * ex + dz * ez
+    return {
+        "name": a["name"],
+        "kind": a["type"],
+        "point": f"{a['body']}.{a['local_point']}",
+        "vector": u[:, None] * d,
+    }
+
+
+def _drive_arrow(
+    a: dict[str, Any], points: list[dict[str, Any]], u: np.ndarray
+) -> dict[str, Any] | None:
+    """A linear drive's force along its coordinate's axis, at the first point that has
+    the coordinate among its components (None if no point has)."""
+    for p in points:
+        comps = p["components"]
+        if a["coordinate"] in comps:
+            e = np.zeros(2)
+            e[comps.index(a["coordinate"])] = 1.0
+            return {
+                "name": a["name"],
+                "kind": a["type"],
+                "point": p["name"],
+                "vector": u[:, None] * e,
+            }
+    return None
+
+
+def _cables_and_arrows(
+    info: dict[str, Any],
+    pts: dict[str, np.ndarray],
+    inputs: dict[str, np.ndarray],
+    cable_names: set[str],
+) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    """Cables (the unilateral inputs ``cable_names``: lines between their attachment
+    points) and the arrows of thrusters and linear drives, for the actuators whose input
+    the result records."""
+    cables, arrows = [], []
     body_of = {b["name"]: b for b in info.get("bodies", [])}
-    point_desc = {p["name"]: p for p in info.get("points", [])}
     for a in info.get("actuators", []):
         kind, name = a.get("type"), a.get("name")
         if name not in inputs:
             continue
-        if kind == "Cable":
+        if name in cable_names:
             cables.append({"name": name, "a": a["a"], "b": a["b"]})
         elif kind == "Thruster" and a["body"] in body_of:
-            body = body_of[a["body"]]
-            r1, r2 = pts[body["first"]], pts[body["second"]]
-            ex = (r2 - r1) / np.linalg.norm(r2 - r1, axis=1, keepdims=True)
-            ez = ex @ _S[body.get("zbar_side", "left")].T
-            dx, dz = a["local_direction"]
-            d = dx * ex + dz * ez
-            vec = inputs[name][:, None] * d
-            arrows.append(
-                {
-                    "name": name,
-                    "kind": kind,
-                    "point": f"{a['body']}.{a['local_point']}",
-                    "vector": vec,
-                }
-            )
+            arrows.append(_thruster_arrow(a, body_of[a["body"]], pts, inputs[name]))
         elif kind == "LinearDrive":
-            for p in info.get("points", []):
-                comps = point_desc[p["name"]]["components"]
-                if a["coordinate"] in comps:
-                    e = np.zeros(2)
-                    e[comps.index(a["coordinate"])] = 1.0
-                    arrows.append(
-                        {
-                            "name": name,
-                            "kind": kind,
-                            "point": p["name"],
-                            "vector": inputs[name][:, None] * e,
-                        }
-                    )
-                    break
+            arrow = _drive_arrow(a, info.get("points", []), inputs[name])
+            if arrow is not None:
+                arrows.append(arrow)
+    return cables, arrows
 
+
+def _extent(
+    pts: dict[str, np.ndarray], des: dict[str, np.ndarray], ceiling: float | None
+) -> tuple[np.ndarray, np.ndarray, float]:
+    """Lower and upper corners ``(x, z)`` of the realised and desired points (and the
+    ceiling) over the run, and the drawing's size (the larger side, m; 1 if none)."""
     allxy = np.concatenate([v for v in pts.values()] + [v for v in des.values()])
     lo, hi = np.nanmin(allxy, axis=0), np.nanmax(allxy, axis=0)
     if ceiling is not None:
         lo[1], hi[1] = min(lo[1], ceiling), max(hi[1], ceiling)
-    size = float(max(hi - lo)) or 1.0
-    for kind in ("Thruster", "LinearDrive"):
+    return lo, hi, float(max(hi - lo)) or 1.0
+
+
+def _scale_arrows(arrows: list[dict[str, Any]], size: float) -> None:
+    """Set each arrow's ``scale`` (m/N) and ``max_N``: per kind, the largest force of the
+    run is drawn ``ARROW_FRACTION`` of the drawing's size long."""
+    for kind in ARROW_COLORS:
         group = [a for a in arrows if a["kind"] == kind]
         fmax = max(
             (float(np.nanmax(np.linalg.norm(a["vector"], axis=1))) for a in group), default=0.0
         )
         for a in group:
-            a["scale"] = 0.15 * size / fmax if fmax > 0 else 0.0
+            a["scale"] = ARROW_FRACTION * size / fmax if fmax > 0 else 0.0
             a["max_N"] = fmax
-    margin = 0.12 * size
+
+
+def _tension_scale(
+    inputs: dict[str, np.ndarray], cables: list[dict[str, Any]]
+) -> tuple[float, bool]:
+    """The top of the tension colour scale: the ``TENSION_PERCENTILE`` percentile of the
+    positive tensions (brief spikes saturate the colour), and whether any is higher."""
+    tens = np.concatenate([inputs[c["name"]] for c in cables]) if cables else np.zeros(1)
+    tens = tens[np.isfinite(tens) & (tens > 0)]
+    tmax = float(np.percentile(tens, TENSION_PERCENTILE)) if tens.size else 0.0
+    clipped = bool(tens.size and tens.max() > tmax * (1 + 1e-9))
+    return tmax, clipped
+
+
+def build_scene(result: SimulationResult, rows: Any = None) -> Scene:
+    """The :class:`Scene` of ``result`` at the given rows (default: every row)."""
+    info = _planar_model(result)
+    idx = np.arange(len(result)) if rows is None else np.asarray(rows, dtype=int)
+    hints = dict(result.info.get("plot_hints") or {})
+    pts = {k: np.asarray(v, dtype=float)[idx] for k, v in result.points.items()}
+    des = {k: np.asarray(v, dtype=float)[idx] for k, v in result.points_desired.items()}
+    inputs = {nm: result.u[idx, k] for k, nm in enumerate(result.inputs)}
+    ceiling = hints.get("ceiling_z")
+    ceiling = None if ceiling is None else float(ceiling)
+    bodies, masses = _bodies_and_masses(info, result, ceiling)
+    cables, arrows = _cables_and_arrows(info, pts, inputs, set(result.unilateral_inputs))
+    lo, hi, size = _extent(pts, des, ceiling)
+    _scale_arrows(arrows, size)
+    margin = MARGIN_FRACTION * size
     bounds = (
         float(lo[0] - margin),
         float(hi[0] + margin),
         float(lo[1] - margin),
         float(hi[1] + margin),
     )
-    # colour scale of tension: up to the 99th percentile (brief spikes saturate the colour)
-    tens = np.concatenate([inputs[c["name"]] for c in cables]) if cables else np.zeros(1)
-    tens = tens[np.isfinite(tens) & (tens > 0)]
-    tmax = float(np.percentile(tens, 99)) if tens.size else 0.0
-    clipped = bool(tens.size and tens.max() > tmax * (1 + 1e-9))
+    tmax, clipped = _tension_scale(inputs, cables)
     trace = hints.get("trace_point")
     trace = trace if trace in pts else None
     name = (result.info.get("scenario") or {}).get("name") or info.get("name", "")
@@ -280,7 +356,7 @@ def build_scene(result: SimulationResult, rows: Any = None) -> Scene:
         trace_desired=None if trace is None else np.asarray(result.points_desired[trace]),
         ceiling_z=ceiling,
         bounds=bounds,
-        tension_max=max(tmax, 1.0),  # N: a colour scale even when no cable pulls
+        tension_max=max(tmax, MIN_TENSION_SCALE),  # a colour scale even when no cable pulls
         tension_clipped=clipped,
         title=f"servoctc: {name}" if name else "servoctc",
     )
@@ -291,31 +367,59 @@ class _Renderer:
     """One matplotlib Figure (Agg canvas, no pyplot) whose artists are moved per frame."""
 
     def __init__(self, scene: Scene, *, speed: float, dpi: float, figsize: tuple[float, float]):
+        self.scene, self.speed = scene, speed
+        self.fig = Figure(figsize=figsize, dpi=dpi)
+        self.canvas = FigureCanvasAgg(self.fig)
+        self.ax = self.fig.add_axes(AXES_BOX)
+        self._add_colorbar()
+        limits = self._set_limits(figsize)
+        width = limits[1] - limits[0]
+        self._add_background(limits)
+        self._add_ghosts()
+        self._add_cables()
+        self._add_bodies(width)
+        self._add_masses(width)
+        self._add_arrows()
+        self._add_trace_and_clock()
+        self._add_legend()
+        self._freeze_background()
+
+    # -- the figure, step by step (the order of the artists is the order of drawing) --
+    def _add_colorbar(self) -> None:
+        """The tension colour bar, beside the axes."""
         from matplotlib import colormaps
         from matplotlib.cm import ScalarMappable
 
-        self.scene, self.speed = scene, speed
-        self.fig = fig = Figure(figsize=figsize, dpi=dpi)
-        self.canvas = FigureCanvasAgg(fig)
-        ax = self.ax = fig.add_axes((0.11, 0.09, 0.74, 0.84))
-        cax = fig.add_axes((0.88, 0.2, 0.025, 0.6))
+        cax = self.fig.add_axes(COLORBAR_BOX)
         self.cmap = colormaps[TENSION_CMAP]
-        self.norm = Normalize(0.0, scene.tension_max)
-        fig.colorbar(
+        self.norm = Normalize(0.0, self.scene.tension_max)
+        self.fig.colorbar(
             ScalarMappable(self.norm, self.cmap),
             cax=cax,
             label="cable tension [N]",
-            extend="max" if scene.tension_clipped else "neither",
+            extend="max" if self.scene.tension_clipped else "neither",
         )
         cax.tick_params(labelsize=7)
-        x0, x1, z0, z1 = _fit_equal(scene.bounds, (0.74 * figsize[0], 0.84 * figsize[1]))
+
+    def _set_limits(self, figsize: tuple[float, float]) -> tuple[float, float, float, float]:
+        """Axes limits with equal scales on x and z, labels and grid; returns the limits
+        ``(x0, x1, z0, z1)`` (m)."""
+        ax = self.ax
+        box = (AXES_BOX[2] * figsize[0], AXES_BOX[3] * figsize[1])
+        x0, x1, z0, z1 = _fit_equal(self.scene.bounds, box)
         ax.set_xlim(x0, x1)
         ax.set_ylim(z0, z1)  # equal scales on x and z by construction of the limits
         ax.set_xlabel("x [m]")
         ax.set_ylabel("z [m]")
-        ax.set_title(scene.title, fontsize=10)
+        ax.set_title(self.scene.title, fontsize=10)
         ax.grid(alpha=0.25)
+        return x0, x1, z0, z1
+
+    def _add_background(self, limits: tuple[float, float, float, float]) -> None:
+        """What does not move: the ceiling and the whole desired path of the traced point."""
+        ax, scene = self.ax, self.scene
         if scene.ceiling_z is not None:
+            x0, x1, z0, z1 = limits
             zc = scene.ceiling_z
             ax.add_patch(
                 Rectangle(
@@ -333,6 +437,10 @@ class _Renderer:
         if scene.trace_desired is not None:
             tdes = scene.trace_desired
             ax.plot(tdes[:, 0], tdes[:, 1], color="0.35", lw=1.0, ls="--", zorder=2)
+
+    def _add_ghosts(self) -> None:
+        """The desired configuration: faint grey cables, bodies and masses."""
+        ax, scene = self.ax, self.scene
         self.ghost: dict[str, Line2D] = {}
         for c in scene.cables:
             (self.ghost[c["name"]],) = ax.plot([], [], color=GHOST_COLOR, lw=1.0, alpha=0.5)
@@ -344,24 +452,39 @@ class _Renderer:
             (self.ghost[m["name"]],) = ax.plot(
                 [], [], "o", color=GHOST_COLOR, alpha=0.4, ms=self._ms(m)
             )
-        self.cables = {c["name"]: ax.plot([], [], lw=2.0, zorder=4)[0] for c in scene.cables}
-        self.bars = {}
-        self.coms = {}
-        for b in scene.bodies:
+
+    def _add_cables(self) -> None:
+        """Each cable: a line, coloured per frame by its tension."""
+        self.cables = {
+            c["name"]: self.ax.plot([], [], lw=2.0, zorder=4)[0] for c in self.scene.cables
+        }
+
+    def _add_bodies(self, width: float) -> None:
+        """Each rigid body: an outlined bar and the quartered disc of its centre of mass."""
+        ax = self.ax
+        com_radius = COM_RADIUS_FRACTION * width
+        self.bars: dict[str, tuple[Line2D, Line2D]] = {}
+        self.coms: dict[str, list[Wedge]] = {}
+        for b in self.scene.bodies:
             (edge,) = ax.plot([], [], color="k", lw=8, solid_capstyle="round", zorder=5)
             (fill,) = ax.plot([], [], color=BODY_COLOR, lw=6, solid_capstyle="round", zorder=6)
             self.bars[b["name"]] = (edge, fill)
-            r = 0.018 * (x1 - x0)
             self.coms[b["name"]] = [
-                Wedge((0, 0), r, th, th + 90, facecolor=fc, edgecolor="k", lw=0.6, zorder=7)
+                Wedge(
+                    (0, 0), com_radius, th, th + 90, facecolor=fc, edgecolor="k", lw=0.6, zorder=7
+                )
                 for th, fc in ((0, "k"), (90, "w"), (180, "k"), (270, "w"))
             ]
             for w in self.coms[b["name"]]:
                 ax.add_patch(w)
-        self.masses = {}
-        for m in scene.masses:
+
+    def _add_masses(self, width: float) -> None:
+        """Each point mass: a trolley on the rail, or a disc."""
+        ax = self.ax
+        self.masses: dict[str, tuple[str, Any, float, float]] = {}
+        for m in self.scene.masses:
             if m["on_rail"]:
-                w = 0.07 * (x1 - x0)
+                w = TROLLEY_WIDTH_FRACTION * width
                 h = 0.6 * w
                 patch = Rectangle((0, 0), w, h, facecolor="0.3", edgecolor="k", zorder=6)
                 ax.add_patch(patch)
@@ -369,20 +492,22 @@ class _Renderer:
             else:
                 (mk,) = ax.plot([], [], "o", color="0.25", mec="k", ms=self._ms(m), zorder=6)
                 self.masses[m["name"]] = ("disc", mk, 0, 0)
-        self.arrows = {}
-        for a in scene.arrows:
+
+    def _add_arrows(self) -> None:
+        """Each thruster and linear drive: an arrow and its value."""
+        ax = self.ax
+        self.arrows: dict[str, tuple[FancyArrowPatch, Any]] = {}
+        for a in self.scene.arrows:
+            color = ARROW_COLORS.get(a["kind"], "k")
             patch = FancyArrowPatch(
-                (0, 0),
-                (0, 0),
-                arrowstyle="-|>",
-                mutation_scale=12,
-                lw=2,
-                color=ARROW_COLORS.get(a["kind"], "k"),
-                zorder=8,
+                (0, 0), (0, 0), arrowstyle="-|>", mutation_scale=12, lw=2, color=color, zorder=8
             )
             ax.add_patch(patch)
-            label = ax.text(0, 0, "", fontsize=7, color=ARROW_COLORS.get(a["kind"], "k"), zorder=9)
+            label = ax.text(0, 0, "", fontsize=7, color=color, zorder=9)
             self.arrows[a["name"]] = (patch, label)
+
+    def _add_trace_and_clock(self) -> None:
+        ax = self.ax
         (self.trace,) = ax.plot([], [], color=TRACE_COLOR, lw=1.6, zorder=3)
         self.clock = ax.text(
             0.02,
@@ -394,6 +519,9 @@ class _Renderer:
             family="monospace",
             bbox={"facecolor": "white", "alpha": 0.8, "edgecolor": "0.7"},
         )
+
+    def _add_legend(self) -> None:
+        scene = self.scene
         handles = [
             Line2D([], [], color=GHOST_COLOR, lw=3, alpha=0.6, label="desired (q^d)"),
             Line2D([], [], color=PUSH_COLOR, lw=2, ls="--", label="cable pushing (T < 0)"),
@@ -413,7 +541,11 @@ class _Renderer:
                     label=f"{a['name']} (max {a['max_N']:.3g} N)",
                 )
             )
-        ax.legend(handles=handles, loc="lower right", fontsize=7, framealpha=0.85)
+        self.ax.legend(handles=handles, loc="lower right", fontsize=7, framealpha=0.85)
+
+    def _freeze_background(self) -> None:
+        """Mark the moving artists as animated and draw everything else once: frames only
+        redraw the moving artists over this background."""
         self.dynamic = sorted(
             [*self.ghost.values(), *self.cables.values(), self.trace, self.clock]
             + [ln for pair in self.bars.values() for ln in pair]
@@ -424,8 +556,8 @@ class _Renderer:
         )
         for art in self.dynamic:
             art.set_animated(True)
-        self.canvas.draw()  # the static background, once; frames only redraw the dynamic artists
-        self.background = self.canvas.copy_from_bbox(fig.bbox)
+        self.canvas.draw()
+        self.background = self.canvas.copy_from_bbox(self.fig.bbox)
 
     @staticmethod
     def _ms(m: dict[str, Any]) -> float:
@@ -546,14 +678,14 @@ def animate(
     path = Path(path)
     fmt = path.suffix.lower().lstrip(".")
     if fmt not in ("gif", "mp4"):
-        raise ModelError(
+        raise ConfigError(
             f"animation: {str(path)!r} has suffix {path.suffix!r}; expected .gif or .mp4"
         )
     if not fps > 0:
-        raise ModelError(f"animation: fps={fps!r} is invalid; expected a number > 0")
+        raise ConfigError(f"animation: fps={fps!r} is invalid; expected a number > 0")
     if fmt == "gif":
         if fps > 50:
-            raise ModelError(
+            raise ConfigError(
                 f"animation: fps={fps:g} is too high for GIF (viewers show at most 50 frames "
                 "per second); choose fps <= 50 or write .mp4"
             )

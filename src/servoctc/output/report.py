@@ -31,6 +31,7 @@ from typing import TYPE_CHECKING, Any
 import matplotlib
 import numpy as np
 
+from .._core.errors import ConfigError
 from .._core.jsonsafe import json_safe
 from .._version import __version__
 from . import plotting
@@ -86,9 +87,7 @@ def _template(name: str) -> str:
 
 def _render(result: SimulationResult) -> tuple[str, int]:
     if len(result) == 0:
-        from .._core.errors import ModelError
-
-        raise ModelError(f"report: the result has no rows (status {result.status!r})")
+        raise ConfigError(f"report: the result has no rows (status {result.status!r})")
     scenario = dict(result.info.get("scenario") or {})
     name = scenario.get("name") or result.info.get("model", {}).get("name", "run")
     title = f"servoctc report: {name}"

@@ -17,16 +17,23 @@ models and controllers themselves, once per process (see
 
 from __future__ import annotations
 
+import logging
 import multiprocessing
 import os
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterable, Iterator
 from typing import Any
 
-from .._core.errors import ModelError
+from .._core.errors import ConfigError
 from .._core.validate import integer
 
 __all__ = ["DaskExecutor", "Executor", "ProcessExecutor", "SerialExecutor", "make_executor"]
+
+#: tasks a :class:`ProcessExecutor` keeps submitted per worker (a short queue, so that no
+#: worker waits, without submitting every chunk at once)
+QUEUED_PER_WORKER = 2
+#: how long a :class:`DaskExecutor` waits to connect to a scheduler
+DASK_CONNECT_TIMEOUT = "10s"
 
 
 def cpu_count() -> int:
@@ -97,7 +104,7 @@ class ProcessExecutor(Executor):
             cpu_count() if workers is None else integer("ProcessExecutor", "workers", workers, 1)
         )
         if start_method not in multiprocessing.get_all_start_methods():
-            raise ModelError(
+            raise ConfigError(
                 f"ProcessExecutor: start_method={start_method!r} is invalid; expected one of "
                 f"{multiprocessing.get_all_start_methods()}"
             )
@@ -127,7 +134,7 @@ class ProcessExecutor(Executor):
             # keep every worker busy with a little queue, without submitting everything
             for item in todo:
                 pending.add(pool.submit(fn, item))
-                if len(pending) >= 2 * self._n:
+                if len(pending) >= QUEUED_PER_WORKER * self._n:
                     break
             while pending:
                 done, pending = wait(pending, return_when=FIRST_COMPLETED)
@@ -156,7 +163,7 @@ class DaskExecutor(Executor):
         from distributed import Client, LocalCluster
 
         if address is not None and n_workers is not None:
-            raise ModelError("DaskExecutor: give a scheduler address or n_workers, not both")
+            raise ConfigError("DaskExecutor: give a scheduler address or n_workers, not both")
         self.address = address
         self._cluster = None
         self._workers = 1
@@ -171,14 +178,14 @@ class DaskExecutor(Executor):
                 threads_per_worker=1,
                 processes=True,
                 dashboard_address=None,
-                silence_logs=40,
+                silence_logs=logging.ERROR,
             )
             self._client = Client(self._cluster)
         else:
             try:
-                self._client = Client(address, timeout="10s")
+                self._client = Client(address, timeout=DASK_CONNECT_TIMEOUT)
             except (OSError, TimeoutError) as exc:
-                raise ModelError(
+                raise ConfigError(
                     f"--dask-scheduler {address!r}: cannot connect ({exc}); start a scheduler "
                     "there (dask scheduler) or use --dask-local N"
                 ) from None
@@ -227,12 +234,12 @@ def make_executor(
 ) -> Executor:
     """The executor the CLI options ask for (default: local processes, all cores)."""
     if dask_local is not None and dask_scheduler is not None:
-        raise ModelError("--dask-local and --dask-scheduler exclude each other; give one")
+        raise ConfigError("--dask-local and --dask-scheduler exclude each other; give one")
     dask = dask_local is not None or dask_scheduler is not None
     if kind is None:
         kind = "dask" if dask else "processes"
     if dask and kind != "dask":
-        raise ModelError(f"--dask-local/--dask-scheduler need --executor dask, not {kind!r}")
+        raise ConfigError(f"--dask-local/--dask-scheduler need --executor dask, not {kind!r}")
     if kind == "serial":
         return SerialExecutor()
     if kind == "processes":
@@ -241,4 +248,4 @@ def make_executor(
         if workers is not None and dask_local is None and dask_scheduler is None:
             dask_local = workers
         return DaskExecutor(dask_scheduler, n_workers=dask_local)
-    raise ModelError(f"executor={kind!r} is invalid; expected 'serial', 'processes' or 'dask'")
+    raise ConfigError(f"executor={kind!r} is invalid; expected 'serial', 'processes' or 'dask'")

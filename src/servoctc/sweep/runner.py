@@ -9,9 +9,9 @@ writes each chunk's rows as one part file the moment the chunk comes back.
 Failures of a case -- the Newton iteration not converging
 (:class:`~servoctc._core.errors.ConvergenceError`), an unstable plant
 (:class:`~servoctc._core.errors.SimulationError`), a non-finite metric, or case values
-that make an invalid scenario (:class:`~servoctc._core.errors.ModelError`, status
-``"invalid"``) -- are recorded in the case's row with the error type and
-message; they never stop the sweep.
+that make an invalid scenario (:class:`~servoctc._core.errors.ModelError` or
+:class:`~servoctc._core.errors.ConfigError`, status ``"invalid"``) -- are recorded in
+the case's row with the error type and message; they never stop the sweep.
 """
 
 from __future__ import annotations
@@ -26,7 +26,13 @@ from typing import Any
 
 import numpy as np
 
-from .._core.errors import ConvergenceError, ModelError, ServoctcError, SimulationError
+from .._core.errors import (
+    ConfigError,
+    ConvergenceError,
+    ModelError,
+    ServoctcError,
+    SimulationError,
+)
 from ..scenario.scenario import Scenario
 from ..simulation.result import SimulationResult
 from .executors import Executor, ProcessExecutor
@@ -38,6 +44,11 @@ __all__ = ["SweepReport", "run_case", "run_cases", "run_chunk", "run_sweep"]
 
 #: the bookkeeping columns of every row, before the parameters and the metrics
 ROW_COLUMNS = ("case", "status", "error_type", "error", "failed_at_s")
+#: the default chunking: about this many chunks per worker, at most this many cases each
+CHUNKS_PER_WORKER = 4
+MAX_CHUNK_SIZE = 32
+#: the executor recorded when a run had nothing to compute
+NO_EXECUTOR: dict[str, Any] = {"executor": "none", "workers": 0}
 
 
 def run_case(scenario: Scenario) -> SimulationResult:
@@ -62,7 +73,7 @@ def run_cases(scenarios: Sequence[Scenario]) -> list[tuple[SimulationResult | No
         if len(group) > 1:
             try:
                 results = simulate_batch([scenarios[k] for k in group])
-            except ModelError:
+            except (ModelError, ConfigError):  # a case's data: run the group case by case
                 results = None
             if results is not None:
                 for k, res in zip(group, results, strict=True):
@@ -115,7 +126,7 @@ def _row(
         row.update(
             status="failed", error_type=type(error).__name__, error=str(error), failed_at_s=error.t
         )
-    elif isinstance(error, ModelError):  # the case's values make no valid scenario
+    elif isinstance(error, ModelError | ConfigError):  # the case's values make no valid scenario
         row.update(
             status="invalid", error_type=type(error).__name__, error=" ".join(str(error).split())
         )
@@ -172,7 +183,7 @@ def run_chunk(task: tuple[Sweep, Sequence[int]]) -> tuple[list[dict], list[tuple
     for i in map(int, indices):
         try:
             built.append((i, sweep.scenario(i), None))
-        except Exception as exc:  # ModelError: invalid values; anything else: recorded
+        except Exception as exc:  # Model/ConfigError: invalid values; else: recorded
             built.append((i, None, exc))
     runnable = [(i, sc) for i, sc, _ in built if sc is not None]
     cpu0 = time.process_time()
@@ -214,8 +225,90 @@ class SweepReport:
 
 
 def default_chunk_size(n: int, workers: int) -> int:
-    """About four chunks per worker, at most 32 cases per chunk."""
-    return max(1, min(32, math.ceil(n / (4 * max(1, workers)))))
+    """About four chunks per worker (``CHUNKS_PER_WORKER``), at most 32 cases per chunk
+    (``MAX_CHUNK_SIZE``)."""
+    return max(1, min(MAX_CHUNK_SIZE, math.ceil(n / (CHUNKS_PER_WORKER * max(1, workers)))))
+
+
+def _open_store(sweep: Sweep, out: str | Path, overwrite: bool) -> SweepStore:
+    """The sweep's store at ``out``, new or resumed (with the sweep file and the resolved
+    base scenario beside the results)."""
+    metrics = metric_columns(sweep.scenario(0).model)
+    extra = {"base_scenario.toml": sweep.base_scenario_toml()}
+    if Path(sweep.source).is_file():
+        extra["sweep.toml"] = Path(sweep.source).read_text()
+    return SweepStore.create_or_resume(
+        out,
+        definition=sweep.definition(),
+        definition_sha256=sweep.definition_hash(),
+        n_cases=sweep.n_cases,
+        parameters=list(sweep.parameters),
+        metrics=metrics,
+        extra_files=extra,
+        overwrite=overwrite,
+    )
+
+
+def _run_chunks(
+    sweep: Sweep,
+    store: SweepStore,
+    executor: Executor | None,
+    chunks: list[list[int]],
+    *,
+    total: int,
+    already_done: int,
+    out: str | Path,
+    progress: Callable[[int, int], None] | None,
+) -> int:
+    """Hand the chunks to the executor and write each chunk's rows (and kept
+    trajectories) the moment it comes back; returns the number of cases computed."""
+    computed = 0
+    if not chunks:
+        return computed
+    assert executor is not None
+    results = executor.imap_unordered(run_chunk, [(sweep, c) for c in chunks])
+    while True:
+        try:
+            rows, trajs = next(results)
+        except StopIteration:
+            break
+        except Exception as exc:  # a worker died (killed, out of memory, ...)
+            raise ServoctcError(
+                f"the {executor.name} executor failed ({type(exc).__name__}: {exc}); the "
+                f"{already_done + computed} finished cases are kept in {out}; run the "
+                "same command again to resume"
+            ) from exc
+        for i, ds in trajs:
+            store.write_trajectory(i, ds)
+        store.write_rows(rows)
+        computed += len(rows)
+        if progress is not None:
+            progress(computed, total)
+    return computed
+
+
+def _report(
+    store: SweepStore,
+    sweep: Sweep,
+    executor: Executor | None,
+    *,
+    already_done: int,
+    computed: int,
+    wall: float,
+) -> SweepReport:
+    """What the run did, counted from the store's rows (all runs of the sweep)."""
+    df = store.read()
+    ok = int((df["status"] == "success").sum()) if len(df) else 0
+    return SweepReport(
+        store=store.path,
+        n_cases=sweep.n_cases,
+        already_done=already_done,
+        computed=computed,
+        succeeded=ok,
+        failed=len(df) - ok,
+        wall_time_s=wall,
+        executor=executor.describe() if executor is not None else dict(NO_EXECUTOR),
+    )
 
 
 def run_sweep(
@@ -246,21 +339,7 @@ def run_sweep(
     """
     if not isinstance(sweep, Sweep):
         sweep = load_sweep(sweep)
-    model = sweep.scenario(0).model
-    metrics = metric_columns(model)
-    extra = {"base_scenario.toml": sweep.base_scenario_toml()}
-    if Path(sweep.source).is_file():
-        extra["sweep.toml"] = Path(sweep.source).read_text()
-    store = SweepStore.create_or_resume(
-        out,
-        definition=sweep.definition(),
-        definition_sha256=sweep.definition_hash(),
-        n_cases=sweep.n_cases,
-        parameters=list(sweep.parameters),
-        metrics=metrics,
-        extra_files=extra,
-        overwrite=overwrite,
-    )
+    store = _open_store(sweep, out, overwrite)
     own = executor is None
     try:
         done = store.done()
@@ -269,46 +348,24 @@ def run_sweep(
         size = chunk_size or default_chunk_size(len(missing), ex.workers if ex else 1)
         chunks = [missing[k : k + size] for k in range(0, len(missing), size)]
         t0 = time.perf_counter()
-        computed = 0
         if progress is not None:
             progress(0, len(missing))
         try:
-            if chunks:
-                assert ex is not None
-                results = ex.imap_unordered(run_chunk, [(sweep, c) for c in chunks])
-                while True:
-                    try:
-                        rows, trajs = next(results)
-                    except StopIteration:
-                        break
-                    except Exception as exc:  # a worker died (killed, out of memory, ...)
-                        raise ServoctcError(
-                            f"the {ex.name} executor failed ({type(exc).__name__}: {exc}); the "
-                            f"{len(done) + computed} finished cases are kept in {out}; run the "
-                            "same command again to resume"
-                        ) from exc
-                    for i, ds in trajs:
-                        store.write_trajectory(i, ds)
-                    store.write_rows(rows)
-                    computed += len(rows)
-                    if progress is not None:
-                        progress(computed, len(missing))
+            computed = _run_chunks(
+                sweep,
+                store,
+                ex,
+                chunks,
+                total=len(missing),
+                already_done=len(done),
+                out=out,
+                progress=progress,
+            )
         finally:
             if own and ex is not None:
                 ex.close()
         wall = time.perf_counter() - t0
-        df = store.read()
-        ok = int((df["status"] == "success").sum()) if len(df) else 0
-        report = SweepReport(
-            store=Path(out),
-            n_cases=sweep.n_cases,
-            already_done=len(done),
-            computed=computed,
-            succeeded=ok,
-            failed=len(df) - ok,
-            wall_time_s=wall,
-            executor=ex.describe() if ex is not None else {"executor": "none", "workers": 0},
-        )
+        report = _report(store, sweep, ex, already_done=len(done), computed=computed, wall=wall)
         store.finish(
             {
                 "computed": computed,

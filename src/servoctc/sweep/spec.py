@@ -4,7 +4,7 @@ A sweep file (TOML) names a base scenario file and what varies::
 
     name = "paper: gains x payload"
     base = "paper.toml"            # relative to this file
-    seed = 20100607                # Monte Carlo seed
+    seed = 7                       # Monte Carlo seed: any integer >= 0 (default 0)
     samples = 1                    # Monte Carlo draws per grid point
 
     [fixed]                        # overrides applied to every case
@@ -53,7 +53,7 @@ from typing import Annotated, Any, Literal
 import numpy as np
 from pydantic import Field, ValidationError, model_validator
 
-from .._core.errors import ModelError
+from .._core.errors import ConfigError, ModelError
 from ..scenario.files import (
     LoadedSpec,
     ScenarioFileError,
@@ -73,6 +73,15 @@ __all__ = ["Sweep", "SweepSpec", "load_sweep"]
 
 #: the most cases one sweep may define
 MAX_CASES = 10_000_000
+#: how many cases (and grid points with their scenario) a :class:`Sweep` remembers
+CASE_MEMO_SIZE = 64
+GRID_MEMO_SIZE = 16
+#: a range's last step may fall short of ``stop`` by this fraction of a step (rounding)
+RANGE_STEP_TOL = 1e-9
+
+# what the scenario-file helpers raise for a malformed key path or value (a ModelError
+# before the ConfigError class existed; both are accepted)
+_INPUT_ERRORS = (ConfigError, ModelError)
 
 
 class RangeSpec(_Strict):
@@ -96,7 +105,7 @@ class RangeSpec(_Strict):
         if self.num is not None:
             return [float(v) for v in np.linspace(self.start, self.stop, self.num)]
         assert self.step is not None
-        k = math.floor((self.stop - self.start) / self.step + 1e-9)
+        k = math.floor((self.stop - self.start) / self.step + RANGE_STEP_TOL)
         return [self.start + j * self.step for j in range(k + 1)]
 
 
@@ -228,7 +237,7 @@ class Sweep:
         few cases are remembered, as a worker asks for each twice)."""
         memo = self.__dict__.setdefault("_case_memo", {})
         if index not in memo:
-            if len(memo) >= 64:
+            if len(memo) >= CASE_MEMO_SIZE:
                 memo.pop(next(iter(memo)))
             memo[index] = self._case(index)
         return dict(memo[index])
@@ -238,14 +247,14 @@ class Sweep:
         point is remembered, so draws need not copy the scenario per case)."""
         memo = self.__dict__.setdefault("_grid_memo", {})
         if g not in memo:
-            if len(memo) >= 16:
+            if len(memo) >= GRID_MEMO_SIZE:
                 memo.pop(next(iter(memo)))
             memo[g] = apply_overrides(self.base_raw, values.items())
         return memo[g]
 
     def _case(self, index: int) -> dict[str, Any]:
         if not 0 <= index < self.n_cases:
-            raise ModelError(
+            raise ConfigError(
                 f"case index {index} is out of range; the sweep has {self.n_cases} cases"
             )
         samples = self.spec.samples
@@ -300,22 +309,23 @@ class Sweep:
         }
 
 
-def load_sweep(
-    path: str | Path | Mapping[str, Any], *, base_dir: str | Path | None = None
-) -> Sweep:
-    """Read and validate a sweep file (or an already-parsed dict with ``base_dir``).
-
-    Checks everything that is wrong for every case: unknown keys, bad ranges and
-    distributions, key paths that do not exist in the base scenario, and that case 0
-    is a valid scenario. Raises :class:`ScenarioFileError` listing the problems."""
+def _read_sweep(
+    path: str | Path | Mapping[str, Any], base_dir: str | Path | None
+) -> tuple[dict[str, Any], str, Path]:
+    """The raw sweep (a copy), its source name and the folder its ``base`` is relative to."""
     if isinstance(path, Mapping):
         raw, source = dict(path), "sweep"
         folder = Path(base_dir) if base_dir is not None else Path.cwd()
     else:
         path = Path(path)
         raw, source, folder = read_toml(path, "sweep"), str(path), path.parent
-    errs = _Errors(source)
-    raw = copy.deepcopy(raw)
+    return copy.deepcopy(raw), source, folder
+
+
+def _validate_sweep(raw: dict[str, Any], errs: _Errors) -> SweepSpec:
+    """The sweep file's schema and what it says without its base scenario: key paths
+    well-formed, grid axes not empty, a parameter varied one way only, ``samples`` only
+    with draws."""
     for key, leaf in (("fixed", lambda v: False), ("grid", _range_like), ("draws", _draw_like)):
         if isinstance(raw.get(key), dict):
             raw[key] = _flatten(raw[key], leaf)
@@ -324,12 +334,11 @@ def load_sweep(
     except ValidationError as exc:
         errs.pydantic(exc, (), SweepSpec)
         errs.raise_if_any()
-    # key paths
     for section in ("fixed", "grid", "draws"):
         for key in getattr(spec, section):
             try:
                 parse_path(key)
-            except ModelError as exc:
+            except _INPUT_ERRORS as exc:
                 errs.add((section, key), str(exc))
     for key, vals in spec.grid.items():
         if isinstance(vals, list) and not vals:
@@ -342,11 +351,17 @@ def load_sweep(
             ("samples",), "expected 1 without [draws] (the cases would be identical)", spec.samples
         )
     errs.raise_if_any()
+    return spec
+
+
+def _base_scenario(spec: SweepSpec, folder: Path, errs: _Errors) -> tuple[Path, dict[str, Any]]:
+    """The base scenario file's path and its raw content with ``[fixed]`` applied; checks
+    that each relative or offset draw has a number to start from."""
     base_path = folder / spec.base
     base_raw = read_toml(base_path, "base scenario")
     try:
         base_raw = apply_overrides(base_raw, spec.fixed.items())
-    except ModelError as exc:
+    except _INPUT_ERRORS as exc:
         errs.add(("fixed",), str(exc))
         errs.raise_if_any()
     for key, d in spec.draws.items():
@@ -363,22 +378,20 @@ def load_sweep(
                     f"{d.mode!r}, found {v!r}",
                 )
     errs.raise_if_any()
-    axes = tuple(
-        (k, tuple(v.values() if isinstance(v, RangeSpec) else v)) for k, v in spec.grid.items()
-    )
-    sweep = Sweep(spec, base_raw, str(base_path.parent), source, axes)
-    if sweep.n_cases > MAX_CASES:
-        errs.add((), f"defines {sweep.n_cases} cases, more than {MAX_CASES}; shrink the grid")
-        errs.raise_if_any()
-    # the key paths must exist in the scenario schema: build the base scenario with each
-    # varied path set to its base value (or, where the base has none, case 0's value);
-    # values that are wrong for some cases only (a drawn negative mass) fail those cases
-    probe = copy.deepcopy(base_raw)
+    return base_path, base_raw
+
+
+def _check_varied_keys(sweep: Sweep, base_path: Path) -> None:
+    """The key paths must exist in the scenario schema: build the base scenario with each
+    varied path set to its base value (or, where the base has none, case 0's value).
+    Values that are wrong for some cases only (a drawn negative mass) fail those cases."""
+    source = sweep.source
+    probe = copy.deepcopy(sweep.base_raw)
     case0 = sweep.case(0)
     for key in sweep.parameters:
         loc = parse_path(key)
         try:
-            value = get_path(base_raw, loc)
+            value = get_path(sweep.base_raw, loc)
         except (KeyError, IndexError, TypeError):
             value = case0[key]
         probe = apply_overrides(probe, [(loc, value)])
@@ -388,6 +401,28 @@ def load_sweep(
         raise ScenarioFileError(
             [f"{source}: the varied keys do not make a valid scenario: {e}" for e in exc.errors]
         ) from None
-    except ModelError as exc:
+    except _INPUT_ERRORS as exc:
         raise ScenarioFileError([f"{source}: {exc}"]) from None
+
+
+def load_sweep(
+    path: str | Path | Mapping[str, Any], *, base_dir: str | Path | None = None
+) -> Sweep:
+    """Read and validate a sweep file (or an already-parsed dict with ``base_dir``).
+
+    Checks everything that is wrong for every case: unknown keys, bad ranges and
+    distributions, key paths that do not exist in the base scenario, and that case 0
+    is a valid scenario. Raises :class:`ScenarioFileError` listing the problems."""
+    raw, source, folder = _read_sweep(path, base_dir)
+    errs = _Errors(source)
+    spec = _validate_sweep(raw, errs)
+    base_path, base_raw = _base_scenario(spec, folder, errs)
+    axes = tuple(
+        (k, tuple(v.values() if isinstance(v, RangeSpec) else v)) for k, v in spec.grid.items()
+    )
+    sweep = Sweep(spec, base_raw, str(base_path.parent), source, axes)
+    if sweep.n_cases > MAX_CASES:
+        errs.add((), f"defines {sweep.n_cases} cases, more than {MAX_CASES}; shrink the grid")
+        errs.raise_if_any()
+    _check_varied_keys(sweep, base_path)
     return sweep

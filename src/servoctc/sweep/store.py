@@ -32,7 +32,7 @@ import uuid
 from pathlib import Path
 from typing import Any
 
-from .._core.errors import ModelError
+from .._core.errors import ConfigError
 from .._version import __version__
 
 __all__ = ["FORMAT", "SweepStore"]
@@ -79,12 +79,12 @@ class SweepStore:
     def _read_meta(path: Path) -> dict[str, Any]:
         f = path / "sweep.json"
         if not f.is_file():
-            raise ModelError(
+            raise ConfigError(
                 f"{path}: not a sweep store (no sweep.json); give the --out of a sweep"
             )
         meta = json.loads(f.read_text())
         if meta.get("format") != FORMAT:
-            raise ModelError(f"{path}: store format {meta.get('format')!r}; expected {FORMAT!r}")
+            raise ConfigError(f"{path}: store format {meta.get('format')!r}; expected {FORMAT!r}")
         return meta
 
     @classmethod
@@ -108,16 +108,16 @@ class SweepStore:
     ) -> SweepStore:
         """Open ``path`` for writing: a new store, or the same sweep's store to resume.
 
-        Refuses (ModelError) a folder that is not an empty folder or a store, a store
+        Refuses (ConfigError) a folder that is not an empty folder or a store, a store
         of a different sweep definition, and a store another sweep is writing;
         ``overwrite=True`` deletes an existing store first (never any other folder).
         """
         path = Path(path)
         if path.exists() and not path.is_dir():
-            raise ModelError(f"--out {str(path)!r} is a file; expected a folder for the store")
+            raise ConfigError(f"--out {str(path)!r} is a file; expected a folder for the store")
         is_store = (path / "sweep.json").is_file()
         if path.is_dir() and any(path.iterdir()) and not is_store:
-            raise ModelError(
+            raise ConfigError(
                 f"--out {str(path)!r} is a non-empty folder that is not a sweep store; "
                 "choose a new folder"
             )
@@ -133,7 +133,7 @@ class SweepStore:
         if is_store:
             meta = cls._read_meta(path)
             if meta["definition_sha256"] != definition_sha256:
-                raise ModelError(
+                raise ConfigError(
                     f"{path}: the store holds a different sweep (definition "
                     f"{meta['definition_sha256'][:12]}, this one {definition_sha256[:12]}); "
                     "resume only with the same sweep file and base scenario, or pass --overwrite "
@@ -169,7 +169,7 @@ class SweepStore:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             os.close(fd)
-            raise ModelError(
+            raise ConfigError(
                 f"{self.path}: another sweep is writing this store; wait for it or stop it"
             ) from None
         self._lock_fd = fd
@@ -266,5 +266,5 @@ class SweepStore:
 
         path = self.path / "trajectories" / f"case-{case:09d}.nc"
         if not path.is_file():
-            raise ModelError(f"{self.path}: no trajectory stored for case {case}")
+            raise ConfigError(f"{self.path}: no trajectory stored for case {case}")
         return xr.load_dataset(path, engine="h5netcdf")
