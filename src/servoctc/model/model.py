@@ -127,24 +127,10 @@ class Model:
         owner = f"Model {name!r}"
         self.name = name
         self._description: str | None = None
-        self.gravity = Gravity() if gravity is None else gravity
-        if not isinstance(self.gravity, Gravity):
-            raise ModelError(f"{owner}: gravity must be a Gravity, got {self.gravity!r}")
-        coords = _as_tuple(owner, "coordinates", coordinates, str)
-        if not coords:
-            raise ModelError(
-                f"{owner}: coordinates is empty; expected at least one coordinate name"
-            )
-        _unique(owner, "coordinates", coords)
-        self.axes = tuple(axes)
-        self.coordinates: tuple[str, ...] = coords
-        self.points = _as_tuple(owner, "points", points, Point)
-        self.bodies = _as_tuple(owner, "bodies", bodies, InertialElement)
-        self.actuators = _as_tuple(owner, "actuators", actuators, ActuatorElement)
-        self.outputs = _as_tuple(owner, "outputs", outputs, OutputElement)
-        user_constraints = _as_tuple(owner, "constraints", constraints, ConstraintElement)
-
-        kin = Kinematics(coords, self.axes)
+        self._store_elements(
+            owner, coordinates, points, bodies, actuators, outputs, gravity, tuple(axes)
+        )
+        kin = Kinematics(self.coordinates, self.axes)
         self._kin = kin
         #: identity of the geometry: shared by the models that :meth:`with_inertia` makes, so
         #: that functions of the geometry alone are built once for all of them
@@ -156,12 +142,47 @@ class Model:
             [p.name for p in self.points] + [b.name for b in self.bodies],
         )
         _each(owner, "body", self.bodies, lambda b: b.register(kin))
+        self._set_inertia(owner, self.bodies)
+        user_constraints = _as_tuple(owner, "constraints", constraints, ConstraintElement)
+        self._set_task(owner, user_constraints)
+        self._build_expressions(owner, kin)
 
-        # -- constant mass matrix and gravity ---------------------------------
-        n = len(coords)
+    # -- construction steps -----------------------------------------------------------
+    def _store_elements(
+        self,
+        owner: str,
+        coordinates: Sequence[str],
+        points: Sequence[Point],
+        bodies: Sequence[InertialElement],
+        actuators: Sequence[ActuatorElement],
+        outputs: Sequence[OutputElement],
+        gravity: Gravity | None,
+        axes: tuple[str, ...],
+    ) -> None:
+        """Check the element lists' types and the coordinate names, and keep them."""
+        self.gravity = Gravity() if gravity is None else gravity
+        if not isinstance(self.gravity, Gravity):
+            raise ModelError(f"{owner}: gravity must be a Gravity, got {self.gravity!r}")
+        coords = _as_tuple(owner, "coordinates", coordinates, str)
+        if not coords:
+            raise ModelError(
+                f"{owner}: coordinates is empty; expected at least one coordinate name"
+            )
+        _unique(owner, "coordinates", coords)
+        self.axes = axes
+        self.coordinates: tuple[str, ...] = coords
+        self.points = _as_tuple(owner, "points", points, Point)
+        self.bodies = _as_tuple(owner, "bodies", bodies, InertialElement)
+        self.actuators = _as_tuple(owner, "actuators", actuators, ActuatorElement)
+        self.outputs = _as_tuple(owner, "outputs", outputs, OutputElement)
+
+    def _set_inertia(self, owner: str, bodies: tuple[InertialElement, ...]) -> None:
+        """The constant mass matrix ``M``, its inverse and the gravity force ``Q_g`` of
+        ``bodies`` (the model's own, or those :meth:`with_inertia` is given)."""
+        n, kin = len(self.coordinates), self._kin
         g_vec = self.gravity.vector(self.axes)
         parts = _each(
-            owner, "body", self.bodies, lambda b: (b.mass_matrix(kin), b.gravity_force(kin, g_vec))
+            owner, "body", bodies, lambda b: (b.mass_matrix(kin), b.gravity_force(kin, g_vec))
         )
         M = sum((m for m, _ in parts), np.zeros((n, n)))
         Qg = sum((f for _, f in parts), np.zeros(n))
@@ -170,7 +191,9 @@ class Model:
         self.M_inv = _readonly(np.linalg.inv(M))
         self.Q_g = _readonly(Qg)
 
-        # -- constraints, inputs, outputs -----------------------------------
+    def _set_task(self, owner: str, user_constraints: tuple[ConstraintElement, ...]) -> None:
+        """The constraints (implied by bodies, then the user's) and the inputs and outputs,
+        checked: unique names, as many servo-constraints as inputs."""
         implied = tuple(c for b in self.bodies for c in b.constraints())
         self.constraints: tuple[ConstraintElement, ...] = implied + user_constraints
         self._check_constraints(owner)
@@ -183,7 +206,10 @@ class Model:
                 "the servo-constraint method needs as many servo-constraints as inputs"
             )
 
-        q = kin.q
+    def _build_expressions(self, owner: str, kin: Kinematics) -> None:
+        """The symbolic expressions of ``q`` (``phi``, ``Phi_q`` and ``gamma`` by AD, ``H``,
+        ``g``) and the CasADi functions generated from them."""
+        q, n = kin.q, len(self.coordinates)
         phi_rows = _each(owner, "constraint", self.constraints, lambda c: c.expression(kin))
         # one label per row of phi (a constraint element may have several rows)
         self._phi_labels: tuple[str, ...] = tuple(
@@ -264,15 +290,7 @@ class Model:
         clone._description = None
         if name is not None:
             clone.name = name
-        n, kin = self.n, self._kin
-        g_vec = self.gravity.vector(self.axes)
-        parts = _each(
-            owner, "body", bodies, lambda b: (b.mass_matrix(kin), b.gravity_force(kin, g_vec))
-        )
-        M = sum((m for m, _ in parts), np.zeros((n, n)))
-        self._check_mass_matrix(owner, M)
-        clone.M, clone.M_inv = _readonly(M), _readonly(np.linalg.inv(M))
-        clone.Q_g = _readonly(sum((f for _, f in parts), np.zeros(n)))
+        clone._set_inertia(owner, bodies)
         # ``clone.geometry is self.geometry``: what is derived from the geometry alone is
         # shared (servoctc.equations.cache); anything holding M is the clone's own
         return clone
