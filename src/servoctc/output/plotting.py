@@ -298,7 +298,7 @@ def input_limits(result: SimulationResult) -> dict[str, tuple[float | None, floa
 
     A cable cannot push: its low limit is 0 unless a higher minimum tension is
     given. Further limits come from the run's :class:`~servoctc.simulation.limits.InputLimits`
-    (``info["input_limits"]["bounds"]``), ``plot_hints["input_limits"]`` or the recorded
+    (``info.input_limits["bounds"]``), ``plot_hints["input_limits"]`` or the recorded
     scenario's ``"input_limits"``, all ``{input: [low, high]}`` (``null`` for none).
     """
     limits: dict[str, tuple[float | None, float | None]] = {
