@@ -2,7 +2,7 @@ r"""Animations of a run: GIF (Pillow) and MP4 (imageio-ffmpeg's bundled ffmpeg).
 
 What is drawn comes from the result alone (``result.points``,
 ``result.points_desired``, ``result.u`` and the model description in
-``result.info["model"]``), so any planar model animates:
+``result.info.model``), so any planar model animates:
 
 * **cables** (the unilateral inputs, ``result.unilateral_inputs``) as lines between their
   attachment points, coloured by their tension (the cable's input ``u``,
@@ -186,7 +186,7 @@ def _planar_model(result: SimulationResult) -> dict[str, Any]:
     """The model description of ``result``; refuses an empty result or a non-planar model."""
     if len(result) == 0:
         raise ConfigError(f"animation: the result has no rows (status {result.status!r})")
-    info = result.info.get("model") or {}
+    info = dict(result.info.model or {})
     axes = tuple(info.get("axes", ("x", "z")))
     if len(axes) != 2:
         raise ConfigError(f"animation: the model has axes {axes}; only planar models are drawn")
@@ -322,7 +322,7 @@ def build_scene(result: SimulationResult, rows: Any = None) -> Scene:
     """The :class:`Scene` of ``result`` at the given rows (default: every row)."""
     info = _planar_model(result)
     idx = np.arange(len(result)) if rows is None else np.asarray(rows, dtype=int)
-    hints = dict(result.info.get("plot_hints") or {})
+    hints = dict(result.info.plot_hints or {})
     pts = {k: np.asarray(v, dtype=float)[idx] for k, v in result.points.items()}
     des = {k: np.asarray(v, dtype=float)[idx] for k, v in result.points_desired.items()}
     inputs = {nm: result.u[idx, k] for k, nm in enumerate(result.inputs)}
@@ -342,7 +342,7 @@ def build_scene(result: SimulationResult, rows: Any = None) -> Scene:
     tmax, clipped = _tension_scale(inputs, cables)
     trace = hints.get("trace_point")
     trace = trace if trace in pts else None
-    name = (result.info.get("scenario") or {}).get("name") or info.get("name", "")
+    name = (result.info.scenario or {}).get("name") or info.get("name", "")
     return Scene(
         t=result.t[idx],
         points=pts,

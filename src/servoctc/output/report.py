@@ -2,7 +2,7 @@
 
 ``write_report(result, "report.html")`` writes one HTML file holding
 
-* the scenario and its parameters, as recorded in ``result.info["scenario"]``;
+* the scenario and its parameters, as recorded in ``result.info.scenario``;
 * a summary table (servo errors per phase, constraint violation, inputs against
   their limits, Newton iterations, step times);
 * the Fig. 3 panels, the inputs over time with their limits (cables: tension
@@ -88,8 +88,8 @@ def _template(name: str) -> str:
 def _render(result: SimulationResult) -> tuple[str, int]:
     if len(result) == 0:
         raise ConfigError(f"report: the result has no rows (status {result.status!r})")
-    scenario = dict(result.info.get("scenario") or {})
-    name = scenario.get("name") or result.info.get("model", {}).get("name", "run")
+    scenario = dict(result.info.scenario or {})
+    name = scenario.get("name") or (result.info.model or {}).get("name", "run")
     title = f"servoctc report: {name}"
     rows = np.arange(len(result))
     if rows.size > MAX_PLAYER_FRAMES:
@@ -185,12 +185,13 @@ def _list_or_value(v: Any) -> str:
 # -- sections ------------------------------------------------------------------------
 def _meta(result: SimulationResult) -> str:
     status = html.escape(result.status)
-    src = (result.info.get("loaded_from") or {}).get("path")
+    loaded_from = result.info.loaded_from
+    src = loaded_from.path if loaded_from is not None else None
     now = _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC")
     bits = [
         f'status <span class="status-{status}">{status}</span>',
         f"{len(result) - 1} steps of h = {result.h:g} s to t = {result.t[-1]:g} s",
-        f"model {html.escape(str(result.info.get('model', {}).get('name', '?')))}",
+        f"model {html.escape(str((result.info.model or {}).get('name', '?')))}",
         f"written {now}",
     ]
     if src:
@@ -288,8 +289,8 @@ def _input_note(result: SimulationResult) -> str:
 
 
 def _scenario(result: SimulationResult) -> str:
-    sc = dict(result.info.get("scenario") or {})
-    model = dict(sc.pop("model", None) or result.info.get("model") or {})
+    sc = dict(result.info.scenario or {})
+    model = dict(sc.pop("model", None) or result.info.model or {})
     out = []
     general = {
         k: sc.pop(k)
@@ -316,9 +317,9 @@ def _scenario(result: SimulationResult) -> str:
             f"<h3>{html.escape(key)}</h3>",
             _kv(sc.pop(key)) if isinstance(sc.get(key), dict) else _fmt(sc.pop(key)),
         ]
-    for key in ("controller", "plant"):
-        if result.info.get(key):
-            out += [f"<h3>{key} (as run)</h3>", _kv(result.info[key])]
+    for key, described in (("controller", result.info.controller), ("plant", result.info.plant)):
+        if described:
+            out += [f"<h3>{key} (as run)</h3>", _kv(described)]
     if model:
         sizes = model.get("sizes", {})
         out += [

@@ -35,6 +35,7 @@ from .._core.errors import (
 )
 from ..scenario.scenario import Scenario
 from ..simulation.result import SimulationResult
+from ..simulation.run_info import RunError
 from .executors import Executor, ProcessExecutor
 from .metrics import case_metrics, failed_metrics, metric_columns
 from .spec import Sweep, load_sweep
@@ -77,7 +78,7 @@ def run_cases(scenarios: Sequence[Scenario]) -> list[tuple[SimulationResult | No
                 results = None
             if results is not None:
                 for k, res in zip(group, results, strict=True):
-                    out[k] = (res, res.info.get("error"))
+                    out[k] = (res, res.info.error)
                 continue
         for k in group:
             try:
@@ -105,7 +106,8 @@ def _row(
     cpu: float,
 ) -> dict[str, Any]:
     """The store row of case ``index``. ``error`` is the exception that stopped the case,
-    or a batch's record of it (``{"type", "t", "message"}``), or None."""
+    or a batch's record of it (a :class:`~servoctc.simulation.run_info.RunError`), or
+    None."""
     row: dict[str, Any] = {
         "case": index,
         "status": "success",
@@ -115,13 +117,8 @@ def _row(
     }
     values = sweep.case(index)
     row.update({k: _scalar(values[k]) for k in sweep.parameters})
-    if isinstance(error, dict):
-        row.update(
-            status="failed",
-            error_type=error["type"],
-            error=error["message"],
-            failed_at_s=error["t"],
-        )
+    if isinstance(error, RunError):
+        row.update(status="failed", error_type=error.type, error=error.message, failed_at_s=error.t)
     elif isinstance(error, ConvergenceError | SimulationError):
         row.update(
             status="failed", error_type=type(error).__name__, error=str(error), failed_at_s=error.t
