@@ -16,10 +16,11 @@ the case's row with the error type and message; they never stop the sweep.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -251,15 +252,17 @@ def _run_chunks(
     store: SweepStore,
     executor: Executor | None,
     chunks: list[list[int]],
+    progress: Callable[[int, int], None] | None,
     *,
-    total: int,
     already_done: int,
     out: str | Path,
-    progress: Callable[[int, int], None] | None,
 ) -> int:
     """Hand the chunks to the executor and write each chunk's rows (and kept
     trajectories) the moment it comes back; returns the number of cases computed."""
+    total = sum(len(c) for c in chunks)
     computed = 0
+    if progress is not None:
+        progress(0, total)
     if not chunks:
         return computed
     assert executor is not None
@@ -282,6 +285,21 @@ def _run_chunks(
         if progress is not None:
             progress(computed, total)
     return computed
+
+
+@contextlib.contextmanager
+def _executor(given: Executor | None, needed: bool) -> Iterator[Executor | None]:
+    """The executor to run on: ``given`` (left open), else, when there is work, a
+    :class:`ProcessExecutor` on all cores that is closed at the end."""
+    if given is not None:
+        yield given
+        return
+    own = ProcessExecutor() if needed else None
+    try:
+        yield own
+    finally:
+        if own is not None:
+            own.close()
 
 
 def _report(
@@ -337,30 +355,16 @@ def run_sweep(
     if not isinstance(sweep, Sweep):
         sweep = load_sweep(sweep)
     store = _open_store(sweep, out, overwrite)
-    own = executor is None
     try:
         done = store.done()
         missing = [i for i in range(sweep.n_cases) if i not in done]
-        ex = ProcessExecutor() if (own and missing) else executor
-        size = chunk_size or default_chunk_size(len(missing), ex.workers if ex else 1)
-        chunks = [missing[k : k + size] for k in range(0, len(missing), size)]
-        t0 = time.perf_counter()
-        if progress is not None:
-            progress(0, len(missing))
-        try:
+        with _executor(executor, needed=bool(missing)) as ex:
+            size = chunk_size or default_chunk_size(len(missing), ex.workers if ex else 1)
+            chunks = [missing[k : k + size] for k in range(0, len(missing), size)]
+            t0 = time.perf_counter()
             computed = _run_chunks(
-                sweep,
-                store,
-                ex,
-                chunks,
-                total=len(missing),
-                already_done=len(done),
-                out=out,
-                progress=progress,
+                sweep, store, ex, chunks, progress, already_done=len(done), out=out
             )
-        finally:
-            if own and ex is not None:
-                ex.close()
         wall = time.perf_counter() - t0
         report = _report(store, sweep, ex, already_done=len(done), computed=computed, wall=wall)
         store.finish(
