@@ -17,7 +17,6 @@ ALIASES = {
     "servoctc.structure": "servoctc.model.structure",
     "servoctc.scenario_file": "servoctc.scenario.files",
     "servoctc.tuning": "servoctc.analysis.tuning",
-    "servoctc.limits": "servoctc.simulation.limits",
     "servoctc.compiled": "servoctc.backends.compiled",
     "servoctc.plotting": "servoctc.output.plotting",
     "servoctc.plotting_sweeps": "servoctc.output.plotting_sweeps",
@@ -29,6 +28,19 @@ ALIASES = {
 @pytest.mark.parametrize(("old", "new"), sorted(ALIASES.items()))
 def test_old_module_paths_are_the_new_modules(old, new):
     assert importlib.import_module(old) is importlib.import_module(new)
+
+
+def test_the_split_limits_module_keeps_its_names():
+    from servoctc import limits
+    from servoctc.analysis import feasibility
+    from servoctc.simulation import limits as run_limits
+    from servoctc.simulation import metrics
+
+    assert limits.InputLimits is run_limits.InputLimits
+    assert limits.InputLimitError is run_limits.InputLimitError
+    assert limits.feasibility is feasibility.feasibility
+    assert limits.ideal_inputs is feasibility.ideal_inputs
+    assert limits.intervals is metrics.intervals
 
 
 def _modules() -> dict[str, tuple[Path, bool]]:

@@ -271,10 +271,10 @@ def compile_times() -> dict[str, float]:
         try:
             out = {}
             for key in ("first_compile_s", "cache_hit_s"):
-                sc = paper_scenario()  # a new model: nothing memoised in this process
+                sc = paper_scenario()
                 ctrl, plant = sc.controller(), sc.plant()
                 t0 = time.perf_counter()
-                lib = library_for(ctrl.model, plant.model)
+                lib = library_for(ctrl.model, plant.model, memo=False)
                 out[key] = time.perf_counter() - t0
                 out[key.replace("_s", "_compiled")] = bool(lib.info.compiled)
         finally:

@@ -1,10 +1,13 @@
-"""Deprecated alias of :mod:`servoctc.simulation.limits`, kept for one release.
+"""Deprecated alias of the names :mod:`servoctc.limits` had, kept for one release.
 
-The module moved in the layered layout (docs/architecture.md): import from the new path.
+The module was split in the layered layout (docs/architecture.md): the input limits are
+in :mod:`servoctc.simulation.limits`, the feasibility of a plan in
+:mod:`servoctc.analysis.feasibility` and :func:`intervals` in
+:mod:`servoctc.simulation.metrics`. Import from the new paths.
 """
 
-import sys
+from .analysis.feasibility import feasibility, ideal_inputs
+from .simulation.limits import InputLimitError, InputLimits
+from .simulation.metrics import intervals
 
-from .simulation import limits as _module
-
-sys.modules[__name__] = _module
+__all__ = ["InputLimitError", "InputLimits", "feasibility", "ideal_inputs", "intervals"]

@@ -23,6 +23,7 @@ point reference with an axis (``"P2.z"``, ``"SU.O.x"``).
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from typing import ClassVar
 
 import casadi as ca
 import numpy as np
@@ -174,9 +175,13 @@ class ActuatorElement(ABC):
     the input. A force ``f`` applied at point ``P`` contributes
     ``(d r_P / d q)^T f`` (virtual work), so ``H(q) u`` is the generalised
     force of all inputs.
+
+    ``unilateral`` is True for an input that can act in one direction only (a cable pulls
+    and never pushes); :attr:`servoctc.Model.unilateral_inputs` lists them.
     """
 
     name: str
+    unilateral: ClassVar[bool] = False
 
     @abstractmethod
     def column(self, kin: Kinematics) -> ca.SX: ...

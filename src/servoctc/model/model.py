@@ -514,7 +514,7 @@ class Model:
     def unilateral_inputs(self) -> tuple[str, ...]:
         """Names of the inputs that act one way only (cable tensions: an actuator whose
         class sets ``unilateral = True``), in input order."""
-        return tuple(a.name for a in self.actuators if getattr(a, "unilateral", False))
+        return tuple(a.name for a in self.actuators if a.unilateral)
 
 
 class Geometry:

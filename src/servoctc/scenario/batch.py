@@ -23,6 +23,7 @@ from .._core.errors import ConfigError, ConvergenceError, ModelError, Simulation
 from ..control import describe_gains
 from ..equations import of_geometry
 from ..simulation import SimulationResult
+from ..simulation.run_info import BatchPosition, RunError
 from ..simulation.simulate import steps
 from ..simulation.trace import Trace, finish_native
 from .scenario import Scenario
@@ -171,7 +172,7 @@ def simulate_batch(scenarios: Sequence[Scenario]) -> list[SimulationResult]:
             "scenario": sc.to_dict(),
             "phases": list(sc.phases),
             "plot_hints": dict(sc.plot_hints),
-            "batch": {"index": k, "size": K},
+            "batch": BatchPosition(k, K),
             "model": sc.model.describe(),
         }
         # the template's functions (same geometry, checked above) evaluate the derived
@@ -196,6 +197,4 @@ def _run_one(sc: Scenario) -> SimulationResult:
 
 def _failed(exc: ConvergenceError | SimulationError) -> SimulationResult:
     """The partial result of a failed case, recording what stopped it."""
-    res = exc.result
-    res.info["error"] = {"type": type(exc).__name__, "t": exc.t, "message": str(exc)}
-    return res
+    return exc.result.with_info(error=RunError.from_exception(exc))

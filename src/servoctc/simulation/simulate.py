@@ -97,7 +97,7 @@ def simulate(
         Metadata stored in ``result.info`` (e.g. the resolved scenario).
     limits : InputLimits, optional
         Input limits. The violations of a completed run are in
-        ``result.info["input_limits"]`` (one pass over the input history); with
+        ``result.info.input_limits`` (one pass over the input history); with
         ``on_violation="raise"`` every step is checked and the run stops at the first
         violation with :class:`~servoctc.simulation.limits.InputLimitError` (``exc.result`` has the
         rows up to and including the violating step).

@@ -9,7 +9,6 @@ from typing import Any
 import numpy as np
 
 from .._core.errors import SimulationError
-from .._core.fastcall import mapped
 from .._core.status import Status
 from ..control import ServoConstraintCTC
 from ..control.diagnostics import plant_failure
@@ -133,58 +132,24 @@ class Trace:
 
     def result(self, rows: int, status: str, message: str) -> SimulationResult:
         """The first ``rows`` rows (those with a solved step) as a result."""
-        wall = time.perf_counter() - self.wall0
-        model, plant, k = self.model, self.plant_model, rows
-        t, Q, Qd = self.t[:k], self.Q[:k], self.Qd[:k]
-        f, fp = model.functions, plant.functions
-        dim, npt = len(model.axes), len(model.point_names)
-        n_dist = len(plant.distance_constraint_names)
-        if k:
-            # measured quantities on the plant's model (the robot), the task on the controller's
-            phi = mapped(fp["phi"], Q)
-            dist = mapped(fp["distance_error"], Q)
-            P = mapped(fp["positions"], Q)
-            phis = mapped(f["g"], Q) - self.reference(t)
-            Pd = mapped(f["positions"], Qd)
-        else:
-            phi, phis = np.zeros((0, plant.m)), np.zeros((0, model.l))
-            dist = np.zeros((0, n_dist))
-            P = Pd = np.zeros((0, dim * npt))
-
-        def split(A: np.ndarray) -> dict[str, np.ndarray]:
-            # positions(q) is dim x npt; row i of A is it flattened column-major
-            A3 = A.reshape(k, npt, dim)
-            return {nm: A3[:, j, :].copy() for j, nm in enumerate(model.point_names)}
-
-        info = {"reference": self.reference.describe(), **self.info}
-        if "model" not in info:  # a batch records each case's own model
-            info = {"model": model.describe(), **info}
-        if plant is not model:
-            info["plant_model"] = plant.describe()
-        return SimulationResult(
-            t=t.copy(),
-            q=Q.copy(),
-            qdot=self.Qdot[:k].copy(),
-            qd=Qd.copy(),
-            yd=self.Yd[:k].copy(),
-            u=self.U[:k].copy(),
-            lam_d=self.Lam[:k].copy(),
-            phi=phi.reshape(k, plant.m),
-            phis=phis.reshape(k, model.l),
-            distance_error=dist.reshape(k, n_dist),
-            newton_iters=self.iters[:k].copy(),
-            newton_residual=self.resid[:k].copy(),
-            step_time_s=self.tstep[:k].copy(),
-            coordinates=model.coordinates,
-            inputs=model.input_names,
-            outputs=model.output_names,
-            constraints=plant.constraint_names,
-            distance_constraints=plant.distance_constraint_names,
-            points=split(P),
-            points_desired=split(Pd),
+        k = rows
+        return SimulationResult.from_states(
+            self.model,
+            plant_model=self.plant_model,
+            reference=self.reference,
+            t=self.t[:k],
+            q=self.Q[:k],
+            qdot=self.Qdot[:k],
+            qd=self.Qd[:k],
+            yd=self.Yd[:k],
+            u=self.U[:k],
+            lam_d=self.Lam[:k],
+            newton_iters=self.iters[:k],
+            newton_residual=self.resid[:k],
+            step_time_s=self.tstep[:k],
             status=status,  # type: ignore[arg-type]
             message=message,
-            wall_time_s=wall,
-            counters=dict(self.counters),
-            info=info,
+            wall_time_s=time.perf_counter() - self.wall0,
+            counters=self.counters,
+            info=self.info,
         )

@@ -173,13 +173,18 @@ _LOADED: dict[str, Library] = {}
 
 
 def library_for(
-    model: Model, plant_model: Model | None = None, *, controller: bool = True
+    model: Model,
+    plant_model: Model | None = None,
+    *,
+    controller: bool = True,
+    memo: bool = True,
 ) -> Library:
     """The compiled library of ``model``'s geometry: the controller step, the plant step and
     the closed loop; the plant part is that of ``plant_model`` (default ``model``), which
     may differ in geometry (same coordinates and inputs). ``controller=False``: the plant
     step alone, for models without task outputs. Built once per pair of geometries (and
-    cached on disk across processes)."""
+    cached on disk across processes); ``memo=False`` skips the in-process memo and
+    regenerates and hashes the sources, as a new process does (for timing the cache)."""
     plant_model = model if plant_model is None else plant_model
     if controller and not model.outputs:
         raise ValueError(f"library_for: model {model.name!r} has no outputs; controller=False")
@@ -187,6 +192,8 @@ def library_for(
         key: tuple = ("compiled_library", controller)
     else:  # rare: a plant of another geometry (holds that geometry's token)
         key = ("compiled_library", controller, plant_model.geometry)
+    if not memo:
+        return _build(model, plant_model, controller)
     return of_geometry(model).get(key, lambda: _build(model, plant_model, controller))
 
 
