@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from servoctc import ModelError
+from servoctc._core.errors import ConfigError
 from servoctc.model.file import load_model, model_file_from_dict, model_from_dict, read_model_file
 from servoctc.model.library import builtin_model_path, builtin_models, load_builtin, read_builtin
 from servoctc.models.acroboter_planar import AcroboterParameters, build_model
@@ -361,7 +362,7 @@ def test_builtin_registry():
         assert path.is_file() and path.suffix == ".toml"
         mf = read_builtin(name)
         assert mf.model.name == name and mf.reference_pose is not None
-    with pytest.raises(ModelError, match=r"unknown built-in model 'crain'; expected one of"):
+    with pytest.raises(ConfigError, match=r"unknown built-in model 'crain'; expected one of"):
         builtin_model_path("crain")
     assert load_builtin("crane", {"m_load": 8.0}).M.diagonal().tolist() == [10.0, 8.0, 8.0]
 

@@ -11,7 +11,7 @@ import sys
 import numpy as np
 import pytest
 
-from servoctc import ModelError
+from servoctc._core.errors import ConfigError
 from servoctc.output.io import NOT_RECORDED, load_run, write_run
 from servoctc.output.report import report_html, write_report
 from tests.helpers import pendulum_model
@@ -68,10 +68,10 @@ def test_load_run_of_a_folder_without_plot_hints(paper_dir, paper_result, tmp_pa
 def test_load_run_refuses_foreign_or_broken_folders(paper_dir, tmp_path):
     import shutil
 
-    with pytest.raises(ModelError, match="is not a folder"):
+    with pytest.raises(ConfigError, match="is not a folder"):
         load_run(tmp_path / "missing")
     (tmp_path / "empty").mkdir()
-    with pytest.raises(ModelError, match=r"has no result\.csv"):
+    with pytest.raises(ConfigError, match=r"has no result\.csv"):
         load_run(tmp_path / "empty")
 
     def copy(name):
@@ -82,12 +82,12 @@ def test_load_run_refuses_foreign_or_broken_folders(paper_dir, tmp_path):
     d, meta = copy("mass")  # parameters no longer those of the recorded model
     meta["scenario"]["parameters"]["m_su"] = 12.0
     (d / "result.json").write_text(json.dumps(meta))
-    with pytest.raises(ModelError, match="differs from the recorded model description"):
+    with pytest.raises(ConfigError, match="differs from the recorded model description"):
         load_run(d)
     d, meta = copy("unknown")
     meta["scenario"]["model"]["name"] = "crane"
     (d / "result.json").write_text(json.dumps(meta))
-    with pytest.raises(ModelError, match="cannot rebuild model 'crane'"):
+    with pytest.raises(ConfigError, match="cannot rebuild model 'crane'"):
         load_run(d)
     d, _ = copy("phi")  # a csv whose positions do not satisfy the model's constraints
     import pandas as pd
@@ -95,7 +95,7 @@ def test_load_run_refuses_foreign_or_broken_folders(paper_dir, tmp_path):
     df = pd.read_csv(d / "result.csv")
     df["q_x4"] += 1e-3
     df.to_csv(d / "result.csv", index=False, float_format="%.17g")
-    with pytest.raises(ModelError, match="differs from the recorded phi columns"):
+    with pytest.raises(ConfigError, match="differs from the recorded phi columns"):
         load_run(d)
 
 

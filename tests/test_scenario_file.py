@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import tomli_w
 
-from servoctc._core.errors import ModelError
+from servoctc._core.errors import ConfigError
 from servoctc.models.acroboter_planar import AcroboterParameters, paper_scenario
 from servoctc.scenario.files import (
     PROFILE_KINDS,
@@ -102,9 +102,9 @@ def test_set_overrides_are_typed_and_recorded(tmp_path):
     assert toml["model"]["parameters"]["m_su"] == 10.5
     with pytest.raises(ScenarioFileError, match=r"h = 'fast' is invalid; expected a number"):
         load_scenario(PAPER, ["h=fast"])
-    with pytest.raises(ModelError, match=r"expected key\.path=value"):
+    with pytest.raises(ConfigError, match=r"expected key\.path=value"):
         load_scenario(PAPER, ["h"])
-    with pytest.raises(ModelError, match=r"index \[9\] is invalid; gains.KD is a list of 7"):
+    with pytest.raises(ConfigError, match=r"index \[9\] is invalid; gains.KD is a list of 7"):
         apply_overrides({"gains": {"KD": [1.0] * 7}}, ["gains.KD[9]=1"])
     # a scenario changed in code is no longer the file's: no silent stale TOML
     assert source_of(s) is not None and source_of(s.replace(h=0.02)) is None
@@ -488,7 +488,7 @@ def test_malformed_scenario_files(tmp_path, edit, message):
     edit(raw)
     path = tmp_path / "bad.toml"
     path.write_text(tomli_w.dumps(raw))
-    with pytest.raises(ModelError) as info:
+    with pytest.raises(ConfigError) as info:
         load_scenario(path)
     text = str(info.value)
     assert message in text

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from servoctc import ModelError
+from servoctc._core.errors import ConfigError
 from servoctc.cli import main
 from servoctc.model.library import builtin_model_path
 from servoctc.models import cart_pole, crane, two_link_arm
@@ -98,10 +98,11 @@ def cli_dirs(tmp_path_factory):
 @pytest.mark.parametrize("name", list(BUILDERS))
 def test_cli_runs_the_shipped_scenario_and_the_folder_loads_back(name, cli_dirs, builder_runs):
     d = cli_dirs[name]
-    assert {"figure3.png", "result.csv", "result.json", "result.nc", "scenario.toml"} <= {
+    # the motion figure of a scenario that names none (only the paper's is figure3.png)
+    assert {"motion.png", "result.csv", "result.json", "result.nc", "scenario.toml"} <= {
         f.name for f in d.iterdir()
     }
-    assert (d / "figure3.png").stat().st_size > 10_000
+    assert (d / "motion.png").stat().st_size > 10_000
     # load_run rebuilds the crane/arm/cart-pole model from scenario.toml: the same run
     back, run = load_run(d), builder_runs[name]
     assert back.info["model"]["name"] == name
@@ -182,11 +183,11 @@ def test_load_run_of_a_model_file_run_and_of_an_edited_model_file(pendulum_scena
     edited = text.replace('[gravity]\ng = "g"', "[gravity]\ng = 9.0")
     assert edited != text
     model_file.write_text(edited)  # ... but an edited model is caught
-    with pytest.raises(ModelError, match="differs from the recorded model description"):
+    with pytest.raises(ConfigError, match="differs from the recorded model description"):
         load_run(d)
     model_file.unlink()
     with pytest.raises(
-        ModelError,
+        ConfigError,
         match=r"scenario\.toml: cannot rebuild the model of this run: "
         r".*model\.file = .* does not exist",
     ):
@@ -194,7 +195,7 @@ def test_load_run_of_a_model_file_run_and_of_an_edited_model_file(pendulum_scena
     # a folder without scenario.toml falls back to the recorded ACROBOTER parameters only
     (d / "scenario.toml").unlink()
     with pytest.raises(
-        ModelError, match=r"cannot rebuild model 'cart_pole': the folder has no scenario\.toml"
+        ConfigError, match=r"cannot rebuild model 'cart_pole': the folder has no scenario\.toml"
     ):
         load_run(d)
 

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from servoctc._core.errors import ModelError
+from servoctc._core.errors import ConfigError
 from servoctc.analysis.tuning import GainSet, grid_spectral_radii, read_gains, tune, write_gains
 from servoctc.cli import main
 from servoctc.models.acroboter_planar import PAPER_KD, PAPER_KP, paper_scenario
@@ -34,7 +34,7 @@ def test_for_model_reorders_and_checks(paper_model):
     gs = GainSet(coords, np.diag(np.arange(7.0)), np.eye(7))
     KP, _ = gs.for_model(paper_model)
     np.testing.assert_array_equal(np.diag(KP), np.arange(7.0)[::-1])
-    with pytest.raises(ModelError, match="coordinates"):
+    with pytest.raises(ConfigError, match="coordinates"):
         GainSet(("x",), np.eye(1), np.eye(1)).for_model(paper_model)
 
 
@@ -51,7 +51,7 @@ def test_for_model_reorders_and_checks(paper_model):
 def test_invalid_files(tmp_path, text, msg):
     p = tmp_path / "bad.toml"
     p.write_text(text)
-    with pytest.raises(ModelError, match=msg):
+    with pytest.raises(ConfigError, match=msg):
         read_gains(p)
 
 

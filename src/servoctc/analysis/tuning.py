@@ -1,4 +1,4 @@
-"""Gain design on the linearised closed loop, and gains files.
+"""Gain design on the linearised closed loop, and the comparison of runs.
 
 :func:`tune` searches diagonal gains ``K_P, K_D`` that minimise the largest
 physical spectral radius of the one-step map (:mod:`servoctc.analysis`) over a
@@ -8,40 +8,23 @@ The search is a coordinate search over a logarithmic set of values per gain
 gains; the equilibria are solved once, each objective evaluation is one exact
 Jacobian and one ``eig`` per pose.
 
-Gains files (TOML) hold the gains with their provenance::
-
-    [gains]
-    coordinates = ["x1", "x2", ...]
-    KP = [150.0, 0.0, ...]            # a diagonal, or a list of rows
-    KD = [1000.0, 0.5, ...]
-    h = 0.01                          # the step they were designed for, s
-
-    [provenance]
-    servoctc_version = "..."
-    created_utc = "..."
-    scenario = "paper"
-    method = "..."
-    spectral_radius_max = 0.99998      # ... and the grid's figures
-
-:func:`read_gains` validates a file (pydantic) and :func:`write_gains` writes one.
+The designed gains are written as a gains file (:mod:`servoctc.scenario.gains_file`:
+:class:`GainSet`, :func:`read_gains`, :func:`write_gains`, importable from here too).
 """
 
 from __future__ import annotations
 
 import datetime as _dt
-import json
-import tomllib
-from dataclasses import dataclass, field
-from pathlib import Path
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, ValidationError, field_validator
 
-from .._core.errors import ModelError
+from .._core.errors import ConfigError
 from .._version import __version__
 from ..control.controller import gain_matrix
-from .stability import ClosedLoopMap, _scenario_map, equilibrium, pose_grid
+from ..scenario.gains_file import GainSet, matrix_entries, read_gains, write_gains
+from .stability import ClosedLoopMap, equilibrium, pose_grid, resolve_pose
 
 if TYPE_CHECKING:
     from ..scenario.scenario import Scenario
@@ -58,111 +41,10 @@ __all__ = [
 ]
 
 
-class _GainsTable(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-    coordinates: list[str]
-    KP: list[float] | list[list[float]]
-    KD: list[float] | list[list[float]]
-    h: float | None = None
-
-    @field_validator("coordinates")
-    @classmethod
-    def _nonempty(cls, v: list[str]) -> list[str]:
-        if not v or len(set(v)) != len(v):
-            raise ValueError("must be a non-empty list of distinct coordinate names")
-        return v
-
-
-class _GainsFile(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-    gains: _GainsTable
-    provenance: dict[str, Any] = {}
-
-
-@dataclass(frozen=True, eq=False)
-class GainSet:
-    """Gain matrices ``KP`` (N/m) and ``KD`` (N s/m) on named coordinates, with provenance."""
-
-    coordinates: tuple[str, ...]
-    KP: np.ndarray
-    KD: np.ndarray
-    h: float | None = None
-    provenance: dict[str, Any] = field(default_factory=dict)
-
-    def for_model(self, model: Any) -> tuple[np.ndarray, np.ndarray]:
-        """``(KP, KD)`` in the model's coordinate order; a ModelError if the names differ."""
-        if set(self.coordinates) != set(model.coordinates):
-            raise ModelError(
-                f"gains are for coordinates {list(self.coordinates)}, the model has "
-                f"{list(model.coordinates)}"
-            )
-        idx = [self.coordinates.index(c) for c in model.coordinates]
-        return self.KP[np.ix_(idx, idx)], self.KD[np.ix_(idx, idx)]
-
-
-def _matrix_out(a: np.ndarray) -> list:
-    if not np.count_nonzero(a - np.diag(np.diag(a))):
-        return [float(x) for x in np.diag(a)]
-    return [[float(x) for x in row] for row in a]
-
-
-def _toml_value(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int | float):
-        return repr(float(v)) if isinstance(v, float) else str(v)
-    if isinstance(v, str):
-        return json.dumps(v)
-    if isinstance(v, list | tuple):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    raise TypeError(f"cannot write {type(v).__name__} to TOML")
-
-
-def write_gains(path: str | Path, gains: GainSet) -> Path:
-    """Write ``gains`` as a TOML gains file (see the module doc) and return the path."""
-    path = Path(path)
-    lines = ["# servoctc gains file", "[gains]"]
-    lines.append(f"coordinates = {_toml_value(list(gains.coordinates))}")
-    for key, mat in (("KP", gains.KP), ("KD", gains.KD)):
-        val = _matrix_out(mat)
-        if val and isinstance(val[0], list):  # one row per line
-            rows = ",\n".join(f"    {_toml_value(r)}" for r in val)
-            lines.append(f"{key} = [\n{rows},\n]")
-        else:
-            lines.append(f"{key} = {_toml_value(val)}")
-    if gains.h is not None:
-        lines.append(f"h = {_toml_value(float(gains.h))}")
-    lines.append("")
-    lines.append("[provenance]")
-    for k, v in gains.provenance.items():
-        if v is None:
-            continue
-        lines.append(f"{k} = {_toml_value(v)}")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text("\n".join(lines) + "\n")
-    return path
-
-
-def read_gains(path: str | Path) -> GainSet:
-    """Read and validate a gains file; :class:`ModelError` names the problem."""
-    path = Path(path)
-    try:
-        raw = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise ModelError(f"gains file {str(path)!r} is not valid TOML: {exc}") from None
-    try:
-        doc = _GainsFile.model_validate(raw)
-    except ValidationError as exc:
-        err = exc.errors()[0]
-        loc = ".".join(str(x) for x in err["loc"])
-        raise ModelError(f"gains file {str(path)!r}: {loc}: {err['msg']}") from None
-    n = len(doc.gains.coordinates)
-    KP = gain_matrix(doc.gains.KP, n, f"gains file {str(path)!r}: KP")
-    KD = gain_matrix(doc.gains.KD, n, f"gains file {str(path)!r}: KD")
-    return GainSet(tuple(doc.gains.coordinates), KP, KD, doc.gains.h, dict(doc.provenance))
-
-
 # -- design -----------------------------------------------------------------------------
+def _closed_loop(scenario: Scenario) -> ClosedLoopMap:
+    """The one-step map of the scenario's loop: its controller and plant."""
+    return ClosedLoopMap(scenario.controller(), scenario.plant())
 
 
 def _grid_points(scenario: Scenario, cmap: ClosedLoopMap, grid: np.ndarray) -> list:
@@ -186,7 +68,7 @@ def grid_spectral_radii(
     scenario: Scenario, KP: Any = None, KD: Any = None, *, levels: int = 3
 ) -> np.ndarray:
     """Spectral radius of the one-step map at every pose of ``pose_grid(scenario, levels)``."""
-    cmap = _scenario_map(scenario)
+    cmap = _closed_loop(scenario)
     pts = _grid_points(scenario, cmap, pose_grid(scenario, levels))
     n = scenario.model.n
     KP = scenario.KP if KP is None else gain_matrix(KP, n, "KP")
@@ -206,8 +88,8 @@ class TuningResult:
 
     def to_dict(self) -> dict[str, Any]:
         return {
-            "KP": _matrix_out(self.gains.KP),
-            "KD": _matrix_out(self.gains.KD),
+            "KP": matrix_entries(self.gains.KP),
+            "KD": matrix_entries(self.gains.KD),
             "coordinates": list(self.gains.coordinates),
             "spectral_radius_before": [
                 float(self.radius_before.min()),
@@ -283,38 +165,57 @@ def tune(
     The grid is ``pose_grid(scenario, levels, samples=samples)``. The provenance
     records the grid, the method, the radii and whether ``target`` was met.
     """
-    from .stability import resolve_pose
-
-    md = scenario.model
-    n = md.n
-    cmap = _scenario_map(scenario)
+    if method not in ("lqr", "diagonal"):
+        raise ConfigError(f"tune: method={method!r} is invalid; expected 'lqr' or 'diagonal'")
+    cmap = _closed_loop(scenario)
     grid = pose_grid(scenario, levels, samples=samples)
     pts = _grid_points(scenario, cmap, grid)
     if method == "lqr":
-        r0 = _radii(cmap, pts, scenario.KP, scenario.KD)
-        best = None
-        evals = 1
-        for pose in design_poses:
-            T = scenario.t_final / 2 if pose == "middle" else resolve_pose(scenario, pose)[1]
-            eq = equilibrium(md, scenario.reference(T), scenario.qd0, function=cmap.static_function)
-            for r in r_values:
-                KP, KD = _lqr_gains(scenario, cmap.plant, eq, float(r))
-                rad = _radii(cmap, pts, KP, KD)
-                evals += 1
-                if best is None or rad.max() < best[0].max():
-                    best = (rad, KP, KD, pose, float(r))
-        rad, KP, KD, pose, r = best
-        prov = _provenance(scenario, levels, samples, grid, r0, rad, target)
-        prov["method"] = (
+        KP, KD, r0, r1, evals, how = _tune_lqr(scenario, cmap, pts, design_poses, r_values)
+    else:
+        KP, KD, r0, r1, evals, how = _tune_diagonal(scenario, cmap, pts, values, sweeps, target)
+    prov = {**_provenance(scenario, levels, samples, grid, r0, r1, target), **how}
+    gains = GainSet(scenario.model.coordinates, KP, KD, scenario.h, prov)
+    return TuningResult(gains, r0, r1, grid, evals)
+
+
+def _tune_lqr(
+    scenario: Scenario, cmap: ClosedLoopMap, pts: list, design_poses: Any, r_values: Any
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int, dict[str, Any]]:
+    """``(KP, KD, radii before, radii after, evaluations, provenance)`` of the best LQR
+    design over ``design_poses`` x ``r_values``."""
+    md = scenario.model
+    r0 = _radii(cmap, pts, scenario.KP, scenario.KD)
+    best = None
+    evals = 1
+    for pose in design_poses:
+        T = scenario.t_final / 2 if pose == "middle" else resolve_pose(scenario, pose)[1]
+        eq = equilibrium(md, scenario.reference(T), scenario.qd0, function=cmap.static_function)
+        for r in r_values:
+            KP, KD = _lqr_gains(scenario, cmap.plant, eq, float(r))
+            rad = _radii(cmap, pts, KP, KD)
+            evals += 1
+            if best is None or rad.max() < best[0].max():
+                best = (rad, KP, KD, pose, float(r))
+    rad, KP, KD, pose, r = best
+    how = {
+        "method": (
             "discrete LQR of the plant's RK4 step on its constraint manifold (Q = I, R = r I), "
             "realised through the servo-constraint controller as K_P = L^+ K_q, K_D = L^+ K_v"
-        )
-        prov["design_pose"] = pose if isinstance(pose, str) else float(pose)
-        prov["lqr_r"] = r
-        prov["candidates"] = f"poses {list(design_poses)} x r {list(r_values)}"
-        return TuningResult(GainSet(md.coordinates, KP, KD, scenario.h, prov), r0, rad, grid, evals)
-    if method != "diagonal":
-        raise ModelError(f"tune: method={method!r} is invalid; expected 'lqr' or 'diagonal'")
+        ),
+        "design_pose": pose if isinstance(pose, str) else float(pose),
+        "lqr_r": r,
+        "candidates": f"poses {list(design_poses)} x r {list(r_values)}",
+    }
+    return KP, KD, r0, rad, evals, how
+
+
+def _tune_diagonal(
+    scenario: Scenario, cmap: ClosedLoopMap, pts: list, values: Any, sweeps: int, target: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int, dict[str, Any]]:
+    """``(KP, KD, radii before, radii after, evaluations, provenance)`` of the coordinate
+    search of diagonal gains from the scenario's."""
+    n = scenario.model.n
     vals = np.r_[0.0, np.logspace(-1, 2.5, 16)] if values is None else np.asarray(values, float)
     kp, kd = np.diag(scenario.KP).copy(), np.diag(scenario.KD).copy()
     evals = 0
@@ -337,15 +238,15 @@ def tune(
                 o, r = objective(kp2, kd2)
                 if o < best - 1e-9:
                     best, kp, kd, r_best = o, kp2, kd2, r
-    prov = _provenance(scenario, levels, samples, grid, r0, r_best, target)
-    prov["method"] = (
-        "coordinate search of diagonal gains minimising max+0.1*mean of the exact "
-        "one-step-map spectral radius over the pose grid"
-    )
-    prov["start_gains"] = "the scenario's"
-    prov["search"] = f"{sweeps} sweeps over {vals.size} values in [{vals.min():g}, {vals.max():g}]"
-    gs = GainSet(md.coordinates, np.diag(kp), np.diag(kd), scenario.h, prov)
-    return TuningResult(gs, r0, r_best, grid, evals)
+    how = {
+        "method": (
+            "coordinate search of diagonal gains minimising max+0.1*mean of the exact "
+            "one-step-map spectral radius over the pose grid"
+        ),
+        "start_gains": "the scenario's",
+        "search": f"{sweeps} sweeps over {vals.size} values in [{vals.min():g}, {vals.max():g}]",
+    }
+    return np.diag(kp), np.diag(kd), r0, r_best, evals, how
 
 
 def _provenance(scenario, levels, samples, grid, r0, r1, target) -> dict[str, Any]:
@@ -363,6 +264,10 @@ def _provenance(scenario, levels, samples, grid, r0, r1, target) -> dict[str, An
 
 
 # -- comparison of runs -----------------------------------------------------------------
+def _last_phase(result: Any) -> tuple[float, float]:
+    """``(last phase boundary, end time)`` of a run (its scenario's ``phases``)."""
+    phases = result.info.phases or (0.0,)
+    return float(phases[-1]), float(result.t[-1])
 
 
 def settling_time(result: Any, tol: float = 2e-3) -> float:
@@ -378,12 +283,17 @@ def settling_time(result: Any, tol: float = 2e-3) -> float:
 
 
 def compare_runs(
-    results: dict[str, Any], *, settle_tol: float = 2e-3, window: tuple[float, float] = (5.0, 6.0)
+    results: dict[str, Any],
+    *,
+    settle_tol: float = 2e-3,
+    window: tuple[float, float] | None = None,
 ) -> Any:
     """One row per named result: max and final servo errors (``err_max_<out>``,
     ``err_final_<out>``), ``settling_time_s`` (:func:`settling_time`), peak ``|u|`` per
     input (``peak_<in>``), minimum cable tension (``min_<cable>``) and the residual
-    oscillation, the largest servo error in ``window`` (``resid_<out>``). SI units."""
+    oscillation, the largest servo error in ``window`` (``resid_<out>``; ``(t_a, t_b)``
+    in s, default each run's last phase: from its scenario's last phase boundary to its
+    end). SI units."""
     import pandas as pd
 
     rows = {}
@@ -398,7 +308,8 @@ def compare_runs(
             row[f"peak_{inp}"] = float(np.abs(res.u[:, k]).max())
         for cab, v in s["min_cable_tension"].items():
             row[f"min_{cab}"] = v
-        sel = (res.t >= window[0]) & (res.t <= window[1])
+        lo, hi = _last_phase(res) if window is None else window
+        sel = (res.t >= lo) & (res.t <= hi)
         for k, out in enumerate(res.outputs):
             row[f"resid_{out}"] = float(np.abs(res.phis[sel, k]).max()) if sel.any() else np.nan
         rows[name] = row

@@ -14,6 +14,7 @@ from typing import Annotated, Any
 import typer
 
 from .._version import __version__
+from ..scenario.files import load_scenario
 
 app = typer.Typer(
     name="servoctc",
@@ -39,10 +40,20 @@ class InertiaAbout(StrEnum):
     first_point = "first_point"
 
 
-def _positive(value: float) -> float:
+def positive(value: float) -> float:
+    """Option callback: a number > 0."""
     if not value > 0:
         raise typer.BadParameter(f"{value!r} is invalid; expected a number > 0")
     return value
+
+
+def positive_or_none(value: float | None) -> float | None:
+    """Option callback: a number > 0, or None (the option not given)."""
+    return None if value is None else positive(value)
+
+
+# the former private name (servoctc.cli.animate and .codegen use it)
+_positive = positive
 
 
 def _version(value: bool) -> None:
@@ -70,8 +81,7 @@ def resolve_scenario(path: Path | None, overrides: Sequence[Any] = ()):
     that scenario files (TOML) are read in one place. ``overrides`` are ``--set``
     strings ``key.path=value`` applied before validation. Problems raise
     :class:`~servoctc.scenario.files.ScenarioFileError` (one line per problem, exit 2).
-    The resolved TOML of the result is ``scenario_file.scenario_to_toml(scenario)``.
+    The resolved TOML of the result is
+    :func:`servoctc.scenario.files.scenario_to_toml` of the scenario.
     """
-    from ..scenario.files import load_scenario
-
     return load_scenario(path, overrides)

@@ -9,11 +9,9 @@ from typing import Annotated
 
 import typer
 
-from ._app import Backend, InertiaAbout, Jacobian, _positive, app, resolve_scenario
-
-
-def _positive_or_none(value: float | None) -> float | None:
-    return None if value is None else _positive(value)
+from ..output.io import write_run
+from ..scenario.files import scenario_to_toml
+from ._app import Backend, InertiaAbout, Jacobian, app, positive_or_none, resolve_scenario
 
 
 @app.command()
@@ -39,7 +37,7 @@ def run(
         float | None,
         typer.Option(
             "--t-final",
-            callback=_positive_or_none,
+            callback=positive_or_none,
             help="Final time, s. Default: the scenario's (paper: 6).",
             show_default=False,
         ),
@@ -48,7 +46,7 @@ def run(
         float | None,
         typer.Option(
             "--dt",
-            callback=_positive_or_none,
+            callback=positive_or_none,
             help="Control and plant step h, s. Default: the scenario's (paper: 0.01).",
             show_default=False,
         ),
@@ -76,7 +74,7 @@ def run(
         float | None,
         typer.Option(
             "--tol",
-            callback=_positive_or_none,
+            callback=positive_or_none,
             help="Newton tolerance on ||F||_inf (paper: 1e-10).",
             show_default=False,
         ),
@@ -95,18 +93,23 @@ def run(
             "virtual machine. Both give the same trajectory to round-off.",
         ),
     ] = Backend.compiled,
-    figure: Annotated[bool, typer.Option("--figure/--no-figure", help="Write figure3.png.")] = True,
+    figure: Annotated[
+        bool,
+        typer.Option(
+            "--figure/--no-figure",
+            help="Write the motion figure (motion.png; the paper scenario's: figure3.png).",
+        ),
+    ] = True,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No summary table.")] = False,
     gains: Annotated[Path | None, typer.Option("--gains", help="Gains file (TOML).")] = None,
 ) -> None:
     """Run a scenario: the built-in paper scenario (planar ACROBOTER, Zelei & Stepan,
     Fig. 3) or a scenario file. Writes result.csv, result.json, result.nc,
-    scenario.toml (the fully resolved scenario) and figure3.png into --out."""
-    from ..output.io import write_run
-    from ..scenario.files import scenario_to_toml
-
-    if out is not None and out.exists() and not out.is_dir():
-        raise typer.BadParameter(f"{str(out)!r} is a file; expected a folder", param_hint="'--out'")
+    scenario.toml (the fully resolved scenario) and the motion figure (motion.png, or
+    the name the scenario's plot_hints.motion_figure gives: the paper's figure3.png)
+    into --out."""
+    if out is not None:
+        _check_folder(out)
     options = {
         "t_final": t_final,
         "h": dt,
@@ -119,17 +122,24 @@ def run(
     if gains is not None:
         overrides.append(("gains", {"file": str(gains.resolve())}))
     scenario = resolve_scenario(scenario_file, [*overrides, *(set_ or [])])
-    if out is None:
-        out = Path("out") / (re.sub(r"[^A-Za-z0-9._-]+", "_", scenario.name).strip("._") or "run")
-        if out.exists() and not out.is_dir():
-            raise typer.BadParameter(
-                f"{str(out)!r} is a file; expected a folder", param_hint="'--out'"
-            )
+    out = _check_folder(_default_out(scenario.name)) if out is None else out
     resolved = scenario_to_toml(scenario)  # the backend is a numerical choice, not recorded
     result = _run_with_progress(scenario.replace(backend=backend.value), quiet)
     paths = write_run(result, out, figure=figure, scenario_toml=resolved)
     if not quiet:
         _print_summary(result, paths)
+
+
+def _default_out(name: str) -> Path:
+    """``out/<scenario name>``, the name made a safe folder name."""
+    return Path("out") / (re.sub(r"[^A-Za-z0-9._-]+", "_", name).strip("._") or "run")
+
+
+def _check_folder(out: Path) -> Path:
+    """``out``, which must not be a file (a folder, or not there yet)."""
+    if out.exists() and not out.is_dir():
+        raise typer.BadParameter(f"{str(out)!r} is a file; expected a folder", param_hint="'--out'")
+    return out
 
 
 def _run_with_progress(scenario, quiet: bool):

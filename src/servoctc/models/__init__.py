@@ -1,8 +1,10 @@
-"""Layer 8: the built-in cases as public modules (``servoctc.models.acroboter_planar``,
-``.crane``, ``.two_link_arm``, ``.cart_pole``), each with its model builder and scenario.
+"""The built-in cases as public modules (``servoctc.models.acroboter_planar``, ``.crane``,
+``.two_link_arm``, ``.cart_pole``), each with its model and its scenario builder.
 
-The model files themselves live in :mod:`servoctc.model.library`; this package re-exports
-its look-ups so that ``from servoctc.models import builtin_models`` keeps working.
+The definitions are files: the model files live in :mod:`servoctc.model.library`, the
+scenario files in :mod:`servoctc.scenario.library`, and the builders here read them. This
+package re-exports the model look-ups so that ``from servoctc.models import
+builtin_models`` keeps working.
 
 >>> from servoctc.models import builtin_models, load_builtin
 >>> builtin_models()

@@ -1,6 +1,7 @@
 r"""Cart-pole with the cart position as the output: the pendulum is internal dynamics.
 
-The model is the built-in file ``cart_pole.toml`` (``q = [xc, xb, zb]``, m)::
+The model is the built-in model file ``cart_pole.toml`` and the scenario the built-in
+scenario file of the same name (:mod:`servoctc.scenario.library`; ``q = [xc, xb, zb]``, m)::
 
     rail z = 0  ====[cart]C=(xc, 0)====>  F
                          |  rod L = 0.5 m
@@ -21,45 +22,36 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from ..control.options import Baumgarte, NewtonOptions
-from ..model.library import read_builtin
+from ..control.options import NewtonOptions
+from ..scenario.files import builtin_scenario, builtin_spec
 from ..scenario.scenario import Scenario
 from ..trajectories import Reference, smoothstep
 
 __all__ = ["reference", "scenario"]
 
-#: the cart moves 0.5 m between t = 0.5 s and 2.0 s and then stands still
-DX, T1, T2 = 0.5, 0.5, 2.0
+_X = builtin_spec("cart_pole")["trajectory"]["x_cart"]  # cart_pole.toml: the one definition
+
+#: the cart moves 0.5 m between t = 0.5 s and 2.0 s and then stands still (cart_pole.toml)
+DX, T1, T2 = _X["rise"], _X["t1"], _X["t2"]
 
 
 def reference(dx: float = DX, t1: float = T1, t2: float = T2) -> Reference:
-    """Rest-to-rest cart move by ``dx`` (m) with the C4 smoothstep."""
+    """Rest-to-rest cart move by ``dx`` (m) with the C4 smoothstep; the defaults are the
+    scenario's."""
     return Reference({"x_cart": dx * smoothstep(t1, t2, order=4)})
 
 
 def scenario(
     *,
-    t_final: float = 6.0,
-    h: float = 0.01,
+    t_final: float | None = None,
+    h: float | None = None,
     parameters: Mapping[str, float] | None = None,
-    KP: Any = (100.0, 50.0, 50.0),
-    KD: Any = (20.0, 10.0, 10.0),
+    KP: Any = None,
+    KD: Any = None,
     newton: NewtonOptions | None = None,
 ) -> Scenario:
-    """The cart moving 0.5 m in 1.5 s and stopping; the pendulum keeps swinging."""
-    mf = read_builtin("cart_pole", parameters)
-    return Scenario(
-        name="cart_pole",
-        model=mf.model,
-        reference=reference(),
-        KP=KP,
-        KD=KD,
-        h=h,
-        t_final=t_final,
-        q0=mf.reference_pose,
-        newton=NewtonOptions() if newton is None else newton,
-        baumgarte=Baumgarte(),
-        parameters=dict(mf.parameters),
-        phases=(0.0, T1, T2),
-        plot_hints={"trace_point": "B", "phase_times": [T1, T2], "ceiling_z": 0.0},
+    """The cart moving 0.5 m in 1.5 s and stopping; the pendulum keeps swinging: the
+    scenario file ``cart_pole.toml``, with optional overrides (``None``: the file's)."""
+    return builtin_scenario(
+        "cart_pole", parameters=parameters, t_final=t_final, h=h, KP=KP, KD=KD, newton=newton
     )

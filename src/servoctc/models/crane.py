@@ -1,6 +1,8 @@
 r"""Overhead crane with hoist: the benchmark of a differentially flat, higher-index task.
 
-The model is the built-in file ``crane.toml`` (coordinates ``q = [xc, xL, zL]``, m)::
+The model is the built-in model file ``crane.toml`` and the scenario the built-in
+scenario file of the same name (:mod:`servoctc.scenario.library`; coordinates
+``q = [xc, xL, zL]``, m)::
 
     rail z = 0  ======[cart]C=(xc, 0)=====>  F (cart force)
                            \
@@ -22,66 +24,55 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from ..control.options import Baumgarte, NewtonOptions
-from ..model.library import read_builtin
+from ..control.options import NewtonOptions
+from ..scenario.files import builtin_scenario, builtin_spec
 from ..scenario.scenario import Scenario
 from ..trajectories import Reference, smoothstep
 
 __all__ = ["reference", "scenario"]
 
-#: default move: the load travels 2 m and is lifted 0.5 m between t = 0.5 s and 4.5 s
-DX, DZ, Z0, T1, T2 = 2.0, 0.5, -2.0, 0.5, 4.5
+_SPEC = builtin_spec("crane")  # the scenario file crane.toml: the one definition
+_X, _Z = _SPEC["trajectory"]["x_load"], _SPEC["trajectory"]["z_load"]
+
+#: default move (crane.toml): the load travels 2 m and is lifted 0.5 m between t = 0.5 s
+#: and 4.5 s
+DX, DZ, Z0, T1, T2 = _X["rise"], _Z["rise"], _Z["start"], _X["t1"], _X["t2"]
 
 #: Newton tolerance of the scenario (the default is 1e-10): in this index-5 DAE a
 #: residual error delta shows in the cart force as about delta / h^4, so the
-#: scenario (and ``scenarios/crane.toml``) asks for 1e-12; at h = 0.01 s that costs
-#: no more iterations (at most 2 per step)
-NEWTON_TOL = 1e-12
+#: scenario (``crane.toml``) asks for 1e-12; at h = 0.01 s that costs no more
+#: iterations (at most 2 per step)
+NEWTON_TOL = _SPEC["newton"]["tol"]
 
 
 def reference(
     dx: float = DX, dz: float = DZ, z0: float = Z0, t1: float = T1, t2: float = T2
 ) -> Reference:
     """Rest-to-rest load path: ``xL = dx s(t)``, ``zL = z0 + dz s(t)`` with the C4
-    smoothstep ``s`` rising from 0 at ``t1`` to 1 at ``t2`` (m)."""
+    smoothstep ``s`` rising from 0 at ``t1`` to 1 at ``t2`` (m); the defaults are the
+    scenario's."""
     s = smoothstep(t1, t2, order=4)
     return Reference({"x_load": dx * s, "z_load": z0 + dz * s})
 
 
 def scenario(
     *,
-    t_final: float = 6.0,
-    h: float = 0.01,
+    t_final: float | None = None,
+    h: float | None = None,
     parameters: Mapping[str, float] | None = None,
-    KP: Any = (0.0, 20.0, 20.0),
-    KD: Any = (0.0, 10.0, 10.0),
+    KP: Any = None,
+    KD: Any = None,
     newton: NewtonOptions | None = None,
 ) -> Scenario:
-    """The crane moving its load 2 m across and 0.5 m up in 4 s, from rest below the cart.
+    """The crane moving its load 2 m across and 0.5 m up in 4 s, from rest below the cart:
+    the scenario file ``crane.toml``, with optional overrides (``None``: the file's).
 
     The plant starts at the desired start (consistent: at rest, the load hanging); the
     PD gains act on the load coordinates only (the cart's desired motion is left to
     the internal dynamics). The servo error during the move is the Backward-Euler lag,
     first order in ``h``: about 12 mm in ``x_load`` at ``h = 0.01 s``, 6 mm at 0.005 s.
-    ``newton`` defaults to ``NewtonOptions(tol=NEWTON_TOL)`` (1e-12, see
-    :data:`NEWTON_TOL`). ``scenarios/crane.toml`` is this scenario as a file (a test
-    checks that the two runs are equal).
+    The file's Newton tolerance is :data:`NEWTON_TOL` (1e-12).
     """
-    mf = read_builtin("crane", parameters)
-    qd0 = (0.0, 0.0, Z0)
-    return Scenario(
-        name="crane",
-        model=mf.model,
-        reference=reference(),
-        KP=KP,
-        KD=KD,
-        h=h,
-        t_final=t_final,
-        q0=qd0,
-        qd0=qd0,
-        newton=NewtonOptions(tol=NEWTON_TOL) if newton is None else newton,
-        baumgarte=Baumgarte(),
-        parameters=dict(mf.parameters),
-        phases=(0.0, T1, T2),
-        plot_hints={"trace_point": "L", "phase_times": [T1, T2], "ceiling_z": 0.0},
+    return builtin_scenario(
+        "crane", parameters=parameters, t_final=t_final, h=h, KP=KP, KD=KD, newton=newton
     )

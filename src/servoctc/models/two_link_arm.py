@@ -1,7 +1,8 @@
 r"""Fully actuated two-link arm in natural coordinates: the servo-constraint controller
 is computed-torque control here.
 
-The model is the built-in file ``two_link_arm.toml`` (``q = [x1, z1, x2, z2]``, m; the
+The model is the built-in model file ``two_link_arm.toml`` and the scenario the built-in
+scenario file of the same name (:mod:`servoctc.scenario.library`; ``q = [x1, z1, x2, z2]``, m; the
 shoulder ``O`` fixed at the origin, z up)::
 
         O
@@ -23,19 +24,24 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from ..control.options import Baumgarte, NewtonOptions
-from ..model.library import read_builtin
+from ..control.options import NewtonOptions
+from ..scenario.files import builtin_scenario, builtin_spec
 from ..scenario.scenario import Scenario
 from ..trajectories import Reference, smoothstep
 
 __all__ = ["reference", "scenario"]
 
-#: the tip moves on a straight line from (0.8, -1.0) to (0.3, -0.4) between t = 0.5 and 2.5 s
-START, END, T1, T2 = (0.8, -1.0), (0.3, -0.4), 0.5, 2.5
+_SPEC = builtin_spec("two_link_arm")  # the scenario file two_link_arm.toml: the one definition
+_X, _Z = _SPEC["trajectory"]["x_tip"], _SPEC["trajectory"]["z_tip"]
+
+#: the tip moves on a straight line from (0.8, -1.0) to (0.3, -0.4) between t = 0.5 and
+#: 2.5 s (two_link_arm.toml)
+START, END, T1, T2 = (_X["start"], _Z["start"]), (_X["end"], _Z["end"]), _X["t1"], _X["t2"]
 
 
 def reference(start=START, end=END, t1: float = T1, t2: float = T2) -> Reference:
-    """Rest-to-rest straight tip path from ``start`` to ``end`` (m) with the C4 smoothstep."""
+    """Rest-to-rest straight tip path from ``start`` to ``end`` (m) with the C4 smoothstep;
+    the defaults are the scenario's."""
     s = smoothstep(t1, t2, order=4)
     return Reference(
         {
@@ -47,35 +53,17 @@ def reference(start=START, end=END, t1: float = T1, t2: float = T2) -> Reference
 
 def scenario(
     *,
-    t_final: float = 3.5,
-    h: float = 0.01,
+    t_final: float | None = None,
+    h: float | None = None,
     parameters: Mapping[str, float] | None = None,
-    KP: Any = 400.0,
-    KD: Any = 40.0,
+    KP: Any = None,
+    KD: Any = None,
     newton: NewtonOptions | None = None,
 ) -> Scenario:
     """The tip moving 0.78 m up and in, in 2 s; the plant starts with the elbow 3 cm off
-    (link2 turned about P1), at rest."""
-    import numpy as np
-
-    mf = read_builtin("two_link_arm", parameters)
-    qd0 = mf.reference_pose
-    L2 = mf.parameters["L2"]
-    a = 0.03 / L2  # turn link2 by 3 cm at the tip
-    q0 = qd0 + np.array([0.0, 0.0, L2 * (np.cos(a) - 1.0), L2 * np.sin(a)])
-    return Scenario(
-        name="two_link_arm",
-        model=mf.model,
-        reference=reference(),
-        KP=KP,
-        KD=KD,
-        h=h,
-        t_final=t_final,
-        q0=q0,
-        qd0=qd0,
-        newton=NewtonOptions() if newton is None else newton,
-        baumgarte=Baumgarte(),
-        parameters=dict(mf.parameters),
-        phases=(0.0, T1, T2),
-        plot_hints={"trace_point": "P2", "phase_times": [T1, T2]},
+    (link2 turned about P1 by ``0.03/L2``), at rest: the scenario file
+    ``two_link_arm.toml``, with optional overrides (``None``: the file's; the initial
+    state is the file's, written for its parameters)."""
+    return builtin_scenario(
+        "two_link_arm", parameters=parameters, t_final=t_final, h=h, KP=KP, KD=KD, newton=newton
     )

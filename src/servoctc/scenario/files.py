@@ -30,12 +30,12 @@ A scenario file holds everything :class:`~servoctc.scenario.Scenario` needs::
     [plant]                       # substeps, baumgarte = { alpha, beta }
     [input_limits]                # min_tension, max_abs/lower/upper = { input = N },
                                   # on_violation = "record" | "raise" (InputLimits)
-    [plot_hints]                  # trace_point, phase_times, ceiling_z
+    [plot_hints]                  # trace_point, phase_times, ceiling_z, motion_figure
 
 Unknown keys are errors; so are wrong types, wrong vector lengths, non-finite
 numbers and physically meaningless values. All problems of a file are reported
 together, one line each, naming the key path, the value and what is expected
-(:class:`ScenarioFileError`, a :class:`~servoctc._core.errors.ModelError` whose
+(:class:`ScenarioFileError`, a :class:`~servoctc._core.errors.ConfigError` whose
 ``errors`` list holds the lines).
 
 Overrides ``"key.path=value"`` (the CLI's ``--set``) change any field before
@@ -43,711 +43,147 @@ validation; the value is read as a TOML value (``0.02``, ``[1, 2]``, ``true``,
 ``"text"``) and, if that fails, taken as a bare string (``first_point``). List
 entries are addressed as ``gains.KD[2]``.
 
-Three functions are the seams where other backends plug in:
+The scenario layer is split by concern; this module loads, overrides, builds and writes
+scenarios, and re-exports the names of the others:
 
-* :func:`build_model` -- the model of a ``[model]`` section (Python-built models
-  :data:`BUILTIN_MODELS`, the built-in model files of :mod:`servoctc.models`, or a
-  model file read by :func:`servoctc.model.file.read_model_file`);
-* :func:`build_profile` -- one trajectory profile (registry :data:`PROFILE_KINDS`;
-  add a kind with :func:`register_profile`);
-* :func:`build_scenario` -- the :class:`Scenario` of a validated spec.
+* :mod:`servoctc.scenario.spec` -- the pydantic schemas (:class:`ScenarioSpec`, ...);
+* :mod:`servoctc.scenario.errors` -- :class:`ScenarioFileError` and the error lines;
+* :mod:`servoctc.scenario.registry` -- the seams where other models and profiles plug
+  in: :func:`build_model` (the model of a ``[model]`` section: :data:`BUILTIN_MODELS`
+  or a model file) and :func:`build_profile` (registry :data:`PROFILE_KINDS`; add a
+  kind with :func:`register_profile`);
+* :mod:`servoctc.scenario.gains_file` -- gains files;
+* :mod:`servoctc.scenario.library` -- the built-in scenario files (``paper.toml``, ...),
+  the one definition of each built-in scenario.
+
+:func:`build_scenario` gives the :class:`Scenario` of a validated spec.
 """
 
 from __future__ import annotations
 
 import copy
-import hashlib
-import json
-import math
 import re
 import tomllib
 import weakref
-from collections.abc import Callable, Iterable, Mapping, Sequence
-from dataclasses import dataclass, fields
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Any
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import ValidationError
 
-from .._core.errors import ModelError
+from .._core.errors import ConfigError, ModelError
+from ..control.controller import describe_gains, gain_matrix
 from ..control.options import Baumgarte, NewtonOptions
 from ..model.model import Model
-from ..trajectories import (
-    SMOOTHSTEP_MAX_ORDER,
-    Profile,
-    blended_ramp,
-    constant,
-    quintic,
-    ramp,
-    smoothstep,
+from ..simulation.limits import InputLimits
+from ..trajectories import Reference
+from .errors import ErrorCollector, Loc, ScenarioFileError, loc_text, short_repr
+from .gains_file import read_gains
+from .library import builtin_scenario_path
+from .registry import (
+    BUILTIN_MODELS,
+    PROFILE_KINDS,
+    AcroboterParametersSpec,
+    BuiltinModel,
+    ProfileKind,
+    build_model,
+    build_profile,
+    file_builtin_models,
+    model_names,
+    register_profile,
+    validate_profile,
 )
 from .scenario import Scenario
+from .spec import (
+    BaumgarteSpec,
+    BlendedRampSpec,
+    ConstantSpec,
+    Gain,
+    GainsSpec,
+    InitialStateSpec,
+    InputLimitsSpec,
+    ModelSpec,
+    NewtonSpec,
+    NonNegative,
+    PlantSpec,
+    PlotHintsSpec,
+    Positive,
+    ProfileSpecBase,
+    QuinticSpec,
+    RampSpec,
+    ScenarioSpec,
+    SmoothstepSpec,
+    StepSpec,
+    StrictSpec,
+    SumSpec,
+    Vector,
+)
 
 __all__ = [
     "BUILTIN_MODELS",
     "PROFILE_KINDS",
+    "AcroboterParametersSpec",
+    "BaumgarteSpec",
+    "BlendedRampSpec",
+    "BuiltinModel",
+    "ConstantSpec",
+    "Gain",
+    "GainsSpec",
+    "InitialStateSpec",
+    "InputLimitsSpec",
+    "LoadedSpec",
+    "Loc",
+    "ModelSpec",
+    "NewtonSpec",
+    "NonNegative",
+    "PlantSpec",
+    "PlotHintsSpec",
+    "Positive",
+    "ProfileKind",
+    "ProfileSpecBase",
+    "QuinticSpec",
+    "RampSpec",
     "ScenarioFileError",
     "ScenarioSpec",
+    "SmoothstepSpec",
+    "StepSpec",
+    "SumSpec",
+    "Vector",
     "apply_overrides",
     "build_model",
     "build_profile",
     "build_scenario",
+    "builtin_scenario",
+    "builtin_spec",
     "file_builtin_models",
+    "get_path",
     "load_scenario",
     "load_spec",
+    "loc_text",
     "model_names",
     "paper_spec",
     "parse_override",
+    "parse_path",
+    "read_toml",
     "register_profile",
+    "resolve_gains",
     "scenario_to_toml",
+    "set_path",
     "source_of",
+    "spec_to_dict",
+    "validate_spec",
 ]
 
-
-class ScenarioFileError(ModelError):
-    """One or more problems in a scenario (or sweep) file.
-
-    ``errors`` holds one line per problem; ``str(exc)`` joins them with newlines.
-    The CLI prints each line as ``servoctc: error: ...`` and exits with code 2.
-    """
-
-    def __init__(self, errors: Sequence[str]) -> None:
-        self.errors = list(errors)
-        super().__init__("\n".join(self.errors))
-
-
-# -- error collection ------------------------------------------------------------------
-Loc = tuple[str | int, ...]
-
-
-def loc_text(loc: Iterable[str | int]) -> str:
-    """``("gains", "KP", 2)`` -> ``"gains.KP[2]"``."""
-    out = ""
-    for part in loc:
-        if isinstance(part, int):
-            out += f"[{part}]"
-        else:
-            out += ("." if out else "") + str(part)
-    return out or "(top level)"
-
-
-def _short(value: Any) -> str:
-    text = repr(value)
-    return text if len(text) <= 80 else text[:77] + "..."
-
-
-class _Errors:
-    """Collects problems as ``source: key.path = value is invalid; expected ...``."""
-
-    def __init__(self, source: str) -> None:
-        self.source, self.lines = source, []
-
-    def add(self, loc: Loc, message: str, value: Any = ..., prefix: Loc = ()) -> None:
-        where = loc_text((*prefix, *loc))
-        if value is ...:
-            self.lines.append(f"{self.source}: {where}: {message}")
-        else:
-            self.lines.append(f"{self.source}: {where} = {_short(value)} is invalid; {message}")
-
-    def pydantic(self, exc: ValidationError, prefix: Loc = (), model: Any = None) -> None:
-        """Record pydantic's errors in their order; a union fails once per member type,
-        so errors at one key are merged into one line."""
-        order: list[tuple[str, Any]] = []
-        merged: dict[Loc, tuple[Any, list[str]]] = {}
-        model_level: set[Loc] = set()
-        for err in exc.errors(include_url=False):
-            loc = tuple(p for p in err["loc"] if not _is_union_tag(p))
-            kind, msg = err["type"], err["msg"]
-            if kind == "extra_forbidden":
-                allowed = _allowed_keys(model, loc[:-1])
-                hint = f"; expected one of {', '.join(allowed)}" if allowed else ""
-                order.append(("line", ((*prefix, *loc), f"unknown key{hint}")))
-            elif kind == "missing":
-                order.append(("line", ((*prefix, *loc), "missing; this key is required")))
-            elif kind == "value_error":  # a model-level check: the message says it all
-                model_level.add(loc)
-                order.append(("line", ((*prefix, *loc), msg.removeprefix("Value error, "))))
-            else:
-                text = msg[0].lower() + msg[1:] if msg else kind
-                text = _expectation(text.replace(" after validation", ""))
-                if loc not in merged:
-                    merged[loc] = (err.get("input"), [])
-                    order.append(("merged", loc))
-                if text not in merged[loc][1]:
-                    merged[loc][1].append(text)
-        for what, item in order:
-            if what == "line":
-                self.add(*item)
-            elif item not in model_level:  # a table was given: its own check says more
-                value, texts = merged[item]
-                self.add(item, "expected " + " or ".join(texts), value, prefix)
-
-    def raise_if_any(self) -> None:
-        if self.lines:
-            raise ScenarioFileError(self.lines)
-
-
-def _is_union_tag(p: Any) -> bool:
-    """pydantic puts the tried member type of a union into the location."""
-
-    def spec_names(cls: type) -> set[str]:
-        return {c.__name__ for c in cls.__subclasses__()}.union(
-            *(spec_names(c) for c in cls.__subclasses__())
-        )
-
-    return isinstance(p, str) and (
-        p in ("float", "int", "str", "bool")
-        or p.startswith(("list[", "dict[", "function-", "constrained-", "literal["))
-        or p in spec_names(_Strict)
-    )
-
-
-_WORDING = (
-    (r"a valid dictionary or instance of \w+", "a table"),
-    (r"a valid dictionary", "a table"),
-    (r"a valid list", "a list"),
-    (r"a valid number", "a number"),
-    (r"a valid string", "a string"),
-    (r"a valid integer", "an integer"),
-    (r"a valid boolean", "true or false"),
-    (r"list should have at least (\d+) items?, not (\d+)", r"at least \1 entries, got \2"),
-    (r"list should have at most (\d+) items?, not (\d+)", r"at most \1 entries, got \2"),
-)
-
-
-def _expectation(text: str) -> str:
-    """pydantic's 'input should be X' -> 'X', in the words of a TOML file."""
-    for lead in ("input should be ", "value should be "):
-        if text.startswith(lead):
-            text = text[len(lead) :]
-            break
-    for pat, rep in _WORDING:
-        text = re.sub(pat, rep, text)
-    if text.startswith(("greater than", "less than")):
-        return "a number " + text
-    return text
-
-
-def _allowed_keys(model: Any, loc: Loc) -> list[str]:
-    """The keys a nested pydantic model accepts, found by walking ``loc``."""
-    cls = model
-    for part in loc:
-        if not (isinstance(cls, type) and issubclass(cls, BaseModel)):
-            return []
-        field = cls.model_fields.get(str(part))
-        if field is None:
-            return []
-        cls = field.annotation
-    if isinstance(cls, type) and issubclass(cls, BaseModel):
-        return list(cls.model_fields)
-    return []
-
-
-# -- pydantic schema ------------------------------------------------------------------
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False, frozen=True)
-
-
-Positive = Annotated[float, Field(gt=0)]
-NonNegative = Annotated[float, Field(ge=0)]
-#: a vector: a list in coordinate order or a table ``{coordinate = value}``
-Vector = list[float] | dict[str, float]
-#: a gain: a number, a diagonal (list or table) or a matrix (list of rows)
-Gain = float | list[float] | list[list[float]] | dict[str, float]
-
-
-class ModelSpec(_Strict):
-    """``[model]``: a built-in model ``name`` (:func:`model_names`) or a model ``file``
-    (relative to the scenario file), with ``parameters`` overriding the model's
-    physical parameters (see :func:`build_model`)."""
-
-    name: str | None = None
-    file: str | None = None
-    parameters: dict[str, Any] = Field(default_factory=dict)
-
-    @model_validator(mode="after")
-    def _one_source(self) -> ModelSpec:
-        if (self.name is None) == (self.file is None):
-            raise ValueError("expected exactly one of 'name' (a built-in model) and 'file'")
-        return self
-
-
-class GainsSpec(_Strict):
-    """``[gains]``: ``KP`` and ``KD``, or ``file`` naming a TOML file with them."""
-
-    KP: Gain | None = None
-    KD: Gain | None = None
-    file: str | None = None
-
-    @model_validator(mode="after")
-    def _complete(self) -> GainsSpec:
-        if self.file is not None and (self.KP is not None or self.KD is not None):
-            raise ValueError("expected either 'file' or 'KP' and 'KD', not both")
-        if self.file is None and (self.KP is None or self.KD is None):
-            raise ValueError("expected both 'KP' and 'KD' (or 'file')")
-        return self
-
-
-class InitialStateSpec(_Strict):
-    """``[initial_state]``: actual ``q0`` (m) and ``qdot0`` (m/s, default 0), desired
-    start ``qd0`` (default ``q0``) and ``yd0`` (default 0)."""
-
-    q0: Vector
-    qdot0: Vector | None = None
-    qd0: Vector | None = None
-    yd0: Vector | None = None
-
-
-class NewtonSpec(_Strict):
-    """``[newton]``: see :class:`~servoctc.control.options.NewtonOptions`."""
-
-    tol: Positive = 1e-10
-    max_iter: Annotated[int, Field(ge=1)] = 20
-    jacobian: Literal["exact", "finite-difference"] = "exact"
-    fd_step: Positive = 1e-7
-
-
-class BaumgarteSpec(_Strict):
-    """``[plant.baumgarte]``: ``alpha``, ``beta`` in 1/s (paper: 40, 60)."""
-
-    alpha: NonNegative = 40.0
-    beta: NonNegative = 60.0
-
-
-class PlantSpec(_Strict):
-    """``[plant]``: RK4 ``substeps`` per control step and the Baumgarte parameters."""
-
-    substeps: Annotated[int, Field(ge=1)] = 1
-    baumgarte: BaumgarteSpec = Field(default_factory=BaumgarteSpec)
-
-
-class InputLimitsSpec(_Strict):
-    """``[input_limits]``: :class:`~servoctc.InputLimits` (N). Absent: no limits."""
-
-    min_tension: float | None = 0.0
-    max_abs: dict[str, Positive] = Field(default_factory=dict)
-    lower: dict[str, float] = Field(default_factory=dict)
-    upper: dict[str, float] = Field(default_factory=dict)
-    on_violation: Literal["record", "raise"] = "record"
-
-
-class PlotHintsSpec(_Strict):
-    """``[plot_hints]``: optional figure hints (see :class:`Scenario`)."""
-
-    trace_point: str | None = None
-    phase_times: list[float] | None = None
-    ceiling_z: float | None = None
-
-
-class ScenarioSpec(_Strict):
-    """A whole scenario file (validated; cross-checks against the model happen in
-    :func:`build_scenario`)."""
-
-    name: str = "scenario"
-    model: ModelSpec
-    gains: GainsSpec
-    trajectory: dict[str, float | dict[str, Any]]
-    initial_state: InitialStateSpec
-    h: Positive
-    t_final: Positive
-    phases: list[float] = Field(default_factory=lambda: [0.0])
-    newton: NewtonSpec = Field(default_factory=NewtonSpec)
-    plant: PlantSpec = Field(default_factory=PlantSpec)
-    input_limits: InputLimitsSpec | None = None
-    plot_hints: PlotHintsSpec = Field(default_factory=PlotHintsSpec)
-
-
-# -- built-in models --------------------------------------------------------------------
-class AcroboterParametersSpec(_Strict):
-    """Validated overrides of :class:`~servoctc.models.acroboter_planar.AcroboterParameters`
-    (kg, m, kg m^2, m/s^2)."""
-
-    m_cu: Positive = 20.0
-    m_cc: Positive = 0.5
-    m_su: Positive = 9.3
-    L34: Positive = 0.4
-    I_su: Positive = 0.4
-    inertia_about: Literal["com", "first_point"] = "com"
-    r_C: Annotated[list[float], Field(min_length=2, max_length=2)] = [0.2, 0.05]
-    r_T: Annotated[list[float], Field(min_length=2, max_length=2)] = [0.2, -0.05]
-    r_O: Annotated[list[float], Field(min_length=2, max_length=2)] = [0.2, 0.0]
-    g: NonNegative = 9.81
-
-
-def _acroboter(params: dict[str, Any]) -> tuple[Model, dict[str, Any]]:
-    from ..models.acroboter_planar import INERTIAL_PARAMETERS, AcroboterParameters
-    from ..models.acroboter_planar import build_model as build
-
-    kw = {k: tuple(v) if isinstance(v, list) else v for k, v in params.items()}
-    p = AcroboterParameters(**kw)
-    # models that differ in inertia only share one geometry (Model.with_inertia)
-    geo = json.dumps(
-        {k: v for k, v in params.items() if k not in INERTIAL_PARAMETERS}, sort_keys=True
-    )
-    base = _GEOMETRY_CACHE.get(geo)
-    model = build(p, like=base)
-    if base is None:
-        _GEOMETRY_CACHE[geo] = model
-    return model, p.to_dict()
-
-
-_GEOMETRY_CACHE: dict[str, Model] = {}
-
-
-@dataclass(frozen=True)
-class BuiltinModel:
-    """A built-in model: its parameter schema and a builder ``params -> (Model, dict)``."""
-
-    parameters: type[BaseModel]
-    build: Callable[[dict[str, Any]], tuple[Model, dict[str, Any]]]
-
-
-#: built-in models by name
-BUILTIN_MODELS: dict[str, BuiltinModel] = {
-    "acroboter_planar": BuiltinModel(AcroboterParametersSpec, _acroboter),
-}
-
-_MODEL_CACHE: dict[str, tuple[Model, dict[str, Any]]] = {}
-
-
-def file_builtin_models() -> tuple[str, ...]:
-    """The built-in model files :data:`BUILTIN_MODELS` does not build in Python (``crane``,
-    ``two_link_arm``, ``cart_pole``): ``name = "crane"`` loads the file shipped in
-    :mod:`servoctc.models` (:func:`servoctc.models.read_builtin`)."""
-    from ..model.library import builtin_models
-
-    return tuple(n for n in builtin_models() if n not in BUILTIN_MODELS)
-
-
-def model_names() -> tuple[str, ...]:
-    """Every name ``[model] name`` accepts: :data:`BUILTIN_MODELS`, then the built-in
-    model files."""
-    return (*BUILTIN_MODELS, *file_builtin_models())
-
-
-def build_model(
-    spec: ModelSpec, base_dir: Path | None = None, *, source: str = "scenario"
-) -> tuple[Model, dict[str, Any]]:
-    """The model of a ``[model]`` section and its resolved parameters.
-
-    * ``name`` in :data:`BUILTIN_MODELS` (``acroboter_planar``): the Python
-      constructor, with its parameter schema
-      (:class:`AcroboterParametersSpec`: the masses, ``L34``, ``I_su``,
-      ``inertia_about``, ``r_C``, ``r_T``, ``r_O``, ``g``). The shipped file
-      ``acroboter_planar.toml`` describes the same model (a test checks M, Q_g, phi,
-      H, g and their Jacobians agree) but fixes ``r_C``, ``r_T``, ``r_O`` and
-      ``inertia_about``; load it with ``file = ...`` to edit the model itself.
-    * any other built-in name (:func:`file_builtin_models`: ``crane``,
-      ``two_link_arm``, ``cart_pole``): the model file shipped in
-      :mod:`servoctc.models`;
-    * ``file``: a model file (:mod:`servoctc.model.file`, ``docs/models.md``),
-      relative to ``base_dir`` (the scenario file's folder).
-
-    For a model file, ``parameters`` override entries of its ``[parameters]``
-    table (each must be declared there and be a finite number); the resolved
-    parameters are all of the file's, overrides applied.
-
-    Models are cached per process by source and parameters (they are immutable), so
-    that a sweep builds (and, with a compiled backend, compiles) each distinct
-    model once per worker.
-    """
-    errs = _Errors(source)
-    if spec.file is not None:
-        path = Path(spec.file) if base_dir is None else base_dir / spec.file
-        if not path.is_file():
-            errs.add(
-                ("model", "file"),
-                f"expected a model file (TOML, see docs/models.md); {path} does not exist",
-                spec.file,
-            )
-            errs.raise_if_any()
-        return _file_model(path, spec, ("model", "file"), spec.file, errs)
-    entry = BUILTIN_MODELS.get(str(spec.name))
-    if entry is None:
-        if spec.name in file_builtin_models():
-            from ..model.library import builtin_model_path
-
-            path = builtin_model_path(str(spec.name))
-            label = f"the built-in model {spec.name!r}"
-            return _file_model(path, spec, ("model", "name"), spec.name, errs, label)
-        errs.add(
-            ("model", "name"),
-            f"expected one of {', '.join(map(repr, model_names()))} "
-            '(or file = "<model file>.toml" instead of name)',
-            spec.name,
-        )
-        errs.raise_if_any()
-    assert entry is not None
-    try:
-        params = entry.parameters.model_validate(spec.parameters).model_dump()
-    except ValidationError as exc:
-        errs.pydantic(exc, ("model", "parameters"), entry.parameters)
-        errs.raise_if_any()
-    key = json.dumps([spec.name, params], sort_keys=True)
-    if key not in _MODEL_CACHE:
-        try:
-            _MODEL_CACHE[key] = entry.build(params)
-        except ModelError as exc:
-            raise ScenarioFileError([f"{source}: model: {exc}"]) from None
-    return _MODEL_CACHE[key]
-
-
-def _file_model(
-    path: Path, spec: ModelSpec, loc: Loc, value: Any, errs: _Errors, label: str = ""
-) -> tuple[Model, dict[str, Any]]:
-    """A model file with the ``[model.parameters]`` overrides checked against its
-    ``[parameters]`` (names declared, values finite numbers) before it is built."""
-    from ..model.file import read_model_file
-
-    try:
-        text = path.read_text(encoding="utf-8")
-        declared = tomllib.loads(text).get("parameters", {})
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
-        text, declared = "", None  # read_model_file says what is wrong with the file
-    overrides: dict[str, float] = {}
-    if isinstance(declared, dict):
-        known = ", ".join(declared) or "none (the file declares no [parameters])"
-        for k, v in spec.parameters.items():
-            if k not in declared:
-                errs.add(
-                    ("model", "parameters", k),
-                    f"unknown parameter; expected one of {known} "
-                    f"(the [parameters] of {label or path})",
-                )
-            elif isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-                errs.add(("model", "parameters", k), "expected a finite number", v)
-            else:
-                overrides[k] = float(v)
-        errs.raise_if_any()
-    digest = hashlib.sha256(text.encode()).hexdigest()  # an edited file is another model
-    key = json.dumps(["file", str(path.resolve()), digest, sorted(overrides.items())])
-    if key not in _MODEL_CACHE:
-        try:
-            mf = read_model_file(path, overrides or None)
-        except ModelError as exc:
-            if overrides:
-                errs.add(
-                    ("model", "parameters"),
-                    f"expected parameters giving a valid model; {exc}",
-                    overrides,
-                )
-            else:
-                errs.add(loc, f"expected a valid model file; {exc}", value)
-            errs.raise_if_any()
-        _MODEL_CACHE[key] = (mf.model, dict(mf.parameters))
-    model, params = _MODEL_CACHE[key]
-    return model, dict(params)
-
-
-# -- trajectory profiles ------------------------------------------------------------------
-@dataclass(frozen=True)
-class ProfileKind:
-    """A profile kind: its parameter schema (a pydantic model with a ``kind`` field)
-    and a builder ``spec -> Profile``."""
-
-    spec: type[BaseModel]
-    build: Callable[[Any], Profile]
-
-
-#: profile kinds by name; add one with :func:`register_profile`
-PROFILE_KINDS: dict[str, ProfileKind] = {}
-_PROFILE_CACHE: dict[str, Profile] = {}  # built profiles by their normalised table
-
-
-def register_profile(kind: str, spec: type[BaseModel]) -> Callable:
-    """Decorator registering ``build(spec) -> Profile`` for ``kind = "<kind>"`` tables.
-
-    ``spec`` is a pydantic model (use ``extra="forbid"``) with a field
-    ``kind: Literal["<kind>"]``; its other fields are the table's keys. Example
-    (issue 4 adds its smooth profiles this way)::
-
-        class QuinticSpec(ProfileSpecBase):
-            kind: Literal["quintic"]
-            t1: float
-            t2: float
-
-        @register_profile("quintic", QuinticSpec)
-        def _quintic(s):
-            return trajectories.quintic(s.t1, s.t2)
-    """
-
-    def deco(build: Callable[[Any], Profile]) -> Callable[[Any], Profile]:
-        PROFILE_KINDS[kind] = ProfileKind(spec, build)
-        _PROFILE_CACHE.clear()  # a kind may be registered anew
-        return build
-
-    return deco
-
-
-class ProfileSpecBase(_Strict):
-    """Base of the profile tables (strict, unknown keys rejected)."""
-
-
-class ConstantSpec(ProfileSpecBase):
-    """``{ kind = "constant", value = v }`` (or just the number ``v``)."""
-
-    kind: Literal["constant"]
-    value: float
-
-
-class StepSpec(ProfileSpecBase):
-    """The fields of the steps ``start + rise * w(t1, t2)``: ``start`` before ``t1``,
-    ``start + rise`` from ``t2`` on. Give ``rise`` or ``end`` (then ``rise = end -
-    start``, rounded in floating point)."""
-
-    kind: str  # each kind narrows it to its Literal (declared first: messages list it first)
-    t1: float
-    t2: float
-    start: float = 0.0
-    rise: float | None = None
-    end: float | None = None
-
-    @model_validator(mode="after")
-    def _check_step(self) -> StepSpec:
-        if (self.rise is None) == (self.end is None):
-            raise ValueError("expected exactly one of 'rise' and 'end'")
-        if self.t2 <= self.t1:
-            raise ValueError(f"expected t2 > t1, got t1={self.t1!r}, t2={self.t2!r}")
-        return self
-
-
-class RampSpec(StepSpec):
-    """``start + rise * w(t1, t2)`` with the paper's ramp ``w`` (Fig. 2): a straight line
-    from ``start`` at ``t1`` to ``start + rise`` at ``t2``."""
-
-    kind: Literal["ramp"]
-
-
-class QuinticSpec(StepSpec):
-    """``start + rise * quintic(t1, t2)``: the minimum-jerk step (C2,
-    :func:`~servoctc.trajectories.quintic`)."""
-
-    kind: Literal["quintic"]
-
-
-class BlendedRampSpec(StepSpec):
-    """``start + rise * blended_ramp(t1, t2, blend)``: the ramp with its corners blended
-    over ``blend`` s (C2, :func:`~servoctc.trajectories.blended_ramp`),
-    ``0 < blend <= t2 - t1``."""
-
-    kind: Literal["blended_ramp"]
-    blend: Positive
-
-    @model_validator(mode="after")
-    def _check_blend(self) -> BlendedRampSpec:
-        if self.blend > self.t2 - self.t1:
-            raise ValueError(
-                f"expected 0 < blend <= t2 - t1 = {self.t2 - self.t1:g}, got blend={self.blend!r}"
-            )
-        return self
-
-
-class SmoothstepSpec(StepSpec):
-    """``start + rise * smoothstep(t1, t2, order)``: the polynomial step whose first
-    ``order`` derivatives vanish at both ends (C^order, degree ``2 order + 1``,
-    :func:`~servoctc.trajectories.smoothstep`); ``order = 4`` for the crane."""
-
-    kind: Literal["smoothstep"]
-    order: Annotated[int, Field(ge=1, le=SMOOTHSTEP_MAX_ORDER)]
-
-
-class SumSpec(ProfileSpecBase):
-    """``{ kind = "sum", terms = [profile, ...] }``: the sum of profiles."""
-
-    kind: Literal["sum"]
-    terms: list[float | dict[str, Any]] = Field(min_length=1)
-
-
-@register_profile("constant", ConstantSpec)
-def _constant(s: ConstantSpec) -> Profile:
-    return constant(s.value)
-
-
-def _step(s: Any, w: Profile) -> Profile:
-    """``start + rise * w`` of a step spec (``rise = end - start`` if ``end`` is given)."""
-    rise = s.rise if s.rise is not None else float(s.end) - s.start
-    # written as the paper writes eq. (13): 0.4 w, 0.8 - 0.2 w, -1.5 + 0.4 w
-    body = (-rise) * w if rise < 0 else rise * w
-    if s.start == 0.0:
-        return -body if rise < 0 else body
-    return s.start - body if rise < 0 else s.start + body
-
-
-@register_profile("ramp", RampSpec)
-def _ramp(s: RampSpec) -> Profile:
-    return _step(s, ramp(s.t1, s.t2))
-
-
-@register_profile("quintic", QuinticSpec)
-def _quintic(s: QuinticSpec) -> Profile:
-    return _step(s, quintic(s.t1, s.t2))
-
-
-@register_profile("blended_ramp", BlendedRampSpec)
-def _blended_ramp(s: BlendedRampSpec) -> Profile:
-    return _step(s, blended_ramp(s.t1, s.t2, s.blend))
-
-
-@register_profile("smoothstep", SmoothstepSpec)
-def _smoothstep(s: SmoothstepSpec) -> Profile:
-    return _step(s, smoothstep(s.t1, s.t2, order=s.order))
-
-
-@register_profile("sum", SumSpec)
-def _sum(s: SumSpec) -> Profile:
-    out = build_profile(s.terms[0])
-    for term in s.terms[1:]:
-        out = out + build_profile(term)
-    return out
-
-
-def _validate_profile(raw: Any, loc: Loc, errs: _Errors) -> dict[str, Any] | None:
-    """The normalised profile table (defaults filled in), or None after recording errors."""
-    if isinstance(raw, bool) or not isinstance(raw, int | float | dict):
-        errs.add(loc, "expected a number or a profile table { kind = ... }", raw)
-        return None
-    if not isinstance(raw, dict):
-        if not math.isfinite(raw):
-            errs.add(loc, "expected a finite number", raw)
-            return None
-        return {"kind": "constant", "value": float(raw)}
-    kind = raw.get("kind")
-    entry = PROFILE_KINDS.get(kind) if isinstance(kind, str) else None
-    if entry is None:
-        errs.add((*loc, "kind"), f"expected one of {', '.join(map(repr, PROFILE_KINDS))}", kind)
-        return None
-    try:
-        spec = entry.spec.model_validate(raw)
-    except ValidationError as exc:
-        errs.pydantic(exc, loc, entry.spec)
-        return None
-    out = spec.model_dump(exclude_none=True)
-    if "terms" in out:  # nested profiles
-        terms = [_validate_profile(t, (*loc, "terms", k), errs) for k, t in enumerate(out["terms"])]
-        if any(t is None for t in terms):
-            return None
-        out["terms"] = terms
-    return out
-
-
-def build_profile(raw: float | Mapping[str, Any]) -> Profile:
-    """The :class:`~servoctc.trajectories.Profile` of one trajectory entry (a number or
-    a ``{ kind = ... }`` table). Raises :class:`ScenarioFileError` for a bad table."""
-    errs = _Errors("profile")
-    norm = _validate_profile(dict(raw) if isinstance(raw, Mapping) else raw, (), errs)
-    errs.raise_if_any()
-    assert norm is not None
-    # profiles are immutable: one per distinct table and process (a sweep builds each
-    # case's reference from the same few tables)
-    key = json.dumps(norm, sort_keys=True, default=str)
-    hit = _PROFILE_CACHE.get(key)
-    if hit is None:
-        entry = PROFILE_KINDS[norm["kind"]]
-        if len(_PROFILE_CACHE) > 4096:
-            _PROFILE_CACHE.clear()
-        hit = _PROFILE_CACHE[key] = entry.build(entry.spec.model_validate(norm))
-    return hit
+# the former private names of the error collector and the schema base (servoctc.sweep.spec
+# imports them); new code imports ErrorCollector and StrictSpec from their modules
+_Errors = ErrorCollector
+_Strict = StrictSpec
+
+#: what the layers below raise for a value they reject (ModelError before ConfigError
+#: existed): build_scenario reports either as a line of the file
+_INVALID = (ConfigError, ModelError)
 
 
 # -- overrides ------------------------------------------------------------------------------
@@ -755,7 +191,7 @@ _TOKEN = re.compile(r"([^.\[\]]+)|\[(\d+)\]")
 
 
 def parse_path(path: str) -> Loc:
-    """``"gains.KD[2]"`` -> ``("gains", "KD", 2)``; raises ModelError if malformed."""
+    """``"gains.KD[2]"`` -> ``("gains", "KD", 2)``; raises ScenarioFileError if malformed."""
     text = path.strip()
     parts: list[str | int] = []
     pos = 0
@@ -768,9 +204,11 @@ def parse_path(path: str) -> Loc:
         parts.append(m.group(1) if m.group(1) is not None else int(m.group(2)))
         pos = m.end()
     if pos != len(text) or not parts or isinstance(parts[0], int):
-        raise ModelError(
-            f"key path {path!r} is invalid; expected names separated by dots, list entries "
-            "as [index], e.g. 'gains.KD[2]' or 'model.parameters.m_su'"
+        raise ScenarioFileError(
+            [
+                f"key path {path!r} is invalid; expected names separated by dots, list "
+                "entries as [index], e.g. 'gains.KD[2]' or 'model.parameters.m_su'"
+            ]
         )
     return tuple(parts)
 
@@ -778,11 +216,13 @@ def parse_path(path: str) -> Loc:
 def parse_override(text: str) -> tuple[Loc, Any]:
     """``"h=0.02"`` -> ``(("h",), 0.02)``: the value is read as TOML, else a string."""
     if "=" not in text:
-        raise ModelError(f"--set {text!r} is invalid; expected key.path=value, e.g. h=0.02")
+        raise ScenarioFileError(
+            [f"--set {text!r} is invalid; expected key.path=value, e.g. h=0.02"]
+        )
     key, _, value = text.partition("=")
     value = value.strip()
     if not value:
-        raise ModelError(f"--set {text!r} is invalid; expected a value after '='")
+        raise ScenarioFileError([f"--set {text!r} is invalid; expected a value after '='"])
     try:
         parsed = tomllib.loads(f"v = {value}")["v"]
     except tomllib.TOMLDecodeError:
@@ -807,13 +247,15 @@ def set_path(raw: dict[str, Any], loc: Loc, value: Any, *, what: str = "--set") 
         if isinstance(part, int):
             if not isinstance(node, list) or not -len(node) <= part < len(node):
                 size = f"a list of {len(node)} entries" if isinstance(node, list) else "no list"
-                raise ModelError(
-                    f"{what} {loc_text(loc)}: index [{part}] is invalid; {here} is {size}"
+                raise ScenarioFileError(
+                    [f"{what} {loc_text(loc)}: index [{part}] is invalid; {here} is {size}"]
                 )
         elif not isinstance(node, dict):
-            raise ModelError(
-                f"{what} {loc_text(loc)}: {here} is {_short(node)}, not a table; "
-                "expected a key path into tables (list entries as [index])"
+            raise ScenarioFileError(
+                [
+                    f"{what} {loc_text(loc)}: {here} is {short_repr(node)}, not a table; "
+                    "expected a key path into tables (list entries as [index])"
+                ]
             )
         if last:
             node[part] = copy.deepcopy(value)
@@ -838,7 +280,7 @@ def apply_overrides(
     return out
 
 
-# -- loading and building ------------------------------------------------------------------
+# -- loading ----------------------------------------------------------------------------------
 def read_toml(path: str | Path, what: str = "scenario") -> dict[str, Any]:
     """A TOML file as a dict; syntax errors as one-line :class:`ScenarioFileError`."""
     path = Path(path)
@@ -852,37 +294,29 @@ def read_toml(path: str | Path, what: str = "scenario") -> dict[str, Any]:
         raise ScenarioFileError([f"{path}: not a text (UTF-8) file"]) from None
 
 
-def _limits(spec: InputLimitsSpec | None, model: Model, errs: _Errors) -> Any:
-    """The :class:`~servoctc.simulation.limits.InputLimits` of ``[input_limits]``, its input names
-    checked against the model (errors name the key)."""
-    if spec is None:
-        return None
-    from ..simulation.limits import InputLimits
+def builtin_spec(name: str) -> dict[str, Any]:
+    """The built-in scenario ``name`` (:mod:`servoctc.scenario.library`) as a raw scenario
+    dict, a fresh one each call."""
+    return read_toml(builtin_scenario_path(name))
 
-    for key in ("max_abs", "lower", "upper"):
-        for name in getattr(spec, key):
-            if name not in model.input_names:
-                errs.add(
-                    ("input_limits", key, name),
-                    f"unknown input; the model's inputs are {list(model.input_names)}",
-                )
-    try:
-        return InputLimits(**spec.model_dump())
-    except ModelError as exc:
-        errs.add(("input_limits",), str(exc))
-        return None
+
+def paper_spec() -> dict[str, Any]:
+    """The paper's scenario (Sec. 4, Fig. 3) as a raw scenario dict: the built-in scenario
+    file ``paper.toml``, which ``scenarios/paper.toml`` links to and
+    :func:`~servoctc.models.acroboter_planar.paper_scenario` reads."""
+    return builtin_spec("paper")
 
 
 def validate_spec(raw: Mapping[str, Any], source: str = "scenario") -> ScenarioSpec:
     """Validate a raw scenario dict; all problems at once as :class:`ScenarioFileError`."""
-    errs = _Errors(source)
+    errs = ErrorCollector(source)
     try:
         spec = ScenarioSpec.model_validate(dict(raw))
     except ValidationError as exc:
         errs.pydantic(exc, (), ScenarioSpec)
         errs.raise_if_any()
     for out, prof in spec.trajectory.items():
-        _validate_profile(prof, ("trajectory", out), errs)
+        validate_profile(prof, ("trajectory", out), errs)
     errs.raise_if_any()
     return spec
 
@@ -909,7 +343,52 @@ def load_spec(
     return LoadedSpec(validate_spec(raw, source), base_dir, source)
 
 
-def _vector(value: Any, names: tuple[str, ...], loc: Loc, errs: _Errors) -> Any:
+def resolve_gains(
+    loaded: LoadedSpec, coordinates: tuple[str, ...] | None = None
+) -> tuple[Any, Any]:
+    """``(KP, KD)`` as given in the file or read from the gains file.
+
+    A gains file is either a table of ``KP`` and ``KD`` in any of the scenario's forms,
+    or a file written by ``servoctc tune`` (a ``[gains]`` table with ``coordinates``, the
+    matrices and ``[provenance]``; :func:`servoctc.scenario.gains_file.read_gains`), whose
+    matrices are reordered to ``coordinates``."""
+    g = loaded.spec.gains
+    if g.file is None:
+        return g.KP, g.KD
+    path = Path(g.file) if loaded.base_dir is None else loaded.base_dir / g.file
+    where = f"{loaded.source}: gains.file = {g.file!r} is invalid"
+    if not path.is_file():
+        raise ScenarioFileError(
+            [f"{where}; expected a TOML file with KP and KD ({path} does not exist)"]
+        )
+    raw = read_toml(path, "gains")
+    if "gains" in raw:  # a tuned gains file (servoctc tune)
+        gs = read_gains(path)
+        if coordinates is None:
+            return gs.KP, gs.KD
+        if set(gs.coordinates) != set(coordinates):
+            raise ScenarioFileError(
+                [
+                    f"{where}; its gains are for coordinates {list(gs.coordinates)}, the "
+                    f"model has {list(coordinates)}"
+                ]
+            )
+        idx = [gs.coordinates.index(c) for c in coordinates]
+        return gs.KP[np.ix_(idx, idx)], gs.KD[np.ix_(idx, idx)]
+    errs = ErrorCollector(str(path))
+    try:
+        gf = GainsSpec.model_validate(raw)
+    except ValidationError as exc:
+        errs.pydantic(exc, (), GainsSpec)
+        errs.raise_if_any()
+    if gf.file is not None:
+        errs.add(("file",), "expected KP and KD; a gains file cannot name another", gf.file)
+        errs.raise_if_any()
+    return gf.KP, gf.KD
+
+
+# -- building ---------------------------------------------------------------------------------
+def _vector(value: Any, names: tuple[str, ...], loc: Loc, errs: ErrorCollector) -> Any:
     if isinstance(value, dict):
         unknown = [k for k in value if k not in names]
         missing = [k for k in names if k not in value]
@@ -931,9 +410,7 @@ def _vector(value: Any, names: tuple[str, ...], loc: Loc, errs: _Errors) -> Any:
     return value
 
 
-def _gain(value: Any, names: tuple[str, ...], loc: Loc, errs: _Errors) -> Any:
-    from ..control.controller import gain_matrix
-
+def _gain(value: Any, names: tuple[str, ...], loc: Loc, errs: ErrorCollector) -> Any:
     n = len(names)
     if isinstance(value, dict):
         value = _vector(value, names, loc, errs)
@@ -941,7 +418,7 @@ def _gain(value: Any, names: tuple[str, ...], loc: Loc, errs: _Errors) -> Any:
             return None
     try:
         return gain_matrix(value, n, loc_text(loc))
-    except ModelError:
+    except _INVALID:
         shape = (
             np.shape(value)
             if not isinstance(value, list) or not value
@@ -956,69 +433,31 @@ def _gain(value: Any, names: tuple[str, ...], loc: Loc, errs: _Errors) -> Any:
         return None
 
 
-def resolve_gains(
-    loaded: LoadedSpec, coordinates: tuple[str, ...] | None = None
-) -> tuple[Any, Any]:
-    """``(KP, KD)`` as given in the file or read from the gains file.
-
-    A gains file is either a table of ``KP`` and ``KD`` in any of the scenario's forms,
-    or a file written by ``servoctc tune`` (a ``[gains]`` table with ``coordinates``, the
-    matrices and ``[provenance]``; :func:`servoctc.analysis.tuning.read_gains`), whose matrices are
-    reordered to ``coordinates``."""
-    g = loaded.spec.gains
-    if g.file is None:
-        return g.KP, g.KD
-    path = Path(g.file) if loaded.base_dir is None else loaded.base_dir / g.file
-    if not path.is_file():
-        raise ScenarioFileError(
-            [
-                f"{loaded.source}: gains.file = {g.file!r} is invalid; expected a TOML file "
-                f"with KP and KD ({path} does not exist)"
-            ]
-        )
-    raw = read_toml(path, "gains")
-    if "gains" in raw:  # a tuned gains file (servoctc tune)
-        from ..analysis.tuning import read_gains
-
-        gs = read_gains(path)
-        if coordinates is None:
-            return gs.KP, gs.KD
-        if set(gs.coordinates) != set(coordinates):
-            raise ScenarioFileError(
-                [
-                    f"{loaded.source}: gains.file = {g.file!r} is invalid; its gains are for "
-                    f"coordinates {list(gs.coordinates)}, the model has {list(coordinates)}"
-                ]
-            )
-        idx = [gs.coordinates.index(c) for c in coordinates]
-        return gs.KP[np.ix_(idx, idx)], gs.KD[np.ix_(idx, idx)]
-    errs = _Errors(str(path))
+def _limits(spec: InputLimitsSpec | None, model: Model, errs: ErrorCollector) -> Any:
+    """The :class:`~servoctc.simulation.limits.InputLimits` of ``[input_limits]``, its input
+    names checked against the model (errors name the key)."""
+    if spec is None:
+        return None
+    for key in ("max_abs", "lower", "upper"):
+        for name in getattr(spec, key):
+            if name not in model.input_names:
+                errs.add(
+                    ("input_limits", key, name),
+                    f"unknown input; the model's inputs are {list(model.input_names)}",
+                )
     try:
-        gf = GainsSpec.model_validate(raw)
-    except ValidationError as exc:
-        errs.pydantic(exc, (), GainsSpec)
-        errs.raise_if_any()
-    if gf.file is not None:
-        errs.add(("file",), "expected KP and KD; a gains file cannot name another", gf.file)
-        errs.raise_if_any()
-    return gf.KP, gf.KD
+        return InputLimits(**spec.model_dump())
+    except _INVALID as exc:
+        errs.add(("input_limits",), str(exc))
+        return None
 
 
-_SOURCES: weakref.WeakKeyDictionary[Scenario, LoadedSpec] = weakref.WeakKeyDictionary()
-
-
-def build_scenario(loaded: LoadedSpec) -> Scenario:
-    """The :class:`Scenario` of a validated spec: checks the spec against the model
-    (coordinates, outputs, vector lengths, gain shapes) and reports every problem."""
-    spec, source = loaded.spec, loaded.source
-    model, parameters = build_model(spec.model, loaded.base_dir, source=source)
-    errs = _Errors(source)
-    coords, outputs = model.coordinates, model.output_names
-    # trajectory: exactly one profile per output
+def _profiles(spec: ScenarioSpec, outputs: tuple[str, ...], errs: ErrorCollector) -> dict:
+    """One profile per model output (unknown and missing outputs are errors)."""
     missing = [o for o in outputs if o not in spec.trajectory]
-    unknown = [o for o in spec.trajectory if o not in outputs]
-    for o in unknown:
-        errs.add(("trajectory", o), f"unknown output; the model's outputs are {list(outputs)}")
+    for o in spec.trajectory:
+        if o not in outputs:
+            errs.add(("trajectory", o), f"unknown output; the model's outputs are {list(outputs)}")
     if missing:
         errs.add(
             ("trajectory",), f"no profile for output(s) {missing}; one per output {list(outputs)}"
@@ -1028,27 +467,47 @@ def build_scenario(loaded: LoadedSpec) -> Scenario:
         if o in spec.trajectory:
             try:
                 profiles[o] = build_profile(spec.trajectory[o])
-            except ModelError as exc:
+            except _INVALID as exc:
                 errs.add(("trajectory", o), str(exc).removeprefix("profile: "))
+    return profiles
+
+
+def _gains(loaded: LoadedSpec, coords: tuple[str, ...], errs: ErrorCollector) -> tuple[Any, Any]:
+    """``(KP, KD)`` as matrices (None after recording errors)."""
     try:
         KP, KD = resolve_gains(loaded, coords)
     except ScenarioFileError as exc:
         errs.lines += exc.errors
-        KP = KD = None
-    if KP is not None:
-        KP = _gain(KP, coords, ("gains", "KP"), errs)
-        KD = _gain(KD, coords, ("gains", "KD"), errs)
-    st = spec.initial_state
-    state = {}
-    for key in ("q0", "qdot0", "qd0", "yd0"):
-        val = getattr(st, key)
-        state[key] = None if val is None else _vector(val, coords, ("initial_state", key), errs)
+        return None, None
+    return _gain(KP, coords, ("gains", "KP"), errs), _gain(KD, coords, ("gains", "KD"), errs)
+
+
+def _initial_state(
+    st: InitialStateSpec, coords: tuple[str, ...], errs: ErrorCollector
+) -> dict[str, Any]:
+    return {
+        key: None if val is None else _vector(val, coords, ("initial_state", key), errs)
+        for key, val in ((k, getattr(st, k)) for k in ("q0", "qdot0", "qd0", "yd0"))
+    }
+
+
+_SOURCES: weakref.WeakKeyDictionary[Scenario, LoadedSpec] = weakref.WeakKeyDictionary()
+
+
+def build_scenario(loaded: LoadedSpec, *, cache: bool = True) -> Scenario:
+    """The :class:`Scenario` of a validated spec: checks the spec against the model
+    (coordinates, outputs, vector lengths, gain shapes) and reports every problem.
+    ``cache=False``: on a new model (see :func:`build_model`)."""
+    spec, source = loaded.spec, loaded.source
+    model, parameters = build_model(spec.model, loaded.base_dir, source=source, cache=cache)
+    errs = ErrorCollector(source)
+    coords = model.coordinates
+    profiles = _profiles(spec, model.output_names, errs)
+    KP, KD = _gains(loaded, coords, errs)
+    state = _initial_state(spec.initial_state, coords, errs)
     if spec.phases != sorted(set(spec.phases)) or not spec.phases:
         errs.add(("phases",), "expected increasing phase boundaries, s", spec.phases)
     errs.raise_if_any()
-    from ..trajectories import Reference
-
-    hints = spec.plot_hints.model_dump(exclude_none=True)
     limits = _limits(spec.input_limits, model, errs)
     errs.raise_if_any()
     try:
@@ -1069,12 +528,12 @@ def build_scenario(loaded: LoadedSpec) -> Scenario:
             substeps=spec.plant.substeps,
             phases=tuple(spec.phases),
             parameters=parameters,
-            plot_hints=hints,
+            plot_hints=spec.plot_hints.model_dump(exclude_none=True),
             limits=limits,
         )
         # the same check simulate() makes, reported now and naming the file's key
         model.check_state(scenario.q0, scenario.qdot0, tol=1e-8, label="initial_state q0")
-    except ModelError as exc:
+    except _INVALID as exc:
         raise ScenarioFileError([f"{source}: {exc}"]) from None
     _SOURCES[scenario] = LoadedSpec(_resolved(loaded, parameters, KP, KD), loaded.base_dir, source)
     return scenario
@@ -1082,8 +541,6 @@ def build_scenario(loaded: LoadedSpec) -> Scenario:
 
 def _resolved(loaded: LoadedSpec, parameters: dict, KP: np.ndarray, KD: np.ndarray) -> ScenarioSpec:
     """The spec with the gains file read in and the model parameters filled in."""
-    from ..control.controller import describe_gains
-
     spec = loaded.spec
     model = spec.model.model_copy(update={"parameters": dict(parameters)})
     if model.file is not None and loaded.base_dir is not None:
@@ -1104,6 +561,28 @@ def load_scenario(
     return build_scenario(load_spec(path, overrides))
 
 
+def builtin_scenario(
+    name: str, *, parameters: Mapping[str, Any] | None = None, **changes: Any
+) -> Scenario:
+    """The built-in scenario ``name`` (its file in :mod:`servoctc.scenario.library`) on a
+    new model, with ``parameters`` overriding some of the model's physical parameters and
+    ``changes`` replacing fields of the :class:`Scenario` (``None`` values are ignored):
+    what the Python builders of :mod:`servoctc.models` return.
+
+    Without changes the scenario is the file's (:func:`scenario_to_toml` writes it); with
+    them it is a scenario built in code (validated like one, states not checked against
+    the model until it runs)."""
+    scenario = build_scenario(load_spec(builtin_scenario_path(name)), cache=False)
+    changes = {k: v for k, v in changes.items() if v is not None}
+    if parameters is not None:
+        spec = _SOURCES[scenario].spec.model
+        merged = spec.model_copy(update={"parameters": {**spec.parameters, **parameters}})
+        changes["model"], changes["parameters"] = build_model(
+            merged, source=f"{name} scenario", cache=False
+        )
+    return scenario.replace(**changes) if changes else scenario
+
+
 def source_of(scenario: Scenario) -> ScenarioSpec | None:
     """The resolved spec a scenario was built from by :func:`build_scenario` (None for
     a scenario built in code, or one changed by ``replace``)."""
@@ -1111,13 +590,15 @@ def source_of(scenario: Scenario) -> ScenarioSpec | None:
     return None if loaded is None else loaded.spec
 
 
+# -- writing ----------------------------------------------------------------------------------
 def spec_to_dict(spec: ScenarioSpec) -> dict[str, Any]:
     """The spec as plain data (TOML-ready: no None values)."""
     d = spec.model_dump(mode="json", exclude_none=True)
     d["trajectory"] = {
         k: v["value"] if v.get("kind") == "constant" and len(v) == 2 else v
         for k, v in (
-            (o, _validate_profile(p, (), _Errors("")) or p) for o, p in spec.trajectory.items()
+            (o, validate_profile(p, (), ErrorCollector("")) or p)
+            for o, p in spec.trajectory.items()
         )
     }
     return d
@@ -1125,53 +606,14 @@ def spec_to_dict(spec: ScenarioSpec) -> dict[str, Any]:
 
 def scenario_to_toml(scenario: Scenario | ScenarioSpec) -> str:
     """The fully resolved scenario as TOML text that :func:`load_scenario` reads back
-    into the same scenario. Raises ModelError for a scenario not built from a spec."""
+    into the same scenario. Raises ConfigError for a scenario not built from a spec."""
     import tomli_w
 
     spec = scenario if isinstance(scenario, ScenarioSpec) else source_of(scenario)
     if spec is None:
-        raise ModelError(
+        raise ConfigError(
             "scenario_to_toml: this scenario was not built from a scenario file; build it "
             "with servoctc.scenario.files.load_scenario"
         )
     head = "# fully resolved servoctc scenario: servoctc run THIS_FILE reproduces the run\n"
     return head + tomli_w.dumps(spec_to_dict(spec))
-
-
-# -- the paper scenario as a spec ----------------------------------------------------------
-def paper_spec() -> dict[str, Any]:
-    """The paper's scenario (Sec. 4, Fig. 3) as a raw scenario dict; identical to
-    ``scenarios/paper.toml`` and to :func:`~servoctc.models.acroboter_planar.paper_scenario`."""
-    from ..models.acroboter_planar import (
-        COORDINATES,
-        PAPER_KD,
-        PAPER_KP,
-        PAPER_Q0,
-        PAPER_QD0,
-        AcroboterParameters,
-    )
-
-    def table(v: Sequence[float]) -> dict[str, float]:
-        return dict(zip(COORDINATES, map(float, v), strict=True))
-
-    params = {f.name: getattr(AcroboterParameters(), f.name) for f in fields(AcroboterParameters)}
-    params = {k: list(v) if isinstance(v, tuple) else v for k, v in params.items()}
-    return {
-        "name": "paper",
-        "h": 0.01,
-        "t_final": 6.0,
-        "phases": [0.0, 2.0, 4.0],
-        "model": {"name": "acroboter_planar", "parameters": params},
-        "gains": {"KP": table(PAPER_KP), "KD": table(PAPER_KD)},
-        "trajectory": {
-            "x_CU": {"kind": "ramp", "t1": 3.0, "t2": 4.0, "start": 0.0, "rise": 0.4},
-            "h_CC": {"kind": "ramp", "t1": 2.0, "t2": 4.0, "start": 0.8, "rise": -0.2},
-            "x_SU": {"kind": "ramp", "t1": 2.0, "t2": 4.0, "start": 0.0, "rise": 0.2},
-            "z_SU": {"kind": "ramp", "t1": 2.0, "t2": 4.0, "start": -1.5, "rise": 0.4},
-            "dz_SU": 0.0,
-        },
-        "initial_state": {"q0": table(PAPER_Q0), "qd0": table(PAPER_QD0)},
-        "newton": {"tol": 1e-10, "max_iter": 20, "jacobian": "exact", "fd_step": 1e-7},
-        "plant": {"substeps": 1, "baumgarte": {"alpha": 40.0, "beta": 60.0}},
-        "plot_hints": {"trace_point": "SU.O", "phase_times": [2.0, 3.0, 4.0], "ceiling_z": 0.0},
-    }

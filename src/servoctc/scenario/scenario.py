@@ -16,13 +16,14 @@ from typing import Any
 
 import numpy as np
 
-from .._core.errors import ModelError
+from .._core.errors import ConfigError
 from .._core.validate import integer, positive
 from .._version import __version__
 from ..control.controller import ServoConstraintCTC, describe_gains, gain_matrix
 from ..control.options import Baumgarte, NewtonOptions
 from ..control.plant import BaumgartePlant
 from ..model.model import Model
+from ..simulation.limits import InputLimits
 from ..simulation.result import SimulationResult
 from ..simulation.simulate import simulate
 from ..trajectories import Reference
@@ -97,28 +98,26 @@ class Scenario:
     def __post_init__(self) -> None:
         md = self.model
         if not isinstance(md, Model):
-            raise ModelError(f"Scenario {self.name!r}: model must be a Model")
+            raise ConfigError(f"Scenario {self.name!r}: model must be a Model")
         if not isinstance(self.reference, Reference):
-            raise ModelError(
+            raise ConfigError(
                 f"Scenario {self.name!r}: reference must be a servoctc.Reference, got "
                 f"{type(self.reference).__name__}; wrap profiles as Reference({{...}})"
             )
         try:
             phases = tuple(float(b) for b in self.phases)
         except (TypeError, ValueError):
-            raise ModelError(
+            raise ConfigError(
                 f"Scenario {self.name!r}: phases={self.phases!r} must be numbers"
             ) from None
         if not phases or any(b2 <= b1 for b1, b2 in itertools.pairwise(phases)):
-            raise ModelError(
+            raise ConfigError(
                 f"Scenario {self.name!r}: phases={self.phases!r} must be increasing boundaries"
             )
         object.__setattr__(self, "phases", phases)
         if self.limits is not None:
-            from ..simulation.limits import InputLimits
-
             if not isinstance(self.limits, InputLimits):
-                raise ModelError(
+                raise ConfigError(
                     f"Scenario {self.name!r}: limits must be servoctc.InputLimits, got "
                     f"{type(self.limits).__name__}"
                 )

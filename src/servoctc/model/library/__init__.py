@@ -3,8 +3,8 @@
 Each built-in model is a TOML model file shipped in this package (the format is in
 :mod:`servoctc.model.file` and ``docs/models.md``):
 
-* ``acroboter_planar`` -- the paper's planar ACROBOTER (also
-  :func:`servoctc.models.acroboter_planar.build_model`);
+* ``acroboter_planar`` -- the paper's planar ACROBOTER (:mod:`.acroboter_planar` builds
+  it from :class:`~servoctc.model.library.acroboter_planar.AcroboterParameters`);
 * ``crane`` -- overhead crane with hoist (:mod:`servoctc.models.crane`);
 * ``two_link_arm`` -- fully actuated two-link arm (:mod:`servoctc.models.two_link_arm`);
 * ``cart_pole`` -- cart-pole with the cart position as the output
@@ -24,10 +24,10 @@ from importlib import resources
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from ..._core.errors import ModelError
+from ..._core.errors import ConfigError
+from ..file import ModelFile, read_model_file
 
 if TYPE_CHECKING:
-    from ..file import ModelFile
     from ..model import Model
 
 __all__ = ["builtin_model_path", "builtin_models", "load_builtin", "read_builtin"]
@@ -43,7 +43,7 @@ def builtin_models() -> tuple[str, ...]:
 def builtin_model_path(name: str) -> Path:
     """Path of the built-in model file ``name`` (see :func:`builtin_models`)."""
     if name not in _BUILTIN:
-        raise ModelError(f"unknown built-in model {name!r}; expected one of {', '.join(_BUILTIN)}")
+        raise ConfigError(f"unknown built-in model {name!r}; expected one of {', '.join(_BUILTIN)}")
     path = resources.files(__name__).joinpath(f"{name}.toml")
     return Path(str(path))
 
@@ -51,8 +51,6 @@ def builtin_model_path(name: str) -> Path:
 def read_builtin(name: str, parameters: Mapping[str, float] | None = None) -> ModelFile:
     """The built-in model file ``name`` read with :func:`servoctc.model.file.read_model_file`
     (model, parameters, reference pose)."""
-    from ..file import read_model_file
-
     return read_model_file(builtin_model_path(name), parameters)
 
 

@@ -1,0 +1,39 @@
+"""The built-in scenarios, one TOML scenario file each: the one definition of each.
+
+* ``paper`` -- the paper's case (planar ACROBOTER, Sec. 4, Fig. 3): what ``servoctc run``
+  runs, :func:`servoctc.models.acroboter_planar.paper_scenario`;
+* ``crane``, ``two_link_arm``, ``cart_pole`` -- the benchmark systems
+  (:func:`servoctc.models.crane.scenario` and so on).
+
+The repository's ``scenarios/<name>.toml`` are symbolic links to these files.
+
+>>> builtin_scenarios()
+('paper', 'crane', 'two_link_arm', 'cart_pole')
+>>> builtin_scenario_path("crane").name
+'crane.toml'
+"""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+
+from ..._core.errors import ConfigError
+
+__all__ = ["builtin_scenario_path", "builtin_scenarios"]
+
+_BUILTIN = ("paper", "crane", "two_link_arm", "cart_pole")
+
+
+def builtin_scenarios() -> tuple[str, ...]:
+    """Names of the built-in scenario files."""
+    return _BUILTIN
+
+
+def builtin_scenario_path(name: str) -> Path:
+    """Path of the built-in scenario file ``name`` (see :func:`builtin_scenarios`)."""
+    if name not in _BUILTIN:
+        raise ConfigError(
+            f"unknown built-in scenario {name!r}; expected one of {', '.join(_BUILTIN)}"
+        )
+    return Path(str(resources.files(__name__).joinpath(f"{name}.toml")))

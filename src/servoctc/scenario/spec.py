@@ -1,0 +1,244 @@
+"""The pydantic schemas of scenario files: the sections of a scenario and the profile tables.
+
+The schemas check shapes, types and value ranges (strict: unknown keys, wrong types and
+non-finite numbers are errors); checks against the model (coordinates, outputs, vector
+lengths) happen when the scenario is built (:func:`servoctc.scenario.files.build_scenario`).
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from ..trajectories import SMOOTHSTEP_MAX_ORDER
+
+__all__ = [
+    "BaumgarteSpec",
+    "BlendedRampSpec",
+    "ConstantSpec",
+    "Gain",
+    "GainsSpec",
+    "InitialStateSpec",
+    "InputLimitsSpec",
+    "ModelSpec",
+    "NewtonSpec",
+    "NonNegative",
+    "PlantSpec",
+    "PlotHintsSpec",
+    "Positive",
+    "ProfileSpecBase",
+    "QuinticSpec",
+    "RampSpec",
+    "ScenarioSpec",
+    "SmoothstepSpec",
+    "StepSpec",
+    "StrictSpec",
+    "SumSpec",
+    "Vector",
+]
+
+
+class StrictSpec(BaseModel):
+    """Base of every schema: unknown keys, wrong types and non-finite numbers are errors;
+    validated specs are immutable."""
+
+    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False, frozen=True)
+
+
+Positive = Annotated[float, Field(gt=0)]
+NonNegative = Annotated[float, Field(ge=0)]
+#: a vector: a list in coordinate order or a table ``{coordinate = value}``
+Vector = list[float] | dict[str, float]
+#: a gain: a number, a diagonal (list or table) or a matrix (list of rows)
+Gain = float | list[float] | list[list[float]] | dict[str, float]
+
+
+# -- the sections of a scenario file -----------------------------------------------------
+class ModelSpec(StrictSpec):
+    """``[model]``: a built-in model ``name`` (:func:`~servoctc.scenario.registry.model_names`)
+    or a model ``file`` (relative to the scenario file), with ``parameters`` overriding the
+    model's physical parameters (see :func:`~servoctc.scenario.registry.build_model`)."""
+
+    name: str | None = None
+    file: str | None = None
+    parameters: dict[str, Any] = Field(default_factory=dict)
+
+    @model_validator(mode="after")
+    def _one_source(self) -> ModelSpec:
+        if (self.name is None) == (self.file is None):
+            raise ValueError("expected exactly one of 'name' (a built-in model) and 'file'")
+        return self
+
+
+class GainsSpec(StrictSpec):
+    """``[gains]``: ``KP`` and ``KD``, or ``file`` naming a TOML file with them."""
+
+    KP: Gain | None = None
+    KD: Gain | None = None
+    file: str | None = None
+
+    @model_validator(mode="after")
+    def _complete(self) -> GainsSpec:
+        if self.file is not None and (self.KP is not None or self.KD is not None):
+            raise ValueError("expected either 'file' or 'KP' and 'KD', not both")
+        if self.file is None and (self.KP is None or self.KD is None):
+            raise ValueError("expected both 'KP' and 'KD' (or 'file')")
+        return self
+
+
+class InitialStateSpec(StrictSpec):
+    """``[initial_state]``: actual ``q0`` (m) and ``qdot0`` (m/s, default 0), desired
+    start ``qd0`` (default ``q0``) and ``yd0`` (default 0)."""
+
+    q0: Vector
+    qdot0: Vector | None = None
+    qd0: Vector | None = None
+    yd0: Vector | None = None
+
+
+class NewtonSpec(StrictSpec):
+    """``[newton]``: see :class:`~servoctc.control.options.NewtonOptions`."""
+
+    tol: Positive = 1e-10
+    max_iter: Annotated[int, Field(ge=1)] = 20
+    jacobian: Literal["exact", "finite-difference"] = "exact"
+    fd_step: Positive = 1e-7
+
+
+class BaumgarteSpec(StrictSpec):
+    """``[plant.baumgarte]``: ``alpha``, ``beta`` in 1/s (paper: 40, 60)."""
+
+    alpha: NonNegative = 40.0
+    beta: NonNegative = 60.0
+
+
+class PlantSpec(StrictSpec):
+    """``[plant]``: RK4 ``substeps`` per control step and the Baumgarte parameters."""
+
+    substeps: Annotated[int, Field(ge=1)] = 1
+    baumgarte: BaumgarteSpec = Field(default_factory=BaumgarteSpec)
+
+
+class InputLimitsSpec(StrictSpec):
+    """``[input_limits]``: :class:`~servoctc.InputLimits` (N). Absent: no limits."""
+
+    min_tension: float | None = 0.0
+    max_abs: dict[str, Positive] = Field(default_factory=dict)
+    lower: dict[str, float] = Field(default_factory=dict)
+    upper: dict[str, float] = Field(default_factory=dict)
+    on_violation: Literal["record", "raise"] = "record"
+
+
+class PlotHintsSpec(StrictSpec):
+    """``[plot_hints]``: optional figure hints (see :class:`~servoctc.scenario.Scenario`),
+    and ``motion_figure``, the file name of the motion figure a run writes (default
+    ``motion.png``; the paper scenario's is ``figure3.png``, after the paper's Fig. 3)."""
+
+    trace_point: str | None = None
+    phase_times: list[float] | None = None
+    ceiling_z: float | None = None
+    motion_figure: Annotated[str, Field(pattern=r"^[\w.-]+\.(png|svg|pdf)$")] | None = None
+
+
+class ScenarioSpec(StrictSpec):
+    """A whole scenario file (validated; cross-checks against the model happen in
+    :func:`~servoctc.scenario.files.build_scenario`)."""
+
+    name: str = "scenario"
+    model: ModelSpec
+    gains: GainsSpec
+    trajectory: dict[str, float | dict[str, Any]]
+    initial_state: InitialStateSpec
+    h: Positive
+    t_final: Positive
+    phases: list[float] = Field(default_factory=lambda: [0.0])
+    newton: NewtonSpec = Field(default_factory=NewtonSpec)
+    plant: PlantSpec = Field(default_factory=PlantSpec)
+    input_limits: InputLimitsSpec | None = None
+    plot_hints: PlotHintsSpec = Field(default_factory=PlotHintsSpec)
+
+
+# -- profile tables ------------------------------------------------------------------------
+class ProfileSpecBase(StrictSpec):
+    """Base of the profile tables (strict, unknown keys rejected)."""
+
+
+class ConstantSpec(ProfileSpecBase):
+    """``{ kind = "constant", value = v }`` (or just the number ``v``)."""
+
+    kind: Literal["constant"]
+    value: float
+
+
+class StepSpec(ProfileSpecBase):
+    """The fields of the steps ``start + rise * w(t1, t2)``: ``start`` before ``t1``,
+    ``start + rise`` from ``t2`` on. Give ``rise`` or ``end`` (then ``rise = end -
+    start``, rounded in floating point)."""
+
+    kind: str  # each kind narrows it to its Literal (declared first: messages list it first)
+    t1: float
+    t2: float
+    start: float = 0.0
+    rise: float | None = None
+    end: float | None = None
+
+    @model_validator(mode="after")
+    def _check_step(self) -> StepSpec:
+        if (self.rise is None) == (self.end is None):
+            raise ValueError("expected exactly one of 'rise' and 'end'")
+        if self.t2 <= self.t1:
+            raise ValueError(f"expected t2 > t1, got t1={self.t1!r}, t2={self.t2!r}")
+        return self
+
+    @property
+    def step_rise(self) -> float:
+        """``rise``, or ``end - start`` when ``end`` is given."""
+        return self.rise if self.rise is not None else float(self.end) - self.start
+
+
+class RampSpec(StepSpec):
+    """``start + rise * w(t1, t2)`` with the paper's ramp ``w`` (Fig. 2): a straight line
+    from ``start`` at ``t1`` to ``start + rise`` at ``t2``."""
+
+    kind: Literal["ramp"]
+
+
+class QuinticSpec(StepSpec):
+    """``start + rise * quintic(t1, t2)``: the minimum-jerk step (C2,
+    :func:`~servoctc.trajectories.quintic`)."""
+
+    kind: Literal["quintic"]
+
+
+class BlendedRampSpec(StepSpec):
+    """``start + rise * blended_ramp(t1, t2, blend)``: the ramp with its corners blended
+    over ``blend`` s (C2, :func:`~servoctc.trajectories.blended_ramp`),
+    ``0 < blend <= t2 - t1``."""
+
+    kind: Literal["blended_ramp"]
+    blend: Positive
+
+    @model_validator(mode="after")
+    def _check_blend(self) -> BlendedRampSpec:
+        if self.blend > self.t2 - self.t1:
+            raise ValueError(
+                f"expected 0 < blend <= t2 - t1 = {self.t2 - self.t1:g}, got blend={self.blend!r}"
+            )
+        return self
+
+
+class SmoothstepSpec(StepSpec):
+    """``start + rise * smoothstep(t1, t2, order)``: the polynomial step whose first
+    ``order`` derivatives vanish at both ends (C^order, degree ``2 order + 1``,
+    :func:`~servoctc.trajectories.smoothstep`); ``order = 4`` for the crane."""
+
+    kind: Literal["smoothstep"]
+    order: Annotated[int, Field(ge=1, le=SMOOTHSTEP_MAX_ORDER)]
+
+
+class SumSpec(ProfileSpecBase):
+    """``{ kind = "sum", terms = [profile, ...] }``: the sum of profiles."""
+
+    kind: Literal["sum"]
+    terms: list[float | dict[str, Any]] = Field(min_length=1)
