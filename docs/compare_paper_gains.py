@@ -44,7 +44,7 @@ def main() -> None:
         for g, (KP, KD) in gains.items()
         for rn, R in refs.items()
     }
-    df = compare_runs(runs)
+    df = compare_runs(runs, window=(5.0, 6.0))
     mm = [c for c in df if c.startswith(("err_", "resid_"))]
     df[mm] *= 1e3  # mm
     with pd.option_context("display.width", 250, "display.max_columns", 50):
