@@ -29,7 +29,7 @@ def scenario_with_gains(scenario, gains: Path | None):
     """The scenario with the gains of a gains file (``--gains``), if given."""
     if gains is None:
         return scenario
-    from ..analysis.tuning import read_gains
+    from ..scenario.gains_file import read_gains
 
     KP, KD = read_gains(gains).for_model(scenario.model)
     return scenario.replace(KP=KP, KD=KD)

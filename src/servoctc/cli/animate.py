@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from ._app import _positive, app
+from ._app import app, positive
 
 
 @app.command()
@@ -22,13 +22,13 @@ def animate(
         ),
     ] = None,
     speed: Annotated[
-        float, typer.Option("--speed", callback=_positive, help="Playback speed, 1 = real time.")
+        float, typer.Option("--speed", callback=positive, help="Playback speed, 1 = real time.")
     ] = 1.0,
     fps: Annotated[
-        float, typer.Option("--fps", callback=_positive, help="Frames per second.")
+        float, typer.Option("--fps", callback=positive, help="Frames per second.")
     ] = 25.0,
     dpi: Annotated[
-        float, typer.Option("--dpi", callback=_positive, help="Pixels per inch (100: 640x480).")
+        float, typer.Option("--dpi", callback=positive, help="Pixels per inch (100: 640x480).")
     ] = 100.0,
 ) -> None:
     """Animate a recorded run: cables coloured by tension, thrust, desired ghost, trace."""

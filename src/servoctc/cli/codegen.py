@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from ._app import _positive, app
+from ._app import app, positive
 
 
 @app.command()
@@ -19,7 +19,7 @@ def codegen(
         float,
         typer.Option(
             "--t-record",
-            callback=_positive,
+            callback=positive,
             help="Time, s, of the closed-loop step the test program repeats.",
         ),
     ] = 3.0,

@@ -40,7 +40,7 @@ def tune(
     The file (TOML) is what run, analyze and check accept with --gains.
     """
     from ..analysis.tuning import tune as run_tune
-    from ..analysis.tuning import write_gains
+    from ..scenario.gains_file import write_gains
 
     sc = resolve_scenario(scenario_path)
     res = run_tune(

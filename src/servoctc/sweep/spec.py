@@ -54,11 +54,9 @@ import numpy as np
 from pydantic import Field, ValidationError, model_validator
 
 from .._core.errors import ConfigError, ModelError
+from ..scenario.errors import ErrorCollector, ScenarioFileError
 from ..scenario.files import (
     LoadedSpec,
-    ScenarioFileError,
-    _Errors,
-    _Strict,
     apply_overrides,
     build_scenario,
     get_path,
@@ -68,6 +66,7 @@ from ..scenario.files import (
     validate_spec,
 )
 from ..scenario.scenario import Scenario
+from ..scenario.spec import StrictSpec
 
 __all__ = ["Sweep", "SweepSpec", "load_sweep"]
 
@@ -84,7 +83,7 @@ RANGE_STEP_TOL = 1e-9
 _INPUT_ERRORS = (ConfigError, ModelError)
 
 
-class RangeSpec(_Strict):
+class RangeSpec(StrictSpec):
     """``{ start, stop, num }`` (linspace, both ends) or ``{ start, stop, step }``
     (``start, start + step, ...`` up to and including ``stop``)."""
 
@@ -109,7 +108,7 @@ class RangeSpec(_Strict):
         return [self.start + j * self.step for j in range(k + 1)]
 
 
-class DrawSpec(_Strict):
+class DrawSpec(StrictSpec):
     """One Monte Carlo draw: ``uniform(low, high)`` or ``normal(mean, std)``."""
 
     dist: Literal["uniform", "normal"]
@@ -141,20 +140,20 @@ class DrawSpec(_Strict):
         return float(rng.normal(self.mean, self.std))
 
 
-class MetricsSpec(_Strict):
+class MetricsSpec(StrictSpec):
     """``[metrics]``: the settling criterion (see :func:`~servoctc.sweep.case_metrics`)."""
 
     settle_tol: Annotated[float, Field(gt=0)] = 1e-3
     settle_hold: Annotated[float, Field(ge=0)] = 0.5
 
 
-class StoreSpec(_Strict):
+class StoreSpec(StrictSpec):
     """``[store]``: which cases keep their full trajectories (netCDF)."""
 
     trajectories: list[Annotated[int, Field(ge=0)]] | Literal["none", "all", "failed"] = "none"
 
 
-class SweepSpec(_Strict):
+class SweepSpec(StrictSpec):
     """A whole sweep file (key paths flattened)."""
 
     name: str = "sweep"
@@ -322,7 +321,7 @@ def _read_sweep(
     return copy.deepcopy(raw), source, folder
 
 
-def _validate_sweep(raw: dict[str, Any], errs: _Errors) -> SweepSpec:
+def _validate_sweep(raw: dict[str, Any], errs: ErrorCollector) -> SweepSpec:
     """The sweep file's schema and what it says without its base scenario: key paths
     well-formed, grid axes not empty, a parameter varied one way only, ``samples`` only
     with draws."""
@@ -354,7 +353,9 @@ def _validate_sweep(raw: dict[str, Any], errs: _Errors) -> SweepSpec:
     return spec
 
 
-def _base_scenario(spec: SweepSpec, folder: Path, errs: _Errors) -> tuple[Path, dict[str, Any]]:
+def _base_scenario(
+    spec: SweepSpec, folder: Path, errs: ErrorCollector
+) -> tuple[Path, dict[str, Any]]:
     """The base scenario file's path and its raw content with ``[fixed]`` applied; checks
     that each relative or offset draw has a number to start from."""
     base_path = folder / spec.base
@@ -414,7 +415,7 @@ def load_sweep(
     distributions, key paths that do not exist in the base scenario, and that case 0
     is a valid scenario. Raises :class:`ScenarioFileError` listing the problems."""
     raw, source, folder = _read_sweep(path, base_dir)
-    errs = _Errors(source)
+    errs = ErrorCollector(source)
     spec = _validate_sweep(raw, errs)
     base_path, base_raw = _base_scenario(spec, folder, errs)
     axes = tuple(
