@@ -37,6 +37,7 @@ __all__ = [
     "plot_motion",
     "plot_overview",
     "plot_solver",
+    "servo_units",
     "shade_push_intervals",
 ]
 
@@ -83,7 +84,7 @@ def _require_rows(result: SimulationResult) -> None:
         )
 
 
-def _servo_units(result: SimulationResult) -> tuple[float, str, list[str]]:
+def servo_units(result: SimulationResult) -> tuple[float, str, list[str]]:
     """Scale, axis label and per-output unit of the servo errors: millimetres when every
     output is a length (m), the outputs' own units otherwise."""
     outs = (result.info.model or {}).get("outputs", [])
@@ -240,7 +241,7 @@ def plot_motion(
     ls = result.phis.shape[1]
     first = list(range(min(2, ls)))
     rest = list(range(len(first), ls))
-    scale, ylabel, units = _servo_units(result)
+    scale, ylabel, units = servo_units(result)
     for ax, rows, title in ((ax_c, first, "(c)"), (ax_d, rest, "(d)")):
         for k in rows:
             label = f"phi_s,{k + 1} ({result.outputs[k]}, {units[k]})"
@@ -270,7 +271,7 @@ def plot_overview(result: SimulationResult) -> Figure:
     fig = Figure(figsize=(10, 8), layout="constrained")
     axs = fig.subplots(4, 1, sharex=True)
     t = result.t
-    scale, ylabel, units = _servo_units(result)
+    scale, ylabel, units = servo_units(result)
     for k, name in enumerate(result.outputs):
         axs[0].plot(t, result.phis[:, k] * scale, lw=1.0, label=f"{name} ({units[k]})")
     axs[0].set_ylabel(ylabel)

@@ -203,7 +203,7 @@ def _meta(result: SimulationResult) -> str:
 
 def _summary(result: SimulationResult) -> str:
     s = result.summary()
-    scale, _, units = plotting._servo_units(result)
+    scale, _, units = plotting.servo_units(result)
     unit = units[0] if units and len(set(units)) == 1 else "output units"
     keys = [k for k in next(iter(s["servo_error_max"].values()), {}) if k != "all"]
     rows = []

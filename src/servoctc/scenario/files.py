@@ -116,7 +116,6 @@ from .spec import (
     ScenarioSpec,
     SmoothstepSpec,
     StepSpec,
-    StrictSpec,
     SumSpec,
     Vector,
 )
@@ -175,11 +174,6 @@ __all__ = [
     "spec_to_dict",
     "validate_spec",
 ]
-
-# the former private names of the error collector and the schema base (servoctc.sweep.spec
-# imports them); new code imports ErrorCollector and StrictSpec from their modules
-_Errors = ErrorCollector
-_Strict = StrictSpec
 
 #: what the layers below raise for a value they reject (ModelError before ConfigError
 #: existed): build_scenario reports either as a line of the file
