@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from enum import IntEnum
 
-__all__ = ["Status", "c_header"]
+__all__ = ["BY_CODE", "Status", "c_header"]
 
 
 class Status(IntEnum):
@@ -53,6 +53,9 @@ class Status(IntEnum):
     def c_name(self) -> str:
         return f"SV_{self.name}"
 
+
+#: ``Status`` by code, for the real-time path (``BY_CODE[c]`` is ``Status(c)``, faster)
+BY_CODE: tuple[Status, ...] = tuple(Status)
 
 _TEXT: dict[Status, tuple[str, str, str]] = {
     Status.OK: ("the step converged", "converged", ""),

@@ -71,6 +71,8 @@ from ..trajectories import Reference
 from .diagnostics import step_failure
 from .gains import describe_gains, gain_matrix
 
+_OK = Status.OK
+
 __all__ = [
     "ControlLoop",
     "DesiredState",
@@ -318,22 +320,16 @@ class ServoConstraintCTC:
             )
         if self._runner is None:
             self._runner = self.backend.step_runner(self.spec)
-        rep = self._runner.solve(desired.qd, desired.yd, desired.u, desired.lam, q, qdot, p_next)
-        if rep.status is not Status.OK:
-            if rep.status is Status.BAD_INPUT:
-                self._reject_nonfinite(q, qdot, p_next, t_next)
-            raise self.failure(rep.status, t_next, rep.iterations, rep.residual, rep.residual0, q)
-        z, s = rep.z, self._slices  # the new state's parts are views of one copy
-        sol = DesiredState(z[s[0]], z[s[1]], z[s[2]], z[s[3]])
-        return StepSolution(
-            t_next,
-            sol,
-            rep.iterations,
-            rep.residual,
-            time.perf_counter() - t0,
-            rep.jacobian_evaluations,
-            rep.residual_evaluations,
+        z, status, it, res, res0, njac, nres = self._runner.solve(
+            desired.qd, desired.yd, desired.u, desired.lam, q, qdot, p_next
         )
+        if status is not _OK:
+            if status is Status.BAD_INPUT:
+                self._reject_nonfinite(q, qdot, p_next, t_next)
+            raise self.failure(status, t_next, it, res, res0, q)
+        s = self._slices  # the new state's parts are views of one copy
+        sol = DesiredState(z[s[0]], z[s[1]], z[s[2]], z[s[3]])
+        return StepSolution(t_next, sol, it, res, time.perf_counter() - t0, njac, nres)
 
     def _reject_nonfinite(
         self, q: np.ndarray, qdot: np.ndarray, p_next: np.ndarray, t_next: float

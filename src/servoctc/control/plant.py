@@ -37,6 +37,8 @@ from .options import Baumgarte
 
 __all__ = ["BaumgartePlant", "Plant"]
 
+_OK = Status.OK
+
 
 @runtime_checkable
 class Plant(Protocol):
@@ -147,7 +149,7 @@ class BaumgartePlant:
         if self._runner is None:
             self._runner = self.backend.plant_runner(self.spec)
         status, q1, v1 = self._runner.step(q, qdot, u, h)
-        if status is not Status.OK:
+        if status is not _OK:
             raise SimulationError(status.message, t=float("nan"))
         return q1.copy(), v1.copy()
 

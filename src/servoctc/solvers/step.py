@@ -22,7 +22,7 @@ Contract for a solver author:
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
-from typing import Any, Literal, Protocol
+from typing import Any, Literal, NamedTuple, Protocol
 
 import numpy as np
 
@@ -51,9 +51,9 @@ class StepProblem(Protocol):
         ...
 
 
-@dataclass(frozen=True, slots=True)
-class StepReport:
-    """What a step solve did: the returned ``z`` and how it got there."""
+class StepReport(NamedTuple):
+    """What a step solve did: the returned ``z`` and how it got there (a named tuple: it
+    is made once per control step, on the real-time path)."""
 
     z: np.ndarray
     status: Status
@@ -137,7 +137,7 @@ class Newton:
     def evaluations(self, iterations: Any, nz: int) -> tuple[Any, Any]:
         """Jacobian and residual evaluations of a solve that took ``iterations`` updates
         (elementwise for an array of iteration counts)."""
-        if self.exact:
+        if self.jacobian == "exact":
             return iterations + 1, iterations + 1
         return iterations, iterations + 1 + iterations * nz
 

@@ -13,7 +13,7 @@ import ctypes
 
 import numpy as np
 
-from ..._core.status import Status
+from ..._core.status import BY_CODE, Status
 from ...solvers import StepReport
 from ..base import ControllerSpec, PlantSpec, cm
 from ._library import CtrlParams, Library, PlantParams, StepInfo, library_for
@@ -26,6 +26,9 @@ __all__ = [
     "ctrl_params",
     "plant_params",
 ]
+
+
+_new_report = tuple.__new__
 
 
 def address(obj: ctypes.Structure | ctypes.Array) -> int:
@@ -93,6 +96,7 @@ class ControllerBinding:
             address(self.info),
         )
         self._call = self.lib.ctrl_step
+        self._evaluations, self._nz = spec.solver.evaluations, spec.nz
 
     def solve(self, qd, yd, u, lam, q, qdot, p) -> StepReport:
         """Newton from the warm start ``[qd, yd, u, lam]``; ``z`` of the report is a copy."""
@@ -102,9 +106,11 @@ class ControllerBinding:
         self._call(*self._args)
         info = self.info
         it = info.iterations
-        njac, nres = self.spec.solver.evaluations(it, self.spec.nz)
-        return StepReport(
-            self.z.copy(), Status(info.status), it, info.residual, info.residual0, njac, nres
+        njac, nres = self._evaluations(it, self._nz)
+        # tuple.__new__ skips the named tuple's Python-level constructor (real-time path)
+        return _new_report(
+            StepReport,
+            (self.z.copy(), BY_CODE[info.status], it, info.residual, info.residual0, njac, nres),
         )
 
 
@@ -131,7 +137,7 @@ class PlantBinding:
     def step(self, q, qdot, u, h: float) -> tuple[Status, np.ndarray, np.ndarray]:
         np.concatenate((q, qdot, u), out=self._inputs)
         status = self._call(self._pa, *self._ptrs, h, *self._out)
-        return Status(status), self.q1, self.qdot1
+        return BY_CODE[status], self.q1, self.qdot1
 
 
 class ClosedLoopBinding:
