@@ -31,8 +31,6 @@ class Gravity:
         v.name("Gravity", "axis", self.axis)
 
     def vector(self, axes: tuple[str, ...]) -> np.ndarray:
-        from .._core.errors import ModelError
-
         if self.axis not in axes:
             raise ModelError(f"Gravity: axis={self.axis!r} is not one of the model's axes {axes}")
         gv = np.zeros(len(axes))

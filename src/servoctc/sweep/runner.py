@@ -34,6 +34,7 @@ from .._core.errors import (
     ServoctcError,
     SimulationError,
 )
+from ..scenario.batch import batch_groups, simulate_batch
 from ..scenario.scenario import Scenario
 from ..simulation.result import SimulationResult
 from ..simulation.run_info import RunError
@@ -68,8 +69,6 @@ def run_cases(scenarios: Sequence[Scenario]) -> list[tuple[SimulationResult | No
     loop (:func:`servoctc.simulate_batch`); a group that a case's invalid data stops is
     run case by case, so that only that case is recorded as invalid.
     """
-    from ..scenario.batch import batch_groups, simulate_batch
-
     out: list[tuple[SimulationResult | None, Any]] = [(None, None)] * len(scenarios)
     for group in batch_groups(scenarios):
         if len(group) > 1:
