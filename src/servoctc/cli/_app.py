@@ -14,7 +14,6 @@ from typing import Annotated, Any
 import typer
 
 from .._version import __version__
-from ..scenario.files import load_scenario
 
 app = typer.Typer(
     name="servoctc",
@@ -52,10 +51,6 @@ def positive_or_none(value: float | None) -> float | None:
     return None if value is None else positive(value)
 
 
-# the former private name (servoctc.cli.animate and .codegen use it)
-_positive = positive
-
-
 def _version(value: bool) -> None:
     if value:
         typer.echo(f"servoctc {__version__}")
@@ -84,4 +79,6 @@ def resolve_scenario(path: Path | None, overrides: Sequence[Any] = ()):
     The resolved TOML of the result is
     :func:`servoctc.scenario.files.scenario_to_toml` of the scenario.
     """
+    from ..scenario.files import load_scenario  # the API, loaded by the command only
+
     return load_scenario(path, overrides)

@@ -6,12 +6,13 @@ import json
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
 
-import numpy as np
 import typer
 
 from ._app import app
 
 if TYPE_CHECKING:
+    import numpy as np
+
     from ..model.file import ModelFile
     from ..model.model import Model
     from ..model.structure import StructuralCheck

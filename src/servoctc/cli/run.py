@@ -9,8 +9,6 @@ from typing import Annotated
 
 import typer
 
-from ..output.io import write_run
-from ..scenario.files import scenario_to_toml
 from ._app import Backend, InertiaAbout, Jacobian, app, positive_or_none, resolve_scenario
 
 
@@ -108,6 +106,9 @@ def run(
     scenario.toml (the fully resolved scenario) and the motion figure (motion.png, or
     the name the scenario's plot_hints.motion_figure gives: the paper's figure3.png)
     into --out."""
+    from ..output.io import write_run  # the API, loaded by the command only (fast --help)
+    from ..scenario.files import scenario_to_toml
+
     if out is not None:
         _check_folder(out)
     options = {

@@ -62,11 +62,42 @@ def result_json(result: SimulationResult) -> dict[str, Any]:
 
 
 def write_netcdf(result: SimulationResult, path: str | Path) -> Path:
-    """Write :meth:`SimulationResult.to_xarray` as netCDF-4 (HDF5, h5netcdf engine)."""
+    """Write :meth:`SimulationResult.to_xarray` as netCDF-4 (HDF5), with h5netcdf directly:
+    the file xarray's ``to_netcdf(engine="h5netcdf")`` writes (dimensions in order of first
+    use, ``_FillValue`` NaN on float variables, variable-length strings for labels), in a
+    fraction of the time, since xarray is not imported."""
+    import h5netcdf
+
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    result.to_xarray().to_netcdf(path, engine="h5netcdf")
+    lay = result.dataset_layout()
+    sizes = {k: len(v) for k, (v, _) in lay.coords.items()}
+    dims: dict[str, int] = {}
+    for var_dims, _, _ in lay.variables.values():
+        for d in var_dims:
+            dims.setdefault(d, sizes[d])
+    for d, n in sizes.items():
+        dims.setdefault(d, n)
+    with h5netcdf.File(path, "w") as f:
+        f.dimensions = dims
+        for name, (dims_, arr, attrs) in lay.variables.items():
+            _netcdf_variable(f, name, dims_, arr, attrs)
+        for name, (values, attrs) in lay.coords.items():
+            _netcdf_variable(f, name, (name,), np.asarray(values), attrs)
+        f.attrs.update(lay.attrs)
     return path
+
+
+def _netcdf_variable(f: Any, name: str, dims: tuple[str, ...], arr: np.ndarray, attrs: dict):
+    import h5py
+
+    if arr.dtype.kind in "US":
+        v = f.create_variable(name, dims, dtype=h5py.string_dtype(), data=arr.astype(object))
+    elif arr.dtype.kind == "f":
+        v = f.create_variable(name, dims, dtype=arr.dtype, data=arr, fillvalue=np.nan)
+    else:
+        v = f.create_variable(name, dims, dtype=arr.dtype, data=arr)
+    v.attrs.update(attrs)
 
 
 def write_run(

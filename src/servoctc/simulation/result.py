@@ -12,8 +12,10 @@ every row has an input.
 
 from __future__ import annotations
 
+import csv
 import dataclasses
 import datetime
+import io
 import json
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -37,9 +39,19 @@ if TYPE_CHECKING:
     from ..model.model import Model
     from ..trajectories import Reference
 
-__all__ = ["RunInfo", "SimulationResult"]
+__all__ = ["DatasetLayout", "RunInfo", "SimulationResult"]
 
 Status = Literal["success", "failed"]
+
+
+@dataclass(frozen=True)
+class DatasetLayout:
+    """A run's netCDF content as numpy: ``variables[name] = (dims, array, attrs)``,
+    ``coords[dim] = (values, attrs)``, dataset ``attrs``."""
+
+    variables: dict[str, tuple[tuple[str, ...], np.ndarray, dict[str, str]]]
+    coords: dict[str, tuple[Any, dict[str, str]]]
+    attrs: dict[str, Any]
 
 
 @dataclass(frozen=True, eq=False, repr=False)
@@ -259,19 +271,10 @@ class SimulationResult:
 
         return pd.DataFrame(self.columns())
 
-    def to_xarray(self) -> xr.Dataset:
-        """A labelled :class:`xarray.Dataset` of the run.
-
-        Dimensions ``time`` (s), ``coordinate``, ``input``, ``output``,
-        ``constraint``, ``multiplier`` (the controller's constraint rows),
-        ``distance_constraint``, ``point`` and ``axis``; every variable has ``units``
-        and ``long_name`` attributes. Dataset attributes: ``servoctc_version``,
-        ``status``, ``message``, ``wall_time_s``, ``created`` (UTC, ISO 8601) and, as
-        JSON text, ``scenario`` (the resolved scenario), ``counters``, ``controller``
-        and ``plant``. Write it with ``ds.to_netcdf(path, engine="h5netcdf")``.
-        """
-        import xarray as xr
-
+    def dataset_layout(self) -> DatasetLayout:
+        """The labelled arrays of :meth:`to_xarray` as plain numpy (variables with their
+        dimensions and attributes, coordinates, dataset attributes): what the netCDF file
+        holds, for writers that do without xarray (:func:`servoctc.output.write_netcdf`)."""
         T, C = ("time",), ("time", "coordinate")
         pts = list(self.points)
 
@@ -320,41 +323,80 @@ class SimulationResult:
                 "point positions of the desired motion",
             ),
         }
-        ds = xr.Dataset(
-            {
-                k: xr.Variable(dims, arr, attrs={"units": u, "long_name": ln})
+        return DatasetLayout(
+            variables={
+                k: (dims, np.asarray(arr), {"units": u, "long_name": ln})
                 for k, (dims, arr, u, ln) in data.items()
             },
             coords={
-                "time": ("time", self.t, {"units": "s"}),
-                "coordinate": list(self.coordinates),
-                "input": list(self.inputs),
-                "output": list(self.outputs),
-                "constraint": list(self.constraints),
-                "multiplier": [f"lambda_{k + 1}" for k in range(self.lam_d.shape[1])],
-                "distance_constraint": list(self.distance_constraints),
-                "point": pts,
-                "axis": list(axes),
+                "time": (np.asarray(self.t), {"units": "s"}),
+                "coordinate": (list(self.coordinates), {}),
+                "input": (list(self.inputs), {}),
+                "output": (list(self.outputs), {}),
+                "constraint": (list(self.constraints), {}),
+                "multiplier": ([f"lambda_{k + 1}" for k in range(self.lam_d.shape[1])], {}),
+                "distance_constraint": (list(self.distance_constraints), {}),
+                "point": (pts, {}),
+                "axis": (list(axes), {}),
+            },
+            attrs={
+                "servoctc_version": __version__,
+                "status": self.status,
+                "message": self.message,
+                "wall_time_s": float(self.wall_time_s),
+                "created": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
+                "scenario": json.dumps(json_safe(_or_empty(self.info.scenario))),
+                "counters": json.dumps(json_safe(self.counters)),
+                "controller": json.dumps(json_safe(_or_empty(self.info.controller))),
+                "plant": json.dumps(json_safe(_or_empty(self.info.plant))),
             },
         )
-        ds.attrs = {
-            "servoctc_version": __version__,
-            "status": self.status,
-            "message": self.message,
-            "wall_time_s": float(self.wall_time_s),
-            "created": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
-            "scenario": json.dumps(json_safe(_or_empty(self.info.scenario))),
-            "counters": json.dumps(json_safe(self.counters)),
-            "controller": json.dumps(json_safe(_or_empty(self.info.controller))),
-            "plant": json.dumps(json_safe(_or_empty(self.info.plant))),
-        }
+
+    def to_xarray(self) -> xr.Dataset:
+        """A labelled :class:`xarray.Dataset` of the run.
+
+        Dimensions ``time`` (s), ``coordinate``, ``input``, ``output``,
+        ``constraint``, ``multiplier`` (the controller's constraint rows),
+        ``distance_constraint``, ``point`` and ``axis``; every variable has ``units``
+        and ``long_name`` attributes. Dataset attributes: ``servoctc_version``,
+        ``status``, ``message``, ``wall_time_s``, ``created`` (UTC, ISO 8601) and, as
+        JSON text, ``scenario`` (the resolved scenario), ``counters``, ``controller``
+        and ``plant``. The same content as :meth:`dataset_layout`; ``result.nc`` is this
+        dataset (written without importing xarray: :func:`servoctc.output.write_netcdf`).
+        """
+        import xarray as xr
+
+        lay = self.dataset_layout()
+        ds = xr.Dataset(
+            {k: xr.Variable(dims, arr, attrs=at) for k, (dims, arr, at) in lay.variables.items()},
+            coords={k: (k, v, at) if at else v for k, (v, at) in lay.coords.items()},
+        )
+        ds.attrs = dict(lay.attrs)
         return ds
 
     def to_csv(self, path: str | Path) -> Path:
-        """Write :meth:`to_pandas` as CSV (full float precision) and return the path."""
+        """Write :meth:`columns` as CSV and return the path: floats as ``%.17g`` (they
+        read back to the bit), NaN as an empty field, one header line. The same bytes as
+        ``to_pandas().to_csv(path, index=False, float_format="%.17g")``, written without
+        importing pandas (a test checks that the two agree)."""
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        self.to_pandas().to_csv(path, index=False, float_format="%.17g")
+        cols = self.columns()
+        fields = []
+        for values in cols.values():
+            a = np.asarray(values)
+            if a.dtype.kind in "iub":
+                s = a.astype(str)
+            else:
+                s = np.char.mod("%.17g", a.astype(float))
+                s[np.isnan(a)] = ""
+            fields.append(s)
+        header = io.StringIO()
+        csv.writer(header, lineterminator="\n").writerow(cols)
+        rows = np.stack(fields, axis=1) if fields else np.zeros((0, 0), dtype=str)
+        with path.open("w", newline="") as fh:
+            fh.write(header.getvalue())
+            fh.writelines(",".join(r) + "\n" for r in rows)
         return path
 
     def plot(

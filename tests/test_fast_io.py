@@ -1,0 +1,103 @@
+"""The fast writers of result.csv and result.nc give the files pandas and xarray would,
+and the command line's start-up does not load the numerics it does not need."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from servoctc.models import cart_pole, crane
+from servoctc.models.acroboter_planar import paper_scenario
+from servoctc.output.io import write_netcdf
+
+
+@pytest.fixture(scope="module")
+def runs():
+    return {
+        "paper": paper_scenario(t_final=1.0).run(),
+        "crane": crane.scenario(t_final=0.5).run(),  # no geometric constraints: empty dims
+        "cart_pole": cart_pole.scenario(t_final=0.5).run(),
+    }
+
+
+@pytest.mark.parametrize("name", ["paper", "crane", "cart_pole"])
+def test_csv_is_the_bytes_pandas_writes(runs, name, tmp_path):
+    res = runs[name]
+    res.to_csv(tmp_path / "fast.csv")
+    res.to_pandas().to_csv(tmp_path / "pandas.csv", index=False, float_format="%.17g")
+    assert (tmp_path / "fast.csv").read_bytes() == (tmp_path / "pandas.csv").read_bytes()
+
+
+def test_csv_of_rows_with_nan_and_inf(runs, tmp_path):
+    import dataclasses
+
+    res = runs["crane"]
+    q = res.q.copy()
+    q[3, 0], q[4, 1], q[5, 2] = np.nan, np.inf, -0.0
+    odd = dataclasses.replace(res, q=q)
+    odd.to_csv(tmp_path / "fast.csv")
+    odd.to_pandas().to_csv(tmp_path / "pandas.csv", index=False, float_format="%.17g")
+    assert (tmp_path / "fast.csv").read_bytes() == (tmp_path / "pandas.csv").read_bytes()
+    assert ",inf," in (tmp_path / "fast.csv").read_text()
+
+
+@pytest.mark.parametrize("name", ["paper", "crane", "cart_pole"])
+def test_netcdf_is_the_dataset_xarray_writes(runs, name, tmp_path):
+    import xarray as xr
+
+    res = runs[name]
+    write_netcdf(res, tmp_path / "fast.nc")
+    res.to_xarray().to_netcdf(tmp_path / "xarray.nc", engine="h5netcdf")
+    a = xr.load_dataset(tmp_path / "fast.nc", engine="h5netcdf")
+    b = xr.load_dataset(tmp_path / "xarray.nc", engine="h5netcdf")
+    a.attrs.pop("created"), b.attrs.pop("created")
+    assert a.identical(b)
+    assert list(a.variables) == list(b.variables) and list(a.sizes) == list(b.sizes)
+    for v in a.variables:
+        assert a[v].dtype == b[v].dtype, v
+        assert a[v].encoding.get("_FillValue") is b[v].encoding.get("_FillValue") or (
+            np.isnan(a[v].encoding["_FillValue"]) and np.isnan(b[v].encoding["_FillValue"])
+        ), v
+
+
+def _loaded_after(code: str) -> set[str]:
+    out = subprocess.run(
+        [sys.executable, "-c", f"{code}\nimport sys; print(' '.join(sys.modules))"],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    return set(out.stdout.split())
+
+
+def test_importing_servoctc_and_the_cli_loads_no_numerics():
+    for code in ("import servoctc", "import servoctc.cli"):
+        loaded = _loaded_after(code)
+        heavy = {"casadi", "numpy", "scipy", "pandas", "xarray", "matplotlib", "pydantic"}
+        assert not heavy & loaded, (code, heavy & loaded)
+
+
+def test_the_facade_loads_each_name_on_first_use():
+    import servoctc
+
+    assert servoctc.Model.__module__ == "servoctc.model.model"
+    assert servoctc.models.__name__ == "servoctc.models"
+    assert set(servoctc.__all__) <= set(dir(servoctc))
+    with pytest.raises(AttributeError, match="has no attribute 'Modle'"):
+        servoctc.Modle  # noqa: B018
+    loaded = _loaded_after("from servoctc import *")
+    assert "casadi" in loaded  # star-import resolves every public name
+
+
+def test_writing_a_run_does_not_import_xarray_or_pandas():
+    code = (
+        "from servoctc.models.acroboter_planar import paper_scenario\n"
+        "from servoctc.output.io import write_run\n"
+        "import tempfile\n"
+        "write_run(paper_scenario(t_final=0.1).run(), tempfile.mkdtemp(), figure=False)"
+    )
+    loaded = _loaded_after(code)
+    assert not {"xarray", "pandas", "dask", "matplotlib"} & loaded
