@@ -101,3 +101,23 @@ def test_writing_a_run_does_not_import_xarray_or_pandas():
     )
     loaded = _loaded_after(code)
     assert not {"xarray", "pandas", "dask", "matplotlib"} & loaded
+
+
+def test_the_lumped_cable_family_extends_the_paper_model():
+    from servoctc.model.file import model_file_from_dict
+    from servoctc.model.library.acroboter_planar import (
+        build_lumped_cable_model,
+        build_model,
+        lumped_cable_definition,
+    )
+    from servoctc.models.acroboter_planar import paper_reference
+
+    assert build_lumped_cable_model(1).describe() == build_model().describe()
+    md = build_lumped_cable_model(4, mass_per_length=0.1)
+    assert (md.n, md.m, md.l) == (13, 4, 5)
+    # the cable's mass: 0.1 kg/m over the rigid lower half (0.35 m) of the 0.7 m cable
+    cable = [b for b in md.bodies if b.name.startswith("CM")]
+    assert sum(b.mass for b in cable) == pytest.approx(0.1 * 0.35, rel=1e-12)
+    pose = model_file_from_dict(lumped_cable_definition(4), None).reference_pose
+    assert np.max(np.abs(md.phi(pose))) < 1e-12  # the chain hangs straight, lengths met
+    np.testing.assert_allclose(md.g(pose), paper_reference()(0.0), atol=1e-12)

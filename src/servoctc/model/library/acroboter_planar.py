@@ -44,6 +44,7 @@ from __future__ import annotations
 
 import copy
 import functools
+import itertools
 import tomllib
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass
@@ -63,8 +64,10 @@ __all__ = [
     "INPUTS",
     "OUTPUTS",
     "AcroboterParameters",
+    "build_lumped_cable_model",
     "build_model",
     "definition",
+    "lumped_cable_definition",
 ]
 
 NAME = "acroboter_planar"
@@ -185,3 +188,67 @@ def build_model(params: AcroboterParameters | None = None, *, like: Model | None
         return like.with_inertia(_inertial_elements(data, numbers))
     source = str(builtin_model_path(NAME))
     return model_file_from_dict(data, numbers, source=source).model
+
+
+def lumped_cable_definition(segments: int, mass_per_length: float = 0.1) -> dict[str, Any]:
+    r"""The model file of the planar ACROBOTER whose main cable has mass: ``segments``
+    segments, ``segments - 1`` point masses between the climbing unit and the connector.
+
+    The paper's cable (``segments = 1``) is massless. Here the lower ``segments - 1``
+    segments are rigid distances of equal length sharing the lower half of the cable's
+    starting length (0.35 m of 0.7 m), and the top segment P1 - M1 is the wound cable
+    whose tension is still ``F_1`` (its length changes as the climbing unit winds)::
+
+        P1 =====  F_1 (winch, length varies)
+         |
+         o M1     point masses m = mass_per_length * 0.35 m / (segments - 1), kg
+         |        rigid distances, 0.35 m / (segments - 1) each
+         o M2
+         :
+         o P2     cable connector
+
+    The cable's own mass sits in the point masses; the model is otherwise the paper's
+    (same inputs, outputs and parameters). ``mass_per_length`` in kg/m.
+    """
+    segments = int(segments)
+    if segments < 1:
+        raise ConfigError(f"lumped_cable_definition: segments={segments!r}; expected >= 1")
+    if not mass_per_length > 0:
+        raise ConfigError(
+            f"lumped_cable_definition: mass_per_length={mass_per_length!r}; expected > 0"
+        )
+    data = definition()
+    if segments == 1:
+        return data
+    pose = data["reference_pose"]
+    z_top, z_cc = 0.0, float(pose["z2"])
+    lower = 0.5 * (z_top - z_cc)  # the rigid part: the lower half of the starting length
+    k = segments - 1
+    length, mass = lower / k, mass_per_length * lower / k
+    coords = data["model"]["coordinates"]
+    chain = [f"M{i}" for i in range(1, k + 1)] + ["P2"]
+    for i in range(1, k + 1):
+        x, z = f"xm{i}", f"zm{i}"
+        coords.extend([x, z])
+        data["points"][f"M{i}"] = [x, z]
+        data["point_masses"][f"CM{i}"] = {"point": f"M{i}", "mass": mass}
+        pose[x], pose[z] = float(pose["x2"]), z_cc + lower - (i - 1) * length
+    data.setdefault("constraints", {})
+    for a, b in itertools.pairwise(chain):
+        data["constraints"][f"cable_{a}_{b}"] = {
+            "type": "distance",
+            "first": a,
+            "second": b,
+            "length": length,
+        }
+    data["actuators"]["F_1"]["b"] = "M1"
+    data["model"]["name"] = f"acroboter_planar_cable{segments}"
+    return data
+
+
+def build_lumped_cable_model(segments: int, mass_per_length: float = 0.1) -> Model:
+    """The model of :func:`lumped_cable_definition` (the paper's for ``segments = 1``)."""
+    source = f"{builtin_model_path(NAME)} (lumped cable, {segments} segments)"
+    return model_file_from_dict(
+        lumped_cable_definition(segments, mass_per_length), None, source=source
+    ).model
