@@ -121,3 +121,11 @@ def test_the_lumped_cable_family_extends_the_paper_model():
     pose = model_file_from_dict(lumped_cable_definition(4), None).reference_pose
     assert np.max(np.abs(md.phi(pose))) < 1e-12  # the chain hangs straight, lengths met
     np.testing.assert_allclose(md.g(pose), paper_reference()(0.0), atol=1e-12)
+
+
+def test_large_generated_units_compile_at_o1_and_small_ones_at_o3():
+    from servoctc.backends.compiled._toolchain import LARGE_UNIT_BYTES, compile_flags
+
+    assert "-O3" in compile_flags("x" * 1000)
+    big = compile_flags("x" * (LARGE_UNIT_BYTES + 1))
+    assert "-O1" in big and "-O3" not in big and "-ffp-contract=off" in big

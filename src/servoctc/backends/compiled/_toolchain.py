@@ -32,6 +32,20 @@ __all__ = ["CFLAGS", "BuildInfo", "build_library", "cache_dir", "compiler_versio
 #: virtual machine (no fused multiply-adds), so the backends agree to round-off.
 CFLAGS = ("-O3", "-fPIC", "-shared", "-ffp-contract=off")
 COMPILE_FLAGS = tuple(f for f in CFLAGS if f != "-shared")
+#: A generated translation unit larger than this (bytes of C) is compiled at ``-O1``:
+#: the straight-line code CasADi generates gains little from ``-O2``/``-O3``, whose
+#: compile time grows much faster with the unit's size (the dense Jacobian of eq. (8)
+#: of a 55-unknown model: 705 kB of C, 44 s at -O3, 7 s at -O1 on the 2-core machine).
+#: Neither level changes a result: both keep IEEE arithmetic (no -ffast-math) and
+#: ``-ffp-contract=off``.
+LARGE_UNIT_BYTES = 200_000
+
+
+def compile_flags(source: str) -> tuple[str, ...]:
+    """The flags of one translation unit (by its size, see :data:`LARGE_UNIT_BYTES`)."""
+    if len(source.encode()) > LARGE_UNIT_BYTES:
+        return tuple("-O1" if f == "-O3" else f for f in COMPILE_FLAGS)
+    return COMPILE_FLAGS
 
 
 class CompilerError(ServoctcError):
@@ -93,6 +107,7 @@ def build_library(sources: dict[str, str], cc: str, main_sources: tuple[str, ...
     h = hashlib.sha256()
     for part in (__version__, ca.__version__, cc, version, " ".join(CFLAGS)):
         h.update(part.encode() + b"\0")
+    h.update(str(LARGE_UNIT_BYTES).encode() + b"\0")
     for name in sorted(sources):
         h.update(name.encode() + b"\0" + sources[name].encode() + b"\0")
     key = h.hexdigest()[:20]
@@ -111,7 +126,7 @@ def build_library(sources: dict[str, str], cc: str, main_sources: tuple[str, ...
             (
                 src,
                 subprocess.Popen(
-                    [cc, *COMPILE_FLAGS, "-c", src, "-o", src[:-2] + ".o"],
+                    [cc, *compile_flags(sources[src]), "-c", src, "-o", src[:-2] + ".o"],
                     cwd=tmp,
                     stdout=subprocess.PIPE,
                     stderr=subprocess.STDOUT,
