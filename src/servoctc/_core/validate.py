@@ -65,7 +65,19 @@ def choice(
     return str(value)
 
 
-def integer(owner: str, key: str, value: object, minimum: int, *, error: Error = ModelError) -> int:
+def integer(
+    owner: str,
+    key: str,
+    value: object,
+    minimum: int,
+    *,
+    maximum: int | None = None,
+    error: Error = ModelError,
+) -> int:
     if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < minimum:
         raise error(f"{owner}: {key}={value!r} is invalid; expected an integer >= {minimum}")
+    if maximum is not None and value > maximum:
+        raise error(
+            f"{owner}: {key}={value!r} is invalid; expected an integer from {minimum} to {maximum}"
+        )
     return int(value)

@@ -40,7 +40,10 @@ from ._app import app
 # isort: split
 from . import model  # noqa: F401  (servoctc model show)
 
-__all__ = ["app", "entry", "main"]
+__all__ = ["MAX_ERROR_LINES", "app", "entry", "main"]
+
+#: the most problems printed for one error (then "... and N more")
+MAX_ERROR_LINES = 10
 
 
 # Typer raises click's exceptions (vendored in recent Typer releases); find their base
@@ -68,8 +71,11 @@ def main(argv: list[str] | None = None) -> int:
     except _CLICK_ERROR as exc:
         return _fail(exc.format_message(), int(getattr(exc, "exit_code", 2)) or 2)
     except (ModelError, ConfigError) as exc:
-        for line in getattr(exc, "errors", None) or [str(exc)]:  # one line per problem
+        lines = list(getattr(exc, "errors", None) or [str(exc)])  # one line per problem
+        for line in lines[:MAX_ERROR_LINES]:
             code = _fail(line, 2)
+        if len(lines) > MAX_ERROR_LINES:
+            code = _fail(f"... and {len(lines) - MAX_ERROR_LINES} more", 2)
         return code
     except (ConvergenceError, SimulationError) as exc:
         return _fail(str(exc), 1)

@@ -49,7 +49,10 @@ from .._core.errors import ConfigError
 if TYPE_CHECKING:
     from ..simulation.result import SimulationResult
 
-__all__ = ["AnimationInfo", "Scene", "animate", "build_scene", "frame_rows"]
+__all__ = ["MAX_DPI", "MIN_DPI", "AnimationInfo", "Scene", "animate", "build_scene", "frame_rows"]
+
+#: the pixel density accepted (10: 64 x 48 pixels; 1000: 6400 x 4800 per frame)
+MIN_DPI, MAX_DPI = 10, 1000
 
 #: colour map of cable tension (no red in it: red is kept for pushing cables)
 TENSION_CMAP = "viridis"
@@ -683,6 +686,10 @@ def animate(
         )
     if not fps > 0:
         raise ConfigError(f"animation: fps={fps!r} is invalid; expected a number > 0")
+    if not MIN_DPI <= dpi <= MAX_DPI:
+        raise ConfigError(
+            f"animation: dpi={dpi!r} is invalid; expected a number from {MIN_DPI} to {MAX_DPI}"
+        )
     if fmt == "gif":
         if fps > 50:
             raise ConfigError(

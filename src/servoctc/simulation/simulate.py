@@ -237,7 +237,26 @@ def _run_stepped(
             callback(i, N)
     if limits is not None:
         trace.info["input_limits"] = limits.record(trace.t, trace.U, model, h)
+    _check_tolerance(trace, loop.controller, N)
     return trace.result(N + 1, "success", f"completed {N} steps of h = {h:g} s")
+
+
+def _check_tolerance(trace: Trace, controller: Any, N: int) -> None:
+    """``success`` implies that every step met the solver's tolerance: a step solver that
+    reported OK with a larger residual (a protocol violation) fails the run instead."""
+    tol = getattr(controller.solver, "tol", None)
+    if tol is None:
+        return
+    res = trace.resid[: N + 1]
+    bad = np.flatnonzero(~(res <= tol) & np.isfinite(res))
+    if bad.size:
+        i = int(bad[0])
+        err = SimulationError(
+            f"step solver reported convergence at t = {i * controller.h:.6g} s with "
+            f"||F||_inf = {res[i]:.3g} > tol = {tol:g}; the run is not a success"
+        )
+        err.result = trace.result(i, "failed", str(err))
+        raise err
 
 
 def _run_native(

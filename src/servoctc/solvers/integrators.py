@@ -20,7 +20,11 @@ from typing import Any, ClassVar, Protocol
 from .._core import validate as v
 from .._core.errors import ConfigError
 
-__all__ = ["RK4", "Heun", "Integrator"]
+__all__ = ["MAX_SUBSTEPS", "RK4", "Heun", "Integrator"]
+
+#: the most substeps per control step: the step is unrolled symbolically, so a larger
+#: count builds an expression graph that takes minutes to generate (use a smaller h)
+MAX_SUBSTEPS = 1000
 
 
 class Integrator(Protocol):
@@ -46,7 +50,9 @@ class RK4:
 
     def __post_init__(self) -> None:
         object.__setattr__(
-            self, "substeps", v.integer("RK4", "substeps", self.substeps, 1, error=ConfigError)
+            self,
+            "substeps",
+            v.integer("RK4", "substeps", self.substeps, 1, maximum=MAX_SUBSTEPS, error=ConfigError),
         )
 
     def symbolic_step(self, rhs: Any, q: Any, v: Any, h: Any) -> tuple[Any, Any]:
@@ -76,7 +82,11 @@ class Heun:
 
     def __post_init__(self) -> None:
         object.__setattr__(
-            self, "substeps", v.integer("Heun", "substeps", self.substeps, 1, error=ConfigError)
+            self,
+            "substeps",
+            v.integer(
+                "Heun", "substeps", self.substeps, 1, maximum=MAX_SUBSTEPS, error=ConfigError
+            ),
         )
 
     def symbolic_step(self, rhs: Any, q: Any, v: Any, h: Any) -> tuple[Any, Any]:

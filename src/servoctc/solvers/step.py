@@ -30,7 +30,22 @@ from .._core import validate as v
 from .._core.errors import ConfigError
 from .._core.status import Status
 
-__all__ = ["Newton", "NewtonOptions", "StepProblem", "StepReport", "StepSolver"]
+__all__ = [
+    "MAX_NEWTON_ITER",
+    "MAX_NEWTON_TOL",
+    "Newton",
+    "NewtonOptions",
+    "StepProblem",
+    "StepReport",
+    "StepSolver",
+]
+
+#: the loosest Newton tolerance accepted: the residual rows are positions (m), velocities
+#: (m/s) and constraints; a step "converged" to a looser tolerance says nothing (with
+#: ``tol = 1e10`` every step would pass with 0 iterations)
+MAX_NEWTON_TOL = 1e-3
+#: the most Newton updates per step accepted (the paper's 20 converge in 2-3)
+MAX_NEWTON_ITER = 1000
 
 JacobianKind = Literal["exact", "finite-difference"]
 
@@ -110,16 +125,27 @@ class Newton:
         object.__setattr__(
             self, "tol", v.positive("NewtonOptions", "tol", self.tol, error=ConfigError)
         )
+        if self.tol > MAX_NEWTON_TOL:
+            raise ConfigError(
+                f"NewtonOptions: tol={self.tol!r} is invalid; expected a number > 0 and "
+                f"<= {MAX_NEWTON_TOL:g} (a looser tolerance makes convergence meaningless)"
+            )
         object.__setattr__(
             self, "fd_step", v.positive("NewtonOptions", "fd_step", self.fd_step, error=ConfigError)
         )
+        if self.fd_step > 1e-2:
+            raise ConfigError(
+                f"NewtonOptions: fd_step={self.fd_step!r} is invalid; expected a number > 0 "
+                "and <= 0.01"
+            )
         if (
             not isinstance(self.max_iter, int)
             or isinstance(self.max_iter, bool)
-            or self.max_iter < 1
+            or not 1 <= self.max_iter <= MAX_NEWTON_ITER
         ):
             raise ConfigError(
-                f"NewtonOptions: max_iter={self.max_iter!r} is invalid; expected an integer >= 1"
+                f"NewtonOptions: max_iter={self.max_iter!r} is invalid; expected an integer "
+                f"from 1 to {MAX_NEWTON_ITER}"
             )
         if self.jacobian not in ("exact", "finite-difference"):
             raise ConfigError(

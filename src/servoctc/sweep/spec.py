@@ -100,6 +100,14 @@ class RangeSpec(StrictSpec):
             raise ValueError(f"expected stop >= start, got start={self.start}, stop={self.stop}")
         return self
 
+    def count(self) -> int:
+        """How many values :meth:`values` gives (counted without building them)."""
+        if self.num is not None:
+            return self.num
+        assert self.step is not None
+        k = (self.stop - self.start) / self.step + RANGE_STEP_TOL
+        return math.floor(k) + 1 if math.isfinite(k) else MAX_CASES + 1
+
     def values(self) -> list[float]:
         if self.num is not None:
             return [float(v) for v in np.linspace(self.start, self.stop, self.num)]
@@ -418,6 +426,18 @@ def load_sweep(
     errs = ErrorCollector(source)
     spec = _validate_sweep(raw, errs)
     base_path, base_raw = _base_scenario(spec, folder, errs)
+    # count the cases from the ranges before building them (a range of 1e12 steps
+    # would otherwise fill the memory before the limit is checked)
+    counted, where = spec.samples, "samples"
+    for k, v in [("", None), *spec.grid.items()]:
+        if v is not None:
+            counted *= v.count() if isinstance(v, RangeSpec) else len(v)
+            where = f"grid.{k}"
+        if counted > MAX_CASES:
+            errs.add(
+                (), f"defines more than {MAX_CASES} cases (counted up to {where}); shrink the grid"
+            )
+            errs.raise_if_any()
     axes = tuple(
         (k, tuple(v.values() if isinstance(v, RangeSpec) else v)) for k, v in spec.grid.items()
     )
