@@ -9,6 +9,7 @@ from typing import Annotated
 
 import typer
 
+from ..output.atomic import check_target
 from ..output.io import write_run
 from ..scenario.files import scenario_to_toml
 from ._app import Backend, InertiaAbout, Jacobian, app, positive_or_none, resolve_scenario
@@ -123,6 +124,7 @@ def run(
         overrides.append(("gains", {"file": str(gains.resolve())}))
     scenario = resolve_scenario(scenario_file, [*overrides, *(set_ or [])])
     out = _check_folder(_default_out(scenario.name)) if out is None else out
+    check_target(out)  # refused before the run, not after it
     resolved = scenario_to_toml(scenario)  # the backend is a numerical choice, not recorded
     result = _run_with_progress(scenario.replace(backend=backend.value), quiet)
     paths = write_run(result, out, figure=figure, scenario_toml=resolved)

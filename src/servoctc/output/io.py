@@ -26,6 +26,7 @@ from ..scenario.registry import BUILTIN_MODELS
 from ..scenario.spec import ModelSpec
 from ..simulation.result import SimulationResult
 from ..simulation.run_info import LoadedFrom, RunInfo
+from .atomic import MANIFEST_KEY, atomic_folder, check_manifest, make_manifest
 
 if TYPE_CHECKING:
     from ..model.model import Model
@@ -81,18 +82,22 @@ def write_run(
     into ``out``: ``plot_hints["motion_figure"]`` of the run's scenario, default
     :data:`MOTION_FIGURE` (``motion.png``)."""
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    paths = {"csv": result.to_csv(out / "result.csv"), "json": out / "result.json"}
-    paths["json"].write_text(json.dumps(result_json(result), indent=2) + "\n")
-    paths["netcdf"] = write_netcdf(result, out / "result.nc")
+    name = (result.info.plot_hints or {}).get("motion_figure") or MOTION_FIGURE
+    with atomic_folder(out) as tmp:  # the earlier run stays whole until the rename
+        result.to_csv(tmp / "result.csv")
+        write_netcdf(result, tmp / "result.nc")
+        if scenario_toml is not None:
+            (tmp / "scenario.toml").write_text(scenario_toml)
+        if figure:
+            result.plot("motion").savefig(tmp / name, dpi=130)
+        meta = result_json(result)
+        meta[MANIFEST_KEY] = make_manifest(tmp, len(result.t))
+        (tmp / "result.json").write_text(json.dumps(meta, indent=2) + "\n")
+    paths = {"csv": out / "result.csv", "json": out / "result.json", "netcdf": out / "result.nc"}
     if scenario_toml is not None:
         paths["scenario"] = out / "scenario.toml"
-        paths["scenario"].write_text(scenario_toml)
     if figure:
-        name = (result.info.plot_hints or {}).get("motion_figure") or MOTION_FIGURE
-        fig = result.plot("motion")
         paths["figure"] = out / name
-        fig.savefig(paths["figure"], dpi=130)
     return paths
 
 
@@ -129,9 +134,32 @@ def load_run(path: str | Path) -> SimulationResult:
 
     folder = Path(path)
     meta = _read_meta(folder)
+    rows_recorded = check_manifest(folder, meta, content=False)  # every file there
     model = _model_for_run(folder, meta)
     csv = folder / "result.csv"
-    df = pd.read_csv(csv)
+    try:
+        df = pd.read_csv(csv)
+    except (ValueError, UnicodeDecodeError, pd.errors.ParserError) as exc:
+        raise ConfigError(f"{csv}: damaged; not a readable CSV table ({_first(exc)})") from None
+    if len(df) != rows_recorded:
+        raise ConfigError(
+            f"{csv}: {len(df)} rows, the manifest in result.json records {rows_recorded}; "
+            "the file is truncated or from another run"
+        )
+    try:
+        return _result_from(folder, meta, model, df)
+    except (ValueError, TypeError, KeyError) as exc:
+        raise ConfigError(f"{csv}: damaged; {_first(exc)}") from None
+
+
+def _first(exc: BaseException) -> str:
+    """The first line of an exception's message."""
+    text = str(exc).strip().splitlines()
+    return text[0] if text else type(exc).__name__
+
+
+def _result_from(folder: Path, meta: dict[str, Any], model: Model, df: Any) -> SimulationResult:
+    csv = folder / "result.csv"
     recorded = meta.get("columns")
     if recorded is not None and list(df.columns) != list(recorded):
         raise ConfigError(
@@ -148,9 +176,12 @@ def load_run(path: str | Path) -> SimulationResult:
 
     q = block("q", model.coordinates)
     phi = block("phi", range(1, model.m + 1))
+    if not np.all(np.isfinite(q)):
+        raise ConfigError(f"{csv}: damaged; q columns hold values that are not finite numbers")
     _check_phi(csv, model, q, phi)
     rows = len(df)
     summary = meta.get("summary") or {}
+    check_manifest(folder, meta)  # sizes and SHA-256: no file of another run or edited
     return SimulationResult.from_states(
         model,
         t=df["t"].to_numpy(dtype=float),
@@ -182,9 +213,14 @@ def _read_meta(folder: Path) -> dict[str, Any]:
         if not (folder / name).is_file():
             raise ConfigError(f"{str(folder)!r} has no {name}; {expected}")
     try:
-        return json.loads((folder / "result.json").read_text())
-    except json.JSONDecodeError as exc:
+        meta = json.loads((folder / "result.json").read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise ConfigError(f"{folder / 'result.json'}: not valid JSON ({exc})") from None
+    if not isinstance(meta, dict):
+        raise ConfigError(
+            f"{folder / 'result.json'}: a JSON {type(meta).__name__}; expected an object"
+        )
+    return meta
 
 
 def _check_phi(csv: Path, model: Model, q: np.ndarray, phi: np.ndarray) -> None:
