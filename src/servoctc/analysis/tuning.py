@@ -86,6 +86,11 @@ class TuningResult:
     grid: np.ndarray
     evaluations: int
 
+    @property
+    def target_met(self) -> bool:
+        """Whether every pose of the grid is at or below the target radius."""
+        return bool(self.gains.provenance.get("target_met"))
+
     def to_dict(self) -> dict[str, Any]:
         return {
             "KP": matrix_entries(self.gains.KP),
@@ -167,6 +172,11 @@ def tune(
     """
     if method not in ("lqr", "diagonal"):
         raise ConfigError(f"tune: method={method!r} is invalid; expected 'lqr' or 'diagonal'")
+    if isinstance(target, bool) or not isinstance(target, (int, float)) or not 0 < target < 1:
+        raise ConfigError(
+            f"tune: target={target!r} is invalid; expected a spectral radius per step in (0, 1) "
+            "(a radius >= 1 is an unstable loop)"
+        )
     cmap = _closed_loop(scenario)
     grid = pose_grid(scenario, levels, samples=samples)
     pts = _grid_points(scenario, cmap, grid)
@@ -174,6 +184,8 @@ def tune(
         KP, KD, r0, r1, evals, how = _tune_lqr(scenario, cmap, pts, design_poses, r_values)
     else:
         KP, KD, r0, r1, evals, how = _tune_diagonal(scenario, cmap, pts, values, sweeps, target)
+    # verify: the radii of the returned matrices, from the exact one-step map again
+    r1 = _radii(cmap, pts, KP, KD)
     prov = {**_provenance(scenario, levels, samples, grid, r0, r1, target), **how}
     gains = GainSet(scenario.model.coordinates, KP, KD, scenario.h, prov)
     return TuningResult(gains, r0, r1, grid, evals)

@@ -35,7 +35,7 @@ from . import (  # noqa: F401
     sweep_report,
     tune,
 )
-from ._app import app
+from ._app import Failed, app
 
 # isort: split
 from . import model  # noqa: F401  (servoctc model show)
@@ -77,7 +77,7 @@ def main(argv: list[str] | None = None) -> int:
         if len(lines) > MAX_ERROR_LINES:
             code = _fail(f"... and {len(lines) - MAX_ERROR_LINES} more", 2)
         return code
-    except (ConvergenceError, SimulationError) as exc:
+    except (ConvergenceError, SimulationError, Failed) as exc:
         return _fail(str(exc), 1)
     except ServoctcError as exc:
         return _fail(str(exc), 2)

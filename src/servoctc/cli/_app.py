@@ -25,6 +25,11 @@ app = typer.Typer(
 )
 
 
+class Failed(Exception):
+    """A command's numerical verdict is negative (``tune`` missed its target, ``analyze
+    --strict`` found an unstable loop): one line, exit code 1."""
+
+
 class Jacobian(StrEnum):
     exact = "exact"
     finite_difference = "finite-difference"

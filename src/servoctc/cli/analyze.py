@@ -8,7 +8,7 @@ from typing import Annotated
 
 import typer
 
-from ._app import app, resolve_scenario
+from ._app import Failed, app, resolve_scenario
 
 
 def _pose(value: str) -> str | float:
@@ -25,13 +25,17 @@ def _pose(value: str) -> str | float:
     return t
 
 
-def scenario_with_gains(scenario, gains: Path | None):
-    """The scenario with the gains of a gains file (``--gains``), if given."""
+def scenario_with_gains(scenario, gains: Path | None, *, any_h: bool = False):
+    """The scenario with the gains of a gains file (``--gains``), if given; gains designed
+    for another step ``h`` only with ``any_h``."""
     if gains is None:
         return scenario
+    from ..scenario.files import h_mismatch
     from ..scenario.gains_file import read_gains
 
-    KP, KD = read_gains(gains).for_model(scenario.model)
+    gs = read_gains(gains)
+    h_mismatch(gs.h, scenario.h, f"gains file {str(gains)!r}", override="--any-h", allow=any_h)
+    KP, KD = gs.for_model(scenario.model)
     return scenario.replace(KP=KP, KD=KD)
 
 
@@ -55,8 +59,15 @@ def analyze(
     ] = False,
     modes: Annotated[int, typer.Option("--modes", min=1, help="Modes to report.")] = 6,
     plot: Annotated[
-        Path | None, typer.Option("--plot", help="Write the eigenvalue plot to this file.")
+        Path | None,
+        typer.Option("--plot", help="Write the eigenvalue plot to this file (.png, .pdf, .svg)."),
     ] = None,
+    strict: Annotated[
+        bool, typer.Option("--strict", help="Exit 1 when the loop is unstable.")
+    ] = False,
+    any_h: Annotated[
+        bool, typer.Option("--any-h", help="Accept gains designed for another step h.")
+    ] = False,
 ) -> None:
     """Stability of the sampled closed loop at the equilibrium of a pose.
 
@@ -65,11 +76,38 @@ def analyze(
     from ..analysis.stability import analyze as run_analysis
 
     p = _pose(pose)
-    sc = scenario_with_gains(resolve_scenario(scenario_path), gains)
+    if plot is not None:
+        _check_plot_path(plot)
+    sc = scenario_with_gains(resolve_scenario(scenario_path), gains, any_h=any_h)
     a = run_analysis(sc, p)
     if plot is not None:
         a.plot().savefig(plot, dpi=120)
     d = a.to_dict(modes=modes)
+    _show(d, as_json, details)
+    if strict and not d["stable"]:
+        raise Failed(
+            f"analyze --strict: the loop is unstable at pose {d['pose']}: spectral radius "
+            f"{d['spectral_radius']:.6f} >= 1 per step of h = {d['h']:g} s"
+        )
+
+
+#: the file types matplotlib writes that --plot accepts
+PLOT_SUFFIXES = (".png", ".pdf", ".svg", ".eps", ".ps", ".jpg", ".jpeg", ".tif", ".tiff", ".webp")
+
+
+def _check_plot_path(plot: Path) -> None:
+    if plot.is_dir():
+        raise typer.BadParameter(
+            f"{str(plot)!r} is a folder; expected a file", param_hint="'--plot'"
+        )
+    if plot.suffix.lower() not in PLOT_SUFFIXES:
+        raise typer.BadParameter(
+            f"{str(plot)!r} has suffix {plot.suffix!r}; expected one of {', '.join(PLOT_SUFFIXES)}",
+            param_hint="'--plot'",
+        )
+
+
+def _show(d: dict, as_json: bool, details: bool) -> None:
     if as_json:
         keep = ["abs", "frequency_hz", "damping_ratio", "shape"]
         if details:

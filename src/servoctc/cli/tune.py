@@ -9,12 +9,21 @@ from typing import Annotated
 
 import typer
 
-from ._app import app, resolve_scenario
+from ._app import Failed, app, resolve_scenario
 
 
 class Method(StrEnum):
     lqr = "lqr"
     diagonal = "diagonal"
+
+
+def _radius(value: float) -> float:
+    if not 0 < value < 1:
+        raise typer.BadParameter(
+            f"{value!r} is invalid; expected a spectral radius per step in (0, 1) "
+            "(a radius >= 1 is an unstable loop)"
+        )
+    return value
 
 
 @app.command()
@@ -30,7 +39,15 @@ def tune(
         int, typer.Option("--samples", min=0, help="Extra poses along the reference.")
     ] = 7,
     sweeps: Annotated[int, typer.Option("--sweeps", min=1, help="Coordinate sweeps.")] = 2,
-    target: Annotated[float, typer.Option("--target", help="Spectral radius to reach.")] = 0.995,
+    target: Annotated[
+        float,
+        typer.Option(
+            "--target",
+            callback=_radius,
+            help="Spectral radius per step to reach, in (0, 1).",
+        ),
+    ] = 0.995,
+    force: Annotated[bool, typer.Option("--force", help="Replace an existing gains file.")] = False,
     method: Annotated[
         Method, typer.Option("--method", help="lqr (full matrices) or diagonal (search).")
     ] = Method.lqr,
@@ -42,9 +59,25 @@ def tune(
     from ..analysis.tuning import tune as run_tune
     from ..scenario.gains_file import write_gains
 
+    if out.is_dir():
+        raise typer.BadParameter(f"{str(out)!r} is a folder; expected a file", param_hint="'--out'")
+    if scenario_path is not None and out.resolve() == scenario_path.resolve():
+        raise typer.BadParameter(
+            f"{str(out)!r} is the input scenario; tune never overwrites it", param_hint="'--out'"
+        )
+    if out.exists() and not force:
+        raise typer.BadParameter(
+            f"{str(out)!r} exists; give --force to replace it", param_hint="'--out'"
+        )
     sc = resolve_scenario(scenario_path)
     res = run_tune(
         sc, method=method.value, levels=levels, samples=samples, sweeps=sweeps, target=target
     )
+    if not res.target_met:
+        raise Failed(
+            f"tune: the {method.value} design reaches spectral radius "
+            f"{res.radius_after.max():.6g} per step (verified on the exact one-step map at "
+            f"{res.grid.shape[0]} poses), above --target {target:g}; no gains file written"
+        )
     write_gains(out, res.gains)
     typer.echo(json.dumps({"out": str(out), **res.to_dict()}))

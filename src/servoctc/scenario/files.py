@@ -158,6 +158,7 @@ __all__ = [
     "builtin_spec",
     "file_builtin_models",
     "get_path",
+    "h_mismatch",
     "load_scenario",
     "load_spec",
     "loc_text",
@@ -337,6 +338,20 @@ def load_spec(
     return LoadedSpec(validate_spec(raw, source), base_dir, source)
 
 
+def h_mismatch(designed: float | None, h: float, where: str, *, override: str, allow: bool) -> None:
+    """Refuse gains designed for another step ``h`` (a gains file records its ``h``):
+    the sampled loop's stability depends on ``h``, so such gains are no evidence."""
+    if allow or designed is None or abs(designed - h) <= 1e-9 * h:
+        return
+    raise ScenarioFileError(
+        [
+            f"{where}; its gains were designed for h = {designed:g} s, the scenario's "
+            f"step is h = {h:g} s (design them again with 'servoctc tune', or accept them "
+            f"with {override})"
+        ]
+    )
+
+
 def resolve_gains(
     loaded: LoadedSpec, coordinates: tuple[str, ...] | None = None
 ) -> tuple[Any, Any]:
@@ -358,6 +373,7 @@ def resolve_gains(
     raw = read_toml(path, "gains")
     if "gains" in raw:  # a tuned gains file (servoctc tune)
         gs = read_gains(path)
+        h_mismatch(gs.h, loaded.spec.h, where, override="gains.any_h = true", allow=g.any_h)
         if coordinates is None:
             return gs.KP, gs.KD
         if set(gs.coordinates) != set(coordinates):

@@ -77,6 +77,8 @@ class GainsSpec(StrictSpec):
     KP: Gain | None = None
     KD: Gain | None = None
     file: str | None = None
+    #: accept a tuned gains file designed for another step h (the loop may be unstable)
+    any_h: bool = False
 
     @model_validator(mode="after")
     def _complete(self) -> GainsSpec:

@@ -253,7 +253,8 @@ def _check_tolerance(trace: Trace, controller: Any, N: int) -> None:
         i = int(bad[0])
         err = SimulationError(
             f"step solver reported convergence at t = {i * controller.h:.6g} s with "
-            f"||F||_inf = {res[i]:.3g} > tol = {tol:g}; the run is not a success"
+            f"||F||_inf = {res[i]:.3g} > tol = {tol:g}; the run is not a success",
+            t=i * controller.h,
         )
         err.result = trace.result(i, "failed", str(err))
         raise err
