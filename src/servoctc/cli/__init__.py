@@ -77,7 +77,9 @@ def main(argv: list[str] | None = None) -> int:
         if len(lines) > MAX_ERROR_LINES:
             code = _fail(f"... and {len(lines) - MAX_ERROR_LINES} more", 2)
         return code
-    except (ConvergenceError, SimulationError, Failed) as exc:
+    except Failed as exc:
+        return _fail(str(exc), exc.code)
+    except (ConvergenceError, SimulationError) as exc:
         return _fail(str(exc), 1)
     except ServoctcError as exc:
         return _fail(str(exc), 2)

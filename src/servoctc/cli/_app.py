@@ -27,7 +27,11 @@ app = typer.Typer(
 
 class Failed(Exception):
     """A command's numerical verdict is negative (``tune`` missed its target, ``analyze
-    --strict`` found an unstable loop): one line, exit code 1."""
+    --strict`` found an unstable loop): one line, exit code ``code`` (1)."""
+
+    def __init__(self, message: str, code: int = 1) -> None:
+        super().__init__(message)
+        self.code = code
 
 
 class Jacobian(StrEnum):

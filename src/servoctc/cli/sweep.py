@@ -9,7 +9,7 @@ from typing import Annotated
 
 import typer
 
-from ._app import app
+from ._app import Failed, app
 
 
 class ExecutorKind(StrEnum):
@@ -73,10 +73,35 @@ def sweep(
             report = run_sweep(sw, out, executor=ex, overwrite=overwrite, chunk_size=chunk_size)
         else:
             report = _with_progress(sw, out, ex, overwrite, chunk_size)
+    except KeyboardInterrupt:
+        ex.close()
+        raise Failed(
+            f"interrupted; the {_kept(out)} finished cases are kept in {out}; run the same "
+            "command again to resume",
+            130,
+        ) from None
     finally:
         ex.close()
     if not quiet:
         _print_summary(report)
+    total = report.succeeded + report.failed
+    if total and not report.succeeded:
+        raise Failed(f"all {total} cases of the sweep failed; see servoctc sweep-report {out}")
+    typer.echo(
+        f"{report.failed} of {total} cases failed"
+        if report.failed
+        else f"all {total} cases succeeded"
+    )
+
+
+def _kept(out: Path) -> int:
+    """Cases already in the store at ``out`` (0 if it cannot be read)."""
+    from ..sweep import SweepStore
+
+    try:
+        return len(SweepStore.open(out).done())
+    except Exception:  # a count for a message only
+        return 0
 
 
 def _with_progress(sw, out, ex, overwrite, chunk_size):

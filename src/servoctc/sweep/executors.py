@@ -20,6 +20,7 @@ from __future__ import annotations
 import logging
 import multiprocessing
 import os
+import sys
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterable, Iterator
 from typing import Any
@@ -92,6 +93,39 @@ class SerialExecutor(Executor):
             yield fn(item)
 
 
+#: how often a worker checks that its parent is alive, s (where the kernel cannot tell it)
+PARENT_POLL_S = 1.0
+
+
+def _exit_with_parent(parent: int) -> None:
+    """Worker initializer: the worker ends when the parent process dies (SIGTERM, kill
+    -9, a crash), so that no worker (nor, with them gone, the resource tracker) is left
+    orphaned. On Linux the kernel sends SIGKILL (``PR_SET_PDEATHSIG``); everywhere a
+    daemon thread also checks the parent's pid every :data:`PARENT_POLL_S` seconds."""
+    import signal
+    import threading
+    import time
+
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(1, int(signal.SIGKILL), 0, 0, 0)  # PR_SET_PDEATHSIG = 1
+        except (OSError, AttributeError):  # pragma: no cover - no prctl: the thread below
+            pass
+    if os.getppid() != parent:  # the parent died before the signal was armed
+        os._exit(1)
+
+    def watch() -> None:
+        while True:
+            time.sleep(PARENT_POLL_S)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="servoctc-parent-watch", daemon=True).start()
+
+
 class ProcessExecutor(Executor):
     """Local worker processes (``ProcessPoolExecutor``, ``spawn`` by default: safe with
     threads and CasADi in the parent). Processes live as long as the executor, so
@@ -120,7 +154,10 @@ class ProcessExecutor(Executor):
 
         if self._pool is None:
             self._pool = ProcessPoolExecutor(
-                max_workers=self._n, mp_context=multiprocessing.get_context(self.start_method)
+                max_workers=self._n,
+                mp_context=multiprocessing.get_context(self.start_method),
+                initializer=_exit_with_parent,
+                initargs=(os.getpid(),),
             )
         return self._pool
 
@@ -182,9 +219,10 @@ class DaskExecutor(Executor):
             )
             self._client = Client(self._cluster)
         else:
+            _check_address(address)
             try:
                 self._client = Client(address, timeout=DASK_CONNECT_TIMEOUT)
-            except (OSError, TimeoutError) as exc:
+            except (OSError, TimeoutError, ValueError, TypeError) as exc:
                 raise ConfigError(
                     f"--dask-scheduler {address!r}: cannot connect ({exc}); start a scheduler "
                     "there (dask scheduler) or use --dask-local N"
@@ -223,6 +261,28 @@ class DaskExecutor(Executor):
         if self._cluster is not None:
             self._cluster.close()
             self._cluster = None
+
+
+#: the transports a scheduler address may name
+DASK_SCHEMES = ("tcp", "tls", "ws", "wss", "ucx")
+
+
+def _check_address(address: object) -> None:
+    """A scheduler address ``SCHEME://HOST:PORT`` (ConfigError naming what is wrong)."""
+    import re
+
+    expected = "expected tcp://HOST:PORT (or tls://, ws://, wss://, ucx://)"
+    m = re.fullmatch(r"([a-z]+)://(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):([0-9]+)", str(address))
+    if not isinstance(address, str) or m is None:
+        raise ConfigError(f"--dask-scheduler {address!r} is invalid; {expected}")
+    if m.group(1) not in DASK_SCHEMES:
+        raise ConfigError(
+            f"--dask-scheduler {address!r}: scheme {m.group(1)!r} is invalid; {expected}"
+        )
+    if not 1 <= int(m.group(3)) <= 65535:
+        raise ConfigError(
+            f"--dask-scheduler {address!r}: port {m.group(3)} is invalid; expected 1 to 65535"
+        )
 
 
 def make_executor(

@@ -40,7 +40,7 @@ from ..simulation.result import SimulationResult
 from ..simulation.run_info import RunError
 from .executors import Executor, ProcessExecutor
 from .metrics import case_metrics, failed_metrics, metric_columns
-from .spec import Sweep, load_sweep
+from .spec import Sweep, load_sweep, probe_scenario
 from .store import SweepStore
 
 __all__ = ["SweepReport", "run_case", "run_cases", "run_chunk", "run_sweep"]
@@ -152,10 +152,11 @@ _BASE_MODELS: dict[str, Any] = {}
 
 
 def _base_model(sweep: Sweep) -> Any:
-    """The model of case 0 (for the columns of a case that has no model)."""
+    """The model of the base scenario with the varied keys at their base values (for the
+    columns of a case that has no model; case 0 itself may be invalid)."""
     key = sweep.definition_hash()
     if key not in _BASE_MODELS:
-        _BASE_MODELS[key] = sweep.scenario(0).model
+        _BASE_MODELS[key] = probe_scenario(sweep).model
     return _BASE_MODELS[key]
 
 
@@ -230,7 +231,7 @@ def default_chunk_size(n: int, workers: int) -> int:
 def _open_store(sweep: Sweep, out: str | Path, overwrite: bool) -> SweepStore:
     """The sweep's store at ``out``, new or resumed (with the sweep file and the resolved
     base scenario beside the results)."""
-    metrics = metric_columns(sweep.scenario(0).model)
+    metrics = metric_columns(_base_model(sweep))
     extra = {"base_scenario.toml": sweep.base_scenario_toml()}
     if Path(sweep.source).is_file():
         extra["sweep.toml"] = Path(sweep.source).read_text()

@@ -390,11 +390,9 @@ def _base_scenario(
     return base_path, base_raw
 
 
-def _check_varied_keys(sweep: Sweep, base_path: Path) -> None:
-    """The key paths must exist in the scenario schema: build the base scenario with each
-    varied path set to its base value (or, where the base has none, case 0's value).
-    Values that are wrong for some cases only (a drawn negative mass) fail those cases."""
-    source = sweep.source
+def probe_raw(sweep: Sweep) -> dict[str, Any]:
+    """The base scenario with each varied key path set to its base value (or, where the
+    base has none, case 0's value): the scenario whose model names a sweep's columns."""
     probe = copy.deepcopy(sweep.base_raw)
     case0 = sweep.case(0)
     for key in sweep.parameters:
@@ -404,6 +402,24 @@ def _check_varied_keys(sweep: Sweep, base_path: Path) -> None:
         except (KeyError, IndexError, TypeError):
             value = case0[key]
         probe = apply_overrides(probe, [(loc, value)])
+    return probe
+
+
+def probe_scenario(sweep: Sweep) -> Scenario:
+    """The scenario of :func:`probe_raw` (its model names the columns of every case,
+    including cases whose values are invalid)."""
+    base_dir = None if sweep.base_dir is None else Path(sweep.base_dir)
+    return build_scenario(
+        LoadedSpec(validate_spec(probe_raw(sweep), sweep.source), base_dir, sweep.source)
+    )
+
+
+def _check_varied_keys(sweep: Sweep, base_path: Path) -> None:
+    """The key paths must exist in the scenario schema: build the base scenario with each
+    varied path set to its base value (or, where the base has none, case 0's value).
+    Values that are wrong for some cases only (a drawn negative mass) fail those cases."""
+    source = sweep.source
+    probe = probe_raw(sweep)
     try:
         build_scenario(LoadedSpec(validate_spec(probe, source), base_path.parent, source))
     except ScenarioFileError as exc:

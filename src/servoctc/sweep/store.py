@@ -40,6 +40,15 @@ __all__ = ["FORMAT", "SweepStore"]
 FORMAT = "servoctc-sweep-store/1"
 
 
+#: the keys of sweep.json a reader needs, and their types
+_META_TYPES: dict[str, Any] = {
+    "definition_sha256": str,
+    "n_cases": int,
+    "parameters": list,
+    "metrics": list,
+}
+
+
 def _now() -> str:
     return datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
 
@@ -82,9 +91,19 @@ class SweepStore:
             raise ConfigError(
                 f"{path}: not a sweep store (no sweep.json); give the --out of a sweep"
             )
-        meta = json.loads(f.read_text())
+        try:
+            meta = json.loads(f.read_text())
+        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+            raise ConfigError(f"{f}: damaged; not valid JSON ({exc})") from None
+        if not isinstance(meta, dict):
+            raise ConfigError(f"{f}: damaged; a JSON {type(meta).__name__}, expected an object")
         if meta.get("format") != FORMAT:
             raise ConfigError(f"{path}: store format {meta.get('format')!r}; expected {FORMAT!r}")
+        bad = [k for k, t in _META_TYPES.items() if not isinstance(meta.get(k), t)]
+        if bad or isinstance(meta.get("n_cases"), bool) or meta["n_cases"] < 0:
+            raise ConfigError(
+                f"{f}: damaged; {', '.join(bad) or 'n_cases'} missing or of the wrong type"
+            )
         return meta
 
     @classmethod
@@ -242,23 +261,49 @@ class SweepStore:
         """All finished cases as a DataFrame sorted by ``case`` (index = case)."""
         import pandas as pd
 
-        frames = [pd.read_parquet(p, engine="pyarrow") for p in self.parts()]
+        self.done()  # every part readable, no case twice, none outside the sweep
+        frames = [self._read_part(p) for p in self.parts()]
         if not frames:
             cols = ["case", "status", "error_type", "error", "failed_at_s"]
             return pd.DataFrame(columns=cols + self.parameters + self.metrics).set_index("case")
         df = pd.concat(frames, ignore_index=True).sort_values("case")
         return df.set_index("case", drop=False).rename_axis(None)
 
-    def done(self) -> set[int]:
-        """Indices of the finished cases."""
-        import pyarrow.parquet as pq
+    def _read_part(self, path: Path, columns: list[str] | None = None) -> Any:
+        """One part file as a DataFrame; a damaged part is a ConfigError naming it."""
+        import pandas as pd
+        import pyarrow as pa
 
-        out: set[int] = set()
+        try:
+            return pd.read_parquet(path, engine="pyarrow", columns=columns)
+        except (OSError, ValueError, KeyError, pa.ArrowException) as exc:
+            msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            raise ConfigError(
+                f"{path}: damaged part file ({msg}); delete it and run the sweep again to "
+                "recompute its cases"
+            ) from None
+
+    def done(self) -> set[int]:
+        """Indices of the finished cases. A part that cannot be read, a case in two parts
+        (a copied part file) or a case outside the sweep is a ConfigError: the store
+        would otherwise count more cases than the sweep has."""
+        where: dict[int, Path] = {}
+        n = self.n_cases
         for p in self.parts():
-            out.update(
-                int(c) for c in pq.read_table(p, columns=["case"]).column("case").to_pylist()
-            )
-        return out
+            cases = self._read_part(p, ["case"])["case"].tolist()
+            for c in map(int, cases):
+                if c in where:
+                    raise ConfigError(
+                        f"{self.path}: case {c} is in two part files ({where[c].name} and "
+                        f"{p.name}); a part was copied: delete one of them"
+                    )
+                if not 0 <= c < n:
+                    raise ConfigError(
+                        f"{p}: case {c} is outside the sweep's {n} cases; the part belongs "
+                        "to another sweep: delete it"
+                    )
+                where[c] = p
+        return set(where)
 
     def trajectory(self, case: int) -> Any:
         """The stored trajectory of ``case`` as an xarray Dataset."""
