@@ -84,6 +84,7 @@ from pydantic import (
     ValidationError,
 )
 
+from .._core import tomlsafe as _toml
 from .._core.errors import ModelError
 from ..elements import (
     Cable,
@@ -285,7 +286,7 @@ def read_model_file(path: str | Path, parameters: Mapping[str, float] | None = N
     except (OSError, UnicodeDecodeError) as exc:
         raise ModelError(f"model file {str(p)!r} cannot be read: {exc}") from None
     try:
-        data = tomllib.loads(text)
+        data = _toml.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ModelError(f"model file {str(p)!r} is not valid TOML: {exc}") from None
     return model_file_from_dict(data, parameters, source=str(p))

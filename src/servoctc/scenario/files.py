@@ -73,6 +73,7 @@ from typing import Any
 import numpy as np
 from pydantic import ValidationError
 
+from .._core import tomlsafe as _toml
 from .._core.errors import ConfigError, ModelError
 from ..control.controller import describe_gains, gain_matrix
 from ..control.options import Baumgarte, NewtonOptions
@@ -219,7 +220,7 @@ def parse_override(text: str) -> tuple[Loc, Any]:
     if not value:
         raise ScenarioFileError([f"--set {text!r} is invalid; expected a value after '='"])
     try:
-        parsed = tomllib.loads(f"v = {value}")["v"]
+        parsed = _toml.loads(f"v = {value}")["v"]
     except tomllib.TOMLDecodeError:
         parsed = value
     return parse_path(key), parsed
@@ -282,7 +283,7 @@ def read_toml(path: str | Path, what: str = "scenario") -> dict[str, Any]:
     if not path.is_file():
         raise ScenarioFileError([f"{path}: no such {what} file"])
     try:
-        return tomllib.loads(path.read_text())
+        return _toml.loads(path.read_text())
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioFileError([f"{path}: not valid TOML: {exc}"]) from None
     except UnicodeDecodeError:

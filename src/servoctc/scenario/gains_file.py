@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 from pydantic import BaseModel, ConfigDict, ValidationError, field_validator
 
+from .._core import tomlsafe as _toml
 from .._core.errors import ConfigError, ModelError
 from ..control.controller import gain_matrix
 
@@ -129,7 +130,7 @@ def read_gains(path: str | Path) -> GainSet:
     path = Path(path)
     where = f"gains file {str(path)!r}"
     try:
-        raw = tomllib.loads(path.read_text())
+        raw = _toml.loads(path.read_text())
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{where} is not valid TOML: {exc}") from None
     try:

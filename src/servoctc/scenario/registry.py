@@ -24,6 +24,7 @@ from typing import Annotated, Any
 
 from pydantic import BaseModel, Field, ValidationError, create_model
 
+from .._core import tomlsafe as _toml
 from .._core.errors import ConfigError, ModelError
 from ..model.file import read_model_file
 from ..model.library import builtin_model_path, builtin_models
@@ -215,7 +216,7 @@ def _file_overrides(
     ``[parameters]`` (names declared, values finite numbers)."""
     try:
         text = path.read_text(encoding="utf-8")
-        declared = tomllib.loads(text).get("parameters", {})
+        declared = _toml.loads(text).get("parameters", {})
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
         return "", {}  # read_model_file says what is wrong with the file
     overrides: dict[str, float] = {}
