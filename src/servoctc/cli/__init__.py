@@ -88,7 +88,9 @@ def main(argv: list[str] | None = None) -> int:
     except MemoryError:
         return _fail("out of memory; choose a larger step --dt or a shorter --t-final", 2)
     except (KeyboardInterrupt, typer.Abort):
-        return _fail("aborted", 130)
+        return _fail("interrupted; no results were written", 130)
+    if rv == 130:  # Typer turns Ctrl-C into exit code 130, silently
+        return _fail("interrupted; no results were written", 130)
     return rv if isinstance(rv, int) else 0
 
 

@@ -148,6 +148,8 @@ def load_run(path: str | Path) -> SimulationResult:
         )
     try:
         return _result_from(folder, meta, model, df)
+    except ConfigError:
+        raise
     except (ValueError, TypeError, KeyError) as exc:
         raise ConfigError(f"{csv}: damaged; {_first(exc)}") from None
 

@@ -1,0 +1,1160 @@
+"""The catalogue of bad inputs (issue 16): every case gives its documented one-line
+error and exit code (2 for user errors, 1 for numerical failures), and a run that fails
+leaves the earlier run in its folder unchanged.
+
+The classes (section numbers of the issue): ``bounds`` (2, success without the work),
+``atomic`` (1, result folders), ``tune`` (3, tune and analyze), ``damaged`` (4, damaged
+or odd inputs), ``sweep`` (5), ``names`` (7, generated C and the compiled cache),
+``messages`` (6). Most cases run the CLI in this process (``servoctc.cli.main``)."""
+
+from __future__ import annotations
+
+import errno
+import hashlib
+import json
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from servoctc._core.errors import ConfigError, SimulationError
+from servoctc._core.status import Status
+from servoctc.cli import MAX_ERROR_LINES, main
+from servoctc.solvers import RK4, Heun, Newton, StepReport
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER = ROOT / "scenarios" / "paper.toml"
+ERR = "servoctc: error: "
+
+
+# -- helpers ----------------------------------------------------------------------------
+def cli(capsys, *args) -> tuple[int, list[str]]:
+    """Exit code and the stderr lines of ``servoctc ARGS`` run in this process."""
+    code = main([str(a) for a in args])
+    return code, capsys.readouterr().err.splitlines()
+
+
+def expect(capsys, args, code: int, message: str) -> None:
+    """``servoctc ARGS`` exits ``code`` with exactly one line, ``message``."""
+    got, lines = cli(capsys, *args)
+    assert (got, lines) == (code, [ERR + message])
+
+
+def expect_match(capsys, args, code: int, pattern: str) -> None:
+    """As :func:`expect`, the line matching ``pattern`` in full (for the parts that quote
+    a library's own message)."""
+    got, lines = cli(capsys, *args)
+    assert got == code and len(lines) == 1, lines
+    assert re.fullmatch(re.escape(ERR) + pattern, lines[0]), lines[0]
+
+
+def snapshot(folder: Path) -> dict[str, str]:
+    """Every file of ``folder`` (names relative to it) with its SHA-256."""
+    return {
+        str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(folder.rglob("*"))
+        if p.is_file()
+    }
+
+
+def leftovers(parent: Path) -> list[str]:
+    """Temporary folders of an atomic write left beside the target."""
+    return sorted(p.name for p in parent.iterdir() if p.name.endswith((".tmp", ".old")))
+
+
+RUN = ("run", "--t-final", "0.2", "--no-figure", "-q")
+
+
+@pytest.fixture(scope="module")
+def good(tmp_path_factory) -> Path:
+    """A result folder of a short paper run."""
+    out = tmp_path_factory.mktemp("good") / "run"
+    assert main([*RUN, "--out", str(out)]) == 0
+    return out
+
+
+@pytest.fixture
+def here(tmp_path, monkeypatch) -> Path:
+    """Work in ``tmp_path`` (messages quote relative paths)."""
+    monkeypatch.chdir(tmp_path)
+    return tmp_path
+
+
+def copy_run(good: Path, name: str = "r") -> Path:
+    d = Path(name)
+    shutil.copytree(good, d)
+    return d
+
+
+# == 2. success without the work: bounds ================================================
+NEWTON_BOUNDS = [
+    (
+        "newton.tol=1e10",
+        "paper scenario: NewtonOptions: tol=10000000000.0 is invalid; expected a number > 0 "
+        "and <= 0.001 (a looser tolerance makes convergence meaningless)",
+    ),
+    (
+        "newton.tol=0.0011",
+        "paper scenario: NewtonOptions: tol=0.0011 is invalid; expected a number > 0 and "
+        "<= 0.001 (a looser tolerance makes convergence meaningless)",
+    ),
+    (
+        "newton.tol=1.0",
+        "paper scenario: NewtonOptions: tol=1.0 is invalid; expected a number > 0 and <= 0.001 "
+        "(a looser tolerance makes convergence meaningless)",
+    ),
+    (
+        "newton.max_iter=1001",
+        "paper scenario: NewtonOptions: max_iter=1001 is invalid; expected an integer from 1 "
+        "to 1000",
+    ),
+    (
+        "newton.max_iter=1000000",
+        "paper scenario: NewtonOptions: max_iter=1000000 is invalid; expected an integer from "
+        "1 to 1000",
+    ),
+    (
+        "newton.fd_step=0.5",
+        "paper scenario: NewtonOptions: fd_step=0.5 is invalid; expected a number > 0 and <= 0.01",
+    ),
+    (
+        "plant.substeps=1001",
+        "RK4: substeps=1001 is invalid; expected an integer from 1 to 1000",
+    ),
+    (
+        "plant.substeps=100000",
+        "RK4: substeps=100000 is invalid; expected an integer from 1 to 1000",
+    ),
+]
+
+
+@pytest.mark.parametrize(("override", "message"), NEWTON_BOUNDS)
+@pytest.mark.parametrize("backend", ["compiled", "vm"])
+def test_bounds_of_the_numerical_options(capsys, here, backend, override, message):
+    args = ["run", "--set", override, "--backend", backend, "--out", "x", "-q"]
+    expect(capsys, args, 2, message)
+    assert not Path("x").exists()
+
+
+@pytest.mark.parametrize(
+    ("flag", "value", "message"),
+    [
+        (
+            "--tol",
+            "1e10",
+            "paper scenario: NewtonOptions: tol=10000000000.0 is invalid; expected a number "
+            "> 0 and <= 0.001 (a looser tolerance makes convergence meaningless)",
+        ),
+        (
+            "--tol",
+            "0.01",
+            "paper scenario: NewtonOptions: tol=0.01 is invalid; expected a number > 0 and "
+            "<= 0.001 (a looser tolerance makes convergence meaningless)",
+        ),
+        (
+            "--max-iter",
+            "5000",
+            "paper scenario: NewtonOptions: max_iter=5000 is invalid; expected an integer "
+            "from 1 to 1000",
+        ),
+    ],
+)
+def test_bounds_of_the_run_flags(capsys, here, flag, value, message):
+    expect(capsys, ["run", flag, value, "--out", "x", "-q"], 2, message)
+
+
+@pytest.mark.parametrize(
+    ("make", "message"),
+    [
+        (
+            lambda: Newton(tol=1e10),
+            "NewtonOptions: tol=10000000000.0 is invalid; expected a number > 0 and <= 0.001 "
+            "(a looser tolerance makes convergence meaningless)",
+        ),
+        (
+            lambda: Newton(max_iter=0),
+            "NewtonOptions: max_iter=0 is invalid; expected an integer from 1 to 1000",
+        ),
+        (
+            lambda: Newton(max_iter=True),
+            "NewtonOptions: max_iter=True is invalid; expected an integer from 1 to 1000",
+        ),
+        (
+            lambda: RK4(substeps=2000),
+            "RK4: substeps=2000 is invalid; expected an integer from 1 to 1000",
+        ),
+        (
+            lambda: Heun(substeps=2000),
+            "Heun: substeps=2000 is invalid; expected an integer from 1 to 1000",
+        ),
+        (lambda: Heun(substeps=0), "Heun: substeps=0 is invalid; expected an integer >= 1"),
+    ],
+)
+def test_bounds_in_the_api(make, message):
+    with pytest.raises(ConfigError) as exc:
+        make()
+    assert str(exc.value) == message
+
+
+@pytest.mark.parametrize(
+    ("dpi", "message"),
+    [
+        ("5", "animation: dpi=5.0 is invalid; expected a number from 10 to 1000"),
+        ("5000", "animation: dpi=5000.0 is invalid; expected a number from 10 to 1000"),
+        ("1e9", "animation: dpi=1000000000.0 is invalid; expected a number from 10 to 1000"),
+    ],
+)
+def test_bounds_of_the_animation_dpi(capsys, here, good, dpi, message):
+    d = copy_run(good)
+    before = snapshot(d)
+    expect(capsys, ["animate", d, "--dpi", dpi], 2, message)
+    assert snapshot(d) == before
+
+
+def write_sweep(folder: Path, text: str, name: str = "sweep.toml") -> Path:
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "paper.toml").write_text(PAPER.read_text())
+    path = folder / name
+    path.write_text('base = "paper.toml"\n' + text)
+    return path
+
+
+@pytest.mark.parametrize(
+    ("text", "where"),
+    [
+        ("[grid]\nh = { start = 0.001, stop = 0.02, step = 1e-12 }\n", "grid.h"),
+        ("[grid]\nh = { start = 0.001, stop = 0.02, num = 100000000000 }\n", "grid.h"),
+        (
+            "[grid]\nh = { start = 0.001, stop = 0.02, num = 5000 }\n"
+            "t_final = { start = 1.0, stop = 2.0, num = 5000 }\n",
+            "grid.t_final",
+        ),
+        (
+            "samples = 20000000\n[draws]\nh = { dist = 'uniform', low = 0.005, high = 0.01 }\n",
+            "samples",
+        ),
+    ],
+)
+def test_sweep_sizes_are_counted_before_building(capsys, here, text, where):
+    sw = write_sweep(here, text)
+    expect(
+        capsys,
+        ["sweep", sw, "--out", "st", "--executor", "serial", "-q"],
+        2,
+        f"{sw}: (top level): defines more than 10000000 cases (counted up to {where}); "
+        "shrink the grid",
+    )
+    assert not Path("st").exists()
+
+
+@pytest.mark.parametrize("n", [11, 25])
+def test_long_error_lists_end_with_and_n_more(capsys, here, n):
+    keys = "".join(f"bogus{k} = 1\n" for k in range(n))
+    Path("s.toml").write_text(keys + PAPER.read_text())
+    code, lines = cli(capsys, "check", "s.toml")
+    assert code == 2 and len(lines) == MAX_ERROR_LINES + 1
+    assert lines[-1] == f"{ERR}... and {n - MAX_ERROR_LINES} more"
+    assert all(line.startswith(f"{ERR}s.toml: bogus") for line in lines[:-1])
+
+
+@dataclass(frozen=True)
+class LyingNewton:
+    """A step solver that breaks the protocol: OK without meeting its tolerance."""
+
+    tol: float = 1e-10
+    jacobian: str = "exact"
+
+    def solve(self, problem, z0):
+        F = problem.residual(z0)
+        res = float(np.max(np.abs(F)))
+        return StepReport(np.asarray(z0, float), Status.OK, 0, res, res, 0, 1)
+
+    def to_dict(self):
+        return {"method": "lying", "tol": self.tol}
+
+    def evaluations(self, iterations, nz):
+        return iterations, iterations + 1
+
+
+def test_success_implies_every_step_met_its_tolerance():
+    import warnings
+
+    from servoctc import ServoConstraintCTC, simulate
+    from servoctc.models.acroboter_planar import paper_scenario
+
+    sc = paper_scenario(t_final=0.05)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ctrl = ServoConstraintCTC(sc.model, sc.KP, sc.KD, sc.h, solver=LyingNewton())
+    with pytest.raises(SimulationError) as exc:
+        simulate(sc.model, ctrl, sc.plant(), sc.reference, t_final=0.05, q0=sc.q0, qd0=sc.qd0)
+    msg = str(exc.value)
+    assert re.fullmatch(
+        r"step solver reported convergence at t = (\S+) s with \|\|F\|\|_inf = (\S+) > "
+        r"tol = 1e-10; the run is not a success",
+        msg,
+    ), msg
+    assert exc.value.result.status == "failed"
+
+
+def test_a_successful_run_met_the_tolerance_at_every_step(good):
+    from servoctc.output.io import load_run
+
+    res = load_run(good)
+    assert res.success and res.newton_iters[1:].min() >= 1  # work was done at every step
+
+
+# == 1. atomic result folders ============================================================
+STAGES = ["result.csv", "result.nc", "scenario.toml", "result.json"]
+
+
+@pytest.mark.parametrize("stage", STAGES)
+@pytest.mark.parametrize(
+    ("err", "text"),
+    [(errno.ENOSPC, "No space left on device"), (errno.EACCES, "Permission denied")],
+)
+def test_a_failed_write_leaves_the_earlier_run(capsys, here, good, monkeypatch, stage, err, text):
+    d = copy_run(good)
+    before = snapshot(d)
+    real_write_text, real_to_csv = Path.write_text, None
+    import servoctc.output.io as io
+    from servoctc.simulation.result import SimulationResult
+
+    def fail(path):
+        raise OSError(err, text, str(path))
+
+    if stage == "result.csv":
+        real_to_csv = SimulationResult.to_csv
+        monkeypatch.setattr(SimulationResult, "to_csv", lambda self, p: fail(p))
+    elif stage == "result.nc":
+        monkeypatch.setattr(io, "write_netcdf", lambda r, p: fail(p))
+    else:
+
+        def write_text(self, data, *a, **k):
+            if self.name == stage and ".tmp" in str(self.parent):
+                fail(self)
+            return real_write_text(self, data, *a, **k)
+
+        monkeypatch.setattr(Path, "write_text", write_text)
+    del real_to_csv
+    code, lines = cli(capsys, *RUN[:-1], "--t-final", "0.3", "-q", "--out", d)
+    assert code == 2 and len(lines) == 1
+    assert re.fullmatch(re.escape(f"{ERR}{text}: ") + r"(.*/)?\.r\.\w+\.tmp/" + stage, lines[0])
+    assert snapshot(d) == before
+    assert leftovers(here) == []
+
+
+def test_a_numerical_failure_leaves_the_earlier_run(capsys, here, good):
+    d = copy_run(good)
+    before = snapshot(d)
+    args = ["--set", "newton.max_iter=1", "--tol", "1e-14", "--jacobian", "finite-difference"]
+    code, lines = cli(capsys, *RUN, *args, "--out", d)
+    assert (code, lines) == (
+        1,
+        [
+            f"{ERR}Newton-Raphson did not converge at t = 0.01 s after 1 iterations: residual "
+            "1.87e-12 > tol 1e-14; increase max_iter, relax tol or reduce the step h"
+        ],
+    )
+    assert snapshot(d) == before and leftovers(here) == []
+
+
+def test_an_interrupt_leaves_the_earlier_run(capsys, here, good, monkeypatch):
+    import servoctc.output.io as io
+
+    d = copy_run(good)
+    before = snapshot(d)
+
+    def interrupt(r, p):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(io, "write_netcdf", interrupt)
+    expect(capsys, [*RUN, "--out", d], 130, "interrupted; no results were written")
+    assert snapshot(d) == before and leftovers(here) == []
+
+
+@pytest.mark.parametrize("stale", ["animation.gif", "report.html", "figure3.png", "notes.txt"])
+def test_a_new_run_replaces_the_whole_folder(capsys, here, good, stale):
+    d = copy_run(good)
+    (d / stale).write_text("from the earlier run")
+    assert main([*RUN, "--t-final", "0.3", "--out", d]) == 0
+    meta = json.loads((d / "result.json").read_text())
+    assert sorted(p.name for p in d.iterdir()) == sorted(
+        [*meta["manifest"]["files"], "result.json"]
+    )
+    assert meta["manifest"]["rows"] == 31 and leftovers(here) == []
+
+
+def test_the_manifest_lists_every_file_with_its_hash(good):
+    meta = json.loads((good / "result.json").read_text())
+    files = meta["manifest"]["files"]
+    assert sorted(files) == ["result.csv", "result.nc", "scenario.toml"]
+    for name, entry in files.items():
+        data = (good / name).read_bytes()
+        assert entry == {"bytes": len(data), "sha256": hashlib.sha256(data).hexdigest()}
+    assert meta["manifest"]["rows"] == (good / "result.csv").read_text().count("\n") - 1
+
+
+@pytest.mark.parametrize(
+    ("setup", "message"),
+    [
+        (
+            lambda: (Path("x").mkdir(), Path("x/data.txt").write_text("mine")),
+            "'x' is not empty and holds no result.json; a run replaces a whole folder, so "
+            "choose a new folder or an earlier run's",
+        ),
+        (lambda: None, "'.' is the working folder (or holds it); choose a folder below it"),
+    ],
+)
+def test_folders_that_are_not_a_run_are_not_replaced(capsys, here, setup, message):
+    setup()
+    target = "x" if Path("x").exists() else "."
+    before = snapshot(here)
+    expect(capsys, [*RUN, "--out", target], 2, message)
+    assert snapshot(here) == before
+
+
+def test_a_read_only_file_in_the_earlier_run_does_not_stop_the_new_one(capsys, here, good):
+    d = copy_run(good)
+    (d / "result.json").chmod(0o444)
+    assert main([*RUN, "--t-final", "0.3", "--out", d]) == 0
+    assert json.loads((d / "result.json").read_text())["manifest"]["rows"] == 31
+
+
+def _other_run(tmp: Path, t_final: str, extra=()) -> Path:
+    other = tmp / f"other-{t_final}-{len(extra)}"
+    if not other.exists():
+        assert main(["run", "--t-final", t_final, "--no-figure", "-q", *extra, "--out", other]) == 0
+    return other
+
+
+MIXED = {
+    "csv of a longer run": (
+        lambda d, o: shutil.copy(o["long"] / "result.csv", d / "result.csv"),
+        "r/result.csv: 31 rows, the manifest in result.json records 21; the file is truncated "
+        "or from another run",
+    ),
+    "csv of other gains": (
+        lambda d, o: shutil.copy(o["gains"] / "result.csv", d / "result.csv"),
+        r"r/result\.csv: \d+ bytes, the manifest records \d+; the folder mixes files of two "
+        r"runs or a file was damaged",
+    ),
+    "netcdf edited, same size": (
+        lambda d, o: _flip_byte(d / "result.nc"),
+        "r/result.nc: content differs from the manifest (SHA-256); the folder mixes files of "
+        "two runs or a file was edited",
+    ),
+    "netcdf of another run": (
+        lambda d, o: shutil.copy(o["long"] / "result.nc", d / "result.nc"),
+        r"r/result\.nc: \d+ bytes, the manifest records \d+; the folder mixes files of two "
+        r"runs or a file was damaged",
+    ),
+    "scenario.toml missing": (
+        lambda d, o: (d / "scenario.toml").unlink(),
+        "'r' is incomplete: scenario.toml listed in the manifest is missing",
+    ),
+    "result.nc missing": (
+        lambda d, o: (d / "result.nc").unlink(),
+        "'r' is incomplete: result.nc listed in the manifest is missing",
+    ),
+    "no manifest": (
+        lambda d, o: _edit_json(d, lambda m: m.pop("manifest")),
+        "r/result.json: no manifest; the folder is incomplete or was written by an older "
+        "servoctc; run it again",
+    ),
+    "manifest rows invalid": (
+        lambda d, o: _edit_json(d, lambda m: m["manifest"].update(rows="many")),
+        "r/result.json: manifest rows='many' is invalid",
+    ),
+}
+
+
+def _flip_byte(path: Path) -> None:
+    data = bytearray(path.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    path.write_bytes(bytes(data))
+
+
+def _edit_json(d: Path, edit) -> None:
+    meta = json.loads((d / "result.json").read_text())
+    edit(meta)
+    (d / "result.json").write_text(json.dumps(meta))
+
+
+@pytest.fixture(scope="module")
+def others(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("others")
+    return {
+        "long": _other_run(tmp, "0.3"),
+        "gains": _other_run(tmp, "0.2", ["--set", "gains.KP.x1=120"]),
+    }
+
+
+@pytest.mark.parametrize("case", list(MIXED))
+@pytest.mark.parametrize("command", ["report", "animate"])
+def test_report_and_animate_refuse_mixed_or_incomplete_folders(
+    capsys, here, good, others, command, case
+):
+    d = copy_run(good)
+    damage, message = MIXED[case]
+    damage(d, others)
+    before = snapshot(d)
+    if "\\" in message:
+        expect_match(capsys, [command, d], 2, message)
+    else:
+        expect(capsys, [command, d], 2, message)
+    assert snapshot(d) == before  # no report.html, no animation.gif
+
+
+# == 3. tune and analyze ================================================================
+@pytest.mark.parametrize("target", ["5", "1", "1.0", "0", "-0.5"])
+def test_tune_target_is_a_stable_radius(capsys, here, target):
+    expect(
+        capsys,
+        ["tune", "--target", target, "--out", "g.toml"],
+        2,
+        f"Invalid value for '--target': {float(target)!r} is invalid; expected a spectral "
+        "radius per step in (0, 1) (a radius >= 1 is an unstable loop)",
+    )
+    assert not Path("g.toml").exists()
+
+
+def test_tune_target_in_the_api():
+    from servoctc.analysis.tuning import tune
+    from servoctc.models.acroboter_planar import paper_scenario
+
+    with pytest.raises(ConfigError) as exc:
+        tune(paper_scenario(), target=5.0)
+    assert str(exc.value) == (
+        "tune: target=5.0 is invalid; expected a spectral radius per step in (0, 1) (a radius "
+        ">= 1 is an unstable loop)"
+    )
+
+
+def test_tune_never_overwrites_its_scenario(capsys, here):
+    shutil.copy(PAPER, "s.toml")
+    before = snapshot(here)
+    expect(
+        capsys,
+        ["tune", "s.toml", "--out", "s.toml", "--force"],
+        2,
+        "Invalid value for '--out': 's.toml' is the input scenario; tune never overwrites it",
+    )
+    assert snapshot(here) == before
+
+
+def test_tune_needs_force_for_an_existing_file(capsys, here):
+    Path("g.toml").write_text("# mine\n")
+    expect(
+        capsys,
+        ["tune", "--out", "g.toml"],
+        2,
+        "Invalid value for '--out': 'g.toml' exists; give --force to replace it",
+    )
+    assert Path("g.toml").read_text() == "# mine\n"
+    Path("gdir").mkdir()
+    expect(
+        capsys,
+        ["tune", "--out", "gdir"],
+        2,
+        "Invalid value for '--out': 'gdir' is a folder; expected a file",
+    )
+
+
+def test_tune_exits_1_when_the_verified_radius_misses_the_target(capsys, here):
+    Path("g.toml").write_text("# mine\n")
+    args = ["tune", "--out", "g.toml", "--force", "--samples", "0", "--target", "0.5"]
+    expect_match(
+        capsys,
+        args,
+        1,
+        r"tune: the lqr design reaches spectral radius 0\.99\d+ per step \(verified on the "
+        r"exact one-step map at 16 poses\), above --target 0\.5; no gains file written",
+    )
+    assert Path("g.toml").read_text() == "# mine\n"
+
+
+def test_tune_with_force_replaces_the_file_with_verified_gains(capsys, here):
+    from servoctc.analysis.tuning import grid_spectral_radii
+    from servoctc.models.acroboter_planar import paper_scenario
+    from servoctc.scenario.gains_file import read_gains
+
+    Path("g.toml").write_text("# mine\n")
+    assert main(["tune", "--out", "g.toml", "--force", "--samples", "0"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    gs = read_gains("g.toml")
+    sc = paper_scenario()
+    KP, KD = gs.for_model(sc.model)
+    radii = grid_spectral_radii(sc, KP, KD, levels=2)
+    assert radii.max() <= 0.995 and out["spectral_radius_after"][1] == pytest.approx(radii.max())
+
+
+@pytest.mark.parametrize(("h", "radius"), [("0.03", "1.014275"), ("0.05", "1.586072")])
+def test_analyze_strict_exits_1_when_unstable(capsys, here, h, radius):
+    # the paper's diagonal gains at a larger step: the sampled loop is unstable at the end
+    Path("u.toml").write_text(re.sub(r"(?m)^h = 0\.01", f"h = {h}", PAPER.read_text(), count=1))
+    code = main(["analyze", "u.toml", "--pose", "final", "--json", "--strict"])
+    cap = capsys.readouterr()
+    u = json.loads(cap.out)
+    assert code == 1 and not u["stable"] and f"{u['spectral_radius']:.6f}" == radius
+    assert cap.err.splitlines() == [
+        f"{ERR}analyze --strict: the loop is unstable at pose final: spectral radius "
+        f"{radius} >= 1 per step of h = {h} s"
+    ]
+
+
+def test_analyze_strict_exits_0_when_stable(capsys, here):
+    assert main(["analyze", "--pose", "start", "--json", "--strict"]) == 0
+    assert json.loads(capsys.readouterr().out)["stable"] is True
+
+
+@pytest.mark.parametrize(
+    ("plot", "message"),
+    [
+        (
+            "x.xyz",
+            "Invalid value for '--plot': 'x.xyz' has suffix '.xyz'; expected one of .png, "
+            ".pdf, .svg, .eps, .ps, .jpg, .jpeg, .tif, .tiff, .webp",
+        ),
+        (
+            "noext",
+            "Invalid value for '--plot': 'noext' has suffix ''; expected one of .png, .pdf, "
+            ".svg, .eps, .ps, .jpg, .jpeg, .tif, .tiff, .webp",
+        ),
+        ("adir", "Invalid value for '--plot': 'adir' is a folder; expected a file"),
+    ],
+)
+def test_analyze_plot_path(capsys, here, plot, message):
+    Path("adir").mkdir()
+    expect(capsys, ["analyze", "--plot", plot], 2, message)
+
+
+@pytest.fixture(scope="module")
+def gains_h001(tmp_path_factory) -> Path:
+    from servoctc.models.acroboter_planar import PAPER_KD, PAPER_KP, paper_scenario
+    from servoctc.scenario.gains_file import GainSet, write_gains
+
+    sc = paper_scenario()
+    path = tmp_path_factory.mktemp("gains") / "g.toml"
+    gs = GainSet(sc.model.coordinates, np.diag(PAPER_KP), np.diag(PAPER_KD), 0.01)
+    return write_gains(path, gs)
+
+
+def test_gains_for_another_h_are_refused(capsys, here, gains_h001):
+    expect(
+        capsys,
+        [*RUN, "--gains", gains_h001, "--dt", "0.02", "--out", "x"],
+        2,
+        f"paper scenario: gains.file = {str(gains_h001)!r} is invalid; its gains were "
+        "designed for h = 0.01 s, the scenario's step is h = 0.02 s (design them again with "
+        "'servoctc tune', or accept them with gains.any_h = true)",
+    )
+    assert not Path("x").exists()
+    args = [*RUN, "--gains", gains_h001, "--dt", "0.02", "--out", "x"]
+    assert main([*args, "--set", "gains.any_h=true"]) == 0
+
+
+def test_analyze_refuses_gains_for_another_h(capsys, here, gains_h001):
+    Path("s.toml").write_text(PAPER.read_text().replace("\nh = 0.01", "\nh = 0.02", 1))
+    expect(
+        capsys,
+        ["analyze", "s.toml", "--gains", gains_h001],
+        2,
+        f"gains file {str(gains_h001)!r}; its gains were designed for h = 0.01 s, the "
+        "scenario's step is h = 0.02 s (design them again with 'servoctc tune', or accept "
+        "them with --any-h)",
+    )
+    assert main(["analyze", "s.toml", "--gains", gains_h001, "--any-h", "--json"]) == 0
+
+
+# == 4. damaged or odd inputs ===========================================================
+def _lines(d: Path) -> list[str]:
+    return (d / "result.csv").read_text().splitlines()
+
+
+def _put(d: Path, lines: list[str]) -> None:
+    (d / "result.csv").write_text("\n".join(lines) + "\n")
+
+
+def _cell(value: str):
+    def edit(d):
+        lines = _lines(d)
+        cells = lines[3].split(",")
+        cells[2] = value
+        lines[3] = ",".join(cells)
+        _put(d, lines)
+
+    return edit
+
+
+def _truncate(name: str, keep: float):
+    def edit(d):
+        data = (d / name).read_bytes()
+        (d / name).write_bytes(data[: int(len(data) * keep)])
+
+    return edit
+
+
+DAMAGED_RUN = {
+    "csv truncated in half": (
+        _truncate("result.csv", 0.5),
+        r"r/result\.csv: 1[01] rows, the manifest in result\.json records 21; the file is "
+        r"truncated or from another run",
+    ),
+    "csv cut mid-row": (
+        _truncate("result.csv", 0.77),
+        r"r/result\.csv: (16|17) rows, the manifest in result\.json records 21; the file is "
+        r"truncated or from another run",
+    ),
+    "csv empty": (
+        lambda d: (d / "result.csv").write_text(""),
+        r"r/result\.csv: damaged; not a readable CSV table \(No columns to parse from file\)",
+    ),
+    "csv header only": (
+        lambda d: _put(d, _lines(d)[:1]),
+        r"r/result\.csv: 0 rows, the manifest in result\.json records 21; the file is "
+        r"truncated or from another run",
+    ),
+    "csv garbled bytes": (
+        lambda d: (d / "result.csv").write_bytes(bytes(range(256)) * 10),
+        r"r/result\.csv: damaged; not a readable CSV table \(.+\)",
+    ),
+    "csv ragged row": (
+        lambda d: _put(d, [*_lines(d)[:5], _lines(d)[5] + ",1,2", *_lines(d)[6:]]),
+        r"r/result\.csv: damaged; not a readable CSV table \(Error tokenizing data\. C error: "
+        r"Expected \d+ fields in line 6, saw \d+\)",
+    ),
+    "csv text in a number": (
+        _cell("abc"),
+        r"r/result\.csv: damaged; could not convert string to float: 'abc'",
+    ),
+    "csv nan position": (
+        _cell("nan"),
+        r"r/result\.csv: damaged; q columns hold values that are not finite numbers",
+    ),
+    "csv inf position": (
+        _cell("inf"),
+        r"r/result\.csv: damaged; q columns hold values that are not finite numbers",
+    ),
+    "csv row dropped": (
+        lambda d: _put(d, _lines(d)[:-1]),
+        r"r/result\.csv: 20 rows, the manifest in result\.json records 21; the file is "
+        r"truncated or from another run",
+    ),
+    "csv column renamed": (
+        lambda d: _put(d, [_lines(d)[0].replace("q_x1", "q_X1"), *_lines(d)[1:]]),
+        r"r/result\.csv: columns \[.+\] differ from those listed in result\.json \[.+\]; the "
+        r"two files are not from the same run",
+    ),
+    "csv is a folder": (
+        lambda d: ((d / "result.csv").unlink(), (d / "result.csv").mkdir()),
+        r"'r' has no result\.csv; expected a result folder written by 'servoctc run --out DIR'",
+    ),
+    "json truncated": (
+        _truncate("result.json", 0.3),
+        r"r/result\.json: not valid JSON \(.+\)",
+    ),
+    "json cut at the end": (
+        _truncate("result.json", 0.999),
+        r"r/result\.json: not valid JSON \(.+\)",
+    ),
+    "json empty": (
+        lambda d: (d / "result.json").write_text(""),
+        r"r/result\.json: not valid JSON \(Expecting value: line 1 column 1 \(char 0\)\)",
+    ),
+    "json a list": (
+        lambda d: (d / "result.json").write_text("[]"),
+        r"r/result\.json: a JSON list; expected an object",
+    ),
+    "json a number": (
+        lambda d: (d / "result.json").write_text("3"),
+        r"r/result\.json: a JSON int; expected an object",
+    ),
+    "json null": (
+        lambda d: (d / "result.json").write_text("null"),
+        r"r/result\.json: a JSON NoneType; expected an object",
+    ),
+    "json not utf-8": (
+        lambda d: (d / "result.json").write_bytes(b"\xff\xfe\x00{"),
+        r"r/result\.json: not valid JSON \('utf-8' codec can't decode byte 0xff in position 0: "
+        r"invalid start byte\)",
+    ),
+    "json missing": (
+        lambda d: (d / "result.json").unlink(),
+        r"'r' has no result\.json; expected a result folder written by 'servoctc run --out "
+        r"DIR'",
+    ),
+    "scenario.toml garbled": (
+        lambda d: (d / "scenario.toml").write_text("h = = 1\n"),
+        r"r/scenario\.toml: cannot rebuild the model of this run: r/scenario\.toml: not valid "
+        r"TOML: .+",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", list(DAMAGED_RUN))
+def test_damaged_result_files_give_one_line(capsys, here, good, case):
+    d = copy_run(good)
+    damage, pattern = DAMAGED_RUN[case]
+    damage(d)
+    expect_match(capsys, ["report", d], 2, pattern)
+    assert not (d / "report.html").exists()
+
+
+def test_a_result_folder_that_is_a_file(capsys, here):
+    Path("f").write_text("x")
+    expect(
+        capsys,
+        ["report", "f"],
+        2,
+        "'f' is not a folder; expected a result folder written by 'servoctc run --out DIR'",
+    )
+
+
+DEEP = {
+    "arrays": "x = " + "[" * 5000 + "]" * 5000 + "\n",
+    "inline tables": "x = " + "{a = " * 3000 + "1" + "}" * 3000 + "\n",
+    "arrays of 100": "x = " + "[" * 100 + "]" * 100 + "\n",
+    "dotted tables": "[" + ".".join(["a"] * 200) + "]\nb = 1\n",
+}
+
+
+@pytest.mark.parametrize("kind", list(DEEP))
+@pytest.mark.parametrize("command", ["run", "check", "analyze"])
+def test_toml_nested_thousands_deep(capsys, here, command, kind):
+    Path("deep.toml").write_text(DEEP[kind])
+    expect_match(
+        capsys,
+        [command, "deep.toml"],
+        2,
+        r"deep\.toml: not valid TOML: nested (too deep for the parser|more than 64 levels "
+        r"deep); expected at most 64 levels of tables and arrays",
+    )
+
+
+@pytest.mark.parametrize("kind", ["arrays", "inline tables"])
+def test_toml_nested_deep_in_a_gains_or_model_file(capsys, here, kind):
+    Path("g.toml").write_text(DEEP[kind])
+    expect_match(
+        capsys,
+        [*RUN, "--gains", "g.toml", "--out", "x"],
+        2,
+        r".*g\.toml.*nested (too deep for the parser|more than 64 levels deep); expected at "
+        r"most 64 levels of tables and arrays.*",
+    )
+    Path("m.toml").write_text(DEEP[kind])
+    expect_match(
+        capsys,
+        ["model", "show", "m.toml"],
+        2,
+        r".*m\.toml.*nested (too deep for the parser|more than 64 levels deep); expected at "
+        r"most 64 levels of tables and arrays.*",
+    )
+
+
+FORM = "; expected tcp://HOST:PORT (or tls://, ws://, wss://, ucx://)"
+
+
+@pytest.mark.parametrize(
+    ("address", "message"),
+    [
+        ("nonsense", "--dask-scheduler 'nonsense' is invalid" + FORM),
+        ("tcp://", "--dask-scheduler 'tcp://' is invalid" + FORM),
+        ("tcp://host", "--dask-scheduler 'tcp://host' is invalid" + FORM),
+        ("tcp://127.0.0.1:port", "--dask-scheduler 'tcp://127.0.0.1:port' is invalid" + FORM),
+        ("127.0.0.1:8786", "--dask-scheduler '127.0.0.1:8786' is invalid" + FORM),
+        ("tcp://h o:1", "--dask-scheduler 'tcp://h o:1' is invalid" + FORM),
+        ("ftp://host:21", "--dask-scheduler 'ftp://host:21': scheme 'ftp' is invalid" + FORM),
+        (
+            "tcp://host:0",
+            "--dask-scheduler 'tcp://host:0': port 0 is invalid; expected 1 to 65535",
+        ),
+        (
+            "tcp://host:70000",
+            "--dask-scheduler 'tcp://host:70000': port 70000 is invalid; expected 1 to 65535",
+        ),
+    ],
+)
+def test_bad_dask_scheduler_addresses(capsys, here, address, message):
+    pytest.importorskip("distributed")
+    sw = write_sweep(here, "[grid]\nt_final = [0.1]\n")
+    expect(capsys, ["sweep", sw, "--out", "st", "--dask-scheduler", address], 2, message)
+    assert not Path("st").exists()
+
+
+# -- sweep stores -----------------------------------------------------------------------
+SWEEP3 = "[fixed]\nt_final = 0.1\n[grid]\ngains.KP.x1 = [100.0, 150.0, 200.0]\n"
+
+
+@pytest.fixture(scope="module")
+def store3(tmp_path_factory) -> Path:
+    tmp = tmp_path_factory.mktemp("store3")
+    sw = write_sweep(tmp, SWEEP3)
+    out = tmp / "st"
+    args = ["sweep", sw, "--out", out, "--executor", "serial", "--chunk-size", "1", "-q"]
+    assert main([str(a) for a in args]) == 0
+    return out
+
+
+def copy_store(store3: Path) -> Path:
+    d = Path("st")
+    shutil.copytree(store3, d)
+    return d
+
+
+def _parts(d: Path) -> list[Path]:
+    return sorted((d / "cases").glob("part-*.parquet"))
+
+
+def _meta(edit):
+    def damage(d):
+        meta = json.loads((d / "sweep.json").read_text())
+        edit(meta)
+        (d / "sweep.json").write_text(json.dumps(meta))
+
+    return damage
+
+
+DAMAGED_STORE = {
+    "sweep.json truncated": (
+        lambda d: (d / "sweep.json").write_text((d / "sweep.json").read_text()[:50]),
+        r"st/sweep\.json: damaged; not valid JSON \(.+\)",
+    ),
+    "sweep.json empty": (
+        lambda d: (d / "sweep.json").write_text(""),
+        r"st/sweep\.json: damaged; not valid JSON \(Expecting value: line 1 column 1 \(char "
+        r"0\)\)",
+    ),
+    "sweep.json a list": (
+        lambda d: (d / "sweep.json").write_text("[1, 2]"),
+        r"st/sweep\.json: damaged; a JSON list, expected an object",
+    ),
+    "sweep.json binary": (
+        lambda d: (d / "sweep.json").write_bytes(b"\x89PNG\xff"),
+        r"st/sweep\.json: damaged; not valid JSON \(.+\)",
+    ),
+    "sweep.json other format": (
+        _meta(lambda m: m.update(format="x/9")),
+        r"st: store format 'x/9'; expected 'servoctc-sweep-store/1'",
+    ),
+    "sweep.json without n_cases": (
+        _meta(lambda m: m.pop("n_cases")),
+        r"st/sweep\.json: damaged; n_cases missing or of the wrong type",
+    ),
+    "sweep.json n_cases text": (
+        _meta(lambda m: m.update(n_cases="3")),
+        r"st/sweep\.json: damaged; n_cases missing or of the wrong type",
+    ),
+    "sweep.json n_cases negative": (
+        _meta(lambda m: m.update(n_cases=-3)),
+        r"st/sweep\.json: damaged; n_cases missing or of the wrong type",
+    ),
+    "sweep.json parameters not a list": (
+        _meta(lambda m: m.update(parameters="gains")),
+        r"st/sweep\.json: damaged; parameters missing or of the wrong type",
+    ),
+    "part truncated": (
+        lambda d: _parts(d)[1].write_bytes(_parts(d)[1].read_bytes()[:200]),
+        r"st/cases/part-\S+\.parquet: damaged part file \(.+\); delete it and run the sweep "
+        r"again to recompute its cases",
+    ),
+    "part empty": (
+        lambda d: _parts(d)[0].write_bytes(b""),
+        r"st/cases/part-\S+\.parquet: damaged part file \(.+\); delete it and run the sweep "
+        r"again to recompute its cases",
+    ),
+    "part garbled": (
+        lambda d: _parts(d)[2].write_bytes(b"PAR1" + bytes(range(256)) * 4 + b"PAR1"),
+        r"st/cases/part-\S+\.parquet: damaged part file \(.+\); delete it and run the sweep "
+        r"again to recompute its cases",
+    ),
+    "part duplicated": (
+        lambda d: shutil.copy(_parts(d)[1], d / "cases" / "part-000000001-copy.parquet"),
+        r"st: case 1 is in two part files \(part-\S+\.parquet and part-\S+\.parquet\); a part "
+        r"was copied: delete one of them",
+    ),
+    "part of another sweep": (
+        _meta(lambda m: m.update(n_cases=2)),
+        r"st/cases/part-\S+\.parquet: case 2 is outside the sweep's 2 cases; the part belongs "
+        r"to another sweep: delete it",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", list(DAMAGED_STORE))
+def test_damaged_sweep_stores_give_one_line(capsys, here, store3, case):
+    d = copy_store(store3)
+    damage, pattern = DAMAGED_STORE[case]
+    damage(d)
+    expect_match(capsys, ["sweep-report", d, "-q"], 2, pattern)
+
+
+@pytest.mark.parametrize("case", ["part duplicated", "part truncated", "sweep.json truncated"])
+def test_resuming_a_damaged_store_gives_one_line(capsys, here, store3, case):
+    d = copy_store(store3)
+    sw = write_sweep(here / "def", SWEEP3)
+    damage, pattern = DAMAGED_STORE[case]
+    damage(d)
+    before = snapshot(d)
+    expect_match(capsys, ["sweep", sw, "--out", d, "--executor", "serial", "-q"], 2, pattern)
+    assert snapshot(d) == before
+
+
+# == 5. sweeps ==========================================================================
+def test_a_sweep_whose_every_case_failed_exits_1(capsys, here):
+    sw = write_sweep(
+        here,
+        "[fixed]\nt_final = 0.1\n[grid]\nmodel.parameters.m_su = [-1.0, -2.0]\n",
+    )
+    expect(
+        capsys,
+        ["sweep", sw, "--out", "st", "--executor", "serial", "-q"],
+        1,
+        "all 2 cases of the sweep failed; see servoctc sweep-report st",
+    )
+
+
+def test_a_sweep_with_some_failures_ends_with_their_count(capsys, here):
+    sw = write_sweep(
+        here, "[fixed]\nt_final = 0.1\n[grid]\nmodel.parameters.m_su = [10.0, -1.0, 9.0]\n"
+    )
+    code = main(["sweep", str(sw), "--out", "st", "--executor", "serial", "-q"])
+    cap = capsys.readouterr()
+    assert code == 0 and cap.out.splitlines()[-1] == "1 of 3 cases failed"
+    code = main(["sweep", str(sw), "--out", "st", "--executor", "serial", "-q"])
+    assert code == 0 and capsys.readouterr().out.splitlines()[-1] == "1 of 3 cases failed"
+
+
+@pytest.mark.parametrize("bad_at", [0, 1, 2])
+def test_an_invalid_case_is_recorded_whatever_its_index(capsys, here, bad_at):
+    from servoctc.sweep import SweepStore
+
+    values = [10.0, 9.0, 8.0]
+    values[bad_at] = -1.0
+    sw = write_sweep(here, f"[fixed]\nt_final = 0.1\n[grid]\nmodel.parameters.m_su = {values}\n")
+    assert main(["sweep", str(sw), "--out", "st", "--executor", "serial", "-q"]) == 0
+    df = SweepStore.open("st").read()
+    assert df["status"].tolist() == ["invalid" if k == bad_at else "success" for k in range(3)]
+    err = df.loc[bad_at, "error"]
+    assert err.startswith(f"{sw} case {bad_at}: model.parameters.m_su") and "-1.0" in err
+
+
+def _children(pid: int) -> set[int]:
+    """The child processes of ``pid`` (Linux /proc)."""
+    out: set[int] = set()
+    for task in Path(f"/proc/{pid}/task").glob("*"):
+        try:
+            out.update(int(c) for c in (task / "children").read_text().split())
+        except OSError:
+            pass
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False
+    return stat.rsplit(")", 1)[1].split()[0] != "Z"
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="Linux /proc")
+@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM])
+def test_workers_exit_when_the_sweep_is_killed(tmp_path, sig):
+    sw = write_sweep(
+        tmp_path,
+        "[fixed]\nt_final = 3.0\n[grid]\ngains.KP.x1 = "
+        + str([100.0 + k for k in range(40)])
+        + "\n",
+    )
+    p = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "servoctc",
+            "sweep",
+            str(sw),
+            "--out",
+            str(tmp_path / "st"),
+            "--executor",
+            "processes",
+            "--workers",
+            "2",
+            "--chunk-size",
+            "1",
+            "-q",
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        deadline = time.time() + 120
+        kids: set[int] = set()
+        while time.time() < deadline and len(kids) < 3:  # 2 workers + the resource tracker
+            kids = _children(p.pid)
+            time.sleep(0.2)
+        assert len(kids) >= 2, kids
+        # wait until a case is done, so that the workers are busy
+        while time.time() < deadline and not list((tmp_path / "st" / "cases").glob("*.parquet")):
+            time.sleep(0.2)
+        os.kill(p.pid, sig)
+        p.wait(timeout=30)
+        deadline = time.time() + 20
+        while time.time() < deadline and any(_alive(k) for k in kids):
+            time.sleep(0.2)
+        assert not [k for k in kids if _alive(k)]
+    finally:
+        if p.poll() is None:
+            p.kill()
+
+
+@pytest.mark.slow
+def test_ctrl_c_says_the_finished_cases_are_kept(tmp_path):
+    sw = write_sweep(
+        tmp_path,
+        "[fixed]\nt_final = 2.0\n[grid]\ngains.KP.x1 = "
+        + str([100.0 + k for k in range(40)])
+        + "\n",
+    )
+    out = tmp_path / "st"
+    p = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "servoctc",
+            "sweep",
+            str(sw),
+            "--out",
+            str(out),
+            "--executor",
+            "serial",
+            "--chunk-size",
+            "1",
+            "-q",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    deadline = time.time() + 120
+    while time.time() < deadline and not list((out / "cases").glob("*.parquet")):
+        time.sleep(0.1)
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=60)
+    from servoctc.sweep import SweepStore
+
+    kept = len(SweepStore.open(out).done())
+    assert p.returncode == 130 and kept >= 1
+    assert err.splitlines()[-1] == (
+        f"{ERR}interrupted; the {kept} finished cases are kept in {out}; run the same command "
+        "again to resume"
+    )
