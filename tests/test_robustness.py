@@ -1158,3 +1158,83 @@ def test_ctrl_c_says_the_finished_cases_are_kept(tmp_path):
         f"{ERR}interrupted; the {kept} finished cases are kept in {out}; run the same command "
         "again to resume"
     )
+
+
+# == 7. generated C and the compiled cache ==============================================
+CART_POLE = ROOT / "src" / "servoctc" / "model" / "library" / "cart_pole.toml"
+IDENT = (
+    "is invalid; expected an identifier (a letter or '_', then letters, digits or '_'): "
+    "names reach the generated C code"
+)
+BAD_NAMES = ["x*/ #error", "a b", "1abc", "a-b", "a.b"]
+RENAMES = {
+    # element: (text to replace, replacement with {q} the quoted bad name, key path)
+    "model name": ('name = "cart_pole"', "name = {q}", "model.name"),
+    "coordinate": ('"xb"', "{q}", "model.coordinates[1]"),
+    "parameter": ("m_bob = 0.5", "{q} = 0.5", "parameters.{n}"),
+    "point": ('B = ["xb", "zb"]', '{q} = ["xb", "zb"]', "points.{n}"),
+    "point mass": ("[point_masses.bob]", "[point_masses.{q}]", "point_masses.{n}"),
+    "constraint": ("[constraints.rod]", "[constraints.{q}]", "constraints.{n}"),
+    "actuator": ("[actuators.F]", "[actuators.{q}]", "actuators.{n}"),
+    "output": ("[outputs.x_cart]", "[outputs.{q}]", "outputs.{n}"),
+}
+
+
+@pytest.mark.parametrize("bad", BAD_NAMES)
+@pytest.mark.parametrize("element", list(RENAMES))
+def test_model_file_names_are_identifiers(capsys, here, element, bad):
+    old, new, key = RENAMES[element]
+    q = json.dumps(bad)
+    text = CART_POLE.read_text()
+    assert old in text
+    Path("m.toml").write_text(text.replace(old, new.format(q=q), 1))
+    expect(
+        capsys,
+        ["model", "show", "m.toml"],
+        2,
+        f"m.toml: {key.format(n=bad)}: name {bad!r} {IDENT}",
+    )
+
+
+@pytest.mark.parametrize("mode", [0o777, 0o757, 0o1777])
+def test_a_cache_folder_others_can_write_to_is_refused(capsys, here, monkeypatch, mode):
+    from servoctc.backends.compiled import _toolchain
+
+    if not hasattr(os, "getuid") or _toolchain.find_compiler() is None:
+        pytest.skip("POSIX with a C compiler")
+    cache = here / "cache"
+    cache.mkdir()
+    cache.chmod(mode)
+    monkeypatch.setenv("SERVOCTC_CACHE_DIR", str(cache))
+    expect(
+        capsys,
+        [*RUN, "--out", "x"],
+        2,
+        f"compiled cache {str(cache)!r} is writable by others (mode {mode & 0o7777:o}); a "
+        f"library there could be replaced before it is loaded: run 'chmod go-w {cache}' or set "
+        "SERVOCTC_CACHE_DIR to a folder of your own",
+    )
+    assert not Path("x").exists() and list(cache.iterdir()) == []
+
+
+def test_a_tampered_cached_library_is_never_loaded(tmp_path, monkeypatch):
+    from servoctc.backends.compiled import _toolchain
+
+    cc = _toolchain.find_compiler()
+    if cc is None:
+        pytest.skip("no C compiler on this machine")
+    monkeypatch.setenv("SERVOCTC_CACHE_DIR", str(tmp_path / "cache"))
+    src = {"f.c": "int sv_answer(void) { return 42; }\n"}
+    first = _toolchain.build_library(src, cc, ("f.c",))
+    assert first.compiled and (tmp_path / "cache").stat().st_mode & 0o077 == 0
+    again = _toolchain.build_library(src, cc, ("f.c",))
+    assert not again.compiled and again.path == first.path  # a hit: digest checked
+    data = bytearray(first.path.read_bytes())
+    data[-1] ^= 0xFF  # replaced behind our back
+    first.path.write_bytes(bytes(data))
+    rebuilt = _toolchain.build_library(src, cc, ("f.c",))
+    assert rebuilt.compiled  # not loaded: built again
+    digest = (rebuilt.path.parent / _toolchain.DIGEST_FILE).read_text().strip()
+    assert digest == hashlib.sha256(rebuilt.path.read_bytes()).hexdigest()
+    (rebuilt.path.parent / _toolchain.DIGEST_FILE).unlink()  # no digest: built again too
+    assert _toolchain.build_library(src, cc, ("f.c",)).compiled

@@ -65,6 +65,7 @@ Every error names the file, the key path, the value and what was expected
 from __future__ import annotations
 
 import math
+import re
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -112,6 +113,10 @@ __all__ = [
 
 Number = StrictFloat | StrictInt | StrictStr  # a number, or the name of a [parameters] entry
 Real = StrictFloat | StrictInt
+
+
+#: the names a model file may give (model, coordinates, parameters, points, bodies, ...)
+IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
 
 class _Strict(BaseModel):
@@ -428,12 +433,21 @@ class _Builder:
                 )
             self.params[k] = float(val)
 
+    def ident(self, where: str, name: str) -> str:
+        """``name`` must be an identifier: names reach generated C code and file names."""
+        if not IDENTIFIER.fullmatch(name):
+            raise self.fail(
+                where,
+                f"name {name!r} is invalid; expected an identifier (a letter or '_', then "
+                "letters, digits or '_'): names reach the generated C code",
+            )
+        return name
+
     def _check_names(self) -> None:
         seen: dict[str, str] = {}
 
         def claim(name: str, where: str) -> None:
-            if not name.strip():
-                raise self.fail(where, "names must be non-empty")
+            self.ident(where, name)
             if name in seen:
                 raise self.fail(
                     where,
@@ -442,24 +456,21 @@ class _Builder:
                 )
             seen[name] = where
 
+        self.ident("model.name", self.spec.model.name)
         for k, c in enumerate(self.coords):
             claim(c, f"model.coordinates[{k}]")
         for nm in self.params:
             claim(nm, f"parameters.{nm}")
         for key, sec in (("points", self.points), ("point_masses", self.spec.point_masses)):
             for nm in sec:
-                if "." in nm:
-                    raise self.fail(f"{key}.{nm}", "names must not contain '.'")
                 claim(nm, f"{key}.{nm}")
         for nm in self.bodies:
-            if "." in nm:
-                raise self.fail(f"bodies.{nm}", "names must not contain '.'")
             claim(nm, f"bodies.{nm}")
         for key in ("actuators", "outputs", "constraints"):
             for nm in getattr(self.spec, key):
-                if not nm.strip():
-                    raise self.fail(f"{key}", "names must be non-empty")
+                self.ident(f"{key}.{nm}", nm)
         for k, a in enumerate(self.axes):
+            self.ident(f"model.axes[{k}]", a)
             if a in self.axes[:k]:
                 raise self.fail(f"model.axes[{k}]", f"duplicate axis {a!r}")
 
@@ -633,8 +644,7 @@ class _Builder:
             pk = f"{key}.local_points.{pn}"
             if pn == "C":
                 raise self.fail(pk, "the name 'C' is reserved for the centre of mass")
-            if "." in pn or not pn.strip():
-                raise self.fail(pk, "local point names must be non-empty and contain no '.'")
+            self.ident(pk, pn)
             local[pn] = self.vector(pk, val, 2)
         try:
             return RigidBody2D(

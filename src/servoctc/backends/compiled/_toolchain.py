@@ -14,6 +14,7 @@ import functools
 import hashlib
 import os
 import shutil
+import stat
 import subprocess
 import tempfile
 import time
@@ -23,7 +24,7 @@ from pathlib import Path
 import casadi as ca
 import platformdirs
 
-from ..._core.errors import ServoctcError
+from ..._core.errors import ConfigError, ServoctcError
 from ..._version import __version__
 
 __all__ = ["CFLAGS", "BuildInfo", "build_library", "cache_dir", "compiler_version", "find_compiler"]
@@ -65,6 +66,35 @@ def compiler_version(cc: str) -> str:
     return (out.stdout or out.stderr).splitlines()[0].strip() if (out.stdout or out.stderr) else ""
 
 
+#: the file beside each cached library holding its SHA-256 (checked before every load)
+DIGEST_FILE = "libservoctc_model.so.sha256"
+
+
+def _digest(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def check_private(path: Path) -> None:
+    """``path`` (a cache folder or library) must belong to this user and be writable by
+    no one else: a library that others can replace would run their code in this process.
+    Raises :class:`ConfigError` saying what to do."""
+    if not hasattr(os, "getuid"):  # pragma: no cover - not POSIX
+        return
+    st = path.stat()
+    fix = "set SERVOCTC_CACHE_DIR to a folder of your own"
+    if st.st_uid != os.getuid():
+        raise ConfigError(
+            f"compiled cache {str(path)!r} belongs to uid {st.st_uid}, not to this user "
+            f"(uid {os.getuid()}); {fix}"
+        )
+    if st.st_mode & stat.S_IWOTH or (st.st_mode & stat.S_IWGRP and st.st_gid != os.getgid()):
+        raise ConfigError(
+            f"compiled cache {str(path)!r} is writable by others (mode "
+            f"{stat.S_IMODE(st.st_mode):o}); a library there could be replaced before it is "
+            f"loaded: run 'chmod go-w {path}' or {fix}"
+        )
+
+
 def cache_dir() -> Path:
     """Where compiled libraries are kept (created on demand)."""
     env = os.environ.get("SERVOCTC_CACHE_DIR")
@@ -99,9 +129,18 @@ def build_library(sources: dict[str, str], cc: str, main_sources: tuple[str, ...
     root = cache_dir()
     final = root / f"servoctc-{key}"
     lib = final / "libservoctc_model.so"
+    if root.is_dir():
+        check_private(root)
     if lib.is_file():
-        return BuildInfo(lib, key, False, time.perf_counter() - t0, cc)
-    root.mkdir(parents=True, exist_ok=True)
+        check_private(final)
+        check_private(lib)
+        digest = final / DIGEST_FILE
+        if digest.is_file() and digest.read_text().strip() == _digest(lib):
+            return BuildInfo(lib, key, False, time.perf_counter() - t0, cc)
+        # damaged, replaced or from before digests: never load it, build it again
+        shutil.rmtree(final, ignore_errors=True)
+    root.mkdir(mode=0o700, parents=True, exist_ok=True)
+    check_private(root)
     tmp = Path(tempfile.mkdtemp(prefix=f".build-{key}-", dir=root))
     try:
         for name, text in sources.items():
@@ -146,6 +185,7 @@ def build_library(sources: dict[str, str], cc: str, main_sources: tuple[str, ...
                 f"{cc} failed ({failed[1]}) on {failed[0]} of the generated code in {keep}: "
                 + " | ".join(lines[:5])
             )
+        (tmp / DIGEST_FILE).write_text(_digest(tmp / "libservoctc_model.so") + "\n")
         try:
             os.replace(tmp, final)
         except OSError:  # another process finished first: use its library
