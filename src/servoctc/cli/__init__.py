@@ -35,12 +35,15 @@ from . import (  # noqa: F401
     sweep_report,
     tune,
 )
-from ._app import app
+from ._app import Failed, app
 
 # isort: split
 from . import model  # noqa: F401  (servoctc model show)
 
-__all__ = ["app", "entry", "main"]
+__all__ = ["MAX_ERROR_LINES", "app", "entry", "main"]
+
+#: the most problems printed for one error (then "... and N more")
+MAX_ERROR_LINES = 10
 
 
 # Typer raises click's exceptions (vendored in recent Typer releases); find their base
@@ -68,9 +71,14 @@ def main(argv: list[str] | None = None) -> int:
     except _CLICK_ERROR as exc:
         return _fail(exc.format_message(), int(getattr(exc, "exit_code", 2)) or 2)
     except (ModelError, ConfigError) as exc:
-        for line in getattr(exc, "errors", None) or [str(exc)]:  # one line per problem
+        lines = list(getattr(exc, "errors", None) or [str(exc)])  # one line per problem
+        for line in lines[:MAX_ERROR_LINES]:
             code = _fail(line, 2)
+        if len(lines) > MAX_ERROR_LINES:
+            code = _fail(f"... and {len(lines) - MAX_ERROR_LINES} more", 2)
         return code
+    except Failed as exc:
+        return _fail(str(exc), exc.code)
     except (ConvergenceError, SimulationError) as exc:
         return _fail(str(exc), 1)
     except ServoctcError as exc:
@@ -80,7 +88,9 @@ def main(argv: list[str] | None = None) -> int:
     except MemoryError:
         return _fail("out of memory; choose a larger step --dt or a shorter --t-final", 2)
     except (KeyboardInterrupt, typer.Abort):
-        return _fail("aborted", 130)
+        return _fail("interrupted; no results were written", 130)
+    if rv == 130:  # Typer turns Ctrl-C into exit code 130, silently
+        return _fail("interrupted; no results were written", 130)
     return rv if isinstance(rv, int) else 0
 
 

@@ -106,7 +106,8 @@ def run(
     scenario.toml (the fully resolved scenario) and the motion figure (motion.png, or
     the name the scenario's plot_hints.motion_figure gives: the paper's figure3.png)
     into --out."""
-    from ..output.io import write_run  # the API, loaded by the command only (fast --help)
+    from ..output.atomic import check_target  # the API, loaded by the command only
+    from ..output.io import write_run  # (a fast --help)
     from ..scenario.files import scenario_to_toml
 
     if out is not None:
@@ -124,6 +125,7 @@ def run(
         overrides.append(("gains", {"file": str(gains.resolve())}))
     scenario = resolve_scenario(scenario_file, [*overrides, *(set_ or [])])
     out = _check_folder(_default_out(scenario.name)) if out is None else out
+    check_target(out)  # refused before the run, not after it
     resolved = scenario_to_toml(scenario)  # the backend is a numerical choice, not recorded
     result = _run_with_progress(scenario.replace(backend=backend.value), quiet)
     paths = write_run(result, out, figure=figure, scenario_toml=resolved)

@@ -73,6 +73,7 @@ from typing import Any
 import numpy as np
 from pydantic import ValidationError
 
+from .._core import tomlsafe as _toml
 from .._core.errors import ConfigError, ModelError
 from ..control.controller import describe_gains, gain_matrix
 from ..control.options import Baumgarte, NewtonOptions
@@ -158,6 +159,7 @@ __all__ = [
     "builtin_spec",
     "file_builtin_models",
     "get_path",
+    "h_mismatch",
     "load_scenario",
     "load_spec",
     "loc_text",
@@ -218,7 +220,7 @@ def parse_override(text: str) -> tuple[Loc, Any]:
     if not value:
         raise ScenarioFileError([f"--set {text!r} is invalid; expected a value after '='"])
     try:
-        parsed = tomllib.loads(f"v = {value}")["v"]
+        parsed = _toml.loads(f"v = {value}")["v"]
     except tomllib.TOMLDecodeError:
         parsed = value
     return parse_path(key), parsed
@@ -281,7 +283,7 @@ def read_toml(path: str | Path, what: str = "scenario") -> dict[str, Any]:
     if not path.is_file():
         raise ScenarioFileError([f"{path}: no such {what} file"])
     try:
-        return tomllib.loads(path.read_text())
+        return _toml.loads(path.read_text())
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioFileError([f"{path}: not valid TOML: {exc}"]) from None
     except UnicodeDecodeError:
@@ -337,6 +339,20 @@ def load_spec(
     return LoadedSpec(validate_spec(raw, source), base_dir, source)
 
 
+def h_mismatch(designed: float | None, h: float, where: str, *, override: str, allow: bool) -> None:
+    """Refuse gains designed for another step ``h`` (a gains file records its ``h``):
+    the sampled loop's stability depends on ``h``, so such gains are no evidence."""
+    if allow or designed is None or abs(designed - h) <= 1e-9 * h:
+        return
+    raise ScenarioFileError(
+        [
+            f"{where}; its gains were designed for h = {designed:g} s, the scenario's "
+            f"step is h = {h:g} s (design them again with 'servoctc tune', or accept them "
+            f"with {override})"
+        ]
+    )
+
+
 def resolve_gains(
     loaded: LoadedSpec, coordinates: tuple[str, ...] | None = None
 ) -> tuple[Any, Any]:
@@ -358,6 +374,7 @@ def resolve_gains(
     raw = read_toml(path, "gains")
     if "gains" in raw:  # a tuned gains file (servoctc tune)
         gs = read_gains(path)
+        h_mismatch(gs.h, loaded.spec.h, where, override="gains.any_h = true", allow=g.any_h)
         if coordinates is None:
             return gs.KP, gs.KD
         if set(gs.coordinates) != set(coordinates):

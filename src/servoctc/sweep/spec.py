@@ -100,6 +100,14 @@ class RangeSpec(StrictSpec):
             raise ValueError(f"expected stop >= start, got start={self.start}, stop={self.stop}")
         return self
 
+    def count(self) -> int:
+        """How many values :meth:`values` gives (counted without building them)."""
+        if self.num is not None:
+            return self.num
+        assert self.step is not None
+        k = (self.stop - self.start) / self.step + RANGE_STEP_TOL
+        return math.floor(k) + 1 if math.isfinite(k) else MAX_CASES + 1
+
     def values(self) -> list[float]:
         if self.num is not None:
             return [float(v) for v in np.linspace(self.start, self.stop, self.num)]
@@ -382,11 +390,9 @@ def _base_scenario(
     return base_path, base_raw
 
 
-def _check_varied_keys(sweep: Sweep, base_path: Path) -> None:
-    """The key paths must exist in the scenario schema: build the base scenario with each
-    varied path set to its base value (or, where the base has none, case 0's value).
-    Values that are wrong for some cases only (a drawn negative mass) fail those cases."""
-    source = sweep.source
+def probe_raw(sweep: Sweep) -> dict[str, Any]:
+    """The base scenario with each varied key path set to its base value (or, where the
+    base has none, case 0's value): the scenario whose model names a sweep's columns."""
     probe = copy.deepcopy(sweep.base_raw)
     case0 = sweep.case(0)
     for key in sweep.parameters:
@@ -396,6 +402,24 @@ def _check_varied_keys(sweep: Sweep, base_path: Path) -> None:
         except (KeyError, IndexError, TypeError):
             value = case0[key]
         probe = apply_overrides(probe, [(loc, value)])
+    return probe
+
+
+def probe_scenario(sweep: Sweep) -> Scenario:
+    """The scenario of :func:`probe_raw` (its model names the columns of every case,
+    including cases whose values are invalid)."""
+    base_dir = None if sweep.base_dir is None else Path(sweep.base_dir)
+    return build_scenario(
+        LoadedSpec(validate_spec(probe_raw(sweep), sweep.source), base_dir, sweep.source)
+    )
+
+
+def _check_varied_keys(sweep: Sweep, base_path: Path) -> None:
+    """The key paths must exist in the scenario schema: build the base scenario with each
+    varied path set to its base value (or, where the base has none, case 0's value).
+    Values that are wrong for some cases only (a drawn negative mass) fail those cases."""
+    source = sweep.source
+    probe = probe_raw(sweep)
     try:
         build_scenario(LoadedSpec(validate_spec(probe, source), base_path.parent, source))
     except ScenarioFileError as exc:
@@ -418,6 +442,18 @@ def load_sweep(
     errs = ErrorCollector(source)
     spec = _validate_sweep(raw, errs)
     base_path, base_raw = _base_scenario(spec, folder, errs)
+    # count the cases from the ranges before building them (a range of 1e12 steps
+    # would otherwise fill the memory before the limit is checked)
+    counted, where = spec.samples, "samples"
+    for k, v in [("", None), *spec.grid.items()]:
+        if v is not None:
+            counted *= v.count() if isinstance(v, RangeSpec) else len(v)
+            where = f"grid.{k}"
+        if counted > MAX_CASES:
+            errs.add(
+                (), f"defines more than {MAX_CASES} cases (counted up to {where}); shrink the grid"
+            )
+            errs.raise_if_any()
     axes = tuple(
         (k, tuple(v.values() if isinstance(v, RangeSpec) else v)) for k, v in spec.grid.items()
     )
