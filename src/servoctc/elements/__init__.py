@@ -6,9 +6,9 @@ docstring is the contract a new element implements.
 
 from .actuators import Cable, LinearDrive, Thruster
 from .base import ActuatorElement, ConstraintElement, InertialElement, Kinematics, OutputElement
-from .constraints import RigidDistance
+from .constraints import NaturalConstraints3D, RigidDistance
 from .gravity import Gravity
-from .inertia import PointMass, RigidBody2D
+from .inertia import PointMass, RigidBody2D, RigidBody3D
 from .outputs import Coordinate, FunctionOutput, LinearOutput
 from .points import Point
 
@@ -23,10 +23,12 @@ __all__ = [
     "Kinematics",
     "LinearDrive",
     "LinearOutput",
+    "NaturalConstraints3D",
     "OutputElement",
     "Point",
     "PointMass",
     "RigidBody2D",
+    "RigidBody3D",
     "RigidDistance",
     "Thruster",
 ]

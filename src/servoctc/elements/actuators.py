@@ -119,6 +119,10 @@ class Thruster(ActuatorElement):
     ``d = (d_x (r_j - r_i) + d_z S (r_j - r_i)) / |r_j - r_i|``, i.e. divided
     by the *actual* base length. For the ACROBOTER's thruster,
     ``local_direction = (1, 0)``: along x-bar, from P3 towards P4.
+
+    On a spatial body (:class:`~servoctc.elements.RigidBody3D`) ``local_direction`` has
+    three components in the body's local axes and ``d = R d_local`` with the body's
+    rotation matrix ``R`` (linear in the natural coordinates).
     """
 
     #: the thrust may take either sign
@@ -132,10 +136,14 @@ class Thruster(ActuatorElement):
     def __post_init__(self) -> None:
         v.name("Thruster", "body", self.body)
         v.name("Thruster", "local_point", self.local_point)
-        d = np.array(v.vector("Thruster", "local_direction", self.local_direction, 2))
+        n = len(self.local_direction) if isinstance(self.local_direction, list | tuple) else 2
+        d = np.array(
+            v.vector("Thruster", "local_direction", self.local_direction, 3 if n == 3 else 2)
+        )
         if np.linalg.norm(d) == 0:
             raise ModelError(
-                "Thruster: local_direction=(0, 0) is invalid; expected a non-zero direction"
+                f"Thruster: local_direction={tuple(self.local_direction)} is invalid; expected a "
+                "non-zero direction"
             )
         object.__setattr__(self, "local_direction", tuple(float(x) for x in d / np.linalg.norm(d)))
         if not self.name:

@@ -47,3 +47,43 @@ class RigidDistance(ConstraintElement):
             "second": self.second,
             "length": self.length,
         }
+
+
+@dataclass(frozen=True, slots=True)
+class NaturalConstraints3D(ConstraintElement):
+    """The six quadratic rigid-body constraints of three basic points and a unit vector
+    (:class:`~servoctc.elements.RigidBody3D` adds them itself)::
+
+        phi = [ |r1-r0|^2 - d01,  |r2-r0|^2 - d02,  |r2-r1|^2 - d12,     (m^2)
+                u.u - 1,  u.(r1-r0) - c1,  u.(r2-r0) - c2 ]               (1, m)
+
+    ``values = (d01, d02, d12, 1, c1, c2)``; ``vector`` names the three coordinates of ``u``.
+    """
+
+    name: str
+    points: tuple[str, str, str]
+    vector: tuple[str, str, str]
+    values: tuple[float, ...]
+
+    def expression(self, kin: Kinematics) -> ca.SX:
+        r0, r1, r2 = (kin.position(p) for p in self.points)
+        u = ca.vertcat(*(kin.coordinate(c) for c in self.vector))
+        d1, d2, d3 = r1 - r0, r2 - r0, r2 - r1
+        rows = (
+            ca.dot(d1, d1),
+            ca.dot(d2, d2),
+            ca.dot(d3, d3),
+            ca.dot(u, u),
+            ca.dot(u, d1),
+            ca.dot(u, d2),
+        )
+        return ca.vertcat(*(r - c for r, c in zip(rows, self.values, strict=True)))
+
+    def describe(self) -> dict:
+        return {
+            "type": "NaturalConstraints3D",
+            "name": self.name,
+            "points": list(self.points),
+            "vector": list(self.vector),
+            "values": list(self.values),
+        }
