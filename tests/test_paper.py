@@ -86,8 +86,18 @@ def test_result_files(paper_result, tmp_path):
         + ["phi_1"]
         + [f"phis_{k}" for k in range(1, 6)]
         + ["newton_iters", "step_time_s"]
+        + [f"pos_{p}_{a}" for p in ("P1", "P2", "P3", "P4", "C", "T", "O") for a in "xz"]
+        + ["angle_SU"]
     )
     assert list(df.columns) == expected
+    # the pose columns against the coordinates: P1 on the ceiling, P3 = (x3, z3), the
+    # body angle of P3 -> P4, O midway between P3 and P4
+    np.testing.assert_allclose(df["pos_P1_x"], df["q_x1"], rtol=0, atol=0)
+    np.testing.assert_array_equal(df["pos_P1_z"], 0.0)
+    np.testing.assert_allclose(df["pos_P3_z"], df["q_z3"], rtol=0, atol=0)
+    ang = np.arctan2(df["q_z4"] - df["q_z3"], df["q_x4"] - df["q_x3"])
+    np.testing.assert_allclose(df["angle_SU"], ang, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(df["pos_O_x"], 0.5 * (df["q_x3"] + df["q_x4"]), atol=1e-15)
     assert len(df) == 601 and df["t"].iloc[0] == 0.0 and df["t"].iloc[-1] == pytest.approx(6.0)
     np.testing.assert_allclose(
         df[[f"q_{c}" for c in COORDINATES]].to_numpy(), paper_result.q, rtol=0, atol=0

@@ -42,7 +42,8 @@ def test_reference_orders_by_model_outputs(paper_model):
 
 def test_result_frame_and_plots(paper_result):
     df = paper_result.to_pandas()
-    assert df.shape == (601, 1 + 7 * 3 + 5 + 1 + 5 + 2)
+    # + pos_<point>_<x|z> of the 7 points and angle_SU
+    assert df.shape == (601, 1 + 7 * 3 + 5 + 1 + 5 + 2 + 7 * 2 + 1)
     np.testing.assert_array_equal(df["newton_iters"].to_numpy(), paper_result.newton_iters)
     assert np.all(df["step_time_s"] > 0)
     for kind in ("overview", "motion", "figure3"):

@@ -290,8 +290,8 @@ BAD_SCENARIOS = [
     (
         "model name list",
         lambda d: d.update(model={"name": "quadcopter"}),
-        "model.name = 'quadcopter' is invalid; expected one of 'acroboter_planar', 'crane', "
-        "'two_link_arm', 'cart_pole' (or file = ",
+        "model.name = 'quadcopter' is invalid; expected one of 'acroboter_planar', "
+        "'acroboter_spatial', 'crane', 'two_link_arm', 'cart_pole' (or file = ",
     ),
     (
         "file model unknown parameter",

@@ -9,11 +9,13 @@ from .base import ActuatorElement, ConstraintElement, InertialElement, Kinematic
 from .constraints import NaturalConstraints3D, RigidDistance
 from .gravity import Gravity
 from .inertia import PointMass, RigidBody2D, RigidBody3D
-from .outputs import Coordinate, FunctionOutput, LinearOutput
+from .outputs import BodyAxisComponent, BodyYaw, Coordinate, FunctionOutput, LinearOutput
 from .points import Point
 
 __all__ = [
     "ActuatorElement",
+    "BodyAxisComponent",
+    "BodyYaw",
     "Cable",
     "ConstraintElement",
     "Coordinate",

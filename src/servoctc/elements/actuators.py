@@ -142,8 +142,8 @@ class Thruster(ActuatorElement):
         )
         if np.linalg.norm(d) == 0:
             raise ModelError(
-                f"Thruster: local_direction={tuple(self.local_direction)} is invalid; expected a "
-                "non-zero direction"
+                f"Thruster: local_direction=({', '.join(['0'] * d.size)}) is invalid; expected "
+                "a non-zero direction"
             )
         object.__setattr__(self, "local_direction", tuple(float(x) for x in d / np.linalg.norm(d)))
         if not self.name:

@@ -235,14 +235,26 @@ class RigidBody2D(InertialElement):
     def constraints(self) -> tuple[RigidDistance, ...]:
         return (RigidDistance(self.first, self.second, self.length, name=f"{self.name}.length"),)
 
-    def direction(self, kin: Kinematics, local_direction: tuple[float, float]) -> ca.SX:
+    def direction(self, kin: Kinematics, local_direction: tuple[float, ...]) -> ca.SX:
         """World direction of a body-fixed unit vector, normalised by the actual
         length ``|r_j - r_i|`` (so it stays a unit vector when the base length
         drifts numerically)."""
+        if len(local_direction) != 2:
+            raise ModelError(
+                f"RigidBody2D {self.name!r}: local_direction={tuple(local_direction)} has "
+                f"{len(local_direction)} components; expected 2 (a, b) on a planar body"
+            )
         d = kin.position(self.second) - kin.position(self.first)
         dx, dz = local_direction
         w = dx * d + dz * ca.mtimes(ca.DM(self.S), d)
         return w / ca.norm_2(d)
+
+    def orientation(self, kin: Kinematics) -> ca.SX:
+        """The body's angle (rad, 1 x 1): of x-bar (``P_i -> P_j``) from the world's first
+        axis, positive from the first axis towards the second (counter-clockwise in the
+        usual x-right, z-up view of the vertical plane): ``atan2(d_z, d_x)``."""
+        d = kin.position(self.second) - kin.position(self.first)
+        return ca.atan2(d[1], d[0])
 
     def describe(self) -> dict:
         return {
@@ -493,6 +505,10 @@ class RigidBody3D(InertialElement):
                 " expected 3"
             )
         return ca.mtimes(self.rotation(kin), ca.DM(d))
+
+    def orientation(self, kin: Kinematics) -> ca.SX:
+        """``R`` flattened row by row (9 x 1): ``R_11, R_12, R_13, R_21, ...``."""
+        return ca.reshape(self.rotation(kin).T, 9, 1)
 
     # -- element contract --------------------------------------------------------------
     def register(self, kin: Kinematics) -> None:

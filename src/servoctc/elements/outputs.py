@@ -106,3 +106,97 @@ class FunctionOutput(OutputElement):
             "description": self.description or repr(self.function),
             "unit": self.unit,
         }
+
+
+@dataclass(frozen=True, slots=True)
+class BodyAxisComponent(OutputElement):
+    """A world component of a body-fixed unit vector: ``g = (R d)_axis`` (dimensionless).
+
+    ``d`` is ``local_direction`` (normalised here) in the body's local axes and ``R`` the
+    body's rotation (linear in the natural coordinates of a
+    :class:`~servoctc.elements.RigidBody3D`; the planar body's ``direction``). The level
+    plate of the spatial ACROBOTER is ``BodyAxisComponent("tilt_x", "SU", (0, 0, 1), "x")
+    = 0`` and the same about ``y``: ``e3 . x = e3 . y = 0``.
+    """
+
+    name: str
+    body: str
+    local_direction: tuple[float, ...]
+    axis: str
+    unit: str = "1"
+
+    def __post_init__(self) -> None:
+        v.name("BodyAxisComponent", "name", self.name)
+        owner = f"BodyAxisComponent {self.name!r}"
+        v.name(owner, "body", self.body)
+        v.name(owner, "axis", self.axis)
+        d = self.local_direction
+        n = len(d) if isinstance(d, list | tuple) else 3
+        vec = v.vector(owner, "local_direction", d, 2 if n == 2 else 3)
+        norm = sum(x * x for x in vec) ** 0.5
+        if norm == 0:
+            raise ModelError(f"{owner}: local_direction={vec} is invalid; expected a direction")
+        object.__setattr__(self, "local_direction", tuple(x / norm for x in vec))
+
+    def expression(self, kin: Kinematics) -> ca.SX:
+        if self.body not in kin.bodies:
+            raise ModelError(
+                f"BodyAxisComponent {self.name!r}: body={self.body!r} is not a rigid body of the "
+                f"model; bodies: {sorted(kin.bodies)}"
+            )
+        if self.axis not in kin.axes:
+            raise ModelError(
+                f"BodyAxisComponent {self.name!r}: axis={self.axis!r} is not one of the model's "
+                f"axes {list(kin.axes)}"
+            )
+        d = kin.bodies[self.body].direction(kin, self.local_direction)
+        return d[kin.axes.index(self.axis)]
+
+    def describe(self) -> dict:
+        return {
+            "type": "BodyAxisComponent",
+            "name": self.name,
+            "body": self.body,
+            "local_direction": list(self.local_direction),
+            "axis": self.axis,
+            "unit": self.unit,
+        }
+
+
+@dataclass(frozen=True, slots=True)
+class BodyYaw(OutputElement):
+    """The yaw of a spatial body (rad): the angle of its first local axis ``e1`` about the
+    world ``z`` axis, measured from ``x``, ``g = atan2(e1 . y, e1 . x)`` (positive
+    counter-clockwise seen from above)::
+
+              y
+              ^    e1 (projected on the x-y plane)
+              |   /
+              |  /  psi
+              | /
+              +------> x
+
+    Defined while ``e1`` is not vertical; the value lies in (-pi, pi].
+    """
+
+    name: str
+    body: str
+    unit: str = "rad"
+
+    def __post_init__(self) -> None:
+        v.name("BodyYaw", "name", self.name)
+        v.name(f"BodyYaw {self.name!r}", "body", self.body)
+
+    def expression(self, kin: Kinematics) -> ca.SX:
+        body = kin.bodies.get(self.body)
+        if body is None or kin.axes != ("x", "y", "z"):
+            raise ModelError(
+                f"BodyYaw {self.name!r}: body={self.body!r} must be a spatial rigid body of a "
+                f"model with axes ('x', 'y', 'z'); bodies: {sorted(kin.bodies)}, axes "
+                f"{list(kin.axes)}"
+            )
+        e1 = body.direction(kin, (1.0, 0.0, 0.0))
+        return ca.atan2(e1[1], e1[0])
+
+    def describe(self) -> dict:
+        return {"type": "BodyYaw", "name": self.name, "body": self.body, "unit": self.unit}

@@ -38,6 +38,16 @@ documented with a full example in ``docs/models.md``; in short::
     zbar_side = "right"              # or "left" (default)
     local_points = { T = [0.2, -0.05] }   # referred to as "SU.T"; "SU.C" is the CoG
 
+    [spatial_bodies.SU]              # RigidBody3D (axes x, y, z; adds "SU.rigid", 6 rows)
+    points = ["A1", "A2", "A3"]      # three declared points (the basic points)
+    vector = ["e3x", "e3y", "e3z"]   # the coordinates of a body-fixed unit vector
+    points_local = [[0.2, 0, 0], [-0.1, 0.1732, 0], [-0.1, -0.1732, 0]]
+    vector_local = [0, 0, 1]
+    mass = 9.3
+    com = [0, 0, -0.05]              # local frame, m
+    inertia = [0.4, 0.4, 0.7]        # about the CoG, local axes: 3 moments or a 3 x 3 tensor
+    local_points = { O = [0, 0, 0] }
+
     [constraints.rod]                # geometric constraints
     type = "distance"
     first = "A"
@@ -46,12 +56,13 @@ documented with a full example in ``docs/models.md``; in short::
 
     [actuators.F]                    # the inputs u, in file order
     type = "linear_drive"            # also "cable" (a, b) and "thruster"
-    coordinate = "x"                 #   (body, point, direction)
+    coordinate = "x"                 #   (body, point, direction: 2 or 3 local components)
 
     [outputs.x]                      # the servo-constraint outputs g(q), in file order
     type = "coordinate"              # also "component" (point, axis), "difference"
     coordinate = "x"                 #   (first, second, axis), "linear" (terms, offset)
-                                     #   and "angle" (first, second)
+                                     #   and "angle" (first, second); spatial: "axis_component"
+                                     #   (body, direction, axis) and "yaw" (body)
     [reference_pose]                 # optional: a pose q (one number per coordinate)
     x = 0.0                          #   used by `servoctc model show`
     z = -1.0
@@ -86,6 +97,8 @@ from pydantic import (
 
 from .._core.errors import ModelError
 from ..elements import (
+    BodyAxisComponent,
+    BodyYaw,
     Cable,
     FunctionOutput,
     Gravity,
@@ -94,6 +107,7 @@ from ..elements import (
     Point,
     PointMass,
     RigidBody2D,
+    RigidBody3D,
     RigidDistance,
     Thruster,
 )
@@ -143,6 +157,17 @@ class _Body(_Strict):
     inertia: Number
     inertia_about: Literal["com", "first_point"]
     zbar_side: Literal["left", "right"] = "left"
+    local_points: dict[str, list[Number]] = Field(default_factory=dict)
+
+
+class _Body3D(_Strict):
+    points: list[str] = Field(min_length=3, max_length=3)
+    vector: list[str] = Field(min_length=3, max_length=3)
+    points_local: list[list[Number]] = Field(min_length=3, max_length=3)
+    vector_local: list[Number]
+    mass: Number
+    com: list[Number]
+    inertia: list[Number] | list[list[Number]]
     local_points: dict[str, list[Number]] = Field(default_factory=dict)
 
 
@@ -201,9 +226,27 @@ class _OutAngle(_Strict):
     second: str
 
 
+class _OutAxisComponent(_Strict):
+    type: Literal["axis_component"]
+    body: str
+    direction: list[Number]
+    axis: str
+
+
+class _OutYaw(_Strict):
+    type: Literal["yaw"]
+    body: str
+
+
 _Actuator = Annotated[_LinearDrive | _Cable | _Thruster, Field(discriminator="type")]
 _Output = Annotated[
-    _OutCoordinate | _OutComponent | _OutDifference | _OutLinear | _OutAngle,
+    _OutCoordinate
+    | _OutComponent
+    | _OutDifference
+    | _OutLinear
+    | _OutAngle
+    | _OutAxisComponent
+    | _OutYaw,
     Field(discriminator="type"),
 ]
 
@@ -215,6 +258,7 @@ class _File(_Strict):
     points: dict[str, list[Number]] = Field(default_factory=dict)
     point_masses: dict[str, _PointMass] = Field(default_factory=dict)
     bodies: dict[str, _Body] = Field(default_factory=dict)
+    spatial_bodies: dict[str, _Body3D] = Field(default_factory=dict)
     constraints: dict[str, Annotated[_Distance, Field(discriminator="type")]] = Field(
         default_factory=dict
     )
@@ -367,7 +411,15 @@ _MEMBER_ERRORS = {"float_type", "int_type", "string_type", "finite_number"}
 _TAGGED = {
     "constraints": {"distance"},
     "actuators": {"linear_drive", "cable", "thruster"},
-    "outputs": {"coordinate", "component", "difference", "linear", "angle"},
+    "outputs": {
+        "coordinate",
+        "component",
+        "difference",
+        "linear",
+        "angle",
+        "axis_component",
+        "yaw",
+    },
 }
 
 
@@ -375,7 +427,8 @@ def _tags_for(loc: list[str]) -> str:
     section = loc[0] if loc else ""
     return {
         "actuators": "'linear_drive', 'cable', 'thruster'",
-        "outputs": "'coordinate', 'component', 'difference', 'linear', 'angle'",
+        "outputs": "'coordinate', 'component', 'difference', 'linear', 'angle', "
+        "'axis_component', 'yaw'",
         "constraints": "'distance'",
     }.get(section, "")
 
@@ -399,7 +452,7 @@ class _Builder:
         self._check_overrides(overrides)
         self.overridden = bool(overrides)
         self.points = dict(spec.points)
-        self.bodies = dict(spec.bodies)
+        self.bodies: dict[str, Any] = {**spec.bodies, **spec.spatial_bodies}
 
     def fail(self, key: str, message: str) -> ModelError:
         return ModelError(f"{self.source}: {key}: {message}")
@@ -451,9 +504,10 @@ class _Builder:
                     raise self.fail(f"{key}.{nm}", "names must not contain '.'")
                 claim(nm, f"{key}.{nm}")
         for nm in self.bodies:
+            sec = "spatial_bodies" if nm in self.spec.spatial_bodies else "bodies"
             if "." in nm:
-                raise self.fail(f"bodies.{nm}", "names must not contain '.'")
-            claim(nm, f"bodies.{nm}")
+                raise self.fail(f"{sec}.{nm}", "names must not contain '.'")
+            claim(nm, f"{sec}.{nm}")
         for key in ("actuators", "outputs", "constraints"):
             for nm in getattr(self.spec, key):
                 if not nm.strip():
@@ -573,7 +627,7 @@ class _Builder:
             mass = self.positive(f"{key}.mass", pm.mass, "a mass > 0 (kg)")
             inertial.append(PointMass(nm, pt, mass))
         for nm, b in self.bodies.items():
-            inertial.append(self._body(nm, b))
+            inertial.append(self._body3d(nm, b) if isinstance(b, _Body3D) else self._body(nm, b))
 
         constraints = []
         for nm, c in spec.constraints.items():
@@ -651,6 +705,59 @@ class _Builder:
         except ModelError as exc:
             raise self.fail(key, str(exc)) from None
 
+    def _body3d(self, nm: str, b: _Body3D) -> RigidBody3D:
+        key = f"spatial_bodies.{nm}"
+        if self.axes != ["x", "y", "z"]:
+            raise self.fail(
+                key, f"a spatial rigid body needs axes ['x', 'y', 'z'], the model has {self.axes}"
+            )
+        pts = tuple(
+            self.point_ref(f"{key}.points[{k}]", p, top_level=True) for k, p in enumerate(b.points)
+        )
+        if len(set(pts)) != 3:
+            raise self.fail(f"{key}.points", f"{list(pts)} repeats a point; expected three")
+        vec = tuple(self.coordinate(f"{key}.vector[{k}]", c) for k, c in enumerate(b.vector))
+        if len(set(vec)) != 3:
+            raise self.fail(f"{key}.vector", f"{list(vec)} repeats a coordinate; expected three")
+        local_pts = tuple(
+            self.vector(f"{key}.points_local[{k}]", p, 3) for k, p in enumerate(b.points_local)
+        )
+        mass = self.positive(f"{key}.mass", b.mass, "a mass > 0 (kg)")
+        com = self.vector(f"{key}.com", b.com, 3)
+        ub = self.vector(f"{key}.vector_local", b.vector_local, 3)
+        if b.inertia and isinstance(b.inertia[0], list):
+            if len(b.inertia) != 3:
+                raise self.fail(
+                    f"{key}.inertia", f"{b.inertia!r} has {len(b.inertia)} rows; expected 3"
+                )
+            inertia: Any = tuple(
+                self.vector(f"{key}.inertia[{k}]", row, 3) for k, row in enumerate(b.inertia)
+            )
+        else:
+            inertia = self.vector(f"{key}.inertia", b.inertia, 3)
+        local = {}
+        for pn, val in b.local_points.items():
+            pk = f"{key}.local_points.{pn}"
+            if pn == "C":
+                raise self.fail(pk, "the name 'C' is reserved for the centre of mass")
+            if "." in pn or not pn.strip():
+                raise self.fail(pk, "local point names must be non-empty and contain no '.'")
+            local[pn] = self.vector(pk, val, 3)
+        try:
+            return RigidBody3D(
+                nm,
+                pts,  # type: ignore[arg-type]
+                vec,  # type: ignore[arg-type]
+                local_pts,
+                ub,  # type: ignore[arg-type]
+                mass,
+                com,  # type: ignore[arg-type]
+                inertia,
+                local_points=local,
+            )
+        except ModelError as exc:
+            raise self.fail(key, str(exc)) from None
+
     def _actuator(self, nm: str, a: Any) -> Any:
         key = f"actuators.{nm}"
         if isinstance(a, _LinearDrive):
@@ -676,9 +783,10 @@ class _Builder:
                 f"{a.point!r} is not a local point of body {a.body!r} (its local points: "
                 f"{sorted(locals_) or 'none'}); declare it in bodies.{a.body}.local_points",
             )
-        d = self.vector(f"{key}.direction", a.direction, 2)
-        if d[0] == 0 and d[1] == 0:
-            raise self.fail(f"{key}.direction", "(0, 0) is invalid; expected a non-zero direction")
+        dim = 3 if a.body in self.spec.spatial_bodies else 2
+        d = self.vector(f"{key}.direction", a.direction, dim)
+        if not any(d):
+            raise self.fail(f"{key}.direction", f"{d} is invalid; expected a non-zero direction")
         return Thruster(a.body, a.point, d, name=nm)
 
     def _output(self, nm: str, o: Any) -> Any:
@@ -701,6 +809,21 @@ class _Builder:
                 for q, c in o.terms.items()
             }
             return LinearOutput(nm, terms, offset=self.num(f"{key}.offset", o.offset))
+        if isinstance(o, _OutAxisComponent | _OutYaw):
+            if o.body not in self.bodies:
+                raise self.fail(
+                    f"{key}.body",
+                    f"{o.body!r} is not a rigid body; bodies: {sorted(self.bodies) or 'none'}",
+                )
+            if isinstance(o, _OutYaw):
+                if o.body not in self.spec.spatial_bodies:
+                    raise self.fail(f"{key}.body", f"{o.body!r}: a yaw needs a spatial body")
+                return BodyYaw(nm, o.body)
+            dim = 3 if o.body in self.spec.spatial_bodies else 2
+            d = self.vector(f"{key}.direction", o.direction, dim)
+            if not any(d):
+                raise self.fail(f"{key}.direction", f"{d} is invalid; expected a direction")
+            return BodyAxisComponent(nm, o.body, d, self.axis(f"{key}.axis", o.axis))
         # angle of the line first -> second from the first axis, rad
         if len(self.axes) != 2:
             raise self.fail(key, "an angle output needs a planar model (two axes)")

@@ -233,6 +233,11 @@ class Model:
         self._distance_names = tuple(c.name for c in distances)
         self._point_names = kin.point_names
         pos = ca.horzcat(*[kin.position(p) for p in self._point_names])
+        oriented = [b for b in self.bodies if callable(getattr(b, "orientation", None))]
+        self._orientation_names = tuple(b.name for b in oriented)
+        orient = [b.orientation(kin) for b in oriented]
+        self._orientation_sizes = tuple(int(o.numel()) for o in orient)
+        orient_col = ca.vertcat(*orient) if orient else ca.SX(0, 1)
 
         #: symbolic expressions (CasADi SX) of ``q`` and ``qdot``
         self.symbols: dict[str, ca.SX] = {
@@ -257,6 +262,7 @@ class Model:
                 "distance_error", [q], [ca.vertcat(*dist_rows) if dist_rows else ca.SX(0, 1)]
             ),
             "positions": F("positions", [q], [pos], ["q"], ["positions"]),
+            "orientations": F("orientations", [q], [orient_col], ["q"], ["orientations"]),
         }
 
     def with_inertia(self, bodies: Sequence[InertialElement], *, name: str | None = None) -> Model:
@@ -391,6 +397,11 @@ class Model:
         return self._point_names
 
     @property
+    def orientation_names(self) -> tuple[str, ...]:
+        """The rigid bodies whose orientation :meth:`orientations` reports, in body order."""
+        return self._orientation_names
+
+    @property
     def kinematics(self) -> Kinematics:
         """The symbolic context, for building further outputs or expressions."""
         return self._kin
@@ -440,6 +451,18 @@ class Model:
         """Positions of all points (``point_names``), m."""
         P = self._eval("positions", self.coordinate_vector(q)).reshape(len(self.axes), -1)
         return {nm: P[:, k].copy() for k, nm in enumerate(self._point_names)}
+
+    def orientations(self, q: Any) -> dict[str, np.ndarray]:
+        """Orientation of every rigid body: its rotation matrix ``R`` (3 x 3, columns the
+        body axes in world components) for a spatial body, its angle (rad, shape ``(1,)``)
+        for a planar one (see the bodies' ``orientation``)."""
+        vals = self._eval("orientations", self.coordinate_vector(q)).ravel()
+        out, k = {}, 0
+        for nm, size in zip(self._orientation_names, self._orientation_sizes, strict=True):
+            block = vals[k : k + size].copy()
+            out[nm] = block.reshape(3, 3) if size == 9 else block
+            k += size
+        return out
 
     def position(self, ref: str, q: Any) -> np.ndarray:
         """Position of one point, m."""

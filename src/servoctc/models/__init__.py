@@ -1,4 +1,5 @@
-"""The built-in cases as public modules (``servoctc.models.acroboter_planar``, ``.crane``,
+"""The built-in cases as public modules (``servoctc.models.acroboter_planar``,
+``.acroboter_spatial``, ``.crane``,
 ``.two_link_arm``, ``.cart_pole``), each with its model and its scenario builder.
 
 The definitions are files: the model files live in :mod:`servoctc.model.library`, the
@@ -8,7 +9,7 @@ builtin_models`` keeps working.
 
 >>> from servoctc.models import builtin_models, load_builtin
 >>> builtin_models()
-('acroboter_planar', 'crane', 'two_link_arm', 'cart_pole')
+('acroboter_planar', 'acroboter_spatial', 'crane', 'two_link_arm', 'cart_pole')
 >>> load_builtin("crane", {"m_load": 8.0}).M.diagonal().tolist()
 [10.0, 8.0, 8.0]
 """

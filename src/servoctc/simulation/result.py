@@ -92,6 +92,9 @@ class SimulationResult:
     wall_time_s: float = 0.0
     counters: dict[str, int] = field(default_factory=dict)
     info: RunInfo = field(default_factory=RunInfo)
+    #: body name -> its orientation per row: ``(rows, 3, 3)`` rotation matrices of a
+    #: spatial body, ``(rows,)`` angles (rad) of a planar one (``Model.orientations``)
+    orientations: dict[str, np.ndarray] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if not isinstance(self.info, RunInfo):
@@ -162,11 +165,19 @@ class SimulationResult:
             P = mapped(fp["positions"], Q)
             phis = mapped(f["g"], Q) - reference(t) if phis is None else phis
             Pd = mapped(f["positions"], Qd)
+            O = mapped(fp["orientations"], Q).reshape(k, -1)
         else:
             phi = np.zeros((0, plant.m)) if phi is None else phi
             phis = np.zeros((0, model.l)) if phis is None else phis
             dist = np.zeros((0, n_dist))
             P = Pd = np.zeros((0, dim * npt))
+            O = np.zeros((0, sum(plant._orientation_sizes)))
+
+        orientations, j0 = {}, 0
+        for nm, size in zip(plant.orientation_names, plant._orientation_sizes, strict=True):
+            block = O[:, j0 : j0 + size]
+            orientations[nm] = block.reshape(k, 3, 3).copy() if size == 9 else block[:, 0].copy()
+            j0 += size
 
         def split(A: np.ndarray) -> dict[str, np.ndarray]:
             # positions(q) is dim x npt; row i of A is it flattened column-major
@@ -206,6 +217,7 @@ class SimulationResult:
             wall_time_s=float(wall_time_s),
             counters=dict(counters or {}),
             info=RunInfo.from_mapping(meta, unilateral_inputs=model.unilateral_inputs),
+            orientations=orientations,
         )
 
     def with_info(self, **fields: Any) -> SimulationResult:
@@ -242,7 +254,17 @@ class SimulationResult:
     def columns(self) -> dict[str, np.ndarray]:
         """The tabular view, in the order of ``result.csv``: ``t, q_<c>, qdot_<c>,
         qdes_<c>, u_<input>, phi_<i>, phis_<i>, newton_iters, step_time_s`` (``i``
-        counts from 1, as the paper's phi_s,1 ... phi_s,5)."""
+        counts from 1, as the paper's phi_s,1 ... phi_s,5), then the measured pose in
+        world coordinates, whatever the model's coordinates:
+
+        * ``pos_<point>_<axis>`` for every named point (axes ``x, y, z`` in space, ``x, z``
+          in the vertical plane), m; a body's local point is named without its body
+          (``pos_O_x`` for ``SU.O``) unless two bodies share the name (then
+          ``pos_SU.O_x``), see :func:`point_column_names`;
+        * per rigid body ``R_<body>_<row><col>`` (rows and columns 1..3, the body axes'
+          world components in the columns of ``R``) for a spatial body, or
+          ``angle_<body>`` (rad) for a planar one.
+        """
         cols: dict[str, np.ndarray] = {"t": self.t}
         for prefix, arr in (("q", self.q), ("qdot", self.qdot), ("qdes", self.qd)):
             cols.update({f"{prefix}_{c}": arr[:, k] for k, c in enumerate(self.coordinates)})
@@ -251,6 +273,18 @@ class SimulationResult:
         cols.update({f"phis_{k + 1}": self.phis[:, k] for k in range(self.phis.shape[1])})
         cols["newton_iters"] = self.newton_iters
         cols["step_time_s"] = self.step_time_s
+        axes = list((self.info.model or {}).get("axes") or ())
+        for ref, col in point_column_names(tuple(self.points)).items():
+            P = self.points[ref]
+            names = axes if len(axes) == P.shape[1] else _DEFAULT_AXES[P.shape[1]]
+            cols.update({f"pos_{col}_{a}": P[:, j] for j, a in enumerate(names)})
+        for body, O in self.orientations.items():
+            if O.ndim == 3:
+                cols.update(
+                    {f"R_{body}_{r + 1}{c + 1}": O[:, r, c] for r in range(3) for c in range(3)}
+                )
+            else:
+                cols[f"angle_{body}"] = O
         return cols
 
     def to_pandas(self) -> pd.DataFrame:
@@ -384,3 +418,17 @@ class SimulationResult:
 
 def _or_empty(value: Mapping[str, Any] | None) -> Mapping[str, Any]:
     return {} if value is None else value
+
+
+_DEFAULT_AXES = {1: ["x"], 2: ["x", "z"], 3: ["x", "y", "z"]}
+
+
+def point_column_names(refs: tuple[str, ...]) -> dict[str, str]:
+    """Point reference -> its name in the ``pos_<point>_<axis>`` columns: a body's local
+    point ``"SU.O"`` is ``"O"`` when no other point reference has that short name, else it
+    keeps its full reference."""
+    short = {r: r.rpartition(".")[2] for r in refs}
+    count: dict[str, int] = {}
+    for s in short.values():
+        count[s] = count.get(s, 0) + 1
+    return {r: (short[r] if count[short[r]] == 1 else r) for r in refs}

@@ -5,6 +5,9 @@ Each built-in model is a TOML model file shipped in this package (the format is 
 
 * ``acroboter_planar`` -- the paper's planar ACROBOTER (:mod:`.acroboter_planar` builds
   it from :class:`~servoctc.model.library.acroboter_planar.AcroboterParameters`);
+* ``acroboter_spatial`` -- the robot of the paper's Fig. 1 in space: climbing unit in the
+  ceiling plane, connector, swinging unit (a ``RigidBody3D``) on three orienting cables
+  with three ducted-fan pairs (:mod:`servoctc.models.acroboter_spatial`);
 * ``crane`` -- overhead crane with hoist (:mod:`servoctc.models.crane`);
 * ``two_link_arm`` -- fully actuated two-link arm (:mod:`servoctc.models.two_link_arm`);
 * ``cart_pole`` -- cart-pole with the cart position as the output
@@ -12,7 +15,7 @@ Each built-in model is a TOML model file shipped in this package (the format is 
 
 >>> from servoctc.models import builtin_models, load_builtin
 >>> builtin_models()
-('acroboter_planar', 'crane', 'two_link_arm', 'cart_pole')
+('acroboter_planar', 'acroboter_spatial', 'crane', 'two_link_arm', 'cart_pole')
 >>> load_builtin("crane", {"m_load": 8.0}).M.diagonal().tolist()
 [10.0, 8.0, 8.0]
 """
@@ -32,7 +35,7 @@ if TYPE_CHECKING:
 
 __all__ = ["builtin_model_path", "builtin_models", "load_builtin", "read_builtin"]
 
-_BUILTIN = ("acroboter_planar", "crane", "two_link_arm", "cart_pole")
+_BUILTIN = ("acroboter_planar", "acroboter_spatial", "crane", "two_link_arm", "cart_pole")
 
 
 def builtin_models() -> tuple[str, ...]:

@@ -2,13 +2,16 @@
 
 * ``paper`` -- the paper's case (planar ACROBOTER, Sec. 4, Fig. 3): what ``servoctc run``
   runs, :func:`servoctc.models.acroboter_planar.paper_scenario`;
+* ``spatial``, ``spatial_ramps`` -- the spatial ACROBOTER (``acroboter_spatial``) on the
+  paper's task carried into space, with C2 (quintic) steps or the paper's ramps; both read
+  the tuned gains ``spatial_gains.toml`` shipped beside them;
 * ``crane``, ``two_link_arm``, ``cart_pole`` -- the benchmark systems
   (:func:`servoctc.models.crane.scenario` and so on).
 
 The repository's ``scenarios/<name>.toml`` are symbolic links to these files.
 
 >>> builtin_scenarios()
-('paper', 'crane', 'two_link_arm', 'cart_pole')
+('paper', 'spatial', 'spatial_ramps', 'crane', 'two_link_arm', 'cart_pole')
 >>> builtin_scenario_path("crane").name
 'crane.toml'
 """
@@ -22,7 +25,7 @@ from ..._core.errors import ConfigError
 
 __all__ = ["builtin_scenario_path", "builtin_scenarios"]
 
-_BUILTIN = ("paper", "crane", "two_link_arm", "cart_pole")
+_BUILTIN = ("paper", "spatial", "spatial_ramps", "crane", "two_link_arm", "cart_pole")
 
 
 def builtin_scenarios() -> tuple[str, ...]:
