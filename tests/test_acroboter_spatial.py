@@ -132,3 +132,46 @@ def test_spatial_task_is_tracked_with_taut_cables(spatial_runs):
     assert yaw == pytest.approx(30 * DEG, abs=5e-3)
     assert abs(last["R_SU_13"]) < 1e-3 and abs(last["R_SU_23"]) < 1e-3
     assert np.max(np.abs(res.phi)) < 1e-6  # the rigid-body constraints hold
+
+
+#: the planar paper gains (scenarios/paper.toml) mapped onto the 3D coordinates: x1 -> x1,
+#: y1; x2 -> x2, y2; z2 -> z2; x3, x4 -> the plate points' x and y; z3, z4 -> their z and
+#: the normal e3 (the planar model has no e3: it takes the plate points' z gains)
+PLANAR_KP = dict(x1=150, y1=150, x2=0, y2=0, z2=10, e3x=3, e3y=3, e3z=3)
+PLANAR_KD = dict(x1=1000, y1=1000, x2=0.5, y2=0.5, z2=10, e3x=20, e3y=20, e3z=20)
+for _k in (1, 2, 3):
+    PLANAR_KP.update({f"xA{_k}": 1, f"yA{_k}": 1, f"zA{_k}": 3})
+    PLANAR_KD.update({f"xA{_k}": 15, f"yA{_k}": 15, f"zA{_k}": 20})
+
+
+def test_tuned_gains_are_stable_along_the_whole_task():
+    """Spectral radius <= 0.995 at the start, the final pose and 21 poses along the path
+    (the task frozen at p(T), T = 2, 2.1, ..., 4 s); the planar paper gains mapped onto
+    the 3D coordinates are stable too but much slower (radius ~0.9996)."""
+    from servoctc.analysis.stability import _scenario_map, analyze
+
+    case = load_scenario("scenarios/spatial.toml")
+    assert case.KP.shape == (17, 17)  # the full LQR design of `servoctc tune`
+    poses = ["start", "final", *np.linspace(2.0, 4.0, 21)]
+    cmap = _scenario_map(case)
+    radii = [analyze(case, p, closed_loop=cmap).spectral_radius for p in poses]
+    assert max(radii) <= 0.995
+    coords = case.model.coordinates
+    KP = np.diag([float(PLANAR_KP[c]) for c in coords])
+    KD = np.diag([float(PLANAR_KD[c]) for c in coords])
+    cmap_p = _scenario_map(case, KP, KD)
+    planar = [analyze(case, p, KP=KP, KD=KD, closed_loop=cmap_p).spectral_radius
+              for p in ("start", "final")]  # fmt: skip
+    assert 0.999 < min(planar) and max(planar) < 1.0
+
+
+def test_ramps_scenario_pushes_only_at_the_ramps_end_as_the_paper():
+    """With the paper's C0 ramps the inputs jump where the ramps stop (t = 4 s): the cables
+    would push for that one step, as they do in the planar paper case; elsewhere they pull."""
+    case = load_scenario("scenarios/spatial_ramps.toml")
+    res = case.replace(backend="vm").run()
+    assert res.success
+    pushes = res.summary()["cable_push_intervals"]
+    assert set(pushes) == {"F_1", "F_2", "F_3", "F_4"}
+    assert all(iv == [[4.0, 4.01]] for iv in pushes.values()), pushes
+    assert np.max(np.abs(res.phis[-1])) < 5e-3
