@@ -164,6 +164,19 @@ def draw_configuration(
             )
             c = xy(f"{body['name']}.C")
             ax.plot(c[0], c[1], marker="o", ms=2.5, color=color, alpha=alpha)
+        elif body["type"] == "RigidBody3D":
+            tri = [xy(r) for r in (*body["points"], body["points"][0])]
+            ax.plot(
+                [p[0] for p in tri],
+                [p[1] for p in tri],
+                color=color,
+                ls=ls,
+                lw=1.8 * lw,
+                alpha=alpha,
+                solid_capstyle="round",
+            )
+            c = xy(f"{body['name']}.C")
+            ax.plot(c[0], c[1], marker="o", ms=2.5, color=color, alpha=alpha)
         elif body["type"] == "PointMass":
             p = xy(body["point"])
             marker = "s" if body["mass"] >= 5 else "o"
@@ -176,6 +189,12 @@ def draw_configuration(
                 alpha=alpha,
                 mfc=color if ls == "-" else "none",
             )
+
+
+def _side_view(points: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Points of a spatial run projected on the vertical x-z plane (axes x, y, z -> x, z);
+    planar points unchanged."""
+    return {k: (v[:, [0, 2]] if v.shape[1] == 3 else v) for k, v in points.items()}
 
 
 @styled
@@ -199,20 +218,21 @@ def plot_motion(
     ax_d = fig.add_subplot(gs[2, 1], sharex=ax_b)
     t = result.t
 
-    # (a) stroboscopic motion
+    # (a) stroboscopic motion; a spatial model is drawn in its side view (x-z projection)
+    points, points_desired = _side_view(result.points), _side_view(result.points_desired)
     idx = np.unique(np.linspace(0, t.size - 1, snapshots).round().astype(int))
     cmap = _cmap()
     for j, k in enumerate(idx):
         col = cmap(j / max(1, len(idx) - 1))
-        draw_configuration(ax_a, info, result.points_desired, k, color=col, ls="--", alpha=0.6)
-        draw_configuration(ax_a, info, result.points, k, color=col)
+        draw_configuration(ax_a, info, points_desired, k, color=col, ls="--", alpha=0.6)
+        draw_configuration(ax_a, info, points, k, color=col)
         ax_a.plot([], [], color=col, label=f"t = {t[k]:.1f} s")
-    if trace_point and trace_point in result.points:
-        pd_, pa = result.points_desired[trace_point], result.points[trace_point]
+    if trace_point and trace_point in points:
+        pd_, pa = points_desired[trace_point], points[trace_point]
         ax_a.plot(pd_[:, 0], pd_[:, 1], color="0.3", lw=0.8, label=f"{trace_point} desired")
         ax_a.plot(pa[:, 0], pa[:, 1], color="tab:red", lw=2.0, label=f"{trace_point} realised")
     if "ceiling_z" in hints:
-        xs = np.concatenate([p[:, 0] for p in result.points.values()])
+        xs = np.concatenate([p[:, 0] for p in points.values()])
         lo, hi = float(xs.min()) - 0.2, float(xs.max()) + 0.2
         ax_a.plot([lo, hi], [hints["ceiling_z"]] * 2, color="k", lw=3, solid_capstyle="butt")
         ax_a.text(lo, hints["ceiling_z"] + 0.03, "ceiling", fontsize=8)
@@ -221,7 +241,8 @@ def plot_motion(
     ax_a.set_aspect("equal", adjustable="datalim")
     ax_a.set_xlabel("x [m]")
     ax_a.set_ylabel("z [m]")
-    ax_a.set_title("(a) stroboscopic motion")
+    spatial = any(p.shape[1] == 3 for p in result.points.values())
+    ax_a.set_title("(a) stroboscopic motion" + (", side view (x-z)" if spatial else ""))
     ax_a.legend(fontsize=7, loc="lower right", ncol=2)
 
     # (b) geometric constraint violation
