@@ -70,6 +70,16 @@ def test_conventions_points_outputs_and_thrust_directions(model_file):
         t_k = -np.sin(phi * DEG) * e1 + np.cos(phi * DEG) * e2  # counter-clockwise from above
         v_T = v0 + np.cross(w, pos[f"SU.T{k + 1}"] - O)
         assert H[:, 6 + k] @ qdot == pytest.approx(t_k @ v_T, rel=1e-12)
+    # the cables in 3D: F_k pulls P2 towards A_k and A_k towards P2 with the actual direction
+    qdot_all = rng.normal(size=md.n)
+    v = dict(zip(("P2", "A1", "A2", "A3"), (qdot_all[2:5], *qdot_all[5:14].reshape(3, 3)),
+                 strict=True))  # fmt: skip
+    for k, a in enumerate(("A1", "A2", "A3")):
+        n = (pos[a] - pos["P2"]) / np.linalg.norm(pos[a] - pos["P2"])
+        assert H[:, 3 + k] @ qdot_all == pytest.approx(n @ (v["P2"] - v[a]), rel=1e-12)
+    n1 = (pos["P2"] - pos["P1"]) / np.linalg.norm(pos["P2"] - pos["P1"])
+    v1 = np.array([qdot_all[0], qdot_all[1], 0.0])
+    assert H[:, 2] @ qdot_all == pytest.approx(n1 @ (v1 - v["P2"]), rel=1e-12)
     # each thrust's yaw moment about e3 through O: +0.25 N m per N (counter-clockwise from
     # above), the virtual power of a unit yaw rate about e3
     yaw_rate = np.concatenate([np.zeros(5), *(np.cross(e3, X[j] - O) for j in range(3)), e3 * 0])

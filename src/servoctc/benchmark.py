@@ -50,9 +50,19 @@ from ._core.fastcall import FastFunction
 from ._version import __version__
 from .backends.compiled import library_for
 from .control import BaumgartePlant, DesiredState
+from .models import acroboter_spatial
 from .models.acroboter_planar import paper_scenario
 
-__all__ = ["machine", "run_benchmark"]
+__all__ = ["BENCH_MODELS", "machine", "run_benchmark"]
+
+
+def _spatial(t_final: float | None = None):
+    return acroboter_spatial.scenario(t_final=t_final)
+
+
+#: the models ``servoctc bench --model`` times, each by its built-in scenario (``t_final``
+#: None: the file's, 6 s for the paper, 8 s for the spatial task)
+BENCH_MODELS = {"acroboter_planar": paper_scenario, "acroboter_spatial": _spatial}
 
 #: the largest final residual fsolve reached (MINPACK stops on a step criterion, so it may
 #: stop short of 1e-10 when "not making good progress")
@@ -260,9 +270,10 @@ def _floor_us(sc, iters: float) -> tuple[float, dict[str, float]]:
     }
 
 
-def compile_times() -> dict[str, float]:
+def compile_times(factory=paper_scenario) -> dict[str, float]:
     """First compile into an empty cache, then a cache hit from a freshly built model (so
-    the lookup regenerates and hashes the sources, as a new process does)."""
+    the lookup regenerates and hashes the sources, as a new process does); ``factory()``
+    makes the scenario (default the paper's)."""
     import tempfile
 
     old = os.environ.get("SERVOCTC_CACHE_DIR")
@@ -271,7 +282,7 @@ def compile_times() -> dict[str, float]:
         try:
             out = {}
             for key in ("first_compile_s", "cache_hit_s"):
-                sc = paper_scenario()
+                sc = factory()
                 ctrl, plant = sc.controller(), sc.plant()
                 t0 = time.perf_counter()
                 lib = library_for(ctrl.model, plant.model, memo=False)
@@ -285,9 +296,43 @@ def compile_times() -> dict[str, float]:
     return out
 
 
-def run_benchmark(repeats: int = 5, t_final: float = 6.0, progress=None) -> dict[str, Any]:
-    """Time every method on the paper scenario; the dict ``servoctc bench --json`` prints."""
-    sc = paper_scenario(t_final=t_final)
+def compiled_figures(sc, repeats: int) -> dict[str, Any]:
+    """The compiled backend alone on scenario ``sc``: batch and per-step API step times
+    (median, us), Newton iterations and the 8-s (6-s) run end to end (ms)."""
+    sc.run()  # compile (or find the cache) before timing
+    batch, api, e2e, its = [], [], [], []
+    for _ in range(repeats):
+        _Q, per_step, it_b, t_e2e = _compiled_batch(sc)
+        batch.append(per_step)
+        e2e.append(t_e2e)
+        its = it_b
+        api += _compiled_api(sc)[1]
+    return {
+        "scenario": sc.name,
+        "compiled_batch_step_us": statistics.median(batch) * 1e6,
+        "compiled_api_step_us": statistics.median(api) * 1e6,
+        "newton_iterations_mean": float(np.mean(its)),
+        "end_to_end_ms": statistics.median(e2e) * 1e3,
+    }
+
+
+def run_benchmark(
+    repeats: int = 5,
+    t_final: float | None = None,
+    progress=None,
+    model: str = "acroboter_planar",
+) -> dict[str, Any]:
+    """Time every method on the built-in scenario of ``model`` (:data:`BENCH_MODELS`); the
+    dict ``servoctc bench --json`` prints. For a model other than the paper's, ``planar``
+    holds the paper scenario's compiled figures and compile times from the same run."""
+    if model not in BENCH_MODELS:
+        from ._core.errors import ConfigError
+
+        raise ConfigError(
+            f"bench: model={model!r} is invalid; expected one of {', '.join(BENCH_MODELS)}"
+        )
+    factory = BENCH_MODELS[model]
+    sc = factory(t_final=t_final)
     meths = _methods(sc)
     times: dict[str, list[float]] = {m: [] for m in METHODS}
     iters: dict[str, list[int]] = {}
@@ -313,7 +358,12 @@ def run_benchmark(repeats: int = 5, t_final: float = 6.0, progress=None) -> dict
     mean_it = float(np.mean(iters["compiled_batch"]))
     floor, floor_info = _floor_us(sc, mean_it)
     base = statistics.median(times["paper_fd"])
-    out: dict[str, Any] = {"machine": machine(), "scenario": sc.name, "repeats": repeats}
+    out: dict[str, Any] = {
+        "machine": machine(),
+        "model": model,
+        "scenario": sc.name,
+        "repeats": repeats,
+    }
     out["methods"] = {}
     for m in METHODS:
         med = statistics.median(times[m])
@@ -328,7 +378,14 @@ def run_benchmark(repeats: int = 5, t_final: float = 6.0, progress=None) -> dict
             entry["max_final_residual"] = FSOLVE_WORST[0]
         out["methods"][m] = entry
     out["end_to_end_ms"] = statistics.median(e2e) * 1e3
-    out["compile"] = compile_times()
+    out["compile"] = compile_times(factory)
     out["floor_us"] = floor
     out["floor"] = {**floor_info, "newton_iterations_mean": mean_it}
+    if model != "acroboter_planar":
+        if progress:
+            progress("planar figures")
+        out["planar"] = {
+            **compiled_figures(paper_scenario(), repeats),
+            "compile": compile_times(paper_scenario),
+        }
     return out

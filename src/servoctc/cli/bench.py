@@ -19,15 +19,30 @@ def bench(
     out: Annotated[
         Path | None, typer.Option("--out", help="Also write the JSON to this file.")
     ] = None,
+    model: Annotated[
+        str,
+        typer.Option(
+            "--model",
+            help="acroboter_planar (the paper scenario) or acroboter_spatial (the spatial "
+            "task; the planar figures are measured in the same run).",
+        ),
+    ] = "acroboter_planar",
 ) -> None:
-    """Time one closed-loop step on the paper scenario (a benchmark, takes a minute or two)."""
-    from ..benchmark import run_benchmark
+    """Time one closed-loop step on a built-in scenario (a benchmark, takes a minute or two)."""
+    from ..benchmark import BENCH_MODELS, run_benchmark
+
+    if model not in BENCH_MODELS:
+        from .._core.errors import ConfigError
+
+        raise ConfigError(
+            f"--model {model!r} is invalid; expected one of {', '.join(BENCH_MODELS)}"
+        )
 
     def progress(msg: str) -> None:
         if not as_json and sys.stderr.isatty():
             print(f"\r{msg:60s}", end="", file=sys.stderr, flush=True)
 
-    res = run_benchmark(repeats=repeats, progress=progress)
+    res = run_benchmark(repeats=repeats, progress=progress, model=model)
     text = json.dumps(res, indent=1)
     if out is not None:
         out.parent.mkdir(parents=True, exist_ok=True)
@@ -42,7 +57,7 @@ def bench(
 
     m = res["machine"]
     tab = Table(
-        title=f"closed-loop step, paper scenario ({m['cpu']}, {m['cores']} cores, "
+        title=f"closed-loop step, {res['scenario']} scenario ({m['cpu']}, {m['cores']} cores, "
         f"load {m['load_1min']})"
     )
     for col in ("method", "median step, us", "x vs paper_fd", "iterations/step", "max |dq|, m"):
@@ -61,9 +76,17 @@ def bench(
         f"arithmetic floor: {res['floor_us']:.2f} us per step "
         f"({res['floor']['flops_per_step']:.0f} flops at "
         f"{res['floor']['lapack_lu_gflops']:.2f} GFLOP/s LAPACK LU); "
-        f"6-s scenario end to end: {res['end_to_end_ms']:.1f} ms"
+        f"scenario end to end: {res['end_to_end_ms']:.1f} ms"
     )
     c = res["compile"]
     con.print(
         f"first compile: {c['first_compile_s']:.2f} s; cache hit: {c['cache_hit_s'] * 1e3:.0f} ms"
     )
+    pl = res.get("planar")
+    if pl:
+        con.print(
+            f"planar paper scenario, same run: compiled batch {pl['compiled_batch_step_us']:.1f}"
+            f" us/step, per-step API {pl['compiled_api_step_us']:.1f} us, first compile "
+            f"{pl['compile']['first_compile_s']:.2f} s, cache hit "
+            f"{pl['compile']['cache_hit_s'] * 1e3:.0f} ms"
+        )
