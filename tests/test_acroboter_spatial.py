@@ -185,3 +185,18 @@ def test_ramps_scenario_pushes_only_at_the_ramps_end_as_the_paper():
     assert set(pushes) == {"F_1", "F_2", "F_3", "F_4"}
     assert all(iv == [[4.0, 4.01]] for iv in pushes.values()), pushes
     assert np.max(np.abs(res.phis[-1])) < 5e-3
+
+
+def test_motion_figure_of_a_spatial_run_has_the_3d_view_and_projections(spatial_runs):
+    _, runs = spatial_runs
+    res = runs["vm"]
+    fig = res.plot("motion")
+    titles = [ax.get_title() for ax in fig.axes]
+    assert titles[:3] == ["(a) stroboscopic motion", "(a1) top view (x-y)", "(a2) side view (x-z)"]
+    assert fig.axes[0].name == "3d"
+    # the traced point's path in the top view is O's (x, y), in the side view its (x, z)
+    O = res.points["SU.O"]
+    top = next(ln for ln in fig.axes[1].lines if ln.get_color() == "tab:red")
+    side = next(ln for ln in fig.axes[2].lines if ln.get_color() == "tab:red")
+    np.testing.assert_array_equal(top.get_xydata(), O[:, :2])
+    np.testing.assert_array_equal(side.get_xydata(), O[:, [0, 2]])

@@ -191,6 +191,97 @@ def draw_configuration(
             )
 
 
+def draw_configuration_3d(
+    ax: Any,
+    model_info: dict[str, Any],
+    points: dict[str, np.ndarray],
+    k: int,
+    *,
+    color: Any = "k",
+    ls: str = "-",
+    alpha: float = 1.0,
+    lw: float = 1.0,
+) -> None:
+    """:func:`draw_configuration` on a 3D axes (points with three components): cables,
+    the plate triangle of a spatial body with its centre of mass, point masses."""
+
+    def line(refs: list[str], width: float) -> None:
+        P = np.array([points[r][k] for r in refs])
+        ax.plot(P[:, 0], P[:, 1], P[:, 2], color=color, ls=ls, lw=width, alpha=alpha)
+
+    actuators = model_info.get("actuators", [])
+    cables = set(unilateral_names(actuators))
+    for act in actuators:
+        if act["name"] in cables:
+            line([act["a"], act["b"]], 0.7 * lw)
+    for body in model_info.get("bodies", []):
+        if body["type"] == "RigidBody3D":
+            line([*body["points"], body["points"][0]], 1.8 * lw)
+            c = points[f"{body['name']}.C"][k]
+            ax.plot([c[0]], [c[1]], [c[2]], marker="o", ms=2.5, color=color, alpha=alpha)
+        elif body["type"] == "PointMass":
+            p = points[body["point"]][k]
+            marker = "s" if body["mass"] >= 5 else "o"
+            ax.plot(
+                [p[0]],
+                [p[1]],
+                [p[2]],
+                marker=marker,
+                ms=5 if marker == "s" else 3,
+                color=color,
+                alpha=alpha,
+                mfc=color if ls == "-" else "none",
+            )
+
+
+def _strobe_3d(
+    ax3: Any,
+    ax_top: Any,
+    result: SimulationResult,
+    info: dict[str, Any],
+    idx: np.ndarray,
+    trace_point: str | None,
+    hints: dict[str, Any],
+) -> None:
+    """Panels (a) and (a1) of the spatial motion figure: the 3D view and the top view."""
+    cmap, t = _cmap(), result.t
+    top = {k: v[:, :2] for k, v in result.points.items()}
+    top_d = {k: v[:, :2] for k, v in result.points_desired.items()}
+    for j, k in enumerate(idx):
+        col = cmap(j / max(1, len(idx) - 1))
+        draw_configuration_3d(ax3, info, result.points_desired, k, color=col, ls="--", alpha=0.6)
+        draw_configuration_3d(ax3, info, result.points, k, color=col)
+        draw_configuration(ax_top, info, top_d, k, color=col, ls="--", alpha=0.6)
+        draw_configuration(ax_top, info, top, k, color=col)
+        ax3.plot([], [], color=col, label=f"t = {t[k]:.1f} s")
+    if trace_point and trace_point in result.points:
+        pd_, pa = result.points_desired[trace_point], result.points[trace_point]
+        ax3.plot(*pd_.T, color="0.3", lw=0.8, label=f"{trace_point} desired")
+        ax3.plot(*pa.T, color="tab:red", lw=2.0, label=f"{trace_point} realised")
+        ax_top.plot(pd_[:, 0], pd_[:, 1], color="0.3", lw=0.8)
+        ax_top.plot(pa[:, 0], pa[:, 1], color="tab:red", lw=2.0)
+    P = np.concatenate([v for v in result.points.values()])
+    lo, hi = P.min(axis=0), P.max(axis=0)
+    if "ceiling_z" in hints:
+        cz = float(hints["ceiling_z"])
+        xx, yy = np.meshgrid([lo[0] - 0.1, hi[0] + 0.1], [lo[1] - 0.1, hi[1] + 0.1])
+        ax3.plot_surface(xx, yy, np.full_like(xx, cz), color="0.6", alpha=0.15)
+        hi[2] = max(hi[2], cz)
+    ax3.set_box_aspect(tuple(np.maximum(hi - lo, 0.05)))
+    ax3.set_xlabel("x [m]")
+    ax3.set_ylabel("y [m]")
+    ax3.set_zlabel("z [m]")
+    ax3.view_init(elev=20, azim=-60)
+    ax3.plot([], [], color="k", ls="-", label="realised")
+    ax3.plot([], [], color="k", ls="--", label="desired")
+    ax3.set_title("(a) stroboscopic motion")
+    ax3.legend(fontsize=7, loc="upper left", ncol=2)
+    ax_top.set_aspect("equal", adjustable="datalim")
+    ax_top.set_xlabel("x [m]")
+    ax_top.set_ylabel("y [m]")
+    ax_top.set_title("(a1) top view (x-y)")
+
+
 def _side_view(points: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     """Points of a spatial run projected on the vertical x-z plane (axes x, y, z -> x, z);
     planar points unchanged."""
@@ -205,22 +296,36 @@ def plot_motion(
     realised (solid) and desired (dashed), with the path of the traced point
     (``trace_point``, default the plot hint's); (b) geometric constraint violation;
     (c), (d) servo-constraint errors. Phase boundaries dotted. ``snapshots``: the
-    number of configurations drawn in (a)."""
+    number of configurations drawn in (a).
+
+    A spatial run (axes x, y, z) gets the 3D layout: (a) a stroboscopic 3D view with
+    (a1) its top view (x-y) and (a2) its side view (x-z) below, and (b)-(d) as above."""
     _require_rows(result)
     hints = _hints(result)
     info = result.info.model or {}
     trace_point = trace_point or hints.get("trace_point")
-    fig = Figure(figsize=(11, 8), layout="constrained")
-    gs = fig.add_gridspec(3, 2, width_ratios=[1.15, 1])
-    ax_a = fig.add_subplot(gs[:, 0])
-    ax_b = fig.add_subplot(gs[0, 1])
-    ax_c = fig.add_subplot(gs[1, 1], sharex=ax_b)
-    ax_d = fig.add_subplot(gs[2, 1], sharex=ax_b)
+    spatial = any(p.shape[1] == 3 for p in result.points.values())
     t = result.t
-
-    # (a) stroboscopic motion; a spatial model is drawn in its side view (x-z projection)
-    points, points_desired = _side_view(result.points), _side_view(result.points_desired)
     idx = np.unique(np.linspace(0, t.size - 1, snapshots).round().astype(int))
+    if spatial:
+        fig = Figure(figsize=(14, 9), layout="constrained")
+        gs = fig.add_gridspec(3, 3, width_ratios=[1, 1, 1.15], height_ratios=[1.2, 1, 1])
+        ax_3d = fig.add_subplot(gs[0:2, 0:2], projection="3d")
+        ax_top, ax_a = fig.add_subplot(gs[2, 0]), fig.add_subplot(gs[2, 1])
+        ax_b = fig.add_subplot(gs[0, 2])
+        ax_c = fig.add_subplot(gs[1, 2], sharex=ax_b)
+        ax_d = fig.add_subplot(gs[2, 2], sharex=ax_b)
+        _strobe_3d(ax_3d, ax_top, result, info, idx, trace_point, hints)
+    else:
+        fig = Figure(figsize=(11, 8), layout="constrained")
+        gs = fig.add_gridspec(3, 2, width_ratios=[1.15, 1])
+        ax_a = fig.add_subplot(gs[:, 0])
+        ax_b = fig.add_subplot(gs[0, 1])
+        ax_c = fig.add_subplot(gs[1, 1], sharex=ax_b)
+        ax_d = fig.add_subplot(gs[2, 1], sharex=ax_b)
+
+    # (a) stroboscopic motion; a spatial model: its side view (x-z projection)
+    points, points_desired = _side_view(result.points), _side_view(result.points_desired)
     cmap = _cmap()
     for j, k in enumerate(idx):
         col = cmap(j / max(1, len(idx) - 1))
@@ -241,9 +346,11 @@ def plot_motion(
     ax_a.set_aspect("equal", adjustable="datalim")
     ax_a.set_xlabel("x [m]")
     ax_a.set_ylabel("z [m]")
-    spatial = any(p.shape[1] == 3 for p in result.points.values())
-    ax_a.set_title("(a) stroboscopic motion" + (", side view (x-z)" if spatial else ""))
-    ax_a.legend(fontsize=7, loc="lower right", ncol=2)
+    if spatial:
+        ax_a.set_title("(a2) side view (x-z)")
+    else:
+        ax_a.set_title("(a) stroboscopic motion")
+        ax_a.legend(fontsize=7, loc="lower right", ncol=2)
 
     # (b) geometric constraint violation
     de = result.distance_error
