@@ -105,16 +105,20 @@ def test_statics_at_the_start_pose_equal_hand_statics(model_file):
 def spatial_runs():
     case = load_scenario("scenarios/spatial.toml")
     out = {"vm": case.replace(backend="vm").run()}
-    out["vm_fd"] = case.replace(
-        backend="vm", newton=NewtonOptions(jacobian="finite-difference")
-    ).run()
-    if servoctc.backends.compiled.compiler_available():
-        out["compiled"] = case.run()
     return case, out
 
 
+@pytest.mark.slow
 def test_backends_and_finite_difference_jacobian_agree(spatial_runs):
-    _, runs = spatial_runs
+    """VM, compiled (first build: tens of seconds) and the finite-difference Jacobian."""
+    case, runs = spatial_runs
+    runs = dict(runs)
+    runs["vm_fd"] = case.replace(
+        backend="vm", newton=NewtonOptions(jacobian="finite-difference")
+    ).run()
+    if servoctc.backends.compiled.compiler_available():
+        runs["compiled"] = case.run()
+        assert runs["compiled"].info["controller"]["backend"] == "compiled"
     ref = runs["vm"]
     assert ref.success and len(ref) == 801
     for name, res in runs.items():
