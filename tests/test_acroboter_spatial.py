@@ -204,3 +204,21 @@ def test_motion_figure_of_a_spatial_run_has_the_3d_view_and_projections(spatial_
     side = next(ln for ln in fig.axes[2].lines if ln.get_color() == "tab:red")
     np.testing.assert_array_equal(top.get_xydata(), O[:, :2])
     np.testing.assert_array_equal(side.get_xydata(), O[:, [0, 2]])
+
+
+def test_cli_runs_the_spatial_scenario_and_bench_rejects_an_unknown_model(tmp_path):
+    from tests.helpers import servoctc as cli
+
+    out = tmp_path / "spatial"
+    p = cli("run", "scenarios/spatial.toml", "--t-final", "0.5", "--out", str(out), "--no-figure")
+    assert p.returncode == 0, p.stderr
+    import pandas as pd
+
+    df = pd.read_csv(out / "result.csv")
+    cols = [c for c in df.columns if c.startswith(("pos_", "R_"))]
+    assert cols[:3] == ["pos_P1_x", "pos_P1_y", "pos_P1_z"]
+    assert cols[-9:] == [f"R_SU_{r}{c}" for r in (1, 2, 3) for c in (1, 2, 3)]
+    assert {"pos_O_z", "pos_C_z", "pos_T1_x", "pos_A3_y"} <= set(cols)
+    np.testing.assert_allclose(df["pos_C_z"], df["pos_O_z"] - 0.05 * df["R_SU_33"], atol=1e-12)
+    p = cli("bench", "--model", "quadcopter")
+    assert p.returncode == 2 and "--model 'quadcopter' is invalid" in p.stderr

@@ -1,13 +1,17 @@
 """Benchmark of the closed-loop step on the paper scenario: servoctc's backends against
 the numerics of the paper and the tools a user would pick instead.
 
-A benchmark, never a test: ``servoctc bench`` or ``make bench``. Every method runs the
-whole 6-s paper scenario in closed loop (controller to ``||F||_inf <= 1e-10`` plus one RK4
-plant step per control step) ``repeats`` times, interleaved so that machine noise hits all
-methods alike. ``step_us`` is the median over all steps and repeats of the wall time of
-one closed-loop step; for ``compiled_batch`` (the whole run in one C call) it is the run's
-time divided by its steps, median over repeats. Each method's trajectory is compared with
-the compiled one (``max_dq_m``) so that no method is timed on a different problem.
+A benchmark, never a test: ``servoctc bench`` or ``make bench``; ``servoctc bench --model
+acroboter_spatial`` times the spatial ACROBOTER's 8-s task the same way and adds the paper
+scenario's compiled figures and compile times from the same run (``"planar"``).
+
+Every method runs the whole 6-s paper scenario in closed loop (controller to ``||F||_inf <=
+1e-10`` plus one RK4 plant step per control step) ``repeats`` times, interleaved so that
+machine noise hits all methods alike. ``step_us`` is the median over all steps and repeats
+of the wall time of one closed-loop step; for ``compiled_batch`` (the whole run in one C
+call) it is the run's time divided by its steps, median over repeats. Each method's
+trajectory is compared with the compiled one (``max_dq_m``) so that no method is timed on a
+different problem.
 
 Methods:
 
