@@ -129,6 +129,9 @@ class InertialElement(ABC):
        gravity acceleration vector ``g_vec``;
     5. :meth:`constraints` -- geometric constraints it implies (a rigid body's
        base length), as constraint elements.
+
+    Optionally :meth:`mass_pattern`, the structural nonzeros of its mass matrix for every
+    value of its masses and inertias (default: dense among the coordinates it moves).
     """
 
     name: str
@@ -144,6 +147,13 @@ class InertialElement(ABC):
 
     def constraints(self) -> tuple[ConstraintElement, ...]:
         return ()
+
+    def mass_pattern(self, kin: Kinematics) -> np.ndarray:
+        """Where :meth:`mass_matrix` may be non-zero, whatever the masses and inertias
+        (n x n booleans; a superset is correct). Generated code exploits it (the sparsity of
+        ``M^-1``). Default: dense among the coordinates the element moves."""
+        moved = np.any(self.mass_matrix(kin) != 0, axis=1)
+        return np.outer(moved, moved)
 
     @abstractmethod
     def describe(self) -> dict: ...

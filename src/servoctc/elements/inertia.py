@@ -44,6 +44,11 @@ class PointMass(InertialElement):
     def gravity_force(self, kin: Kinematics, g_vec: np.ndarray) -> np.ndarray:
         return self._E(kin).T @ (self.mass * g_vec)
 
+    def mass_pattern(self, kin: Kinematics) -> np.ndarray:
+        """``m E^T E``: each axis on its own."""
+        E = self._E(kin)
+        return (np.abs(E.T) @ np.abs(E)) != 0
+
     def describe(self) -> dict:
         return {"type": "PointMass", "name": self.name, "point": self.point, "mass": self.mass}
 
@@ -533,6 +538,12 @@ class RigidBody3D(InertialElement):
 
     def gravity_force(self, kin: Kinematics, g_vec: np.ndarray) -> np.ndarray:
         return self._E(kin).T @ (self.local_matrix(self.com).T @ (self.mass * g_vec))
+
+    def mass_pattern(self, kin: Kinematics) -> np.ndarray:
+        """``M_b = (W J W^T) kron I3`` for every mass and inertia: the x, y and z
+        components of the basic points and the vector couple only among themselves."""
+        E = np.abs(self._E(kin))
+        return (E.T @ np.kron(np.ones((4, 4)), np.eye(3)) @ E) != 0
 
     def constraints(self) -> tuple[NaturalConstraints3D, ...]:
         x0, x1, x2 = (np.array(p) for p in self.points_local)

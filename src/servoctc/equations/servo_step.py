@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import casadi as ca
+import numpy as np
 
 from ..model import Model
 from .cache import of_geometry, of_model
@@ -128,7 +129,11 @@ def _build_parametric(md: Model) -> ParametricServoStep:
     s = _Symbols(md)
     n = md.n
     Minv_s, Qg_s = ca.SX.sym("Minv", n, n), ca.SX.sym("Qg", n)
-    Fp = s.residual(Minv_s, Qg_s)
+    # M^-1 is a dense input, but only its structural nonzeros (Model.M_inv_pattern, the same
+    # for every inertia of the geometry) enter: the spatial ACROBOTER's 289 entries are 53
+    rows, cols = np.nonzero(np.asarray(md.M_inv_pattern))
+    mask = ca.DM(ca.Sparsity.triplet(n, n, rows.tolist(), cols.tolist()), 1.0)
+    Fp = s.residual(ca.times(Minv_s, mask), Qg_s)
     pnames, pargs = ["z", *ARGUMENTS, "Minv", "Qg"], [*s.args, Minv_s, Qg_s]
     return ParametricServoStep(
         F=ca.Function("sv_ctrl_F", pargs, [Fp], pnames, ["F"]),

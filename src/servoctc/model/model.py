@@ -142,6 +142,7 @@ class Model:
             [p.name for p in self.points] + [b.name for b in self.bodies],
         )
         _each(owner, "body", self.bodies, lambda b: b.register(kin))
+        self._set_mass_pattern(kin)
         self._set_inertia(owner, self.bodies)
         user_constraints = _as_tuple(owner, "constraints", constraints, ConstraintElement)
         self._set_task(owner, user_constraints)
@@ -176,6 +177,28 @@ class Model:
         self.actuators = _as_tuple(owner, "actuators", actuators, ActuatorElement)
         self.outputs = _as_tuple(owner, "outputs", outputs, OutputElement)
 
+    def _set_mass_pattern(self, kin: Kinematics) -> None:
+        """The structural nonzeros of ``M`` (union of the bodies' :meth:`mass_pattern`)
+        and of ``M^-1`` (dense on each connected block of ``M``'s pattern): the same for
+        every mass and inertia, so functions of the geometry (generated code) may use it."""
+        n = len(self.coordinates)
+        P = np.zeros((n, n), dtype=bool)
+        for b in self.bodies:
+            P |= np.asarray(b.mass_pattern(kin), dtype=bool)
+        P |= np.eye(n, dtype=bool)
+        label = np.arange(n)  # connected components of the pattern's graph
+        changed = True
+        while changed:
+            new = np.array([label[P[i]].min() for i in range(n)])
+            changed = bool(np.any(new != label))
+            label = new[new]
+        Pinv = label[:, None] == label[None, :]
+        P.setflags(write=False)
+        Pinv.setflags(write=False)
+        #: structural nonzeros of ``M`` and ``M^-1`` (booleans, n x n) for every inertia
+        self.mass_pattern: np.ndarray = P
+        self.M_inv_pattern: np.ndarray = Pinv
+
     def _set_inertia(self, owner: str, bodies: tuple[InertialElement, ...]) -> None:
         """The constant mass matrix ``M``, its inverse and the gravity force ``Q_g`` of
         ``bodies`` (the model's own, or those :meth:`with_inertia` is given)."""
@@ -187,8 +210,14 @@ class Model:
         M = sum((m for m, _ in parts), np.zeros((n, n)))
         Qg = sum((f for _, f in parts), np.zeros(n))
         self._check_mass_matrix(owner, M)
+        M_inv = np.linalg.inv(M)
+        if np.any(M[~self.mass_pattern] != 0) or np.any(M_inv[~self.M_inv_pattern] != 0):
+            raise ModelError(
+                f"{owner}: the mass matrix has entries outside its bodies' mass_pattern(); "
+                "an inertial element's mass_pattern() is wrong"
+            )
         self.M = _readonly(M)
-        self.M_inv = _readonly(np.linalg.inv(M))
+        self.M_inv = _readonly(M_inv)
         self.Q_g = _readonly(Qg)
 
     def _set_task(self, owner: str, user_constraints: tuple[ConstraintElement, ...]) -> None:
