@@ -236,3 +236,31 @@ def test_rigid_body_3d_rejects_bad_input():
             bodies=(RigidBody3D(**kw),),
             actuators=(),
         )
+
+
+def test_structural_pattern_of_the_inverse_mass_matrix_and_the_generated_residual():
+    """M^-1 is zero outside Model.M_inv_pattern for any inertia tensor (off-diagonal
+    products too), and the parametric residual of generated code, which reads M^-1 only
+    on that pattern, equals the VM's residual and Jacobian."""
+    from servoctc.equations.servo_step import parametric_servo_step, servo_step
+    from servoctc.models.acroboter_spatial import build_model
+
+    I_full = np.array([[0.3, 0.02, -0.01], [0.02, 0.5, 0.03], [-0.01, 0.03, 0.6]])
+    md, _ = free_body(inertia=I_full, com=(0.05, -0.02, 0.04))
+    assert md.M_inv_pattern.sum() == 3 * 16  # x, y and z blocks of 4 x 4
+    assert np.all(md.M_inv[~md.M_inv_pattern] == 0)
+    spatial = build_model()
+    rng = np.random.default_rng(1)
+    n, nz = spatial.n, 2 * spatial.n + spatial.l + spatial.m
+    args = [rng.normal(size=nz), *rng.normal(size=(4, n)), rng.normal(size=spatial.l)]
+    args += [rng.normal(size=(n, n)), rng.normal(size=(n, n)), 0.01]
+    F_vm, J_vm = servo_step(spatial).FJ(*args)
+    F_c, J_c = parametric_servo_step(spatial).FJ(*args, spatial.M_inv, spatial.Q_g)
+    np.testing.assert_allclose(np.array(F_c), np.array(F_vm), rtol=1e-13, atol=1e-12)
+    np.testing.assert_allclose(np.array(J_c), np.array(ca_dense(J_vm)), rtol=1e-13, atol=1e-12)
+
+
+def ca_dense(J):
+    import casadi as ca
+
+    return np.array(ca.densify(J))
