@@ -142,6 +142,7 @@ class Model:
             [p.name for p in self.points] + [b.name for b in self.bodies],
         )
         _each(owner, "body", self.bodies, lambda b: b.register(kin))
+        self._set_mass_pattern(kin)
         self._set_inertia(owner, self.bodies)
         user_constraints = _as_tuple(owner, "constraints", constraints, ConstraintElement)
         self._set_task(owner, user_constraints)
@@ -176,6 +177,28 @@ class Model:
         self.actuators = _as_tuple(owner, "actuators", actuators, ActuatorElement)
         self.outputs = _as_tuple(owner, "outputs", outputs, OutputElement)
 
+    def _set_mass_pattern(self, kin: Kinematics) -> None:
+        """The structural nonzeros of ``M`` (union of the bodies' :meth:`mass_pattern`)
+        and of ``M^-1`` (dense on each connected block of ``M``'s pattern): the same for
+        every mass and inertia, so functions of the geometry (generated code) may use it."""
+        n = len(self.coordinates)
+        P = np.zeros((n, n), dtype=bool)
+        for b in self.bodies:
+            P |= np.asarray(b.mass_pattern(kin), dtype=bool)
+        P |= np.eye(n, dtype=bool)
+        label = np.arange(n)  # connected components of the pattern's graph
+        changed = True
+        while changed:
+            new = np.array([label[P[i]].min() for i in range(n)])
+            changed = bool(np.any(new != label))
+            label = new[new]
+        Pinv = label[:, None] == label[None, :]
+        P.setflags(write=False)
+        Pinv.setflags(write=False)
+        #: structural nonzeros of ``M`` and ``M^-1`` (booleans, n x n) for every inertia
+        self.mass_pattern: np.ndarray = P
+        self.M_inv_pattern: np.ndarray = Pinv
+
     def _set_inertia(self, owner: str, bodies: tuple[InertialElement, ...]) -> None:
         """The constant mass matrix ``M``, its inverse and the gravity force ``Q_g`` of
         ``bodies`` (the model's own, or those :meth:`with_inertia` is given)."""
@@ -187,8 +210,14 @@ class Model:
         M = sum((m for m, _ in parts), np.zeros((n, n)))
         Qg = sum((f for _, f in parts), np.zeros(n))
         self._check_mass_matrix(owner, M)
+        M_inv = np.linalg.inv(M)
+        if np.any(M[~self.mass_pattern] != 0) or np.any(M_inv[~self.M_inv_pattern] != 0):
+            raise ModelError(
+                f"{owner}: the mass matrix has entries outside its bodies' mass_pattern(); "
+                "an inertial element's mass_pattern() is wrong"
+            )
         self.M = _readonly(M)
-        self.M_inv = _readonly(np.linalg.inv(M))
+        self.M_inv = _readonly(M_inv)
         self.Q_g = _readonly(Qg)
 
     def _set_task(self, owner: str, user_constraints: tuple[ConstraintElement, ...]) -> None:
@@ -233,6 +262,11 @@ class Model:
         self._distance_names = tuple(c.name for c in distances)
         self._point_names = kin.point_names
         pos = ca.horzcat(*[kin.position(p) for p in self._point_names])
+        oriented = [b for b in self.bodies if callable(getattr(b, "orientation", None))]
+        self._orientation_names = tuple(b.name for b in oriented)
+        orient = [b.orientation(kin) for b in oriented]
+        self._orientation_sizes = tuple(int(o.numel()) for o in orient)
+        orient_col = ca.vertcat(*orient) if orient else ca.SX(0, 1)
 
         #: symbolic expressions (CasADi SX) of ``q`` and ``qdot``
         self.symbols: dict[str, ca.SX] = {
@@ -257,6 +291,7 @@ class Model:
                 "distance_error", [q], [ca.vertcat(*dist_rows) if dist_rows else ca.SX(0, 1)]
             ),
             "positions": F("positions", [q], [pos], ["q"], ["positions"]),
+            "orientations": F("orientations", [q], [orient_col], ["q"], ["orientations"]),
         }
 
     def with_inertia(self, bodies: Sequence[InertialElement], *, name: str | None = None) -> Model:
@@ -391,6 +426,11 @@ class Model:
         return self._point_names
 
     @property
+    def orientation_names(self) -> tuple[str, ...]:
+        """The rigid bodies whose orientation :meth:`orientations` reports, in body order."""
+        return self._orientation_names
+
+    @property
     def kinematics(self) -> Kinematics:
         """The symbolic context, for building further outputs or expressions."""
         return self._kin
@@ -440,6 +480,18 @@ class Model:
         """Positions of all points (``point_names``), m."""
         P = self._eval("positions", self.coordinate_vector(q)).reshape(len(self.axes), -1)
         return {nm: P[:, k].copy() for k, nm in enumerate(self._point_names)}
+
+    def orientations(self, q: Any) -> dict[str, np.ndarray]:
+        """Orientation of every rigid body: its rotation matrix ``R`` (3 x 3, columns the
+        body axes in world components) for a spatial body, its angle (rad, shape ``(1,)``)
+        for a planar one (see the bodies' ``orientation``)."""
+        vals = self._eval("orientations", self.coordinate_vector(q)).ravel()
+        out, k = {}, 0
+        for nm, size in zip(self._orientation_names, self._orientation_sizes, strict=True):
+            block = vals[k : k + size].copy()
+            out[nm] = block.reshape(3, 3) if size == 9 else block
+            k += size
+        return out
 
     def position(self, ref: str, q: Any) -> np.ndarray:
         """Position of one point, m."""
