@@ -158,7 +158,7 @@ def equilibrium(
         Aq = np.vstack([model.g_q(q), model.Phi_q(q)])
         q = q - np.linalg.lstsq(Aq, r, rcond=None)[0]
     B = np.hstack([model.H(q), -model.Phi_q(q).T])
-    ul = np.linalg.lstsq(B, -model.Q_g, rcond=None)[0]
+    ul = np.linalg.lstsq(B, -model.applied_force(q), rcond=None)[0]
     w = np.concatenate([q, ul])
     fn = static_balance_function(model) if function is None else function
     res = float("nan")

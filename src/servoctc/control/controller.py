@@ -271,7 +271,7 @@ class ServoConstraintCTC:
                     "ServoConstraintCTC.project_desired_start"
                 )
         A = np.hstack([md.H(qd0), -md.Phi_q(qd0).T])
-        sol, *_ = np.linalg.lstsq(A, -md.Q_g, rcond=None)
+        sol, *_ = np.linalg.lstsq(A, -md.applied_force(qd0, yd0), rcond=None)
         return DesiredState(qd0, yd0, sol[: md.l].copy(), sol[md.l :].copy())
 
     def project_desired_start(

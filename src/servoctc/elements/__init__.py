@@ -7,6 +7,7 @@ docstring is the contract a new element implements.
 from .actuators import Cable, LinearDrive, Thruster
 from .base import ActuatorElement, ConstraintElement, InertialElement, Kinematics, OutputElement
 from .constraints import RigidDistance
+from .forces import CoordinateForce, CoordinateInertia, ForceElement, SpringDamper, Winch, WinchRope
 from .gravity import Gravity
 from .inertia import PointMass, RigidBody2D
 from .outputs import Coordinate, FunctionOutput, LinearOutput
@@ -17,6 +18,9 @@ __all__ = [
     "Cable",
     "ConstraintElement",
     "Coordinate",
+    "CoordinateForce",
+    "CoordinateInertia",
+    "ForceElement",
     "FunctionOutput",
     "Gravity",
     "InertialElement",
@@ -28,5 +32,8 @@ __all__ = [
     "PointMass",
     "RigidBody2D",
     "RigidDistance",
+    "SpringDamper",
     "Thruster",
+    "Winch",
+    "WinchRope",
 ]

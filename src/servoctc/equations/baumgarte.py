@@ -1,6 +1,6 @@
 r"""The plant's equations: the Baumgarte-stabilised KKT system of the paper's eq. (15)::
 
-    [ M      Phi_q^T ] [ qdd    ]   [ Q_g + H(q) u                                        ]
+    [ M      Phi_q^T ] [ qdd    ]   [ Q_g + Q_f(q, qdot) + H(q) u                         ]
     [ Phi_q  0       ] [ lambda ] = [ -dPhi_q/dt qdot - 2 alpha Phi_q qdot - beta^2 phi(q) ]
 
 as CasADi functions: the parametric system for generated code (``M``, ``Q_g``, ``alpha``,
@@ -34,7 +34,8 @@ def _kkt_system(md: Model, q: Any, qdot: Any, u: Any, M: Any, Qg: Any, al: Any, 
     Phi_q = f["Phi_q"](q)
     rhs_c = -f["gamma"](q, qdot) - 2 * al * ca.mtimes(Phi_q, qdot) - be**2 * f["phi"](q)
     A = ca.blockcat([[M, Phi_q.T], [Phi_q, ca.SX(md.m, md.m)]])
-    return A, ca.vertcat(Qg + ca.mtimes(f["H"](q), u), rhs_c)
+    force = Qg + f["Q_f"](q, qdot) if md.has_forces else Qg
+    return A, ca.vertcat(force + ca.mtimes(f["H"](q), u), rhs_c)
 
 
 def kkt_parametric(model: Model) -> ca.Function:

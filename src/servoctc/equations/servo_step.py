@@ -4,12 +4,15 @@ For the unknowns ``z = [q^d, y^d, u, lambda^d]`` of step ``i -> i+1``::
 
     F(z) = [ q^d_{i+1} - q^d_i - h y^d_{i+1}
              y^d_{i+1} - y^d_i - h M^-1 ( -Phi_q^T(q^d_{i+1}) lambda^d_{i+1} + Q_g
+                                         + Q_f(q^d_{i+1}, y^d_{i+1})
                                          + H(q^d_{i+1}) u_{i+1} - K e )
              g(q^d_{i+1}) - p(t_{i+1})
              phi(q^d_{i+1}) ]
 
 with ``K e = K_P (q^d_{i+1} - q_i) + K_D (y^d_{i+1} - qdot_i)`` (eq. 9) and the exact
-Jacobian ``dF/dz`` by algorithmic differentiation. Gains, ``h`` and the states are
+Jacobian ``dF/dz`` by algorithmic differentiation. ``Q_f`` (force elements) is present
+only in models that have force elements (``Model.has_forces``); it is a function of the
+geometry, so the parametric family carries it too. Gains, ``h`` and the states are
 inputs, so every controller on a model shares the functions.
 
 Two families:
@@ -83,6 +86,7 @@ class _Symbols:
         self.f = f
         self.Phi_q = f["Phi_q"](self.qd1)
         self.H = f["H"](self.qd1)
+        self.Q_f = f["Q_f"](self.qd1, self.yd1) if md.has_forces else None
         self.Ke = ca.mtimes(self.KP, self.qd1 - self.q) + ca.mtimes(self.KD, self.yd1 - self.qdot)
 
     @property
@@ -91,6 +95,9 @@ class _Symbols:
 
     def residual(self, Minv: Any, Qg: Any) -> ca.SX:
         force = -ca.mtimes(self.Phi_q.T, self.lam1) + Qg + ca.mtimes(self.H, self.u1) - self.Ke
+        if self.Q_f is not None:
+            # force elements at the desired state of step i+1 (implicit, like the rest)
+            force = force + self.Q_f
         return ca.vertcat(
             self.qd1 - self.qd0 - self.h * self.yd1,
             self.yd1 - self.yd0 - self.h * ca.mtimes(Minv, force),

@@ -1,6 +1,6 @@
 r"""The static problem of a constant task ``p``: configuration, inputs and multipliers with::
 
-R(w, p) = [ g(q) - p ;  phi(q) ;  Q_g + H(q) u - Phi_q(q)^T lambda ] = 0,
+R(w, p) = [ g(q) - p ;  phi(q) ;  Q_g + Q_f(q, 0) + H(q) u - Phi_q(q)^T lambda ] = 0,
 w = [q, u, lambda]
 """
 
@@ -25,9 +25,12 @@ def _build(model: Model) -> ca.Function:
     p = ca.SX.sym("p", l)
     q, u, lam = w[:n], w[n : n + l], w[n + l :]
     f = model.functions
+    force = ca.DM(model.Q_g)
+    if model.has_forces:
+        force = force + f["Q_f"](q, ca.DM.zeros(n))
     R = ca.vertcat(
         f["g"](q) - p,
         f["phi"](q),
-        ca.DM(model.Q_g) + ca.mtimes(f["H"](q), u) - ca.mtimes(f["Phi_q"](q).T, lam),
+        force + ca.mtimes(f["H"](q), u) - ca.mtimes(f["Phi_q"](q).T, lam),
     )
     return ca.Function("static_balance", [w, p], [R, ca.jacobian(R, w)], ["w", "p"], ["R", "J"])

@@ -52,6 +52,24 @@ documented with a full example in ``docs/models.md``; in short::
     type = "coordinate"              # also "component" (point, axis), "difference"
     coordinate = "x"                 #   (first, second, axis), "linear" (terms, offset)
                                      #   and "angle" (first, second)
+    [forces.spring]                  # force elements Q_f(q, qdot), optional
+    type = "spring_damper"           # a, b, stiffness, rest_length, damping (default 0)
+    a = "A"                          # also "coordinate_force": coordinate, stiffness,
+    b = "P"                          #   damping, force, rest (each default 0)
+    stiffness = 100.0
+    rest_length = 1.0
+
+    [coordinate_inertias.rotor]      # CoordinateInertia: M[k, k] += inertia, optional
+    coordinate = "x"
+    inertia = 0.1
+
+    [winches.hoist]                  # Winch: drum angle coordinate, rope a -> b of
+    drum = "beta"                    #   length radius * beta (constraint "hoist.rope"),
+    a = "C"                          #   drum inertia; its torque is a linear_drive on
+    b = "L"                          #   the drum coordinate
+    radius = 0.1
+    inertia = 0.1
+
     [reference_pose]                 # optional: a pose q (one number per coordinate)
     x = 0.0                          #   used by `servoctc model show`
     z = -1.0
@@ -87,6 +105,8 @@ from pydantic import (
 from .._core.errors import ModelError
 from ..elements import (
     Cable,
+    CoordinateForce,
+    CoordinateInertia,
     FunctionOutput,
     Gravity,
     LinearDrive,
@@ -95,7 +115,9 @@ from ..elements import (
     PointMass,
     RigidBody2D,
     RigidDistance,
+    SpringDamper,
     Thruster,
+    Winch,
 )
 from .model import Model
 
@@ -153,6 +175,37 @@ class _Distance(_Strict):
     length: Number
 
 
+class _SpringDamper(_Strict):
+    type: Literal["spring_damper"]
+    a: str
+    b: str
+    stiffness: Number
+    rest_length: Number
+    damping: Number = 0.0
+
+
+class _CoordinateForce(_Strict):
+    type: Literal["coordinate_force"]
+    coordinate: str
+    stiffness: Number = 0.0
+    damping: Number = 0.0
+    force: Number = 0.0
+    rest: Number = 0.0
+
+
+class _CoordinateInertia(_Strict):
+    coordinate: str
+    inertia: Number
+
+
+class _Winch(_Strict):
+    drum: str
+    a: str
+    b: str
+    radius: Number
+    inertia: Number
+
+
 class _LinearDrive(_Strict):
     type: Literal["linear_drive"]
     coordinate: str
@@ -201,6 +254,7 @@ class _OutAngle(_Strict):
     second: str
 
 
+_Force = Annotated[_SpringDamper | _CoordinateForce, Field(discriminator="type")]
 _Actuator = Annotated[_LinearDrive | _Cable | _Thruster, Field(discriminator="type")]
 _Output = Annotated[
     _OutCoordinate | _OutComponent | _OutDifference | _OutLinear | _OutAngle,
@@ -220,6 +274,9 @@ class _File(_Strict):
     )
     actuators: dict[str, _Actuator] = Field(default_factory=dict)
     outputs: dict[str, _Output] = Field(default_factory=dict)
+    forces: dict[str, _Force] = Field(default_factory=dict)
+    coordinate_inertias: dict[str, _CoordinateInertia] = Field(default_factory=dict)
+    winches: dict[str, _Winch] = Field(default_factory=dict)
     reference_pose: dict[str, Real] | None = None
 
 
@@ -368,6 +425,7 @@ _TAGGED = {
     "constraints": {"distance"},
     "actuators": {"linear_drive", "cable", "thruster"},
     "outputs": {"coordinate", "component", "difference", "linear", "angle"},
+    "forces": {"spring_damper", "coordinate_force"},
 }
 
 
@@ -377,6 +435,7 @@ def _tags_for(loc: list[str]) -> str:
         "actuators": "'linear_drive', 'cable', 'thruster'",
         "outputs": "'coordinate', 'component', 'difference', 'linear', 'angle'",
         "constraints": "'distance'",
+        "forces": "'spring_damper', 'coordinate_force'",
     }.get(section, "")
 
 
@@ -454,7 +513,10 @@ class _Builder:
             if "." in nm:
                 raise self.fail(f"bodies.{nm}", "names must not contain '.'")
             claim(nm, f"bodies.{nm}")
-        for key in ("actuators", "outputs", "constraints"):
+        for key in ("coordinate_inertias", "winches"):
+            for nm in getattr(self.spec, key):
+                claim(nm, f"{key}.{nm}")
+        for key in ("actuators", "outputs", "constraints", "forces"):
             for nm in getattr(self.spec, key):
                 if not nm.strip():
                     raise self.fail(f"{key}", "names must be non-empty")
@@ -574,6 +636,8 @@ class _Builder:
             inertial.append(PointMass(nm, pt, mass))
         for nm, b in self.bodies.items():
             inertial.append(self._body(nm, b))
+        inertial += self._coordinate_inertias_and_winches()
+        forces = [self._force(nm, f) for nm, f in spec.forces.items()]
 
         constraints = []
         for nm, c in spec.constraints.items():
@@ -605,6 +669,7 @@ class _Builder:
                 outputs=tuple(outputs),
                 gravity=gravity,
                 axes=tuple(self.axes),
+                **({"forces": tuple(forces)} if forces else {}),
             )
         except ModelError as exc:
             raise ModelError(f"{self.source}: {exc}") from None
@@ -650,6 +715,58 @@ class _Builder:
             )
         except ModelError as exc:
             raise self.fail(key, str(exc)) from None
+
+    def _coordinate_inertias_and_winches(self) -> list[Any]:
+        out: list[Any] = []
+        for nm, ci in self.spec.coordinate_inertias.items():
+            key = f"coordinate_inertias.{nm}"
+            c = self.coordinate(f"{key}.coordinate", ci.coordinate)
+            J = self.positive(f"{key}.inertia", ci.inertia, "an inertia > 0 (kg m^2 or kg)")
+            out.append(CoordinateInertia(nm, c, J))
+        for nm, w in self.spec.winches.items():
+            key = f"winches.{nm}"
+            drum = self.coordinate(f"{key}.drum", w.drum)
+            a = self.point_ref(f"{key}.a", w.a)
+            b = self.point_ref(f"{key}.b", w.b)
+            if a == b:
+                raise self.fail(key, f"a = b = {a!r}: a rope between the same point")
+            r = self.positive(f"{key}.radius", w.radius, "a drum radius > 0 (m)")
+            J = self.positive(f"{key}.inertia", w.inertia, "a drum inertia > 0 (kg m^2)")
+            out.append(Winch(nm, drum, a, b, radius=r, inertia=J))
+        return out
+
+    def nonnegative(self, key: str, value: Number, what: str) -> float:
+        x = self.num(key, value)
+        if x < 0:
+            shown = f"{value!r}" + (f" = {x:g}" if isinstance(value, str) else "")
+            raise self.fail(key, f"{shown} is invalid; expected {what}")
+        return x
+
+    def _force(self, nm: str, f: Any) -> Any:
+        key = f"forces.{nm}"
+        if isinstance(f, _SpringDamper):
+            a = self.point_ref(f"{key}.a", f.a)
+            b = self.point_ref(f"{key}.b", f.b)
+            if a == b:
+                raise self.fail(key, f"a = b = {a!r}: a spring between the same point")
+            return SpringDamper(
+                nm,
+                a,
+                b,
+                stiffness=self.nonnegative(
+                    f"{key}.stiffness", f.stiffness, "a stiffness >= 0 (N/m)"
+                ),
+                rest_length=self.positive(f"{key}.rest_length", f.rest_length, "a length > 0 (m)"),
+                damping=self.nonnegative(f"{key}.damping", f.damping, "a damping >= 0 (N s/m)"),
+            )
+        return CoordinateForce(
+            nm,
+            self.coordinate(f"{key}.coordinate", f.coordinate),
+            stiffness=self.nonnegative(f"{key}.stiffness", f.stiffness, "a stiffness >= 0"),
+            damping=self.nonnegative(f"{key}.damping", f.damping, "a damping >= 0"),
+            force=self.num(f"{key}.force", f.force),
+            rest=self.num(f"{key}.rest", f.rest),
+        )
 
     def _actuator(self, nm: str, a: Any) -> Any:
         key = f"actuators.{nm}"

@@ -32,6 +32,7 @@ from .._core.errors import ModelError
 from ..elements import (
     ActuatorElement,
     ConstraintElement,
+    ForceElement,
     Gravity,
     InertialElement,
     Kinematics,
@@ -98,6 +99,9 @@ class Model:
         body adds its base length itself).
     gravity : Gravity
         Default 9.81 m/s^2 along ``-z``.
+    forces : sequence of ForceElement
+        Applied forces of ``q`` and ``qdot`` (springs, dampers): their sum ``Q_f(q, qdot)``
+        joins ``Q_g`` on the right-hand side (:mod:`servoctc.elements.forces`).
     axes : tuple of str
         Spatial axes, default the vertical plane ``("x", "z")`` with z up.
     name : str
@@ -123,6 +127,7 @@ class Model:
         gravity: Gravity | None = None,
         axes: tuple[str, ...] = ("x", "z"),
         name: str = "model",
+        forces: Sequence[ForceElement] = (),
     ) -> None:
         owner = f"Model {name!r}"
         self.name = name
@@ -144,6 +149,8 @@ class Model:
         _each(owner, "body", self.bodies, lambda b: b.register(kin))
         self._set_inertia(owner, self.bodies)
         user_constraints = _as_tuple(owner, "constraints", constraints, ConstraintElement)
+        self.forces: tuple[ForceElement, ...] = _as_tuple(owner, "forces", forces, ForceElement)
+        _unique(owner, "forces", [f.name for f in self.forces])
         self._set_task(owner, user_constraints)
         self._build_expressions(owner, kin)
 
@@ -233,6 +240,8 @@ class Model:
         self._distance_names = tuple(c.name for c in distances)
         self._point_names = kin.point_names
         pos = ca.horzcat(*[kin.position(p) for p in self._point_names])
+        f_cols = _each(owner, "force", self.forces, lambda e: e.generalized_force(kin, qdot))
+        Q_f = sum(f_cols[1:], f_cols[0]) if f_cols else ca.SX.zeros(n)
 
         #: symbolic expressions (CasADi SX) of ``q`` and ``qdot``
         self.symbols: dict[str, ca.SX] = {
@@ -243,6 +252,7 @@ class Model:
             "gamma": gamma,
             "H": H,
             "g": g,
+            "Q_f": Q_f,
         }
         F = ca.Function
         #: numeric CasADi functions generated from :attr:`symbols`
@@ -257,6 +267,7 @@ class Model:
                 "distance_error", [q], [ca.vertcat(*dist_rows) if dist_rows else ca.SX(0, 1)]
             ),
             "positions": F("positions", [q], [pos], ["q"], ["positions"]),
+            "Q_f": F("Q_f", [q, qdot], [Q_f], ["q", "qdot"], ["Q_f"]),
         }
 
     def with_inertia(self, bodies: Sequence[InertialElement], *, name: str | None = None) -> Model:
@@ -428,6 +439,21 @@ class Model:
         """Input matrix (n x l)."""
         return self._eval("H", self.coordinate_vector(q)).reshape(self.n, self.l)
 
+    @property
+    def has_forces(self) -> bool:
+        """True if the model has force elements (``Q_f`` is not identically zero); the
+        equations add ``Q_f`` only then, so models without them keep their functions."""
+        return bool(self.forces)
+
+    def Q_f(self, q: Any, qdot: Any | None = None) -> np.ndarray:
+        """The force elements' generalised force ``Q_f(q, qdot)`` (``qdot = 0`` if omitted)."""
+        qd = np.zeros(self.n) if qdot is None else self.coordinate_vector(qdot, "qdot")
+        return self._eval("Q_f", self.coordinate_vector(q), qd).reshape(-1)
+
+    def applied_force(self, q: Any, qdot: Any | None = None) -> np.ndarray:
+        """``Q_g + Q_f(q, qdot)``: the generalised force besides inputs and constraints."""
+        return self.Q_g + self.Q_f(q, qdot) if self.has_forces else self.Q_g
+
     def g(self, q: Any) -> np.ndarray:
         """Task outputs ``g(q)``."""
         return self._eval("g", self.coordinate_vector(q)).reshape(-1)
@@ -501,6 +527,7 @@ class Model:
             "actuators": [a.describe() for a in self.actuators],
             "outputs": [o.describe() for o in self.outputs],
             "gravity": self.gravity.describe(),
+            **({"forces": [f.describe() for f in self.forces]} if self.forces else {}),
             "sizes": {"n": self.n, "m": self.m, "l": self.l, "dof": self.dof},
         }
 
