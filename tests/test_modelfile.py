@@ -356,7 +356,14 @@ def _to_toml(d: dict, prefix: str = "") -> str:
 
 
 def test_builtin_registry():
-    assert builtin_models() == ("acroboter_planar", "crane", "two_link_arm", "cart_pole")
+    assert builtin_models() == (
+        "acroboter_planar",
+        "crane",
+        "two_link_arm",
+        "cart_pole",
+        "crane_winch",
+        "mass_spring_chain",
+    )
     for name in builtin_models():
         path = builtin_model_path(name)
         assert path.is_file() and path.suffix == ".toml"

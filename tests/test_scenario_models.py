@@ -33,8 +33,21 @@ ARRAYS = ("t", "q", "qdot", "qd", "yd", "u", "lam_d", "phi", "phis", "newton_ite
 
 
 def test_model_names_are_the_python_model_and_the_model_files():
-    assert model_names() == ("acroboter_planar", "crane", "two_link_arm", "cart_pole")
-    assert file_builtin_models() == ("crane", "two_link_arm", "cart_pole")
+    assert model_names() == (
+        "acroboter_planar",
+        "crane",
+        "two_link_arm",
+        "cart_pole",
+        "crane_winch",
+        "mass_spring_chain",
+    )
+    assert file_builtin_models() == (
+        "crane",
+        "two_link_arm",
+        "cart_pole",
+        "crane_winch",
+        "mass_spring_chain",
+    )
 
 
 @pytest.fixture(scope="module")

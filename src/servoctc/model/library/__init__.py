@@ -8,11 +8,14 @@ Each built-in model is a TOML model file shipped in this package (the format is 
 * ``crane`` -- overhead crane with hoist (:mod:`servoctc.models.crane`);
 * ``two_link_arm`` -- fully actuated two-link arm (:mod:`servoctc.models.two_link_arm`);
 * ``cart_pole`` -- cart-pole with the cart position as the output
-  (:mod:`servoctc.models.cart_pole`).
+  (:mod:`servoctc.models.cart_pole`);
+* ``crane_winch`` -- overhead crane with the rope on a winch (:mod:`servoctc.models.crane_winch`);
+* ``mass_spring_chain`` -- two masses and a spring, non-collocated output
+  (:mod:`servoctc.models.mass_spring_chain`, which builds any n).
 
 >>> from servoctc.models import builtin_models, load_builtin
 >>> builtin_models()
-('acroboter_planar', 'crane', 'two_link_arm', 'cart_pole')
+('acroboter_planar', 'crane', 'two_link_arm', 'cart_pole', 'crane_winch', 'mass_spring_chain')
 >>> load_builtin("crane", {"m_load": 8.0}).M.diagonal().tolist()
 [10.0, 8.0, 8.0]
 """
@@ -32,7 +35,14 @@ if TYPE_CHECKING:
 
 __all__ = ["builtin_model_path", "builtin_models", "load_builtin", "read_builtin"]
 
-_BUILTIN = ("acroboter_planar", "crane", "two_link_arm", "cart_pole")
+_BUILTIN = (
+    "acroboter_planar",
+    "crane",
+    "two_link_arm",
+    "cart_pole",
+    "crane_winch",
+    "mass_spring_chain",
+)
 
 
 def builtin_models() -> tuple[str, ...]:

@@ -8,7 +8,7 @@
 The repository's ``scenarios/<name>.toml`` are symbolic links to these files.
 
 >>> builtin_scenarios()
-('paper', 'crane', 'two_link_arm', 'cart_pole')
+('paper', 'crane', 'two_link_arm', 'cart_pole', 'crane_winch', 'mass_spring_chain')
 >>> builtin_scenario_path("crane").name
 'crane.toml'
 """
@@ -22,7 +22,7 @@ from ..._core.errors import ConfigError
 
 __all__ = ["builtin_scenario_path", "builtin_scenarios"]
 
-_BUILTIN = ("paper", "crane", "two_link_arm", "cart_pole")
+_BUILTIN = ("paper", "crane", "two_link_arm", "cart_pole", "crane_winch", "mass_spring_chain")
 
 
 def builtin_scenarios() -> tuple[str, ...]:
