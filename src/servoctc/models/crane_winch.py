@@ -34,7 +34,7 @@ import numpy as np
 from ..control.options import NewtonOptions
 from ..scenario.files import builtin_scenario, builtin_spec
 from ..scenario.scenario import Scenario
-from ..trajectories import T, Reference, smoothstep
+from ..trajectories import Reference, T, smoothstep
 
 __all__ = ["PARAMETERS", "flat_inverse", "reference", "scenario", "static_torque"]
 

@@ -35,7 +35,7 @@ from ..model.file import model_from_dict
 from ..model.model import Model
 from ..scenario.files import builtin_scenario
 from ..scenario.scenario import Scenario
-from ..trajectories import T, Reference, smoothstep
+from ..trajectories import Reference, T, smoothstep
 
 __all__ = ["chain_model", "chain_scenario", "flat_inverse", "index", "scenario"]
 
