@@ -363,6 +363,7 @@ def test_builtin_registry():
         "cart_pole",
         "crane_winch",
         "mass_spring_chain",
+        "two_mass_nmp",
     )
     for name in builtin_models():
         path = builtin_model_path(name)

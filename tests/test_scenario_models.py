@@ -40,6 +40,7 @@ def test_model_names_are_the_python_model_and_the_model_files():
         "cart_pole",
         "crane_winch",
         "mass_spring_chain",
+        "two_mass_nmp",
     )
     assert file_builtin_models() == (
         "crane",
@@ -47,6 +48,7 @@ def test_model_names_are_the_python_model_and_the_model_files():
         "cart_pole",
         "crane_winch",
         "mass_spring_chain",
+        "two_mass_nmp",
     )
 
 

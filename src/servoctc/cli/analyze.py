@@ -1,4 +1,5 @@
-"""``servoctc analyze``: stability of the linearised closed loop at a pose."""
+"""``servoctc analyze``: stability of the linearised closed loop at a pose, or the zero
+dynamics of the task (``--zero-dynamics``)."""
 
 from __future__ import annotations
 
@@ -57,6 +58,14 @@ def analyze(
     plot: Annotated[
         Path | None, typer.Option("--plot", help="Write the eigenvalue plot to this file.")
     ] = None,
+    zero_dynamics: Annotated[
+        bool,
+        typer.Option(
+            "--zero-dynamics",
+            help="Instead: the zero dynamics of the task at the pose (outputs held fixed), "
+            "its classification (flat, minimum phase, marginal, non-minimum phase) and index.",
+        ),
+    ] = False,
 ) -> None:
     """Stability of the sampled closed loop at the equilibrium of a pose.
 
@@ -66,6 +75,9 @@ def analyze(
 
     p = _pose(pose)
     sc = scenario_with_gains(resolve_scenario(scenario_path), gains)
+    if zero_dynamics:
+        _zero_dynamics(sc, p, as_json)
+        return
     a = run_analysis(sc, p)
     if plot is not None:
         a.plot().savefig(plot, dpi=120)
@@ -111,3 +123,21 @@ def analyze(
             ", ".join(f"{k} {w:+.2f}" for k, w in top),
         )
     con.print(tab)
+
+
+def _zero_dynamics(sc, pose, as_json: bool) -> None:
+    from ..analysis.zero_dynamics import scenario_zero_dynamics
+
+    zd = scenario_zero_dynamics(sc, pose)
+    d = {"scenario": sc.name, "pose": pose, **zd.to_dict()}
+    if as_json:
+        typer.echo(json.dumps(d))
+        return
+    typer.echo(f"scenario {sc.name}, pose {pose}: {zd.classification}; index {zd.index}")
+    typer.echo(f"  {zd.message}")
+    if zd.eigenvalues.size:
+        typer.echo("  zero-dynamics eigenvalues (1/s):")
+        for z in zd.eigenvalues:
+            typer.echo(f"    {z.real:+.6g} {z.imag:+.6g}i")
+    else:
+        typer.echo(f"  no internal dynamics: all {2 * zd.dof} states follow from the outputs")

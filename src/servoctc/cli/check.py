@@ -44,22 +44,27 @@ def check(
         bool, typer.Option("--strict", help="Exit with code 1 when the plan is infeasible.")
     ] = False,
 ) -> None:
-    """Check the planned motion for slack cables and inputs beyond limits.
+    """Check the planned motion for slack cables and inputs beyond limits, and warn when
+    the task is non-minimum phase or its reference is less smooth than its index needs.
 
     The ideal inverse-dynamics inputs come from the controller with the actual state
     equal to the desired one at every step.
     """
     from ..analysis.feasibility import feasibility
+    from ..analysis.zero_dynamics import task_warnings
     from ..simulation.limits import InputLimits
     from .analyze import scenario_with_gains
 
     sc = scenario_with_gains(resolve_scenario(scenario_path), gains)
     lim = InputLimits(min_tension=min_tension, max_abs=_max_abs(max_abs or []))
     rep = feasibility(sc, lim)
+    rep["warnings"] = task_warnings(sc)
     if as_json:
         typer.echo(json.dumps(rep))
     else:
         _print(rep)
+        for w in rep["warnings"]:
+            typer.echo(f"warning: {w}", err=True)
     if strict and not rep["feasible"]:
         raise typer.Exit(1)
 

@@ -147,6 +147,7 @@ def _servo_lines(md: Model, q: np.ndarray, chk: StructuralCheck) -> list[str]:
         ),
         "  singular values: " + ", ".join(f"{s:.3g}" for s in chk.singular_values),
         "  " + chk.message,
+        "  " + chk.index_message,
     ]
 
 

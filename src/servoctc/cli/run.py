@@ -124,6 +124,10 @@ def run(
     scenario = resolve_scenario(scenario_file, [*overrides, *(set_ or [])])
     out = _check_folder(_default_out(scenario.name)) if out is None else out
     resolved = scenario_to_toml(scenario)  # the backend is a numerical choice, not recorded
+    from ..analysis.zero_dynamics import task_warnings
+
+    for w in task_warnings(scenario, smoothness=False):  # a non-minimum-phase task
+        typer.echo(f"warning: {w}", err=True)
     result = _run_with_progress(scenario.replace(backend=backend.value), quiet)
     paths = write_run(result, out, figure=figure, scenario_toml=resolved)
     if not quiet:

@@ -26,6 +26,13 @@ ill-conditioned as ``h -> 0`` (its condition number grows like a higher power of
 ``1/h``), and the desired internal motion is more sensitive to the gains. The
 step itself may still be solvable; if ``[g_q; Phi_q]`` is rank-deficient the
 Jacobian of eq. (8) is singular and the step fails.
+
+The index itself, and the smoothness the reference needs, come from the task linearised
+at rest at the pose (:mod:`servoctc.model.linear`): the inputs appear first in the
+``r``-th derivative of the outputs (``r`` the largest relative degree), the DAE has index
+``r + 1``, and ``p`` must be ``C^r`` for continuous inputs (``C^(r-1)`` for bounded
+ones): 2 and 3 for a regular matrix, 4 and 5 for the crane, ``2n`` and ``2n + 1`` for a
+chain of ``n`` masses driven at the far end.
 """
 
 from __future__ import annotations
@@ -36,6 +43,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from .._core.errors import ModelError
+from .linear import linearize_at_rest
 
 __all__ = ["StructuralCheck", "structural_check", "structural_matrix"]
 
@@ -98,6 +106,9 @@ class StructuralCheck:
     output_rank : int
         Rank of ``[g_q; Phi_q]``; below ``l + m`` the servo-constraints are dependent
         on each other or on the geometric constraints at ``q``.
+    relative_degrees : tuple of int or None
+        Of the outputs, from the task linearised at rest at ``q`` (``None`` if the linear
+        task is not invertible there).
     """
 
     q: np.ndarray
@@ -113,6 +124,31 @@ class StructuralCheck:
     condition: float
     regular: bool
     output_rank: int
+    relative_degrees: tuple[int, ...] | None = None
+
+    @property
+    def index(self) -> int | None:
+        """Differentiation index ``r + 1`` of the servo-constraint DAE at this pose."""
+        return None if self.relative_degrees is None else max(self.relative_degrees) + 1
+
+    @property
+    def required_smoothness(self) -> int | None:
+        """``r``: the reference must be ``C^r`` for continuous inputs (``C^(r-1)`` for
+        bounded ones, as ``h -> 0``)."""
+        return None if self.relative_degrees is None else max(self.relative_degrees)
+
+    @property
+    def index_message(self) -> str:
+        """The index and the reference's required smoothness, in one sentence."""
+        if self.relative_degrees is None:
+            return "index: undetermined (the linearised task is not invertible at this pose)"
+        r = self.required_smoothness
+        return (
+            f"index {self.index} (relative degrees {', '.join(map(str, self.relative_degrees))}): "
+            f"the inputs need p^({r}); the reference must be C^{r} for continuous inputs, "
+            f"C^{r - 1} for bounded ones, and a residual error delta shows in the inputs as "
+            f"about delta/h^{r}"
+        )
 
     @property
     def message(self) -> str:
@@ -160,7 +196,13 @@ class StructuralCheck:
             "condition": self.condition if np.isfinite(self.condition) else None,
             "regular": self.regular,
             "output_rank": self.output_rank,
+            "relative_degrees": None
+            if self.relative_degrees is None
+            else list(self.relative_degrees),
+            "index": self.index,
+            "required_smoothness": self.required_smoothness,
             "message": self.message,
+            "index_message": self.index_message,
         }
 
 
@@ -185,6 +227,10 @@ def structural_check(model: Model, q: Any, *, rtol: float = 1e-10) -> Structural
     crank, _ = _rank(P, rtol)
     orank, _ = _rank(np.vstack([model.g_q(q), P]), rtol)
     dof = model.n - crank
+    try:
+        degrees = linearize_at_rest(model, q).infinite_zero_orders()
+    except (np.linalg.LinAlgError, ValueError):
+        degrees = None
     return StructuralCheck(
         q=q.copy(),
         n=model.n,
@@ -199,4 +245,5 @@ def structural_check(model: Model, q: Any, *, rtol: float = 1e-10) -> Structural
         condition=cond,
         regular=rank == k,
         output_rank=orank,
+        relative_degrees=degrees,
     )

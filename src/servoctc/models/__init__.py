@@ -7,8 +7,8 @@ package re-exports the model look-ups so that ``from servoctc.models import
 builtin_models`` keeps working.
 
 >>> from servoctc.models import builtin_models, load_builtin
->>> builtin_models()
-('acroboter_planar', 'crane', 'two_link_arm', 'cart_pole', 'crane_winch', 'mass_spring_chain')
+>>> builtin_models()[:4]
+('acroboter_planar', 'crane', 'two_link_arm', 'cart_pole')
 >>> load_builtin("crane", {"m_load": 8.0}).M.diagonal().tolist()
 [10.0, 8.0, 8.0]
 """

@@ -7,8 +7,8 @@
 
 The repository's ``scenarios/<name>.toml`` are symbolic links to these files.
 
->>> builtin_scenarios()
-('paper', 'crane', 'two_link_arm', 'cart_pole', 'crane_winch', 'mass_spring_chain')
+>>> builtin_scenarios()[:4]
+('paper', 'crane', 'two_link_arm', 'cart_pole')
 >>> builtin_scenario_path("crane").name
 'crane.toml'
 """
@@ -22,7 +22,15 @@ from ..._core.errors import ConfigError
 
 __all__ = ["builtin_scenario_path", "builtin_scenarios"]
 
-_BUILTIN = ("paper", "crane", "two_link_arm", "cart_pole", "crane_winch", "mass_spring_chain")
+_BUILTIN = (
+    "paper",
+    "crane",
+    "two_link_arm",
+    "cart_pole",
+    "crane_winch",
+    "mass_spring_chain",
+    "two_mass_nmp",
+)
 
 
 def builtin_scenarios() -> tuple[str, ...]:
