@@ -37,7 +37,15 @@ from ..scenario.files import builtin_scenario
 from ..scenario.scenario import Scenario
 from ..trajectories import Reference, T, smoothstep
 
-__all__ = ["chain_model", "chain_scenario", "flat_inverse", "index", "scenario"]
+__all__ = [
+    "chain_model",
+    "chain_reference",
+    "chain_scenario",
+    "feedforward_error",
+    "flat_inverse",
+    "index",
+    "scenario",
+]
 
 
 def _masses(n: int, masses: Sequence[float] | None) -> list[float]:
@@ -169,3 +177,27 @@ def scenario(
         KD=KD,
         newton=newton,
     )
+
+
+def feedforward_error(
+    n: int, h: float, tol: float, *, duration: float = 10.0, max_iter: int = 20
+) -> float:
+    """``max_i |F_BE,i - F_flat(t_{i+1})|`` (N): the ideal feedforward of the chain of ``n``
+    masses (the controller with the measured state equal to the desired one, no gains)
+    against :func:`flat_inverse`, for the move of :func:`chain_reference` lasting
+    ``duration`` (s). ``inf`` if a Newton step fails (the residual cannot reach ``tol``)."""
+    from .._core.errors import ServoctcError
+    from ..analysis.feasibility import ideal_inputs
+
+    t1 = 0.5
+    ref = chain_reference(n, t1=t1, t2=t1 + duration)
+    sc = chain_scenario(n, h=h, tol=tol, max_iter=max_iter, t_final=duration + 2.0).replace(
+        reference=ref
+    )
+    try:
+        ide = ideal_inputs(sc)
+    except ServoctcError:
+        return float("inf")
+    flat = flat_inverse(ref, n)
+    Uf = np.array([float(flat(t + h)[1]) for t in ide["t"]])
+    return float(np.max(np.abs(ide["u"][:, 0] - Uf)))
