@@ -138,8 +138,8 @@ def draw_configuration(
 ) -> None:
     """Draw the robot at row ``k`` of ``points`` (actual or desired positions) from
     its description ``model_info`` (``Model.describe()``): cables (the unilateral
-    inputs) as thin lines between their ends, rigid bodies as thick lines with their
-    centre of mass, point masses as markers."""
+    inputs) and winch ropes as thin lines between their ends, spring-dampers dotted,
+    rigid bodies as thick lines with their centre of mass, point masses as markers."""
 
     def xy(ref: str) -> np.ndarray:
         return points[ref][k]
@@ -150,6 +150,10 @@ def draw_configuration(
         if act["name"] in cables:
             a, b = xy(act["a"]), xy(act["b"])
             ax.plot([a[0], b[0]], [a[1], b[1]], color=color, ls=ls, lw=0.7 * lw, alpha=alpha)
+    for force in model_info.get("forces", []):
+        if force["type"] == "SpringDamper":  # a spring-damper: a dotted line
+            a, b = xy(force["a"]), xy(force["b"])
+            ax.plot([a[0], b[0]], [a[1], b[1]], color=color, ls=":", lw=lw, alpha=alpha)
     for body in model_info.get("bodies", []):
         if body["type"] == "RigidBody2D":
             a, b = xy(body["first"]), xy(body["second"])
@@ -164,6 +168,9 @@ def draw_configuration(
             )
             c = xy(f"{body['name']}.C")
             ax.plot(c[0], c[1], marker="o", ms=2.5, color=color, alpha=alpha)
+        elif body["type"] == "Winch":  # the rope, from the drum to its end
+            a, b = xy(body["a"]), xy(body["b"])
+            ax.plot([a[0], b[0]], [a[1], b[1]], color=color, ls=ls, lw=0.7 * lw, alpha=alpha)
         elif body["type"] == "PointMass":
             p = xy(body["point"])
             marker = "s" if body["mass"] >= 5 else "o"
