@@ -142,7 +142,7 @@ def test_reference_smoothness():
             "d": 0.3 * smoothstep(1.0, 2.0, order=6),
         }
     )
-    assert reference_smoothness(ref, 3.0) == {"a": 0, "b": 2, "c": 4, "d": 6}
+    assert reference_smoothness(ref, 3.0, samples=4001) == {"a": 0, "b": 2, "c": 4, "d": 6}
 
 
 def test_check_warns_when_reference_not_smooth_enough(capsys):

@@ -184,7 +184,7 @@ def scenario_zero_dynamics(scenario: Scenario, pose: str | float = "start") -> Z
 
 
 def reference_smoothness(
-    reference: Reference, t_final: float, *, max_order: int = 12, samples: int = 20001
+    reference: Reference, t_final: float, *, max_order: int = 10, samples: int = 4001
 ) -> dict[str, int]:
     """The class ``C^k`` of each profile of ``reference`` on ``[0, t_final]``: the largest
     ``k <= max_order`` such that the derivatives up to ``k`` are continuous, measured on
