@@ -30,11 +30,13 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from .._core.errors import ServoctcError
 from ..control.options import NewtonOptions
 from ..model.file import model_from_dict
 from ..model.model import Model
 from ..scenario.files import builtin_scenario
 from ..scenario.scenario import Scenario
+from ..simulation.simulate import steps
 from ..trajectories import Reference, T, smoothstep
 
 __all__ = [
@@ -183,21 +185,22 @@ def feedforward_error(
     n: int, h: float, tol: float, *, duration: float = 10.0, max_iter: int = 20
 ) -> float:
     """``max_i |F_BE,i - F_flat(t_{i+1})|`` (N): the ideal feedforward of the chain of ``n``
-    masses (the controller with the measured state equal to the desired one, no gains)
+    masses (the controller with the measured state equal to the desired one, no gains:
+    ``servoctc.analysis.feasibility.ideal_inputs``)
     against :func:`flat_inverse`, for the move of :func:`chain_reference` lasting
     ``duration`` (s). ``inf`` if a Newton step fails (the residual cannot reach ``tol``)."""
-    from .._core.errors import ServoctcError
-    from ..analysis.feasibility import ideal_inputs
-
     t1 = 0.5
     ref = chain_reference(n, t1=t1, t2=t1 + duration)
     sc = chain_scenario(n, h=h, tol=tol, max_iter=max_iter, t_final=duration + 2.0).replace(
         reference=ref
     )
+    flat = flat_inverse(ref, n)
+    loop = sc.controller().loop(sc.reference, sc.qd0, sc.yd0)
+    worst = 0.0
     try:
-        ide = ideal_inputs(sc)
+        for i in range(steps(sc.t_final, h) + 1):
+            u = loop.step(loop.desired.qd, loop.desired.yd).u[0]
+            worst = max(worst, abs(u - float(flat((i + 1) * h)[1])))
     except ServoctcError:
         return float("inf")
-    flat = flat_inverse(ref, n)
-    Uf = np.array([float(flat(t + h)[1]) for t in ide["t"]])
-    return float(np.max(np.abs(ide["u"][:, 0] - Uf)))
+    return worst
