@@ -170,3 +170,12 @@ def test_cli_zero_dynamics(capsys):
     assert main(["analyze", "scenarios/two_mass_nmp.toml", "--zero-dynamics"]) == 0
     out = capsys.readouterr().out
     assert "non-minimum phase; index 3" in out and "+1.51774" in out
+
+
+def test_run_warns_in_one_line_for_a_non_minimum_phase_task(capsys, tmp_path):
+    args = ["run", "--no-figure", "-q", "--t-final", "0.5"]
+    assert main([*args, "scenarios/two_mass_nmp.toml", "--out", str(tmp_path / "a")]) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("warning: non-minimum-phase task")
+    assert main([*args, "scenarios/cart_pole.toml", "--out", str(tmp_path / "b")]) == 0
+    assert "warning" not in capsys.readouterr().err  # marginal: no warning
