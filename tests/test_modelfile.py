@@ -362,6 +362,9 @@ def test_builtin_registry():
         "crane",
         "two_link_arm",
         "cart_pole",
+        "crane_winch",
+        "mass_spring_chain",
+        "two_mass_nmp",
     )
     for name in builtin_models():
         path = builtin_model_path(name)

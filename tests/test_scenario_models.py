@@ -39,8 +39,19 @@ def test_model_names_are_the_python_model_and_the_model_files():
         "crane",
         "two_link_arm",
         "cart_pole",
+        "crane_winch",
+        "mass_spring_chain",
+        "two_mass_nmp",
     )
-    assert file_builtin_models() == ("acroboter_spatial", "crane", "two_link_arm", "cart_pole")
+    assert file_builtin_models() == (
+        "acroboter_spatial",
+        "crane",
+        "two_link_arm",
+        "cart_pole",
+        "crane_winch",
+        "mass_spring_chain",
+        "two_mass_nmp",
+    )
 
 
 @pytest.fixture(scope="module")

@@ -127,6 +127,10 @@ def run(
     out = _check_folder(_default_out(scenario.name)) if out is None else out
     check_target(out)  # refused before the run, not after it
     resolved = scenario_to_toml(scenario)  # the backend is a numerical choice, not recorded
+    from ..analysis.zero_dynamics import task_warnings
+
+    for w in task_warnings(scenario, smoothness=False):  # a non-minimum-phase task
+        typer.echo(f"warning: {w}", err=True)
     result = _run_with_progress(scenario.replace(backend=backend.value), quiet)
     paths = write_run(result, out, figure=figure, scenario_toml=resolved)
     if not quiet:

@@ -7,6 +7,7 @@ docstring is the contract a new element implements.
 from .actuators import Cable, LinearDrive, Thruster
 from .base import ActuatorElement, ConstraintElement, InertialElement, Kinematics, OutputElement
 from .constraints import NaturalConstraints3D, RigidDistance
+from .forces import CoordinateForce, CoordinateInertia, ForceElement, SpringDamper, Winch, WinchRope
 from .gravity import Gravity
 from .inertia import PointMass, RigidBody2D, RigidBody3D
 from .outputs import BodyAxisComponent, BodyYaw, Coordinate, FunctionOutput, LinearOutput
@@ -19,6 +20,9 @@ __all__ = [
     "Cable",
     "ConstraintElement",
     "Coordinate",
+    "CoordinateForce",
+    "CoordinateInertia",
+    "ForceElement",
     "FunctionOutput",
     "Gravity",
     "InertialElement",
@@ -32,5 +36,8 @@ __all__ = [
     "RigidBody2D",
     "RigidBody3D",
     "RigidDistance",
+    "SpringDamper",
     "Thruster",
+    "Winch",
+    "WinchRope",
 ]

@@ -8,7 +8,7 @@ package re-exports the model look-ups so that ``from servoctc.models import
 builtin_models`` keeps working.
 
 >>> from servoctc.models import builtin_models, load_builtin
->>> builtin_models()
+>>> builtin_models()[:5]
 ('acroboter_planar', 'acroboter_spatial', 'crane', 'two_link_arm', 'cart_pole')
 >>> load_builtin("crane", {"m_load": 8.0}).M.diagonal().tolist()
 [10.0, 8.0, 8.0]

@@ -10,7 +10,7 @@
 
 The repository's ``scenarios/<name>.toml`` are symbolic links to these files.
 
->>> builtin_scenarios()
+>>> builtin_scenarios()[:6]
 ('paper', 'spatial', 'spatial_ramps', 'crane', 'two_link_arm', 'cart_pole')
 >>> builtin_scenario_path("crane").name
 'crane.toml'
@@ -25,7 +25,17 @@ from ..._core.errors import ConfigError
 
 __all__ = ["builtin_scenario_path", "builtin_scenarios"]
 
-_BUILTIN = ("paper", "spatial", "spatial_ramps", "crane", "two_link_arm", "cart_pole")
+_BUILTIN = (
+    "paper",
+    "spatial",
+    "spatial_ramps",
+    "crane",
+    "two_link_arm",
+    "cart_pole",
+    "crane_winch",
+    "mass_spring_chain",
+    "two_mass_nmp",
+)
 
 
 def builtin_scenarios() -> tuple[str, ...]:
