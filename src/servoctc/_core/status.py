@@ -6,7 +6,7 @@ Each member carries its message and the hint a user needs. The C header
 
     Status (Python)  --c_header()-->  servoctc_status.h  --#include-->  servoctc_rt.h
 
-Codes 1-4 and 7 are failures of the controller's step solve; 5 and 6 of the plant step
+Codes 1-4, 7 and 8 are failures of the controller's step solve; 5 and 6 of the plant step
 (:attr:`Status.is_plant`).
 """
 
@@ -28,6 +28,7 @@ class Status(IntEnum):
     PLANT_NONFINITE = 5
     PLANT_SINGULAR = 6
     BAD_INPUT = 7
+    INFEASIBLE = 8
 
     @property
     def message(self) -> str:
@@ -94,6 +95,11 @@ _TEXT: dict[Status, tuple[str, str, str]] = {
         "the measured state or the reference is not finite",
         "was not started",
         "check the measurement and the reference",
+    ),
+    Status.INFEASIBLE: (
+        "the input bounds cannot be met with the hard servo-constraints",
+        "found no solution",
+        "widen the input bounds or make a servo-constraint soft",
     ),
 }
 

@@ -9,7 +9,7 @@ import numpy as np
 from .._core.fastcall import FastFunction
 from .._core.status import Status
 from ..equations import plant_step, servo_step
-from ..solvers import StepReport
+from ..solvers import StepLayout, StepReport
 from .base import ControllerSpec, PlantSpec
 
 __all__ = ["VMBackend", "VMStepProblem"]
@@ -27,6 +27,9 @@ class VMStepProblem:
         self._F_map = FastFunction(fns.F_map)
         self._fixed = (spec.KP, spec.KD, np.array([spec.h]))
         self._args: tuple = ()
+        md = spec.model
+        #: where u and the servo-constraint rows sit (for solvers that need it)
+        self.layout = StepLayout(md.n, md.l, md.m, tuple(md.output_names), tuple(md.input_names))
 
     def bind(self, qd, yd, q, qdot, p) -> VMStepProblem:
         """The arguments after ``z``: previous desired state, measurement, ``p(t_{i+1})``."""
@@ -53,7 +56,7 @@ class _VMStepRunner:
         z0 = np.concatenate([qd, yd, u, lam])
         if not (np.isfinite(q).all() and np.isfinite(qdot).all() and np.isfinite(p).all()):
             nan = float("nan")
-            return StepReport(z0, Status.BAD_INPUT, 0, nan, nan, 0, 0)
+            return StepReport(z0, Status.BAD_INPUT, 0, nan, nan, 0, 0, 0)
         return self.spec.solver.solve(self.problem.bind(qd, yd, q, qdot, p), z0)
 
 

@@ -66,9 +66,9 @@ from ..backends import Backend, ControllerSpec, StepRunner, resolve_backend
 from ..backends.vm import VMStepProblem
 from ..equations import parametric_servo_step, servo_step, unknowns
 from ..model import Model
-from ..solvers import Newton, StepSolver
+from ..solvers import Bounded, Newton, StepLayout, StepSolver
 from ..trajectories import Reference
-from .diagnostics import step_failure
+from .diagnostics import bounded_failure, infeasible_cause, step_failure
 from .gains import describe_gains, gain_matrix
 
 _OK = Status.OK
@@ -95,6 +95,21 @@ def _solver(owner: str, solver: Any, newton: Any) -> Any:
             "servoctc.solvers.Newton(...) (an object with solve() and to_dict())"
         )
     return s
+
+
+def _with_step(solver: Any, h: float, model: Model) -> Any:
+    """A solver that needs the control step (Bounded) gets it; its names are checked
+    against the model now."""
+    if isinstance(solver, Bounded):
+        solver = solver.with_step(h)
+        solver.plan(_layout(model))
+    return solver
+
+
+def _layout(model: Model) -> StepLayout:
+    return StepLayout(
+        model.n, model.l, model.m, tuple(model.output_names), tuple(model.input_names)
+    )
 
 
 @dataclass(frozen=True, slots=True)
@@ -127,6 +142,7 @@ class StepSolution:
     time_s: float
     jacobian_evaluations: int
     residual_evaluations: int
+    active_set_changes: int = 0
 
     @property
     def u(self) -> np.ndarray:
@@ -185,7 +201,7 @@ class ServoConstraintCTC:
         self.KD = gain_matrix(KD, model.n, "KD")
         self.h = float(positive(owner, "h", h, error=ConfigError))
         #: the step solver (:mod:`servoctc.solvers`)
-        self.solver = _solver(owner, solver, newton)
+        self.solver = _with_step(_solver(owner, solver, newton), self.h, model)
         #: the numbers the backend runs: model, gains, h, solver
         self.spec = ControllerSpec(model, self.KP, self.KD, self.h, self.solver)
         #: the backend in use (the VM when "compiled" was asked for without a compiler)
@@ -320,16 +336,16 @@ class ServoConstraintCTC:
             )
         if self._runner is None:
             self._runner = self.backend.step_runner(self.spec)
-        z, status, it, res, res0, njac, nres = self._runner.solve(
+        z, status, it, res, res0, njac, nres, nchg = self._runner.solve(
             desired.qd, desired.yd, desired.u, desired.lam, q, qdot, p_next
         )
         if status is not _OK:
             if status is Status.BAD_INPUT:
                 self._reject_nonfinite(q, qdot, p_next, t_next)
-            raise self.failure(status, t_next, it, res, res0, q)
+            raise self.failure(status, t_next, it, res, res0, q, context=(desired.z, qdot, p_next))
         s = self._slices  # the new state's parts are views of one copy
         sol = DesiredState(z[s[0]], z[s[1]], z[s[2]], z[s[3]])
-        return StepSolution(t_next, sol, it, res, time.perf_counter() - t0, njac, nres)
+        return StepSolution(t_next, sol, it, res, time.perf_counter() - t0, njac, nres, nchg)
 
     def _reject_nonfinite(
         self, q: np.ndarray, qdot: np.ndarray, p_next: np.ndarray, t_next: float
@@ -351,9 +367,29 @@ class ServoConstraintCTC:
         return self.solver.evaluations(iterations, self.nz)
 
     def failure(
-        self, status: Status | int, t_next: float, it: int, res: float, res0: float, q: Any
+        self,
+        status: Status | int,
+        t_next: float,
+        it: int,
+        res: float,
+        res0: float,
+        q: Any,
+        *,
+        context: tuple[Any, Any, Any] | None = None,
     ) -> ConvergenceError:
-        """The error of a failed step, by its status (shared by every backend)."""
+        """The error of a failed step, by its status (shared by every backend).
+
+        ``context = (z_i, qdot_i, p_next)`` lets an ``INFEASIBLE`` bounded step name the
+        bound and the hard servo-constraint that cannot hold together."""
+        if Status(status) is Status.INFEASIBLE and isinstance(self.solver, Bounded):
+            cause = None
+            if context is not None:
+                z_i, qdot, p_next = context
+                pb = self._problem.bind(
+                    z_i[: self.model.n], z_i[self.model.n : 2 * self.model.n], q, qdot, p_next
+                )
+                cause = infeasible_cause(self.solver, pb, np.asarray(z_i, dtype=float))
+            return bounded_failure(self.model, t_next, it, cause)
         tol = float(getattr(self.solver, "tol", float("nan")))
         return step_failure(status, self.model, tol, t_next, it, res, res0, q)
 

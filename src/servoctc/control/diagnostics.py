@@ -8,13 +8,23 @@ step) or the iteration's residual grew.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from .._core.errors import ConvergenceError, SimulationError
 from .._core.status import Status
 from ..model import Model
+from ..solvers import Bounded, StepProblem
 
-__all__ = ["OFF_CONSTRAINTS", "RESIDUAL_GROWTH", "plant_failure", "step_failure"]
+__all__ = [
+    "OFF_CONSTRAINTS",
+    "RESIDUAL_GROWTH",
+    "bounded_failure",
+    "infeasible_cause",
+    "plant_failure",
+    "step_failure",
+]
 
 #: max |phi(q)| (m, m^2) beyond which the measured state counts as off its constraints
 OFF_CONSTRAINTS = 1e-2
@@ -82,3 +92,55 @@ def plant_failure(cause: Status | int | str, t: float) -> SimulationError:
         "h and the Baumgarte parameters)",
         t=t,
     )
+
+
+def infeasible_cause(solver: Bounded, problem: StepProblem, z0: np.ndarray) -> dict | None:
+    """Why a bounded step had no solution: the step solved again with every hard
+    servo-constraint made soft (one level above the soft ones), from the same warm start.
+    The nearest bounded solution names the bounds it sits on and the hard
+    servo-constraint it misses most. ``None`` when that solve fails too."""
+    lay = problem.layout
+    hard = [nm for nm in lay.outputs if nm not in solver.soft_outputs]
+    pr = {nm: {"level": 1, "weight": 1.0} for nm in hard}
+    for nm, lv, w in solver.priorities:
+        if lv > 0:
+            pr[nm] = {"level": lv + 1, "weight": w}
+    elastic = dataclasses.replace(solver, priorities=pr, max_iter=max(50, solver.max_iter))
+    rep = elastic.solve(problem, z0)
+    if rep.status is not Status.OK and rep.status is not Status.MAX_ITER:
+        return None
+    z = rep.z
+    F = problem.residual(z).copy()
+    servo = F[lay.servo_rows]
+    miss = {nm: float(servo[lay.outputs.index(nm)]) for nm in hard}
+    worst = max(miss, key=lambda k: abs(miss[k])) if miss else None
+    plan = solver.plan(lay)
+    u = z[lay.u_slice]
+    at = []
+    for k, nm in enumerate(lay.inputs):
+        for side, b in (("lower", plan.lower[k]), ("upper", plan.upper[k])):
+            if np.isfinite(b) and abs(u[k] - b) <= 1e-6 * (1 + abs(b)):
+                at.append((nm, side, float(b)))
+    return {"constraint": worst, "miss": miss.get(worst, float("nan")), "bounds": at}
+
+
+def bounded_failure(
+    model: Model, t_next: float, iterations: int, cause: dict | None
+) -> ConvergenceError:
+    """The :class:`~servoctc.ConvergenceError` of an infeasible bounded step."""
+    head = (
+        f"bounded step found no solution at t = {t_next:.6g} s (iteration {iterations}): "
+        "the input bounds cannot be met with the hard servo-constraints"
+    )
+    if cause and cause.get("constraint") and cause.get("bounds"):
+        sides = {"lower": ">=", "upper": "<="}
+        bounds = ", ".join(f"{nm} {sides[s]} {b:g} N" for nm, s, b in cause["bounds"])
+        c = cause["constraint"]
+        head += (
+            f"; bound {bounds} cannot hold with hard servo-constraint {c!r} (the nearest "
+            f"bounded solution misses it by {cause['miss']:.3g}); widen the bound or make "
+            f"{c!r} soft in [servo_constraints]"
+        )
+    else:
+        head += "; widen the input bounds or make a servo-constraint soft"
+    return ConvergenceError(head, t=t_next, residual=float("nan"), iterations=iterations)

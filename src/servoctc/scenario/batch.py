@@ -30,7 +30,7 @@ from .scenario import Scenario
 
 __all__ = ["batch_groups", "simulate_batch"]
 
-_SAME = ("h", "t_final", "newton", "baumgarte", "substeps")
+_SAME = ("h", "t_final", "newton", "solver", "baumgarte", "substeps")
 
 
 def _check_geometry(template: Scenario, case: Scenario, k: int) -> None:

@@ -78,6 +78,7 @@ from ..control.controller import describe_gains, gain_matrix
 from ..control.options import Baumgarte, NewtonOptions
 from ..model.model import Model
 from ..simulation.limits import InputLimits
+from ..solvers import Bounded
 from ..trajectories import Reference
 from .errors import ErrorCollector, Loc, ScenarioFileError, loc_text, short_repr
 from .gains_file import read_gains
@@ -446,6 +447,65 @@ def _limits(spec: InputLimitsSpec | None, model: Model, errs: ErrorCollector) ->
         return None
 
 
+def _bounded(spec: ScenarioSpec, model: Model, limits: Any, errs: ErrorCollector) -> Any:
+    """The :class:`~servoctc.solvers.Bounded` of ``solver = "bounded"`` (None for Newton):
+    priorities from ``[servo_constraints]``, bounds from ``[input_limits]``."""
+    if spec.solver != "bounded":
+        if spec.servo_constraints:
+            errs.add(
+                ("servo_constraints",),
+                'priorities need the bounded step solver; add solver = "bounded"',
+            )
+        return None
+    for name in spec.servo_constraints:
+        if name not in model.output_names:
+            errs.add(
+                ("servo_constraints", name),
+                f"unknown servo-constraint; the model's outputs are {list(model.output_names)}",
+            )
+    for key in ("input_weights", "u_ref"):
+        for name in getattr(spec.bounded, key):
+            if name not in model.input_names:
+                errs.add(
+                    ("bounded", key, name),
+                    f"unknown input; the model's inputs are {list(model.input_names)}",
+                )
+    if errs.lines:
+        return None
+    lower, upper = {}, {}
+    if limits is not None:
+        lo, hi = limits.bounds(model)
+        for k, nm in enumerate(model.input_names):
+            if np.isfinite(lo[k]):
+                lower[nm] = float(lo[k])
+            if np.isfinite(hi[k]):
+                upper[nm] = float(hi[k])
+            if lo[k] > hi[k]:
+                errs.add(
+                    ("input_limits",),
+                    f"the bounds of input {nm!r} are infeasible: lower {lo[k]:g} N > "
+                    f"upper {hi[k]:g} N",
+                )
+    pr = {
+        nm: "hard" if p == "hard" else {"level": p.level, "weight": p.weight}
+        for nm, p in spec.servo_constraints.items()
+    }
+    opts = spec.bounded.model_dump()
+    try:
+        return Bounded(
+            priorities=pr,
+            lower=lower,
+            upper=upper,
+            tol=spec.newton.tol,
+            max_iter=spec.newton.max_iter,
+            h=spec.h,
+            **opts,
+        )
+    except _INVALID as exc:
+        errs.add(("servo_constraints",), str(exc))
+        return None
+
+
 def _profiles(spec: ScenarioSpec, outputs: tuple[str, ...], errs: ErrorCollector) -> dict:
     """One profile per model output (unknown and missing outputs are errors)."""
     missing = [o for o in outputs if o not in spec.trajectory]
@@ -504,6 +564,8 @@ def build_scenario(loaded: LoadedSpec, *, cache: bool = True) -> Scenario:
     errs.raise_if_any()
     limits = _limits(spec.input_limits, model, errs)
     errs.raise_if_any()
+    solver = _bounded(spec, model, limits, errs)
+    errs.raise_if_any()
     try:
         scenario = Scenario(
             name=spec.name,
@@ -524,6 +586,7 @@ def build_scenario(loaded: LoadedSpec, *, cache: bool = True) -> Scenario:
             parameters=parameters,
             plot_hints=spec.plot_hints.model_dump(exclude_none=True),
             limits=limits,
+            solver=solver,
         )
         # the same check simulate() makes, reported now and naming the file's key
         model.check_state(scenario.q0, scenario.qdot0, tol=1e-8, label="initial_state q0")

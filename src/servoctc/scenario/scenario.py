@@ -63,6 +63,10 @@ class Scenario:
         phase ``(0, t_final]``.
     limits : servoctc.simulation.limits.InputLimits, optional
         Input limits checked by :meth:`run` (recorded, or raising, per ``on_violation``).
+    solver : step solver, optional
+        The controller's step solver (default ``newton``); a scenario file's
+        ``solver = "bounded"`` gives a :class:`~servoctc.solvers.Bounded` built from
+        ``[servo_constraints]`` and the bounds of ``[input_limits]``.
     backend : {"compiled", "vm"}
         Backend of the controller and the plant (see :class:`ServoConstraintCTC`); not part
         of the scenario's meaning, so :meth:`to_dict` leaves it out (results record it).
@@ -94,6 +98,7 @@ class Scenario:
     plot_hints: Mapping[str, Any] = field(default_factory=dict)
     backend: str = "compiled"
     limits: Any = None
+    solver: Any = None
 
     def __post_init__(self) -> None:
         md = self.model
@@ -153,7 +158,12 @@ class Scenario:
 
     def controller(self) -> ServoConstraintCTC:
         return ServoConstraintCTC(
-            self.model, self.KP, self.KD, self.h, newton=self.newton, backend=self.backend
+            self.model,
+            self.KP,
+            self.KD,
+            self.h,
+            solver=self.newton if self.solver is None else self.solver,
+            backend=self.backend,
         )
 
     def plant(self) -> BaumgartePlant:
@@ -208,6 +218,7 @@ class Scenario:
                 "yd0": dict(zip(coords, self.yd0.tolist(), strict=True)),
             },
             "newton": self.newton.to_dict(),
+            **({} if self.solver is None else {"solver": self.solver.to_dict()}),
             "input_limits": None if self.limits is None else self.limits.to_dict(),
             "plant": {
                 "integrator": "RK4",

@@ -16,6 +16,7 @@ from ..trajectories import SMOOTHSTEP_MAX_ORDER
 __all__ = [
     "BaumgarteSpec",
     "BlendedRampSpec",
+    "BoundedSpec",
     "ConstantSpec",
     "Gain",
     "GainsSpec",
@@ -31,6 +32,7 @@ __all__ = [
     "QuinticSpec",
     "RampSpec",
     "ScenarioSpec",
+    "ServoPrioritySpec",
     "SmoothstepSpec",
     "StepSpec",
     "StrictSpec",
@@ -106,6 +108,26 @@ class NewtonSpec(StrictSpec):
     fd_step: Positive = 1e-7
 
 
+class ServoPrioritySpec(StrictSpec):
+    """A soft servo-constraint of ``[servo_constraints]``: its ``level`` (1 = most
+    important) and ``weight`` within the level."""
+
+    level: Annotated[int, Field(ge=1)] = 1
+    weight: Positive = 1.0
+
+
+class BoundedSpec(StrictSpec):
+    """``[bounded]``: the options of :class:`~servoctc.solvers.Bounded` beyond ``tol`` and
+    ``max_iter`` (which ``[newton]`` gives)."""
+
+    epsilon: NonNegative = 1e-16
+    level_ratio: Positive = 1e4
+    step_tol: Positive = 1e-9
+    release_tol: Positive = 1e-8
+    input_weights: dict[str, NonNegative] = Field(default_factory=dict)
+    u_ref: dict[str, float] = Field(default_factory=dict)
+
+
 class BaumgarteSpec(StrictSpec):
     """``[plant.baumgarte]``: ``alpha``, ``beta`` in 1/s (paper: 40, 60)."""
 
@@ -154,6 +176,9 @@ class ScenarioSpec(StrictSpec):
     t_final: Positive
     phases: list[float] = Field(default_factory=lambda: [0.0])
     newton: NewtonSpec = Field(default_factory=NewtonSpec)
+    solver: Literal["newton", "bounded"] = "newton"
+    servo_constraints: dict[str, Literal["hard"] | ServoPrioritySpec] = Field(default_factory=dict)
+    bounded: BoundedSpec = Field(default_factory=BoundedSpec)
     plant: PlantSpec = Field(default_factory=PlantSpec)
     input_limits: InputLimitsSpec | None = None
     plot_hints: PlotHintsSpec = Field(default_factory=PlotHintsSpec)

@@ -1,7 +1,8 @@
 """Layer 3 (beside equations): numerical methods that know nothing of models.
 
 * step solvers, which own the iteration on one control step's residual ``F(z) = 0``
-  (:class:`Newton`, the paper's Newton-Raphson, is the default);
+  (:class:`Newton`, the paper's Newton-Raphson, is the default; :class:`Bounded` adds
+  input bounds and soft servo-constraints in priority levels);
 * integrators of ``(q', v') = f(q, v)`` over one plant step (:class:`RK4`, the paper's,
   and :class:`Heun`).
 
@@ -10,17 +11,22 @@ compiled backend has a C implementation of :class:`Newton` and :class:`RK4`).
 """
 
 from .._core.status import Status
+from .bounded import Bounded
 from .integrators import RK4, Heun, Integrator
-from .step import Newton, NewtonOptions, StepProblem, StepReport, StepSolver
+from .qp import dual_active_set
+from .step import Newton, NewtonOptions, StepLayout, StepProblem, StepReport, StepSolver
 
 __all__ = [
     "RK4",
+    "Bounded",
     "Heun",
     "Integrator",
     "Newton",
     "NewtonOptions",
     "Status",
+    "StepLayout",
     "StepProblem",
     "StepReport",
     "StepSolver",
+    "dual_active_set",
 ]

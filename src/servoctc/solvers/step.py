@@ -30,13 +30,47 @@ from .._core import validate as v
 from .._core.errors import ConfigError
 from .._core.status import Status
 
-__all__ = ["Newton", "NewtonOptions", "StepProblem", "StepReport", "StepSolver"]
+__all__ = ["Newton", "NewtonOptions", "StepLayout", "StepProblem", "StepReport", "StepSolver"]
 
 JacobianKind = Literal["exact", "finite-difference"]
 
 
+class StepLayout(NamedTuple):
+    """Where things sit in ``z`` and ``F`` of one step (for solvers that need the
+    structure, such as :class:`~servoctc.solvers.Bounded`)::
+
+        z = [ q^d (n) | y^d (n) | u (l)          | lambda^d (m) ]
+        F = [ pos (n) | vel (n) | servo rows (l) | geometric (m) ]
+
+    ``outputs`` names the servo-constraint rows (the model's outputs, in order) and
+    ``inputs`` the entries of ``u``."""
+
+    n: int
+    l: int
+    m: int
+    outputs: tuple[str, ...]
+    inputs: tuple[str, ...]
+
+    @property
+    def nz(self) -> int:
+        return 2 * self.n + self.l + self.m
+
+    @property
+    def u_slice(self) -> slice:
+        return slice(2 * self.n, 2 * self.n + self.l)
+
+    @property
+    def servo_rows(self) -> slice:
+        return slice(2 * self.n, 2 * self.n + self.l)
+
+
 class StepProblem(Protocol):
-    """One step's residual, bound to the measurement and the reference by the backend."""
+    """One step's residual, bound to the measurement and the reference by the backend.
+
+    ``layout`` (a :class:`StepLayout`) tells a solver which rows are servo-constraints
+    and where ``u`` sits in ``z``; Newton does not need it."""
+
+    layout: StepLayout
 
     def residual(self, z: np.ndarray) -> np.ndarray:
         """``F(z)`` (a reused buffer: copy it to keep it)."""
@@ -62,6 +96,7 @@ class StepReport(NamedTuple):
     residual0: float  #: ``||F||_inf`` at the warm start
     jacobian_evaluations: int
     residual_evaluations: int
+    active_set_changes: int = 0  #: changes of the inner QP's active set (bounded solvers)
 
     @property
     def converged(self) -> bool:

@@ -110,7 +110,16 @@ class ControllerBinding:
         # tuple.__new__ skips the named tuple's Python-level constructor (real-time path)
         return _new_report(
             StepReport,
-            (self.z.copy(), BY_CODE[info.status], it, info.residual, info.residual0, njac, nres),
+            (
+                self.z.copy(),
+                BY_CODE[info.status],
+                it,
+                info.residual,
+                info.residual0,
+                njac,
+                nres,
+                0,
+            ),
         )
 
 

@@ -2,13 +2,15 @@
 
 * ``paper`` -- the paper's case (planar ACROBOTER, Sec. 4, Fig. 3): what ``servoctc run``
   runs, :func:`servoctc.models.acroboter_planar.paper_scenario`;
+* ``paper_bounded`` -- the paper's task with cables that cannot push (T_min = 5 N), solved
+  by the bounded step solver (:class:`servoctc.solvers.Bounded`);
 * ``crane``, ``two_link_arm``, ``cart_pole`` -- the benchmark systems
   (:func:`servoctc.models.crane.scenario` and so on).
 
 The repository's ``scenarios/<name>.toml`` are symbolic links to these files.
 
 >>> builtin_scenarios()
-('paper', 'crane', 'two_link_arm', 'cart_pole')
+('paper', 'paper_bounded', 'crane', 'two_link_arm', 'cart_pole')
 >>> builtin_scenario_path("crane").name
 'crane.toml'
 """
@@ -22,7 +24,7 @@ from ..._core.errors import ConfigError
 
 __all__ = ["builtin_scenario_path", "builtin_scenarios"]
 
-_BUILTIN = ("paper", "crane", "two_link_arm", "cart_pole")
+_BUILTIN = ("paper", "paper_bounded", "crane", "two_link_arm", "cart_pole")
 
 
 def builtin_scenarios() -> tuple[str, ...]:

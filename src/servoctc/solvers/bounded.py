@@ -1,0 +1,361 @@
+r"""The bounded, prioritised step solver: eq. (8) with input bounds and soft servo-constraints.
+
+Newton solves the paper's square system: every servo-constraint holds exactly, whatever
+input that takes (a cable may have to push). :class:`Bounded` solves instead, for
+``z = [q^d, y^d, u, lambda^d]`` of one step::
+
+    minimise    1/2 sum_j  omega_j (g_j(q^d) - p_j)^2          soft servo-constraints
+              + 1/2 eps sum_k (W_k (u_k - uref_k))^2             regularisation
+    subject to  the Backward-Euler rows of eq. (8)             (positions, velocities)
+                phi(q^d) = 0                                    geometric constraints
+                g_j(q^d) = p_j  for every hard j                hard servo-constraints
+                u_min <= u <= u_max                             input bounds (cables: T_min)
+
+Priorities. Every servo-constraint is *hard* (an equality, the default) or *soft* with a
+``level`` (1 = most important) and a ``weight``. Between levels the solver is
+**strongly weighted**, not lexicographic: a soft row of level ``k`` has
+``omega_j = weight_j * level_ratio**-(k-1) / h^4`` (``h^4`` makes the residual an
+acceleration, ``r / h^2`` in m/s^2, comparable across outputs and with the input's
+effect). One QP per iteration serves every level; with the default ``level_ratio =
+1e4`` a level's residual costs 10^4 times its successor's.
+
+Regularisation. ``eps`` (1/kg^2 with the scaling above; default 1e-16) and the weights
+``W`` settle what the task leaves free. With the default it moves a met soft
+servo-constraint by about ``0.1 eps / (weight level_ratio^-(k-1))`` m on the paper's
+robot (1e-17 m at level 1, 1e-13 m at level 2), far below the tolerance; for a non-redundant robot (as many inputs as servo-constraints) it only
+keeps the problem strictly convex.
+
+Algorithm (Gauss-Newton SQP). At the iterate ``z``, with ``J = dF/dz`` (Newton's
+Jacobian) the linearised problem is condensed onto the soft rows' residuals ``e``::
+
+    J dz = -F + E_S e      (E_S: the unit columns of the soft rows)
+    =>  dz = dz_N + G e,   dz_N = -J^-1 F (the Newton step),  G = J^-1 E_S
+
+so the equalities hold by construction and the soft rows' linearised residuals are ``e``
+exactly. What remains is a QP in ``e`` (as many unknowns as soft rows) with the input
+bounds as ``2 l`` rows, solved by :func:`~servoctc.solvers.qp.dual_active_set`. With every
+servo-constraint hard there is no ``e``: the step is the Newton step and the iteration is
+Newton's; with soft rows and no bound active the QP's solution is ``e ~ 0`` and the
+iterates are Newton's to the regularisation's bias.
+
+Stopping rule: ``||F||_inf <= tol`` over every row (Newton's rule: every soft constraint
+met), or ``||F_E||_inf <= tol`` over the equality rows with the last step
+``||dz||_inf <= step_tol`` (a released soft constraint: the iteration has settled on the
+compromise). A QP with no solution (the bounds cannot be met with the hard
+servo-constraints) ends the step with status ``INFEASIBLE``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from .._core import validate as v
+from .._core.errors import ConfigError
+from .._core.status import Status
+from .qp import dual_active_set
+from .step import StepLayout, StepProblem, StepReport
+
+__all__ = ["Bounded", "BoundedPlan"]
+
+_OWNER = "Bounded"
+
+
+def _pairs(key: str, value: Any, check: Any = None) -> tuple[tuple[str, float], ...]:
+    if isinstance(value, Mapping):
+        value = tuple(value.items())
+    try:
+        out = tuple((str(k), float(x)) for k, x in value)
+    except (TypeError, ValueError):
+        raise ConfigError(
+            f"{_OWNER}: {key}={value!r} is invalid; expected a mapping name -> number"
+        ) from None
+    for k, x in out:
+        v.finite(_OWNER, f"{key}[{k!r}]", x, error=ConfigError)
+        if check is not None:
+            check(k, x)
+    return out
+
+
+def _priority(name: str, spec: Any) -> tuple[str, int, float]:
+    """``(name, level, weight)``; level 0 is hard."""
+    where = f"{_OWNER}: priorities[{name!r}]={spec!r} is invalid"
+    if isinstance(spec, str):
+        if spec == "hard":
+            return (name, 0, 0.0)
+        raise ConfigError(f"{where}; expected 'hard' or {{level = k, weight = w}}")
+    if isinstance(spec, Mapping):
+        unknown = set(spec) - {"level", "weight", "hard"}
+        if unknown:
+            raise ConfigError(f"{where}; unknown key(s) {sorted(unknown)}")
+        if spec.get("hard", False):
+            return (name, 0, 0.0)
+        level, weight = spec.get("level", 1), spec.get("weight", 1.0)
+    elif isinstance(spec, tuple | list) and len(spec) == 2:
+        level, weight = spec
+    else:
+        raise ConfigError(f"{where}; expected 'hard' or {{level = k, weight = w}}")
+    if isinstance(level, bool) or not isinstance(level, int) or level < 1:
+        raise ConfigError(f"{where}; the level must be an integer >= 1 (1 = most important)")
+    w = v.positive(_OWNER, f"priorities[{name!r}].weight", weight, error=ConfigError)
+    return (name, int(level), w)
+
+
+class BoundedPlan(NamedTuple):
+    """A :class:`Bounded` solver resolved against one step layout (arrays in the model's
+    order)."""
+
+    soft: np.ndarray  #: indices (into the outputs) of the soft servo-constraints
+    level: np.ndarray  #: their levels
+    omega_h: np.ndarray  #: their weights before the 1/h^4 scaling
+    lower: np.ndarray  #: per input, -inf where unbounded (N)
+    upper: np.ndarray  #: per input, +inf where unbounded (N)
+    W2: np.ndarray  #: squared regularisation weights per input
+    u_ref: np.ndarray  #: regularisation reference per input (N)
+
+
+@dataclass(frozen=True, slots=True)
+class Bounded:
+    """Servo-constraint step with input bounds and priorities (see the module docstring).
+
+    Parameters
+    ----------
+    priorities : mapping of output name to ``"hard"`` or ``{"level": k, "weight": w}``
+        Unnamed outputs are hard. Levels start at 1 (most important).
+    lower, upper : mapping of input name to float
+        Input bounds, N (a cable's minimum tension is its ``lower``); unnamed inputs
+        are unbounded on that side.
+    tol : float
+        On ``||F||_inf`` (Newton's meaning) over the equality rows.
+    max_iter : int
+        Gauss-Newton updates per step at most (status ``MAX_ITER`` beyond).
+    h : float or None
+        The control step, s, for the ``1/h^4`` scaling of the soft weights; the
+        controller fills it in (``with_step``).
+    epsilon : float
+        Regularisation weight ``eps`` (default 1e-16).
+    input_weights, u_ref : mapping of input name to float
+        ``W_k`` (default 1) and ``uref_k`` (default 0 N: the least-weighted-norm inputs).
+    level_ratio : float
+        Weight ratio between consecutive levels (default 1e4).
+    step_tol : float
+        ``||dz||_inf`` below which an iteration with a released soft constraint has
+        settled (SI units of ``z``; default 1e-9).
+    release_tol : float
+        A soft servo-constraint counts as released (not met) at a step when
+        ``|g_j - p_j| > release_tol`` (the output's unit; default 1e-8).
+    max_qp_changes : int
+        Active-set changes per QP at most.
+    """
+
+    priorities: Any = ()
+    lower: Any = ()
+    upper: Any = ()
+    tol: float = 1e-10
+    max_iter: int = 20
+    h: float | None = None
+    epsilon: float = 1e-16
+    input_weights: Any = ()
+    u_ref: Any = ()
+    level_ratio: float = 1e4
+    step_tol: float = 1e-9
+    release_tol: float = 1e-8
+    max_qp_changes: int = 100
+
+    def __post_init__(self) -> None:
+        pr = self.priorities
+        if isinstance(pr, Mapping):
+            pr = tuple(pr.items())
+        if pr and isinstance(pr[0], tuple) and len(pr[0]) == 3 and isinstance(pr[0][1], int):
+            items = tuple(_priority(n, "hard" if lv == 0 else (lv, w)) for n, lv, w in pr)
+        else:
+            items = tuple(_priority(str(n), s) for n, s in pr)
+        object.__setattr__(self, "priorities", items)
+        object.__setattr__(self, "lower", _pairs("lower", self.lower))
+        object.__setattr__(self, "upper", _pairs("upper", self.upper))
+
+        def nonneg(k: str, x: float) -> None:
+            if x < 0:
+                raise ConfigError(f"{_OWNER}: input_weights[{k!r}]={x!r} is invalid; expected >= 0")
+
+        object.__setattr__(
+            self, "input_weights", _pairs("input_weights", self.input_weights, nonneg)
+        )
+        object.__setattr__(self, "u_ref", _pairs("u_ref", self.u_ref))
+        lo, hi = dict(self.lower), dict(self.upper)
+        for k in set(lo) & set(hi):
+            if lo[k] > hi[k]:
+                raise ConfigError(
+                    f"{_OWNER}: the bounds of input {k!r} are infeasible: lower {lo[k]:g} N > "
+                    f"upper {hi[k]:g} N"
+                )
+        for key in ("tol", "step_tol", "release_tol", "level_ratio"):
+            object.__setattr__(
+                self, key, v.positive(_OWNER, key, getattr(self, key), error=ConfigError)
+            )
+        object.__setattr__(
+            self, "epsilon", v.non_negative(_OWNER, "epsilon", self.epsilon, error=ConfigError)
+        )
+        if self.h is not None:
+            object.__setattr__(self, "h", v.positive(_OWNER, "h", self.h, error=ConfigError))
+        for key in ("max_iter", "max_qp_changes"):
+            val = getattr(self, key)
+            if not isinstance(val, int) or isinstance(val, bool) or val < 1:
+                raise ConfigError(f"{_OWNER}: {key}={val!r} is invalid; expected an integer >= 1")
+
+    # -- what the controller and the backends read -------------------------------------
+    def with_step(self, h: float) -> Bounded:
+        """The same solver with the control step ``h`` (s) filled in."""
+        if self.h == h:
+            return self
+        return dataclasses.replace(self, h=float(h))
+
+    @property
+    def soft_outputs(self) -> tuple[str, ...]:
+        return tuple(n for n, lv, _ in self.priorities if lv > 0)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "method": "bounded",
+            "priorities": {
+                n: "hard" if lv == 0 else {"level": lv, "weight": w} for n, lv, w in self.priorities
+            },
+            "lower": dict(self.lower),
+            "upper": dict(self.upper),
+            "tol": self.tol,
+            "max_iter": self.max_iter,
+            "epsilon": self.epsilon,
+            "input_weights": dict(self.input_weights),
+            "u_ref": dict(self.u_ref),
+            "level_ratio": self.level_ratio,
+            "step_tol": self.step_tol,
+            "release_tol": self.release_tol,
+            "between_levels": "strongly weighted",
+        }
+
+    def evaluations(self, iterations: Any, nz: int) -> tuple[Any, Any]:
+        """Jacobian and residual evaluations of a solve of ``iterations`` updates."""
+        return iterations + 1, iterations + 1
+
+    def plan(self, layout: StepLayout) -> BoundedPlan:
+        """The solver's arrays for ``layout`` (names checked: a ConfigError names an
+        unknown output or input)."""
+        return _plan(self, layout)
+
+    def omega(self, plan: BoundedPlan) -> np.ndarray:
+        if self.h is None:
+            raise ConfigError(
+                f"{_OWNER}: the control step h is not set; the controller sets it "
+                "(ServoConstraintCTC(..., solver=Bounded(...))) or give h="
+            )
+        return plan.omega_h / self.h**4
+
+    # -- the iteration ----------------------------------------------------------------
+    def solve(self, problem: StepProblem, z0: np.ndarray) -> StepReport:
+        lay = problem.layout
+        plan = self.plan(lay)
+        omega = self.omega(plan)
+        z = np.asarray(z0, dtype=float).copy()
+        us = lay.u_slice
+        rows_s = 2 * lay.n + plan.soft
+        eq = np.ones(lay.nz, dtype=bool)
+        eq[rows_s] = False
+        ns = plan.soft.size
+        E = np.zeros((lay.nz, ns))
+        E[rows_s, np.arange(ns)] = 1.0
+        res = res0 = float("nan")
+        changes = 0
+        last_step = np.inf
+        nres = njac = 0
+        for it in range(self.max_iter + 1):
+            F, J = problem.residual_and_jacobian(z)
+            nres += 1
+            njac += 1
+            full = float(np.max(np.abs(F))) if F.size else 0.0
+            res = float(np.max(np.abs(F[eq]))) if eq.any() else 0.0
+            if it == 0:
+                res0 = res
+            if not np.isfinite(full):
+                return StepReport(z, Status.NONFINITE, it, res, res0, njac, nres, changes)
+            if full <= self.tol or (res <= self.tol and last_step <= self.step_tol):
+                return StepReport(z, Status.OK, it, res, res0, njac, nres, changes)
+            if it == self.max_iter:
+                break
+            try:
+                X = np.linalg.solve(J, np.column_stack([F, E]))
+            except np.linalg.LinAlgError:
+                return StepReport(z, Status.SINGULAR, it, res, res0, njac, nres, changes)
+            dzN, G = -X[:, 0], X[:, 1:]
+            uN = z[us] + dzN[us]
+            e, status, nchg = self._qp(plan, omega, uN, G[us])
+            changes += nchg
+            if status != "ok":
+                st = Status.INFEASIBLE if status == "infeasible" else Status.MAX_ITER
+                return StepReport(z, st, it, res, res0, njac, nres, changes)
+            dz = dzN + G @ e
+            last_step = float(np.max(np.abs(dz)))
+            z = z + dz
+        return StepReport(z, Status.MAX_ITER, self.max_iter, res, res0, njac, nres, changes)
+
+    def _qp(
+        self, plan: BoundedPlan, omega: np.ndarray, uN: np.ndarray, Gu: np.ndarray
+    ) -> tuple[np.ndarray, str, int]:
+        """The condensed QP in the soft residuals ``e``: ``(e, status, changes)``."""
+        lo, hi = plan.lower, plan.upper
+        up, dn = np.isfinite(hi), np.isfinite(lo)
+        ns = omega.size
+        if ns == 0:  # every servo-constraint hard: the Newton step, if it meets the bounds
+            ok = np.all(uN <= hi + 1e-10 * (1 + np.abs(hi))) and np.all(
+                uN >= lo - 1e-10 * (1 + np.abs(lo))
+            )
+            return np.zeros(0), "ok" if ok else "infeasible", 0
+        eps = self.epsilon
+        WG = plan.W2[:, None] * Gu
+        Q = np.diag(omega) + eps * (Gu.T @ WG)
+        c = eps * (WG.T @ (uN - plan.u_ref))
+        N = np.hstack([Gu[up].T, -Gu[dn].T])
+        b = np.concatenate([hi[up] - uN[up], uN[dn] - lo[dn]])
+        r = dual_active_set(Q, c, N, b, max_changes=self.max_qp_changes)
+        return r.e, r.status, r.changes
+
+
+@functools.lru_cache(maxsize=64)
+def _plan(solver: Bounded, layout: StepLayout) -> BoundedPlan:
+    outs, ins = layout.outputs, layout.inputs
+    soft, level, om = [], [], []
+    for name, lv, w in solver.priorities:
+        if name not in outs:
+            raise ConfigError(
+                f"{_OWNER}: priorities name output {name!r}; the model's outputs are {list(outs)}"
+            )
+        if lv > 0:
+            soft.append(outs.index(name))
+            level.append(lv)
+            om.append(w * solver.level_ratio ** (-(lv - 1)))
+    order = np.argsort(soft, kind="stable")
+
+    def per_input(key: str, pairs: tuple, default: float) -> np.ndarray:
+        a = np.full(len(ins), default)
+        for name, x in pairs:
+            if name not in ins:
+                raise ConfigError(
+                    f"{_OWNER}: {key} names input {name!r}; the model's inputs are {list(ins)}"
+                )
+            a[ins.index(name)] = x
+        return a
+
+    W = per_input("input_weights", solver.input_weights, 1.0)
+    return BoundedPlan(
+        soft=np.asarray(soft, dtype=int)[order],
+        level=np.asarray(level, dtype=int)[order],
+        omega_h=np.asarray(om, dtype=float)[order],
+        lower=per_input("lower", solver.lower, -np.inf),
+        upper=per_input("upper", solver.upper, np.inf),
+        W2=W * W,
+        u_ref=per_input("u_ref", solver.u_ref, 0.0),
+    )
