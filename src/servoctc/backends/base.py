@@ -22,7 +22,7 @@ import numpy as np
 from .._core.status import Status
 from ..equations import unknowns
 from ..model import Model
-from ..solvers import RK4, Newton, StepReport
+from ..solvers import RK4, Bounded, Newton, StepReport
 
 __all__ = [
     "Backend",
@@ -110,8 +110,8 @@ class Backend(Protocol):
 
 
 def native_methods(spec: ControllerSpec | PlantSpec) -> str | None:
-    """Why the generated C (Newton and RK4 only) cannot run ``spec``, or ``None``."""
-    if isinstance(spec, ControllerSpec) and not isinstance(spec.solver, Newton):
+    """Why the generated C (Newton, Bounded and RK4 only) cannot run ``spec``, or ``None``."""
+    if isinstance(spec, ControllerSpec) and not isinstance(spec.solver, Newton | Bounded):
         return f"the step solver {type(spec.solver).__name__} has no C implementation"
     if isinstance(spec, PlantSpec) and not isinstance(spec.integrator, RK4):
         return f"the integrator {type(spec.integrator).__name__} has no C implementation"

@@ -22,6 +22,7 @@ from .._core.validate import positive
 from ..control import Plant, ServoConstraintCTC, native_closed_loop
 from ..control.diagnostics import plant_failure
 from ..model import Model
+from ..solvers import Bounded
 from ..trajectories import Reference
 from .limits import InputLimits
 from .result import SimulationResult
@@ -130,6 +131,8 @@ def simulate(
     )
     run_info = {"controller": controller.describe(), "plant": _describe(plant), **(info or {})}
     trace = Trace(model, plant_model, reference, np.arange(N + 1) * h, run_info)
+    if isinstance(controller.solver, Bounded):
+        trace.counters["active_set_changes"] = 0
     native = native_closed_loop(controller, plant)
     if native is not None:
         return _run_native(
@@ -272,4 +275,6 @@ def _run_native(
         i = i1
         if callback is not None:
             callback(i1 - 1, N)
+    if "active_set_changes" in trace.counters:
+        trace.counters["active_set_changes"] = int(getattr(native, "active_changes", 0))
     return finish_native(trace, controller, Z, iters, rows, fail, N, limits)

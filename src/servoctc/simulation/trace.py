@@ -129,6 +129,8 @@ class Trace:
         c["jacobian_evaluations"] += sol.jacobian_evaluations
         c["residual_evaluations"] += sol.residual_evaluations
         c["controller_steps"] += 1
+        if "active_set_changes" in c:
+            c["active_set_changes"] += sol.active_set_changes
 
     def result(self, rows: int, status: str, message: str) -> SimulationResult:
         """The first ``rows`` rows (those with a solved step) as a result."""

@@ -58,7 +58,7 @@ import numpy as np
 from .._core import validate as v
 from .._core.errors import ConfigError
 from .._core.status import Status
-from .qp import dual_active_set
+from .qp import QP_TOL, dual_active_set
 from .step import StepLayout, StepProblem, StepReport
 
 __all__ = ["Bounded", "BoundedPlan"]
@@ -310,8 +310,8 @@ class Bounded:
         up, dn = np.isfinite(hi), np.isfinite(lo)
         ns = omega.size
         if ns == 0:  # every servo-constraint hard: the Newton step, if it meets the bounds
-            ok = np.all(uN <= hi + 1e-10 * (1 + np.abs(hi))) and np.all(
-                uN >= lo - 1e-10 * (1 + np.abs(lo))
+            ok = np.all(uN <= hi + QP_TOL * (1 + np.abs(hi))) and np.all(
+                uN >= lo - QP_TOL * (1 + np.abs(lo))
             )
             return np.zeros(0), "ok" if ok else "infeasible", 0
         eps = self.epsilon

@@ -28,7 +28,10 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["QPResult", "dual_active_set"]
+__all__ = ["QP_TOL", "QPResult", "dual_active_set"]
+
+#: relative tolerance of a row's violation, ``N_i'e - b_i <= QP_TOL (1 + |b_i|)``
+QP_TOL = 1e-10
 
 
 class QPResult(NamedTuple):
@@ -45,12 +48,12 @@ def dual_active_set(
     N: np.ndarray,
     b: np.ndarray,
     *,
-    tol: float = 1e-10,
+    tol: float = QP_TOL,
     max_changes: int = 100,
 ) -> QPResult:
     """``min 1/2 e'Qe + c'e  s.t.  N'e <= b`` (see the module docstring). A row counts as
     violated when ``N_i'e - b_i > tol * (1 + |b_i|)``."""
-    k, r = N.shape
+    r = N.shape[1]
     L = np.linalg.cholesky(Q)
 
     def qinv(v: np.ndarray) -> np.ndarray:

@@ -14,7 +14,8 @@ import ctypes
 import numpy as np
 
 from ..._core.status import BY_CODE, Status
-from ...solvers import StepReport
+from ...solvers import Bounded, StepLayout, StepReport
+from ...solvers.qp import QP_TOL
 from ..base import ControllerSpec, PlantSpec, cm
 from ._library import CtrlParams, Library, PlantParams, StepInfo, library_for
 
@@ -37,8 +38,10 @@ def address(obj: ctypes.Structure | ctypes.Array) -> int:
 
 
 def ctrl_params(spec: ControllerSpec, keep: list) -> CtrlParams:
-    """The runtime's parameter struct of ``spec`` (its solver must be a Newton); the arrays
-    it points to are appended to ``keep``, which must outlive the struct."""
+    """The runtime's parameter struct of ``spec`` (its solver a Newton or a Bounded); the
+    arrays it points to are appended to ``keep``, which must outlive the struct."""
+    if isinstance(spec.solver, Bounded):
+        return _bounded_params(spec, keep)
     md, nw = spec.model, spec.solver
     arrays = [
         cm(md.M_inv),
@@ -54,6 +57,41 @@ def ctrl_params(spec: ControllerSpec, keep: list) -> CtrlParams:
         nw.fd_step,
         nw.max_iter,
         1 if nw.exact else 0,
+    )
+
+
+def _bounded_params(spec: ControllerSpec, keep: list) -> CtrlParams:
+    md, bd = spec.model, spec.solver
+    plan = bd.plan(
+        StepLayout(md.n, md.l, md.m, tuple(md.output_names), tuple(md.input_names))
+    )
+    arrays = [
+        cm(md.M_inv),
+        np.ascontiguousarray(md.Q_g, dtype=float).copy(),
+        cm(spec.KP),
+        cm(spec.KD),
+    ]
+    soft = np.ascontiguousarray(plan.soft, dtype=np.intc).copy()
+    extra = [
+        np.ascontiguousarray(a, dtype=float).copy()
+        for a in (bd.omega(plan), plan.lower, plan.upper, plan.W2, plan.u_ref)
+    ]
+    keep.extend([*arrays, soft, *extra])
+    return CtrlParams(
+        *(a.ctypes.data for a in arrays),
+        spec.h,
+        bd.tol,
+        1e-7,
+        bd.max_iter,
+        1,
+        1,
+        int(soft.size),
+        soft.ctypes.data,
+        *(a.ctypes.data for a in extra),
+        bd.epsilon,
+        bd.step_tol,
+        QP_TOL,
+        bd.max_qp_changes,
     )
 
 
@@ -118,7 +156,7 @@ class ControllerBinding:
                 info.residual0,
                 njac,
                 nres,
-                0,
+                info.active_changes,
             ),
         )
 
@@ -161,6 +199,8 @@ class ClosedLoopBinding:
         self.pparams = plant_params(pspec, self._keep)
         self.fail = StepInfo()
         self._fixed = (address(self.cparams), address(self.pparams))
+        #: active-set changes of the bounded solver over the rows run so far
+        self.active_changes = 0
 
     def run(self, i0, i1, N, p_all, Q, Qdot, Z, iters, resid, tstep):
         """Rows ``i0 <= i < i1``; returns ``(rows completed, None or the failure info)``."""
@@ -173,6 +213,7 @@ class ClosedLoopBinding:
             *(a.ctypes.data for a in (p_all, Q, Qdot, Z, iters, resid, tstep)),
             address(self.fail),
         )
+        self.active_changes += self.fail.active_changes
         return int(done), (None if self.fail.status == Status.OK else self.fail)
 
 

@@ -63,6 +63,18 @@ class CtrlParams(ctypes.Structure):
         ("fd_step", c_double),
         ("max_iter", c_int),
         ("exact", c_int),
+        ("method", c_int),
+        ("nsoft", c_int),
+        ("soft", c_void_p),
+        ("omega", c_void_p),
+        ("lo", c_void_p),
+        ("hi", c_void_p),
+        ("W2", c_void_p),
+        ("uref", c_void_p),
+        ("eps", c_double),
+        ("step_tol", c_double),
+        ("qp_tol", c_double),
+        ("max_qp_changes", c_int),
     ]
 
 
@@ -83,6 +95,7 @@ class StepInfo(ctypes.Structure):
         ("status", c_int),
         ("residual", c_double),
         ("residual0", c_double),
+        ("active_changes", c_int),
     ]
 
 

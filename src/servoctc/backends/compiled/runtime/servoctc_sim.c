@@ -110,6 +110,7 @@ long sv_simulate(const sv_ctrl_params *C, const sv_plant_params *P, long i0, lon
                  const double *p_all, double *Q, double *Qdot, double *Z, int *iters,
                  double *resid, double *tstep, sv_step_info *fail) {
   sv_step_info info;
+  int changes = 0;
   for (long i = i0; i < i1; ++i) {
     const double *zi = Z + i * SV_NZ;
     double *z1 = Z + (i + 1) * SV_NZ;
@@ -120,17 +121,20 @@ long sv_simulate(const sv_ctrl_params *C, const sv_plant_params *P, long i0, lon
     tstep[i] = sv_now() - t0;
     iters[i] = info.iterations;
     resid[i] = info.residual;
-    if (st) { *fail = info; return i; }
+    changes += info.active_changes;
+    if (st) { *fail = info; fail->active_changes = changes; return i; }
     if (i < N) {
       st = sv_plant_step(P, q, qdot, z1 + 2 * SV_N, C->h, q + SV_N, qdot + SV_N);
       if (st) {
         fail->status = st; fail->iterations = 0;
         fail->residual = NAN; fail->residual0 = NAN;
+        fail->active_changes = changes;
         return i + 1;
       }
     }
   }
   fail->status = SV_OK;
+  fail->active_changes = changes;
   return i1;
 }
 
