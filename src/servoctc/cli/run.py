@@ -162,6 +162,29 @@ def _run_with_progress(scenario, quiet: bool):
         return scenario.run(callback=cb)
 
 
+def _spans(intervals) -> str:
+    return ", ".join(f"[{a:g}, {b:g}]" for a, b in intervals) or "none"
+
+
+def _print_bounded(con, rec) -> None:
+    """The bounded step solver's active bounds and released soft servo-constraints."""
+    if rec is None:
+        return
+    for nm, sides in rec["active_bounds"].items():
+        for side, r in sides.items():
+            con.print(
+                f"bound active: {nm} at its {side} bound for {r['steps']} steps, "
+                f"t in {_spans(r['intervals'])} s"
+            )
+    for nm, r in rec["released_soft_constraints"].items():
+        con.print(
+            f"soft servo-constraint released: {nm} for {r['steps']} steps, t in "
+            f"{_spans(r['intervals'])} s, max |g - p| {r['max_abs']:.3g} at t = {r['t_max']:g} s"
+        )
+    if not rec["active_bounds"] and not rec["released_soft_constraints"]:
+        con.print("bounded solver: no bound active, every soft servo-constraint met")
+
+
 def _print_summary(result, paths) -> None:
     from rich.console import Console
     from rich.table import Table
@@ -191,6 +214,7 @@ def _print_summary(result, paths) -> None:
     hist = ", ".join(f"{k}: {v}" for k, v in s["newton_iterations"].items())
     con.print(f"max constraint violation: {s['max_constraint_violation_m'] * 1e3:.3g} mm")
     con.print(f"Newton iterations per step (iterations: steps): {hist}")
+    _print_bounded(con, s.get("bounded"))
     con.print(
         f"wall time: {s['wall_time_s']:.3f} s "
         f"(median step {s['step_time_s']['median'] * 1e6:.0f} us)"

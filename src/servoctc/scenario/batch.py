@@ -26,6 +26,7 @@ from ..simulation import SimulationResult
 from ..simulation.run_info import BatchPosition, RunError
 from ..simulation.simulate import steps
 from ..simulation.trace import Trace, finish_native
+from ..solvers import Bounded
 from .scenario import Scenario
 
 __all__ = ["batch_groups", "simulate_batch"]
@@ -177,7 +178,10 @@ def simulate_batch(scenarios: Sequence[Scenario]) -> list[SimulationResult]:
         }
         # the template's functions (same geometry, checked above) evaluate the derived
         # columns, so their mapped forms are built once for the whole batch
-        trace = Trace(md, md, sc.reference, t, info)
+        bounded = isinstance(ctrl.solver, Bounded)
+        trace = Trace(md, md, sc.reference, t, info, ctrl.solver.report_spec() if bounded else None)
+        if bounded:
+            trace.counters["active_set_changes"] = int(fails[k].active_changes)
         trace.Q, trace.Qdot, trace.resid, trace.tstep = Q[k], Qdot[k], resid[k], tstep[k]
         fail = fails[k]
         try:

@@ -39,7 +39,7 @@ from __future__ import annotations
 import itertools
 import math
 from collections import Counter
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -49,6 +49,7 @@ if TYPE_CHECKING:
     from .result import SimulationResult
 
 __all__ = [
+    "bound_activity",
     "case_metrics",
     "comparison_row",
     "failed_metrics",
@@ -141,6 +142,71 @@ def push_intervals(result: SimulationResult) -> dict[str, list[list[float]]]:
     }
 
 
+#: a bound counts as active in a row when ``|u - bound| <= ACTIVE_TOL (1 + |bound|)`` (N)
+ACTIVE_TOL = 1e-8
+
+
+def bound_activity(
+    t: Any,
+    U: Any,
+    soft_error: Any,
+    spec: Mapping[str, Any],
+    inputs: tuple[str, ...],
+    h: float | None = None,
+) -> tuple[np.ndarray, dict[str, Any]]:
+    """Per row, which input bounds of a bounded step solver are active, and where its soft
+    servo-constraints are released.
+
+    ``spec`` is the solver's record (``{"lower": {input: N}, "upper": {...}, "soft":
+    [output, ...], "release_tol": x}``; :meth:`servoctc.solvers.Bounded.report_spec`),
+    ``soft_error`` the desired servo errors ``g(q^d_i) - p(t_i)`` of the soft outputs
+    (rows x soft). Returns the rows x bounded-inputs array (``-1`` at the lower bound,
+    ``+1`` at the upper, ``0`` between; inputs in ``spec["inputs"]`` order) and the
+    record ``{"inputs", "soft", "release_tol", "bounds", "active": {input: {"lower" |
+    "upper": {"steps", "intervals"}}}, "released": {output: {"steps", "max_abs",
+    "t_max", "intervals"}}}``."""
+    t, U = np.asarray(t, float), np.asarray(U, float)
+    E = np.asarray(soft_error, float)
+    lower, upper = dict(spec.get("lower", {})), dict(spec.get("upper", {}))
+    names = [nm for nm in inputs if nm in lower or nm in upper]
+    act = np.zeros((t.size, len(names)), dtype=np.int8)
+    active: dict[str, Any] = {}
+    for j, nm in enumerate(names):
+        u = U[:, inputs.index(nm)]
+        rec = {}
+        for side, sign, b in (("lower", -1, lower.get(nm)), ("upper", 1, upper.get(nm))):
+            if b is None:
+                continue
+            mask = np.abs(u - b) <= ACTIVE_TOL * (1 + abs(b))
+            act[mask, j] = sign
+            if mask.any():
+                rec[side] = {"steps": int(mask.sum()), "intervals": intervals(t, mask, h)}
+        if rec:
+            active[nm] = rec
+    tol = float(spec.get("release_tol", 0.0))
+    released: dict[str, Any] = {}
+    for j, nm in enumerate(spec.get("soft", [])):
+        e = np.abs(E[:, j])
+        mask = e > tol
+        if mask.any():
+            k = int(np.argmax(e))
+            released[nm] = {
+                "steps": int(mask.sum()),
+                "max_abs": float(e[k]),
+                "t_max": float(t[k]),
+                "intervals": intervals(t, mask, h),
+            }
+    record = {
+        "inputs": names,
+        "soft": list(spec.get("soft", [])),
+        "release_tol": tol,
+        "bounds": {nm: [lower.get(nm), upper.get(nm)] for nm in names},
+        "active": active,
+        "released": released,
+    }
+    return act, record
+
+
 def summarize(result: SimulationResult, phases: tuple[float, ...] | None = None) -> dict[str, Any]:
     """Summary of a run.
 
@@ -209,6 +275,17 @@ def summarize(result: SimulationResult, phases: tuple[float, ...] | None = None)
             c: _reduce(np.min, result.u[:, result.inputs.index(c)]) for c in cables
         },
         "cable_push_intervals": push_intervals(result),
+        **({} if result.info.bounded is None else {"bounded": _bounded_summary(result)}),
+    }
+
+
+def _bounded_summary(result: SimulationResult) -> dict[str, Any]:
+    """The bounded solver's active bounds and released soft servo-constraints."""
+    rec = result.info.bounded or {}
+    return {
+        "active_bounds": rec.get("active", {}),
+        "released_soft_constraints": rec.get("released", {}),
+        "release_tol": rec.get("release_tol"),
     }
 
 

@@ -26,7 +26,7 @@ from .._core.errors import ConfigError
 from .._core.fastcall import mapped
 from .._core.jsonsafe import json_safe
 from .._version import __version__
-from .metrics import summarize
+from .metrics import bound_activity, summarize
 from .run_info import RunInfo
 
 if TYPE_CHECKING:
@@ -92,6 +92,12 @@ class SimulationResult:
     wall_time_s: float = 0.0
     counters: dict[str, int] = field(default_factory=dict)
     info: RunInfo = field(default_factory=RunInfo)
+    #: bounded step solver only: per row, -1/0/+1 where the input (``info.bounded["inputs"]``)
+    #: sits at its lower bound / between / at its upper bound
+    bound_active: np.ndarray | None = None
+    #: bounded step solver only: per row, the desired servo errors ``g(q^d_i) - p(t_i)`` of
+    #: the soft servo-constraints (``info.bounded["soft"]``), output units
+    soft_error: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.info, RunInfo):
@@ -125,6 +131,7 @@ class SimulationResult:
         wall_time_s: float = 0.0,
         counters: Mapping[str, int] | None = None,
         info: RunInfo | Mapping[str, Any] | None = None,
+        bounded: Mapping[str, Any] | None = None,
     ) -> SimulationResult:
         """A result from the rows of a run (arrays with one row per time ``t``; they
         are copied), with the derived columns computed row by row:
@@ -142,6 +149,11 @@ class SimulationResult:
         completed with what the arguments describe: ``model`` (unless given: a batch
         records each case's own), ``reference`` (when given), ``plant_model`` (when it
         is not ``model``) and the unilateral inputs of ``model``.
+
+        ``bounded`` (the record of a bounded step solver,
+        :meth:`servoctc.solvers.Bounded.report_spec`) adds the per-row active bounds and
+        soft servo errors (:attr:`bound_active`, :attr:`soft_error`) and their intervals
+        (``info.bounded``); it needs ``reference``.
         """
         plant = model if plant_model is None else plant_model
         t = np.array(t, dtype=float)
@@ -174,6 +186,17 @@ class SimulationResult:
             return {nm: A3[:, j, :].copy() for j, nm in enumerate(model.point_names)}
 
         meta = dict(info or {})
+        act = soft = None
+        if bounded is not None and reference is not None:
+            idx = [model.output_names.index(nm) for nm in bounded.get("soft", [])]
+            if k:
+                soft = (mapped(f["g"], Qd) - reference(t))[:, idx]
+            else:
+                soft = np.zeros((0, len(idx)))
+            h = float(t[1] - t[0]) if k > 1 else None
+            act, meta["bounded"] = bound_activity(
+                t, np.asarray(u, float).reshape(k, model.l), soft, bounded, model.input_names, h
+            )
         if reference is not None:
             meta = {"reference": reference.describe(), **meta}
         if "model" not in meta:
@@ -206,6 +229,8 @@ class SimulationResult:
             wall_time_s=float(wall_time_s),
             counters=dict(counters or {}),
             info=RunInfo.from_mapping(meta, unilateral_inputs=model.unilateral_inputs),
+            bound_active=act,
+            soft_error=soft,
         )
 
     def with_info(self, **fields: Any) -> SimulationResult:
@@ -242,7 +267,10 @@ class SimulationResult:
     def columns(self) -> dict[str, np.ndarray]:
         """The tabular view, in the order of ``result.csv``: ``t, q_<c>, qdot_<c>,
         qdes_<c>, u_<input>, phi_<i>, phis_<i>, newton_iters, step_time_s`` (``i``
-        counts from 1, as the paper's phi_s,1 ... phi_s,5)."""
+        counts from 1, as the paper's phi_s,1 ... phi_s,5); for a run of the bounded step
+        solver then ``active_<input>`` (-1 at the lower bound, +1 at the upper, 0
+        between) for each bounded input and ``soft_<output>`` (``g(q^d) - p``, the desired
+        servo error) for each soft servo-constraint."""
         cols: dict[str, np.ndarray] = {"t": self.t}
         for prefix, arr in (("q", self.q), ("qdot", self.qdot), ("qdes", self.qd)):
             cols.update({f"{prefix}_{c}": arr[:, k] for k, c in enumerate(self.coordinates)})
@@ -251,6 +279,13 @@ class SimulationResult:
         cols.update({f"phis_{k + 1}": self.phis[:, k] for k in range(self.phis.shape[1])})
         cols["newton_iters"] = self.newton_iters
         cols["step_time_s"] = self.step_time_s
+        rec = self.info.bounded or {}
+        if self.bound_active is not None:
+            for j, nm in enumerate(rec.get("inputs", [])):
+                cols[f"active_{nm}"] = self.bound_active[:, j]
+        if self.soft_error is not None:
+            for j, nm in enumerate(rec.get("soft", [])):
+                cols[f"soft_{nm}"] = self.soft_error[:, j]
         return cols
 
     def to_pandas(self) -> pd.DataFrame:
@@ -320,12 +355,31 @@ class SimulationResult:
                 "point positions of the desired motion",
             ),
         }
+        rec = self.info.bounded or {}
+        extra_coords = {}
+        if self.bound_active is not None:
+            data["bound_active"] = (
+                ("time", "bounded_input"),
+                self.bound_active,
+                "1",
+                "active input bound: -1 lower, +1 upper, 0 none",
+            )
+            extra_coords["bounded_input"] = list(rec.get("inputs", []))
+        if self.soft_error is not None:
+            data["soft_error"] = (
+                ("time", "soft_output"),
+                self.soft_error,
+                "output units (m)",
+                "desired servo error g(q^d) - p(t) of the soft servo-constraints",
+            )
+            extra_coords["soft_output"] = list(rec.get("soft", []))
         ds = xr.Dataset(
             {
                 k: xr.Variable(dims, arr, attrs={"units": u, "long_name": ln})
                 for k, (dims, arr, u, ln) in data.items()
             },
             coords={
+                **extra_coords,
                 "time": ("time", self.t, {"units": "s"}),
                 "coordinate": list(self.coordinates),
                 "input": list(self.inputs),

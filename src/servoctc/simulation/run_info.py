@@ -98,6 +98,7 @@ _DESCRIPTIONS = (
     "plant",
     "plot_hints",
     "input_limits",
+    "bounded",
 )
 #: the keys of the former ``info`` dict, in the order of the mapping view
 _KEYS = (*_DESCRIPTIONS, "phases", "batch", "error", "loaded_from")
@@ -130,6 +131,11 @@ class RunInfo(Mapping[str, Any]):
         The record of the run's :class:`~servoctc.simulation.limits.InputLimits`
         (:meth:`~servoctc.simulation.limits.InputLimits.record`): limits, bounds,
         violations.
+    bounded : dict or None
+        For a run of the bounded step solver: its bounds and soft servo-constraints, the
+        intervals where each bound is active and where each soft servo-constraint is
+        released, with the largest residual
+        (:func:`~servoctc.simulation.metrics.bound_activity`).
     batch : BatchPosition or None
         The case's place in a batch.
     error : RunError or None
@@ -153,6 +159,7 @@ class RunInfo(Mapping[str, Any]):
     phases: tuple[float, ...] | None = None
     plot_hints: Mapping[str, Any] | None = None
     input_limits: Mapping[str, Any] | None = None
+    bounded: Mapping[str, Any] | None = None
     batch: BatchPosition | None = None
     error: RunError | None = None
     loaded_from: LoadedFrom | None = None

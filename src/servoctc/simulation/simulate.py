@@ -133,6 +133,7 @@ def simulate(
     trace = Trace(model, plant_model, reference, np.arange(N + 1) * h, run_info)
     if isinstance(controller.solver, Bounded):
         trace.counters["active_set_changes"] = 0
+        trace.bounded = controller.solver.report_spec()
     native = native_closed_loop(controller, plant)
     if native is not None:
         return _run_native(

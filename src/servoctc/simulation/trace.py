@@ -95,8 +95,11 @@ class Trace:
         reference: Reference,
         t: np.ndarray,
         info: dict[str, Any],
+        bounded: dict[str, Any] | None = None,
     ) -> None:
         rows, n = t.size, model.n
+        #: the bounded step solver's record (Bounded.report_spec()), None for others
+        self.bounded = bounded
         self.model, self.reference, self.t, self.info = model, reference, t, info
         self.plant_model = plant_model
         self.Q, self.Qdot = np.full((rows, n), np.nan), np.full((rows, n), np.nan)
@@ -154,4 +157,5 @@ class Trace:
             wall_time_s=time.perf_counter() - self.wall0,
             counters=self.counters,
             info=self.info,
+            bounded=self.bounded,
         )

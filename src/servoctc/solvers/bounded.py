@@ -238,6 +238,16 @@ class Bounded:
             "between_levels": "strongly weighted",
         }
 
+    def report_spec(self) -> dict[str, Any]:
+        """What a run records to report active bounds and released soft
+        servo-constraints (:func:`servoctc.simulation.metrics.bound_activity`)."""
+        return {
+            "lower": dict(self.lower),
+            "upper": dict(self.upper),
+            "soft": list(self.soft_outputs),
+            "release_tol": self.release_tol,
+        }
+
     def evaluations(self, iterations: Any, nz: int) -> tuple[Any, Any]:
         """Jacobian and residual evaluations of a solve of ``iterations`` updates."""
         return iterations + 1, iterations + 1

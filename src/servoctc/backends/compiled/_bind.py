@@ -62,9 +62,7 @@ def ctrl_params(spec: ControllerSpec, keep: list) -> CtrlParams:
 
 def _bounded_params(spec: ControllerSpec, keep: list) -> CtrlParams:
     md, bd = spec.model, spec.solver
-    plan = bd.plan(
-        StepLayout(md.n, md.l, md.m, tuple(md.output_names), tuple(md.input_names))
-    )
+    plan = bd.plan(StepLayout(md.n, md.l, md.m, tuple(md.output_names), tuple(md.input_names)))
     arrays = [
         cm(md.M_inv),
         np.ascontiguousarray(md.Q_g, dtype=float).copy(),
