@@ -130,7 +130,7 @@ def bounded_failure(
     """The :class:`~servoctc.ConvergenceError` of an infeasible bounded step."""
     head = (
         f"bounded step found no solution at t = {t_next:.6g} s (iteration {iterations}): "
-        "the input bounds cannot be met with the hard servo-constraints"
+        f"{Status.INFEASIBLE.message}"
     )
     if cause and cause.get("constraint") and cause.get("bounds"):
         sides = {"lower": ">=", "upper": "<="}
@@ -142,5 +142,5 @@ def bounded_failure(
             f"{c!r} soft in [servo_constraints]"
         )
     else:
-        head += "; widen the input bounds or make a servo-constraint soft"
+        head += f"; {Status.INFEASIBLE.hint}"
     return ConvergenceError(head, t=t_next, residual=float("nan"), iterations=iterations)

@@ -73,8 +73,15 @@ def finish_native(
         err.result = trace.result(k, "failed", str(err))
         raise err
     count(k, k)
+    t_next = (k + 1) * h
     exc = controller.failure(
-        status, (k + 1) * h, fail.iterations, fail.residual, fail.residual0, trace.Q[k]
+        status,
+        t_next,
+        fail.iterations,
+        fail.residual,
+        fail.residual0,
+        trace.Q[k],
+        context=(Z[k].copy(), trace.Qdot[k], np.array(trace.reference(t_next))),
     )
     exc.result = trace.result(k, "failed", str(exc))
     raise exc

@@ -22,8 +22,9 @@ effect). One QP per iteration serves every level; with the default ``level_ratio
 Regularisation. ``eps`` (1/kg^2 with the scaling above; default 1e-16) and the weights
 ``W`` settle what the task leaves free. With the default it moves a met soft
 servo-constraint by about ``0.1 eps / (weight level_ratio^-(k-1))`` m on the paper's
-robot (1e-17 m at level 1, 1e-13 m at level 2), far below the tolerance; for a non-redundant robot (as many inputs as servo-constraints) it only
-keeps the problem strictly convex.
+robot (1e-17 m at level 1, 1e-13 m at level 2), far below the tolerance; for a
+non-redundant robot (as many inputs as servo-constraints) it only keeps the problem
+strictly convex.
 
 Algorithm (Gauss-Newton SQP). At the iterate ``z``, with ``J = dF/dz`` (Newton's
 Jacobian) the linearised problem is condensed onto the soft rows' residuals ``e``::

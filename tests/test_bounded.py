@@ -1,0 +1,246 @@
+"""The bounded, prioritised step solver (issue 13): the inner QP against an enumeration of
+its KKT systems, the reduction to Newton, the paper's task with cables that cannot push
+(KKT conditions checked on the step's nonlinear problem), infeasible bounds, scenario
+files and the reporting of active bounds and released soft servo-constraints."""
+
+from __future__ import annotations
+
+import itertools
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import servoctc as sc
+from servoctc import ConfigError, ConvergenceError
+from servoctc.backends.compiled import compiler_available
+from servoctc.backends.vm import VMStepProblem
+from servoctc.models.acroboter_planar import paper_scenario
+from servoctc.scenario.files import load_scenario
+from servoctc.solvers import Bounded, Status, dual_active_set
+
+requires_compiler = pytest.mark.skipif(not compiler_available(), reason="no C compiler")
+ROOT = Path(__file__).resolve().parents[1]
+PAPER_BOUNDED = ROOT / "scenarios" / "paper_bounded.toml"
+
+SOFT = {"z_SU": {"level": 1, "weight": 1.0}, "h_CC": {"level": 2}, "dz_SU": {"level": 2}}
+CABLES_5N = {"F_1": 5.0, "F_2": 5.0, "F_3": 5.0}
+
+
+# -- the inner QP ----------------------------------------------------------------------------
+def _qp_by_enumeration(Q, c, N, b):
+    """The solution of min 1/2 e'Qe + c'e s.t. N'e <= b as the one active set whose
+    equality-constrained KKT solution is primal and dual feasible (independent of the
+    active-set iteration)."""
+    k, r = N.shape
+    for size in range(0, k + 1):
+        for act in itertools.combinations(range(r), size):
+            A = N[:, list(act)]
+            K = np.block([[Q, A], [A.T, np.zeros((size, size))]])
+            try:
+                sol = np.linalg.solve(K, np.concatenate([-c, b[list(act)]]))
+            except np.linalg.LinAlgError:
+                continue
+            e, mu = sol[:k], sol[k:]
+            if np.all(N.T @ e - b <= 1e-9) and np.all(mu >= -1e-9):
+                return e
+    return None
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_dual_active_set_matches_enumeration(seed):
+    rng = np.random.default_rng(seed)
+    k, r = int(rng.integers(1, 4)), int(rng.integers(1, 7))
+    M = rng.normal(size=(k, k))
+    Q = M @ M.T + 0.1 * np.eye(k)
+    c = rng.normal(size=k) * 3
+    N = rng.normal(size=(k, r))
+    b = rng.normal(size=r)  # some rows violated at the unconstrained minimum
+    ref = _qp_by_enumeration(Q, c, N, b)
+    got = dual_active_set(Q, c, N, b)
+    if ref is None:
+        assert got.status == "infeasible"
+    else:
+        assert got.status == "ok"
+        np.testing.assert_allclose(got.e, ref, atol=1e-9)
+
+
+def test_dual_active_set_detects_infeasible_rows():
+    # e <= -1 and e >= 1
+    r = dual_active_set(np.eye(1), np.zeros(1), np.array([[1.0, -1.0]]), np.array([-1.0, -1.0]))
+    assert r.status == "infeasible"
+
+
+# -- options ---------------------------------------------------------------------------------
+def test_bounded_options_are_checked():
+    with pytest.raises(ConfigError, match=r"bounds of input 'F_1' are infeasible"):
+        Bounded(lower={"F_1": 10.0}, upper={"F_1": 5.0})
+    with pytest.raises(ConfigError, match="level must be an integer"):
+        Bounded(priorities={"h_CC": {"level": 0}})
+    with pytest.raises(ConfigError, match=r"expected 'hard'"):
+        Bounded(priorities={"h_CC": "soft"})
+    case = paper_scenario(t_final=0.1)
+    with pytest.raises(ConfigError, match=r"output 'nope'"):
+        sc.ServoConstraintCTC(
+            case.model, case.KP, case.KD, case.h, solver=Bounded(priorities={"nope": "hard"})
+        )
+    b = Bounded(priorities=SOFT, lower=CABLES_5N)
+    assert hash(b) == hash(Bounded(priorities=dict(SOFT), lower=dict(CABLES_5N)))
+    assert b.to_dict()["priorities"]["h_CC"] == {"level": 2, "weight": 1.0}
+    assert b.soft_outputs == ("z_SU", "h_CC", "dz_SU")
+
+
+# -- reduction to the paper's Newton solution --------------------------------------------------
+def _run(case, solver, backend):
+    ctrl = sc.ServoConstraintCTC(
+        case.model, case.KP, case.KD, case.h, solver=solver, backend=backend
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the compiled backend runs Bounded natively
+        return sc.simulate(
+            case.model,
+            ctrl,
+            case.plant(),
+            case.reference,
+            t_final=case.t_final,
+            q0=case.q0,
+            qd0=case.qd0,
+        )
+
+
+@pytest.mark.parametrize("backend", ["vm", pytest.param("compiled", marks=requires_compiler)])
+def test_all_hard_and_no_bound_active_is_newton(backend):
+    """Every servo-constraint hard, as many as inputs, the cable bounds never reached:
+    the bounded solver gives the paper's Newton solution (whole paper run)."""
+    case = paper_scenario()
+    newton = case.run()
+    loose = {"F_1": -1e4, "F_2": -1e4, "F_3": -1e4}
+    res = _run(case, Bounded(lower=loose, upper={"F_T": 1e4}), backend)
+    for a, b in (
+        (res.q, newton.q),
+        (res.qd, newton.qd),
+        (res.yd, newton.yd),
+        (res.lam_d, newton.lam_d),
+    ):
+        assert np.max(np.abs(a - b)) <= 1e-9
+    assert np.max(np.abs(res.u - newton.u)) <= 1e-9 * np.max(np.abs(newton.u))
+    assert res.counters["active_set_changes"] == 0
+    assert not res.info.bounded["active"] and not res.info.bounded["released"]
+
+
+def test_soft_constraints_met_without_bounds_are_newton():
+    """Soft servo-constraints with nothing to stop them: met, and the run is Newton's."""
+    case = paper_scenario(t_final=2.0)
+    newton = case.run()
+    res = _run(case, Bounded(priorities=SOFT), "vm")
+    assert np.max(np.abs(res.q - newton.q)) <= 1e-9
+    assert np.max(np.abs(res.soft_error)) <= 1e-9
+    assert not res.info.bounded["released"]
+
+
+# -- the paper's task with cables that cannot push --------------------------------------------
+@pytest.fixture(scope="module")
+def paper_bounded():
+    scen = load_scenario(PAPER_BOUNDED)
+    return scen, scen.run()
+
+
+def test_paper_bounded_keeps_every_cable_at_5N(paper_bounded):
+    scen, res = paper_bounded
+    assert res.success
+    md = scen.model
+    cables = [md.input_names.index(c) for c in ("F_1", "F_2", "F_3")]
+    assert np.min(res.u[:, cables]) >= 5.0 - 1e-6
+    # the unbounded run makes F_1 push (-106 N, the issue's number)
+    assert paper_scenario().run().u[:, md.input_names.index("F_1")].min() < -100
+    rec = res.info.bounded
+    assert set(rec["active"]) == {"F_2", "F_3"}
+    for out in ("z_SU", "h_CC", "dz_SU"):
+        ((a, b),) = rec["released"][out]["intervals"]
+        assert 4.0 <= a and b <= 4.1  # the ramps' corner at t = 4 s only
+    assert res.counters["active_set_changes"] > 0
+    # the hard servo-constraints hold at every step
+    g = np.array([md.g(q) for q in res.qd]) - scen.reference(res.t)
+    for out in ("x_CU", "x_SU"):
+        assert np.max(np.abs(g[:, md.output_names.index(out)])) <= 1e-9
+    cols = res.columns()
+    assert {"active_F_2", "soft_z_SU"} <= set(cols) and "bounded" in res.summary()
+
+
+@requires_compiler
+def test_paper_bounded_vm_and_compiled_agree(paper_bounded):
+    scen, res = paper_bounded
+    vm = scen.replace(backend="vm").run()
+    assert np.max(np.abs(vm.u - res.u)) <= 1e-7
+    assert np.max(np.abs(vm.q - res.q)) <= 1e-10
+    assert vm.counters == res.counters
+
+
+def test_paper_bounded_step_meets_the_kkt_conditions(paper_bounded):
+    """At a step with a bound active and the soft servo-constraints released, the returned
+    z is a KKT point of the step's nonlinear problem (checked with the exact Jacobian,
+    independently of the solver's condensed QP)."""
+    scen, res = paper_bounded
+    ctrl = scen.controller()
+    md, solver = scen.model, ctrl.solver
+    rec = res.info.bounded
+    i = int(np.argmin(np.abs(res.t - rec["released"]["z_SU"]["t_max"]))) - 1
+    n, l = md.n, md.l
+    pb = VMStepProblem(ctrl.spec).bind(
+        res.qd[i], res.yd[i], res.q[i], res.qdot[i], scen.reference(res.t[i + 1])
+    )
+    z = np.concatenate([res.qd[i + 1], res.yd[i + 1], res.u[i], res.lam_d[i]])
+    F, J = pb.residual_and_jacobian(z)
+    plan = solver.plan(pb.layout)
+    soft_rows = 2 * n + plan.soft
+    eq = np.setdiff1d(np.arange(z.size), soft_rows)
+    assert np.max(np.abs(F[eq])) <= 1e-9
+    u = z[2 * n : 2 * n + l]
+    active = np.flatnonzero(np.abs(u - plan.lower) <= 1e-8 * (1 + np.abs(plan.lower)))
+    assert active.size >= 1 and np.max(np.abs(F[soft_rows])) > 1e-6
+    grad = J[soft_rows].T @ (solver.omega(plan) * F[soft_rows])
+    grad[2 * n : 2 * n + l] += solver.epsilon * plan.W2 * (u - plan.u_ref)
+    A = np.hstack([J[eq].T, -np.eye(z.size)[:, 2 * n + active]])
+    mult, *_ = np.linalg.lstsq(A, -grad, rcond=None)
+    assert np.linalg.norm(A @ mult + grad) <= 1e-8 * np.linalg.norm(grad)
+    assert np.all(mult[eq.size :] >= 0)  # the bound pushes the right way
+
+
+# -- infeasible bounds ------------------------------------------------------------------------
+@pytest.mark.parametrize("backend", ["vm", pytest.param("compiled", marks=requires_compiler)])
+def test_infeasible_hard_set_names_step_bound_and_constraint(backend):
+    scen = load_scenario(PAPER_BOUNDED, ["servo_constraints.z_SU=hard", "t_final=4.1"]).replace(
+        backend=backend
+    )
+    with pytest.raises(ConvergenceError) as info:
+        scen.run()
+    msg = str(info.value)
+    assert "t = 4.01 s" in msg and "F_2 >= 5 N" in msg and "'z_SU'" in msg
+    assert info.value.result is not None and info.value.result.t[-1] == pytest.approx(
+        3.99
+    )  # rows with a solved step
+
+
+def test_infeasible_bounds_fail_the_first_step():
+    """A maximum tension below what must hold the swinging unit (9.3 kg on two cables)."""
+    case = paper_scenario(t_final=0.1)
+    solver = Bounded(upper={"F_2": 20.0, "F_3": 20.0})
+    with pytest.raises(ConvergenceError, match=r"t = 0.01 s.*F_\d <= 20 N") as info:
+        _run(case, solver, "vm")
+    assert Status.INFEASIBLE.message in str(info.value)
+
+
+# -- scenario files -----------------------------------------------------------------------------
+def test_scenario_file_priorities_are_checked():
+    from servoctc.scenario.files import ScenarioFileError
+
+    with pytest.raises(ScenarioFileError, match=r"servo_constraints.nope"):
+        load_scenario(PAPER_BOUNDED, ["servo_constraints.nope=hard"])
+    with pytest.raises(ScenarioFileError, match=r"solver = \"bounded\""):
+        load_scenario(PAPER_BOUNDED, ["solver=newton"])
+    with pytest.raises(ScenarioFileError, match="infeasible"):
+        load_scenario(PAPER_BOUNDED, ["input_limits.upper={F_1 = 1.0}"])
+    scen = load_scenario(PAPER_BOUNDED)
+    assert isinstance(scen.solver, Bounded) and scen.solver.h == scen.h
+    assert scen.to_dict()["solver"]["priorities"]["z_SU"] == {"level": 1, "weight": 1.0}
