@@ -146,6 +146,55 @@ static int sv_lu_solve_many(int n, double *restrict A, double *restrict B, int n
   return 0;
 }
 
+/* J X = B for nrhs columns of B (overwritten by X), with the structure of eq. (8) that
+ * sv_newton_direction uses: J = [[I, C], [D, E]] with the identity on the q^d columns,
+ * X2 = (E - D C)^-1 (B2 - D B1), X1 = B1 - C X2 (an LU of order SV_NZ - SV_N); the dense
+ * LU of J when the block is not exactly the identity. */
+static int sv_direction_many(double *J, double *B, int nrhs) {
+  enum { n = SV_N, r = SV_NZ - SV_N };
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < n; ++i)
+      if (J[i + j * SV_NZ] != (i == j ? 1.0 : 0.0)) return sv_lu_solve_many(SV_NZ, J, B, nrhs);
+  double R[r * r + 1], X[r * (SV_L + 1) + 1];
+  for (int j = 0; j < r; ++j) {
+    const double *Cj = J + (long)(n + j) * SV_NZ;
+    const double *Ej = Cj + n;
+    double *Rj = R + (long)j * r;
+    for (int i = 0; i < r; ++i) Rj[i] = Ej[i];
+    for (int k = 0; k < n; ++k) {
+      double c = Cj[k];
+      if (c != 0.0) {
+        const double *Dk = J + (long)k * SV_NZ + n;
+        for (int i = 0; i < r; ++i) Rj[i] -= Dk[i] * c;
+      }
+    }
+  }
+  for (int c = 0; c < nrhs; ++c) {
+    const double *Bc = B + (long)c * SV_NZ;
+    double *Xc = X + (long)c * r;
+    for (int i = 0; i < r; ++i) Xc[i] = Bc[n + i];
+    for (int k = 0; k < n; ++k) {
+      double f = Bc[k];
+      if (f != 0.0) {
+        const double *Dk = J + (long)k * SV_NZ + n;
+        for (int i = 0; i < r; ++i) Xc[i] -= Dk[i] * f;
+      }
+    }
+  }
+  if (sv_lu_solve_many(r, R, X, nrhs)) return 1;
+  for (int c = 0; c < nrhs; ++c) {
+    double *Bc = B + (long)c * SV_NZ;
+    const double *Xc = X + (long)c * r;
+    for (int k = 0; k < n; ++k) {
+      double x = Bc[k];
+      for (int j = 0; j < r; ++j) x -= J[k + (long)(n + j) * SV_NZ] * Xc[j];
+      Bc[k] = x;
+    }
+    for (int i = 0; i < r; ++i) Bc[n + i] = Xc[i];
+  }
+  return 0;
+}
+
 /* Cholesky A = L L^T in place (lower triangle, column-major k x k); 1 if not PD. */
 static int sv_chol(int k, double *A) {
   for (int j = 0; j < k; ++j) {
@@ -305,7 +354,7 @@ static int sv_bnd_step(const sv_ctrl_params *P, const double *qd_i, const double
     for (int i = 0; i < SV_NZ * (ns + 1); ++i) B[i] = 0.0;
     for (int i = 0; i < SV_NZ; ++i) B[i] = F[i];
     for (int j = 0; j < ns; ++j) B[(long)(j + 1) * SV_NZ + U0 + P->soft[j]] = 1.0;
-    if (sv_lu_solve_many(SV_NZ, J, B, ns + 1)) { status = SV_SINGULAR; break; }
+    if (sv_direction_many(J, B, ns + 1)) { status = SV_SINGULAR; break; }
     /* dz_N = -B[:,0]; G = B[:,1..]; u after the Newton step and its sensitivity Gu */
     for (int k = 0; k < SV_L; ++k) uN[k] = z[U0 + k] - B[U0 + k];
     if (ns == 0) {
