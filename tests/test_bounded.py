@@ -244,3 +244,44 @@ def test_scenario_file_priorities_are_checked():
     scen = load_scenario(PAPER_BOUNDED)
     assert isinstance(scen.solver, Bounded) and scen.solver.h == scen.h
     assert scen.to_dict()["solver"]["priorities"]["z_SU"] == {"level": 1, "weight": 1.0}
+
+
+# -- reporting: files, figures, the ideal plan -------------------------------------------------
+def test_bounded_record_survives_the_result_files(paper_bounded, tmp_path):
+    from servoctc.output.io import load_run, write_run
+
+    _, res = paper_bounded
+    write_run(res, tmp_path, figure=False)
+    back = load_run(tmp_path)
+    np.testing.assert_array_equal(back.bound_active, res.bound_active)
+    np.testing.assert_array_equal(back.soft_error, res.soft_error)
+    assert back.info.bounded["released"] == res.info.bounded["released"]
+    ds = res.to_xarray()
+    assert list(ds["bound_active"].coords["bounded_input"].values) == ["F_1", "F_2", "F_3"]
+    # rows at a bound are exactly the rows whose input equals it
+    j = res.inputs.index("F_2")
+    at = np.abs(res.u[:, j] - 5.0) <= 1e-8 * 6
+    np.testing.assert_array_equal(res.bound_active[:, 1] == -1, at)
+
+
+def test_figures_shade_active_bounds_and_released_constraints(paper_bounded):
+    from matplotlib.figure import Figure
+
+    from servoctc.output.plotting import shade_bounded_intervals
+
+    _, res = paper_bounded
+    ax = Figure().subplots()
+    # F_2 twice, F_3 once; z_SU, h_CC, dz_SU once each
+    assert shade_bounded_intervals(res, inputs=ax, errors=(ax,)) == 6
+    assert shade_bounded_intervals(paper_scenario(t_final=0.1).run(), inputs=ax) == 0
+
+
+def test_check_reports_the_ideal_plan_of_a_bounded_scenario():
+    from servoctc.analysis.feasibility import feasibility
+
+    rep = feasibility(load_scenario(PAPER_BOUNDED))
+    assert rep["feasible"] and min(rep["min_cable_tension"].values()) >= 5.0 - 1e-6
+    rec = rep["bounded"]
+    assert set(rec["active"]) == {"F_2", "F_3"}
+    ((a, b),) = rec["released"]["z_SU"]["intervals"]
+    assert 4.0 <= a and b <= 4.1

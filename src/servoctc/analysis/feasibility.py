@@ -13,8 +13,11 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .._core.fastcall import mapped
 from ..simulation.limits import InputLimits
+from ..simulation.metrics import bound_activity
 from ..simulation.simulate import steps
+from ..solvers import Bounded
 
 if TYPE_CHECKING:
     from ..scenario.scenario import Scenario
@@ -47,7 +50,12 @@ def feasibility(scenario: Scenario, limits: InputLimits | None = None) -> dict[s
     """Check the planned trajectory: ideal inputs (:func:`ideal_inputs`) against
     ``limits`` (default: cables must not push). Returns a JSON-ready report with
     ``feasible``, per-input ``min``/``max``, ``min_cable_tension`` (the model's
-    unilateral inputs) and the violations."""
+    unilateral inputs) and the violations; for a scenario of the bounded step solver also
+    ``bounded``, where along the plan its bounds are active and its soft
+    servo-constraints released (:func:`~servoctc.simulation.metrics.bound_activity`).
+
+    Raises :class:`~servoctc.ConvergenceError` when a step of the plan has no solution (a
+    bounded solver whose bounds cannot hold with its hard servo-constraints)."""
     limits = InputLimits() if limits is None else limits
     md = scenario.model
     ideal = ideal_inputs(scenario)
@@ -55,6 +63,12 @@ def feasibility(scenario: Scenario, limits: InputLimits | None = None) -> dict[s
     viol = limits.violations(t, U, md, scenario.h)
     viol.pop("_mask")
     cables = md.unilateral_inputs
+    extra = {}
+    if isinstance(scenario.solver, Bounded):
+        spec = scenario.solver.report_spec()
+        idx = [md.output_names.index(nm) for nm in spec["soft"]]
+        soft = (mapped(md.functions["g"], ideal["qd"]) - scenario.reference(t))[:, idx]
+        _, extra["bounded"] = bound_activity(t, U, soft, spec, md.input_names, scenario.h)
     return {
         "scenario": scenario.name,
         "feasible": not viol,
@@ -65,4 +79,5 @@ def feasibility(scenario: Scenario, limits: InputLimits | None = None) -> dict[s
             nm: float(U[:, k].min()) for k, nm in enumerate(md.input_names) if nm in cables
         },
         "violations": viol,
+        **extra,
     }

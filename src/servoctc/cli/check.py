@@ -76,3 +76,15 @@ def _print(rep: dict) -> None:
             f"  {nm} beyond limit {v['limit']:g} N in {v['steps']} steps, worst {v['worst']:.3f} N "
             f"at t = {v['t_worst']:.2f} s; intervals (s): {ivs}"
         )
+    rec = rep.get("bounded")
+    if rec is not None:
+        for nm, sides in rec["active"].items():
+            for side, r in sides.items():
+                ivs = ", ".join(f"[{a:.2f}, {b:.2f}]" for a, b in r["intervals"])
+                typer.echo(f"  bound active: {nm} at its {side} bound in {r['steps']} steps: {ivs}")
+        for nm, r in rec["released"].items():
+            ivs = ", ".join(f"[{a:.2f}, {b:.2f}]" for a, b in r["intervals"])
+            typer.echo(
+                f"  soft servo-constraint released: {nm} in {r['steps']} steps, max |g - p| "
+                f"{r['max_abs']:.3g} at t = {r['t_max']:.2f} s; intervals (s): {ivs}"
+            )

@@ -10,6 +10,7 @@ after the run).
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -49,6 +50,7 @@ def result_json(result: SimulationResult) -> dict[str, Any]:
             "plant": result.info.plant or {},
             "summary": result.summary(),
             "counters": result.counters,
+            **({} if result.info.bounded is None else {"bounded": result.info.bounded}),
             "columns": list(result.columns()),
             "conventions": {
                 "rows": "row i is t_i = i*h; u in row i is held on [t_i, t_{i+1}] (u_{i+1})",
@@ -151,7 +153,7 @@ def load_run(path: str | Path) -> SimulationResult:
     _check_phi(csv, model, q, phi)
     rows = len(df)
     summary = meta.get("summary") or {}
-    return SimulationResult.from_states(
+    result = SimulationResult.from_states(
         model,
         t=df["t"].to_numpy(dtype=float),
         q=q,
@@ -170,6 +172,16 @@ def load_run(path: str | Path) -> SimulationResult:
         wall_time_s=float(summary.get("wall_time_s") or 0.0),
         counters=dict(meta.get("counters") or {}),
         info=_loaded_info(folder, meta, model),
+    )
+    rec = meta.get("bounded")
+    if rec is None:
+        return result
+    # a run of the bounded step solver: its record and per-step columns
+    return dataclasses.replace(
+        result,
+        info=dataclasses.replace(result.info, bounded=rec),
+        bound_active=block("active", rec.get("inputs", [])).astype(np.int8),
+        soft_error=block("soft", rec.get("soft", [])),
     )
 
 

@@ -38,6 +38,7 @@ __all__ = [
     "plot_overview",
     "plot_solver",
     "servo_units",
+    "shade_bounded_intervals",
     "shade_push_intervals",
 ]
 
@@ -250,6 +251,7 @@ def plot_motion(
         ax.set_title(f"{title} servo-constraint errors")
         _legend(ax, fontsize=7, ncol=3)  # skips a panel left empty (one or two outputs)
         ax.axhline(0, color="0.8", lw=0.6)
+    shade_bounded_intervals(result, errors=(ax_c, ax_d))
     ax_d.set_xlabel("t [s]")
     for ax in (ax_b, ax_c, ax_d):
         _mark_phases(ax, result, label=ax is ax_b)
@@ -279,6 +281,7 @@ def plot_overview(result: SimulationResult) -> Figure:
         axs[1].step(t, result.u[:, k], where="post", lw=1.0, label=name)
     axs[1].set_ylabel("input [N]")
     shade_push_intervals(axs[1], result)
+    shade_bounded_intervals(result, inputs=axs[1], errors=(axs[0],))
     de = result.distance_error
     if de.shape[1]:
         axs[2].plot(t, np.abs(de).max(axis=1) * _MM, lw=1.0, label="over all distance constraints")
@@ -406,6 +409,35 @@ def shade_push_intervals(ax: Axes, result: SimulationResult) -> int:
             ax.axvspan(a, b, color="tab:red", alpha=0.15, lw=0, label=None if k else "cable pushes")
             k += 1
     return k
+
+
+def shade_bounded_intervals(
+    result: SimulationResult, *, inputs: Axes | None = None, errors: Any = ()
+) -> int:
+    """For a run of the bounded step solver (``result.info.bounded``), shade the intervals
+    where an input bound is active in the ``inputs`` panel and those where a soft
+    servo-constraint is released in each of the ``errors`` panels; returns the number of
+    intervals shaded (0 for another solver)."""
+    rec = result.info.bounded
+    if rec is None:
+        return 0
+    k = 0
+    if inputs is not None:
+        spans = [
+            iv for sides in rec["active"].values() for r in sides.values() for iv in r["intervals"]
+        ]
+        for j, (a, b) in enumerate(spans):
+            inputs.axvspan(
+                a, b, color="tab:orange", alpha=0.2, lw=0, label=None if j else "bound active"
+            )
+        k += len(spans)
+    released = [iv for r in rec["released"].values() for iv in r["intervals"]]
+    for ax in errors:
+        for j, (a, b) in enumerate(released):
+            ax.axvspan(
+                a, b, color="tab:purple", alpha=0.15, lw=0, label=None if j else "soft released"
+            )
+    return k + len(released)
 
 
 def plot_eigenvalues(analysis: Any, *, ax: Axes | None = None) -> Figure:
