@@ -285,3 +285,30 @@ def test_check_reports_the_ideal_plan_of_a_bounded_scenario():
     assert set(rec["active"]) == {"F_2", "F_3"}
     ((a, b),) = rec["released"]["z_SU"]["intervals"]
     assert 4.0 <= a and b <= 4.1
+
+
+def test_levels_decide_which_soft_constraint_gives_way():
+    """Strongly weighted levels: the level-1 servo-constraint is missed by far less than
+    when the same constraint is at level 2."""
+    case = paper_scenario(t_final=4.2)
+    worst = {}
+    for first, second in (("z_SU", "dz_SU"), ("dz_SU", "z_SU")):
+        pr = {first: {"level": 1}, second: {"level": 2}, "h_CC": {"level": 2}}
+        res = _run(case, Bounded(priorities=pr, lower=CABLES_5N), "vm")
+        rel = res.info.bounded["released"]
+        worst[first] = (rel[first]["max_abs"], rel[second]["max_abs"])
+    z_first, dz_first = worst["z_SU"], worst["dz_SU"]
+    # z_SU cannot be met at t = 4.01 s (>= 1.15 mm, see the infeasibility test); dz_SU can
+    assert 1.5 * z_first[0] < dz_first[1]  # z_SU missed less at level 1 than at level 2
+    assert 1.5 * dz_first[0] < z_first[1]  # and dz_SU likewise
+
+
+def test_standalone_c_refuses_the_bounded_solver(tmp_path):
+    from servoctc.backends.compiled import write_standalone
+
+    case = paper_scenario(t_final=0.1)
+    ctrl = sc.ServoConstraintCTC(
+        case.model, case.KP, case.KD, case.h, solver=Bounded(), backend="vm"
+    )
+    with pytest.raises(ConfigError, match="Newton step only"):
+        write_standalone(ctrl, tmp_path)

@@ -43,7 +43,9 @@ Stopping rule: ``||F||_inf <= tol`` over every row (Newton's rule: every soft co
 met), or ``||F_E||_inf <= tol`` over the equality rows with the last step
 ``||dz||_inf <= step_tol`` (a released soft constraint: the iteration has settled on the
 compromise). A QP with no solution (the bounds cannot be met with the hard
-servo-constraints) ends the step with status ``INFEASIBLE``.
+servo-constraints) ends the step with status ``INFEASIBLE``; with every servo-constraint
+hard the iteration is Newton's and the bounds are checked at its root (an intermediate
+Newton step may cross a bound that the root respects).
 """
 
 from __future__ import annotations
@@ -294,6 +296,8 @@ class Bounded:
             if not np.isfinite(full):
                 return StepReport(z, Status.NONFINITE, it, res, res0, njac, nres, changes)
             if full <= self.tol or (res <= self.tol and last_step <= self.step_tol):
+                if ns == 0 and not _within(z[us], plan):  # the hard set's root breaks a bound
+                    return StepReport(z, Status.INFEASIBLE, it, res, res0, njac, nres, changes)
                 return StepReport(z, Status.OK, it, res, res0, njac, nres, changes)
             if it == self.max_iter:
                 break
@@ -320,11 +324,8 @@ class Bounded:
         lo, hi = plan.lower, plan.upper
         up, dn = np.isfinite(hi), np.isfinite(lo)
         ns = omega.size
-        if ns == 0:  # every servo-constraint hard: the Newton step, if it meets the bounds
-            ok = np.all(uN <= hi + QP_TOL * (1 + np.abs(hi))) and np.all(
-                uN >= lo - QP_TOL * (1 + np.abs(lo))
-            )
-            return np.zeros(0), "ok" if ok else "infeasible", 0
+        if ns == 0:  # every servo-constraint hard: the Newton step; bounds checked at the root
+            return np.zeros(0), "ok", 0
         eps = self.epsilon
         WG = plan.W2[:, None] * Gu
         Q = np.diag(omega) + eps * (Gu.T @ WG)
@@ -333,6 +334,13 @@ class Bounded:
         b = np.concatenate([hi[up] - uN[up], uN[dn] - lo[dn]])
         r = dual_active_set(Q, c, N, b, max_changes=self.max_qp_changes)
         return r.e, r.status, r.changes
+
+
+def _within(u: np.ndarray, plan: BoundedPlan) -> bool:
+    lo, hi = plan.lower, plan.upper
+    return bool(
+        np.all(u <= hi + QP_TOL * (1 + np.abs(hi))) and np.all(u >= lo - QP_TOL * (1 + np.abs(lo)))
+    )
 
 
 @functools.lru_cache(maxsize=64)

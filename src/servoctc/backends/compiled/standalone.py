@@ -26,6 +26,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..._core.errors import ConfigError
+from ...solvers import Newton
 from ._library import model_sources, runtime_source
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -124,6 +126,11 @@ def write_standalone(
     program is not written.
     """
     md = controller.model
+    if not isinstance(controller.solver, Newton):
+        raise ConfigError(
+            f"write_standalone: the standalone C writes the Newton step only; the controller's "
+            f"solver is {type(controller.solver).__name__} (run it with the compiled backend)"
+        )
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     files = model_sources(

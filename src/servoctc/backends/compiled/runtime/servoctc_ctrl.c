@@ -348,7 +348,16 @@ static int sv_bnd_step(const sv_ctrl_params *P, const double *qd_i, const double
     r = req;
     if (it == 0) r0 = r;
     if (!isfinite(full)) { status = SV_NONFINITE; break; }
-    if (full <= P->tol || (req <= P->tol && last <= P->step_tol)) { status = SV_OK; break; }
+    if (full <= P->tol || (req <= P->tol && last <= P->step_tol)) {
+      status = SV_OK;
+      if (ns == 0) /* every servo-constraint hard: the bounds are checked at the root */
+        for (int k = 0; k < SV_L; ++k) {
+          double lo = P->lo[k], hi = P->hi[k], u = z[U0 + k];
+          if (u > hi + P->qp_tol * (1.0 + fabs(hi)) || u < lo - P->qp_tol * (1.0 + fabs(lo)))
+            status = SV_INFEASIBLE;
+        }
+      break;
+    }
     if (it == P->max_iter) { status = SV_MAX_ITER; break; }
     /* B = [F, E_S]; J B' = B */
     for (int i = 0; i < SV_NZ * (ns + 1); ++i) B[i] = 0.0;
@@ -357,13 +366,7 @@ static int sv_bnd_step(const sv_ctrl_params *P, const double *qd_i, const double
     if (sv_direction_many(J, B, ns + 1)) { status = SV_SINGULAR; break; }
     /* dz_N = -B[:,0]; G = B[:,1..]; u after the Newton step and its sensitivity Gu */
     for (int k = 0; k < SV_L; ++k) uN[k] = z[U0 + k] - B[U0 + k];
-    if (ns == 0) {
-      for (int k = 0; k < SV_L; ++k) {
-        double lo = P->lo[k], hi = P->hi[k];
-        if (uN[k] > hi + P->qp_tol * (1.0 + fabs(hi)) ||
-            uN[k] < lo - P->qp_tol * (1.0 + fabs(lo))) { status = SV_INFEASIBLE; goto done; }
-      }
-    } else {
+    if (ns > 0) {
       /* Q = diag(omega) + eps Gu' W2 Gu, c = eps Gu' W2 (uN - uref) */
       for (int a = 0; a < ns; ++a) {
         const double *Ga = B + (long)(a + 1) * SV_NZ + U0;
@@ -406,7 +409,6 @@ static int sv_bnd_step(const sv_ctrl_params *P, const double *qd_i, const double
     }
     last = step;
   }
-done:
   info->iterations = it;
   info->status = status;
   info->residual = r;
