@@ -312,3 +312,13 @@ def test_standalone_c_refuses_the_bounded_solver(tmp_path):
     )
     with pytest.raises(ConfigError, match="Newton step only"):
         write_standalone(ctrl, tmp_path)
+
+
+@requires_compiler
+def test_batch_of_bounded_cases_is_the_single_runs(paper_bounded):
+    scen, res = paper_bounded
+    heavier = load_scenario(PAPER_BOUNDED, ["model.parameters.m_su=9.5"])
+    a, b = sc.simulate_batch([scen, heavier])
+    assert np.max(np.abs(a.u - res.u)) == 0.0 and a.counters == res.counters
+    assert b.success and np.min(b.u[:, 1:4]) >= 5.0 - 1e-6
+    assert b.info.bounded["released"]
