@@ -239,6 +239,8 @@ def test_scenario_file_priorities_are_checked():
         load_scenario(PAPER_BOUNDED, ["servo_constraints.nope=hard"])
     with pytest.raises(ScenarioFileError, match=r"solver = \"bounded\""):
         load_scenario(PAPER_BOUNDED, ["solver=newton"])
+    with pytest.raises(ScenarioFileError, match="exact Jacobian"):
+        load_scenario(PAPER_BOUNDED, ["newton.jacobian=finite-difference"])
     with pytest.raises(ScenarioFileError, match="infeasible"):
         load_scenario(PAPER_BOUNDED, ["input_limits.upper={F_1 = 1.0}"])
     scen = load_scenario(PAPER_BOUNDED)

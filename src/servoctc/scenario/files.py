@@ -457,6 +457,12 @@ def _bounded(spec: ScenarioSpec, model: Model, limits: Any, errs: ErrorCollector
                 'priorities need the bounded step solver; add solver = "bounded"',
             )
         return None
+    if spec.newton.jacobian != "exact":
+        errs.add(
+            ("newton", "jacobian"),
+            'the bounded step solver uses the exact Jacobian; expected "exact"',
+            spec.newton.jacobian,
+        )
     for name in spec.servo_constraints:
         if name not in model.output_names:
             errs.add(
