@@ -22,7 +22,7 @@ import numpy as np
 from .._core.status import Status
 from ..equations import unknowns
 from ..model import Model
-from ..solvers import RK4, Bounded, Newton, StepReport
+from ..solvers import RK4, Bounded, Newton, StepLayout, StepReport
 
 __all__ = [
     "Backend",
@@ -31,6 +31,7 @@ __all__ = [
     "PlantSpec",
     "StepRunner",
     "cm",
+    "step_layout",
 ]
 
 
@@ -116,6 +117,13 @@ def native_methods(spec: ControllerSpec | PlantSpec) -> str | None:
     if isinstance(spec, PlantSpec) and not isinstance(spec.integrator, RK4):
         return f"the integrator {type(spec.integrator).__name__} has no C implementation"
     return None
+
+
+def step_layout(model: Model) -> StepLayout:
+    """Where ``u`` and the servo-constraint rows sit in one step of ``model``."""
+    return StepLayout(
+        model.n, model.l, model.m, tuple(model.output_names), tuple(model.input_names)
+    )
 
 
 def cm(a: Any) -> np.ndarray:

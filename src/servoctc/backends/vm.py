@@ -9,8 +9,8 @@ import numpy as np
 from .._core.fastcall import FastFunction
 from .._core.status import Status
 from ..equations import plant_step, servo_step
-from ..solvers import StepLayout, StepReport
-from .base import ControllerSpec, PlantSpec
+from ..solvers import StepReport
+from .base import ControllerSpec, PlantSpec, step_layout
 
 __all__ = ["VMBackend", "VMStepProblem"]
 
@@ -27,9 +27,8 @@ class VMStepProblem:
         self._F_map = FastFunction(fns.F_map)
         self._fixed = (spec.KP, spec.KD, np.array([spec.h]))
         self._args: tuple = ()
-        md = spec.model
         #: where u and the servo-constraint rows sit (for solvers that need it)
-        self.layout = StepLayout(md.n, md.l, md.m, tuple(md.output_names), tuple(md.input_names))
+        self.layout = step_layout(spec.model)
 
     def bind(self, qd, yd, q, qdot, p) -> VMStepProblem:
         """The arguments after ``z``: previous desired state, measurement, ``p(t_{i+1})``."""

@@ -63,10 +63,11 @@ from .._core.errors import ConfigError, ConvergenceError, ModelError
 from .._core.status import Status
 from .._core.validate import positive
 from ..backends import Backend, ControllerSpec, StepRunner, resolve_backend
+from ..backends.base import step_layout
 from ..backends.vm import VMStepProblem
 from ..equations import parametric_servo_step, servo_step, unknowns
 from ..model import Model
-from ..solvers import Bounded, Newton, StepLayout, StepSolver
+from ..solvers import Bounded, Newton, StepSolver
 from ..trajectories import Reference
 from .diagnostics import bounded_failure, infeasible_cause, step_failure
 from .gains import describe_gains, gain_matrix
@@ -102,14 +103,8 @@ def _with_step(solver: Any, h: float, model: Model) -> Any:
     against the model now."""
     if isinstance(solver, Bounded):
         solver = solver.with_step(h)
-        solver.plan(_layout(model))
+        solver.plan(step_layout(model))
     return solver
-
-
-def _layout(model: Model) -> StepLayout:
-    return StepLayout(
-        model.n, model.l, model.m, tuple(model.output_names), tuple(model.input_names)
-    )
 
 
 @dataclass(frozen=True, slots=True)

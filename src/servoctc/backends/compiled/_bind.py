@@ -14,9 +14,9 @@ import ctypes
 import numpy as np
 
 from ..._core.status import BY_CODE, Status
-from ...solvers import Bounded, StepLayout, StepReport
+from ...solvers import Bounded, StepReport
 from ...solvers.qp import QP_TOL
-from ..base import ControllerSpec, PlantSpec, cm
+from ..base import ControllerSpec, PlantSpec, cm, step_layout
 from ._library import CtrlParams, Library, PlantParams, StepInfo, library_for
 
 __all__ = [
@@ -62,7 +62,7 @@ def ctrl_params(spec: ControllerSpec, keep: list) -> CtrlParams:
 
 def _bounded_params(spec: ControllerSpec, keep: list) -> CtrlParams:
     md, bd = spec.model, spec.solver
-    plan = bd.plan(StepLayout(md.n, md.l, md.m, tuple(md.output_names), tuple(md.input_names)))
+    plan = bd.plan(step_layout(md))
     arrays = [
         cm(md.M_inv),
         np.ascontiguousarray(md.Q_g, dtype=float).copy(),
