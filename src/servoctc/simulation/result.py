@@ -28,7 +28,7 @@ from .._core.errors import ConfigError
 from .._core.fastcall import mapped
 from .._core.jsonsafe import json_safe
 from .._version import __version__
-from .metrics import summarize
+from .metrics import bound_activity, summarize
 from .run_info import RunInfo
 
 if TYPE_CHECKING:
@@ -107,6 +107,12 @@ class SimulationResult:
     #: body name -> its orientation per row: ``(rows, 3, 3)`` rotation matrices of a
     #: spatial body, ``(rows,)`` angles (rad) of a planar one (``Model.orientations``)
     orientations: dict[str, np.ndarray] = field(default_factory=dict)
+    #: bounded step solver only: per row, -1/0/+1 where the input (``info.bounded["inputs"]``)
+    #: sits at its lower bound / between / at its upper bound
+    bound_active: np.ndarray | None = None
+    #: bounded step solver only: per row, the desired servo errors ``g(q^d_i) - p(t_i)`` of
+    #: the soft servo-constraints (``info.bounded["soft"]``), output units
+    soft_error: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.info, RunInfo):
@@ -140,6 +146,7 @@ class SimulationResult:
         wall_time_s: float = 0.0,
         counters: Mapping[str, int] | None = None,
         info: RunInfo | Mapping[str, Any] | None = None,
+        bounded: Mapping[str, Any] | None = None,
     ) -> SimulationResult:
         """A result from the rows of a run (arrays with one row per time ``t``; they
         are copied), with the derived columns computed row by row:
@@ -157,6 +164,11 @@ class SimulationResult:
         completed with what the arguments describe: ``model`` (unless given: a batch
         records each case's own), ``reference`` (when given), ``plant_model`` (when it
         is not ``model``) and the unilateral inputs of ``model``.
+
+        ``bounded`` (the record of a bounded step solver,
+        :meth:`servoctc.solvers.Bounded.report_spec`) adds the per-row active bounds and
+        soft servo errors (:attr:`bound_active`, :attr:`soft_error`) and their intervals
+        (``info.bounded``); it needs ``reference``.
         """
         plant = model if plant_model is None else plant_model
         t = np.array(t, dtype=float)
@@ -197,6 +209,17 @@ class SimulationResult:
             return {nm: A3[:, j, :].copy() for j, nm in enumerate(model.point_names)}
 
         meta = dict(info or {})
+        act = soft = None
+        if bounded is not None and reference is not None:
+            idx = [model.output_names.index(nm) for nm in bounded.get("soft", [])]
+            if k:
+                soft = (mapped(f["g"], Qd) - reference(t))[:, idx]
+            else:
+                soft = np.zeros((0, len(idx)))
+            h = float(t[1] - t[0]) if k > 1 else None
+            act, meta["bounded"] = bound_activity(
+                t, np.asarray(u, float).reshape(k, model.l), soft, bounded, model.input_names, h
+            )
         if reference is not None:
             meta = {"reference": reference.describe(), **meta}
         if "model" not in meta:
@@ -230,6 +253,8 @@ class SimulationResult:
             counters=dict(counters or {}),
             info=RunInfo.from_mapping(meta, unilateral_inputs=model.unilateral_inputs),
             orientations=orientations,
+            bound_active=act,
+            soft_error=soft,
         )
 
     def with_info(self, **fields: Any) -> SimulationResult:
@@ -276,6 +301,9 @@ class SimulationResult:
         * per rigid body ``R_<body>_<row><col>`` (rows and columns 1..3, the body axes'
           world components in the columns of ``R``) for a spatial body, or
           ``angle_<body>`` (rad) for a planar one.
+        * for a run of the bounded step solver, ``active_<input>`` (-1 at the lower bound,
+          +1 at the upper, 0 between) for each bounded input and ``soft_<output>``
+          (``g(q^d) - p``, the desired servo error) for each soft servo-constraint.
         """
         cols: dict[str, np.ndarray] = {"t": self.t}
         for prefix, arr in (("q", self.q), ("qdot", self.qdot), ("qdes", self.qd)):
@@ -297,6 +325,13 @@ class SimulationResult:
                 )
             else:
                 cols[f"angle_{body}"] = O
+        rec = self.info.bounded or {}
+        if self.bound_active is not None:
+            for j, nm in enumerate(rec.get("inputs", [])):
+                cols[f"active_{nm}"] = self.bound_active[:, j]
+        if self.soft_error is not None:
+            for j, nm in enumerate(rec.get("soft", [])):
+                cols[f"soft_{nm}"] = self.soft_error[:, j]
         return cols
 
     def to_pandas(self) -> pd.DataFrame:
@@ -357,12 +392,31 @@ class SimulationResult:
                 "point positions of the desired motion",
             ),
         }
+        rec = self.info.bounded or {}
+        extra_coords: dict[str, tuple[Any, dict[str, str]]] = {}
+        if self.bound_active is not None:
+            data["bound_active"] = (
+                ("time", "bounded_input"),
+                self.bound_active,
+                "1",
+                "active input bound: -1 lower, +1 upper, 0 none",
+            )
+            extra_coords["bounded_input"] = (list(rec.get("inputs", [])), {})
+        if self.soft_error is not None:
+            data["soft_error"] = (
+                ("time", "soft_output"),
+                self.soft_error,
+                "output units (m)",
+                "desired servo error g(q^d) - p(t) of the soft servo-constraints",
+            )
+            extra_coords["soft_output"] = (list(rec.get("soft", [])), {})
         return DatasetLayout(
             variables={
                 k: (dims, np.asarray(arr), {"units": u, "long_name": ln})
                 for k, (dims, arr, u, ln) in data.items()
             },
             coords={
+                **extra_coords,
                 "time": (np.asarray(self.t), {"units": "s"}),
                 "coordinate": (list(self.coordinates), {}),
                 "input": (list(self.inputs), {}),

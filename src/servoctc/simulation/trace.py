@@ -73,8 +73,15 @@ def finish_native(
         err.result = trace.result(k, "failed", str(err))
         raise err
     count(k, k)
+    t_next = (k + 1) * h
     exc = controller.failure(
-        status, (k + 1) * h, fail.iterations, fail.residual, fail.residual0, trace.Q[k]
+        status,
+        t_next,
+        fail.iterations,
+        fail.residual,
+        fail.residual0,
+        trace.Q[k],
+        context=(Z[k].copy(), trace.Qdot[k], np.array(trace.reference(t_next))),
     )
     exc.result = trace.result(k, "failed", str(exc))
     raise exc
@@ -95,8 +102,11 @@ class Trace:
         reference: Reference,
         t: np.ndarray,
         info: dict[str, Any],
+        bounded: dict[str, Any] | None = None,
     ) -> None:
         rows, n = t.size, model.n
+        #: the bounded step solver's record (Bounded.report_spec()), None for others
+        self.bounded = bounded
         self.model, self.reference, self.t, self.info = model, reference, t, info
         self.plant_model = plant_model
         self.Q, self.Qdot = np.full((rows, n), np.nan), np.full((rows, n), np.nan)
@@ -129,6 +139,8 @@ class Trace:
         c["jacobian_evaluations"] += sol.jacobian_evaluations
         c["residual_evaluations"] += sol.residual_evaluations
         c["controller_steps"] += 1
+        if "active_set_changes" in c:
+            c["active_set_changes"] += sol.active_set_changes
 
     def result(self, rows: int, status: str, message: str) -> SimulationResult:
         """The first ``rows`` rows (those with a solved step) as a result."""
@@ -152,4 +164,5 @@ class Trace:
             wall_time_s=time.perf_counter() - self.wall0,
             counters=self.counters,
             info=self.info,
+            bounded=self.bounded,
         )

@@ -5,13 +5,15 @@
 * ``spatial``, ``spatial_ramps`` -- the spatial ACROBOTER (``acroboter_spatial``) on the
   paper's task carried into space, with C2 (quintic) steps or the paper's ramps; both read
   the tuned gains ``spatial_gains.toml`` shipped beside them;
+* ``paper_bounded`` -- the paper's task with cables that cannot push (T_min = 5 N), solved
+  by the bounded step solver (:class:`servoctc.solvers.Bounded`);
 * ``crane``, ``two_link_arm``, ``cart_pole`` -- the benchmark systems
   (:func:`servoctc.models.crane.scenario` and so on).
 
 The repository's ``scenarios/<name>.toml`` are symbolic links to these files.
 
->>> builtin_scenarios()[:6]
-('paper', 'spatial', 'spatial_ramps', 'crane', 'two_link_arm', 'cart_pole')
+>>> builtin_scenarios()[:7]
+('paper', 'paper_bounded', 'spatial', 'spatial_ramps', 'crane', 'two_link_arm', 'cart_pole')
 >>> builtin_scenario_path("crane").name
 'crane.toml'
 """
@@ -27,6 +29,7 @@ __all__ = ["builtin_scenario_path", "builtin_scenarios"]
 
 _BUILTIN = (
     "paper",
+    "paper_bounded",
     "spatial",
     "spatial_ramps",
     "crane",
