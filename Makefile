@@ -17,14 +17,14 @@ $(STAMP): pyproject.toml | $(BIN)/python
 	touch $@
 
 $(DEVSTAMP): pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install --quiet -e ".[dev]"
+	$(BIN)/python -m pip install --quiet -e ".[dev,mujoco]"
 	touch $@ $(STAMP)
 
 ## run: install and run the built-in paper scenario, results in $(OUT)
 run: $(STAMP)
 	$(BIN)/servoctc run --out $(OUT)
 
-## test: install the dev extras (and the browser test's chromium + playwright-core), lint, check the layers, test
+## test: install the dev and mujoco extras (and the browser test's chromium + playwright-core), lint, check the layers, test
 test: $(DEVSTAMP) browser
 	$(BIN)/ruff check src tests benchmarks docs
 	$(BIN)/lint-imports
