@@ -35,6 +35,11 @@ class Backend(StrEnum):
     vm = "vm"
 
 
+class PlantKind(StrEnum):
+    baumgarte = "baumgarte"
+    mujoco = "mujoco"
+
+
 class InertiaAbout(StrEnum):
     com = "com"
     first_point = "first_point"

@@ -182,3 +182,35 @@ def show(
         return
     lines = [*_model_lines(mf, q), *_constraint_lines(md, q), *_servo_lines(md, q, chk)]
     typer.echo("\n".join(lines))
+
+
+@model_app.command("export")
+def export(
+    model: Annotated[
+        str, typer.Argument(metavar="MODEL", help="A model file (.toml) or a built-in model name.")
+    ],
+    mjcf: Annotated[
+        Path,
+        typer.Option("--mjcf", metavar="OUT.xml", help="Write the model as MuJoCo MJCF here."),
+    ],
+    set_: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--set",
+            metavar="NAME=VALUE",
+            help="Override a [parameters] entry of the file (repeatable).",
+        ),
+    ] = None,
+) -> None:
+    """Write the model as MJCF for MuJoCo (point masses and planar bodies with slide and
+    hinge joints, drives as joint motors, cables as spatial tendons, thrusters as site
+    motors, gravity). An element MuJoCo cannot represent exactly is refused, naming it."""
+    from ..plants import write_mjcf
+
+    if mjcf.exists() and mjcf.is_dir():
+        raise typer.BadParameter(
+            f"{str(mjcf)!r} is a folder; expected a file", param_hint="'--mjcf'"
+        )
+    mf = _read(model, _overrides(set_ or []))
+    path = write_mjcf(mf.model, mjcf)
+    typer.echo(f"wrote {path} (MJCF of model {mf.model.name!r})")

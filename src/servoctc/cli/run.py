@@ -11,7 +11,15 @@ import typer
 
 from ..output.io import write_run
 from ..scenario.files import scenario_to_toml
-from ._app import Backend, InertiaAbout, Jacobian, app, positive_or_none, resolve_scenario
+from ._app import (
+    Backend,
+    InertiaAbout,
+    Jacobian,
+    PlantKind,
+    app,
+    positive_or_none,
+    resolve_scenario,
+)
 
 
 @app.command()
@@ -93,6 +101,16 @@ def run(
             "virtual machine. Both give the same trajectory to round-off.",
         ),
     ] = Backend.compiled,
+    plant: Annotated[
+        PlantKind | None,
+        typer.Option(
+            "--plant",
+            help="The simulated robot: baumgarte (servoctc's equations of motion, eq. 15) or "
+            "mujoco (MuJoCo simulating the model's MJCF; needs servoctc[mujoco]). Default: "
+            "the scenario's plant.kind (baumgarte).",
+            show_default=False,
+        ),
+    ] = None,
     figure: Annotated[
         bool,
         typer.Option(
@@ -117,6 +135,7 @@ def run(
         "newton.tol": tol,
         "newton.max_iter": max_iter,
         "model.parameters.inertia_about": None if inertia_about is None else inertia_about.value,
+        "plant.kind": None if plant is None else plant.value,
     }
     overrides = [(k, v) for k, v in options.items() if v is not None]
     if gains is not None:

@@ -28,7 +28,8 @@ constraints built into its joints. :func:`to_mjcf` writes the MJCF of a model an
 * **cable** ``a``-``b``: a spatial tendon through the sites of ``a`` and ``b`` with a
   ``motor`` of gear -1 (MuJoCo's tendon force is positive when it lengthens the tendon, a
   cable's tension pulls its ends together) and ``ctrlrange = [0, inf]``: MuJoCo clamps a
-  negative tension to zero, as a slack cable would.
+  negative tension to zero, as a slack cable would (``unilateral_cables=False`` leaves
+  the range open: a cable that can push, like servoctc's own plant's).
 * **thruster**: a ``motor`` on the site of its local point, gear = the body-fixed
   direction in the site's frame.
 * **gravity**: ``<option gravity>``.
@@ -188,8 +189,9 @@ def _fmt(x: Any) -> str:
 
 
 class _Exporter:
-    def __init__(self, model: Model, timestep: float) -> None:
+    def __init__(self, model: Model, timestep: float, unilateral_cables: bool) -> None:
         self.model, self.timestep = model, timestep
+        self.unilateral_cables = unilateral_cables
         axes = tuple(model.axes)
         if axes == ("x", "z"):
             self.world = np.array([[1.0, 0.0], [0.0, 0.0], [0.0, 1.0]])
@@ -370,15 +372,10 @@ class _Exporter:
                 sp = ET.SubElement(tendon, "spatial", name=tname, width="0.003")
                 ET.SubElement(sp, "site", site=a.a)
                 ET.SubElement(sp, "site", site=a.b)
-                ET.SubElement(
-                    actuator,
-                    "motor",
-                    name=a.name,
-                    tendon=tname,
-                    gear="-1",
-                    ctrllimited="true",
-                    ctrlrange="0 inf",
+                limits = (
+                    {"ctrllimited": "true", "ctrlrange": "0 inf"} if self.unilateral_cables else {}
                 )
+                ET.SubElement(actuator, "motor", name=a.name, tendon=tname, gear="-1", **limits)
             elif isinstance(a, Thruster):
                 body = self.body_of_rigid.get(a.body)
                 if body is None:
@@ -469,25 +466,27 @@ def _combine(masses: list[tuple[float, np.ndarray, float]]) -> tuple[float, np.n
     point masses and planar bodies (``(m, c, I_y about c)``) in one body frame."""
     m = sum(mi for mi, _, _ in masses)
     c = sum((mi * ci for mi, ci, _ in masses), np.zeros(3)) / m
-    inertia = sum(
-        Ii + mi * ((ci[0] - c[0]) ** 2 + (ci[2] - c[2]) ** 2) for mi, ci, Ii in masses
-    )
+    inertia = sum(Ii + mi * ((ci[0] - c[0]) ** 2 + (ci[2] - c[2]) ** 2) for mi, ci, Ii in masses)
     rigid = any(Ii > 0 for _, _, Ii in masses)
     return m, c, float(inertia) if rigid else 0.0
 
 
-def to_mjcf(model: Model, *, timestep: float = 0.01) -> MjcfExport:
+def to_mjcf(model: Model, *, timestep: float = 0.01, unilateral_cables: bool = True) -> MjcfExport:
     """The MJCF of ``model`` and the map between its coordinates and MuJoCo's.
 
     ``timestep`` (s) is written into ``<option>`` (:class:`~servoctc.plants.MujocoPlant`
-    sets its own, ``h / substeps``). Raises :class:`MjcfExportError` for an element that
-    MuJoCo cannot represent exactly (see the module docstring).
+    sets its own, ``h / substeps``). ``unilateral_cables``: a cable's tension is limited
+    to ``>= 0`` (default; MuJoCo clamps a negative one to zero). Raises
+    :class:`MjcfExportError` for an element that MuJoCo cannot represent exactly (see the
+    module docstring).
     """
     if not isinstance(model, Model):
         raise MjcfExportError(f"to_mjcf: expected a servoctc Model, got {type(model).__name__}")
-    return _Exporter(model, timestep).build()
+    return _Exporter(model, timestep, bool(unilateral_cables)).build()
 
 
-def write_mjcf(model: Model, path: str | Path, *, timestep: float = 0.01) -> Path:
+def write_mjcf(
+    model: Model, path: str | Path, *, timestep: float = 0.01, unilateral_cables: bool = True
+) -> Path:
     """Write the MJCF of ``model`` to ``path`` (see :func:`to_mjcf`)."""
-    return to_mjcf(model, timestep=timestep).write(path)
+    return to_mjcf(model, timestep=timestep, unilateral_cables=unilateral_cables).write(path)

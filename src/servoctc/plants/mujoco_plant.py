@@ -68,6 +68,10 @@ class MujocoPlant:
     substeps : int
         MuJoCo RK4 steps per plant step (default 1): MuJoCo's time step is
         ``h / substeps``.
+    unilateral_cables : bool
+        Default True: a cable cannot push, MuJoCo clamps a negative commanded tension to
+        zero (``ctrlrange = [0, inf]``). False: cables take either sign, as in servoctc's
+        :class:`~servoctc.BaumgartePlant` (for comparing the two plants' dynamics alone).
 
     Attributes
     ----------
@@ -77,7 +81,7 @@ class MujocoPlant:
         The MJCF text and the coordinate map.
     """
 
-    def __init__(self, model: Model, *, substeps: int = 1) -> None:
+    def __init__(self, model: Model, *, substeps: int = 1, unilateral_cables: bool = True) -> None:
         owner = "MujocoPlant"
         if not isinstance(model, Model):
             raise ConfigError(f"{owner}: model must be a Model, got {type(model).__name__}")
@@ -85,7 +89,8 @@ class MujocoPlant:
         mujoco = import_mujoco(f"{owner} (--plant mujoco)")
         self._mujoco = mujoco
         self.model = model
-        self.export: MjcfExport = to_mjcf(model)
+        self.unilateral_cables = bool(unilateral_cables)
+        self.export: MjcfExport = to_mjcf(model, unilateral_cables=self.unilateral_cables)
         self.mj_model = mujoco.MjModel.from_xml_string(self.export.xml)
         self.mj_model.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
         self.mj_data = mujoco.MjData(self.mj_model)
@@ -97,8 +102,7 @@ class MujocoPlant:
         act = tuple(m.actuator(k).name for k in range(m.nu))
         if act != tuple(model.input_names):
             raise ConfigError(
-                f"{owner}: MuJoCo's actuators {act} are not the model's inputs "
-                f"{model.input_names}"
+                f"{owner}: MuJoCo's actuators {act} are not the model's inputs {model.input_names}"
             )
         self._site_ids = np.array(
             [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, s) for s in self.export.sites]
@@ -154,5 +158,6 @@ class MujocoPlant:
             "mujoco_version": self.version,
             "integrator": "RK4",
             "substeps": self.substeps,
+            "unilateral_cables": self.unilateral_cables,
             "input_hold": "zero-order",
         }

@@ -127,7 +127,11 @@ def simulate_batch(scenarios: Sequence[Scenario]) -> list[SimulationResult]:
     ctrl = tpl.controller()
     plant = tpl.plant()
     run_batch = getattr(ctrl.backend, "simulate_batch", None)
-    if run_batch is None or plant.backend is not ctrl.backend:  # e.g. no compiler: one by one
+    if (
+        run_batch is None
+        or any(sc.plant_kind != "baumgarte" for sc in scenarios)
+        or plant.backend is not ctrl.backend
+    ):  # e.g. no compiler, or another plant: one by one
         return [_run_one(sc) for sc in scenarios]
     md, h = tpl.model, tpl.h
     N = steps(tpl.t_final, h)

@@ -27,7 +27,8 @@ A scenario file holds everything :class:`~servoctc.scenario.Scenario` needs::
     q0 = { x1 = 0.0, ... }
 
     [newton]                      # tol, max_iter, jacobian, fd_step
-    [plant]                       # substeps, baumgarte = { alpha, beta }
+    [plant]                       # kind = "baumgarte" | "mujoco", substeps,
+                                  # baumgarte = { alpha, beta }
     [input_limits]                # min_tension, max_abs/lower/upper = { input = N },
                                   # on_violation = "record" | "raise" (InputLimits)
     [plot_hints]                  # trace_point, phase_times, ceiling_z, motion_figure
@@ -520,6 +521,7 @@ def build_scenario(loaded: LoadedSpec, *, cache: bool = True) -> Scenario:
             newton=NewtonOptions(**spec.newton.model_dump()),
             baumgarte=Baumgarte(**spec.plant.baumgarte.model_dump()),
             substeps=spec.plant.substeps,
+            plant_kind=spec.plant.kind,
             phases=tuple(spec.phases),
             parameters=parameters,
             plot_hints=spec.plot_hints.model_dump(exclude_none=True),

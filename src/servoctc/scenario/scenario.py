@@ -23,12 +23,16 @@ from ..control.controller import ServoConstraintCTC, describe_gains, gain_matrix
 from ..control.options import Baumgarte, NewtonOptions
 from ..control.plant import BaumgartePlant
 from ..model.model import Model
+from ..plants import MujocoPlant
 from ..simulation.limits import InputLimits
 from ..simulation.result import SimulationResult
 from ..simulation.simulate import simulate
 from ..trajectories import Reference
 
-__all__ = ["Scenario"]
+__all__ = ["PLANT_KINDS", "Scenario"]
+
+#: the plants a scenario can run: servoctc's Baumgarte plant, MuJoCo
+PLANT_KINDS = ("baumgarte", "mujoco")
 
 
 @dataclass(frozen=True, eq=False, repr=False)
@@ -56,6 +60,10 @@ class Scenario:
     baumgarte : Baumgarte
     substeps : int
         RK4 substeps of the plant per control step.
+    plant_kind : {"baumgarte", "mujoco"}
+        The plant :meth:`plant` builds: servoctc's :class:`~servoctc.BaumgartePlant`
+        (default) or MuJoCo (:class:`~servoctc.plants.MujocoPlant`, the optional extra
+        ``servoctc[mujoco]``).
     parameters : dict
         Physical parameters of the model, recorded with the results.
     phases : tuple of float
@@ -94,6 +102,7 @@ class Scenario:
     plot_hints: Mapping[str, Any] = field(default_factory=dict)
     backend: str = "compiled"
     limits: Any = None
+    plant_kind: str = "baumgarte"
 
     def __post_init__(self) -> None:
         md = self.model
@@ -140,6 +149,11 @@ class Scenario:
         object.__setattr__(
             self, "substeps", integer(f"Scenario {self.name!r}", "substeps", self.substeps, 1)
         )
+        if self.plant_kind not in PLANT_KINDS:
+            raise ConfigError(
+                f"Scenario {self.name!r}: plant_kind={self.plant_kind!r} is invalid; expected "
+                f"one of {', '.join(PLANT_KINDS)}"
+            )
 
     def replace(self, **changes: Any) -> Scenario:
         """A copy with some fields changed (validated like a new scenario)."""
@@ -156,7 +170,10 @@ class Scenario:
             self.model, self.KP, self.KD, self.h, newton=self.newton, backend=self.backend
         )
 
-    def plant(self) -> BaumgartePlant:
+    def plant(self) -> BaumgartePlant | MujocoPlant:
+        """The plant of :attr:`plant_kind`."""
+        if self.plant_kind == "mujoco":
+            return MujocoPlant(self.model, substeps=self.substeps)
         return BaumgartePlant(
             self.model, self.baumgarte, substeps=self.substeps, backend=self.backend
         )
@@ -210,6 +227,7 @@ class Scenario:
             "newton": self.newton.to_dict(),
             "input_limits": None if self.limits is None else self.limits.to_dict(),
             "plant": {
+                "kind": self.plant_kind,
                 "integrator": "RK4",
                 "baumgarte": self.baumgarte.to_dict(),
                 "substeps": self.substeps,

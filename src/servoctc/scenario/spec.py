@@ -114,8 +114,12 @@ class BaumgarteSpec(StrictSpec):
 
 
 class PlantSpec(StrictSpec):
-    """``[plant]``: RK4 ``substeps`` per control step and the Baumgarte parameters."""
+    """``[plant]``: the plant's ``kind`` (``"baumgarte"``, servoctc's Baumgarte-stabilised
+    equations of motion, or ``"mujoco"``, MuJoCo's simulation of the model's MJCF:
+    :class:`~servoctc.plants.MujocoPlant`), RK4 ``substeps`` per control step (either
+    kind) and the Baumgarte parameters (the Baumgarte plant's)."""
 
+    kind: Literal["baumgarte", "mujoco"] = "baumgarte"
     substeps: Annotated[int, Field(ge=1)] = 1
     baumgarte: BaumgarteSpec = Field(default_factory=BaumgarteSpec)
 
