@@ -4,7 +4,11 @@ joint coordinates with its own RK4, servoctc in natural coordinates with Baumgar
 
 from __future__ import annotations
 
+import json
 import math
+import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -249,8 +253,6 @@ def test_closed_loop_paper_scenario_with_mujoco():
 
 
 def test_plant_mujoco_without_the_package_names_the_extra(monkeypatch):
-    import sys
-
     from servoctc._core.errors import ConfigError
     from servoctc.plants import MujocoPlant
 
@@ -259,17 +261,29 @@ def test_plant_mujoco_without_the_package_names_the_extra(monkeypatch):
         MujocoPlant(load_builtin("crane"))
 
 
+def test_cli_plant_mujoco_without_the_package_is_one_line(tmp_path):
+    hide = tmp_path / "hide"
+    hide.mkdir()
+    (hide / "mujoco.py").write_text("raise ImportError('hidden by the test')\n")
+    r = subprocess.run(
+        [sys.executable, "-m", "servoctc", "run", "--plant", "mujoco", "--t-final", "0.2"],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        env={**os.environ, "PYTHONPATH": str(hide)},
+        timeout=300,
+    )
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "pip install 'servoctc[mujoco]'" in lines[0]
+
+
+@needs_mujoco
 def test_cli_plant_mujoco(tmp_path):
     r = servoctc(
         "run", "--plant", "mujoco", "--t-final", "0.2", "--no-figure", "-q", "--out", str(tmp_path)
     )
-    if not HAVE_MUJOCO:
-        assert r.returncode == 2 and "servoctc[mujoco]" in r.stderr
-        assert len(r.stderr.strip().splitlines()) == 1
-        return
     assert r.returncode == 0, r.stderr
-    import json
-
     info = json.loads((tmp_path / "result.json").read_text())
     assert info["plant"]["name"] == "mujoco" and info["plant"]["mujoco_version"]
     assert 'kind = "mujoco"' in (tmp_path / "scenario.toml").read_text()

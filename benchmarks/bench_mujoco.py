@@ -1,0 +1,83 @@
+"""The closed-loop step of the paper scenario with MuJoCo as the plant, against servoctc's
+compiled Baumgarte plant.
+
+A benchmark, not a test: ``python benchmarks/bench_mujoco.py`` (needs ``servoctc[mujoco]``).
+The controller is the compiled one in every row; the plants:
+
+* ``baumgarte, whole loop in C``: the compiled Baumgarte plant, the loop run in one call
+  of the generated code (what ``servoctc run`` does);
+* ``baumgarte, stepped``: the same plant stepped from Python (as any other plant is);
+* ``mujoco``: :class:`servoctc.plants.MujocoPlant` (RK4, unilateral cables), stepped
+  from Python.
+
+Each row is the best of ``--repeats`` whole runs (6 s, 600 steps); the time per step is
+the run's wall time over its steps, and ``plant step`` times the plant's ``step`` alone.
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import time
+
+import numpy as np
+
+from servoctc import simulate
+from servoctc.models.acroboter_planar import paper_scenario
+from servoctc.plants import MujocoPlant, mujoco_version
+
+
+class Stepped:
+    """A wrapper that hides the Baumgarte plant's type: simulate() then steps it from
+    Python instead of running the whole loop in C."""
+
+    def __init__(self, inner):
+        self.model, self.inner = inner.model, inner
+
+    def step(self, q, qdot, u, h):
+        return self.inner.step(q, qdot, u, h)
+
+
+def run(case, plant, repeats):
+    best = np.inf
+    for _ in range(repeats):
+        ctrl = case.controller()
+        t0 = time.perf_counter()
+        res = simulate(
+            case.model, ctrl, plant, case.reference, t_final=case.t_final, q0=case.q0,
+            qd0=case.qd0,
+        )  # fmt: skip
+        best = min(best, time.perf_counter() - t0)
+    return best / (len(res.t) - 1), res
+
+
+def plant_step(plant, res, repeats):
+    best = np.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for i in range(len(res.t) - 1):
+            plant.step(res.q[i], res.qdot[i], res.u[i], 0.01)
+        best = min(best, time.perf_counter() - t0)
+    return best / (len(res.t) - 1)
+
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--repeats", type=int, default=5)
+    args = ap.parse_args()
+    case = paper_scenario()
+    bg = case.plant()
+    mj = MujocoPlant(case.model)
+    run(case, bg, 1)  # compile and warm up
+    rows = [
+        ("baumgarte, whole loop in C", bg, bg),
+        ("baumgarte, stepped", Stepped(bg), bg),
+        ("mujoco", mj, mj),
+    ]
+    print(f"paper scenario, 600 steps of h = 0.01 s; MuJoCo {mujoco_version()}, "
+          f"{platform.processor() or platform.machine()}")  # fmt: skip
+    print(f"{'plant':<28} {'closed-loop step':>18} {'plant step':>12}")
+    for name, plant, inner in rows:
+        per_step, res = run(case, plant, args.repeats)
+        ps = plant_step(inner, res, args.repeats)
+        print(f"{name:<28} {per_step * 1e6:>15.1f} us {ps * 1e6:>9.1f} us")
