@@ -15,7 +15,7 @@ import pytest
 
 from servoctc import BaumgartePlant, Model, simulate
 from servoctc.analysis.stability import equilibrium
-from servoctc.elements import Cable, Gravity, LinearDrive, Point, PointMass
+from servoctc.elements import Cable, Gravity, LinearDrive, Point, PointMass, RigidDistance
 from servoctc.equations import static_balance
 from servoctc.model.library import load_builtin, read_builtin
 from servoctc.plants import MjcfExportError, to_mjcf
@@ -57,11 +57,39 @@ def spatial_crane() -> Model:
 
 
 # -- the export and its refusals (no MuJoCo needed) ---------------------------------------
+def four_bar() -> Model:
+    """A closed chain O - P1 - P2 - Q (O, Q fixed): no tree of joints represents it."""
+    return Model(
+        coordinates=("x1", "z1", "x2", "z2"),
+        points=(
+            Point("O", (0.0, 0.0)),
+            Point("P1", ("x1", "z1")),
+            Point("P2", ("x2", "z2")),
+            Point("Q", (1.0, 0.0)),
+        ),
+        bodies=(PointMass("m1", "P1", 1.0), PointMass("m2", "P2", 1.0)),
+        constraints=(
+            RigidDistance("O", "P1", 0.5, name="crank"),
+            RigidDistance("P1", "P2", 1.0, name="coupler"),
+            RigidDistance("P2", "Q", 0.5, name="rocker"),
+        ),
+        actuators=(LinearDrive("x1"),),
+    )
+
+
 def test_export_refuses_what_it_cannot_represent():
-    with pytest.raises(MjcfExportError, match=r"RigidDistance 'rod' between 'C' and 'B'"):
-        to_mjcf(load_builtin("cart_pole"))
-    with pytest.raises(MjcfExportError, match=r"RigidBody2D 'link1'.*'O'"):
-        to_mjcf(load_builtin("two_link_arm"))
+    with pytest.raises(MjcfExportError, match=r"RigidDistance 'rocker' between 'P2' and 'Q'"):
+        to_mjcf(four_bar())
+    cp = load_builtin("cart_pole")
+    bad = Model(
+        coordinates=cp.coordinates,
+        points=cp.points,
+        bodies=cp.bodies,
+        constraints=cp.constraints,
+        actuators=(LinearDrive("xb", name="F_bob"),),
+    )
+    with pytest.raises(MjcfExportError, match=r"LinearDrive 'F_bob': coordinate 'xb'"):
+        to_mjcf(bad)
     md = Model(
         coordinates=("x", "z", "x2"),
         points=(Point("P", ("x", "z")), Point("Q", ("x2", "z"))),
@@ -72,13 +100,69 @@ def test_export_refuses_what_it_cannot_represent():
         to_mjcf(md)
 
 
+def test_tree_joints_of_the_cart_pole_and_the_arm():
+    """The cart-pole's rod and the arm's links become hinges (the rod's at the cart, the
+    arm's at the fixed shoulder and at the elbow, link2 a child of link1)."""
+    assert to_mjcf(load_builtin("cart_pole")).coordinates.joints == ("xc", "rod.angle")
+    arm = to_mjcf(load_builtin("two_link_arm"))
+    assert arm.coordinates.joints == ("link1.angle", "link2.angle")
+    assert [f.parent for f in arm.coordinates.frames] == [-1, 0]
+
+
 def test_cli_export_refusal_is_one_line_with_exit_code_2(tmp_path):
     out = tmp_path / "cp.xml"
-    r = servoctc("model", "export", "cart_pole", "--mjcf", str(out))
+    model = tmp_path / "four_bar.toml"
+    model.write_text(FOUR_BAR_TOML)
+    r = servoctc("model", "export", str(model), "--mjcf", str(out))
     assert r.returncode == 2, r.stderr
     lines = r.stderr.strip().splitlines()
-    assert len(lines) == 1 and "RigidDistance 'rod'" in lines[0]
+    assert len(lines) == 1 and "RigidDistance 'rocker'" in lines[0]
     assert not out.exists()
+    ok = servoctc("model", "export", "crane", "--mjcf", str(out))
+    assert ok.returncode == 0 and out.exists()
+
+
+FOUR_BAR_TOML = """
+[model]
+name = "four_bar"
+coordinates = ["x1", "z1", "x2", "z2"]
+
+[points]
+O = [0.0, 0.0]
+P1 = ["x1", "z1"]
+P2 = ["x2", "z2"]
+Q = [1.0, 0.0]
+
+[point_masses.m1]
+point = "P1"
+mass = 1.0
+
+[point_masses.m2]
+point = "P2"
+mass = 1.0
+
+[constraints.crank]
+type = "distance"
+first = "O"
+second = "P1"
+length = 0.5
+
+[constraints.coupler]
+type = "distance"
+first = "P1"
+second = "P2"
+length = 1.0
+
+[constraints.rocker]
+type = "distance"
+first = "P2"
+second = "Q"
+length = 0.5
+
+[actuators.F]
+type = "linear_drive"
+coordinate = "x1"
+"""
 
 
 def test_coordinate_map_round_trip():
@@ -117,29 +201,35 @@ def test_exported_file_loads_and_has_servoctc_inertia(tmp_path):
         assert 0.5 * qvel @ Mv == pytest.approx(0.5 * v @ md.M @ v, rel=1e-12)
 
 
+def _state_on_constraints(md, q, rng):
+    """``q`` and a random velocity projected onto the constraints' tangent space."""
+    v = rng.normal(0, 0.5, md.n)
+    Pq = md.Phi_q(q)
+    return q, (v - np.linalg.pinv(Pq) @ (Pq @ v)) if Pq.size else v
+
+
 @needs_mujoco
-def test_accelerations_agree_with_the_constrained_equations():
-    """MuJoCo's qacc (joint coordinates) equals eq. (15)'s qdd (natural coordinates) at
-    states on the constraints, under inputs of either sign (bilateral cables)."""
+@pytest.mark.parametrize("name", ["acroboter_planar", "crane", "cart_pole", "two_link_arm"])
+def test_accelerations_agree_with_the_constrained_equations(name):
+    """MuJoCo's qacc (joint coordinates) equals eq. (15)'s qdd (natural coordinates),
+    carried to joint coordinates by the map's derivative (central differences along the
+    motion), at states on the constraints under inputs of either sign."""
     from servoctc.plants import MujocoPlant
 
-    md = load_builtin("acroboter_planar")
+    mf = read_builtin(name)
+    md = mf.model
     plant = MujocoPlant(md, unilateral_cables=False)
     bg = BaumgartePlant(md, backend="vm")
-    rng = np.random.default_rng(11)
-    adr = plant.coordinates._adr
-    for _ in range(5):
-        q, v = _consistent_acroboter_state(rng)
-        u = rng.normal(0, 50, 5)
-        qacc = plant.accelerations(q, v, u)
+    cmap, rng, eps = plant.coordinates, np.random.default_rng(11), 1e-5
+    for _ in range(3):
+        q, v = _state_on_constraints(md, mf.reference_pose, rng)
+        u = rng.normal(0, 20, md.l)
         qdd, _ = bg.acceleration(q, v, u)
-        for name, k in plant.coordinates.slides.items():
-            assert qacc[adr[name]] == pytest.approx(qdd[k], abs=1e-9)
-        (h,) = plant.coordinates.hinges
-        d = q[list(h.j)] - q[list(h.i)]
-        a = qdd[list(h.j)] - qdd[list(h.i)]
-        alpha = (d[0] * a[1] - d[1] * a[0]) / h.length**2
-        assert qacc[adr[h.joint]] == pytest.approx(alpha, abs=1e-9)
+        ahead = cmap.to_mujoco(q + eps * v + 0.5 * eps**2 * qdd, v + eps * qdd)[1]
+        behind = cmap.to_mujoco(q - eps * v + 0.5 * eps**2 * qdd, v - eps * qdd)[1]
+        expected = (ahead - behind) / (2 * eps)
+        qacc = plant.accelerations(q, v, u)
+        assert np.abs(qacc - expected).max() <= 1e-6 * max(1.0, np.abs(qacc).max())
 
 
 @needs_mujoco
@@ -197,27 +287,48 @@ def test_open_loop_agrees_to_a_micrometre(name, t0):
     assert worst <= 1e-6
 
 
+def _random_open_loop(md, q, v, inputs, steps=50, h=0.01, substeps=10):
+    """Largest world-position difference (m) of all points between servoctc's plant and
+    MuJoCo's (bilateral cables) under ``inputs(i)``, RK4 steps of h / substeps."""
+    from servoctc.plants import MujocoPlant
+
+    bg = BaumgartePlant(md, substeps=substeps, backend="vm")
+    mj = MujocoPlant(md, substeps=substeps, unilateral_cables=False)
+    q1, v1, q2, v2 = q, v, q.copy(), v.copy()
+    worst = 0.0
+    for i in range(steps):
+        q1, v1 = bg.step(q1, v1, inputs(i), h)
+        q2, v2 = mj.step(q2, v2, inputs(i), h)
+        p1, p2 = md.positions(q1), mj.site_positions(q2)
+        worst = max(worst, max(float(np.abs(p1[k] - p2[k]).max()) for k in p1))
+    return worst, float(np.abs(q1 - q).max())
+
+
 @needs_mujoco
 def test_spatial_point_masses_open_loop():
     """A small spatial model: slides along x, y, z, a cable tendon in 3-D; MuJoCo and
-    servoctc agree (<= 1e-6 m) from a swinging state under varying inputs."""
-    from servoctc.plants import MujocoPlant
-
+    servoctc agree (<= 1e-6 m) over 0.5 s from a swinging state under varying inputs."""
     md = spatial_crane()
-    ex = to_mjcf(md)
-    assert 'axis="0.0 1.0 0.0"' in ex.xml  # the trolley's slide along y
-    bg, mj = BaumgartePlant(md, substeps=10, backend="vm"), MujocoPlant(md, substeps=10)
+    assert 'axis="0.0 1.0 0.0"' in to_mjcf(md).xml  # the trolley's slide along y
     q = np.array([0.0, 0.0, 0.3, -0.2, -1.5])
     v = np.array([0.1, 0.0, 0.0, 0.8, 0.0])
-    q1, v1, q2, v2 = q, v, q.copy(), v.copy()
-    worst = 0.0
-    for i in range(50):
-        u = np.array([20 * math.sin(0.3 * i), 10.0, 60.0 + 5 * math.cos(0.2 * i)])
-        q1, v1 = bg.step(q1, v1, u, 0.01)
-        q2, v2 = mj.step(q2, v2, u, 0.01)
-        p1, p2 = md.positions(q1), mj.site_positions(q2)
-        worst = max(worst, max(float(np.abs(p1[k] - p2[k]).max()) for k in p1))
-    assert np.abs(q1 - q).max() > 0.1 and worst <= 1e-6
+    worst, moved = _random_open_loop(
+        md, q, v, lambda i: np.array([20 * math.sin(0.3 * i), 10.0, 60 + 5 * math.cos(0.2 * i)])
+    )
+    assert moved > 0.1 and worst <= 1e-6
+
+
+@needs_mujoco
+@pytest.mark.parametrize("name", ["cart_pole", "two_link_arm"])
+def test_tree_joints_open_loop(name):
+    """The hinged models (rod at the cart; shoulder and elbow) agree with servoctc's plant
+    to 1e-6 m over 0.5 s from a moving state under random inputs."""
+    mf = read_builtin(name)
+    rng = np.random.default_rng(5)
+    q, v = _state_on_constraints(mf.model, mf.reference_pose, rng)
+    u = rng.normal(0, 5, (50, mf.model.l))
+    worst, moved = _random_open_loop(mf.model, q, v, lambda i: u[i])
+    assert moved > 0.1 and worst <= 1e-6
 
 
 @needs_mujoco

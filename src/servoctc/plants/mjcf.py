@@ -24,6 +24,13 @@ constraints built into its joints. :func:`to_mjcf` writes the MJCF of a model an
 
   The body's base length, and every distance constraint between two points of the same
   MuJoCo body, disappear into the body; ``P_j``'s coordinates are dependent ones.
+* **tree joints** (planar models): a rigid body whose first point is a fixed point, or a
+  point of a body already placed, hangs there on a hinge alone (the two-link arm: link1
+  on the fixed shoulder, link2 a child body of link1 at the elbow); a point mass at the
+  end of a distance constraint from such a point is a pendulum's bob on a hinge there
+  (``"<constraint>.angle"``, zero hanging straight down; the cart-pole's rod). The
+  distance constraint then disappears into the joint. A bob's body needs a rotational
+  inertia > 0 in MuJoCo: 1e-12 kg m^2, beside its ``m L^2``.
 * **linear drive** on a coordinate that is a slide joint: a ``motor`` on the joint, gear 1.
 * **cable** ``a``-``b``: a spatial tendon through the sites of ``a`` and ``b`` with a
   ``motor`` of gear -1 (MuJoCo's tendon force is positive when it lengthens the tendon, a
@@ -41,11 +48,14 @@ spatial models use ``(x, y, z)``.
 
 What MuJoCo cannot represent exactly, with this export, is refused with
 :class:`MjcfExportError` (a :class:`~servoctc.ModelError`) naming the element and why: a
-distance constraint between two separate bodies (MuJoCo would need a tree joint, which
-this export does not build, or a soft equality constraint, which is not exact), pinned
-or jointed rigid bodies (the cart-pole's rod, the two-link arm's links), a coordinate
-shared by two bodies, a drive on a dependent coordinate, element types it does not know.
-Spatial rigid bodies would get free joints; servoctc has no spatial body element yet.
+distance constraint between two bodies that do not form a tree joint (a closed chain such
+as a four-bar: MuJoCo could only approximate it by a soft equality constraint), a rigid
+body that is neither free nor hinged at its first point, a coordinate shared by two
+bodies, a drive on a dependent coordinate, a point that no mass carries, element types it
+does not know. Spatial models (axes x, y, z) export point masses (three slides) and
+cables; spatial rigid bodies would get free joints, but servoctc has no spatial body
+element yet, so the export refuses any inertial element other than ``PointMass`` and
+``RigidBody2D``.
 """
 
 from __future__ import annotations
@@ -72,10 +82,16 @@ from ..model import Model
 
 __all__ = ["CoordinateMap", "MjcfExport", "MjcfExportError", "to_mjcf", "write_mjcf"]
 
-#: rotational inertia (kg m^2) given to the bodies of point masses, which MuJoCo requires
-#: positive; with slide joints only it enters no equation of motion
-_POINT_INERTIA = 1e-9
+#: rotational inertia (kg m^2) of a point mass's body, which MuJoCo requires positive: with
+#: slide joints only it enters no equation of motion; on a hinge (a pendulum's bob) it adds
+#: 1e-12 kg m^2 to the bob's m L^2
+_POINT_INERTIA = 1e-12
 _SITE_SIZE = 0.01
+#: a pendulum's bob hangs straight down at zero hinge angle
+_BOB_ANGLE = -math.pi / 2
+
+#: a point's component in natural coordinates: (q index, 0.0) or (-1, fixed value)
+Term = tuple[int, float]
 
 
 class MjcfExportError(ModelError):
@@ -83,75 +99,135 @@ class MjcfExportError(ModelError):
 
 
 @dataclass(frozen=True, slots=True)
-class _Hinge:
-    """A planar body's angle: ``phi = atan2(z_j - z_i, x_j - x_i)`` (rad)."""
+class Frame:
+    """One MuJoCo body in the coordinate map (bodies in tree order, parents first).
 
-    joint: str
-    i: tuple[int, int]  # q indices of (x_i, z_i)
-    j: tuple[int, int]  # q indices of (x_j, z_j)
-    length: float
+    ``pos``: its origin in the parent's frame (the world for a root) at zero joint angles,
+    in the model's axes. ``slides``: ``(joint, axis, k)``, the joint's position is
+    ``q[k]`` (roots only). ``hinge``: its angle is the absolute angle of ``segment`` (two
+    points, their components as :data:`Term`) less ``theta0``, relative to the parent's.
+    ``dependent``: ``(k, axis, local)``, ``q[k]`` is component ``axis`` of the body point
+    at ``local`` (planar, in the body frame).
+    """
+
+    name: str
+    parent: int
+    pos: tuple[float, ...]
+    slides: tuple[tuple[str, int, int], ...] = ()
+    hinge: str | None = None
+    segment: tuple[tuple[Term, ...], tuple[Term, ...]] | None = None
+    theta0: float = 0.0
+    dependent: tuple[tuple[int, int, tuple[float, float]], ...] = ()
+
+
+def _value(terms: tuple[Term, ...], x: np.ndarray) -> np.ndarray:
+    return np.array([x[k] if k >= 0 else c for k, c in terms])
+
+
+def _rate(terms: tuple[Term, ...], v: np.ndarray) -> np.ndarray:
+    return np.array([v[k] if k >= 0 else 0.0 for k, _ in terms])
+
+
+def _rot(theta: float, r: Any) -> np.ndarray:
+    """``r`` (x, z) turned counter-clockwise by ``theta``."""
+    c, s = math.cos(theta), math.sin(theta)
+    return np.array([c * r[0] - s * r[1], s * r[0] + c * r[1]])
 
 
 @dataclass(frozen=True)
 class CoordinateMap:
     """Natural coordinates ``q, qdot`` <-> MuJoCo's ``qpos, qvel``.
 
-    ``slides[joint] = k``: the slide joint's position is ``q[k]`` (every exported body's
-    reference position puts the joint's zero at the coordinate's zero). ``hinges``: the
-    planar bodies' angles and the dependent coordinates of their second points. The
-    joints' addresses in ``qpos`` are MuJoCo's (:meth:`bind`).
+    The map walks the exported tree of bodies (:class:`Frame`): slide joints are
+    coordinates; a hinge angle is the angle of a segment of two points (less the
+    parent's); the dependent coordinates follow from the bodies' poses. The joints'
+    addresses in ``qpos`` (= in ``qvel``, each joint has one degree of freedom) are
+    MuJoCo's (:meth:`bind`).
     """
 
     n: int
-    slides: dict[str, int]
-    hinges: tuple[_Hinge, ...]
+    frames: tuple[Frame, ...]
     _adr: dict[str, int] = field(default_factory=dict, compare=False)
 
     @property
     def joints(self) -> tuple[str, ...]:
-        """The names of the exported joints (one degree of freedom each)."""
-        return (*self.slides, *(h.joint for h in self.hinges))
+        """The names of the exported joints (one degree of freedom each), in tree order."""
+        out: list[str] = []
+        for f in self.frames:
+            out += [j for j, _, _ in f.slides] + ([f.hinge] if f.hinge else [])
+        return tuple(out)
+
+    @property
+    def slides(self) -> dict[str, int]:
+        """Slide joint -> index of its coordinate in ``q``."""
+        return {j: k for f in self.frames for j, _, k in f.slides}
+
+    @property
+    def hinges(self) -> tuple[str, ...]:
+        return tuple(f.hinge for f in self.frames if f.hinge)
 
     def bind(self, qpos_address: dict[str, int]) -> CoordinateMap:
-        """A copy that knows each joint's address in ``qpos`` (= in ``qvel``: every joint
-        has one degree of freedom)."""
+        """A copy that knows each joint's address in ``qpos``."""
         missing = [j for j in self.joints if j not in qpos_address]
         if missing:
             raise ModelError(f"CoordinateMap: the MuJoCo model has no joints {missing}")
-        return CoordinateMap(self.n, self.slides, self.hinges, dict(qpos_address))
+        return CoordinateMap(self.n, self.frames, dict(qpos_address))
 
     def _addresses(self) -> dict[str, int]:
-        if self._adr:
-            return self._adr
-        return {j: k for k, j in enumerate(self.joints)}
+        return self._adr or {j: k for k, j in enumerate(self.joints)}
 
     def to_mujoco(self, q: Any, qdot: Any) -> tuple[np.ndarray, np.ndarray]:
-        """``(qpos, qvel)`` of ``(q, qdot)``; the dependent coordinates only set the angle
-        (a state off the constraints is projected onto them)."""
+        """``(qpos, qvel)`` of ``(q, qdot)``; only the hinges' segments set the angles (a
+        state off the constraints is projected onto them)."""
         q, qd = np.asarray(q, dtype=float), np.asarray(qdot, dtype=float)
         adr = self._addresses()
         qpos, qvel = np.zeros(len(adr)), np.zeros(len(adr))
-        for joint, k in self.slides.items():
-            qpos[adr[joint]], qvel[adr[joint]] = q[k], qd[k]
-        for h in self.hinges:
-            dx, dz = q[h.j[0]] - q[h.i[0]], q[h.j[1]] - q[h.i[1]]
-            vx, vz = qd[h.j[0]] - qd[h.i[0]], qd[h.j[1]] - qd[h.i[1]]
-            qpos[adr[h.joint]] = math.atan2(dz, dx)
-            qvel[adr[h.joint]] = (dx * vz - dz * vx) / (dx * dx + dz * dz)
+        theta, omega = np.zeros(len(self.frames)), np.zeros(len(self.frames))
+        for i, f in enumerate(self.frames):
+            tp, wp = (theta[f.parent], omega[f.parent]) if f.parent >= 0 else (0.0, 0.0)
+            for joint, _, k in f.slides:
+                qpos[adr[joint]], qvel[adr[joint]] = q[k], qd[k]
+            theta[i], omega[i] = tp, wp
+            if f.hinge and f.segment:
+                a, b = f.segment
+                d = _value(b, q) - _value(a, q)
+                dv = _rate(b, qd) - _rate(a, qd)
+                rel = math.atan2(d[1], d[0]) - f.theta0 - tp
+                rel = math.atan2(math.sin(rel), math.cos(rel))
+                w = (d[0] * dv[1] - d[1] * dv[0]) / float(d @ d)
+                qpos[adr[f.hinge]], qvel[adr[f.hinge]] = rel, w - wp
+                theta[i], omega[i] = tp + rel, w
         return qpos, qvel
 
     def from_mujoco(self, qpos: Any, qvel: Any) -> tuple[np.ndarray, np.ndarray]:
         """``(q, qdot)`` of MuJoCo's state: on the geometric constraints by construction."""
         adr = self._addresses()
         q, qd = np.zeros(self.n), np.zeros(self.n)
-        for joint, k in self.slides.items():
-            q[k], qd[k] = qpos[adr[joint]], qvel[adr[joint]]
-        for h in self.hinges:
-            phi, w = qpos[adr[h.joint]], qvel[adr[h.joint]]
-            c, s = math.cos(phi), math.sin(phi)
-            q[h.j[0]], q[h.j[1]] = q[h.i[0]] + h.length * c, q[h.i[1]] + h.length * s
-            qd[h.j[0]] = qd[h.i[0]] - h.length * s * w
-            qd[h.j[1]] = qd[h.i[1]] + h.length * c * w
+        nf = len(self.frames)
+        theta, omega = np.zeros(nf), np.zeros(nf)
+        origin: list[np.ndarray] = [np.zeros(0)] * nf
+        vel: list[np.ndarray] = [np.zeros(0)] * nf
+        for i, f in enumerate(self.frames):
+            pos = np.array(f.pos)
+            if f.parent < 0:
+                o, v, tp, wp = pos, np.zeros_like(pos), 0.0, 0.0
+            else:
+                p = f.parent
+                tp, wp = theta[p], omega[p]
+                r = _rot(tp, pos)
+                o = origin[p] + r
+                v = vel[p] + wp * np.array([-r[1], r[0]])
+            for joint, axis, k in f.slides:
+                o[axis], v[axis] = qpos[adr[joint]], qvel[adr[joint]]
+                q[k], qd[k] = o[axis], v[axis]
+            th, w = tp, wp
+            if f.hinge:
+                th, w = tp + qpos[adr[f.hinge]], wp + qvel[adr[f.hinge]]
+            theta[i], omega[i], origin[i], vel[i] = th, w, o, v
+            for k, axis, local in f.dependent:
+                r = _rot(th, local)
+                q[k] = o[axis] + r[axis]
+                qd[k] = v[axis] + w * (-r[1] if axis == 0 else r[0])
         return q, qd
 
 
@@ -173,19 +249,28 @@ class MjcfExport:
 
 
 # -- the export -----------------------------------------------------------------------------
-@dataclass
+@dataclass(eq=False)
 class _Body:
     """One MuJoCo body under construction."""
 
     name: str
-    pos: np.ndarray  # world position of the frame origin at qpos = 0
+    parent: _Body | None
+    pos: np.ndarray  # origin in the parent's frame (3-D), at zero joint angles
     joints: list[tuple[str, str, np.ndarray]] = field(default_factory=list)  # name, type, axis
     masses: list[tuple[float, np.ndarray, float]] = field(default_factory=list)  # m, c, I_y
-    sites: dict[str, np.ndarray] = field(default_factory=dict)  # local positions
+    sites: dict[str, np.ndarray] = field(default_factory=dict)  # local positions (3-D)
+    slides: list[tuple[str, int, int]] = field(default_factory=list)
+    hinge: str | None = None
+    segment: tuple[tuple[Term, ...], tuple[Term, ...]] | None = None
+    theta0: float = 0.0
+    dependent: list[tuple[int, int, tuple[float, float]]] = field(default_factory=list)
 
 
 def _fmt(x: Any) -> str:
     return " ".join(repr(float(v) + 0.0) for v in np.atleast_1d(x))
+
+
+_Y_HINGE = np.array([0.0, -1.0, 0.0])
 
 
 class _Exporter:
@@ -203,15 +288,15 @@ class _Exporter:
                 "expected ('x', 'z') (planar, z up) or ('x', 'y', 'z')"
             )
         self.axes = axes
+        self.planar = len(axes) == 2
         self.index = {c: k for k, c in enumerate(model.coordinates)}
         self.points: dict[str, Point] = {p.name: p for p in model.points}
-        self.bodies: list[_Body] = []
+        self.bodies: list[_Body] = []  # tree order: parents first
         #: point reference -> (MuJoCo body or None for the world, local position)
         self.site_of: dict[str, tuple[_Body | None, np.ndarray]] = {}
         self.owner: dict[str, str] = {}  # coordinate -> the element whose joint it is
-        self.slides: dict[str, int] = {}
-        self.hinges: list[_Hinge] = []
         self.body_of_rigid: dict[str, _Body] = {}
+        self.consumed: set[str] = set()  # distance constraints that became hinges
 
     # -- helpers --
     def _own(self, coordinate: str, element: str) -> None:
@@ -219,7 +304,8 @@ class _Exporter:
             raise MjcfExportError(
                 f"MJCF export: {element} and {self.owner[coordinate]} share the coordinate "
                 f"{coordinate!r}; MuJoCo gives each degree of freedom to one joint of one body "
-                "(a coupling of two bodies needs a tree joint, which the export does not build)"
+                "(the export joins bodies only by hinges at shared points and at distance "
+                "constraints)"
             )
         self.owner[coordinate] = element
 
@@ -227,91 +313,192 @@ class _Exporter:
         """A model-axes vector in MuJoCo's 3-D world frame."""
         return self.world @ np.asarray(v, dtype=float)
 
-    # -- inertial elements --
-    def rigid_bodies(self) -> None:
+    def _terms(self, ref: str) -> tuple[Term, ...]:
+        return tuple(
+            (self.index[c], 0.0) if isinstance(c, str) else (-1, float(c))
+            for c in self.points[ref].components
+        )
+
+    def _free(self, ref: str) -> bool:
+        """A declared point whose components are distinct coordinates no joint owns yet."""
+        p = self.points.get(ref)
+        if p is None or not all(isinstance(c, str) for c in p.components):
+            return False
+        cs = [str(c) for c in p.components]
+        return len(set(cs)) == len(cs) and not any(c in self.owner for c in cs)
+
+    def _fixed(self, ref: str) -> bool:
+        p = self.points.get(ref)
+        return p is not None and all(not isinstance(c, str) for c in p.components)
+
+    def _anchor(self, ref: str) -> tuple[_Body | None, np.ndarray] | None:
+        """Where a hinge at the declared point ``ref`` can sit: a placed body's site, or a
+        fixed point (the world, position in world coordinates); None if neither (yet)."""
+        if ref not in self.points:
+            return None
+        if ref in self.site_of and self.site_of[ref][0] is not None:
+            return self.site_of[ref]
+        if self._fixed(ref):
+            return None, self._w([float(c) for c in self.points[ref].components])
+        return None
+
+    def _add_body(self, body: _Body) -> None:
+        self.bodies.append(body)
+        for ref, pos in body.sites.items():
+            self.site_of[ref] = (body, pos)
+
+    def _dependent(self, ref: str, local: tuple[float, float], element: str) -> list:
+        out = []
+        for axis, c in enumerate(self.points[ref].components):
+            self._own(str(c), element)
+            out.append((self.index[str(c)], axis, (float(local[0]), float(local[1]))))
+        return out
+
+    def _slides(self, body: _Body, ref: str, element: str) -> None:
+        for axis, c in enumerate(self.points[ref].components):
+            if isinstance(c, str):
+                self._own(c, element)
+                body.joints.append((c, "slide", self._w(np.eye(len(self.axes))[axis])))
+                body.slides.append((c, axis, self.index[c]))
+
+    # -- rigid bodies --
+    @staticmethod
+    def _local(b: RigidBody2D, a: float, bb: float) -> np.ndarray:
+        sign = 1.0 if b.zbar_side == "left" else -1.0
+        return np.array([a, 0.0, sign * bb])
+
+    def _try_rigid(self, b: RigidBody2D, root: bool) -> bool:
+        """Place ``b`` hinged at its first point on a placed body or a fixed point, or
+        (``root``) free in the plane (slide-x, slide-z, hinge). False if it cannot be
+        placed (yet)."""
+        owner = f"RigidBody2D {b.name!r}"
+        if not self._free(b.second):
+            return False
+        anchor = self._anchor(b.first)
+        if anchor is not None:
+            body = _Body(b.name, anchor[0], anchor[1])
+        elif root and self._free(b.first):
+            body = _Body(b.name, None, np.zeros(3))
+            self._slides(body, b.first, owner)
+        else:
+            return False
+        body.hinge = f"{b.name}.angle"
+        body.joints.append((body.hinge, "hinge", _Y_HINGE))
+        body.segment = (self._terms(b.first), self._terms(b.second))
+        body.dependent = self._dependent(b.second, (b.length, 0.0), owner)
+        body.masses.append((b.mass, self._local(b, *b.com), b.inertia_com))
+        if b.first not in self.site_of:  # not already a site of the body it hangs on
+            body.sites[b.first] = np.zeros(3)
+        body.sites[b.second] = np.array([b.length, 0.0, 0.0])
+        for key, (a, bb) in {"C": b.com, **b.local_points}.items():
+            body.sites[f"{b.name}.{key}"] = self._local(b, a, bb)
+        self._add_body(body)
+        self.body_of_rigid[b.name] = body
+        return True
+
+    # -- point masses --
+    def _merge(self, pm: PointMass) -> bool:
+        """A point mass on a point of a placed body (or a fixed point) joins it."""
+        if pm.point in self.site_of:
+            body, pos = self.site_of[pm.point]
+            if body is not None:
+                body.masses.append((pm.mass, pos, 0.0))
+            return True
+        if self._fixed(pm.point):  # moves with no coordinate: no dynamics
+            self.site_of[pm.point] = (
+                None,
+                self._w([float(c) for c in self.points[pm.point].components]),
+            )
+            return True
+        return False
+
+    def _try_bob(self, pm: PointMass, distances: list[RigidDistance]) -> bool:
+        """A point mass at the end of a distance constraint from a placed body's point or a
+        fixed point: a pendulum, hinged there (planar models)."""
+        if not self.planar or not self._free(pm.point):
+            return False
+        for c in distances:
+            if c.name in self.consumed or pm.point not in (c.first, c.second):
+                continue
+            other = c.second if c.first == pm.point else c.first
+            anchor = self._anchor(other)
+            if anchor is None:
+                continue
+            body = _Body(pm.name, anchor[0], anchor[1])
+            body.hinge = f"{c.name}.angle"
+            body.joints.append((body.hinge, "hinge", _Y_HINGE))
+            body.segment = (self._terms(other), self._terms(pm.point))
+            body.theta0 = _BOB_ANGLE
+            local = (c.length * math.cos(_BOB_ANGLE), c.length * math.sin(_BOB_ANGLE))
+            body.dependent = self._dependent(pm.point, local, f"PointMass {pm.name!r}")
+            site = self._w(local)
+            body.masses.append((pm.mass, site, 0.0))
+            body.sites[pm.point] = site
+            self._add_body(body)
+            self.consumed.add(c.name)
+            return True
+        return False
+
+    def _root_point_mass(self, pm: PointMass) -> None:
+        p = self.points.get(pm.point)
+        if p is None:
+            raise MjcfExportError(
+                f"MJCF export: PointMass {pm.name!r}: point {pm.point!r} is neither a "
+                "declared point nor a point of an exported rigid body"
+            )
+        fixed = [0.0 if isinstance(c, str) else float(c) for c in p.components]
+        body = _Body(pm.name, None, self._w(fixed))
+        self._slides(body, pm.point, f"PointMass {pm.name!r}")
+        body.masses.append((pm.mass, np.zeros(3), 0.0))
+        body.sites[pm.point] = np.zeros(3)
+        self._add_body(body)
+
+    # -- the tree --
+    def tree(self) -> None:
+        """Place the bodies: hinged ones (on a placed body or a fixed point) first, then a
+        new root (a free rigid body, else the point mass with the fewest coordinates), and
+        again, until all are placed."""
         for b in self.model.bodies:
-            if isinstance(b, RigidBody2D):
-                self._rigid(b)
-            elif not isinstance(b, PointMass):
+            if not isinstance(b, RigidBody2D | PointMass):
                 raise MjcfExportError(
                     f"MJCF export: {type(b).__name__} {b.name!r} is not supported; the export "
                     "knows PointMass and RigidBody2D"
                 )
-
-    def _free_planar_point(self, b: RigidBody2D, ref: str, role: str) -> tuple[int, int]:
-        p = self.points.get(ref)
-        comps = () if p is None else p.components
-        if p is None or not all(isinstance(c, str) for c in comps) or comps[0] == comps[1]:
-            what = "is not a declared point" if p is None else f"has components {comps}"
-            raise MjcfExportError(
-                f"MJCF export: RigidBody2D {b.name!r}: its {role} point {ref!r} {what}; the "
-                "export builds free planar bodies only (slide-x, slide-z, hinge-y), whose "
-                "basic points move freely in the plane (a pinned or jointed body needs a "
-                "hinge on the world or a tree joint, which the export does not build)"
-            )
-        return self.index[comps[0]], self.index[comps[1]]
-
-    def _rigid(self, b: RigidBody2D) -> None:
-        i = self._free_planar_point(b, b.first, "first")
-        j = self._free_planar_point(b, b.second, "second")
-        xi, zi = self.points[b.first].components
-        xj, zj = self.points[b.second].components
-        for c in (xi, zi, xj, zj):
-            self._own(str(c), f"RigidBody2D {b.name!r}")
-        body = _Body(b.name, np.zeros(3))
-        body.joints += [
-            (str(xi), "slide", np.array([1.0, 0, 0])),
-            (str(zi), "slide", np.array([0, 0, 1.0])),
-            (f"{b.name}.angle", "hinge", np.array([0, -1.0, 0])),
+        implied = {c.name for b in self.model.bodies for c in b.constraints()}
+        distances = [
+            c
+            for c in self.model.constraints
+            if isinstance(c, RigidDistance) and c.name not in implied
         ]
-        self.slides[str(xi)], self.slides[str(zi)] = i
-        self.hinges.append(_Hinge(f"{b.name}.angle", i, j, b.length))
-        sign = 1.0 if b.zbar_side == "left" else -1.0
+        rigid = [b for b in self.model.bodies if isinstance(b, RigidBody2D)]
+        masses = [b for b in self.model.bodies if isinstance(b, PointMass)]
+        while rigid or masses:
+            placed = [b for b in rigid if self._try_rigid(b, root=False)]
+            placed += [pm for pm in masses if self._merge(pm) or self._try_bob(pm, distances)]
+            if not placed:
+                root = next((b for b in rigid if self._try_rigid(b, root=True)), None)
+                if root is not None:
+                    placed = [root]
+                elif masses:
+                    pm = min(masses, key=lambda m: self._n_free(m.point))
+                    self._root_point_mass(pm)
+                    placed = [pm]
+                else:
+                    raise self._unplaceable(rigid[0])
+            rigid = [b for b in rigid if b not in placed]
+            masses = [m for m in masses if m not in placed]
 
-        def local(a: float, bb: float) -> np.ndarray:
-            return np.array([a, 0.0, sign * bb])
+    def _n_free(self, ref: str) -> int:
+        p = self.points.get(ref)
+        return 0 if p is None else sum(isinstance(c, str) for c in p.components)
 
-        body.masses.append((b.mass, local(*b.com), b.inertia_com))
-        body.sites[b.first] = np.zeros(3)
-        body.sites[b.second] = np.array([b.length, 0.0, 0.0])
-        for key, (a, bb) in {"C": b.com, **b.local_points}.items():
-            body.sites[f"{b.name}.{key}"] = local(a, bb)
-        for ref, pos in body.sites.items():
-            self.site_of[ref] = (body, pos)
-        self.bodies.append(body)
-        self.body_of_rigid[b.name] = body
-
-    def point_masses(self) -> None:
-        for pm in self.model.bodies:
-            if not isinstance(pm, PointMass):
-                continue
-            if pm.point in self.site_of:  # on a rigid body (or an earlier point mass)
-                body, pos = self.site_of[pm.point]
-                if body is not None:
-                    body.masses.append((pm.mass, pos, 0.0))
-                continue
-            p = self.points.get(pm.point)
-            if p is None:
-                raise MjcfExportError(
-                    f"MJCF export: PointMass {pm.name!r}: point {pm.point!r} is neither a "
-                    "declared point nor a point of a rigid body"
-                )
-            coords = [(a, c) for a, c in zip(self.axes, p.components, strict=True)]
-            free = [(a, c) for a, c in coords if isinstance(c, str)]
-            if not free:  # a fixed point: its mass moves with no coordinate
-                self.site_of[pm.point] = (None, self._w([float(c) for _, c in coords]))
-                continue
-            fixed = [0.0 if isinstance(c, str) else float(c) for _, c in coords]
-            body = _Body(pm.name, self._w(fixed))
-            for a, c in free:
-                self._own(str(c), f"PointMass {pm.name!r}")
-                axis = self._w([1.0 if b == a else 0.0 for b in self.axes])
-                body.joints.append((str(c), "slide", axis))
-                self.slides[str(c)] = self.index[str(c)]
-            body.masses.append((pm.mass, np.zeros(3), 0.0))
-            body.sites[pm.point] = np.zeros(3)
-            self.site_of[pm.point] = (body, np.zeros(3))
-            self.bodies.append(body)
+    def _unplaceable(self, b: RigidBody2D) -> MjcfExportError:
+        return MjcfExportError(
+            f"MJCF export: RigidBody2D {b.name!r} ({b.first!r} -> {b.second!r}) cannot be "
+            "placed: the export builds planar bodies free in the plane (slide-x, slide-z, "
+            "hinge-y) or hinged at their first point (on a fixed point or another body), "
+            "with a second point whose coordinates are the body's own"
+        )
 
     def other_points(self) -> None:
         """Sites of the remaining points: fixed ones in the world; a coordinate-valued
@@ -319,9 +506,8 @@ class _Exporter:
         for ref in self.model.point_names:
             if ref in self.site_of:
                 continue
-            p = self.points.get(ref)
-            if p is not None and all(not isinstance(c, str) for c in p.components):
-                self.site_of[ref] = (None, self._w([float(c) for c in p.components]))
+            if self._fixed(ref):
+                self.site_of[ref] = (None, self._w([float(c) for c in self.points[ref].components]))
                 continue
             raise MjcfExportError(
                 f"MJCF export: point {ref!r} is not carried by a point mass or a rigid body "
@@ -332,7 +518,7 @@ class _Exporter:
     def constraints(self) -> None:
         implied = {c.name for b in self.model.bodies for c in b.constraints()}
         for c in self.model.constraints:
-            if c.name in implied:
+            if c.name in implied or c.name in self.consumed:
                 continue
             if not isinstance(c, RigidDistance):
                 raise MjcfExportError(
@@ -351,16 +537,33 @@ class _Exporter:
             names = [("the world" if b is None else repr(b.name)) for b in (ba, bb)]
             raise MjcfExportError(
                 f"MJCF export: RigidDistance {c.name!r} between {c.first!r} and {c.second!r} "
-                f"joins two separate bodies ({names[0]}, {names[1]}) that the export does "
-                "not join by a tree joint; MuJoCo could only approximate it by a soft "
-                "equality constraint"
+                f"joins two separate bodies ({names[0]}, {names[1]}) that do not form a tree "
+                "joint; MuJoCo could only approximate it by a soft equality constraint"
             )
+
+    def frames(self) -> tuple[Frame, ...]:
+        order = {id(b): k for k, b in enumerate(self.bodies)}
+        dims = [0, 2] if self.planar else [0, 1, 2]
+        return tuple(
+            Frame(
+                name=b.name,
+                parent=-1 if b.parent is None else order[id(b.parent)],
+                pos=tuple(float(x) for x in b.pos[dims]),
+                slides=tuple(b.slides),
+                hinge=b.hinge,
+                segment=b.segment,
+                theta0=b.theta0,
+                dependent=tuple(b.dependent),
+            )
+            for b in self.bodies
+        )
 
     def actuator_xml(self, actuator: ET.Element, tendon: ET.Element) -> list[str]:
         names = []
+        slides = {j for b in self.bodies for j, _, _ in b.slides}
         for a in self.model.actuators:
             if isinstance(a, LinearDrive):
-                if a.coordinate not in self.slides:
+                if a.coordinate not in slides:
                     raise MjcfExportError(
                         f"MJCF export: LinearDrive {a.name!r}: coordinate {a.coordinate!r} is "
                         "not a slide joint in MuJoCo (a dependent coordinate of a rigid body's "
@@ -406,8 +609,7 @@ class _Exporter:
 
     # -- XML --
     def build(self) -> MjcfExport:
-        self.rigid_bodies()
-        self.point_masses()
+        self.tree()
         self.other_points()
         self.constraints()
         md = self.model
@@ -425,8 +627,11 @@ class _Exporter:
         for ref, (body, pos) in self.site_of.items():
             if body is None:
                 ET.SubElement(world, "site", name=ref, pos=_fmt(pos), size=repr(_SITE_SIZE))
+        elements: dict[int, ET.Element] = {}
         for body in self.bodies:
-            el = ET.SubElement(world, "body", name=body.name, pos=_fmt(body.pos))
+            up = world if body.parent is None else elements[id(body.parent)]
+            el = ET.SubElement(up, "body", name=body.name, pos=_fmt(body.pos))
+            elements[id(body)] = el
             for name, kind, axis in body.joints:
                 ET.SubElement(el, "joint", name=name, type=kind, axis=_fmt(axis))
             m, c, inertia = _combine(body.masses)
@@ -451,7 +656,7 @@ class _Exporter:
             f"Coordinates: {', '.join(md.coordinates)}. -->\n"
         )
         xml = head + ET.tostring(root, encoding="unicode") + "\n"
-        cmap = CoordinateMap(md.n, dict(self.slides), tuple(self.hinges))
+        cmap = CoordinateMap(md.n, self.frames())
         missing = [c for c in md.coordinates if c not in self.owner]
         if missing:
             raise MjcfExportError(
