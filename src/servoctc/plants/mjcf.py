@@ -120,20 +120,6 @@ class Frame:
     dependent: tuple[tuple[int, int, tuple[float, float]], ...] = ()
 
 
-def _value(terms: tuple[Term, ...], x: np.ndarray) -> np.ndarray:
-    return np.array([x[k] if k >= 0 else c for k, c in terms])
-
-
-def _rate(terms: tuple[Term, ...], v: np.ndarray) -> np.ndarray:
-    return np.array([v[k] if k >= 0 else 0.0 for k, _ in terms])
-
-
-def _rot(theta: float, r: Any) -> np.ndarray:
-    """``r`` (x, z) turned counter-clockwise by ``theta``."""
-    c, s = math.cos(theta), math.sin(theta)
-    return np.array([c * r[0] - s * r[1], s * r[0] + c * r[1]])
-
-
 @dataclass(frozen=True)
 class CoordinateMap:
     """Natural coordinates ``q, qdot`` <-> MuJoCo's ``qpos, qvel``.
@@ -179,56 +165,68 @@ class CoordinateMap:
     def to_mujoco(self, q: Any, qdot: Any) -> tuple[np.ndarray, np.ndarray]:
         """``(qpos, qvel)`` of ``(q, qdot)``; only the hinges' segments set the angles (a
         state off the constraints is projected onto them)."""
-        q, qd = np.asarray(q, dtype=float), np.asarray(qdot, dtype=float)
+        # plain floats: this runs every plant step, on a few numbers
+        x = np.asarray(q, dtype=float).tolist()
+        xd = np.asarray(qdot, dtype=float).tolist()
         adr = self._addresses()
-        qpos, qvel = np.zeros(len(adr)), np.zeros(len(adr))
-        theta, omega = np.zeros(len(self.frames)), np.zeros(len(self.frames))
+        qpos, qvel = [0.0] * len(adr), [0.0] * len(adr)
+        theta, omega = [0.0] * len(self.frames), [0.0] * len(self.frames)
         for i, f in enumerate(self.frames):
             tp, wp = (theta[f.parent], omega[f.parent]) if f.parent >= 0 else (0.0, 0.0)
             for joint, _, k in f.slides:
-                qpos[adr[joint]], qvel[adr[joint]] = q[k], qd[k]
+                qpos[adr[joint]], qvel[adr[joint]] = x[k], xd[k]
             theta[i], omega[i] = tp, wp
             if f.hinge and f.segment:
-                a, b = f.segment
-                d = _value(b, q) - _value(a, q)
-                dv = _rate(b, qd) - _rate(a, qd)
-                rel = math.atan2(d[1], d[0]) - f.theta0 - tp
+                (ax, ac), (az, azc) = f.segment[0]
+                (bx, bc), (bz, bzc) = f.segment[1]
+                dx = (x[bx] if bx >= 0 else bc) - (x[ax] if ax >= 0 else ac)
+                dz = (x[bz] if bz >= 0 else bzc) - (x[az] if az >= 0 else azc)
+                vx = (xd[bx] if bx >= 0 else 0.0) - (xd[ax] if ax >= 0 else 0.0)
+                vz = (xd[bz] if bz >= 0 else 0.0) - (xd[az] if az >= 0 else 0.0)
+                rel = math.atan2(dz, dx) - f.theta0 - tp
                 rel = math.atan2(math.sin(rel), math.cos(rel))
-                w = (d[0] * dv[1] - d[1] * dv[0]) / float(d @ d)
+                w = (dx * vz - dz * vx) / (dx * dx + dz * dz)
                 qpos[adr[f.hinge]], qvel[adr[f.hinge]] = rel, w - wp
                 theta[i], omega[i] = tp + rel, w
-        return qpos, qvel
+        return np.array(qpos), np.array(qvel)
 
     def from_mujoco(self, qpos: Any, qvel: Any) -> tuple[np.ndarray, np.ndarray]:
         """``(q, qdot)`` of MuJoCo's state: on the geometric constraints by construction."""
         adr = self._addresses()
-        q, qd = np.zeros(self.n), np.zeros(self.n)
+        qp = np.asarray(qpos, dtype=float).tolist()
+        qv = np.asarray(qvel, dtype=float).tolist()
+        q, qd = [0.0] * self.n, [0.0] * self.n
         nf = len(self.frames)
-        theta, omega = np.zeros(nf), np.zeros(nf)
-        origin: list[np.ndarray] = [np.zeros(0)] * nf
-        vel: list[np.ndarray] = [np.zeros(0)] * nf
+        theta, omega = [0.0] * nf, [0.0] * nf
+        origin: list[list[float]] = [[]] * nf
+        vel: list[list[float]] = [[]] * nf
         for i, f in enumerate(self.frames):
-            pos = np.array(f.pos)
             if f.parent < 0:
-                o, v, tp, wp = pos, np.zeros_like(pos), 0.0, 0.0
-            else:
+                o, v, tp, wp = list(f.pos), [0.0] * len(f.pos), 0.0, 0.0
+            else:  # planar: the origin is a point of the parent
                 p = f.parent
                 tp, wp = theta[p], omega[p]
-                r = _rot(tp, pos)
-                o = origin[p] + r
-                v = vel[p] + wp * np.array([-r[1], r[0]])
+                c, s = math.cos(tp), math.sin(tp)
+                rx, rz = c * f.pos[0] - s * f.pos[1], s * f.pos[0] + c * f.pos[1]
+                o = [origin[p][0] + rx, origin[p][1] + rz]
+                v = [vel[p][0] - wp * rz, vel[p][1] + wp * rx]
             for joint, axis, k in f.slides:
-                o[axis], v[axis] = qpos[adr[joint]], qvel[adr[joint]]
-                q[k], qd[k] = o[axis], v[axis]
+                a = adr[joint]
+                o[axis], v[axis] = qp[a], qv[a]
+                q[k], qd[k] = qp[a], qv[a]
             th, w = tp, wp
             if f.hinge:
-                th, w = tp + qpos[adr[f.hinge]], wp + qvel[adr[f.hinge]]
+                th, w = tp + qp[adr[f.hinge]], wp + qv[adr[f.hinge]]
             theta[i], omega[i], origin[i], vel[i] = th, w, o, v
-            for k, axis, local in f.dependent:
-                r = _rot(th, local)
-                q[k] = o[axis] + r[axis]
-                qd[k] = v[axis] + w * (-r[1] if axis == 0 else r[0])
-        return q, qd
+            if f.dependent:
+                c, s = math.cos(th), math.sin(th)
+                for k, axis, (lx, lz) in f.dependent:
+                    rx, rz = c * lx - s * lz, s * lx + c * lz
+                    if axis == 0:
+                        q[k], qd[k] = o[0] + rx, v[0] - w * rz
+                    else:
+                        q[k], qd[k] = o[1] + rz, v[1] + w * rx
+        return np.array(q), np.array(qd)
 
 
 @dataclass(frozen=True)

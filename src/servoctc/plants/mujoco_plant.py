@@ -20,6 +20,7 @@ The MuJoCo model is the MJCF of :func:`~servoctc.plants.mjcf.to_mjcf`, loaded wi
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -108,6 +109,10 @@ class MujocoPlant:
             [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, s) for s in self.export.sites]
         )
         self._h: float | None = None
+        d = self.mj_data
+        #: MjData's arrays (numpy views of MuJoCo's memory, valid as long as mj_data)
+        self._views = (d.qpos, d.qvel, d.ctrl)
+        self._mj_step = mujoco.mj_step
 
     @property
     def version(self) -> str:
@@ -118,17 +123,17 @@ class MujocoPlant:
         """Advance ``(q, qdot)`` by ``h`` (s) with ``u`` held: ``substeps`` MuJoCo RK4
         steps. Raises :class:`~servoctc.SimulationError` if MuJoCo's state is not
         finite afterwards."""
-        m, d = self.mj_model, self.mj_data
+        m = self.mj_model
         if h != self._h:
             m.opt.timestep = h / self.substeps
             self._h = h
-        d.qpos[:], d.qvel[:] = self.coordinates.to_mujoco(q, qdot)
-        d.ctrl[:] = u
-        d.time = 0.0
-        self._mujoco.mj_step(m, d, nstep=self.substeps)
-        if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
+        qpos, qvel, ctrl = self._views
+        qpos[:], qvel[:] = self.coordinates.to_mujoco(q, qdot)
+        ctrl[:] = u
+        self._mj_step(m, self.mj_data, self.substeps)
+        if not math.isfinite(float(qpos.sum() + qvel.sum())):
             raise SimulationError("the MuJoCo plant's state is not finite", t=float("nan"))
-        return self.coordinates.from_mujoco(d.qpos, d.qvel)
+        return self.coordinates.from_mujoco(qpos, qvel)
 
     def site_positions(self, q: Any, qdot: Any | None = None) -> dict[str, np.ndarray]:
         """World positions (m, in the model's axes) of every point of the model as MuJoCo

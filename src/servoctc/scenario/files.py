@@ -28,7 +28,7 @@ A scenario file holds everything :class:`~servoctc.scenario.Scenario` needs::
 
     [newton]                      # tol, max_iter, jacobian, fd_step
     [plant]                       # kind = "baumgarte" | "mujoco", substeps,
-                                  # baumgarte = { alpha, beta }
+                                  # unilateral_cables (mujoco), baumgarte = { alpha, beta }
     [input_limits]                # min_tension, max_abs/lower/upper = { input = N },
                                   # on_violation = "record" | "raise" (InputLimits)
     [plot_hints]                  # trace_point, phase_times, ceiling_z, motion_figure
@@ -522,6 +522,7 @@ def build_scenario(loaded: LoadedSpec, *, cache: bool = True) -> Scenario:
             baumgarte=Baumgarte(**spec.plant.baumgarte.model_dump()),
             substeps=spec.plant.substeps,
             plant_kind=spec.plant.kind,
+            unilateral_cables=spec.plant.unilateral_cables,
             phases=tuple(spec.phases),
             parameters=parameters,
             plot_hints=spec.plot_hints.model_dump(exclude_none=True),

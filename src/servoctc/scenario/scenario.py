@@ -64,6 +64,9 @@ class Scenario:
         The plant :meth:`plant` builds: servoctc's :class:`~servoctc.BaumgartePlant`
         (default) or MuJoCo (:class:`~servoctc.plants.MujocoPlant`, the optional extra
         ``servoctc[mujoco]``).
+    unilateral_cables : bool
+        The MuJoCo plant's cables cannot push (default); False: either sign, like the
+        Baumgarte plant's.
     parameters : dict
         Physical parameters of the model, recorded with the results.
     phases : tuple of float
@@ -103,6 +106,7 @@ class Scenario:
     backend: str = "compiled"
     limits: Any = None
     plant_kind: str = "baumgarte"
+    unilateral_cables: bool = True
 
     def __post_init__(self) -> None:
         md = self.model
@@ -173,7 +177,9 @@ class Scenario:
     def plant(self) -> BaumgartePlant | MujocoPlant:
         """The plant of :attr:`plant_kind`."""
         if self.plant_kind == "mujoco":
-            return MujocoPlant(self.model, substeps=self.substeps)
+            return MujocoPlant(
+                self.model, substeps=self.substeps, unilateral_cables=self.unilateral_cables
+            )
         return BaumgartePlant(
             self.model, self.baumgarte, substeps=self.substeps, backend=self.backend
         )
@@ -228,6 +234,11 @@ class Scenario:
             "input_limits": None if self.limits is None else self.limits.to_dict(),
             "plant": {
                 "kind": self.plant_kind,
+                **(
+                    {"unilateral_cables": self.unilateral_cables}
+                    if self.plant_kind == "mujoco"
+                    else {}
+                ),
                 "integrator": "RK4",
                 "baumgarte": self.baumgarte.to_dict(),
                 "substeps": self.substeps,

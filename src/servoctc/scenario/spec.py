@@ -116,10 +116,14 @@ class BaumgarteSpec(StrictSpec):
 class PlantSpec(StrictSpec):
     """``[plant]``: the plant's ``kind`` (``"baumgarte"``, servoctc's Baumgarte-stabilised
     equations of motion, or ``"mujoco"``, MuJoCo's simulation of the model's MJCF:
-    :class:`~servoctc.plants.MujocoPlant`), RK4 ``substeps`` per control step (either
-    kind) and the Baumgarte parameters (the Baumgarte plant's)."""
+    :class:`~servoctc.plants.MujocoPlant`), whether the MuJoCo plant's cables are
+    ``unilateral_cables`` (default true), RK4 ``substeps`` per control step (either kind)
+    and the Baumgarte parameters (the Baumgarte plant's)."""
 
     kind: Literal["baumgarte", "mujoco"] = "baumgarte"
+    #: the MuJoCo plant's cables cannot push (ctrlrange >= 0); false: either sign, like
+    #: the Baumgarte plant's
+    unilateral_cables: bool = True
     substeps: Annotated[int, Field(ge=1)] = 1
     baumgarte: BaumgarteSpec = Field(default_factory=BaumgarteSpec)
 
