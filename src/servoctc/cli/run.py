@@ -208,6 +208,12 @@ def _print_summary(result, paths) -> None:
         tin.add_row(name, f"{s['min_input'][name]:.2f}", f"{s['max_input'][name]:.2f}")
     con.print(tin)
     hist = ", ".join(f"{k}: {v}" for k, v in s["newton_iterations"].items())
+    plant = result.info.plant or {}
+    if plant.get("type") == "MujocoPlant":
+        con.print(
+            f"plant: MuJoCo {plant.get('mujoco_version')} (RK4); the constraint violation "
+            "below is zero by construction (joint coordinates)"
+        )
     con.print(f"max constraint violation: {s['max_constraint_violation_m'] * 1e3:.3g} mm")
     con.print(f"Newton iterations per step (iterations: steps): {hist}")
     con.print(
