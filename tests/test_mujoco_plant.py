@@ -363,6 +363,21 @@ def test_closed_loop_paper_scenario_with_mujoco():
     assert np.abs(uni.phi).max() < 1e-12  # on the constraints by construction
 
 
+@needs_mujoco
+@pytest.mark.slow
+def test_closed_loop_crane_with_mujoco():
+    """The crane's cable never goes slack in its scenario: with real cables MuJoCo's servo
+    errors are the Baumgarte plant's to 0.1 mm (in fact to round-off: both plants have
+    the same coordinates)."""
+    from servoctc.models import crane
+
+    case = crane.scenario()
+    ref, mj = case.run(), case.replace(plant_kind="mujoco").run()
+    assert ref.u[:, 1].min() > 0
+    assert np.abs(mj.phis - ref.phis).max() <= 1e-4
+    assert mj.summary()["servo_error_max"]["x_load"]["all"] > 1e-3  # a real task error
+
+
 def test_plant_mujoco_without_the_package_names_the_extra(monkeypatch):
     from servoctc._core.errors import ConfigError
     from servoctc.plants import MujocoPlant
