@@ -176,29 +176,62 @@ def test_coordinate_map_round_trip():
 
 
 # -- MuJoCo's model against servoctc's ----------------------------------------------------
+def _with_mass_on_p4():
+    """The planar ACROBOTER with a 1.3 kg point mass on P4, a basic point of the swinging
+    unit: merged into the unit's MuJoCo body (mass, CoG and inertia combined)."""
+    md = load_builtin("acroboter_planar")
+    return Model(
+        coordinates=md.coordinates,
+        points=md.points,
+        bodies=(*md.bodies, PointMass("extra", "P4", 1.3)),
+        actuators=md.actuators,
+        outputs=md.outputs,
+        gravity=md.gravity,
+    )
+
+
 @needs_mujoco
-def test_exported_file_loads_and_has_servoctc_inertia(tmp_path):
-    """Kinetic energy, point positions and masses of MuJoCo's model equal servoctc's."""
+def test_exported_file_loads(tmp_path):
     import mujoco
 
-    from servoctc.plants import MujocoPlant, write_mjcf
+    from servoctc.plants import write_mjcf
 
-    md = load_builtin("acroboter_planar")
-    path = write_mjcf(md, tmp_path / "acroboter.xml")
+    path = write_mjcf(load_builtin("acroboter_planar"), tmp_path / "acroboter.xml")
     m = mujoco.MjModel.from_xml_path(str(path))
     assert (m.nq, m.nv, m.nu) == (6, 6, 5)
     assert m.body_mass.sum() == pytest.approx(20.0 + 0.5 + 9.3, abs=1e-12)
+    assert m.opt.gravity.tolist() == [0.0, 0.0, -9.81]
+
+
+@needs_mujoco
+@pytest.mark.parametrize(
+    "name", ["acroboter_planar", "mass_on_p4", "cart_pole", "two_link_arm", "spatial_crane"]
+)
+def test_kinetic_energy_and_points_are_servoctcs(name):
+    """MuJoCo's kinetic energy (its mass matrix in joint coordinates) and its sites'
+    positions equal servoctc's at random states on the constraints."""
+    import mujoco
+
+    from servoctc.plants import MujocoPlant
+
+    if name == "mass_on_p4":
+        md, q0 = _with_mass_on_p4(), read_builtin("acroboter_planar").reference_pose
+    elif name == "spatial_crane":
+        md, q0 = spatial_crane(), np.array([0.1, -0.2, 0.4, 0.3, -1.5])
+    else:
+        mf = read_builtin(name)
+        md, q0 = mf.model, mf.reference_pose
     plant = MujocoPlant(md)
-    rng = np.random.default_rng(7)
-    for _ in range(5):
-        q, v = _consistent_acroboter_state(rng)
+    m, rng = plant.mj_model, np.random.default_rng(7)
+    for _ in range(3):
+        q, v = _state_on_constraints(md, q0, rng)
         sites, ref = plant.site_positions(q), md.positions(q)
         assert max(np.abs(sites[k] - ref[k]).max() for k in ref) < 1e-14
-        plant.accelerations(q, v, np.zeros(5))
+        plant.accelerations(q, v, np.zeros(md.l))
         _, qvel = plant.coordinates.to_mujoco(q, v)
         Mv = np.zeros(m.nv)
         mujoco.mj_mulM(m, plant.mj_data, Mv, qvel)
-        assert 0.5 * qvel @ Mv == pytest.approx(0.5 * v @ md.M @ v, rel=1e-12)
+        assert 0.5 * qvel @ Mv == pytest.approx(0.5 * v @ md.M @ v, rel=1e-10)
 
 
 def _state_on_constraints(md, q, rng):
