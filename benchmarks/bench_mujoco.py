@@ -7,11 +7,15 @@ The controller is the compiled one in every row; the plants:
 * ``baumgarte, whole loop in C``: the compiled Baumgarte plant, the loop run in one call
   of the generated code (what ``servoctc run`` does);
 * ``baumgarte, stepped``: the same plant stepped from Python (as any other plant is);
-* ``mujoco``: :class:`servoctc.plants.MujocoPlant` (RK4, unilateral cables), stepped
-  from Python.
+* ``mujoco, bilateral cables``: :class:`servoctc.plants.MujocoPlant` (RK4) with cables
+  that may push, as the Baumgarte plant's: the same problem (``max |dq|`` against the
+  first row), stepped from Python;
+* ``mujoco, unilateral cables``: real cables (``ctrlrange >= 0``): from t = 4 s, where the
+  paper's controller commands negative tensions, another trajectory.
 
 Each row is the best of ``--repeats`` whole runs (6 s, 600 steps); the time per step is
-the run's wall time over its steps, and ``plant step`` times the plant's ``step`` alone.
+the run's wall time over its steps, and ``plant step`` times the plant's ``step`` alone
+along the row's own trajectory.
 """
 
 from __future__ import annotations
@@ -67,17 +71,20 @@ if __name__ == "__main__":
     args = ap.parse_args()
     case = paper_scenario()
     bg = case.plant()
-    mj = MujocoPlant(case.model)
-    run(case, bg, 1)  # compile and warm up
+    mj = MujocoPlant(case.model, unilateral_cables=False)
+    mj_uni = MujocoPlant(case.model)
+    _, ref = run(case, bg, 1)  # compile and warm up
     rows = [
         ("baumgarte, whole loop in C", bg, bg),
         ("baumgarte, stepped", Stepped(bg), bg),
-        ("mujoco", mj, mj),
+        ("mujoco, bilateral cables", mj, mj),
+        ("mujoco, unilateral cables", mj_uni, mj_uni),
     ]
     print(f"paper scenario, 600 steps of h = 0.01 s; MuJoCo {mujoco_version()}, "
           f"{platform.processor() or platform.machine()}")  # fmt: skip
-    print(f"{'plant':<28} {'closed-loop step':>18} {'plant step':>12}")
+    print(f"{'plant':<28} {'closed-loop step':>18} {'plant step':>12} {'max |dq|':>10}")
     for name, plant, inner in rows:
         per_step, res = run(case, plant, args.repeats)
         ps = plant_step(inner, res, args.repeats)
-        print(f"{name:<28} {per_step * 1e6:>15.1f} us {ps * 1e6:>9.1f} us")
+        dq = np.abs(res.q - ref.q).max()
+        print(f"{name:<28} {per_step * 1e6:>15.1f} us {ps * 1e6:>9.1f} us {dq:>8.1e} m")
