@@ -9,7 +9,15 @@ from typing import Annotated
 
 import typer
 
-from ._app import Backend, InertiaAbout, Jacobian, app, positive_or_none, resolve_scenario
+from ._app import (
+    Backend,
+    InertiaAbout,
+    Jacobian,
+    PlantKind,
+    app,
+    positive_or_none,
+    resolve_scenario,
+)
 
 
 @app.command()
@@ -91,6 +99,16 @@ def run(
             "virtual machine. Both give the same trajectory to round-off.",
         ),
     ] = Backend.compiled,
+    plant: Annotated[
+        PlantKind | None,
+        typer.Option(
+            "--plant",
+            help="The simulated robot: baumgarte (servoctc's equations of motion, eq. 15) or "
+            "mujoco (MuJoCo simulating the model's MJCF; needs servoctc[mujoco]). Default: "
+            "the scenario's plant.kind (baumgarte).",
+            show_default=False,
+        ),
+    ] = None,
     figure: Annotated[
         bool,
         typer.Option(
@@ -119,6 +137,7 @@ def run(
         "newton.tol": tol,
         "newton.max_iter": max_iter,
         "model.parameters.inertia_about": None if inertia_about is None else inertia_about.value,
+        "plant.kind": None if plant is None else plant.value,
     }
     overrides = [(k, v) for k, v in options.items() if v is not None]
     if gains is not None:
@@ -219,6 +238,12 @@ def _print_summary(result, paths) -> None:
         tin.add_row(name, f"{s['min_input'][name]:.2f}", f"{s['max_input'][name]:.2f}")
     con.print(tin)
     hist = ", ".join(f"{k}: {v}" for k, v in s["newton_iterations"].items())
+    plant = result.info.plant or {}
+    if plant.get("type") == "MujocoPlant":
+        con.print(
+            f"plant: MuJoCo {plant.get('mujoco_version')} (RK4); the constraint violation "
+            "below is zero by construction (joint coordinates)"
+        )
     con.print(f"max constraint violation: {s['max_constraint_violation_m'] * 1e3:.3g} mm")
     con.print(f"Newton iterations per step (iterations: steps): {hist}")
     _print_bounded(con, s.get("bounded"))
