@@ -101,6 +101,23 @@ def test_unknown_command_and_version():
     assert v.returncode == 0 and v.stdout.startswith("servoctc ")
 
 
+def test_version_names_casadi_and_the_compiler(monkeypatch):
+    """`--version`: the one version of _version.py, CasADi's, and the compiler the compiled
+    backend would use (or that none was found)."""
+    import casadi
+
+    import servoctc as sc
+    from servoctc.backends.compiled import find_compiler
+
+    lines = servoctc("--version").stdout.splitlines()
+    assert lines[0] == f"servoctc {sc.__version__}"
+    assert lines[1] == f"casadi {casadi.__version__}"
+    cc = find_compiler()
+    assert lines[2].startswith(f"C compiler {cc} (") if cc else "none found" in lines[2]
+    monkeypatch.setenv("CC", "no-such-compiler-servoctc")
+    assert "C compiler none found" in servoctc("--version").stdout
+
+
 def test_help_shows_units_and_bare_command_prints_help():
     h = servoctc("run", "--help")
     assert h.returncode == 0 and "Final time, s." in h.stdout

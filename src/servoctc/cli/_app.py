@@ -56,9 +56,30 @@ def positive_or_none(value: float | None) -> float | None:
 _positive = positive
 
 
+def version_text() -> str:
+    """What ``servoctc --version`` prints: the version, CasADi's and the C compiler found.
+
+    ::
+
+        servoctc 0.1.0
+        casadi 3.7.0
+        C compiler /usr/bin/cc (cc (Debian 14.2.0-19) 14.2.0)
+
+    The compiler is the one the compiled backend would use (``$CC``, else ``cc``, ``gcc``,
+    ``clang``); without one the line says so and runs fall back to the CasADi VM.
+    """
+    import casadi  # heavy: only when asked, so that `servoctc --help` stays fast
+
+    from ..backends.compiled import compiler_version, find_compiler
+
+    cc = find_compiler()
+    compiler = f"{cc} ({compiler_version(cc)})" if cc else "none found (the VM backend is used)"
+    return f"servoctc {__version__}\ncasadi {casadi.__version__}\nC compiler {compiler}"
+
+
 def _version(value: bool) -> None:
     if value:
-        typer.echo(f"servoctc {__version__}")
+        typer.echo(version_text())
         raise typer.Exit()
 
 
@@ -67,7 +88,10 @@ def _root(
     version: Annotated[
         bool,
         typer.Option(
-            "--version", callback=_version, is_eager=True, help="Print the version and exit."
+            "--version",
+            callback=_version,
+            is_eager=True,
+            help="Print the version, the CasADi version and the C compiler found, and exit.",
         ),
     ] = False,
 ) -> None:

@@ -20,7 +20,14 @@ the controller step alone, with no Python or CasADi dependency, for a real-time 
 """
 
 from ._library import Library, compiler_available, library_for
-from ._toolchain import CFLAGS, BuildInfo, CompilerError, cache_dir, find_compiler
+from ._toolchain import (
+    CFLAGS,
+    BuildInfo,
+    CompilerError,
+    cache_dir,
+    compiler_version,
+    find_compiler,
+)
 from .backend import CompiledBackend, CompilerWarning
 from .standalone import write_standalone
 
@@ -33,6 +40,7 @@ __all__ = [
     "Library",
     "cache_dir",
     "compiler_available",
+    "compiler_version",
     "find_compiler",
     "library_for",
     "write_standalone",
