@@ -16,7 +16,7 @@ from ..model import Model
 
 __all__ = ["OFF_CONSTRAINTS", "RESIDUAL_GROWTH", "plant_failure", "step_failure"]
 
-#: max |phi(q)| (m, m^2) beyond which the measured state counts as off its constraints
+#: max ``|phi(q)|`` (m, m^2) beyond which the measured state counts as off its constraints
 OFF_CONSTRAINTS = 1e-2
 #: residual growth (over the warm start's, or the tolerance) that counts as divergence
 RESIDUAL_GROWTH = 1e3

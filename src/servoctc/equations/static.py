@@ -1,7 +1,9 @@
-r"""The static problem of a constant task ``p``: configuration, inputs and multipliers with::
+r"""The static problem of a constant task ``p``.
 
-R(w, p) = [ g(q) - p ;  phi(q) ;  Q_g + H(q) u - Phi_q(q)^T lambda ] = 0,
-w = [q, u, lambda]
+Configuration, inputs and multipliers with::
+
+    R(w, p) = [ g(q) - p ;  phi(q) ;  Q_g + H(q) u - Phi_q(q)^T lambda ] = 0,
+    w = [q, u, lambda]
 """
 
 from __future__ import annotations

@@ -35,6 +35,10 @@ __all__ = ["Scenario"]
 class Scenario:
     """A model, its task, gains, initial state and numerical options.
 
+    Shapes, gains, times and phases are validated and converted at construction;
+    whether the states satisfy the constraints and the task is checked by
+    :meth:`run` (through :func:`~servoctc.simulate`).
+
     Parameters
     ----------
     name : str
@@ -69,10 +73,6 @@ class Scenario:
     plot_hints : dict
         Optional hints for figures: ``trace_point`` (a point whose path is drawn),
         ``phase_times`` (times marked in the time plots), ``ceiling_z``.
-
-    Shapes, gains, times and phases are validated and converted at construction;
-    whether the states satisfy the constraints and the task is checked by
-    :meth:`run` (through :func:`~servoctc.simulate`).
     """
 
     name: str
