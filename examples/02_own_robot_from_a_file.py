@@ -163,7 +163,7 @@ print(f"swing of B2 in the last second: hand {late_swing(by_hand) * 1e3:.1f} mm,
 print(f"tuned {late_swing(tuned) * 1e3:.1f} mm")
 
 # %%
-# The hand gains leave the links' swing undamped (radius 1: the zero dynamics of the
+# The hand gains leave the links' swing undamped (radius 1 to 1e-5: the zero dynamics of the
 # task). The tuned matrices couple the cart to the links and make the linearised loop
 # contract at every grid pose, slowly (a radius of 0.9993 per 0.01 s step is a time
 # constant of about 15 s), at the cost of a larger transient error of the cart.
