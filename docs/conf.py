@@ -75,7 +75,9 @@ sphinx_gallery_conf = {
     "show_memory": False,
     "plot_gallery": "True",
     "reset_modules": ("matplotlib",),
-    "image_scrapers": (servoctc_docs.figure_scraper,),
+    # by module name (servoctc_docs._get_sg_image_scraper), so that the configuration
+    # stays picklable and Sphinx can cache it
+    "image_scrapers": ("servoctc_docs",),
 }
 
 # The site works from the folder (file://): furo ships its assets, no fonts or scripts

@@ -329,3 +329,8 @@ def figure_scraper(block, block_vars, gallery_conf, **kwargs):
     except ImportError:  # pragma: no cover
         pass
     return figure_rst(paths, gallery_conf["src_dir"])
+
+
+def _get_sg_image_scraper():
+    """sphinx-gallery's hook for a scraper named by its module."""
+    return figure_scraper
