@@ -75,6 +75,7 @@ sphinx_gallery_conf = {
     "show_memory": False,
     "plot_gallery": "True",
     "reset_modules": ("matplotlib",),
+    "capture_repr": (),  # no repr of a block's last expression (a Legend, a Colorbar)
     # by module name (servoctc_docs._get_sg_image_scraper), so that the configuration
     # stays picklable and Sphinx can cache it
     "image_scrapers": ("servoctc_docs",),

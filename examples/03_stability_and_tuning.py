@@ -50,18 +50,27 @@ ax.set_ylabel("spectral radius of the one-step map")
 ax.legend()
 
 # %%
-# Where in the workspace: the swinging unit's height and horizontal position of each
-# pose, coloured by the paper gains' radius (the grid's other two outputs overlap).
-fig_workspace = Figure(figsize=(8, 4), layout="constrained")
-axs = fig_workspace.subplots(1, 2, sharey=True)
+# Where in the workspace: the swinging unit's horizontal position and height, each dot
+# the largest radius of the 9 poses there (the grid's other two outputs vary).
 names = [o.name for o in scenario.model.outputs]
 ix, iz = names.index("x_SU"), names.index("z_SU")
+spots = np.unique(poses[:, [ix, iz]], axis=0)
+
+
+def worst(radii):
+    at = [np.all(poses[:, [ix, iz]] == s, axis=1) for s in spots]
+    return np.array([radii[a].max() for a in at])
+
+
+fig_workspace = Figure(figsize=(8, 4), layout="constrained")
+axs = fig_workspace.subplots(1, 2, sharey=True)
 for a, radii, title in zip(axs, (paper, lqr), ("paper gains", "LQR gains"), strict=True):
-    sc = a.scatter(poses[:, ix], poses[:, iz], c=radii, cmap="coolwarm", vmin=0.985, vmax=1.01)
+    dots = a.scatter(*spots.T, c=worst(radii), s=200, cmap="coolwarm", vmin=0.985, vmax=1.015)
     a.set_title(title)
     a.set_xlabel("x_SU, m")
+    a.margins(0.2)
 axs[0].set_ylabel("z_SU, m")
-fig_workspace.colorbar(sc, ax=axs, label="spectral radius")
+fig_workspace.colorbar(dots, ax=axs, label="largest spectral radius")
 
 # %%
 # Modes at the final pose
