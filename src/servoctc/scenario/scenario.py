@@ -39,6 +39,10 @@ PLANT_KINDS = ("baumgarte", "mujoco")
 class Scenario:
     """A model, its task, gains, initial state and numerical options.
 
+    Shapes, gains, times and phases are validated and converted at construction;
+    whether the states satisfy the constraints and the task is checked by
+    :meth:`run` (through :func:`~servoctc.simulate`).
+
     Parameters
     ----------
     name : str
@@ -84,10 +88,6 @@ class Scenario:
     plot_hints : dict
         Optional hints for figures: ``trace_point`` (a point whose path is drawn),
         ``phase_times`` (times marked in the time plots), ``ceiling_z``.
-
-    Shapes, gains, times and phases are validated and converted at construction;
-    whether the states satisfy the constraints and the task is checked by
-    :meth:`run` (through :func:`~servoctc.simulate`).
     """
 
     name: str
