@@ -72,6 +72,9 @@ BENCH_MODELS = {"acroboter_planar": paper_scenario, "acroboter_spatial": _spatia
 #: stop short of 1e-10 when "not making good progress")
 FSOLVE_WORST = [0.0]
 
+#: CPU time per step of the compiled batch runs (us), see _compiled_batch
+BATCH_CPU_US: list[float] = []
+
 METHODS = ("paper_fd", "fsolve", "casadi_rootfinder", "vm", "compiled_api", "compiled_batch")
 
 
@@ -226,7 +229,9 @@ def _compiled_api(sc) -> tuple[np.ndarray, list[float], list[int]]:
 
 
 def _compiled_batch(sc) -> tuple[np.ndarray, float, list[int], float]:
-    """The C loop alone (one call over all rows), and simulate() end to end."""
+    """The C loop alone (one call over all rows), and simulate() end to end. The loop's
+    CPU time per step (``time.process_time``, blind to other processes sharing the cores)
+    is appended to :data:`BATCH_CPU_US`."""
     ctrl, plant = sc.controller(), sc.plant()
     N = round(sc.t_final / sc.h)
     p_all = np.ascontiguousarray(sc.reference(np.arange(N + 2) * sc.h))
@@ -237,9 +242,10 @@ def _compiled_batch(sc) -> tuple[np.ndarray, float, list[int], float]:
     Z[0], Q[0], Qd[0] = d.z, sc.q0, sc.qdot0
     it = np.zeros(N + 1, dtype=np.intc)
     r, ts = np.empty(N + 1), np.empty(N + 1)
-    t0 = time.perf_counter()
+    c0, t0 = time.process_time(), time.perf_counter()
     done, fail = cl.run(0, N + 1, N, p_all, Q, Qd, Z, it, r, ts)
     loop_s = time.perf_counter() - t0
+    BATCH_CPU_US.append((time.process_time() - c0) / (N + 1) * 1e6)
     if fail is not None:
         raise RuntimeError(f"compiled loop failed at row {done}")
     t0 = time.perf_counter()
@@ -305,6 +311,7 @@ def compiled_figures(sc, repeats: int) -> dict[str, Any]:
     (median, us), Newton iterations and the 8-s (6-s) run end to end (ms)."""
     sc.run()  # compile (or find the cache) before timing
     batch, api, e2e, its = [], [], [], []
+    BATCH_CPU_US.clear()
     for _ in range(repeats):
         _Q, per_step, it_b, t_e2e = _compiled_batch(sc)
         batch.append(per_step)
@@ -314,6 +321,7 @@ def compiled_figures(sc, repeats: int) -> dict[str, Any]:
     return {
         "scenario": sc.name,
         "compiled_batch_step_us": statistics.median(batch) * 1e6,
+        "compiled_batch_cpu_us": statistics.median(BATCH_CPU_US),
         "compiled_api_step_us": statistics.median(api) * 1e6,
         "newton_iterations_mean": float(np.mean(its)),
         "end_to_end_ms": statistics.median(e2e) * 1e3,
@@ -344,6 +352,7 @@ def run_benchmark(
     e2e: list[float] = []
     Qref = None
     sc.run()  # compile (or find the cache) before timing
+    BATCH_CPU_US.clear()
     for r in range(repeats):
         Qb, per_step, it_b, t_e2e = _compiled_batch(sc)
         Qref = Qb if Qref is None else Qref
@@ -377,6 +386,9 @@ def run_benchmark(
             "newton_iterations_mean": float(np.mean(iters[m])) if m in iters else None,
             "max_dq_m": dq.get(m, 0.0),
         }
+        if m == "compiled_batch":
+            # wall time counts the time other processes hold the core; CPU time does not
+            entry["cpu_us"] = statistics.median(BATCH_CPU_US)
         if m == "fsolve":
             entry["note"] = "newton_iterations_mean counts fsolve's function evaluations"
             entry["max_final_residual"] = FSOLVE_WORST[0]

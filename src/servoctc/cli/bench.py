@@ -76,7 +76,8 @@ def bench(
         f"arithmetic floor: {res['floor_us']:.2f} us per step "
         f"({res['floor']['flops_per_step']:.0f} flops at "
         f"{res['floor']['lapack_lu_gflops']:.2f} GFLOP/s LAPACK LU); "
-        f"scenario end to end: {res['end_to_end_ms']:.1f} ms"
+        f"scenario end to end: {res['end_to_end_ms']:.1f} ms; compiled batch CPU time "
+        f"{res['methods']['compiled_batch']['cpu_us']:.1f} us per step"
     )
     c = res["compile"]
     con.print(
@@ -86,7 +87,8 @@ def bench(
     if pl:
         con.print(
             f"planar paper scenario, same run: compiled batch {pl['compiled_batch_step_us']:.1f}"
-            f" us/step, per-step API {pl['compiled_api_step_us']:.1f} us, first compile "
+            f" us/step (CPU {pl['compiled_batch_cpu_us']:.1f} us), per-step API "
+            f"{pl['compiled_api_step_us']:.1f} us, first compile "
             f"{pl['compile']['first_compile_s']:.2f} s, cache hit "
             f"{pl['compile']['cache_hit_s'] * 1e3:.0f} ms"
         )
