@@ -142,7 +142,7 @@ class Model:
             [p.name for p in self.points] + [b.name for b in self.bodies],
         )
         _each(owner, "body", self.bodies, lambda b: b.register(kin))
-        self._set_mass_pattern(kin)
+        self._set_mass_pattern(owner, kin)
         self._set_inertia(owner, self.bodies)
         user_constraints = _as_tuple(owner, "constraints", constraints, ConstraintElement)
         self._set_task(owner, user_constraints)
@@ -177,14 +177,14 @@ class Model:
         self.actuators = _as_tuple(owner, "actuators", actuators, ActuatorElement)
         self.outputs = _as_tuple(owner, "outputs", outputs, OutputElement)
 
-    def _set_mass_pattern(self, kin: Kinematics) -> None:
+    def _set_mass_pattern(self, owner: str, kin: Kinematics) -> None:
         """The structural nonzeros of ``M`` (union of the bodies' :meth:`mass_pattern`)
         and of ``M^-1`` (dense on each connected block of ``M``'s pattern): the same for
         every mass and inertia, so functions of the geometry (generated code) may use it."""
         n = len(self.coordinates)
         P = np.zeros((n, n), dtype=bool)
-        for b in self.bodies:
-            P |= np.asarray(b.mass_pattern(kin), dtype=bool)
+        for pat in _each(owner, "body", self.bodies, lambda b: b.mass_pattern(kin)):
+            P |= np.asarray(pat, dtype=bool)
         P |= np.eye(n, dtype=bool)
         label = np.arange(n)  # connected components of the pattern's graph
         changed = True
