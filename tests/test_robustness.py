@@ -1196,25 +1196,50 @@ def test_model_file_names_are_identifiers(capsys, here, element, bad):
     )
 
 
-@pytest.mark.parametrize("mode", [0o777, 0o757, 0o1777])
-def test_a_cache_folder_others_can_write_to_is_refused(capsys, here, monkeypatch, mode):
+def _insecure(mode: int) -> str:
+    return (
+        "is writable by others (mode {m:o}); a library there could be replaced before it is "
+        "loaded: run 'chmod go-w {p}' or set SERVOCTC_CACHE_DIR to a folder of your own"
+    ).replace("{m:o}", f"{mode & 0o7777:o}")
+
+
+@pytest.mark.parametrize("mode", [0o777, 0o757, 0o1777, 0o703])
+def test_a_cache_folder_others_can_write_to_is_refused(here, monkeypatch, mode):
     from servoctc.backends.compiled import _toolchain
 
-    if not hasattr(os, "getuid") or _toolchain.find_compiler() is None:
+    cc = _toolchain.find_compiler()
+    if not hasattr(os, "getuid") or cc is None:
         pytest.skip("POSIX with a C compiler")
     cache = here / "cache"
     cache.mkdir()
     cache.chmod(mode)
     monkeypatch.setenv("SERVOCTC_CACHE_DIR", str(cache))
-    expect(
-        capsys,
-        [*RUN, "--out", "x"],
-        2,
-        f"compiled cache {str(cache)!r} is writable by others (mode {mode & 0o7777:o}); a "
-        f"library there could be replaced before it is loaded: run 'chmod go-w {cache}' or set "
-        "SERVOCTC_CACHE_DIR to a folder of your own",
+    with pytest.raises(ConfigError) as exc:
+        _toolchain.build_library({"f.c": "int f(void) { return 1; }\n"}, cc, ("f.c",))
+    assert str(exc.value) == f"compiled cache {str(cache)!r} " + _insecure(mode).replace(
+        "{p}", str(cache)
     )
-    assert not Path("x").exists() and list(cache.iterdir()) == []
+    assert list(cache.iterdir()) == []
+
+
+def test_the_cli_refuses_a_cache_folder_others_can_write_to(tmp_path):
+    from servoctc.backends.compiled import _toolchain
+
+    if not hasattr(os, "getuid") or _toolchain.find_compiler() is None:
+        pytest.skip("POSIX with a C compiler")
+    cache = tmp_path / "cache"
+    cache.mkdir()
+    cache.chmod(0o777)
+    p = subprocess.run(
+        [sys.executable, "-m", "servoctc", *RUN, "--out", str(tmp_path / "x")],
+        capture_output=True,
+        text=True,
+        env={**os.environ, "SERVOCTC_CACHE_DIR": str(cache)},
+        timeout=300,
+    )
+    msg = f"compiled cache {str(cache)!r} " + _insecure(0o777).replace("{p}", str(cache))
+    assert (p.returncode, p.stderr.splitlines()) == (2, [ERR + msg])
+    assert not (tmp_path / "x").exists()
 
 
 def test_a_tampered_cached_library_is_never_loaded(tmp_path, monkeypatch):
@@ -1238,3 +1263,89 @@ def test_a_tampered_cached_library_is_never_loaded(tmp_path, monkeypatch):
     assert digest == hashlib.sha256(rebuilt.path.read_bytes()).hexdigest()
     (rebuilt.path.parent / _toolchain.DIGEST_FILE).unlink()  # no digest: built again too
     assert _toolchain.build_library(src, cc, ("f.c",)).compiled
+
+
+# == 6. messages ========================================================================
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["run", "adir"], "adir: is a folder; expected a scenario file (TOML)"),
+        (["check", "adir"], "adir: is a folder; expected a scenario file (TOML)"),
+        (["analyze", "adir"], "adir: is a folder; expected a scenario file (TOML)"),
+        (
+            ["model", "show", "adir/"],
+            "Invalid value for 'MODEL': 'adir/' is a folder; expected a model file (.toml) or a "
+            "built-in model (acroboter_planar, crane, two_link_arm, cart_pole)",
+        ),
+        (
+            ["model", "show", "./crane"],
+            "Invalid value for 'MODEL': './crane' is a folder; expected a model file (.toml) or "
+            "a built-in model (acroboter_planar, crane, two_link_arm, cart_pole)",
+        ),
+        (
+            ["sweep", "adir", "--out", "st"],
+            "adir: is a folder; expected a sweep file (TOML)",
+        ),
+    ],
+)
+def test_a_folder_where_a_file_is_expected(capsys, here, args, message):
+    Path("adir").mkdir()
+    Path("crane").mkdir()
+    got, lines = cli(capsys, *args)
+    assert got == 2 and lines and lines[0] == ERR + message
+
+
+def test_a_gains_folder_is_not_called_missing(capsys, here):
+    Path("adir").mkdir()
+    where = str(here / "adir")
+    expect(
+        capsys,
+        [*RUN, "--gains", "adir", "--out", "x"],
+        2,
+        f"paper scenario: gains.file = {where!r} is invalid; expected a TOML file with KP and "
+        f"KD ({where} is a folder)",
+    )
+
+
+def test_a_bare_name_is_the_built_in_model(capsys, here):
+    Path("crane").mkdir()  # a folder of the same name does not shadow it
+    assert main(["model", "show", "crane", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["model"]["name"] == "crane"
+
+
+def test_a_group_without_its_command_shows_help_not_an_empty_error(capsys):
+    code = main(["model"])
+    cap = capsys.readouterr()
+    assert code == 2 and "error" not in cap.err and "show" in cap.out + cap.err
+
+
+@pytest.mark.parametrize(
+    ("args", "present", "absent"),
+    [
+        (["model", "show", "--help"], "Override a [parameters] entry", "<bool>"),
+        (["run", "--help"], "Usage: servoctc run [OPTIONS] [SCENARIO]", "[[SCENARIO]]"),
+        (["run", "--help"], "--quiet", "<bool>"),
+        (["tune", "--help"], "Usage: servoctc tune [OPTIONS] [SCENARIO]", "<bool>"),
+        (["analyze", "--help"], "--strict", "<bool>"),
+    ],
+)
+def test_help_texts(capsys, args, present, absent):
+    assert main(args) == 0
+    out = capsys.readouterr().out
+    assert present in out and absent not in out
+
+
+@pytest.mark.parametrize(
+    "args", [["model", "show", "acroboter_planar"], ["run", "--help"], ["--help"]]
+)
+def test_a_broken_pipe_exits_quietly(args):
+    p = subprocess.Popen(
+        [sys.executable, "-m", "servoctc", *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        env={**os.environ, "COLUMNS": "80"},
+    )
+    p.stdout.close()  # the reader leaves before the first line, as `| head -c 0` does
+    err = p.stderr.read().decode()
+    p.wait(timeout=120)
+    assert (p.returncode, err) == (141, "")

@@ -10,6 +10,7 @@ prints one line and exits with code 1. No tracebacks.
 
 from __future__ import annotations
 
+import errno
 import sys
 
 import typer
@@ -40,8 +41,11 @@ from ._app import Failed, app
 # isort: split
 from . import model  # noqa: F401  (servoctc model show)
 
-__all__ = ["MAX_ERROR_LINES", "app", "entry", "main"]
+__all__ = ["BROKEN_PIPE", "MAX_ERROR_LINES", "app", "entry", "main"]
 
+#: the exit code when the reader of stdout left (``| head``): 128 + SIGPIPE, as a shell
+#: reports a process ended by a broken pipe; nothing is printed
+BROKEN_PIPE = 141
 #: the most problems printed for one error (then "... and N more")
 MAX_ERROR_LINES = 10
 
@@ -59,6 +63,17 @@ def _fail(message: str, code: int) -> int:
     return code
 
 
+def _quiet_stdout() -> None:
+    """Point stdout at /dev/null, so that flushing it at exit raises no second error."""
+    import os
+
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):  # stdout without a file descriptor (captured)
+        pass
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit code (2 for user errors, 1 for failed runs)."""
     cmd = typer.main.get_command(app)
@@ -69,7 +84,25 @@ def main(argv: list[str] | None = None) -> int:
     try:
         rv = cmd.main(args=args, prog_name="servoctc", standalone_mode=False)
     except _CLICK_ERROR as exc:
-        return _fail(exc.format_message(), int(getattr(exc, "exit_code", 2)) or 2)
+        code = int(getattr(exc, "exit_code", 2)) or 2
+        message = exc.format_message()
+        if not message.strip():  # a group without its subcommand: the help was shown
+            return code
+        if type(exc).__name__ == "NoArgsIsHelpError" and getattr(exc, "ctx", None):
+            print(exc.ctx.get_help())  # a group without its subcommand: its help
+            return 2
+        return _fail(message, code)
+    except BrokenPipeError:  # `servoctc ... | head`: the reader left; exit quietly
+        _quiet_stdout()
+        return BROKEN_PIPE
+    except SystemExit as exc:  # rich and click end a broken pipe with exit(1)
+        cause = exc.__context__
+        if isinstance(cause, BrokenPipeError) or (
+            isinstance(cause, OSError) and cause.errno == errno.EPIPE
+        ):
+            _quiet_stdout()
+            return BROKEN_PIPE
+        raise
     except (ModelError, ConfigError) as exc:
         lines = list(getattr(exc, "errors", None) or [str(exc)])  # one line per problem
         for line in lines[:MAX_ERROR_LINES]:
@@ -96,7 +129,13 @@ def main(argv: list[str] | None = None) -> int:
 
 def entry() -> None:
     """Console-script entry point (``servoctc``, ``python -m servoctc``)."""
-    sys.exit(main())
+    code = main()
+    try:
+        sys.stdout.flush()
+    except BrokenPipeError:
+        _quiet_stdout()
+        code = BROKEN_PIPE
+    sys.exit(code)
 
 
 if __name__ == "__main__":  # pragma: no cover

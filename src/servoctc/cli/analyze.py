@@ -42,7 +42,7 @@ def scenario_with_gains(scenario, gains: Path | None, *, any_h: bool = False):
 @app.command()
 def analyze(
     scenario_path: Annotated[
-        Path | None, typer.Argument(metavar="[SCENARIO]", help="Scenario file (default: paper).")
+        Path | None, typer.Argument(metavar="SCENARIO", help="Scenario file (default: paper).")
     ] = None,
     pose: Annotated[
         str, typer.Option("--pose", help="start | final | T_SECONDS (task frozen at p(T)).")

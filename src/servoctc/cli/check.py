@@ -29,7 +29,7 @@ def _max_abs(items: list[str]) -> dict[str, float]:
 @app.command()
 def check(
     scenario_path: Annotated[
-        Path | None, typer.Argument(metavar="[SCENARIO]", help="Scenario file (default: paper).")
+        Path | None, typer.Argument(metavar="SCENARIO", help="Scenario file (default: paper).")
     ] = None,
     min_tension: Annotated[
         float, typer.Option("--min-tension", help="Lowest admissible cable tension, N.")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
 
@@ -43,8 +44,17 @@ def _read(source: str, parameters: dict[str, float] | None = None):
     from ..model.file import read_model_file
     from ..model.library import builtin_models, read_builtin
 
-    if source in builtin_models() and not Path(source).exists():
+    # a bare name is a built-in model even when a folder or file of that name is in the
+    # working folder; a path (with a separator or a suffix) is a path
+    bare = "/" not in source and os.sep not in source and not Path(source).suffix
+    if source in builtin_models() and bare:
         return read_builtin(source, parameters)
+    if Path(source).is_dir():
+        raise typer.BadParameter(
+            f"{source!r} is a folder; expected a model file (.toml) or a built-in model "
+            f"({', '.join(builtin_models())})",
+            param_hint="'MODEL'",
+        )
     if not Path(source).exists():
         raise typer.BadParameter(
             f"{source!r} is neither a model file nor a built-in model "

@@ -20,7 +20,7 @@ def run(
     scenario_file: Annotated[
         Path | None,
         typer.Argument(
-            metavar="[SCENARIO]",
+            metavar="SCENARIO",
             help="Scenario file (TOML, see docs/scenarios.md); default the paper scenario.",
             show_default=False,
         ),

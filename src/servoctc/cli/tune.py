@@ -29,7 +29,7 @@ def _radius(value: float) -> float:
 @app.command()
 def tune(
     scenario_path: Annotated[
-        Path | None, typer.Argument(metavar="[SCENARIO]", help="Scenario file (default: paper).")
+        Path | None, typer.Argument(metavar="SCENARIO", help="Scenario file (default: paper).")
     ] = None,
     out: Annotated[Path, typer.Option("--out", help="Gains file to write (TOML).")] = Path(
         "gains.toml"

@@ -288,6 +288,8 @@ def read_model_file(path: str | Path, parameters: Mapping[str, float] | None = N
         text = p.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise ModelError(f"model file {str(p)!r} does not exist") from None
+    except IsADirectoryError:
+        raise ModelError(f"model file {str(p)!r} is a folder; expected a TOML file") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise ModelError(f"model file {str(p)!r} cannot be read: {exc}") from None
     try:

@@ -134,8 +134,8 @@ def load_run(path: str | Path) -> SimulationResult:
 
     folder = Path(path)
     meta = _read_meta(folder)
-    rows_recorded = check_manifest(folder, meta, content=False)  # every file there
     model = _model_for_run(folder, meta)
+    rows_recorded = check_manifest(folder, meta, content=False)  # every file there
     csv = folder / "result.csv"
     try:
         df = pd.read_csv(csv)

@@ -280,6 +280,8 @@ def apply_overrides(
 def read_toml(path: str | Path, what: str = "scenario") -> dict[str, Any]:
     """A TOML file as a dict; syntax errors as one-line :class:`ScenarioFileError`."""
     path = Path(path)
+    if path.is_dir():
+        raise ScenarioFileError([f"{path}: is a folder; expected a {what} file (TOML)"])
     if not path.is_file():
         raise ScenarioFileError([f"{path}: no such {what} file"])
     try:
@@ -368,9 +370,8 @@ def resolve_gains(
     path = Path(g.file) if loaded.base_dir is None else loaded.base_dir / g.file
     where = f"{loaded.source}: gains.file = {g.file!r} is invalid"
     if not path.is_file():
-        raise ScenarioFileError(
-            [f"{where}; expected a TOML file with KP and KD ({path} does not exist)"]
-        )
+        why = "is a folder" if path.is_dir() else "does not exist"
+        raise ScenarioFileError([f"{where}; expected a TOML file with KP and KD ({path} {why})"])
     raw = read_toml(path, "gains")
     if "gains" in raw:  # a tuned gains file (servoctc tune)
         gs = read_gains(path)
