@@ -1349,3 +1349,31 @@ def test_a_broken_pipe_exits_quietly(args):
     err = p.stderr.read().decode()
     p.wait(timeout=120)
     assert (p.returncode, err) == (141, "")
+
+
+@pytest.mark.parametrize("point", ["P9", "SU.X", "p1", ""])
+def test_an_unknown_trace_point_is_refused(capsys, here, point):
+    text = re.sub(
+        r"(?m)^trace_point = .*$", f"trace_point = {json.dumps(point)}", PAPER.read_text()
+    )
+    Path("s.toml").write_text(text)
+    expect(
+        capsys,
+        ["check", "s.toml"],
+        2,
+        f"s.toml: plot_hints.trace_point = {point!r} is invalid; expected a point of model "
+        "'acroboter_planar' (P1, P2, P3, P4, SU.C, SU.T, SU.O)",
+    )
+
+
+@pytest.mark.parametrize(("kept", "beyond"), [("[0, 5]", "[5]"), ("[2, 3, 9]", "[2, 3, 9]")])
+def test_a_trajectory_index_beyond_the_cases_is_refused(capsys, here, kept, beyond):
+    sw = write_sweep(here, f"[grid]\nt_final = [0.1, 0.2]\n[store]\ntrajectories = {kept}\n")
+    expect(
+        capsys,
+        ["sweep", sw, "--out", "st", "--executor", "serial", "-q"],
+        2,
+        f"{sw}: store.trajectories = {beyond} is invalid; expected case indices below the "
+        "sweep's 2 cases",
+    )
+    assert not Path("st").exists()

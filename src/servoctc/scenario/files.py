@@ -519,6 +519,13 @@ def build_scenario(loaded: LoadedSpec, *, cache: bool = True) -> Scenario:
     state = _initial_state(spec.initial_state, coords, errs)
     if spec.phases != sorted(set(spec.phases)) or not spec.phases:
         errs.add(("phases",), "expected increasing phase boundaries, s", spec.phases)
+    trace = spec.plot_hints.trace_point
+    if trace is not None and trace not in model.point_names:
+        errs.add(
+            ("plot_hints", "trace_point"),
+            f"expected a point of model {model.name!r} ({', '.join(model.point_names)})",
+            trace,
+        )
     errs.raise_if_any()
     limits = _limits(spec.input_limits, model, errs)
     errs.raise_if_any()

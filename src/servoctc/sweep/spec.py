@@ -458,6 +458,14 @@ def load_sweep(
         (k, tuple(v.values() if isinstance(v, RangeSpec) else v)) for k, v in spec.grid.items()
     )
     sweep = Sweep(spec, base_raw, str(base_path.parent), source, axes)
+    kept = spec.store.trajectories
+    if isinstance(kept, list) and any(k >= sweep.n_cases for k in kept):
+        errs.add(
+            ("store", "trajectories"),
+            f"expected case indices below the sweep's {sweep.n_cases} cases",
+            [k for k in kept if k >= sweep.n_cases],
+        )
+        errs.raise_if_any()
     if sweep.n_cases > MAX_CASES:
         errs.add((), f"defines {sweep.n_cases} cases, more than {MAX_CASES}; shrink the grid")
         errs.raise_if_any()
