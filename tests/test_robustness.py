@@ -1377,3 +1377,19 @@ def test_a_trajectory_index_beyond_the_cases_is_refused(capsys, here, kept, beyo
         "sweep's 2 cases",
     )
     assert not Path("st").exists()
+
+
+def test_an_error_in_a_model_file_is_blamed_on_the_file(capsys, here):
+    scen = (ROOT / "scenarios" / "cart_pole.toml").read_text()
+    assert "[model.parameters]" in scen  # overrides of every parameter: not their fault
+    Path("m.toml").write_text(CART_POLE.read_text().replace('"distance"', '"distanse"'))
+    Path("s.toml").write_text(
+        re.sub(r'(\[model\]\s*\n)name = "cart_pole"[^\n]*', r'\1file = "m.toml"', scen, count=1)
+    )
+    expect(
+        capsys,
+        ["check", "s.toml"],
+        2,
+        "s.toml: model.file = 'm.toml' is invalid; expected a valid model file; m.toml: "
+        "constraints.rod.type='distanse' is invalid; expected one of 'distance'",
+    )

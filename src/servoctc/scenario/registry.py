@@ -256,7 +256,16 @@ def _file_model(
         try:
             mf = read_model_file(path, overrides or None)
         except (ModelError, ConfigError) as exc:
+            # blame the real cause: the scenario's parameter overrides only when the file
+            # is a valid model without them, else the model file itself
+            blame_overrides = False
             if overrides:
+                try:
+                    read_model_file(path, None)
+                    blame_overrides = True
+                except (ModelError, ConfigError):
+                    pass
+            if blame_overrides:
                 errs.add(
                     ("model", "parameters"),
                     f"expected parameters giving a valid model; {exc}",
