@@ -16,6 +16,7 @@ import os
 import shutil
 import stat
 import subprocess
+import sys
 import tempfile
 import time
 from dataclasses import dataclass
@@ -95,6 +96,21 @@ def check_private(path: Path) -> None:
         )
 
 
+_SAID: list[bool] = []
+
+
+def _say_compiling(root: Path) -> None:
+    """Once per process, on an interactive stderr: a first build takes 5-15 s."""
+    if _SAID or not sys.stderr.isatty():
+        return
+    _SAID.append(True)
+    print(
+        f"servoctc: compiling the model's C code (once; cached in {root}) ...",
+        file=sys.stderr,
+        flush=True,
+    )
+
+
 def cache_dir() -> Path:
     """Where compiled libraries are kept (created on demand)."""
     env = os.environ.get("SERVOCTC_CACHE_DIR")
@@ -141,6 +157,7 @@ def build_library(sources: dict[str, str], cc: str, main_sources: tuple[str, ...
         shutil.rmtree(final, ignore_errors=True)
     root.mkdir(mode=0o700, parents=True, exist_ok=True)
     check_private(root)
+    _say_compiling(root)
     tmp = Path(tempfile.mkdtemp(prefix=f".build-{key}-", dir=root))
     try:
         for name, text in sources.items():
