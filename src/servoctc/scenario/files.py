@@ -282,6 +282,8 @@ def apply_overrides(
 def read_toml(path: str | Path, what: str = "scenario") -> dict[str, Any]:
     """A TOML file as a dict; syntax errors as one-line :class:`ScenarioFileError`."""
     path = Path(path)
+    if path.is_dir():
+        raise ScenarioFileError([f"{path}: is a folder; expected a {what} file (TOML)"])
     if not path.is_file():
         raise ScenarioFileError([f"{path}: no such {what} file"])
     try:
@@ -370,9 +372,8 @@ def resolve_gains(
     path = Path(g.file) if loaded.base_dir is None else loaded.base_dir / g.file
     where = f"{loaded.source}: gains.file = {g.file!r} is invalid"
     if not path.is_file():
-        raise ScenarioFileError(
-            [f"{where}; expected a TOML file with KP and KD ({path} does not exist)"]
-        )
+        why = "is a folder" if path.is_dir() else "does not exist"
+        raise ScenarioFileError([f"{where}; expected a TOML file with KP and KD ({path} {why})"])
     raw = read_toml(path, "gains")
     if "gains" in raw:  # a tuned gains file (servoctc tune)
         gs = read_gains(path)
@@ -585,6 +586,13 @@ def build_scenario(loaded: LoadedSpec, *, cache: bool = True) -> Scenario:
     state = _initial_state(spec.initial_state, coords, errs)
     if spec.phases != sorted(set(spec.phases)) or not spec.phases:
         errs.add(("phases",), "expected increasing phase boundaries, s", spec.phases)
+    trace = spec.plot_hints.trace_point
+    if trace is not None and trace not in model.point_names:
+        errs.add(
+            ("plot_hints", "trace_point"),
+            f"expected a point of model {model.name!r} ({', '.join(model.point_names)})",
+            trace,
+        )
     errs.raise_if_any()
     limits = _limits(spec.input_limits, model, errs)
     errs.raise_if_any()
