@@ -75,6 +75,7 @@ sphinx_gallery_conf = {
     "show_memory": False,
     "plot_gallery": "True",
     "reset_modules": ("matplotlib",),
+    "write_computation_times": False,  # that page loads its table scripts from a CDN
     "capture_repr": (),  # no repr of a block's last expression (a Legend, a Colorbar)
     # by module name (servoctc_docs._get_sg_image_scraper), so that the configuration
     # stays picklable and Sphinx can cache it
@@ -88,6 +89,8 @@ html_title = f"servoctc {release}"
 html_static_path: list[str] = []
 html_show_sourcelink = False
 html_copy_source = False
+# search results without page excerpts: those are fetched, which file:// does not allow
+html_show_search_summary = False
 
 
 # Broken references to servoctc's own objects fail the build (``-W``); references to

@@ -31,3 +31,38 @@ def pendulum_model(mass: float = 1.5, length: float = 1.0):
         actuators=(LinearDrive("x", name="F"),),
         outputs=(Coordinate("x"),),
     )
+
+
+def browser_tools(root) -> tuple[dict, list[str]]:
+    """Headless Chromium, playwright-core and node as the browser tests use them
+    (``make test`` installs them: tests/browser/setup.sh): the environment for the
+    driver scripts and the list of what is missing."""
+    import os
+    import shutil
+    from pathlib import Path
+
+    chromium = next(
+        (
+            c
+            for c in (
+                os.environ.get("SERVOCTC_CHROMIUM"),
+                "/usr/bin/chromium",
+                shutil.which("chromium"),
+            )
+            if c and Path(c).is_file() and os.access(c, os.X_OK)
+        ),
+        None,
+    )
+    driver = Path(
+        os.environ.get(
+            "SERVOCTC_PLAYWRIGHT_CORE", Path(root) / ".node/node_modules/playwright-core"
+        )
+    )
+    found = {
+        "Debian's chromium (/usr/bin/chromium)": chromium,
+        "playwright-core in .node/ (npm)": driver if (driver / "package.json").is_file() else None,
+        "node": shutil.which("node"),
+    }
+    missing = [what for what, path in found.items() if not path]
+    env = {**os.environ, "PLAYWRIGHT_CORE": str(driver), "CHROMIUM": str(chromium)}
+    return env, missing

@@ -6,14 +6,18 @@ these tests check what the generators give it.
 
 from __future__ import annotations
 
+import json
 import pkgutil
+import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 import typer
 
 import servoctc
 from servoctc.cli import app
+from tests.helpers import browser_tools
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "docs" / "_ext"))
@@ -71,3 +75,46 @@ def test_api_pages_document_every_module_and_each_object_once(tmp_path):
     assert len(homes) == 1
     home = servoctc_docs.CANONICAL[id(servoctc.simulate_batch)]
     assert home == "servoctc.scenario.simulate_batch"
+
+
+SITE = ROOT / "docs" / "_build" / "html"
+PAGES = (
+    "index.html",
+    "gallery/01_paper_planar.html",
+    "gallery/index.html",
+    "api/simulation.html",
+    "cli/run.html",
+    "search.html?q=simulate",
+)
+
+
+@pytest.mark.slow
+def test_built_site_works_offline_in_headless_chromium():
+    """The site from file://: no request leaves the machine, no script error, every image
+    loads (the examples' figures among them), the search finds pages. Screenshots are
+    kept in ``out/test-artifacts/site/``."""
+    if not (SITE / "index.html").is_file():
+        pytest.skip("the site is not built: `make docs` (`make test` builds it before pytest)")
+    env, missing = browser_tools(ROOT)
+    if missing:
+        pytest.skip("browser test not run: missing " + ", ".join(missing))
+    shots = ROOT / "out" / "test-artifacts" / "site"
+    shots.mkdir(parents=True, exist_ok=True)
+    script = ROOT / "tests" / "browser" / "site_check.cjs"
+    p = subprocess.run(
+        ["node", str(script), str(SITE), str(shots), *PAGES],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=300,
+    )
+    assert p.returncode == 0, p.stderr
+    pages = json.loads(p.stdout)
+    for name, page in pages.items():
+        assert page["requests"] == [] and page["failed"] == [], (name, page)
+        assert page["console_errors"] == [] and page["page_errors"] == [], (name, page)
+        assert page["stylesheets"] > 0 and all(i["ok"] for i in page["images"]), (name, page)
+        assert (shots / page["screenshot"]).stat().st_size > 10_000
+    figures = [i for i in pages[PAGES[1]]["images"] if "sphx_glr_01_paper_planar_0" in i["src"]]
+    assert len(figures) >= 2  # Fig. 3 and the inputs
+    assert pages[PAGES[-1]]["search_results"] > 0

@@ -58,11 +58,6 @@ def modules_of(name: str) -> list[str]:
     return [m for m in found if m not in SKIP]
 
 
-def _first_line(module: str) -> str:
-    doc = import_module(module).__doc__ or ""
-    return doc.strip().splitlines()[0].rstrip(".") if doc.strip() else ""
-
-
 #: id of a documented object -> the dotted name it is documented under
 CANONICAL: dict[int, str] = {}
 
@@ -149,7 +144,7 @@ def api_pages(folder: Path) -> list[str]:
     pages = []
     for top in tops:
         short = top.removeprefix("servoctc.")
-        lines = [f"# `{top}`", "", _first_line(top) + ".", ""]
+        lines = [f"# `{top}`", ""]  # the package's docstring follows, from automodule
         for module in per_top[top]:
             elsewhere = sorted(
                 name for name, obj in _exported(module).items() if homes[(id(obj), name)] != module
