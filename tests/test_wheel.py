@@ -17,6 +17,7 @@ import os
 import subprocess
 import sys
 import sysconfig
+import tarfile
 import zipfile
 from pathlib import Path
 
@@ -65,13 +66,18 @@ def test_wheel_and_sdist_carry_the_package_data(dist, wheel):
     expected = {
         f"servoctc/{p.relative_to(src).as_posix()}" for g in PACKAGE_DATA for p in src.glob(g)
     }
-    assert len(expected) >= 18  # 3 C sources/headers, 5 templates, 8 TOML files, 3 report files
+    assert len(expected) >= 19  # 3 C sources and headers, 5 .in files, 8 TOML, 3 report files
     names = set(zipfile.ZipFile(wheel).namelist())
     assert expected <= names, sorted(expected - names)
     assert not [n for n in names if n.endswith((".so", ".pyc", ".o"))]
     assert wheel.name == f"servoctc-{servoctc.__version__}-py3-none-any.whl"
     (sdist,) = dist.glob("servoctc-*.tar.gz")
     assert sdist.name == f"servoctc-{servoctc.__version__}.tar.gz"
+    with tarfile.open(sdist) as tar:
+        members = {n.split("/", 1)[1] for n in tar.getnames() if "/" in n}
+    assert {f"src/{n}" for n in expected} <= members
+    assert {"CHANGELOG.md", "README.md", "docs/conf.py", "examples/01_paper_planar.py"} <= members
+    assert not [n for n in members if n.startswith(("docs/_build", "docs/gallery", ".venv"))]
 
 
 def _fresh_venv(root: Path, wheel: Path) -> Path:
