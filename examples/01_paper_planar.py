@@ -37,6 +37,7 @@ from servoctc.elements import (
     RigidBody2D,
     Thruster,
 )
+from servoctc.output.plotting import plot_inputs
 
 coordinates = ("x1", "x2", "z2", "x3", "z3", "x4", "z4")
 points = (
@@ -151,8 +152,6 @@ fig = result.plot("motion", trace_point="SU.O")
 # jump in velocity, and at those corners the computed cable tensions turn negative: the
 # cables would have to push. ``docs/analysis.md`` plans the same motion with C2-smooth
 # profiles instead, which keeps every cable in tension.
-from servoctc.output.plotting import plot_inputs  # noqa: E402
-
 print("min cable tension, N:", {k: round(v, 2) for k, v in summary["min_cable_tension"].items()})
 print("cable would push on (s):", summary["cable_push_intervals"])
 fig_inputs = plot_inputs(result)
