@@ -100,7 +100,10 @@ nitpicky = True
 nitpick_ignore_regex = [(r"py:.*", r"(?!servoctc\.).*")]
 # the protocol the structural check takes (what it needs of a Model), not in the module's
 # __all__: its annotations name it
-nitpick_ignore = [("py:class", "servoctc.model.structure.Model")]
+nitpick_ignore = [
+    ("py:class", "servoctc.model.structure.Model"),
+    ("py:class", "servoctc.plants.mjcf.Frame"),  # an internal record of the exported tree
+]
 
 
 def setup(app):

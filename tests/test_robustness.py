@@ -1266,6 +1266,13 @@ def test_a_tampered_cached_library_is_never_loaded(tmp_path, monkeypatch):
 
 
 # == 6. messages ========================================================================
+#: the built-in models, as the messages list them
+BUILTINS = (
+    "acroboter_planar, acroboter_spatial, crane, two_link_arm, cart_pole, crane_winch, "
+    "mass_spring_chain, two_mass_nmp"
+)
+
+
 @pytest.mark.parametrize(
     ("args", "message"),
     [
@@ -1275,12 +1282,12 @@ def test_a_tampered_cached_library_is_never_loaded(tmp_path, monkeypatch):
         (
             ["model", "show", "adir/"],
             "Invalid value for 'MODEL': 'adir/' is a folder; expected a model file (.toml) or a "
-            "built-in model (acroboter_planar, crane, two_link_arm, cart_pole)",
+            f"built-in model ({BUILTINS})",
         ),
         (
             ["model", "show", "./crane"],
             "Invalid value for 'MODEL': './crane' is a folder; expected a model file (.toml) or "
-            "a built-in model (acroboter_planar, crane, two_link_arm, cart_pole)",
+            f"a built-in model ({BUILTINS})",
         ),
         (
             ["sweep", "adir", "--out", "st"],

@@ -152,8 +152,8 @@ def zero_dynamics(
     model: Model, p: Any = None, guess: Any = None, *, tol: float = 1e-7
 ) -> ZeroDynamics:
     """The zero dynamics of ``model``'s task held at the constant output ``p``, linearised
-    at the static equilibrium nearest to ``guess`` (:func:`servoctc.analysis.stability.
-    equilibrium`). ``p`` defaults to ``g(guess)``; ``guess`` is required.
+    at the static equilibrium nearest to ``guess``
+    (:func:`servoctc.analysis.stability.equilibrium`). ``p`` defaults to ``g(guess)``; ``guess`` is required.
 
     ``tol`` is the relative tolerance on the real parts below which an eigenvalue counts as
     on the imaginary axis."""
