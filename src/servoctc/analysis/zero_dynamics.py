@@ -153,7 +153,8 @@ def zero_dynamics(
 ) -> ZeroDynamics:
     """The zero dynamics of ``model``'s task held at the constant output ``p``, linearised
     at the static equilibrium nearest to ``guess``
-    (:func:`servoctc.analysis.stability.equilibrium`). ``p`` defaults to ``g(guess)``; ``guess`` is required.
+    (:func:`servoctc.analysis.stability.equilibrium`). ``p`` defaults to ``g(guess)``;
+    ``guess`` is required.
 
     ``tol`` is the relative tolerance on the real parts below which an eigenvalue counts as
     on the imaginary axis."""
