@@ -9,13 +9,23 @@ import math
 import os
 import subprocess
 import sys
+from xml.etree import ElementTree as ET
 
 import numpy as np
 import pytest
 
 from servoctc import BaumgartePlant, Model, simulate
 from servoctc.analysis.stability import equilibrium
-from servoctc.elements import Cable, Gravity, LinearDrive, Point, PointMass, RigidDistance
+from servoctc.elements import (
+    Cable,
+    Gravity,
+    LinearDrive,
+    Point,
+    PointMass,
+    RigidBody3D,
+    RigidDistance,
+    Thruster,
+)
 from servoctc.equations import static_balance
 from servoctc.model.library import load_builtin, read_builtin
 from servoctc.plants import MjcfExportError, to_mjcf
@@ -54,6 +64,69 @@ def spatial_crane() -> Model:
         axes=("x", "y", "z"),
         name="spatial_crane",
     )
+
+
+#: a spatial body whose local frame is no principal frame: basic points not on the axes, a
+#: tilted vector, the CoG off the origin, a full inertia tensor (kg m^2, about the CoG)
+TUMBLER = {
+    "points_local": ((0.1, 0.0, 0.05), (0.5, 0.1, 0.0), (0.05, 0.4, -0.1)),
+    "vector_local": (0.2, -0.1, 1.0),
+    "com": (0.2, 0.1, -0.05),
+    "inertia": ((0.05, 0.004, -0.003), (0.004, 0.07, 0.002), (-0.003, 0.002, 0.09)),
+}
+
+
+def spatial_tumbler() -> Model:
+    """A free spatial rigid body (2 kg) with a point mass (0.7 kg) on a basic point, hung
+    from a fixed point on two cables, with a thruster along a body-fixed direction."""
+    pts = [Point(f"P{k}", (f"x{k}", f"y{k}", f"z{k}")) for k in range(3)]
+    body = RigidBody3D(
+        name="B",
+        points=("P0", "P1", "P2"),
+        vector=("ux", "uy", "uz"),
+        mass=2.0,
+        local_points={"T": (0.3, -0.2, 0.1)},
+        **TUMBLER,
+    )
+    return Model(
+        coordinates=(*(f"{c}{k}" for k in range(3) for c in "xyz"), "ux", "uy", "uz"),
+        points=(*pts, Point("F", (0.0, 0.0, 1.0))),
+        bodies=(body, PointMass("tip", "P1", 0.7)),
+        actuators=(
+            Cable("F", "P2", name="F_a"),
+            Cable("F", "B.T", name="F_b"),
+            Thruster("B", "T", (0.3, 0.5, -0.2), name="F_T"),
+        ),
+        gravity=Gravity(9.81),
+        axes=("x", "y", "z"),
+        name="spatial_tumbler",
+    )
+
+
+def _rigid_motion(body: RigidBody3D, md: Model, rng, motion=None):
+    """Natural coordinates and rates of ``body`` in a random rigid motion (a scipy random
+    rotation, random origin, velocity and angular velocity; or ``motion = (R, o, od, w)``,
+    ``od`` and ``w`` in world components), the rest of ``q`` zero."""
+    R, o, od, w = _random_motion(rng) if motion is None else motion
+    q, v = np.zeros(md.n), np.zeros(md.n)
+    local = [*body.points_local, body.vector_local]
+    declared = {p.name: p for p in md.points}
+    names = [declared[p].components for p in body.points]
+    names.append(body.vector)
+    for k, (xb, cs) in enumerate(zip(local, names, strict=True)):
+        r = R @ np.array(xb)
+        pos, vel = (o + r, od + np.cross(w, r)) if k < 3 else (r, np.cross(w, r))
+        for c, x, xd in zip(cs, pos, vel, strict=True):
+            i = md.coordinates.index(c)
+            q[i], v[i] = x, xd
+    return q, v
+
+
+def _random_motion(rng):
+    from scipy.spatial.transform import Rotation
+
+    R = Rotation.random(random_state=rng).as_matrix()
+    return R, rng.normal(0, 0.5, 3), rng.normal(0, 0.5, 3), rng.normal(0, 2.0, 3)
 
 
 # -- the export and its refusals (no MuJoCo needed) ---------------------------------------
@@ -175,6 +248,101 @@ def test_coordinate_map_round_trip():
         assert np.abs(q2 - q).max() < 1e-14 and np.abs(v2 - v).max() < 1e-14
 
 
+def test_spatial_coordinate_map_is_mujocos_free_joint():
+    """A spatial body's free joint: qpos = (origin of the local frame, unit quaternion
+    w, x, y, z of R), qvel = (the origin's velocity in the world frame, the angular
+    velocity in the body frame), checked against scipy's quaternion of the rigid motion
+    the natural coordinates were built from; and back, to round-off."""
+    from scipy.spatial.transform import Rotation
+
+    md = spatial_tumbler()
+    cmap = to_mjcf(md).coordinates
+    assert cmap.joints == ("B.free",) and cmap.free_joints == ("B.free",)
+    rng = np.random.default_rng(2)
+    for _ in range(5):
+        R, o, od, w = motion = _random_motion(rng)
+        q, v = _rigid_motion(md.bodies[0], md, rng, motion)
+        qpos, qvel = cmap.to_mujoco(q, v)
+        assert qpos.shape == (7,) and qvel.shape == (6,)
+        x, y, z, s = Rotation.from_matrix(R).as_quat()  # scalar last
+        quat = np.array([s, x, y, z]) * np.sign(s)
+        assert np.abs(qpos[:3] - o).max() < 1e-14 and np.abs(qpos[3:] - quat).max() < 1e-14
+        assert np.abs(qvel[:3] - od).max() < 1e-14
+        assert np.abs(qvel[3:] - R.T @ w).max() < 1e-14
+        q2, v2 = cmap.from_mujoco(qpos, qvel)
+        assert np.abs(q2 - q).max() < 1e-14 and np.abs(v2 - v).max() < 1e-14
+
+
+def test_spatial_coordinate_map_projects_onto_the_constraints():
+    """Natural coordinates off the six constraints map to the nearest rigid placement: back
+    in natural coordinates they satisfy the constraints and their tangent-space condition
+    to round-off, a perturbation of 1e-3 away."""
+    md = spatial_tumbler()
+    cmap, rng = to_mjcf(md).coordinates, np.random.default_rng(4)
+    for _ in range(3):
+        q, v = _rigid_motion(md.bodies[0], md, rng)
+        dq, dv = rng.normal(0, 1e-3, md.n), rng.normal(0, 1e-3, md.n)
+        assert np.abs(md.phi(q + dq)).max() > 1e-4
+        q2, v2 = cmap.from_mujoco(*cmap.to_mujoco(q + dq, v + dv))
+        assert np.abs(md.phi(q2)).max() < 1e-14
+        assert np.abs(md.Phi_q(q2) @ v2).max() < 1e-13
+        assert 1e-4 < np.abs(q2 - q).max() < 5e-3
+
+
+def _floats(text: str) -> np.ndarray:
+    return np.array([float(x) for x in text.split()])
+
+
+def test_spatial_export():
+    """The free joint, the combined body (the body and the point mass merged on its basic
+    point P1: mass, CoG and the inertia tensor by the parallel-axis theorem), the thruster's
+    gear along its body-fixed direction; a basic point that is not the body's own is
+    refused."""
+    md = spatial_tumbler()
+    root = ET.fromstring(to_mjcf(md).xml)
+    (body,) = root.find("worldbody").findall("body")
+    assert body.get("name") == "B" and body.find("freejoint").get("name") == "B.free"
+    assert body.find("joint") is None
+    inertial = body.find("inertial")
+    m, tip = 2.7, np.array(TUMBLER["points_local"][1])
+    com = (2.0 * np.array(TUMBLER["com"]) + 0.7 * tip) / m
+    assert float(inertial.get("mass")) == pytest.approx(m, abs=1e-15)
+    assert np.abs(_floats(inertial.get("pos")) - com).max() < 1e-15
+    tensor = np.array(TUMBLER["inertia"])
+    for mi, c in ((2.0, np.array(TUMBLER["com"])), (0.7, tip)):
+        d = c - com
+        tensor = tensor + mi * (d @ d * np.eye(3) - np.outer(d, d))
+    full = _floats(inertial.get("fullinertia"))
+    assert np.abs(full - tensor[[0, 1, 2, 0, 0, 1], [0, 1, 2, 1, 2, 2]]).max() < 1e-15
+    gear = _floats(root.find("actuator").find("motor[@name='F_T']").get("gear"))
+    d = np.array([0.3, 0.5, -0.2])
+    assert np.abs(gear - np.r_[d / np.linalg.norm(d), 0, 0, 0]).max() < 1e-15
+    sites = {s.get("name") for s in body.findall("site")}
+    assert sites == {"P0", "P1", "P2", "B.C", "B.T"}
+
+    fixed = Model(
+        coordinates=("x1", "y1", "z1", "x2", "y2", "z2", "ux", "uy", "uz"),
+        points=(
+            Point("P0", (0.0, 0.0, 0.0)),
+            Point("P1", ("x1", "y1", "z1")),
+            Point("P2", ("x2", "y2", "z2")),
+        ),
+        bodies=(
+            RigidBody3D(
+                name="B",
+                points=("P0", "P1", "P2"),
+                vector=("ux", "uy", "uz"),
+                mass=1.0,
+                **TUMBLER,
+            ),
+        ),
+        actuators=(Cable("P0", "P1"),),
+        axes=("x", "y", "z"),
+    )
+    with pytest.raises(MjcfExportError, match=r"RigidBody3D 'B': basic point 'P0' must have"):
+        to_mjcf(fixed)
+
+
 # -- MuJoCo's model against servoctc's ----------------------------------------------------
 def _with_mass_on_p4():
     """The planar ACROBOTER with a 1.3 kg point mass on P4, a basic point of the swinging
@@ -203,17 +371,11 @@ def test_exported_file_loads(tmp_path):
     assert m.opt.gravity.tolist() == [0.0, 0.0, -9.81]
 
 
-@needs_mujoco
-@pytest.mark.parametrize(
-    "name", ["acroboter_planar", "mass_on_p4", "cart_pole", "two_link_arm", "spatial_crane"]
-)
-def test_kinetic_energy_and_points_are_servoctcs(name):
-    """MuJoCo's kinetic energy (its mass matrix in joint coordinates) and its sites'
-    positions equal servoctc's at random states on the constraints."""
-    import mujoco
-
-    from servoctc.plants import MujocoPlant
-
+def _model_and_states(name):
+    """A model and a function ``rng -> (q, qdot)`` of random states on its constraints."""
+    if name == "spatial_tumbler":
+        md = spatial_tumbler()
+        return md, lambda rng: _rigid_motion(md.bodies[0], md, rng)
     if name == "mass_on_p4":
         md, q0 = _with_mass_on_p4(), read_builtin("acroboter_planar").reference_pose
     elif name == "spatial_crane":
@@ -221,10 +383,37 @@ def test_kinetic_energy_and_points_are_servoctcs(name):
     else:
         mf = read_builtin(name)
         md, q0 = mf.model, mf.reference_pose
+    return md, lambda rng: _state_on_constraints(md, q0, rng)
+
+
+@needs_mujoco
+@pytest.mark.parametrize(
+    "name",
+    [
+        "acroboter_planar",
+        "mass_on_p4",
+        "cart_pole",
+        "two_link_arm",
+        "spatial_crane",
+        "acroboter_spatial",
+        "spatial_tumbler",
+    ],
+)
+def test_kinetic_energy_and_points_are_servoctcs(name):
+    """MuJoCo's kinetic energy (its mass matrix in joint coordinates) and its sites'
+    positions equal servoctc's at random states on the constraints (the tumbler: random
+    rigid motions, any orientation)."""
+    import mujoco
+
+    from servoctc.plants import MujocoPlant
+
+    md, states = _model_and_states(name)
     plant = MujocoPlant(md)
     m, rng = plant.mj_model, np.random.default_rng(7)
     for _ in range(3):
-        q, v = _state_on_constraints(md, q0, rng)
+        q, v = states(rng)
+        if md.phi(q).size:
+            assert np.abs(md.phi(q)).max() < 1e-14
         sites, ref = plant.site_positions(q), md.positions(q)
         assert max(np.abs(sites[k] - ref[k]).max() for k in ref) < 1e-14
         plant.accelerations(q, v, np.zeros(md.l))
@@ -242,20 +431,31 @@ def _state_on_constraints(md, q, rng):
 
 
 @needs_mujoco
-@pytest.mark.parametrize("name", ["acroboter_planar", "crane", "cart_pole", "two_link_arm"])
+@pytest.mark.parametrize(
+    "name",
+    [
+        "acroboter_planar",
+        "crane",
+        "cart_pole",
+        "two_link_arm",
+        "acroboter_spatial",
+        "spatial_tumbler",
+    ],
+)
 def test_accelerations_agree_with_the_constrained_equations(name):
     """MuJoCo's qacc (joint coordinates) equals eq. (15)'s qdd (natural coordinates),
     carried to joint coordinates by the map's derivative (central differences along the
-    motion), at states on the constraints under inputs of either sign."""
+    motion), at states on the constraints under inputs of either sign. For a free joint
+    this is the rate of the world linear velocity and of the body-frame angular velocity:
+    a map with the wrong convention fails here."""
     from servoctc.plants import MujocoPlant
 
-    mf = read_builtin(name)
-    md = mf.model
+    md, states = _model_and_states(name)
     plant = MujocoPlant(md, unilateral_cables=False)
     bg = BaumgartePlant(md, backend="vm")
     cmap, rng, eps = plant.coordinates, np.random.default_rng(11), 1e-5
     for _ in range(3):
-        q, v = _state_on_constraints(md, mf.reference_pose, rng)
+        q, v = states(rng)
         u = rng.normal(0, 20, md.l)
         qdd, _ = bg.acceleration(q, v, u)
         ahead = cmap.to_mujoco(q + eps * v + 0.5 * eps**2 * qdd, v + eps * qdd)[1]
@@ -282,10 +482,11 @@ def test_statics_at_the_planar_start_pose():
     assert np.abs(qacc).max() <= 1e-9
 
 
-def _open_loop(case, t0: float, t_len: float = 0.5, dt: float = 1e-3):
+def _open_loop(case, t0: float, t_len: float = 0.5, dt: float = 1e-3, consistent: bool = False):
     """Largest world-position difference (m) of all points between servoctc's plant and
-    MuJoCo's, both given the input history of a servoctc run from its state at t0,
-    integrated with RK4 steps of dt."""
+    MuJoCo's, both given the input history of a servoctc run from its state at t0 (made
+    consistent first, with ``consistent``: MuJoCo's projection of it onto the
+    constraints), integrated with RK4 steps of dt."""
     from servoctc.plants import MujocoPlant
 
     res = case.replace(t_final=t0 + t_len).run()
@@ -294,6 +495,8 @@ def _open_loop(case, t0: float, t_len: float = 0.5, dt: float = 1e-3):
     bg = BaumgartePlant(md, case.baumgarte, substeps=sub)
     mj = MujocoPlant(md, substeps=sub)
     q1, v1 = res.q[i0].copy(), res.qdot[i0].copy()
+    if consistent:
+        q1, v1 = mj.coordinates.from_mujoco(*mj.coordinates.to_mujoco(q1, v1))
     q2, v2 = q1.copy(), v1.copy()
     worst = 0.0
     for i in range(i0, len(res.t) - 1):
@@ -307,17 +510,53 @@ def _open_loop(case, t0: float, t_len: float = 0.5, dt: float = 1e-3):
 
 @needs_mujoco
 @pytest.mark.slow
-@pytest.mark.parametrize(("name", "t0"), [("acroboter_planar", 3.0), ("crane", 2.0)])
+@pytest.mark.parametrize(
+    ("name", "t0"), [("acroboter_planar", 3.0), ("crane", 2.0), ("acroboter_spatial", 3.0)]
+)
 def test_open_loop_agrees_to_a_micrometre(name, t0):
     """Issue 14's check 1, in a window where the robot moves (in the paper's first
-    0.5 s the motion is a vertical lift, for which both RK4s are exact)."""
-    from servoctc.models import crane
+    0.5 s the motion is a vertical lift, for which both RK4s are exact; the spatial
+    task moves from 2 s to 4 s, fastest at 3 s)."""
+    from servoctc.models import acroboter_spatial, crane
     from servoctc.models.acroboter_planar import paper_scenario
 
-    case = paper_scenario() if name == "acroboter_planar" else crane.scenario()
+    case = {
+        "acroboter_planar": paper_scenario,
+        "crane": crane.scenario,
+        "acroboter_spatial": acroboter_spatial.scenario,
+    }[name]()
     worst, moved = _open_loop(case, t0)
     assert moved > 0.1  # a real motion
     assert worst <= 1e-6
+
+
+@needs_mujoco
+def test_spatial_open_loop_from_a_consistent_state():
+    """The spatial ACROBOTER's check 1 from the run's state at 3 s made consistent (the
+    run's own plant, at 10 ms steps, leaves it 3e-8 off its constraints, which each plant
+    then handles its own way): both plants agree to 1e-10 m over 0.5 s, with the run's
+    inputs (measured 2.8e-12 m)."""
+    from servoctc.models import acroboter_spatial
+
+    worst, moved = _open_loop(acroboter_spatial.scenario(), 3.0, consistent=True)
+    assert moved > 0.1 and worst <= 1e-10
+
+
+@needs_mujoco
+def test_tumbling_spatial_body_open_loop():
+    """A free spatial body tumbling at about 2 rad/s about a random axis, pulled by two
+    cables and a thruster with varying inputs: MuJoCo's free joint (quaternion and
+    body-frame angular velocity, its RK4) and servoctc's natural coordinates agree to
+    1e-6 m over 0.5 s in every point."""
+    md = spatial_tumbler()
+    q, v = _rigid_motion(md.bodies[0], md, np.random.default_rng(8))
+    worst, moved = _random_open_loop(
+        md,
+        q,
+        v,
+        lambda i: np.array([20 + 5 * math.sin(0.3 * i), 8.0, 3 * math.cos(0.2 * i)]),
+    )
+    assert moved > 0.1 and worst <= 1e-6
 
 
 def _random_open_loop(md, q, v, inputs, steps=50, h=0.01, substeps=10):

@@ -75,6 +75,7 @@ from ..elements import (
     Point,
     PointMass,
     RigidBody2D,
+    RigidBody3D,
     RigidDistance,
     Thruster,
 )
@@ -108,6 +109,12 @@ class Frame:
     points, their components as :data:`Term`) less ``theta0``, relative to the parent's.
     ``dependent``: ``(k, axis, local)``, ``q[k]`` is component ``axis`` of the body point
     at ``local`` (planar, in the body frame).
+
+    A spatial rigid body (:class:`~servoctc.elements.RigidBody3D`) is a root with a free
+    joint ``free``: ``basic`` are the indices in ``q`` of its twelve basic coordinates
+    ``[r_0; r_1; r_2; u]``, ``local`` the local positions ``x0, x1, x2`` and components
+    ``ub`` (the MuJoCo body frame is the element's local frame), ``binv`` the rows of
+    ``B^-1`` (``R = [r_1 - r_0, r_2 - r_0, u] B^-1``).
     """
 
     name: str
@@ -118,6 +125,10 @@ class Frame:
     segment: tuple[tuple[Term, ...], tuple[Term, ...]] | None = None
     theta0: float = 0.0
     dependent: tuple[tuple[int, int, tuple[float, float]], ...] = ()
+    free: str | None = None
+    basic: tuple[int, ...] = ()
+    local: tuple[tuple[float, float, float], ...] = ()
+    binv: tuple[tuple[float, float, float], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -126,21 +137,27 @@ class CoordinateMap:
 
     The map walks the exported tree of bodies (:class:`Frame`): slide joints are
     coordinates; a hinge angle is the angle of a segment of two points (less the
-    parent's); the dependent coordinates follow from the bodies' poses. The joints'
-    addresses in ``qpos`` (= in ``qvel``, each joint has one degree of freedom) are
-    MuJoCo's (:meth:`bind`).
+    parent's); a free joint is the pose of a spatial body (its frame from the basic
+    points and vector, see :func:`spatial_pose`); the dependent coordinates follow from
+    the bodies' poses. The joints' addresses in ``qpos`` and ``qvel`` are MuJoCo's
+    (:meth:`bind`); a slide or hinge has one of each, a free joint 7 in ``qpos``
+    (position, unit quaternion ``w, x, y, z``) and 6 in ``qvel`` (MuJoCo's convention:
+    the linear velocity of the body's origin in the world frame, then the angular
+    velocity in the body's own frame).
     """
 
     n: int
     frames: tuple[Frame, ...]
     _adr: dict[str, int] = field(default_factory=dict, compare=False)
+    _vadr: dict[str, int] = field(default_factory=dict, compare=False)
 
     @property
     def joints(self) -> tuple[str, ...]:
-        """The names of the exported joints (one degree of freedom each), in tree order."""
+        """The names of the exported joints, in tree order."""
         out: list[str] = []
         for f in self.frames:
             out += [j for j, _, _ in f.slides] + ([f.hinge] if f.hinge else [])
+            out += [f.free] if f.free else []
         return tuple(out)
 
     @property
@@ -152,29 +169,63 @@ class CoordinateMap:
     def hinges(self) -> tuple[str, ...]:
         return tuple(f.hinge for f in self.frames if f.hinge)
 
-    def bind(self, qpos_address: dict[str, int]) -> CoordinateMap:
-        """A copy that knows each joint's address in ``qpos``."""
-        missing = [j for j in self.joints if j not in qpos_address]
+    @property
+    def free_joints(self) -> tuple[str, ...]:
+        """The free joints (one per spatial rigid body)."""
+        return tuple(f.free for f in self.frames if f.free)
+
+    def bind(
+        self, qpos_address: dict[str, int], qvel_address: dict[str, int] | None = None
+    ) -> CoordinateMap:
+        """A copy that knows each joint's address in ``qpos`` and in ``qvel`` (MuJoCo's
+        ``jnt_qposadr``, ``jnt_dofadr``; ``qvel_address`` may be left out when the model
+        has no free joint: then the two agree)."""
+        vel = dict(qpos_address) if qvel_address is None else dict(qvel_address)
+        if qvel_address is None and self.free_joints:
+            raise ModelError(
+                "CoordinateMap.bind: the model has free joints, whose qpos and qvel "
+                "addresses differ; give qvel_address too"
+            )
+        missing = [j for j in self.joints if j not in qpos_address or j not in vel]
         if missing:
             raise ModelError(f"CoordinateMap: the MuJoCo model has no joints {missing}")
-        return CoordinateMap(self.n, self.frames, dict(qpos_address))
+        return CoordinateMap(self.n, self.frames, dict(qpos_address), vel)
 
-    def _addresses(self) -> dict[str, int]:
-        return self._adr or {j: k for k, j in enumerate(self.joints)}
+    def _layout(self) -> tuple[dict[str, int], dict[str, int], int, int]:
+        """Addresses in ``qpos`` and ``qvel`` and their lengths (MuJoCo's once bound, else
+        the joints one after the other)."""
+        free = set(self.free_joints)
+        if self._adr:
+            qa, va = self._adr, self._vadr
+        else:
+            qa, va, nq, nv = {}, {}, 0, 0
+            for j in self.joints:
+                qa[j], va[j] = nq, nv
+                nq, nv = nq + (7 if j in free else 1), nv + (6 if j in free else 1)
+        nq = max((a + (7 if j in free else 1) for j, a in qa.items()), default=0)
+        nv = max((a + (6 if j in free else 1) for j, a in va.items()), default=0)
+        return qa, va, nq, nv
 
     def to_mujoco(self, q: Any, qdot: Any) -> tuple[np.ndarray, np.ndarray]:
-        """``(qpos, qvel)`` of ``(q, qdot)``; only the hinges' segments set the angles (a
-        state off the constraints is projected onto them)."""
+        """``(qpos, qvel)`` of ``(q, qdot)``; only the hinges' segments set the angles, and
+        a spatial body's pose is the rigid motion nearest its basic coordinates (a state
+        off the constraints is projected onto them)."""
         # plain floats: this runs every plant step, on a few numbers
         x = np.asarray(q, dtype=float).tolist()
         xd = np.asarray(qdot, dtype=float).tolist()
-        adr = self._addresses()
-        qpos, qvel = [0.0] * len(adr), [0.0] * len(adr)
+        adr, vadr, nq, nv = self._layout()
+        qpos, qvel = [0.0] * nq, [0.0] * nv
         theta, omega = [0.0] * len(self.frames), [0.0] * len(self.frames)
         for i, f in enumerate(self.frames):
+            if f.free:
+                o, quat, od, w_local = spatial_pose(f, x, xd)
+                a, b = adr[f.free], vadr[f.free]
+                qpos[a : a + 7] = [*o, *quat]
+                qvel[b : b + 6] = [*od, *w_local]
+                continue
             tp, wp = (theta[f.parent], omega[f.parent]) if f.parent >= 0 else (0.0, 0.0)
             for joint, _, k in f.slides:
-                qpos[adr[joint]], qvel[adr[joint]] = x[k], xd[k]
+                qpos[adr[joint]], qvel[vadr[joint]] = x[k], xd[k]
             theta[i], omega[i] = tp, wp
             if f.hinge and f.segment:
                 (ax, ac), (az, azc) = f.segment[0]
@@ -186,13 +237,13 @@ class CoordinateMap:
                 rel = math.atan2(dz, dx) - f.theta0 - tp
                 rel = math.atan2(math.sin(rel), math.cos(rel))
                 w = (dx * vz - dz * vx) / (dx * dx + dz * dz)
-                qpos[adr[f.hinge]], qvel[adr[f.hinge]] = rel, w - wp
+                qpos[adr[f.hinge]], qvel[vadr[f.hinge]] = rel, w - wp
                 theta[i], omega[i] = tp + rel, w
         return np.array(qpos), np.array(qvel)
 
     def from_mujoco(self, qpos: Any, qvel: Any) -> tuple[np.ndarray, np.ndarray]:
         """``(q, qdot)`` of MuJoCo's state: on the geometric constraints by construction."""
-        adr = self._addresses()
+        adr, vadr, _, _ = self._layout()
         qp = np.asarray(qpos, dtype=float).tolist()
         qv = np.asarray(qvel, dtype=float).tolist()
         q, qd = [0.0] * self.n, [0.0] * self.n
@@ -201,6 +252,10 @@ class CoordinateMap:
         origin: list[list[float]] = [[]] * nf
         vel: list[list[float]] = [[]] * nf
         for i, f in enumerate(self.frames):
+            if f.free:
+                a, b = adr[f.free], vadr[f.free]
+                spatial_coordinates(f, qp[a : a + 7], qv[b : b + 6], q, qd)
+                continue
             if f.parent < 0:
                 o, v, tp, wp = list(f.pos), [0.0] * len(f.pos), 0.0, 0.0
             else:  # planar: the origin is a point of the parent
@@ -211,12 +266,11 @@ class CoordinateMap:
                 o = [origin[p][0] + rx, origin[p][1] + rz]
                 v = [vel[p][0] - wp * rz, vel[p][1] + wp * rx]
             for joint, axis, k in f.slides:
-                a = adr[joint]
-                o[axis], v[axis] = qp[a], qv[a]
-                q[k], qd[k] = qp[a], qv[a]
+                o[axis], v[axis] = qp[adr[joint]], qv[vadr[joint]]
+                q[k], qd[k] = qp[adr[joint]], qv[vadr[joint]]
             th, w = tp, wp
             if f.hinge:
-                th, w = tp + qp[adr[f.hinge]], wp + qv[adr[f.hinge]]
+                th, w = tp + qp[adr[f.hinge]], wp + qv[vadr[f.hinge]]
             theta[i], omega[i], origin[i], vel[i] = th, w, o, v
             if f.dependent:
                 c, s = math.cos(th), math.sin(th)
@@ -227,6 +281,97 @@ class CoordinateMap:
                     else:
                         q[k], qd[k] = o[1] + rz, v[1] + w * rx
         return np.array(q), np.array(qd)
+
+
+# -- spatial bodies: natural coordinates <-> pose and twist --------------------------------
+def nearest_rotation(A: np.ndarray) -> np.ndarray:
+    """The rotation matrix nearest ``A`` in the Frobenius norm (the polar factor, from the
+    SVD ``A = U S V^T``: ``U diag(1, 1, det(U V^T)) V^T``); ``A`` itself, to round-off,
+    when it is a rotation."""
+    U, _, Vt = np.linalg.svd(A)
+    if np.linalg.det(U @ Vt) < 0:
+        U = U.copy()
+        U[:, -1] = -U[:, -1]
+    return U @ Vt
+
+
+def quaternion(R: np.ndarray) -> tuple[float, float, float, float]:
+    """The unit quaternion ``(w, x, y, z)`` of the rotation matrix ``R`` (MuJoCo's order and
+    sense: ``R`` takes body-frame components to world components), ``w >= 0``
+    (Shepperd's method: the largest of the four squares first)."""
+    (a, b, c), (d, e, f), (g, h, k) = R.tolist()
+    tr = a + e + k
+    if tr >= max(a, e, k):
+        s = 2.0 * math.sqrt(1.0 + tr)
+        out = (0.25 * s, (h - f) / s, (c - g) / s, (d - b) / s)
+    elif a >= e and a >= k:
+        s = 2.0 * math.sqrt(1.0 + a - e - k)
+        out = ((h - f) / s, 0.25 * s, (b + d) / s, (c + g) / s)
+    elif e >= k:
+        s = 2.0 * math.sqrt(1.0 + e - a - k)
+        out = ((c - g) / s, (b + d) / s, 0.25 * s, (f + h) / s)
+    else:
+        s = 2.0 * math.sqrt(1.0 + k - a - e)
+        out = ((d - b) / s, (c + g) / s, (f + h) / s, 0.25 * s)
+    sign = -1.0 if out[0] < 0 else 1.0
+    return (sign * out[0], sign * out[1], sign * out[2], sign * out[3])
+
+
+def rotation(quat: Any) -> np.ndarray:
+    """The rotation matrix of a quaternion ``(w, x, y, z)`` (normalised here)."""
+    w, x, y, z = (float(c) for c in quat)
+    n = math.sqrt(w * w + x * x + y * y + z * z)
+    w, x, y, z = w / n, x / n, y / n, z / n
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def spatial_pose(
+    f: Frame, x: list[float], xd: list[float]
+) -> tuple[np.ndarray, tuple[float, ...], np.ndarray, np.ndarray]:
+    """A spatial body's free-joint state from its natural coordinates ``[r_0; r_1; r_2;
+    u]`` and their rates: ``(o, quat, o_dot, omega_local)``.
+
+    ``R`` is the rotation nearest ``[r_1 - r_0, r_2 - r_0, u] B^-1`` (exactly that matrix on
+    the constraints), ``o = mean(r_k) - R mean(x_k)`` the world position of the local
+    origin (the rigid placement nearest the three basic points, for that ``R``); the
+    angular velocity ``omega`` (world) is the axial vector of the skew part of ``Rdot
+    R^T`` with ``Rdot = [v_1 - v_0, v_2 - v_0, udot] B^-1``; ``o_dot = mean(v_k) - omega x
+    R mean(x_k)`` (world frame) and ``omega_local = R^T omega``: MuJoCo's free-joint
+    ``qvel`` convention.
+    """
+    X = np.array([x[k] for k in f.basic]).reshape(4, 3)
+    V = np.array([xd[k] for k in f.basic]).reshape(4, 3)
+    Binv = np.array(f.binv)
+    R = nearest_rotation(np.column_stack([X[1] - X[0], X[2] - X[0], X[3]]) @ Binv)
+    W = (np.column_stack([V[1] - V[0], V[2] - V[0], V[3]]) @ Binv) @ R.T
+    omega = 0.5 * np.array([W[2, 1] - W[1, 2], W[0, 2] - W[2, 0], W[1, 0] - W[0, 1]])
+    mean_local = R @ np.mean(np.array(f.local[:3]), axis=0)
+    o = X[:3].mean(axis=0) - mean_local
+    od = V[:3].mean(axis=0) - np.cross(omega, mean_local)
+    return o, quaternion(R), od, R.T @ omega
+
+
+def spatial_coordinates(
+    f: Frame, qpos: list[float], qvel: list[float], q: list[float], qd: list[float]
+) -> None:
+    """Write a spatial body's natural coordinates and rates into ``q``, ``qd`` from its
+    free joint's ``qpos`` (7) and ``qvel`` (6): ``r_k = o + R x_k``, ``u = R ub``,
+    ``v_k = o_dot + omega x R x_k``, ``udot = omega x u`` (``omega = R omega_local``)."""
+    R = rotation(qpos[3:7])
+    o, od = np.array(qpos[:3]), np.array(qvel[:3])
+    omega = R @ np.array(qvel[3:6])
+    rel = np.array(f.local) @ R.T  # rows: R x0, R x1, R x2, R ub
+    pos = np.vstack([o + rel[:3], rel[3:]])
+    rate = np.cross(omega, rel)
+    rate[:3] += od
+    for k, p, r in zip(f.basic, pos.ravel().tolist(), rate.ravel().tolist(), strict=True):
+        q[k], qd[k] = p, r
 
 
 @dataclass(frozen=True)
@@ -255,13 +400,16 @@ class _Body:
     parent: _Body | None
     pos: np.ndarray  # origin in the parent's frame (3-D), at zero joint angles
     joints: list[tuple[str, str, np.ndarray]] = field(default_factory=list)  # name, type, axis
-    masses: list[tuple[float, np.ndarray, float]] = field(default_factory=list)  # m, c, I_y
+    #: m, c, inertia about c: I_y (planar) or the 3 x 3 tensor in the body axes (spatial)
+    masses: list[tuple[float, np.ndarray, Any]] = field(default_factory=list)
     sites: dict[str, np.ndarray] = field(default_factory=dict)  # local positions (3-D)
     slides: list[tuple[str, int, int]] = field(default_factory=list)
     hinge: str | None = None
     segment: tuple[tuple[Term, ...], tuple[Term, ...]] | None = None
     theta0: float = 0.0
     dependent: list[tuple[int, int, tuple[float, float]]] = field(default_factory=list)
+    spatial: RigidBody3D | None = None  # a spatial rigid body on a free joint
+    basic: list[int] = field(default_factory=list)  # its basic coordinates' indices
 
 
 def _fmt(x: Any) -> str:
@@ -394,13 +542,41 @@ class _Exporter:
         self.body_of_rigid[b.name] = body
         return True
 
+    def _place_spatial(self, b: RigidBody3D) -> None:
+        """A spatial rigid body: a root body on a free joint, its frame the element's local
+        frame; its basic points and vector must be its own coordinates."""
+        owner = f"RigidBody3D {b.name!r}"
+        for ref in b.points:
+            if not self._free(ref) or len(self.points[ref].components) != 3:
+                raise MjcfExportError(
+                    f"MJCF export: {owner}: basic point {ref!r} must have three coordinates "
+                    "of its own (the export gives a spatial body a free joint; a basic point "
+                    "that is fixed, partly fixed or shares coordinates with another body "
+                    "would be a joint between bodies, which it does not map)"
+                )
+        body = _Body(b.name, None, np.zeros(3), spatial=b)
+        for ref in b.points:
+            for c in self.points[ref].components:
+                self._own(str(c), owner)
+                body.basic.append(self.index[str(c)])
+        for c in b.vector:
+            self._own(c, owner)
+            body.basic.append(self.index[c])
+        body.masses.append((b.mass, np.array(b.com), b.inertia_tensor))
+        for ref, xl in zip(b.points, b.points_local, strict=True):
+            body.sites[ref] = np.array(xl)
+        for key, xb in {"C": b.com, **b.local_points}.items():
+            body.sites[f"{b.name}.{key}"] = np.array(xb)
+        self._add_body(body)
+        self.body_of_rigid[b.name] = body
+
     # -- point masses --
     def _merge(self, pm: PointMass) -> bool:
         """A point mass on a point of a placed body (or a fixed point) joins it."""
         if pm.point in self.site_of:
             body, pos = self.site_of[pm.point]
             if body is not None:
-                body.masses.append((pm.mass, pos, 0.0))
+                body.masses.append((pm.mass, pos, np.zeros((3, 3)) if body.spatial else 0.0))
             return True
         if self._fixed(pm.point):  # moves with no coordinate: no dynamics
             self.site_of[pm.point] = (
@@ -453,15 +629,18 @@ class _Exporter:
 
     # -- the tree --
     def tree(self) -> None:
-        """Place the bodies: hinged ones (on a placed body or a fixed point) first, then a
-        new root (a free rigid body, else the point mass with the fewest coordinates), and
-        again, until all are placed."""
+        """Place the bodies: spatial rigid bodies (free joints) first; then hinged ones (on a
+        placed body or a fixed point), then a new root (a free planar rigid body, else the
+        point mass with the fewest coordinates), and again, until all are placed."""
         for b in self.model.bodies:
-            if not isinstance(b, RigidBody2D | PointMass):
+            if not isinstance(b, RigidBody2D | RigidBody3D | PointMass):
                 raise MjcfExportError(
                     f"MJCF export: {type(b).__name__} {b.name!r} is not supported; the export "
-                    "knows PointMass and RigidBody2D"
+                    "knows PointMass, RigidBody2D and RigidBody3D"
                 )
+        for b in self.model.bodies:  # spatial bodies: roots on free joints, placed first
+            if isinstance(b, RigidBody3D):
+                self._place_spatial(b)
         implied = {c.name for b in self.model.bodies for c in b.constraints()}
         distances = [
             c
@@ -552,6 +731,7 @@ class _Exporter:
                 segment=b.segment,
                 theta0=b.theta0,
                 dependent=tuple(b.dependent),
+                **_free_frame(b),
             )
             for b in self.bodies
         )
@@ -564,8 +744,9 @@ class _Exporter:
                 if a.coordinate not in slides:
                     raise MjcfExportError(
                         f"MJCF export: LinearDrive {a.name!r}: coordinate {a.coordinate!r} is "
-                        "not a slide joint in MuJoCo (a dependent coordinate of a rigid body's "
-                        "second point); a force on it is no joint motor"
+                        "not a slide joint in MuJoCo (a dependent coordinate: of a planar body's "
+                        "second point, a pendulum's bob, a spatial body's basic points or "
+                        "vector); a force on it is no joint motor"
                     )
                 ET.SubElement(actuator, "motor", name=a.name, joint=a.coordinate, gear="1")
             elif isinstance(a, Cable):
@@ -584,9 +765,13 @@ class _Exporter:
                         f"MJCF export: Thruster {a.name!r}: body {a.body!r} is not an exported "
                         "rigid body"
                     )
-                sign = 1.0 if self._rigid_element(a.body).zbar_side == "left" else -1.0
-                dx, dz = a.local_direction
-                gear = np.array([dx, 0.0, sign * dz, 0.0, 0.0, 0.0])
+                rb = self._rigid_element(a.body)
+                if isinstance(rb, RigidBody3D):  # the site's frame is the body's local frame
+                    gear = np.array([*a.local_direction, 0.0, 0.0, 0.0])
+                else:
+                    sign = 1.0 if rb.zbar_side == "left" else -1.0
+                    dx, dz = a.local_direction
+                    gear = np.array([dx, 0.0, sign * dz, 0.0, 0.0, 0.0])
                 ET.SubElement(
                     actuator,
                     "motor",
@@ -602,7 +787,7 @@ class _Exporter:
             names.append(a.name)
         return names
 
-    def _rigid_element(self, name: str) -> RigidBody2D:
+    def _rigid_element(self, name: str) -> RigidBody2D | RigidBody3D:
         return next(b for b in self.model.bodies if b.name == name)  # type: ignore[return-value]
 
     # -- XML --
@@ -632,13 +817,19 @@ class _Exporter:
             elements[id(body)] = el
             for name, kind, axis in body.joints:
                 ET.SubElement(el, "joint", name=name, type=kind, axis=_fmt(axis))
-            m, c, inertia = _combine(body.masses)
-            diag = (
-                np.full(3, _POINT_INERTIA)
-                if inertia <= 0
-                else np.array([inertia / 2, inertia, inertia / 2])
-            )
-            ET.SubElement(el, "inertial", pos=_fmt(c), mass=repr(m), diaginertia=_fmt(diag))
+            if body.spatial is not None:
+                ET.SubElement(el, "freejoint", name=f"{body.name}.free")
+                m, c, tensor = _combine_spatial(body.masses)
+                full = tensor[[0, 1, 2, 0, 0, 1], [0, 1, 2, 1, 2, 2]]  # xx yy zz xy xz yz
+                ET.SubElement(el, "inertial", pos=_fmt(c), mass=repr(m), fullinertia=_fmt(full))
+            else:
+                m, c, inertia = _combine(body.masses)
+                diag = (
+                    np.full(3, _POINT_INERTIA)
+                    if inertia <= 0
+                    else np.array([inertia / 2, inertia, inertia / 2])
+                )
+                ET.SubElement(el, "inertial", pos=_fmt(c), mass=repr(m), diaginertia=_fmt(diag))
             for ref, pos in body.sites.items():
                 ET.SubElement(el, "site", name=ref, pos=_fmt(pos), size=repr(_SITE_SIZE))
         actuator = ET.Element("actuator")
@@ -672,6 +863,33 @@ def _combine(masses: list[tuple[float, np.ndarray, float]]) -> tuple[float, np.n
     inertia = sum(Ii + mi * ((ci[0] - c[0]) ** 2 + (ci[2] - c[2]) ** 2) for mi, ci, Ii in masses)
     rigid = any(Ii > 0 for _, _, Ii in masses)
     return m, c, float(inertia) if rigid else 0.0
+
+
+def _combine_spatial(
+    masses: list[tuple[float, np.ndarray, Any]],
+) -> tuple[float, np.ndarray, np.ndarray]:
+    """Total mass, centre of mass and inertia tensor about it (body axes) of a spatial body
+    and the point masses merged into it (parallel axes: ``I + m (|d|^2 1 - d d^T)``)."""
+    m = sum(mi for mi, _, _ in masses)
+    c = sum((mi * ci for mi, ci, _ in masses), np.zeros(3)) / m
+    tensor = np.zeros((3, 3))
+    for mi, ci, Ii in masses:
+        d = ci - c
+        tensor += np.asarray(Ii, dtype=float) + mi * (float(d @ d) * np.eye(3) - np.outer(d, d))
+    return m, c, 0.5 * (tensor + tensor.T)
+
+
+def _free_frame(b: _Body) -> dict[str, Any]:
+    """A spatial body's entries of its :class:`Frame` (none for other bodies)."""
+    if b.spatial is None:
+        return {}
+    rb = b.spatial
+    return {
+        "free": f"{b.name}.free",
+        "basic": tuple(b.basic),
+        "local": (*rb.points_local, rb.vector_local),
+        "binv": tuple(tuple(r) for r in np.linalg.inv(rb.basis_matrix()).tolist()),
+    }
 
 
 def to_mjcf(model: Model, *, timestep: float = 0.01, unilateral_cables: bool = True) -> MjcfExport:

@@ -96,10 +96,10 @@ class MujocoPlant:
         self.mj_model.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
         self.mj_data = mujoco.MjData(self.mj_model)
         m = self.mj_model
-        adr = {
-            m.joint(k).name: int(m.jnt_qposadr[k]) for k in range(m.njnt)
-        }  # every joint is a slide or a hinge: qpos and qvel addresses agree
-        self.coordinates = self.export.coordinates.bind(adr)
+        # a free joint has 7 entries in qpos and 6 in qvel: the two addresses differ
+        qadr = {m.joint(k).name: int(m.jnt_qposadr[k]) for k in range(m.njnt)}
+        vadr = {m.joint(k).name: int(m.jnt_dofadr[k]) for k in range(m.njnt)}
+        self.coordinates = self.export.coordinates.bind(qadr, vadr)
         act = tuple(m.actuator(k).name for k in range(m.nu))
         if act != tuple(model.input_names):
             raise ConfigError(
