@@ -1,7 +1,8 @@
-"""The closed-loop step of the paper scenario with MuJoCo as the plant, against servoctc's
-compiled Baumgarte plant.
+"""The closed-loop step of the paper scenario (or the spatial one) with MuJoCo as the
+plant, against servoctc's compiled Baumgarte plant.
 
-A benchmark, not a test: ``python benchmarks/bench_mujoco.py`` (needs ``servoctc[mujoco]``).
+A benchmark, not a test: ``python benchmarks/bench_mujoco.py [--scenario spatial]`` (needs
+``servoctc[mujoco]``).
 The controller is the compiled one in every row; the plants:
 
 * ``baumgarte, whole loop in C``: the compiled Baumgarte plant, the loop run in one call
@@ -11,9 +12,11 @@ The controller is the compiled one in every row; the plants:
   that may push, as the Baumgarte plant's: the same problem (``max |dq|`` against the
   first row), stepped from Python;
 * ``mujoco, unilateral cables``: real cables (``ctrlrange >= 0``): from t = 4 s, where the
-  paper's controller commands negative tensions, another trajectory.
+  paper's controller commands negative tensions, another trajectory (the spatial
+  scenario's cables never go slack: the same trajectory).
 
-Each row is the best of ``--repeats`` whole runs (6 s, 600 steps); the time per step is
+Each row is the best of ``--repeats`` whole runs (paper: 6 s, 600 steps; spatial: 8 s,
+800 steps, the swinging unit on a free joint); the time per step is
 the run's wall time over its steps, and ``plant step`` times the plant's ``step`` alone
 along the row's own trajectory.
 """
@@ -27,6 +30,7 @@ import time
 import numpy as np
 
 from servoctc import simulate
+from servoctc.models import acroboter_spatial
 from servoctc.models.acroboter_planar import paper_scenario
 from servoctc.plants import MujocoPlant, mujoco_version
 
@@ -60,7 +64,7 @@ def plant_step(plant, res, repeats):
     for _ in range(repeats):
         t0 = time.perf_counter()
         for i in range(len(res.t) - 1):
-            plant.step(res.q[i], res.qdot[i], res.u[i], 0.01)
+            plant.step(res.q[i], res.qdot[i], res.u[i], res.t[i + 1] - res.t[i])
         best = min(best, time.perf_counter() - t0)
     return best / (len(res.t) - 1)
 
@@ -68,8 +72,9 @@ def plant_step(plant, res, repeats):
 if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--scenario", choices=("paper", "spatial"), default="paper")
     args = ap.parse_args()
-    case = paper_scenario()
+    case = paper_scenario() if args.scenario == "paper" else acroboter_spatial.scenario()
     bg = case.plant()
     mj = MujocoPlant(case.model, unilateral_cables=False)
     mj_uni = MujocoPlant(case.model)
@@ -80,8 +85,9 @@ if __name__ == "__main__":
         ("mujoco, bilateral cables", mj, mj),
         ("mujoco, unilateral cables", mj_uni, mj_uni),
     ]
-    print(f"paper scenario, 600 steps of h = 0.01 s; MuJoCo {mujoco_version()}, "
-          f"{platform.processor() or platform.machine()}")  # fmt: skip
+    steps = round(case.t_final / case.h)
+    print(f"{args.scenario} scenario, {steps} steps of h = {case.h} s; MuJoCo "
+          f"{mujoco_version()}, {platform.processor() or platform.machine()}")  # fmt: skip
     print(f"{'plant':<28} {'closed-loop step':>18} {'plant step':>12} {'max |dq|':>10}")
     for name, plant, inner in rows:
         per_step, res = run(case, plant, args.repeats)

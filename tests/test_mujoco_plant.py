@@ -650,6 +650,80 @@ def test_closed_loop_crane_with_mujoco():
     assert mj.summary()["servo_error_max"]["x_load"]["all"] > 1e-3  # a real task error
 
 
+@needs_mujoco
+@pytest.mark.slow
+@pytest.mark.parametrize("unilateral", [True, False])
+def test_closed_loop_spatial_scenario_with_mujoco(unilateral):
+    """Issue 14's check 2 for the spatial scenario: its cables never go slack (the
+    smallest tension is 28.6 N), so with real cables or not MuJoCo's servo errors are the
+    Baumgarte plant's to 0.1 mm over the run (measured 1.4e-6: the two RK4s' errors at
+    10 ms steps, in different coordinates; they fall at fourth order with substeps);
+    MuJoCo's measured state is on the constraints by construction."""
+    from servoctc.models import acroboter_spatial
+
+    case = acroboter_spatial.scenario()
+    ref = case.run()
+    mj = case.replace(plant_kind="mujoco", unilateral_cables=unilateral).run()
+    assert ref.u[:, 2:6].min() > 20.0
+    assert mj.info.plant["type"] == "MujocoPlant"
+    assert mj.info.plant["unilateral_cables"] is unilateral
+    assert np.abs(mj.phis - ref.phis).max() <= 1e-4
+    assert np.abs(mj.phi).max() < 1e-14
+    assert mj.summary()["servo_error_max"]["yaw"]["(2,4]"] > 1e-3  # a real task error
+
+
+@needs_mujoco
+@pytest.mark.slow
+def test_closed_loop_spatial_ramps_with_mujoco():
+    """The spatial task on the paper's ramps: cables that may push agree to 0.1 mm; real
+    cables part from them where the ramps' corners ask for negative tensions."""
+    from servoctc.models import acroboter_spatial
+
+    case = acroboter_spatial.scenario(ramps=True)
+    ref = case.run()
+    bil = case.replace(plant_kind="mujoco", unilateral_cables=False).run()
+    assert np.abs(bil.phis - ref.phis).max() <= 1e-4
+    first_push = int(np.argmax(ref.u[:, 2:6].min(axis=1) < 0))
+    assert first_push > 0
+    uni = case.replace(plant_kind="mujoco").run()
+    k = first_push + 1
+    assert np.abs(uni.phis[:k] - ref.phis[:k]).max() <= 1e-4
+    assert np.abs(uni.phis - ref.phis).max() > 1e-3
+
+
+@needs_mujoco
+@pytest.mark.parametrize("tilted", [False, True])
+def test_statics_of_the_spatial_model(tmp_path, tilted):
+    """Issue 14's check 3: the exported MJCF loads with MjModel.from_xml_path; at the
+    spatial model's start pose (and at a tilted, yawed, off-centre pose, where every
+    input is non-zero), under the static inputs servoctc computes, MuJoCo's accelerations
+    are <= 1e-9."""
+    import mujoco
+
+    from servoctc.plants import MujocoPlant, write_mjcf
+
+    mf = read_builtin("acroboter_spatial")
+    md = mf.model
+    p = (
+        np.array([0.4, 0.3, 0.6, 0.2, 0.15, -1.1, 0.05, -0.03, math.pi / 6])
+        if tilted
+        else md.g(mf.reference_pose)
+    )
+    eq = equilibrium(md, p, mf.reference_pose)
+    w = np.concatenate([eq.q, eq.u, eq.lam])
+    assert np.abs(np.array(static_balance(md)(w, eq.p)[0])).max() < 1e-10
+    assert eq.u[2:6].min() > 0  # cables pull
+    assert (np.abs(eq.u[6:]).min() > 1.0) if tilted else (np.abs(eq.u[6:]).max() < 1e-12)
+    m = mujoco.MjModel.from_xml_path(str(write_mjcf(md, tmp_path / "spatial.xml")))
+    assert (m.nq, m.nv, m.nu) == (7 + 2 + 3, 6 + 2 + 3, 9)
+    assert m.body_mass.sum() == pytest.approx(20.0 + 0.5 + 9.3, abs=1e-12)
+    d = mujoco.MjData(m)
+    d.qpos[:], d.qvel[:] = MujocoPlant(md).coordinates.to_mujoco(eq.q, np.zeros(md.n))
+    d.ctrl[:] = eq.u
+    mujoco.mj_forward(m, d)
+    assert np.abs(d.qacc).max() <= 1e-9
+
+
 def test_plant_mujoco_without_the_package_names_the_extra(monkeypatch):
     from servoctc._core.errors import ConfigError
     from servoctc.plants import MujocoPlant

@@ -24,6 +24,25 @@ constraints built into its joints. :func:`to_mjcf` writes the MJCF of a model an
 
   The body's base length, and every distance constraint between two points of the same
   MuJoCo body, disappear into the body; ``P_j``'s coordinates are dependent ones.
+* **spatial rigid body** (:class:`~servoctc.elements.RigidBody3D`, basic points ``P0, P1,
+  P2`` and unit vector ``u``): a root MuJoCo body on a free joint ``"<body>.free"`` whose
+  frame is the element's local frame (origin and axes ``e1, e2, e3``, in which
+  ``points_local``, ``vector_local``, ``com``, ``inertia`` and ``local_points`` are
+  given); ``<inertial>`` has the body's mass, its CoG and ``fullinertia`` = the tensor
+  about the CoG in those axes (point masses on its points merged by the parallel-axis
+  theorem). Its six constraints disappear into the body; its twelve coordinates are all
+  dependent ones. The map::
+
+        R = [r_1 - r_0, r_2 - r_0, u] B^-1     (B = [x1 - x0, x2 - x0, ub])
+        qpos = (o, quat(R))                    o = r_k - R x_k: the local origin, world
+        qvel = (o_dot, R^T omega)              o_dot in world axes, omega (world) from
+                                               Rdot R^T; MuJoCo's free-joint convention:
+                                               linear velocity in the world frame,
+                                               angular velocity in the body frame
+        back: r_k = o + R x_k, u = R ub, v_k = o_dot + omega x R x_k, udot = omega x u
+
+  (``quat`` is ``w, x, y, z``). Off the constraints, ``R`` is the nearest rotation (polar
+  factor) and ``o`` fits the mean of the three basic points (:func:`spatial_pose`).
 * **tree joints** (planar models): a rigid body whose first point is a fixed point, or a
   point of a body already placed, hangs there on a hinge alone (the two-link arm: link1
   on the fixed shoulder, link2 a child body of link1 at the elbow); a point mass at the
@@ -38,7 +57,8 @@ constraints built into its joints. :func:`to_mjcf` writes the MJCF of a model an
   negative tension to zero, as a slack cable would (``unilateral_cables=False`` leaves
   the range open: a cable that can push, like servoctc's own plant's).
 * **thruster**: a ``motor`` on the site of its local point, gear = the body-fixed
-  direction in the site's frame.
+  direction in the site's frame (the body's frame: ``(d_x, 0, +-d_z)`` on a planar body,
+  ``(d_1, d_2, d_3)`` in ``e1, e2, e3`` on a spatial one).
 * **gravity**: ``<option gravity>``.
 
 Every point of the model (declared points, body points, centres of mass) is a site of the
@@ -52,10 +72,10 @@ distance constraint between two bodies that do not form a tree joint (a closed c
 as a four-bar: MuJoCo could only approximate it by a soft equality constraint), a rigid
 body that is neither free nor hinged at its first point, a coordinate shared by two
 bodies, a drive on a dependent coordinate, a point that no mass carries, element types it
-does not know. Spatial models (axes x, y, z) export point masses (three slides) and
-cables; spatial rigid bodies would get free joints, but servoctc has no spatial body
-element yet, so the export refuses any inertial element other than ``PointMass`` and
-``RigidBody2D``.
+does not know, a spatial body whose basic points are not its own (fixed, partly fixed or
+shared with another body: that would be a joint between bodies, which the export does not
+map). Spatial models (axes x, y, z) export point masses (up to three slides), spatial
+rigid bodies (free joints), cables between any of their points and thrusters.
 """
 
 from __future__ import annotations
