@@ -304,22 +304,74 @@ class CoordinateMap:
 
 
 # -- spatial bodies: natural coordinates <-> pose and twist --------------------------------
-def nearest_rotation(A: np.ndarray) -> np.ndarray:
-    """The rotation matrix nearest ``A`` in the Frobenius norm (the polar factor, from the
-    SVD ``A = U S V^T``: ``U diag(1, 1, det(U V^T)) V^T``); ``A`` itself, to round-off,
-    when it is a rotation."""
-    U, _, Vt = np.linalg.svd(A)
+# plain floats and nested lists: these run every plant step, on a few numbers (numpy's
+# per-call overhead would be most of a MuJoCo step)
+Mat3 = list[list[float]]
+Vec3 = list[float]
+
+
+def _mul(A: Mat3, B: Mat3) -> Mat3:
+    return [
+        [A[i][0] * B[0][j] + A[i][1] * B[1][j] + A[i][2] * B[2][j] for j in range(3)]
+        for i in range(3)
+    ]
+
+
+def _mul_t(A: Mat3, B: Mat3) -> Mat3:
+    """``A B^T``."""
+    return [
+        [A[i][0] * B[j][0] + A[i][1] * B[j][1] + A[i][2] * B[j][2] for j in range(3)]
+        for i in range(3)
+    ]
+
+
+def _apply(A: Mat3, v: Any) -> Vec3:
+    return [A[i][0] * v[0] + A[i][1] * v[1] + A[i][2] * v[2] for i in range(3)]
+
+
+def _apply_t(A: Mat3, v: Any) -> Vec3:
+    """``A^T v``."""
+    return [A[0][i] * v[0] + A[1][i] * v[1] + A[2][i] * v[2] for i in range(3)]
+
+
+def _cross(a: Any, b: Any) -> Vec3:
+    return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+
+
+def nearest_rotation(A: Any) -> Mat3:
+    """The rotation matrix nearest ``A`` (3 x 3) in the Frobenius norm: its polar factor
+    ``U V^T`` (``A = U S V^T``; ``U diag(1, 1, -1) V^T`` if ``det A < 0``). Near a rotation
+    (``|A^T A - 1| < 0.1``) by Newton-Schulz steps ``R <- R (3 - R^T R) / 2``, which converge
+    quadratically to the polar factor (none on the constraints: ``A`` is a rotation there
+    to round-off); farther off by the SVD."""
+    R = [[float(a) for a in row] for row in A]
+    for _ in range(8):
+        E = _mul(_transpose(R), R)
+        err = max(abs(E[i][j] - (i == j)) for i in range(3) for j in range(3))
+        if err <= 1e-15:
+            return R
+        if err > 0.1:
+            break
+        R = _mul(
+            R, [[0.5 * ((3.0 if i == j else 0.0) - E[i][j]) for j in range(3)] for i in range(3)]
+        )
+    else:
+        return R
+    U, _, Vt = np.linalg.svd(np.array(A, dtype=float))
     if np.linalg.det(U @ Vt) < 0:
-        U = U.copy()
         U[:, -1] = -U[:, -1]
-    return U @ Vt
+    return (U @ Vt).tolist()
 
 
-def quaternion(R: np.ndarray) -> tuple[float, float, float, float]:
+def _transpose(A: Mat3) -> Mat3:
+    return [[A[j][i] for j in range(3)] for i in range(3)]
+
+
+def quaternion(R: Any) -> tuple[float, float, float, float]:
     """The unit quaternion ``(w, x, y, z)`` of the rotation matrix ``R`` (MuJoCo's order and
     sense: ``R`` takes body-frame components to world components), ``w >= 0``
     (Shepperd's method: the largest of the four squares first)."""
-    (a, b, c), (d, e, f), (g, h, k) = R.tolist()
+    (a, b, c), (d, e, f), (g, h, k) = (tuple(float(x) for x in row) for row in R)
     tr = a + e + k
     if tr >= max(a, e, k):
         s = 2.0 * math.sqrt(1.0 + tr)
@@ -337,23 +389,21 @@ def quaternion(R: np.ndarray) -> tuple[float, float, float, float]:
     return (sign * out[0], sign * out[1], sign * out[2], sign * out[3])
 
 
-def rotation(quat: Any) -> np.ndarray:
-    """The rotation matrix of a quaternion ``(w, x, y, z)`` (normalised here)."""
+def rotation(quat: Any) -> Mat3:
+    """The rotation matrix (rows) of a quaternion ``(w, x, y, z)`` (normalised here)."""
     w, x, y, z = (float(c) for c in quat)
     n = math.sqrt(w * w + x * x + y * y + z * z)
     w, x, y, z = w / n, x / n, y / n, z / n
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
+    return [
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ]
 
 
 def spatial_pose(
     f: Frame, x: list[float], xd: list[float]
-) -> tuple[np.ndarray, tuple[float, ...], np.ndarray, np.ndarray]:
+) -> tuple[Vec3, tuple[float, ...], Vec3, Vec3]:
     """A spatial body's free-joint state from its natural coordinates ``[r_0; r_1; r_2;
     u]`` and their rates: ``(o, quat, o_dot, omega_local)``.
 
@@ -365,16 +415,21 @@ def spatial_pose(
     R mean(x_k)`` (world frame) and ``omega_local = R^T omega``: MuJoCo's free-joint
     ``qvel`` convention.
     """
-    X = np.array([x[k] for k in f.basic]).reshape(4, 3)
-    V = np.array([xd[k] for k in f.basic]).reshape(4, 3)
-    Binv = np.array(f.binv)
-    R = nearest_rotation(np.column_stack([X[1] - X[0], X[2] - X[0], X[3]]) @ Binv)
-    W = (np.column_stack([V[1] - V[0], V[2] - V[0], V[3]]) @ Binv) @ R.T
-    omega = 0.5 * np.array([W[2, 1] - W[1, 2], W[0, 2] - W[2, 0], W[1, 0] - W[0, 1]])
-    mean_local = R @ np.mean(np.array(f.local[:3]), axis=0)
-    o = X[:3].mean(axis=0) - mean_local
-    od = V[:3].mean(axis=0) - np.cross(omega, mean_local)
-    return o, quaternion(R), od, R.T @ omega
+    X = [[x[k] for k in f.basic[3 * i : 3 * i + 3]] for i in range(4)]
+    V = [[xd[k] for k in f.basic[3 * i : 3 * i + 3]] for i in range(4)]
+    # D: columns r_1 - r_0, r_2 - r_0, u (rows are world components)
+    D = [[X[1][i] - X[0][i], X[2][i] - X[0][i], X[3][i]] for i in range(3)]
+    Dd = [[V[1][i] - V[0][i], V[2][i] - V[0][i], V[3][i]] for i in range(3)]
+    Binv = [list(r) for r in f.binv]
+    R = nearest_rotation(_mul(D, Binv))
+    W = _mul_t(_mul(Dd, Binv), R)
+    omega = [0.5 * (W[2][1] - W[1][2]), 0.5 * (W[0][2] - W[2][0]), 0.5 * (W[1][0] - W[0][1])]
+    xbar = [(f.local[0][i] + f.local[1][i] + f.local[2][i]) / 3.0 for i in range(3)]
+    m = _apply(R, xbar)
+    wm = _cross(omega, m)
+    o = [(X[0][i] + X[1][i] + X[2][i]) / 3.0 - m[i] for i in range(3)]
+    od = [(V[0][i] + V[1][i] + V[2][i]) / 3.0 - wm[i] for i in range(3)]
+    return o, quaternion(R), od, _apply_t(R, omega)
 
 
 def spatial_coordinates(
@@ -384,14 +439,16 @@ def spatial_coordinates(
     free joint's ``qpos`` (7) and ``qvel`` (6): ``r_k = o + R x_k``, ``u = R ub``,
     ``v_k = o_dot + omega x R x_k``, ``udot = omega x u`` (``omega = R omega_local``)."""
     R = rotation(qpos[3:7])
-    o, od = np.array(qpos[:3]), np.array(qvel[:3])
-    omega = R @ np.array(qvel[3:6])
-    rel = np.array(f.local) @ R.T  # rows: R x0, R x1, R x2, R ub
-    pos = np.vstack([o + rel[:3], rel[3:]])
-    rate = np.cross(omega, rel)
-    rate[:3] += od
-    for k, p, r in zip(f.basic, pos.ravel().tolist(), rate.ravel().tolist(), strict=True):
-        q[k], qd[k] = p, r
+    omega = _apply(R, qvel[3:6])
+    for i, xb in enumerate(f.local):  # x0, x1, x2, then ub
+        r = _apply(R, xb)
+        w = _cross(omega, r)
+        idx = f.basic[3 * i : 3 * i + 3]
+        for j in range(3):
+            if i < 3:
+                q[idx[j]], qd[idx[j]] = qpos[j] + r[j], qvel[j] + w[j]
+            else:
+                q[idx[j]], qd[idx[j]] = r[j], w[j]
 
 
 @dataclass(frozen=True)
