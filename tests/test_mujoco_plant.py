@@ -724,6 +724,60 @@ def test_statics_of_the_spatial_model(tmp_path, tilted):
     assert np.abs(d.qacc).max() <= 1e-9
 
 
+@needs_mujoco
+@pytest.mark.parametrize("name", ["acroboter_spatial", "acroboter_planar", "two_link_arm"])
+def test_cli_export_writes_the_reference_pose_as_a_keyframe(tmp_path, name):
+    """`servoctc model export` writes the file's reference pose as the keyframe
+    "reference_pose": reset to it, MuJoCo's sites are the model's points there."""
+    import mujoco
+
+    out = tmp_path / f"{name}.xml"
+    r = servoctc("model", "export", name, "--mjcf", str(out))
+    assert r.returncode == 0, r.stderr
+    m = mujoco.MjModel.from_xml_path(str(out))
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(
+        m, d, mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_KEY, "reference_pose")
+    )
+    mujoco.mj_kinematics(m, d)
+    mf = read_builtin(name)
+    axes = [("x", "y", "z").index(a) for a in mf.model.axes]
+    ref = mf.model.positions(mf.reference_pose)
+    for point, pos in ref.items():
+        site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, point)
+        assert np.abs(d.site_xpos[site][axes] - pos).max() < 1e-14, point
+
+
+def test_joint_order_is_mujocos_depth_first_order():
+    """A cart with two pendulums and a pendulum on the first pendulum's bob, whose mass is
+    listed first (so it is placed last): the map's joint order, and so its qpos layout, is
+    MuJoCo's depth-first order of the bodies (the grandchild right after its parent)."""
+    md = Model(
+        coordinates=("xa", "x1", "z1", "x2", "z2", "xg", "zg"),
+        points=(
+            Point("A", ("xa", 0.0)),
+            Point("C1", ("x1", "z1")),
+            Point("C2", ("x2", "z2")),
+            Point("G", ("xg", "zg")),
+        ),
+        bodies=(
+            PointMass("a", "A", 1.0),
+            PointMass("g", "G", 1.0),
+            PointMass("c1", "C1", 1.0),
+            PointMass("c2", "C2", 1.0),
+        ),
+        constraints=(
+            RigidDistance("A", "C1", 0.5, name="r1"),
+            RigidDistance("A", "C2", 0.5, name="r2"),
+            RigidDistance("C1", "G", 0.5, name="rg"),
+        ),
+        actuators=(LinearDrive("xa"),),
+    )
+    ex = to_mjcf(md)
+    assert ex.coordinates.joints == ("xa", "r1.angle", "rg.angle", "r2.angle")
+    assert [b.get("name") for b in ET.fromstring(ex.xml).iter("body")] == ["a", "c1", "g", "c2"]
+
+
 def test_plant_mujoco_without_the_package_names_the_extra(monkeypatch):
     from servoctc._core.errors import ConfigError
     from servoctc.plants import MujocoPlant

@@ -205,8 +205,10 @@ def export(
     ] = None,
 ) -> None:
     """Write the model as MJCF for MuJoCo (point masses and planar bodies with slide and
-    hinge joints, drives as joint motors, cables as spatial tendons, thrusters as site
-    motors, gravity). An element MuJoCo cannot represent exactly is refused, naming it."""
+    hinge joints, spatial bodies with free joints, drives as joint motors, cables as
+    spatial tendons, thrusters as site motors, gravity; the file's reference pose as the
+    keyframe "reference_pose"). An element MuJoCo cannot represent exactly is refused,
+    naming it."""
     from ..plants import write_mjcf
 
     if mjcf.exists() and mjcf.is_dir():
@@ -214,5 +216,5 @@ def export(
             f"{str(mjcf)!r} is a folder; expected a file", param_hint="'--mjcf'"
         )
     mf = _read(model, _overrides(set_ or []))
-    path = write_mjcf(mf.model, mjcf)
+    path = write_mjcf(mf.model, mjcf, pose=mf.reference_pose)
     typer.echo(f"wrote {path} (MJCF of model {mf.model.name!r})")

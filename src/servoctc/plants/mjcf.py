@@ -61,6 +61,10 @@ constraints built into its joints. :func:`to_mjcf` writes the MJCF of a model an
   ``(d_1, d_2, d_3)`` in ``e1, e2, e3`` on a spatial one).
 * **gravity**: ``<option gravity>``.
 
+A ``pose`` given to :func:`to_mjcf` (the CLI gives the model file's ``reference_pose``) is
+the keyframe ``"reference_pose"``. The bodies are written depth first (MuJoCo's order),
+so the map's joint order is that of MuJoCo's ``qpos``.
+
 Every point of the model (declared points, body points, centres of mass) is a site of the
 same name, so that MuJoCo's ``site_xpos`` gives the world positions to compare with
 :meth:`servoctc.Model.positions`. Planar models map ``(x, z)`` to MuJoCo's ``(x, 0, z)``;
@@ -108,6 +112,8 @@ __all__ = ["CoordinateMap", "MjcfExport", "MjcfExportError", "to_mjcf", "write_m
 #: 1e-12 kg m^2 to the bob's m L^2
 _POINT_INERTIA = 1e-12
 _SITE_SIZE = 0.01
+#: the name of the keyframe of the pose given to :func:`to_mjcf`
+_POSE_KEY = "reference_pose"
 #: a pendulum's bob hangs straight down at zero hinge angle
 _BOB_ANGLE = -math.pi / 2
 
@@ -497,9 +503,12 @@ _Y_HINGE = np.array([0.0, -1.0, 0.0])
 
 
 class _Exporter:
-    def __init__(self, model: Model, timestep: float, unilateral_cables: bool) -> None:
+    def __init__(
+        self, model: Model, timestep: float, unilateral_cables: bool, pose: Any = None
+    ) -> None:
         self.model, self.timestep = model, timestep
         self.unilateral_cables = unilateral_cables
+        self.pose = None if pose is None else model.coordinate_vector(pose, "pose")
         axes = tuple(model.axes)
         if axes == ("x", "z"):
             self.world = np.array([[1.0, 0.0], [0.0, 0.0], [0.0, 1.0]])
@@ -741,6 +750,7 @@ class _Exporter:
                     raise self._unplaceable(rigid[0])
             rigid = [b for b in rigid if b not in placed]
             masses = [m for m in masses if m not in placed]
+        self.bodies = _depth_first(self.bodies)
 
     def _n_free(self, ref: str) -> int:
         p = self.points.get(ref)
@@ -916,12 +926,10 @@ class _Exporter:
             root.append(tendon)
         if len(actuator):
             root.append(actuator)
-        ET.indent(root)
         head = (
             f"<!-- MJCF of servoctc model {md.name!r}, written by servoctc.plants.to_mjcf. "
             f"Coordinates: {', '.join(md.coordinates)}. -->\n"
         )
-        xml = head + ET.tostring(root, encoding="unicode") + "\n"
         cmap = CoordinateMap(md.n, self.frames())
         missing = [c for c in md.coordinates if c not in self.owner]
         if missing:
@@ -929,7 +937,28 @@ class _Exporter:
                 f"MJCF export: coordinates {missing} of model {md.name!r} are not the "
                 "coordinates of a point mass or a rigid body's basic point"
             )
+        if self.pose is not None:
+            qpos, _ = cmap.to_mujoco(self.pose, np.zeros(md.n))
+            keys = ET.SubElement(root, "keyframe")
+            ET.SubElement(keys, "key", name=_POSE_KEY, qpos=_fmt(qpos))
+        ET.indent(root)
+        xml = head + ET.tostring(root, encoding="unicode") + "\n"
         return MjcfExport(xml, cmap, tuple(md.point_names), tuple(names))
+
+
+def _depth_first(bodies: list[_Body]) -> list[_Body]:
+    """The bodies in MuJoCo's order, depth first through the tree (each body's subtree
+    right after it), so that the map's joint order is the order of MuJoCo's ``qpos``."""
+    out: list[_Body] = []
+
+    def visit(parent: _Body | None) -> None:
+        for b in bodies:
+            if b.parent is parent:
+                out.append(b)
+                visit(b)
+
+    visit(None)
+    return out
 
 
 def _combine(masses: list[tuple[float, np.ndarray, float]]) -> tuple[float, np.ndarray, float]:
@@ -969,22 +998,34 @@ def _free_frame(b: _Body) -> dict[str, Any]:
     }
 
 
-def to_mjcf(model: Model, *, timestep: float = 0.01, unilateral_cables: bool = True) -> MjcfExport:
+def to_mjcf(
+    model: Model, *, timestep: float = 0.01, unilateral_cables: bool = True, pose: Any = None
+) -> MjcfExport:
     """The MJCF of ``model`` and the map between its coordinates and MuJoCo's.
 
     ``timestep`` (s) is written into ``<option>`` (:class:`~servoctc.plants.MujocoPlant`
     sets its own, ``h / substeps``). ``unilateral_cables``: a cable's tension is limited
-    to ``>= 0`` (default; MuJoCo clamps a negative one to zero). Raises
+    to ``>= 0`` (default; MuJoCo clamps a negative one to zero). ``pose``: natural
+    coordinates ``q`` (e.g. a model file's ``reference_pose``) written as the keyframe
+    ``"reference_pose"`` (its ``qpos``; MuJoCo's own default pose has every slide and
+    hinge at zero and every free body at the world origin). Raises
     :class:`MjcfExportError` for an element that MuJoCo cannot represent exactly (see the
     module docstring).
     """
     if not isinstance(model, Model):
         raise MjcfExportError(f"to_mjcf: expected a servoctc Model, got {type(model).__name__}")
-    return _Exporter(model, timestep, bool(unilateral_cables)).build()
+    return _Exporter(model, timestep, bool(unilateral_cables), pose).build()
 
 
 def write_mjcf(
-    model: Model, path: str | Path, *, timestep: float = 0.01, unilateral_cables: bool = True
+    model: Model,
+    path: str | Path,
+    *,
+    timestep: float = 0.01,
+    unilateral_cables: bool = True,
+    pose: Any = None,
 ) -> Path:
     """Write the MJCF of ``model`` to ``path`` (see :func:`to_mjcf`)."""
-    return to_mjcf(model, timestep=timestep, unilateral_cables=unilateral_cables).write(path)
+    return to_mjcf(model, timestep=timestep, unilateral_cables=unilateral_cables, pose=pose).write(
+        path
+    )
