@@ -259,8 +259,14 @@ def test_spatial_coordinate_map_is_mujocos_free_joint():
     cmap = to_mjcf(md).coordinates
     assert cmap.joints == ("B.free",) and cmap.free_joints == ("B.free",)
     rng = np.random.default_rng(2)
-    for _ in range(5):
-        R, o, od, w = motion = _random_motion(rng)
+    # half turns about x, y, z and near-half turns: each branch of the quaternion's
+    # construction (the largest of w^2, x^2, y^2, z^2 first)
+    turns = [
+        Rotation.from_rotvec(a * np.eye(3)[k]).as_matrix() for k in range(3) for a in (np.pi, 3.0)
+    ]
+    rotations = [*turns, *(_random_motion(rng)[0] for _ in range(10))]
+    for R in rotations:
+        _, o, od, w = motion = (R, *_random_motion(rng)[1:])
         q, v = _rigid_motion(md.bodies[0], md, rng, motion)
         qpos, qvel = cmap.to_mujoco(q, v)
         assert qpos.shape == (7,) and qvel.shape == (6,)
@@ -273,20 +279,45 @@ def test_spatial_coordinate_map_is_mujocos_free_joint():
         assert np.abs(q2 - q).max() < 1e-14 and np.abs(v2 - v).max() < 1e-14
 
 
+def test_nearest_rotation():
+    """The polar factor: a rotation is itself; a perturbed one is the SVD's U V^T (scipy,
+    independent); a mirror (an orthogonal matrix with det -1) gives a proper rotation."""
+    import scipy.linalg
+    from scipy.spatial.transform import Rotation
+
+    from servoctc.plants.mjcf import nearest_rotation
+
+    rng = np.random.default_rng(6)
+    R = Rotation.random(random_state=rng).as_matrix()
+    assert np.abs(np.array(nearest_rotation(R)) - R).max() < 1e-15
+    for size in (1e-4, 0.05, 0.5):
+        A = R + rng.normal(0, size, (3, 3))
+        U, _ = scipy.linalg.polar(A)
+        assert np.linalg.det(U) > 0
+        assert np.abs(np.array(nearest_rotation(A)) - U).max() < 1e-12
+    mirror = np.array(nearest_rotation(np.diag([1.0, 1.0, -1.0]) @ R))
+    assert np.linalg.det(mirror) == pytest.approx(1.0, abs=1e-14)
+    assert np.abs(mirror.T @ mirror - np.eye(3)).max() < 1e-14
+
+
 def test_spatial_coordinate_map_projects_onto_the_constraints():
     """Natural coordinates off the six constraints map to the nearest rigid placement: back
     in natural coordinates they satisfy the constraints and their tangent-space condition
-    to round-off, a perturbation of 1e-3 away."""
+    to round-off, about as far away as the perturbation (1e-3 and 0.2); a reflected
+    vector gives a rotation too."""
     md = spatial_tumbler()
     cmap, rng = to_mjcf(md).coordinates, np.random.default_rng(4)
-    for _ in range(3):
+    for size in (1e-3, 1e-3, 0.2):  # the polar factor by Newton-Schulz steps, by the SVD
         q, v = _rigid_motion(md.bodies[0], md, rng)
-        dq, dv = rng.normal(0, 1e-3, md.n), rng.normal(0, 1e-3, md.n)
-        assert np.abs(md.phi(q + dq)).max() > 1e-4
+        dq, dv = rng.normal(0, size, md.n), rng.normal(0, size, md.n)
+        assert np.abs(md.phi(q + dq)).max() > 0.1 * size
         q2, v2 = cmap.from_mujoco(*cmap.to_mujoco(q + dq, v + dv))
         assert np.abs(md.phi(q2)).max() < 1e-14
         assert np.abs(md.Phi_q(q2) @ v2).max() < 1e-13
-        assert 1e-4 < np.abs(q2 - q).max() < 5e-3
+        assert 0.1 * size < np.abs(q2 - q).max() < 5 * size
+    q[md.coordinates.index("ux") :] *= -1  # u reflected: the nearest rotation, not a mirror
+    q2, _ = cmap.from_mujoco(*cmap.to_mujoco(q, v))
+    assert np.abs(md.phi(q2)).max() < 1e-14
 
 
 def _floats(text: str) -> np.ndarray:

@@ -349,20 +349,25 @@ def nearest_rotation(A: Any) -> Mat3:
     ``U V^T`` (``A = U S V^T``; ``U diag(1, 1, -1) V^T`` if ``det A < 0``). Near a rotation
     (``|A^T A - 1| < 0.1``) by Newton-Schulz steps ``R <- R (3 - R^T R) / 2``, which converge
     quadratically to the polar factor (none on the constraints: ``A`` is a rotation there
-    to round-off); farther off by the SVD."""
+    to round-off); farther off, or near a mirror (``det A <= 0``), by the SVD."""
     R = [[float(a) for a in row] for row in A]
-    for _ in range(8):
-        E = _mul(_transpose(R), R)
-        err = max(abs(E[i][j] - (i == j)) for i in range(3) for j in range(3))
-        if err <= 1e-15:
+    det = (
+        R[0][0] * (R[1][1] * R[2][2] - R[1][2] * R[2][1])
+        - R[0][1] * (R[1][0] * R[2][2] - R[1][2] * R[2][0])
+        + R[0][2] * (R[1][0] * R[2][1] - R[1][1] * R[2][0])
+    )
+    if det > 0:  # near a mirror (det <= 0): the SVD
+        for _ in range(8):
+            E = _mul(_transpose(R), R)
+            err = max(abs(E[i][j] - (i == j)) for i in range(3) for j in range(3))
+            if err <= 1e-15:
+                return R
+            if err > 0.1:
+                break
+            I3E = [[0.5 * ((3.0 if i == j else 0.0) - E[i][j]) for j in range(3)] for i in range(3)]
+            R = _mul(R, I3E)
+        else:
             return R
-        if err > 0.1:
-            break
-        R = _mul(
-            R, [[0.5 * ((3.0 if i == j else 0.0) - E[i][j]) for j in range(3)] for i in range(3)]
-        )
-    else:
-        return R
     U, _, Vt = np.linalg.svd(np.array(A, dtype=float))
     if np.linalg.det(U @ Vt) < 0:
         U[:, -1] = -U[:, -1]
