@@ -5,7 +5,8 @@ h)``:
 
 1. maps the natural coordinates ``(q, qdot)`` to MuJoCo's ``(qpos, qvel)``
    (:class:`~servoctc.plants.mjcf.CoordinateMap`; a state off the geometric constraints is
-   projected onto them);
+   projected onto them; a spatial body's free joint takes its position and quaternion,
+   its linear velocity in the world frame and its angular velocity in the body frame);
 2. sets ``ctrl = u`` (the model's input order), held over the step (zero-order hold); a
    cable's negative tension is clamped to zero by its ``ctrlrange``;
 3. integrates ``substeps`` steps of MuJoCo's RK4 (``mjINT_RK4``) with time step
@@ -96,10 +97,10 @@ class MujocoPlant:
         self.mj_model.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
         self.mj_data = mujoco.MjData(self.mj_model)
         m = self.mj_model
-        adr = {
-            m.joint(k).name: int(m.jnt_qposadr[k]) for k in range(m.njnt)
-        }  # every joint is a slide or a hinge: qpos and qvel addresses agree
-        self.coordinates = self.export.coordinates.bind(adr)
+        # a free joint has 7 entries in qpos and 6 in qvel: the two addresses differ
+        qadr = {m.joint(k).name: int(m.jnt_qposadr[k]) for k in range(m.njnt)}
+        vadr = {m.joint(k).name: int(m.jnt_dofadr[k]) for k in range(m.njnt)}
+        self.coordinates = self.export.coordinates.bind(qadr, vadr)
         act = tuple(m.actuator(k).name for k in range(m.nu))
         if act != tuple(model.input_names):
             raise ConfigError(
