@@ -27,7 +27,7 @@ def run_example(name: str, tmp_path, monkeypatch) -> dict:
 
 
 def test_every_example_is_tested():
-    tested = {"01", "02", "03", "04", "05"}
+    tested = {"01", "02", "03", "04", "05", "06"}
     assert {p.name[:2] for p in EXAMPLES} == tested
 
 
@@ -105,3 +105,15 @@ def test_05_c_step_replays_the_python_loop(tmp_path, monkeypatch):
     assert ns["steps"] == 600
     assert ns["difference"].max() < 1e-9  # N, inputs of order 1e3 N
     assert ns["same_iterations"]
+
+
+@pytest.mark.slow
+def test_06_mujoco_robot_does_what_servoctcs_does(tmp_path, monkeypatch):
+    pytest.importorskip("mujoco", reason="the mujoco extra is not installed")
+    ns = run_example("06", tmp_path, monkeypatch)
+    own, mujoco = ns["own"], ns["mujoco"]
+    assert own.success and mujoco.success and len(own.t) == len(mujoco.t) == 801
+    assert mujoco.info.plant["name"] == "mujoco"
+    # two RK4s in different coordinates: the servo errors agree to the plant's truncation
+    assert ns["difference"].max() < 1e-5
+    assert own.u[:, 2:6].min() >= 5.0  # the four cables pull throughout (N)
