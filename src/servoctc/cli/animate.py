@@ -30,9 +30,30 @@ def animate(
     dpi: Annotated[
         float, typer.Option("--dpi", callback=positive, help="Pixels per inch (100: 640x480).")
     ] = 100.0,
+    view: Annotated[
+        str | None,
+        typer.Option(
+            "--view",
+            help="Spatial runs: the orthographic view, iso (azim -60, elev 30), top (-90, 90), "
+            "side (-90, 0: x-z) or front (0, 0: y-z) [default: iso].",
+        ),
+    ] = None,
+    azim: Annotated[
+        float | None,
+        typer.Option("--azim", help="Spatial runs: the view's azimuth in degrees (from +x)."),
+    ] = None,
+    elev: Annotated[
+        float | None,
+        typer.Option("--elev", help="Spatial runs: the view's elevation in degrees, -90 to 90."),
+    ] = None,
 ) -> None:
-    """Animate a recorded run: cables coloured by tension, thrust, desired ghost, trace."""
+    """Animate a recorded run: cables coloured by tension, thrust, desired ghost, trace.
+
+    A spatial run is drawn in an orthographic view: --view picks a named one, --azim and
+    --elev set (or change) its angles.
+    """
     from ..output.animation import animate as write_animation
+    from ..output.animation import view_of
     from ..output.io import load_run
 
     out = result_dir / "animation.gif" if output is None else output
@@ -40,5 +61,8 @@ def animate(
         raise typer.BadParameter(
             f"{str(out)!r} has suffix {out.suffix!r}; expected .gif or .mp4", param_hint="'-o'"
         )
-    info = write_animation(load_run(result_dir), out, speed=speed, fps=fps, dpi=dpi)
+    chosen = None
+    if view is not None or azim is not None or elev is not None:
+        chosen = view_of(view, azim=azim, elev=elev)
+    info = write_animation(load_run(result_dir), out, speed=speed, fps=fps, dpi=dpi, view=chosen)
     typer.echo(f"wrote {info}")
