@@ -244,3 +244,27 @@ def test_report_of_a_model_without_cables_or_hints():
     scene = _scene(html)
     assert scene["cables"] == [] and scene["ceiling_z"] is None and len(scene["t"]) == 51
     assert html.count("<svg") == 3 and 'class="num bad"' not in html
+
+
+def test_spatial_report_embeds_the_3d_scene_and_view_controls(html, tmp_path):
+    """A spatial run: the player gets the 3D positions, the ceiling plane, the first view
+    and the named views; the page gets the view controls (the planar page has none)."""
+    from servoctc.output.animation import VIEWS
+    from servoctc.scenario.files import load_scenario
+
+    res = load_scenario("scenarios/spatial.toml", [("t_final", 2.5)]).replace(backend="vm").run()
+    page = report_html(res)
+    sc = _scene(page)
+    assert sc["dim"] == 3 and len(sc["t"]) == len(res) == 251
+    for k, v in res.points.items():
+        np.testing.assert_allclose(np.array(sc["points"][k]), v, atol=5e-6, rtol=0)
+    assert [b["outline"] for b in sc["bodies"]] == [["A1", "A2", "A3"]]
+    assert len(sc["bounds"]) == 6 and np.all(np.array(sc["ceiling_outline"])[:, 2] == 0.0)
+    assert sc["view"] == {"name": "iso", "azim": -60.0, "elev": 30.0}
+    assert sc["views"] == {k: [v.azim, v.elev] for k, v in VIEWS.items()}
+    ft1 = np.array(sc["arrows"][[a["name"] for a in sc["arrows"]].index("F_T1")]["vector"])
+    assert ft1.shape == (251, 3)
+    assert '<div id="views" class="controls"' in page and 'id="view"' in page
+    assert "<b>drag</b> the drawing to orbit" in page and "@@" not in page
+    assert page.count("<svg") == 3
+    assert 'id="views"' not in html and "to orbit" not in html and "dim" not in _scene(html)

@@ -1,6 +1,8 @@
 // Drives the HTML report's motion player in headless Chromium (playwright-core) and
 // prints one JSON object of observations; tests/test_report_browser.py judges them.
-// usage: node player_check.cjs REPORT.html SCREENSHOT.png
+// usage: node player_check.cjs REPORT.html SCREENSHOT.png [spatial]
+// With "spatial" it first orbits the 3D view (drag), zooms (wheel), picks the top view
+// (button) and resets (double-click), each observed as the view's angles and canvas pixels.
 // env: PLAYWRIGHT_CORE (path of the playwright-core package), CHROMIUM (browser binary)
 "use strict";
 const fs = require("fs");
@@ -15,7 +17,7 @@ const FLAGS = [
 ];
 
 async function main() {
-  const [report, shot] = process.argv.slice(2);
+  const [report, shot, mode] = process.argv.slice(2);
   const profile = fs.mkdtempSync(path.join(os.tmpdir(), "servoctc-chromium-"));
   const out = { console_errors: [], page_errors: [], requests: [] };
   const context = await chromium.launchPersistentContext(profile, {
@@ -45,6 +47,8 @@ async function main() {
       return d;
     });
     out.frames = await page.evaluate(() => window.servoctcPlayer.frames);
+    out.dim = await page.evaluate(() => window.servoctcPlayer.dim);
+    if (mode === "spatial") await orbit(page, snap, diff, out, shot);
     out.svg_figures = await page.locator("section .figure svg").count();
     out.time_before = await page.textContent("#time");
     out.pixels_total = await snap("__before");
@@ -87,6 +91,55 @@ async function main() {
     fs.rmSync(profile, { recursive: true, force: true });
   }
   process.stdout.write(JSON.stringify(out) + "\n");
+}
+
+// the 3D view: drag, wheel, a named view, double-click; the time must stay where it is
+async function orbit(page, snap, diff, out, shot) {
+  const view = () => page.evaluate(() => window.servoctcPlayer.view);
+  await page.evaluate(() => window.servoctcPlayer.show(350));
+  out.orbit_time = await page.textContent("#time");
+  out.view_start = await view();
+  out.view_text_start = await page.textContent("#view");
+  const box = await page.locator("#stage").boundingBox();
+  const x = box.x + box.width / 2, y = box.y + box.height / 2;
+  out.drag_css_px = [120, 60];
+  out.canvas_px_per_css_px = await page.evaluate(() => {
+    const c = document.getElementById("stage"); return c.width / c.getBoundingClientRect().width;
+  });
+  await snap("__before");
+  await page.mouse.move(x, y);
+  await page.mouse.down();
+  await page.mouse.move(x + 120, y + 60, { steps: 8 });
+  await page.mouse.up();
+  await snap("__after");
+  out.view_dragged = await view();
+  out.basis_dragged = await page.evaluate(() => window.servoctcPlayer.basis());
+  out.pixels_changed_drag = await diff();
+  out.view_text_dragged = await page.textContent("#view");
+  await page.locator("#stage").screenshot({ path: shot.replace(/\.png$/, "-dragged.png") });
+  // the projection against the basis: a step along right, up, toward the viewer
+  out.proj_steps = await page.evaluate(() => {
+    const P = window.servoctcPlayer, B = P.basis(), p = [0.1, -0.2, -1.0], a = P.project(p);
+    return B.map((r) => { const q = P.project(p.map((x, k) => x + r[k])); return [q[0] - a[0], q[1] - a[1]]; });
+  });
+  out.time_after_drag = await page.textContent("#time");
+  await snap("__before");
+  await page.mouse.move(x, y);
+  await page.mouse.wheel(0, -400);
+  await page.waitForTimeout(100);
+  await snap("__after");
+  out.view_zoomed = await view();
+  out.pixels_changed_zoom = await diff();
+  await page.click('#views button[data-view="top"]');
+  out.view_top = await view();
+  out.view_text_top = await page.textContent("#view");
+  out.basis_top = await page.evaluate(() => window.servoctcPlayer.basis());
+  await page.locator("#stage").screenshot({ path: shot.replace(/\.png$/, "-top.png") });
+  await page.dblclick("#stage");
+  out.view_reset = await view();
+  out.time_after_orbit = await page.textContent("#time");
+  await page.evaluate(() => { const s = document.getElementById("slider");
+    s.value = 0; s.dispatchEvent(new Event("input")); });
 }
 
 main().catch((e) => { process.stderr.write(String(e && e.stack || e) + "\n"); process.exit(1); });

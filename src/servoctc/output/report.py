@@ -10,7 +10,10 @@
   :mod:`servoctc.output.plotting` (same style as ``figure3.png``);
 * an interactive player of the motion (play/pause, time slider, speed) drawn on
   a ``<canvas>`` by a small hand-written script from the recorded point
-  positions (:class:`servoctc.output.animation.Scene`, embedded as JSON).
+  positions (:class:`servoctc.output.animation.Scene`, embedded as JSON). A spatial
+  run's player is rotatable: it projects the 3D scene through an orthographic camera
+  (the projection of :class:`servoctc.output.animation.View`); drag to orbit, wheel to
+  zoom, double-click to reset, buttons for the named views.
 
 Nothing is fetched from the network: the style sheet, the script and the data
 are inlined (the template files are in ``servoctc/templates/``).
@@ -110,11 +113,26 @@ def _render(result: SimulationResult) -> tuple[str, int]:
         # JSON inside <script>: "</" must not appear literally
         "@@SCENE_JSON@@": scene_json.replace("</", "<\\/"),
         "@@PLAYER_JS@@": _template("player.js"),
+        "@@PLAYER_HINT@@": _PLAYER_HINT_3D if scene.dim == 3 else "",
+        "@@VIEW_CONTROLS@@": _VIEW_CONTROLS_3D if scene.dim == 3 else "",
     }
     text = _template("report.html")
     for key, value in parts.items():
         text = text.replace(key, value)
     return text, scene.frames
+
+
+#: the spatial player's note and its view controls (the script adds a button per view)
+_PLAYER_HINT_3D = (
+    " The spatial robot is drawn in an orthographic view: <b>drag</b> the drawing to orbit"
+    " (azimuth and elevation, z stays up), use the <b>wheel</b> to zoom, double-click to go"
+    " back to the first view, or pick a named view below (iso, top: x-y, side: x-z, front:"
+    " y-z). The plate is translucent; items are drawn in a fixed order, not by depth."
+)
+_VIEW_CONTROLS_3D = (
+    '\n<div id="views" class="controls" aria-label="view">view'
+    '\n<span id="view" class="time"></span>\n</div>'
+)
 
 
 def _svg(fig: Figure) -> str:

@@ -1,6 +1,10 @@
 /* servoctc report: a small player of the recorded motion on a <canvas>.
    Draws the scene written by servoctc.animation.Scene.to_json(): the same
-   elements as the GIF/MP4 animation. No libraries, no network. */
+   elements as the GIF/MP4 animation. No libraries, no network.
+   A planar scene is drawn in (x, z); a spatial one (scene.dim === 3) through an
+   orthographic camera, the same projection as servoctc.animation.View: drag to
+   orbit (azimuth, elevation), wheel to zoom, double-click to reset, buttons for the
+   named views. Everything is drawn through proj(p): world point -> canvas pixels. */
 (function () {
   "use strict";
   var scene = JSON.parse(document.getElementById("scene-data").textContent);
@@ -13,17 +17,58 @@
   var t = scene.t, n = t.length, C = scene.colors;
   var frame = 0, playing = false, simTime = t[0], last = null;
   slider.max = String(n - 1);
+  var is3d = scene.dim === 3, b = scene.bounds, pad = 40, proj, cam = null;
 
-  // world (x, z) -> canvas pixels, equal scale on both axes; canvas shaped like the scene
-  var b = scene.bounds, pad = 40;
-  canvas.height = Math.round(Math.max(360, Math.min(720, (canvas.width - 120) * (b[3] - b[2]) / (b[1] - b[0]) + 2 * pad)));
-  var sx = (canvas.width - 2 * pad) / (b[1] - b[0]);
-  var sz = (canvas.height - 2 * pad) / (b[3] - b[2]);
-  var s = Math.min(sx, sz);
-  var ox = pad + 0.5 * (canvas.width - 2 * pad - s * (b[1] - b[0]));
-  var oz = pad + 0.5 * (canvas.height - 2 * pad - s * (b[3] - b[2]));
-  function X(x) { return ox + s * (x - b[0]); }
-  function Z(z) { return canvas.height - (oz + s * (z - b[2])); }
+  if (!is3d) {
+    // world (x, z) -> canvas pixels, equal scale on both axes; canvas shaped like the scene
+    canvas.height = Math.round(Math.max(360, Math.min(720, (canvas.width - 120) * (b[3] - b[2]) / (b[1] - b[0]) + 2 * pad)));
+    var sx = (canvas.width - 2 * pad) / (b[1] - b[0]);
+    var sz = (canvas.height - 2 * pad) / (b[3] - b[2]);
+    var s = Math.min(sx, sz);
+    var ox = pad + 0.5 * (canvas.width - 2 * pad - s * (b[1] - b[0]));
+    var oz = pad + 0.5 * (canvas.height - 2 * pad - s * (b[3] - b[2]));
+    proj = function (p) { return [ox + s * (p[0] - b[0]), canvas.height - (oz + s * (p[1] - b[2]))]; };
+  } else {
+    // world (x, y, z) -> screen (p . right, p . up) about the centre of the bounds, scaled
+    // so that the bounds' box fits the canvas in the view first shown (zoom 1)
+    canvas.height = 640;
+    var centre = [0.5 * (b[0] + b[1]), 0.5 * (b[2] + b[3]), 0.5 * (b[4] + b[5])];
+    var cx = 0.5 * (canvas.width - 70), cy = 0.5 * canvas.height;
+    var home = { azim: scene.view.azim, elev: scene.view.elev };
+    cam = { azim: home.azim, elev: home.elev, zoom: 1, fit: 1, B: null };
+    var cosSin = function (deg) { // exact at multiples of 90 degrees, as View in Python
+      var q = deg / 90;
+      if (q === Math.round(q)) return [[1, 0], [0, 1], [-1, 0], [0, -1]][((Math.round(q) % 4) + 4) % 4];
+      var r = deg * Math.PI / 180; return [Math.cos(r), Math.sin(r)];
+    };
+    var viewBasis = function (azim, elev) { // rows: right, up, toward the viewer
+      var a = cosSin(azim), e = cosSin(elev);
+      var d = [e[0] * a[0], e[0] * a[1], e[1]], r = [-a[1], a[0], 0];
+      var u = [d[1] * r[2] - d[2] * r[1], d[2] * r[0] - d[0] * r[2], d[0] * r[1] - d[1] * r[0]];
+      return [r, u, d];
+    };
+    var setBasis = function () { cam.B = viewBasis(cam.azim, cam.elev); };
+    var refit = function () { // the scale at which the bounds' 8 corners fit the canvas
+      setBasis();
+      var lo = [Infinity, Infinity], hi = [-Infinity, -Infinity];
+      for (var k = 0; k < 8; k++) {
+        var c = [b[k & 1 ? 1 : 0], b[k & 2 ? 3 : 2], b[k & 4 ? 5 : 4]];
+        for (var i = 0; i < 2; i++) {
+          var v = cam.B[i][0] * (c[0] - centre[0]) + cam.B[i][1] * (c[1] - centre[1]) + cam.B[i][2] * (c[2] - centre[2]);
+          lo[i] = Math.min(lo[i], v); hi[i] = Math.max(hi[i], v);
+        }
+      }
+      cam.fit = Math.min((2 * cx - 2 * pad) / (hi[0] - lo[0]), (canvas.height - 2 * pad) / (hi[1] - lo[1]));
+    };
+    refit();
+    proj = function (p) {
+      var B = cam.B, s3 = cam.fit * cam.zoom;
+      var d0 = p[0] - centre[0], d1 = p[1] - centre[1], d2 = p[2] - centre[2];
+      return [cx + s3 * (B[0][0] * d0 + B[0][1] * d1 + B[0][2] * d2),
+              cy - s3 * (B[1][0] * d0 + B[1][1] * d1 + B[1][2] * d2)];
+    };
+  }
+  function add(p, v) { return p.map(function (x, k) { return x + v[k]; }); }
 
   function hexToRgb(h) {
     return [parseInt(h.substr(1, 2), 16), parseInt(h.substr(3, 2), 16), parseInt(h.substr(5, 2), 16)];
@@ -35,31 +80,39 @@
     return "rgb(" + [0, 1, 2].map(function (k) { return Math.round(a[k] + f * (c[k] - a[k])); }).join(",") + ")";
   }
   function line(p, q, color, width, dash, cap) {
+    var a = proj(p), c = proj(q);
     ctx.beginPath();
     ctx.strokeStyle = color; ctx.lineWidth = width; ctx.lineCap = cap || "butt";
     ctx.setLineDash(dash || []);
-    ctx.moveTo(X(p[0]), Z(p[1])); ctx.lineTo(X(q[0]), Z(q[1])); ctx.stroke();
+    ctx.moveTo(a[0], a[1]); ctx.lineTo(c[0], c[1]); ctx.stroke();
     ctx.setLineDash([]);
   }
   function path(pts, upto, color, width, dash) {
     if (!pts || pts.length < 2) return;
     ctx.beginPath(); ctx.strokeStyle = color; ctx.lineWidth = width; ctx.setLineDash(dash || []);
-    ctx.moveTo(X(pts[0][0]), Z(pts[0][1]));
-    for (var i = 1; i <= upto && i < pts.length; i++) ctx.lineTo(X(pts[i][0]), Z(pts[i][1]));
+    var a = proj(pts[0]); ctx.moveTo(a[0], a[1]);
+    for (var i = 1; i <= upto && i < pts.length; i++) { a = proj(pts[i]); ctx.lineTo(a[0], a[1]); }
     ctx.stroke(); ctx.setLineDash([]);
   }
+  function polygon(pts, fill, stroke, width) { // a closed polygon of world points
+    ctx.beginPath();
+    pts.forEach(function (p, i) { var a = proj(p); if (i) ctx.lineTo(a[0], a[1]); else ctx.moveTo(a[0], a[1]); });
+    ctx.closePath();
+    if (fill) { ctx.fillStyle = fill; ctx.fill(); }
+    if (stroke) { ctx.strokeStyle = stroke; ctx.lineWidth = width; ctx.lineJoin = "round"; ctx.stroke(); ctx.lineJoin = "miter"; }
+  }
   function com(p) { // centre-of-mass symbol: quartered disc
-    var r = 7;
+    var r = 7, c = proj(p);
     for (var k = 0; k < 4; k++) {
-      ctx.beginPath(); ctx.moveTo(X(p[0]), Z(p[1]));
-      ctx.arc(X(p[0]), Z(p[1]), r, k * Math.PI / 2, (k + 1) * Math.PI / 2);
+      ctx.beginPath(); ctx.moveTo(c[0], c[1]);
+      ctx.arc(c[0], c[1], r, k * Math.PI / 2, (k + 1) * Math.PI / 2);
       ctx.closePath(); ctx.fillStyle = k % 2 ? "#fff" : "#000"; ctx.fill();
     }
-    ctx.beginPath(); ctx.arc(X(p[0]), Z(p[1]), r, 0, 2 * Math.PI);
+    ctx.beginPath(); ctx.arc(c[0], c[1], r, 0, 2 * Math.PI);
     ctx.strokeStyle = "#000"; ctx.lineWidth = 1; ctx.stroke();
   }
   function arrow(p, v, color, label) {
-    var x0 = X(p[0]), z0 = Z(p[1]), x1 = X(p[0] + v[0]), z1 = Z(p[1] + v[1]);
+    var a = proj(p), e = proj(add(p, v)), x0 = a[0], z0 = a[1], x1 = e[0], z1 = e[1];
     var L = Math.hypot(x1 - x0, z1 - z0);
     ctx.strokeStyle = color; ctx.fillStyle = color; ctx.lineWidth = 2.5;
     if (L > 1) {
@@ -75,11 +128,25 @@
   function P(name, j) { return scene.points[name][j]; }
   function D(name, j) { return scene.desired[name][j]; }
 
+  function triad() { // the world axes as seen, lower left
+    var o = [44, canvas.height - 44];
+    ctx.strokeStyle = "#404040"; ctx.fillStyle = "#404040"; ctx.lineWidth = 1.5;
+    ctx.font = "12px sans-serif"; ctx.textAlign = "center"; ctx.textBaseline = "middle";
+    for (var k = 0; k < 3; k++) {
+      var dx = 28 * cam.B[0][k], dy = -28 * cam.B[1][k];
+      ctx.beginPath(); ctx.moveTo(o[0], o[1]); ctx.lineTo(o[0] + dx, o[1] + dy); ctx.stroke();
+      ctx.fillText("xyz"[k], o[0] + 1.35 * dx, o[1] + 1.35 * dy);
+    }
+    ctx.textAlign = "left"; ctx.textBaseline = "alphabetic";
+  }
+
   function draw(j) {
     ctx.clearRect(0, 0, canvas.width, canvas.height);
     ctx.fillStyle = "#fff"; ctx.fillRect(0, 0, canvas.width, canvas.height);
-    if (scene.ceiling_z !== null) { // ceiling with hatching above
-      var zc = Z(scene.ceiling_z);
+    if (is3d) {
+      if (scene.ceiling_outline) polygon(scene.ceiling_outline, "rgba(128,128,128,0.12)", "#595959", 1.5);
+    } else if (scene.ceiling_z !== null) { // ceiling with hatching above
+      var zc = proj([0, scene.ceiling_z])[1];
       ctx.strokeStyle = "#999"; ctx.lineWidth = 1;
       for (var xh = -20; xh < canvas.width + 20; xh += 12) {
         ctx.beginPath(); ctx.moveTo(xh, zc); ctx.lineTo(xh + 12, zc - 12); ctx.stroke();
@@ -90,12 +157,19 @@
     if (scene.trace_desired) path(scene.trace_desired, scene.trace_desired.length, "#595959", 1.2, [6, 4]);
     // ghost: desired configuration
     scene.cables.forEach(function (c) { line(D(c.a, j), D(c.b, j), "rgba(154,154,154,0.55)", 1.5); });
-    scene.bodies.forEach(function (bd) { line(D(bd.first, j), D(bd.second, j), "rgba(154,154,154,0.45)", 8, null, "round"); });
+    scene.bodies.forEach(function (bd) {
+      if (bd.outline) polygon(bd.outline.map(function (r) { return D(r, j); }), null, "rgba(154,154,154,0.45)", 4);
+      else line(D(bd.first, j), D(bd.second, j), "rgba(154,154,154,0.45)", 8, null, "round");
+    });
     scene.masses.forEach(function (m) {
-      var p = D(m.point, j); ctx.beginPath(); ctx.arc(X(p[0]), Z(p[1]), 6, 0, 2 * Math.PI);
+      var p = proj(D(m.point, j)); ctx.beginPath(); ctx.arc(p[0], p[1], 6, 0, 2 * Math.PI);
       ctx.fillStyle = "rgba(154,154,154,0.45)"; ctx.fill();
     });
     if (scene.trace_point) path(scene.points[scene.trace_point], j, C.trace, 2);
+    // a spatial body: its translucent plate, under the cables (as in the animation)
+    scene.bodies.forEach(function (bd) {
+      if (bd.outline) polygon(bd.outline.map(function (r) { return P(r, j); }), "rgba(217,224,237,0.55)", "#000", 1.5);
+    });
     // cables by tension
     scene.cables.forEach(function (c) {
       var T = scene.inputs[c.name][j];
@@ -103,25 +177,33 @@
       else line(P(c.a, j), P(c.b, j), tensionColor(T), 2.5);
     });
     scene.bodies.forEach(function (bd) {
-      line(P(bd.first, j), P(bd.second, j), "#000", 12, null, "round");
-      line(P(bd.first, j), P(bd.second, j), C.body, 9, null, "round");
+      if (!bd.outline) {
+        line(P(bd.first, j), P(bd.second, j), "#000", 12, null, "round");
+        line(P(bd.first, j), P(bd.second, j), C.body, 9, null, "round");
+      }
       if (scene.points[bd.com]) com(P(bd.com, j));
     });
     scene.masses.forEach(function (m) {
-      var p = P(m.point, j);
+      var p = proj(P(m.point, j));
       ctx.fillStyle = "#4d4d4d"; ctx.strokeStyle = "#000"; ctx.lineWidth = 1;
-      if (m.on_rail) {
-        var w = 44, h = 26; ctx.fillRect(X(p[0]) - w / 2, Z(p[1]), w, h); ctx.strokeRect(X(p[0]) - w / 2, Z(p[1]), w, h);
+      if (m.on_rail) { // a trolley under the rail; a spatial carriage: centred on its point
+        var w = 44, h = 26, top = is3d ? p[1] - h / 2 : p[1];
+        ctx.fillRect(p[0] - w / 2, top, w, h); ctx.strokeRect(p[0] - w / 2, top, w, h);
       } else {
         var r = 4 + 2 * Math.cbrt(m.mass);
-        ctx.beginPath(); ctx.arc(X(p[0]), Z(p[1]), r, 0, 2 * Math.PI); ctx.fill(); ctx.stroke();
+        ctx.beginPath(); ctx.arc(p[0], p[1], r, 0, 2 * Math.PI); ctx.fill(); ctx.stroke();
       }
     });
     scene.arrows.forEach(function (a) {
       var v = a.vector[j], f = scene.inputs[a.name][j];
-      arrow(P(a.point, j), [v[0] * a.scale, v[1] * a.scale], C.arrows[a.kind] || "#000",
+      arrow(P(a.point, j), v.map(function (x) { return x * a.scale; }), C.arrows[a.kind] || "#000",
             a.name + " = " + f.toFixed(1) + " N");
     });
+    if (is3d) {
+      triad();
+      ctx.fillStyle = "#404040"; ctx.font = "12px sans-serif";
+      ctx.fillText(viewText(), 84, canvas.height - 14);
+    }
     ctx.fillStyle = "#000"; ctx.font = "16px monospace";
     ctx.fillText("t = " + t[j].toFixed(2) + " s", 12, 24);
     // tension colour bar
@@ -131,6 +213,58 @@
     ctx.fillStyle = "#000"; ctx.font = "11px sans-serif"; ctx.textAlign = "right";
     ctx.fillText((scene.tension_clipped ? "\u2265 " : "") + scene.tension_max.toFixed(0) + " N", bx + 14, by - 6); ctx.fillText("0 N", bx + 14, by + bh + 14);
     ctx.fillText("tension", bx + 14, by + bh + 28); ctx.textAlign = "left";
+  }
+
+  function viewText() {
+    var name = "";
+    Object.keys(scene.views).forEach(function (k) {
+      if (scene.views[k][0] === cam.azim && scene.views[k][1] === cam.elev) name = k + " view, ";
+    });
+    return name + "azim " + Math.round(cam.azim) + "\u00b0, elev " + Math.round(cam.elev) +
+      "\u00b0, zoom " + cam.zoom.toFixed(2) + "x";
+  }
+  function orbitControls(api) {
+    // drag: orbit (0.4 degree per pixel: right turns the scene's front to the right, down
+    // looks more from above); wheel: zoom; double-click: the first view; buttons: named views
+    var viewEl = document.getElementById("view"), box = document.getElementById("views");
+    var drag = null;
+    function changed() { setBasis(); viewEl.textContent = viewText(); draw(frame); }
+    function setView(azim, elev, zoom) {
+      cam.azim = azim; cam.elev = Math.max(-90, Math.min(90, elev));
+      if (zoom !== undefined) { cam.zoom = zoom; refit(); }
+      changed();
+    }
+    canvas.classList.add("orbit");
+    canvas.addEventListener("pointerdown", function (e) {
+      drag = { x: e.clientX, y: e.clientY, azim: cam.azim, elev: cam.elev };
+      canvas.setPointerCapture(e.pointerId); canvas.classList.add("dragging");
+    });
+    canvas.addEventListener("pointermove", function (e) {
+      if (!drag) return;
+      var k = 0.4 * canvas.width / canvas.getBoundingClientRect().width;
+      var azim = drag.azim - k * (e.clientX - drag.x);
+      setView(((azim % 360) + 540) % 360 - 180, drag.elev + k * (e.clientY - drag.y));
+    });
+    function end() { drag = null; canvas.classList.remove("dragging"); }
+    canvas.addEventListener("pointerup", end);
+    canvas.addEventListener("pointercancel", end);
+    canvas.addEventListener("wheel", function (e) {
+      e.preventDefault();
+      cam.zoom = Math.max(0.2, Math.min(20, cam.zoom * Math.exp(-0.0015 * e.deltaY)));
+      changed();
+    }, { passive: false });
+    canvas.addEventListener("dblclick", function () { setView(home.azim, home.elev, 1); });
+    Object.keys(scene.views).forEach(function (name) {
+      var btn = document.createElement("button");
+      btn.type = "button"; btn.textContent = name; btn.dataset.view = name;
+      btn.addEventListener("click", function () { setView(scene.views[name][0], scene.views[name][1], 1); });
+      box.insertBefore(btn, viewEl);
+    });
+    viewEl.textContent = viewText();
+    api.setView = setView;
+    Object.defineProperty(api, "view", { get: function () { return { azim: cam.azim, elev: cam.elev, zoom: cam.zoom }; } });
+    api.basis = function () { return cam.B.map(function (r) { return r.slice(); }); };
+    api.project = function (p) { return proj(p); };
   }
 
   function nearest(time) { // index of the recorded time nearest to `time`
@@ -178,6 +312,8 @@
     sw.className = "sw"; sw.style.borderTopColor = it[0]; sw.style.borderTopStyle = it[1];
     item.appendChild(sw); item.appendChild(document.createTextNode(it[2])); legend.appendChild(item);
   });
-  window.servoctcPlayer = { frames: n, show: show, get frame() { return frame; }, get playing() { return playing; } };
+  var api = { frames: n, dim: is3d ? 3 : 2, show: show, get frame() { return frame; }, get playing() { return playing; } };
+  if (is3d) orbitControls(api);
+  window.servoctcPlayer = api;
   show(0);
 })();
