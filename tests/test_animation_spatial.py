@@ -269,3 +269,11 @@ def test_loaded_spatial_run_animates_as_the_run(spatial, spatial_dir):
         np.testing.assert_allclose(back.points[k], sc.points[k], atol=1e-12)
     for a, b in zip(sc.arrows, back.arrows, strict=True):
         np.testing.assert_allclose(b["vector"], a["vector"], atol=1e-9)
+
+
+def test_cli_report_of_a_spatial_run(spatial_dir, tmp_path):
+    p = servoctc("report", str(spatial_dir), "-o", str(tmp_path / "r.html"))
+    assert p.returncode == 0, p.stderr
+    assert "player with 401 frames" in p.stdout
+    page = (tmp_path / "r.html").read_text(encoding="utf-8")
+    assert '"dim":3' in page and '<div id="views"' in page
