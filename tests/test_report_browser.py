@@ -193,6 +193,9 @@ def test_spatial_report_player_orbits_zooms_and_plays(tmp_path):
     assert obs["view_top"] == {"azim": -90, "elev": 90, "zoom": 1}
     assert obs["view_text_top"] == "top view, azim -90°, elev 90°, zoom 1.00x"
     np.testing.assert_array_equal(obs["basis_top"], VIEWS["top"].basis())
+    # the keyboard from the top view: right arrow -5 degrees azimuth, down arrow +5
+    # degrees elevation (kept at 90), "-" zooms out by 1.25
+    assert obs["view_keys"] == {"azim": -95, "elev": 90, "zoom": pytest.approx(0.8)}
     # double-click: back to the first view; still at the same time
     assert obs["view_reset"] == obs["view_start"]
     assert obs["time_after_orbit"] == "t = 3.50 s"

@@ -135,6 +135,11 @@ async function orbit(page, snap, diff, out, shot) {
   out.view_text_top = await page.textContent("#view");
   out.basis_top = await page.evaluate(() => window.servoctcPlayer.basis());
   await page.locator("#stage").screenshot({ path: shot.replace(/\.png$/, "-top.png") });
+  await page.focus("#stage");
+  await page.keyboard.press("ArrowRight");
+  await page.keyboard.press("ArrowDown");
+  await page.keyboard.press("-");
+  out.view_keys = await view();
   await page.dblclick("#stage");
   out.view_reset = await view();
   out.time_after_orbit = await page.textContent("#time");

@@ -127,7 +127,8 @@ _PLAYER_HINT_3D = (
     " The spatial robot is drawn in an orthographic view: <b>drag</b> the drawing to orbit"
     " (azimuth and elevation, z stays up), use the <b>wheel</b> to zoom, double-click to go"
     " back to the first view, or pick a named view below (iso, top: x-y, side: x-z, front:"
-    " y-z). The plate is translucent; items are drawn in a fixed order, not by depth."
+    " y-z); with the drawing focused, the arrow keys orbit, + and - zoom and 0 resets. The"
+    " plate is translucent; items are drawn in a fixed order, not by depth."
 )
 _VIEW_CONTROLS_3D = (
     '\n<div id="views" class="controls" aria-label="view">view'

@@ -254,6 +254,18 @@
       changed();
     }, { passive: false });
     canvas.addEventListener("dblclick", function () { setView(home.azim, home.elev, 1); });
+    // the keyboard, once the drawing has the focus: arrows orbit by 5 degrees, + and - zoom,
+    // 0 resets
+    canvas.tabIndex = 0;
+    canvas.addEventListener("keydown", function (e) {
+      var step = { ArrowLeft: [5, 0], ArrowRight: [-5, 0], ArrowUp: [0, -5], ArrowDown: [0, 5] }[e.key];
+      if (step) setView(((cam.azim + step[0]) % 360 + 540) % 360 - 180, cam.elev + step[1]);
+      else if (e.key === "+" || e.key === "=") { cam.zoom = Math.min(20, cam.zoom * 1.25); changed(); }
+      else if (e.key === "-") { cam.zoom = Math.max(0.2, cam.zoom / 1.25); changed(); }
+      else if (e.key === "0") setView(home.azim, home.elev, 1);
+      else return;
+      e.preventDefault();
+    });
     Object.keys(scene.views).forEach(function (name) {
       var btn = document.createElement("button");
       btn.type = "button"; btn.textContent = name; btn.dataset.view = name;
