@@ -35,7 +35,7 @@ def animate(
         typer.Option(
             "--view",
             help="Spatial runs: the orthographic view, iso (azim -60, elev 30), top (-90, 90), "
-            "side (-90, 0: x-z) or front (0, 0: y-z) [default: iso].",
+            "side (-90, 0: x-z) or front (0, 0: y-z); iso if not given.",
         ),
     ] = None,
     azim: Annotated[
