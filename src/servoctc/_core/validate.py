@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 import numbers
-from collections.abc import Sequence
+from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -81,3 +81,29 @@ def integer(
             f"{owner}: {key}={value!r} is invalid; expected an integer from {minimum} to {maximum}"
         )
     return int(value)
+
+
+def named_numbers(
+    owner: str,
+    key: str,
+    value: object,
+    *,
+    what: str = "name",
+    check: Callable[[str, float], None] | None = None,
+    error: Error = ModelError,
+) -> tuple[tuple[str, float], ...]:
+    """A table ``{name: number}`` (or pairs) as a tuple of ``(name, finite float)`` pairs;
+    ``check(name, x)`` may reject an entry. ``what`` names the keys in the message."""
+    if isinstance(value, Mapping):
+        value = tuple(value.items())
+    try:
+        out = tuple((str(k), float(x)) for k, x in value)  # type: ignore[union-attr]
+    except (TypeError, ValueError):
+        raise error(
+            f"{owner}: {key}={value!r} is invalid; expected a mapping {what} -> number"
+        ) from None
+    for k, x in out:
+        finite(owner, f"{key}[{k!r}]", x, error=error)
+        if check is not None:
+            check(k, x)
+    return out

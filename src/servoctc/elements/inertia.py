@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 import casadi as ca
 import numpy as np
@@ -151,21 +151,8 @@ class RigidBody2D(InertialElement):
         object.__setattr__(self, "inertia", v.positive(owner, "inertia", self.inertia))
         v.choice(owner, "inertia_about", self.inertia_about, ("com", "first_point"))
         v.choice(owner, "zbar_side", self.zbar_side, ("left", "right"))
-        if not isinstance(self.local_points, Mapping):
-            raise ModelError(
-                f"{owner}: local_points={self.local_points!r} is invalid; expected a mapping "
-                "name -> (a, b)"
-            )
-        pts = {}
-        for key, val in self.local_points.items():
-            v.name(owner, "local_points key", key)
-            if key == "C":
-                raise ModelError(
-                    f"{owner}: local point name 'C' is reserved for the centre of mass"
-                )
-            pts[key] = v.vector(owner, f"local_points[{key!r}]", val, 2)
         # read-only copy: the dataclass stays immutable
-        object.__setattr__(self, "local_points", _FrozenDict(pts))
+        object.__setattr__(self, "local_points", _local_points(owner, self.local_points, 2))
         if self.inertia_com <= 0:
             steiner = self.mass * float(np.dot(self.com, self.com))
             raise ModelError(
@@ -288,6 +275,23 @@ class _FrozenDict(dict):
 
     def __hash__(self) -> int:  # type: ignore[override]
         return hash(tuple(sorted(self.items())))
+
+
+def _local_points(owner: str, value: Any, dim: int) -> Mapping[str, tuple[float, ...]]:
+    """A body's ``local_points`` checked (names, not the reserved ``C``; ``dim`` numbers
+    each) as a read-only mapping."""
+    if not isinstance(value, Mapping):
+        shape = "(a, b)" if dim == 2 else "(x, y, z)"
+        raise ModelError(
+            f"{owner}: local_points={value!r} is invalid; expected a mapping name -> {shape}"
+        )
+    pts = {}
+    for key, val in value.items():
+        v.name(owner, "local_points key", key)
+        if key == "C":
+            raise ModelError(f"{owner}: local point name 'C' is reserved for the centre of mass")
+        pts[key] = v.vector(owner, f"local_points[{key!r}]", val, dim)
+    return _FrozenDict(pts)
 
 
 @dataclass(frozen=True, slots=True)
@@ -427,20 +431,7 @@ class RigidBody3D(InertialElement):
                 f"(det B = {np.linalg.det(B):.3g}); expected three non-collinear points and a "
                 "vector out of their plane"
             )
-        if not isinstance(self.local_points, Mapping):
-            raise ModelError(
-                f"{owner}: local_points={self.local_points!r} is invalid; expected a mapping "
-                "name -> (x, y, z)"
-            )
-        pts = {}
-        for key, val in self.local_points.items():
-            v.name(owner, "local_points key", key)
-            if key == "C":
-                raise ModelError(
-                    f"{owner}: local point name 'C' is reserved for the centre of mass"
-                )
-            pts[key] = v.vector(owner, f"local_points[{key!r}]", val, 3)
-        object.__setattr__(self, "local_points", _FrozenDict(pts))
+        object.__setattr__(self, "local_points", _local_points(owner, self.local_points, 3))
         ev = np.linalg.eigvalsh(self.body_mass_matrix())
         if ev[0] <= 1e-12 * ev[-1]:
             raise ModelError(

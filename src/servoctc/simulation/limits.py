@@ -22,7 +22,6 @@ Input rows follow the result convention: ``u`` of row ``i`` is held on
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Literal
 
@@ -47,20 +46,6 @@ class InputLimitError(SimulationError):
     def __init__(self, message: str, *, t: float, input: str, value: float, limit: float):
         super().__init__(message, t=t)
         self.input, self.value, self.limit = input, value, limit
-
-
-def _pairs(owner: str, key: str, value: Any) -> tuple[tuple[str, float], ...]:
-    if isinstance(value, Mapping):
-        value = tuple(value.items())
-    try:
-        out = tuple((str(k), float(x)) for k, x in value)
-    except (TypeError, ValueError):
-        raise ConfigError(
-            f"{owner}: {key}={value!r} is invalid; expected a mapping input name -> number"
-        ) from None
-    for k, x in out:
-        v.finite(owner, f"{key}[{k!r}]", x, error=ConfigError)
-    return out
 
 
 @dataclass(frozen=True, slots=True)
@@ -93,7 +78,11 @@ class InputLimits:
             tension = v.finite(o, "min_tension", self.min_tension, error=ConfigError)
             object.__setattr__(self, "min_tension", tension)
         for key in ("max_abs", "lower", "upper"):
-            object.__setattr__(self, key, _pairs(o, key, getattr(self, key)))
+            object.__setattr__(
+                self,
+                key,
+                v.named_numbers(o, key, getattr(self, key), what="input name", error=ConfigError),
+            )
         for k, x in self.max_abs:
             if x < 0:
                 raise ConfigError(f"{o}: max_abs[{k!r}]={x!r} is invalid; expected a number >= 0")

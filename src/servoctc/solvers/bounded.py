@@ -70,19 +70,7 @@ _OWNER = "Bounded"
 
 
 def _pairs(key: str, value: Any, check: Any = None) -> tuple[tuple[str, float], ...]:
-    if isinstance(value, Mapping):
-        value = tuple(value.items())
-    try:
-        out = tuple((str(k), float(x)) for k, x in value)
-    except (TypeError, ValueError):
-        raise ConfigError(
-            f"{_OWNER}: {key}={value!r} is invalid; expected a mapping name -> number"
-        ) from None
-    for k, x in out:
-        v.finite(_OWNER, f"{key}[{k!r}]", x, error=ConfigError)
-        if check is not None:
-            check(k, x)
-    return out
+    return v.named_numbers(_OWNER, key, value, check=check, error=ConfigError)
 
 
 def _priority(name: str, spec: Any) -> tuple[str, int, float]:
