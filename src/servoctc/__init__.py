@@ -41,6 +41,7 @@ _EXPORTS: dict[str, str] = {
     "InputLimits": ".simulation.limits",
     "SimulationResult": ".simulation.result",
     "simulate": ".simulation.simulate",
+    "Bounded": ".solvers",
     "RK4": ".solvers",
     "Heun": ".solvers",
     "Newton": ".solvers",
@@ -66,6 +67,7 @@ _SUBPACKAGES = frozenset(
         "model",
         "models",
         "output",
+        "plants",
         "scenario",
         "simulation",
         "solvers",
@@ -102,7 +104,7 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs
     from .simulation.limits import InputLimits
     from .simulation.result import SimulationResult
     from .simulation.simulate import simulate
-    from .solvers import RK4, Heun, Newton
+    from .solvers import RK4, Bounded, Heun, Newton
     from .trajectories import (
         Profile,
         Reference,
@@ -117,6 +119,7 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs
 __all__ = [
     "RK4",
     "Baumgarte",
+    "Bounded",
     "BaumgartePlant",
     "ConfigError",
     "ConvergenceError",
