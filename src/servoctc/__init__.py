@@ -119,8 +119,8 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs
 __all__ = [
     "RK4",
     "Baumgarte",
-    "Bounded",
     "BaumgartePlant",
+    "Bounded",
     "ConfigError",
     "ConvergenceError",
     "DesiredState",
