@@ -324,3 +324,81 @@ def test_batch_of_bounded_cases_is_the_single_runs(paper_bounded):
     assert np.max(np.abs(a.u - res.u)) == 0.0 and a.counters == res.counters
     assert b.success and np.min(b.u[:, 1:4]) >= 5.0 - 1e-6
     assert b.info.bounded["released"]
+
+
+# -- the spatial task, fast, with cables that cannot push (issue 13, check 3) ----------------
+SPATIAL_FAST = ROOT / "scenarios" / "spatial_fast_bounded.toml"
+SPATIAL_CABLES = ("F_1", "F_2", "F_3", "F_4")
+
+
+@pytest.fixture(scope="module")
+def spatial_fast():
+    scen = load_scenario(SPATIAL_FAST)
+    return scen, scen.run(), scen.replace(solver=None).run()
+
+
+def _servo_errors(scen, res):
+    """|g(q) - p(t)| of the measured motion, per step and output (m or rad)."""
+    return np.abs(np.array([scen.model.g(q) for q in res.q]) - scen.reference(res.t))
+
+
+@pytest.mark.slow
+def test_spatial_fast_bounded_keeps_every_cable_at_5N(spatial_fast):
+    scen, res, unb = spatial_fast
+    md = scen.model
+    cables = [md.input_names.index(c) for c in SPATIAL_CABLES]
+    # the unbounded (Newton) controller makes cables push on this task: F_2 -9.1 N and
+    # F_3 -0.7 N at t = 2.39 s, F_1 0.8 N and F_4 9.7 N there
+    assert unb.success and "bounded" not in unb.summary()
+    lo = unb.u[:, cables].min(axis=0)
+    assert lo[1] < -9.0 and lo[2] < 0.0 and lo[0] < 5.0
+    assert unb.t[np.argmin(unb.u[:, cables[1]])] == pytest.approx(2.39)
+    # the bounded controller completes the run and keeps every cable >= T_min
+    assert res.success and res.t[-1] == pytest.approx(8.0)
+    assert np.min(res.u[:, cables]) >= 5.0 - 1e-6
+    rec = res.info.bounded
+    assert set(rec["active"]) == {"F_2", "F_3", "F_4"}
+    for iv in (iv for c in rec["active"].values() for iv in c["lower"]["intervals"]):
+        assert 2.3 <= iv[0] and iv[1] <= 2.62  # the deceleration of O's move only
+    ((a, b),) = rec["released"]["z_SU"]["intervals"]
+    assert 2.3 <= a and b <= 2.65
+    assert 0.030 <= rec["released"]["z_SU"]["max_abs"] <= 0.038  # 34 mm at 2.52 s
+    # the hard servo-constraints hold at every step of the desired motion
+    g = np.array([md.g(q) for q in res.qd]) - scen.reference(res.t)
+    hard = [j for j, o in enumerate(md.output_names) if o != "z_SU"]
+    assert np.max(np.abs(g[:, hard])) <= 1e-9
+    # iterations: about Newton's (1580 against 1560), at most 4 a step
+    assert res.counters["newton_iterations"] <= 1.05 * unb.counters["newton_iterations"]
+    assert np.max(res.newton_iters) <= 5 and res.counters["active_set_changes"] > 0
+
+
+@pytest.mark.slow
+def test_spatial_fast_bounded_servo_errors_per_phase(spatial_fast):
+    """The measured motion's servo errors against the unbounded run: unchanged at rest,
+    z_SU gives way during O's deceleration (up to 41 mm), the hold recovers."""
+    scen, res, unb = spatial_fast
+    eb, eu = _servo_errors(scen, res), _servo_errors(scen, unb)
+    out = scen.model.output_names
+    phase = {p: (res.t > p[0] + 1e-9) & (res.t <= p[1] + 1e-9) for p in ((0, 2), (2, 4), (4, 8))}
+    assert np.max(np.abs(eb[phase[0, 2]] - eu[phase[0, 2]])) <= 1e-12  # no bound before 2.32 s
+    z = out.index("z_SU")
+    assert 0.035 <= np.max(eb[phase[2, 4], z]) <= 0.045  # unbounded: 6.8 mm
+    assert np.max(eu[phase[2, 4], z]) <= 0.008
+    # the plate tilts less (the cables do not snap back); the other outputs within 30 %
+    for o in ("tilt_x", "tilt_y"):
+        assert np.max(eb[phase[2, 4], out.index(o)]) <= 0.6 * np.max(eu[phase[2, 4], out.index(o)])
+    others = [out.index(o) for o in out if o not in ("z_SU", "tilt_x", "tilt_y")]
+    assert np.all(eb[phase[2, 4]][:, others].max(0) <= 1.3 * eu[phase[2, 4]][:, others].max(0))
+    # the hold: within 10 % of (or below) the unbounded errors, and settled to 0.2 mm
+    assert np.all(eb[phase[4, 8]].max(0) <= 1.1 * eu[phase[4, 8]].max(0) + 1e-6)
+    assert np.max(eb[-1]) <= 2e-4
+
+
+@requires_compiler
+@pytest.mark.slow
+def test_spatial_fast_bounded_vm_and_compiled_agree(spatial_fast):
+    scen, res, _ = spatial_fast
+    vm = scen.replace(backend="vm").run()
+    assert np.max(np.abs(vm.u - res.u)) <= 1e-8
+    assert np.max(np.abs(vm.q - res.q)) <= 1e-12
+    assert vm.counters == res.counters

@@ -7,13 +7,15 @@
   the tuned gains ``spatial_gains.toml`` shipped beside them;
 * ``paper_bounded`` -- the paper's task with cables that cannot push (T_min = 5 N), solved
   by the bounded step solver (:class:`servoctc.solvers.Bounded`);
+* ``spatial_fast_bounded`` -- the spatial task with O's move in 0.5 s instead of 2 s and
+  cables that cannot push (T_min = 5 N on F_1 to F_4), solved by the bounded step solver;
 * ``crane``, ``two_link_arm``, ``cart_pole`` -- the benchmark systems
   (:func:`servoctc.models.crane.scenario` and so on).
 
 The repository's ``scenarios/<name>.toml`` are symbolic links to these files.
 
->>> builtin_scenarios()[:7]
-('paper', 'paper_bounded', 'spatial', 'spatial_ramps', 'crane', 'two_link_arm', 'cart_pole')
+>>> builtin_scenarios()[:5]
+('paper', 'paper_bounded', 'spatial', 'spatial_ramps', 'spatial_fast_bounded')
 >>> builtin_scenario_path("crane").name
 'crane.toml'
 """
@@ -32,6 +34,7 @@ _BUILTIN = (
     "paper_bounded",
     "spatial",
     "spatial_ramps",
+    "spatial_fast_bounded",
     "crane",
     "two_link_arm",
     "cart_pole",
