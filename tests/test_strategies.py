@@ -254,3 +254,18 @@ def test_models_of_one_geometry_share_one_library():
     heavy = md.with_inertia([b for b in build_model(AcroboterParameters(m_su=12.0)).bodies])
     assert library_for(md) is library_for(heavy)
     assert servoctc.ServoConstraintCTC(heavy, 1.0, 1.0, 0.01).backend.name == "compiled"
+
+
+def test_a_step_that_met_its_residual_but_did_not_settle_is_not_called_unconverged():
+    # the bounded solver also stops on its step size: MAX_ITER with the residual within tol
+    from servoctc.control.diagnostics import step_failure
+
+    md = pendulum_model()
+    q = np.array([0.0, -1.0])
+    err = step_failure(Status.MAX_ITER, md, 1e-10, 2.52, 20, 8.66e-15, 1e-3, q)
+    assert "residual 8.66e-15 is within tol 1e-10, but the iterate still moved" in str(err)
+    assert "increase max_iter or relax the solver's step_tol" in str(err)
+    assert "> tol" not in str(err)
+    plain = step_failure(Status.MAX_ITER, md, 1e-10, 2.52, 20, 3e-6, 1e-3, q)
+    assert "residual 3e-06 > tol 1e-10" in str(plain)
+    assert "increase max_iter, relax tol or reduce the step h" in str(plain)

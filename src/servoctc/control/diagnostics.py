@@ -53,7 +53,19 @@ def step_failure(
             iterations=iterations,
         )
     what = status.message
-    if status is Status.MAX_ITER:
+    settle_hint = None
+    if status is Status.MAX_ITER and np.isfinite(residual) and residual <= tol:
+        # a solver with a stopping rule beyond the residual (the bounded solver's step
+        # size): the residual is met, the iterate still moved after max_iter updates
+        what = (
+            f"residual {residual:.3g} is within tol {tol:g}, but the iterate still moved "
+            "after max_iter updates"
+        )
+        settle_hint = (
+            "a released soft servo-constraint converges slowly: increase max_iter or relax "
+            "the solver's step_tol"
+        )
+    elif status is Status.MAX_ITER:
         what = f"residual {residual:.3g} > tol {tol:g}"
     phi = model.phi(q)
     off = float(np.max(np.abs(phi))) if phi.size else 0.0
@@ -69,7 +81,7 @@ def step_failure(
             "or check the gains"
         )
     else:
-        hint = status.hint
+        hint = settle_hint or status.hint
     return ConvergenceError(
         f"Newton-Raphson {status.verb} at t = {t_next:.6g} s after {iterations} iterations: "
         f"{what}; {hint}",
