@@ -83,13 +83,14 @@ def test_out_must_be_a_folder(tmp_path):
 
 def test_failed_run_is_one_line_with_exit_code_1(tmp_path):
     p = servoctc(
-        "run", "--out", str(tmp_path / "x"), "--inertia-about", "first_point", "--t-final", "1"
+        "run", "--out", str(tmp_path / "x"), "--inertia-about", "first_point", "--t-final", "2"
     )
     assert p.returncode == 1
     lines = p.stderr.strip().splitlines()
-    # The literal-inertia loop grows by about 16x per 0.03 s from t = 0.1 s, so round-off
-    # decides whether Newton gives up at 0.46 s (compiled: singular Jacobian) or 0.48 s (VM).
-    assert len(lines) == 1 and re.search(r"at t = 0\.[4-9]\d* s", lines[0]), lines
+    # The literal-inertia loop grows by about 16x per 0.03 s from t = 0.1 s, seeded by
+    # round-off only, so the CPU decides when Newton gives up: 0.46 s (compiled) on one
+    # Intel Xeon, 1.13 s on one AMD EPYC (the VM: 0.46-0.48 s on both).
+    assert len(lines) == 1 and re.search(r"at t = [01]\.\d+ s", lines[0]), lines
     assert "the closed loop diverged before this step" in lines[0]
     assert not (tmp_path / "x" / "result.csv").exists()  # no result is written for a failure
 

@@ -153,8 +153,10 @@ def test_batch_equals_single_runs_and_keeps_going_after_a_failure():
             assert res.counters == single.counters
             assert res.info["scenario"] == single.info["scenario"]
             assert res.info["controller"]["gains"] == single.info["controller"]["gains"]
-    assert re.search(r"at t = 0\.[4-9]\d* s", batch[3].message)
-    assert 40 < len(batch[3]) < 100 and batch[3].info["batch"] == {"index": 3, "size": 5}
+    # round-off seeds the divergence, so the CPU decides when: 0.4-0.5 s on one Intel Xeon,
+    # 1.13 s on one AMD EPYC
+    assert re.search(r"at t = [01]\.\d+ s", batch[3].message)
+    assert 30 < len(batch[3]) < 150 and batch[3].info["batch"] == {"index": 3, "size": 5}
 
 
 def test_batch_rejects_another_geometry_by_case():

@@ -154,7 +154,7 @@ def test_literal_inertia_reading_fails_loudly():
     sc = paper_scenario(params=AcroboterParameters(inertia_about="first_point"))
     with pytest.raises(
         ConvergenceError,
-        match=r"t = 0\.[4-9]\d* s .*the measured state is already far "
+        match=r"t = [01]\.\d+ s .*the measured state is already far "
         r"off the geometric constraints .*the closed loop "
         r"diverged before this step",
     ) as info:

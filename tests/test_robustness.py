@@ -357,13 +357,15 @@ def test_a_numerical_failure_leaves_the_earlier_run(capsys, here, good):
     before = snapshot(d)
     args = ["--set", "newton.max_iter=1", "--tol", "1e-14", "--jacobian", "finite-difference"]
     code, lines = cli(capsys, *RUN, *args, "--out", d)
-    assert (code, lines) == (
-        1,
-        [
-            f"{ERR}Newton-Raphson did not converge at t = 0.01 s after 1 iterations: residual "
-            "1.87e-12 > tol 1e-14; increase max_iter, relax tol or reduce the step h"
-        ],
-    )
+    # the residual after one finite-difference update is round-off (1.87e-12 on one Intel
+    # Xeon, 1.79e-12 on one AMD EPYC)
+    assert code == 1 and len(lines) == 1
+    assert re.fullmatch(
+        re.escape(f"{ERR}Newton-Raphson did not converge at t = 0.01 s after 1 iterations: ")
+        + r"residual [1-9]\.\d\de-12 > tol 1e-14; "
+        + re.escape("increase max_iter, relax tol or reduce the step h"),
+        lines[0],
+    ), lines
     assert snapshot(d) == before and leftovers(here) == []
 
 

@@ -142,7 +142,7 @@ def test_failures_are_recorded_and_the_sweep_goes_on(tmp_path):
         tmp_path,
         """
 [fixed]
-t_final = 1.0
+t_final = 2.0
 [grid]
 model.parameters.inertia_about = ["com", "first_point"]
 model.parameters.m_su = [9.3, -1.0]
@@ -157,10 +157,11 @@ trajectories = "failed"
     bad_mass = df.loc[1, "error"]
     assert "model.parameters.m_su = -1.0 is invalid; expected a number greater than 0" in bad_mass
     assert df.loc[2, "error_type"] == "ConvergenceError"
-    # the literal inertia diverges; round-off decides when Newton gives up (0.48 s on the
-    # VM, 0.4-0.8 s compiled), always with the divergence named
+    # the literal inertia diverges; round-off seeds it, so the CPU decides when Newton gives
+    # up (0.48 s on the VM, 0.4-0.8 s compiled on one Intel Xeon, 1.13 s on one AMD EPYC),
+    # always with the divergence named
     t_fail = df.loc[2, "failed_at_s"]
-    assert 0.4 < t_fail < 1.0 and f"at t = {t_fail:g} s" in df.loc[2, "error"]
+    assert 0.3 < t_fail < 1.6 and f"at t = {t_fail:g} s" in df.loc[2, "error"]
     assert "the closed loop diverged before this step" in df.loc[2, "error"]
     assert np.isnan(df.loc[2, "servo_error_final"]) and not df.loc[2, "settled"]
     assert df.loc[0, "servo_error_final"] > 0 and df.loc[0, "min_cable_tension"] > 0
