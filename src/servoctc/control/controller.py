@@ -101,10 +101,42 @@ def _solver(owner: str, solver: Any, newton: Any) -> Any:
 def _with_step(solver: Any, h: float, model: Model) -> Any:
     """A solver that needs the control step (Bounded) gets it; its names are checked
     against the model now."""
+    if model.redundant and not isinstance(solver, Bounded):
+        raise ConfigError(
+            f"ServoConstraintCTC: model {model.name!r} has {model.l} inputs for "
+            f"{model.l_g} servo-constraints (a redundant input set); the step is not square, "
+            f"so {type(solver).__name__} cannot solve it; use solver='bounded' "
+            "(servoctc.solvers.Bounded, whose regularisation settles the redundant inputs)"
+        )
     if isinstance(solver, Bounded):
         solver = solver.with_step(h)
+        if model.redundant:
+            solver = solver.with_redundant(redundant_inputs(model))
         solver.plan(step_layout(model))
     return solver
+
+
+def redundant_inputs(model: Model) -> tuple[str, ...]:
+    """The inputs of a redundant model whose ``H(q)`` column is a multiple of an earlier
+    input's at every pose (an opposed fan, a duplicated drive): fixing their increments
+    leaves a square step. Checked at two pseudo-random poses; empty if there are fewer such
+    inputs than ``l - l_g`` (then ``Bounded(redundant=...)`` must name them)."""
+    rng = np.random.default_rng(20260)
+    cols = [model.H(rng.uniform(-1.0, 1.0, model.n)) for _ in range(2)]
+    found: list[str] = []
+    for j in range(model.l):
+        for k in range(j):
+            if all(_parallel(H[:, j], H[:, k]) for H in cols):
+                found.append(model.input_names[j])
+                break
+    return tuple(found) if len(found) == model.l - model.l_g else ()
+
+
+def _parallel(a: np.ndarray, b: np.ndarray) -> bool:
+    na, nb = float(np.linalg.norm(a)), float(np.linalg.norm(b))
+    if na == 0.0 or nb == 0.0:
+        return False
+    return abs(abs(float(a @ b)) - na * nb) <= 1e-12 * na * nb
 
 
 @dataclass(frozen=True, slots=True)
@@ -324,9 +356,9 @@ class ServoConstraintCTC:
         q = md.coordinate_vector(q, "measured q")
         qdot = md.coordinate_vector(qdot, "measured qdot")
         p_next = np.asarray(p_next, dtype=float)
-        if p_next.shape != (md.l,):
+        if p_next.shape != (md.l_g,):
             raise ModelError(
-                f"p_next has shape {p_next.shape}; expected ({md.l},) for outputs "
+                f"p_next has shape {p_next.shape}; expected ({md.l_g},) for outputs "
                 f"{list(md.output_names)}"
             )
         if self._runner is None:

@@ -10,6 +10,7 @@ from .servo_step import (
     ParametricServoStep,
     ServoStepFunctions,
     parametric_servo_step,
+    residual_rows,
     servo_step,
     unknowns,
 )
@@ -25,6 +26,7 @@ __all__ = [
     "of_model",
     "parametric_servo_step",
     "plant_step",
+    "residual_rows",
     "servo_step",
     "static_balance",
     "unknowns",

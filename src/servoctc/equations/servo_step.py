@@ -38,6 +38,7 @@ __all__ = [
     "ParametricServoStep",
     "ServoStepFunctions",
     "parametric_servo_step",
+    "residual_rows",
     "servo_step",
     "unknowns",
 ]
@@ -49,6 +50,12 @@ ARGUMENTS = ("qd_i", "yd_i", "q_i", "qdot_i", "p", "KP", "KD", "h")
 def unknowns(model: Model) -> int:
     """``nz = 2 n + l + m``, the number of unknowns of one step."""
     return 2 * model.n + model.l + model.m
+
+
+def residual_rows(model: Model) -> int:
+    """``2 n + l_g + m``, the rows of ``F``: ``nz`` unless the model has a redundant input
+    set (``l > l_g``), whose step is not square (``dF/dz`` is ``(nz - l + l_g) x nz``)."""
+    return 2 * model.n + model.l_g + model.m
 
 
 @dataclass(frozen=True)
@@ -80,7 +87,7 @@ class _Symbols:
         self.u1, self.lam1 = z[2 * n : 2 * n + l], z[2 * n + l :]
         self.qd0, self.yd0 = ca.SX.sym("qd_i", n), ca.SX.sym("yd_i", n)
         self.q, self.qdot = ca.SX.sym("q_i", n), ca.SX.sym("qdot_i", n)
-        self.p = ca.SX.sym("p", l)
+        self.p = ca.SX.sym("p", md.l_g)
         self.KP, self.KD = ca.SX.sym("KP", n, n), ca.SX.sym("KD", n, n)
         self.h = ca.SX.sym("h")
         f = md.functions

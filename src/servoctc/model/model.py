@@ -92,8 +92,11 @@ class Model:
     actuators : sequence of ActuatorElement
         The inputs ``u``, in order; each is one column of ``H(q)``.
     outputs : sequence of OutputElement
-        The task outputs ``g(q)``, in order. The servo-constraint method needs
-        exactly as many outputs as inputs. May be empty for a plant-only model.
+        The task outputs ``g(q)``, in order. The servo-constraint method needs as many
+        outputs as inputs (Newton's square step), or fewer: a *redundant* input set
+        (``l > l_g``), which only the bounded solver runs (its regularisation settles the
+        redundant inputs; ``docs/bounded.md``). More outputs than inputs is an error. May
+        be empty for a plant-only model.
     constraints : sequence of ConstraintElement
         Geometric constraints in addition to those the bodies imply (a rigid
         body adds its base length itself).
@@ -229,17 +232,19 @@ class Model:
 
     def _set_task(self, owner: str, user_constraints: tuple[ConstraintElement, ...]) -> None:
         """The constraints (implied by bodies, then the user's) and the inputs and outputs,
-        checked: unique names, as many servo-constraints as inputs."""
+        checked: unique names, at most as many servo-constraints as inputs."""
         implied = tuple(c for b in self.bodies for c in b.constraints())
         self.constraints: tuple[ConstraintElement, ...] = implied + user_constraints
         self._check_constraints(owner)
         _unique(owner, "actuators", [a.name for a in self.actuators])
         _unique(owner, "outputs", [o.name for o in self.outputs])
-        if self.outputs and len(self.outputs) != len(self.actuators):
+        if self.outputs and len(self.outputs) > len(self.actuators):
             raise ModelError(
                 f"{owner}: {len(self.actuators)} inputs ({', '.join(self.input_names)}) but "
                 f"{len(self.outputs)} servo-constraint outputs ({', '.join(self.output_names)}); "
-                "the servo-constraint method needs as many servo-constraints as inputs"
+                "the servo-constraint method needs at least as many inputs as "
+                "servo-constraints (as many for Newton; more is a redundant input set, for "
+                "solver='bounded')"
             )
 
     def _build_expressions(self, owner: str, kin: Kinematics) -> None:
@@ -406,6 +411,26 @@ class Model:
     def l(self) -> int:  # noqa: E743 - the paper's symbol
         """Number of inputs."""
         return len(self.actuators)
+
+    @property
+    def l_g(self) -> int:
+        """Number of servo-constraint outputs (``l_g <= l``; ``l_g < l``: redundant inputs)."""
+        return len(self.outputs)
+
+    @property
+    def redundant(self) -> bool:
+        """True if the model has more inputs than servo-constraints (``l > l_g > 0``): the
+        step is not square, and only :class:`~servoctc.solvers.Bounded` solves it."""
+        return 0 < len(self.outputs) < len(self.actuators)
+
+    def require_square(self, what: str) -> None:
+        """Raise a ModelError naming ``what`` if the model has a redundant input set."""
+        if self.redundant:
+            raise ModelError(
+                f"{what} needs as many inputs as servo-constraints; model {self.name!r} has "
+                f"{self.l} inputs for {self.l_g} servo-constraints (a redundant input set, "
+                "which only solver='bounded' runs)"
+            )
 
     @property
     def dof(self) -> int:

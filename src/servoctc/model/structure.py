@@ -73,6 +73,7 @@ def structural_matrix(model: Model, q: Any) -> np.ndarray:
             f"Model {model.name!r} has no servo-constraint outputs; the structural check needs "
             "as many outputs as inputs"
         )
+    model.require_square("the structural check")
     Minv, H, P, G = model.M_inv, model.H(q), model.Phi_q(q), model.g_q(q)
     return np.block([[G @ Minv @ H, -G @ Minv @ P.T], [P @ Minv @ H, -P @ Minv @ P.T]])
 

@@ -230,7 +230,7 @@ def _result_from(folder: Path, meta: dict[str, Any], model: Model, df: Any) -> S
         newton_residual=np.full(rows, np.nan),
         step_time_s=df["step_time_s"].to_numpy(dtype=float),
         phi=phi,
-        phis=block("phis", range(1, model.l + 1)),
+        phis=block("phis", range(1, model.l_g + 1)),
         status=meta.get("status", "success"),
         message=meta.get("message", ""),
         wall_time_s=float(summary.get("wall_time_s") or 0.0),

@@ -140,7 +140,7 @@ def simulate_batch(scenarios: Sequence[Scenario]) -> list[SimulationResult]:
     t = np.arange(N + 1) * h
     tp = np.arange(N + 2) * h
     arrays = {
-        "P": np.empty((K, N + 2, l)),
+        "P": np.empty((K, N + 2, md.l_g)),
         "Q": np.full((K, N + 1, n), np.nan),
         "Qdot": np.full((K, N + 1, n), np.nan),
         "Z": np.empty((K, N + 2, nz)),

@@ -488,7 +488,7 @@ def _bounded(spec: ScenarioSpec, model: Model, limits: Any, errs: ErrorCollector
                 ("servo_constraints", name),
                 f"unknown servo-constraint; the model's outputs are {list(model.output_names)}",
             )
-    for key in ("input_weights", "u_ref"):
+    for key in ("input_weights", "u_ref", "redundant"):
         for name in getattr(spec.bounded, key):
             if name not in model.input_names:
                 errs.add(
@@ -516,6 +516,7 @@ def _bounded(spec: ScenarioSpec, model: Model, limits: Any, errs: ErrorCollector
         for nm, p in spec.servo_constraints.items()
     }
     opts = spec.bounded.model_dump()
+    opts["redundant"] = tuple(opts["redundant"])
     try:
         return Bounded(
             priorities=pr,

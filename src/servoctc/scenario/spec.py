@@ -128,6 +128,8 @@ class BoundedSpec(StrictSpec):
     release_tol: Positive = 1e-8
     input_weights: dict[str, NonNegative] = Field(default_factory=dict)
     u_ref: dict[str, float] = Field(default_factory=dict)
+    #: a redundant input set's parametrising inputs (default: found from the model)
+    redundant: list[str] = Field(default_factory=list)
 
 
 class BaumgarteSpec(StrictSpec):

@@ -192,7 +192,7 @@ class SimulationResult:
             O = mapped(fp["orientations"], Q).reshape(k, -1)
         else:
             phi = np.zeros((0, plant.m)) if phi is None else phi
-            phis = np.zeros((0, model.l)) if phis is None else phis
+            phis = np.zeros((0, model.l_g)) if phis is None else phis
             dist = np.zeros((0, n_dist))
             P = Pd = np.zeros((0, dim * npt))
             O = np.zeros((0, sum(plant._orientation_sizes)))
@@ -235,7 +235,7 @@ class SimulationResult:
             u=np.array(u, dtype=float),
             lam_d=np.array(lam_d, dtype=float),
             phi=np.array(phi, dtype=float).reshape(k, plant.m),
-            phis=np.array(phis, dtype=float).reshape(k, model.l),
+            phis=np.array(phis, dtype=float).reshape(k, model.l_g),
             distance_error=dist.reshape(k, n_dist),
             newton_iters=np.array(newton_iters),
             newton_residual=np.array(newton_residual, dtype=float),

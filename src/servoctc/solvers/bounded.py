@@ -46,6 +46,25 @@ compromise). A QP with no solution (the bounds cannot be met with the hard
 servo-constraints) ends the step with status ``INFEASIBLE``; with every servo-constraint
 hard the iteration is Newton's and the bounds are checked at its root (an intermediate
 Newton step may cross a bound that the root respects).
+
+Redundant inputs (``l > l_g``: more inputs than servo-constraints, e.g. the six-fan
+ACROBOTER). ``J`` is then ``(nz - r) x nz`` with ``r = l - l_g``: the equality rows leave an
+``r``-dimensional null space that only the regularisation sees. The solver squares the
+system with ``r`` rows ``C dz = w`` that fix the increments of ``r`` chosen inputs
+(``redundant``, a parametrisation of the null space: any ``r`` inputs whose removal leaves
+a square step; for the fan pairs, one fan of each pair)::
+
+    [J; C] dz = [-F + E_S e; w]
+    =>  dz = dz_N + G e + K w,   K = [J; C]^-1 [0; I_r] (a basis of J's null space)
+
+and the QP's unknowns are ``[e, w]`` (``ns + r``). ``eps > 0`` and every ``W_k > 0`` make
+it strictly convex in ``w``; ``K`` is scaled by ``1/sqrt(eps)`` so that the ``w`` block of
+the QP's Hessian is of order one. The solution does not depend on the choice of
+``redundant`` (it only parametrises the null space), unless that choice makes ``[J; C]``
+singular (status ``SINGULAR``). With ``r = 0`` this is the square algorithm above,
+unchanged. The redundant directions are linear in ``u`` (``H(q) u``), so every QP meets
+the bounds and settles them exactly: with ``u_ref = 0`` a pair of opposed fans never
+runs both fans (one sits on its lower bound 0).
 """
 
 from __future__ import annotations
@@ -108,6 +127,7 @@ class BoundedPlan(NamedTuple):
     upper: np.ndarray  #: per input, +inf where unbounded (N)
     W2: np.ndarray  #: squared regularisation weights per input
     u_ref: np.ndarray  #: regularisation reference per input (N)
+    free: np.ndarray  #: indices of the inputs that parametrise the redundant directions
 
 
 @dataclass(frozen=True, slots=True)
@@ -142,6 +162,12 @@ class Bounded:
         ``|g_j - p_j| > release_tol`` (the output's unit; default 1e-8).
     max_qp_changes : int
         Active-set changes per QP at most.
+    redundant : sequence of input names
+        For a model with more inputs ``l`` than servo-constraints ``l_g``: the ``l - l_g``
+        inputs whose increments parametrise the redundant directions (any set whose
+        removal leaves a square step; the result does not depend on it). The controller
+        fills it in from the model when empty (an input whose column of ``H(q)`` is a
+        multiple of an earlier input's, such as the second fan of an opposed pair).
     """
 
     priorities: Any = ()
@@ -157,6 +183,7 @@ class Bounded:
     step_tol: float = 1e-9
     release_tol: float = 1e-8
     max_qp_changes: int = 100
+    redundant: Any = ()
 
     def __post_init__(self) -> None:
         pr = self.priorities
@@ -178,6 +205,16 @@ class Bounded:
             self, "input_weights", _pairs("input_weights", self.input_weights, nonneg)
         )
         object.__setattr__(self, "u_ref", _pairs("u_ref", self.u_ref))
+        red = (self.redundant,) if isinstance(self.redundant, str) else self.redundant
+        try:
+            red = tuple(red)
+        except TypeError:
+            red = None
+        if red is None or not all(isinstance(x, str) for x in red) or len(set(red)) < len(red):
+            raise ConfigError(
+                f"{_OWNER}: redundant={self.redundant!r} is invalid; expected distinct input names"
+            )
+        object.__setattr__(self, "redundant", red)
         lo, hi = dict(self.lower), dict(self.upper)
         for k in set(lo) & set(hi):
             if lo[k] > hi[k]:
@@ -200,6 +237,12 @@ class Bounded:
                 raise ConfigError(f"{_OWNER}: {key}={val!r} is invalid; expected an integer >= 1")
 
     # -- what the controller and the backends read -------------------------------------
+    def with_redundant(self, names: tuple[str, ...]) -> Bounded:
+        """The same solver with ``redundant`` filled in (kept if already given)."""
+        if self.redundant or not names:
+            return self
+        return dataclasses.replace(self, redundant=tuple(names))
+
     def with_step(self, h: float) -> Bounded:
         """The same solver with the control step ``h`` (s) filled in."""
         if self.h == h:
@@ -227,6 +270,7 @@ class Bounded:
             "step_tol": self.step_tol,
             "release_tol": self.release_tol,
             "between_levels": "strongly weighted",
+            **({"redundant": list(self.redundant)} if self.redundant else {}),
         }
 
     def report_spec(self) -> dict[str, Any]:
@@ -267,8 +311,17 @@ class Bounded:
         eq = np.ones(lay.nz, dtype=bool)
         eq[rows_s] = False
         ns = plan.soft.size
-        E = np.zeros((lay.nz, ns))
+        nf, r = lay.nf, plan.free.size
+        eq = eq[:nf]
+        # right-hand sides [E_S, [0; I_r]] of the squared system [J; C] (r = 0: E_S)
+        E = np.zeros((lay.nz, ns + r))
         E[rows_s, np.arange(ns)] = 1.0
+        E[nf + np.arange(r), ns + np.arange(r)] = 1.0
+        Fa = np.zeros(lay.nz)
+        if r:
+            C = np.zeros((r, lay.nz))
+            C[np.arange(r), 2 * lay.n + plan.free] = 1.0
+            wscale = 1.0 / np.sqrt(self.epsilon)
         res = res0 = float("nan")
         changes = 0
         last_step = np.inf
@@ -284,16 +337,23 @@ class Bounded:
             if not np.isfinite(full):
                 return StepReport(z, Status.NONFINITE, it, res, res0, njac, nres, changes)
             if full <= self.tol or (res <= self.tol and last_step <= self.step_tol):
-                if ns == 0 and not _within(z[us], plan):  # the hard set's root breaks a bound
+                if ns + r == 0 and not _within(z[us], plan):  # the hard root breaks a bound
                     return StepReport(z, Status.INFEASIBLE, it, res, res0, njac, nres, changes)
                 return StepReport(z, Status.OK, it, res, res0, njac, nres, changes)
             if it == self.max_iter:
                 break
+            if r:
+                Fa[:nf] = F
+                J = np.vstack([J, C])
+            else:
+                Fa = F
             try:
-                X = np.linalg.solve(J, np.column_stack([F, E]))
+                X = np.linalg.solve(J, np.column_stack([Fa, E]))
             except np.linalg.LinAlgError:
                 return StepReport(z, Status.SINGULAR, it, res, res0, njac, nres, changes)
             dzN, G = -X[:, 0], X[:, 1:]
+            if r:
+                G[:, ns:] *= wscale
             uN = z[us] + dzN[us]
             e, status, nchg = self._qp(plan, omega, uN, G[us])
             changes += nchg
@@ -308,15 +368,18 @@ class Bounded:
     def _qp(
         self, plan: BoundedPlan, omega: np.ndarray, uN: np.ndarray, Gu: np.ndarray
     ) -> tuple[np.ndarray, str, int]:
-        """The condensed QP in the soft residuals ``e``: ``(e, status, changes)``."""
+        """The condensed QP in the soft residuals ``e`` (and the scaled null-space
+        coordinates ``w`` of a redundant input set, the last ``r`` entries):
+        ``(e, status, changes)``."""
         lo, hi = plan.lower, plan.upper
         up, dn = np.isfinite(hi), np.isfinite(lo)
-        ns = omega.size
-        if ns == 0:  # every servo-constraint hard: the Newton step; bounds checked at the root
+        ns, k = omega.size, Gu.shape[1]
+        if k == 0:  # every servo-constraint hard: the Newton step; bounds checked at the root
             return np.zeros(0), "ok", 0
         eps = self.epsilon
         WG = plan.W2[:, None] * Gu
-        Q = np.diag(omega) + eps * (Gu.T @ WG)
+        Q = eps * (Gu.T @ WG)
+        Q[np.arange(ns), np.arange(ns)] += omega
         c = eps * (WG.T @ (uN - plan.u_ref))
         N = np.hstack([Gu[up].T, -Gu[dn].T])
         b = np.concatenate([hi[up] - uN[up], uN[dn] - lo[dn]])
@@ -357,6 +420,27 @@ def _plan(solver: Bounded, layout: StepLayout) -> BoundedPlan:
         return a
 
     W = per_input("input_weights", solver.input_weights, 1.0)
+    r = len(ins) - len(outs)
+    free = []
+    for name in solver.redundant:
+        if name not in ins:
+            raise ConfigError(
+                f"{_OWNER}: redundant names input {name!r}; the model's inputs are {list(ins)}"
+            )
+        free.append(ins.index(name))
+    if len(free) != r:
+        raise ConfigError(
+            f"{_OWNER}: the model has {len(ins)} inputs for {len(outs)} servo-constraints, so "
+            f"redundant must name {r} input(s) (got {list(solver.redundant)}): the inputs that "
+            "parametrise the redundant directions, e.g. one fan of each opposed pair"
+        )
+    if r and (solver.epsilon <= 0 or np.any(W <= 0)):
+        raise ConfigError(
+            f"{_OWNER}: a redundant input set ({len(ins)} inputs, {len(outs)} "
+            "servo-constraints) needs epsilon > 0 and every input weight > 0 (the "
+            f"regularisation settles the redundant inputs); got epsilon={solver.epsilon!r}, "
+            f"input_weights={dict(solver.input_weights)}"
+        )
     return BoundedPlan(
         soft=np.asarray(soft, dtype=int)[order],
         level=np.asarray(level, dtype=int)[order],
@@ -365,4 +449,5 @@ def _plan(solver: Bounded, layout: StepLayout) -> BoundedPlan:
         upper=per_input("upper", solver.upper, np.inf),
         W2=W * W,
         u_ref=per_input("u_ref", solver.u_ref, 0.0),
+        free=np.sort(np.asarray(free, dtype=int)),
     )

@@ -55,11 +55,12 @@ class StepLayout(NamedTuple):
     """Where things sit in ``z`` and ``F`` of one step (for solvers that need the
     structure, such as :class:`~servoctc.solvers.Bounded`)::
 
-        z = [ q^d (n) | y^d (n) | u (l)          | lambda^d (m) ]
-        F = [ pos (n) | vel (n) | servo rows (l) | geometric (m) ]
+        z = [ q^d (n) | y^d (n) | u (l)            | lambda^d (m) ]
+        F = [ pos (n) | vel (n) | servo rows (l_g) | geometric (m) ]
 
     ``outputs`` names the servo-constraint rows (the model's outputs, in order) and
-    ``inputs`` the entries of ``u``."""
+    ``inputs`` the entries of ``u``. ``l_g = l`` (a square step) unless the model has a
+    redundant input set (``l_g < l``: ``F`` has ``nf = nz - (l - l_g)`` rows)."""
 
     n: int
     l: int
@@ -72,12 +73,22 @@ class StepLayout(NamedTuple):
         return 2 * self.n + self.l + self.m
 
     @property
+    def lg(self) -> int:
+        """Servo-constraint rows (``<= l``)."""
+        return len(self.outputs)
+
+    @property
+    def nf(self) -> int:
+        """Rows of ``F`` (``nz`` for a square step)."""
+        return 2 * self.n + self.lg + self.m
+
+    @property
     def u_slice(self) -> slice:
         return slice(2 * self.n, 2 * self.n + self.l)
 
     @property
     def servo_rows(self) -> slice:
-        return slice(2 * self.n, 2 * self.n + self.l)
+        return slice(2 * self.n, 2 * self.n + self.lg)
 
 
 class StepProblem(Protocol):

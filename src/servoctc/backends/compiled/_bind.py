@@ -74,7 +74,8 @@ def _bounded_params(spec: ControllerSpec, keep: list) -> CtrlParams:
         np.ascontiguousarray(a, dtype=float).copy()
         for a in (bd.omega(plan), plan.lower, plan.upper, plan.W2, plan.u_ref)
     ]
-    keep.extend([*arrays, soft, *extra])
+    free = np.ascontiguousarray(plan.free, dtype=np.intc).copy()
+    keep.extend([*arrays, soft, *extra, free])
     return CtrlParams(
         *(a.ctypes.data for a in arrays),
         spec.h,
@@ -90,6 +91,9 @@ def _bounded_params(spec: ControllerSpec, keep: list) -> CtrlParams:
         bd.step_tol,
         QP_TOL,
         bd.max_qp_changes,
+        int(free.size),
+        free.ctypes.data,
+        1.0 / np.sqrt(bd.epsilon) if free.size else 1.0,
     )
 
 
@@ -110,7 +114,7 @@ class ControllerBinding:
         self.spec = spec
         self.lib: Library = library_for(spec.model)
         md = spec.model
-        n, l, nz = md.n, md.l, spec.nz
+        n, l, nz = md.n, md.l_g, spec.nz  # l: the entries of p (servo-constraints)
         self._keep: list = []
         self.params = ctrl_params(spec, self._keep)
         self.buf = np.zeros(4 * n + l + nz)

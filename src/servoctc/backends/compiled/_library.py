@@ -75,6 +75,9 @@ class CtrlParams(ctypes.Structure):
         ("step_tol", c_double),
         ("qp_tol", c_double),
         ("max_qp_changes", c_int),
+        ("nfree", c_int),
+        ("free", c_void_p),
+        ("wscale", c_double),
     ]
 
 
@@ -108,7 +111,8 @@ def model_sources(
 ) -> dict[str, str]:
     """``servoctc_gen_<function>.c`` (one translation unit per function, so that they
     compile in parallel) and ``servoctc_model.h`` (CasADi code generation)."""
-    n, l, m = sizes
+    n, l, m, *rest = sizes  # (n, l, m) or (n, l, m, l_g) for a redundant input set
+    lg = rest[0] if rest else l
     files = {}
     for f in functions:
         # one generator per file: its name prefixes the file's internal symbols
@@ -132,6 +136,7 @@ def model_sources(
 {"#define SV_PLANT_ONLY" if plant_only else ""}
 #define SV_N {n}
 #define SV_L {l}
+#define SV_LG {lg}
 #define SV_M {m}
 #define SV_NZ {2 * n + l + m}
 #define SV_SZ_ARG {most("sz_arg")}
@@ -150,10 +155,10 @@ class Library:
     """A loaded shared library for one (controller model, plant model) geometry."""
 
     def __init__(
-        self, info: BuildInfo, sizes: tuple[int, int, int], *, plant_only: bool = False
+        self, info: BuildInfo, sizes: tuple[int, ...], *, plant_only: bool = False
     ) -> None:
         self.info = info
-        self.n, self.l, self.m = sizes
+        self.n, self.l, self.m = sizes[:3]
         self.nz = 2 * self.n + self.l + self.m
         lib = ctypes.CDLL(str(info.path))
         self._lib = lib
@@ -214,7 +219,7 @@ def _build(md: Model, plant_md: Model, controller: bool) -> Library:
     cc = find_compiler()
     if cc is None:
         raise RuntimeError("library_for: no C compiler (resolve_backend should have said so)")
-    sizes = (md.n, md.l, md.m)
+    sizes = (md.n, md.l, md.m, md.l_g if md.outputs else md.l)
     functions: list[ca.Function] = [kkt_parametric(plant_md)]
     if controller:
         step = parametric_servo_step(md)

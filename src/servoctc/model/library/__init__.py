@@ -8,6 +8,9 @@ Each built-in model is a TOML model file shipped in this package (the format is 
 * ``acroboter_spatial`` -- the robot of the paper's Fig. 1 in space: climbing unit in the
   ceiling plane, connector, swinging unit (a ``RigidBody3D``) on three orienting cables
   with three ducted-fan pairs (:mod:`servoctc.models.acroboter_spatial`);
+* ``acroboter_spatial_6fans`` -- the same robot with each fan pair split into two fans
+  that push in opposite directions (``F_Tkp``, ``F_Tkm``, thrust >= 0): 12 inputs for 9
+  servo-constraints, a redundant input set that only the bounded solver runs;
 * ``crane`` -- overhead crane with hoist (:mod:`servoctc.models.crane`);
 * ``two_link_arm`` -- fully actuated two-link arm (:mod:`servoctc.models.two_link_arm`);
 * ``cart_pole`` -- cart-pole with the cart position as the output
@@ -20,7 +23,7 @@ Each built-in model is a TOML model file shipped in this package (the format is 
 
 >>> from servoctc.models import builtin_models, load_builtin
 >>> builtin_models()[:5]
-('acroboter_planar', 'acroboter_spatial', 'crane', 'two_link_arm', 'cart_pole')
+('acroboter_planar', 'acroboter_spatial', 'acroboter_spatial_6fans', 'crane', 'two_link_arm')
 >>> load_builtin("crane", {"m_load": 8.0}).M.diagonal().tolist()
 [10.0, 8.0, 8.0]
 """
@@ -43,6 +46,7 @@ __all__ = ["builtin_model_path", "builtin_models", "load_builtin", "read_builtin
 _BUILTIN = (
     "acroboter_planar",
     "acroboter_spatial",
+    "acroboter_spatial_6fans",
     "crane",
     "two_link_arm",
     "cart_pole",

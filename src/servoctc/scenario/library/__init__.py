@@ -9,6 +9,8 @@
   by the bounded step solver (:class:`servoctc.solvers.Bounded`);
 * ``spatial_fast_bounded`` -- the spatial task with O's move in 0.5 s instead of 2 s and
   cables that cannot push (T_min = 5 N on F_1 to F_4), solved by the bounded step solver;
+* ``spatial_6fans`` -- the spatial task on the six-fan robot (``acroboter_spatial_6fans``:
+  12 inputs for 9 servo-constraints, fans 0..40 N), solved by the bounded step solver;
 * ``crane``, ``two_link_arm``, ``cart_pole`` -- the benchmark systems
   (:func:`servoctc.models.crane.scenario` and so on).
 
@@ -35,6 +37,7 @@ _BUILTIN = (
     "spatial",
     "spatial_ramps",
     "spatial_fast_bounded",
+    "spatial_6fans",
     "crane",
     "two_link_arm",
     "cart_pole",

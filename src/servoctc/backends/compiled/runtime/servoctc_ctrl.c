@@ -312,10 +312,14 @@ static int sv_dual_qp(int k, int r, const double *Q, const double *c, const doub
   }
 }
 
+/* With a redundant input set (SV_LG < SV_L) F has NF = SV_NZ - NR rows and the generated
+ * J is NF x SV_NZ; the step squares it with the NR rows C dz = w that fix the increments of
+ * the inputs P->free (servoctc.solvers.Bounded's docstring), and the QP's unknowns are
+ * [e, w] (w scaled by P->wscale = 1/sqrt(eps)). NR = 0: the square step. */
 static int sv_bnd_step(const sv_ctrl_params *P, const double *qd_i, const double *yd_i,
                        const double *q, const double *qdot, const double *p, double *z,
                        sv_step_info *info) {
-  enum { U0 = 2 * SV_N };
+  enum { U0 = 2 * SV_N, NF = 2 * SV_N + SV_LG + SV_M, NR = SV_NZ - NF };
   double F[SV_NZ + 1], J[SV_NZ * SV_NZ + 1], B[SV_NZ * (SV_L + 1) + 1];
   double Q[SV_L * SV_L + 1], c[SV_L + 1], Nr[SV_L * 2 * SV_L + 1], br[2 * SV_L + 1];
   double e[SV_L + 1], uN[SV_L + 1], WGu[SV_L * SV_L + 1];
@@ -325,13 +329,14 @@ static int sv_bnd_step(const sv_ctrl_params *P, const double *qd_i, const double
   sv_casadi_int iw[SV_SZ_IW + 1];
   double w[SV_SZ_W + 1];
   const double h = P->h;
-  const int ns = P->nsoft;
+  const int ns = P->nsoft, nk = ns + NR;
   int changes = 0, it = 0, status = SV_MAX_ITER;
   double r = NAN, r0 = NAN, last = INFINITY;
   for (int i = 0; i < SV_N; ++i)
     if (!isfinite(q[i]) || !isfinite(qdot[i])) goto bad_input;
-  for (int i = 0; i < SV_L; ++i)
+  for (int i = 0; i < SV_LG; ++i)
     if (!isfinite(p[i])) goto bad_input;
+  if (P->nfree != NR) goto bad_input;
   for (int i = 0; i < SV_NZ; ++i) iseq[i] = 1;
   for (int j = 0; j < ns; ++j) iseq[U0 + P->soft[j]] = 0;
   arg[0] = z; arg[1] = qd_i; arg[2] = yd_i; arg[3] = q; arg[4] = qdot; arg[5] = p;
@@ -340,7 +345,7 @@ static int sv_bnd_step(const sv_ctrl_params *P, const double *qd_i, const double
     res[0] = F; res[1] = J;
     if (sv_ctrl_FJ(arg, res, iw, w, 0)) { status = SV_EVAL_ERROR; break; }
     double full = 0.0, req = 0.0;
-    for (int i = 0; i < SV_NZ; ++i) {
+    for (int i = 0; i < NF; ++i) {
       double a = fabs(F[i]);
       if (!(a <= full)) full = a;
       if (iseq[i] && !(a <= req)) req = a;
@@ -350,7 +355,7 @@ static int sv_bnd_step(const sv_ctrl_params *P, const double *qd_i, const double
     if (!isfinite(full)) { status = SV_NONFINITE; break; }
     if (full <= P->tol || (req <= P->tol && last <= P->step_tol)) {
       status = SV_OK;
-      if (ns == 0) /* every servo-constraint hard: the bounds are checked at the root */
+      if (nk == 0) /* every servo-constraint hard: the bounds are checked at the root */
         for (int k = 0; k < SV_L; ++k) {
           double lo = P->lo[k], hi = P->hi[k], u = z[U0 + k];
           if (u > hi + P->qp_tol * (1.0 + fabs(hi)) || u < lo - P->qp_tol * (1.0 + fabs(lo)))
@@ -359,29 +364,38 @@ static int sv_bnd_step(const sv_ctrl_params *P, const double *qd_i, const double
       break;
     }
     if (it == P->max_iter) { status = SV_MAX_ITER; break; }
-    /* B = [F, E_S]; J B' = B */
-    for (int i = 0; i < SV_NZ * (ns + 1); ++i) B[i] = 0.0;
-    for (int i = 0; i < SV_NZ; ++i) B[i] = F[i];
+    if (NR > 0) { /* J (NF x NZ) -> [J; C] (NZ x NZ), column by column from the last */
+      for (int j = SV_NZ - 1; j >= 0; --j) {
+        memmove(J + (long)j * SV_NZ, J + (long)j * NF, sizeof(double) * NF);
+        for (int i = NF; i < SV_NZ; ++i) J[(long)j * SV_NZ + i] = 0.0;
+      }
+      for (int a = 0; a < NR; ++a) J[(long)(U0 + P->free[a]) * SV_NZ + NF + a] = 1.0;
+    }
+    /* B = [F; 0], E_S, [0; I_NR]; [J; C] B' = B */
+    for (int i = 0; i < SV_NZ * (nk + 1); ++i) B[i] = 0.0;
+    for (int i = 0; i < NF; ++i) B[i] = F[i];
     for (int j = 0; j < ns; ++j) B[(long)(j + 1) * SV_NZ + U0 + P->soft[j]] = 1.0;
-    if (sv_direction_many(J, B, ns + 1)) { status = SV_SINGULAR; break; }
+    for (int a = 0; a < NR; ++a) B[(long)(ns + 1 + a) * SV_NZ + NF + a] = 1.0;
+    if (sv_direction_many(J, B, nk + 1)) { status = SV_SINGULAR; break; }
+    for (int i = (ns + 1) * SV_NZ; i < (nk + 1) * SV_NZ; ++i) B[i] *= P->wscale;
     /* dz_N = -B[:,0]; G = B[:,1..]; u after the Newton step and its sensitivity Gu */
     for (int k = 0; k < SV_L; ++k) uN[k] = z[U0 + k] - B[U0 + k];
-    if (ns > 0) {
-      /* Q = diag(omega) + eps Gu' W2 Gu, c = eps Gu' W2 (uN - uref) */
-      for (int a = 0; a < ns; ++a) {
+    if (nk > 0) {
+      /* Q = diag(omega, 0) + eps Gu' W2 Gu, c = eps Gu' W2 (uN - uref) */
+      for (int a = 0; a < nk; ++a) {
         const double *Ga = B + (long)(a + 1) * SV_NZ + U0;
         for (int k = 0; k < SV_L; ++k) WGu[k + a * SV_L] = P->W2[k] * Ga[k];
       }
-      for (int a = 0; a < ns; ++a) {
+      for (int a = 0; a < nk; ++a) {
         const double *Wa = WGu + a * SV_L;
         double t = 0.0;
         for (int k = 0; k < SV_L; ++k) t += Wa[k] * (uN[k] - P->uref[k]);
         c[a] = P->eps * t;
-        for (int b2 = 0; b2 < ns; ++b2) {
+        for (int b2 = 0; b2 < nk; ++b2) {
           const double *Gb = B + (long)(b2 + 1) * SV_NZ + U0;
           double u = 0.0;
           for (int k = 0; k < SV_L; ++k) u += Gb[k] * Wa[k];
-          Q[b2 + a * ns] = P->eps * u + (a == b2 ? P->omega[a] : 0.0);
+          Q[b2 + a * nk] = P->eps * u + (a == b2 && a < ns ? P->omega[a] : 0.0);
         }
       }
       /* rows: Gu_k e <= hi_k - uN_k, then -Gu_k e <= uN_k - lo_k (finite bounds only) */
@@ -391,18 +405,18 @@ static int sv_bnd_step(const sv_ctrl_params *P, const double *qd_i, const double
           double bound = side == 0 ? P->hi[k] : P->lo[k];
           if (!isfinite(bound)) continue;
           double sg = side == 0 ? 1.0 : -1.0;
-          for (int a = 0; a < ns; ++a) Nr[a + nr * ns] = sg * B[(long)(a + 1) * SV_NZ + U0 + k];
+          for (int a = 0; a < nk; ++a) Nr[a + nr * nk] = sg * B[(long)(a + 1) * SV_NZ + U0 + k];
           br[nr] = side == 0 ? bound - uN[k] : uN[k] - bound;
           ++nr;
         }
-      int qs = sv_dual_qp(ns, nr, Q, c, Nr, br, P->qp_tol, P->max_qp_changes, e, &changes);
+      int qs = sv_dual_qp(nk, nr, Q, c, Nr, br, P->qp_tol, P->max_qp_changes, e, &changes);
       if (qs == 1) { status = SV_INFEASIBLE; break; }
       if (qs == 2) { status = SV_MAX_ITER; break; }
     }
     double step = 0.0;
     for (int i = 0; i < SV_NZ; ++i) {
       double d = -B[i];
-      for (int a = 0; a < ns; ++a) d += B[(long)(a + 1) * SV_NZ + i] * e[a];
+      for (int a = 0; a < nk; ++a) d += B[(long)(a + 1) * SV_NZ + i] * e[a];
       z[i] += d;
       double ad = fabs(d);
       if (!(ad <= step)) step = ad;
@@ -434,9 +448,10 @@ int sv_ctrl_step(const sv_ctrl_params *P, const double *qd_i, const double *yd_i
   double w[SV_SZ_W + 1];
   const double h = P->h;
   if (P->method == 1) return sv_bnd_step(P, qd_i, yd_i, q, qdot, p, z, info);
+  if (SV_LG != SV_L) goto bad_input; /* a redundant input set: not square, no Newton */
   for (int i = 0; i < SV_N; ++i)
     if (!isfinite(q[i]) || !isfinite(qdot[i])) goto bad_input;
-  for (int i = 0; i < SV_L; ++i)
+  for (int i = 0; i < SV_LG; ++i)
     if (!isfinite(p[i])) goto bad_input;
   arg[0] = z; arg[1] = qd_i; arg[2] = yd_i; arg[3] = q; arg[4] = qdot; arg[5] = p;
   arg[6] = P->KP; arg[7] = P->KD; arg[8] = &h; arg[9] = P->Minv; arg[10] = P->Qg;

@@ -117,7 +117,7 @@ long sv_simulate(const sv_ctrl_params *C, const sv_plant_params *P, long i0, lon
     double *q = Q + i * SV_N, *qdot = Qdot + i * SV_N;
     memcpy(z1, zi, sizeof(double) * SV_NZ);
     double t0 = sv_now();
-    int st = sv_ctrl_step(C, zi, zi + SV_N, q, qdot, p_all + (i + 1) * SV_L, z1, &info);
+    int st = sv_ctrl_step(C, zi, zi + SV_N, q, qdot, p_all + (i + 1) * SV_LG, z1, &info);
     tstep[i] = sv_now() - t0;
     iters[i] = info.iterations;
     resid[i] = info.residual;
@@ -142,7 +142,7 @@ void sv_simulate_batch(long ncases, const sv_ctrl_params *C, const sv_plant_para
                        const double *p_all, double *Q, double *Qdot, double *Z, int *iters,
                        double *resid, double *tstep, long *rows, sv_step_info *fail) {
   for (long k = 0; k < ncases; ++k) {
-    rows[k] = sv_simulate(C + k, P + k, 0, N + 1, N, p_all + k * (N + 2) * SV_L,
+    rows[k] = sv_simulate(C + k, P + k, 0, N + 1, N, p_all + k * (N + 2) * SV_LG,
                           Q + k * (N + 1) * SV_N, Qdot + k * (N + 1) * SV_N,
                           Z + k * (N + 2) * SV_NZ, iters + k * (N + 1), resid + k * (N + 1),
                           tstep + k * (N + 1), fail + k);
