@@ -204,6 +204,8 @@ class ClosedLoopMap:
             raise ModelError("ClosedLoopMap: controller must be a ServoConstraintCTC")
         if not isinstance(plant, BaumgartePlant):
             raise ModelError("ClosedLoopMap: plant must be a BaumgartePlant")
+        # the linearised loop differentiates Newton's square step
+        controller.model.require_square("the stability analysis (ClosedLoopMap)")
         md = controller.model
         if tuple(plant.model.coordinates) != md.coordinates or tuple(
             plant.model.input_names
@@ -640,6 +642,7 @@ def resolve_pose(scenario: Scenario, pose: Any) -> tuple[Any, float]:
 
 
 def _scenario_map(scenario: Scenario, KP: Any = None, KD: Any = None) -> ClosedLoopMap:
+    scenario.model.require_square("the stability analysis")
     ctrl = ServoConstraintCTC(
         scenario.model,
         scenario.KP if KP is None else KP,

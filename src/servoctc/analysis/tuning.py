@@ -159,6 +159,9 @@ def tune(
     ``r_values`` (1/N^2 against 1/m^2 and s^2/m^2 state weights); the set whose largest
     exact radius over the grid is smallest is kept (full matrices).
 
+    A model with a redundant input set (more inputs than servo-constraints) is refused
+    (ModelError): the designs linearise Newton's square step.
+
     ``method="diagonal"``: ``values`` are the candidate values of every gain entry
     (default 0 and 16 values from 0.1 to 316, log-spaced; larger gains buy little
     radius and cost transient error), tried in ``sweeps`` coordinate sweeps from the
@@ -177,6 +180,7 @@ def tune(
             f"tune: target={target!r} is invalid; expected a spectral radius per step in (0, 1) "
             "(a radius >= 1 is an unstable loop)"
         )
+    scenario.model.require_square("gain design (tune)")
     cmap = _closed_loop(scenario)
     grid = pose_grid(scenario, levels, samples=samples)
     pts = _grid_points(scenario, cmap, grid)

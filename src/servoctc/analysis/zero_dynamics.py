@@ -158,6 +158,7 @@ def zero_dynamics(
 
     ``tol`` is the relative tolerance on the real parts below which an eigenvalue counts as
     on the imaginary axis."""
+    model.require_square("the zero dynamics (a square linearised task)")
     if guess is None:
         raise ValueError("zero_dynamics: give guess, a configuration near the equilibrium")
     q_guess = model.coordinate_vector(guess, "guess")

@@ -146,7 +146,7 @@ def _servo_lines(md: Model, q: np.ndarray, chk: StructuralCheck) -> list[str]:
         "",
         f"counts: {chk.n} coordinates, {chk.m} geometric constraints "
         f"({chk.constraint_rank} independent at the pose), DoF = {chk.dof}, "
-        f"{chk.l} inputs, {chk.l} servo-constraints, degree of underactuation "
+        f"{chk.l} inputs, {chk.servo_constraints} servo-constraints, degree of underactuation "
         f"{chk.underactuation}",
         "",
         "structural check at the reference pose:",

@@ -73,7 +73,6 @@ def structural_matrix(model: Model, q: Any) -> np.ndarray:
             f"Model {model.name!r} has no servo-constraint outputs; the structural check needs "
             "as many outputs as inputs"
         )
-    model.require_square("the structural check")
     Minv, H, P, G = model.M_inv, model.H(q), model.Phi_q(q), model.g_q(q)
     return np.block([[G @ Minv @ H, -G @ Minv @ P.T], [P @ Minv @ H, -P @ Minv @ P.T]])
 
@@ -87,13 +86,13 @@ class StructuralCheck:
     q : numpy.ndarray
         The pose, m.
     n, m, l : int
-        Coordinates, geometric constraint rows, inputs (= servo-constraints).
+        Coordinates, geometric constraint rows, inputs.
     constraint_rank : int
         Rank of ``Phi_q(q)`` (independent geometric constraints).
     dof : int
         ``n - constraint_rank``.
     underactuation : int
-        ``dof - l`` (0: fully actuated).
+        ``dof - l_g`` (0: fully actuated; ``dof - l`` for a square model).
     matrix : numpy.ndarray
         ``A`` of :func:`structural_matrix`.
     singular_values : numpy.ndarray
@@ -103,13 +102,16 @@ class StructuralCheck:
     condition : float
         2-norm condition number of ``A`` (``inf`` if singular).
     regular : bool
-        ``rank == l + m``.
+        ``rank == l_g + m`` (full row rank; square unless the inputs are redundant).
     output_rank : int
         Rank of ``[g_q; Phi_q]``; below ``l + m`` the servo-constraints are dependent
         on each other or on the geometric constraints at ``q``.
     relative_degrees : tuple of int or None
         Of the outputs, from the task linearised at rest at ``q`` (``None`` if the linear
-        task is not invertible there).
+        task is not invertible there, and for a redundant input set).
+    l_g : int or None
+        Servo-constraints (``None``: ``l``, a square model; fewer than ``l``: a redundant
+        input set, ``A`` has ``l - l_g`` more columns than rows).
     """
 
     q: np.ndarray
@@ -126,6 +128,11 @@ class StructuralCheck:
     regular: bool
     output_rank: int
     relative_degrees: tuple[int, ...] | None = None
+    l_g: int | None = None
+
+    @property
+    def servo_constraints(self) -> int:
+        return self.l if self.l_g is None else self.l_g
 
     @property
     def index(self) -> int | None:
@@ -141,6 +148,8 @@ class StructuralCheck:
     @property
     def index_message(self) -> str:
         """The index and the reference's required smoothness, in one sentence."""
+        if self.relative_degrees is None and self.servo_constraints < self.l:
+            return "index: undetermined (a redundant input set: the linearised task is not square)"
         if self.relative_degrees is None:
             return "index: undetermined (the linearised task is not invertible at this pose)"
         r = self.required_smoothness
@@ -154,13 +163,22 @@ class StructuralCheck:
     @property
     def message(self) -> str:
         """What the check means for the method, in one paragraph."""
-        k = self.l + self.m
+        k = self.servo_constraints + self.m
         if self.output_rank < k:
             return (
                 f"[g_q; Phi_q] has rank {self.output_rank} < {k}: the servo-constraints are "
                 "dependent on each other or on the geometric constraints at this pose; the "
                 "Jacobian of eq. (8) is singular here and the control step fails. Choose "
                 "independent outputs."
+            )
+        if self.regular and self.servo_constraints < self.l:
+            return (
+                f"regular (rank {self.rank} of {k}, condition number {self.condition:.3g}), "
+                f"with a redundant input set ({self.l} inputs for {self.servo_constraints} "
+                f"servo-constraints): the accelerations fix u and lambda up to "
+                f"{self.l - self.servo_constraints} redundant direction(s), which the bounded "
+                "solver's regularisation settles (solver='bounded'; Newton needs a square "
+                "step)."
             )
         if self.regular:
             return (
@@ -189,7 +207,7 @@ class StructuralCheck:
             "constraint_rank": self.constraint_rank,
             "dof": self.dof,
             "inputs": self.l,
-            "servo_constraints": self.l,
+            "servo_constraints": self.servo_constraints,
             "underactuation": self.underactuation,
             "matrix": self.matrix.tolist(),
             "singular_values": self.singular_values.tolist(),
@@ -229,7 +247,7 @@ def structural_check(model: Model, q: Any, *, rtol: float = 1e-10) -> Structural
     orank, _ = _rank(np.vstack([model.g_q(q), P]), rtol)
     dof = model.n - crank
     try:
-        degrees = linearize_at_rest(model, q).infinite_zero_orders()
+        degrees = None if model.redundant else linearize_at_rest(model, q).infinite_zero_orders()
     except (np.linalg.LinAlgError, ValueError):
         degrees = None
     return StructuralCheck(
@@ -239,12 +257,13 @@ def structural_check(model: Model, q: Any, *, rtol: float = 1e-10) -> Structural
         l=model.l,
         constraint_rank=crank,
         dof=dof,
-        underactuation=dof - model.l,
+        underactuation=dof - model.l_g if model.redundant else dof - model.l,
         matrix=A,
         singular_values=s,
         rank=rank,
         condition=cond,
         regular=rank == k,
         output_rank=orank,
-        relative_degrees=degrees,
+        relative_degrees=None if model.redundant else degrees,
+        l_g=model.l_g if model.redundant else None,
     )
