@@ -146,8 +146,8 @@ BAD_MODELS = [
     (dict(coordinates=("x", "x")), r"duplicate name 'x' in coordinates"),
     (
         dict(actuators=(LinearDrive("x"),)),
-        r"1 inputs \(F_x\) but 2 servo-constraint outputs \(x, z\).*as many servo-constraints as "
-        r"inputs",
+        r"1 inputs \(F_x\) but 2 servo-constraint outputs \(x, z\).*at least as many inputs as "
+        r"servo-constraints",
     ),
     (
         dict(actuators=(LinearDrive("y"), LinearDrive("z"))),

@@ -359,6 +359,7 @@ def test_builtin_registry():
     assert builtin_models() == (
         "acroboter_planar",
         "acroboter_spatial",
+        "acroboter_spatial_6fans",
         "crane",
         "two_link_arm",
         "cart_pole",

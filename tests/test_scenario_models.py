@@ -45,6 +45,7 @@ def test_model_names_are_the_python_model_and_the_model_files():
     )
     assert file_builtin_models() == (
         "acroboter_spatial",
+        "acroboter_spatial_6fans",
         "crane",
         "two_link_arm",
         "cart_pole",
