@@ -12,7 +12,17 @@ run in one process, interleaved ``repeats`` times so that machine noise hits the
     the priorities of ``paper_bounded.toml`` (z_SU, h_CC, dz_SU soft) without bounds;
 ``paper_bounded``
     ``scenarios/paper_bounded.toml`` (T_min = 5 N): its steps with a bound active and
-    those without, separately.
+    those without, separately;
+``spatial_newton``
+    ``scenarios/spatial.toml`` (the three-signed-fan spatial robot, Newton);
+``spatial_6fans``
+    ``scenarios/spatial_6fans.toml``: the same task on the six-fan robot (12 inputs for 9
+    servo-constraints, fans 0..40 N, cables >= 5 N), the bounded solver on the redundant
+    input set; one fan of every pair (both at rest) on its bound 0 N (``_active``: the
+    steps with a bound active, which here is every step);
+``spatial_fast_6fans``
+    ``scenarios/spatial_fast_bounded.toml`` on the six-fan robot (fans 0..200 N): soft
+    z_SU released, cables on T_min and the redundant directions in one QP.
 
 Step times are the C runtime's own clock around each controller step of the closed loop
 (``result.step_time_s``): medians over all steps of all repeats. ``amortised`` repeats
@@ -40,8 +50,14 @@ from servoctc.solvers import Bounded
 ROOT = Path(__file__).resolve().parents[1]
 
 
+FANS = tuple(f"F_T{k}{s}" for k in (1, 2, 3) for s in "pm")
+
+
 def cases():
     paper = paper_scenario()
+    fast6 = ["model.name=acroboter_spatial_6fans"]
+    fast6 += [f"input_limits.lower.{f}=0.0" for f in FANS]
+    fast6 += [f"input_limits.upper.{f}=200.0" for f in FANS]
     bounded = load_scenario(ROOT / "scenarios" / "paper_bounded.toml")
     loose = {c: -1e4 for c in ("F_1", "F_2", "F_3")}
     soft = dict(bounded.solver.to_dict()["priorities"])
@@ -50,6 +66,11 @@ def cases():
         "bounded_hard": paper.replace(solver=Bounded(lower=loose, h=paper.h)),
         "bounded_soft": paper.replace(solver=Bounded(priorities=soft, h=paper.h)),
         "paper_bounded": bounded,
+        "spatial_newton": load_scenario(ROOT / "scenarios" / "spatial.toml"),
+        "spatial_6fans": load_scenario(ROOT / "scenarios" / "spatial_6fans.toml"),
+        "spatial_fast_6fans": load_scenario(
+            ROOT / "scenarios" / "spatial_fast_bounded.toml", fast6
+        ),
     }
 
 
@@ -79,7 +100,9 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args()
     cs = cases()
-    times: dict[str, list[float]] = {k: [] for k in (*cs, "paper_bounded_active")}
+    times: dict[str, list[float]] = {
+        k: [] for k in (*cs, "paper_bounded_active", "spatial_6fans_active")
+    }
     newton_rows_free: list[float] = []
     bounded_rows_free: list[float] = []
     last = {}
@@ -87,6 +110,9 @@ def main() -> None:
         for name, scen in cs.items():
             res = scen.run()
             last[name] = res
+            if name == "spatial_6fans":
+                act6 = (res.bound_active != 0).any(axis=1)
+                times["spatial_6fans_active"] += res.step_time_s[act6].tolist()
             if name != "paper_bounded":
                 times[name] += res.step_time_s.tolist()
                 continue
@@ -110,6 +136,18 @@ def main() -> None:
             "bounded_soft": med["bounded_soft"] / med["newton"],
             "paper_bounded_free_rows": statistics.median(bounded_rows_free)
             / statistics.median(newton_rows_free),
+        },
+        "ratio_to_spatial_newton": {
+            k: med[k] / med["spatial_newton"]
+            for k in ("spatial_6fans", "spatial_6fans_active", "spatial_fast_6fans")
+        },
+        "iterations_per_run": {
+            k: int(last[k].counters["newton_iterations"])
+            for k in ("spatial_newton", "spatial_6fans", "spatial_fast_6fans")
+        },
+        "active_set_changes_per_run": {
+            k: int(last[k].counters.get("active_set_changes", 0))
+            for k in ("spatial_6fans", "spatial_fast_6fans")
         },
         "amortised_us": {
             "paper_bounded_active_step": 1e6 * amortised(cs["paper_bounded"], row, args.calls),
