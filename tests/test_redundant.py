@@ -35,9 +35,10 @@ FANS = tuple(f"F_T{k}{s}" for k in (1, 2, 3) for s in "pm")
 BACKEND = "compiled" if compiler_available() else "vm"
 
 #: a pair never runs both fans: at the QP's solution one fan of every pair sits on its
-#: lower bound 0 N exactly (the common mode f_kp = f_km = c costs eps W^2 (2 c^2 + ...) and
-#: nothing else sees it, for every eps > 0); what is left is how exactly the QP meets an
-#: active bound row, QP_TOL (1 + |b|) with |b| <= 40 N
+#: lower bound 0 N exactly (both fans up by c changes only the regularisation, by
+#: eps (c (f_kp + f_km) + c^2), which a small c < 0 lowers while both are above 0 N: for
+#: every eps > 0); what is left is how exactly the QP meets an active bound row,
+#: QP_TOL (1 + |b|) with |b| <= 40 N
 PAIR_TOL = QP_TOL * (1.0 + 40.0)
 #: net thrust of the six-fan run vs the signed thrust of the three-fan run: both meet the
 #: same hard equalities to ||F||_inf <= tol = 1e-10; a velocity row's residual delta is an
@@ -303,3 +304,15 @@ def test_fans_too_weak_give_a_clear_error(backend):
     msg = str(info.value)
     assert "t = 2.08 s" in msg and "F_T3p <= 1 N" in msg and "hard servo-constraint" in msg
     assert "widen the bound or make" in msg
+
+
+@requires_compiler
+def test_batch_of_six_fan_cases_is_the_single_runs(six):
+    """The redundant step runs in the batch's one C call too (p has 9 columns, u 12)."""
+    scen, res = six
+    heavier = load_scenario(SIX, ["model.parameters.m_su=9.8"])
+    a, b = sc.simulate_batch([scen, heavier])
+    assert np.max(np.abs(a.u - res.u)) == 0.0 and a.counters == res.counters
+    assert b.success and np.max(np.abs(b.u - res.u)) > 1.0  # a heavier plate: other inputs
+    for p, m in _pairs(scen.model, b.u):
+        assert np.max(np.minimum(p, m)) <= PAIR_TOL
