@@ -255,9 +255,10 @@ MALFORMED = [
         r"outputs\.x_bob\.terms\.P\.y: 'P\.y' is neither a coordinate .* nor '<point>\.<axis>'",
     ),
     (
-        "fewer outputs than inputs",
-        _set("outputs.x_bob", None),
-        r"2 inputs \(F, T\) but 1 servo-constraint outputs \(x_cart\)",
+        "more outputs than inputs",  # fewer is a redundant input set (tests/test_redundant.py)
+        _set("outputs.z_bob", {"type": "coordinate", "coordinate": "z"}),
+        r"2 inputs \(F, T\) but 3 servo-constraint outputs \(x_cart, x_bob, z_bob\).*at least "
+        r"as many inputs",
     ),
     (
         "coordinate without mass",

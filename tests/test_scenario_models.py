@@ -36,6 +36,7 @@ def test_model_names_are_the_python_model_and_the_model_files():
     assert model_names() == (
         "acroboter_planar",
         "acroboter_spatial",
+        "acroboter_spatial_6fans",
         "crane",
         "two_link_arm",
         "cart_pole",

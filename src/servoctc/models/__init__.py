@@ -9,7 +9,7 @@ builtin_models`` keeps working.
 
 >>> from servoctc.models import builtin_models, load_builtin
 >>> builtin_models()[:5]
-('acroboter_planar', 'acroboter_spatial', 'crane', 'two_link_arm', 'cart_pole')
+('acroboter_planar', 'acroboter_spatial', 'acroboter_spatial_6fans', 'crane', 'two_link_arm')
 >>> load_builtin("crane", {"m_load": 8.0}).M.diagonal().tolist()
 [10.0, 8.0, 8.0]
 """
