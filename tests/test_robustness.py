@@ -1268,8 +1268,8 @@ def test_a_tampered_cached_library_is_never_loaded(tmp_path, monkeypatch):
 # == 6. messages ========================================================================
 #: the built-in models, as the messages list them
 BUILTINS = (
-    "acroboter_planar, acroboter_spatial, crane, two_link_arm, cart_pole, crane_winch, "
-    "mass_spring_chain, two_mass_nmp"
+    "acroboter_planar, acroboter_spatial, acroboter_spatial_6fans, crane, two_link_arm, "
+    "cart_pole, crane_winch, mass_spring_chain, two_mass_nmp"
 )
 
 
