@@ -182,7 +182,10 @@ class ServoConstraintCTC:
     Parameters
     ----------
     model : Model
-        With as many task outputs as inputs.
+        With as many task outputs as inputs, or fewer (a redundant input set, which
+        only ``solver=Bounded(...)`` solves: its regularisation settles the redundant
+        inputs; the model's ``redundant`` inputs are found from ``H(q)`` unless the
+        solver names them).
     KP, KD : array_like
         Gains acting on ``q^d - q`` (N/m) and ``qdot^d - qdot`` (N s/m): a
         scalar, a diagonal (one entry per coordinate) or an ``n x n`` matrix.
