@@ -316,3 +316,24 @@ def test_batch_of_six_fan_cases_is_the_single_runs(six):
     assert b.success and np.max(np.abs(b.u - res.u)) > 1.0  # a heavier plate: other inputs
     for p, m in _pairs(scen.model, b.u):
         assert np.max(np.minimum(p, m)) <= PAIR_TOL
+
+
+@requires_compiler
+def test_qp_change_cap_is_per_qp_in_both_backends():
+    """``max_qp_changes`` caps each QP's active-set changes (three per QP here: the idle
+    fans' lower bounds), not the step's total over its iterations: the compiled runtime
+    counted the total and stopped steps that the VM solved."""
+    import dataclasses
+
+    base = load_scenario(SIX, ["t_final=3.0"])
+    runs = {}
+    for be in ("vm", "compiled"):
+        solver = dataclasses.replace(base.solver, max_qp_changes=3)
+        runs[be] = base.replace(backend=be, solver=solver).run()
+        assert runs[be].success and runs[be].newton_iters.max() == 3
+    assert runs["vm"].counters == runs["compiled"].counters
+    assert np.max(np.abs(runs["vm"].u - runs["compiled"].u)) <= 1e-8
+    for be in ("vm", "compiled"):
+        solver = dataclasses.replace(base.solver, max_qp_changes=2)
+        with pytest.raises(ConvergenceError, match=r"t = 2\.01 s after 0 iterations"):
+            base.replace(backend=be, solver=solver).run()

@@ -228,13 +228,15 @@ static void sv_chol_solve(int k, const double *L, double *x) {
 
 /* min 1/2 e'Qe + c'e s.t. N'e <= b (k unknowns, r rows; N k x r column-major): the dual
  * active-set method of Goldfarb & Idnani, as servoctc.solvers.qp.dual_active_set.
- * Returns 0 (solved), 1 (infeasible), 2 (max_changes reached). */
+ * Returns 0 (solved), 1 (infeasible), 2 (max_changes reached). *changes is the step's
+ * running total; max_changes caps this QP's own changes, as in Python. */
 static int sv_dual_qp(int k, int r, const double *Q, const double *c, const double *N,
                       const double *b, double tol, int max_changes, double *e, int *changes) {
   double L[SV_L * SV_L + 1], QNA[SV_L * SV_L + 1], S[SV_L * SV_L + 1];
   double qn[SV_L + 1], rr[SV_L + 1], zd[SV_L + 1], mu[SV_L + 1];
   int act[2 * SV_L + 1], isact[2 * SV_L + 1];
   int na = 0;
+  const int changes0 = *changes;
   for (int i = 0; i < k * k; ++i) L[i] = Q[i];
   if (sv_chol(k, L)) return 1;
   for (int i = 0; i < k; ++i) e[i] = -c[i];
@@ -255,7 +257,7 @@ static int sv_dual_qp(int k, int r, const double *Q, const double *c, const doub
     const double *np_ = N + (long)p * k;
     double mu_p = 0.0;
     for (;;) {
-      if (*changes >= max_changes) return 2;
+      if (*changes - changes0 >= max_changes) return 2;
       for (int j = 0; j < k; ++j) qn[j] = np_[j];
       sv_chol_solve(k, L, qn);
       for (int j = 0; j < k; ++j) zd[j] = qn[j];
