@@ -337,3 +337,20 @@ def test_qp_change_cap_is_per_qp_in_both_backends():
         solver = dataclasses.replace(base.solver, max_qp_changes=2)
         with pytest.raises(ConvergenceError, match=r"t = 2\.01 s after 0 iterations"):
             base.replace(backend=be, solver=solver).run()
+
+
+def test_six_fans_on_the_mujoco_plant():
+    """Nothing in the MJCF export needs a square task: the twelve inputs are twelve MuJoCo
+    actuators (the fans site motors), and the controller's pair rule holds on that plant."""
+    pytest.importorskip("mujoco")
+    scen = load_scenario(SIX, ["plant.kind=mujoco", "t_final=3.0"])
+    res = scen.run()
+    assert res.success and res.u.shape[1] == 12
+    from servoctc.plants import MujocoPlant
+
+    assert isinstance(scen.plant(), MujocoPlant)
+    worked = 0
+    for p, m in _pairs(scen.model, res.u):
+        assert np.max(np.minimum(p, m)) <= PAIR_TOL
+        worked += int(np.max(p + m) > 1.0)
+    assert worked == 3
