@@ -6,6 +6,7 @@ from __future__ import annotations
 import re
 import warnings
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -269,3 +270,18 @@ def test_a_step_that_met_its_residual_but_did_not_settle_is_not_called_unconverg
     plain = step_failure(Status.MAX_ITER, md, 1e-10, 2.52, 20, 3e-6, 1e-3, q)
     assert "residual 3e-06 > tol 1e-10" in str(plain)
     assert "increase max_iter, relax tol or reduce the step h" in str(plain)
+
+
+def test_a_failed_bounded_step_names_the_bounded_solver(tmp_path):
+    # the message names the step solver that failed, not the paper's Newton-Raphson
+    from servoctc.scenario.files import load_scenario
+
+    sc = load_scenario(
+        Path(__file__).parent.parent / "scenarios" / "paper_bounded.toml",
+        overrides=["newton.max_iter=1", "t_final=2.1"],
+    )
+    with pytest.raises(ConvergenceError) as info:
+        sc.run()
+    msg = str(info.value)
+    assert msg.startswith("the bounded step solver did not converge at t = 2.01 s after 1 ")
+    assert "Newton-Raphson" not in msg

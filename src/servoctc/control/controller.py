@@ -421,7 +421,8 @@ class ServoConstraintCTC:
                 cause = infeasible_cause(self.solver, pb, np.asarray(z_i, dtype=float))
             return bounded_failure(self.model, t_next, it, cause)
         tol = float(getattr(self.solver, "tol", float("nan")))
-        return step_failure(status, self.model, tol, t_next, it, res, res0, q)
+        name = "the bounded step solver" if isinstance(self.solver, Bounded) else "Newton-Raphson"
+        return step_failure(status, self.model, tol, t_next, it, res, res0, q, name)
 
     def loop(
         self,

@@ -41,12 +41,15 @@ def step_failure(
     residual: float,
     residual0: float,
     q: np.ndarray,
+    solver: str = "Newton-Raphson",
 ) -> ConvergenceError:
-    """The :class:`~servoctc.ConvergenceError` of a failed controller step at ``t_next``."""
+    """The :class:`~servoctc.ConvergenceError` of a failed controller step at ``t_next``;
+    ``solver`` names the step solver in the message (``"Newton-Raphson"``, the paper's, or
+    ``"the bounded step solver"``)."""
     status = Status(status)
     if status in (Status.EVAL_ERROR,) or status.is_plant or status is Status.OK:
         return ConvergenceError(
-            f"Newton-Raphson failed at t = {t_next:.6g} s: the generated code reported "
+            f"{solver} failed at t = {t_next:.6g} s: the generated code reported "
             f"status {int(status)}; rerun with backend='vm' and report the case",
             t=t_next,
             residual=residual,
@@ -83,7 +86,7 @@ def step_failure(
     else:
         hint = settle_hint or status.hint
     return ConvergenceError(
-        f"Newton-Raphson {status.verb} at t = {t_next:.6g} s after {iterations} iterations: "
+        f"{solver} {status.verb} at t = {t_next:.6g} s after {iterations} iterations: "
         f"{what}; {hint}",
         t=t_next,
         residual=residual,
