@@ -20,7 +20,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from .._core.status import Status
-from ..equations import unknowns
+from ..equations import gain_structure, unknowns
 from ..model import Model
 from ..solvers import RK4, Bounded, Newton, StepLayout, StepReport
 
@@ -32,6 +32,7 @@ __all__ = [
     "StepRunner",
     "cm",
     "step_layout",
+    "step_structure",
 ]
 
 
@@ -116,6 +117,16 @@ def native_methods(spec: ControllerSpec | PlantSpec) -> str | None:
         return f"the step solver {type(spec.solver).__name__} has no C implementation"
     if isinstance(spec, PlantSpec) and not isinstance(spec.integrator, RK4):
         return f"the integrator {type(spec.integrator).__name__} has no C implementation"
+    return None
+
+
+def step_structure(spec: ControllerSpec) -> str | None:
+    """How the backends solve ``spec``'s Newton systems: ``None`` for the dense LU, else the
+    gains' pattern (``"diagonal"`` or ``"full"``) of the structured step
+    (:func:`servoctc.equations.structured_servo_step`), which a :class:`Newton` with
+    ``linear_solver="sparse"`` (or ``"auto"`` on a large model) takes."""
+    if isinstance(spec.solver, Newton) and spec.solver.structured(spec.nz):
+        return gain_structure(spec.KP, spec.KD)
     return None
 
 

@@ -8,9 +8,9 @@ import numpy as np
 
 from .._core.fastcall import FastFunction
 from .._core.status import Status
-from ..equations import plant_step, servo_step
+from ..equations import plant_step, servo_step, structured_servo_step
 from ..solvers import StepReport
-from .base import ControllerSpec, PlantSpec, step_layout
+from .base import ControllerSpec, PlantSpec, step_layout, step_structure
 
 __all__ = ["VMBackend", "VMStepProblem"]
 
@@ -20,15 +20,29 @@ class VMStepProblem:
     :class:`~servoctc.solvers.StepProblem` a step solver iterates on)."""
 
     def __init__(self, spec: ControllerSpec) -> None:
-        fns = servo_step(spec.model)
-        # buffers are per problem (the functions are shared by all on this model)
-        self._F = FastFunction(fns.F)
-        self._FJ = FastFunction(fns.FJ_dense)
-        self._F_map = FastFunction(fns.F_map)
+        self._spec = spec
         self._fixed = (spec.KP, spec.KD, np.array([spec.h]))
         self._args: tuple = ()
         #: where u and the servo-constraint rows sit (for solvers that need it)
         self.layout = step_layout(spec.model)
+        #: ``(F, J^-1 F)`` of the structured step, or None (dense Newton systems only)
+        self.residual_and_direction = None
+        gains = step_structure(spec)
+        if gains is None:
+            self._dense()
+        else:
+            # the dense functions only on demand (their Jacobian costs ~nz^2 to build)
+            st = structured_servo_step(spec.model, gains)
+            self._F, self._Fdz = FastFunction(st.F), FastFunction(st.Fdz)
+            self.residual_and_direction = self._residual_and_direction
+
+    def _dense(self) -> None:
+        fns = servo_step(self._spec.model)
+        # buffers are per problem (the functions are shared by all on this model)
+        if not hasattr(self, "_F"):  # (the structured step keeps its own F)
+            self._F = FastFunction(fns.F)
+        self._FJ = FastFunction(fns.FJ_dense)
+        self._F_map = FastFunction(fns.F_map)
 
     def bind(self, qd, yd, q, qdot, p) -> VMStepProblem:
         """The arguments after ``z``: previous desired state, measurement, ``p(t_{i+1})``."""
@@ -39,10 +53,18 @@ class VMStepProblem:
         return self._F(z, *self._args)[0]
 
     def residual_and_jacobian(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        if not hasattr(self, "_FJ"):
+            self._dense()
         F, J = self._FJ(z, *self._args)
         return F, J
 
+    def _residual_and_direction(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        F, dz = self._Fdz(z, *self._args)
+        return F, dz
+
     def residual_columns(self, Z: np.ndarray) -> np.ndarray:
+        if not hasattr(self, "_F_map"):
+            self._dense()
         return self._F_map(Z, *self._args)[0]
 
 

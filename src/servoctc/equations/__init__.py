@@ -7,25 +7,35 @@ Imports model, trajectories, elements and _core.
 from .baumgarte import acceleration, kkt_parametric, plant_step
 from .cache import DerivedCache, of_geometry, of_model
 from .servo_step import (
+    GAIN_STRUCTURES,
     ParametricServoStep,
     ServoStepFunctions,
+    StructuredServoStep,
+    gain_structure,
     parametric_servo_step,
+    parametric_structured_servo_step,
     servo_step,
+    structured_servo_step,
     unknowns,
 )
 from .static import static_balance
 
 __all__ = [
+    "GAIN_STRUCTURES",
     "DerivedCache",
     "ParametricServoStep",
     "ServoStepFunctions",
+    "StructuredServoStep",
     "acceleration",
+    "gain_structure",
     "kkt_parametric",
     "of_geometry",
     "of_model",
     "parametric_servo_step",
+    "parametric_structured_servo_step",
     "plant_step",
     "servo_step",
     "static_balance",
+    "structured_servo_step",
     "unknowns",
 ]

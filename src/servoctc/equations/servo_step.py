@@ -20,6 +20,21 @@ Two families:
 * :func:`servo_step` -- ``M^-1`` and ``Q_g`` of the model as constants (for the VM);
 * :func:`parametric_servo_step` -- ``M^-1`` and ``Q_g`` as the last two inputs (for
   generated code, which then serves every model of the same geometry).
+
+Both come in two structures (``Newton(linear_solver=...)`` chooses, see
+docs/performance.md):
+
+* **dense** (:func:`servo_step`, :func:`parametric_servo_step`): the gains are full
+  ``n x n`` inputs and the Newton system ``J dz = F`` is solved with a dense LU (numpy in
+  the VM; in C an LU of order ``nz - n`` after the ``q^d`` rows are eliminated);
+* **structured** (:func:`structured_servo_step`, :func:`parametric_structured_servo_step`):
+  the same residual ``F``, but the gains enter with their pattern (``"diagonal"``, as
+  the paper's, or ``"full"``; :func:`gain_structure`) and the Newton direction
+  ``J^-1 F`` is one generated function, CasADi's sparse QR on the structural pattern of
+  ``J``. ``M^-1`` is sparse in natural coordinates (points carry diagonal mass blocks),
+  so with diagonal gains ``J`` has O(nz) nonzeros instead of the ``2 n^2`` the full gains
+  bring, and both the generated code and the factorisation grow about linearly with the
+  model instead of as ``nz^2``-``nz^3``.
 """
 
 from __future__ import annotations
@@ -35,12 +50,20 @@ from .cache import of_geometry, of_model
 
 __all__ = [
     "ARGUMENTS",
+    "GAIN_STRUCTURES",
     "ParametricServoStep",
     "ServoStepFunctions",
+    "StructuredServoStep",
+    "gain_structure",
     "parametric_servo_step",
+    "parametric_structured_servo_step",
     "servo_step",
+    "structured_servo_step",
     "unknowns",
 ]
+
+#: the structural patterns of the gains ``K_P``, ``K_D`` in the structured family
+GAIN_STRUCTURES = ("diagonal", "full")
 
 #: input names of the residual functions after ``z`` (then ``Minv``, ``Qg`` when parametric)
 ARGUMENTS = ("qd_i", "yd_i", "q_i", "qdot_i", "p", "KP", "KD", "h")
@@ -49,6 +72,16 @@ ARGUMENTS = ("qd_i", "yd_i", "q_i", "qdot_i", "p", "KP", "KD", "h")
 def unknowns(model: Model) -> int:
     """``nz = 2 n + l + m``, the number of unknowns of one step."""
     return 2 * model.n + model.l + model.m
+
+
+def gain_structure(KP: Any, KD: Any) -> str:
+    """``"diagonal"`` when both gain matrices (``n x n``) are diagonal (zeros on the
+    diagonal allowed), else ``"full"``: the pattern the structured family builds in."""
+    for K in (KP, KD):
+        K = np.asarray(K, dtype=float)
+        if K.ndim != 2 or np.count_nonzero(K - np.diag(np.diag(K))):
+            return "full"
+    return "diagonal"
 
 
 @dataclass(frozen=True)
@@ -69,10 +102,20 @@ class ParametricServoStep:
     FJ: ca.Function  #: ``sv_ctrl_FJ``
 
 
+@dataclass(frozen=True)
+class StructuredServoStep:
+    """eq. (8) with the gains' pattern built in and the Newton direction generated:
+    inputs ``(z, *ARGUMENTS)`` (then ``Minv``, ``Qg`` when parametric)."""
+
+    F: ca.Function  #: ``F`` (``sv_ctrl_F``)
+    FJ: ca.Function  #: ``(F, dF/dz)``, J sparse (``sv_ctrl_FJs``)
+    Fdz: ca.Function  #: ``(F, (dF/dz)^-1 F)`` by CasADi's sparse QR (``sv_ctrl_Fdz``)
+
+
 class _Symbols:
     """The symbols and the model terms of eq. (8) that both families share."""
 
-    def __init__(self, md: Model) -> None:
+    def __init__(self, md: Model, gains: str = "full") -> None:
         n, l = md.n, md.l
         nz = unknowns(md)
         self.z = z = ca.SX.sym("z", nz)
@@ -88,7 +131,13 @@ class _Symbols:
         self.Phi_q = f["Phi_q"](self.qd1)
         self.H = f["H"](self.qd1)
         self.Q_f = f["Q_f"](self.qd1, self.yd1) if md.has_forces else None
-        self.Ke = ca.mtimes(self.KP, self.qd1 - self.q) + ca.mtimes(self.KD, self.yd1 - self.qdot)
+        KP, KD = self.KP, self.KD
+        if gains == "diagonal":  # the inputs stay n x n; only their diagonals enter
+            eye = ca.DM(ca.Sparsity.diag(n), 1.0)
+            KP, KD = ca.times(KP, eye), ca.times(KD, eye)
+        elif gains != "full":
+            raise ValueError(f"gains={gains!r}; expected one of {GAIN_STRUCTURES}")
+        self.Ke = ca.mtimes(KP, self.qd1 - self.q) + ca.mtimes(KD, self.yd1 - self.qdot)
 
     @property
     def args(self) -> list[ca.SX]:
@@ -132,8 +181,7 @@ def parametric_servo_step(model: Model) -> ParametricServoStep:
     return of_geometry(model).get("parametric_servo_step", lambda: _build_parametric(model))
 
 
-def _build_parametric(md: Model) -> ParametricServoStep:
-    s = _Symbols(md)
+def _parametric_residual(md: Model, s: _Symbols) -> tuple[ca.SX, list[str], list[ca.SX]]:
     n = md.n
     Minv_s, Qg_s = ca.SX.sym("Minv", n, n), ca.SX.sym("Qg", n)
     # M^-1 is a dense input, but only its structural nonzeros (Model.M_inv_pattern, the same
@@ -141,10 +189,59 @@ def _build_parametric(md: Model) -> ParametricServoStep:
     rows, cols = np.nonzero(np.asarray(md.M_inv_pattern))
     mask = ca.DM(ca.Sparsity.triplet(n, n, rows.tolist(), cols.tolist()), 1.0)
     Fp = s.residual(ca.times(Minv_s, mask), Qg_s)
-    pnames, pargs = ["z", *ARGUMENTS, "Minv", "Qg"], [*s.args, Minv_s, Qg_s]
+    return Fp, ["z", *ARGUMENTS, "Minv", "Qg"], [*s.args, Minv_s, Qg_s]
+
+
+def _build_parametric(md: Model) -> ParametricServoStep:
+    s = _Symbols(md)
+    Fp, pnames, pargs = _parametric_residual(md, s)
     return ParametricServoStep(
         F=ca.Function("sv_ctrl_F", pargs, [Fp], pnames, ["F"]),
         FJ=ca.Function(
             "sv_ctrl_FJ", pargs, [Fp, ca.densify(ca.jacobian(Fp, s.z))], pnames, ["F", "J"]
         ),
+    )
+
+
+def _direction(FJ: ca.Function, name: str, names: list[str]) -> ca.Function:
+    """``(F, J^-1 F)`` from ``FJ``: CasADi's sparse QR ("qr" linear solver, which code-
+    generates) on ``J``'s structural pattern, the column order chosen once symbolically."""
+    args = [ca.MX.sym(nm, FJ.sparsity_in(i)) for i, nm in enumerate(names)]
+    F, J = FJ(*args)
+    return ca.Function(name, args, [F, ca.solve(J, F, "qr")], names, ["F", "dz"])
+
+
+def structured_servo_step(model: Model, gains: str) -> StructuredServoStep:
+    """The structured functions of eq. (8) for ``model`` with gains of pattern ``gains``
+    (``"diagonal"`` or ``"full"``; built once per model and pattern)."""
+    return of_model(model).get(("structured_servo_step", gains), lambda: _build_s(model, gains))
+
+
+def _build_s(md: Model, gains: str) -> StructuredServoStep:
+    s = _Symbols(md, gains)
+    F = s.residual(ca.DM(md.M_inv), ca.DM(md.Q_g))
+    args, names = s.args, ["z", *ARGUMENTS]
+    FJ = ca.Function("servo_residual_jac", args, [F, ca.jacobian(F, s.z)], names, ["F", "J"])
+    return StructuredServoStep(
+        F=ca.Function("servo_residual", args, [F], names, ["F"]),
+        FJ=FJ,
+        Fdz=_direction(FJ, "servo_direction", names),
+    )
+
+
+def parametric_structured_servo_step(model: Model, gains: str) -> StructuredServoStep:
+    """The structured functions with ``M^-1``, ``Q_g`` as inputs (once per geometry and
+    gain pattern): ``sv_ctrl_F``, ``sv_ctrl_FJs`` (J sparse), ``sv_ctrl_Fdz``."""
+    key = ("parametric_structured_servo_step", gains)
+    return of_geometry(model).get(key, lambda: _build_parametric_s(model, gains))
+
+
+def _build_parametric_s(md: Model, gains: str) -> StructuredServoStep:
+    s = _Symbols(md, gains)
+    Fp, pnames, pargs = _parametric_residual(md, s)
+    FJ = ca.Function("sv_ctrl_FJs", pargs, [Fp, ca.jacobian(Fp, s.z)], pnames, ["F", "J"])
+    return StructuredServoStep(
+        F=ca.Function("sv_ctrl_F", pargs, [Fp], pnames, ["F"]),
+        FJ=FJ,
+        Fdz=_direction(FJ, "sv_ctrl_Fdz", pnames),
     )

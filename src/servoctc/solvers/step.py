@@ -31,7 +31,9 @@ from .._core.errors import ConfigError
 from .._core.status import Status
 
 __all__ = [
+    "LINEAR_SOLVERS",
     "MAX_NEWTON_ITER",
+    "SPARSE_MIN_UNKNOWNS",
     "MAX_NEWTON_TOL",
     "Newton",
     "NewtonOptions",
@@ -49,6 +51,14 @@ MAX_NEWTON_TOL = 1e-3
 MAX_NEWTON_ITER = 1000
 
 JacobianKind = Literal["exact", "finite-difference"]
+LinearSolverKind = Literal["auto", "dense", "sparse"]
+#: the accepted values of ``Newton.linear_solver``
+LINEAR_SOLVERS = ("auto", "dense", "sparse")
+#: ``linear_solver="auto"`` takes the structured (sparse) Newton direction from this many
+#: unknowns per step on: below it the dense LU is as fast and keeps the results of the
+#: earlier releases bit for bit (the paper's planar model has 20 unknowns, the spatial 57;
+#: benchmarks/bench_scaling.py measures the crossing, docs/performance.md)
+SPARSE_MIN_UNKNOWNS = 60
 
 
 class StepLayout(NamedTuple):
@@ -100,6 +110,10 @@ class StepProblem(Protocol):
         """``F`` at every column of ``Z`` (``nz x k``), as the columns of the result."""
         ...
 
+    # optional: ``residual_and_direction(z) -> (F(z), J(z)^-1 F(z))``, the Newton
+    # direction from a structured (sparse) factorisation; a problem that has it (not
+    # None) is asked for it by Newton(linear_solver="sparse" or "auto" on a large model)
+
 
 class StepReport(NamedTuple):
     """What a step solve did: the returned ``z`` and how it got there (a named tuple: it
@@ -148,6 +162,15 @@ class Newton:
         of ``F`` as in the paper.
     fd_step : float
         Relative step of the forward differences: ``dz_j = fd_step * max(1, |z_j|)``.
+    linear_solver : {"auto", "dense", "sparse"}
+        How the Newton system ``J dz = F`` is solved (exact Jacobian only; the
+        finite-difference Jacobian is always dense). ``"dense"``: a dense LU, as the
+        earlier releases; ``"sparse"``: the structured step, the Newton direction
+        generated from the model with the gains' pattern built in and CasADi's sparse
+        QR on the Jacobian's structural pattern (the same residual, tolerance and
+        iterates up to round-off; much cheaper to generate, compile and run for large
+        models, see docs/performance.md); ``"auto"`` (default): ``"sparse"`` from
+        :data:`SPARSE_MIN_UNKNOWNS` unknowns per step on, else ``"dense"``.
 
     ``NewtonOptions`` is the same class under its earlier name.
     """
@@ -156,6 +179,7 @@ class Newton:
     max_iter: int = 20
     jacobian: JacobianKind = "exact"
     fd_step: float = 1e-7
+    linear_solver: LinearSolverKind = "auto"
 
     def __post_init__(self) -> None:
         object.__setattr__(
@@ -188,6 +212,11 @@ class Newton:
                 f"NewtonOptions: jacobian={self.jacobian!r} is invalid; "
                 "expected 'exact' or 'finite-difference'"
             )
+        if self.linear_solver not in LINEAR_SOLVERS:
+            raise ConfigError(
+                f"NewtonOptions: linear_solver={self.linear_solver!r} is invalid; "
+                "expected 'auto', 'dense' or 'sparse'"
+            )
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -195,6 +224,14 @@ class Newton:
     @property
     def exact(self) -> bool:
         return self.jacobian == "exact"
+
+    def structured(self, nz: int) -> bool:
+        """Whether a step of ``nz`` unknowns takes the structured (sparse) Newton
+        direction: exact Jacobian and ``linear_solver`` "sparse", or "auto" with
+        ``nz >= SPARSE_MIN_UNKNOWNS``."""
+        if not self.exact or self.linear_solver == "dense":
+            return False
+        return self.linear_solver == "sparse" or nz >= SPARSE_MIN_UNKNOWNS
 
     def evaluations(self, iterations: Any, nz: int) -> tuple[Any, Any]:
         """Jacobian and residual evaluations of a solve that took ``iterations`` updates
@@ -213,9 +250,17 @@ class Newton:
         z = np.asarray(z0, dtype=float)
         nres = njac = 0
         exact = self.exact
+        direction = getattr(problem, "residual_and_direction", None)
+        if direction is not None and not self.structured(z.size):
+            direction = None
         res = res0 = float("nan")
+        dz = None
         for it in range(self.max_iter + 1):
-            if exact:
+            if direction is not None:
+                F, dz = direction(z)
+                J = None
+                njac += 1
+            elif exact:
                 F, J = problem.residual_and_jacobian(z)
                 njac += 1
             else:
@@ -230,6 +275,11 @@ class Newton:
                 return StepReport(z, Status.OK, it, res, res0, njac, nres)
             if it == self.max_iter:
                 break
+            if dz is not None:
+                if not np.all(np.isfinite(dz)):  # the sparse QR met a zero pivot
+                    return StepReport(z, Status.SINGULAR, it, res, res0, njac, nres)
+                z = z - dz
+                continue
             if J is None:
                 J = self.fd_jacobian(problem, z, F.copy())
                 njac += 1

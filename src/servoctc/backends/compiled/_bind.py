@@ -16,7 +16,9 @@ import numpy as np
 from ..._core.status import BY_CODE, Status
 from ...solvers import Bounded, StepReport
 from ...solvers.qp import QP_TOL
-from ..base import ControllerSpec, PlantSpec, cm, step_layout
+from ...equations import unknowns
+from ...solvers import Newton
+from ..base import ControllerSpec, PlantSpec, cm, step_layout, step_structure
 from ._library import CtrlParams, Library, PlantParams, StepInfo, library_for
 
 __all__ = [
@@ -108,7 +110,7 @@ class ControllerBinding:
 
     def __init__(self, spec: ControllerSpec) -> None:
         self.spec = spec
-        self.lib: Library = library_for(spec.model)
+        self.lib: Library = library_for(spec.model, structure=step_structure(spec))
         md = spec.model
         n, l, nz = md.n, md.l, spec.nz
         self._keep: list = []
@@ -164,8 +166,10 @@ class PlantBinding:
 
     def __init__(self, spec: PlantSpec) -> None:
         md = spec.model
-        # a model with task outputs shares the library of its controllers
-        self.lib: Library = library_for(md, controller=bool(md.outputs))
+        # a model with task outputs shares the library of its controllers (those with the
+        # default Newton and diagonal gains, for the structure)
+        structure = "diagonal" if Newton().structured(unknowns(md)) else None
+        self.lib: Library = library_for(md, controller=bool(md.outputs), structure=structure)
         n, l = md.n, md.l
         self._keep: list = []
         self.params = plant_params(spec, self._keep)
@@ -191,7 +195,7 @@ class ClosedLoopBinding:
 
     def __init__(self, cspec: ControllerSpec, pspec: PlantSpec) -> None:
         self.cspec = cspec
-        self.lib: Library = library_for(cspec.model, pspec.model)
+        self.lib: Library = library_for(cspec.model, pspec.model, structure=step_structure(cspec))
         self._keep: list = []
         self.cparams = ctrl_params(cspec, self._keep)
         self.pparams = plant_params(pspec, self._keep)
@@ -239,7 +243,10 @@ def simulate_batch(
     """``sv_simulate_batch``: case ``k`` runs ``cspecs[k]`` with ``pspecs[k]`` (one geometry
     for all) over the ``k``-th slices of the arrays; returns each case's failure info."""
     K = len(cspecs)
-    lib = library_for(cspecs[0].model, pspecs[0].model)
+    # one library for all: the cases' gain patterns differ only if some are full
+    structures = {step_structure(c) for c in cspecs}
+    structure = structures.pop() if len(structures) == 1 else "full"
+    lib = library_for(cspecs[0].model, pspecs[0].model, structure=structure)
     cps, pps, fails = (CtrlParams * K)(), (PlantParams * K)(), (StepInfo * K)()
     keep: list = []
     for k in range(K):

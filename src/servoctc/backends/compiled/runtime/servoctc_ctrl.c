@@ -443,15 +443,31 @@ int sv_ctrl_step(const sv_ctrl_params *P, const double *qd_i, const double *yd_i
   double r = NAN, r0 = NAN;
   int it = 0, status = SV_MAX_ITER;
   for (it = 0;; ++it) {
+#ifdef SV_STRUCTURED
+    /* the structured step: sv_ctrl_Fdz gives F and the Newton direction J^-1 F (CasADi's
+     * sparse QR, generated), in Fp */
+    res[0] = F; res[1] = Fp;
+    if (P->exact ? sv_ctrl_Fdz(arg, res, iw, w, 0) : sv_ctrl_F(arg, res, iw, w, 0)) {
+      status = SV_EVAL_ERROR; break;
+    }
+#else
     res[0] = F; res[1] = J;
     if (P->exact ? sv_ctrl_FJ(arg, res, iw, w, 0) : sv_ctrl_F(arg, res, iw, w, 0)) {
       status = SV_EVAL_ERROR; break;
     }
+#endif
     r = sv_norm_inf(SV_NZ, F);
     if (it == 0) r0 = r;
     if (!isfinite(r)) { status = SV_NONFINITE; break; }
     if (r <= P->tol) { status = SV_OK; break; }
     if (it == P->max_iter) { status = SV_MAX_ITER; break; }
+#ifdef SV_STRUCTURED
+    if (P->exact) {
+      if (!isfinite(sv_norm_inf(SV_NZ, Fp))) { status = SV_SINGULAR; break; } /* zero pivot */
+      for (int i = 0; i < SV_NZ; ++i) z[i] -= Fp[i];
+      continue;
+    }
+#endif
     if (!P->exact) { /* forward differences, as the VM backend */
       for (int j = 0; j < SV_NZ; ++j) {
         double zj = z[j], dz = P->fd_step * fmax(1.0, fabs(zj));
