@@ -33,8 +33,8 @@ from .._core.status import Status
 __all__ = [
     "LINEAR_SOLVERS",
     "MAX_NEWTON_ITER",
-    "SPARSE_MIN_UNKNOWNS",
     "MAX_NEWTON_TOL",
+    "SPARSE_MIN_UNKNOWNS",
     "Newton",
     "NewtonOptions",
     "StepLayout",

@@ -14,12 +14,18 @@ import ctypes
 import numpy as np
 
 from ..._core.status import BY_CODE, Status
-from ...solvers import Bounded, StepReport
-from ...solvers.qp import QP_TOL
 from ...equations import unknowns
-from ...solvers import Newton
+from ...solvers import Bounded, Newton, StepReport
+from ...solvers.qp import QP_TOL
 from ..base import ControllerSpec, PlantSpec, cm, step_layout, step_structure
-from ._library import CtrlParams, Library, PlantParams, StepInfo, library_for
+from ._library import (
+    CtrlParams,
+    Library,
+    PlantParams,
+    StepInfo,
+    library_for,
+    loaded_structures,
+)
 
 __all__ = [
     "ClosedLoopBinding",
@@ -166,10 +172,9 @@ class PlantBinding:
 
     def __init__(self, spec: PlantSpec) -> None:
         md = spec.model
-        # a model with task outputs shares the library of its controllers (those with the
-        # default Newton and diagonal gains, for the structure)
-        structure = "diagonal" if Newton().structured(unknowns(md)) else None
-        self.lib: Library = library_for(md, controller=bool(md.outputs), structure=structure)
+        # a model with task outputs shares the library of its controllers: one already
+        # built in this process, else that of the default Newton with diagonal gains
+        self.lib: Library = _plant_library(md)
         n, l = md.n, md.l
         self._keep: list = []
         self.params = plant_params(spec, self._keep)
@@ -187,6 +192,16 @@ class PlantBinding:
         np.concatenate((q, qdot, u), out=self._inputs)
         status = self._call(self._pa, *self._ptrs, h, *self._out)
         return BY_CODE[status], self.q1, self.qdot1
+
+
+def _plant_library(md) -> Library:
+    if not md.outputs:
+        return library_for(md, controller=False)
+    built = loaded_structures(md)
+    if built:
+        return library_for(md, structure=built[0])
+    structure = "diagonal" if Newton().structured(unknowns(md)) else None
+    return library_for(md, structure=structure)
 
 
 class ClosedLoopBinding:

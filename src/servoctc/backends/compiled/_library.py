@@ -36,6 +36,7 @@ __all__ = [
     "StepInfo",
     "compiler_available",
     "library_for",
+    "loaded_structures",
     "model_sources",
     "runtime_source",
 ]
@@ -253,15 +254,25 @@ def library_for(
     if controller and not model.outputs:
         raise ValueError(f"library_for: model {model.name!r} has no outputs; controller=False")
     structure = structure if controller else None
+    key = _key(model, plant_model, controller, structure)
+    if not memo:
+        return _build(model, plant_model, controller, structure)
+    return of_geometry(model).get(key, lambda: _build(model, plant_model, controller, structure))
+
+
+def _key(model: Model, plant_model: Model, controller: bool, structure: str | None) -> tuple:
     if plant_model.geometry is model.geometry:
         key: tuple = ("compiled_library", controller)
     else:  # rare: a plant of another geometry (holds that geometry's token)
         key = ("compiled_library", controller, plant_model.geometry)
-    if structure is not None:
-        key = (*key, structure)
-    if not memo:
-        return _build(model, plant_model, controller, structure)
-    return of_geometry(model).get(key, lambda: _build(model, plant_model, controller, structure))
+    return key if structure is None else (*key, structure)
+
+
+def loaded_structures(model: Model) -> list[str | None]:
+    """The structures of the controller libraries of ``model``'s geometry (with its own
+    plant) already built in this process, in the order dense, diagonal, full."""
+    cache = of_geometry(model)
+    return [s for s in (None, "diagonal", "full") if _key(model, model, True, s) in cache]
 
 
 def _build(md: Model, plant_md: Model, controller: bool, structure: str | None) -> Library:
