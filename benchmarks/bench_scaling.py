@@ -40,26 +40,28 @@ ROOT = Path(__file__).resolve().parents[1]
 MOVE = 2.0
 
 
-def substeps_for(segments: int, h: float = 0.01) -> int:
+def substeps_for(segments: int, h: float = 0.01, mass_per_length: float = 0.1) -> int:
     """RK4 substeps that keep omega_max h / substeps below 1 (RK4 is stable to 2.8) for the
     highest transverse mode of the chain, omega_max ~ 2 c / l with the wave speed
     c = sqrt(T / mu) at the swinging unit's weight (about 100 N, mu = 0.1 kg/m). (A ratio
     of 2 is not enough from N = 16 on: the move's accelerations raise the tension.)"""
     if segments == 1:
         return 1
-    c = (100.0 / 0.1) ** 0.5
+    c = (100.0 / mass_per_length) ** 0.5
     seg = 0.35 / (segments - 1)
     return max(1, int(np.ceil(2 * c / seg * h)))
 
 
-def scenario(segments: int, steps: int, linear_solver: str = "auto"):
+def scenario(
+    segments: int, steps: int, linear_solver: str = "auto", mass_per_length: float = 0.1
+):
     from servoctc import Scenario
     from servoctc.model.library.acroboter_planar import build_lumped_cable_model
     from servoctc.models.acroboter_planar import PAPER_KD, PAPER_KP, paper_reference
     from servoctc.solvers import Newton
 
     t0 = time.perf_counter()
-    md = build_lumped_cable_model(segments)
+    md = build_lumped_cable_model(segments, mass_per_length)
     build_s = time.perf_counter() - t0
     n = md.n
     KP, KD = np.zeros(n), np.zeros(n)
@@ -70,7 +72,8 @@ def scenario(segments: int, steps: int, linear_solver: str = "auto"):
     from servoctc.model.file import model_file_from_dict
     from servoctc.model.library.acroboter_planar import lumped_cable_definition
 
-    pose = model_file_from_dict(lumped_cable_definition(segments), None).reference_pose
+    definition = lumped_cable_definition(segments, mass_per_length)
+    pose = model_file_from_dict(definition, None).reference_pose
     sc = Scenario(
         name=f"cable{segments}",
         model=md,
@@ -81,7 +84,7 @@ def scenario(segments: int, steps: int, linear_solver: str = "auto"):
         t_final=MOVE + 0.01 * steps,
         q0=pose,
         qd0=pose,
-        substeps=substeps_for(segments),
+        substeps=substeps_for(segments, 0.01, mass_per_length),
         newton=Newton(linear_solver=linear_solver),
     )
     return sc, build_s

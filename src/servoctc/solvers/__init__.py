@@ -14,10 +14,21 @@ from .._core.status import Status
 from .bounded import Bounded
 from .integrators import RK4, Heun, Integrator
 from .qp import dual_active_set
-from .step import Newton, NewtonOptions, StepLayout, StepProblem, StepReport, StepSolver
+from .step import (
+    LINEAR_SOLVERS,
+    SPARSE_MIN_UNKNOWNS,
+    Newton,
+    NewtonOptions,
+    StepLayout,
+    StepProblem,
+    StepReport,
+    StepSolver,
+)
 
 __all__ = [
+    "LINEAR_SOLVERS",
     "RK4",
+    "SPARSE_MIN_UNKNOWNS",
     "Bounded",
     "Heun",
     "Integrator",
