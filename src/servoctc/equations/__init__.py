@@ -4,7 +4,7 @@ AD Jacobian, the Baumgarte-stabilised KKT system of eq. (15) with RK4, and the s
 Imports model, trajectories, elements and _core.
 """
 
-from .baumgarte import acceleration, kkt_parametric, plant_step
+from .baumgarte import acceleration, kkt_parametric, kkt_parametric_sparse, plant_step
 from .cache import DerivedCache, of_geometry, of_model
 from .servo_step import (
     GAIN_STRUCTURES,
@@ -29,6 +29,7 @@ __all__ = [
     "acceleration",
     "gain_structure",
     "kkt_parametric",
+    "kkt_parametric_sparse",
     "of_geometry",
     "of_model",
     "parametric_servo_step",

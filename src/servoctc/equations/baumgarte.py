@@ -14,11 +14,18 @@ from __future__ import annotations
 from typing import Any, Protocol
 
 import casadi as ca
+import numpy as np
 
 from ..model import Model
 from .cache import of_geometry, of_model
 
-__all__ = ["SymbolicIntegrator", "acceleration", "kkt_parametric", "plant_step"]
+__all__ = [
+    "SymbolicIntegrator",
+    "acceleration",
+    "kkt_parametric",
+    "kkt_parametric_sparse",
+    "plant_step",
+]
 
 
 class SymbolicIntegrator(Protocol):
@@ -54,6 +61,31 @@ def _build_kkt_parametric(md: Model) -> ca.Function:
         "sv_kkt",
         [q, qdot, u, M_s, Qg_s, al_s, be_s],
         [ca.densify(Ap), bp],
+        ["q", "qdot", "u", "M", "Qg", "alpha", "beta"],
+        ["A", "b"],
+    )
+
+
+def kkt_parametric_sparse(model: Model) -> ca.Function:
+    """``sv_kkt_s``: :func:`kkt_parametric` with ``A`` sparse and only the structural
+    nonzeros of ``M`` (``Model.mass_pattern``, the same for every inertia of the geometry)
+    in it: the generated code of a large model without its ``(n + m)^2`` dense entries
+    (the compiled backend scatters it into ``sv_kkt``'s dense ``A``)."""
+    return of_geometry(model).get("kkt_parametric_sparse", lambda: _build_kkt_sparse(model))
+
+
+def _build_kkt_sparse(md: Model) -> ca.Function:
+    n, l = md.n, md.l
+    q, qdot, u = ca.SX.sym("q", n), ca.SX.sym("qdot", n), ca.SX.sym("u", l)
+    al_s, be_s = ca.SX.sym("alpha"), ca.SX.sym("beta")
+    M_s, Qg_s = ca.SX.sym("M", n, n), ca.SX.sym("Qg", n)
+    rows, cols = np.nonzero(np.asarray(md.mass_pattern))
+    mask = ca.DM(ca.Sparsity.triplet(n, n, rows.tolist(), cols.tolist()), 1.0)
+    Ap, bp = _kkt_system(md, q, qdot, u, ca.times(M_s, mask), Qg_s, al_s, be_s)
+    return ca.Function(
+        "sv_kkt_s",
+        [q, qdot, u, M_s, Qg_s, al_s, be_s],
+        [Ap, bp],
         ["q", "qdot", "u", "M", "Qg", "alpha", "beta"],
         ["A", "b"],
     )
