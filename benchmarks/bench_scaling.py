@@ -102,7 +102,8 @@ def measure(segments: int, steps: int, repeats: int, linear_solver: str) -> dict
     mem0 = rss_mb()
     sc, build_s = scenario(segments, steps, linear_solver)
     md = sc.model
-    spec = ControllerSpec(md, np.diag(sc.KP), np.diag(sc.KD), sc.h, sc.newton)
+    KP, KD = (np.diag(K) if np.ndim(K) == 1 else np.asarray(K) for K in (sc.KP, sc.KD))
+    spec = ControllerSpec(md, KP, KD, sc.h, sc.newton)
     structure = step_structure(spec)
     t0 = time.perf_counter()
     if structure is None:
@@ -208,7 +209,7 @@ def main() -> None:
                 r = measure(N, args.steps, args.repeats, ls)
                 rows[ls].append(r)
                 print(
-                    f"N={N:3d} nz={r['nz']:4d} {ls:6s} build {r['build_s']:.3f}s symbolic "
+                    f"N={N:3d} nz={r['nz']:4d} {r['structure']:8s} build {r['build_s']:.3f}s symbolic "
                     f"{r['symbolic_s']:5.2f}s compile {r['first_compile_s']:6.2f}s "
                     f"({r['library_kb']:5.0f} kB)  vm {r['vm_us']:7.1f}us  api "
                     f"{r['compiled_api_us']:7.1f}us  ctrl-in-loop {r['compiled_ctrl_us']:6.1f}us  "

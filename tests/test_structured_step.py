@@ -136,6 +136,9 @@ def test_diagonal_gains_make_the_jacobian_linear_in_the_model():
 class _SingularProblem:
     """A one-unknown problem whose direction is not finite (a zero pivot)."""
 
+    def residual(self, z):
+        return np.array([1.0])
+
     def residual_and_direction(self, z):
         return np.array([1.0]), np.array([np.inf])
 
@@ -144,6 +147,7 @@ def test_a_zero_pivot_of_the_sparse_direction_is_singular():
     rep = Newton(linear_solver="sparse").solve(_SingularProblem(), np.zeros(1))
     assert isinstance(rep, StepReport) and rep.status is Status.SINGULAR
     assert rep.iterations == 0 and rep.residual == 1.0
+    assert (rep.jacobian_evaluations, rep.residual_evaluations) == (1, 1)
 
 
 def _runs(sc, backends=("vm",)):
@@ -156,11 +160,16 @@ def _runs(sc, backends=("vm",)):
 
 def _agree(runs, tol):
     ref = runs[next(iter(runs))]
-    for res in runs.values():
+    for (be, ls), res in runs.items():
         assert res.success
         assert np.max(np.abs(res.q - ref.q)) <= tol
         assert np.array_equal(res.newton_iters, ref.newton_iters)
-        assert res.counters == ref.counters
+        # the structured step evaluates the direction only where not converged
+        it, steps = res.counters["newton_iterations"], res.counters["controller_steps"]
+        assert it == int(res.newton_iters.sum()) and steps == len(res.newton_iters)
+        njac = it if ls == "sparse" else it + steps
+        assert res.counters["jacobian_evaluations"] == njac, (be, ls)
+        assert res.counters["residual_evaluations"] == it + steps, (be, ls)
 
 
 def test_sparse_and_dense_runs_agree_on_the_paper_task_vm():

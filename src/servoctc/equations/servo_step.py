@@ -203,12 +203,22 @@ def _build_parametric(md: Model) -> ParametricServoStep:
     )
 
 
-def _direction(FJ: ca.Function, name: str, names: list[str]) -> ca.Function:
-    """``(F, J^-1 F)`` from ``FJ``: CasADi's sparse QR ("qr" linear solver, which code-
-    generates) on ``J``'s structural pattern, the column order chosen once symbolically."""
+def _direction(FJ: ca.Function, name: str, names: list[str], n: int) -> ca.Function:
+    """``(F, J^-1 F)`` from ``FJ``, by the structure of eq. (8): its first ``n`` rows
+    ``q^d - q^d_i - h y^d`` give ``J = [[I, -h I, 0], [D, E]]``, so ``dq = F_1 + h dy``
+    and, with ``x = [dy, du, dlambda]``, ``(E + h [D 0]) x = F_2 - D F_1``: a system of
+    order ``nz - n`` (the dense C runtime eliminates the same block numerically), solved
+    by CasADi's sparse QR ("qr", which code-generates) on its structural pattern, the
+    column order chosen once symbolically."""
     args = [ca.MX.sym(nm, FJ.sparsity_in(i)) for i, nm in enumerate(names)]
     F, J = FJ(*args)
-    return ca.Function(name, args, [F, ca.solve(J, F, "qr")], names, ["F", "dz"])
+    h = args[names.index("h")]
+    nz = J.size1()
+    D, E = J[n:, :n], J[n:, n:]
+    R = E + ca.horzcat(h * D, ca.MX(nz - n, nz - 2 * n))
+    x = ca.solve(R, F[n:] - ca.mtimes(D, F[:n]), "qr")
+    dz = ca.vertcat(F[:n] + h * x[:n], x)
+    return ca.Function(name, args, [F, dz], names, ["F", "dz"])
 
 
 def structured_servo_step(model: Model, gains: str) -> StructuredServoStep:
@@ -225,7 +235,7 @@ def _build_s(md: Model, gains: str) -> StructuredServoStep:
     return StructuredServoStep(
         F=ca.Function("servo_residual", args, [F], names, ["F"]),
         FJ=FJ,
-        Fdz=_direction(FJ, "servo_direction", names),
+        Fdz=_direction(FJ, "servo_direction", names, md.n),
     )
 
 
@@ -243,5 +253,5 @@ def _build_parametric_s(md: Model, gains: str) -> StructuredServoStep:
     return StructuredServoStep(
         F=ca.Function("sv_ctrl_F", pargs, [Fp], pnames, ["F"]),
         FJ=FJ,
-        Fdz=_direction(FJ, "sv_ctrl_Fdz", pnames),
+        Fdz=_direction(FJ, "sv_ctrl_Fdz", pnames, md.n),
     )

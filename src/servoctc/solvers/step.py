@@ -236,6 +236,8 @@ class Newton:
     def evaluations(self, iterations: Any, nz: int) -> tuple[Any, Any]:
         """Jacobian and residual evaluations of a solve that took ``iterations`` updates
         (elementwise for an array of iteration counts)."""
+        if self.structured(nz):  # F at every iterate, the direction where not converged
+            return iterations, iterations + 1
         if self.jacobian == "exact":
             return iterations + 1, iterations + 1
         return iterations, iterations + 1 + iterations * nz
@@ -254,12 +256,9 @@ class Newton:
         if direction is not None and not self.structured(z.size):
             direction = None
         res = res0 = float("nan")
-        dz = None
         for it in range(self.max_iter + 1):
-            if direction is not None:
-                F, dz = direction(z)
-                J = None
-                njac += 1
+            if direction is not None:  # the direction only when it is needed
+                F, J = problem.residual(z), None
             elif exact:
                 F, J = problem.residual_and_jacobian(z)
                 njac += 1
@@ -275,7 +274,9 @@ class Newton:
                 return StepReport(z, Status.OK, it, res, res0, njac, nres)
             if it == self.max_iter:
                 break
-            if dz is not None:
+            if direction is not None:
+                _, dz = direction(z)
+                njac += 1
                 if not np.all(np.isfinite(dz)):  # the sparse QR met a zero pivot
                     return StepReport(z, Status.SINGULAR, it, res, res0, njac, nres)
                 z = z - dz

@@ -444,12 +444,10 @@ int sv_ctrl_step(const sv_ctrl_params *P, const double *qd_i, const double *yd_i
   int it = 0, status = SV_MAX_ITER;
   for (it = 0;; ++it) {
 #ifdef SV_STRUCTURED
-    /* the structured step: sv_ctrl_Fdz gives F and the Newton direction J^-1 F (CasADi's
-     * sparse QR, generated), in Fp */
-    res[0] = F; res[1] = Fp;
-    if (P->exact ? sv_ctrl_Fdz(arg, res, iw, w, 0) : sv_ctrl_F(arg, res, iw, w, 0)) {
-      status = SV_EVAL_ERROR; break;
-    }
+    /* the structured step: F for the test, then (not converged) sv_ctrl_Fdz, which gives
+     * the Newton direction J^-1 F (generated, CasADi's sparse QR) in Fp */
+    res[0] = F;
+    if (sv_ctrl_F(arg, res, iw, w, 0)) { status = SV_EVAL_ERROR; break; }
 #else
     res[0] = F; res[1] = J;
     if (P->exact ? sv_ctrl_FJ(arg, res, iw, w, 0) : sv_ctrl_F(arg, res, iw, w, 0)) {
@@ -463,6 +461,8 @@ int sv_ctrl_step(const sv_ctrl_params *P, const double *qd_i, const double *yd_i
     if (it == P->max_iter) { status = SV_MAX_ITER; break; }
 #ifdef SV_STRUCTURED
     if (P->exact) {
+      res[0] = F; res[1] = Fp;
+      if (sv_ctrl_Fdz(arg, res, iw, w, 0)) { status = SV_EVAL_ERROR; break; }
       if (!isfinite(sv_norm_inf(SV_NZ, Fp))) { status = SV_SINGULAR; break; } /* zero pivot */
       for (int i = 0; i < SV_NZ; ++i) z[i] -= Fp[i];
       continue;
