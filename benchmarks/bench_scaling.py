@@ -52,9 +52,7 @@ def substeps_for(segments: int, h: float = 0.01, mass_per_length: float = 0.1) -
     return max(1, int(np.ceil(2 * c / seg * h)))
 
 
-def scenario(
-    segments: int, steps: int, linear_solver: str = "auto", mass_per_length: float = 0.1
-):
+def scenario(segments: int, steps: int, linear_solver: str = "auto", mass_per_length: float = 0.1):
     from servoctc import Scenario
     from servoctc.model.library.acroboter_planar import build_lumped_cable_model
     from servoctc.models.acroboter_planar import PAPER_KD, PAPER_KP, paper_reference
@@ -125,18 +123,22 @@ def measure(segments: int, steps: int, repeats: int, linear_solver: str) -> dict
     q, qd = res.q, res.qdot
     first = round(MOVE / sc.h)
     rest = sc.replace(t_final=MOVE)
-    times = {"vm": [], "compiled_api": [], "compiled_ctrl": [], "compiled_loop": []}
+    names = ("vm", "vm_ctrl", "compiled_api", "compiled_api_ctrl", "compiled_ctrl")
+    times: dict[str, list[float]] = {k: [] for k in (*names, "compiled_loop")}
     for _ in range(repeats):
         for name, (c, p) in {"vm": (vctrl, vplant), "compiled_api": (ctrl, plant)}.items():
             loop = c.loop(sc.reference, sc.qd0)
-            ts = []
+            ts, tc = [], []
             for i in range(first + (min(steps, 50) if name == "vm" else steps)):
                 t1 = time.perf_counter()
                 s = loop.step(q[i], qd[i])
+                t2 = time.perf_counter()
                 p.step(q[i], qd[i], s.u, sc.h)
                 if i >= first:
                     ts.append(time.perf_counter() - t1)
+                    tc.append(t2 - t1)
             times[name].append(statistics.median(ts))
+            times[f"{name}_ctrl"].append(statistics.median(tc))
         t1 = time.perf_counter()
         run = sc.run()
         t2 = time.perf_counter()
@@ -169,7 +171,9 @@ KEYS = (
     "symbolic_s",
     "first_compile_s",
     "vm_us",
+    "vm_ctrl_us",
     "compiled_api_us",
+    "compiled_api_ctrl_us",
     "compiled_ctrl_us",
     "compiled_loop_us",
     "jacobian_instructions",
@@ -209,12 +213,13 @@ def main() -> None:
                 r = measure(N, args.steps, args.repeats, ls)
                 rows[ls].append(r)
                 print(
-                    f"N={N:3d} nz={r['nz']:4d} {r['structure']:8s} build {r['build_s']:.3f}s symbolic "
-                    f"{r['symbolic_s']:5.2f}s compile {r['first_compile_s']:6.2f}s "
-                    f"({r['library_kb']:5.0f} kB)  vm {r['vm_us']:7.1f}us  api "
-                    f"{r['compiled_api_us']:7.1f}us  ctrl-in-loop {r['compiled_ctrl_us']:6.1f}us  "
+                    f"N={N:3d} nz={r['nz']:4d} {r['structure']:8s} build {r['build_s']:.3f}s "
+                    f"symbolic {r['symbolic_s']:5.2f}s compile {r['first_compile_s']:6.2f}s "
+                    f"({r['library_kb']:4.0f} kB)  controller: vm {r['vm_ctrl_us']:6.0f}us "
+                    f"api {r['compiled_api_ctrl_us']:5.1f}us in-loop {r['compiled_ctrl_us']:5.1f}us"
+                    f"  with plant: vm {r['vm_us']:7.0f}us api {r['compiled_api_us']:7.1f}us "
                     f"loop {r['compiled_loop_us']:7.1f}us  iters {r['newton_iters_mean']:.2f}  "
-                    f"substeps {r['substeps']:3d}  mem +{r['memory_mb']:.0f} MB",
+                    f"substeps {r['substeps']:2d}  mem +{r['memory_mb']:.0f} MB",
                     flush=True,
                 )
     fits = {ls: fit(rs) for ls, rs in rows.items()}
@@ -240,9 +245,9 @@ def main() -> None:
             continue
         nz = np.array([r["nz"] for r in rs], dtype=float)
         for key, label, marker in (
-            ("vm_us", "VM step", "o"),
-            ("compiled_api_us", "compiled, per-step API", "s"),
-            ("compiled_ctrl_us", "compiled, controller in the C loop", "^"),
+            ("vm_ctrl_us", "VM", "o"),
+            ("compiled_api_ctrl_us", "compiled, per-step API", "s"),
+            ("compiled_ctrl_us", "compiled, in the C loop", "^"),
         ):
             k = fits[ls].get(key)
             tail = f" ~ nz^{k:.2f}" if k is not None else ""
@@ -255,7 +260,7 @@ def main() -> None:
     axes[1].axhline(30, color="grey", lw=0.8)
     axes[0].set_xlabel("unknowns per step nz")
     axes[0].set_ylabel("µs per step")
-    axes[0].set_title("step time (grey: 40 µs target at N = 16)")
+    axes[0].set_title("controller step (grey: the 40 µs target at N = 16)")
     axes[1].set_xlabel("unknowns per step nz")
     axes[1].set_ylabel("s")
     axes[1].set_title("first compile (grey: 30 s target at N = 16)")
