@@ -55,10 +55,11 @@ LinearSolverKind = Literal["auto", "dense", "sparse"]
 #: the accepted values of ``Newton.linear_solver``
 LINEAR_SOLVERS = ("auto", "dense", "sparse")
 #: ``linear_solver="auto"`` takes the structured (sparse) Newton direction from this many
-#: unknowns per step on: below it the dense LU is as fast and keeps the results of the
-#: earlier releases bit for bit (the paper's planar model has 20 unknowns, the spatial 57;
-#: benchmarks/bench_scaling.py measures the crossing, docs/performance.md)
-SPARSE_MIN_UNKNOWNS = 60
+#: unknowns per step on. Below it the dense LU is about as fast (the compiled step's
+#: crossing is at 40-45 unknowns, benchmarks/bench_scaling.py, docs/performance.md) and
+#: keeps the results of the earlier releases bit for bit: the paper's planar model has
+#: 20 unknowns, the spatial one 49.
+SPARSE_MIN_UNKNOWNS = 50
 
 
 class StepLayout(NamedTuple):
