@@ -10,8 +10,13 @@ The task, gains and start are those of benchmarks/bench_scaling.py (the paper's 
 and gains, zero gains on the cable's coordinates, at rest on the task at t = 0); the
 controller is model-based on the same lumped model as the plant (RK4 with the substeps
 ``substeps_for`` gives, Baumgarte as the paper). Per case: the largest servo error of each
-output over the whole run and the largest distance of the paper's seven coordinates
-from the massless model's trajectory; a run that fails reports when.
+output and the largest distance of the paper's seven coordinates from the massless
+model's trajectory, both over t < 4 s (``--window``), and how far the run got.
+
+At t = 4 s, where the ramps end, the paper's task asks the main cable to *push* for one
+step (F_1 = -1.2 kN, ``servoctc.simulation.metrics.push_intervals``): the massless
+cable of the model can, a chain of point masses on rigid links buckles (its transverse
+modes grow at ~ sqrt(|F_1| / (m l))), so runs with light or many segments end there.
 """
 
 from __future__ import annotations
@@ -28,7 +33,7 @@ from bench_scaling import MOVE, scenario
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def run(segments: int, mass: float, t_final: float) -> dict:
+def run(segments: int, mass: float, t_final: float, window: float) -> dict:
     from servoctc import ServoctcError
 
     steps = round((t_final - MOVE) / 0.01)
@@ -43,11 +48,12 @@ def run(segments: int, mass: float, t_final: float) -> dict:
     if res is None or res.t.size == 0:
         return row
     row["t_end"] = float(res.t[-1])
+    sel = res.t < window
     row["servo_error_max"] = {
-        name: float(np.max(np.abs(res.phis[:, k]))) for k, name in enumerate(res.outputs)
+        name: float(np.max(np.abs(res.phis[sel, k]))) for k, name in enumerate(res.outputs)
     }
     row["newton_iters_mean"] = float(np.mean(res.newton_iters))
-    row["q"] = res.q[:, :7]
+    row["q"] = res.q[sel, :7]
     return row
 
 
@@ -73,13 +79,14 @@ def main() -> None:
     ap.add_argument("--segments", type=int, nargs="+", default=[2, 4, 8])
     ap.add_argument("--masses", type=float, nargs="+", default=[0.001, 0.01, 0.1])
     ap.add_argument("--t-final", type=float, default=6.0)
+    ap.add_argument("--window", type=float, default=3.995, help="errors over t < this (s)")
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results")
     args = ap.parse_args()
-    base = run(1, 0.1, args.t_final)  # the paper's massless cable
+    base = run(1, 0.1, args.t_final, args.window)  # the paper's massless cable
     rows = [base]
     for N in args.segments:
         for mu in args.masses:
-            rows.append(run(N, mu, args.t_final))
+            rows.append(run(N, mu, args.t_final, args.window))
     base_q = base.pop("q", None)
     for r in rows:
         q = r.pop("q", None)
@@ -89,7 +96,7 @@ def main() -> None:
         print(describe(r), flush=True)
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "cable_mass.json").write_text(
-        json.dumps({"rows": rows, "load": os.getloadavg()[0]}, indent=2)
+        json.dumps({"rows": rows, "window_s": args.window, "load": os.getloadavg()[0]}, indent=2)
     )
 
 

@@ -223,3 +223,24 @@ def test_the_structured_library_scatters_the_dense_jacobian():
     assert np.max(np.abs(F - F_ref.ravel())) <= 1e-12 * np.max(np.abs(F_ref))
     Jc = J.reshape(nz, nz).T  # column-major
     assert np.max(np.abs(Jc - J_ref)) <= 1e-12 * np.max(np.abs(J_ref))
+
+
+@needs_cc
+@pytest.mark.slow
+def test_the_lumped_cable_tends_to_the_massless_one_linearly_in_its_mass():
+    """The paper's task on the lumped cable (N = 2) before the move ends (t < 4 s, where
+    the task asks the cable to push): the paper's coordinates leave the massless model's
+    trajectory by an amount proportional to the cable's mass (measured: 0.03 m per
+    kg/m; benchmarks/bench_cable_mass.py)."""
+    from bench_scaling import scenario
+
+    def run(segments, mass):
+        sc, _ = scenario(segments, 195, "auto", mass)
+        res = sc.run()
+        assert res.success and res.t[-1] == pytest.approx(3.95)
+        return res.q[:, :7]
+
+    paper = run(1, 0.1)
+    d = {mu: np.max(np.abs(run(2, mu) - paper)) for mu in (0.01, 0.1)}
+    assert 1e-4 < d[0.01] < 5e-4
+    assert 8 < d[0.1] / d[0.01] < 13

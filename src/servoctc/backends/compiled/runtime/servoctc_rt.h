@@ -5,6 +5,8 @@
  *   SV_N  coordinates, SV_L inputs (= servo-constraints), SV_M geometric constraints,
  *   SV_NZ = 2 SV_N + SV_L + SV_M unknowns z = [q^d, y^d, u, lambda] of one step,
  *   sv_ctrl_F / sv_ctrl_FJ  (residual F(z) of eq. 8 and its exact Jacobian dF/dz)
+ *   sv_ctrl_Fdz             (SV_STRUCTURED only: F and the Newton direction dF/dz^-1 F,
+ *                            a generated sparse QR; the Newton loop then uses it)
  *   sv_kkt                  (the KKT matrix and right-hand side of eq. 15; plant only).
  *
  * Storage: vectors are contiguous; matrices (KP, KD, M, M^-1, Jacobians) are dense and
