@@ -527,7 +527,8 @@ BAD_SWEEPS = [
     (
         "unknown scenario key",
         BASE + "[grid]\nnewton.tolerance = [1e-8, 1e-10]\n",
-        "newton.tolerance: unknown key; expected one of tol, max_iter, jacobian, fd_step",
+        "newton.tolerance: unknown key; expected one of tol, max_iter, jacobian, fd_step, "
+        "linear_solver",
     ),
     (
         "relative draw of a string",
@@ -577,7 +578,7 @@ def test_cli_prints_one_line_per_error_and_exits_2(tmp_path):
     assert lines == [
         f"servoctc: error: {path}: h = -1.0 is invalid; expected a number greater than 0",
         f"servoctc: error: {path}: newton.bogus: unknown key; expected one of tol, max_iter, "
-        "jacobian, fd_step",
+        "jacobian, fd_step, linear_solver",
     ]
     missing = servoctc("run", str(tmp_path / "none.toml"), "--out", str(tmp_path / "o"))
     assert missing.returncode == 2

@@ -108,6 +108,7 @@ class NewtonSpec(StrictSpec):
     max_iter: Annotated[int, Field(ge=1)] = 20
     jacobian: Literal["exact", "finite-difference"] = "exact"
     fd_step: Positive = 1e-7
+    linear_solver: Literal["auto", "dense", "sparse"] = "auto"
 
 
 class ServoPrioritySpec(StrictSpec):
