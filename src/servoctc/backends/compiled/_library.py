@@ -117,12 +117,13 @@ def model_sources(
     """``servoctc_gen_<function>.c`` (one translation unit per function, so that they
     compile in parallel) and ``servoctc_model.h`` (CasADi code generation).
 
-    Sparse outputs: a function named ``<name>_s`` or ``sv_ctrl_FJs`` (a sparse matrix
-    output) also gets ``<name>`` in ``servoctc_gen_<name>.c``, which scatters it into the
-    dense column-major matrix the runtime reads (``sv_kkt`` from ``sv_kkt_s``,
-    ``sv_ctrl_FJ`` from ``sv_ctrl_FJs``): the generated code then has no line per
-    structural zero. ``structured``: ``functions`` hold ``sv_ctrl_Fdz`` (the Newton
-    direction) and the header defines ``SV_STRUCTURED`` (the runtime's Newton takes it)."""
+    Sparse outputs: ``sv_kkt_s`` and ``sv_ctrl_FJs`` (a sparse matrix output each) also
+    get ``sv_kkt`` and ``sv_ctrl_FJ`` in ``servoctc_gen_<name>.c``, which scatter it into
+    the dense column-major matrix the runtime reads (:data:`_SCATTERED`): the generated
+    code has no line per structural zero. ``sv_ctrl_FJs`` is generated in the file of
+    ``sv_ctrl_Fdz``, which calls it (one copy). ``structured``: ``functions`` hold
+    ``sv_ctrl_Fdz`` (the Newton direction) and the header defines ``SV_STRUCTURED`` (the
+    runtime's Newton takes it)."""
     n, l, m = sizes
     files = {}
     by_name = {f.name(): f for f in functions}
