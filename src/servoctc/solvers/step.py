@@ -31,8 +31,10 @@ from .._core.errors import ConfigError
 from .._core.status import Status
 
 __all__ = [
+    "LINEAR_SOLVERS",
     "MAX_NEWTON_ITER",
     "MAX_NEWTON_TOL",
+    "SPARSE_MIN_UNKNOWNS",
     "Newton",
     "NewtonOptions",
     "StepLayout",
@@ -49,6 +51,15 @@ MAX_NEWTON_TOL = 1e-3
 MAX_NEWTON_ITER = 1000
 
 JacobianKind = Literal["exact", "finite-difference"]
+LinearSolverKind = Literal["auto", "dense", "sparse"]
+#: the accepted values of ``Newton.linear_solver``
+LINEAR_SOLVERS = ("auto", "dense", "sparse")
+#: ``linear_solver="auto"`` takes the structured (sparse) Newton direction from this many
+#: unknowns per step on. Below it the dense LU is about as fast (the compiled step's
+#: crossing is at 40-45 unknowns, benchmarks/bench_scaling.py, docs/performance.md) and
+#: keeps the results of the earlier releases bit for bit: the paper's planar model has
+#: 20 unknowns, the spatial one 49.
+SPARSE_MIN_UNKNOWNS = 50
 
 
 class StepLayout(NamedTuple):
@@ -111,6 +122,10 @@ class StepProblem(Protocol):
         """``F`` at every column of ``Z`` (``nz x k``), as the columns of the result."""
         ...
 
+    # optional: ``residual_and_direction(z) -> (F(z), J(z)^-1 F(z))``, the Newton
+    # direction from a structured (sparse) factorisation; a problem that has it (not
+    # None) is asked for it by Newton(linear_solver="sparse" or "auto" on a large model)
+
 
 class StepReport(NamedTuple):
     """What a step solve did: the returned ``z`` and how it got there (a named tuple: it
@@ -159,6 +174,15 @@ class Newton:
         of ``F`` as in the paper.
     fd_step : float
         Relative step of the forward differences: ``dz_j = fd_step * max(1, |z_j|)``.
+    linear_solver : {"auto", "dense", "sparse"}
+        How the Newton system ``J dz = F`` is solved (exact Jacobian only; the
+        finite-difference Jacobian is always dense). ``"dense"``: a dense LU, as the
+        earlier releases; ``"sparse"``: the structured step, the Newton direction
+        generated from the model with the gains' pattern built in and CasADi's sparse
+        QR on the Jacobian's structural pattern (the same residual, tolerance and
+        iterates up to round-off; much cheaper to generate, compile and run for large
+        models, see docs/performance.md); ``"auto"`` (default): ``"sparse"`` from
+        :data:`SPARSE_MIN_UNKNOWNS` unknowns per step on, else ``"dense"``.
 
     ``NewtonOptions`` is the same class under its earlier name.
     """
@@ -167,6 +191,7 @@ class Newton:
     max_iter: int = 20
     jacobian: JacobianKind = "exact"
     fd_step: float = 1e-7
+    linear_solver: LinearSolverKind = "auto"
 
     def __post_init__(self) -> None:
         object.__setattr__(
@@ -199,6 +224,11 @@ class Newton:
                 f"NewtonOptions: jacobian={self.jacobian!r} is invalid; "
                 "expected 'exact' or 'finite-difference'"
             )
+        if self.linear_solver not in LINEAR_SOLVERS:
+            raise ConfigError(
+                f"NewtonOptions: linear_solver={self.linear_solver!r} is invalid; "
+                "expected 'auto', 'dense' or 'sparse'"
+            )
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -207,9 +237,19 @@ class Newton:
     def exact(self) -> bool:
         return self.jacobian == "exact"
 
+    def structured(self, nz: int) -> bool:
+        """Whether a step of ``nz`` unknowns takes the structured (sparse) Newton
+        direction: exact Jacobian and ``linear_solver`` "sparse", or "auto" with
+        ``nz >= SPARSE_MIN_UNKNOWNS``."""
+        if not self.exact or self.linear_solver == "dense":
+            return False
+        return self.linear_solver == "sparse" or nz >= SPARSE_MIN_UNKNOWNS
+
     def evaluations(self, iterations: Any, nz: int) -> tuple[Any, Any]:
         """Jacobian and residual evaluations of a solve that took ``iterations`` updates
         (elementwise for an array of iteration counts)."""
+        if self.structured(nz):  # F at every iterate, the direction where not converged
+            return iterations, iterations + 1
         if self.jacobian == "exact":
             return iterations + 1, iterations + 1
         return iterations, iterations + 1 + iterations * nz
@@ -224,9 +264,14 @@ class Newton:
         z = np.asarray(z0, dtype=float)
         nres = njac = 0
         exact = self.exact
+        direction = getattr(problem, "residual_and_direction", None)
+        if direction is not None and not self.structured(z.size):
+            direction = None
         res = res0 = float("nan")
         for it in range(self.max_iter + 1):
-            if exact:
+            if direction is not None:  # the direction only when it is needed
+                F, J = problem.residual(z), None
+            elif exact:
                 F, J = problem.residual_and_jacobian(z)
                 njac += 1
             else:
@@ -241,6 +286,13 @@ class Newton:
                 return StepReport(z, Status.OK, it, res, res0, njac, nres)
             if it == self.max_iter:
                 break
+            if direction is not None:
+                _, dz = direction(z)
+                njac += 1
+                if not np.all(np.isfinite(dz)):  # the sparse QR met a zero pivot
+                    return StepReport(z, Status.SINGULAR, it, res, res0, njac, nres)
+                z = z - dz
+                continue
             if J is None:
                 J = self.fd_jacobian(problem, z, F.copy())
                 njac += 1

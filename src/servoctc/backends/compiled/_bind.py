@@ -14,10 +14,18 @@ import ctypes
 import numpy as np
 
 from ..._core.status import BY_CODE, Status
-from ...solvers import Bounded, StepReport
+from ...equations import unknowns
+from ...solvers import Bounded, Newton, StepReport
 from ...solvers.qp import QP_TOL
-from ..base import ControllerSpec, PlantSpec, cm, step_layout
-from ._library import CtrlParams, Library, PlantParams, StepInfo, library_for
+from ..base import ControllerSpec, PlantSpec, cm, step_layout, step_structure
+from ._library import (
+    CtrlParams,
+    Library,
+    PlantParams,
+    StepInfo,
+    library_for,
+    loaded_structures,
+)
 
 __all__ = [
     "ClosedLoopBinding",
@@ -112,7 +120,7 @@ class ControllerBinding:
 
     def __init__(self, spec: ControllerSpec) -> None:
         self.spec = spec
-        self.lib: Library = library_for(spec.model)
+        self.lib: Library = library_for(spec.model, structure=step_structure(spec))
         md = spec.model
         n, l, nz = md.n, md.l_g, spec.nz  # l: the entries of p (servo-constraints)
         self._keep: list = []
@@ -168,8 +176,9 @@ class PlantBinding:
 
     def __init__(self, spec: PlantSpec) -> None:
         md = spec.model
-        # a model with task outputs shares the library of its controllers
-        self.lib: Library = library_for(md, controller=bool(md.outputs))
+        # a model with task outputs shares the library of its controllers: one already
+        # built in this process, else that of the default Newton with diagonal gains
+        self.lib: Library = _plant_library(md)
         n, l = md.n, md.l
         self._keep: list = []
         self.params = plant_params(spec, self._keep)
@@ -189,13 +198,25 @@ class PlantBinding:
         return BY_CODE[status], self.q1, self.qdot1
 
 
+def _plant_library(md) -> Library:
+    if not md.outputs:
+        return library_for(md, controller=False)
+    built = loaded_structures(md)
+    if built:
+        return library_for(md, structure=built[0])
+    # a redundant input set has no Newton step (only the bounded solver's dense one)
+    square = not md.redundant
+    structure = "diagonal" if square and Newton().structured(unknowns(md)) else None
+    return library_for(md, structure=structure)
+
+
 class ClosedLoopBinding:
     """``sv_simulate`` for one controller and plant (possibly on models differing in
     inertia, geometry or Baumgarte parameters)."""
 
     def __init__(self, cspec: ControllerSpec, pspec: PlantSpec) -> None:
         self.cspec = cspec
-        self.lib: Library = library_for(cspec.model, pspec.model)
+        self.lib: Library = library_for(cspec.model, pspec.model, structure=step_structure(cspec))
         self._keep: list = []
         self.cparams = ctrl_params(cspec, self._keep)
         self.pparams = plant_params(pspec, self._keep)
@@ -243,7 +264,10 @@ def simulate_batch(
     """``sv_simulate_batch``: case ``k`` runs ``cspecs[k]`` with ``pspecs[k]`` (one geometry
     for all) over the ``k``-th slices of the arrays; returns each case's failure info."""
     K = len(cspecs)
-    lib = library_for(cspecs[0].model, pspecs[0].model)
+    # one library for all: the cases' gain patterns differ only if some are full
+    structures = {step_structure(c) for c in cspecs}
+    structure = structures.pop() if len(structures) == 1 else "full"
+    lib = library_for(cspecs[0].model, pspecs[0].model, structure=structure)
     cps, pps, fails = (CtrlParams * K)(), (PlantParams * K)(), (StepInfo * K)()
     keep: list = []
     for k in range(K):
