@@ -2,13 +2,16 @@
 and writes JSON to benchmarks/results/cli.json.
 
     .venv/bin/python benchmarks/bench_cli.py [--repeats 7] [--servoctc PATH]
+                                             [--baseline PATH]
 
 Every command is run ``--repeats`` times, interleaved (one round runs each command
 once), after one warm-up round that also fills the compile cache; the table gives
 medians, and each median's ratio to ``python -c "import numpy"`` measured in the same
 rounds (the interpreter's own start-up with the lightest numeric import), so that the
 figures of a loaded machine can be compared. ``--servoctc`` times another installation
-(e.g. an older checkout's ``.venv/bin/servoctc``) side by side.
+(e.g. an older checkout's ``.venv/bin/servoctc``); ``--baseline`` times a second one side
+by side in the same rounds (its rows are prefixed ``base:``, and the table adds the ratio
+of each command's median to the baseline's).
 """
 
 from __future__ import annotations
@@ -25,14 +28,17 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+NUMPY = "python -c 'import numpy'"
 
 
-def commands(servoctc: str, out: str) -> dict[str, list[str]]:
+def commands(servoctc: str, out: str, prefix: str = "") -> dict[str, list[str]]:
     return {
-        "python -c 'import numpy'": [sys.executable, "-c", "import numpy"],
-        "servoctc --help": [servoctc, "--help"],
-        "servoctc run --no-figure": [servoctc, "run", "--out", f"{out}/a", "--no-figure", "-q"],
-        "servoctc run": [servoctc, "run", "--out", f"{out}/b", "-q"],
+        f"{prefix}servoctc --help": [servoctc, "--help"],
+        f"{prefix}servoctc run --no-figure": [
+            servoctc,
+            *("run", "--out", f"{out}/{prefix}a", "--no-figure", "-q"),
+        ],
+        f"{prefix}servoctc run": [servoctc, "run", "--out", f"{out}/{prefix}b", "-q"],
     }
 
 
@@ -40,9 +46,12 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--servoctc", default=str(Path(sys.executable).parent / "servoctc"))
+    ap.add_argument("--baseline", default=None, help="a second servoctc, timed side by side")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as out:
-        cmds = commands(args.servoctc, out)
+        cmds = {NUMPY: [sys.executable, "-c", "import numpy"], **commands(args.servoctc, out)}
+        if args.baseline:
+            cmds.update(commands(args.baseline, out, "base: "))
         times: dict[str, list[float]] = {k: [] for k in cmds}
         for rnd in range(args.repeats + 1):
             for name, cmd in cmds.items():
@@ -50,21 +59,32 @@ def main() -> None:
                 subprocess.run(cmd, check=True, capture_output=True)
                 if rnd:  # round 0 warms the caches (compile cache, file system, fonts)
                     times[name].append(time.perf_counter() - t0)
-    base = statistics.median(times["python -c 'import numpy'"])
+    base = statistics.median(times[NUMPY])
     rows = {
         k: {"median_s": statistics.median(v), "ratio_to_numpy": statistics.median(v) / base}
         for k, v in times.items()
     }
-    print(f"{'command':28s} {'median':>9s} {'x numpy':>8s}")
+    if args.baseline:
+        for k, r in rows.items():
+            if f"base: {k}" in rows:
+                r["ratio_to_baseline"] = r["median_s"] / rows[f"base: {k}"]["median_s"]
+    print(f"{'command':34s} {'median':>9s} {'x numpy':>8s} {'x base':>7s}")
     for k, r in rows.items():
-        print(f"{k:28s} {r['median_s']:8.3f}s {r['ratio_to_numpy']:8.1f}")
+        rb = f"{r['ratio_to_baseline']:7.2f}" if "ratio_to_baseline" in r else ""
+        print(f"{k:34s} {r['median_s']:8.3f}s {r['ratio_to_numpy']:8.1f} {rb}")
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(f"({args.repeats} rounds; load average {load:.2f}; {platform.processor() or ''})")
     res = ROOT / "benchmarks" / "results"
     res.mkdir(parents=True, exist_ok=True)
     (res / "cli.json").write_text(
         json.dumps(
-            {"servoctc": args.servoctc, "repeats": args.repeats, "load": load, "rows": rows},
+            {
+                "servoctc": args.servoctc,
+                "baseline": args.baseline,
+                "repeats": args.repeats,
+                "load": load,
+                "rows": rows,
+            },
             indent=2,
         )
     )

@@ -179,3 +179,60 @@ def test_run_warns_in_one_line_for_a_non_minimum_phase_task(capsys, tmp_path):
     assert len(err) == 1 and err[0].startswith("warning: non-minimum-phase task")
     assert main([*args, "scenarios/cart_pole.toml", "--out", str(tmp_path / "b")]) == 0
     assert "warning" not in capsys.readouterr().err  # marginal: no warning
+
+
+def _pencil_zeros(lin) -> np.ndarray:
+    """The finite generalised eigenvalues of the Rosenbrock pencil by scipy's QZ: the
+    formulation ``LinearTask.zeros`` used before it went numpy-only (an independent one)."""
+    import scipy.linalg as sla
+
+    A, B, C = lin.state_space()
+    nx, l = A.shape[0], B.shape[1]
+    tau = lin.time_scale()
+    P = np.block([[A * tau, B], [C, np.zeros((l, l))]])
+    E = np.block([[np.eye(nx), np.zeros((nx, l))], [np.zeros((l, nx + l))]])
+    alpha, beta = sla.eig(P, E, right=False, homogeneous_eigvals=True)
+    finite = np.abs(beta) > np.abs(alpha) / 1e8
+    return alpha[finite] / beta[finite] / tau
+
+
+@pytest.mark.parametrize(
+    ("name", "cls", "count"),
+    [
+        ("paper", "marginal", 2),
+        ("spatial", "marginal", 4),
+        ("cart_pole", "marginal", 2),
+        ("two_mass_nmp", "non-minimum phase", 2),
+        ("crane", "flat", 0),
+        ("crane_winch", "flat", 0),
+        ("two_link_arm", "flat", 0),
+        ("mass_spring_chain", "flat", 0),
+    ],
+)
+def test_numpy_zeros_match_the_qz_pencil(name, cls, count):
+    """V* (numpy only, what `servoctc run` computes for its warning) against the QZ
+    algorithm on the Rosenbrock pencil: the same zeros, hence the same verdict."""
+    from servoctc.analysis.zero_dynamics import _classify
+    from servoctc.scenario.files import builtin_scenario
+
+    zd = scenario_zero_dynamics(builtin_scenario(name))
+    ref = _pencil_zeros(zd.linear)
+    assert zd.eigenvalues.size == ref.size == count
+    assert zd.classification == _classify(ref, zd.tol) == cls
+    for z in ref:  # each QZ zero has a V* zero within 1e-9 relative (multiple ones too)
+        assert np.min(np.abs(zd.eigenvalues - z)) <= 1e-9 * max(1.0, abs(z))
+
+
+def test_run_does_not_import_scipy(tmp_path):
+    """The non-minimum-phase check of `servoctc run` costs no scipy import (0.2-0.3 s)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys; from servoctc.cli import main; "
+        f"rc = main(['run', '--no-figure', '-q', '--t-final', '0.05', '--out', r'{tmp_path}']); "
+        "print(rc, sorted({m.split('.')[0] for m in sys.modules} & {'scipy', 'matplotlib'}))"
+    )
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.split("\n")[-2] == "0 []"

@@ -136,25 +136,57 @@ class LinearTask:
         o = self.infinite_zero_orders()
         return None if o is None else max(o)
 
-    def zeros(self) -> np.ndarray:
+    def zeros(self, rtol: float = 1e-9) -> np.ndarray:
         """The invariant zeros (eigenvalues of the zero dynamics, 1/s), sorted by real part
-        then imaginary part; empty if there are no internal dynamics (flat)."""
-        import scipy.linalg as sla
+        then imaginary part; empty if there are no internal dynamics (flat).
 
+        Computed with numpy alone (no generalised eigenproblem, so no scipy on the run
+        path): the zero dynamics live on ``V*``, the largest subspace of ``ker C`` that
+        an input can keep invariant (Wonham's algorithm, in time scaled by
+        :meth:`time_scale`)::
+
+            V_0 = ker C,    V_(k+1) = ker C  n  A^-1 (V_k + im B)    until it stops shrinking
+
+        and on ``V*`` the output-zeroing input makes ``A V = V Y - B X``: the zeros are
+        the eigenvalues of ``Y``, the finite eigenvalues of the Rosenbrock pencil (module
+        docstring) of an invertible task. ``rtol``: relative singular-value threshold of
+        the rank decisions (the matrices are scaled to unit size)."""
         A, B, C = self.state_space()
         nx, l = A.shape[0], B.shape[1]
         if C.shape[0] != l:
             raise ValueError("zeros: as many outputs as inputs are needed")
-        tau = self.time_scale()
-        P = np.block([[A * tau, B], [C, np.zeros((l, l))]])
-        E = np.block([[np.eye(nx), np.zeros((nx, l))], [np.zeros((l, nx + l))]])
-        w = sla.eig(P, E, right=False, homogeneous_eigvals=True)
-        alpha, beta = w[0], w[1]
-        big = 1e8
-        finite = np.abs(beta) > np.abs(alpha) / big
-        z = alpha[finite] / beta[finite] / tau
+        d, tau = self.dof, self.time_scale()
+        # scaled time t/tau with the state [xi, tau xi']: A_s = tau T A T^-1, T = diag(I, tau)
+        T = np.concatenate([np.ones(d), np.full(nx - d, tau)])
+        As = tau * (T[:, None] * A / T[None, :])
+        Bs = T[:, None] * B
+        Cs = C / T[None, :]
+        Bs = Bs / np.maximum(np.linalg.norm(Bs, axis=0, keepdims=True), 1e-300)
+        Cs = Cs / np.maximum(np.linalg.norm(Cs, axis=1, keepdims=True), 1e-300)
+        V = _null_space(Cs, nx, rtol)
+        while V.shape[1]:
+            U = _range(np.hstack([V, Bs]), rtol)
+            Uperp = _null_space(U.T, nx, rtol)  # (V + im B)^perp
+            Vn = _null_space(np.vstack([Cs, Uperp.T @ As]), nx, rtol)
+            if Vn.shape[1] == V.shape[1]:
+                break
+            V = Vn
+        if V.shape[1] == 0:
+            return np.zeros(0)
+        k = V.shape[1]
+        Y = np.linalg.lstsq(np.hstack([V, Bs]), As @ V, rcond=None)[0][:k]
+        z = np.linalg.eigvals(Y) / tau
         z = np.where(np.abs(z.imag) < 1e-9 * np.maximum(1.0, np.abs(z)), z.real, z)
         return np.array(sorted(z, key=lambda c: (round(c.real, 9), c.imag)))
+
+
+def _range(P: np.ndarray, rtol: float) -> np.ndarray:
+    """An orthonormal basis of the column space of ``P``."""
+    if P.size == 0:
+        return P[:, :0]
+    u, s, _ = np.linalg.svd(P, full_matrices=False)
+    rank = int(np.sum(s > rtol * max(s[0], np.finfo(float).tiny))) if s.size else 0
+    return u[:, :rank].copy()
 
 
 def linearize_at_rest(model: Any, q0: Any, u0: Any = None, lam0: Any = None) -> LinearTask:
