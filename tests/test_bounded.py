@@ -305,14 +305,72 @@ def test_levels_decide_which_soft_constraint_gives_way():
     assert 1.5 * dz_first[0] < z_first[1]  # and dz_SU likewise
 
 
-def test_standalone_c_refuses_the_bounded_solver(tmp_path):
+def _recorded_steps(case, rows):
+    """Steps of a VM run of ``case`` (Python's bounded solver) repeated from their
+    recorded warm starts: ``(desired_i, q_i, qdot_i, p_next, solution)`` per row."""
+    from servoctc.control.controller import DesiredState
+
+    res = case.replace(backend="vm").run()
+    ctrl = case.replace(backend="vm").controller()
+    out = []
+    for i in rows:
+        desired = DesiredState(res.qd[i], res.yd[i], res.u[i - 1], res.lam_d[i - 1])
+        p_next = case.reference((i + 1) * case.h)
+        sol = ctrl.step(desired, res.q[i], res.qdot[i], p_next)
+        out.append((desired, res.q[i], res.qdot[i], p_next, sol))
+    return ctrl, out
+
+
+@requires_compiler
+@pytest.mark.slow
+@pytest.mark.parametrize("hard", [False, True])
+def test_standalone_c_bounded_step_is_pythons(tmp_path, hard):
+    """write_standalone with a Bounded solver: the C project builds with its Makefile and
+    its test program repeats steps of Python's bounded solver: u to 1e-9, with cable
+    bounds active (paper_bounded at t = 4.00-4.06 s, soft rows released) and with every
+    servo-constraint hard (the bounds checked at the root, none binding)."""
+    import re
+    import shutil
+    import subprocess
+
     from servoctc.backends.compiled import write_standalone
 
+    if hard:  # every servo-constraint hard, the cables' 5 N bounds (feasible before 4 s)
+        case = paper_scenario(t_final=3.5).replace(solver=Bounded(lower=CABLES_5N))
+        rows = [1, 100, 250, 349]
+    else:
+        case = load_scenario(PAPER_BOUNDED)
+        rows = [200, 400, 401, 402, 404, 406]
+    ctrl, records = _recorded_steps(case, rows)
+    u = np.array([r[4].u for r in records])
+    if not hard:  # bounds active in the recorded steps: some cable at 5 N
+        assert np.any(np.abs(u - 5.0) < 1e-9)
+    paths = write_standalone(ctrl, tmp_path, record=records)
+    assert "P->method = 1;" in paths["servoctc_params.c"].read_text()
+    make = shutil.which("make")
+    if make is None:
+        pytest.skip("no make on this machine")
+    p = subprocess.run([make, "-s", "test"], cwd=tmp_path, capture_output=True, text=True)
+    assert p.returncode == 0, p.stdout + p.stderr
+    pat = r"status (\d+) iterations (\d+) .*max\|u - u_python\| (\S+) \(python: (\d+)\)"
+    lines = re.findall(pat, p.stdout)
+    assert len(lines) == len(rows)
+    assert all(st == "0" and float(err) <= 1e-9 and i == ip for st, i, err, ip in lines), p.stdout
+
+
+def test_standalone_c_refuses_another_solver(tmp_path):
+    from servoctc.backends.compiled import write_standalone
+
+    class Other:  # a step solver written outside servoctc
+        def solve(self, problem, z0):  # pragma: no cover - never called
+            raise AssertionError
+
+        def to_dict(self):
+            return {"type": "Other"}
+
     case = paper_scenario(t_final=0.1)
-    ctrl = sc.ServoConstraintCTC(
-        case.model, case.KP, case.KD, case.h, solver=Bounded(), backend="vm"
-    )
-    with pytest.raises(ConfigError, match="Newton step only"):
+    ctrl = sc.ServoConstraintCTC(case.model, case.KP, case.KD, case.h, solver=Other(), backend="vm")
+    with pytest.raises(ConfigError, match="Newton and the Bounded step solvers"):
         write_standalone(ctrl, tmp_path)
 
 

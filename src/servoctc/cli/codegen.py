@@ -1,4 +1,5 @@
-"""``servoctc codegen``: the paper controller's step as standalone C, with a test program."""
+"""``servoctc codegen [SCENARIO]``: a scenario's controller step (default the paper's) as
+standalone C, with a test program."""
 
 from __future__ import annotations
 
@@ -7,11 +8,20 @@ from typing import Annotated
 
 import typer
 
-from ._app import app, positive
+from ._app import app, positive, resolve_scenario
 
 
 @app.command()
 def codegen(
+    scenario_file: Annotated[
+        Path | None,
+        typer.Argument(
+            metavar="SCENARIO",
+            help="Scenario file (TOML); default the paper scenario. Its solver (Newton or "
+            "bounded) is the one written.",
+            show_default=False,
+        ),
+    ] = None,
     out: Annotated[Path, typer.Option("--out", help="Folder for the C files.")] = Path(
         "out/codegen"
     ),
@@ -24,13 +34,14 @@ def codegen(
         ),
     ] = 3.0,
 ) -> None:
-    """Write the controller step of the paper scenario as C99 (no Python, no CasADi)."""
+    """Write the controller step of a scenario (default the paper's) as C99 (no Python, no
+    CasADi), with its solver: Newton, or the bounded solver (input bounds, soft
+    servo-constraints)."""
     from ..backends.compiled.standalone import write_standalone
-    from ..models.acroboter_planar import paper_scenario
 
     if out.exists() and not out.is_dir():
         raise typer.BadParameter(f"{str(out)!r} is a file; expected a folder", param_hint="'--out'")
-    sc = paper_scenario().replace(backend="vm")
+    sc = resolve_scenario(scenario_file).replace(backend="vm")
     if t_record > sc.t_final:
         raise typer.BadParameter(
             f"{t_record!r} is after the scenario's end {sc.t_final:g} s", param_hint="'--t-record'"
