@@ -261,17 +261,47 @@ def test_bench_json_compares_the_same_problem():
     method solved the same closed loop (same trajectory) -- not a timing test."""
     import json
 
-    from servoctc.benchmark import METHODS, run_benchmark
+    from servoctc.benchmark import BOUNDED_METHODS, METHODS, run_benchmark
 
     res = run_benchmark(repeats=1, t_final=0.3)
     json.dumps(res)
-    assert (
-        set(res["methods"])
-        == set(METHODS)
-        == {"paper_fd", "fsolve", "casadi_rootfinder", "vm", "compiled_api", "compiled_batch"}
-    )
+    assert set(METHODS) == {
+        "paper_fd",
+        "fsolve",
+        "casadi_rootfinder",
+        "vm",
+        "compiled_api",
+        "compiled_batch",
+    }
+    # no bound is active on paper_bounded before t = 4 s: no bounded_active row
+    assert set(res["methods"]) == set(METHODS) | set(BOUNDED_METHODS) - {"bounded_active"}
+    assert res["bounded_scenario"] == "paper_bounded"
     for name, m in res["methods"].items():
         assert m["step_us"] > 0 and m["max_dq_m"] < 1e-9, name
     assert res["methods"]["paper_fd"]["speedup_vs_paper_fd"] == 1.0
     assert res["floor_us"] > 0 and res["machine"]["cores"] >= 1
     assert res["compile"]["first_compile_compiled"] and not res["compile"]["cache_hit_compiled"]
+
+
+@needs_cc
+@pytest.mark.slow
+def test_bench_bounded_rows_time_the_steps_with_bounds_active():
+    """The bounded rows of `servoctc bench` on paper_bounded to t = 4.1 s: the steps with a
+    cable at its 5 N bound (rows 400-406, from result.info.bounded) are the ones timed
+    as bounded_active, and every bounded method solved the same closed loop."""
+    from servoctc.benchmark import _bounded_rows, _compiled_api
+    from servoctc.scenario.files import builtin_scenario
+
+    sc = paper_scenario(t_final=4.1)
+    times, iters, dq, name, active = _bounded_rows("acroboter_planar", sc, 1, _compiled_api(sc)[0])
+    info = builtin_scenario("paper_bounded", t_final=4.1).run().info.bounded["active"]
+    rows = set()
+    for sides in info.values():
+        for r in sides.values():
+            for a, b in r["intervals"]:
+                rows |= set(range(round(a / sc.h), round(b / sc.h)))  # [t_first, t_last + h]
+    assert name == "paper_bounded" and active == len(rows) == len(times["bounded_active"]) > 3
+    assert len(times["bounded_compiled_api"]) == len(times["bounded_vm"]) == 411
+    assert all(v < 1e-9 for v in dq.values()), dq
+    # the QP adds the bound: the active steps take more iterations than the mean step
+    assert np.mean(iters["bounded_active"]) > np.mean(iters["bounded_compiled_api"])

@@ -33,6 +33,21 @@ Methods:
 ``compiled_batch``
     servoctc, compiled backend, the whole closed loop in one call of the C runtime.
 
+The bounded step solver (:class:`~servoctc.solvers.Bounded`, issue 13) on the model's
+bounded scenario (:data:`BOUNDED_SCENARIOS`: ``paper_bounded``, the paper's task with
+cables that cannot push, for the planar model; ``spatial_fast_bounded`` for the spatial
+one), its trajectories compared with that scenario's compiled batch run:
+
+``bounded_vm``, ``bounded_compiled_api``, ``bounded_compiled_batch``
+    as ``vm``, ``compiled_api``, ``compiled_batch`` above, every step;
+``bounded_active``
+    the ``bounded_compiled_api`` steps on which a bound is active (an input at a bound
+    to 1e-9 relative), where the inner QP works;
+``bounded_all_hard``
+    ``Bounded()`` (every servo-constraint hard, no bound: Newton's problem) on the
+    model's own scenario through the compiled API, against ``compiled_api``'s
+    trajectory: the price of the bounded solver where it reduces to Newton.
+
 The arithmetic floor counts the flops of one step (CasADi instructions of F and dF/dz per
 Newton iteration, LU ``2/3 n^3`` and the solves, four KKT evaluations and solves of the
 plant) and divides by the machine's dense-LU throughput measured with LAPACK
@@ -76,6 +91,20 @@ FSOLVE_WORST = [0.0]
 BATCH_CPU_US: list[float] = []
 
 METHODS = ("paper_fd", "fsolve", "casadi_rootfinder", "vm", "compiled_api", "compiled_batch")
+
+#: the built-in scenario of each bench model that the bounded solver's rows run
+BOUNDED_SCENARIOS = {
+    "acroboter_planar": "paper_bounded",
+    "acroboter_spatial": "spatial_fast_bounded",
+}
+
+BOUNDED_METHODS = (
+    "bounded_vm",
+    "bounded_compiled_api",
+    "bounded_active",
+    "bounded_compiled_batch",
+    "bounded_all_hard",
+)
 
 
 def machine() -> dict[str, Any]:
@@ -211,11 +240,19 @@ def _methods(sc) -> dict[str, Any]:
 
 
 def _compiled_api(sc) -> tuple[np.ndarray, list[float], list[int]]:
+    """The closed loop through the Python API (``ControlLoop.step``, ``plant.step``) on
+    ``sc``'s backend (compiled unless ``sc`` says otherwise)."""
+    return _api_loop(sc)[:3]
+
+
+def _api_loop(sc) -> tuple[np.ndarray, list[float], list[int], np.ndarray]:
+    """:func:`_compiled_api` and the inputs ``u`` of every row."""
     ctrl, plant = sc.controller(), sc.plant()
     loop = ctrl.loop(sc.reference, sc.qd0, sc.yd0)
     N = round(sc.t_final / sc.h)
     q, qdot = sc.q0.copy(), sc.qdot0.copy()
     Q, times, iters = np.empty((N + 1, sc.model.n)), [], []
+    U = np.empty((N + 1, sc.model.l))
     clock = time.perf_counter
     for i in range(N + 1):
         Q[i] = q
@@ -225,7 +262,62 @@ def _compiled_api(sc) -> tuple[np.ndarray, list[float], list[int]]:
             q, qdot = plant.step(q, qdot, s.u, sc.h)
         times.append(clock() - t0)
         iters.append(s.iterations)
-    return Q, times, iters
+        U[i] = s.u
+    return Q, times, iters, U
+
+
+def _at_bound(sc, U: np.ndarray) -> np.ndarray:
+    """Rows of ``U`` with an input at a bound of ``sc``'s Bounded solver (the rule of
+    ``result.info.bounded["active"]``: ``ACTIVE_TOL`` relative)."""
+    from .backends.base import step_layout
+    from .simulation.metrics import ACTIVE_TOL
+
+    plan = sc.solver.plan(step_layout(sc.model))
+    lo, hi = plan.lower, plan.upper
+    at = np.zeros(U.shape, dtype=bool)
+    for b in (lo, hi):
+        fin = np.isfinite(b)  # an infinite bound is never active
+        at[:, fin] |= np.abs(U[:, fin] - b[fin]) <= ACTIVE_TOL * (1 + np.abs(b[fin]))
+    return np.any(at, axis=1)
+
+
+def _bounded_rows(model: str, sc, repeats: int, Qnewton: np.ndarray, progress=None):
+    """The bounded solver's rows (module docstring): ``(times, iterations, max_dq,
+    scenario name, active steps)`` by method, interleaved over ``repeats``."""
+    from .scenario.files import builtin_scenario
+    from .solvers import Bounded
+
+    bsc = builtin_scenario(BOUNDED_SCENARIOS[model], t_final=sc.t_final)
+    hard = sc.replace(solver=Bounded())
+    bsc.run(), hard.run()  # compile (or find the cache) before timing
+    times: dict[str, list[float]] = {m: [] for m in BOUNDED_METHODS}
+    iters: dict[str, list[int]] = {}
+    dq: dict[str, float] = {}
+    active = 0
+    for r in range(repeats):
+        if progress:
+            progress(f"repeat {r + 1}/{repeats}: bounded")
+        Qb, per_step, it_b, _ = _compiled_batch(bsc)
+        times["bounded_compiled_batch"].append(per_step)
+        iters["bounded_compiled_batch"], dq["bounded_compiled_batch"] = it_b, 0.0
+        Q, ts, it, U = _api_loop(bsc)
+        mask = _at_bound(bsc, U)
+        active = int(mask.sum())
+        times["bounded_compiled_api"] += ts
+        times["bounded_active"] += [t for t, a in zip(ts, mask, strict=True) if a]
+        iters["bounded_compiled_api"] = it
+        iters["bounded_active"] = [i for i, a in zip(it, mask, strict=True) if a]
+        dq["bounded_compiled_api"] = dq["bounded_active"] = float(np.abs(Q - Qb).max())
+        Q, ts, it, _ = _api_loop(bsc.replace(backend="vm"))
+        times["bounded_vm"] += ts
+        iters["bounded_vm"], dq["bounded_vm"] = it, float(np.abs(Q - Qb).max())
+        Q, ts, it, _ = _api_loop(hard)
+        times["bounded_all_hard"] += ts
+        iters["bounded_all_hard"] = it
+        dq["bounded_all_hard"] = float(np.abs(Q - Qnewton).max())
+    if not active:  # pragma: no cover - the scenarios are built so that bounds bind
+        times.pop("bounded_active")
+    return times, iters, dq, bsc.name, active
 
 
 def _compiled_batch(sc) -> tuple[np.ndarray, float, list[int], float]:
@@ -350,7 +442,7 @@ def run_benchmark(
     iters: dict[str, list[int]] = {}
     dq: dict[str, float] = {}
     e2e: list[float] = []
-    Qref = None
+    Qref = Qapi = None
     sc.run()  # compile (or find the cache) before timing
     BATCH_CPU_US.clear()
     for r in range(repeats):
@@ -362,12 +454,14 @@ def run_benchmark(
         Q, ts, it = _compiled_api(sc)
         times["compiled_api"] += ts
         iters["compiled_api"], dq["compiled_api"] = it, float(np.abs(Q - Qref).max())
+        Qapi = Q
         for name, (solve, plant) in meths.items():
             if progress:
                 progress(f"repeat {r + 1}/{repeats}: {name}")
             Q, ts, it = _python_loop(sc, solve, plant)
             times[name] += ts
             iters[name], dq[name] = it, float(np.abs(Q - Qref).max())
+    btimes, biters, bdq, bname, bactive = _bounded_rows(model, sc, repeats, Qapi, progress)
     mean_it = float(np.mean(iters["compiled_batch"]))
     floor, floor_info = _floor_us(sc, mean_it)
     base = statistics.median(times["paper_fd"])
@@ -393,6 +487,17 @@ def run_benchmark(
             entry["note"] = "newton_iterations_mean counts fsolve's function evaluations"
             entry["max_final_residual"] = FSOLVE_WORST[0]
         out["methods"][m] = entry
+    for m, ts in btimes.items():
+        med = statistics.median(ts)
+        out["methods"][m] = {
+            "step_us": med * 1e6,
+            "speedup_vs_paper_fd": base / med,
+            "newton_iterations_mean": float(np.mean(biters[m])),
+            "max_dq_m": bdq[m],
+            "scenario": sc.name if m == "bounded_all_hard" else bname,
+            **({"steps": bactive} if m == "bounded_active" else {}),
+        }
+    out["bounded_scenario"] = bname
     out["end_to_end_ms"] = statistics.median(e2e) * 1e3
     out["compile"] = compile_times(factory)
     out["floor_us"] = floor

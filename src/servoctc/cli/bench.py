@@ -72,6 +72,13 @@ def bench(
         )
     con = Console()
     con.print(tab)
+    act = res["methods"].get("bounded_active")
+    con.print(
+        f"bounded_*: the bounded step solver on the {res['bounded_scenario']} scenario"
+        + (f" (bounded_active: its {act['steps']} steps with a bound active)" if act else "")
+        + f"; bounded_all_hard: Bounded() on the {res['scenario']} scenario, "
+        "max |dq| against compiled_api"
+    )
     con.print(
         f"arithmetic floor: {res['floor_us']:.2f} us per step "
         f"({res['floor']['flops_per_step']:.0f} flops at "
