@@ -168,24 +168,95 @@ def _check_folder(out: Path) -> Path:
     return out
 
 
+#: ``servoctc run`` shows its progress bar when the run is predicted to take longer, s
+PROGRESS_THRESHOLD_S = 2.0
+#: the bar is decided on after this many steps or this time, s, whichever comes first
+PROGRESS_PROBE_STEPS = 100
+PROGRESS_PROBE_S = 0.2
+
+
+def progress_bar_wanted(
+    done: int,
+    total: int,
+    elapsed_s: float,
+    *,
+    threshold_s: float = PROGRESS_THRESHOLD_S,
+    probe_steps: int = PROGRESS_PROBE_STEPS,
+    probe_s: float = PROGRESS_PROBE_S,
+) -> bool:
+    """Whether ``servoctc run`` should show its progress bar now, ``done`` of ``total``
+    steps having taken ``elapsed_s`` seconds (timed from the first step's report, so the
+    controller's set-up, e.g. a compile, is not counted as a per-step cost).
+
+    The whole run is predicted from the measured cost per step, ``elapsed_s / done *
+    total``: the bar shows when that exceeds ``threshold_s`` (2 s) and the rest of the run,
+    ``elapsed_s / done * (total - done)``, is still more than a quarter of it (no bar that
+    appears only to vanish). Nothing is decided before a probe of ``probe_steps`` steps
+    or ``probe_s`` seconds (a few chunks of a compiled run, whose steps are reported in
+    1 % chunks), and nothing once the run is done. Re-evaluated at every report until the
+    bar shows, so a run that slows down later still gets it."""
+    if done <= 0 or done >= total:
+        return False
+    if done < probe_steps and elapsed_s < probe_s:
+        return False  # too early to predict
+    per_step = elapsed_s / done
+    predicted, remaining = per_step * total, per_step * (total - done)
+    return predicted > threshold_s and remaining > 0.25 * threshold_s
+
+
+def _progress_console():
+    """The console of the progress bar: stderr (the summary goes to stdout)."""
+    from rich.console import Console
+
+    return Console(stderr=True)
+
+
+def _interactive() -> bool:
+    return sys.stdout.isatty() and sys.stderr.isatty()
+
+
 def _run_with_progress(scenario, quiet: bool):
-    if quiet or not sys.stderr.isatty():
+    """``scenario.run()``, with a progress bar (rich, with ETA) when the run is predicted
+    to be long (:func:`progress_bar_wanted`); never with ``-q`` or when stdout or stderr
+    is not a terminal."""
+    if quiet or not _interactive():
         return scenario.run()
-    from rich.progress import BarColumn, Progress, TimeRemainingColumn
+    import time
 
-    with Progress(
-        "[progress.description]{task.description}",
-        BarColumn(),
-        "{task.completed}/{task.total} steps",
-        TimeRemainingColumn(),
-        transient=True,
-    ) as prog:
-        task = prog.add_task(f"simulating {scenario.name}", total=None)
+    state: dict = {"t0": None, "i0": 0, "prog": None, "task": None}
 
-        def cb(i: int, n: int) -> None:
-            prog.update(task, completed=i + 1, total=n + 1)
+    def cb(i: int, n: int) -> None:
+        now = time.perf_counter()
+        if state["t0"] is None:  # the first report: timing starts here
+            state["t0"], state["i0"] = now, i + 1
+            return
+        prog = state["prog"]
+        if prog is None:
+            done, total = i + 1 - state["i0"], n + 1 - state["i0"]
+            if not progress_bar_wanted(done, total, now - state["t0"]):
+                return
+            from rich.progress import BarColumn, Progress, TimeRemainingColumn
 
+            prog = Progress(
+                "[progress.description]{task.description}",
+                BarColumn(),
+                "{task.completed}/{task.total} steps",
+                TimeRemainingColumn(),
+                transient=True,
+                console=_progress_console(),
+            )
+            prog.start()
+            state["prog"], state["task"] = (
+                prog,
+                prog.add_task(f"simulating {scenario.name}", total=n + 1),
+            )
+        prog.update(state["task"], completed=i + 1, total=n + 1)
+
+    try:
         return scenario.run(callback=cb)
+    finally:
+        if state["prog"] is not None:
+            state["prog"].stop()
 
 
 def _spans(intervals) -> str:
