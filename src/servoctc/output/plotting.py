@@ -62,6 +62,15 @@ STYLE: dict[str, Any] = {
     "figure.facecolor": "white",
     "svg.fonttype": "none",
 }
+#: the grid of the planar motion figure (11 x 8 in): margins and gaps as fractions
+_PLANAR_MOTION_GRID = {
+    "left": 0.06,
+    "right": 0.992,
+    "bottom": 0.055,
+    "top": 0.93,
+    "wspace": 0.24,
+    "hspace": 0.3,
+}
 PHASE_STYLE: dict[str, Any] = {"color": "0.45", "lw": 0.9, "ls": ":", "zorder": 0}
 
 _F = TypeVar("_F", bound=Callable[..., Figure])
@@ -325,8 +334,11 @@ def plot_motion(
         ax_d = fig.add_subplot(gs[2, 2], sharex=ax_b)
         _strobe_3d(ax_3d, ax_top, result, info, idx, trace_point, hints)
     else:
-        fig = Figure(figsize=(11, 8), layout="constrained")
-        gs = fig.add_gridspec(3, 2, width_ratios=[1.15, 1])
+        # a fixed layout (what constrained layout gives for every built-in planar scenario,
+        # within 0.01 of the figure): constrained layout would measure every tick label
+        # twice per draw, a third of the time of `servoctc run`'s figure
+        fig = Figure(figsize=(11, 8))
+        gs = fig.add_gridspec(3, 2, width_ratios=[1.15, 1], **_PLANAR_MOTION_GRID)
         ax_a = fig.add_subplot(gs[:, 0])
         ax_b = fig.add_subplot(gs[0, 1])
         ax_c = fig.add_subplot(gs[1, 1], sharex=ax_b)
