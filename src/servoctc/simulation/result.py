@@ -17,6 +17,7 @@ import dataclasses
 import datetime
 import io
 import json
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -470,21 +471,27 @@ class SimulationResult:
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         cols = self.columns()
-        fields = []
+        fmts, lists, nan = [], [], False
         for values in cols.values():
             a = np.asarray(values)
             if a.dtype.kind in "iub":
-                s = a.astype(str)
+                fmts.append("%s")  # str() of the Python int / bool, as astype(str)
+                lists.append(a.tolist())
             else:
-                s = np.char.mod("%.17g", a.astype(float))
-                s[np.isnan(a)] = ""
-            fields.append(s)
+                a = a.astype(float)
+                nan = nan or bool(np.isnan(a).any())
+                fmts.append("%.17g")
+                lists.append(a.tolist())
         header = io.StringIO()
         csv.writer(header, lineterminator="\n").writerow(cols)
-        rows = np.stack(fields, axis=1) if fields else np.zeros((0, 0), dtype=str)
+        # one %-format per row (a tenth of the time of formatting column by column)
+        line = ",".join(fmts) + "\n"
+        text = "".join(line % row for row in zip(*lists, strict=True)) if lists else ""
+        if nan:  # NaN is an empty field ("%.17g" gives "nan"; no other field is "nan")
+            text = _NAN_FIELD.sub("", text)
         with path.open("w", newline="") as fh:
             fh.write(header.getvalue())
-            fh.writelines(",".join(r) + "\n" for r in rows)
+            fh.write(text)
         return path
 
     def plot(
@@ -515,6 +522,9 @@ class SimulationResult:
 def _or_empty(value: Mapping[str, Any] | None) -> Mapping[str, Any]:
     return {} if value is None else value
 
+
+#: a CSV field that is NaN as "%.17g" writes it
+_NAN_FIELD = re.compile(r"(?m)(?:^|(?<=,))nan(?=,|$)")
 
 _DEFAULT_AXES = {1: ["x"], 2: ["x", "z"], 3: ["x", "y", "z"]}
 
