@@ -116,14 +116,17 @@ def run(
             help="Write the motion figure (motion.png; the paper scenario's: figure3.png).",
         ),
     ] = True,
-    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No summary table.")] = False,
+    quiet: Annotated[
+        bool, typer.Option("--quiet", "-q", help="No summary table and no progress bar.")
+    ] = False,
     gains: Annotated[Path | None, typer.Option("--gains", help="Gains file (TOML).")] = None,
 ) -> None:
     """Run a scenario: the built-in paper scenario (planar ACROBOTER, Zelei & Stepan,
     Fig. 3) or a scenario file. Writes result.csv, result.json, result.nc,
     scenario.toml (the fully resolved scenario) and the motion figure (motion.png, or
     the name the scenario's plot_hints.motion_figure gives: the paper's figure3.png)
-    into --out."""
+    into --out. On a terminal, a run predicted to take more than 2 s (from its first
+    steps) shows a progress bar with the time remaining."""
     from ..output.atomic import check_target  # the API, loaded by the command only
     from ..output.io import write_run  # (a fast --help)
     from ..scenario.files import scenario_to_toml
