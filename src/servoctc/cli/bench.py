@@ -60,8 +60,9 @@ def bench(
         title=f"closed-loop step, {res['scenario']} scenario ({m['cpu']}, {m['cores']} cores, "
         f"load {m['load_1min']})"
     )
-    for col in ("method", "median step, us", "x vs paper_fd", "iterations/step", "max |dq|, m"):
-        tab.add_column(col, justify="right" if col != "method" else "left")
+    tab.add_column("method", no_wrap=True, min_width=22)  # names never cut (bounded_...)
+    for col in ("median step, us", "x vs paper_fd", "iterations/step", "max |dq|, m"):
+        tab.add_column(col, justify="right")
     for name, e in res["methods"].items():
         tab.add_row(
             name,
