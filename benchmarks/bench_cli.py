@@ -11,7 +11,8 @@ rounds (the interpreter's own start-up with the lightest numeric import), so tha
 figures of a loaded machine can be compared. ``--servoctc`` times another installation
 (e.g. an older checkout's ``.venv/bin/servoctc``); ``--baseline`` times a second one side
 by side in the same rounds (its rows are prefixed ``base:``, and the table adds the ratio
-of each command's median to the baseline's).
+of each command's median to the baseline's). ``cpu`` is the median CPU time (user +
+system) of the process, less sensitive than the wall time to other jobs on the machine.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ import argparse
 import json
 import os
 import platform
+import resource
 import statistics
 import subprocess
 import sys
@@ -53,25 +55,34 @@ def main() -> None:
         if args.baseline:
             cmds.update(commands(args.baseline, out, "base: "))
         times: dict[str, list[float]] = {k: [] for k in cmds}
+        cpu: dict[str, list[float]] = {k: [] for k in cmds}
         for rnd in range(args.repeats + 1):
             for name, cmd in cmds.items():
+                r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
                 t0 = time.perf_counter()
                 subprocess.run(cmd, check=True, capture_output=True)
+                t1 = time.perf_counter()
+                r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
                 if rnd:  # round 0 warms the caches (compile cache, file system, fonts)
-                    times[name].append(time.perf_counter() - t0)
+                    times[name].append(t1 - t0)
+                    cpu[name].append(r1.ru_utime - r0.ru_utime + r1.ru_stime - r0.ru_stime)
     base = statistics.median(times[NUMPY])
     rows = {
-        k: {"median_s": statistics.median(v), "ratio_to_numpy": statistics.median(v) / base}
+        k: {
+            "median_s": statistics.median(v),
+            "ratio_to_numpy": statistics.median(v) / base,
+            "cpu_s": statistics.median(cpu[k]),
+        }
         for k, v in times.items()
     }
     if args.baseline:
         for k, r in rows.items():
             if f"base: {k}" in rows:
                 r["ratio_to_baseline"] = r["median_s"] / rows[f"base: {k}"]["median_s"]
-    print(f"{'command':34s} {'median':>9s} {'x numpy':>8s} {'x base':>7s}")
+    print(f"{'command':34s} {'median':>9s} {'x numpy':>8s} {'cpu':>8s} {'x base':>7s}")
     for k, r in rows.items():
         rb = f"{r['ratio_to_baseline']:7.2f}" if "ratio_to_baseline" in r else ""
-        print(f"{k:34s} {r['median_s']:8.3f}s {r['ratio_to_numpy']:8.1f} {rb}")
+        print(f"{k:34s} {r['median_s']:8.3f}s {r['ratio_to_numpy']:8.1f} {r['cpu_s']:7.3f}s {rb}")
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(f"({args.repeats} rounds; load average {load:.2f}; {platform.processor() or ''})")
     res = ROOT / "benchmarks" / "results"

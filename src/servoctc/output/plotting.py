@@ -71,6 +71,10 @@ _PLANAR_MOTION_GRID = {
     "wspace": 0.24,
     "hspace": 0.3,
 }
+#: a title at the top of its axes (where matplotlib's automatic placement puts it when no
+#: tick labels are on top and the y offset text, at the left, does not reach the centred
+#: title): the automatic placement measures every y tick label at each draw
+_FIXED_TITLE: dict[str, Any] = {"y": 1.0}
 PHASE_STYLE: dict[str, Any] = {"color": "0.45", "lw": 0.9, "ls": ":", "zorder": 0}
 
 _F = TypeVar("_F", bound=Callable[..., Figure])
@@ -367,9 +371,9 @@ def plot_motion(
     ax_a.set_xlabel("x [m]")
     ax_a.set_ylabel("z [m]")
     if spatial:
-        ax_a.set_title("(a2) side view (x-z)")
+        ax_a.set_title("(a2) side view (x-z)", **_FIXED_TITLE)
     else:
-        ax_a.set_title("(a) stroboscopic motion")
+        ax_a.set_title("(a) stroboscopic motion", **_FIXED_TITLE)
         ax_a.legend(fontsize=7, loc="lower right", ncol=2)
 
     # (b) geometric constraint violation
@@ -383,7 +387,7 @@ def plot_motion(
         ax_b.set_ylabel("phi (constraint units)")
     else:
         ax_b.text(0.5, 0.5, "no geometric constraints", ha="center", transform=ax_b.transAxes)
-    ax_b.set_title("(b) geometric constraint violation")
+    ax_b.set_title("(b) geometric constraint violation", **_FIXED_TITLE)
 
     # (c), (d) servo-constraint errors
     ls = result.phis.shape[1]
@@ -395,7 +399,7 @@ def plot_motion(
             label = f"phi_s,{k + 1} ({result.outputs[k]}, {units[k]})"
             ax.plot(t, result.phis[:, k] * scale, lw=1.0, label=label)
         ax.set_ylabel(ylabel)
-        ax.set_title(f"{title} servo-constraint errors")
+        ax.set_title(f"{title} servo-constraint errors", **_FIXED_TITLE)
         _legend(ax, fontsize=7, ncol=3)  # skips a panel left empty (one or two outputs)
         ax.axhline(0, color="0.8", lw=0.6)
     shade_bounded_intervals(result, errors=(ax_c, ax_d))
