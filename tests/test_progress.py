@@ -15,14 +15,17 @@ from servoctc.cli.run import progress_bar_wanted
 @pytest.mark.parametrize(
     ("done", "total", "elapsed", "wanted"),
     [
-        # the paper scenario on the compiled backend: 601 rows in ~15 ms -> 0.015 s, no bar
+        # measured (servoctc run on a terminal, load ~4): the paper scenario, compiled,
+        # 601 rows in ~15 ms: no bar
         (102, 601, 0.0026, False),
-        # the paper scenario on the VM: ~1.2 ms a step -> 0.72 s, no bar
-        (102, 601, 0.12, False),
-        # 60 s of the paper scenario on the VM (6001 rows at 1.2 ms: 7.2 s): bar
-        (102, 6001, 0.12, True),
-        # the same, still in the probe (50 steps, 0.06 s): undecided, so no bar yet
-        (50, 6001, 0.06, False),
+        # the paper scenario on the VM for 20 s: 2001 rows at 0.25 ms (0.50 s): no bar
+        (102, 2001, 0.026, False),
+        # paper_bounded on the VM (the QP in Python) for 30 s: 3001 rows, 1.64 s: no bar
+        (102, 3001, 0.056, False),
+        # ... for 100 s: 10001 rows, 6.25 s: the bar
+        (102, 10001, 0.064, True),
+        # the same, still in the probe (50 steps, 0.03 s): undecided, so no bar yet
+        (50, 10001, 0.03, False),
         # a slow plant: 20 steps took 0.3 s (past the 0.2-s probe), 601 rows -> 9 s: bar
         (20, 601, 0.3, True),
         # predicted 2.4 s but 95 % done: the rest (0.12 s) is not worth a bar

@@ -249,10 +249,9 @@ def _run_with_progress(scenario, quiet: bool):
                 console=_progress_console(),
             )
             prog.start()
-            state["prog"], state["task"] = (
-                prog,
-                prog.add_task(f"simulating {scenario.name}", total=n + 1),
-            )
+            task = prog.add_task(f"simulating {scenario.name}", total=n + 1, completed=i + 1)
+            state["prog"], state["task"] = prog, task
+            return
         prog.update(state["task"], completed=i + 1, total=n + 1)
 
     try:
