@@ -67,10 +67,14 @@ import numpy as np
 
 from ._core.fastcall import FastFunction
 from ._version import __version__
+from .backends.base import step_layout
 from .backends.compiled import library_for
 from .control import BaumgartePlant, DesiredState
 from .models import acroboter_spatial
 from .models.acroboter_planar import paper_scenario
+from .scenario.files import builtin_scenario
+from .simulation.metrics import ACTIVE_TOL
+from .solvers import Bounded
 
 __all__ = ["BENCH_MODELS", "machine", "run_benchmark"]
 
@@ -269,9 +273,6 @@ def _api_loop(sc) -> tuple[np.ndarray, list[float], list[int], np.ndarray]:
 def _at_bound(sc, U: np.ndarray) -> np.ndarray:
     """Rows of ``U`` with an input at a bound of ``sc``'s Bounded solver (the rule of
     ``result.info.bounded["active"]``: ``ACTIVE_TOL`` relative)."""
-    from .backends.base import step_layout
-    from .simulation.metrics import ACTIVE_TOL
-
     plan = sc.solver.plan(step_layout(sc.model))
     lo, hi = plan.lower, plan.upper
     at = np.zeros(U.shape, dtype=bool)
@@ -284,12 +285,10 @@ def _at_bound(sc, U: np.ndarray) -> np.ndarray:
 def _bounded_rows(model: str, sc, repeats: int, Qnewton: np.ndarray, progress=None):
     """The bounded solver's rows (module docstring): ``(times, iterations, max_dq,
     scenario name, active steps)`` by method, interleaved over ``repeats``."""
-    from .scenario.files import builtin_scenario
-    from .solvers import Bounded
-
     bsc = builtin_scenario(BOUNDED_SCENARIOS[model], t_final=sc.t_final)
     hard = sc.replace(solver=Bounded())
-    bsc.run(), hard.run()  # compile (or find the cache) before timing
+    bsc.run()  # compile (or find the cache) before timing
+    hard.run()
     times: dict[str, list[float]] = {m: [] for m in BOUNDED_METHODS}
     iters: dict[str, list[int]] = {}
     dq: dict[str, float] = {}
