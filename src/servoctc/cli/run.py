@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import re
 import sys
+import time
 from pathlib import Path
 from typing import Annotated
 
@@ -224,8 +225,6 @@ def _run_with_progress(scenario, quiet: bool):
     is not a terminal."""
     if quiet or not _interactive():
         return scenario.run()
-    import time
-
     state: dict = {"t0": None, "i0": 0, "prog": None, "task": None}
 
     def cb(i: int, n: int) -> None:
