@@ -60,8 +60,9 @@ def bench(
         title=f"closed-loop step, {res['scenario']} scenario ({m['cpu']}, {m['cores']} cores, "
         f"load {m['load_1min']})"
     )
-    for col in ("method", "median step, us", "x vs paper_fd", "iterations/step", "max |dq|, m"):
-        tab.add_column(col, justify="right" if col != "method" else "left")
+    tab.add_column("method", no_wrap=True, min_width=22)  # names never cut (bounded_...)
+    for col in ("median step, us", "x vs paper_fd", "iterations/step", "max |dq|, m"):
+        tab.add_column(col, justify="right")
     for name, e in res["methods"].items():
         tab.add_row(
             name,
@@ -72,6 +73,13 @@ def bench(
         )
     con = Console()
     con.print(tab)
+    act = res["methods"].get("bounded_active")
+    con.print(
+        f"bounded_*: the bounded step solver on the {res['bounded_scenario']} scenario"
+        + (f" (bounded_active: its {act['steps']} steps with a bound active)" if act else "")
+        + f"; bounded_all_hard: Bounded() on the {res['scenario']} scenario, "
+        "max |dq| against compiled_api"
+    )
     con.print(
         f"arithmetic floor: {res['floor_us']:.2f} us per step "
         f"({res['floor']['flops_per_step']:.0f} flops at "
