@@ -1,120 +1,161 @@
-"""Sweep throughput: six-second paper simulations per second per core through the sweep
-runner, serial vs local processes vs a Dask LocalCluster, and the projected time of a
-10,000-case Monte Carlo sweep. Not a test; prints a table.
+"""Sweep throughput on the paper Monte Carlo (``scenarios/paper_montecarlo.toml``): cases
+per second per core through the sweep runner, serially and on two local processes, the
+compiled loop's own time per case, and the ratio of the two. Not a test; prints a table.
 
-    .venv/bin/python benchmarks/bench_sweep.py [--cases N] [--workers W] [--mc 10000]
+    .venv/bin/python benchmarks/bench_sweep.py [--samples 10000] [--workers 2] [--repeats 1]
 
-Each executor is started and warmed (its workers import servoctc and build the model)
-before the timed sweep, so the rates are steady-state; the start-up times are printed
-separately. ``bare run`` is ``Scenario.run()`` in a loop without the sweep machinery:
-the difference to ``serial`` is the runner's overhead (case build, metrics, store).
-The machine is shared: the load average is printed with the results, and each executor
-is measured in ``--repeats`` interleaved rounds, keeping its best rate.
+* ``serial``: :func:`servoctc.sweep.run_sweep` with a ``SerialExecutor`` over the whole
+  Monte Carlo (``--samples`` cases; the sweep file's other settings unchanged, its
+  ``[store]`` too), after a warm-up sweep of a few cases in the same process (the model
+  built, the compiled library loaded);
+* ``processes``: the same with a ``ProcessExecutor(--workers)``, warmed up by a sweep of
+  a few cases per worker first; ``per core`` is the rate divided by the workers, and
+  ``x serial`` the rate over the serial rate;
+* ``compiled loop``: the backend's batch call alone (``simulate_batch`` of the compiled
+  backend: the C loop over every case of a batch and the marshalling of its parameter
+  structs, nothing else), over the first ``--loop-cases`` cases of the sweep, the
+  median of ``--loop-repeats`` calls, divided by the cases. ``ratio`` is the wall time
+  per case of the serial sweep over this.
+
+The script uses only APIs that exist before and after the chunked fast path (issue 17),
+so a before/after comparison runs the same file against two checkouts one right after
+the other, e.g. ``/work/main/.venv/bin/python benchmarks/bench_sweep.py`` then
+``.venv/bin/python benchmarks/bench_sweep.py``. The machine is shared: the load average
+is printed before and after.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import re
 import shutil
+import statistics
 import tempfile
 import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 
-SWEEP = """
-name = "bench: paper Monte Carlo"
-base = "paper.toml"
-seed = 1
-samples = {n}
-[draws]
-model.parameters.m_su = {{ dist = "uniform", low = -0.2, high = 0.2, mode = "relative" }}
-initial_state.q0.z2 = {{ dist = "normal", mean = 0.0, std = 0.005, mode = "offset" }}
-"""
+
+def _write_sweep(tmp: Path, samples: int, name: str) -> Path:
+    text = (ROOT / "scenarios" / "paper_montecarlo.toml").read_text()
+    text, n = re.subn(r"(?m)^samples\s*=\s*\d+", f"samples = {samples}", text)
+    assert n == 1, "paper_montecarlo.toml: no samples line"
+    path = tmp / f"{name}.toml"
+    path.write_text(text)
+    return path
+
+
+def _loop_time(sweep, n: int, repeats: int) -> tuple[float, int]:
+    """Seconds per case of the compiled backend's batch call alone (median of
+    ``repeats`` calls over the first ``n`` cases), and the cases it ran."""
+    import servoctc.backends.compiled.backend as cb
+    from servoctc.scenario.batch import simulate_batch
+
+    scenarios = [sweep.scenario(i) for i in range(n)]
+    inner = cb.simulate_batch
+    spent: list[float] = []
+
+    def timed(*args, **kw):
+        t0 = time.perf_counter()
+        out = inner(*args, **kw)
+        spent.append(time.perf_counter() - t0)
+        return out
+
+    cb.simulate_batch = timed
+    try:
+        simulate_batch(scenarios[:2])  # warm
+        spent.clear()
+        for _ in range(repeats):
+            simulate_batch(scenarios)
+    finally:
+        cb.simulate_batch = inner
+    if len(spent) != repeats:
+        raise RuntimeError("the compiled backend's batch call was not used")
+    return statistics.median(spent) / n, n
 
 
 def main() -> None:
-    from servoctc.sweep import (
-        DaskExecutor,
-        ProcessExecutor,
-        SerialExecutor,
-        SweepStore,
-        load_sweep,
-        run_sweep,
-    )
+    from servoctc.sweep import ProcessExecutor, SerialExecutor, SweepStore, load_sweep, run_sweep
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--cases", type=int, default=40, help="cases per parallel executor")
-    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
-    ap.add_argument("--mc", type=int, default=10_000, help="Monte Carlo size to project")
-    ap.add_argument("--repeats", type=int, default=2, help="rounds; the best rate is kept")
+    ap.add_argument("--samples", type=int, default=10_000, help="Monte Carlo cases")
+    ap.add_argument("--workers", type=int, default=2, help="processes of the parallel run")
+    ap.add_argument("--repeats", type=int, default=1, help="rounds; the best rate is kept")
+    ap.add_argument("--loop-cases", type=int, default=256, help="cases of the loop timing")
+    ap.add_argument("--loop-repeats", type=int, default=5)
+    ap.add_argument("--skip-processes", action="store_true")
     args = ap.parse_args()
 
+    import servoctc
+
+    load0 = os.getloadavg()
     tmp = Path(tempfile.mkdtemp(prefix="bench_sweep_"))
     try:
         shutil.copy(ROOT / "scenarios" / "paper.toml", tmp / "paper.toml")
+        sweep = load_sweep(_write_sweep(tmp, args.samples, "mc"))
+        warm = load_sweep(_write_sweep(tmp, 4 * args.workers, "warm"))
+        best: dict[str, tuple[float, float, int]] = {}
 
-        def make_sweep(n: int):
-            (tmp / f"sweep-{n}.toml").write_text(SWEEP.format(n=n))
-            return load_sweep(tmp / f"sweep-{n}.toml")
-
-        n_serial = max(4, args.cases // 2)
-        sweep = make_sweep(n_serial)
-        scenarios = [sweep.scenario(i) for i in range(n_serial)]
-        scenarios[0].run()  # warm
-        t0, c0 = time.perf_counter(), time.process_time()
-        for s in scenarios:
-            s.run()
-        bare = n_serial / (time.perf_counter() - t0)
-        bare_cpu = n_serial / (time.process_time() - c0)
-        rows = [("bare run (no sweep machinery)", 1, bare, 0.0, n_serial, bare_cpu)]
-        warm = make_sweep(2 * args.workers)
-
-        best: dict[str, tuple] = {}
-
-        def timed(label, make, n_cases, r):
+        def timed(label, ex, r):
+            run_sweep(warm, tmp / f"warm-{label}-{r}", executor=ex)
             t0 = time.perf_counter()
-            ex = make()
-            run_sweep(warm, tmp / f"warm-{label}-{r}", executor=ex, chunk_size=1)  # warm up
-            startup = time.perf_counter() - t0
-            rep = run_sweep(make_sweep(n_cases), tmp / f"store-{label}-{r}", executor=ex)
-            ex.close()
+            rep = run_sweep(sweep, tmp / f"store-{label}-{r}", executor=ex)
+            wall = time.perf_counter() - t0
             df = SweepStore.open(tmp / f"store-{label}-{r}").read()
-            cpu_rate = 1.0 / float(df["cpu_time_s"].median())
-            row = (label, ex.workers, rep.rate, startup, rep.computed, cpu_rate)
-            if label not in best or row[2] > best[label][2]:
-                best[label] = row
-            print(f"  round {r}: {label}: {rep.rate:.2f} sims/s", flush=True)
+            assert len(df) == args.samples, (len(df), args.samples)
+            path = (SweepStore.open(tmp / f"store-{label}-{r}").meta["runs"][-1]).get("path")
+            rate = rep.computed / wall
+            ok = int((df["status"] == "success").sum())
+            print(
+                f"  round {r}: {label}: {rep.computed} cases in {wall:.2f} s = {rate:.1f} "
+                f"cases/s ({ok} succeeded){'' if path is None else f'; path {path}'}",
+                flush=True,
+            )
+            if label not in best or rate > best[label][0]:
+                best[label] = (rate, wall, ex.workers)
+            return df
 
-        for r in range(args.repeats):  # rounds, so that load changes hit every executor
-            timed("serial", SerialExecutor, n_serial, r)
-            timed("processes", lambda: ProcessExecutor(args.workers), args.cases, r)
-            timed("dask LocalCluster", lambda: DaskExecutor(n_workers=args.workers), args.cases, r)
-        rows += list(best.values())
+        frames = {}
+        for r in range(args.repeats):
+            with SerialExecutor() as ex:
+                frames["serial"] = timed("serial", ex, r)
+            if not args.skip_processes:
+                with ProcessExecutor(args.workers) as ex:
+                    frames["processes"] = timed("processes", ex, r)
+        loop, n_loop = _loop_time(sweep, min(args.loop_cases, args.samples), args.loop_repeats)
+        if "processes" in frames:  # the executors computed the same rows
+            cols = [c for c in frames["serial"].columns if c not in ("wall_time_s", "cpu_time_s")]
+            a, b = frames["serial"][cols], frames["processes"][cols]
+            assert a.equals(b), "serial and processes stores differ"
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
+    load1 = os.getloadavg()
 
-    load = os.getloadavg()
+    print()
     print(
-        f"paper scenario, t_final = 6 s, h = 0.01 s (601 controller steps), {args.workers} workers"
+        f"servoctc {servoctc.__version__} at {servoctc.__file__}; paper Monte Carlo, "
+        f"{args.samples} cases, t_final = 6 s, h = 0.01 s (600 steps a case)"
     )
-    print(f"load average during the run: {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}")
+    print(f"load average before: {load0[0]:.2f} {load0[1]:.2f} {load0[2]:.2f}; ", end="")
+    print(f"after: {load1[0]:.2f} {load1[1]:.2f} {load1[2]:.2f}; cores: {os.cpu_count()}")
     print(
-        f"{'executor':30s} {'workers':>7s} {'cases':>6s} {'sims/s':>7s} {'per core':>8s} "
-        f"{'startup s':>9s} {'sims/CPU-s':>10s}"
+        f"compiled loop alone: {loop * 1e3:.3f} ms a case ({loop / 600 * 1e6:.2f} us a step; "
+        f"median of {args.loop_repeats} batch calls over {n_loop} cases)"
     )
-    for label, w, rate, startup, n, cpu_rate in rows:
+    print(
+        f"{'executor':12s} {'workers':>7s} {'wall s':>8s} {'cases/s':>8s} {'per core':>9s} "
+        f"{'x serial':>8s} {'ms/case/core':>12s} {'ratio':>6s}"
+    )
+    s_rate = best["serial"][0]
+    for label, (rate, wall, w) in best.items():
+        per_case = w / rate  # seconds of a core per case
         print(
-            f"{label:30s} {w:7d} {n:6d} {rate:7.2f} {rate / w:8.2f} {startup:9.2f} {cpu_rate:10.2f}"
+            f"{label:12s} {w:7d} {wall:8.2f} {rate:8.1f} {rate / w:9.1f} {rate / s_rate:8.2f} "
+            f"{per_case * 1e3:12.3f} {per_case / loop:6.2f}"
         )
-    print("sims/CPU-s: simulations per CPU-second of a worker (median case; load-independent)")
-    for label, w, rate, _, _, cpu_rate in rows[1:]:
-        print(
-            f"projected {args.mc}-case Monte Carlo sweep, {label} x {w}: "
-            f"{args.mc / rate:.0f} s ({args.mc / rate / 60:.1f} min) at the measured rate; "
-            f"{args.mc / (cpu_rate * w):.0f} s on {w} idle cores"
-        )
+    print("ratio: wall time per case per core over the compiled loop's own time per case")
 
 
 if __name__ == "__main__":

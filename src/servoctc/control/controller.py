@@ -54,6 +54,7 @@ the evaluation is the backend's (``backend=``, see :mod:`servoctc.backends`).
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -266,6 +267,32 @@ class ServoConstraintCTC:
         differ in inertia).
         """
         md = self.model if model is None else model
+        qd0, yd0, A = self._start_system(md, qd0, yd0, p0, tol, label)
+        return self._start_solve(md, qd0, yd0, A)
+
+    def initial_states(
+        self,
+        qd0: Any,
+        yd0: Any | None,
+        models: Sequence[Model],
+        *,
+        p0: Any | None = None,
+        tol: float = 1e-8,
+        label: str = "desired start qd0",
+    ) -> list[DesiredState]:
+        """:meth:`initial_state` of one desired start on several ``models`` of the
+        controller's geometry (they may differ in inertia: a batch's cases): the checks
+        and the Jacobians ``H``, ``Phi_q`` at ``qd0`` once, the least squares per model.
+        Each result equals ``initial_state(qd0, yd0, p0=p0, model=models[k])``."""
+        qd0, yd0, A = self._start_system(models[0], qd0, yd0, p0, tol, label)
+        return [self._start_solve(md, qd0, yd0, A) for md in models]
+
+    @staticmethod
+    def _start_system(
+        md: Model, qd0: Any, yd0: Any, p0: Any, tol: float, label: str
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The checks of a desired start (geometric, so shared by models of one
+        geometry) and the matrix ``[H, -Phi_q^T]`` at ``qd0``."""
         qd0 = md.coordinate_vector(qd0, label)
         yd0 = np.zeros(md.n) if yd0 is None else md.coordinate_vector(yd0, "desired start yd0")
         md.check_state(qd0, yd0, tol=tol, label=label)
@@ -281,7 +308,11 @@ class ServoConstraintCTC:
                     f"g - p(0) = {err[k]:.6g} (tolerance {tol:g}); choose qd0 on the task or use "
                     "ServoConstraintCTC.project_desired_start"
                 )
-        A = np.hstack([md.H(qd0), -md.Phi_q(qd0).T])
+        return qd0, yd0, np.hstack([md.H(qd0), -md.Phi_q(qd0).T])
+
+    @staticmethod
+    def _start_solve(md: Model, qd0: np.ndarray, yd0: np.ndarray, A: np.ndarray) -> DesiredState:
+        """``u_0`` and ``lambda_0`` from static equilibrium at ``qd0`` on ``md``."""
         sol, *_ = np.linalg.lstsq(A, -md.applied_force(qd0, yd0), rcond=None)
         return DesiredState(qd0, yd0, sol[: md.l].copy(), sol[md.l :].copy())
 

@@ -29,7 +29,7 @@ from ..simulation.trace import Trace, finish_native
 from ..solvers import Bounded
 from .scenario import Scenario
 
-__all__ = ["batch_groups", "simulate_batch"]
+__all__ = ["batch_groups", "run_arrays", "simulate_batch"]
 
 _SAME = ("h", "t_final", "newton", "solver", "baumgarte", "substeps")
 
@@ -136,21 +136,11 @@ def simulate_batch(scenarios: Sequence[Scenario]) -> list[SimulationResult]:
         return [_run_one(sc) for sc in scenarios]
     md, h = tpl.model, tpl.h
     N = steps(tpl.t_final, h)
-    K, n, l, nz = len(scenarios), md.n, md.l, ctrl.nz
+    K, n, l = len(scenarios), md.n, md.l
     t = np.arange(N + 1) * h
     tp = np.arange(N + 2) * h
-    arrays = {
-        "P": np.empty((K, N + 2, l)),
-        "Q": np.full((K, N + 1, n), np.nan),
-        "Qdot": np.full((K, N + 1, n), np.nan),
-        "Z": np.empty((K, N + 2, nz)),
-        "iters": np.zeros((K, N + 1), dtype=np.intc),
-        "resid": np.full((K, N + 1), np.nan),
-        "tstep": np.full((K, N + 1), np.nan),
-        "rows": np.zeros(K, dtype=np.int_),
-    }
-    P, Q, Qdot, Z = arrays["P"], arrays["Q"], arrays["Qdot"], arrays["Z"]
-    cspecs, pspecs = [], []
+    P = np.empty((K, N + 2, l))
+    Z0, Q0, Qdot0, models, KP, KD = [], [], [], [], [], []
     base_ctrl, base_plant = ctrl.describe(), plant.describe()
     for k, sc in enumerate(scenarios):
         cm = sc.model
@@ -161,12 +151,15 @@ def simulate_batch(scenarios: Sequence[Scenario]) -> list[SimulationResult]:
         d = ctrl.initial_state(
             sc.qd0, sc.yd0, p0=P[k, 0], model=cm, label=f"case {k}: desired start qd0"
         )
-        Z[k, 0] = d.z
-        Q[k, 0], Qdot[k, 0] = sc.q0, sc.qdot0
-        # the case's inertia and gains, with the template's options
-        cspecs.append(ctrl.spec.for_case(cm, sc.KP, sc.KD))
-        pspecs.append(plant.spec.for_case(cm))
-    fails = run_batch(cspecs, pspecs, N, arrays)
+        Z0.append(d.z)
+        Q0.append(sc.q0)
+        Qdot0.append(sc.qdot0)
+        models.append(cm)
+        KP.append(sc.KP)
+        KD.append(sc.KD)
+    arrays = run_arrays(ctrl, plant, models, KP, KD, P, Z0, Q0, Qdot0, N)
+    fails = arrays["fails"]
+    Q, Qdot, Z = arrays["Q"], arrays["Qdot"], arrays["Z"]
     iters, resid, tstep, rows = arrays["iters"], arrays["resid"], arrays["tstep"], arrays["rows"]
     per_case = (time.perf_counter() - t0) / K
     results = []
@@ -194,6 +187,59 @@ def simulate_batch(scenarios: Sequence[Scenario]) -> list[SimulationResult]:
             res = _failed(exc)
         results.append(dataclasses.replace(res, wall_time_s=per_case))
     return results
+
+
+def run_arrays(
+    ctrl: Any,
+    plant: Any,
+    models: Sequence[Any],
+    KP: Sequence[np.ndarray],
+    KD: Sequence[np.ndarray],
+    P: np.ndarray,
+    Z0: Sequence[np.ndarray],
+    Q0: Sequence[np.ndarray],
+    Qdot0: Sequence[np.ndarray],
+    N: int,
+) -> dict[str, Any]:
+    """Cases given as arrays, in one call of the backend's compiled closed loop.
+
+    ``ctrl`` and ``plant`` are the template's controller and Baumgarte plant (one
+    backend that has ``simulate_batch``); case ``k`` runs ``models[k]`` (the template's
+    geometry; inertia may differ) with the gains ``KP[k]``, ``KD[k]`` (n x n), the
+    reference samples ``P[k]`` (``N + 2`` rows: ``p(i h)``), the desired start ``Z0[k]``
+    (``[qd, yd, u, lambda]``) and the initial state ``Q0[k]``, ``Qdot0[k]``. Nothing is
+    checked here: the caller has checked the states and built the desired starts
+    (:func:`simulate_batch` does so per case; a sweep's chunk once for cases that share
+    them).
+
+    Returns the arrays the loop filled, ``K`` cases each: ``Q``, ``Qdot`` (``N + 1``
+    rows), ``Z`` (``N + 2`` rows), ``iters``, ``resid``, ``tstep`` (``N + 1``), ``rows``
+    (rows completed: ``N + 1`` for a run that finished), ``fails`` (each case's failure
+    record, status ``OK`` for a finished run) and ``loop_s``, the wall time of the batch
+    call itself.
+    """
+    K, md = len(models), ctrl.model
+    n, nz = md.n, ctrl.nz
+    arrays: dict[str, Any] = {
+        "P": np.ascontiguousarray(P, dtype=float),
+        "Q": np.full((K, N + 1, n), np.nan),
+        "Qdot": np.full((K, N + 1, n), np.nan),
+        "Z": np.empty((K, N + 2, nz)),
+        "iters": np.zeros((K, N + 1), dtype=np.intc),
+        "resid": np.full((K, N + 1), np.nan),
+        "tstep": np.full((K, N + 1), np.nan),
+        "rows": np.zeros(K, dtype=np.int_),
+    }
+    arrays["Z"][:, 0] = Z0
+    arrays["Q"][:, 0], arrays["Qdot"][:, 0] = Q0, Qdot0
+    # the case's inertia and gains, with the template's options
+    cspecs = [ctrl.spec.for_case(cm, kp, kd) for cm, kp, kd in zip(models, KP, KD, strict=True)]
+    pspecs = [plant.spec.for_case(cm) for cm in models]
+    t0 = time.perf_counter()
+    arrays["fails"] = ctrl.backend.simulate_batch(cspecs, pspecs, N, arrays)
+    arrays["loop_s"] = time.perf_counter() - t0
+    return arrays
+
 
 
 def _run_one(sc: Scenario) -> SimulationResult:

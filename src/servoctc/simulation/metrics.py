@@ -51,6 +51,7 @@ if TYPE_CHECKING:
 __all__ = [
     "bound_activity",
     "case_metrics",
+    "chunk_metrics",
     "comparison_row",
     "failed_metrics",
     "intervals",
@@ -360,6 +361,77 @@ def case_metrics(
     row["steps"] = len(result) - 1
     row["wall_time_s"] = float(result.wall_time_s)
     return row
+
+
+def chunk_metrics(
+    t: Any,
+    phis: Any,
+    distance_error: Any,
+    u: Any,
+    newton_iters: Any,
+    model: Model,
+    *,
+    settle_tol: float,
+    settle_hold: float = 0.0,
+) -> dict[str, np.ndarray]:
+    """:func:`case_metrics` of many runs of ``model`` at once, vectorised over the runs:
+    the column of each metric (one entry per run) for the runs' arrays stacked along a
+    first axis -- ``phis`` (runs x rows x outputs), ``distance_error`` (runs x rows x
+    distance constraints), ``u`` (runs x rows x inputs), ``newton_iters`` (runs x rows),
+    on the common times ``t`` (rows). Every run must have all its rows (a finished
+    run); ``wall_time_s`` and ``cpu_time_s`` are left to the caller.
+
+    Entry ``k`` of each column equals what :func:`case_metrics` gives for run ``k``
+    (bit for bit: maxima, minima and integer sums do not depend on the order of the
+    reduction)."""
+    t = np.asarray(t, float)
+    e = np.asarray(phis, float)
+    dist, U = np.asarray(distance_error, float), np.asarray(u, float)
+    iters = np.asarray(newton_iters)
+    K, rows, _ = e.shape
+    outs, ins, cables = model.output_names, model.input_names, model.unilateral_inputs
+    col: dict[str, np.ndarray] = {}
+    ae = np.abs(e)
+    emax, efin = ae.max(axis=1), ae[:, -1, :]
+    for k, o in enumerate(outs):
+        col[f"servo_error_max.{o}"] = emax[:, k]
+    for k, o in enumerate(outs):
+        col[f"servo_error_final.{o}"] = efin[:, k]
+    col["servo_error_max"] = emax.max(axis=1)
+    col["servo_error_final"] = efin.max(axis=1)
+    # settling (see settling()): the row after the last one outside the band
+    outside = ae > settle_tol
+    anyout = outside.any(axis=1)
+    last = rows - 1 - np.argmax(outside[:, ::-1, :], axis=1)
+    first_in = np.where(anyout, last + 1, 0)
+    inside = first_in < rows
+    T = t[np.minimum(first_in, rows - 1)]
+    ok = inside & ~(float(t[-1]) - T < settle_hold - TIME_EPS)
+    Ts = np.where(ok, T, math.nan)
+    for k, o in enumerate(outs):
+        col[f"settled.{o}"] = ok[:, k]
+    every = ok.all(axis=1)
+    col["settled"] = every
+    for k, o in enumerate(outs):
+        col[f"settling_time.{o}"] = Ts[:, k]
+    col["settling_time"] = (
+        np.where(every, Ts.max(axis=1), math.nan) if len(outs) else np.full(K, math.nan)
+    )
+    col["max_constraint_violation_m"] = (
+        np.abs(dist).reshape(K, -1).max(axis=1) if dist.size else np.zeros(K)
+    )
+    idx = {nm: k for k, nm in enumerate(ins)}
+    mins = [U[:, :, idx[c]].min(axis=1) for c in cables]
+    for c, v in zip(cables, mins, strict=True):
+        col[f"min_tension.{c}"] = v
+    col["min_cable_tension"] = np.min(mins, axis=0) if mins else np.full(K, math.nan)
+    peak = np.abs(U).max(axis=1)
+    for k, nm in enumerate(ins):
+        col[f"peak_input.{nm}"] = peak[:, k]
+    col["newton_iterations_total"] = iters.astype(np.int64).sum(axis=1)
+    col["newton_iterations_max"] = iters.max(axis=1)
+    col["steps"] = np.full(K, rows - 1)
+    return col
 
 
 def comparison_row(

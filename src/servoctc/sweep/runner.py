@@ -39,17 +39,25 @@ from ..scenario.scenario import Scenario
 from ..simulation.result import SimulationResult
 from ..simulation.run_info import RunError
 from .executors import Executor, ProcessExecutor
+from .fast import FastPlan, plan, run_fast
 from .metrics import case_metrics, failed_metrics, metric_columns
 from .spec import Sweep, load_sweep, probe_scenario
 from .store import SweepStore
 
-__all__ = ["SweepReport", "run_case", "run_cases", "run_chunk", "run_sweep"]
+__all__ = [
+    "SweepReport",
+    "run_case",
+    "run_cases",
+    "run_chunk",
+    "run_chunk_per_case",
+    "run_sweep",
+]
 
 #: the bookkeeping columns of every row, before the parameters and the metrics
 ROW_COLUMNS = ("case", "status", "error_type", "error", "failed_at_s")
 #: the default chunking: about this many chunks per worker, at most this many cases each
 CHUNKS_PER_WORKER = 4
-MAX_CHUNK_SIZE = 32
+MAX_CHUNK_SIZE = 256
 #: the executor recorded when a run had nothing to compute
 NO_EXECUTOR: dict[str, Any] = {"executor": "none", "workers": 0}
 
@@ -169,8 +177,38 @@ def _keep(sweep: Sweep, index: int, status: str) -> bool:
     return index in sel
 
 
-def run_chunk(task: tuple[Sweep, Sequence[int]]) -> tuple[list[dict], list[tuple[int, Any]]]:
-    """Worker function: the rows (and kept trajectories) of a chunk of case indices.
+def run_chunk(
+    task: tuple[Sweep, Sequence[int]],
+) -> tuple[list[dict], list[tuple[int, Any]], dict[str, Any]]:
+    """Worker function: the rows (and kept trajectories) of a chunk of case indices, and
+    which path computed them (``{"chunked": cases, "per_case": cases, "reason": why
+    the chunked path did not apply, or None}``).
+
+    The chunk runs on the chunked fast path (:mod:`servoctc.sweep.fast`: the cases as
+    arrays, one batch call, metrics vectorised) where the sweep allows it; the cases it
+    hands back, and every case of a sweep it cannot express, run on the per-case path
+    (:func:`run_chunk_per_case`). Rows come back in the order of ``indices``.
+    """
+    sweep, indices = task
+    p = plan(sweep)
+    fast_rows: list[dict] = []
+    rest = [int(i) for i in indices]
+    if isinstance(p, FastPlan):
+        fast_rows, rest = run_fast(sweep, p, rest)
+    rows, trajs = run_chunk_per_case((sweep, rest)) if rest else ([], [])
+    by_case = {r["case"]: r for r in (*fast_rows, *rows)}
+    info = {
+        "chunked": len(fast_rows),
+        "per_case": len(rows),
+        "reason": None if isinstance(p, FastPlan) else p,
+    }
+    return [by_case[int(i)] for i in indices], trajs, info
+
+
+def run_chunk_per_case(
+    task: tuple[Sweep, Sequence[int]],
+) -> tuple[list[dict], list[tuple[int, Any]]]:
+    """The per-case path of a chunk: the rows (and kept trajectories) of its cases.
 
     Each case's scenario is built from its index (models are cached per process by
     :func:`servoctc.scenario.files.build_model`), then the chunk runs through
@@ -211,6 +249,9 @@ class SweepReport:
     failed: int
     wall_time_s: float
     executor: dict[str, Any] = field(default_factory=dict)
+    #: which path computed the cases of this run: ``{"chunked": cases, "per_case":
+    #: cases, "reason": why the chunked path did not apply (None if it did)}``
+    path: dict[str, Any] = field(default_factory=dict)
 
     @property
     def rate(self) -> float:
@@ -223,8 +264,9 @@ class SweepReport:
 
 
 def default_chunk_size(n: int, workers: int) -> int:
-    """About four chunks per worker (``CHUNKS_PER_WORKER``), at most 32 cases per chunk
-    (``MAX_CHUNK_SIZE``)."""
+    """About four chunks per worker (``CHUNKS_PER_WORKER``), at most 256 cases per chunk
+    (``MAX_CHUNK_SIZE``: a chunk is one batch call and one part file of the store, and
+    the work a kill -9 can lose)."""
     return max(1, min(MAX_CHUNK_SIZE, math.ceil(n / (CHUNKS_PER_WORKER * max(1, workers)))))
 
 
@@ -256,20 +298,22 @@ def _run_chunks(
     *,
     already_done: int,
     out: str | Path,
-) -> int:
+) -> tuple[int, dict[str, Any]]:
     """Hand the chunks to the executor and write each chunk's rows (and kept
-    trajectories) the moment it comes back; returns the number of cases computed."""
+    trajectories) the moment it comes back; returns the number of cases computed and
+    which path computed them (:attr:`SweepReport.path`)."""
     total = sum(len(c) for c in chunks)
     computed = 0
+    path: dict[str, Any] = {"chunked": 0, "per_case": 0, "reason": None}
     if progress is not None:
         progress(0, total)
     if not chunks:
-        return computed
+        return computed, path
     assert executor is not None
     results = executor.imap_unordered(run_chunk, [(sweep, c) for c in chunks])
     while True:
         try:
-            rows, trajs = next(results)
+            rows, trajs, info = next(results)
         except StopIteration:
             break
         except Exception as exc:  # a worker died (killed, out of memory, ...)
@@ -282,9 +326,12 @@ def _run_chunks(
             store.write_trajectory(i, ds)
         store.write_rows(rows)
         computed += len(rows)
+        path["chunked"] += info["chunked"]
+        path["per_case"] += info["per_case"]
+        path["reason"] = path["reason"] or info["reason"]
         if progress is not None:
             progress(computed, total)
-    return computed
+    return computed, path
 
 
 @contextlib.contextmanager
@@ -310,6 +357,7 @@ def _report(
     already_done: int,
     computed: int,
     wall: float,
+    path: dict[str, Any],
 ) -> SweepReport:
     """What the run did, counted from the store's rows (all runs of the sweep)."""
     df = store.read()
@@ -323,6 +371,7 @@ def _report(
         failed=len(df) - ok,
         wall_time_s=wall,
         executor=executor.describe() if executor is not None else dict(NO_EXECUTOR),
+        path=path,
     )
 
 
@@ -362,17 +411,20 @@ def run_sweep(
             size = chunk_size or default_chunk_size(len(missing), ex.workers if ex else 1)
             chunks = [missing[k : k + size] for k in range(0, len(missing), size)]
             t0 = time.perf_counter()
-            computed = _run_chunks(
+            computed, path = _run_chunks(
                 sweep, store, ex, chunks, progress, already_done=len(done), out=out
             )
         wall = time.perf_counter() - t0
-        report = _report(store, sweep, ex, already_done=len(done), computed=computed, wall=wall)
+        report = _report(
+            store, sweep, ex, already_done=len(done), computed=computed, wall=wall, path=path
+        )
         store.finish(
             {
                 "computed": computed,
                 "wall_time_s": wall,
                 "executor": report.executor,
                 "chunk_size": size,
+                "path": path,
             }
         )
         return report
