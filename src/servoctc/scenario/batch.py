@@ -241,7 +241,6 @@ def run_arrays(
     return arrays
 
 
-
 def _run_one(sc: Scenario) -> SimulationResult:
     try:
         return sc.run()

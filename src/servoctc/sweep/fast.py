@@ -146,11 +146,11 @@ def _slot(key: str, raw: dict[str, Any], coords: tuple[str, ...]) -> Slot | str:
         entry = BUILTIN_MODELS.get(str(model.get("name")))
         if model.get("file") is not None or entry is None:
             return f"parameter {key!r}: the fast path varies parameters of a built-in model only"
-        if name not in entry.inertial or name == "inertia_about":
+        numeric = [p for p in entry.inertial if p != "inertia_about"]
+        if name not in numeric:
             return (
-                f"parameter {key!r} is not an inertial parameter of {model.get('name')!r} "
-                f"({', '.join(p for p in entry.inertial if p != 'inertia_about')}): it "
-                "changes the geometry"
+                f"parameter {key!r} is not a numeric inertial parameter of "
+                f"{model.get('name')!r} ({', '.join(numeric)})"
             )
         return Slot(key, "param", name)
     return f"parameter {key!r} is not one of {FAST_KEYS}"
@@ -251,9 +251,7 @@ def _build(sweep: Sweep, p: FastPlan, index: int) -> _Case | None:
     model = tpl.model
     if params:
         assert p.model_spec is not None
-        spec = p.model_spec.model_copy(
-            update={"parameters": {**p.model_spec.parameters, **params}}
-        )
+        spec = p.model_spec.model_copy(update={"parameters": {**p.model_spec.parameters, **params}})
         try:
             model, _ = build_model(spec, p.base_dir, source=f"{sweep.source} case {index}")
         except (ConfigError, ModelError):
