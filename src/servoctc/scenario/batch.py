@@ -136,7 +136,7 @@ def simulate_batch(scenarios: Sequence[Scenario]) -> list[SimulationResult]:
         return [_run_one(sc) for sc in scenarios]
     md, h = tpl.model, tpl.h
     N = steps(tpl.t_final, h)
-    K, n, l = len(scenarios), md.n, md.l
+    K, l = len(scenarios), md.l
     t = np.arange(N + 1) * h
     tp = np.arange(N + 2) * h
     P = np.empty((K, N + 2, l))

@@ -128,7 +128,7 @@ def _slot(key: str, raw: dict[str, Any], coords: tuple[str, ...]) -> Slot | str:
     if len(loc) != 3 or not all(isinstance(p, str) for p in loc):
         return f"parameter {key!r} is not one of {FAST_KEYS}"
     section, what, name = loc
-    if section == "gains" and what in ("KP", "KD") or section == "initial_state":
+    if (section == "gains" and what in ("KP", "KD")) or section == "initial_state":
         if section == "initial_state" and what not in STATE_VECTORS:
             return f"parameter {key!r} is not one of {FAST_KEYS}"
         try:
