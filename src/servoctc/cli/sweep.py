@@ -165,9 +165,18 @@ def _print_summary(report) -> None:
         rows.append(
             ("rate", f"{report.rate:.2f} cases/s ({report.rate_per_worker:.2f} per worker)")
         )
+        path = report.path
+        rows.append(
+            (
+                "path",
+                f"chunked {path.get('chunked', 0)} / per case {path.get('per_case', 0)}",
+            )
+        )
     for r in rows:
         tab.add_row(*r)
     con.print(tab)
+    if report.computed and report.path.get("reason"):
+        con.print(f"per-case path: {report.path['reason']}")
     ok = df[df["status"] == "success"] if len(df) else df
     if len(ok):
         met = Table(title="metrics over the completed cases")

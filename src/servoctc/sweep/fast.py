@@ -58,6 +58,7 @@ from ..scenario.scenario import Scenario
 from ..scenario.spec import ModelSpec
 from ..simulation.metrics import chunk_metrics, metric_columns
 from ..simulation.simulate import steps
+from .metrics import ROW_COLUMNS, scalar
 from .spec import Sweep, probe_scenario
 
 __all__ = ["FastPlan", "plan", "run_fast"]
@@ -264,8 +265,6 @@ def run_fast(
 ) -> tuple[list[dict[str, Any]], list[int]]:
     """The rows of the cases of ``indices`` the fast path completes, and the indices it
     hands back to the per-case path (in order)."""
-    from .runner import ROW_COLUMNS, _scalar
-
     t0, c0 = time.perf_counter(), time.process_time()
     tpl, ctrl = p.template, p.ctrl
     sel = sweep.spec.store.trajectories
@@ -322,7 +321,7 @@ def run_fast(
             [c.vec["qdot0"] for c in cases],
             N,
         )
-        rows = _rows(sweep, p, cases, arrays, rest, ROW_COLUMNS, _scalar)
+        rows = _rows(sweep, p, cases, arrays, rest)
         wall = (time.perf_counter() - t0) / K
         cpu = (time.process_time() - c0) / K
         for r in rows:
@@ -359,8 +358,6 @@ def _rows(
     cases: list[_Case],
     arrays: dict[str, Any],
     rest: list[int],
-    row_columns: tuple[str, ...],
-    scalar: Any,
 ) -> list[dict[str, Any]]:
     """The metrics rows of the finished, finite cases (the others go to ``rest``)."""
     md = p.template.model
@@ -401,5 +398,5 @@ def _rows(
         row.update({k: scalar(c.values[k]) for k in sweep.parameters})
         for name in p.columns:
             row[name] = lists[name][j] if name in lists else math.nan
-        rows.append({k: row[k] for k in (*row_columns, *sweep.parameters, *p.columns)})
+        rows.append({k: row[k] for k in (*ROW_COLUMNS, *sweep.parameters, *p.columns)})
     return rows

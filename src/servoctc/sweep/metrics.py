@@ -13,6 +13,19 @@ and ``settled = False`` (:func:`failed_metrics`).
 
 from __future__ import annotations
 
+import json
+from typing import Any
+
 from ..simulation.metrics import case_metrics, failed_metrics, metric_columns
 
-__all__ = ["case_metrics", "failed_metrics", "metric_columns"]
+__all__ = ["ROW_COLUMNS", "case_metrics", "failed_metrics", "metric_columns", "scalar"]
+
+#: the bookkeeping columns of every row, before the parameters and the metrics
+ROW_COLUMNS = ("case", "status", "error_type", "error", "failed_at_s")
+
+
+def scalar(v: Any) -> Any:
+    """Parameter values as Parquet-friendly scalars (vectors as JSON text)."""
+    if isinstance(v, bool | int | float | str):
+        return v
+    return json.dumps(v)

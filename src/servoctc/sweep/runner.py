@@ -17,7 +17,6 @@ the case's row with the error type and message; they never stop the sweep.
 from __future__ import annotations
 
 import contextlib
-import json
 import math
 import time
 from collections.abc import Callable, Iterator, Sequence
@@ -40,7 +39,7 @@ from ..simulation.result import SimulationResult
 from ..simulation.run_info import RunError
 from .executors import Executor, ProcessExecutor
 from .fast import FastPlan, plan, run_fast
-from .metrics import case_metrics, failed_metrics, metric_columns
+from .metrics import ROW_COLUMNS, case_metrics, failed_metrics, metric_columns, scalar
 from .spec import Sweep, load_sweep, probe_scenario
 from .store import SweepStore
 
@@ -53,8 +52,6 @@ __all__ = [
     "run_sweep",
 ]
 
-#: the bookkeeping columns of every row, before the parameters and the metrics
-ROW_COLUMNS = ("case", "status", "error_type", "error", "failed_at_s")
 #: the default chunking: about this many chunks per worker, at most this many cases each
 CHUNKS_PER_WORKER = 4
 MAX_CHUNK_SIZE = 256
@@ -98,13 +95,6 @@ def run_cases(scenarios: Sequence[Scenario]) -> list[tuple[SimulationResult | No
     return out
 
 
-def _scalar(v: Any) -> Any:
-    """Parameter values as Parquet-friendly scalars (vectors as JSON text)."""
-    if isinstance(v, bool | int | float | str):
-        return v
-    return json.dumps(v)
-
-
 def _row(
     sweep: Sweep,
     index: int,
@@ -124,7 +114,7 @@ def _row(
         "failed_at_s": math.nan,
     }
     values = sweep.case(index)
-    row.update({k: _scalar(values[k]) for k in sweep.parameters})
+    row.update({k: scalar(values[k]) for k in sweep.parameters})
     if isinstance(error, RunError):
         row.update(status="failed", error_type=error.type, error=error.message, failed_at_s=error.t)
     elif isinstance(error, ConvergenceError | SimulationError):
