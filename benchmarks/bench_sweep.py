@@ -96,13 +96,13 @@ def main() -> None:
         shutil.copy(ROOT / "scenarios" / "paper.toml", tmp / "paper.toml")
         sweep = load_sweep(_write_sweep(tmp, args.samples, "mc"))
         warm = load_sweep(_write_sweep(tmp, 4 * args.workers, "warm"))
-        best: dict[str, tuple[float, float, int]] = {}
+        best: dict[str, tuple[float, float, int, float]] = {}
 
         def timed(label, ex, r):
             run_sweep(warm, tmp / f"warm-{label}-{r}", executor=ex)
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             rep = run_sweep(sweep, tmp / f"store-{label}-{r}", executor=ex)
-            wall = time.perf_counter() - t0
+            wall, cpu = time.perf_counter() - t0, time.process_time() - c0
             df = SweepStore.open(tmp / f"store-{label}-{r}").read()
             assert len(df) == args.samples, (len(df), args.samples)
             path = (SweepStore.open(tmp / f"store-{label}-{r}").meta["runs"][-1]).get("path")
@@ -114,7 +114,7 @@ def main() -> None:
                 flush=True,
             )
             if label not in best or rate > best[label][0]:
-                best[label] = (rate, wall, ex.workers)
+                best[label] = (rate, wall, ex.workers, cpu / rep.computed)
             return df
 
         frames = {}
@@ -146,16 +146,20 @@ def main() -> None:
     )
     print(
         f"{'executor':12s} {'workers':>7s} {'wall s':>8s} {'cases/s':>8s} {'per core':>9s} "
-        f"{'x serial':>8s} {'ms/case/core':>12s} {'ratio':>6s}"
+        f"{'x serial':>8s} {'ms/case/core':>12s} {'ratio':>6s} {'main CPU ms/case':>16s}"
     )
     s_rate = best["serial"][0]
-    for label, (rate, wall, w) in best.items():
+    for label, (rate, wall, w, cpu) in best.items():
         per_case = w / rate  # seconds of a core per case
         print(
             f"{label:12s} {w:7d} {wall:8.2f} {rate:8.1f} {rate / w:9.1f} {rate / s_rate:8.2f} "
-            f"{per_case * 1e3:12.3f} {per_case / loop:6.2f}"
+            f"{per_case * 1e3:12.3f} {per_case / loop:6.2f} {cpu * 1e3:16.3f}"
         )
     print("ratio: wall time per case per core over the compiled loop's own time per case")
+    print(
+        "main CPU ms/case: CPU time of this (the parent) process per case: all of the work "
+        "for serial; the store and the bookkeeping for processes"
+    )
 
 
 if __name__ == "__main__":
