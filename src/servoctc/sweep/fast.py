@@ -33,8 +33,8 @@ a case whose trajectory is kept -- is handed back and runs on the per-case path,
 its row (error type, message, time of failure) is exactly the per-case path's.
 
 A sweep the fast path cannot express at all (another varied key, a MuJoCo plant, the
-VM backend, input limits) runs on the per-case path; :func:`plan` says why, and the
-sweep's report records which path ran.
+VM backend, input limits, the bounded solver) runs on the per-case path; :func:`plan`
+says why, and the sweep's report records which path ran.
 """
 
 from __future__ import annotations
@@ -169,6 +169,8 @@ def _make_plan(sweep: Sweep) -> FastPlan | str:
         return f"the plant is {tpl.plant_kind!r}; the compiled batch runs the Baumgarte plant"
     if tpl.limits is not None:
         return "the scenario has [input_limits]; their record is per case"
+    if tpl.solver is not None:
+        return "the scenario's solver is 'bounded'; its bounds and priorities are built per case"
     coords = tpl.model.coordinates
     slots = []
     for key in sweep.parameters:
