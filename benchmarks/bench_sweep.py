@@ -11,11 +11,16 @@ compiled loop's own time per case, and the ratio of the two. Not a test; prints 
 * ``processes``: the same with a ``ProcessExecutor(--workers)``, warmed up by a sweep of
   a few cases per worker first; ``per core`` is the rate divided by the workers, and
   ``x serial`` the rate over the serial rate;
+* ``CPU``: the CPU time of the main process and (read from ``/proc``) of the workers
+  during the timed sweep, per case: unlike the wall times it hardly depends on what
+  else the machine runs; ``x serial (CPU)`` is the speed-up over serial that idle cores
+  would give (``workers x serial CPU per case / CPU per case``);
 * ``compiled loop``: the backend's batch call alone (``simulate_batch`` of the compiled
   backend: the C loop over every case of a batch and the marshalling of its parameter
   structs, nothing else), over the first ``--loop-cases`` cases of the sweep, the
-  median of ``--loop-repeats`` calls, divided by the cases. ``ratio`` is the wall time
-  per case of the serial sweep over this.
+  median of ``--loop-repeats`` calls, divided by the cases (wall and CPU). ``ratio`` is
+  the wall time per case per core over the loop's wall time per case, ``CPU ratio`` the
+  CPU time per case over the loop's CPU time per case.
 
 The script uses only APIs that exist before and after the chunked fast path (issue 17),
 so a before/after comparison runs the same file against two checkouts one right after
@@ -56,24 +61,37 @@ def _loop_time(sweep, n: int, repeats: int) -> tuple[float, int]:
     scenarios = [sweep.scenario(i) for i in range(n)]
     inner = cb.simulate_batch
     spent: list[float] = []
+    spent_cpu: list[float] = []
 
     def timed(*args, **kw):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         out = inner(*args, **kw)
         spent.append(time.perf_counter() - t0)
+        spent_cpu.append(time.process_time() - c0)
         return out
 
     cb.simulate_batch = timed
     try:
         simulate_batch(scenarios[:2])  # warm
         spent.clear()
+        spent_cpu.clear()
         for _ in range(repeats):
             simulate_batch(scenarios)
     finally:
         cb.simulate_batch = inner
     if len(spent) != repeats:
         raise RuntimeError("the compiled backend's batch call was not used")
-    return statistics.median(spent) / n, n
+    return statistics.median(spent) / n, statistics.median(spent_cpu) / n, n
+
+
+def _cpu_of(pids: list[int]) -> float:
+    """CPU seconds (user + system) the processes ``pids`` have used so far (Linux)."""
+    tick = os.sysconf("SC_CLK_TCK")
+    total = 0
+    for pid in pids:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        total += int(fields[11]) + int(fields[12])  # utime, stime (fields 14, 15)
+    return total / tick
 
 
 def main() -> None:
@@ -96,13 +114,16 @@ def main() -> None:
         shutil.copy(ROOT / "scenarios" / "paper.toml", tmp / "paper.toml")
         sweep = load_sweep(_write_sweep(tmp, args.samples, "mc"))
         warm = load_sweep(_write_sweep(tmp, 4 * args.workers, "warm"))
-        best: dict[str, tuple[float, float, int, float]] = {}
+        best: dict[str, tuple[float, float, int, float, float]] = {}
 
         def timed(label, ex, r):
             run_sweep(warm, tmp / f"warm-{label}-{r}", executor=ex)
-            t0, c0 = time.perf_counter(), time.process_time()
+            pool = getattr(ex, "_pool", None)
+            pids = [] if pool is None else list(pool._processes)
+            t0, c0, w0 = time.perf_counter(), time.process_time(), _cpu_of(pids)
             rep = run_sweep(sweep, tmp / f"store-{label}-{r}", executor=ex)
             wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+            wcpu = _cpu_of(pids) - w0
             df = SweepStore.open(tmp / f"store-{label}-{r}").read()
             assert len(df) == args.samples, (len(df), args.samples)
             path = (SweepStore.open(tmp / f"store-{label}-{r}").meta["runs"][-1]).get("path")
@@ -114,7 +135,7 @@ def main() -> None:
                 flush=True,
             )
             if label not in best or rate > best[label][0]:
-                best[label] = (rate, wall, ex.workers, cpu / rep.computed)
+                best[label] = (rate, wall, ex.workers, cpu / rep.computed, wcpu / rep.computed)
             return df
 
         frames = {}
@@ -124,7 +145,9 @@ def main() -> None:
             if not args.skip_processes:
                 with ProcessExecutor(args.workers) as ex:
                     frames["processes"] = timed("processes", ex, r)
-        loop, n_loop = _loop_time(sweep, min(args.loop_cases, args.samples), args.loop_repeats)
+        loop, loop_cpu, n_loop = _loop_time(
+            sweep, min(args.loop_cases, args.samples), args.loop_repeats
+        )
         if "processes" in frames:  # the executors computed the same rows
             cols = [c for c in frames["serial"].columns if c not in ("wall_time_s", "cpu_time_s")]
             a, b = frames["serial"][cols], frames["processes"][cols]
@@ -141,24 +164,30 @@ def main() -> None:
     print(f"load average before: {load0[0]:.2f} {load0[1]:.2f} {load0[2]:.2f}; ", end="")
     print(f"after: {load1[0]:.2f} {load1[1]:.2f} {load1[2]:.2f}; cores: {os.cpu_count()}")
     print(
-        f"compiled loop alone: {loop * 1e3:.3f} ms a case ({loop / 600 * 1e6:.2f} us a step; "
-        f"median of {args.loop_repeats} batch calls over {n_loop} cases)"
+        f"compiled loop alone: {loop * 1e3:.3f} ms a case wall, {loop_cpu * 1e3:.3f} ms CPU "
+        f"({loop / 600 * 1e6:.2f} us a step; median of {args.loop_repeats} batch calls over "
+        f"{n_loop} cases)"
     )
     print(
-        f"{'executor':12s} {'workers':>7s} {'wall s':>8s} {'cases/s':>8s} {'per core':>9s} "
-        f"{'x serial':>8s} {'ms/case/core':>12s} {'ratio':>6s} {'main CPU ms/case':>16s}"
+        f"{'executor':10s} {'workers':>7s} {'wall s':>8s} {'cases/s':>8s} {'per core':>9s} "
+        f"{'x serial':>8s} {'ratio':>6s} {'CPU ms/case':>11s} {'CPU ratio':>9s} "
+        f"{'x serial (CPU)':>14s}"
     )
-    s_rate = best["serial"][0]
-    for label, (rate, wall, w, cpu) in best.items():
+    s_rate, s_cpu = best["serial"][0], best["serial"][3]
+    for label, (rate, wall, w, cpu, wcpu) in best.items():
         per_case = w / rate  # seconds of a core per case
+        all_cpu = cpu + wcpu  # the main process and the workers
         print(
-            f"{label:12s} {w:7d} {wall:8.2f} {rate:8.1f} {rate / w:9.1f} {rate / s_rate:8.2f} "
-            f"{per_case * 1e3:12.3f} {per_case / loop:6.2f} {cpu * 1e3:16.3f}"
+            f"{label:10s} {w:7d} {wall:8.2f} {rate:8.1f} {rate / w:9.1f} {rate / s_rate:8.2f} "
+            f"{per_case / loop:6.2f} {all_cpu * 1e3:11.3f} {all_cpu / loop_cpu:9.2f} "
+            f"{w * s_cpu / all_cpu:14.2f}"
         )
-    print("ratio: wall time per case per core over the compiled loop's own time per case")
     print(
-        "main CPU ms/case: CPU time of this (the parent) process per case: all of the work "
-        "for serial; the store and the bookkeeping for processes"
+        "ratio: wall time per case per core over the compiled loop's own wall time per case\n"
+        "CPU ms/case: CPU time of the main process and the workers per case (load-independent)"
+        "\nCPU ratio: CPU ms/case over the compiled loop's own CPU time per case\n"
+        "x serial (CPU): the speed-up on idle cores the CPU times allow, workers x serial CPU "
+        "per case / CPU per case of main process and workers"
     )
 
 
