@@ -206,3 +206,69 @@ def _fields(body):
     import dataclasses
 
     return {f.name: getattr(body, f.name) for f in dataclasses.fields(body)}
+
+
+def test_cases_the_fast_path_hands_back_get_the_per_case_rows(tmp_path):
+    # the base's desired start is off the task (g(qd0) != p(0)): every case fails to
+    # start; the fast path hands them all back and the rows are the per-case path's
+    sw = load_sweep(
+        write_sweep(
+            tmp_path,
+            "[fixed]\nt_final = 0.1\ninitial_state.qd0.z2 = -0.75\n"
+            "[grid]\ngains.KP.x1 = [100.0, 200.0]\n",
+        )
+    )
+    assert isinstance(plan(sw), FastPlan)
+    fast, _, info = run_chunk((sw, [0, 1]))
+    slow, _ = run_chunk_per_case((sw, [0, 1]))
+    assert info["chunked"] == 0 and info["per_case"] == 2
+    assert [r["status"] for r in slow] == ["invalid", "invalid"]
+    assert "violates servo-constraint" in slow[0]["error"]
+    for a, b in zip(fast, slow, strict=True):
+        assert all(same(a[c], b[c]) for c in a if c not in TIMES)
+
+
+def test_inertia_variant_equals_build_model_bit_for_bit():
+    from servoctc._core.errors import ModelError
+    from servoctc.scenario.errors import ScenarioFileError
+    from servoctc.scenario.registry import build_model, inertia_variant, inertial_fields
+    from servoctc.scenario.spec import ModelSpec
+
+    fields = inertial_fields("acroboter_planar")
+    assert set(fields) == {"m_cu", "m_cc", "m_su", "I_su"}
+    assert fields["m_su"] == (("SU", "mass"),) and fields["I_su"] == (("SU", "inertia"),)
+    base = ModelSpec(name="acroboter_planar", parameters={"m_su": 9.3})
+    like, _ = build_model(base)
+    rng = np.random.default_rng(5)
+    for about in ("com", "first_point"):
+        for _ in range(4):
+            params = {
+                "m_cu": float(rng.uniform(15, 25)),
+                "m_cc": float(rng.uniform(0.3, 0.7)),
+                "m_su": float(rng.uniform(7, 11)),
+                "I_su": float(rng.uniform(0.6, 1.0)),
+                "inertia_about": about,
+            }
+            spec = ModelSpec(name="acroboter_planar", parameters=params)
+            ref, _ = build_model(spec, cache=False)
+            tpl, _ = build_model(
+                ModelSpec(name="acroboter_planar", parameters={"inertia_about": about})
+            )
+            got = inertia_variant(spec, tpl, ["m_cu", "m_cc", "m_su", "I_su"])
+            for a in ("M", "M_inv", "Q_g"):
+                assert np.array_equal(getattr(got, a), getattr(ref, a)), (about, a)
+            assert not np.array_equal(got.M, like.M)
+    # refused as build_model refuses: the schema, then the elements
+    bad = ModelSpec(name="acroboter_planar", parameters={"m_su": -1.0})
+    with pytest.raises(ScenarioFileError, match=r"m_su = -1\.0 is invalid"):
+        inertia_variant(bad, like, ["m_su"])
+    with pytest.raises(ScenarioFileError, match=r"m_su = -1\.0 is invalid"):
+        build_model(bad)
+    heavy = ModelSpec(
+        name="acroboter_planar", parameters={"I_su": 0.1, "inertia_about": "first_point"}
+    )
+    tpl, _ = build_model(
+        ModelSpec(name="acroboter_planar", parameters={"inertia_about": "first_point"})
+    )
+    with pytest.raises(ModelError, match="not positive definite"):
+        inertia_variant(heavy, tpl, ["I_su"])

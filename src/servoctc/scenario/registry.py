@@ -17,7 +17,7 @@ import json
 import math
 import tomllib
 import typing
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any
@@ -30,6 +30,7 @@ from ..model.file import read_model_file
 from ..model.library import builtin_model_path, builtin_models
 from ..model.library.acroboter_planar import INERTIAL_PARAMETERS, AcroboterParameters
 from ..model.library.acroboter_planar import build_model as build_acroboter
+from ..model.library.acroboter_planar import definition as acroboter_definition
 from ..model.model import Model
 from ..trajectories import Profile, blended_ramp, constant, quintic, ramp, smoothstep
 from .errors import ErrorCollector, Loc, ScenarioFileError
@@ -54,6 +55,8 @@ __all__ = [
     "build_model",
     "build_profile",
     "file_builtin_models",
+    "inertia_variant",
+    "inertial_fields",
     "model_names",
     "parameter_schema",
     "register_profile",
@@ -101,11 +104,16 @@ class BuiltinModel:
     parameters: type[BaseModel]
     build: Callable[[dict[str, Any], Model | None], tuple[Model, dict[str, Any]]]
     inertial: tuple[str, ...] = ()
+    #: the model file as a dict (parameter names where the file has them), for
+    #: :func:`inertia_variant`
+    definition: Callable[[], Mapping[str, Any]] | None = None
 
 
 #: built-in models by name
 BUILTIN_MODELS: dict[str, BuiltinModel] = {
-    "acroboter_planar": BuiltinModel(AcroboterParametersSpec, _acroboter, INERTIAL_PARAMETERS),
+    "acroboter_planar": BuiltinModel(
+        AcroboterParametersSpec, _acroboter, INERTIAL_PARAMETERS, acroboter_definition
+    ),
 }
 
 #: built models by source and parameters (models are immutable)
@@ -207,6 +215,62 @@ def _registered_model(
         _MODEL_CACHE[key] = built
         _GEOMETRY_CACHE.setdefault(geo, built[0])
     return built
+
+
+_FIELDS: dict[str, dict[str, tuple[tuple[str, str], ...]]] = {}
+
+
+def inertial_fields(name: str) -> dict[str, tuple[tuple[str, str], ...]]:
+    """Which element fields each parameter of the built-in model ``name`` is: ``{parameter:
+    ((element, "mass" | "inertia"), ...)}`` for the masses and moments of inertia its
+    model file gives by a parameter's name (empty for a model without a definition)."""
+    if name not in _FIELDS:
+        entry = BUILTIN_MODELS[name]
+        data = entry.definition() if entry.definition is not None else {}
+        out: dict[str, list[tuple[str, str]]] = {}
+        for table in ("point_masses", "bodies"):
+            for el, t in data.get(table, {}).items():
+                for key in ("mass", "inertia"):
+                    if isinstance(t.get(key), str):
+                        out.setdefault(t[key], []).append((el, key))
+        _FIELDS[name] = {k: tuple(v) for k, v in out.items()}
+    return _FIELDS[name]
+
+
+def inertia_variant(
+    spec: ModelSpec, like: Model, varied: Sequence[str], *, source: str = "scenario"
+) -> Model:
+    """The model of ``spec`` (a model of :data:`BUILTIN_MODELS`) built on ``like``, a
+    model :func:`build_model` gave for the same ``[model]`` but for the ``varied``
+    parameters, which must be masses or moments of inertia of its elements
+    (:func:`inertial_fields`): ``like.with_inertia`` with those fields set. ``M``,
+    ``M^-1`` and ``Q_g`` are :func:`build_model`'s bit for bit (the same elements), in a
+    fraction of the time (no model definition built, nothing cached). The parameters
+    are validated by the same schema (:class:`ScenarioFileError` as
+    :func:`build_model` raises it); a value the elements refuse raises ModelError."""
+    errs = ErrorCollector(source)
+    name = str(spec.name)
+    entry = BUILTIN_MODELS[name]
+    fields = inertial_fields(name)
+    unknown = [p for p in varied if p not in fields]
+    if spec.file is not None or unknown:
+        raise ConfigError(
+            f"inertia_variant: {unknown or spec.file!r} is not a mass or inertia parameter of "
+            f"the built-in model {name!r}; use build_model"
+        )
+    try:
+        params = entry.parameters.model_validate(dict(spec.parameters)).model_dump()
+    except ValidationError as exc:
+        errs.pydantic(exc, ("model", "parameters"), entry.parameters)
+        errs.raise_if_any()
+    change: dict[str, dict[str, float]] = {}
+    for p in varied:
+        for el, key in fields[p]:
+            change.setdefault(el, {})[key] = float(params[p])
+    bodies = [
+        dataclasses.replace(b, **change[b.name]) if b.name in change else b for b in like.bodies
+    ]
+    return like.with_inertia(bodies)
 
 
 def _file_overrides(

@@ -15,9 +15,10 @@ the batch call takes as arrays, this module skips all of that:
 
       gains.KP.<c>, gains.KD.<c>          ->  KP[c, c], KD[c, c]   (a {coordinate = value} table)
       initial_state.<v>.<c>               ->  v[c], v in q0, qdot0, qd0, yd0 (a table)
-      model.parameters.<p>                ->  M, M^-1, Q_g of the model built with p
-                                              (an inertial parameter of a built-in model:
-                                              Model.with_inertia, the geometry shared)
+      model.parameters.<p>                ->  M, M^-1, Q_g of the model with p (a mass or
+                                              moment of inertia of a built-in model:
+                                              registry.inertia_variant, Model.with_inertia
+                                              on the template's model)
 
 * the chunk's cases run in one call of the compiled loop
   (:func:`servoctc.scenario.batch.run_arrays`), the desired starts solved once for
@@ -43,7 +44,6 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -53,7 +53,7 @@ from .._core.fastcall import mapped
 from .._core.status import Status
 from ..scenario.batch import run_arrays
 from ..scenario.files import get_path, parse_path
-from ..scenario.registry import BUILTIN_MODELS, build_model
+from ..scenario.registry import BUILTIN_MODELS, inertia_variant, inertial_fields
 from ..scenario.scenario import Scenario
 from ..scenario.spec import ModelSpec
 from ..simulation.metrics import chunk_metrics, metric_columns
@@ -92,7 +92,6 @@ class FastPlan:
     plant: Any
     slots: tuple[Slot, ...]
     model_spec: ModelSpec | None  # the template's [model] when parameters vary
-    base_dir: Path | None
     N: int
     t: np.ndarray  # row times, N + 1
     P: np.ndarray  # reference samples p(i h), N + 2 rows
@@ -147,7 +146,7 @@ def _slot(key: str, raw: dict[str, Any], coords: tuple[str, ...]) -> Slot | str:
         entry = BUILTIN_MODELS.get(str(model.get("name")))
         if model.get("file") is not None or entry is None:
             return f"parameter {key!r}: the fast path varies parameters of a built-in model only"
-        numeric = [p for p in entry.inertial if p != "inertia_about"]
+        numeric = list(inertial_fields(str(model.get("name"))))
         if name not in numeric:
             return (
                 f"parameter {key!r} is not a numeric inertial parameter of "
@@ -197,7 +196,6 @@ def _make_plan(sweep: Sweep) -> FastPlan | str:
         plant=plant,
         slots=tuple(slots),
         model_spec=spec,
-        base_dir=None if sweep.base_dir is None else Path(sweep.base_dir),
         N=N,
         t=t,
         P=np.ascontiguousarray(P, dtype=float),
@@ -256,7 +254,9 @@ def _build(sweep: Sweep, p: FastPlan, index: int) -> _Case | None:
         assert p.model_spec is not None
         spec = p.model_spec.model_copy(update={"parameters": {**p.model_spec.parameters, **params}})
         try:
-            model, _ = build_model(spec, p.base_dir, source=f"{sweep.source} case {index}")
+            model = inertia_variant(
+                spec, tpl.model, list(params), source=f"{sweep.source} case {index}"
+            )
         except (ConfigError, ModelError):
             return None
     return _Case(index, values, model, KP, KD, vec)
@@ -294,7 +294,11 @@ def run_fast(
     # desired starts: once for all cases where qd0 and yd0 are the template's
     P0 = p.P[0]
     if cases and not kinds & {"qd0", "yd0"} and not (p.qd0_follows_q0 and "q0" in kinds):
-        starts = ctrl.initial_states(tpl.qd0, tpl.yd0, [c.model for c in cases], p0=P0)
+        try:
+            starts = ctrl.initial_states(tpl.qd0, tpl.yd0, [c.model for c in cases], p0=P0)
+        except ModelError:  # the base's desired start: every case says so on its own
+            rest.extend(c.index for c in cases)
+            cases, starts = [], []
         Z0 = [d.z for d in starts]
     else:
         ok, Z0 = [], []
