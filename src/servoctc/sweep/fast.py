@@ -9,7 +9,7 @@ computes each case's metrics row from its result. Where the varied values are nu
 the batch call takes as arrays, this module skips all of that:
 
 * the **template** -- the base scenario with the varied keys at their base values
-  (:func:`~servoctc.sweep.spec.probe_scenario`), its controller and plant -- is built
+  (``servoctc.sweep.spec.probe_scenario``), its controller and plant -- is built
   once per process and sweep;
 * a case is the template's arrays with its values written in::
 
@@ -61,7 +61,7 @@ from ..simulation.simulate import steps
 from .metrics import ROW_COLUMNS, scalar
 from .spec import Sweep, probe_scenario
 
-__all__ = ["FastPlan", "plan", "run_fast"]
+__all__ = ["FastPlan", "Slot", "plan", "run_fast"]
 
 #: the vectors of ``[initial_state]`` a case may set entries of
 STATE_VECTORS = ("q0", "qdot0", "qd0", "yd0")
