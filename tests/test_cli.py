@@ -125,3 +125,16 @@ def test_help_shows_units_and_bare_command_prints_help():
     bare = servoctc()
     assert bare.returncode == 2 and "Usage" in bare.stdout + bare.stderr
     assert "error" not in bare.stderr
+
+
+def test_input_table_prints_round_off_at_a_zero_bound_as_zero():
+    from servoctc.cli.run import force_text
+
+    assert [force_text(x) for x in (-1e-12, -0.004, 0.0, -0.005001, 11.784, -106.42)] == [
+        "0.00",
+        "0.00",
+        "0.00",
+        "-0.01",
+        "11.78",
+        "-106.42",
+    ]

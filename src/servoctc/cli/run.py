@@ -21,6 +21,13 @@ from ._app import (
 )
 
 
+def force_text(x: float) -> str:
+    """An input (N) to 0.01 N for the summary table; round-off below it (a fan or a slack
+    cable at its 0-N bound, -1e-12 N) prints as 0.00, not -0.00."""
+    text = f"{x:.2f}"
+    return text[1:] if text.startswith("-") and float(text) == 0.0 else text
+
+
 @app.command()
 def run(
     scenario_file: Annotated[
@@ -307,7 +314,7 @@ def _print_summary(result, paths) -> None:
     tin.add_column("min", justify="right")
     tin.add_column("max", justify="right")
     for name in s["min_input"]:
-        tin.add_row(name, f"{s['min_input'][name]:.2f}", f"{s['max_input'][name]:.2f}")
+        tin.add_row(name, force_text(s["min_input"][name]), force_text(s["max_input"][name]))
     con.print(tin)
     hist = ", ".join(f"{k}: {v}" for k, v in s["newton_iterations"].items())
     plant = result.info.plant or {}
