@@ -13,6 +13,11 @@ figures of a loaded machine can be compared. ``--servoctc`` times another instal
 by side in the same rounds (its rows are prefixed ``base:``, and the table adds the ratio
 of each command's median to the baseline's). ``cpu`` is the median CPU time (user +
 system) of the process, less sensitive than the wall time to other jobs on the machine.
+
+The processes run with ``PYTHONDONTWRITEBYTECODE`` removed from their environment, as on
+a user's machine: the warm-up round writes the bytecode caches (``__pycache__``), and
+the timed rounds read them. With the variable set (some CI and sandbox shells set it),
+every run compiles servoctc's ~70 modules from source again: about 0.2 s more per run.
 """
 
 from __future__ import annotations
@@ -50,6 +55,7 @@ def main() -> None:
     ap.add_argument("--servoctc", default=str(Path(sys.executable).parent / "servoctc"))
     ap.add_argument("--baseline", default=None, help="a second servoctc, timed side by side")
     args = ap.parse_args()
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
     with tempfile.TemporaryDirectory() as out:
         cmds = {NUMPY: [sys.executable, "-c", "import numpy"], **commands(args.servoctc, out)}
         if args.baseline:
@@ -60,7 +66,7 @@ def main() -> None:
             for name, cmd in cmds.items():
                 r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
                 t0 = time.perf_counter()
-                subprocess.run(cmd, check=True, capture_output=True)
+                subprocess.run(cmd, check=True, capture_output=True, env=env)
                 t1 = time.perf_counter()
                 r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
                 if rnd:  # round 0 warms the caches (compile cache, file system, fonts)
