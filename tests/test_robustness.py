@@ -1121,10 +1121,12 @@ def test_workers_exit_when_the_sweep_is_killed(tmp_path, sig):
 
 @pytest.mark.slow
 def test_ctrl_c_says_the_finished_cases_are_kept(tmp_path):
+    # enough cases that the sweep is still running when the interrupt lands: the chunked
+    # fast path runs one of these cases in about 1 ms (plus its one-case part file)
     sw = write_sweep(
         tmp_path,
         "[fixed]\nt_final = 2.0\n[grid]\ngains.KP.x1 = "
-        + str([100.0 + k for k in range(40)])
+        + str([100.0 + 0.01 * k for k in range(3000)])
         + "\n",
     )
     out = tmp_path / "st"
