@@ -48,19 +48,25 @@ def _kkt_system(md: Model, q: Any, qdot: Any, u: Any, M: Any, Qg: Any, al: Any, 
 def kkt_parametric(model: Model) -> ca.Function:
     """``sv_kkt: (q, qdot, u, M, Qg, alpha, beta) -> (A, b)`` of eq. (15), ``A`` dense:
     for generated code, which then serves every model of this geometry."""
-    return of_geometry(model).get("kkt_parametric", lambda: _build_kkt_parametric(model))
+    return of_geometry(model).get("kkt_parametric", lambda: _build_kkt(model, sparse=False))
 
 
-def _build_kkt_parametric(md: Model) -> ca.Function:
+def _build_kkt(md: Model, sparse: bool) -> ca.Function:
+    """``sv_kkt`` (``A`` dense) or, ``sparse``, ``sv_kkt_s`` (``A`` sparse, ``M`` masked by
+    its structural pattern)."""
     n, l = md.n, md.l
     q, qdot, u = ca.SX.sym("q", n), ca.SX.sym("qdot", n), ca.SX.sym("u", l)
     al_s, be_s = ca.SX.sym("alpha"), ca.SX.sym("beta")
     M_s, Qg_s = ca.SX.sym("M", n, n), ca.SX.sym("Qg", n)
-    Ap, bp = _kkt_system(md, q, qdot, u, M_s, Qg_s, al_s, be_s)
+    M_in = M_s
+    if sparse:
+        rows, cols = np.nonzero(np.asarray(md.mass_pattern))
+        M_in = ca.times(M_s, ca.DM(ca.Sparsity.triplet(n, n, rows.tolist(), cols.tolist()), 1.0))
+    Ap, bp = _kkt_system(md, q, qdot, u, M_in, Qg_s, al_s, be_s)
     return ca.Function(
-        "sv_kkt",
+        "sv_kkt_s" if sparse else "sv_kkt",
         [q, qdot, u, M_s, Qg_s, al_s, be_s],
-        [ca.densify(Ap), bp],
+        [Ap if sparse else ca.densify(Ap), bp],
         ["q", "qdot", "u", "M", "Qg", "alpha", "beta"],
         ["A", "b"],
     )
@@ -71,24 +77,7 @@ def kkt_parametric_sparse(model: Model) -> ca.Function:
     nonzeros of ``M`` (``Model.mass_pattern``, the same for every inertia of the geometry)
     in it: the generated code of a large model without its ``(n + m)^2`` dense entries
     (the compiled backend scatters it into ``sv_kkt``'s dense ``A``)."""
-    return of_geometry(model).get("kkt_parametric_sparse", lambda: _build_kkt_sparse(model))
-
-
-def _build_kkt_sparse(md: Model) -> ca.Function:
-    n, l = md.n, md.l
-    q, qdot, u = ca.SX.sym("q", n), ca.SX.sym("qdot", n), ca.SX.sym("u", l)
-    al_s, be_s = ca.SX.sym("alpha"), ca.SX.sym("beta")
-    M_s, Qg_s = ca.SX.sym("M", n, n), ca.SX.sym("Qg", n)
-    rows, cols = np.nonzero(np.asarray(md.mass_pattern))
-    mask = ca.DM(ca.Sparsity.triplet(n, n, rows.tolist(), cols.tolist()), 1.0)
-    Ap, bp = _kkt_system(md, q, qdot, u, ca.times(M_s, mask), Qg_s, al_s, be_s)
-    return ca.Function(
-        "sv_kkt_s",
-        [q, qdot, u, M_s, Qg_s, al_s, be_s],
-        [Ap, bp],
-        ["q", "qdot", "u", "M", "Qg", "alpha", "beta"],
-        ["A", "b"],
-    )
+    return of_geometry(model).get("kkt_parametric_sparse", lambda: _build_kkt(model, sparse=True))
 
 
 def acceleration(model: Model, alpha: float, beta: float, linear_solver: str) -> ca.Function:
