@@ -4,6 +4,10 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from pathlib import Path
+
+#: the paper scenario file, the base of the tests' sweep files
+PAPER_SCENARIO = Path(__file__).resolve().parents[1] / "scenarios" / "paper.toml"
 
 
 def servoctc(*args, cwd=None, timeout=300) -> subprocess.CompletedProcess:
@@ -66,3 +70,12 @@ def browser_tools(root) -> tuple[dict, list[str]]:
     missing = [what for what, path in found.items() if not path]
     env = {**os.environ, "PLAYWRIGHT_CORE": str(driver), "CHROMIUM": str(chromium)}
     return env, missing
+
+
+def write_sweep(folder: Path, text: str, name: str = "sweep.toml") -> Path:
+    """A sweep file ``name`` in ``folder`` whose base is a copy of the paper scenario."""
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "paper.toml").write_text(PAPER_SCENARIO.read_text())
+    path = folder / name
+    path.write_text('base = "paper.toml"\n' + text)
+    return path

@@ -30,6 +30,8 @@ from servoctc._core.status import Status
 from servoctc.cli import MAX_ERROR_LINES, main
 from servoctc.solvers import RK4, Heun, Newton, StepReport
 
+from .helpers import write_sweep
+
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "scenarios" / "paper.toml"
 ERR = "servoctc: error: "
@@ -217,14 +219,6 @@ def test_bounds_of_the_animation_dpi(capsys, here, good, dpi, message):
     before = snapshot(d)
     expect(capsys, ["animate", d, "--dpi", dpi], 2, message)
     assert snapshot(d) == before
-
-
-def write_sweep(folder: Path, text: str, name: str = "sweep.toml") -> Path:
-    folder.mkdir(parents=True, exist_ok=True)
-    (folder / "paper.toml").write_text(PAPER.read_text())
-    path = folder / name
-    path.write_text('base = "paper.toml"\n' + text)
-    return path
 
 
 @pytest.mark.parametrize(

@@ -27,16 +27,7 @@ from servoctc.sweep import (
     run_sweep,
 )
 
-ROOT = Path(__file__).resolve().parents[1]
-PAPER = ROOT / "scenarios" / "paper.toml"
-
-
-def write_sweep(folder: Path, text: str, name: str = "sweep.toml") -> Path:
-    folder.mkdir(parents=True, exist_ok=True)
-    (folder / "paper.toml").write_text(PAPER.read_text())
-    path = folder / name
-    path.write_text('base = "paper.toml"\n' + text)
-    return path
+from .helpers import write_sweep
 
 
 def rows(store: Path) -> pd.DataFrame:

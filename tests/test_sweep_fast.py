@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import json
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,17 +17,9 @@ from servoctc.sweep import SerialExecutor, SweepStore, load_sweep, run_sweep
 from servoctc.sweep.fast import FastPlan, plan
 from servoctc.sweep.runner import run_chunk, run_chunk_per_case
 
-ROOT = Path(__file__).resolve().parents[1]
-PAPER = ROOT / "scenarios" / "paper.toml"
+from .helpers import write_sweep
+
 TIMES = ("wall_time_s", "cpu_time_s")
-
-
-def write_sweep(folder: Path, text: str, name: str = "sweep.toml") -> Path:
-    folder.mkdir(parents=True, exist_ok=True)
-    (folder / "paper.toml").write_text(PAPER.read_text())
-    path = folder / name
-    path.write_text('base = "paper.toml"\n' + text)
-    return path
 
 
 def same(a: object, b: object) -> bool:
