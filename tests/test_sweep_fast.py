@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from servoctc.scenario.batch import simulate_batch
-from servoctc.simulation.metrics import case_metrics, chunk_metrics
+from servoctc.simulation.metrics import case_metrics, chunk_metrics, settling
 from servoctc.sweep import SerialExecutor, SweepStore, load_sweep, run_sweep
 from servoctc.sweep.fast import FastPlan, plan
 from servoctc.sweep.runner import run_chunk, run_chunk_per_case
@@ -163,6 +163,11 @@ def test_chunk_metrics_equal_case_metrics_bit_for_bit(tmp_path):
             for name, v in row.items():
                 if name != "wall_time_s":
                     assert same(col[name].tolist()[k], v), (tol, hold, k, name)
+            # the vectorised settling rule against the scalar one, settling()
+            for j, o in enumerate(md.output_names):
+                ok, T = settling(r.t, r.phis[:, j], tol, hold)
+                assert col[f"settled.{o}"].tolist()[k] is ok, (tol, hold, k, o)
+                assert same(col[f"settling_time.{o}"].tolist()[k], T), (tol, hold, k, o)
         settled.update(col["settled"].tolist())
     assert settled == {True, False}  # both branches of the settling rule were compared
 

@@ -328,37 +328,18 @@ def case_metrics(
     but ``cpu_time_s``, which the sweep's runner measures). The cables are ``model``'s
     unilateral inputs (default the result's); settling as in :func:`settling`
     with ``tol = settle_tol`` and ``hold = settle_hold`` (s)."""
-    t, e = result.t, result.phis
-    row: dict[str, Any] = {}
-    outs = result.outputs
-    emax = np.max(np.abs(e), axis=0)
-    efin = np.abs(e[-1])
-    for k, o in enumerate(outs):
-        row[f"servo_error_max.{o}"] = float(emax[k])
-    for k, o in enumerate(outs):
-        row[f"servo_error_final.{o}"] = float(efin[k])
-    row["servo_error_max"] = float(emax.max())
-    row["servo_error_final"] = float(efin.max())
-    settle = [settling(t, e[:, k], settle_tol, settle_hold) for k in range(len(outs))]
-    for (ok, _), o in zip(settle, outs, strict=True):
-        row[f"settled.{o}"] = bool(ok)
-    row["settled"] = all(ok for ok, _ in settle)
-    for (_, T), o in zip(settle, outs, strict=True):
-        row[f"settling_time.{o}"] = T
-    row["settling_time"] = max(T for _, T in settle) if row["settled"] else math.nan
-    dist = result.distance_error
-    row["max_constraint_violation_m"] = float(np.max(np.abs(dist))) if dist.size else 0.0
     cables = result.unilateral_inputs if model is None else model.unilateral_inputs
-    idx = {u: k for k, u in enumerate(result.inputs)}
-    mins = [float(np.min(result.u[:, idx[c]])) for c in cables]
-    for c, v in zip(cables, mins, strict=True):
-        row[f"min_tension.{c}"] = v
-    row["min_cable_tension"] = min(mins) if mins else math.nan
-    for k, u in enumerate(result.inputs):
-        row[f"peak_input.{u}"] = float(np.max(np.abs(result.u[:, k])))
-    row["newton_iterations_total"] = int(result.newton_iters.sum())
-    row["newton_iterations_max"] = int(result.newton_iters.max())
-    row["steps"] = len(result) - 1
+    col = _metrics_of_runs(
+        result.t,
+        result.phis[None],
+        result.distance_error[None],
+        result.u[None],
+        result.newton_iters[None],
+        (result.outputs, result.inputs, cables),
+        settle_tol,
+        settle_hold,
+    )
+    row: dict[str, Any] = {name: v[0].item() for name, v in col.items()}
     row["wall_time_s"] = float(result.wall_time_s)
     return row
 
@@ -384,12 +365,30 @@ def chunk_metrics(
     Entry ``k`` of each column equals what :func:`case_metrics` gives for run ``k``
     (bit for bit: maxima, minima and integer sums do not depend on the order of the
     reduction)."""
+    names = (model.output_names, model.input_names, model.unilateral_inputs)
+    return _metrics_of_runs(
+        t, phis, distance_error, u, newton_iters, names, settle_tol, settle_hold
+    )
+
+
+def _metrics_of_runs(
+    t: Any,
+    phis: Any,
+    distance_error: Any,
+    u: Any,
+    newton_iters: Any,
+    names: tuple[Sequence[str], Sequence[str], Sequence[str]],
+    settle_tol: float,
+    settle_hold: float,
+) -> dict[str, np.ndarray]:
+    """The metric columns of runs stacked along a first axis (:func:`chunk_metrics`;
+    :func:`case_metrics` is its one-run case); ``names`` = (outputs, inputs, cables)."""
     t = np.asarray(t, float)
     e = np.asarray(phis, float)
     dist, U = np.asarray(distance_error, float), np.asarray(u, float)
     iters = np.asarray(newton_iters)
     K, rows, _ = e.shape
-    outs, ins, cables = model.output_names, model.input_names, model.unilateral_inputs
+    outs, ins, cables = names
     col: dict[str, np.ndarray] = {}
     ae = np.abs(e)
     emax, efin = ae.max(axis=1), ae[:, -1, :]
