@@ -79,3 +79,19 @@ def write_sweep(folder: Path, text: str, name: str = "sweep.toml") -> Path:
     path = folder / name
     path.write_text('base = "paper.toml"\n' + text)
     return path
+
+
+def recorded_steps(case, rows):
+    """Steps of a VM run of ``case`` (Python's step solver) repeated from their
+    recorded warm starts: ``(desired_i, q_i, qdot_i, p_next, solution)`` per row."""
+    from servoctc.control.controller import DesiredState
+
+    res = case.replace(backend="vm").run()
+    ctrl = case.replace(backend="vm").controller()
+    out = []
+    for i in rows:
+        desired = DesiredState(res.qd[i], res.yd[i], res.u[i - 1], res.lam_d[i - 1])
+        p_next = case.reference((i + 1) * case.h)
+        sol = ctrl.step(desired, res.q[i], res.qdot[i], p_next)
+        out.append((desired, res.q[i], res.qdot[i], p_next, sol))
+    return ctrl, out

@@ -20,6 +20,8 @@ from servoctc.models.acroboter_planar import paper_scenario
 from servoctc.scenario.files import load_scenario
 from servoctc.solvers import Bounded, Status, dual_active_set
 
+from .helpers import recorded_steps
+
 requires_compiler = pytest.mark.skipif(not compiler_available(), reason="no C compiler")
 ROOT = Path(__file__).resolve().parents[1]
 PAPER_BOUNDED = ROOT / "scenarios" / "paper_bounded.toml"
@@ -305,22 +307,6 @@ def test_levels_decide_which_soft_constraint_gives_way():
     assert 1.5 * dz_first[0] < z_first[1]  # and dz_SU likewise
 
 
-def _recorded_steps(case, rows):
-    """Steps of a VM run of ``case`` (Python's bounded solver) repeated from their
-    recorded warm starts: ``(desired_i, q_i, qdot_i, p_next, solution)`` per row."""
-    from servoctc.control.controller import DesiredState
-
-    res = case.replace(backend="vm").run()
-    ctrl = case.replace(backend="vm").controller()
-    out = []
-    for i in rows:
-        desired = DesiredState(res.qd[i], res.yd[i], res.u[i - 1], res.lam_d[i - 1])
-        p_next = case.reference((i + 1) * case.h)
-        sol = ctrl.step(desired, res.q[i], res.qdot[i], p_next)
-        out.append((desired, res.q[i], res.qdot[i], p_next, sol))
-    return ctrl, out
-
-
 @requires_compiler
 @pytest.mark.slow
 @pytest.mark.parametrize("hard", [False, True])
@@ -341,7 +327,7 @@ def test_standalone_c_bounded_step_is_pythons(tmp_path, hard):
     else:
         case = load_scenario(PAPER_BOUNDED)
         rows = [200, 400, 401, 402, 404, 406]
-    ctrl, records = _recorded_steps(case, rows)
+    ctrl, records = recorded_steps(case, rows)
     u = np.array([r[4].u for r in records])
     if not hard:  # bounds active in the recorded steps: some cable at 5 N
         assert np.any(np.abs(u - 5.0) < 1e-9)

@@ -26,6 +26,8 @@ from servoctc.scenario.files import load_scenario
 from servoctc.solvers import Bounded
 from servoctc.solvers.qp import QP_TOL
 
+from .helpers import recorded_steps
+
 requires_compiler = pytest.mark.skipif(not compiler_available(), reason="no C compiler")
 ROOT = Path(__file__).resolve().parents[1]
 SIX = ROOT / "scenarios" / "spatial_6fans.toml"
@@ -354,3 +356,33 @@ def test_six_fans_on_the_mujoco_plant():
         assert np.max(np.minimum(p, m)) <= PAIR_TOL
         worked += int(np.max(p + m) > 1.0)
     assert worked == 3
+
+
+@pytest.mark.slow
+@requires_compiler
+def test_standalone_c_six_fan_step_is_pythons(tmp_path):
+    """write_standalone on the redundant robot: the C project's sizes (SV_LG = 9 of
+    SV_L = 12) and the inputs that parametrise the redundant directions come with it;
+    its test program repeats steps of Python's bounded solver, fans at 0 N included,
+    u to 1e-9 N with the same iterations."""
+    import re
+    import shutil
+    import subprocess
+
+    from servoctc.backends.compiled import write_standalone
+
+    case = load_scenario(SIX, ["t_final=3.0"])
+    ctrl, records = recorded_steps(case, [1, 150, 201, 250, 299])
+    paths = write_standalone(ctrl, tmp_path, record=records)
+    assert "#define SV_LG 9" in paths["servoctc_model.h"].read_text()
+    params = paths["servoctc_params.c"].read_text()
+    assert "P->nfree = 3;" in params and "P->free = sv_free;" in params
+    make = shutil.which("make")
+    if make is None:
+        pytest.skip("no make on this machine")
+    p = subprocess.run([make, "-s", "test"], cwd=tmp_path, capture_output=True, text=True)
+    assert p.returncode == 0, p.stdout + p.stderr
+    pat = r"status (\d+) iterations (\d+) .*max\|u - u_python\| (\S+) \(python: (\d+)\)"
+    lines = re.findall(pat, p.stdout)
+    assert len(lines) == len(records)
+    assert all(st == "0" and float(err) <= 1e-9 and i == ip for st, i, err, ip in lines), p.stdout

@@ -109,7 +109,9 @@ def _params_source(controller: ServoConstraintCTC) -> str:
     )
     if isinstance(solver, Bounded):
         plan = solver.plan(step_layout(md))
+        wscale = 1.0 / math.sqrt(solver.epsilon) if plan.free.size else 1.0
         arrays += "\n" + _int_array("sv_soft", plan.soft).rstrip("\n")
+        arrays += "\n" + _int_array("sv_free", plan.free).rstrip("\n")
         arrays += "\n" + _arrays(
             ("sv_omega", solver.omega(plan)),
             ("sv_lo", plan.lower),
@@ -132,6 +134,11 @@ def _params_source(controller: ServoConstraintCTC) -> str:
                 f"  P->step_tol = {_number(solver.step_tol)};",
                 f"  P->qp_tol = {_number(QP_TOL)};",
                 f"  P->max_qp_changes = {int(solver.max_qp_changes)};",
+                # a redundant input set (SV_LG < SV_L): the inputs that parametrise the
+                # redundant directions, their QP unknowns scaled by 1/sqrt(eps)
+                f"  P->nfree = {int(plan.free.size)};",
+                "  P->free = sv_free;",
+                f"  P->wscale = {_number(wscale)};",
             ]
         )
     else:
@@ -217,7 +224,7 @@ def write_standalone(
             controller.parametric_residual_function,
             controller.parametric_residual_jacobian_function,
         ],
-        (md.n, md.l, md.m),
+        (md.n, md.l, md.m, md.l_g if md.outputs else md.l),
         controller_only=True,
     )
     files["servoctc_status.h"] = runtime_source("servoctc_status.h")
