@@ -4,6 +4,8 @@ iteration in Python."""
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from .._core.fastcall import FastFunction
@@ -27,22 +29,22 @@ class VMStepProblem:
         self.layout = step_layout(spec.model)
         #: ``(F, J^-1 F)`` of the structured step, or None (dense Newton systems only)
         self.residual_and_direction = None
+        # buffers are per problem (the functions are shared by all on this model)
         gains = step_structure(spec)
         if gains is None:
-            self._dense()
+            self._F = FastFunction(servo_step(spec.model).F)
         else:
-            # the dense functions only on demand (their Jacobian costs ~nz^2 to build)
             st = structured_servo_step(spec.model, gains)
             self._F, self._Fdz = FastFunction(st.F), FastFunction(st.Fdz)
             self.residual_and_direction = self._residual_and_direction
 
-    def _dense(self) -> None:
+    @functools.cached_property
+    def _dense(self) -> tuple[FastFunction, FastFunction]:
+        """``(F, dF/dz)`` dense and ``F`` at many columns, built on first use (a
+        structured problem needs them only for a finite-difference or bounded solve,
+        and their Jacobian costs ~nz^2 to build)."""
         fns = servo_step(self._spec.model)
-        # buffers are per problem (the functions are shared by all on this model)
-        if not hasattr(self, "_F"):  # (the structured step keeps its own F)
-            self._F = FastFunction(fns.F)
-        self._FJ = FastFunction(fns.FJ_dense)
-        self._F_map = FastFunction(fns.F_map)
+        return FastFunction(fns.FJ_dense), FastFunction(fns.F_map)
 
     def bind(self, qd, yd, q, qdot, p) -> VMStepProblem:
         """The arguments after ``z``: previous desired state, measurement, ``p(t_{i+1})``."""
@@ -53,9 +55,7 @@ class VMStepProblem:
         return self._F(z, *self._args)[0]
 
     def residual_and_jacobian(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        if not hasattr(self, "_FJ"):
-            self._dense()
-        F, J = self._FJ(z, *self._args)
+        F, J = self._dense[0](z, *self._args)
         return F, J
 
     def _residual_and_direction(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -63,9 +63,7 @@ class VMStepProblem:
         return F, dz
 
     def residual_columns(self, Z: np.ndarray) -> np.ndarray:
-        if not hasattr(self, "_F_map"):
-            self._dense()
-        return self._F_map(Z, *self._args)[0]
+        return self._dense[1](Z, *self._args)[0]
 
 
 class _VMStepRunner:
