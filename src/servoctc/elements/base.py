@@ -29,6 +29,7 @@ import casadi as ca
 import numpy as np
 
 from .._core.errors import ModelError
+from .registry import register_element
 
 
 class Kinematics:
@@ -135,6 +136,12 @@ class InertialElement(ABC):
     """
 
     name: str
+    #: the element family (:mod:`servoctc.elements.registry`)
+    family: ClassVar[str] = "inertial"
+
+    def __init_subclass__(cls, **kwargs: object) -> None:
+        super().__init_subclass__(**kwargs)
+        register_element(cls)
 
     def register(self, kin: Kinematics) -> None:  # noqa: B027 - optional hook
         """Add the points this element defines. Default: none."""
@@ -169,6 +176,12 @@ class ConstraintElement(ABC):
     """
 
     name: str
+    #: the element family (:mod:`servoctc.elements.registry`)
+    family: ClassVar[str] = "constraint"
+
+    def __init_subclass__(cls, **kwargs: object) -> None:
+        super().__init_subclass__(**kwargs)
+        register_element(cls)
 
     @abstractmethod
     def expression(self, kin: Kinematics) -> ca.SX: ...
@@ -191,6 +204,12 @@ class ActuatorElement(ABC):
     """
 
     name: str
+    #: the element family (:mod:`servoctc.elements.registry`)
+    family: ClassVar[str] = "actuator"
+
+    def __init_subclass__(cls, **kwargs: object) -> None:
+        super().__init_subclass__(**kwargs)
+        register_element(cls)
     unilateral: ClassVar[bool] = False
 
     @abstractmethod
@@ -209,6 +228,12 @@ class OutputElement(ABC):
     """
 
     name: str
+    #: the element family (:mod:`servoctc.elements.registry`)
+    family: ClassVar[str] = "output"
+
+    def __init_subclass__(cls, **kwargs: object) -> None:
+        super().__init_subclass__(**kwargs)
+        register_element(cls)
 
     @abstractmethod
     def expression(self, kin: Kinematics) -> ca.SX: ...

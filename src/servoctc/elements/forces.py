@@ -25,6 +25,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
+from typing import ClassVar
 
 import casadi as ca
 import numpy as np
@@ -33,6 +34,7 @@ from .._core import validate as v
 from .._core.errors import ModelError
 from .actuators import LinearDrive
 from .base import ConstraintElement, InertialElement, Kinematics
+from .registry import register_element
 
 __all__ = [
     "CoordinateForce",
@@ -54,6 +56,12 @@ class ForceElement(ABC):
     """
 
     name: str
+    #: the element family (:mod:`servoctc.elements.registry`)
+    family: ClassVar[str] = "force"
+
+    def __init_subclass__(cls, **kwargs: object) -> None:
+        super().__init_subclass__(**kwargs)
+        register_element(cls)
 
     @abstractmethod
     def generalized_force(self, kin: Kinematics, qdot: ca.SX) -> ca.SX: ...

@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
 from .._core import validate as v
 from .._core.errors import ModelError
+from .registry import register_element
 
 
+@register_element
 @dataclass(frozen=True, slots=True)
 class Gravity:
     """Uniform gravity of magnitude ``g`` (m/s^2) along ``-axis``.
@@ -17,6 +20,8 @@ class Gravity:
     The default is 9.81 m/s^2 along ``-z`` (z up). ``Gravity(0.0)`` switches
     gravity off.
     """
+
+    family: ClassVar[str] = "gravity"
 
     g: float = 9.81
     axis: str = "z"

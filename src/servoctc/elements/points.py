@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 from .._core import validate as v
 from .._core.errors import ModelError
+from .registry import register_element
 
 
+@register_element
 @dataclass(frozen=True, slots=True)
 class Point:
     """A point whose position components are coordinates or fixed numbers.
@@ -21,6 +24,8 @@ class Point:
 
     A point carries no mass by itself; see :class:`~servoctc.elements.PointMass`.
     """
+
+    family: ClassVar[str] = "point"
 
     name: str
     components: tuple[str | float, ...]

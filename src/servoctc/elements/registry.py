@@ -1,0 +1,54 @@
+"""The element registry: every element type, found by the name its description carries.
+
+Each element family's base class (:mod:`servoctc.elements.base`,
+:class:`~servoctc.elements.ForceElement`) registers its concrete subclasses here when
+they are defined, under the class name that :meth:`describe` writes as ``"type"``
+(``"Cable"``, ``"RigidBody2D"``, ...). Layers above (model files, figures, animations,
+the report, the MJCF export) iterate this table or look a type up in it instead of
+keeping their own lists of element names; an unknown type is an error, never a
+fall-through. A new element type is found by defining it (in its own module, imported
+by :mod:`servoctc.elements`).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from .._core.errors import ModelError
+
+__all__ = ["ELEMENT_TYPES", "element_type", "element_types", "register_element"]
+
+#: type name (``describe()["type"]``) -> element class, in definition order
+ELEMENT_TYPES: dict[str, type] = {}
+
+
+def register_element(cls: type) -> type:
+    """Register ``cls`` under its class name (a class decorator for elements that have no
+    family base, such as :class:`~servoctc.elements.Point`; the family bases call it for
+    every concrete subclass). A class redefined under the same name replaces the earlier
+    one (``dataclass(slots=True)`` makes a second class)."""
+    if getattr(cls, "__abstractmethods__", None):
+        return cls
+    ELEMENT_TYPES[cls.__name__] = cls
+    return cls
+
+
+def element_type(name: Any, *, family: str | None = None) -> type:
+    """The element class registered as ``name``; a :class:`~servoctc.ModelError` naming
+    the known types of ``family`` (``"inertial"``, ``"constraint"``, ``"actuator"``,
+    ``"output"``, ``"force"``, or any) when there is none."""
+    cls = ELEMENT_TYPES.get(name) if isinstance(name, str) else None
+    if cls is None or (family is not None and getattr(cls, "family", None) != family):
+        known = ", ".join(sorted(element_types(family)))
+        what = f"{family} element" if family else "element"
+        raise ModelError(f"unknown {what} type {name!r}; expected one of: {known}")
+    return cls
+
+
+def element_types(family: str | None = None) -> dict[str, type]:
+    """The registered element classes (of one ``family``), by type name."""
+    return {
+        k: c
+        for k, c in ELEMENT_TYPES.items()
+        if family is None or getattr(c, "family", None) == family
+    }
