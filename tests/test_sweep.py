@@ -306,3 +306,45 @@ def test_the_sweep_engine_does_not_import_plotting(tmp_path):
     )
     subprocess.run([sys.executable, "-c", code], check=True)
     assert len(SweepStore.open(tmp_path / "store").done()) == 1
+
+
+ARM_SWEEP = """
+[fixed]
+t_final = 0.1
+[grid]
+model.parameters.m1 = [2.0, 2.5]
+"""
+
+
+def test_a_resume_after_editing_the_gains_or_model_file_is_refused_naming_the_file(tmp_path):
+    """Every file a case reads is part of the sweep's definition (issue 25): the model file
+    and the gains file that the base scenario names, by content."""
+    import servoctc
+
+    library = Path(servoctc.__file__).parent / "model" / "library"
+    scen = (Path(__file__).parents[1] / "scenarios" / "two_link_arm.toml").read_text()
+    scen = scen.replace('name = "two_link_arm"       #', 'file = "arm.toml"       #', 1)
+    scen = scen.replace("KP = 400.0 ", 'file = "gains.toml"\n# KP = 400.0 ', 1)
+    scen = scen.replace("KD = 40.0 ", "# KD = 40.0 ", 1)
+    (tmp_path / "arm.toml").write_text((library / "two_link_arm.toml").read_text())
+    (tmp_path / "gains.toml").write_text("KP = 400.0\nKD = 40.0\n")
+    (tmp_path / "base.toml").write_text(scen)
+    sw = tmp_path / "sweep.toml"
+    sw.write_text('base = "base.toml"\n' + ARM_SWEEP)
+    store = tmp_path / "store"
+    first = run_sweep(sw, store, executor=SerialExecutor())
+    assert first.computed == 2 and rows(store)["status"].eq("success").all()
+    files = load_sweep(sw).definition()["files"]
+    assert set(files) == {"model.file", "gains.file"}
+    assert set(files["gains.file"]) == {"gains.toml"}
+    # the same files: a resume computes nothing
+    assert run_sweep(sw, store, executor=SerialExecutor()).computed == 0
+    (tmp_path / "gains.toml").write_text("KP = 500.0\nKD = 40.0\n")
+    with pytest.raises(ConfigError, match=r"different sweep .*changed: gains\.file 'gains\.toml'"):
+        run_sweep(sw, store, executor=SerialExecutor())
+    (tmp_path / "gains.toml").write_text("KP = 400.0\nKD = 40.0\n")
+    assert run_sweep(sw, store, executor=SerialExecutor()).computed == 0  # restored: resumes
+    text = (tmp_path / "arm.toml").read_text()
+    (tmp_path / "arm.toml").write_text(text + "\n# an edit that changes nothing numerically\n")
+    with pytest.raises(ConfigError, match=r"changed: model\.file 'arm\.toml'"):
+        run_sweep(sw, store, executor=SerialExecutor())

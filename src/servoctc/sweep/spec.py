@@ -228,11 +228,41 @@ class Sweep:
         )
 
     def definition(self) -> dict[str, Any]:
-        """What the results depend on: the sweep (without the base file's name) and the
-        base scenario's content. Stored with the results; resuming requires equality."""
+        """What the results depend on: the sweep (without the base file's name), the base
+        scenario's content and the content of every file a case reads (the model files and
+        gains files that the base scenario, ``[fixed]`` or a grid axis names, as SHA-256 by
+        key path and file name). Stored with the results; resuming requires equality, so
+        editing a gains or model file between two runs of one sweep is refused."""
         sweep = self.spec.model_dump(mode="json")
         sweep.pop("base")
-        return {"sweep": sweep, "base_scenario": self.base_raw}
+        out: dict[str, Any] = {"sweep": sweep, "base_scenario": self.base_raw}
+        files = self.file_dependencies()
+        if files:
+            out["files"] = files
+        return out
+
+    def file_dependencies(self) -> dict[str, dict[str, str]]:
+        """``{key path: {file name: sha256 of its bytes}}`` for the files the cases read
+        (``model.file``, ``gains.file``; a file that cannot be read is ``"unreadable"``, and
+        the case that needs it fails with the scenario's own message)."""
+        folder = Path(self.base_dir) if self.base_dir is not None else Path.cwd()
+        out: dict[str, dict[str, str]] = {}
+        for key in _FILE_KEYS:
+            names: list[Any] = []
+            section, _, leaf = key.partition(".")
+            base = self.base_raw.get(section)
+            if isinstance(base, Mapping) and leaf in base:
+                names.append(base[leaf])
+            if key in self.spec.fixed:
+                names.append(self.spec.fixed[key])
+            names.extend(dict(self.grid_axes).get(key, ()))
+            found = {}
+            for nm in names:
+                if isinstance(nm, str) and nm not in found:
+                    found[nm] = _file_digest(folder / nm)
+            if found:
+                out[key] = dict(sorted(found.items()))
+        return out
 
     def definition_hash(self) -> str:
         text = json.dumps(self.definition(), sort_keys=True, separators=(",", ":"))
@@ -314,6 +344,17 @@ class Sweep:
             "parameters": list(self.parameters),
             "definition_sha256": self.definition_hash(),
         }
+
+
+#: the scenario keys whose value names a file that a case reads
+_FILE_KEYS = ("model.file", "gains.file")
+
+
+def _file_digest(path: Path) -> str:
+    try:
+        return hashlib.sha256(path.read_bytes()).hexdigest()
+    except OSError:
+        return "unreadable"
 
 
 def _read_sweep(

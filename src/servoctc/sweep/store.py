@@ -152,10 +152,12 @@ class SweepStore:
         if is_store:
             meta = cls._read_meta(path)
             if meta["definition_sha256"] != definition_sha256:
+                changed = _changed_parts(meta.get("definition"), definition)
                 raise ConfigError(
                     f"{path}: the store holds a different sweep (definition "
-                    f"{meta['definition_sha256'][:12]}, this one {definition_sha256[:12]}); "
-                    "resume only with the same sweep file and base scenario, or pass --overwrite "
+                    f"{meta['definition_sha256'][:12]}, this one {definition_sha256[:12]}"
+                    f"{'; changed: ' + changed if changed else ''}); resume only with the same "
+                    "sweep file, base scenario, model and gains files, or pass --overwrite "
                     "or another --out"
                 )
             store = cls(path, meta)
@@ -313,3 +315,22 @@ class SweepStore:
         if not path.is_file():
             raise ConfigError(f"{self.path}: no trajectory stored for case {case}")
         return xr.load_dataset(path, engine="h5netcdf")
+
+
+def _changed_parts(old: Any, new: dict[str, Any]) -> str:
+    """What differs between a stored sweep definition and this one, in words (the sweep
+    file, the base scenario, or a named model or gains file); empty if unknown."""
+    if not isinstance(old, dict):
+        return ""
+    parts = []
+    if old.get("sweep") != new.get("sweep"):
+        parts.append("the sweep file")
+    if old.get("base_scenario") != new.get("base_scenario"):
+        parts.append("the base scenario")
+    of, nf = old.get("files") or {}, new.get("files") or {}
+    for key in sorted(set(of) | set(nf)):
+        a, b = of.get(key) or {}, nf.get(key) or {}
+        for name in sorted(set(a) | set(b)):
+            if a.get(name) != b.get(name):
+                parts.append(f"{key} {name!r}")
+    return ", ".join(parts)
