@@ -1398,3 +1398,120 @@ def test_an_error_in_a_model_file_is_blamed_on_the_file(capsys, here):
         "s.toml: model.file = 'm.toml' is invalid; expected a valid model file; m.toml: "
         "constraints.rod.type='distanse' is invalid; expected one of 'distance'",
     )
+
+
+# == issue 25: SIGTERM and what killed writers leave behind ==============================
+def _dead_pid() -> int:
+    p = subprocess.Popen(["true"])
+    p.wait()
+    return p.pid
+
+
+def test_a_write_removes_the_folders_that_dead_writers_left(capsys, here, good):
+    d = copy_run(good)
+    before = snapshot(d)
+    dead = _dead_pid()
+    live = subprocess.Popen(["sleep", "60"])  # a writer that is still running
+    try:
+        for name in (f".r.{dead}_k1.tmp", f".r.{dead}_k2.old", f".r.{live.pid}_k3.tmp"):
+            (here / name).mkdir()
+            (here / name / "result.csv").write_text("half a file")
+        old_style = here / ".r.abc123.tmp"  # no pid (an earlier version): stale by its age
+        old_style.mkdir()
+        os.utime(old_style, (time.time() - 7200, time.time() - 7200))
+        recent = here / ".r.xyz789.tmp"
+        recent.mkdir()
+        (here / ".other.1_k4.tmp").mkdir()  # another target's: not ours to remove
+        assert snapshot(d) == before
+        code, lines = cli(capsys, *RUN, "--out", d)
+        assert (code, lines) == (0, [])
+        assert leftovers(here) == sorted(
+            [f".r.{live.pid}_k3.tmp", ".r.xyz789.tmp", ".other.1_k4.tmp"]
+        )
+    finally:
+        live.kill()
+        live.wait()
+
+
+def _spawn_run(out: Path, *, tty: bool) -> tuple[subprocess.Popen, int | None]:
+    """``servoctc run`` of a long paper scenario (on the VM: about 10 s or more), on a pseudo
+    terminal when ``tty`` (the progress bar hides the cursor); ``(process, pty fd)``."""
+    args = [sys.executable, "-m", "servoctc", "run", "--t-final", "600", "--backend", "vm",
+            "--no-figure", "--out", str(out)]  # fmt: skip
+    if not tty:
+        return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE), None
+    import pty
+
+    master, slave = pty.openpty()
+    p = subprocess.Popen(args, stdin=slave, stdout=slave, stderr=slave, close_fds=True)
+    os.close(slave)
+    return p, master
+
+
+def _read_pty(fd: int, until: float, stop: bytes | None = None) -> bytes:
+    import select
+
+    data = b""
+    while time.time() < until:
+        ready, _, _ = select.select([fd], [], [], 0.2)
+        if not ready:
+            continue
+        try:
+            chunk = os.read(fd, 4096)
+        except OSError:  # the child closed the terminal
+            break
+        if not chunk:
+            break
+        data += chunk
+        if stop is not None and stop in data:
+            break
+    return data
+
+
+@pytest.mark.slow
+def test_sigterm_ends_a_run_as_an_interrupt_does(tmp_path):
+    """SIGTERM during a run: exit 143 with one line, the earlier run untouched, nothing
+    left beside it, and the terminal's cursor shown again (issue 25)."""
+    out = tmp_path / "run"
+    assert main([*RUN, "--out", str(out)]) == 0
+    before = snapshot(out)
+    p, fd = _spawn_run(out, tty=True)
+    assert fd is not None
+    try:
+        seen = _read_pty(fd, time.time() + 60, stop=b"\x1b[?25l")  # the bar hid the cursor
+        assert b"\x1b[?25l" in seen, seen[-300:]
+        time.sleep(0.5)
+        p.send_signal(signal.SIGTERM)
+        seen += _read_pty(fd, time.time() + 30)
+        p.wait(timeout=30)
+    finally:
+        if p.poll() is None:
+            p.kill()
+        os.close(fd)
+    assert p.returncode == 143
+    tail = seen[seen.rindex(b"\x1b[?25l") :]
+    assert b"\x1b[?25h" in tail  # shown again
+    text = re.sub(rb"\x1b\[[0-9;?]*[A-Za-z]", b"", seen).decode(errors="replace")
+    assert f"{ERR}terminated (SIGTERM); no results were written" in text
+    assert snapshot(out) == before
+    assert leftovers(tmp_path) == []
+
+
+def _cpu_seconds(pid: int) -> float:
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="Linux /proc")
+def test_sigterm_without_a_terminal(tmp_path):
+    out = tmp_path / "run"
+    p, _ = _spawn_run(out, tty=False)
+    deadline = time.time() + 60
+    while time.time() < deadline and _cpu_seconds(p.pid) < 3.0:  # imports done: simulating
+        time.sleep(0.1)
+    p.send_signal(signal.SIGTERM)
+    _, err = p.communicate(timeout=30)
+    assert p.returncode == 143
+    assert err.decode().splitlines() == [f"{ERR}terminated (SIGTERM); no results were written"]
+    assert not out.exists() and leftovers(tmp_path) == []

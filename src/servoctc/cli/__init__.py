@@ -11,7 +11,9 @@ prints one line and exits with code 1. No tracebacks.
 from __future__ import annotations
 
 import errno
+import signal
 import sys
+import threading
 
 import typer
 
@@ -25,6 +27,7 @@ from .._core.errors import (
 
 # Commands register themselves on ``app`` when their module is imported.
 from . import (  # noqa: F401
+    _app,
     analyze,
     animate,
     bench,
@@ -36,7 +39,7 @@ from . import (  # noqa: F401
     sweep_report,
     tune,
 )
-from ._app import Failed, app
+from ._app import TERMINATED, Failed, app, on_sigterm
 
 # isort: split
 from . import model  # noqa: F401  (servoctc model show)
@@ -75,7 +78,20 @@ def _quiet_stdout() -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point; returns the exit code (2 for user errors, 1 for failed runs)."""
+    """Entry point; returns the exit code (2 for user errors, 1 for failed runs, 130 for
+    Ctrl-C and 143 for SIGTERM, which end a command as an interrupt does: no temporary
+    folder is left behind and the terminal's cursor is shown again)."""
+    if threading.current_thread() is not threading.main_thread():
+        return _main(argv)
+    previous = signal.signal(signal.SIGTERM, on_sigterm)
+    _app.sigterm_seen = False
+    try:
+        return _main(argv)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _main(argv: list[str] | None) -> int:
     cmd = typer.main.get_command(app)
     args = sys.argv[1:] if argv is None else list(argv)
     if not args:  # no command: show the help, and say so in the exit code
@@ -121,10 +137,16 @@ def main(argv: list[str] | None = None) -> int:
     except MemoryError:
         return _fail("out of memory; choose a larger step --dt or a shorter --t-final", 2)
     except (KeyboardInterrupt, typer.Abort):
-        return _fail("interrupted; no results were written", 130)
+        return _interrupted()
     if rv == 130:  # Typer turns Ctrl-C into exit code 130, silently
-        return _fail("interrupted; no results were written", 130)
+        return _interrupted()
     return rv if isinstance(rv, int) else 0
+
+
+def _interrupted() -> int:
+    if _app.sigterm_seen:
+        return _fail("terminated (SIGTERM); no results were written", TERMINATED)
+    return _fail("interrupted; no results were written", 130)
 
 
 def entry() -> None:

@@ -34,6 +34,28 @@ class Failed(Exception):
         self.code = code
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread as an interrupt (see :func:`on_sigterm`), so that
+    what an interrupt cleans up is cleaned up: temporary result folders, a sweep's
+    workers, a progress bar's hidden terminal cursor. Exit code :data:`TERMINATED`."""
+
+
+#: the exit code of a command ended by SIGTERM: 128 + 15, as a shell reports it
+TERMINATED = 143
+
+
+#: set by :func:`on_sigterm` (click turns the interrupt into its ``Abort``, or Typer into
+#: an exit code, so the exception's type does not always reach the entry point)
+sigterm_seen = False
+
+
+def on_sigterm(signum: int, frame: object) -> None:
+    """The CLI's SIGTERM handler: raise :class:`Terminated` where the program is."""
+    global sigterm_seen
+    sigterm_seen = True
+    raise Terminated()
+
+
 class Jacobian(StrEnum):
     exact = "exact"
     finite_difference = "finite-difference"

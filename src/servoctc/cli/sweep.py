@@ -9,7 +9,8 @@ from typing import Annotated
 
 import typer
 
-from ._app import Failed, app
+from . import _app
+from ._app import TERMINATED, Failed, app
 
 
 class ExecutorKind(StrEnum):
@@ -75,10 +76,11 @@ def sweep(
             report = _with_progress(sw, out, ex, overwrite, chunk_size)
     except KeyboardInterrupt:
         ex.close()
+        ended = _app.sigterm_seen
         raise Failed(
-            f"interrupted; the {_kept(out)} finished cases are kept in {out}; run the same "
-            "command again to resume",
-            130,
+            f"{'terminated' if ended else 'interrupted'}; the {_kept(out)} finished cases "
+            f"are kept in {out}; run the same command again to resume",
+            TERMINATED if ended else 130,
         ) from None
     finally:
         ex.close()

@@ -4,14 +4,18 @@ target, record a manifest, then rename the folder into place.
 ::
 
     out/paper/                 the earlier run (untouched until the last step)
-    out/.paper.<random>.tmp/   the new run is written here ...
+    out/.paper.<pid>_<random>.tmp/   the new run is written here ...
         result.csv, result.nc, scenario.toml, figure3.png
         result.json            ... last, with "manifest": every other file's size and
                                SHA-256 and the row count of result.csv
-    rename out/paper -> out/.paper.<random>.old,  .tmp -> out/paper,  delete .old
+    rename out/paper -> out/.paper.<pid>_<random>.old,  .tmp -> out/paper,  delete .old
 
 A failure before the renames (a full disk, a read-only file, a numerical failure, an
-interrupt) removes the temporary folder and leaves the earlier run as it was. A folder
+interrupt, SIGTERM through the command line's handler) removes the temporary folder and
+leaves the earlier run as it was. What a process killed outright (SIGKILL, a power cut)
+leaves behind is removed by the next write of the same folder: a ``.tmp`` or ``.old``
+folder of this target whose writer (the ``<pid>`` in its name) is no longer running, or,
+named without a pid (by an earlier version), older than :data:`STALE_AGE_S`. A folder
 therefore holds exactly one run: files of an earlier run (its figure, an animation or a
 report made from it) go with it. :func:`check_manifest` is what readers
 (:func:`servoctc.output.io.load_run`, hence ``servoctc report`` and ``animate``) use to
@@ -25,6 +29,7 @@ import hashlib
 import os
 import shutil
 import tempfile
+import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -38,6 +43,7 @@ __all__ = [
     "check_target",
     "file_digest",
     "make_manifest",
+    "remove_stale",
 ]
 
 #: the key of result.json that holds the manifest
@@ -126,15 +132,15 @@ def atomic_folder(target: str | Path) -> Iterator[Path]:
     target = Path(target)
     check_target(target)
     target.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent))
+    remove_stale(target)
+    prefix = f".{target.name}.{os.getpid()}_"
+    tmp = Path(tempfile.mkdtemp(prefix=prefix, suffix=".tmp", dir=target.parent))
     try:
         os.chmod(tmp, 0o777 & ~_umask())  # mkdtemp makes 0700; a run folder is like any other
         yield tmp
         old = None
         if target.exists():
-            old = Path(
-                tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".old", dir=target.parent)
-            )
+            old = Path(tempfile.mkdtemp(prefix=prefix, suffix=".old", dir=target.parent))
             os.rename(target, old / "run")
         try:
             os.rename(tmp, target)
@@ -147,6 +153,49 @@ def atomic_folder(target: str | Path) -> Iterator[Path]:
     finally:
         if tmp.exists():
             shutil.rmtree(tmp, ignore_errors=True)
+
+
+#: a leftover ``.tmp``/``.old`` folder without a pid in its name counts as stale after this
+STALE_AGE_S = 3600.0
+
+
+def remove_stale(target: Path) -> list[Path]:
+    """Remove the ``.tmp`` and ``.old`` folders that dead writers of ``target`` left beside
+    it (see the module docstring); the removed paths. A folder of a writer that is still
+    running is never touched, so two runs into one folder do not disturb each other."""
+    removed = []
+    try:
+        siblings = list(target.parent.glob(f".{target.name}.*"))
+    except OSError:
+        return removed
+    for p in siblings:
+        if p.suffix not in (".tmp", ".old") or not p.is_dir() or p.is_symlink():
+            continue
+        middle = p.name[len(target.name) + 2 : -len(p.suffix)]
+        pid_text, sep, _ = middle.partition("_")
+        if sep and pid_text.isdigit():
+            stale = not _running(int(pid_text))
+        else:
+            try:
+                stale = time.time() - p.stat().st_mtime > STALE_AGE_S
+            except OSError:
+                continue
+        if stale:
+            shutil.rmtree(p, ignore_errors=True)
+            removed.append(p)
+    return removed
+
+
+def _running(pid: int) -> bool:
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process
+        return True
+    return True
 
 
 def _umask() -> int:
