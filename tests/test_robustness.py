@@ -1468,6 +1468,25 @@ def _read_pty(fd: int, until: float, stop: bytes | None = None) -> bytes:
     return data
 
 
+def test_a_run_killed_between_the_two_renames_is_put_back_first(capsys, here, good):
+    """kill -9 between the renames of atomic_folder leaves the earlier run in
+    ``.DIR.<pid>_*.old/run`` and no ``DIR``: the next write of ``DIR`` restores it before
+    it starts (so a new run that fails still leaves it in place)."""
+    from servoctc.output.atomic import remove_stale
+
+    d = copy_run(good)
+    before = snapshot(d)
+    old = here / f".r.{_dead_pid()}_k5.old"
+    old.mkdir()
+    d.rename(old / "run")
+    assert remove_stale(d) == [old]
+    assert snapshot(d) == before and leftovers(here) == []
+    old.mkdir()  # the same, through a run: the new run replaces the restored one
+    d.rename(old / "run")
+    assert cli(capsys, *RUN, "--out", d) == (0, [])
+    assert (d / "result.json").is_file() and leftovers(here) == []
+
+
 @pytest.mark.slow
 def test_sigterm_ends_a_run_as_an_interrupt_does(tmp_path):
     """SIGTERM during a run: exit 143 with one line, the earlier run untouched, nothing

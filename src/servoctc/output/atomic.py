@@ -15,7 +15,9 @@ interrupt, SIGTERM through the command line's handler) removes the temporary fol
 leaves the earlier run as it was. What a process killed outright (SIGKILL, a power cut)
 leaves behind is removed by the next write of the same folder: a ``.tmp`` or ``.old``
 folder of this target whose writer (the ``<pid>`` in its name) is no longer running, or,
-named without a pid (by an earlier version), older than :data:`STALE_AGE_S`. A folder
+named without a pid (by an earlier version), older than :data:`STALE_AGE_S`; an ``.old``
+folder that still holds the earlier run (a kill between the two renames) puts it back in
+place first, so the earlier run is never lost. A folder
 therefore holds exactly one run: files of an earlier run (its figure, an animation or a
 report made from it) go with it. :func:`check_manifest` is what readers
 (:func:`servoctc.output.io.load_run`, hence ``servoctc report`` and ``animate``) use to
@@ -181,6 +183,11 @@ def remove_stale(target: Path) -> list[Path]:
             except OSError:
                 continue
         if stale:
+            earlier = p / "run"
+            if p.suffix == ".old" and earlier.is_dir() and not target.exists():
+                # killed between the two renames: the earlier run goes back in place
+                with contextlib.suppress(OSError):
+                    os.rename(earlier, target)
             shutil.rmtree(p, ignore_errors=True)
             removed.append(p)
     return removed
