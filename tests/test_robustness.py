@@ -1479,7 +1479,7 @@ def test_a_run_killed_between_the_two_renames_is_put_back_first(capsys, here, go
     old = here / f".r.{_dead_pid()}_k5.old"
     old.mkdir()
     d.rename(old / "run")
-    assert remove_stale(d) == [old]
+    assert [p.resolve() for p in remove_stale(d)] == [old.resolve()]
     assert snapshot(d) == before and leftovers(here) == []
     old.mkdir()  # the same, through a run: the new run replaces the restored one
     d.rename(old / "run")
