@@ -1534,3 +1534,21 @@ def test_sigterm_without_a_terminal(tmp_path):
     assert p.returncode == 143
     assert err.decode().splitlines() == [f"{ERR}terminated (SIGTERM); no results were written"]
     assert not out.exists() and leftovers(tmp_path) == []
+
+
+# == issue 25: said on the terminal what the user would otherwise miss ==================
+def test_run_says_which_cables_would_have_to_push(capsys, tmp_path):
+    """The default paper run: the velocity kinks of the paper's ramps make every cable
+    push for one step at t = 4 s (F_1 -106 N, as the table shows); one warning line on
+    stderr says so with the remedy, even with -q. The bounded scenario says nothing."""
+    code, lines = cli(capsys, "run", "--no-figure", "-q", "--out", tmp_path / "p")
+    assert code == 0
+    assert lines == [
+        "warning: cables F_1 (t in [4, 4.01] s, down to -105.99 N), F_2 (t in [4, 4.01] s, "
+        "down to -31.48 N), F_3 (t in [4, 4.01] s, down to -75.66 N) would have to push; a "
+        "cable cannot, and the plant was given the computed tension: bound it with the "
+        'bounded step solver (solver = "bounded" and [input_limits] min_tension; for the '
+        "paper's task scenarios/paper_bounded.toml)"
+    ]
+    bounded = ROOT / "scenarios" / "paper_bounded.toml"
+    assert cli(capsys, "run", bounded, "--no-figure", "-q", "--out", tmp_path / "b") == (0, [])

@@ -163,8 +163,33 @@ def run(
         typer.echo(f"warning: {w}", err=True)
     result = _run_with_progress(scenario.replace(backend=backend.value), quiet)
     paths = write_run(result, out, figure=figure, scenario_toml=resolved)
+    summary = result.summary()
+    warning = push_warning(summary)
+    if warning:  # said even with -q: it changes what the run means
+        typer.echo(f"warning: {warning}", err=True)
     if not quiet:
         _print_summary(result, paths)
+
+
+def push_warning(summary: dict) -> str:
+    """One line on the cables that would have to push in a run (``summary`` of
+    :meth:`~servoctc.SimulationResult.summary`): which, when, the worst tension and the
+    remedy; empty when none does."""
+    pushing = {c: iv for c, iv in summary.get("cable_push_intervals", {}).items() if iv}
+    if not pushing:
+        return ""
+    worst = summary.get("min_cable_tension", {})
+    parts = [
+        f"{c} (t in {_spans(iv)} s, down to {force_text(worst.get(c, float('nan')))} N)"
+        for c, iv in pushing.items()
+    ]
+    many = len(parts) > 1
+    return (
+        f"{'cables' if many else 'cable'} {', '.join(parts)} would have to push; a cable "
+        "cannot, and the plant was given the computed tension: bound it with the bounded "
+        'step solver (solver = "bounded" and [input_limits] min_tension; for the paper\'s '
+        "task scenarios/paper_bounded.toml)"
+    )
 
 
 def _default_out(name: str) -> Path:
