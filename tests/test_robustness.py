@@ -1538,9 +1538,9 @@ def test_sigterm_without_a_terminal(tmp_path):
 
 # == issue 25: said on the terminal what the user would otherwise miss ==================
 def test_run_says_which_cables_would_have_to_push(capsys, tmp_path):
-    """The default paper run: the velocity kinks of the paper's ramps make every cable
-    push for one step at t = 4 s (F_1 -106 N, as the table shows); one warning line on
-    stderr says so with the remedy, even with -q. The bounded scenario says nothing."""
+    """The default paper run: every cable would push for one step at t = 4 s (F_1 -106 N,
+    as the table shows); one warning line on stderr says so with the remedy, even with
+    -q. The bounded scenario (T_min = 5 N) says nothing."""
     code, lines = cli(capsys, "run", "--no-figure", "-q", "--out", tmp_path / "p")
     assert code == 0
     assert lines == [
