@@ -1552,3 +1552,20 @@ def test_run_says_which_cables_would_have_to_push(capsys, tmp_path):
     ]
     bounded = ROOT / "scenarios" / "paper_bounded.toml"
     assert cli(capsys, "run", bounded, "--no-figure", "-q", "--out", tmp_path / "b") == (0, [])
+
+
+def test_the_summary_gives_each_servo_error_in_its_own_unit(capsys, tmp_path):
+    """Lengths in mm, angles in mrad, the dimensionless tilts as they are (they were all
+    printed as "mm" before: a tilt of 5.0e-4 read as 0.502 mm)."""
+    spatial = ROOT / "scenarios" / "spatial.toml"
+    assert main(["run", str(spatial), "--no-figure", "--out", str(tmp_path / "s")]) == 0
+    out = capsys.readouterr().out
+    rows = {
+        cells[0]: cells
+        for line in out.splitlines()
+        if len(cells := [c.strip() for c in re.split(r"[│┃]", line)[1:-1]]) == 6
+    }
+    assert rows["constraint"][1] == "unit"
+    assert rows["z_SU"][1:3] == ["mm", "29.996"]  # the 3-cm start offset, in mm
+    assert rows["yaw"][1] == "mrad" and rows["yaw"][3] == "4.179"
+    assert rows["tilt_x"][1] == "1" and rows["tilt_x"][4] == "5.024e-04"

@@ -315,23 +315,47 @@ def _print_bounded(con, rec) -> None:
         con.print("bounded solver: no bound active, every soft servo-constraint met")
 
 
+#: how an output's unit is shown in the summary: (label, scale from SI, format)
+DISPLAY_UNITS = {"m": ("mm", 1e3, ".3f"), "rad": ("mrad", 1e3, ".3f"), "1": ("1", 1.0, ".3e")}
+
+
+def display_unit(unit: str) -> tuple[str, float, str]:
+    """The summary's unit for an output in ``unit`` (SI): lengths in mm, angles in mrad,
+    dimensionless outputs (a tilt, a component of a unit vector) as they are."""
+    return DISPLAY_UNITS.get(unit, (unit or "1", 1.0, ".4g"))
+
+
+def output_units(result) -> dict[str, str]:
+    """Each output's unit, from the model description the result carries."""
+    info = result.info.model or {}
+    return {
+        o.get("name"): str(o.get("unit", "m"))
+        for o in info.get("outputs", [])
+        if isinstance(o, dict)
+    }
+
+
 def _print_summary(result, paths) -> None:
     from rich.console import Console
     from rich.table import Table
 
     s = result.summary()
     con = Console()
-    tab = Table(title=f"servo-constraint errors |g(q) - p(t)| in mm, {s['steps']} steps")
+    tab = Table(title=f"servo-constraint errors |g(q) - p(t)|, {s['steps']} steps")
     keys = [k for k in next(iter(s["servo_error_max"].values())) if k != "all"]
     tab.add_column("constraint")
+    tab.add_column("unit")
     for k in keys:
         tab.add_column(f"max {k} s", justify="right")
     tab.add_column("final", justify="right")
+    units = output_units(result)
     for name, row in s["servo_error_max"].items():
+        label, scale, fmt = display_unit(units.get(name, ""))
         tab.add_row(
             name,
-            *[f"{row[k] * 1e3:.3f}" for k in keys],
-            f"{s['servo_error_final'][name] * 1e3:+.3f}",
+            label,
+            *[format(row[k] * scale, fmt) for k in keys],
+            format(s["servo_error_final"][name] * scale, "+" + fmt),
         )
     con.print(tab)
     tin = Table(title="inputs in N")
