@@ -1569,3 +1569,22 @@ def test_the_summary_gives_each_servo_error_in_its_own_unit(capsys, tmp_path):
     assert rows["z_SU"][1:3] == ["mm", "29.996"]  # the 3-cm start offset, in mm
     assert rows["yaw"][1] == "mrad" and rows["yaw"][3] == "4.179"
     assert rows["tilt_x"][1] == "1" and rows["tilt_x"][4] == "5.024e-04"
+
+
+def test_the_sweep_summary_prints_brackets_and_units_as_they_are(capsys, tmp_path):
+    """Rich markup swallowed "[input_limits]" in the per-case path's reason; the metric
+    label read "max_constraint_violation_m mm" (issue 25)."""
+    (tmp_path / "base.toml").write_text((ROOT / "scenarios" / "paper_bounded.toml").read_text())
+    sw = tmp_path / "sweep.toml"
+    sw.write_text('base = "base.toml"\n[fixed]\nt_final = 0.2\n[grid]\ngains.KP.x1 = [100, 150]\n')
+    code = main(["sweep", str(sw), "--out", str(tmp_path / "st"), "--executor", "serial"])
+    out = capsys.readouterr().out
+    assert code == 0
+    assert "per-case path: the scenario has [input_limits]; their record is per case" in out
+    labels = [line.split("│")[1].strip() for line in out.splitlines() if line.count("│") == 5]
+    assert labels[:4] == [
+        "servo_error_max (mm)",
+        "servo_error_final (mm)",
+        "max_constraint_violation (mm)",
+        "min_cable_tension (N)",
+    ]

@@ -139,7 +139,7 @@ def _show(d: dict, as_json: bool, details: bool) -> None:
     from rich.console import Console
     from rich.table import Table
 
-    con = Console()
+    con = Console(markup=False)  # texts with [brackets] (a scenario table) print as they are
     con.print(
         f"pose {d['pose']}: spectral radius {d['spectral_radius']:.6f} per step of h = "
         f"{d['h']:g} s (physical {d['spectral_radius_physical']:.6f}, Baumgarte "

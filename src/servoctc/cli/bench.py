@@ -71,7 +71,7 @@ def bench(
             f"{e['newton_iterations_mean']:.2f}",
             f"{e['max_dq_m']:.1e}",
         )
-    con = Console()
+    con = Console(markup=False)  # texts with [brackets] (a scenario table) print as they are
     con.print(tab)
     act = res["methods"].get("bounded_active")
     con.print(

@@ -340,7 +340,7 @@ def _print_summary(result, paths) -> None:
     from rich.table import Table
 
     s = result.summary()
-    con = Console()
+    con = Console(markup=False)  # texts with [brackets] (a scenario table) print as they are
     tab = Table(title=f"servo-constraint errors |g(q) - p(t)|, {s['steps']} steps")
     keys = [k for k in next(iter(s["servo_error_max"].values())) if k != "all"]
     tab.add_column("constraint")

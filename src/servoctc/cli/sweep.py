@@ -150,7 +150,7 @@ def _print_summary(report) -> None:
     from ..sweep import SweepStore
 
     df = SweepStore.open(report.store).read()
-    con = Console()
+    con = Console(markup=False)  # texts with [brackets] (a scenario table) print as they are
     tab = Table(title=f"sweep store {report.store}")
     tab.add_column("")
     tab.add_column("value", justify="right")
@@ -193,9 +193,8 @@ def _print_summary(report) -> None:
             ("newton_iterations_max", 1.0, ""),
         ):
             v = ok[m].astype(float) * scale
-            met.add_row(
-                f"{m} {unit}".strip(), f"{v.min():.4g}", f"{v.median():.4g}", f"{v.max():.4g}"
-            )
+            label = m.removesuffix("_m") + (f" ({unit})" if unit else "")
+            met.add_row(label, f"{v.min():.4g}", f"{v.median():.4g}", f"{v.max():.4g}")
         met.add_row("settled", "", f"{int(ok['settled'].sum())} of {len(ok)}", "")
         con.print(met)
     con.print(f"report: servoctc sweep-report {report.store}")

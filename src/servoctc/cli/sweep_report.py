@@ -59,7 +59,7 @@ def sweep_report(
             written.append(folder / f"{metric}__vs__{p}.png")
             fig.savefig(written[-1], dpi=120)
             plt.close(fig)
-    con = Console()
+    con = Console(markup=False)  # texts with [brackets] (a scenario table) print as they are
     failed = df[df["status"] != "success"] if len(df) else df
     if not quiet:
         con.print(
