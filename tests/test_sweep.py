@@ -348,3 +348,34 @@ def test_a_resume_after_editing_the_gains_or_model_file_is_refused_naming_the_fi
     (tmp_path / "arm.toml").write_text(text + "\n# an edit that changes nothing numerically\n")
     with pytest.raises(ConfigError, match=r"changed: model\.file 'arm\.toml'"):
         run_sweep(sw, store, executor=SerialExecutor())
+
+
+def test_a_store_being_created_by_another_process_is_said_so(tmp_path):
+    """Two sweeps creating one store at once: the one that finds the other's lock on the
+    half-made store says so (it read "a non-empty folder that is not a sweep store"); a
+    creation that died before its sweep.json is simply created again (issue 25)."""
+    import fcntl
+
+    sw = write_sweep(tmp_path, SMALL)
+    store = tmp_path / "store"
+    store.mkdir()
+    (store / "cases").mkdir()
+    (store / "trajectories").mkdir()
+    fd = os.open(store / ".lock", os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)  # the other process, creating it
+        with pytest.raises(ConfigError, match="the store is being created by another sweep"):
+            run_sweep(sw, store, executor=SerialExecutor())
+        (store / "cases").rmdir()
+        (store / "trajectories").rmdir()  # only the lock so far
+        with pytest.raises(ConfigError, match="the store is being created by another sweep"):
+            run_sweep(sw, store, executor=SerialExecutor())
+    finally:
+        os.close(fd)  # the other process died: its half-made store is made again
+    done = run_sweep(sw, store, executor=SerialExecutor())
+    assert done.computed == 6 and rows(store)["status"].eq("success").all()
+    (tmp_path / "mine").mkdir()
+    (tmp_path / "mine" / ".lock").write_text("")
+    (tmp_path / "mine" / "notes.txt").write_text("x")  # a lock among other files: not ours
+    with pytest.raises(ConfigError, match="non-empty folder that is not a sweep store"):
+        run_sweep(sw, tmp_path / "mine", executor=SerialExecutor())

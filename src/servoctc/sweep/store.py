@@ -135,7 +135,14 @@ class SweepStore:
         if path.exists() and not path.is_dir():
             raise ConfigError(f"--out {str(path)!r} is a file; expected a folder for the store")
         is_store = (path / "sweep.json").is_file()
-        if path.is_dir() and any(path.iterdir()) and not is_store:
+        if not is_store and _creation_skeleton(path, extra_files):
+            if _lock_held(path / ".lock"):  # another process is creating it right now
+                raise ConfigError(
+                    f"{path}: the store is being created by another sweep process; wait for "
+                    "it and run the same command again to resume, or choose another --out"
+                )
+            # else a creation that died before its sweep.json: created again below
+        elif path.is_dir() and any(path.iterdir()) and not is_store:
             raise ConfigError(
                 f"--out {str(path)!r} is a non-empty folder that is not a sweep store; "
                 "choose a new folder"
@@ -165,8 +172,6 @@ class SweepStore:
             store._clean_tmp()
             return store
         path.mkdir(parents=True, exist_ok=True)
-        (path / "cases").mkdir(exist_ok=True)
-        (path / "trajectories").mkdir(exist_ok=True)
         meta = {
             "format": FORMAT,
             "servoctc_version": __version__,
@@ -178,7 +183,26 @@ class SweepStore:
             "definition": definition,
         }
         store = cls(path, meta)
-        store._lock()
+        try:  # the lock first: a second process sees a store being created, not a folder
+            store._lock()
+        except ConfigError:
+            raise ConfigError(
+                f"{path}: the store is being created by another sweep process; wait for it "
+                "and run the same command again to resume, or choose another --out"
+            ) from None
+        if (path / "sweep.json").is_file():  # created by another process in the meantime
+            store._unlock()
+            return cls.create_or_resume(
+                path,
+                definition=definition,
+                definition_sha256=definition_sha256,
+                n_cases=n_cases,
+                parameters=parameters,
+                metrics=metrics,
+                extra_files=extra_files,
+            )
+        (path / "cases").mkdir(exist_ok=True)
+        (path / "trajectories").mkdir(exist_ok=True)
         for name, text in extra_files.items():
             _atomic_write(path / name, lambda p, t=text: p.write_text(t))
         _atomic_write(path / "sweep.json", lambda p: p.write_text(json.dumps(meta, indent=1)))
@@ -315,6 +339,38 @@ class SweepStore:
         if not path.is_file():
             raise ConfigError(f"{self.path}: no trajectory stored for case {case}")
         return xr.load_dataset(path, engine="h5netcdf")
+
+
+def _creation_skeleton(path: Path, extra_files: dict[str, str]) -> bool:
+    """Whether ``path`` holds only what :meth:`SweepStore.create_or_resume` writes before
+    the store's ``sweep.json`` (its lock, empty ``cases`` and ``trajectories``, the copies
+    of the sweep files and their temporaries): a store being created, or whose creation
+    died."""
+    if not (path / ".lock").is_file():
+        return False
+    allowed = {".lock", "cases", "trajectories", *extra_files}
+    for p in path.iterdir():
+        if p.name in ("cases", "trajectories"):
+            if not p.is_dir() or any(p.iterdir()):
+                return False
+        elif p.name not in allowed and not (p.name.startswith(".") and p.name.endswith(".tmp")):
+            return False
+    return True
+
+
+def _lock_held(lock: Path) -> bool:
+    """Whether another process holds the store's lock file ``lock``."""
+    try:
+        fd = os.open(lock, os.O_RDWR)
+    except OSError:
+        return False
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return True
+    finally:
+        os.close(fd)  # closing releases a lock taken here
+    return False
 
 
 def _changed_parts(old: Any, new: dict[str, Any]) -> str:
