@@ -1588,3 +1588,26 @@ def test_the_sweep_summary_prints_brackets_and_units_as_they_are(capsys, tmp_pat
         "max_constraint_violation (mm)",
         "min_cable_tension (N)",
     ]
+
+
+@pytest.mark.parametrize(
+    ("grid", "message"),
+    [
+        (
+            "{ start = 100.0, stop = 200.0, num = 0 }",
+            "s.toml: grid.gains.KP.x1.num = 0 is invalid; expected a number greater than or "
+            "equal to 1",
+        ),
+        (
+            "{ start = 100.0, stop = 200.0, num = 2.5 }",
+            "s.toml: grid.gains.KP.x1.num = 2.5 is invalid; expected an integer",
+        ),
+        ('"abc"', "s.toml: grid.gains.KP.x1 = 'abc' is invalid; expected a list or a table"),
+    ],
+)
+def test_a_bad_grid_range_is_one_line(capsys, here, grid, message):
+    """A union of a list and a range table failed once per member: a bad ``num`` also
+    printed "... is invalid; expected a list" (issue 25: one problem, one line)."""
+    (here / "paper.toml").write_text(PAPER.read_text())
+    (here / "s.toml").write_text(f'base = "paper.toml"\n[grid]\ngains.KP.x1 = {grid}\n')
+    expect(capsys, ["sweep", "s.toml", "--out", "st", "-q"], 2, message)

@@ -94,10 +94,20 @@ class ErrorCollector:
                     order.append(("merged", loc))
                 if text not in merged[loc][1]:
                     merged[loc][1].append(text)
+        # a union member that got further (a table whose own key is wrong, a number that
+        # fails its own check) says more than the members whose type did not fit at all:
+        # one problem, one line
+        deeper = {loc[:k] for loc in (*model_level, *merged) for k in range(len(loc))}
+        deeper |= {
+            tuple(item[0][len(prefix) :][:k])
+            for what, item in order
+            if what == "line"
+            for k in range(len(item[0]) - len(prefix))
+        }
         for what, item in order:
             if what == "line":
                 self.add(*item)
-            elif item not in model_level:  # a table was given: its own check says more
+            elif item not in model_level and item not in deeper:
                 value, texts = merged[item]
                 self.add(item, "expected " + " or ".join(texts), value, prefix)
 
