@@ -584,7 +584,7 @@ def test_tune_with_force_replaces_the_file_with_verified_gains(capsys, here):
     from servoctc.scenario.gains_file import read_gains
 
     Path("g.toml").write_text("# mine\n")
-    assert main(["tune", "--out", "g.toml", "--force", "--samples", "0"]) == 0
+    assert main(["tune", "--out", "g.toml", "--force", "--samples", "0", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     gs = read_gains("g.toml")
     sc = paper_scenario()
@@ -1611,3 +1611,21 @@ def test_a_bad_grid_range_is_one_line(capsys, here, grid, message):
     (here / "paper.toml").write_text(PAPER.read_text())
     (here / "s.toml").write_text(f'base = "paper.toml"\n[grid]\ngains.KP.x1 = {grid}\n')
     expect(capsys, ["sweep", "s.toml", "--out", "st", "-q"], 2, message)
+
+
+def test_tune_prints_a_readable_summary_and_json_only_with_json(capsys, here):
+    """``tune`` printed its JSON (the matrices included) as its only output (issue 25)."""
+    assert main(["tune", "--out", "g.toml", "--samples", "0"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert len(lines) == 3
+    assert re.fullmatch(
+        r"tune: lqr design verified on the exact one-step map at 16 poses \(\d+ evaluations\)",
+        lines[0],
+    )
+    assert lines[1] == (  # the paper's gains are unstable at a corner of the grid
+        "spectral radius per step: 0.999156 to 1.00655 with the scenario's gains, "
+        "0.989788 to 0.994256 with the new ones (target 0.995: met)"
+    )
+    assert lines[2] == (
+        "wrote g.toml (KP and KD, 12 x 12; run, analyze and check take it with --gains)"
+    )

@@ -51,6 +51,9 @@ def tune(
     method: Annotated[
         Method, typer.Option("--method", help="lqr (full matrices) or diagonal (search).")
     ] = Method.lqr,
+    as_json: Annotated[
+        bool, typer.Option("--json", help="Print one JSON object (the gains included).")
+    ] = False,
 ) -> None:
     """Design gains for a stable loop over the task's workspace; write a gains file.
 
@@ -80,4 +83,16 @@ def tune(
             f"{res.grid.shape[0]} poses), above --target {target:g}; no gains file written"
         )
     write_gains(out, res.gains)
-    typer.echo(json.dumps({"out": str(out), **res.to_dict()}))
+    if as_json:
+        typer.echo(json.dumps({"out": str(out), **res.to_dict()}))
+        return
+    d = res.to_dict()
+    (b0, b1), (a0, a1) = d["spectral_radius_before"], d["spectral_radius_after"]
+    n = len(d["coordinates"])
+    typer.echo(
+        f"tune: {method.value} design verified on the exact one-step map at {d['poses']} "
+        f"poses ({d['evaluations']} evaluations)\n"
+        f"spectral radius per step: {b0:.6g} to {b1:.6g} with the scenario's gains, "
+        f"{a0:.6g} to {a1:.6g} with the new ones (target {target:g}: met)\n"
+        f"wrote {out} (KP and KD, {n} x {n}; run, analyze and check take it with --gains)"
+    )
