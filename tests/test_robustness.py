@@ -1627,5 +1627,5 @@ def test_tune_prints_a_readable_summary_and_json_only_with_json(capsys, here):
         "0.989788 to 0.994256 with the new ones (target 0.995: met)"
     )
     assert lines[2] == (
-        "wrote g.toml (KP and KD, 12 x 12; run, analyze and check take it with --gains)"
+        "wrote g.toml (KP and KD, 7 x 7; run, analyze and check take it with --gains)"
     )
