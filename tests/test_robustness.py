@@ -1629,3 +1629,20 @@ def test_tune_prints_a_readable_summary_and_json_only_with_json(capsys, here):
     assert lines[2] == (
         "wrote g.toml (KP and KD, 7 x 7; run, analyze and check take it with --gains)"
     )
+
+
+def test_analyze_plot_says_what_it_wrote_and_zero_dynamics_plot_is_refused(capsys, here):
+    code = main(["analyze", "--plot", "e.png", "--json"])
+    cap = capsys.readouterr()
+    assert code == 0 and json.loads(cap.out)["stable"] is True  # stdout: the JSON only
+    assert cap.err.splitlines() == ["wrote e.png (the eigenvalues of the sampled closed loop)"]
+    assert Path("e.png").read_bytes()[:8] == b"\\x89PNG\\r\\n\\x1a\\n"
+    expect(
+        capsys,
+        ["analyze", "--zero-dynamics", "--plot", "z.png"],
+        2,
+        "Invalid value for '--plot': draws the sampled closed loop's eigenvalues, which "
+        "--zero-dynamics does not compute (its eigenvalues are printed, or with --json); drop "
+        "one of the two",
+    )
+    assert not Path("z.png").exists()

@@ -85,6 +85,12 @@ def analyze(
     from ..analysis.stability import analyze as run_analysis
 
     p = _pose(pose)
+    if plot is not None and zero_dynamics:
+        raise typer.BadParameter(
+            "draws the sampled closed loop's eigenvalues, which --zero-dynamics does not "
+            "compute (its eigenvalues are printed, or with --json); drop one of the two",
+            param_hint="'--plot'",
+        )
     if plot is not None:
         _check_plot_path(plot)
     sc = scenario_with_gains(resolve_scenario(scenario_path), gains, any_h=any_h)
@@ -96,6 +102,8 @@ def analyze(
         a.plot().savefig(plot, dpi=120)
     d = a.to_dict(modes=modes)
     _show(d, as_json, details)
+    if plot is not None:  # on stderr: stdout may be the JSON
+        typer.echo(f"wrote {plot} (the eigenvalues of the sampled closed loop)", err=True)
     if strict and not d["stable"]:
         raise Failed(
             f"analyze --strict: the loop is unstable at pose {d['pose']}: spectral radius "
