@@ -1636,7 +1636,7 @@ def test_analyze_plot_says_what_it_wrote_and_zero_dynamics_plot_is_refused(capsy
     cap = capsys.readouterr()
     assert code == 0 and json.loads(cap.out)["stable"] is True  # stdout: the JSON only
     assert cap.err.splitlines() == ["wrote e.png (the eigenvalues of the sampled closed loop)"]
-    assert Path("e.png").read_bytes()[:8] == b"\\x89PNG\\r\\n\\x1a\\n"
+    assert Path("e.png").read_bytes()[:4] == b"\x89PNG"
     expect(
         capsys,
         ["analyze", "--zero-dynamics", "--plot", "z.png"],
