@@ -149,17 +149,22 @@ def test_check_warns_when_reference_not_smooth_enough(capsys):
     # the paper's ramps (C0) on an index-3 task: inputs like 1/h at the kinks
     assert main(["check", "--json"]) == 0
     rep = json.loads(capsys.readouterr().out)
+    # every ramp of the paper's task, not only the first (issue 25); the constant
+    # references are smooth
     assert rep["warnings"] == [
-        "reference 'x_CU' is C^0 but the task has index 3 and needs C^2 for continuous "
+        f"reference {name!r} is C^0 but the task has index 3 and needs C^2 for continuous "
         "inputs: the inputs grow like 1/h where p^(1) jumps"
+        for name in ("x_CU", "h_CC", "x_SU", "z_SU")
     ]
     sc = crane.scenario().replace(
         reference=Reference(
             {"x_load": 2.0 * quintic(0.5, 4.5), "z_load": -2.0 + 0.5 * quintic(0.5, 4.5)}
         )
     )
-    (w,) = task_warnings(sc)
-    assert "is C^2 but the task has index 5 and needs C^4" in w and "1/h" in w
+    wx, wz = task_warnings(sc)
+    for name, w in (("x_load", wx), ("z_load", wz)):
+        assert f"reference {name!r} is C^2 but the task has index 5 and needs C^4" in w
+        assert "1/h" in w
 
 
 def test_cli_zero_dynamics(capsys):

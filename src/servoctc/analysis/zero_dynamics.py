@@ -231,16 +231,16 @@ def task_warnings(scenario: Scenario, *, smoothness: bool = True) -> list[str]:
     r = zd.required_smoothness
     if smoothness and r is not None:
         cls = reference_smoothness(scenario.reference, scenario.t_final, max_order=r)
-        worst = min(cls, key=lambda k: cls[k])
-        k = cls[worst]
-        if k < r:
+        for name, k in cls.items():  # every reference that is not smooth enough, in order
+            if k >= r:
+                continue
             effect = (
                 f"the inputs jump where p^({k + 1}) does"
                 if k == r - 1
                 else f"the inputs grow like {_inv_h(r - 1 - k)} where p^({k + 1}) jumps"
             )
             out.append(
-                f"reference {worst!r} is C^{max(k, 0)} but the task has index {zd.index} and "
+                f"reference {name!r} is C^{max(k, 0)} but the task has index {zd.index} and "
                 f"needs C^{r} for continuous inputs: {effect}"
             )
     return out
