@@ -1646,3 +1646,13 @@ def test_analyze_plot_says_what_it_wrote_and_zero_dynamics_plot_is_refused(capsy
         "one of the two",
     )
     assert not Path("z.png").exists()
+
+
+@pytest.mark.skipif(not Path("/dev/full").exists(), reason="no /dev/full")
+def test_model_export_to_a_full_device_names_the_file(capsys, here):
+    expect(
+        capsys,
+        ["model", "export", "acroboter_planar", "--mjcf", "/dev/full"],
+        2,
+        "No space left on device: /dev/full",
+    )

@@ -226,5 +226,10 @@ def export(
             f"{str(mjcf)!r} is a folder; expected a file", param_hint="'--mjcf'"
         )
     mf = _read(model, _overrides(set_ or []))
-    path = write_mjcf(mf.model, mjcf, pose=mf.reference_pose)
+    try:
+        path = write_mjcf(mf.model, mjcf, pose=mf.reference_pose)
+    except OSError as exc:  # a full disk or a device: the message names the file
+        if exc.filename is not None:
+            raise
+        raise OSError(exc.errno, exc.strerror or str(exc), str(mjcf)) from None
     typer.echo(f"wrote {path} (MJCF of model {mf.model.name!r})")
