@@ -699,6 +699,12 @@ def _truncate(name: str, keep: float):
     return edit
 
 
+def _edit_json(d: Path, **entries) -> None:
+    meta = json.loads((d / "result.json").read_text())
+    meta.update(entries)
+    (d / "result.json").write_text(json.dumps(meta))
+
+
 DAMAGED_RUN = {
     "csv truncated in half": (
         _truncate("result.csv", 0.5),
@@ -788,6 +794,18 @@ DAMAGED_RUN = {
         r"'r' has no result\.json; expected a result folder written by 'servoctc run --out "
         r"DIR'",
     ),
+    "json scenario a string": (  # issue 25: report and animate failed with a traceback
+        lambda d: _edit_json(d, scenario="paper"),
+        r"r/result\.json: damaged: scenario = 'paper' is invalid; expected a table",
+    ),
+    "json plot_hints a list": (
+        lambda d: _edit_json(d, plot_hints=[1]),
+        r"r/result\.json: damaged: plot_hints = \[1\] is invalid; expected a table",
+    ),
+    "json plot_hints trace point a number": (
+        lambda d: _edit_json(d, plot_hints={"trace_point": 5}),
+        r"r/result\.json: damaged: plot_hints\.trace_point = 5 is invalid; expected a string",
+    ),
     "scenario.toml garbled": (
         lambda d: (d / "scenario.toml").write_text("h = = 1\n"),
         r"r/scenario\.toml: cannot rebuild the model of this run: r/scenario\.toml: not valid "
@@ -803,6 +821,27 @@ def test_damaged_result_files_give_one_line(capsys, here, good, case):
     damage(d)
     expect_match(capsys, ["report", d], 2, pattern)
     assert not (d / "report.html").exists()
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "message"),
+    [
+        ("inputs", "F_1", "bounded.inputs = 'F_1' is invalid; expected a list"),
+        ("released", {"z_SU": {"steps": 1, "intervals": [], "t_max": 4.0}},
+         "bounded.released.z_SU.max_abs: missing; this key is required"),  # fmt: skip
+        ("active", [], "bounded.active = [] is invalid; expected a table"),
+    ],
+)
+def test_a_damaged_bounded_record_gives_one_line(capsys, tmp_path, key, value, message):
+    """The bounded solver's record in result.json, damaged (issue 25: a traceback)."""
+    d = tmp_path / "b"
+    assert main(["run", str(ROOT / "scenarios" / "paper_bounded.toml"), "--t-final", "0.1",
+                 "--no-figure", "-q", "--out", str(d)]) == 0  # fmt: skip
+    meta = json.loads((d / "result.json").read_text())
+    meta["bounded"][key] = value
+    (d / "result.json").write_text(json.dumps(meta))
+    for command in (["report", str(d)], ["animate", str(d)]):
+        expect(capsys, command, 2, f"{d}/result.json: damaged: {message}")
 
 
 def test_a_result_folder_that_is_a_file(capsys, here):

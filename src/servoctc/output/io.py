@@ -28,6 +28,7 @@ from ..scenario.spec import ModelSpec
 from ..simulation.result import SimulationResult
 from ..simulation.run_info import LoadedFrom, RunInfo
 from .atomic import MANIFEST_KEY, atomic_folder, check_manifest, make_manifest
+from .result_file import check_result_json
 
 if TYPE_CHECKING:
     from ..model.model import Model
@@ -272,6 +273,7 @@ def _read_meta(folder: Path) -> dict[str, Any]:
         raise ConfigError(
             f"{folder / 'result.json'}: a JSON {type(meta).__name__}; expected an object"
         )
+    check_result_json(meta, folder / "result.json")
     return meta
 
 
