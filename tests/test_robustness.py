@@ -827,8 +827,11 @@ def test_damaged_result_files_give_one_line(capsys, here, good, case):
     ("key", "value", "message"),
     [
         ("inputs", "F_1", "bounded.inputs = 'F_1' is invalid; expected a list"),
-        ("released", {"z_SU": {"steps": 1, "intervals": [], "t_max": 4.0}},
-         "bounded.released.z_SU.max_abs: missing; this key is required"),  # fmt: skip
+        (
+            "released",
+            {"z_SU": {"steps": 1, "intervals": [], "t_max": 4.0}},
+            "bounded.released.z_SU.max_abs: missing; this key is required",
+        ),
         ("active", [], "bounded.active = [] is invalid; expected a table"),
     ],
 )
