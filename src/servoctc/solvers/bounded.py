@@ -73,7 +73,7 @@ import dataclasses
 import functools
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, NamedTuple
+from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 
@@ -169,6 +169,9 @@ class Bounded:
         fills it in from the model when empty (an input whose column of ``H(q)`` is a
         multiple of an earlier input's, such as the second fan of an opposed pair).
     """
+
+    c_method: ClassVar[int] = 1
+    label: ClassVar[str] = "the bounded step solver"
 
     priorities: Any = ()
     lower: Any = ()

@@ -22,7 +22,7 @@ Contract for a solver author:
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
-from typing import Any, Literal, NamedTuple, Protocol
+from typing import Any, ClassVar, Literal, NamedTuple, Protocol
 
 import numpy as np
 
@@ -186,6 +186,9 @@ class Newton:
 
     ``NewtonOptions`` is the same class under its earlier name.
     """
+
+    c_method: ClassVar[int] = 0
+    label: ClassVar[str] = "Newton-Raphson"
 
     tol: float = 1e-10
     max_iter: int = 20
