@@ -332,7 +332,7 @@ def test_standalone_c_bounded_step_is_pythons(tmp_path, hard):
     if not hard:  # bounds active in the recorded steps: some cable at 5 N
         assert np.any(np.abs(u - 5.0) < 1e-9)
     paths = write_standalone(ctrl, tmp_path, record=records)
-    assert "P->method = 1;" in paths["servoctc_params.c"].read_text()
+    assert "P->method = SV_METHOD_BOUNDED;" in paths["servoctc_params.c"].read_text()
     make = shutil.which("make")
     if make is None:
         pytest.skip("no make on this machine")

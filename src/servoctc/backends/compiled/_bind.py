@@ -10,14 +10,15 @@ from :class:`~servoctc.backends.base.ControllerSpec` and
 from __future__ import annotations
 
 import ctypes
+from typing import TypeVar
 
 import numpy as np
 
 from ..._core.status import BY_CODE, Status
 from ...equations import unknowns
-from ...solvers import Bounded, Newton, StepReport
-from ...solvers.qp import QP_TOL
-from ..base import ControllerSpec, PlantSpec, cm, step_layout, step_structure
+from ...solvers import Newton, StepReport
+from ..base import ControllerSpec, PlantSpec, step_structure
+from ._interface import ctrl_param_values, plant_param_values
 from ._library import (
     CtrlParams,
     Library,
@@ -38,6 +39,7 @@ __all__ = [
 
 
 _new_report = tuple.__new__
+S = TypeVar("S", bound=ctypes.Structure)
 
 
 def address(obj: ctypes.Structure | ctypes.Array) -> int:
@@ -46,73 +48,27 @@ def address(obj: ctypes.Structure | ctypes.Array) -> int:
 
 
 def ctrl_params(spec: ControllerSpec, keep: list) -> CtrlParams:
-    """The runtime's parameter struct of ``spec`` (its solver a Newton or a Bounded); the
-    arrays it points to are appended to ``keep``, which must outlive the struct."""
-    if isinstance(spec.solver, Bounded):
-        return _bounded_params(spec, keep)
-    md, nw = spec.model, spec.solver
-    arrays = [
-        cm(md.M_inv),
-        np.ascontiguousarray(md.Q_g, dtype=float).copy(),
-        cm(spec.KP),
-        cm(spec.KD),
-    ]
-    keep.extend(arrays)
-    return CtrlParams(
-        *(a.ctypes.data for a in arrays),
-        spec.h,
-        nw.tol,
-        nw.fd_step,
-        nw.max_iter,
-        1 if nw.exact else 0,
-    )
-
-
-def _bounded_params(spec: ControllerSpec, keep: list) -> CtrlParams:
-    md, bd = spec.model, spec.solver
-    plan = bd.plan(step_layout(md))
-    arrays = [
-        cm(md.M_inv),
-        np.ascontiguousarray(md.Q_g, dtype=float).copy(),
-        cm(spec.KP),
-        cm(spec.KD),
-    ]
-    soft = np.ascontiguousarray(plan.soft, dtype=np.intc).copy()
-    extra = [
-        np.ascontiguousarray(a, dtype=float).copy()
-        for a in (bd.omega(plan), plan.lower, plan.upper, plan.W2, plan.u_ref)
-    ]
-    free = np.ascontiguousarray(plan.free, dtype=np.intc).copy()
-    keep.extend([*arrays, soft, *extra, free])
-    return CtrlParams(
-        *(a.ctypes.data for a in arrays),
-        spec.h,
-        bd.tol,
-        1e-7,
-        bd.max_iter,
-        1,
-        1,
-        int(soft.size),
-        soft.ctypes.data,
-        *(a.ctypes.data for a in extra),
-        bd.epsilon,
-        bd.step_tol,
-        QP_TOL,
-        bd.max_qp_changes,
-        int(free.size),
-        free.ctypes.data,
-        1.0 / np.sqrt(bd.epsilon) if free.size else 1.0,
-    )
+    """The runtime's parameter struct of ``spec`` (its solver one with a C implementation,
+    :data:`~._interface.C_METHODS`); the arrays it points to are appended to ``keep``,
+    which must outlive the struct."""
+    return _struct(CtrlParams, ctrl_param_values(spec), keep)
 
 
 def plant_params(spec: PlantSpec, keep: list) -> PlantParams:
     """The runtime's parameter struct of ``spec`` (its integrator must be an RK4)."""
-    md = spec.model
-    arrays = [cm(md.M), cm(md.M_inv), np.ascontiguousarray(md.Q_g, dtype=float).copy()]
-    keep.extend(arrays)
-    return PlantParams(
-        *(a.ctypes.data for a in arrays), spec.alpha, spec.beta, spec.integrator.substeps
-    )
+    return _struct(PlantParams, plant_param_values(spec), keep)
+
+
+def _struct(cls: type[S], values: dict, keep: list) -> S:
+    """``cls`` with its fields set by name from ``values`` (a pointer field from an array,
+    whose address it takes and which is appended to ``keep``, or None for NULL)."""
+    fields = {}
+    for name, value in values.items():
+        if isinstance(value, np.ndarray):
+            keep.append(value)
+            value = value.ctypes.data
+        fields[name] = value
+    return cls(**fields)
 
 
 class ControllerBinding:

@@ -6,7 +6,9 @@ functions (:func:`servoctc.equations.parametric_servo_step` and
 inputs: one library therefore serves every model with the same geometry, whatever its
 masses and inertias. The Newton loop, the dense LU, the RK4 step and the closed loop are
 the fixed runtime in ``runtime/`` (see ``servoctc_rt.h``); the status codes it returns are
-generated from :class:`servoctc._core.status.Status` (``servoctc_status.h``).
+generated from :class:`servoctc._core.status.Status` (``servoctc_status.h``), its structs
+and the step solvers' codes from the tables of :mod:`._interface`
+(``servoctc_params_types.h``).
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ from importlib import resources
 
 import casadi as ca
 
-from ..._core.status import c_header
+from ..._core.status import c_header as status_header
 from ...equations import (
     kkt_parametric,
     kkt_parametric_sparse,
@@ -27,6 +29,8 @@ from ...equations import (
     parametric_structured_servo_step,
 )
 from ...model import Model
+from ._interface import CTRL_PARAMS, HEADER, PLANT_PARAMS, STEP_INFO
+from ._interface import c_header as interface_header
 from ._toolchain import BuildInfo, build_library, find_compiler
 
 __all__ = [
@@ -43,7 +47,13 @@ __all__ = [
 ]
 
 #: the runtime's files, as written beside the generated code
-RUNTIME_FILES = ("servoctc_status.h", "servoctc_rt.h", "servoctc_ctrl.c", "servoctc_sim.c")
+RUNTIME_FILES = (
+    "servoctc_status.h",
+    HEADER,
+    "servoctc_rt.h",
+    "servoctc_ctrl.c",
+    "servoctc_sim.c",
+)
 
 
 def compiler_available() -> bool:
@@ -53,60 +63,31 @@ def compiler_available() -> bool:
 
 def runtime_source(name: str) -> str:
     """The text of one runtime file (:data:`RUNTIME_FILES`); ``servoctc_status.h`` is
-    generated from the :class:`~servoctc._core.status.Status` enum."""
+    generated from the :class:`~servoctc._core.status.Status` enum and
+    ``servoctc_params_types.h`` from the tables of :mod:`._interface`."""
     if name == "servoctc_status.h":
-        return c_header()
+        return status_header()
+    if name == HEADER:
+        return interface_header()
     return resources.files(__package__).joinpath("runtime", name).read_text()
 
 
 class CtrlParams(ctypes.Structure):
-    _fields_ = [
-        ("Minv", c_void_p),
-        ("Qg", c_void_p),
-        ("KP", c_void_p),
-        ("KD", c_void_p),
-        ("h", c_double),
-        ("tol", c_double),
-        ("fd_step", c_double),
-        ("max_iter", c_int),
-        ("exact", c_int),
-        ("method", c_int),
-        ("nsoft", c_int),
-        ("soft", c_void_p),
-        ("omega", c_void_p),
-        ("lo", c_void_p),
-        ("hi", c_void_p),
-        ("W2", c_void_p),
-        ("uref", c_void_p),
-        ("eps", c_double),
-        ("step_tol", c_double),
-        ("qp_tol", c_double),
-        ("max_qp_changes", c_int),
-        ("nfree", c_int),
-        ("free", c_void_p),
-        ("wscale", c_double),
-    ]
+    """``sv_ctrl_params`` (fields: :data:`~._interface.CTRL_PARAMS`)."""
+
+    _fields_ = CTRL_PARAMS.ctypes_fields()
 
 
 class PlantParams(ctypes.Structure):
-    _fields_ = [
-        ("M", c_void_p),
-        ("Minv", c_void_p),
-        ("Qg", c_void_p),
-        ("alpha", c_double),
-        ("beta", c_double),
-        ("substeps", c_int),
-    ]
+    """``sv_plant_params`` (fields: :data:`~._interface.PLANT_PARAMS`)."""
+
+    _fields_ = PLANT_PARAMS.ctypes_fields()
 
 
 class StepInfo(ctypes.Structure):
-    _fields_ = [
-        ("iterations", c_int),
-        ("status", c_int),
-        ("residual", c_double),
-        ("residual0", c_double),
-        ("active_changes", c_int),
-    ]
+    """``sv_step_info`` (fields: :data:`~._interface.STEP_INFO`)."""
+
+    _fields_ = STEP_INFO.ctypes_fields()
 
 
 def model_sources(

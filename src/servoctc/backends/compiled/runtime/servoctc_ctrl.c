@@ -449,7 +449,7 @@ int sv_ctrl_step(const sv_ctrl_params *P, const double *qd_i, const double *yd_i
   sv_casadi_int iw[SV_SZ_IW + 1];
   double w[SV_SZ_W + 1];
   const double h = P->h;
-  if (P->method == 1) return sv_bnd_step(P, qd_i, yd_i, q, qdot, p, z, info);
+  if (P->method == SV_METHOD_BOUNDED) return sv_bnd_step(P, qd_i, yd_i, q, qdot, p, z, info);
   if (SV_LG != SV_L) goto bad_input; /* a redundant input set: not square, no Newton */
   for (int i = 0; i < SV_N; ++i)
     if (!isfinite(q[i]) || !isfinite(qdot[i])) goto bad_input;

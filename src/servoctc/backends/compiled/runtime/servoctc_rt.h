@@ -27,60 +27,18 @@ extern "C" {
 /* status codes: SV_OK, SV_MAX_ITER, ... (generated from servoctc's Status enum) */
 #include "servoctc_status.h"
 
-typedef struct {
-  const double *Minv; /* M^-1, n x n */
-  const double *Qg;   /* generalised gravity force, n */
-  const double *KP;   /* n x n, N/m */
-  const double *KD;   /* n x n, N s/m */
-  double h;           /* control step, s */
-  double tol;         /* Newton tolerance on ||F||_inf */
-  double fd_step;     /* relative finite-difference step (exact == 0 only) */
-  int max_iter;       /* Newton updates at most */
-  int exact;          /* 1: exact Jacobian, 0: forward differences */
-  /* the bounded step solver (servoctc.solvers.Bounded); method 0 is Newton and ignores
-   * the rest */
-  int method;         /* 0: Newton, 1: bounded (Gauss-Newton SQP, exact Jacobian) */
-  int nsoft;          /* soft servo-constraints, 0..SV_L */
-  const int *soft;    /* their indices among the outputs, increasing */
-  const double *omega; /* their weights, already scaled by 1/h^4 */
-  const double *lo;   /* per input lower bound, N (-INFINITY: none) */
-  const double *hi;   /* per input upper bound, N (+INFINITY: none) */
-  const double *W2;   /* per input squared regularisation weight */
-  const double *uref; /* per input regularisation reference, N */
-  double eps;         /* regularisation weight */
-  double step_tol;    /* ||dz||_inf that counts as settled */
-  double qp_tol;      /* relative feasibility tolerance of a bound row */
-  int max_qp_changes; /* active-set changes per QP at most */
-  int nfree;          /* redundant input set: SV_L - SV_LG (0 for a square step) */
-  const int *free;    /* the inputs that parametrise the redundant directions */
-  double wscale;      /* 1/sqrt(eps): the scale of their QP unknowns */
-} sv_ctrl_params;
-
-typedef struct {
-  const double *M;  /* mass matrix, n x n */
-  const double *Minv; /* its inverse, n x n */
-  const double *Qg; /* generalised gravity force, n */
-  double alpha;     /* Baumgarte alpha, 1/s */
-  double beta;      /* Baumgarte beta, 1/s */
-  int substeps;     /* RK4 steps per control step */
-} sv_plant_params;
-
-typedef struct {
-  int iterations;    /* Newton updates taken */
-  int status;        /* SV_OK or an error code */
-  double residual;   /* final ||F||_inf */
-  double residual0;  /* ||F||_inf at the warm start */
-  int active_changes; /* active-set changes of the bounded solver's QPs (sv_simulate:
-                         the total over the rows run) */
-} sv_step_info;
+/* sv_ctrl_params, sv_plant_params, sv_step_info and the SV_METHOD_* codes of the step
+ * solvers (generated from servoctc.backends.compiled._interface) */
+#include "servoctc_params_types.h"
 
 /* Solve A x = b in place by LU with partial pivoting (A column-major, overwritten;
  * b overwritten by x). Returns 0, or 1 if a pivot is exactly zero. */
 int sv_lu_solve(int n, double *A, double *b);
 
 #ifndef SV_PLANT_ONLY
-/* One controller step (Newton, or the bounded solver when P->method == 1): z holds z_i = [qd_i, yd_i, u_i, lambda_i] on entry (the warm start)
- * and z_{i+1} on return. qd_i, yd_i must not alias z. p = p(t_{i+1}). */
+/* One controller step, by the solver P->method names (SV_METHOD_NEWTON, or
+ * SV_METHOD_BOUNDED: the bounded solver): z holds z_i = [qd_i, yd_i, u_i, lambda_i] on
+ * entry (the warm start) and z_{i+1} on return. qd_i, yd_i must not alias z. p = p(t_{i+1}). */
 int sv_ctrl_step(const sv_ctrl_params *P, const double *qd_i, const double *yd_i,
                  const double *q, const double *qdot, const double *p, double *z,
                  sv_step_info *info);
