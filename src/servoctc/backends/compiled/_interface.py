@@ -326,9 +326,7 @@ def ctrl_param_values(spec: ControllerSpec) -> dict[str, Any]:
     for the storage); a ConfigError if its solver has no C implementation."""
     method = c_method_of(spec.solver)
     if method is None:
-        raise ConfigError(
-            f"the step solver {type(spec.solver).__name__} has no C implementation"
-        )
+        raise ConfigError(f"the step solver {type(spec.solver).__name__} has no C implementation")
     md = spec.model
     common = {
         "Minv": cm(md.M_inv),
