@@ -4,8 +4,9 @@ What is generated, and from what::
 
     Model (CasADi SX) -> residual F(z) of eq. (8), dF/dz (AD) -+
                       -> KKT system of eq. (15)               -+-> servoctc_model.c
-    runtime/servoctc_ctrl.c  Newton loop, dense LU (partial pivoting)
+    runtime/servoctc_ctrl.c  Newton loop, dense LU (partial pivoting), the bounded solver
     runtime/servoctc_sim.c   RK4 step, closed loop, batch of runs
+    _interface.py (the structs' fields, the solvers' codes) -----> servoctc_params_types.h
     all of them, cc -O3 -------------------------------------------> libservoctc_model.so
 
 ``M``, ``M^-1``, ``Q_g``, the gains, ``h``, the Newton options and the Baumgarte
