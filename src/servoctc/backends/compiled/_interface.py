@@ -21,10 +21,12 @@ The step solvers that run in C are the rows of :data:`C_METHODS`, found by the s
 SV_METHOD_<NAME>``); a solver without one has no C implementation. A field that only one
 solver reads (``only``) is 0 (NULL for a pointer) when another solver runs.
 
-To add a field: one :class:`Field` line here and its use in the runtime's C. To add a C
-step solver: its ``c_method`` attribute, a :class:`CMethod` row here with the function
-that gives its fields, and its C in ``runtime/servoctc_ctrl.c`` (dispatched on
-``P->method == SV_METHOD_<NAME>``).
+To add a field: one :class:`Field` line here, its value in ``ctrl_param_values`` or the
+solver's function (:meth:`CStruct.complete` refuses values that leave a field out) and its
+use in the runtime's C. To add a C step solver: its ``c_method`` attribute, a
+:class:`CMethod` row here with the function that gives its fields (and :class:`Field`
+lines, ``only=`` its code, for parameters of its own), and its C in
+``runtime/servoctc_ctrl.c`` (dispatched on ``P->method == SV_METHOD_<NAME>``).
 """
 
 from __future__ import annotations
@@ -79,7 +81,6 @@ class Field:
     c_type: str  #: a key of _TYPES: "double", "int", "const double *", "const int *"
     doc: str  #: its meaning and SI unit (the C comment)
     only: int | None = None  #: the ``c_method`` of the one solver that reads it, else None
-    heading: str = ""  #: a comment line written before the field
 
     def __post_init__(self) -> None:
         if self.c_type not in _TYPES:  # pragma: no cover - a table error
@@ -121,13 +122,20 @@ class CStruct:
         """``_fields_`` of the matching :class:`ctypes.Structure`."""
         return [(f.name, f.ctype) for f in self.fields]
 
-    def typedef(self) -> str:
-        """The C ``typedef struct {...} <c_name>;``, one field a line with its comment."""
+    def typedef(self, solvers: Mapping[int, str] | None = None) -> str:
+        """The C ``typedef struct {...} <c_name>;``, one field a line with its comment;
+        a solver's own fields under a line naming it (``solvers``: code -> name)."""
         width = max(len(f.declaration()) for f in self.fields) + 1
         lines = [f"/* {self.doc} */", "typedef struct {"]
+        only = None
         for f in self.fields:
-            if f.heading:
-                lines.append(f"  /* {f.heading} */")
+            if f.only != only and solvers is not None:
+                lines.append(
+                    "  /* read by every solver: */"
+                    if f.only is None
+                    else f"  /* read by {solvers[f.only]} only (0 for the others): */"
+                )
+            only = f.only
             lines.append(f"  {f.declaration():<{width}}/* {f.doc} */")
         lines.append(f"}} {self.c_name};")
         return "\n".join(lines)
@@ -191,13 +199,7 @@ class CMethod:
 #: the fields only the bounded step solver reads
 _BND = Bounded.c_method
 #: ``sv_ctrl_params.method``: written as its SV_METHOD_* name (c_literal)
-_METHOD = Field(
-    "method",
-    "int",
-    "the step solver: an SV_METHOD_* code",
-    heading="the bounded step solver (servoctc.solvers.Bounded) reads the fields after "
-    "method; they are 0 for the others",
-)
+_METHOD = Field("method", "int", "the step solver: an SV_METHOD_* code")
 
 CTRL_PARAMS = CStruct(
     "sv_ctrl_params",
@@ -387,7 +389,8 @@ def c_header() -> str:
         f"{m.solver.__name__}) */"
         for m in C_METHODS
     ]
+    solvers = {m.code: f"{m.define} ({m.label})" for m in C_METHODS}
     for struct in (CTRL_PARAMS, PLANT_PARAMS, STEP_INFO):
-        lines += ["", struct.typedef()]
+        lines += ["", struct.typedef(solvers)]
     lines += ["", "#endif", ""]
     return "\n".join(lines)
