@@ -78,7 +78,7 @@ class Field:
     """One field of a runtime struct."""
 
     name: str
-    c_type: str  #: a key of _TYPES: "double", "int", "const double *", "const int *"
+    c_type: str  #: ``"double"``, ``"int"``, ``"const double *"`` or ``"const int *"``
     doc: str  #: its meaning and SI unit (the C comment)
     only: int | None = None  #: the ``c_method`` of the one solver that reads it, else None
 
