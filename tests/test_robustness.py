@@ -1698,3 +1698,43 @@ def test_model_export_to_a_full_device_names_the_file(capsys, here):
         2,
         "No space left on device: /dev/full",
     )
+
+
+# == issue 25: codegen writes only into an empty or an earlier codegen folder ============
+def test_codegen_never_replaces_what_it_did_not_write(capsys, here, good):
+    """``codegen --out DIR`` overwrote a user's Makefile, README.md or test_controller.c
+    and wrote into run folders and sweep stores; now it writes only into a new or empty
+    folder or an earlier codegen folder (its manifest servoctc_codegen.json), else one
+    line, exit 2, before any work."""
+    Path("mine").mkdir()
+    Path("mine/Makefile").write_text("all:\n\techo mine\n")
+    refused = (
+        "codegen: {!r} is not empty and was not written by servoctc codegen (no "
+        "servoctc_codegen.json); nothing in it is replaced: choose a new or empty folder, or "
+        "an earlier codegen folder"
+    )
+    expect(capsys, ["codegen", "--out", "mine"], 2, refused.format("mine"))
+    assert Path("mine/Makefile").read_text() == "all:\n\techo mine\n"
+    d = copy_run(good)  # a run folder
+    expect(capsys, ["codegen", "--out", d], 2, refused.format("r"))
+    # a new folder, then the same folder again: the second codegen replaces the first
+    assert main(["codegen", "--out", "c", "--t-record", "0.1"]) == 0
+    man = json.loads(Path("c/servoctc_codegen.json").read_text())
+    assert {"Makefile", "README.md", "test_controller.c", "servoctc_params.c"} <= set(man["files"])
+    Path("c/servoctc_ctrl.o").write_text("a build product")  # not listed: left alone
+    Path("c/servoctc_gen_old_model.c").write_text("")
+    man["files"]["servoctc_gen_old_model.c"] = hashlib.sha256(b"").hexdigest()
+    Path("c/servoctc_codegen.json").write_text(json.dumps(man))
+    assert main(["codegen", "--out", "c", "--t-record", "0.1"]) == 0
+    assert Path("c/servoctc_ctrl.o").read_text() == "a build product"
+    assert not Path("c/servoctc_gen_old_model.c").exists()  # the earlier codegen's, removed
+    capsys.readouterr()
+    Path("c/Makefile").write_text(Path("c/Makefile").read_text() + "# my change\n")
+    expect(
+        capsys,
+        ["codegen", "--out", "c"],
+        2,
+        "codegen: c/Makefile was edited since servoctc codegen wrote it; move your changes "
+        "out of the folder or choose another --out (nothing was replaced)",
+    )
+    assert Path("c/Makefile").read_text().endswith("# my change\n")

@@ -37,10 +37,11 @@ def codegen(
     """Write the controller step of a scenario (default the paper's) as C99 (no Python, no
     CasADi), with its solver: Newton, or the bounded solver (input bounds, soft
     servo-constraints)."""
-    from ..backends.compiled.standalone import write_standalone
+    from ..backends.compiled.standalone import check_codegen_target, write_standalone
 
     if out.exists() and not out.is_dir():
         raise typer.BadParameter(f"{str(out)!r} is a file; expected a folder", param_hint="'--out'")
+    check_codegen_target(out)  # before the run: nothing of the user's is replaced
     sc = resolve_scenario(scenario_file).replace(backend="vm")
     if t_record > sc.t_final:
         raise typer.BadParameter(

@@ -31,6 +31,9 @@ beside this module; ``@@NAME@@`` marks where a value is filled in.
 
 from __future__ import annotations
 
+import hashlib
+import json
+import os
 import re
 from collections.abc import Sequence
 from importlib import resources
@@ -40,6 +43,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..._core.errors import ConfigError
+from ..._version import __version__
 from ._interface import CTRL_PARAMS, c_literal, c_method_of, c_number, ctrl_param_values
 from ._library import RUNTIME_FILES, model_sources, runtime_source
 
@@ -47,7 +51,60 @@ if TYPE_CHECKING:  # pragma: no cover
     from ...control.controller import DesiredState, ServoConstraintCTC, StepSolution
     from ...model.model import Model
 
-__all__ = ["write_standalone"]
+__all__ = ["CODEGEN_MANIFEST", "check_codegen_target", "write_standalone"]
+
+#: the file that marks a folder as written by :func:`write_standalone` (written last): the
+#: name and SHA-256 of every file it wrote
+CODEGEN_MANIFEST = "servoctc_codegen.json"
+
+
+def _digest(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def check_codegen_target(out: str | Path) -> dict[str, str]:
+    """Refuse a folder :func:`write_standalone` must not write into; the files an earlier
+    codegen recorded there (``{name: sha256}``, empty for a new or empty folder).
+
+    It writes into a folder that is not there, an empty folder, or a folder it wrote
+    before (it holds :data:`CODEGEN_MANIFEST`) whose files it wrote are as it wrote them.
+    Anything else -- a user's project with its own ``Makefile``, a run folder, a sweep
+    store, a generated file edited since -- is a :class:`~servoctc.ConfigError` that
+    names it: nothing of the user's is overwritten. Build products beside the generated
+    files (objects, the test program) are not in the manifest and are left alone."""
+    out = Path(out)
+    if not out.exists():
+        return {}
+    if not out.is_dir():
+        raise ConfigError(f"codegen: {str(out)!r} is a file; expected a folder")
+    if not any(out.iterdir()):
+        return {}
+    man = out / CODEGEN_MANIFEST
+    if not man.is_file():
+        raise ConfigError(
+            f"codegen: {str(out)!r} is not empty and was not written by servoctc codegen (no "
+            f"{CODEGEN_MANIFEST}); nothing in it is replaced: choose a new or empty folder, or "
+            "an earlier codegen folder"
+        )
+    try:
+        files = json.loads(man.read_text())["files"]
+        if not isinstance(files, dict) or not all(isinstance(v, str) for v in files.values()):
+            raise TypeError
+    except (ValueError, KeyError, TypeError, UnicodeDecodeError):
+        raise ConfigError(
+            f"codegen: {man}: damaged; choose a new or empty folder for the C files"
+        ) from None
+    for name, sha in files.items():
+        p = out / str(name)
+        if os.sep in str(name) or name in ("", ".", ".."):
+            raise ConfigError(f"codegen: {man}: damaged; it lists {name!r}")
+        if p.is_file() and _digest(p) != sha:
+            raise ConfigError(
+                f"codegen: {p} was edited since servoctc codegen wrote it; move your changes "
+                "out of the folder or choose another --out (nothing was replaced)"
+            )
+    return dict(files)
+
 
 #: a place in a template where a value is filled in
 _PLACEHOLDER = re.compile(r"@@([A-Z_]+)@@")
@@ -169,7 +226,7 @@ def write_standalone(
             "VM backend, or use Newton or Bounded)"
         )
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    earlier = check_codegen_target(out)
     files = model_sources(
         [
             controller.parametric_residual_function,
@@ -200,9 +257,18 @@ def write_standalone(
             raise ConfigError("write_standalone: record is an empty list; give a step or None")
         tol_u = method.test_tol if tol is None else float(tol)
         files["test_controller.c"] = _test_program(records, tol_u)
+    out.mkdir(parents=True, exist_ok=True)
     paths = {}
     for name, text in files.items():
         path = out / name
         path.write_text(text)
         paths[name] = path
+    for name in set(earlier) - set(files):  # an earlier codegen's file this one does not write
+        (out / name).unlink(missing_ok=True)
+    manifest = {
+        "servoctc_version": __version__,
+        "model": md.name,
+        "files": {name: _digest(p) for name, p in sorted(paths.items())},
+    }
+    (out / CODEGEN_MANIFEST).write_text(json.dumps(manifest, indent=1) + "\n")
     return paths
