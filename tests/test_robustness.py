@@ -1738,3 +1738,98 @@ def test_codegen_never_replaces_what_it_did_not_write(capsys, here, good):
         "out of the folder or choose another --out (nothing was replaced)",
     )
     assert Path("c/Makefile").read_text().endswith("# my change\n")
+
+
+# == issue 25: the compile cache repairs itself and says what to do ======================
+def _run_in(cache: Path, cwd: Path, *code: str) -> subprocess.CompletedProcess:
+    """A short compiled paper run in a fresh process with ``SERVOCTC_CACHE_DIR=cache``
+    (``code``: Python run before it, e.g. to make the disk look full)."""
+    prog = "\n".join(
+        [
+            *code,
+            "from servoctc.cli import main",
+            "raise SystemExit(main(['run', '--t-final', '0.1', '--no-figure', '-q', "
+            "'--out', 'o']))",
+        ]
+    )
+    env = {**os.environ, "SERVOCTC_CACHE_DIR": str(cache)}
+    return subprocess.run(
+        [sys.executable, "-c", prog], cwd=cwd, env=env, capture_output=True, text=True
+    )
+
+
+@pytest.mark.slow
+def test_the_compile_cache_rebuilds_a_damaged_entry(tmp_path):
+    """A deleted library, a folder in its place, an invalid library whose digest file was
+    made to match: each later run rebuilt nothing and exited 2 ("Directory not empty") or
+    loaded garbage; now it rebuilds the entry and runs."""
+    cache = tmp_path / "cache"
+    first = _run_in(cache, tmp_path)
+    assert first.returncode == 0, first.stderr
+    entries = sorted(cache.glob("servoctc-*"))
+    assert entries
+
+    def rows() -> list[list[str]]:  # result.csv without its wall-time column
+        lines = [ln.split(",") for ln in (tmp_path / "o" / "result.csv").read_text().splitlines()]
+        k = lines[0].index("step_time_s")
+        return [ln[:k] + ln[k + 1 :] for ln in lines]
+
+    reference = rows()
+
+    def damage_all(how) -> None:
+        for e in entries:
+            lib = e / "libservoctc_model.so"
+            if lib.is_dir():
+                shutil.rmtree(lib)
+            else:
+                lib.unlink(missing_ok=True)
+            how(e, lib)
+
+    def garbage(e: Path, lib: Path) -> None:
+        lib.write_bytes(b"not a shared library")
+        sha = hashlib.sha256(lib.read_bytes()).hexdigest()
+        (e / "libservoctc_model.so.sha256").write_text(sha + "\n")
+
+    for name, how in (
+        ("deleted", lambda e, lib: None),
+        ("a folder", lambda e, lib: (lib.mkdir(), (lib / "x").write_text("x"))),
+        ("garbage with a matching digest", garbage),
+    ):
+        damage_all(how)
+        again = _run_in(cache, tmp_path)
+        assert (again.returncode, again.stderr) == (0, ""), name
+        assert rows() == reference, name
+        for e in entries:
+            lib = e / "libservoctc_model.so"
+            assert lib.is_file() and lib.read_bytes()[:4] == b"\x7fELF", name
+
+
+def test_a_cache_dir_that_is_a_file_says_what_to_do(tmp_path):
+    (tmp_path / "cachefile").write_text("")
+    res = _run_in(tmp_path / "cachefile", tmp_path)
+    assert res.returncode == 2
+    assert res.stderr.splitlines() == [
+        f"{ERR}compiled cache '{tmp_path / 'cachefile'}' (SERVOCTC_CACHE_DIR) is a file, not a "
+        "folder; point SERVOCTC_CACHE_DIR at a folder (or unset it for the default), or use "
+        "--backend vm"
+    ]
+
+
+def test_a_full_disk_while_building_says_what_to_do(tmp_path):
+    full = (
+        "import errno, pathlib",
+        "real = pathlib.Path.write_text",
+        "def write_text(self, *a, **k):",
+        "    if '.build-' in str(self):",
+        "        raise OSError(errno.ENOSPC, 'No space left on device', str(self))",
+        "    return real(self, *a, **k)",
+        "pathlib.Path.write_text = write_text",
+    )
+    res = _run_in(tmp_path / "cache", tmp_path, *full)
+    assert res.returncode == 2
+    assert res.stderr.splitlines() == [
+        f"{ERR}compiled cache '{tmp_path / 'cache'}': No space left on device while building "
+        "the model's library; free space there, or point SERVOCTC_CACHE_DIR at a folder on "
+        "another disk, or use --backend vm"
+    ]
+    assert not list((tmp_path / "cache").glob(".build-*"))  # nothing half-built left

@@ -31,7 +31,7 @@ from ...equations import (
 from ...model import Model
 from ._interface import CTRL_PARAMS, HEADER, PLANT_PARAMS, STEP_INFO
 from ._interface import c_header as interface_header
-from ._toolchain import BuildInfo, build_library, find_compiler
+from ._toolchain import BuildInfo, CompilerError, build_library, discard_entry, find_compiler
 
 __all__ = [
     "RUNTIME_FILES",
@@ -293,11 +293,22 @@ def _build(md: Model, plant_md: Model, controller: bool, structure: str | None) 
     )
     for name in RUNTIME_FILES:
         sources[name] = runtime_source(name)
+    mains = tuple(k for k in sorted(sources) if k.endswith(".c"))
     with _LOCK:
-        info = build_library(sources, cc, tuple(k for k in sorted(sources) if k.endswith(".c")))
+        info = build_library(sources, cc, mains)
         lib = _LOADED.get(info.key)
         if lib is None:
-            lib = _LOADED[info.key] = Library(info, sizes, plant_only=not controller)
+            try:
+                lib = Library(info, sizes, plant_only=not controller)
+            except (OSError, AttributeError) as exc:  # not loadable (matching digest or not)
+                if info.compiled:  # built just now: not the cache's fault
+                    raise CompilerError(
+                        f"the library just built in {info.path.parent} cannot be loaded: {exc}"
+                    ) from None
+                discard_entry(info.path.parent)  # a damaged cache entry: build it again
+                info = build_library(sources, cc, mains)
+                lib = Library(info, sizes, plant_only=not controller)
+            _LOADED[info.key] = lib
         else:
             lib.info = info
     return lib

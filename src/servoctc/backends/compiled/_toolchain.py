@@ -131,6 +131,50 @@ def cache_dir() -> Path:
     return Path(env) if env else Path(platformdirs.user_cache_dir("servoctc"))
 
 
+def _check_root(root: Path) -> None:
+    """The cache folder must be a folder (or not there yet)."""
+    if root.exists() and not root.is_dir():
+        where = "SERVOCTC_CACHE_DIR" if os.environ.get("SERVOCTC_CACHE_DIR") else "the cache"
+        raise ConfigError(
+            f"compiled cache {str(root)!r} ({where}) is a file, not a folder; point "
+            "SERVOCTC_CACHE_DIR at a folder (or unset it for the default), or use "
+            "--backend vm"
+        )
+
+
+def _cache_error(root: Path, exc: OSError) -> ConfigError:
+    """What to do when the cache cannot be written (a full disk, no permission)."""
+    import errno
+
+    why = exc.strerror or str(exc)
+    if exc.errno in (errno.ENOSPC, errno.EDQUOT):
+        what = "free space there, or point SERVOCTC_CACHE_DIR at a folder on another disk"
+    else:
+        what = "point SERVOCTC_CACHE_DIR at a folder you can write"
+    return ConfigError(
+        f"compiled cache {str(root)!r}: {why} while building the model's library; {what}, "
+        "or use --backend vm"
+    )
+
+
+def discard_entry(entry: Path) -> None:
+    """Remove a cache entry whatever is there (a folder, a file, a link), so that it is
+    built again; a cache that cannot remove it says what to do."""
+    try:
+        if entry.is_symlink() or entry.is_file():
+            entry.unlink()
+        elif entry.is_dir():
+            shutil.rmtree(entry)
+    except FileNotFoundError:
+        pass
+    except OSError as exc:
+        raise ConfigError(
+            f"compiled cache entry {str(entry)!r} is damaged and cannot be removed "
+            f"({exc.strerror or exc}); delete it by hand, point SERVOCTC_CACHE_DIR at another "
+            "folder, or use --backend vm"
+        ) from None
+
+
 @dataclass(frozen=True)
 class BuildInfo:
     """How a library was obtained: ``compiled`` is False on a cache hit."""
@@ -160,23 +204,34 @@ def build_library(sources: dict[str, str], cc: str, main_sources: tuple[str, ...
     root = cache_dir()
     final = root / f"servoctc-{key}"
     lib = final / "libservoctc_model.so"
+    _check_root(root)
     if root.is_dir():
         check_private(root)
-    if lib.is_file():
+    if lib.is_file() and not lib.is_symlink():
         check_private(final)
         check_private(lib)
         digest = final / DIGEST_FILE
         if digest.is_file() and digest.read_text().strip() == _digest(lib):
             return BuildInfo(lib, key, False, time.perf_counter() - t0, cc)
-        # damaged, replaced or from before digests: never load it, build it again
-        shutil.rmtree(final, ignore_errors=True)
-    root.mkdir(mode=0o700, parents=True, exist_ok=True)
+    # not a valid entry (none; its library deleted, damaged, replaced, a folder; from
+    # before digests): never load it, remove what is there and build it again
+    discard_entry(final)
+    try:
+        root.mkdir(mode=0o700, parents=True, exist_ok=True)
+    except OSError as exc:
+        raise _cache_error(root, exc) from None
     check_private(root)
     _say_compiling(root)
-    tmp = Path(tempfile.mkdtemp(prefix=f".build-{key}-", dir=root))
     try:
-        for name, text in sources.items():
-            (tmp / name).write_text(text)
+        tmp = Path(tempfile.mkdtemp(prefix=f".build-{key}-", dir=root))
+    except OSError as exc:
+        raise _cache_error(root, exc) from None
+    try:
+        try:
+            for name, text in sources.items():
+                (tmp / name).write_text(text)
+        except OSError as exc:
+            raise _cache_error(root, exc) from None
         # each translation unit on its own (in parallel), then one link
         procs = [
             (
@@ -217,12 +272,15 @@ def build_library(sources: dict[str, str], cc: str, main_sources: tuple[str, ...
                 f"{cc} failed ({failed[1]}) on {failed[0]} of the generated code in {keep}: "
                 + " | ".join(lines[:5])
             )
-        (tmp / DIGEST_FILE).write_text(_digest(tmp / "libservoctc_model.so") + "\n")
+        try:
+            (tmp / DIGEST_FILE).write_text(_digest(tmp / "libservoctc_model.so") + "\n")
+        except OSError as exc:
+            raise _cache_error(root, exc) from None
         try:
             os.replace(tmp, final)
-        except OSError:  # another process finished first: use its library
+        except OSError as exc:  # another process finished first: use its library
             if not lib.is_file():
-                raise
+                raise _cache_error(root, exc) from None
             shutil.rmtree(tmp, ignore_errors=True)
         return BuildInfo(lib, key, True, time.perf_counter() - t0, cc)
     except BaseException:
