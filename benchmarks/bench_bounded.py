@@ -43,7 +43,7 @@ import numpy as np
 
 from servoctc.backends.compiled._bind import ControllerBinding
 from servoctc.benchmark import machine
-from servoctc.models.acroboter_planar import paper_scenario
+from servoctc.cases.acroboter_planar import paper_scenario
 from servoctc.scenario.files import load_scenario
 from servoctc.solvers import Bounded
 

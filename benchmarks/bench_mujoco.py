@@ -30,8 +30,8 @@ import time
 import numpy as np
 
 from servoctc import simulate
-from servoctc.models import acroboter_spatial
-from servoctc.models.acroboter_planar import paper_scenario
+from servoctc.cases import acroboter_spatial
+from servoctc.cases.acroboter_planar import paper_scenario
 from servoctc.plants import MujocoPlant, mujoco_version
 
 

@@ -54,8 +54,8 @@ def substeps_for(segments: int, h: float = 0.01, mass_per_length: float = 0.1) -
 
 def scenario(segments: int, steps: int, linear_solver: str = "auto", mass_per_length: float = 0.1):
     from servoctc import Scenario
+    from servoctc.cases.acroboter_planar import PAPER_KD, PAPER_KP, paper_reference
     from servoctc.model.library.acroboter_planar import build_lumped_cable_model
-    from servoctc.models.acroboter_planar import PAPER_KD, PAPER_KP, paper_reference
     from servoctc.solvers import Newton
 
     t0 = time.perf_counter()

@@ -10,7 +10,7 @@ import pandas as pd
 from servoctc import blended_ramp, quintic, ramp
 from servoctc.analysis.stability import analyze
 from servoctc.analysis.tuning import compare_runs, grid_spectral_radii, read_gains
-from servoctc.models.acroboter_planar import paper_reference, paper_scenario
+from servoctc.cases.acroboter_planar import paper_reference, paper_scenario
 
 HERE = Path(__file__).parent
 

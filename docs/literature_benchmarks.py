@@ -9,9 +9,9 @@ import numpy as np
 
 from servoctc.analysis.feasibility import ideal_inputs
 from servoctc.analysis.zero_dynamics import scenario_zero_dynamics, zero_dynamics
-from servoctc.models import cart_pole, crane, crane_winch, mass_spring_chain, two_link_arm
-from servoctc.models import two_mass_nmp as nmp
-from servoctc.models.acroboter_planar import paper_scenario
+from servoctc.cases import cart_pole, crane, crane_winch, mass_spring_chain, two_link_arm
+from servoctc.cases import two_mass_nmp as nmp
+from servoctc.cases.acroboter_planar import paper_scenario
 
 HS = (0.02, 0.01, 0.005)
 

@@ -18,7 +18,7 @@ from matplotlib.figure import Figure
 
 from servoctc.analysis.stability import analyze, pose_grid
 from servoctc.analysis.tuning import grid_spectral_radii, tune
-from servoctc.models.acroboter_planar import paper_scenario
+from servoctc.cases.acroboter_planar import paper_scenario
 
 scenario = paper_scenario()
 poses = pose_grid(scenario, levels=3)  # rows of p: four outputs vary, three levels each

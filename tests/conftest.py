@@ -14,14 +14,14 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 
 @pytest.fixture(scope="session")
 def paper_model():
-    from servoctc.models.acroboter_planar import build_model
+    from servoctc.cases.acroboter_planar import build_model
 
     return build_model()
 
 
 @pytest.fixture(scope="session")
 def paper_result():
-    from servoctc.models.acroboter_planar import paper_scenario
+    from servoctc.cases.acroboter_planar import paper_scenario
 
     return paper_scenario().run()
 
@@ -29,7 +29,7 @@ def paper_result():
 @pytest.fixture(scope="session")
 def paper_result_fd():
     from servoctc import NewtonOptions
-    from servoctc.models.acroboter_planar import paper_scenario
+    from servoctc.cases.acroboter_planar import paper_scenario
 
     return paper_scenario(newton=NewtonOptions(jacobian="finite-difference")).run()
 

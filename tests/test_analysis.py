@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 import servoctc.analysis.stability as an
+from servoctc.cases.acroboter_planar import paper_scenario
 from servoctc.cli import main
-from servoctc.models.acroboter_planar import paper_scenario
 
 
 @pytest.fixture(scope="module")
@@ -201,7 +201,7 @@ def test_bad_pose_and_root_errors(scenario, cmap):
 
 def test_analysis_is_of_the_nominal_loop(scenario):
     from servoctc import BaumgartePlant
-    from servoctc.models.acroboter_planar import AcroboterParameters, build_model
+    from servoctc.cases.acroboter_planar import AcroboterParameters, build_model
 
     heavy = BaumgartePlant(build_model(AcroboterParameters(m_su=12.0)))
     cmap = an.ClosedLoopMap(scenario.controller(), heavy)
@@ -219,7 +219,7 @@ def test_analysis_tuning_limits_do_not_import_plotting():
     import sys
 
     code = (
-        "import sys\nfrom servoctc.models.acroboter_planar import paper_scenario\n"
+        "import sys\nfrom servoctc.cases.acroboter_planar import paper_scenario\n"
         "from servoctc import analysis, limits, tuning\n"
         "sc = paper_scenario(t_final=0.05)\nanalysis.analyze(sc, 'final')\n"
         "limits.feasibility(sc)\ntuning.grid_spectral_radii(sc, levels=2)\n"

@@ -18,7 +18,7 @@ from tests.helpers import pendulum_model, servoctc
 @pytest.fixture(scope="module")
 def short_dir(tmp_path_factory):
     """A 0.5 s run of the paper scenario, written as `servoctc run --out` writes it."""
-    from servoctc.models.acroboter_planar import paper_scenario
+    from servoctc.cases.acroboter_planar import paper_scenario
 
     out = tmp_path_factory.mktemp("short")
     write_run(paper_scenario(t_final=0.5).run(), out, figure=False)

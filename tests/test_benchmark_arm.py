@@ -15,8 +15,8 @@ import pytest
 from numpy.polynomial import Polynomial
 
 from servoctc import NewtonOptions, ServoConstraintCTC
+from servoctc.cases.two_link_arm import END, START, T1, T2, reference, scenario
 from servoctc.model.library import read_builtin
-from servoctc.models.two_link_arm import END, START, T1, T2, reference, scenario
 
 L1, L2, M1, M2, C1, C2, I1, I2, G = 1.0, 0.8, 2.0, 1.5, 0.5, 0.4, 0.17, 0.08, 9.81
 S9 = Polynomial([0, 0, 0, 0, 0, 126, -420, 540, -315, 70])

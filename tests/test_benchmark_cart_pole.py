@@ -17,8 +17,8 @@ import numpy as np
 import pytest
 
 from servoctc import NewtonOptions, ServoConstraintCTC
+from servoctc.cases.cart_pole import T2, reference, scenario
 from servoctc.model.library import read_builtin
-from servoctc.models.cart_pole import T2, reference, scenario
 
 G, L = 9.81, 0.5
 OMEGA = np.sqrt(G / L)

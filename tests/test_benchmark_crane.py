@@ -17,8 +17,8 @@ import pytest
 from numpy.polynomial import Polynomial
 
 from servoctc import NewtonOptions, ServoConstraintCTC
+from servoctc.cases.crane import DX, DZ, T1, T2, Z0, reference, scenario
 from servoctc.model.library import read_builtin
-from servoctc.models.crane import DX, DZ, T1, T2, Z0, reference, scenario
 
 M_CART, M_LOAD, G = 10.0, 5.0, 9.81
 S9 = Polynomial([0, 0, 0, 0, 0, 126, -420, 540, -315, 70])

@@ -16,7 +16,7 @@ import servoctc as sc
 from servoctc import ConfigError, ConvergenceError
 from servoctc.backends.compiled import compiler_available
 from servoctc.backends.vm import VMStepProblem
-from servoctc.models.acroboter_planar import paper_scenario
+from servoctc.cases.acroboter_planar import paper_scenario
 from servoctc.scenario.files import load_scenario
 from servoctc.solvers import Bounded, Status, dual_active_set
 

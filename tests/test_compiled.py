@@ -18,7 +18,7 @@ import servoctc
 from servoctc import BaumgartePlant, ConfigError, NewtonOptions, ServoConstraintCTC, simulate_batch
 from servoctc.backends import registry
 from servoctc.backends.compiled import _library, _toolchain
-from servoctc.models.acroboter_planar import AcroboterParameters, build_model, paper_scenario
+from servoctc.cases.acroboter_planar import AcroboterParameters, build_model, paper_scenario
 from servoctc.simulation import simulate
 
 needs_cc = pytest.mark.skipif(

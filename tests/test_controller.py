@@ -16,9 +16,9 @@ from servoctc import (
     profile,
 )
 from servoctc._core.errors import ConfigError, ModelError
+from servoctc.cases.acroboter_planar import AcroboterParameters, paper_scenario
 from servoctc.elements import Coordinate, LinearDrive, Point, PointMass, RigidDistance
 from servoctc.model.model import Model
-from servoctc.models.acroboter_planar import AcroboterParameters, paper_scenario
 from servoctc.simulation import simulate
 
 G = 9.81
@@ -364,7 +364,7 @@ def test_plant_may_differ_from_the_controllers_model_in_parameters(paper_result)
     """Robustness runs: the robot carries 20 % more swinging-unit mass than the controller
     assumes. The run completes, differs from the nominal one, and its constraint figures are
     measured on the plant's own model."""
-    from servoctc.models.acroboter_planar import build_model
+    from servoctc.cases.acroboter_planar import build_model
 
     sc = paper_scenario()
     heavy = build_model(AcroboterParameters(m_su=9.3 * 1.2))

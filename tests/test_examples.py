@@ -33,7 +33,7 @@ def test_every_example_is_tested():
 
 @pytest.mark.slow
 def test_01_paper_step_by_step_equals_the_builtin_model(tmp_path, monkeypatch):
-    from servoctc.models.acroboter_planar import paper_scenario
+    from servoctc.cases.acroboter_planar import paper_scenario
 
     ns = run_example("01", tmp_path, monkeypatch)
     result = ns["result"]
@@ -49,7 +49,7 @@ def test_01_paper_step_by_step_equals_the_builtin_model(tmp_path, monkeypatch):
 
 
 def builtin_model_M():
-    from servoctc.models.acroboter_planar import build_model
+    from servoctc.cases.acroboter_planar import build_model
 
     return build_model().M
 

@@ -9,8 +9,8 @@ import sys
 import numpy as np
 import pytest
 
-from servoctc.models import cart_pole, crane
-from servoctc.models.acroboter_planar import paper_scenario
+from servoctc.cases import cart_pole, crane
+from servoctc.cases.acroboter_planar import paper_scenario
 from servoctc.output.io import write_netcdf
 
 
@@ -84,7 +84,7 @@ def test_the_facade_loads_each_name_on_first_use():
     import servoctc
 
     assert servoctc.Model.__module__ == "servoctc.model.model"
-    assert servoctc.models.__name__ == "servoctc.models"
+    assert servoctc.cases.__name__ == "servoctc.cases"
     assert set(servoctc.__all__) <= set(dir(servoctc))
     with pytest.raises(AttributeError, match="has no attribute 'Modle'"):
         servoctc.Modle  # noqa: B018
@@ -94,7 +94,7 @@ def test_the_facade_loads_each_name_on_first_use():
 
 def test_writing_a_run_does_not_import_xarray_or_pandas():
     code = (
-        "from servoctc.models.acroboter_planar import paper_scenario\n"
+        "from servoctc.cases.acroboter_planar import paper_scenario\n"
         "from servoctc.output.io import write_run\n"
         "import tempfile\n"
         "write_run(paper_scenario(t_final=0.1).run(), tempfile.mkdtemp(), figure=False)"
@@ -104,13 +104,13 @@ def test_writing_a_run_does_not_import_xarray_or_pandas():
 
 
 def test_the_lumped_cable_family_extends_the_paper_model():
+    from servoctc.cases.acroboter_planar import paper_reference
     from servoctc.model.file import model_file_from_dict
     from servoctc.model.library.acroboter_planar import (
         build_lumped_cable_model,
         build_model,
         lumped_cable_definition,
     )
-    from servoctc.models.acroboter_planar import paper_reference
 
     assert build_lumped_cable_model(1).describe() == build_model().describe()
     md = build_lumped_cable_model(4, mass_per_length=0.1)

@@ -9,6 +9,7 @@ import pytest
 import servoctc as sc
 from servoctc.analysis.feasibility import ideal_inputs
 from servoctc.analysis.stability import equilibrium
+from servoctc.cases import crane_winch, mass_spring_chain
 from servoctc.control import BaumgartePlant
 from servoctc.elements import (
     CoordinateForce,
@@ -22,7 +23,6 @@ from servoctc.elements import (
 )
 from servoctc.model.file import model_from_dict
 from servoctc.model.library import load_builtin
-from servoctc.models import crane_winch, mass_spring_chain
 
 M, K, C, X0 = 2.0, 8.0, 0.4, 0.5
 

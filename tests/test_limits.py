@@ -10,8 +10,8 @@ import pytest
 
 from servoctc._core.errors import ConfigError
 from servoctc.analysis.feasibility import feasibility, ideal_inputs
+from servoctc.cases.acroboter_planar import paper_reference, paper_scenario
 from servoctc.cli import main
-from servoctc.models.acroboter_planar import paper_reference, paper_scenario
 from servoctc.simulation.limits import InputLimitError, InputLimits
 from servoctc.simulation.metrics import intervals
 from servoctc.trajectories import quintic

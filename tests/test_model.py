@@ -9,6 +9,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from servoctc._core.errors import ModelError
+from servoctc.cases.acroboter_planar import PAPER_QD0, build_model
 from servoctc.elements import (
     Cable,
     Coordinate,
@@ -21,7 +22,6 @@ from servoctc.elements import (
     Thruster,
 )
 from servoctc.model.model import Model
-from servoctc.models.acroboter_planar import PAPER_QD0, build_model
 
 MODEL = build_model()
 
@@ -257,7 +257,7 @@ def test_elements_are_frozen_and_reject_unknown_keywords():
 
 
 def test_with_inertia_equals_a_fresh_build_and_shares_the_geometry():
-    from servoctc.models.acroboter_planar import AcroboterParameters, build_model
+    from servoctc.cases.acroboter_planar import AcroboterParameters, build_model
 
     base = build_model()
     P = AcroboterParameters(m_su=11.0, m_cu=25.0, I_su=0.5, inertia_about="first_point")

@@ -3,15 +3,19 @@
 from __future__ import annotations
 
 import re
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+import servoctc.model.library
+import servoctc.scenario.library
 from servoctc import ModelError
 from servoctc._core.errors import ConfigError
+from servoctc.cases.acroboter_planar import AcroboterParameters, build_model
 from servoctc.model.file import load_model, model_file_from_dict, model_from_dict, read_model_file
 from servoctc.model.library import builtin_model_path, builtin_models, load_builtin, read_builtin
-from servoctc.models.acroboter_planar import AcroboterParameters, build_model
 
 BASE = """
 [model]
@@ -357,15 +361,18 @@ def _to_toml(d: dict, prefix: str = "") -> str:
 
 
 def test_builtin_registry():
+    # every model file of the library folder, in name order (found by globbing)
+    folder = Path(servoctc.model.library.__file__).parent
+    assert builtin_models() == tuple(sorted(p.stem for p in folder.glob("*.toml")))
     assert builtin_models() == (
         "acroboter_planar",
         "acroboter_spatial",
         "acroboter_spatial_6fans",
-        "crane",
-        "two_link_arm",
         "cart_pole",
+        "crane",
         "crane_winch",
         "mass_spring_chain",
+        "two_link_arm",
         "two_mass_nmp",
     )
     for name in builtin_models():
@@ -454,18 +461,47 @@ def test_structural_check_acroboter_and_arm_are_regular():
     assert not bad.regular and bad.output_rank == 2 and "dependent" in bad.message
 
 
-def test_models_package_doctest():
+@pytest.mark.parametrize("library", [servoctc.model.library, servoctc.scenario.library])
+def test_library_doctests(library):
     import doctest
 
-    import servoctc.model.library
-
-    failed, attempted = doctest.testmod(servoctc.models)
+    failed, attempted = doctest.testmod(library)
     assert attempted >= 2 and failed == 0
+
+
+def test_a_toml_file_added_to_a_library_folder_is_a_builtin(tmp_path, monkeypatch):
+    from servoctc._core.packaged import toml_names, toml_path
+
+    pkg = tmp_path / "servoctc_test_library_glob"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    for name in ("zeta.toml", "alpha.toml", "alpha_gains.toml", "notes.txt"):
+        (pkg / name).write_text("")
+    (pkg / "folder.toml").mkdir()  # not a file
+    monkeypatch.syspath_prepend(str(tmp_path))
+    try:
+        assert toml_names(pkg.name) == ("alpha", "alpha_gains", "zeta")
+        assert toml_names(pkg.name, "_gains") == ("alpha", "zeta")
+        assert toml_path(pkg.name, "zeta", "thing") == pkg / "zeta.toml"
+        with pytest.raises(ConfigError, match=r"unknown thing 'alpha_gains'; expected one of"):
+            toml_path(pkg.name, "alpha_gains", "thing", "_gains")
+    finally:
+        sys.modules.pop(pkg.name, None)
+        toml_names.cache_clear()
+
+
+def test_the_scenario_library_is_its_folder_but_the_gains_files():
+    folder = Path(servoctc.scenario.library.__file__).parent
+    stems = sorted(p.stem for p in folder.glob("*.toml"))
+    assert servoctc.scenario.library.builtin_scenarios() == tuple(
+        s for s in stems if not s.endswith("_gains")
+    )
+    assert "spatial_gains" in stems and len(stems) == 13
 
 
 def test_paper_scenario_on_the_file_model_gives_the_same_run():
     """The paper scenario run on the file's model reproduces the Python model's run."""
-    from servoctc.models.acroboter_planar import paper_scenario
+    from servoctc.cases.acroboter_planar import paper_scenario
 
     sc = paper_scenario(t_final=1.0)
     a = sc.run()

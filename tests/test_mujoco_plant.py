@@ -548,8 +548,8 @@ def test_open_loop_agrees_to_a_micrometre(name, t0):
     """Issue 14's check 1, in a window where the robot moves (in the paper's first
     0.5 s the motion is a vertical lift, for which both RK4s are exact; the spatial
     task moves from 2 s to 4 s, fastest at 3 s)."""
-    from servoctc.models import acroboter_spatial, crane
-    from servoctc.models.acroboter_planar import paper_scenario
+    from servoctc.cases import acroboter_spatial, crane
+    from servoctc.cases.acroboter_planar import paper_scenario
 
     case = {
         "acroboter_planar": paper_scenario,
@@ -567,7 +567,7 @@ def test_spatial_open_loop_from_a_consistent_state():
     run's own plant, at 10 ms steps, leaves it 3e-8 off its constraints, which each plant
     then handles its own way): both plants agree to 1e-10 m over 0.5 s, with the run's
     inputs (measured 2.8e-12 m)."""
-    from servoctc.models import acroboter_spatial
+    from servoctc.cases import acroboter_spatial
 
     worst, moved = _open_loop(acroboter_spatial.scenario(), 3.0, consistent=True)
     assert moved > 0.1 and worst <= 1e-10
@@ -641,7 +641,7 @@ def test_closed_loop_paper_scenario_with_mujoco():
     may push (as servoctc's plant's) the servo errors agree with the Baumgarte plant's to
     0.1 mm over the run; with real (unilateral) cables they agree until t = 4 s, where the
     ramps' corners make the controller command negative tensions."""
-    from servoctc.models.acroboter_planar import paper_scenario
+    from servoctc.cases.acroboter_planar import paper_scenario
     from servoctc.plants import MujocoPlant
 
     case = paper_scenario()
@@ -672,7 +672,7 @@ def test_closed_loop_crane_with_mujoco():
     """The crane's cable never goes slack in its scenario: with real cables MuJoCo's servo
     errors are the Baumgarte plant's to 0.1 mm (in fact to round-off: both plants have
     the same coordinates)."""
-    from servoctc.models import crane
+    from servoctc.cases import crane
 
     case = crane.scenario()
     ref, mj = case.run(), case.replace(plant_kind="mujoco").run()
@@ -690,7 +690,7 @@ def test_closed_loop_spatial_scenario_with_mujoco(unilateral):
     Baumgarte plant's to 0.1 mm over the run (measured 1.4e-6: the two RK4s' errors at
     10 ms steps, in different coordinates; they fall at fourth order with substeps);
     MuJoCo's measured state is on the constraints by construction."""
-    from servoctc.models import acroboter_spatial
+    from servoctc.cases import acroboter_spatial
 
     case = acroboter_spatial.scenario()
     ref = case.run()
@@ -708,7 +708,7 @@ def test_closed_loop_spatial_scenario_with_mujoco(unilateral):
 def test_closed_loop_spatial_ramps_with_mujoco():
     """The spatial task on the paper's ramps: cables that may push agree to 0.1 mm; real
     cables part from them where the ramps' corners ask for negative tensions."""
-    from servoctc.models import acroboter_spatial
+    from servoctc.cases import acroboter_spatial
 
     case = acroboter_spatial.scenario(ramps=True)
     ref = case.run()

@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from servoctc.models.acroboter_planar import COORDINATES, INPUTS
+from servoctc.cases.acroboter_planar import COORDINATES, INPUTS
 from servoctc.output.io import write_run
 
 from . import independent_acroboter as oracle
@@ -39,7 +39,7 @@ def test_trajectory_matches_independent_numpy_implementation(
 
 
 def _package_M():
-    from servoctc.models.acroboter_planar import build_model
+    from servoctc.cases.acroboter_planar import build_model
 
     return build_model().M
 
@@ -140,7 +140,7 @@ def test_result_files(paper_result, tmp_path):
 def test_each_step_solves_the_independent_residual(dq, v, t_next):
     """At random measured states and times the package's solution z_{i+1} zeroes eq. (8) as
     written independently in tests/independent_acroboter.py."""
-    from servoctc.models.acroboter_planar import paper_scenario
+    from servoctc.cases.acroboter_planar import paper_scenario
 
     sc = _SCENARIO.setdefault("sc", paper_scenario())
     ctrl = _SCENARIO.setdefault("ctrl", sc.controller())

@@ -8,9 +8,9 @@ from scipy.integrate import solve_ivp
 
 from servoctc import Baumgarte, BaumgartePlant
 from servoctc._core.errors import ConfigError
+from servoctc.cases.acroboter_planar import AcroboterParameters, build_model
 from servoctc.elements import Gravity, Point, PointMass, RigidBody2D, RigidDistance
 from servoctc.model.model import Model
-from servoctc.models.acroboter_planar import AcroboterParameters, build_model
 
 G = 9.81
 

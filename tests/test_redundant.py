@@ -21,7 +21,7 @@ import servoctc as sc
 from servoctc import ConfigError, ConvergenceError, ModelError
 from servoctc.backends.compiled import compiler_available
 from servoctc.backends.vm import VMStepProblem
-from servoctc.models import load_builtin
+from servoctc.model.library import load_builtin
 from servoctc.scenario.files import load_scenario
 from servoctc.solvers import Bounded
 from servoctc.solvers.qp import QP_TOL

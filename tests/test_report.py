@@ -169,7 +169,7 @@ def test_report_tables_and_figures_carry_the_numbers(html, paper_result):
 
 
 def test_write_report_and_cli(tmp_path):
-    from servoctc.models.acroboter_planar import paper_scenario
+    from servoctc.cases.acroboter_planar import paper_scenario
 
     run_dir = tmp_path / "run"
     write_run(paper_scenario(t_final=1.0).run(), run_dir, figure=False)

@@ -117,7 +117,7 @@ def _check_playback(obs: dict, t_end: float, shot: str) -> None:
 @pytest.mark.slow
 def test_report_player_in_headless_chromium(tmp_path):
     _tools()
-    from servoctc.models.acroboter_planar import paper_scenario
+    from servoctc.cases.acroboter_planar import paper_scenario
     from servoctc.output.io import load_run, write_run
     from servoctc.output.report import write_report
 

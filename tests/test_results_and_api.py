@@ -61,7 +61,7 @@ def test_computation_modules_do_not_import_plotting():
     import sys
 
     code = (
-        "import sys, servoctc\nfrom servoctc.models.acroboter_planar import paper_scenario\n"
+        "import sys, servoctc\nfrom servoctc.cases.acroboter_planar import paper_scenario\n"
         "paper_scenario(t_final=0.05).run()\n"
         "bad = [m for m in sys.modules if m.startswith('matplotlib')]\n"
         "assert not bad, bad\n"
@@ -107,7 +107,7 @@ def test_public_api_documents_its_parameters(fn):
 
 
 def test_reprs_are_one_line_summaries(paper_result):
-    from servoctc.models.acroboter_planar import paper_scenario
+    from servoctc.cases.acroboter_planar import paper_scenario
 
     r = repr(paper_result)
     assert r.startswith("SimulationResult(status='success', rows=601, h=0.01, t_final=6")
@@ -230,7 +230,7 @@ def test_run_info_is_typed_frozen_and_reads_as_the_former_dict(paper_result):
 
 
 def test_from_states_computes_the_derived_columns_as_a_run(paper_model, paper_result):
-    from servoctc.models.acroboter_planar import paper_scenario
+    from servoctc.cases.acroboter_planar import paper_scenario
     from servoctc.simulation.result import SimulationResult
 
     r = paper_result

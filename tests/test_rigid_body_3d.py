@@ -242,8 +242,8 @@ def test_structural_pattern_of_the_inverse_mass_matrix_and_the_generated_residua
     """M^-1 is zero outside Model.M_inv_pattern for any inertia tensor (off-diagonal
     products too), and the parametric residual of generated code, which reads M^-1 only
     on that pattern, equals the VM's residual and Jacobian."""
+    from servoctc.cases.acroboter_spatial import build_model
     from servoctc.equations.servo_step import parametric_servo_step, servo_step
-    from servoctc.models.acroboter_spatial import build_model
 
     I_full = np.array([[0.3, 0.02, -0.01], [0.02, 0.5, 0.03], [-0.01, 0.03, 0.6]])
     md, _ = free_body(inertia=I_full, com=(0.05, -0.02, 0.04))

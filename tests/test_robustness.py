@@ -282,7 +282,7 @@ def test_success_implies_every_step_met_its_tolerance():
     import warnings
 
     from servoctc import ServoConstraintCTC, simulate
-    from servoctc.models.acroboter_planar import paper_scenario
+    from servoctc.cases.acroboter_planar import paper_scenario
 
     sc = paper_scenario(t_final=0.05)
     with warnings.catch_warnings():
@@ -525,7 +525,7 @@ def test_tune_target_is_a_stable_radius(capsys, here, target):
 
 def test_tune_target_in_the_api():
     from servoctc.analysis.tuning import tune
-    from servoctc.models.acroboter_planar import paper_scenario
+    from servoctc.cases.acroboter_planar import paper_scenario
 
     with pytest.raises(ConfigError) as exc:
         tune(paper_scenario(), target=5.0)
@@ -580,7 +580,7 @@ def test_tune_exits_1_when_the_verified_radius_misses_the_target(capsys, here):
 
 def test_tune_with_force_replaces_the_file_with_verified_gains(capsys, here):
     from servoctc.analysis.tuning import grid_spectral_radii
-    from servoctc.models.acroboter_planar import paper_scenario
+    from servoctc.cases.acroboter_planar import paper_scenario
     from servoctc.scenario.gains_file import read_gains
 
     Path("g.toml").write_text("# mine\n")
@@ -635,7 +635,7 @@ def test_analyze_plot_path(capsys, here, plot, message):
 
 @pytest.fixture(scope="module")
 def gains_h001(tmp_path_factory) -> Path:
-    from servoctc.models.acroboter_planar import PAPER_KD, PAPER_KP, paper_scenario
+    from servoctc.cases.acroboter_planar import PAPER_KD, PAPER_KP, paper_scenario
     from servoctc.scenario.gains_file import GainSet, write_gains
 
     sc = paper_scenario()

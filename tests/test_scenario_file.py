@@ -13,7 +13,7 @@ import pytest
 import tomli_w
 
 from servoctc._core.errors import ConfigError
-from servoctc.models.acroboter_planar import AcroboterParameters, paper_scenario
+from servoctc.cases.acroboter_planar import AcroboterParameters, paper_scenario
 from servoctc.scenario.files import (
     PROFILE_KINDS,
     ProfileSpecBase,

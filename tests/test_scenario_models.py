@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 
 from servoctc._core.errors import ConfigError
+from servoctc.cases import cart_pole, crane, two_link_arm
 from servoctc.cli import main
 from servoctc.model.library import builtin_model_path
-from servoctc.models import cart_pole, crane, two_link_arm
 from servoctc.output.io import load_run, write_run
 from servoctc.scenario.files import (
     ScenarioFileError,
@@ -33,27 +33,20 @@ ARRAYS = ("t", "q", "qdot", "qd", "yd", "u", "lam_d", "phi", "phis", "newton_ite
 
 
 def test_model_names_are_the_python_model_and_the_model_files():
-    assert model_names() == (
+    files = (
         "acroboter_planar",
         "acroboter_spatial",
         "acroboter_spatial_6fans",
-        "crane",
-        "two_link_arm",
         "cart_pole",
+        "crane",
         "crane_winch",
         "mass_spring_chain",
-        "two_mass_nmp",
-    )
-    assert file_builtin_models() == (
-        "acroboter_spatial",
-        "acroboter_spatial_6fans",
-        "crane",
         "two_link_arm",
-        "cart_pole",
-        "crane_winch",
-        "mass_spring_chain",
         "two_mass_nmp",
     )
+    # the built-in model files, by name, and acroboter_planar (built in Python) first
+    assert model_names() == files
+    assert file_builtin_models() == files[1:]
 
 
 @pytest.fixture(scope="module")
@@ -80,6 +73,25 @@ def test_shipped_scenario_is_the_python_builders(name, builder_runs):
     assert ra.success and rb.success and len(ra) == len(rb)
     for key in ARRAYS:
         np.testing.assert_array_equal(getattr(ra, key), getattr(rb, key), err_msg=key)
+
+
+def test_every_case_scenario_is_its_file_through_the_one_builder():
+    from servoctc.cases import crane_winch, mass_spring_chain, scenario_builder, two_mass_nmp
+
+    cases = {**BUILDERS, "crane_winch": crane_winch, "mass_spring_chain": mass_spring_chain}
+    cases["two_mass_nmp"] = two_mass_nmp
+    for name, case in cases.items():
+        assert case.scenario.__module__ == case.__name__ and f"{name}.toml" in case.scenario.__doc__
+        assert case.scenario().to_dict() == load_scenario(SCENARIOS / f"{name}.toml").to_dict()
+    # the overrides: model parameters, then fields of the Scenario (None: the file's)
+    sc = crane.scenario(t_final=1.0, h=0.005, parameters={"m_load": 8.0}, KP=None, name="x")
+    assert (sc.t_final, sc.h, sc.name, sc.parameters["m_load"]) == (1.0, 0.005, "x", 8.0)
+    assert sc.model.M.diagonal().tolist() == [10.0, 8.0, 8.0]
+    assert scenario_builder("crane")().to_dict() == crane.scenario().to_dict()
+    with pytest.raises(ConfigError, match=r"unknown built-in scenario 'crain'; expected one of"):
+        scenario_builder("crain")
+    with pytest.raises(TypeError):
+        crane.scenario(no_such_field=1.0)
 
 
 def test_crane_scenario_asks_for_the_tighter_newton_tolerance():

@@ -29,8 +29,8 @@ from servoctc._core.status import Status, c_header
 from servoctc.backends import CompiledBackend, VMBackend, resolve_backend
 from servoctc.backends.compiled import compiler_available, library_for
 from servoctc.backends.compiled._library import runtime_source
+from servoctc.cases.acroboter_planar import AcroboterParameters, build_model, paper_scenario
 from servoctc.equations import kkt_parametric, of_geometry, of_model, servo_step
-from servoctc.models.acroboter_planar import AcroboterParameters, build_model, paper_scenario
 from servoctc.solvers import StepReport
 
 from .helpers import pendulum_model

@@ -17,6 +17,7 @@ import pytest
 import servoctc
 from servoctc import ConfigError, Status
 from servoctc.backends.base import ControllerSpec, step_structure
+from servoctc.cases.acroboter_planar import paper_scenario
 from servoctc.equations import (
     gain_structure,
     parametric_servo_step,
@@ -30,7 +31,6 @@ from servoctc.model.library.acroboter_planar import (
     build_lumped_cable_model,
     lumped_cable_definition,
 )
-from servoctc.models.acroboter_planar import paper_scenario
 from servoctc.solvers import SPARSE_MIN_UNKNOWNS, Newton, StepReport
 
 needs_cc = pytest.mark.skipif(
@@ -62,7 +62,7 @@ def test_gain_structure():
 def test_the_paper_scenarios_keep_the_dense_step():
     """The paper's planar (20 unknowns) and spatial (49) models stay below the threshold:
     their results are those of the dense step, bit for bit."""
-    from servoctc.models.acroboter_spatial import build_model as spatial
+    from servoctc.cases.acroboter_spatial import build_model as spatial
 
     sc = paper_scenario()
     spec = ControllerSpec(sc.model, np.eye(7), np.eye(7), sc.h, sc.newton)

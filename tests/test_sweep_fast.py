@@ -181,7 +181,7 @@ def _valid(sw, i):
 
 
 def test_initial_states_equal_initial_state_per_model():
-    from servoctc.models.acroboter_planar import paper_scenario
+    from servoctc.cases.acroboter_planar import paper_scenario
 
     case = paper_scenario(t_final=0.1)
     ctrl = case.controller()

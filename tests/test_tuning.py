@@ -10,8 +10,8 @@ import pytest
 
 from servoctc._core.errors import ConfigError
 from servoctc.analysis.tuning import GainSet, grid_spectral_radii, read_gains, tune, write_gains
+from servoctc.cases.acroboter_planar import PAPER_KD, PAPER_KP, paper_scenario
 from servoctc.cli import main
-from servoctc.models.acroboter_planar import PAPER_KD, PAPER_KP, paper_scenario
 
 SHIPPED = Path(__file__).parents[1] / "docs" / "paper_tuned_gains.toml"
 SHIPPED_DIAG = Path(__file__).parents[1] / "docs" / "paper_tuned_gains_diagonal.toml"

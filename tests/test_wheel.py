@@ -25,7 +25,9 @@ import numpy as np
 import pytest
 
 import servoctc
-from servoctc.models.acroboter_planar import paper_scenario
+from servoctc.cases.acroboter_planar import paper_scenario
+from servoctc.model.library import builtin_models
+from servoctc.scenario.library import builtin_scenarios
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -142,6 +144,16 @@ def test_installed_wheel_runs_outside_the_checkout(tmp_path, wheel):
         "from servoctc.scenario.library import builtin_scenario_path as p; print(p('crane'))",
     ).stdout.strip()
     assert Path(crane).resolve().is_relative_to(bin_.parent.resolve())
+    # the built-ins are found by globbing the installed folders: the checkout's
+    listed = run(
+        str(bin_ / "python"),
+        "-c",
+        "from servoctc.model.library import builtin_models as m\n"
+        "from servoctc.scenario.library import builtin_scenarios as s\n"
+        "print(' '.join(m())); print(' '.join(s()))",
+    ).stdout.split("\n")
+    assert listed[:2] == [" ".join(builtin_models()), " ".join(builtin_scenarios())]
+    assert len(builtin_models()) == 9 and len(builtin_scenarios()) == 12
     run(servoctc_cli, "run", crane, "--t-final", "0.5", "--backend", "compiled", "--out", "crane")
     info = (work / "crane" / "result.json").read_text()
     assert '"backend": "compiled"' in info

@@ -14,9 +14,7 @@ from servoctc.analysis.zero_dynamics import (
     task_warnings,
     zero_dynamics,
 )
-from servoctc.cli import main
-from servoctc.model.library import read_builtin
-from servoctc.models import (
+from servoctc.cases import (
     cart_pole,
     crane,
     crane_winch,
@@ -24,7 +22,9 @@ from servoctc.models import (
     two_link_arm,
     two_mass_nmp,
 )
-from servoctc.models.acroboter_planar import paper_scenario
+from servoctc.cases.acroboter_planar import paper_scenario
+from servoctc.cli import main
+from servoctc.model.library import read_builtin
 from servoctc.trajectories import Reference, quintic, ramp, smoothstep
 
 G = 9.81

@@ -3,7 +3,7 @@
 The layers, bottom to top (docs/architecture.md)::
 
     _core -> elements -> model, trajectories -> equations, solvers -> backends
-          -> control -> simulation -> scenario -> models, analysis, sweep -> benchmark
+          -> control -> simulation -> scenario -> cases, analysis, sweep -> benchmark
           -> output -> cli
 
 This module is a facade: it re-exports the public names of the layers, each loaded on
@@ -55,17 +55,17 @@ _EXPORTS: dict[str, str] = {
     "smoothstep": ".trajectories",
 }
 
-#: the subpackages, importable as attributes (``servoctc.models``) on first use
+#: the subpackages, importable as attributes (``servoctc.cases``) on first use
 _SUBPACKAGES = frozenset(
     {
         "analysis",
         "backends",
+        "cases",
         "cli",
         "control",
         "elements",
         "equations",
         "model",
-        "models",
         "output",
         "plants",
         "scenario",

@@ -69,9 +69,9 @@ from ._core.fastcall import FastFunction
 from ._version import __version__
 from .backends.base import step_layout
 from .backends.compiled import library_for
+from .cases import acroboter_spatial
+from .cases.acroboter_planar import paper_scenario
 from .control import BaumgartePlant, DesiredState
-from .models import acroboter_spatial
-from .models.acroboter_planar import paper_scenario
 from .scenario.files import builtin_scenario
 from .simulation.metrics import ACTIVE_TOL
 from .solvers import Bounded

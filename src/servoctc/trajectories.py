@@ -298,7 +298,7 @@ def smoothstep(t1: float, t2: float, *, order: int) -> Profile:
     ``order + 1`` jumps at the ends. Derivatives are exact (algorithmic
     differentiation of the expression, evaluated by Horner's rule). Use order 4 where
     the inverse dynamics needs the 4th derivative of the path, as the overhead crane's
-    does (:mod:`servoctc.models.crane`); ``quintic(t1, t2)`` is order 2 with the
+    does (:mod:`servoctc.cases.crane`); ``quintic(t1, t2)`` is order 2 with the
     polynomial written out.
 
     >>> s = smoothstep(0.5, 4.5, order=4)

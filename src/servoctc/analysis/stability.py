@@ -667,7 +667,7 @@ def analyze(
     ``p(T)`` and the loop linearised about its static equilibrium (found from the
     scenario's desired start ``qd0``). ``KP, KD`` override the scenario's gains.
 
-    >>> from servoctc.models.acroboter_planar import paper_scenario
+    >>> from servoctc.cases.acroboter_planar import paper_scenario
     >>> a = analyze(paper_scenario(), "start")
     >>> a.stable, round(a.equilibrium["z2"], 6)
     (True, -0.7)

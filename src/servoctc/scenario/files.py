@@ -303,7 +303,7 @@ def builtin_spec(name: str) -> dict[str, Any]:
 def paper_spec() -> dict[str, Any]:
     """The paper's scenario (Sec. 4, Fig. 3) as a raw scenario dict: the built-in scenario
     file ``paper.toml``, which ``scenarios/paper.toml`` links to and
-    :func:`~servoctc.models.acroboter_planar.paper_scenario` reads."""
+    :func:`~servoctc.cases.acroboter_planar.paper_scenario` reads."""
     return builtin_spec("paper")
 
 
@@ -654,12 +654,12 @@ def load_scenario(
 
 
 def builtin_scenario(
-    name: str, *, parameters: Mapping[str, Any] | None = None, **changes: Any
+    name: str, /, *, parameters: Mapping[str, Any] | None = None, **changes: Any
 ) -> Scenario:
     """The built-in scenario ``name`` (its file in :mod:`servoctc.scenario.library`) on a
     new model, with ``parameters`` overriding some of the model's physical parameters and
     ``changes`` replacing fields of the :class:`Scenario` (``None`` values are ignored):
-    what the Python builders of :mod:`servoctc.models` return.
+    what the Python builders of :mod:`servoctc.cases` return.
 
     Without changes the scenario is the file's (:func:`scenario_to_toml` writes it); with
     them it is a scenario built in code (validated like one, states not checked against

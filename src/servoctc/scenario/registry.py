@@ -126,7 +126,7 @@ _GEOMETRY_CACHE: dict[str, Model] = {}
 def file_builtin_models() -> tuple[str, ...]:
     """The built-in model files :data:`BUILTIN_MODELS` does not build in Python (``crane``,
     ``two_link_arm``, ``cart_pole``): ``name = "crane"`` loads the file shipped in
-    :mod:`servoctc.model.library` (:func:`servoctc.models.read_builtin`)."""
+    :mod:`servoctc.model.library` (:func:`servoctc.model.library.read_builtin`)."""
     return tuple(n for n in builtin_models() if n not in BUILTIN_MODELS)
 
 

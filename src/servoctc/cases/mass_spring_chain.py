@@ -24,7 +24,7 @@ output is flat).
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import casadi as ca
@@ -34,10 +34,10 @@ from .._core.errors import ServoctcError
 from ..control.options import NewtonOptions
 from ..model.file import model_from_dict
 from ..model.model import Model
-from ..scenario.files import builtin_scenario
 from ..scenario.scenario import Scenario
 from ..simulation.simulate import steps
 from ..trajectories import Reference, T, smoothstep
+from . import scenario_builder
 
 __all__ = [
     "chain_model",
@@ -159,26 +159,11 @@ def chain_scenario(
     )
 
 
-def scenario(
-    *,
-    t_final: float | None = None,
-    h: float | None = None,
-    parameters: Mapping[str, float] | None = None,
-    KP: Any = None,
-    KD: Any = None,
-    newton: NewtonOptions | None = None,
-) -> Scenario:
+scenario = scenario_builder(
+    "mass_spring_chain",
     """The first mass moving 1 m in 5 s: the scenario file ``mass_spring_chain.toml``,
-    with optional overrides (``None``: the file's)."""
-    return builtin_scenario(
-        "mass_spring_chain",
-        parameters=parameters,
-        t_final=t_final,
-        h=h,
-        KP=KP,
-        KD=KD,
-        newton=newton,
-    )
+    with optional overrides (``None``: the file's; :func:`~servoctc.cases.scenario_builder`).""",
+)
 
 
 def feedforward_error(

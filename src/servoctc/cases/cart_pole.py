@@ -19,13 +19,9 @@ pendulum would make the zero dynamics unstable and the desired motion diverge.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from typing import Any
-
-from ..control.options import NewtonOptions
-from ..scenario.files import builtin_scenario, builtin_spec
-from ..scenario.scenario import Scenario
+from ..scenario.files import builtin_spec
 from ..trajectories import Reference, smoothstep
+from . import scenario_builder
 
 __all__ = ["reference", "scenario"]
 
@@ -41,17 +37,9 @@ def reference(dx: float = DX, t1: float = T1, t2: float = T2) -> Reference:
     return Reference({"x_cart": dx * smoothstep(t1, t2, order=4)})
 
 
-def scenario(
-    *,
-    t_final: float | None = None,
-    h: float | None = None,
-    parameters: Mapping[str, float] | None = None,
-    KP: Any = None,
-    KD: Any = None,
-    newton: NewtonOptions | None = None,
-) -> Scenario:
+scenario = scenario_builder(
+    "cart_pole",
     """The cart moving 0.5 m in 1.5 s and stopping; the pendulum keeps swinging: the
-    scenario file ``cart_pole.toml``, with optional overrides (``None``: the file's)."""
-    return builtin_scenario(
-        "cart_pole", parameters=parameters, t_final=t_final, h=h, KP=KP, KD=KD, newton=newton
-    )
+    scenario file ``cart_pole.toml``, with optional overrides (``None``: the file's;
+    :func:`~servoctc.cases.scenario_builder`).""",
+)

@@ -21,13 +21,9 @@ the degree-9 smoothstep, ``trajectories.smoothstep(t1, t2, order=4)``.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from typing import Any
-
-from ..control.options import NewtonOptions
-from ..scenario.files import builtin_scenario, builtin_spec
-from ..scenario.scenario import Scenario
+from ..scenario.files import builtin_spec
 from ..trajectories import Reference, smoothstep
+from . import scenario_builder
 
 __all__ = ["reference", "scenario"]
 
@@ -55,24 +51,16 @@ def reference(
     return Reference({"x_load": dx * s, "z_load": z0 + dz * s})
 
 
-def scenario(
-    *,
-    t_final: float | None = None,
-    h: float | None = None,
-    parameters: Mapping[str, float] | None = None,
-    KP: Any = None,
-    KD: Any = None,
-    newton: NewtonOptions | None = None,
-) -> Scenario:
+scenario = scenario_builder(
+    "crane",
     """The crane moving its load 2 m across and 0.5 m up in 4 s, from rest below the cart:
-    the scenario file ``crane.toml``, with optional overrides (``None``: the file's).
+    the scenario file ``crane.toml``, with optional overrides (``None``: the file's;
+    :func:`~servoctc.cases.scenario_builder`).
 
     The plant starts at the desired start (consistent: at rest, the load hanging); the
     PD gains act on the load coordinates only (the cart's desired motion is left to
     the internal dynamics). The servo error during the move is the Backward-Euler lag,
     first order in ``h``: about 12 mm in ``x_load`` at ``h = 0.01 s``, 6 mm at 0.005 s.
     The file's Newton tolerance is :data:`NEWTON_TOL` (1e-12).
-    """
-    return builtin_scenario(
-        "crane", parameters=parameters, t_final=t_final, h=h, KP=KP, KD=KD, newton=newton
-    )
+    """,
+)

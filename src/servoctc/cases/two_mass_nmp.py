@@ -26,16 +26,13 @@ The built-in model file ``two_mass_nmp.toml`` is ``alpha = 1.5`` with ``m1 = m2 
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
-from ..control.options import NewtonOptions
 from ..model.file import model_from_dict
 from ..model.model import Model
-from ..scenario.files import builtin_scenario
-from ..scenario.scenario import Scenario
+from . import scenario_builder
 
 __all__ = ["scenario", "two_mass_model", "zero_dynamics_closed_form"]
 
@@ -88,16 +85,8 @@ def zero_dynamics_closed_form(
     return np.array(sorted(roots, key=lambda z: (z.real, z.imag)))
 
 
-def scenario(
-    *,
-    t_final: float | None = None,
-    h: float | None = None,
-    parameters: Mapping[str, float] | None = None,
-    KP: Any = None,
-    KD: Any = None,
-    newton: NewtonOptions | None = None,
-) -> Scenario:
-    """The output point moving 0.5 m in 4 s: the scenario file ``two_mass_nmp.toml``."""
-    return builtin_scenario(
-        "two_mass_nmp", parameters=parameters, t_final=t_final, h=h, KP=KP, KD=KD, newton=newton
-    )
+scenario = scenario_builder(
+    "two_mass_nmp",
+    """The output point moving 0.5 m in 4 s: the scenario file ``two_mass_nmp.toml``,
+    with optional overrides (``None``: the file's; :func:`~servoctc.cases.scenario_builder`).""",
+)

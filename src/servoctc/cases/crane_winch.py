@@ -26,15 +26,12 @@ scenario's 100 kg load on a 0.1 m drum) and ``F = 0``.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any
 
 import casadi as ca
-import numpy as np
 
-from ..control.options import NewtonOptions
-from ..scenario.files import builtin_scenario, builtin_spec
-from ..scenario.scenario import Scenario
+from ..scenario.files import builtin_spec
 from ..trajectories import Reference, T, smoothstep
+from . import scenario_builder
 
 __all__ = ["PARAMETERS", "flat_inverse", "reference", "scenario", "static_torque"]
 
@@ -94,23 +91,9 @@ def flat_inverse(
     )
 
 
-def flat_inputs(t: Any, ref: Reference | None = None, **kw: Any) -> np.ndarray:
-    """The flat inverse's inputs ``[F, tau]`` at the times ``t`` (rows)."""
-    fn = flat_inverse(ref, **kw)
-    return np.array([np.array(fn(float(ti))[1]).ravel() for ti in np.ravel(t)])
-
-
-def scenario(
-    *,
-    t_final: float | None = None,
-    h: float | None = None,
-    parameters: Mapping[str, float] | None = None,
-    KP: Any = None,
-    KD: Any = None,
-    newton: NewtonOptions | None = None,
-) -> Scenario:
+scenario = scenario_builder(
+    "crane_winch",
     """The load moving 1 m across and 1 m down in 6 s: the scenario file
-    ``crane_winch.toml``, with optional overrides (``None``: the file's)."""
-    return builtin_scenario(
-        "crane_winch", parameters=parameters, t_final=t_final, h=h, KP=KP, KD=KD, newton=newton
-    )
+    ``crane_winch.toml``, with optional overrides (``None``: the file's;
+    :func:`~servoctc.cases.scenario_builder`).""",
+)

@@ -21,11 +21,10 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from ..control.options import NewtonOptions
 from ..model.library import load_builtin
 from ..model.model import Model
-from ..scenario.files import builtin_scenario
 from ..scenario.scenario import Scenario
+from . import scenario_builder
 
 __all__ = ["NAME", "build_model", "scenario"]
 
@@ -38,24 +37,13 @@ def build_model(parameters: Mapping[str, float] | None = None) -> Model:
     return load_builtin(NAME, parameters)
 
 
-def scenario(
-    *,
-    ramps: bool = False,
-    t_final: float | None = None,
-    h: float | None = None,
-    parameters: Mapping[str, float] | None = None,
-    KP: Any = None,
-    KD: Any = None,
-    newton: NewtonOptions | None = None,
-) -> Scenario:
+_SPATIAL = scenario_builder("spatial")
+_SPATIAL_RAMPS = scenario_builder("spatial_ramps")
+
+
+def scenario(*, ramps: bool = False, **overrides: Any) -> Scenario:
     """The spatial task (``spatial.toml``, or ``spatial_ramps.toml`` with ``ramps=True``)
-    with optional overrides (``None``: the file's)."""
-    return builtin_scenario(
-        "spatial_ramps" if ramps else "spatial",
-        parameters=parameters,
-        t_final=t_final,
-        h=h,
-        KP=KP,
-        KD=KD,
-        newton=newton,
-    )
+    with optional overrides (``None``: the file's): those of
+    :func:`~servoctc.cases.scenario_builder` (``t_final``, ``h``, ``parameters``, ``KP``,
+    ``KD``, any field of the scenario)."""
+    return (_SPATIAL_RAMPS if ramps else _SPATIAL)(**overrides)

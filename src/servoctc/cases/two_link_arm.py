@@ -21,13 +21,9 @@ with ``B = [[L1, L1 cos(theta2) + L2], [0, L2]]``.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from typing import Any
-
-from ..control.options import NewtonOptions
-from ..scenario.files import builtin_scenario, builtin_spec
-from ..scenario.scenario import Scenario
+from ..scenario.files import builtin_spec
 from ..trajectories import Reference, smoothstep
+from . import scenario_builder
 
 __all__ = ["reference", "scenario"]
 
@@ -51,19 +47,11 @@ def reference(start=START, end=END, t1: float = T1, t2: float = T2) -> Reference
     )
 
 
-def scenario(
-    *,
-    t_final: float | None = None,
-    h: float | None = None,
-    parameters: Mapping[str, float] | None = None,
-    KP: Any = None,
-    KD: Any = None,
-    newton: NewtonOptions | None = None,
-) -> Scenario:
+scenario = scenario_builder(
+    "two_link_arm",
     """The tip moving 0.78 m up and in, in 2 s; the plant starts with the elbow 3 cm off
     (link2 turned about P1 by ``0.03/L2``), at rest: the scenario file
     ``two_link_arm.toml``, with optional overrides (``None``: the file's; the initial
-    state is the file's, written for its parameters)."""
-    return builtin_scenario(
-        "two_link_arm", parameters=parameters, t_final=t_final, h=h, KP=KP, KD=KD, newton=newton
-    )
+    state is the file's, written for its parameters;
+    :func:`~servoctc.cases.scenario_builder`).""",
+)
