@@ -25,7 +25,7 @@ __all__ = [
     "ModelSpec",
     "NewtonSpec",
     "NonNegative",
-    "PlantSpec",
+    "PlantTableSpec",
     "PlotHintsSpec",
     "Positive",
     "ProfileSpecBase",
@@ -140,8 +140,10 @@ class BaumgarteSpec(StrictSpec):
     beta: NonNegative = 60.0
 
 
-class PlantSpec(StrictSpec):
-    """``[plant]``: the plant's ``kind`` (``"baumgarte"``, servoctc's Baumgarte-stabilised
+class PlantTableSpec(StrictSpec):
+    """``[plant]``, the plant table of a scenario file (not the backend's
+    :class:`~servoctc.backends.base.PlantSpec`, the plant's values): the plant's ``kind``
+    (``"baumgarte"``, servoctc's Baumgarte-stabilised
     equations of motion, or ``"mujoco"``, MuJoCo's simulation of the model's MJCF:
     :class:`~servoctc.plants.MujocoPlant`), whether the MuJoCo plant's cables are
     ``unilateral_cables`` (default true), RK4 ``substeps`` per control step (either kind)
@@ -192,7 +194,7 @@ class ScenarioSpec(StrictSpec):
     solver: Literal["newton", "bounded"] = "newton"
     servo_constraints: dict[str, Literal["hard"] | ServoPrioritySpec] = Field(default_factory=dict)
     bounded: BoundedSpec = Field(default_factory=BoundedSpec)
-    plant: PlantSpec = Field(default_factory=PlantSpec)
+    plant: PlantTableSpec = Field(default_factory=PlantTableSpec)
     input_limits: InputLimitsSpec | None = None
     plot_hints: PlotHintsSpec = Field(default_factory=PlotHintsSpec)
 
