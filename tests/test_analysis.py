@@ -220,9 +220,10 @@ def test_analysis_tuning_limits_do_not_import_plotting():
 
     code = (
         "import sys\nfrom servoctc.cases.acroboter_planar import paper_scenario\n"
-        "from servoctc import analysis, limits, tuning\n"
+        "from servoctc import analysis\n"
+        "from servoctc.analysis import feasibility, tuning\n"
         "sc = paper_scenario(t_final=0.05)\nanalysis.analyze(sc, 'final')\n"
-        "limits.feasibility(sc)\ntuning.grid_spectral_radii(sc, levels=2)\n"
+        "feasibility.feasibility(sc)\ntuning.grid_spectral_radii(sc, levels=2)\n"
         "bad = [m for m in sys.modules if m.startswith('matplotlib')]\n"
         "assert not bad, bad\n"
     )

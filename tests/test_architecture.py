@@ -1,46 +1,36 @@
-"""The layered layout: the deprecated aliases of the old flat module paths, and the
-package's own import graph (no cycles, no private names imported across modules)."""
+"""The layered layout: the package root holds no module but the facade's, every folder is
+a layer of the contract, and the package's own import graph (no cycles, no private names
+imported across modules)."""
 
 from __future__ import annotations
 
 import ast
-import importlib
+import tomllib
 from pathlib import Path
 
-import pytest
+import servoctc
 
 SRC = Path(__file__).resolve().parents[1] / "src" / "servoctc"
 
-ALIASES = {
-    "servoctc.errors": "servoctc._core.errors",
-    "servoctc.modelfile": "servoctc.model.file",
-    "servoctc.structure": "servoctc.model.structure",
-    "servoctc.scenario_file": "servoctc.scenario.files",
-    "servoctc.tuning": "servoctc.analysis.tuning",
-    "servoctc.compiled": "servoctc.backends.compiled",
-    "servoctc.plotting": "servoctc.output.plotting",
-    "servoctc.plotting_sweeps": "servoctc.output.plotting_sweeps",
-    "servoctc.animation": "servoctc.output.animation",
-    "servoctc.report": "servoctc.output.report",
-}
+#: the package root holds the facade, the ``python -m`` entry and the version; every
+#: other module lives in a layer folder
+ROOT_MODULES = {"__init__.py", "__main__.py", "_version.py"}
 
 
-@pytest.mark.parametrize(("old", "new"), sorted(ALIASES.items()))
-def test_old_module_paths_are_the_new_modules(old, new):
-    assert importlib.import_module(old) is importlib.import_module(new)
-
-
-def test_the_split_limits_module_keeps_its_names():
-    from servoctc import limits
-    from servoctc.analysis import feasibility
-    from servoctc.simulation import limits as run_limits
-    from servoctc.simulation import metrics
-
-    assert limits.InputLimits is run_limits.InputLimits
-    assert limits.InputLimitError is run_limits.InputLimitError
-    assert limits.feasibility is feasibility.feasibility
-    assert limits.ideal_inputs is feasibility.ideal_inputs
-    assert limits.intervals is metrics.intervals
+def test_the_package_root_holds_only_the_facade_entry_and_version():
+    assert {p.name for p in SRC.glob("*.py")} == ROOT_MODULES
+    layers = {p.name for p in SRC.iterdir() if p.is_dir() and (p / "__init__.py").is_file()}
+    contract = tomllib.loads((SRC.parents[1] / "pyproject.toml").read_text())
+    (pipeline,) = [
+        c
+        for c in contract["tool"]["importlinter"]["contracts"]
+        if c["name"] == "servoctc pipeline layers"
+    ]
+    named = {m.strip() for layer in pipeline["layers"] for m in layer.split("|")}
+    # every folder is a layer of the contract, and each public one a subpackage the
+    # facade loads on first use (servoctc.cases)
+    assert {f"servoctc.{d}" for d in layers} <= named
+    assert servoctc._SUBPACKAGES == {d for d in layers if not d.startswith("_")}
 
 
 def _modules() -> dict[str, tuple[Path, bool]]:

@@ -1,8 +1,7 @@
 """Pages of the documentation site generated from the code (called by ``docs/conf.py``).
 
 * :func:`api_pages`: one page per layer of the import-linter contract in
-  ``pyproject.toml``, an ``automodule`` for each of its modules (the deprecated aliases of
-  old module paths, listed in the contract that forbids them, left out);
+  ``pyproject.toml``, an ``automodule`` for each of its modules;
 * :func:`cli_pages`: one page per command of the Typer app (``servoctc.cli.app``), from
   the same Click command object that parses the command line.
 
@@ -39,11 +38,6 @@ def layers() -> list[list[str]]:
     """The layers bottom to top, each a list of packages or modules."""
     (pipeline,) = [c for c in _contracts() if c["name"] == "servoctc pipeline layers"]
     return [[m.strip() for m in layer.split("|")] for layer in reversed(pipeline["layers"])]
-
-
-def deprecated_aliases() -> set[str]:
-    (c,) = [c for c in _contracts() if "deprecated aliases" in c["name"]]
-    return set(c["forbidden_modules"])
 
 
 def modules_of(name: str) -> list[str]:
@@ -133,8 +127,7 @@ def _homes(modules: list[str]) -> dict[tuple[int, str], str]:
 
 def api_pages(folder: Path) -> list[str]:
     """Write ``folder/index.md`` and one page per layer; return the page names."""
-    aliases = deprecated_aliases()
-    tops = [top for layer in layers() for top in layer if top not in aliases]
+    tops = [top for layer in layers() for top in layer]
     per_top = {top: modules_of(top) for top in tops}
     every = [m for ms in per_top.values() for m in ms]
     homes = _homes(every)

@@ -1,8 +1,8 @@
 /* servoctc report: a small player of the recorded motion on a <canvas>.
-   Draws the scene written by servoctc.animation.Scene.to_json(): the same
+   Draws the scene written by servoctc.output.animation.Scene.to_json(): the same
    elements as the GIF/MP4 animation. No libraries, no network.
    A planar scene is drawn in (x, z); a spatial one (scene.dim === 3) through an
-   orthographic camera, the same projection as servoctc.animation.View: drag to
+   orthographic camera, the same projection as servoctc.output.animation.View: drag to
    orbit (azimuth, elevation), wheel to zoom, double-click to reset, buttons for the
    named views. Everything is drawn through proj(p): world point -> canvas pixels. */
 (function () {
