@@ -291,7 +291,7 @@ def test_bench_bounded_rows_time_the_steps_with_bounds_active():
     """The bounded rows of `servoctc bench` on paper_bounded to t = 4.1 s: the steps with a
     cable at its 5 N bound (rows 400-406, from result.info.bounded) are the ones timed
     as bounded_active, and every bounded method solved the same closed loop."""
-    from servoctc.benchmark import _bounded_rows, _compiled_api
+    from servoctc.benchmark.run import _bounded_rows, _compiled_api
     from servoctc.scenario.files import builtin_scenario
 
     sc = paper_scenario(t_final=4.1)

@@ -8,7 +8,8 @@ from pathlib import Path
 
 import pytest
 
-import servoctc.trajectories
+import servoctc.trajectories.profiles
+import servoctc.trajectories.reference
 
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
@@ -41,7 +42,9 @@ def test_readme_has_examples():
     assert len(python_blocks()) >= 2
 
 
-@pytest.mark.parametrize("module", [servoctc.trajectories])
+@pytest.mark.parametrize(
+    "module", [servoctc.trajectories.profiles, servoctc.trajectories.reference]
+)
 def test_doctests(module):
     failed, attempted = doctest.testmod(module)
     assert attempted > 0 and failed == 0

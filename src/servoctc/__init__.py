@@ -60,6 +60,7 @@ _SUBPACKAGES = frozenset(
     {
         "analysis",
         "backends",
+        "benchmark",
         "cases",
         "cli",
         "control",

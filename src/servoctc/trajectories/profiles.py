@@ -1,11 +1,11 @@
-"""Reference signals ``p(t)`` for the servo-constraints ``g(q) - p(t) = 0``.
+"""Profiles: scalar reference signals ``p_k(t)`` for the servo-constraints
+``g(q) - p(t) = 0``.
 
 A :class:`Profile` is a scalar function of time held as a CasADi ``SX``
 expression of one time symbol, so that it can be evaluated, differentiated
 exactly and, later, code-generated together with the model. Profiles combine
 with ``+``, ``-``, ``*`` and ``/`` by numbers and by other profiles::
 
-    >>> from servoctc.trajectories import ramp
     >>> h_cc = 0.8 - 0.2 * ramp(2, 4)
     >>> round(h_cc(3.0), 12)
     0.7
@@ -16,26 +16,24 @@ Rest-to-rest steps from 0 to 1: :func:`ramp` (C0, the paper's), :func:`quintic` 
 :func:`blended_ramp` (C2), :func:`smoothstep` (C^k for an order ``k`` from 1 to 10;
 the overhead crane needs C4).
 
-A :class:`Reference` pairs one profile with each task output of a model.
+They combine into the :class:`~servoctc.trajectories.reference.Reference` of a task.
 """
 
 from __future__ import annotations
 
 import math
 import numbers
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
 import casadi as ca
 import numpy as np
 
-from ._core.errors import ModelError
-from ._core.fastcall import FastFunction, mapped
+from .._core.errors import ModelError
 
 __all__ = [
     "Profile",
-    "Reference",
     "blended_ramp",
     "constant",
     "profile",
@@ -320,66 +318,3 @@ def smoothstep(t1: float, t2: float, *, order: int) -> Profile:
         poly = c + tau * poly
     expr = tau ** (k + 1) * poly
     return Profile(expr, f"smoothstep{k}({_fmt(a)}, {_fmt(b)})")
-
-
-class Reference:
-    """The reference ``p(t)``: one profile per task output, in the model's order.
-
-    Parameters
-    ----------
-    profiles : mapping of str to Profile or float
-        Keys are output names; numbers are constant profiles.
-    """
-
-    def __init__(self, profiles: Mapping[str, Profile | float]) -> None:
-        if not isinstance(profiles, Mapping) or not profiles:
-            raise ModelError("Reference: expected a non-empty mapping output name -> profile")
-        self.profiles: dict[str, Profile] = {}
-        for k, p in profiles.items():
-            if not isinstance(k, str):
-                raise ModelError(f"Reference: key {k!r} is not an output name (str)")
-            self.profiles[k] = p if isinstance(p, Profile) else constant(p)
-        self.names = tuple(self.profiles)
-        expr = ca.vertcat(*[p.expr for p in self.profiles.values()])
-        self._fn = ca.Function("reference", [T], [expr])
-        self._fast: FastFunction | None = None  # buffered calls for scalar t, made on demand
-        self._t = np.zeros(1)
-        self.expr = expr
-
-    def ordered_for(self, output_names: tuple[str, ...]) -> Reference:
-        """The same reference with its profiles in ``output_names`` order.
-
-        Raises :class:`ModelError` naming missing or unknown outputs."""
-        missing = [o for o in output_names if o not in self.profiles]
-        extra = [k for k in self.profiles if k not in output_names]
-        if missing or extra:
-            parts = []
-            if missing:
-                parts.append(f"no profile for output(s) {missing}")
-            if extra:
-                parts.append(f"profile(s) for unknown output(s) {extra}")
-            raise ModelError(
-                f"Reference: {'; '.join(parts)}; the model's outputs are {list(output_names)}"
-            )
-        if tuple(self.names) == tuple(output_names):
-            return self
-        return Reference({o: self.profiles[o] for o in output_names})
-
-    def __call__(self, t: Any) -> np.ndarray:
-        """``p(t)``: shape ``(l,)`` for scalar ``t``, ``(len(t), l)`` for an array."""
-        ta = np.asarray(t, dtype=float)
-        if ta.ndim == 0:
-            if self._fast is None:  # a buffered call with the time bound once
-                self._fast = FastFunction(self._fn)
-                self._fast(np.zeros(1))
-                self._t = self._fast._keep[0]
-            self._t[0] = ta
-            self._fast._trigger()
-            return self._fast._out[0].copy()
-        return mapped(self._fn, ta.reshape(-1, 1))
-
-    def derivative(self, order: int = 1) -> Reference:
-        return Reference({k: p.derivative(order) for k, p in self.profiles.items()})
-
-    def describe(self) -> dict[str, str]:
-        return {k: p.text for k, p in self.profiles.items()}
