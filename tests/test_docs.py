@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 
+import servoctc.scenario.overrides
 import servoctc.trajectories.profiles
 import servoctc.trajectories.reference
 
@@ -43,7 +44,8 @@ def test_readme_has_examples():
 
 
 @pytest.mark.parametrize(
-    "module", [servoctc.trajectories.profiles, servoctc.trajectories.reference]
+    "module",
+    [servoctc.trajectories.profiles, servoctc.trajectories.reference, servoctc.scenario.overrides],
 )
 def test_doctests(module):
     failed, attempted = doctest.testmod(module)

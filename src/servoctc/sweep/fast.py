@@ -52,7 +52,7 @@ from .._core.errors import ConfigError, ModelError
 from .._core.fastcall import mapped
 from .._core.status import Status
 from ..scenario.batch import run_arrays
-from ..scenario.files import get_path, parse_path
+from ..scenario.overrides import get_path, parse_path
 from ..scenario.registry import BUILTIN_MODELS, inertia_variant, inertial_fields
 from ..scenario.scenario import Scenario
 from ..scenario.spec import ModelSpec

@@ -57,14 +57,12 @@ from .._core.errors import ConfigError, ModelError
 from ..scenario.errors import ErrorCollector, ScenarioFileError
 from ..scenario.files import (
     LoadedSpec,
-    apply_overrides,
     build_scenario,
-    get_path,
-    parse_path,
     read_toml,
     scenario_to_toml,
     validate_spec,
 )
+from ..scenario.overrides import apply_overrides, get_path, parse_path
 from ..scenario.scenario import Scenario
 from ..scenario.spec import StrictSpec
 
