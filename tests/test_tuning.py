@@ -124,3 +124,8 @@ def test_settling_time_and_comparison(paper_result):
     assert df.loc["paper", "min_F_1"] == pytest.approx(-105.988, abs=1e-3)
     assert df.loc["paper", "peak_F_L"] == np.abs(paper_result.u[:, 0]).max()
     assert df.loc["paper", "err_max_z_SU"] == pytest.approx(0.03)
+    # the residual oscillation over the last phase (4, 6] s: the largest |e| there
+    last = paper_result.t >= 4.0
+    k = paper_result.outputs.index("h_CC")
+    assert df.loc["paper", "resid_h_CC"] == np.abs(paper_result.phis[last, k]).max()
+    assert df.loc["paper", "err_final_h_CC"] == paper_result.phis[-1, k]  # signed

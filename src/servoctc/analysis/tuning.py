@@ -10,6 +10,10 @@ Jacobian and one ``eig`` per pose.
 
 The designed gains are written as a gains file (:mod:`servoctc.scenario.gains_file`:
 :class:`GainSet`, :func:`read_gains`, :func:`write_gains`, importable from here too).
+
+:func:`compare_runs` tabulates runs with the metrics of
+:mod:`servoctc.simulation.metrics` (:func:`~servoctc.simulation.metrics.comparison_row`;
+:func:`settling_time` is that module's, importable from here too).
 """
 
 from __future__ import annotations
@@ -24,6 +28,7 @@ from .._core.errors import ConfigError
 from .._version import __version__
 from ..control.controller import gain_matrix
 from ..scenario.gains_file import GainSet, matrix_entries, read_gains, write_gains
+from ..simulation.metrics import comparison_row, settling_time
 from .stability import ClosedLoopMap, equilibrium, pose_grid, resolve_pose
 
 if TYPE_CHECKING:
@@ -286,47 +291,25 @@ def _last_phase(result: Any) -> tuple[float, float]:
     return float(phases[-1]), float(result.t[-1])
 
 
-def settling_time(result: Any, tol: float = 2e-3) -> float:
-    """The earliest row time after which every servo error stays within ``tol`` (output
-    units, m for the ACROBOTER) to the end of the run; ``nan`` if the last row is outside."""
-    e = np.abs(result.phis).max(axis=1)
-    bad = np.flatnonzero(e > tol)
-    if not bad.size:
-        return float(result.t[0])
-    if bad[-1] == len(result.t) - 1:
-        return float("nan")
-    return float(result.t[bad[-1] + 1])
-
-
 def compare_runs(
     results: dict[str, Any],
     *,
     settle_tol: float = 2e-3,
     window: tuple[float, float] | None = None,
 ) -> Any:
-    """One row per named result: max and final servo errors (``err_max_<out>``,
-    ``err_final_<out>``), ``settling_time_s`` (:func:`settling_time`), peak ``|u|`` per
-    input (``peak_<in>``), minimum cable tension (``min_<cable>``) and the residual
+    """One row per named result, :func:`~servoctc.simulation.metrics.comparison_row`: max
+    and final servo errors (``err_max_<out>``, ``err_final_<out>``), ``settling_time_s``
+    (:func:`~servoctc.simulation.metrics.settling_time`), peak ``|u|`` per input
+    (``peak_<in>``), minimum cable tension (``min_<cable>``) and the residual
     oscillation, the largest servo error in ``window`` (``resid_<out>``; ``(t_a, t_b)``
     in s, default each run's last phase: from its scenario's last phase boundary to its
     end). SI units."""
     import pandas as pd
 
-    rows = {}
-    for name, res in results.items():
-        s = res.summary()
-        row: dict[str, float] = {}
-        for out in res.outputs:
-            row[f"err_max_{out}"] = s["servo_error_max"][out]["all"]
-            row[f"err_final_{out}"] = s["servo_error_final"][out]
-        row["settling_time_s"] = settling_time(res, settle_tol)
-        for k, inp in enumerate(res.inputs):
-            row[f"peak_{inp}"] = float(np.abs(res.u[:, k]).max())
-        for cab, v in s["min_cable_tension"].items():
-            row[f"min_{cab}"] = v
-        lo, hi = _last_phase(res) if window is None else window
-        sel = (res.t >= lo) & (res.t <= hi)
-        for k, out in enumerate(res.outputs):
-            row[f"resid_{out}"] = float(np.abs(res.phis[sel, k]).max()) if sel.any() else np.nan
-        rows[name] = row
+    rows = {
+        name: comparison_row(
+            res, settle_tol=settle_tol, window=_last_phase(res) if window is None else window
+        )
+        for name, res in results.items()
+    }
     return pd.DataFrame.from_dict(rows, orient="index")
