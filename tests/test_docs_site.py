@@ -60,16 +60,12 @@ def test_api_pages_document_every_module_and_each_object_once(tmp_path):
         if line.startswith(".. automodule::")
     ]
     assert len(documented) == len(set(documented))
-    aliases = servoctc_docs.deprecated_aliases()
     expected = {
         m.name
         for m in pkgutil.walk_packages(servoctc.__path__, "servoctc.")
-        if m.name not in aliases
-        and m.name != "servoctc.__main__"
-        and not m.name.startswith("servoctc.cli.")
+        if m.name != "servoctc.__main__" and not m.name.startswith("servoctc.cli.")
     } | {"servoctc.cli._app"}
     assert expected - {"servoctc.cli"} <= set(documented) | {"servoctc.cli"}
-    assert not set(documented) & aliases
     # an object re-exported by its package is documented once, where users import it
     homes = [k for k, v in servoctc_docs.CANONICAL.items() if v.endswith(".simulate_batch")]
     assert len(homes) == 1

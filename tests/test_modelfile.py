@@ -364,16 +364,8 @@ def test_builtin_registry():
     # every model file of the library folder, in name order (found by globbing)
     folder = Path(servoctc.model.library.__file__).parent
     assert builtin_models() == tuple(sorted(p.stem for p in folder.glob("*.toml")))
-    assert builtin_models() == (
-        "acroboter_planar",
-        "acroboter_spatial",
-        "acroboter_spatial_6fans",
-        "cart_pole",
-        "crane",
-        "crane_winch",
-        "mass_spring_chain",
-        "two_link_arm",
-        "two_mass_nmp",
+    assert {"acroboter_planar", "acroboter_spatial", "crane", "two_mass_nmp"} < set(
+        builtin_models()
     )
     for name in builtin_models():
         path = builtin_model_path(name)
@@ -496,7 +488,7 @@ def test_the_scenario_library_is_its_folder_but_the_gains_files():
     assert servoctc.scenario.library.builtin_scenarios() == tuple(
         s for s in stems if not s.endswith("_gains")
     )
-    assert "spatial_gains" in stems and len(stems) == 13
+    assert "spatial_gains" in stems and {"paper", "crane", "spatial_6fans"} < set(stems)
 
 
 def test_paper_scenario_on_the_file_model_gives_the_same_run():

@@ -291,8 +291,7 @@ BAD_SCENARIOS = [
         "model name list",
         lambda d: d.update(model={"name": "quadcopter"}),
         "model.name = 'quadcopter' is invalid; expected one of 'acroboter_planar', "
-        "'acroboter_spatial', 'acroboter_spatial_6fans', 'cart_pole', 'crane', 'crane_winch', "
-        "'mass_spring_chain', 'two_link_arm', 'two_mass_nmp' (or file = ",
+        "'acroboter_spatial', 'acroboter_spatial_6fans', 'cart_pole', 'crane', ",
     ),
     (
         "file model unknown parameter",

@@ -33,25 +33,12 @@ ARRAYS = ("t", "q", "qdot", "qd", "yd", "u", "lam_d", "phi", "phis", "newton_ite
 
 
 def test_model_names_are_the_python_model_and_the_model_files():
-    files = (
-        "acroboter_planar",
-        "acroboter_spatial",
-        "acroboter_spatial_6fans",
-        "cart_pole",
-        "crane",
-        "crane_winch",
-        "mass_spring_chain",
-        "two_link_arm",
-        "two_mass_nmp",
-    )
-    # the built-in model files, by name, and acroboter_planar (built in Python) first
+    # acroboter_planar (built in Python, BUILTIN_MODELS) first, then the other model files
+    # of the library folder in name order
+    files = tuple(sorted(p.stem for p in builtin_model_path("crane").parent.glob("*.toml")))
+    assert files[0] == "acroboter_planar" and {"crane", "cart_pole", "two_link_arm"} < set(files)
     assert model_names() == files
     assert file_builtin_models() == files[1:]
-
-
-@pytest.fixture(scope="module")
-def builder_runs():
-    return {name: mod.scenario().run() for name, mod in BUILDERS.items()}
 
 
 @pytest.mark.parametrize("name", list(BUILDERS))

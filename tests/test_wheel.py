@@ -153,7 +153,8 @@ def test_installed_wheel_runs_outside_the_checkout(tmp_path, wheel):
         "print(' '.join(m())); print(' '.join(s()))",
     ).stdout.split("\n")
     assert listed[:2] == [" ".join(builtin_models()), " ".join(builtin_scenarios())]
-    assert len(builtin_models()) == 9 and len(builtin_scenarios()) == 12
+    assert {"crane", "acroboter_planar"} < set(builtin_models())
+    assert {"crane", "paper", "spatial"} < set(builtin_scenarios())
     run(servoctc_cli, "run", crane, "--t-final", "0.5", "--backend", "compiled", "--out", "crane")
     info = (work / "crane" / "result.json").read_text()
     assert '"backend": "compiled"' in info

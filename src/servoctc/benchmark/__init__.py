@@ -53,30 +53,13 @@ Newton iteration, LU ``2/3 n^3`` and the solves, four KKT evaluations and solves
 plant) and divides by the machine's dense-LU throughput measured with LAPACK
 (``scipy.linalg.lu_factor`` on a 400 x 400 matrix): a lower bound no implementation of
 this algorithm beats on this machine.
+
+The package: :mod:`.run` (:func:`run_benchmark`, the compile times, the compiled
+figures), :mod:`.methods` (the other tools' numerics, timed from Python) and
+:mod:`.machine` (the machine and the arithmetic floor).
 """
 
-from .machine import floor_us, machine
-from .methods import python_loop, python_methods
-from .run import (
-    BENCH_MODELS,
-    BOUNDED_METHODS,
-    BOUNDED_SCENARIOS,
-    METHODS,
-    compile_times,
-    compiled_figures,
-    run_benchmark,
-)
+from .machine import machine
+from .run import BENCH_MODELS, BOUNDED_METHODS, METHODS, run_benchmark
 
-__all__ = [
-    "BENCH_MODELS",
-    "BOUNDED_METHODS",
-    "BOUNDED_SCENARIOS",
-    "METHODS",
-    "compile_times",
-    "compiled_figures",
-    "floor_us",
-    "machine",
-    "python_loop",
-    "python_methods",
-    "run_benchmark",
-]
+__all__ = ["BENCH_MODELS", "BOUNDED_METHODS", "METHODS", "machine", "run_benchmark"]
