@@ -489,6 +489,11 @@ def test_the_scenario_library_is_its_folder_but_the_gains_files():
         s for s in stems if not s.endswith("_gains")
     )
     assert "spatial_gains" in stems and {"paper", "crane", "spatial_6fans"} < set(stems)
+    # the repository's scenarios/<name>.toml are links to these files, not copies
+    repo = Path(__file__).resolve().parents[1] / "scenarios"
+    for stem in stems:
+        link = repo / f"{stem}.toml"
+        assert link.is_symlink() and link.resolve() == (folder / f"{stem}.toml").resolve(), stem
 
 
 def test_paper_scenario_on_the_file_model_gives_the_same_run():
