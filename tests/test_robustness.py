@@ -28,6 +28,7 @@ import pytest
 from servoctc._core.errors import ConfigError, SimulationError
 from servoctc._core.status import Status
 from servoctc.cli import MAX_ERROR_LINES, main
+from servoctc.model.library import builtin_models
 from servoctc.solvers import RK4, Heun, Newton, StepReport
 
 from .helpers import write_sweep
@@ -1264,11 +1265,8 @@ def test_a_tampered_cached_library_is_never_loaded(tmp_path, monkeypatch):
 
 
 # == 6. messages ========================================================================
-#: the built-in models, as the messages list them
-BUILTINS = (
-    "acroboter_planar, acroboter_spatial, acroboter_spatial_6fans, crane, two_link_arm, "
-    "cart_pole, crane_winch, mass_spring_chain, two_mass_nmp"
-)
+#: the built-in models, as the messages list them (every model file of the library, by name)
+BUILTINS = ", ".join(builtin_models())
 
 
 @pytest.mark.parametrize(

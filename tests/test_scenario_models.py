@@ -41,6 +41,11 @@ def test_model_names_are_the_python_model_and_the_model_files():
     assert file_builtin_models() == files[1:]
 
 
+@pytest.fixture(scope="module")
+def builder_runs():
+    return {name: mod.scenario().run() for name, mod in BUILDERS.items()}
+
+
 @pytest.mark.parametrize("name", list(BUILDERS))
 def test_shipped_scenario_is_the_python_builders(name, builder_runs):
     from_file, from_code = load_scenario(SCENARIOS / f"{name}.toml"), BUILDERS[name].scenario()
