@@ -18,7 +18,7 @@ import servoctc
 from servoctc import BaumgartePlant, ConfigError, NewtonOptions, ServoConstraintCTC, simulate_batch
 from servoctc.backends import registry
 from servoctc.backends.compiled import _library, _toolchain
-from servoctc.models.acroboter_planar import AcroboterParameters, build_model, paper_scenario
+from servoctc.cases.acroboter_planar import AcroboterParameters, build_model, paper_scenario
 from servoctc.simulation import simulate
 
 needs_cc = pytest.mark.skipif(
@@ -291,7 +291,7 @@ def test_bench_bounded_rows_time_the_steps_with_bounds_active():
     """The bounded rows of `servoctc bench` on paper_bounded to t = 4.1 s: the steps with a
     cable at its 5 N bound (rows 400-406, from result.info.bounded) are the ones timed
     as bounded_active, and every bounded method solved the same closed loop."""
-    from servoctc.benchmark import _bounded_rows, _compiled_api
+    from servoctc.benchmark.run import _bounded_rows, _compiled_api
     from servoctc.scenario.files import builtin_scenario
 
     sc = paper_scenario(t_final=4.1)

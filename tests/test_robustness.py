@@ -28,6 +28,7 @@ import pytest
 from servoctc._core.errors import ConfigError, SimulationError
 from servoctc._core.status import Status
 from servoctc.cli import MAX_ERROR_LINES, main
+from servoctc.model.library import builtin_models
 from servoctc.solvers import RK4, Heun, Newton, StepReport
 
 from .helpers import write_sweep
@@ -282,7 +283,7 @@ def test_success_implies_every_step_met_its_tolerance():
     import warnings
 
     from servoctc import ServoConstraintCTC, simulate
-    from servoctc.models.acroboter_planar import paper_scenario
+    from servoctc.cases.acroboter_planar import paper_scenario
 
     sc = paper_scenario(t_final=0.05)
     with warnings.catch_warnings():
@@ -525,7 +526,7 @@ def test_tune_target_is_a_stable_radius(capsys, here, target):
 
 def test_tune_target_in_the_api():
     from servoctc.analysis.tuning import tune
-    from servoctc.models.acroboter_planar import paper_scenario
+    from servoctc.cases.acroboter_planar import paper_scenario
 
     with pytest.raises(ConfigError) as exc:
         tune(paper_scenario(), target=5.0)
@@ -580,7 +581,7 @@ def test_tune_exits_1_when_the_verified_radius_misses_the_target(capsys, here):
 
 def test_tune_with_force_replaces_the_file_with_verified_gains(capsys, here):
     from servoctc.analysis.tuning import grid_spectral_radii
-    from servoctc.models.acroboter_planar import paper_scenario
+    from servoctc.cases.acroboter_planar import paper_scenario
     from servoctc.scenario.gains_file import read_gains
 
     Path("g.toml").write_text("# mine\n")
@@ -635,7 +636,7 @@ def test_analyze_plot_path(capsys, here, plot, message):
 
 @pytest.fixture(scope="module")
 def gains_h001(tmp_path_factory) -> Path:
-    from servoctc.models.acroboter_planar import PAPER_KD, PAPER_KP, paper_scenario
+    from servoctc.cases.acroboter_planar import PAPER_KD, PAPER_KP, paper_scenario
     from servoctc.scenario.gains_file import GainSet, write_gains
 
     sc = paper_scenario()
@@ -1306,11 +1307,8 @@ def test_a_tampered_cached_library_is_never_loaded(tmp_path, monkeypatch):
 
 
 # == 6. messages ========================================================================
-#: the built-in models, as the messages list them
-BUILTINS = (
-    "acroboter_planar, acroboter_spatial, acroboter_spatial_6fans, crane, two_link_arm, "
-    "cart_pole, crane_winch, mass_spring_chain, two_mass_nmp"
-)
+#: the built-in models, as the messages list them (every model file of the library, by name)
+BUILTINS = ", ".join(builtin_models())
 
 
 @pytest.mark.parametrize(

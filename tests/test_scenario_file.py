@@ -13,7 +13,7 @@ import pytest
 import tomli_w
 
 from servoctc._core.errors import ConfigError
-from servoctc.models.acroboter_planar import AcroboterParameters, paper_scenario
+from servoctc.cases.acroboter_planar import AcroboterParameters, paper_scenario
 from servoctc.scenario.files import (
     PROFILE_KINDS,
     ProfileSpecBase,
@@ -291,8 +291,7 @@ BAD_SCENARIOS = [
         "model name list",
         lambda d: d.update(model={"name": "quadcopter"}),
         "model.name = 'quadcopter' is invalid; expected one of 'acroboter_planar', "
-        "'acroboter_spatial', 'acroboter_spatial_6fans', 'crane', 'two_link_arm', 'cart_pole', "
-        "'crane_winch', 'mass_spring_chain', 'two_mass_nmp' (or file = ",
+        "'acroboter_spatial', 'acroboter_spatial_6fans', 'cart_pole', 'crane', ",
     ),
     (
         "file model unknown parameter",

@@ -10,8 +10,8 @@ import pytest
 
 from servoctc._core.errors import ConfigError
 from servoctc.analysis.tuning import GainSet, grid_spectral_radii, read_gains, tune, write_gains
+from servoctc.cases.acroboter_planar import PAPER_KD, PAPER_KP, paper_scenario
 from servoctc.cli import main
-from servoctc.models.acroboter_planar import PAPER_KD, PAPER_KP, paper_scenario
 
 SHIPPED = Path(__file__).parents[1] / "docs" / "paper_tuned_gains.toml"
 SHIPPED_DIAG = Path(__file__).parents[1] / "docs" / "paper_tuned_gains_diagonal.toml"
@@ -124,3 +124,8 @@ def test_settling_time_and_comparison(paper_result):
     assert df.loc["paper", "min_F_1"] == pytest.approx(-105.988, abs=1e-3)
     assert df.loc["paper", "peak_F_L"] == np.abs(paper_result.u[:, 0]).max()
     assert df.loc["paper", "err_max_z_SU"] == pytest.approx(0.03)
+    # the residual oscillation over the last phase (4, 6] s: the largest |e| there
+    last = paper_result.t >= 4.0
+    k = paper_result.outputs.index("h_CC")
+    assert df.loc["paper", "resid_h_CC"] == np.abs(paper_result.phis[last, k]).max()
+    assert df.loc["paper", "err_final_h_CC"] == paper_result.phis[-1, k]  # signed
