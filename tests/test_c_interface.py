@@ -34,7 +34,7 @@ from servoctc.backends.compiled._library import (
 )
 from servoctc.backends.compiled._toolchain import find_compiler
 from servoctc.backends.compiled.standalone import write_standalone
-from servoctc.models.acroboter_planar import paper_scenario
+from servoctc.cases.acroboter_planar import paper_scenario
 from servoctc.scenario.files import load_scenario
 from servoctc.solvers import Bounded, Newton
 
