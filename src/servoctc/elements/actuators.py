@@ -20,6 +20,7 @@ import numpy as np
 from .._core import validate as v
 from .._core.errors import ModelError
 from .base import ActuatorElement, Kinematics
+from .drawing import Arrow, BodyDirection, CoordinateDirection, Drawable, Segment
 
 __all__ = [
     "UNILATERAL_TYPES",
@@ -61,6 +62,12 @@ class LinearDrive(ActuatorElement):
 
     def describe(self) -> dict:
         return {"type": "LinearDrive", "name": self.name, "coordinate": self.coordinate}
+
+    @classmethod
+    def drawables(cls, description: dict) -> tuple[Drawable, ...]:
+        """An arrow of the drive's force along its coordinate's axis."""
+        name = description["name"]
+        return (Arrow(name, "drive", name, CoordinateDirection(description["coordinate"])),)
 
 
 @dataclass(frozen=True, slots=True)
@@ -107,6 +114,12 @@ class Cable(ActuatorElement):
 
     def describe(self) -> dict:
         return {"type": "Cable", "name": self.name, "a": self.a, "b": self.b}
+
+    @classmethod
+    def drawables(cls, description: dict) -> tuple[Drawable, ...]:
+        """A segment between its ends, coloured by its tension."""
+        name = description["name"]
+        return (Segment(name, "cable", description["a"], description["b"], input=name),)
 
 
 @dataclass(frozen=True, slots=True)
@@ -172,6 +185,14 @@ class Thruster(ActuatorElement):
             "local_point": self.local_point,
             "local_direction": list(self.local_direction),
         }
+
+    @classmethod
+    def drawables(cls, description: dict) -> tuple[Drawable, ...]:
+        """An arrow of the thrust at its point, along its body-fixed direction."""
+        name, body = description["name"], description["body"]
+        direction = BodyDirection(body, tuple(float(x) for x in description["local_direction"]))
+        point = f"{body}.{description['local_point']}"
+        return (Arrow(name, "thrust", name, direction, point=point),)
 
 
 #: the ``"type"`` of the actuator descriptions (``describe()``) whose input is unilateral

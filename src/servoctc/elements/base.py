@@ -23,13 +23,16 @@ point reference with an axis (``"P2.z"``, ``"SU.O.x"``).
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
 import casadi as ca
 import numpy as np
 
 from .._core.errors import ModelError
 from .registry import register_element
+
+if TYPE_CHECKING:
+    from .drawing import Drawable
 
 
 class Kinematics:
@@ -165,6 +168,12 @@ class InertialElement(ABC):
     @abstractmethod
     def describe(self) -> dict: ...
 
+    @classmethod
+    def drawables(cls, description: dict) -> tuple[Drawable, ...]:
+        """How an element of this type is drawn (:mod:`servoctc.elements.drawing`), from its
+        description (``describe()``) alone. Default: not drawn."""
+        return ()
+
 
 class ConstraintElement(ABC):
     """Contract for geometric (holonomic, scleronomic) constraints ``phi(q) = 0``.
@@ -188,6 +197,12 @@ class ConstraintElement(ABC):
 
     @abstractmethod
     def describe(self) -> dict: ...
+
+    @classmethod
+    def drawables(cls, description: dict) -> tuple[Drawable, ...]:
+        """How an element of this type is drawn (:mod:`servoctc.elements.drawing`), from its
+        description (``describe()``) alone. Default: not drawn."""
+        return ()
 
 
 class ActuatorElement(ABC):
@@ -218,6 +233,12 @@ class ActuatorElement(ABC):
     @abstractmethod
     def describe(self) -> dict: ...
 
+    @classmethod
+    def drawables(cls, description: dict) -> tuple[Drawable, ...]:
+        """How an element of this type is drawn (:mod:`servoctc.elements.drawing`), from its
+        description (``describe()``) alone. Default: not drawn."""
+        return ()
+
 
 class OutputElement(ABC):
     """Contract for task outputs ``g_k(q)``, the left side of a servo-constraint
@@ -240,3 +261,9 @@ class OutputElement(ABC):
 
     @abstractmethod
     def describe(self) -> dict: ...
+
+    @classmethod
+    def drawables(cls, description: dict) -> tuple[Drawable, ...]:
+        """How an element of this type is drawn (:mod:`servoctc.elements.drawing`), from its
+        description (``describe()``) alone. Default: not drawn."""
+        return ()

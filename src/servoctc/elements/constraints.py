@@ -9,6 +9,7 @@ import casadi as ca
 from .._core import validate as v
 from .._core.errors import ModelError
 from .base import ConstraintElement, Kinematics
+from .drawing import Drawable, Segment
 
 
 @dataclass(frozen=True, slots=True)
@@ -47,6 +48,13 @@ class RigidDistance(ConstraintElement):
             "second": self.second,
             "length": self.length,
         }
+
+    @classmethod
+    def drawables(cls, description: dict) -> tuple[Drawable, ...]:
+        """A rod between the two points (left out where another segment joins them:
+        :func:`~servoctc.elements.drawing.model_drawables`)."""
+        d = description
+        return (Segment(d["name"], "rod", d["first"], d["second"]),)
 
 
 @dataclass(frozen=True, slots=True)

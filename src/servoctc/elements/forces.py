@@ -34,6 +34,7 @@ from .._core import validate as v
 from .._core.errors import ModelError
 from .actuators import LinearDrive
 from .base import ConstraintElement, InertialElement, Kinematics
+from .drawing import Drawable, Segment
 from .registry import register_element
 
 __all__ = [
@@ -68,6 +69,12 @@ class ForceElement(ABC):
 
     @abstractmethod
     def describe(self) -> dict: ...
+
+    @classmethod
+    def drawables(cls, description: dict) -> tuple[Drawable, ...]:
+        """How an element of this type is drawn (:mod:`servoctc.elements.drawing`), from its
+        description (``describe()``) alone. Default: not drawn."""
+        return ()
 
 
 def _nonnegative(owner: str, key: str, value: float) -> float:
@@ -138,6 +145,12 @@ class SpringDamper(ForceElement):
             "rest_length": self.rest_length,
             "damping": self.damping,
         }
+
+    @classmethod
+    def drawables(cls, description: dict) -> tuple[Drawable, ...]:
+        """A spring segment between its ends."""
+        d = description
+        return (Segment(d["name"], "spring", d["a"], d["b"]),)
 
 
 @dataclass(frozen=True, slots=True)
@@ -304,3 +317,10 @@ class Winch(InertialElement):
             "radius": self.radius,
             "inertia": self.inertia,
         }
+
+    @classmethod
+    def drawables(cls, description: dict) -> tuple[Drawable, ...]:
+        """Its rope, from the drum (``a``) to its end (``b``); the rope's constraint
+        (:class:`WinchRope`) draws nothing of its own."""
+        d = description
+        return (Segment(d["name"], "rope", d["a"], d["b"]),)

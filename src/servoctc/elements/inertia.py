@@ -14,6 +14,7 @@ from .._core import validate as v
 from .._core.errors import ModelError
 from .base import InertialElement, Kinematics
 from .constraints import NaturalConstraints3D, RigidDistance
+from .drawing import Drawable, Marker, Polygon, Segment
 
 
 @dataclass(frozen=True, slots=True)
@@ -51,6 +52,12 @@ class PointMass(InertialElement):
 
     def describe(self) -> dict:
         return {"type": "PointMass", "name": self.name, "point": self.point, "mass": self.mass}
+
+    @classmethod
+    def drawables(cls, description: dict) -> tuple[Drawable, ...]:
+        """A marker at its point, sized by its mass."""
+        d = description
+        return (Marker(d["name"], "mass", d["point"], size=float(d["mass"])),)
 
 
 _S = {
@@ -263,6 +270,33 @@ class RigidBody2D(InertialElement):
             "zbar_side": self.zbar_side,
             "local_points": {k: list(p) for k, p in self.local_points.items()},
         }
+
+    @classmethod
+    def drawables(cls, description: dict) -> tuple[Drawable, ...]:
+        """A bar between its basic points and its centre of mass ``"<name>.C"``."""
+        d = description
+        return (
+            Segment(d["name"], "body", d["first"], d["second"]),
+            Marker(d["name"], "com", f"{d['name']}.C", size=d.get("mass")),
+        )
+
+    @classmethod
+    def drawn_direction(
+        cls,
+        description: dict,
+        local: tuple[float, ...],
+        points: Mapping[str, np.ndarray],
+        rotation: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """World components ``(frames, 2)`` of the body-fixed unit vector ``local = (a, b)``
+        per frame, from the recorded positions ``points`` of the basic points: ``a e_x +
+        b e_z`` with ``e_x = (r_j - r_i)/|r_j - r_i|``, ``e_z = S e_x`` (the class
+        docstring); ``rotation`` is not needed."""
+        r1, r2 = points[description["first"]], points[description["second"]]
+        ex = (r2 - r1) / np.linalg.norm(r2 - r1, axis=1, keepdims=True)
+        ez = ex @ _S[description.get("zbar_side", "left")].T
+        dx, dz = local
+        return dx * ex + dz * ez
 
 
 class _FrozenDict(dict):
@@ -562,6 +596,30 @@ class RigidBody3D(InertialElement):
             "inertia": [list(r) for r in self.inertia],
             "local_points": {k: list(p) for k, p in self.local_points.items()},
         }
+
+    @classmethod
+    def drawables(cls, description: dict) -> tuple[Drawable, ...]:
+        """The outline of its basic points (a plate) and its centre of mass."""
+        d = description
+        return (
+            Polygon(d["name"], "body", tuple(d["points"])),
+            Marker(d["name"], "com", f"{d['name']}.C", size=d.get("mass")),
+        )
+
+    @classmethod
+    def drawn_direction(
+        cls,
+        description: dict,
+        local: tuple[float, ...],
+        points: Mapping[str, np.ndarray],
+        rotation: np.ndarray | None = None,
+    ) -> np.ndarray | None:
+        """World components ``(frames, 3)`` of the body-fixed vector ``local`` per frame:
+        ``R d`` with the recorded rotation matrices ``rotation`` ``(frames, 3, 3)``
+        (``result.orientations``); ``None`` when the run recorded none."""
+        if rotation is None:
+            return None
+        return rotation @ np.asarray(local, dtype=float)
 
 
 def _numeric(value: object) -> bool:

@@ -19,7 +19,7 @@ import matplotlib
 import numpy as np
 from matplotlib.figure import Figure
 
-from ..elements.actuators import unilateral_names
+from ..elements.drawing import model_drawables
 from ..simulation.metrics import push_intervals
 
 if TYPE_CHECKING:
@@ -139,6 +139,29 @@ def _mark_phases(ax: Axes, result: SimulationResult, *, label: bool = False) -> 
             )
 
 
+#: how a figure draws each segment role (:data:`servoctc.elements.drawing.ROLES`): line
+#: width as a multiple of the configuration's, line style (None: the configuration's:
+#: solid realised, dashed desired) and extra keywords
+_SEGMENT_STYLE: dict[str, tuple[float, str | None, dict[str, Any]]] = {
+    "cable": (0.7, None, {}),
+    "rope": (0.7, None, {}),
+    "spring": (1.0, ":", {}),
+    "rod": (1.2, None, {}),
+    "body": (2.5, None, {"solid_capstyle": "round"}),
+}
+#: a body polygon's line width (a multiple of the configuration's); the centre of mass's
+#: marker size (points); a point mass's marker: a square from this mass (kg) on, else a disc
+_POLYGON_LW = 1.8
+_COM_MS = 2.5
+_HEAVY_MASS = 5.0
+
+
+def _mass_marker(size: float | None) -> tuple[str, float]:
+    """Marker and marker size of a point mass of ``size`` kg."""
+    heavy = size is not None and size >= _HEAVY_MASS
+    return ("s", 5) if heavy else ("o", 3)
+
+
 def draw_configuration(
     ax: Axes,
     model_info: dict[str, Any],
@@ -151,61 +174,50 @@ def draw_configuration(
     lw: float = 1.0,
 ) -> None:
     """Draw the robot at row ``k`` of ``points`` (actual or desired positions) from
-    its description ``model_info`` (``Model.describe()``): cables (the unilateral
-    inputs) and winch ropes as thin lines between their ends, spring-dampers dotted,
-    rigid bodies as thick lines with their centre of mass, point masses as markers."""
+    its description ``model_info`` (``Model.describe()``): the drawables of its elements
+    (:func:`servoctc.elements.drawing.model_drawables`) by role -- cables and ropes as
+    thin lines between their ends, spring-dampers dotted, rods as lines, rigid bodies as
+    thick lines (a spatial body's outline) with their centre of mass, point masses as
+    markers (a square from 5 kg on). Force arrows are not drawn."""
 
     def xy(ref: str) -> np.ndarray:
         return points[ref][k]
 
-    actuators = model_info.get("actuators", [])
-    cables = set(unilateral_names(actuators))
-    for act in actuators:
-        if act["name"] in cables:
-            a, b = xy(act["a"]), xy(act["b"])
-            ax.plot([a[0], b[0]], [a[1], b[1]], color=color, ls=ls, lw=0.7 * lw, alpha=alpha)
-    for force in model_info.get("forces", []):
-        if force["type"] == "SpringDamper":  # a spring-damper: a dotted line
-            a, b = xy(force["a"]), xy(force["b"])
-            ax.plot([a[0], b[0]], [a[1], b[1]], color=color, ls=":", lw=lw, alpha=alpha)
-    for body in model_info.get("bodies", []):
-        if body["type"] == "RigidBody2D":
-            a, b = xy(body["first"]), xy(body["second"])
+    for d in model_drawables(model_info):
+        if d.kind == "segment":
+            a, b = xy(d.a), xy(d.b)
+            width, style, extra = _SEGMENT_STYLE[d.role]
             ax.plot(
                 [a[0], b[0]],
                 [a[1], b[1]],
                 color=color,
-                ls=ls,
-                lw=2.5 * lw,
+                ls=style or ls,
+                lw=width * lw,
                 alpha=alpha,
-                solid_capstyle="round",
+                **extra,
             )
-            c = xy(f"{body['name']}.C")
-            ax.plot(c[0], c[1], marker="o", ms=2.5, color=color, alpha=alpha)
-        elif body["type"] == "RigidBody3D":
-            tri = [xy(r) for r in (*body["points"], body["points"][0])]
+        elif d.kind == "polygon":
+            ring = [xy(r) for r in (*d.points, d.points[0])]
             ax.plot(
-                [p[0] for p in tri],
-                [p[1] for p in tri],
+                [p[0] for p in ring],
+                [p[1] for p in ring],
                 color=color,
                 ls=ls,
-                lw=1.8 * lw,
+                lw=_POLYGON_LW * lw,
                 alpha=alpha,
                 solid_capstyle="round",
             )
-            c = xy(f"{body['name']}.C")
-            ax.plot(c[0], c[1], marker="o", ms=2.5, color=color, alpha=alpha)
-        elif body["type"] == "Winch":  # the rope, from the drum to its end
-            a, b = xy(body["a"]), xy(body["b"])
-            ax.plot([a[0], b[0]], [a[1], b[1]], color=color, ls=ls, lw=0.7 * lw, alpha=alpha)
-        elif body["type"] == "PointMass":
-            p = xy(body["point"])
-            marker = "s" if body["mass"] >= 5 else "o"
+        elif d.kind == "marker" and d.role == "com":
+            c = xy(d.point)
+            ax.plot(c[0], c[1], marker="o", ms=_COM_MS, color=color, alpha=alpha)
+        elif d.kind == "marker":
+            p = xy(d.point)
+            marker, ms = _mass_marker(d.size)
             ax.plot(
                 p[0],
                 p[1],
                 marker=marker,
-                ms=5 if marker == "s" else 3,
+                ms=ms,
                 color=color,
                 alpha=alpha,
                 mfc=color if ls == "-" else "none",
@@ -223,36 +235,24 @@ def draw_configuration_3d(
     alpha: float = 1.0,
     lw: float = 1.0,
 ) -> None:
-    """:func:`draw_configuration` on a 3D axes (points with three components): cables,
-    the plate triangle of a spatial body with its centre of mass, point masses."""
+    """:func:`draw_configuration` on a 3D axes (points with three components): segments
+    by role, the outline of a spatial body with its centre of mass, point masses."""
 
-    def line(refs: list[str], width: float) -> None:
+    def line(refs: list[str], width: float, style: str) -> None:
         P = np.array([points[r][k] for r in refs])
-        ax.plot(P[:, 0], P[:, 1], P[:, 2], color=color, ls=ls, lw=width, alpha=alpha)
+        ax.plot(P[:, 0], P[:, 1], P[:, 2], color=color, ls=style, lw=width, alpha=alpha)
 
-    actuators = model_info.get("actuators", [])
-    cables = set(unilateral_names(actuators))
-    for act in actuators:
-        if act["name"] in cables:
-            line([act["a"], act["b"]], 0.7 * lw)
-    for body in model_info.get("bodies", []):
-        if body["type"] == "RigidBody3D":
-            line([*body["points"], body["points"][0]], 1.8 * lw)
-            c = points[f"{body['name']}.C"][k]
-            ax.plot([c[0]], [c[1]], [c[2]], marker="o", ms=2.5, color=color, alpha=alpha)
-        elif body["type"] == "PointMass":
-            p = points[body["point"]][k]
-            marker = "s" if body["mass"] >= 5 else "o"
-            ax.plot(
-                [p[0]],
-                [p[1]],
-                [p[2]],
-                marker=marker,
-                ms=5 if marker == "s" else 3,
-                color=color,
-                alpha=alpha,
-                mfc=color if ls == "-" else "none",
-            )
+    for d in model_drawables(model_info):
+        if d.kind == "segment":
+            width, style, _ = _SEGMENT_STYLE[d.role]
+            line([d.a, d.b], width * lw, style or ls)
+        elif d.kind == "polygon":
+            line([*d.points, d.points[0]], _POLYGON_LW * lw, ls)
+        elif d.kind == "marker":
+            p = points[d.point][k]
+            marker, ms = ("o", _COM_MS) if d.role == "com" else _mass_marker(d.size)
+            extra = {} if d.role == "com" else {"mfc": color if ls == "-" else "none"}
+            ax.plot([p[0]], [p[1]], [p[2]], marker=marker, ms=ms, color=color, alpha=alpha, **extra)
 
 
 def _strobe_3d(

@@ -10,9 +10,9 @@
   :mod:`servoctc.output.plotting` (same style as ``figure3.png``);
 * an interactive player of the motion (play/pause, time slider, speed) drawn on
   a ``<canvas>`` by a small hand-written script from the recorded point
-  positions (:class:`servoctc.output.animation.Scene`, embedded as JSON). A spatial
+  positions (:class:`servoctc.output.scene.Scene`, embedded as JSON). A spatial
   run's player is rotatable: it projects the 3D scene through an orthographic camera
-  (the projection of :class:`servoctc.output.animation.View`); drag to orbit, wheel to
+  (the projection of :class:`servoctc.output.scene.View`); drag to orbit, wheel to
   zoom, double-click to reset, buttons for the named views.
 
 Nothing is fetched from the network: the style sheet, the script and the data
@@ -38,7 +38,7 @@ from .._core.errors import ConfigError
 from .._core.jsonsafe import json_safe
 from .._version import __version__
 from . import plotting
-from .animation import build_scene
+from .scene import build_scene
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure

@@ -14,7 +14,7 @@
   var playBtn = document.getElementById("play");
   var speedSel = document.getElementById("speed");
   var timeEl = document.getElementById("time");
-  var t = scene.t, n = t.length, C = scene.colors;
+  var t = scene.t, n = t.length, C = scene.colors, links = scene.links || [];
   var frame = 0, playing = false, simTime = t[0], last = null;
   slider.max = String(n - 1);
   var is3d = scene.dim === 3, b = scene.bounds, pad = 40, proj, cam = null;
@@ -157,6 +157,7 @@
     if (scene.trace_desired) path(scene.trace_desired, scene.trace_desired.length, "#595959", 1.2, [6, 4]);
     // ghost: desired configuration
     scene.cables.forEach(function (c) { line(D(c.a, j), D(c.b, j), "rgba(154,154,154,0.55)", 1.5); });
+    links.forEach(function (k) { line(D(k.a, j), D(k.b, j), "rgba(154,154,154,0.55)", 1.5); });
     scene.bodies.forEach(function (bd) {
       if (bd.outline) polygon(bd.outline.map(function (r) { return D(r, j); }), null, "rgba(154,154,154,0.45)", 4);
       else line(D(bd.first, j), D(bd.second, j), "rgba(154,154,154,0.45)", 8, null, "round");
@@ -169,6 +170,12 @@
     // a spatial body: its translucent plate, under the cables (as in the animation)
     scene.bodies.forEach(function (bd) {
       if (bd.outline) polygon(bd.outline.map(function (r) { return P(r, j); }), "rgba(217,224,237,0.55)", "#000", 1.5);
+    });
+    // ropes, springs and rods in their role's style (C.links: colour, width, dash in widths)
+    links.forEach(function (k) {
+      var st = C.links[k.role] || { color: "#404040", width: 1.5, dash: null };
+      var w = 1.25 * st.width, dash = st.dash ? st.dash.map(function (x) { return x * w; }) : null;
+      line(P(k.a, j), P(k.b, j), st.color, w, dash);
     });
     // cables by tension
     scene.cables.forEach(function (c) {
@@ -196,7 +203,7 @@
     });
     scene.arrows.forEach(function (a) {
       var v = a.vector[j], f = scene.inputs[a.name][j];
-      arrow(P(a.point, j), v.map(function (x) { return x * a.scale; }), C.arrows[a.kind] || "#000",
+      arrow(P(a.point, j), v.map(function (x) { return x * a.scale; }), C.arrows[a.role] || "#000",
             a.name + " = " + f.toFixed(1) + " N");
     });
     if (is3d) {
@@ -316,7 +323,7 @@
     items.push(["#595959", "dashed", scene.trace_point + " desired"]);
   }
   scene.arrows.forEach(function (a) {
-    items.push([C.arrows[a.kind] || "#000", "solid", a.name + " (longest arrow = " + a.max_N.toPrecision(3) + " N)"]);
+    items.push([C.arrows[a.role] || "#000", "solid", a.name + " (longest arrow = " + a.max_N.toPrecision(3) + " N)"]);
   });
   var legend = document.getElementById("legend");
   items.forEach(function (it) {

@@ -1,0 +1,205 @@
+"""Elements say how they are drawn (servoctc.elements.drawing): the drawables of every
+built-in model refer to the model's own points and inputs, the renderers style every
+role, and a new actuator type is drawn by the figure, the scene and the animation
+without a line of output code."""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from servoctc import ModelError
+from servoctc.elements import ActuatorElement, Kinematics
+from servoctc.elements.drawing import (
+    ROLES,
+    Arrow,
+    BodyDirection,
+    CoordinateDirection,
+    Marker,
+    Polygon,
+    Segment,
+    element_drawables,
+    model_drawables,
+)
+from servoctc.elements.registry import ELEMENT_TYPES
+from servoctc.model.library import builtin_models, load_builtin
+from tests.helpers import pendulum_model
+
+
+@pytest.mark.parametrize("name", builtin_models())
+def test_drawables_of_every_builtin_model_refer_to_its_points_and_inputs(name):
+    model = load_builtin(name)
+    desc = model.describe()
+    points, inputs = set(model.point_names), set(model.input_names)
+    drawn = model_drawables(desc)
+    assert drawn
+    for d in drawn:
+        assert d.role in ROLES[d.kind]
+        refs = {
+            "segment": lambda x: [x.a, x.b],
+            "polygon": lambda x: list(x.points),
+            "marker": lambda x: [x.point],
+            "arrow": lambda x: [x.point] if x.point else [],
+        }[d.kind](d)
+        assert set(refs) <= points, (d, refs)
+        if d.kind == "arrow" or (d.kind == "segment" and d.role == "cable"):
+            assert d.input in inputs
+    # every actuator that is a cable (one-directional) is drawn as a cable segment
+    cables = {d.input for d in drawn if d.kind == "segment" and d.role == "cable"}
+    assert cables == set(model.unilateral_inputs)
+
+
+def test_the_paper_robot_drawn_from_its_description(paper_model):
+    drawn = model_drawables(paper_model.describe())
+    assert [d for d in drawn if isinstance(d, Segment)] == [
+        Segment("F_1", "cable", "P1", "P2", input="F_1"),
+        Segment("F_2", "cable", "P2", "P3", input="F_2"),
+        Segment("F_3", "cable", "P2", "P4", input="F_3"),
+        Segment("SU", "body", "P3", "P4"),  # its length constraint SU.length: no rod too
+    ]
+    assert [d for d in drawn if isinstance(d, Marker)] == [
+        Marker("CU", "mass", "P1", 20.0),
+        Marker("CC", "mass", "P2", 0.5),
+        Marker("SU", "com", "SU.C", 9.3),
+    ]
+    assert [d for d in drawn if isinstance(d, Arrow)] == [
+        Arrow("F_L", "drive", "F_L", CoordinateDirection("x1")),
+        Arrow("F_T", "thrust", "F_T", BodyDirection("SU", (1.0, 0.0)), point="SU.T"),
+    ]
+    spatial = model_drawables(load_builtin("acroboter_spatial").describe())
+    assert [d for d in spatial if isinstance(d, Polygon)] == [
+        Polygon("SU", "body", ("A1", "A2", "A3"))
+    ]
+
+
+def test_drawables_are_checked_and_unknown_types_draw_nothing():
+    with pytest.raises(ModelError, match=r"role='wire' is not a segment role; expected one of"):
+        Segment("X", "wire", "A", "B")
+    with pytest.raises(ModelError, match="a 'cable' segment needs the input"):
+        Segment("X", "cable", "A", "B")
+    # a custom element class of a stored run, not defined in this process
+    assert element_drawables({"type": "Rocket", "name": "R"}) == ()
+    assert model_drawables({"actuators": [{"type": "Rocket", "name": "R"}]}) == ()
+
+
+def test_every_role_has_a_style_in_every_renderer():
+    from servoctc.output.plotting import _SEGMENT_STYLE
+    from servoctc.output.scene import ARROW_COLORS, LINK_STYLES
+
+    assert set(_SEGMENT_STYLE) == set(ROLES["segment"])
+    assert set(LINK_STYLES) == set(ROLES["segment"]) - {"cable", "body"}
+    assert set(ARROW_COLORS) == set(ROLES["arrow"])
+
+
+def test_the_players_tension_stops_are_matplotlibs_colour_map():
+    from matplotlib import colormaps
+    from matplotlib.colors import to_hex
+
+    from servoctc.output.scene import TENSION_CMAP, TENSION_STOPS
+
+    cm = colormaps[TENSION_CMAP]
+    assert list(TENSION_STOPS) == [to_hex(cm(k / 8)) for k in range(9)]
+
+
+def _pendulum_run(t_final=0.3):
+    import servoctc as sc
+
+    model = pendulum_model()
+    ref = sc.Reference({"x": 0.3 * sc.ramp(0.1, 0.4)})
+    ctrl = sc.ServoConstraintCTC(model, KP=[40.0, 0.0], KD=[15.0, 0.0], h=0.01)
+    plant = sc.BaumgartePlant(model, sc.Baumgarte(alpha=40.0, beta=60.0))
+    return sc.simulate(model, ctrl, plant, ref, t_final=t_final, q0=[0.0, -1.0])
+
+
+def test_a_rigid_rod_is_drawn_between_its_points(tmp_path):
+    """The pendulum's rod (a distance constraint) is a line from the pivot to the bob in
+    the figure, the scene and every animation frame (it was left out before)."""
+    from matplotlib.figure import Figure
+
+    from servoctc.output.animation import _Renderer, build_scene
+    from servoctc.output.plotting import draw_configuration
+
+    res = _pendulum_run()
+    scene = build_scene(res)
+    assert scene.links == ({"name": "|A-P|", "role": "rod", "a": "A", "b": "P"},)
+    rend = _Renderer(scene, speed=1.0, dpi=30, figsize=(6.4, 4.8))
+    for j in (0, scene.frames - 1):
+        rend.draw(j)
+        np.testing.assert_array_equal(
+            np.array(rend.links[0].get_data()).T, [res.points["A"][j], res.points["P"][j]]
+        )
+    ax = Figure().add_subplot()
+    draw_configuration(ax, res.info.model, res.points, 5)
+    (rod,) = [ln for ln in ax.lines if len(ln.get_xdata()) == 2]
+    np.testing.assert_array_equal(
+        np.array(rod.get_data()).T, [res.points["A"][5], res.points["P"][5]]
+    )
+
+
+@pytest.fixture
+def tether_type():
+    """A new actuator type, defined here only: a tether that pulls its ``tip`` towards its
+    ``anchor`` (tension >= 0), drawn as a cable between them. It is unregistered after the
+    test."""
+    saved = dict(ELEMENT_TYPES)
+
+    class Tether(ActuatorElement):
+        unilateral: ClassVar[bool] = True
+
+        def __init__(self, name: str, anchor: str, tip: str) -> None:
+            self.name, self.anchor, self.tip = name, anchor, tip
+
+        def column(self, kin: Kinematics) -> ca.SX:
+            d = kin.position(self.anchor) - kin.position(self.tip)
+            n = d / ca.norm_2(d)
+            jac = kin.point_jacobian(self.tip) - kin.point_jacobian(self.anchor)
+            return ca.mtimes(jac.T, n)
+
+        def describe(self) -> dict:
+            return {"type": "Tether", "name": self.name, "anchor": self.anchor, "tip": self.tip}
+
+        @classmethod
+        def drawables(cls, description: dict) -> tuple:
+            d = description
+            return (Segment(d["name"], "cable", d["anchor"], d["tip"], input=d["name"]),)
+
+    yield Tether
+    ELEMENT_TYPES.clear()
+    ELEMENT_TYPES.update(saved)
+
+
+def test_a_new_actuator_type_draws_itself(tether_type, tmp_path):
+    """A bob held by a tether from a fixed anchor above it and pushed along x: the scene's
+    cable is the tether, between its own ends, coloured by its tension; the figure draws
+    the same line; no output module knows the type."""
+    import servoctc as sc
+    from servoctc.elements import Coordinate, LinearDrive, Point, PointMass
+    from servoctc.output.animation import _Renderer, animate, build_scene
+
+    model = sc.Model(
+        coordinates=("x", "z"),
+        points=(Point("A", (0.0, 0.0)), Point("P", ("x", "z"))),
+        bodies=(PointMass("bob", "P", 1.0),),
+        actuators=(LinearDrive("x", name="F"), tether_type("T", "A", "P")),
+        outputs=(Coordinate("x"), Coordinate("z")),
+    )
+    ref = sc.Reference({"x": 0.2 * sc.ramp(0.0, 0.3), "z": -1.0 + 0.0 * sc.ramp(0.0, 0.3)})
+    ctrl = sc.ServoConstraintCTC(model, KP=[40.0, 40.0], KD=[15.0, 15.0], h=0.01)
+    plant = sc.BaumgartePlant(model, sc.Baumgarte(alpha=40.0, beta=60.0))
+    res = sc.simulate(model, ctrl, plant, ref, t_final=0.3, q0=[0.0, -1.0])
+    tension = res.u[:, res.inputs.index("T")]
+    assert tension.min() > 9.0  # it holds the bob's weight (9.81 N at rest)
+    scene = build_scene(res)
+    assert scene.cables == ({"name": "T", "a": "A", "b": "P"},)
+    rend = _Renderer(scene, speed=1.0, dpi=30, figsize=(6.4, 4.8))
+    j = scene.frames - 1
+    rend.draw(j)
+    line = rend.cables["T"]
+    np.testing.assert_array_equal(
+        np.array(line.get_data()).T, [res.points["A"][j], res.points["P"][j]]
+    )
+    assert line.get_color() == rend.cmap(rend.norm(tension[j]))
+    assert animate(res, tmp_path / "tether.gif", fps=10, dpi=30).frames == 4
