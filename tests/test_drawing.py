@@ -1,18 +1,14 @@
 """Elements say how they are drawn (servoctc.elements.drawing): the drawables of every
 built-in model refer to the model's own points and inputs, the renderers style every
-role, and a new actuator type is drawn by the figure, the scene and the animation
-without a line of output code."""
+role, rods are drawn (tests/test_element_extension.py: a new actuator type draws
+itself)."""
 
 from __future__ import annotations
 
-from typing import ClassVar
-
-import casadi as ca
 import numpy as np
 import pytest
 
 from servoctc import ModelError
-from servoctc.elements import ActuatorElement, Kinematics
 from servoctc.elements.drawing import (
     ROLES,
     Arrow,
@@ -24,7 +20,6 @@ from servoctc.elements.drawing import (
     element_drawables,
     model_drawables,
 )
-from servoctc.elements.registry import ELEMENT_TYPES
 from servoctc.model.library import builtin_models, load_builtin
 from tests.helpers import pendulum_model
 
@@ -137,69 +132,3 @@ def test_a_rigid_rod_is_drawn_between_its_points(tmp_path):
     np.testing.assert_array_equal(
         np.array(rod.get_data()).T, [res.points["A"][5], res.points["P"][5]]
     )
-
-
-@pytest.fixture
-def tether_type():
-    """A new actuator type, defined here only: a tether that pulls its ``tip`` towards its
-    ``anchor`` (tension >= 0), drawn as a cable between them. It is unregistered after the
-    test."""
-    saved = dict(ELEMENT_TYPES)
-
-    class Tether(ActuatorElement):
-        unilateral: ClassVar[bool] = True
-
-        def __init__(self, name: str, anchor: str, tip: str) -> None:
-            self.name, self.anchor, self.tip = name, anchor, tip
-
-        def column(self, kin: Kinematics) -> ca.SX:
-            d = kin.position(self.anchor) - kin.position(self.tip)
-            n = d / ca.norm_2(d)
-            jac = kin.point_jacobian(self.tip) - kin.point_jacobian(self.anchor)
-            return ca.mtimes(jac.T, n)
-
-        def describe(self) -> dict:
-            return {"type": "Tether", "name": self.name, "anchor": self.anchor, "tip": self.tip}
-
-        @classmethod
-        def drawables(cls, description: dict) -> tuple:
-            d = description
-            return (Segment(d["name"], "cable", d["anchor"], d["tip"], input=d["name"]),)
-
-    yield Tether
-    ELEMENT_TYPES.clear()
-    ELEMENT_TYPES.update(saved)
-
-
-def test_a_new_actuator_type_draws_itself(tether_type, tmp_path):
-    """A bob held by a tether from a fixed anchor above it and pushed along x: the scene's
-    cable is the tether, between its own ends, coloured by its tension; the figure draws
-    the same line; no output module knows the type."""
-    import servoctc as sc
-    from servoctc.elements import Coordinate, LinearDrive, Point, PointMass
-    from servoctc.output.animation import _Renderer, animate, build_scene
-
-    model = sc.Model(
-        coordinates=("x", "z"),
-        points=(Point("A", (0.0, 0.0)), Point("P", ("x", "z"))),
-        bodies=(PointMass("bob", "P", 1.0),),
-        actuators=(LinearDrive("x", name="F"), tether_type("T", "A", "P")),
-        outputs=(Coordinate("x"), Coordinate("z")),
-    )
-    ref = sc.Reference({"x": 0.2 * sc.ramp(0.0, 0.3), "z": -1.0 + 0.0 * sc.ramp(0.0, 0.3)})
-    ctrl = sc.ServoConstraintCTC(model, KP=[40.0, 40.0], KD=[15.0, 15.0], h=0.01)
-    plant = sc.BaumgartePlant(model, sc.Baumgarte(alpha=40.0, beta=60.0))
-    res = sc.simulate(model, ctrl, plant, ref, t_final=0.3, q0=[0.0, -1.0])
-    tension = res.u[:, res.inputs.index("T")]
-    assert tension.min() > 9.0  # it holds the bob's weight (9.81 N at rest)
-    scene = build_scene(res)
-    assert scene.cables == ({"name": "T", "a": "A", "b": "P"},)
-    rend = _Renderer(scene, speed=1.0, dpi=30, figsize=(6.4, 4.8))
-    j = scene.frames - 1
-    rend.draw(j)
-    line = rend.cables["T"]
-    np.testing.assert_array_equal(
-        np.array(line.get_data()).T, [res.points["A"][j], res.points["P"][j]]
-    )
-    assert line.get_color() == rend.cmap(rend.norm(tension[j]))
-    assert animate(res, tmp_path / "tether.gif", fps=10, dpi=30).frames == 4

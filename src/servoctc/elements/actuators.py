@@ -69,6 +69,18 @@ class LinearDrive(ActuatorElement):
         name = description["name"]
         return (Arrow(name, "drive", name, CoordinateDirection(description["coordinate"])),)
 
+    def mjcf(self, ctx: Any) -> None:
+        """MJCF export (:mod:`servoctc.plants.mjcf`): a ``motor`` of gear 1 on the slide
+        joint of its coordinate."""
+        if not ctx.is_slide(self.coordinate):
+            raise ctx.error(
+                f"LinearDrive {self.name!r}: coordinate {self.coordinate!r} is "
+                "not a slide joint in MuJoCo (a dependent coordinate: of a planar body's "
+                "second point, a pendulum's bob, a spatial body's basic points or "
+                "vector); a force on it is no joint motor"
+            )
+        ctx.motor(self.name, joint=self.coordinate, gear="1")
+
 
 @dataclass(frozen=True, slots=True)
 class Cable(ActuatorElement):
@@ -120,6 +132,15 @@ class Cable(ActuatorElement):
         """A segment between its ends, coloured by its tension."""
         name = description["name"]
         return (Segment(name, "cable", description["a"], description["b"], input=name),)
+
+    def mjcf(self, ctx: Any) -> None:
+        """MJCF export (:mod:`servoctc.plants.mjcf`): a spatial tendon ``"<name>.cable"``
+        through the sites of its ends and a ``motor`` of gear -1 on it (a tendon's force
+        is positive lengthening it, the tension pulls the ends together), its control
+        limited to ``>= 0`` (a slack cable) unless the export's ``unilateral_cables`` is
+        off."""
+        tendon = ctx.spatial_tendon(f"{self.name}.cable", (self.a, self.b))
+        ctx.motor(self.name, tendon=tendon, gear="-1", one_sided=self.unilateral)
 
 
 @dataclass(frozen=True, slots=True)
@@ -193,6 +214,14 @@ class Thruster(ActuatorElement):
         direction = BodyDirection(body, tuple(float(x) for x in description["local_direction"]))
         point = f"{body}.{description['local_point']}"
         return (Arrow(name, "thrust", name, direction, point=point),)
+
+    def mjcf(self, ctx: Any) -> None:
+        """MJCF export (:mod:`servoctc.plants.mjcf`): a ``motor`` on the site of its local
+        point, gear = its direction in the body's MuJoCo frame (the body's
+        ``mjcf_frame_vector``)."""
+        body = ctx.rigid_body(self.body, f"Thruster {self.name!r}")
+        gear = np.array([*body.mjcf_frame_vector(self.local_direction), 0.0, 0.0, 0.0])
+        ctx.motor(self.name, site=f"{self.body}.{self.local_point}", gear=gear)
 
 
 #: the ``"type"`` of the actuator descriptions (``describe()``) whose input is unilateral

@@ -225,6 +225,7 @@ class ActuatorElement(ABC):
     def __init_subclass__(cls, **kwargs: object) -> None:
         super().__init_subclass__(**kwargs)
         register_element(cls)
+
     unilateral: ClassVar[bool] = False
 
     @abstractmethod

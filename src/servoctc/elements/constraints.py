@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 
@@ -55,6 +56,31 @@ class RigidDistance(ConstraintElement):
         :func:`~servoctc.elements.drawing.model_drawables`)."""
         d = description
         return (Segment(d["name"], "rod", d["first"], d["second"]),)
+
+    def mjcf_rod(self) -> tuple[str, str, float]:
+        """MJCF export (:mod:`servoctc.plants.mjcf`): the two points and the length of this
+        distance, a rod that may become a pendulum's hinge (a point mass at one end)."""
+        return self.first, self.second, self.length
+
+    def mjcf(self, ctx: Any) -> None:
+        """MJCF export: a distance between two points of one MuJoCo body is the body's own
+        (checked against its geometry); between two bodies (a closed chain) it is
+        refused."""
+        body_a, body_b = ctx.body_of(self.first), ctx.body_of(self.second)
+        if body_a is not None and body_a == body_b:
+            d = ctx.distance(self.first, self.second)
+            if abs(d - self.length) > 1e-9 * max(1.0, self.length):
+                raise ctx.error(
+                    f"RigidDistance {self.name!r}: length {self.length} m differs "
+                    f"from the distance {d:.12g} m of the two points in body {body_a!r}"
+                )
+            return  # internal to one rigid body
+        names = [("the world" if b is None else repr(b)) for b in (body_a, body_b)]
+        raise ctx.error(
+            f"RigidDistance {self.name!r} between {self.first!r} and {self.second!r} "
+            f"joins two separate bodies ({names[0]}, {names[1]}) that do not form a tree "
+            "joint; MuJoCo could only approximate it by a soft equality constraint"
+        )
 
 
 @dataclass(frozen=True, slots=True)

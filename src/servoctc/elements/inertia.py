@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
 import casadi as ca
 import numpy as np
@@ -58,6 +58,25 @@ class PointMass(InertialElement):
         """A marker at its point, sized by its mass."""
         d = description
         return (Marker(d["name"], "mass", d["point"], size=float(d["mass"])),)
+
+    #: MJCF export (:mod:`servoctc.plants.mjcf`): placed after the rigid bodies
+    mjcf_stage: ClassVar[int] = 2
+
+    def mjcf_place(self, ctx: Any, *, root: bool) -> bool:
+        """MJCF export: join the MuJoCo body that carries its point (a fixed point: no
+        dynamics), else hang as a pendulum's bob at the end of a rod from a placed point;
+        as a new ``root``, a body on one slide joint per coordinate of its point."""
+        owner = f"PointMass {self.name!r}"
+        if root:
+            ctx.point_body(owner, self.name, self.point, self.mass)
+            return True
+        return ctx.merge_mass(self.point, self.mass) or ctx.bob(
+            owner, self.name, self.point, self.mass
+        )
+
+    def mjcf_root_cost(self, ctx: Any) -> int:
+        """MJCF export: as a new root, the one with the fewest slide joints first."""
+        return ctx.free_coordinates(self.point)
 
 
 _S = {
@@ -297,6 +316,48 @@ class RigidBody2D(InertialElement):
         ez = ex @ _S[description.get("zbar_side", "left")].T
         dx, dz = local
         return dx * ex + dz * ez
+
+    #: MJCF export (:mod:`servoctc.plants.mjcf`): placed before the point masses
+    mjcf_stage: ClassVar[int] = 1
+
+    def mjcf_frame_vector(self, local: tuple[float, ...]) -> tuple[float, float, float]:
+        """MJCF export: a local point or direction ``(a, b)`` in the MuJoCo body's frame
+        (origin ``P_i``, x along x-bar, z-bar along ``+z`` ("left") or ``-z`` ("right")):
+        ``(a, 0, +-b)``."""
+        sign = 1.0 if self.zbar_side == "left" else -1.0
+        a, b = local
+        return (a, 0.0, sign * b)
+
+    def mjcf_place(self, ctx: Any, *, root: bool) -> bool:
+        """MJCF export: a body hinged (``"<name>.angle"``, axis ``-y``) at its first point
+        on a placed body or a fixed point, or as a new ``root`` free in the plane
+        (slide-x, slide-z and the hinge); its second point's coordinates are dependent
+        ones, its base length disappears into the body."""
+        fv = self.mjcf_frame_vector
+        sites = {f"{self.name}.{k}": fv(p) for k, p in {"C": self.com, **self.local_points}.items()}
+        return ctx.planar_body(
+            f"RigidBody2D {self.name!r}",
+            self.name,
+            self.first,
+            self.second,
+            self.length,
+            mass=(self.mass, fv(self.com), self.inertia_com),
+            sites=sites,
+            root=root,
+        )
+
+    def mjcf_root_cost(self, ctx: Any) -> int:
+        """MJCF export: any planar body is as good a root as another."""
+        return 0
+
+    def mjcf_unplaceable(self) -> str:
+        """MJCF export: why the body could be placed neither hinged nor as a root."""
+        return (
+            f"RigidBody2D {self.name!r} ({self.first!r} -> {self.second!r}) cannot be "
+            "placed: the export builds planar bodies free in the plane (slide-x, slide-z, "
+            "hinge-y) or hinged at their first point (on a fixed point or another body), "
+            "with a second point whose coordinates are the body's own"
+        )
 
 
 class _FrozenDict(dict):
@@ -620,6 +681,36 @@ class RigidBody3D(InertialElement):
         if rotation is None:
             return None
         return rotation @ np.asarray(local, dtype=float)
+
+    #: MJCF export (:mod:`servoctc.plants.mjcf`): placed first (a root on a free joint)
+    mjcf_stage: ClassVar[int] = 0
+
+    def mjcf_frame_vector(self, local: tuple[float, ...]) -> tuple[float, ...]:
+        """MJCF export: the MuJoCo body's frame is the local frame."""
+        return tuple(local)
+
+    def mjcf_place(self, ctx: Any, *, root: bool) -> bool:
+        """MJCF export: a root body on a free joint ``"<name>.free"`` whose frame is the
+        local frame; its basic points and vector must be coordinates of its own (its six
+        constraints disappear into the body)."""
+        sites = dict(zip(self.points, self.points_local, strict=True))
+        for key, xb in {"C": self.com, **self.local_points}.items():
+            sites[f"{self.name}.{key}"] = xb
+        ctx.free_body(
+            f"RigidBody3D {self.name!r}",
+            self.name,
+            self.points,
+            self.vector,
+            mass=(self.mass, self.com, self.inertia_tensor),
+            sites=sites,
+            local=(*self.points_local, self.vector_local),
+            binv=np.linalg.inv(self.basis_matrix()),
+        )
+        return True
+
+    def mjcf_root_cost(self, ctx: Any) -> int:
+        """MJCF export: placed as a root in any case."""
+        return 0
 
 
 def _numeric(value: object) -> bool:

@@ -6,7 +6,8 @@
   optional extra ``servoctc[mujoco]``).
 """
 
-from .mjcf import CoordinateMap, MjcfExport, MjcfExportError, to_mjcf, write_mjcf
+from .coordinate_map import CoordinateMap
+from .mjcf import MjcfExport, MjcfExportError, to_mjcf, write_mjcf
 from .mujoco_plant import MUJOCO_EXTRA, MujocoPlant, import_mujoco, mujoco_version
 
 __all__ = [

@@ -4,9 +4,10 @@
 h)``:
 
 1. maps the natural coordinates ``(q, qdot)`` to MuJoCo's ``(qpos, qvel)``
-   (:class:`~servoctc.plants.mjcf.CoordinateMap`; a state off the geometric constraints is
-   projected onto them; a spatial body's free joint takes its position and quaternion,
-   its linear velocity in the world frame and its angular velocity in the body frame);
+   (:class:`~servoctc.plants.coordinate_map.CoordinateMap`; a state off the geometric
+   constraints is projected onto them; a spatial body's free joint takes its position and
+   quaternion, its linear velocity in the world frame and its angular velocity in the body
+   frame);
 2. sets ``ctrl = u`` (the model's input order), held over the step (zero-order hold); a
    cable's negative tension is clamped to zero by its ``ctrlrange``;
 3. integrates ``substeps`` steps of MuJoCo's RK4 (``mjINT_RK4``) with time step
