@@ -56,19 +56,11 @@ def _tether_class(exports: bool) -> type:
 
 
 @pytest.fixture
-def tether():
-    """The Tether class (with an MJCF exporter), unregistered after the test."""
+def registry():
+    """The element registry, restored after the test (the Tether classes defined in it
+    are unregistered)."""
     saved = dict(ELEMENT_TYPES)
-    yield _tether_class(True)
-    ELEMENT_TYPES.clear()
-    ELEMENT_TYPES.update(saved)
-
-
-@pytest.fixture
-def mute_tether():
-    """The Tether class without an MJCF exporter, unregistered after the test."""
-    saved = dict(ELEMENT_TYPES)
-    yield _tether_class(False)
+    yield ELEMENT_TYPES
     ELEMENT_TYPES.clear()
     ELEMENT_TYPES.update(saved)
 
@@ -85,18 +77,20 @@ def _bob_on_tether(cls: type) -> sc.Model:
     )
 
 
-def test_a_new_actuator_type_draws_itself(tether, tmp_path):
+def test_a_new_actuator_type_draws_itself(registry, tmp_path):
     """The scene's cable is the tether, between its own ends, coloured by its tension; no
     output module knows the type."""
     from servoctc.output.animation import _Renderer, animate, build_scene
 
-    model = _bob_on_tether(tether)
+    model = _bob_on_tether(_tether_class(exports=True))
     ref = sc.Reference({"x": 0.2 * sc.ramp(0.0, 0.3), "z": -1.0})
     ctrl = sc.ServoConstraintCTC(model, KP=[40.0, 40.0], KD=[15.0, 15.0], h=0.01)
     plant = sc.BaumgartePlant(model, sc.Baumgarte(alpha=40.0, beta=60.0))
     res = sc.simulate(model, ctrl, plant, ref, t_final=0.3, q0=[0.0, -1.0])
     tension = res.u[:, res.inputs.index("T")]
     assert tension.min() > 9.0  # it holds the bob's weight (9.81 N at rest)
+    # a one-directional input by its class (the result's description names the type)
+    assert res.unilateral_inputs == ("T",)
     scene = build_scene(res)
     assert scene.cables == ({"name": "T", "a": "A", "b": "P"},)
     rend = _Renderer(scene, speed=1.0, dpi=30, figsize=(6.4, 4.8))
@@ -110,11 +104,11 @@ def test_a_new_actuator_type_draws_itself(tether, tmp_path):
     assert animate(res, tmp_path / "tether.gif", fps=10, dpi=30).frames == 4
 
 
-def test_a_new_actuator_type_exports_itself_to_mujoco(tether):
+def test_a_new_actuator_type_exports_itself_to_mujoco(registry):
     """Its tendon and motor are in the MJCF; with MuJoCo, the generalised force of a
     tension of 10 N is servoctc's ``H`` column times 10 (MuJoCo's tendon moment against
     the column from algorithmic differentiation)."""
-    model = _bob_on_tether(tether)
+    model = _bob_on_tether(_tether_class(exports=True))
     ex = to_mjcf(model)
     assert ex.actuators == ("F", "T")
     assert '<spatial name="T.tether" width="0.003">' in ex.xml
@@ -132,13 +126,13 @@ def test_a_new_actuator_type_exports_itself_to_mujoco(tether):
     np.testing.assert_allclose(d.qfrc_actuator, 10.0 * model.H(q)[:, 1], rtol=0, atol=1e-12)
 
 
-def test_an_element_type_with_no_exporter_is_refused_by_name(mute_tether):
+def test_an_element_type_with_no_exporter_is_refused_by_name(registry):
     with pytest.raises(
         MjcfExportError,
         match=r"^MJCF export: actuator 'T' \(Tether\) is not supported; the export knows "
         r"LinearDrive, Cable and Thruster$",
     ):
-        to_mjcf(_bob_on_tether(mute_tether))
+        to_mjcf(_bob_on_tether(_tether_class(exports=False)))
     from servoctc.model.library import load_builtin
 
     with pytest.raises(

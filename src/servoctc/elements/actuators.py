@@ -21,6 +21,7 @@ from .._core import validate as v
 from .._core.errors import ModelError
 from .base import ActuatorElement, Kinematics
 from .drawing import Arrow, BodyDirection, CoordinateDirection, Drawable, Segment
+from .registry import ELEMENT_TYPES
 
 __all__ = [
     "UNILATERAL_TYPES",
@@ -224,7 +225,8 @@ class Thruster(ActuatorElement):
         ctx.motor(self.name, site=f"{self.body}.{self.local_point}", gear=gear)
 
 
-#: the ``"type"`` of the actuator descriptions (``describe()``) whose input is unilateral
+#: the ``"type"`` of the built-in actuator descriptions (``describe()``) whose input is
+#: unilateral (:func:`unilateral_names` asks the registry, which knows every type defined)
 UNILATERAL_TYPES: frozenset[str] = frozenset(
     cls.__name__ for cls in (LinearDrive, Cable, Thruster) if cls.unilateral
 )
@@ -233,9 +235,11 @@ UNILATERAL_TYPES: frozenset[str] = frozenset(
 def unilateral_names(descriptions: Iterable[Mapping[str, Any]]) -> tuple[str, ...]:
     """The names of the unilateral inputs among recorded actuator descriptions (the
     ``"actuators"`` list of ``Model.describe()``, as a result file records it), in
-    their order."""
+    their order: those whose registered type (:mod:`servoctc.elements.registry`) has
+    ``unilateral = True`` (a type not registered in this process is not)."""
     return tuple(
         str(d["name"])
         for d in descriptions
-        if d.get("type") in UNILATERAL_TYPES and d.get("name") is not None
+        if getattr(ELEMENT_TYPES.get(d.get("type")), "unilateral", False)  # type: ignore[arg-type]
+        and d.get("name") is not None
     )

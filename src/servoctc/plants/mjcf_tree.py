@@ -63,7 +63,8 @@ class Body:
     parent: Body | None
     pos: np.ndarray  # origin in the parent's frame (3-D), at zero joint angles
     joints: list[tuple[str, str, np.ndarray]] = field(default_factory=list)  # name, type, axis
-    #: m, c, inertia about c: I_y (planar) or the 3 x 3 tensor in the body axes (spatial)
+    #: ``(m, c, inertia about c)``: ``I_y`` (planar) or the 3 x 3 tensor in the body axes
+    #: (spatial)
     masses: list[tuple[float, np.ndarray, Any]] = field(default_factory=list)
     sites: dict[str, np.ndarray] = field(default_factory=dict)  # local positions (3-D)
     slides: list[tuple[str, int, int]] = field(default_factory=list)
