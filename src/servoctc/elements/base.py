@@ -23,16 +23,13 @@ point reference with an axis (``"P2.z"``, ``"SU.O.x"``).
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from typing import TYPE_CHECKING, ClassVar
+from typing import ClassVar
 
 import casadi as ca
 import numpy as np
 
 from .._core.errors import ModelError
 from .registry import register_element
-
-if TYPE_CHECKING:
-    from .drawing import Drawable
 
 
 class Kinematics:
@@ -168,12 +165,6 @@ class InertialElement(ABC):
     @abstractmethod
     def describe(self) -> dict: ...
 
-    @classmethod
-    def drawables(cls, description: dict) -> tuple[Drawable, ...]:
-        """How an element of this type is drawn (:mod:`servoctc.elements.drawing`), from its
-        description (``describe()``) alone. Default: not drawn."""
-        return ()
-
 
 class ConstraintElement(ABC):
     """Contract for geometric (holonomic, scleronomic) constraints ``phi(q) = 0``.
@@ -198,12 +189,6 @@ class ConstraintElement(ABC):
     @abstractmethod
     def describe(self) -> dict: ...
 
-    @classmethod
-    def drawables(cls, description: dict) -> tuple[Drawable, ...]:
-        """How an element of this type is drawn (:mod:`servoctc.elements.drawing`), from its
-        description (``describe()``) alone. Default: not drawn."""
-        return ()
-
 
 class ActuatorElement(ABC):
     """Contract for actuators: one scalar input, one column of ``H(q)``.
@@ -225,7 +210,6 @@ class ActuatorElement(ABC):
     def __init_subclass__(cls, **kwargs: object) -> None:
         super().__init_subclass__(**kwargs)
         register_element(cls)
-
     unilateral: ClassVar[bool] = False
 
     @abstractmethod
@@ -233,12 +217,6 @@ class ActuatorElement(ABC):
 
     @abstractmethod
     def describe(self) -> dict: ...
-
-    @classmethod
-    def drawables(cls, description: dict) -> tuple[Drawable, ...]:
-        """How an element of this type is drawn (:mod:`servoctc.elements.drawing`), from its
-        description (``describe()``) alone. Default: not drawn."""
-        return ()
 
 
 class OutputElement(ABC):
@@ -262,9 +240,3 @@ class OutputElement(ABC):
 
     @abstractmethod
     def describe(self) -> dict: ...
-
-    @classmethod
-    def drawables(cls, description: dict) -> tuple[Drawable, ...]:
-        """How an element of this type is drawn (:mod:`servoctc.elements.drawing`), from its
-        description (``describe()``) alone. Default: not drawn."""
-        return ()

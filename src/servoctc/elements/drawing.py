@@ -170,8 +170,9 @@ Drawable = Segment | Polygon | Marker | Arrow
 
 def element_drawables(description: Mapping[str, Any]) -> tuple[Drawable, ...]:
     """The drawables of one element description (``describe()``): its registered class's
-    ``drawables``; none for a type that is not registered in this process (a custom
-    element class of a stored run, whose module is not imported)."""
+    ``drawables``; none for a class that has no ``drawables`` (points, outputs, a
+    coordinate's force or inertia) or a type that is not registered in this process (a
+    custom element class of a stored run, whose module is not imported)."""
     cls = ELEMENT_TYPES.get(description.get("type"))  # type: ignore[arg-type]
     draw = getattr(cls, "drawables", None)
     return () if draw is None else tuple(draw(dict(description)))

@@ -70,12 +70,6 @@ class ForceElement(ABC):
     @abstractmethod
     def describe(self) -> dict: ...
 
-    @classmethod
-    def drawables(cls, description: dict) -> tuple[Drawable, ...]:
-        """How an element of this type is drawn (:mod:`servoctc.elements.drawing`), from its
-        description (``describe()``) alone. Default: not drawn."""
-        return ()
-
 
 def _nonnegative(owner: str, key: str, value: float) -> float:
     x = v.finite(owner, key, value)

@@ -7,7 +7,6 @@ from typing import ClassVar
 
 from .._core import validate as v
 from .._core.errors import ModelError
-from .drawing import Drawable
 from .registry import register_element
 
 
@@ -54,8 +53,3 @@ class Point:
 
     def describe(self) -> dict:
         return {"type": "Point", "name": self.name, "components": list(self.components)}
-
-    @classmethod
-    def drawables(cls, description: dict) -> tuple[Drawable, ...]:
-        """A point is not drawn by itself (the elements at it are)."""
-        return ()
