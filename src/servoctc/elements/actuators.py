@@ -20,6 +20,8 @@ import numpy as np
 from .._core import validate as v
 from .._core.errors import ModelError
 from .base import ActuatorElement, Kinematics
+from .drawing import Arrow, BodyDirection, CoordinateDirection, Drawable, Segment
+from .registry import ELEMENT_TYPES
 
 __all__ = [
     "UNILATERAL_TYPES",
@@ -61,6 +63,24 @@ class LinearDrive(ActuatorElement):
 
     def describe(self) -> dict:
         return {"type": "LinearDrive", "name": self.name, "coordinate": self.coordinate}
+
+    @classmethod
+    def drawables(cls, description: dict) -> tuple[Drawable, ...]:
+        """An arrow of the drive's force along its coordinate's axis."""
+        name = description["name"]
+        return (Arrow(name, "drive", name, CoordinateDirection(description["coordinate"])),)
+
+    def mjcf(self, ctx: Any) -> None:
+        """MJCF export (:mod:`servoctc.plants.mjcf`): a ``motor`` of gear 1 on the slide
+        joint of its coordinate."""
+        if not ctx.is_slide(self.coordinate):
+            raise ctx.error(
+                f"LinearDrive {self.name!r}: coordinate {self.coordinate!r} is "
+                "not a slide joint in MuJoCo (a dependent coordinate: of a planar body's "
+                "second point, a pendulum's bob, a spatial body's basic points or "
+                "vector); a force on it is no joint motor"
+            )
+        ctx.motor(self.name, joint=self.coordinate, gear="1")
 
 
 @dataclass(frozen=True, slots=True)
@@ -107,6 +127,21 @@ class Cable(ActuatorElement):
 
     def describe(self) -> dict:
         return {"type": "Cable", "name": self.name, "a": self.a, "b": self.b}
+
+    @classmethod
+    def drawables(cls, description: dict) -> tuple[Drawable, ...]:
+        """A segment between its ends, coloured by its tension."""
+        name = description["name"]
+        return (Segment(name, "cable", description["a"], description["b"], input=name),)
+
+    def mjcf(self, ctx: Any) -> None:
+        """MJCF export (:mod:`servoctc.plants.mjcf`): a spatial tendon ``"<name>.cable"``
+        through the sites of its ends and a ``motor`` of gear -1 on it (a tendon's force
+        is positive lengthening it, the tension pulls the ends together), its control
+        limited to ``>= 0`` (a slack cable) unless the export's ``unilateral_cables`` is
+        off."""
+        tendon = ctx.spatial_tendon(f"{self.name}.cable", (self.a, self.b))
+        ctx.motor(self.name, tendon=tendon, gear="-1", one_sided=self.unilateral)
 
 
 @dataclass(frozen=True, slots=True)
@@ -173,8 +208,25 @@ class Thruster(ActuatorElement):
             "local_direction": list(self.local_direction),
         }
 
+    @classmethod
+    def drawables(cls, description: dict) -> tuple[Drawable, ...]:
+        """An arrow of the thrust at its point, along its body-fixed direction."""
+        name, body = description["name"], description["body"]
+        direction = BodyDirection(body, tuple(float(x) for x in description["local_direction"]))
+        point = f"{body}.{description['local_point']}"
+        return (Arrow(name, "thrust", name, direction, point=point),)
 
-#: the ``"type"`` of the actuator descriptions (``describe()``) whose input is unilateral
+    def mjcf(self, ctx: Any) -> None:
+        """MJCF export (:mod:`servoctc.plants.mjcf`): a ``motor`` on the site of its local
+        point, gear = its direction in the body's MuJoCo frame (the body's
+        ``mjcf_frame_vector``)."""
+        body = ctx.rigid_body(self.body, f"Thruster {self.name!r}")
+        gear = np.array([*body.mjcf_frame_vector(self.local_direction), 0.0, 0.0, 0.0])
+        ctx.motor(self.name, site=f"{self.body}.{self.local_point}", gear=gear)
+
+
+#: the ``"type"`` of the built-in actuator descriptions (``describe()``) whose input is
+#: unilateral (:func:`unilateral_names` asks the registry, which knows every type defined)
 UNILATERAL_TYPES: frozenset[str] = frozenset(
     cls.__name__ for cls in (LinearDrive, Cable, Thruster) if cls.unilateral
 )
@@ -183,9 +235,11 @@ UNILATERAL_TYPES: frozenset[str] = frozenset(
 def unilateral_names(descriptions: Iterable[Mapping[str, Any]]) -> tuple[str, ...]:
     """The names of the unilateral inputs among recorded actuator descriptions (the
     ``"actuators"`` list of ``Model.describe()``, as a result file records it), in
-    their order."""
+    their order: those whose registered type (:mod:`servoctc.elements.registry`) has
+    ``unilateral = True`` (a type not registered in this process is not)."""
     return tuple(
         str(d["name"])
         for d in descriptions
-        if d.get("type") in UNILATERAL_TYPES and d.get("name") is not None
+        if getattr(ELEMENT_TYPES.get(d.get("type")), "unilateral", False)  # type: ignore[arg-type]
+        and d.get("name") is not None
     )
