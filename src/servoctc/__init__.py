@@ -41,6 +41,7 @@ _EXPORTS: dict[str, str] = {
     "InputLimits": ".simulation.limits",
     "SimulationResult": ".simulation.result",
     "simulate": ".simulation.simulate",
+    "invert": ".inversion",
     "Bounded": ".solvers",
     "RK4": ".solvers",
     "Heun": ".solvers",
@@ -98,6 +99,7 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs
     from .control.controller import DesiredState, ServoConstraintCTC, StepSolution
     from .control.options import Baumgarte, NewtonOptions
     from .control.plant import BaumgartePlant, Plant
+    from .inversion import invert
     from .model.model import Model
     from .scenario.batch import simulate_batch
     from .scenario.scenario import Scenario
@@ -143,6 +145,7 @@ __all__ = [
     "__version__",
     "blended_ramp",
     "constant",
+    "invert",
     "profile",
     "quintic",
     "ramp",

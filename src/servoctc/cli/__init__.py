@@ -30,6 +30,7 @@ from . import (  # noqa: F401
     bench,
     check,
     codegen,
+    invert,
     report,
     run,
     sweep,

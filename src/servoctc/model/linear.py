@@ -151,6 +151,24 @@ class LinearTask:
         the eigenvalues of ``Y``, the finite eigenvalues of the Rosenbrock pencil (module
         docstring) of an invertible task. ``rtol``: relative singular-value threshold of
         the rank decisions (the matrices are scaled to unit size)."""
+        V, Y, tau, _ = self._wonham(rtol)
+        if V.shape[1] == 0:
+            return np.zeros(0)
+        z = np.linalg.eigvals(Y) / tau
+        z = np.where(np.abs(z.imag) < 1e-9 * np.maximum(1.0, np.abs(z)), z.real, z)
+        return np.array(sorted(z, key=lambda c: (round(c.real, 9), c.imag)))
+
+    def zero_subspace(self, rtol: float = 1e-9) -> tuple[np.ndarray, np.ndarray]:
+        """``(V, Y)``: the zero dynamics as a linear system on ``V*`` (see :meth:`zeros`), in
+        the state ``x = [xi, xi']`` (SI units) and time in s: every motion of the
+        linearised task that keeps the outputs fixed is ``x(t) = V a(t)`` with
+        ``a' = Y a``; ``eig(Y)`` are the zeros. ``V`` is ``2 dof x k`` (``k = 0``: flat)."""
+        V, Y, tau, T = self._wonham(rtol)
+        return V / T[:, None], Y / tau
+
+    def _wonham(self, rtol: float) -> tuple[np.ndarray, np.ndarray, float, np.ndarray]:
+        """``V*`` and the zero dynamics on it in scaled time (:meth:`zeros`): ``(V, Y,
+        tau, T)`` with the scaled state ``T x`` and the scaled time ``t / tau``."""
         A, B, C = self.state_space()
         nx, l = A.shape[0], B.shape[1]
         if C.shape[0] != l:
@@ -171,13 +189,9 @@ class LinearTask:
             if Vn.shape[1] == V.shape[1]:
                 break
             V = Vn
-        if V.shape[1] == 0:
-            return np.zeros(0)
         k = V.shape[1]
         Y = np.linalg.lstsq(np.hstack([V, Bs]), As @ V, rcond=None)[0][:k]
-        z = np.linalg.eigvals(Y) / tau
-        z = np.where(np.abs(z.imag) < 1e-9 * np.maximum(1.0, np.abs(z)), z.real, z)
-        return np.array(sorted(z, key=lambda c: (round(c.real, 9), c.imag)))
+        return V, Y, tau, T
 
 
 def _range(P: np.ndarray, rtol: float) -> np.ndarray:

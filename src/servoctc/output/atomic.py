@@ -100,8 +100,9 @@ def check_manifest(folder: Path, meta: dict[str, Any], *, content: bool = True) 
     return rows
 
 
-def check_target(target: Path) -> None:
-    """``target`` may be replaced: it is not there, empty, or a result folder."""
+def check_target(target: Path, marker: str = MARKER) -> None:
+    """``target`` may be replaced: it is not there, empty, or a result folder (one that
+    holds ``marker``, the file its writer writes last)."""
     if not target.exists():
         return
     if not target.is_dir():
@@ -111,20 +112,21 @@ def check_target(target: Path) -> None:
         raise ConfigError(
             f"{str(target)!r} is the working folder (or holds it); choose a folder below it"
         )
-    if any(target.iterdir()) and not (target / MARKER).is_file():
+    if any(target.iterdir()) and not (target / marker).is_file():
         raise ConfigError(
-            f"{str(target)!r} is not empty and holds no result.json; a run replaces a whole "
+            f"{str(target)!r} is not empty and holds no {marker}; a run replaces a whole "
             "folder, so choose a new folder or an earlier run's"
         )
 
 
 @contextlib.contextmanager
-def atomic_folder(target: str | Path) -> Iterator[Path]:
+def atomic_folder(target: str | Path, *, marker: str = MARKER) -> Iterator[Path]:
     """``with atomic_folder(out) as tmp:`` write the files into ``tmp``; on a clean exit
     ``tmp`` replaces ``out`` (an earlier run in ``out`` is removed whole), on an
-    exception ``tmp`` is removed and ``out`` is unchanged."""
+    exception ``tmp`` is removed and ``out`` is unchanged. ``marker``: the file that marks
+    a folder of this kind (:func:`check_target`)."""
     target = Path(target)
-    check_target(target)
+    check_target(target, marker)
     target.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent))
     try:

@@ -1,0 +1,93 @@
+"""``servoctc invert SCENARIO --out DIR``: the feedforward of a task over its horizon."""
+
+from __future__ import annotations
+
+from enum import StrEnum
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from ._app import app, positive_or_none, resolve_scenario
+
+
+class Method(StrEnum):
+    stable = "stable"
+    forward = "forward"
+
+
+@app.command()
+def invert(
+    out: Annotated[
+        Path,
+        typer.Option("--out", help="Output folder (feedforward.csv, feedforward.json)."),
+    ],
+    scenario_path: Annotated[
+        Path | None,
+        typer.Argument(
+            metavar="SCENARIO", help="Scenario file (default: paper).", show_default=False
+        ),
+    ] = None,
+    dt: Annotated[
+        float | None,
+        typer.Option(
+            "--dt",
+            callback=positive_or_none,
+            help="Step h, s. Default: the scenario's.",
+            show_default=False,
+        ),
+    ] = None,
+    t_final: Annotated[
+        float | None,
+        typer.Option(
+            "--t-final",
+            callback=positive_or_none,
+            help="Horizon, s (a whole number of steps). Default: the scenario's.",
+            show_default=False,
+        ),
+    ] = None,
+    method: Annotated[
+        Method,
+        typer.Option(
+            "--method",
+            help="stable: the horizon solve (unstable internal modes end at rest at "
+            "t_final: pre-actuation); forward: the paper's step forward in time, zero gains.",
+        ),
+    ] = Method.stable,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing.")] = False,
+) -> None:
+    """Invert the scenario's task over its whole horizon [0, t_final] at once (the stable
+    inverse, bounded for non-minimum-phase tasks) and write the rows (feedforward.csv:
+    t, q_*, qdot_*, u_*, lambda_*) and the summary (feedforward.json) into --out.
+    A failure to converge exits with code 1 and leaves --out as it was."""
+    from ..inversion import invert as run_inversion  # the API, loaded by the command only
+    from ..output.atomic import check_target
+    from ..output.feedforward import FEEDFORWARD_JSON, write_feedforward
+
+    if out.exists() and not out.is_dir():
+        raise typer.BadParameter(f"{str(out)!r} is a file; expected a folder", param_hint="'--out'")
+    check_target(out, FEEDFORWARD_JSON)  # refused before the solve, not after it
+    scenario = resolve_scenario(scenario_path)
+    res = run_inversion(scenario, method.value, h=dt, t_final=t_final)
+    for w in res.warnings:
+        typer.echo(f"warning: {w}", err=True)
+    paths = write_feedforward(res, out)
+    if not quiet:
+        _print(res, paths)
+
+
+def _print(res, paths) -> None:
+    d = res.to_dict()
+    typer.echo(
+        f"{res.scenario}: {d['method']} inverse {d['status']} after {d['iterations']} Newton "
+        f"iteration(s), {d['wall_time_s']:.3g} s; h = {d['h']:g} s, {len(res)} rows"
+    )
+    typer.echo(
+        f"  internal modes: {d['stable_modes']} stable (incl. marginal), "
+        f"{d['unstable_modes']} unstable; max |g(q) - p| = {d['max_servo_error']:.3g}"
+    )
+    for key in ("pre_actuation", "post_actuation"):
+        iv = d[key]
+        text = "none" if iv is None else f"[{iv[0]:.4g}, {iv[1]:.4g}] s"
+        typer.echo(f"  {key.replace('_', '-')}: {text}")
+    typer.echo(f"  wrote {paths['csv']} and {paths['json']}")

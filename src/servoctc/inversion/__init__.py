@@ -1,0 +1,27 @@
+"""The inverse of a task over the whole horizon: the stable inverse of non-minimum-phase
+tasks (pre- and post-actuation) from the same Backward-Euler residuals as the paper's
+forward step, and the forward step itself for comparison (docs/inversion.md).
+
+Sits above the analysis layer (it splits the internal dynamics with
+:mod:`servoctc.analysis.zero_dynamics`) and below the output layer; computation only.
+"""
+
+from .boundary import ModeSplit, mode_split
+from .horizon import HorizonProblem, HorizonReport, horizon_block, solve_horizon
+from .invert import METHODS, InversionOptions, invert
+from .result import ACTUATION_THRESHOLD, JSON_KEYS, FeedforwardResult
+
+__all__ = [
+    "ACTUATION_THRESHOLD",
+    "JSON_KEYS",
+    "METHODS",
+    "FeedforwardResult",
+    "HorizonProblem",
+    "HorizonReport",
+    "InversionOptions",
+    "ModeSplit",
+    "horizon_block",
+    "invert",
+    "mode_split",
+    "solve_horizon",
+]
