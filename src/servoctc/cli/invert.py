@@ -54,7 +54,9 @@ def invert(
             "t_final: pre-actuation); forward: the paper's step forward in time, zero gains.",
         ),
     ] = Method.stable,
-    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing.")] = False,
+    quiet: Annotated[
+        bool, typer.Option("--quiet", "-q", help="No summary (warnings are still printed).")
+    ] = False,
 ) -> None:
     """Invert the scenario's task over its whole horizon [0, t_final] at once (the stable
     inverse, bounded for non-minimum-phase tasks) and write the rows (feedforward.csv:
