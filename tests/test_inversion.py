@@ -336,3 +336,55 @@ def test_cli_invert_failure_exits_1_and_keeps_the_earlier_result(tmp_path, capsy
     assert main(["invert", str(SCENARIOS / "two_mass_nmp.toml"), "--out",
                  str(tmp_path / "other")]) == 2  # fmt: skip
     assert "holds no feedforward.json" in capsys.readouterr().err
+
+
+def cart_pole_tip(gamma: float = 1.5, room: float = 3.0):
+    """The built-in cart-pole with its output the horizontal position of the point at
+    ``gamma L`` along the rod, beyond the bob (the centre of percussion of a point-mass
+    pendulum): ``y = xc + gamma (xb - xc)``; the point moves 0.5 m in 2 s, rest to rest,
+    with ``room`` seconds before and after. Holding ``y`` with the rod at angle ``theta``
+    puts the bob at ``xb = y - (gamma - 1) L sin(theta)``; its motion across the rod,
+    ``-(gamma - 1) L theta'' = -g theta`` linearised, is an inverted pendulum of length
+    ``(gamma - 1) L``: ``s = +-sqrt(g / ((gamma - 1) L))`` (6.264 1/s for L = 0.5 m)."""
+    import tomllib
+
+    from servoctc import Scenario
+    from servoctc.model.file import model_from_dict
+    from servoctc.model.library import builtin_model_path
+
+    data = tomllib.loads(builtin_model_path("cart_pole").read_text())
+    data["model"]["name"] = "cart_pole_tip"
+    data["outputs"] = {"y": {"type": "linear", "terms": {"xc": 1 - gamma, "xb": gamma}}}
+    md = model_from_dict(data)
+    y = 0.5 * smoothstep(room, room + 2.0, order=4)
+    return Scenario(
+        "cart_pole_tip", md, Reference({"y": y}), KP=0.0, KD=0.0, h=0.01,
+        t_final=2 * room + 2.0, q0=[0.0, 0.0, -0.5], backend="vm",
+    )  # fmt: skip
+
+
+def test_a_nonlinear_non_minimum_phase_task_the_cart_pole_tip():
+    sc = cart_pole_tip()
+    s = np.sqrt(9.81 / (0.5 * 0.5))
+    runs = {h: invert(sc, h=h) for h in STEPS}
+    r = runs[0.01]
+    np.testing.assert_allclose(r.eigenvalues, [-s, s], rtol=1e-10)
+    assert (r.stable_modes, r.unstable_modes) == (1, 1)
+    assert r.iterations >= 3  # Newton on the nonlinear residual (the rod swings 5 degrees)
+    assert np.max(np.abs(r.q[:, 1] - r.q[:, 0])) > 0.04
+    assert r.max_servo_error < 1e-12 and not r.warnings
+    # pre-actuation from ln(1e6)/6.264 = 2.2 s before the move (the threshold 1e-6 of the
+    # largest |u - u_rest|), post-actuation as long after it
+    pre, post = r.pre_actuation, r.post_actuation
+    assert pre[1] == 3.0 and pre[0] == pytest.approx(3.0 - np.log(1e6) / s, abs=0.25)
+    assert post[0] == 5.0 and post[1] == pytest.approx(5.0 + np.log(1e6) / s, abs=0.25)
+    # the inputs converge at first order (differences of successive step sizes) and the
+    # plant under them alone follows p to the discretisation error: 14.9, 7.4, 3.7 mm
+    d1 = np.max(np.abs(runs[0.01].u[::2] - runs[0.02].u))
+    d2 = np.max(np.abs(runs[0.005].u[::2] - runs[0.01].u))
+    assert d1 / d2 == pytest.approx(2.0, rel=0.05)
+    errs = [_open_loop(sc, x, x.q[0], x.qdot[0]) for x in runs.values()]
+    assert order(errs) == pytest.approx(1.0, abs=0.02) and errs[1] < 0.01
+    # the forward method diverges: its Newton step fails once the rod has fallen over
+    with pytest.raises(ConvergenceError, match=r"did not converge at t = 3\.6"):
+        invert(sc, "forward")
