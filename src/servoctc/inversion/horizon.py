@@ -184,7 +184,7 @@ def solve_horizon(
     t0 = time.perf_counter()
     w = np.array(w0, dtype=float)
     backtracks = 0
-    R, J = problem.residual_and_jacobian(w)
+    R = problem.residual(w)
     res0 = res = float(np.max(np.abs(R)))
     for it in range(max_iter + 1):
         if not np.isfinite(res):
@@ -193,6 +193,7 @@ def solve_horizon(
             return HorizonReport(w, Status.OK, it, res, res0, backtracks, _since(t0))
         if it == max_iter:
             break
+        _, J = problem.residual_and_jacobian(w)  # the Jacobian only where it is needed
         try:
             dw = scipy.sparse.linalg.splu(J, permc_spec="COLAMD").solve(R)
         except RuntimeError:  # SuperLU: "Factor is exactly singular"
@@ -212,8 +213,8 @@ def solve_horizon(
             backtracks += 1
         else:  # no decrease along the Newton direction: take the full step and let it show
             w_try = w - dw
-        w = w_try
-        R, J = problem.residual_and_jacobian(w)
+            R_try = problem.residual(w_try)
+        w, R = w_try, R_try
         res = float(np.max(np.abs(R)))
     return HorizonReport(w, Status.MAX_ITER, max_iter, res, res0, backtracks, _since(t0))
 
