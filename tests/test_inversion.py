@@ -51,6 +51,7 @@ import pytest
 
 import servoctc
 from servoctc import ConvergenceError, Reference, smoothstep
+from servoctc._core.fastcall import mapped
 from servoctc.analysis.zero_dynamics import scenario_zero_dynamics
 from servoctc.cli import main
 from servoctc.control.plant import BaumgartePlant
@@ -388,3 +389,82 @@ def test_a_nonlinear_non_minimum_phase_task_the_cart_pole_tip():
     # the forward method diverges: its Newton step fails once the rod has fallen over
     with pytest.raises(ConvergenceError, match=r"did not converge at t = 3\.6"):
         invert(sc, "forward")
+
+
+# -- the two-degree-of-freedom loop: the inverse as feedforward, TV-LQR as feedback ------
+def _output_error(sc, res) -> float:
+    y = mapped(sc.model.functions["g"], res.q)
+    return float(np.max(np.abs(y - sc.reference(res.t))))
+
+
+def test_the_tracking_loop_on_the_nonlinear_task_on_both_plants():
+    from servoctc.inversion import track
+    from servoctc.plants import MujocoPlant
+
+    sc = cart_pole_tip()
+    errs, opens = [], []
+    for h in STEPS:
+        ff = invert(sc, h=h)
+        res = track(sc.replace(h=h), ff)
+        assert res.status == "success" and len(res) == len(ff)
+        errs.append(_output_error(sc, res))
+        opens.append(_open_loop(sc, ff, sc.q0, sc.qdot0))
+    # 6.8, 3.4, 1.7 mm from rest: first order, half the feedforward's error alone
+    assert order(errs) == pytest.approx(1.0, abs=0.03)
+    assert all(e < 0.6 * o for e, o in zip(errs, opens, strict=True))
+    # the same loop on MuJoCo (the exported model, its RK4): the same errors to 1e-6 m
+    pytest.importorskip("mujoco")
+    ff = invert(sc)
+    on_mujoco = track(sc, ff, plant=MujocoPlant(sc.model))
+    assert on_mujoco.info.plant["name"] == "mujoco"
+    assert _output_error(sc, on_mujoco) == pytest.approx(errs[1], abs=1e-6)
+    np.testing.assert_allclose(on_mujoco.q, track(sc, ff).q, atol=1e-6)
+
+
+def test_the_feedback_corrects_what_the_feedforward_alone_cannot():
+    import tomllib
+
+    from servoctc.inversion import track
+    from servoctc.model.file import model_from_dict
+    from servoctc.model.library import builtin_model_path
+
+    sc = cart_pole_tip()
+    ff = invert(sc)
+    # the plant 10 % heavier in the cart and 20 % in the bob than the model inverted
+    data = tomllib.loads(builtin_model_path("cart_pole").read_text())
+    data["model"]["name"] = "cart_pole_tip"
+    data["outputs"] = {"y": {"type": "linear", "terms": {"xc": -0.5, "xb": 1.5}}}
+    data["parameters"].update(m_cart=2.2, m_bob=0.6)
+    heavy = BaumgartePlant(model_from_dict(data), backend="vm")
+    closed = _output_error(sc, track(sc, ff, plant=heavy))
+    q, qd, opened = sc.q0.copy(), np.zeros(3), 0.0
+    for i in range(len(ff) - 1):
+        q, qd = heavy.step(q, qd, ff.u[i + 1], ff.h)
+        opened = max(opened, abs(sc.model.g(q)[0] - ff.p[i + 1, 0]))
+    assert opened > 0.05 and closed < 0.006  # 61 mm open loop, 5.0 mm closed
+    # non-minimum phase and linear, from rest with room: 5.1, 2.6, 1.3 mm, first order
+    nmp = roomy(scenario("two_mass_nmp"))
+    errs = [_output_error(nmp, track(nmp.replace(h=h), invert(nmp, h=h))) for h in STEPS]
+    assert order(errs) == pytest.approx(1.0, abs=0.05) and errs[1] < 3e-3
+
+
+def test_the_tracking_result_has_the_run_columns_and_the_feedforward_provenance(tmp_path):
+    from servoctc.inversion import TrackingOptions, track, tracking_gains
+    from servoctc.output.io import write_run
+
+    sc = cart_pole_tip(room=1.0)
+    ff = invert(sc)
+    gains = tracking_gains(sc, ff, TrackingOptions(r=1e-2))
+    assert gains.K.shape == (len(ff) - 1, 1, 6)
+    res = track(sc, ff, gains=gains)
+    ref = sc.replace(t_final=0.5).run()  # a run of the same model (before it diverges)
+    assert list(res.to_pandas().columns) == list(ref.to_pandas().columns)
+    np.testing.assert_array_equal(res.qd, ff.q)
+    assert res.info.controller["feedback"]["weights"]["r"] == 1e-2
+    write_run(res, tmp_path / "run", figure=False)
+    meta = json.loads((tmp_path / "run" / "result.json").read_text())
+    prov = meta["controller"]["feedforward"]
+    assert prov["method"] == "stable" and prov["unstable_modes"] == 1 and prov["h"] == 0.01
+    assert meta["status"] == "success" and meta["columns"] == list(ref.columns())
+    with pytest.raises(servoctc.ConfigError, match="r=-1"):
+        TrackingOptions(r=-1)

@@ -1,6 +1,8 @@
 """The inverse of a task over the whole horizon: the stable inverse of non-minimum-phase
 tasks (pre- and post-actuation) from the same Backward-Euler residuals as the paper's
-forward step, and the forward step itself for comparison (docs/inversion.md).
+forward step, and the forward step itself for comparison; the two-degree-of-freedom
+loop that runs the inverse as feedforward with a time-varying LQR about it
+(:func:`track`). See docs/inversion.md.
 
 Sits above the analysis layer (it splits the internal dynamics with
 :mod:`servoctc.analysis.zero_dynamics`) and below the output layer; computation only.
@@ -10,6 +12,7 @@ from .boundary import ModeSplit, mode_split
 from .horizon import HorizonProblem, HorizonReport, horizon_block, solve_horizon
 from .invert import METHODS, InversionOptions, invert
 from .result import ACTUATION_THRESHOLD, JSON_KEYS, FeedforwardResult
+from .tracking import TrackingGains, TrackingOptions, track, tracking_gains
 
 __all__ = [
     "ACTUATION_THRESHOLD",
@@ -20,8 +23,12 @@ __all__ = [
     "HorizonReport",
     "InversionOptions",
     "ModeSplit",
+    "TrackingGains",
+    "TrackingOptions",
     "horizon_block",
     "invert",
     "mode_split",
     "solve_horizon",
+    "track",
+    "tracking_gains",
 ]
