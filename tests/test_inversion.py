@@ -305,6 +305,7 @@ def test_cli_invert_writes_the_feedforward(tmp_path, capsys):
         (["S", "--out", "X", "--dt", "0.007"], "not a whole number of steps"),
         (["S", "--out", "X", "--method", "bogus"], "'bogus'"),
         (["S"], "Missing option '--out'"),
+        (["S", "--out", "X", "--tol", "0.1"], "tol=0.1 is invalid"),
     ],
 )
 def test_cli_invert_user_errors_are_one_line_and_exit_2(tmp_path, capsys, args, message):

@@ -54,6 +54,21 @@ def invert(
             "t_final: pre-actuation); forward: the paper's step forward in time, zero gains.",
         ),
     ] = Method.stable,
+    tol: Annotated[
+        float | None,
+        typer.Option(
+            "--tol",
+            callback=positive_or_none,
+            help="Newton tolerance on ||R||_inf of the stacked residual (default 1e-10).",
+            show_default=False,
+        ),
+    ] = None,
+    max_iter: Annotated[
+        int | None,
+        typer.Option(
+            "--max-iter", min=1, help="Newton iterations (default 50).", show_default=False
+        ),
+    ] = None,
     quiet: Annotated[
         bool, typer.Option("--quiet", "-q", help="No summary (warnings are still printed).")
     ] = False,
@@ -62,6 +77,7 @@ def invert(
     inverse, bounded for non-minimum-phase tasks) and write the rows (feedforward.csv:
     t, q_*, qdot_*, u_*, lambda_*) and the summary (feedforward.json) into --out.
     A failure to converge exits with code 1 and leaves --out as it was."""
+    from ..inversion import InversionOptions
     from ..inversion import invert as run_inversion  # the API, loaded by the command only
     from ..output.atomic import check_target
     from ..output.feedforward import FEEDFORWARD_JSON, write_feedforward
@@ -69,8 +85,10 @@ def invert(
     if out.exists() and not out.is_dir():
         raise typer.BadParameter(f"{str(out)!r} is a file; expected a folder", param_hint="'--out'")
     check_target(out, FEEDFORWARD_JSON)  # refused before the solve, not after it
+    given = {"tol": tol, "max_iter": max_iter}
+    opts = InversionOptions(**{k: val for k, val in given.items() if val is not None})
     scenario = resolve_scenario(scenario_path)
-    res = run_inversion(scenario, method.value, h=dt, t_final=t_final)
+    res = run_inversion(scenario, method.value, h=dt, t_final=t_final, options=opts)
     for w in res.warnings:
         typer.echo(f"warning: {w}", err=True)
     paths = write_feedforward(res, out)

@@ -260,7 +260,7 @@ def _advice(status: Status) -> str:
         )
     return (
         "try a slower or smoother reference, a longer horizon around the move, or "
-        "InversionOptions(max_iter=...) larger"
+        "more iterations (InversionOptions(max_iter=...), servoctc invert --max-iter)"
     )
 
 
