@@ -33,6 +33,7 @@ from . import (  # noqa: F401
     bench,
     check,
     codegen,
+    invert,
     report,
     run,
     sweep,
