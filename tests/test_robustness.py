@@ -700,12 +700,6 @@ def _truncate(name: str, keep: float):
     return edit
 
 
-def _edit_json(d: Path, **entries) -> None:
-    meta = json.loads((d / "result.json").read_text())
-    meta.update(entries)
-    (d / "result.json").write_text(json.dumps(meta))
-
-
 DAMAGED_RUN = {
     "csv truncated in half": (
         _truncate("result.csv", 0.5),
@@ -796,15 +790,15 @@ DAMAGED_RUN = {
         r"DIR'",
     ),
     "json scenario a string": (  # issue 25: report and animate failed with a traceback
-        lambda d: _edit_json(d, scenario="paper"),
+        lambda d: _edit_json(d, lambda m: m.update(scenario="paper")),
         r"r/result\.json: damaged: scenario = 'paper' is invalid; expected a table",
     ),
     "json plot_hints a list": (
-        lambda d: _edit_json(d, plot_hints=[1]),
+        lambda d: _edit_json(d, lambda m: m.update(plot_hints=[1])),
         r"r/result\.json: damaged: plot_hints = \[1\] is invalid; expected a table",
     ),
     "json plot_hints trace point a number": (
-        lambda d: _edit_json(d, plot_hints={"trace_point": 5}),
+        lambda d: _edit_json(d, lambda m: m.update(plot_hints={"trace_point": 5})),
         r"r/result\.json: damaged: plot_hints\.trace_point = 5 is invalid; expected a string",
     ),
     "scenario.toml garbled": (

@@ -67,6 +67,7 @@ _SUBPACKAGES = frozenset(
         "control",
         "elements",
         "equations",
+        "inversion",
         "model",
         "output",
         "plants",
