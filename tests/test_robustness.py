@@ -1825,3 +1825,17 @@ def test_a_full_disk_while_building_says_what_to_do(tmp_path):
         "another disk, or use --backend vm"
     ]
     assert not list((tmp_path / "cache").glob(".build-*"))  # nothing half-built left
+
+
+def test_animate_refuses_a_frame_rate_no_gif_can_store(capsys, here, good):
+    """``animate --fps 0.001`` failed in Pillow with a traceback (a GIF frame delay of
+    1000 s does not fit its 16 bits of 1/100 s) (issue 25)."""
+    d = copy_run(good)
+    expect(
+        capsys,
+        ["animate", d, "--fps", "0.001"],
+        2,
+        "animation: fps=0.001 is invalid; expected a number >= 0.1 (one frame per 10 s of "
+        "play at the least)",
+    )
+    assert not (d / "animation.gif").exists()

@@ -60,6 +60,7 @@ if TYPE_CHECKING:
 __all__ = [
     "MAX_DPI",
     "MIN_DPI",
+    "MIN_FPS",
     "PUSH_COLOR",
     "VIEWS",
     "AnimationInfo",
@@ -73,6 +74,8 @@ __all__ = [
 
 #: the pixel density accepted (10: 64 x 48 pixels; 1000: 6400 x 4800 per frame)
 MIN_DPI, MAX_DPI = 10, 1000
+#: the lowest frame rate accepted (a GIF stores a frame's delay in 1/100 s, at most 655 s)
+MIN_FPS = 0.1
 #: where the drawing and the tension colour bar sit in the figure (left, bottom, width,
 #: height as fractions of the figure)
 AXES_BOX = (0.11, 0.09, 0.74, 0.84)
@@ -505,8 +508,11 @@ def animate(
         raise ConfigError(
             f"animation: {str(path)!r} has suffix {path.suffix!r}; expected .gif or .mp4"
         )
-    if not fps > 0:
-        raise ConfigError(f"animation: fps={fps!r} is invalid; expected a number > 0")
+    if not MIN_FPS <= fps < float("inf"):  # NaN and 0.001 (a GIF frame of 1000 s) included
+        raise ConfigError(
+            f"animation: fps={fps!r} is invalid; expected a number >= {MIN_FPS:g} "
+            "(one frame per 10 s of play at the least)"
+        )
     if not MIN_DPI <= dpi <= MAX_DPI:
         raise ConfigError(
             f"animation: dpi={dpi!r} is invalid; expected a number from {MIN_DPI} to {MAX_DPI}"
