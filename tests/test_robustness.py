@@ -1839,3 +1839,36 @@ def test_animate_refuses_a_frame_rate_no_gif_can_store(capsys, here, good):
         "play at the least)",
     )
     assert not (d / "animation.gif").exists()
+
+
+@pytest.mark.parametrize(
+    ("command", "element"),
+    [
+        (["model", "export", "mass_spring_chain", "--mjcf", "x.xml"], "'spring1' (SpringDamper)"),
+        (
+            [
+                "run",
+                str(ROOT / "scenarios" / "mass_spring_chain.toml"),
+                "--plant",
+                "mujoco",
+                "--no-figure",
+                "-q",
+                "--out",
+                "o",
+            ],
+            "'spring1' (SpringDamper)",
+        ),
+    ],
+)
+def test_the_mjcf_export_refuses_a_force_element_by_name(capsys, here, command, element):
+    """The export dropped the chain's springs and exited 0; the MuJoCo plant then
+    'succeeded' with a 1000-mm error (issue 25). Refused, naming the element."""
+    pytest.importorskip("mujoco")
+    expect(
+        capsys,
+        command,
+        2,
+        f"MJCF export: force element {element} is not supported; MuJoCo would simulate the "
+        "model without it (use the Baumgarte plant)",
+    )
+    assert not Path("x.xml").exists() and not Path("o").exists()

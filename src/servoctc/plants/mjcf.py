@@ -30,8 +30,9 @@ nothing of this module):
 * gravity is ``<option gravity>``.
 
 An element type with no exporter is refused by name (``"MJCF export: Winch 'hoist' is not
-supported; the export knows PointMass, RigidBody2D and RigidBody3D"``). Force elements
-(springs, dampers, coordinate forces) are not exported.
+supported; the export knows PointMass, RigidBody2D and RigidBody3D"``); so is a force
+element (a spring, a damper, a coordinate force) without one: MuJoCo would simulate the
+model without it.
 
 A ``pose`` given to :func:`to_mjcf` (the CLI gives the model file's ``reference_pose``) is
 the keyframe ``"reference_pose"``. Every point of the model (declared points, body points,
@@ -159,6 +160,19 @@ class MjcfContext(BodyTree):
                 raise self.error(f"constraint {c.name!r} ({type(c).__name__}) is not supported")
             export(self)
 
+    def forces(self) -> None:
+        """Each force element exports itself (``mjcf``); one with no exporter is refused:
+        MuJoCo would simulate the model without it (a spring left out is a wrong plant, not
+        an approximation)."""
+        for f in getattr(self.model, "forces", ()):
+            export = getattr(f, "mjcf", None)
+            if not callable(export):
+                raise self.error(
+                    f"force element {f.name!r} ({type(f).__name__}) is not supported; MuJoCo "
+                    "would simulate the model without it (use the Baumgarte plant)"
+                )
+            export(self)
+
     def actuators(self) -> list[str]:
         """Each actuator's motor (``mjcf``), in input order; one with no exporter is
         refused."""
@@ -179,6 +193,7 @@ class MjcfContext(BodyTree):
         self.tree()
         self.other_points()
         self.constraints()
+        self.forces()
         md = self.model
         root = ET.Element("mujoco", model=md.name)
         ET.SubElement(root, "compiler", angle="radian", autolimits="true")
