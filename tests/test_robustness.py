@@ -1872,3 +1872,29 @@ def test_the_mjcf_export_refuses_a_force_element_by_name(capsys, here, command, 
         "model without it (use the Baumgarte plant)",
     )
     assert not Path("x.xml").exists() and not Path("o").exists()
+
+
+def test_a_sweep_counts_the_cases_whose_cables_would_push(capsys, here):
+    """The store has a pushing_cables column and the sweep says how many cases have one,
+    even with -q (issue 25); the bounded base scenario has none."""
+    (here / "paper.toml").write_text(PAPER.read_text())
+    (here / "s.toml").write_text(
+        'base = "paper.toml"\n[fixed]\nt_final = 4.5\n[grid]\ngains.KP.x1 = [100.0, 150.0]\n'
+    )
+    code, lines = cli(capsys, "sweep", "s.toml", "--out", "st", "--executor", "serial", "-q")
+    assert code == 0
+    assert lines == [
+        "warning: in 2 of 2 completed cases a cable would have to push (negative tension; "
+        "column pushing_cables of the store): the plant was given the computed tension; bound "
+        'it with the bounded step solver (solver = "bounded" and [input_limits] min_tension)'
+    ]
+    from servoctc.sweep import SweepStore
+
+    df = SweepStore.open("st").read()
+    assert df["pushing_cables"].tolist() == [3, 3]  # F_1, F_2 and F_3 at t = 4 s
+    (here / "b.toml").write_text((ROOT / "scenarios" / "paper_bounded.toml").read_text())
+    (here / "sb.toml").write_text(
+        'base = "b.toml"\n[fixed]\nt_final = 4.5\n[grid]\ngains.KP.x1 = [100.0, 150.0]\n'
+    )
+    assert cli(capsys, "sweep", "sb.toml", "--out", "sb", "--executor", "serial", "-q") == (0, [])
+    assert SweepStore.open("sb").read()["pushing_cables"].tolist() == [0, 0]

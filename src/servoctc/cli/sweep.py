@@ -86,6 +86,7 @@ def sweep(
         ex.close()
     if not quiet:
         _print_summary(report)
+    _warn_pushing(report)  # said even with -q: it changes what the cases mean
     total = report.succeeded + report.failed
     if total and not report.succeeded:
         raise Failed(f"all {total} cases of the sweep failed; see servoctc sweep-report {out}")
@@ -94,6 +95,25 @@ def sweep(
         if report.failed
         else f"all {total} cases succeeded"
     )
+
+
+def _warn_pushing(report) -> None:
+    """One line on stderr when cables would have to push in completed cases."""
+    from ..sweep import SweepStore
+
+    df = SweepStore.open(report.store).read()
+    if not len(df) or "pushing_cables" not in df.columns:
+        return
+    ok = df[df["status"] == "success"]
+    pushing = int((ok["pushing_cables"].astype(float) > 0).sum())
+    if pushing:
+        typer.echo(
+            f"warning: in {pushing} of {len(ok)} completed cases a cable would have to push "
+            "(negative tension; column pushing_cables of the store): the plant was given the "
+            'computed tension; bound it with the bounded step solver (solver = "bounded" and '
+            "[input_limits] min_tension)",
+            err=True,
+        )
 
 
 def _kept(out: Path) -> int:
@@ -197,4 +217,5 @@ def _print_summary(report) -> None:
             met.add_row(label, f"{v.min():.4g}", f"{v.median():.4g}", f"{v.max():.4g}")
         met.add_row("settled", "", f"{int(ok['settled'].sum())} of {len(ok)}", "")
         con.print(met)
+
     con.print(f"report: servoctc sweep-report {report.store}")

@@ -23,6 +23,7 @@ i.e. a cable)::
     max_constraint_violation_m   max_t max_k | |r_i - r_j| - L_k |, m
     min_tension.<c>, min_cable_tension   min_t of the cable tensions u_c, N
                             (negative = the cable would have to push)
+    pushing_cables          how many cables would have to push at some row
     peak_input.<u>          max_t |u_u|, N
     newton_iterations_total, newton_iterations_max, steps
     wall_time_s, cpu_time_s the simulation's wall-clock and CPU time (a sweep's
@@ -305,7 +306,7 @@ def _columns(outs: Sequence[str], ins: Sequence[str], cables: Sequence[str]) -> 
     cols += [f"settled.{o}" for o in outs] + ["settled"]
     cols += [f"settling_time.{o}" for o in outs] + ["settling_time"]
     cols += ["max_constraint_violation_m"]
-    cols += [f"min_tension.{c}" for c in cables] + ["min_cable_tension"]
+    cols += [f"min_tension.{c}" for c in cables] + ["min_cable_tension", "pushing_cables"]
     cols += [f"peak_input.{u}" for u in ins]
     cols += ["newton_iterations_total", "newton_iterations_max", "steps", "wall_time_s"]
     cols += ["cpu_time_s"]
@@ -424,6 +425,11 @@ def _metrics_of_runs(
     for c, v in zip(cables, mins, strict=True):
         col[f"min_tension.{c}"] = v
     col["min_cable_tension"] = np.min(mins, axis=0) if mins else np.full(K, math.nan)
+    # the cables that would have to push (negative tension) at some row, as in
+    # push_intervals: a fact that changes what a case means
+    col["pushing_cables"] = (
+        np.sum([v < 0 for v in mins], axis=0).astype(np.int64) if mins else np.zeros(K, np.int64)
+    )
     peak = np.abs(U).max(axis=1)
     for k, nm in enumerate(ins):
         col[f"peak_input.{nm}"] = peak[:, k]
