@@ -268,3 +268,36 @@ def test_spatial_report_embeds_the_3d_scene_and_view_controls(html, tmp_path):
     assert "<b>drag</b> the drawing to orbit" in page and "@@" not in page
     assert page.count("<svg") == 3
     assert 'id="views"' not in html and "to orbit" not in html and "dim" not in _scene(html)
+
+
+def test_the_report_speaks_of_the_model_at_hand(tmp_path):
+    """ "Fig. 3" only for the paper's scenario, the player's note only of what the model
+    has (issue 25: the swinging unit and Fig. 3 in every report)."""
+    from servoctc.cases import crane
+    from servoctc.cases.acroboter_planar import paper_scenario
+    from servoctc.output.report import report_html
+
+    paper = report_html(paper_scenario(t_final=0.3).run())
+    assert "<h2>Fig. 3: motion, constraint violation and servo-constraint errors</h2>" in paper
+    assert "the rigid body SU with its centre of mass, the point masses CU and CC," in paper
+    other = report_html(crane.scenario(t_final=0.3).run())
+    assert "Fig. 3" not in other and "swinging unit" not in other
+    assert "<h2>Motion, constraint violation and servo-constraint errors</h2>" in other
+    assert "the point masses cart and load" in other and "path of L " in other
+
+
+def test_an_animation_without_cables_has_no_tension_colour_bar(tmp_path):
+    from servoctc.cases import two_link_arm
+    from servoctc.output.animation import animate
+
+    res = two_link_arm.scenario(t_final=0.2).run()
+    info = animate(res, tmp_path / "a.gif", fps=10, dpi=40)
+    assert info.frames >= 2
+    from PIL import Image
+
+    with Image.open(tmp_path / "a.gif") as im:
+        im.seek(0)
+        frame = np.asarray(im.convert("RGB"), dtype=float)
+    # the colour bar's box (right edge of the frame) holds no viridis colours: grey/white only
+    right = frame[:, int(0.86 * frame.shape[1]) :, :]
+    assert np.max(np.ptp(right, axis=2)) < 60

@@ -110,13 +110,15 @@ class _Renderer:
 
     # -- the figure, step by step (the order of the artists is the order of drawing) --
     def _add_colorbar(self) -> None:
-        """The tension colour bar, beside the axes."""
+        """The tension colour bar, beside the axes (only for a model with cables)."""
         from matplotlib import colormaps
         from matplotlib.cm import ScalarMappable
 
-        cax = self.fig.add_axes(COLORBAR_BOX)
         self.cmap = colormaps[TENSION_CMAP]
         self.norm = Normalize(0.0, self.scene.tension_max)
+        if not self.scene.cables:
+            return
+        cax = self.fig.add_axes(COLORBAR_BOX)
         self.fig.colorbar(
             ScalarMappable(self.norm, self.cmap),
             cax=cax,

@@ -114,12 +114,64 @@ def _render(result: SimulationResult) -> tuple[str, int]:
         "@@SCENE_JSON@@": scene_json.replace("</", "<\\/"),
         "@@PLAYER_JS@@": _template("player.js"),
         "@@PLAYER_HINT@@": _PLAYER_HINT_3D if scene.dim == 3 else "",
+        "@@PLAYER_NOTE@@": html.escape(player_note(scene)),
+        "@@MOTION_FIGURE_NAV@@": "Fig. 3" if _is_paper(result) else "Motion figure",
+        "@@MOTION_FIGURE_TITLE@@": (
+            "Fig. 3: motion, constraint violation and servo-constraint errors"
+            if _is_paper(result)
+            else "Motion, constraint violation and servo-constraint errors"
+        ),
         "@@VIEW_CONTROLS@@": _VIEW_CONTROLS_3D if scene.dim == 3 else "",
     }
     text = _template("report.html")
     for key, value in parts.items():
         text = text.replace(key, value)
     return text, scene.frames
+
+
+def _is_paper(result: SimulationResult) -> bool:
+    """Whether ``result`` is a run of the paper's scenario (its motion figure is the
+    paper's Fig. 3, ``figure3.png``): only then do the report's words name the paper."""
+    return (result.info.plot_hints or {}).get("motion_figure") == "figure3.png"
+
+
+def player_note(scene: Any) -> str:
+    """What the report's player draws, in the words of the model at hand: its cables (if
+    it has any), bodies and point masses by name, thrust and drive arrows, the ghost and
+    the trace -- nothing a model does not have."""
+
+    def names(items: Any) -> str:
+        got = [str(i.get("name")) for i in items if i.get("name")]
+        if not got:
+            return ""
+        return got[0] if len(got) == 1 else ", ".join(got[:-1]) + " and " + got[-1]
+
+    parts = []
+    if scene.cables:
+        parts.append(
+            "cables coloured by tension (dashed red where the computed tension is negative, "
+            "i.e. the cable would have to push)"
+        )
+    if scene.bodies:
+        one = len(scene.bodies) == 1
+        parts.append(
+            f"the rigid {'body' if one else 'bodies'} {names(scene.bodies)} with "
+            f"{'its centre' if one else 'their centres'} of mass"
+        )
+    if scene.masses:
+        one = len(scene.masses) == 1
+        parts.append(f"the point {'mass' if one else 'masses'} {names(scene.masses)}")
+    if getattr(scene, "links", ()):
+        parts.append("rods, ropes and springs as thin lines")
+    if scene.arrows:
+        parts.append("input arrows (thrust, drive forces) scaled by the force")
+    parts.append("the desired configuration as a grey ghost")
+    if scene.trace_point:
+        parts.append(
+            f"the path of {scene.trace_point} (red: realised so far, grey dashed: desired)"
+        )
+    text = ", ".join(parts[:-1]) + (", and " if len(parts) > 2 else " and ") + parts[-1]
+    return f"Drawn from the recorded trajectory: {text}."
 
 
 #: the spatial player's note and its view controls (the script adds a button per view)
