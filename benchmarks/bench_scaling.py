@@ -83,7 +83,7 @@ def scenario(segments: int, steps: int, linear_solver: str = "auto", mass_per_le
         q0=pose,
         qd0=pose,
         substeps=substeps_for(segments, 0.01, mass_per_length),
-        newton=Newton(linear_solver=linear_solver),
+        solver=Newton(linear_solver=linear_solver),
     )
     return sc, build_s
 
@@ -101,7 +101,7 @@ def measure(segments: int, steps: int, repeats: int, linear_solver: str) -> dict
     sc, build_s = scenario(segments, steps, linear_solver)
     md = sc.model
     KP, KD = (np.diag(K) if np.ndim(K) == 1 else np.asarray(K) for K in (sc.KP, sc.KD))
-    spec = ControllerSpec(md, KP, KD, sc.h, sc.newton)
+    spec = ControllerSpec(md, KP, KD, sc.h, sc.solver)
     structure = step_structure(spec)
     t0 = time.perf_counter()
     if structure is None:

@@ -127,7 +127,7 @@ reference = sc.Reference(
 KP = [150.0, 0.0, 10.0, 1.0, 3.0, 1.0, 3.0]
 KD = [1000.0, 0.5, 10.0, 15.0, 20.0, 15.0, 20.0]
 h = 0.01
-controller = sc.ServoConstraintCTC(model, KP, KD, h, newton=sc.Newton(tol=1e-10, max_iter=20))
+controller = sc.ServoConstraintCTC(model, KP, KD, h, solver=sc.Newton(tol=1e-10, max_iter=20))
 plant = sc.BaumgartePlant(model, sc.Baumgarte(alpha=40.0, beta=60.0))
 qd0 = np.array([0.0, 0.0, -0.7, -0.2, -1.5, 0.2, -1.5])
 q0 = qd0 - np.array([0.0, 0.0, 0.03, 0.0, 0.03, 0.0, 0.03])

@@ -28,10 +28,10 @@ def paper_result():
 
 @pytest.fixture(scope="session")
 def paper_result_fd():
-    from servoctc import NewtonOptions
+    from servoctc import Newton
     from servoctc.models.acroboter_planar import paper_scenario
 
-    return paper_scenario(newton=NewtonOptions(jacobian="finite-difference")).run()
+    return paper_scenario(solver=Newton(jacobian="finite-difference")).run()
 
 
 @pytest.fixture

@@ -8,8 +8,8 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 import servoctc
-from servoctc import NewtonOptions
-from servoctc.analysis.stability import equilibrium
+from servoctc import Newton
+from servoctc.analysis import equilibrium
 from servoctc.model.library import read_builtin
 from servoctc.scenario.files import load_scenario
 
@@ -114,7 +114,7 @@ def test_backends_and_finite_difference_jacobian_agree(spatial_runs):
     case, runs = spatial_runs
     runs = dict(runs)
     runs["vm_fd"] = case.replace(
-        backend="vm", newton=NewtonOptions(jacobian="finite-difference")
+        backend="vm", solver=Newton(jacobian="finite-difference")
     ).run()
     if servoctc.backends.compiled.compiler_available():
         runs["compiled"] = case.run()

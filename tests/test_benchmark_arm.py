@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from numpy.polynomial import Polynomial
 
-from servoctc import NewtonOptions, ServoConstraintCTC
+from servoctc import Newton, ServoConstraintCTC
 from servoctc.model.library import read_builtin
 from servoctc.models.two_link_arm import END, START, T1, T2, reference, scenario
 
@@ -89,7 +89,7 @@ def natural(th):
 
 def run_loop(h, KP=0.0, KD=0.0, t_end=3.0, measure=None):
     md = read_builtin("two_link_arm").model
-    ctrl = ServoConstraintCTC(md, KP, KD, h, newton=NewtonOptions(tol=1e-12))
+    ctrl = ServoConstraintCTC(md, KP, KD, h, solver=Newton(tol=1e-12))
     q = read_builtin("two_link_arm").reference_pose
     loop = ctrl.loop(reference(), q)
     ts, us, qds = [], [], []

@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from servoctc import NewtonOptions, ServoConstraintCTC
+from servoctc import Newton, ServoConstraintCTC
 from servoctc.model.library import read_builtin
 from servoctc.models.cart_pole import T2, reference, scenario
 
@@ -27,7 +27,7 @@ OMEGA = np.sqrt(G / L)
 def test_desired_zero_dynamics_is_backward_euler_of_the_pendulum():
     md = read_builtin("cart_pole").model
     h = 0.01
-    ctrl = ServoConstraintCTC(md, 0.0, 0.0, h, newton=NewtonOptions(tol=1e-13))
+    ctrl = ServoConstraintCTC(md, 0.0, 0.0, h, solver=Newton(tol=1e-13))
     loop = ctrl.loop(reference(dx=0.02), (0.0, 0.0, -L))
     q, qdot = np.array([0.0, 0.0, -L]), np.zeros(3)
     rows = []

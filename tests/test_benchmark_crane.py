@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 from numpy.polynomial import Polynomial
 
-from servoctc import NewtonOptions, ServoConstraintCTC
+from servoctc import Newton, ServoConstraintCTC
 from servoctc.model.library import read_builtin
 from servoctc.models.crane import DX, DZ, T1, T2, Z0, reference, scenario
 
@@ -55,7 +55,7 @@ def feedforward(h: float, t_end: float = 5.0) -> tuple[np.ndarray, np.ndarray]:
     md = read_builtin("crane").model
     # tol 1e-13: in this index-5 DAE a residual error delta shows in F as about
     # delta / h^4, so the default 1e-10 would spoil F at h = 2.5 ms
-    ctrl = ServoConstraintCTC(md, 0.0, 0.0, h, newton=NewtonOptions(tol=1e-13))
+    ctrl = ServoConstraintCTC(md, 0.0, 0.0, h, solver=Newton(tol=1e-13))
     loop = ctrl.loop(reference(), (0.0, 0.0, Z0))
     q, qdot = np.array([0.0, 0.0, Z0]), np.zeros(3)
     ts, us = [], []

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 import servoctc
-from servoctc import BaumgartePlant, ConfigError, NewtonOptions, ServoConstraintCTC, simulate_batch
+from servoctc import BaumgartePlant, ConfigError, Newton, ServoConstraintCTC, simulate_batch
 from servoctc.backends import registry
 from servoctc.backends.compiled import _library, _toolchain
 from servoctc.models.acroboter_planar import AcroboterParameters, build_model, paper_scenario
@@ -29,7 +29,7 @@ needs_cc = pytest.mark.skipif(
 @pytest.fixture(scope="module")
 def vm_results():
     return {
-        jac: paper_scenario(newton=NewtonOptions(jacobian=jac)).replace(backend="vm").run()
+        jac: paper_scenario(solver=Newton(jacobian=jac)).replace(backend="vm").run()
         for jac in ("exact", "finite-difference")
     }
 

@@ -10,7 +10,7 @@ from servoctc import (
     Baumgarte,
     BaumgartePlant,
     ConvergenceError,
-    NewtonOptions,
+    Newton,
     Reference,
     ServoConstraintCTC,
     profile,
@@ -92,7 +92,7 @@ def test_backward_euler_feedforward_converges_with_order_one(jacobian):
     errs_u, errs_v, hs = [], [], np.array([0.02, 0.01, 0.005, 0.0025])
     for h in hs:
         ctrl = ServoConstraintCTC(
-            md, KP=0.0, KD=0.0, h=h, newton=NewtonOptions(jacobian=jacobian, tol=1e-11)
+            md, KP=0.0, KD=0.0, h=h, solver=Newton(jacobian=jacobian, tol=1e-11)
         )
         x0, z0, xd0, zd0, _ = exact(0.0)
         q0, v0 = np.array([x0, z0]), np.array([xd0, zd0])
@@ -136,7 +136,7 @@ def test_paper_newton_iterations_between_one_and_six(paper_result, paper_result_
 
 
 def test_unconverged_step_raises_with_time_residual_and_iterations():
-    sc = paper_scenario(newton=NewtonOptions(max_iter=1))
+    sc = paper_scenario(solver=Newton(max_iter=1))
     with pytest.raises(ConvergenceError) as info:
         sc.run()
     exc = info.value
@@ -196,9 +196,9 @@ def test_controller_validation(paper_model):
     with pytest.raises(ConfigError, match=r"h=0 is invalid"):
         ServoConstraintCTC(paper_model, KP=1.0, KD=1.0, h=0)
     with pytest.raises(ConfigError, match=r"jacobian='newton' is invalid"):
-        NewtonOptions(jacobian="newton")  # type: ignore[arg-type]
+        Newton(jacobian="newton")  # type: ignore[arg-type]
     with pytest.raises(TypeError):
-        NewtonOptions(tolerance=1e-8)  # type: ignore[call-arg]
+        Newton(tolerance=1e-8)  # type: ignore[call-arg]
     plantless = Model(
         coordinates=("x",),
         points=(Point("P", ("x", 0.0)),),

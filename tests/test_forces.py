@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 import servoctc as sc
+from servoctc.analysis import equilibrium
 from servoctc.analysis.feasibility import ideal_inputs
-from servoctc.analysis.stability import equilibrium
 from servoctc.control import BaumgartePlant
 from servoctc.elements import (
     CoordinateForce,

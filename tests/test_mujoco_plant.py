@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from servoctc import BaumgartePlant, Model, simulate
-from servoctc.analysis.stability import equilibrium
+from servoctc.analysis import equilibrium
 from servoctc.elements import (
     Cable,
     Gravity,

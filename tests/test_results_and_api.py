@@ -10,7 +10,7 @@ import pytest
 from matplotlib.figure import Figure
 
 import servoctc
-from servoctc import Baumgarte, NewtonOptions, Reference, constant, ramp
+from servoctc import Baumgarte, Newton, Reference, constant, ramp
 from servoctc._core.errors import ConfigError, ModelError
 
 
@@ -69,7 +69,7 @@ def test_computation_modules_do_not_import_plotting():
     subprocess.run([sys.executable, "-c", code], check=True)
 
 
-@pytest.mark.parametrize("cls", [NewtonOptions, Baumgarte])
+@pytest.mark.parametrize("cls", [Newton, Baumgarte])
 def test_options_are_frozen_with_immutable_defaults(cls):
     obj = cls()
     assert dataclasses.is_dataclass(obj)

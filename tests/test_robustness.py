@@ -28,7 +28,7 @@ import pytest
 from servoctc._core.errors import ConfigError, SimulationError
 from servoctc._core.status import Status
 from servoctc.cli import MAX_ERROR_LINES, main
-from servoctc.solvers import RK4, Heun, Newton, StepReport
+from servoctc.solvers import RK4, Heun, Newton, StepReport, StepSolver
 
 from .helpers import write_sweep
 
@@ -100,32 +100,32 @@ def copy_run(good: Path, name: str = "r") -> Path:
 NEWTON_BOUNDS = [
     (
         "newton.tol=1e10",
-        "paper scenario: NewtonOptions: tol=10000000000.0 is invalid; expected a number > 0 "
+        "paper scenario: Newton: tol=10000000000.0 is invalid; expected a number > 0 "
         "and <= 0.001 (a looser tolerance makes convergence meaningless)",
     ),
     (
         "newton.tol=0.0011",
-        "paper scenario: NewtonOptions: tol=0.0011 is invalid; expected a number > 0 and "
+        "paper scenario: Newton: tol=0.0011 is invalid; expected a number > 0 and "
         "<= 0.001 (a looser tolerance makes convergence meaningless)",
     ),
     (
         "newton.tol=1.0",
-        "paper scenario: NewtonOptions: tol=1.0 is invalid; expected a number > 0 and <= 0.001 "
+        "paper scenario: Newton: tol=1.0 is invalid; expected a number > 0 and <= 0.001 "
         "(a looser tolerance makes convergence meaningless)",
     ),
     (
         "newton.max_iter=1001",
-        "paper scenario: NewtonOptions: max_iter=1001 is invalid; expected an integer from 1 "
+        "paper scenario: Newton: max_iter=1001 is invalid; expected an integer from 1 "
         "to 1000",
     ),
     (
         "newton.max_iter=1000000",
-        "paper scenario: NewtonOptions: max_iter=1000000 is invalid; expected an integer from "
+        "paper scenario: Newton: max_iter=1000000 is invalid; expected an integer from "
         "1 to 1000",
     ),
     (
         "newton.fd_step=0.5",
-        "paper scenario: NewtonOptions: fd_step=0.5 is invalid; expected a number > 0 and <= 0.01",
+        "paper scenario: Newton: fd_step=0.5 is invalid; expected a number > 0 and <= 0.01",
     ),
     (
         "plant.substeps=1001",
@@ -152,19 +152,19 @@ def test_bounds_of_the_numerical_options(capsys, here, backend, override, messag
         (
             "--tol",
             "1e10",
-            "paper scenario: NewtonOptions: tol=10000000000.0 is invalid; expected a number "
+            "paper scenario: Newton: tol=10000000000.0 is invalid; expected a number "
             "> 0 and <= 0.001 (a looser tolerance makes convergence meaningless)",
         ),
         (
             "--tol",
             "0.01",
-            "paper scenario: NewtonOptions: tol=0.01 is invalid; expected a number > 0 and "
+            "paper scenario: Newton: tol=0.01 is invalid; expected a number > 0 and "
             "<= 0.001 (a looser tolerance makes convergence meaningless)",
         ),
         (
             "--max-iter",
             "5000",
-            "paper scenario: NewtonOptions: max_iter=5000 is invalid; expected an integer "
+            "paper scenario: Newton: max_iter=5000 is invalid; expected an integer "
             "from 1 to 1000",
         ),
     ],
@@ -178,16 +178,16 @@ def test_bounds_of_the_run_flags(capsys, here, flag, value, message):
     [
         (
             lambda: Newton(tol=1e10),
-            "NewtonOptions: tol=10000000000.0 is invalid; expected a number > 0 and <= 0.001 "
+            "Newton: tol=10000000000.0 is invalid; expected a number > 0 and <= 0.001 "
             "(a looser tolerance makes convergence meaningless)",
         ),
         (
             lambda: Newton(max_iter=0),
-            "NewtonOptions: max_iter=0 is invalid; expected an integer from 1 to 1000",
+            "Newton: max_iter=0 is invalid; expected an integer from 1 to 1000",
         ),
         (
             lambda: Newton(max_iter=True),
-            "NewtonOptions: max_iter=True is invalid; expected an integer from 1 to 1000",
+            "Newton: max_iter=True is invalid; expected an integer from 1 to 1000",
         ),
         (
             lambda: RK4(substeps=2000),
@@ -260,7 +260,7 @@ def test_long_error_lists_end_with_and_n_more(capsys, here, n):
 
 
 @dataclass(frozen=True)
-class LyingNewton:
+class LyingNewton(StepSolver):
     """A step solver that breaks the protocol: OK without meeting its tolerance."""
 
     tol: float = 1e-10

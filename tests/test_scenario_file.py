@@ -95,7 +95,7 @@ def test_set_overrides_are_typed_and_recorded(tmp_path):
         PAPER,
         ["t_final=1.5", "gains.KP.x1=120", "model.parameters.m_su=10.5", "newton.tol=1e-9"],
     )
-    assert s.t_final == 1.5 and s.KP[0, 0] == 120.0 and s.newton.tol == 1e-9
+    assert s.t_final == 1.5 and s.KP[0, 0] == 120.0 and s.solver.tol == 1e-9
     assert s.parameters["m_su"] == 10.5
     toml = tomllib.loads(scenario_to_toml(s))
     assert toml["t_final"] == 1.5 and toml["gains"]["KP"]["x1"] == 120.0

@@ -84,8 +84,8 @@ def test_shipped_scenario_is_the_python_builders(name, builder_runs):
 
 def test_crane_scenario_asks_for_the_tighter_newton_tolerance():
     assert crane.NEWTON_TOL == 1e-12
-    assert load_scenario(SCENARIOS / "crane.toml").newton.tol == crane.scenario().newton.tol
-    assert crane.scenario().newton.tol == 1e-12
+    assert load_scenario(SCENARIOS / "crane.toml").solver.tol == crane.scenario().solver.tol
+    assert crane.scenario().solver.tol == 1e-12
 
 
 @pytest.mark.parametrize("name", list(BUILDERS))

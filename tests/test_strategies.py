@@ -20,7 +20,6 @@ from servoctc import (
     ConvergenceError,
     Heun,
     Newton,
-    NewtonOptions,
     ServoConstraintCTC,
     SimulationError,
     simulate,
@@ -31,7 +30,7 @@ from servoctc.backends.compiled import compiler_available, library_for
 from servoctc.backends.compiled._library import runtime_source
 from servoctc.equations import kkt_parametric, of_geometry, of_model, servo_step
 from servoctc.models.acroboter_planar import AcroboterParameters, build_model, paper_scenario
-from servoctc.solvers import StepReport
+from servoctc.solvers import StepReport, StepSolver
 
 from .helpers import pendulum_model
 from .test_plant import G, integrate, pendulum, theta_reference
@@ -56,9 +55,13 @@ def test_the_c_status_codes_are_generated_from_the_enum():
 
 # -- step solvers --------------------------------------------------------------------------
 @dataclass(frozen=True)
-class DampedNewton:
+class DampedNewton(StepSolver):
     """A step solver written outside servoctc: Newton with a fixed damping factor (it
-    converges linearly), to show that any object with solve() and to_dict() plugs in."""
+    converges linearly), to show that a StepSolver with solve(), to_dict() and
+    evaluations() plugs in (the capabilities are the protocol's defaults)."""
+
+    name = "damped-newton"
+    label = "damped Newton"
 
     damping: float = 0.5
     tol: float = 1e-10
@@ -103,15 +106,23 @@ def test_a_custom_step_solver_plugs_in_and_finds_newtons_root():
     assert res.info["controller"]["newton"]["method"] == "damped-newton"
 
 
-def test_solver_and_newton_are_one_option():
+def test_the_step_solver_is_one_option_and_must_be_a_step_solver():
     md = pendulum_model()
-    assert NewtonOptions is Newton
     c = ServoConstraintCTC(md, 1.0, 1.0, 0.01, solver=Newton(tol=1e-9))
-    assert c.newton is c.solver and c.solver.tol == 1e-9
-    with pytest.raises(ConfigError, match="give solver= or newton="):
-        ServoConstraintCTC(md, 1.0, 1.0, 0.01, solver=Newton(), newton=Newton())
+    assert c.solver.tol == 1e-9 and not hasattr(c, "newton")
+    with pytest.raises(TypeError, match="unexpected keyword argument 'newton'"):
+        ServoConstraintCTC(md, 1.0, 1.0, 0.01, newton=Newton())  # the earlier name is gone
     with pytest.raises(ConfigError, match=r"solver='newton' is invalid; expected a step solver"):
         ServoConstraintCTC(md, 1.0, 1.0, 0.01, solver="newton")
+
+    class Bare:  # solve() and to_dict() only: the capabilities are missing, and named
+        def solve(self, problem, z0): ...
+
+        def to_dict(self):
+            return {}
+
+    with pytest.raises(ConfigError, match=r"it lacks name, label, needs_square_step, .*record"):
+        ServoConstraintCTC(md, 1.0, 1.0, 0.01, solver=Bare())
 
 
 def test_newton_counts_like_the_compiled_runtime():
@@ -222,7 +233,7 @@ def test_backends_resolve_in_one_place():
 
 def test_an_unconverged_step_is_never_a_result():
     # at rest one update meets 1e-14; the first step of the move needs two
-    sc = paper_scenario(t_final=3.0, newton=Newton(max_iter=1, tol=1e-14))
+    sc = paper_scenario(t_final=3.0, solver=Newton(max_iter=1, tol=1e-14))
     times = set()
     for backend in ("vm", "compiled"):
         with pytest.raises(

@@ -65,8 +65,8 @@ def test_the_paper_scenarios_keep_the_dense_step():
     from servoctc.models.acroboter_spatial import build_model as spatial
 
     sc = paper_scenario()
-    spec = ControllerSpec(sc.model, np.eye(7), np.eye(7), sc.h, sc.newton)
-    assert sc.newton.linear_solver == "auto" and step_structure(spec) is None
+    spec = ControllerSpec(sc.model, np.eye(7), np.eye(7), sc.h, sc.solver)
+    assert sc.solver.linear_solver == "auto" and step_structure(spec) is None
     assert unknowns(spatial()) < SPARSE_MIN_UNKNOWNS
 
 
@@ -152,7 +152,7 @@ def test_a_zero_pivot_of_the_sparse_direction_is_singular():
 
 def _runs(sc, backends=("vm",)):
     return {
-        (be, ls): sc.replace(backend=be, newton=Newton(linear_solver=ls)).run()
+        (be, ls): sc.replace(backend=be, solver=Newton(linear_solver=ls)).run()
         for be in backends
         for ls in ("dense", "sparse")
     }

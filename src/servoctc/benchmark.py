@@ -167,7 +167,7 @@ def _methods(sc) -> dict[str, Any]:
     import casadi as ca
     from scipy.optimize import fsolve
 
-    md, tol = sc.model, sc.newton.tol
+    md, tol = sc.model, sc.solver.tol
     vm_ctrl = sc.replace(backend="vm").controller()
     vm_plant = BaumgartePlant(md, sc.baumgarte, backend="vm")
     F_plain = vm_ctrl.residual_function  # called with numpy: DM conversions, as a user would
@@ -181,11 +181,11 @@ def _methods(sc) -> dict[str, Any]:
 
     def paper_fd(z, q, qdot, p):
         args = (z[:n], z[n : 2 * n], q, qdot, p, *fixed)
-        for it in range(sc.newton.max_iter + 1):
+        for it in range(sc.solver.max_iter + 1):
             F = np.array(F_plain(z, *args)).ravel()
             if np.max(np.abs(F)) <= tol:
                 return z, it
-            dz = sc.newton.fd_step * np.maximum(1.0, np.abs(z))
+            dz = sc.solver.fd_step * np.maximum(1.0, np.abs(z))
             J = np.empty((z.size, z.size))
             for j in range(z.size):
                 zp = z.copy()
@@ -222,7 +222,7 @@ def _methods(sc) -> dict[str, Any]:
         "rf",
         "newton",
         ca.Function("g", [zs, ps], [Fm]),
-        {"abstol": tol, "max_iter": sc.newton.max_iter, "error_on_fail": True},
+        {"abstol": tol, "max_iter": sc.solver.max_iter, "error_on_fail": True},
     )
 
     def rootfinder_step(z, q, qdot, p):

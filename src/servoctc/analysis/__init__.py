@@ -1,18 +1,17 @@
-"""Layer 8: stability analysis of the sampled closed loop, gain design and feasibility of
-the ideal inputs.
+"""Layer 8: stability analysis of the sampled closed loop (its equilibria, the one-step map
+and its spectrum), gain design, zero dynamics and feasibility of the ideal inputs.
 
 Imports scenario and everything below; plotting only through ``.plot()`` delegates.
 """
 
+from .closed_loop_map import ClosedLoopMap
+from .equilibrium import Equilibrium, equilibrium
 from .stability import (
-    ClosedLoopMap,
-    Equilibrium,
     Mode,
     StabilityAnalysis,
     analyze,
     analyze_equilibrium,
     analyze_run,
-    equilibrium,
     pose_grid,
     resolve_pose,
 )

@@ -17,7 +17,6 @@ from .._core.fastcall import mapped
 from ..simulation.limits import InputLimits
 from ..simulation.metrics import bound_activity
 from ..simulation.simulate import steps
-from ..solvers import Bounded
 
 if TYPE_CHECKING:
     from ..scenario.scenario import Scenario
@@ -64,7 +63,7 @@ def feasibility(scenario: Scenario, limits: InputLimits | None = None) -> dict[s
     viol.pop("_mask")
     cables = md.unilateral_inputs
     extra = {}
-    if isinstance(scenario.solver, Bounded):
+    if scenario.solver.reports_active_set:
         spec = scenario.solver.report_spec()
         idx = [md.output_names.index(nm) for nm in spec["soft"]]
         soft = (mapped(md.functions["g"], ideal["qd"]) - scenario.reference(t))[:, idx]

@@ -1,34 +1,9 @@
-r"""Stability of the sampled closed loop: the one-step map and its exact Jacobian.
+r"""Stability of the sampled closed loop: the spectrum of the one-step map and its modes.
 
-The closed loop of :func:`servoctc.simulate` is a discrete map on the state
-``x_i = [q_i, qdot_i, q^d_i, y^d_i]`` (``4 n`` entries)::
-
-    z_{i+1} = z*(x_i, p_{i+1})      root of eq. (8): F(z; q^d_i, y^d_i, q_i, qdot_i, p) = 0
-    [q_{i+1}, qdot_{i+1}] = RK4(q_i, qdot_i, u_{i+1}, h)          plant, eq. (15)
-    [q^d_{i+1}, y^d_{i+1}] = the first 2n entries of z_{i+1}
-
-(``u_i, lambda^d_i`` of the previous step only warm-start Newton: the root does not
-depend on them, so they are not part of the state.) Its Jacobian ``A = dx_{i+1}/dx_i``
-is computed exactly from the symbolic model: the controller's root is implicit, so
-by the implicit function theorem ``dz*/dx = -F_z^{-1} F_x`` with ``F`` the residual
-:attr:`ServoConstraintCTC.residual_function` (differentiated by CasADi), and the
-plant's RK4 step :attr:`BaumgartePlant.step_function` is differentiated by AD.
-No finite differences are involved.
-
-Equilibria
-----------
-For a constant task ``p`` the map has the fixed point ``q = q^d = q*``,
-``qdot = y^d = 0`` where ``q*`` with ``u*, lambda*`` solves the square static
-problem (``n + l + m`` equations and unknowns)::
-
-    g(q*) = p,   phi(q*) = 0,   Q_g + H(q*) u* - Phi_q(q*)^T lambda* = 0
-
-(:func:`equilibrium`). The uncontrolled coordinates (for the ACROBOTER the
-connector's ``x2``) come out of the static balance. Other fixed points with
-``q != q^d`` would need the plant at rest under ``u`` at ``q`` and the controller at
-rest at ``q^d`` with the PD force ``K_P (q^d - q)`` balancing the difference; this is
-again a square system, so such points are isolated, but they are not searched for
-here (a continuum of fixed points would show as an eigenvalue 1 of ``A``).
+The one-step map and its exact Jacobian ``A = dx_{i+1}/dx_i`` are
+:class:`~servoctc.analysis.closed_loop_map.ClosedLoopMap`'s, on the state
+``x_i = [q_i, qdot_i, q^d_i, y^d_i]``; the static equilibria where it is linearised are
+:func:`~servoctc.analysis.equilibrium.equilibrium`'s. This module reads the spectrum.
 
 Decomposition of the spectrum (at an equilibrium)
 -------------------------------------------------
@@ -72,15 +47,12 @@ import math
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
-import casadi as ca
 import numpy as np
 
-from .._core.errors import ConvergenceError, ModelError
-from .._core.fastcall import FastFunction
-from ..control.controller import ServoConstraintCTC, gain_matrix
-from ..control.plant import BaumgartePlant
-from ..equations import static_balance
-from ..model.model import Model
+from .._core.errors import ModelError
+from ..control.controller import ServoConstraintCTC
+from .closed_loop_map import ClosedLoopMap
+from .equilibrium import Equilibrium, equilibrium
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -90,247 +62,14 @@ if TYPE_CHECKING:
     from ..simulation.result import SimulationResult
 
 __all__ = [
-    "ClosedLoopMap",
-    "Equilibrium",
     "Mode",
     "StabilityAnalysis",
     "analyze",
     "analyze_equilibrium",
     "analyze_run",
-    "equilibrium",
     "pose_grid",
     "resolve_pose",
 ]
-
-
-# -- equilibrium ------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class Equilibrium:
-    """A static equilibrium of a constant task ``p``: configuration ``q`` (m), inputs
-    ``u`` (N) and multipliers ``lam``; ``residual`` is ``||R||_inf`` of the static
-    problem at the returned point."""
-
-    p: np.ndarray
-    q: np.ndarray
-    u: np.ndarray
-    lam: np.ndarray
-    residual: float
-    iterations: int
-
-
-def static_balance_function(model: Model) -> ca.Function:
-    """``(w = [q, u, lambda], p) -> (R, dR/dw)`` of the static problem (see :func:`equilibrium`);
-    :func:`servoctc.equations.static_balance`."""
-    return static_balance(model)
-
-
-def equilibrium(
-    model: Model,
-    p: Any,
-    guess: Any,
-    *,
-    tol: float = 1e-10,
-    max_iter: int = 50,
-    function: ca.Function | None = None,
-) -> Equilibrium:
-    """The static equilibrium of the constant task ``p`` nearest (by Newton) to ``guess``.
-
-    Solves ``g(q) = p, phi(q) = 0, Q_g + H(q) u - Phi_q^T lambda = 0`` for
-    ``(q, u, lambda)``; the start is ``guess`` projected on the task by minimum-norm
-    Gauss-Newton with ``u, lambda`` from least squares. ``function`` is a prebuilt
-    :func:`static_balance_function` of ``model`` (for many poses). Raises
-    :class:`~servoctc._core.errors.ConvergenceError` if it does not converge.
-    """
-    n, l = model.n, model.l
-    p = np.asarray(p, dtype=float).reshape(-1)
-    if p.shape != (l,):
-        raise ModelError(
-            f"equilibrium: p has {p.size} entries; expected {l} ({model.output_names})"
-        )
-    # the controller's projection needs no gains; build the minimum it needs
-    q = model.coordinate_vector(guess, "equilibrium guess").copy()
-    for _ in range(50):
-        r = np.concatenate([model.g(q) - p, model.phi(q)])
-        if np.max(np.abs(r)) <= 1e-13:
-            break
-        Aq = np.vstack([model.g_q(q), model.Phi_q(q)])
-        q = q - np.linalg.lstsq(Aq, r, rcond=None)[0]
-    B = np.hstack([model.H(q), -model.Phi_q(q).T])
-    ul = np.linalg.lstsq(B, -model.applied_force(q), rcond=None)[0]
-    w = np.concatenate([q, ul])
-    fn = static_balance_function(model) if function is None else function
-    res = float("nan")
-    for it in range(max_iter + 1):
-        R, J = (np.array(a, dtype=float) for a in fn(w, p))
-        R = R.ravel()
-        res = float(np.max(np.abs(R)))
-        if res <= tol:
-            return Equilibrium(p, w[:n].copy(), w[n : n + l].copy(), w[n + l :].copy(), res, it)
-        try:
-            w = w - np.linalg.solve(J, R)
-        except np.linalg.LinAlgError:
-            break
-        if not np.all(np.isfinite(w)):
-            break
-    raise ConvergenceError(
-        f"equilibrium: no static balance found for p = {p.tolist()} (residual {res:.3g}); "
-        "the pose may be outside the workspace or statically infeasible, or give a better guess",
-        t=float("nan"),
-        residual=res,
-        iterations=max_iter,
-    )
-
-
-# -- the one-step map -------------------------------------------------------------------
-
-
-class ClosedLoopMap:
-    """The one-step map of the closed loop and its exact Jacobian (see the module doc).
-
-    Parameters
-    ----------
-    controller : ServoConstraintCTC
-    plant : BaumgartePlant
-        Built on the same coordinates and inputs; the plant steps by ``controller.h``.
-
-    The gains are inputs of the generated Jacobian function, so one map serves a
-    whole gain search: :meth:`jacobian` takes ``KP, KD`` (default the controller's).
-    """
-
-    def __init__(self, controller: ServoConstraintCTC, plant: BaumgartePlant) -> None:
-        if not isinstance(controller, ServoConstraintCTC):
-            raise ModelError("ClosedLoopMap: controller must be a ServoConstraintCTC")
-        if not isinstance(plant, BaumgartePlant):
-            raise ModelError("ClosedLoopMap: plant must be a BaumgartePlant")
-        # the linearised loop differentiates Newton's square step
-        controller.model.require_square("the stability analysis (ClosedLoopMap)")
-        md = controller.model
-        if tuple(plant.model.coordinates) != md.coordinates or tuple(
-            plant.model.input_names
-        ) != tuple(md.input_names):
-            raise ModelError(
-                "ClosedLoopMap: the plant's model must have the controller's coordinates and inputs"
-            )
-        self.controller, self.plant, self.model = controller, plant, md
-        self.h = controller.h
-        n, l = md.n, md.l
-        self.nx = 4 * n
-        self.state_names = tuple(
-            f"{prefix}_{c}" for prefix in ("q", "qdot", "qdes", "ydes") for c in md.coordinates
-        )
-        X, Z, P = ca.MX.sym("x", 4 * n), ca.MX.sym("z", controller.nz), ca.MX.sym("p", l)
-        KP, KD = ca.MX.sym("KP", n, n), ca.MX.sym("KD", n, n)
-        q, qdot, qd, yd = X[:n], X[n : 2 * n], X[2 * n : 3 * n], X[3 * n :]
-        F = controller.residual_function(Z, qd, yd, q, qdot, P, KP, KD, self.h)
-        dz = -ca.solve(ca.jacobian(F, Z), ca.jacobian(F, X))  # implicit function theorem
-        u = Z[2 * n : 2 * n + l]
-        q1, v1 = plant.step_function(q, qdot, u, self.h)
-        plant_next = ca.vertcat(q1, v1)
-        A = ca.vertcat(
-            ca.jacobian(plant_next, X) + ca.mtimes(ca.jacobian(plant_next, Z), dz),
-            dz[: 2 * n, :],
-        )
-        #: the static problem of the controller's model (:func:`static_balance_function`)
-        self.static_function = static_balance_function(md)
-        self._fj = FastFunction(controller.residual_jacobian_function)
-        self._h = np.array([self.h])
-        #: ``(x, z*, p, KP, KD) -> (A, F)``: the Jacobian at a root ``z*`` of eq. (8)
-        self.jacobian_function = ca.Function(
-            "closed_loop_jacobian",
-            [X, Z, P, KP, KD],
-            [A, F],
-            ["x", "z", "p", "KP", "KD"],
-            ["A", "F"],
-        )
-
-    def _gains(self, KP: Any, KD: Any) -> tuple[np.ndarray, np.ndarray]:
-        n = self.model.n
-        KP = self.controller.KP if KP is None else gain_matrix(KP, n, "KP")
-        KD = self.controller.KD if KD is None else gain_matrix(KD, n, "KD")
-        return KP, KD
-
-    def root(self, x: Any, z_guess: Any, p: Any, KP: Any = None, KD: Any = None) -> np.ndarray:
-        """``z*(x, p)``: Newton on eq. (8) at state ``x``, started from ``z_guess``."""
-        n = self.model.n
-        x = np.asarray(x, dtype=float)
-        z = np.asarray(z_guess, dtype=float).copy()
-        KP, KD = self._gains(KP, KD)
-        ctrl = self.controller
-        args = (x[2 * n : 3 * n], x[3 * n :], x[:n], x[n : 2 * n], np.asarray(p, float), KP, KD)
-        res = float("nan")
-        for it in range(ctrl.newton.max_iter + 1):
-            F, J = self._fj(z, *args, self._h)
-            res = float(np.max(np.abs(F)))
-            if res <= ctrl.newton.tol:
-                return z
-            if it < ctrl.newton.max_iter:
-                z = z - np.linalg.solve(J, F)
-        raise ConvergenceError(
-            f"ClosedLoopMap.root: Newton did not converge (residual {res:.3g})",
-            t=float("nan"),
-            residual=res,
-            iterations=ctrl.newton.max_iter,
-        )
-
-    def step(self, x: Any, z_guess: Any, p: Any, KP: Any = None, KD: Any = None) -> np.ndarray:
-        """The nonlinear one-step map ``x_{i+1}`` (for checks of :meth:`jacobian`)."""
-        n, l = self.model.n, self.model.l
-        x = np.asarray(x, dtype=float)
-        z = self.root(x, z_guess, p, KP, KD)
-        q1, v1 = self.plant.step(x[:n], x[n : 2 * n], z[2 * n : 2 * n + l], self.h)
-        return np.concatenate([q1, v1, z[: 2 * n]])
-
-    def jacobian(self, x: Any, z: Any, p: Any, KP: Any = None, KD: Any = None) -> np.ndarray:
-        """``A = dx_{i+1}/dx_i`` at state ``x`` whose controller root is ``z`` (``4n x 4n``).
-
-        Raises :class:`ModelError` if ``z`` is not a root of eq. (8) at ``x`` (``||F||`` >
-        1e-6): the implicit-function derivative holds only at the root.
-        """
-        KP, KD = self._gains(KP, KD)
-        A, F = self.jacobian_function(x, z, p, KP, KD)
-        F = np.array(F, dtype=float).ravel()
-        if not np.max(np.abs(F)) <= 1e-6:
-            raise ModelError(
-                f"ClosedLoopMap.jacobian: z is not a root of eq. (8) at x (||F||_inf = "
-                f"{np.max(np.abs(F)):.3g}); solve the step first (ClosedLoopMap.root)"
-            )
-        return np.array(A, dtype=float)
-
-    def equilibrium_point(self, eq: Equilibrium) -> tuple[np.ndarray, np.ndarray]:
-        """``(x*, z*)`` of the fixed point at the equilibrium ``eq``."""
-        n = self.model.n
-        x = np.concatenate([eq.q, np.zeros(n), eq.q, np.zeros(n)])
-        z = np.concatenate([eq.q, np.zeros(n), eq.u, eq.lam])
-        return x, z
-
-    def subspaces(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Orthonormal bases at configuration ``q``: ``W`` of the physical subspace ``V``,
-        ``C`` (rows) of the plant's constraint-violation coordinates and ``Gx`` (rows) of
-        the desired state's task-normal coordinates (see the module doc)."""
-        md, n = self.model, self.model.n
-        Phi = md.Phi_q(q)
-        G = np.vstack([md.g_q(q), Phi])
-        Z = np.zeros
-        oP = _orth_rows(Phi)
-        oG = _orth_rows(G)
-        mp, mg = oP.shape[0], oG.shape[0]
-        C = np.block([[oP, Z((mp, 3 * n))], [Z((mp, n)), oP, Z((mp, 2 * n))]])
-        Gx = np.block([[Z((mg, 2 * n)), oG, Z((mg, n))], [Z((mg, 3 * n)), oG]])
-        E = np.vstack([C, Gx])
-        _, s, vt = np.linalg.svd(E)
-        rank = int(np.sum(s > 1e-10 * max(1.0, s[0]))) if s.size else 0
-        W = vt[rank:].T
-        return W, C, Gx
-
-
-def _orth_rows(M: np.ndarray) -> np.ndarray:
-    if M.size == 0:
-        return np.zeros((0, M.shape[1]))
-    _, s, vt = np.linalg.svd(M, full_matrices=False)
-    r = int(np.sum(s > 1e-10 * max(1.0, s[0])))
-    return vt[:r]
 
 
 # -- modes and the result object --------------------------------------------------------
@@ -648,7 +387,7 @@ def _scenario_map(scenario: Scenario, KP: Any = None, KD: Any = None) -> ClosedL
         scenario.KP if KP is None else KP,
         scenario.KD if KD is None else KD,
         scenario.h,
-        newton=scenario.newton,
+        solver=scenario.solver,
     )
     return ClosedLoopMap(ctrl, scenario.plant())
 

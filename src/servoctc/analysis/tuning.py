@@ -24,7 +24,9 @@ from .._core.errors import ConfigError
 from .._version import __version__
 from ..control.controller import gain_matrix
 from ..scenario.gains_file import GainSet, matrix_entries, read_gains, write_gains
-from .stability import ClosedLoopMap, equilibrium, pose_grid, resolve_pose
+from .closed_loop_map import ClosedLoopMap
+from .equilibrium import equilibrium
+from .stability import pose_grid, resolve_pose
 
 if TYPE_CHECKING:
     from ..scenario.scenario import Scenario

@@ -31,7 +31,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..model.linear import LinearTask, linearize_at_rest
-from .stability import equilibrium, resolve_pose
+from .equilibrium import equilibrium
+from .stability import resolve_pose
 
 if TYPE_CHECKING:
     from ..model.model import Model
@@ -153,7 +154,7 @@ def zero_dynamics(
 ) -> ZeroDynamics:
     """The zero dynamics of ``model``'s task held at the constant output ``p``, linearised
     at the static equilibrium nearest to ``guess``
-    (:func:`servoctc.analysis.stability.equilibrium`). ``p`` defaults to ``g(guess)``;
+    (:func:`servoctc.analysis.equilibrium.equilibrium`). ``p`` defaults to ``g(guess)``;
     ``guess`` is required.
 
     ``tol`` is the relative tolerance on the real parts below which an eigenvalue counts as

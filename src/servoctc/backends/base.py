@@ -22,7 +22,7 @@ import numpy as np
 from .._core.status import Status
 from ..equations import gain_structure, unknowns
 from ..model import Model
-from ..solvers import RK4, Bounded, Newton, StepLayout, StepReport
+from ..solvers import RK4, StepLayout, StepReport
 
 __all__ = [
     "Backend",
@@ -112,8 +112,9 @@ class Backend(Protocol):
 
 
 def native_methods(spec: ControllerSpec | PlantSpec) -> str | None:
-    """Why the generated C (Newton, Bounded and RK4 only) cannot run ``spec``, or ``None``."""
-    if isinstance(spec, ControllerSpec) and not isinstance(spec.solver, Newton | Bounded):
+    """Why the generated C (the step solvers with a ``c_method``, and RK4) cannot run
+    ``spec``, or ``None``."""
+    if isinstance(spec, ControllerSpec) and spec.solver.c_method is None:
         return f"the step solver {type(spec.solver).__name__} has no C implementation"
     if isinstance(spec, PlantSpec) and not isinstance(spec.integrator, RK4):
         return f"the integrator {type(spec.integrator).__name__} has no C implementation"
@@ -123,9 +124,10 @@ def native_methods(spec: ControllerSpec | PlantSpec) -> str | None:
 def step_structure(spec: ControllerSpec) -> str | None:
     """How the backends solve ``spec``'s Newton systems: ``None`` for the dense LU, else the
     gains' pattern (``"diagonal"`` or ``"full"``) of the structured step
-    (:func:`servoctc.equations.structured_servo_step`), which a :class:`Newton` with
-    ``linear_solver="sparse"`` (or ``"auto"`` on a large model) takes."""
-    if isinstance(spec.solver, Newton) and spec.solver.structured(spec.nz):
+    (:func:`servoctc.equations.structured_servo_step`), which a solver asks for
+    (:meth:`~servoctc.solvers.StepSolver.structured`: a :class:`~servoctc.solvers.Newton`
+    with ``linear_solver="sparse"``, or ``"auto"`` on a large model)."""
+    if spec.solver.structured(spec.nz):
         return gain_structure(spec.KP, spec.KD)
     return None
 

@@ -6,7 +6,7 @@ Imports backends, equations, solvers, model, trajectories, elements and _core.
 
 from .controller import ControlLoop, DesiredState, ServoConstraintCTC, StepSolution
 from .gains import describe_gains, gain_matrix
-from .options import Baumgarte, NewtonOptions
+from .options import Baumgarte
 from .plant import BaumgartePlant, Plant, native_closed_loop
 
 __all__ = [
@@ -14,7 +14,6 @@ __all__ = [
     "BaumgartePlant",
     "ControlLoop",
     "DesiredState",
-    "NewtonOptions",
     "Plant",
     "ServoConstraintCTC",
     "StepSolution",

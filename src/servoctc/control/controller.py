@@ -68,9 +68,11 @@ from ..backends.base import step_layout
 from ..backends.vm import VMStepProblem
 from ..equations import parametric_servo_step, servo_step, unknowns
 from ..model import Model
-from ..solvers import Bounded, Newton, StepSolver
+from ..model.linear import static_multipliers
+from ..solvers import STEP_SOLVERS, FunctionProblem, Newton, StepSolver
+from ..solvers.base import check_solver
 from ..trajectories import Reference
-from .diagnostics import bounded_failure, infeasible_cause, step_failure
+from .diagnostics import bounded_failure, step_failure
 from .gains import describe_gains, gain_matrix
 
 _OK = Status.OK
@@ -82,39 +84,49 @@ __all__ = [
     "StepSolution",
     "describe_gains",
     "gain_matrix",
+    "project_on_task",
 ]
 
 
-def _solver(owner: str, solver: Any, newton: Any) -> Any:
-    if solver is not None and newton is not None:
-        raise ConfigError(f"{owner}: give solver= or newton= (its earlier name), not both")
-    s = solver if solver is not None else newton
-    if s is None:
-        return Newton()
-    if not (callable(getattr(s, "solve", None)) and callable(getattr(s, "to_dict", None))):
-        raise ConfigError(
-            f"{owner}: solver={s!r} is invalid; expected a step solver such as "
-            "servoctc.solvers.Newton(...) (an object with solve() and to_dict())"
+def _for_controller(solver: Any, h: float, model: Model) -> Any:
+    """The solver made ready for the controller (:meth:`StepSolver.for_controller`: the
+    step ``h``, the model's names checked now), after its capabilities are checked
+    against the model."""
+    if model.redundant and solver.needs_square_step:
+        use = " or ".join(
+            f"solver={c.name!r} (servoctc.solvers.{c.__name__}, which settles the redundant inputs)"
+            for c in STEP_SOLVERS.values()
+            if c.supports_redundant
         )
-    return s
-
-
-def _with_step(solver: Any, h: float, model: Model) -> Any:
-    """A solver that needs the control step (Bounded) gets it; its names are checked
-    against the model now."""
-    if model.redundant and not isinstance(solver, Bounded):
         raise ConfigError(
             f"ServoConstraintCTC: model {model.name!r} has {model.l} inputs for "
             f"{model.l_g} servo-constraints (a redundant input set); the step is not square, "
-            f"so {type(solver).__name__} cannot solve it; use solver='bounded' "
-            "(servoctc.solvers.Bounded, whose regularisation settles the redundant inputs)"
+            f"so {type(solver).__name__} cannot solve it; use {use}"
         )
-    if isinstance(solver, Bounded):
-        solver = solver.with_step(h)
-        if model.redundant:
-            solver = solver.with_redundant(redundant_inputs(model))
-        solver.plan(step_layout(model))
-    return solver
+    hint = redundant_inputs(model) if model.redundant and solver.supports_redundant else ()
+    return solver.for_controller(h, step_layout(model), hint)
+
+
+def project_on_task(
+    model: Model, q: np.ndarray, p: Any, *, tol: float = 1e-12, max_iter: int = 50
+) -> Any:
+    """Gauss-Newton from ``q`` (minimum-norm corrections) onto ``g(q) = p``,
+    ``phi(q) = 0``: :class:`~servoctc.solvers.Newton` on the underdetermined system, whose
+    direction is the least squares ``[g_q; Phi_q]^+ r``. A
+    :class:`~servoctc.solvers.StepReport` (``z`` is the last iterate whatever the status)."""
+    p = np.asarray(p, dtype=float)
+
+    def residual(x: np.ndarray) -> np.ndarray:
+        return np.concatenate([model.g(x) - p, model.phi(x)])
+
+    def direction(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        r = residual(x)
+        A = np.vstack([model.g_q(x), model.Phi_q(x)])
+        return r, np.linalg.lstsq(A, r, rcond=None)[0]
+
+    problem = FunctionProblem(residual=residual, residual_and_direction=direction)
+    newton = Newton(tol=tol, max_iter=max_iter, linear_solver="sparse")
+    return newton.solve(problem, q)
 
 
 def redundant_inputs(model: Model) -> tuple[str, ...]:
@@ -199,8 +211,6 @@ class ServoConstraintCTC:
     solver : step solver, optional
         The iteration on the step's residual (:mod:`servoctc.solvers`): default
         :class:`~servoctc.solvers.Newton` (tolerance, iteration cap, Jacobian kind).
-    newton : NewtonOptions, optional
-        The earlier name of ``solver`` for a Newton solver; give one of the two.
     backend : {"compiled", "vm"} or a backend object
         ``"compiled"`` (default): the step runs in C generated from the model and
         compiled on first use (cached on disk; see :mod:`servoctc.backends.compiled`);
@@ -217,7 +227,6 @@ class ServoConstraintCTC:
         h: float,
         *,
         solver: StepSolver | None = None,
-        newton: Newton | None = None,
         backend: str | Backend = "compiled",
     ) -> None:
         owner = "ServoConstraintCTC"
@@ -232,7 +241,8 @@ class ServoConstraintCTC:
         self.KD = gain_matrix(KD, model.n, "KD")
         self.h = float(positive(owner, "h", h, error=ConfigError))
         #: the step solver (:mod:`servoctc.solvers`)
-        self.solver = _with_step(_solver(owner, solver, newton), self.h, model)
+        solver = Newton() if solver is None else check_solver(owner, solver)
+        self.solver = _for_controller(solver, self.h, model)
         #: the numbers the backend runs: model, gains, h, solver
         self.spec = ControllerSpec(model, self.KP, self.KD, self.h, self.solver)
         #: the backend in use (the VM when "compiled" was asked for without a compiler)
@@ -257,11 +267,6 @@ class ServoConstraintCTC:
         self.parametric_residual_jacobian_function = par.FJ
         self._problem = VMStepProblem(self.spec)
 
-    @property
-    def newton(self) -> Any:
-        """The step solver (its earlier name, from when it could only be Newton)."""
-        return self.solver
-
     # -- numeric pieces -------------------------------------------------------------
     def residual(self, z: Any, desired: DesiredState, q: Any, qdot: Any, p_next: Any) -> np.ndarray:
         """``F(z)`` of eq. (8) for the given previous desired state and measurement."""
@@ -279,7 +284,7 @@ class ServoConstraintCTC:
         kind = kind or getattr(self.solver, "jacobian", "exact")
         if kind == "exact":
             return pb.residual_and_jacobian(z)[1].copy()
-        fd = self.solver if isinstance(self.solver, Newton) else Newton()
+        fd = Newton(fd_step=getattr(self.solver, "fd_step", Newton().fd_step))
         return fd.fd_jacobian(pb, z, pb.residual(z).copy())
 
     # -- initialisation -----------------------------------------------------------
@@ -348,8 +353,8 @@ class ServoConstraintCTC:
     @staticmethod
     def _start_solve(md: Model, qd0: np.ndarray, yd0: np.ndarray, A: np.ndarray) -> DesiredState:
         """``u_0`` and ``lambda_0`` from static equilibrium at ``qd0`` on ``md``."""
-        sol, *_ = np.linalg.lstsq(A, -md.applied_force(qd0, yd0), rcond=None)
-        return DesiredState(qd0, yd0, sol[: md.l].copy(), sol[md.l :].copy())
+        u, lam = static_multipliers(md, qd0, yd0, matrix=A)
+        return DesiredState(qd0, yd0, u, lam)
 
     def project_desired_start(
         self, q_guess: Any, p0: Any, *, tol: float = 1e-12, max_iter: int = 50
@@ -358,17 +363,14 @@ class ServoConstraintCTC:
         corrections) that satisfies ``g(q) = p0`` and ``phi(q) = 0``."""
         md = self.model
         q = md.coordinate_vector(q_guess, "q_guess").copy()
-        p0 = np.asarray(p0, dtype=float)
-        for _ in range(max_iter):
-            r = np.concatenate([md.g(q) - p0, md.phi(q)])
-            if np.max(np.abs(r)) <= tol:
-                return q
-            A = np.vstack([md.g_q(q), md.Phi_q(q)])
-            q = q - np.linalg.lstsq(A, r, rcond=None)[0]
-        raise ModelError(
-            f"project_desired_start: no configuration meets the servo and geometric constraints "
-            f"near q_guess (residual {np.max(np.abs(r)):.3g} after {max_iter} iterations)"
-        )
+        rep = project_on_task(md, q, p0, tol=tol, max_iter=max_iter)
+        if rep.status is not _OK:
+            raise ModelError(
+                "project_desired_start: no configuration meets the servo and geometric "
+                f"constraints near q_guess (residual {rep.residual:.3g} after "
+                f"{rep.iterations} iterations)"
+            )
+        return rep.z
 
     # -- one control step -----------------------------------------------------------
     def step(
@@ -442,18 +444,17 @@ class ServoConstraintCTC:
 
         ``context = (z_i, qdot_i, p_next)`` lets an ``INFEASIBLE`` bounded step name the
         bound and the hard servo-constraint that cannot hold together."""
-        if Status(status) is Status.INFEASIBLE and isinstance(self.solver, Bounded):
+        if Status(status) is Status.INFEASIBLE and self.solver.supports_bounds:
             cause = None
             if context is not None:
                 z_i, qdot, p_next = context
                 pb = self._problem.bind(
                     z_i[: self.model.n], z_i[self.model.n : 2 * self.model.n], q, qdot, p_next
                 )
-                cause = infeasible_cause(self.solver, pb, np.asarray(z_i, dtype=float))
+                cause = self.solver.infeasible_cause(pb, np.asarray(z_i, dtype=float))
             return bounded_failure(self.model, t_next, it, cause)
         tol = float(getattr(self.solver, "tol", float("nan")))
-        name = "the bounded step solver" if isinstance(self.solver, Bounded) else "Newton-Raphson"
-        return step_failure(status, self.model, tol, t_next, it, res, res0, q, name)
+        return step_failure(status, self.model, tol, t_next, it, res, res0, q, self.solver.label)
 
     def loop(
         self,

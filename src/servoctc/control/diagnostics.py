@@ -8,14 +8,12 @@ step) or the iteration's residual grew.
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 
 from .._core.errors import ConvergenceError, SimulationError
 from .._core.status import Status
 from ..model import Model
-from ..solvers import Bounded, StepProblem
+from ..solvers import StepProblem, StepSolver
 
 __all__ = [
     "OFF_CONSTRAINTS",
@@ -109,40 +107,20 @@ def plant_failure(cause: Status | int | str, t: float) -> SimulationError:
     )
 
 
-def infeasible_cause(solver: Bounded, problem: StepProblem, z0: np.ndarray) -> dict | None:
-    """Why a bounded step had no solution: the step solved again with every hard
-    servo-constraint made soft (one level above the soft ones), from the same warm start.
-    The nearest bounded solution names the bounds it sits on and the hard
-    servo-constraint it misses most. ``None`` when that solve fails too."""
-    lay = problem.layout
-    hard = [nm for nm in lay.outputs if nm not in solver.soft_outputs]
-    pr = {nm: {"level": 1, "weight": 1.0} for nm in hard}
-    for nm, lv, w in solver.priorities:
-        if lv > 0:
-            pr[nm] = {"level": lv + 1, "weight": w}
-    elastic = dataclasses.replace(solver, priorities=pr, max_iter=max(50, solver.max_iter))
-    rep = elastic.solve(problem, z0)
-    if rep.status is not Status.OK and rep.status is not Status.MAX_ITER:
-        return None
-    z = rep.z
-    F = problem.residual(z).copy()
-    servo = F[lay.servo_rows]
-    miss = {nm: float(servo[lay.outputs.index(nm)]) for nm in hard}
-    worst = max(miss, key=lambda k: abs(miss[k])) if miss else None
-    plan = solver.plan(lay)
-    u = z[lay.u_slice]
-    at = []
-    for k, nm in enumerate(lay.inputs):
-        for side, b in (("lower", plan.lower[k]), ("upper", plan.upper[k])):
-            if np.isfinite(b) and abs(u[k] - b) <= 1e-6 * (1 + abs(b)):
-                at.append((nm, side, float(b)))
-    return {"constraint": worst, "miss": miss.get(worst, float("nan")), "bounds": at}
+def infeasible_cause(solver: StepSolver, problem: StepProblem, z0: np.ndarray) -> dict | None:
+    """Why a bounded step had no solution: the solver's own diagnosis
+    (:meth:`~servoctc.solvers.StepSolver.infeasible_cause`; for
+    :class:`~servoctc.solvers.Bounded` the nearest bounded solution with every hard
+    servo-constraint made soft, naming the bounds it sits on and the hard servo-constraint
+    it misses most). ``None`` when there is none."""
+    return solver.infeasible_cause(problem, z0)
 
 
 def bounded_failure(
     model: Model, t_next: float, iterations: int, cause: dict | None
 ) -> ConvergenceError:
-    """The :class:`~servoctc.ConvergenceError` of an infeasible bounded step."""
+    """The :class:`~servoctc.ConvergenceError` of an infeasible step of a solver with
+    bounds (``cause``: :func:`infeasible_cause`)."""
     head = (
         f"bounded step found no solution at t = {t_next:.6g} s (iteration {iterations}): "
         f"{Status.INFEASIBLE.message}"

@@ -2,8 +2,8 @@
 
 All options are frozen dataclasses: they are hashable, carry no mutable defaults, reject
 unknown keywords (``TypeError`` from the generated ``__init__``) and validate their values
-at construction (:class:`~servoctc.ConfigError`). :class:`NewtonOptions` is the step
-solver :class:`servoctc.solvers.Newton` under its earlier name.
+at construction (:class:`~servoctc.ConfigError`). The controller's options are its step
+solver's (:class:`servoctc.solvers.Newton`, here too).
 """
 
 from __future__ import annotations
@@ -13,9 +13,9 @@ from typing import Any
 
 from .._core import validate as v
 from .._core.errors import ConfigError
-from ..solvers.step import Newton, NewtonOptions
+from ..solvers import Newton
 
-__all__ = ["Baumgarte", "Newton", "NewtonOptions"]
+__all__ = ["Baumgarte", "Newton"]
 
 
 @dataclass(frozen=True, slots=True)

@@ -47,13 +47,19 @@ def _null_space(P: np.ndarray, n: int, rtol: float = 1e-10) -> np.ndarray:
     return vt[rank:].T.copy()
 
 
-def static_multipliers(model: Any, q: Any) -> tuple[np.ndarray, np.ndarray]:
-    """``(u, lambda)`` of the static balance ``H u - Phi_q^T lambda = -(Q_g + Q_f(q, 0))``
-    at ``q`` by least squares (exact at an equilibrium, the minimum-norm fit elsewhere)."""
+def static_multipliers(
+    model: Any, q: Any, qdot: Any | None = None, *, matrix: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(u, lambda)`` of the balance ``H u - Phi_q^T lambda = -(Q_g + Q_f(q, qdot))`` at
+    ``q`` (``qdot`` default 0: the static balance) by least squares (exact at an
+    equilibrium, the minimum-norm fit elsewhere). ``matrix`` is ``[H(q), -Phi_q(q)^T]``
+    when the caller has it (shared by models of one geometry). The one least squares of
+    the desired start (the controller), the linearisation at rest and the equilibria of
+    the stability analysis."""
     q = model.coordinate_vector(q)
-    A = np.hstack([model.H(q), -model.Phi_q(q).T])
-    sol = np.linalg.lstsq(A, -model.applied_force(q), rcond=None)[0]
-    return sol[: model.l], sol[model.l :]
+    A = np.hstack([model.H(q), -model.Phi_q(q).T]) if matrix is None else matrix
+    sol = np.linalg.lstsq(A, -model.applied_force(q, qdot), rcond=None)[0]
+    return sol[: model.l].copy(), sol[model.l :].copy()
 
 
 @dataclass(frozen=True)

@@ -14,7 +14,7 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from typing import Any
 
-from ..control.options import Baumgarte, NewtonOptions
+from ..control.options import Baumgarte
 from ..model.library.acroboter_planar import (
     COORDINATES,
     INERTIAL_PARAMETERS,
@@ -26,6 +26,7 @@ from ..model.library.acroboter_planar import (
 from ..scenario.files import builtin_scenario, paper_spec
 from ..scenario.registry import step_profile
 from ..scenario.scenario import Scenario
+from ..solvers import StepSolver
 from ..trajectories import Profile, Reference, ramp
 
 __all__ = [
@@ -79,7 +80,7 @@ def paper_scenario(
     *,
     t_final: float | None = None,
     h: float | None = None,
-    newton: NewtonOptions | None = None,
+    solver: StepSolver | None = None,
     baumgarte: Baumgarte | None = None,
     params: AcroboterParameters | None = None,
     KP: Any = None,
@@ -101,7 +102,7 @@ def paper_scenario(
         parameters=None if params is None else params.to_dict(),
         t_final=t_final,
         h=h,
-        newton=newton,
+        solver=solver,
         baumgarte=baumgarte,
         KP=KP,
         KD=KD,

@@ -21,11 +21,11 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from ..control.options import NewtonOptions
 from ..model.library import load_builtin
 from ..model.model import Model
 from ..scenario.files import builtin_scenario
 from ..scenario.scenario import Scenario
+from ..solvers import StepSolver
 
 __all__ = ["NAME", "build_model", "scenario"]
 
@@ -46,7 +46,7 @@ def scenario(
     parameters: Mapping[str, float] | None = None,
     KP: Any = None,
     KD: Any = None,
-    newton: NewtonOptions | None = None,
+    solver: StepSolver | None = None,
 ) -> Scenario:
     """The spatial task (``spatial.toml``, or ``spatial_ramps.toml`` with ``ramps=True``)
     with optional overrides (``None``: the file's)."""
@@ -57,5 +57,5 @@ def scenario(
         h=h,
         KP=KP,
         KD=KD,
-        newton=newton,
+        solver=solver,
     )

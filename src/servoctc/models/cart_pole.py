@@ -22,9 +22,9 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from ..control.options import NewtonOptions
 from ..scenario.files import builtin_scenario, builtin_spec
 from ..scenario.scenario import Scenario
+from ..solvers import StepSolver
 from ..trajectories import Reference, smoothstep
 
 __all__ = ["reference", "scenario"]
@@ -48,10 +48,10 @@ def scenario(
     parameters: Mapping[str, float] | None = None,
     KP: Any = None,
     KD: Any = None,
-    newton: NewtonOptions | None = None,
+    solver: StepSolver | None = None,
 ) -> Scenario:
     """The cart moving 0.5 m in 1.5 s and stopping; the pendulum keeps swinging: the
     scenario file ``cart_pole.toml``, with optional overrides (``None``: the file's)."""
     return builtin_scenario(
-        "cart_pole", parameters=parameters, t_final=t_final, h=h, KP=KP, KD=KD, newton=newton
+        "cart_pole", parameters=parameters, t_final=t_final, h=h, KP=KP, KD=KD, solver=solver
     )

@@ -24,9 +24,9 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from ..control.options import NewtonOptions
 from ..scenario.files import builtin_scenario, builtin_spec
 from ..scenario.scenario import Scenario
+from ..solvers import StepSolver
 from ..trajectories import Reference, smoothstep
 
 __all__ = ["reference", "scenario"]
@@ -62,7 +62,7 @@ def scenario(
     parameters: Mapping[str, float] | None = None,
     KP: Any = None,
     KD: Any = None,
-    newton: NewtonOptions | None = None,
+    solver: StepSolver | None = None,
 ) -> Scenario:
     """The crane moving its load 2 m across and 0.5 m up in 4 s, from rest below the cart:
     the scenario file ``crane.toml``, with optional overrides (``None``: the file's).
@@ -74,5 +74,5 @@ def scenario(
     The file's Newton tolerance is :data:`NEWTON_TOL` (1e-12).
     """
     return builtin_scenario(
-        "crane", parameters=parameters, t_final=t_final, h=h, KP=KP, KD=KD, newton=newton
+        "crane", parameters=parameters, t_final=t_final, h=h, KP=KP, KD=KD, solver=solver
     )

@@ -31,9 +31,9 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from ..control.options import NewtonOptions
 from ..scenario.files import builtin_scenario, builtin_spec
 from ..scenario.scenario import Scenario
+from ..solvers import StepSolver
 from ..trajectories import Reference, T, smoothstep
 
 __all__ = ["PARAMETERS", "flat_inverse", "reference", "scenario", "static_torque"]
@@ -107,10 +107,10 @@ def scenario(
     parameters: Mapping[str, float] | None = None,
     KP: Any = None,
     KD: Any = None,
-    newton: NewtonOptions | None = None,
+    solver: StepSolver | None = None,
 ) -> Scenario:
     """The load moving 1 m across and 1 m down in 6 s: the scenario file
     ``crane_winch.toml``, with optional overrides (``None``: the file's)."""
     return builtin_scenario(
-        "crane_winch", parameters=parameters, t_final=t_final, h=h, KP=KP, KD=KD, newton=newton
+        "crane_winch", parameters=parameters, t_final=t_final, h=h, KP=KP, KD=KD, solver=solver
     )

@@ -31,12 +31,12 @@ import casadi as ca
 import numpy as np
 
 from .._core.errors import ServoctcError
-from ..control.options import NewtonOptions
 from ..model.file import model_from_dict
 from ..model.model import Model
 from ..scenario.files import builtin_scenario
 from ..scenario.scenario import Scenario
 from ..simulation.simulate import steps
+from ..solvers import Newton, StepSolver
 from ..trajectories import Reference, T, smoothstep
 
 __all__ = [
@@ -145,7 +145,7 @@ def chain_scenario(
     (springs relaxed), no feedback gains (the ideal feedforward)."""
     md = chain_model(n, masses, k)
     q0 = np.arange(n, dtype=float)
-    base = scenario(h=h, t_final=t_final, newton=NewtonOptions(tol=tol, max_iter=max_iter))
+    base = scenario(h=h, t_final=t_final, solver=Newton(tol=tol, max_iter=max_iter))
     return base.replace(
         name=f"mass_spring_chain_{n}",
         model=md,
@@ -166,7 +166,7 @@ def scenario(
     parameters: Mapping[str, float] | None = None,
     KP: Any = None,
     KD: Any = None,
-    newton: NewtonOptions | None = None,
+    solver: StepSolver | None = None,
 ) -> Scenario:
     """The first mass moving 1 m in 5 s: the scenario file ``mass_spring_chain.toml``,
     with optional overrides (``None``: the file's)."""
@@ -177,7 +177,7 @@ def scenario(
         h=h,
         KP=KP,
         KD=KD,
-        newton=newton,
+        solver=solver,
     )
 
 

@@ -24,9 +24,9 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from ..control.options import NewtonOptions
 from ..scenario.files import builtin_scenario, builtin_spec
 from ..scenario.scenario import Scenario
+from ..solvers import StepSolver
 from ..trajectories import Reference, smoothstep
 
 __all__ = ["reference", "scenario"]
@@ -58,12 +58,12 @@ def scenario(
     parameters: Mapping[str, float] | None = None,
     KP: Any = None,
     KD: Any = None,
-    newton: NewtonOptions | None = None,
+    solver: StepSolver | None = None,
 ) -> Scenario:
     """The tip moving 0.78 m up and in, in 2 s; the plant starts with the elbow 3 cm off
     (link2 turned about P1 by ``0.03/L2``), at rest: the scenario file
     ``two_link_arm.toml``, with optional overrides (``None``: the file's; the initial
     state is the file's, written for its parameters)."""
     return builtin_scenario(
-        "two_link_arm", parameters=parameters, t_final=t_final, h=h, KP=KP, KD=KD, newton=newton
+        "two_link_arm", parameters=parameters, t_final=t_final, h=h, KP=KP, KD=KD, solver=solver
     )

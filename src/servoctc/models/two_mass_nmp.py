@@ -31,11 +31,11 @@ from typing import Any
 
 import numpy as np
 
-from ..control.options import NewtonOptions
 from ..model.file import model_from_dict
 from ..model.model import Model
 from ..scenario.files import builtin_scenario
 from ..scenario.scenario import Scenario
+from ..solvers import StepSolver
 
 __all__ = ["scenario", "two_mass_model", "zero_dynamics_closed_form"]
 
@@ -95,9 +95,9 @@ def scenario(
     parameters: Mapping[str, float] | None = None,
     KP: Any = None,
     KD: Any = None,
-    newton: NewtonOptions | None = None,
+    solver: StepSolver | None = None,
 ) -> Scenario:
     """The output point moving 0.5 m in 4 s: the scenario file ``two_mass_nmp.toml``."""
     return builtin_scenario(
-        "two_mass_nmp", parameters=parameters, t_final=t_final, h=h, KP=KP, KD=KD, newton=newton
+        "two_mass_nmp", parameters=parameters, t_final=t_final, h=h, KP=KP, KD=KD, solver=solver
     )

@@ -26,12 +26,11 @@ from ..simulation import SimulationResult
 from ..simulation.run_info import BatchPosition, RunError
 from ..simulation.simulate import steps
 from ..simulation.trace import Trace, finish_native
-from ..solvers import Bounded
 from .scenario import Scenario
 
 __all__ = ["batch_groups", "run_arrays", "simulate_batch"]
 
-_SAME = ("h", "t_final", "newton", "solver", "baumgarte", "substeps")
+_SAME = ("h", "t_final", "solver", "baumgarte", "substeps")
 
 
 def _check_geometry(template: Scenario, case: Scenario, k: int) -> None:
@@ -175,9 +174,9 @@ def simulate_batch(scenarios: Sequence[Scenario]) -> list[SimulationResult]:
         }
         # the template's functions (same geometry, checked above) evaluate the derived
         # columns, so their mapped forms are built once for the whole batch
-        bounded = isinstance(ctrl.solver, Bounded)
-        trace = Trace(md, md, sc.reference, t, info, ctrl.solver.report_spec() if bounded else None)
-        if bounded:
+        active = ctrl.solver.reports_active_set
+        trace = Trace(md, md, sc.reference, t, info, ctrl.solver.report_spec() if active else None)
+        if active:
             trace.counters["active_set_changes"] = int(fails[k].active_changes)
         trace.Q, trace.Qdot, trace.resid, trace.tstep = Q[k], Qdot[k], resid[k], tstep[k]
         fail = fails[k]

@@ -76,11 +76,13 @@ from pydantic import ValidationError
 
 from .._core import tomlsafe as _toml
 from .._core.errors import ConfigError, ModelError
+from ..backends.base import step_layout
 from ..control.controller import describe_gains, gain_matrix
-from ..control.options import Baumgarte, NewtonOptions
+from ..control.options import Baumgarte
 from ..model.model import Model
 from ..simulation.limits import InputLimits
-from ..solvers import Bounded
+from ..solvers import TableContext
+from ..solvers.registry import solver_tables, step_solver
 from ..trajectories import Reference
 from .errors import ErrorCollector, Loc, ScenarioFileError, loc_text, short_repr
 from .gains_file import read_gains
@@ -466,70 +468,27 @@ def _limits(spec: InputLimitsSpec | None, model: Model, errs: ErrorCollector) ->
         return None
 
 
-def _bounded(spec: ScenarioSpec, model: Model, limits: Any, errs: ErrorCollector) -> Any:
-    """The :class:`~servoctc.solvers.Bounded` of ``solver = "bounded"`` (None for Newton):
-    priorities from ``[servo_constraints]``, bounds from ``[input_limits]``."""
-    if spec.solver != "bounded":
-        if spec.servo_constraints:
-            errs.add(
-                ("servo_constraints",),
-                'priorities need the bounded step solver; add solver = "bounded"',
-            )
-        return None
-    if spec.newton.jacobian != "exact":
-        errs.add(
-            ("newton", "jacobian"),
-            'the bounded step solver uses the exact Jacobian; expected "exact"',
-            spec.newton.jacobian,
-        )
-    for name in spec.servo_constraints:
-        if name not in model.output_names:
-            errs.add(
-                ("servo_constraints", name),
-                f"unknown servo-constraint; the model's outputs are {list(model.output_names)}",
-            )
-    for key in ("input_weights", "u_ref", "redundant"):
-        for name in getattr(spec.bounded, key):
-            if name not in model.input_names:
-                errs.add(
-                    ("bounded", key, name),
-                    f"unknown input; the model's inputs are {list(model.input_names)}",
-                )
-    if errs.lines:
-        return None
-    lower, upper = {}, {}
-    if limits is not None:
-        lo, hi = limits.bounds(model)
-        for k, nm in enumerate(model.input_names):
-            if np.isfinite(lo[k]):
-                lower[nm] = float(lo[k])
-            if np.isfinite(hi[k]):
-                upper[nm] = float(hi[k])
-            if lo[k] > hi[k]:
-                errs.add(
-                    ("input_limits",),
-                    f"the bounds of input {nm!r} are infeasible: lower {lo[k]:g} N > "
-                    f"upper {hi[k]:g} N",
-                )
-    pr = {
-        nm: "hard" if p == "hard" else {"level": p.level, "weight": p.weight}
-        for nm, p in spec.servo_constraints.items()
-    }
-    opts = spec.bounded.model_dump()
-    opts["redundant"] = tuple(opts["redundant"])
+def _step_solver(
+    spec: ScenarioSpec, model: Model, limits: Any, errs: ErrorCollector, source: str
+) -> Any:
+    """The step solver of ``solver = "..."``, built by its class in
+    :data:`~servoctc.solvers.registry.STEP_SOLVERS` from the file's tables
+    (:meth:`~servoctc.solvers.StepSolver.from_tables`); a table that only another solver
+    reads is an error (``[servo_constraints]`` without ``solver = "bounded"``)."""
+    chosen = step_solver(spec.solver)
+    tables = {table: getattr(spec, table) for table in solver_tables()}
+    for table, (cls, ft) in solver_tables().items():
+        if cls is not chosen and ft.needs_solver and tables[table] != ft.default():
+            errs.add((table,), f'{ft.needs_solver} need {cls.label}; add solver = "{cls.name}"')
+    errs.raise_if_any()
+    bounds = limits.bounds(model) if limits is not None and chosen.supports_bounds else None
+    context = TableContext(step_layout(model), spec.h, bounds, errs.add)
     try:
-        return Bounded(
-            priorities=pr,
-            lower=lower,
-            upper=upper,
-            tol=spec.newton.tol,
-            max_iter=spec.newton.max_iter,
-            h=spec.h,
-            **opts,
-        )
+        solver = chosen.from_tables(tables, context)
     except _INVALID as exc:
-        errs.add(("servo_constraints",), str(exc))
-        return None
+        raise ScenarioFileError([f"{source}: {exc}"]) from None
+    errs.raise_if_any()
+    return solver
 
 
 def _profiles(spec: ScenarioSpec, outputs: tuple[str, ...], errs: ErrorCollector) -> dict:
@@ -597,8 +556,7 @@ def build_scenario(loaded: LoadedSpec, *, cache: bool = True) -> Scenario:
     errs.raise_if_any()
     limits = _limits(spec.input_limits, model, errs)
     errs.raise_if_any()
-    solver = _bounded(spec, model, limits, errs)
-    errs.raise_if_any()
+    solver = _step_solver(spec, model, limits, errs, source)
     try:
         scenario = Scenario(
             name=spec.name,
@@ -612,7 +570,6 @@ def build_scenario(loaded: LoadedSpec, *, cache: bool = True) -> Scenario:
             qd0=state["qd0"],
             qdot0=state["qdot0"],
             yd0=state["yd0"],
-            newton=NewtonOptions(**spec.newton.model_dump()),
             baumgarte=Baumgarte(**spec.plant.baumgarte.model_dump()),
             substeps=spec.plant.substeps,
             plant_kind=spec.plant.kind,

@@ -20,13 +20,15 @@ from .._core.errors import ConfigError
 from .._core.validate import integer, positive
 from .._version import __version__
 from ..control.controller import ServoConstraintCTC, describe_gains, gain_matrix
-from ..control.options import Baumgarte, NewtonOptions
+from ..control.options import Baumgarte
 from ..control.plant import BaumgartePlant
 from ..model.model import Model
 from ..plants import MujocoPlant
 from ..simulation.limits import InputLimits
 from ..simulation.result import SimulationResult
 from ..simulation.simulate import simulate
+from ..solvers import Newton
+from ..solvers.base import check_solver
 from ..trajectories import Reference
 
 __all__ = ["PLANT_KINDS", "Scenario"]
@@ -60,7 +62,11 @@ class Scenario:
         Actual initial state; ``qdot0`` defaults to zero.
     qd0, yd0 : array_like
         Desired start; ``qd0`` defaults to ``q0`` and ``yd0`` to zero.
-    newton : NewtonOptions
+    solver : step solver
+        The controller's step solver (:mod:`servoctc.solvers`; default
+        :class:`~servoctc.solvers.Newton`); a scenario file's ``solver = "bounded"`` gives
+        a :class:`~servoctc.solvers.Bounded` built from ``[servo_constraints]``, the bounds
+        of ``[input_limits]`` and the ``tol``, ``max_iter`` of ``[newton]``.
     baumgarte : Baumgarte
     substeps : int
         RK4 substeps of the plant per control step.
@@ -78,10 +84,6 @@ class Scenario:
         phase ``(0, t_final]``.
     limits : servoctc.simulation.limits.InputLimits, optional
         Input limits checked by :meth:`run` (recorded, or raising, per ``on_violation``).
-    solver : step solver, optional
-        The controller's step solver (default ``newton``); a scenario file's
-        ``solver = "bounded"`` gives a :class:`~servoctc.solvers.Bounded` built from
-        ``[servo_constraints]`` and the bounds of ``[input_limits]``.
     backend : {"compiled", "vm"}
         Backend of the controller and the plant (see :class:`ServoConstraintCTC`); not part
         of the scenario's meaning, so :meth:`to_dict` leaves it out (results record it).
@@ -101,7 +103,7 @@ class Scenario:
     qd0: Any = None
     qdot0: Any = None
     yd0: Any = None
-    newton: NewtonOptions = field(default_factory=NewtonOptions)
+    solver: Any = field(default_factory=Newton)
     baumgarte: Baumgarte = field(default_factory=Baumgarte)
     substeps: int = 1
     phases: tuple[float, ...] = (0.0,)
@@ -109,7 +111,6 @@ class Scenario:
     plot_hints: Mapping[str, Any] = field(default_factory=dict)
     backend: str = "compiled"
     limits: Any = None
-    solver: Any = None
     plant_kind: str = "baumgarte"
     unilateral_cables: bool = True
 
@@ -133,6 +134,8 @@ class Scenario:
                 f"Scenario {self.name!r}: phases={self.phases!r} must be increasing boundaries"
             )
         object.__setattr__(self, "phases", phases)
+        solver = Newton() if self.solver is None else self.solver
+        object.__setattr__(self, "solver", check_solver(f"Scenario {self.name!r}", solver))
         if self.limits is not None:
             if not isinstance(self.limits, InputLimits):
                 raise ConfigError(
@@ -171,7 +174,7 @@ class Scenario:
     def __repr__(self) -> str:
         return (
             f"Scenario({self.name!r}, model={self.model.name!r}, h={self.h:g}, "
-            f"t_final={self.t_final:g}, jacobian={self.newton.jacobian!r})"
+            f"t_final={self.t_final:g}, jacobian={getattr(self.solver, 'jacobian', 'exact')!r})"
         )
 
     def controller(self) -> ServoConstraintCTC:
@@ -180,7 +183,7 @@ class Scenario:
             self.KP,
             self.KD,
             self.h,
-            solver=self.newton if self.solver is None else self.solver,
+            solver=self.solver,
             backend=self.backend,
         )
 
@@ -240,8 +243,7 @@ class Scenario:
                 "qd0": dict(zip(coords, self.qd0.tolist(), strict=True)),
                 "yd0": dict(zip(coords, self.yd0.tolist(), strict=True)),
             },
-            "newton": self.newton.to_dict(),
-            **({} if self.solver is None else {"solver": self.solver.to_dict()}),
+            **self.solver.record(),  # "newton" (and "solver" for other solvers)
             "input_limits": None if self.limits is None else self.limits.to_dict(),
             "plant": {
                 "kind": self.plant_kind,

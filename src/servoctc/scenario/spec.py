@@ -9,8 +9,12 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, create_model, model_validator
 
+from .._core.schema import NonNegative, Positive, StrictSpec
+from ..solvers.bounded import BoundedSpec, ServoPrioritySpec
+from ..solvers.newton import NewtonSpec
+from ..solvers.registry import STEP_SOLVERS, solver_tables
 from ..trajectories import SMOOTHSTEP_MAX_ORDER
 
 __all__ = [
@@ -41,15 +45,6 @@ __all__ = [
 ]
 
 
-class StrictSpec(BaseModel):
-    """Base of every schema: unknown keys, wrong types and non-finite numbers are errors;
-    validated specs are immutable."""
-
-    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False, frozen=True)
-
-
-Positive = Annotated[float, Field(gt=0)]
-NonNegative = Annotated[float, Field(ge=0)]
 #: a vector: a list in coordinate order or a table ``{coordinate = value}``
 Vector = list[float] | dict[str, float]
 #: a gain: a number, a diagonal (list or table) or a matrix (list of rows)
@@ -101,38 +96,6 @@ class InitialStateSpec(StrictSpec):
     yd0: Vector | None = None
 
 
-class NewtonSpec(StrictSpec):
-    """``[newton]``: see :class:`~servoctc.control.options.NewtonOptions`."""
-
-    tol: Positive = 1e-10
-    max_iter: Annotated[int, Field(ge=1)] = 20
-    jacobian: Literal["exact", "finite-difference"] = "exact"
-    fd_step: Positive = 1e-7
-    linear_solver: Literal["auto", "dense", "sparse"] = "auto"
-
-
-class ServoPrioritySpec(StrictSpec):
-    """A soft servo-constraint of ``[servo_constraints]``: its ``level`` (1 = most
-    important) and ``weight`` within the level."""
-
-    level: Annotated[int, Field(ge=1)] = 1
-    weight: Positive = 1.0
-
-
-class BoundedSpec(StrictSpec):
-    """``[bounded]``: the options of :class:`~servoctc.solvers.Bounded` beyond ``tol`` and
-    ``max_iter`` (which ``[newton]`` gives)."""
-
-    epsilon: NonNegative = 1e-16
-    level_ratio: Positive = 1e4
-    step_tol: Positive = 1e-9
-    release_tol: Positive = 1e-8
-    input_weights: dict[str, NonNegative] = Field(default_factory=dict)
-    u_ref: dict[str, float] = Field(default_factory=dict)
-    #: a redundant input set's parametrising inputs (default: found from the model)
-    redundant: list[str] = Field(default_factory=list)
-
-
 class BaumgarteSpec(StrictSpec):
     """``[plant.baumgarte]``: ``alpha``, ``beta`` in 1/s (paper: 40, 60)."""
 
@@ -176,9 +139,8 @@ class PlotHintsSpec(StrictSpec):
     motion_figure: Annotated[str, Field(pattern=r"^[\w.-]+\.(png|svg|pdf)$")] | None = None
 
 
-class ScenarioSpec(StrictSpec):
-    """A whole scenario file (validated; cross-checks against the model happen in
-    :func:`~servoctc.scenario.files.build_scenario`)."""
+class _ScenarioHead(StrictSpec):
+    """The keys of a scenario file before its step solver's."""
 
     name: str = "scenario"
     model: ModelSpec
@@ -188,10 +150,32 @@ class ScenarioSpec(StrictSpec):
     h: Positive
     t_final: Positive
     phases: list[float] = Field(default_factory=lambda: [0.0])
-    newton: NewtonSpec = Field(default_factory=NewtonSpec)
-    solver: Literal["newton", "bounded"] = "newton"
-    servo_constraints: dict[str, Literal["hard"] | ServoPrioritySpec] = Field(default_factory=dict)
-    bounded: BoundedSpec = Field(default_factory=BoundedSpec)
+
+
+def _solver_fields() -> dict[str, Any]:
+    """The step solvers' keys (:data:`~servoctc.solvers.registry.STEP_SOLVERS`): the
+    default solver's tables (``newton``), ``solver`` (a registry key), then the other
+    solvers' tables (``servo_constraints``, ``bounded``), in the registry's order: the
+    order of the keys in a written scenario file and in the messages."""
+    default = next(iter(STEP_SOLVERS.values()))
+    fields: dict[str, Any] = {}
+    for table, (cls, spec) in solver_tables().items():
+        if cls is not default and "solver" not in fields:
+            fields["solver"] = (Literal[tuple(STEP_SOLVERS)], default.name)
+        fields[table] = (spec.annotation, Field(default_factory=spec.default))
+    fields.setdefault("solver", (Literal[tuple(STEP_SOLVERS)], default.name))
+    return fields
+
+
+_ScenarioSolver = create_model("_ScenarioSolver", __base__=_ScenarioHead, **_solver_fields())
+
+
+class ScenarioSpec(_ScenarioSolver):  # type: ignore[valid-type, misc]
+    """A whole scenario file (validated; cross-checks against the model happen in
+    :func:`~servoctc.scenario.files.build_scenario`). The step solver's keys (``solver``
+    and the tables of :data:`~servoctc.solvers.registry.STEP_SOLVERS`: ``[newton]``,
+    ``[servo_constraints]``, ``[bounded]``) come from the registry."""
+
     plant: PlantSpec = Field(default_factory=PlantSpec)
     input_limits: InputLimitsSpec | None = None
     plot_hints: PlotHintsSpec = Field(default_factory=PlotHintsSpec)

@@ -22,7 +22,6 @@ from .._core.validate import positive
 from ..control import Plant, ServoConstraintCTC, native_closed_loop
 from ..control.diagnostics import plant_failure
 from ..model import Model
-from ..solvers import Bounded
 from ..trajectories import Reference
 from .limits import InputLimits
 from .result import SimulationResult
@@ -131,7 +130,7 @@ def simulate(
     )
     run_info = {"controller": controller.describe(), "plant": _describe(plant), **(info or {})}
     trace = Trace(model, plant_model, reference, np.arange(N + 1) * h, run_info)
-    if isinstance(controller.solver, Bounded):
+    if controller.solver.reports_active_set:
         trace.counters["active_set_changes"] = 0
         trace.bounded = controller.solver.report_spec()
     native = native_closed_loop(controller, plant)

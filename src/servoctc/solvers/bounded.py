@@ -73,17 +73,20 @@ import dataclasses
 import functools
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, NamedTuple
+from typing import Annotated, Any, ClassVar, Literal, NamedTuple
 
 import numpy as np
+from pydantic import Field
 
 from .._core import validate as v
 from .._core.errors import ConfigError
+from .._core.schema import NonNegative, Positive, StrictSpec
 from .._core.status import Status
+from .base import FileTable, StepLayout, StepProblem, StepReport, TableContext
+from .newton import Newton
 from .qp import QP_TOL, dual_active_set
-from .step import StepLayout, StepProblem, StepReport
 
-__all__ = ["Bounded", "BoundedPlan"]
+__all__ = ["Bounded", "BoundedPlan", "BoundedSpec", "ServoPrioritySpec"]
 
 _OWNER = "Bounded"
 
@@ -130,6 +133,28 @@ class BoundedPlan(NamedTuple):
     free: np.ndarray  #: indices of the inputs that parametrise the redundant directions
 
 
+class ServoPrioritySpec(StrictSpec):
+    """A soft servo-constraint of ``[servo_constraints]``: its ``level`` (1 = most
+    important) and ``weight`` within the level."""
+
+    level: Annotated[int, Field(ge=1)] = 1
+    weight: Positive = 1.0
+
+
+class BoundedSpec(StrictSpec):
+    """``[bounded]``: the options of :class:`~servoctc.solvers.Bounded` beyond ``tol`` and
+    ``max_iter`` (which ``[newton]`` gives)."""
+
+    epsilon: NonNegative = 1e-16
+    level_ratio: Positive = 1e4
+    step_tol: Positive = 1e-9
+    release_tol: Positive = 1e-8
+    input_weights: dict[str, NonNegative] = Field(default_factory=dict)
+    u_ref: dict[str, float] = Field(default_factory=dict)
+    #: a redundant input set's parametrising inputs (default: found from the model)
+    redundant: list[str] = Field(default_factory=list)
+
+
 @dataclass(frozen=True, slots=True)
 class Bounded:
     """Servo-constraint step with input bounds and priorities (see the module docstring).
@@ -168,7 +193,26 @@ class Bounded:
         removal leaves a square step; the result does not depend on it). The controller
         fills it in from the model when empty (an input whose column of ``H(q)`` is a
         multiple of an earlier input's, such as the second fan of an opposed pair).
+
+    A scenario file selects it with ``solver = "bounded"``: the priorities come from
+    ``[servo_constraints]``, the bounds from ``[input_limits]``, ``tol`` and ``max_iter``
+    from ``[newton]`` and the rest from ``[bounded]`` (:meth:`from_tables`).
     """
+
+    name: ClassVar[str] = "bounded"
+    label: ClassVar[str] = "the bounded step solver"
+    options_table: ClassVar[str] = "bounded"
+    needs_square_step: ClassVar[bool] = False
+    supports_redundant: ClassVar[bool] = True
+    supports_bounds: ClassVar[bool] = True
+    reports_active_set: ClassVar[bool] = True
+    c_method: ClassVar[int] = 1
+    file_tables: ClassVar[Mapping[str, FileTable]] = {
+        "servo_constraints": FileTable(
+            dict[str, Literal["hard"] | ServoPrioritySpec], dict, needs_solver="priorities"
+        ),
+        "bounded": FileTable(BoundedSpec, BoundedSpec),
+    }
 
     priorities: Any = ()
     lower: Any = ()
@@ -249,6 +293,22 @@ class Bounded:
             return self
         return dataclasses.replace(self, h=float(h))
 
+    def for_controller(
+        self, h: float, layout: StepLayout, redundant: tuple[str, ...] = ()
+    ) -> Bounded:
+        """The solver with the control step ``h`` and (for a redundant input set, unless
+        given) the controller's ``redundant`` inputs filled in; its names are checked
+        against ``layout`` now (a ConfigError names an unknown output or input)."""
+        solver = self.with_step(h)
+        if layout.l > layout.lg:
+            solver = solver.with_redundant(redundant)
+        solver.plan(layout)
+        return solver
+
+    def structured(self, nz: int) -> bool:
+        """Never: the QP needs the dense Jacobian."""
+        return False
+
     @property
     def soft_outputs(self) -> tuple[str, ...]:
         return tuple(n for n, lv, _ in self.priorities if lv > 0)
@@ -273,6 +333,86 @@ class Bounded:
             **({"redundant": list(self.redundant)} if self.redundant else {}),
         }
 
+    def record(self) -> dict[str, dict[str, Any]]:
+        """A scenario's record: the ``[newton]`` table it reads (``tol``, ``max_iter``; the
+        rest Newton's defaults) as ``"newton"``, and its options as ``"solver"``."""
+        newton = {**Newton().to_dict(), "tol": self.tol, "max_iter": self.max_iter}
+        return {"newton": newton, "solver": self.to_dict()}
+
+    @classmethod
+    def from_tables(cls, tables: Mapping[str, Any], context: TableContext) -> Bounded | None:
+        """The solver of a scenario file's ``solver = "bounded"``: priorities from
+        ``[servo_constraints]``, bounds from ``[input_limits]`` (``context.bounds``),
+        ``tol`` and ``max_iter`` from ``[newton]`` (which must ask for the exact Jacobian,
+        and is validated as Newton's table), the rest from ``[bounded]``; names checked
+        against the model's outputs and inputs."""
+        nw, bd, sc = tables["newton"], tables["bounded"], tables["servo_constraints"]
+        lay = context.layout
+        problems = 0
+
+        def report(loc: tuple, message: str, value: Any = ...) -> None:
+            nonlocal problems
+            problems += 1
+            context.report(loc, message, value)
+
+        if nw.jacobian != "exact":
+            report(
+                ("newton", "jacobian"),
+                'the bounded step solver uses the exact Jacobian; expected "exact"',
+                nw.jacobian,
+            )
+        for name in sc:
+            if name not in lay.outputs:
+                report(
+                    ("servo_constraints", name),
+                    f"unknown servo-constraint; the model's outputs are {list(lay.outputs)}",
+                )
+        for key in ("input_weights", "u_ref", "redundant"):
+            for name in getattr(bd, key):
+                if name not in lay.inputs:
+                    report(
+                        ("bounded", key, name),
+                        f"unknown input; the model's inputs are {list(lay.inputs)}",
+                    )
+        if problems:
+            return None
+        lower, upper = {}, {}
+        if context.bounds is not None:
+            lo, hi = context.bounds
+            for k, nm in enumerate(lay.inputs):
+                if np.isfinite(lo[k]):
+                    lower[nm] = float(lo[k])
+                if np.isfinite(hi[k]):
+                    upper[nm] = float(hi[k])
+                if lo[k] > hi[k]:
+                    report(
+                        ("input_limits",),
+                        f"the bounds of input {nm!r} are infeasible: lower {lo[k]:g} N > "
+                        f"upper {hi[k]:g} N",
+                    )
+        pr = {
+            nm: "hard" if p == "hard" else {"level": p.level, "weight": p.weight}
+            for nm, p in sc.items()
+        }
+        opts = bd.model_dump()
+        opts["redundant"] = tuple(opts["redundant"])
+        try:
+            solver = cls(
+                priorities=pr,
+                lower=lower,
+                upper=upper,
+                tol=nw.tol,
+                max_iter=nw.max_iter,
+                h=context.h,
+                **opts,
+            )
+        except ConfigError as exc:
+            report(("servo_constraints",), str(exc))
+        if problems:
+            return None
+        Newton.from_tables(tables, context)  # [newton] is Newton's table: its checks hold
+        return solver
+
     def report_spec(self) -> dict[str, Any]:
         """What a run records to report active bounds and released soft
         servo-constraints (:func:`servoctc.simulation.metrics.bound_activity`)."""
@@ -286,6 +426,36 @@ class Bounded:
     def evaluations(self, iterations: Any, nz: int) -> tuple[Any, Any]:
         """Jacobian and residual evaluations of a solve of ``iterations`` updates."""
         return iterations + 1, iterations + 1
+
+    def infeasible_cause(self, problem: StepProblem, z0: np.ndarray) -> dict | None:
+        """Why an ``INFEASIBLE`` step had no solution: the step solved again with every
+        hard servo-constraint made soft (one level above the soft ones), from the same warm
+        start. The nearest bounded solution names the bounds it sits on and the hard
+        servo-constraint it misses most (``{"constraint", "miss", "bounds"}``). ``None``
+        when that solve fails too."""
+        lay = problem.layout
+        hard = [nm for nm in lay.outputs if nm not in self.soft_outputs]
+        pr = {nm: {"level": 1, "weight": 1.0} for nm in hard}
+        for nm, lv, w in self.priorities:
+            if lv > 0:
+                pr[nm] = {"level": lv + 1, "weight": w}
+        elastic = dataclasses.replace(self, priorities=pr, max_iter=max(50, self.max_iter))
+        rep = elastic.solve(problem, z0)
+        if rep.status is not Status.OK and rep.status is not Status.MAX_ITER:
+            return None
+        z = rep.z
+        F = problem.residual(z).copy()
+        servo = F[lay.servo_rows]
+        miss = {nm: float(servo[lay.outputs.index(nm)]) for nm in hard}
+        worst = max(miss, key=lambda k: abs(miss[k])) if miss else None
+        plan = self.plan(lay)
+        u = z[lay.u_slice]
+        at = []
+        for k, nm in enumerate(lay.inputs):
+            for side, b in (("lower", plan.lower[k]), ("upper", plan.upper[k])):
+                if np.isfinite(b) and abs(u[k] - b) <= 1e-6 * (1 + abs(b)):
+                    at.append((nm, side, float(b)))
+        return {"constraint": worst, "miss": miss.get(worst, float("nan")), "bounds": at}
 
     def plan(self, layout: StepLayout) -> BoundedPlan:
         """The solver's arrays for ``layout`` (names checked: a ConfigError names an

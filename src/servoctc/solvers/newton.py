@@ -1,34 +1,25 @@
-r"""Step solvers: the iteration on one control step's residual ``F(z) = 0``.
+r"""Newton-Raphson, the paper's step solver (eq. 10), and its scenario-file table ``[newton]``.
 
-A step solver is an object with ``solve(problem, z0) -> StepReport`` (the
-:class:`StepSolver` protocol). The *problem* (:class:`StepProblem`) evaluates the
-residual of eq. (8) and its Jacobian for the current measurement and reference; the
-solver owns everything else: the iteration, the stopping rule and the counters. The
-controller is given a solver (``ServoConstraintCTC(..., solver=Newton(...))``); a backend
-may run a solver natively (the compiled backend runs :class:`Newton` in C with the same
-iteration and stopping rule).
-
-Contract for a solver author:
-
-1. ``solve`` starts from ``z0`` (the warm start, the previous step's solution) and
-   returns a :class:`StepReport` whose ``status`` is :attr:`Status.OK` only when the
-   solver's own tolerance was met at the returned ``z``;
-2. it never raises for a numerical failure: it returns the report with the status
-   (``MAX_ITER``, ``SINGULAR``, ``NONFINITE``), the last residual norm and the counts;
-3. it counts residual and Jacobian evaluations and iterations (updates of ``z``);
-4. it is immutable and hashable (a frozen dataclass), with ``to_dict()`` for result files.
+``z <- z - J(z)^-1 F(z)`` on the Backward-Euler residual of eq. (8), with the exact (AD)
+or the finite-difference Jacobian, and a dense LU or the structured (sparse) Newton
+direction of a large model. The step solver protocol and its contract are in
+:mod:`servoctc.solvers.base`.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass
-from typing import Any, Literal, NamedTuple, Protocol
+from typing import Annotated, Any, ClassVar, Literal
 
 import numpy as np
+from pydantic import Field
 
 from .._core import validate as v
 from .._core.errors import ConfigError
+from .._core.schema import Positive, StrictSpec
 from .._core.status import Status
+from .base import FileTable, StepLayout, StepProblem, StepReport, TableContext
 
 __all__ = [
     "LINEAR_SOLVERS",
@@ -36,11 +27,7 @@ __all__ = [
     "MAX_NEWTON_TOL",
     "SPARSE_MIN_UNKNOWNS",
     "Newton",
-    "NewtonOptions",
-    "StepLayout",
-    "StepProblem",
-    "StepReport",
-    "StepSolver",
+    "NewtonSpec",
 ]
 
 #: the loosest Newton tolerance accepted: the residual rows are positions (m), velocities
@@ -62,95 +49,15 @@ LINEAR_SOLVERS = ("auto", "dense", "sparse")
 SPARSE_MIN_UNKNOWNS = 50
 
 
-class StepLayout(NamedTuple):
-    """Where things sit in ``z`` and ``F`` of one step (for solvers that need the
-    structure, such as :class:`~servoctc.solvers.Bounded`)::
+class NewtonSpec(StrictSpec):
+    """``[newton]``: see :class:`~servoctc.solvers.Newton` (the bounded solver reads its
+    ``tol`` and ``max_iter`` too)."""
 
-        z = [ q^d (n) | y^d (n) | u (l)            | lambda^d (m) ]
-        F = [ pos (n) | vel (n) | servo rows (l_g) | geometric (m) ]
-
-    ``outputs`` names the servo-constraint rows (the model's outputs, in order) and
-    ``inputs`` the entries of ``u``. ``l_g = l`` (a square step) unless the model has a
-    redundant input set (``l_g < l``: ``F`` has ``nf = nz - (l - l_g)`` rows)."""
-
-    n: int
-    l: int
-    m: int
-    outputs: tuple[str, ...]
-    inputs: tuple[str, ...]
-
-    @property
-    def nz(self) -> int:
-        return 2 * self.n + self.l + self.m
-
-    @property
-    def lg(self) -> int:
-        """Servo-constraint rows (``<= l``)."""
-        return len(self.outputs)
-
-    @property
-    def nf(self) -> int:
-        """Rows of ``F`` (``nz`` for a square step)."""
-        return 2 * self.n + self.lg + self.m
-
-    @property
-    def u_slice(self) -> slice:
-        return slice(2 * self.n, 2 * self.n + self.l)
-
-    @property
-    def servo_rows(self) -> slice:
-        return slice(2 * self.n, 2 * self.n + self.lg)
-
-
-class StepProblem(Protocol):
-    """One step's residual, bound to the measurement and the reference by the backend.
-
-    ``layout`` (a :class:`StepLayout`) tells a solver which rows are servo-constraints
-    and where ``u`` sits in ``z``; Newton does not need it."""
-
-    layout: StepLayout
-
-    def residual(self, z: np.ndarray) -> np.ndarray:
-        """``F(z)`` (a reused buffer: copy it to keep it)."""
-        ...
-
-    def residual_and_jacobian(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``(F(z), dF/dz)`` with the exact (AD) Jacobian, dense."""
-        ...
-
-    def residual_columns(self, Z: np.ndarray) -> np.ndarray:
-        """``F`` at every column of ``Z`` (``nz x k``), as the columns of the result."""
-        ...
-
-    # optional: ``residual_and_direction(z) -> (F(z), J(z)^-1 F(z))``, the Newton
-    # direction from a structured (sparse) factorisation; a problem that has it (not
-    # None) is asked for it by Newton(linear_solver="sparse" or "auto" on a large model)
-
-
-class StepReport(NamedTuple):
-    """What a step solve did: the returned ``z`` and how it got there (a named tuple: it
-    is made once per control step, on the real-time path)."""
-
-    z: np.ndarray
-    status: Status
-    iterations: int  #: updates of z
-    residual: float  #: ``||F||_inf`` at the returned z
-    residual0: float  #: ``||F||_inf`` at the warm start
-    jacobian_evaluations: int
-    residual_evaluations: int
-    active_set_changes: int = 0  #: changes of the inner QP's active set (bounded solvers)
-
-    @property
-    def converged(self) -> bool:
-        return self.status is Status.OK
-
-
-class StepSolver(Protocol):
-    """The protocol every step solver satisfies (see the module docstring)."""
-
-    def solve(self, problem: StepProblem, z0: np.ndarray) -> StepReport: ...
-
-    def to_dict(self) -> dict[str, Any]: ...
+    tol: Positive = 1e-10
+    max_iter: Annotated[int, Field(ge=1)] = 20
+    jacobian: Literal["exact", "finite-difference"] = "exact"
+    fd_step: Positive = 1e-7
+    linear_solver: Literal["auto", "dense", "sparse"] = "auto"
 
 
 @dataclass(frozen=True, slots=True)
@@ -184,8 +91,18 @@ class Newton:
         models, see docs/performance.md); ``"auto"`` (default): ``"sparse"`` from
         :data:`SPARSE_MIN_UNKNOWNS` unknowns per step on, else ``"dense"``.
 
-    ``NewtonOptions`` is the same class under its earlier name.
+    A scenario file gives these options in its ``[newton]`` table (:class:`NewtonSpec`).
     """
+
+    name: ClassVar[str] = "newton"
+    label: ClassVar[str] = "Newton-Raphson"
+    options_table: ClassVar[str] = "newton"
+    needs_square_step: ClassVar[bool] = True
+    supports_redundant: ClassVar[bool] = False
+    supports_bounds: ClassVar[bool] = False
+    reports_active_set: ClassVar[bool] = False
+    c_method: ClassVar[int] = 0
+    file_tables: ClassVar[Mapping[str, FileTable]] = {"newton": FileTable(NewtonSpec, NewtonSpec)}
 
     tol: float = 1e-10
     max_iter: int = 20
@@ -194,21 +111,18 @@ class Newton:
     linear_solver: LinearSolverKind = "auto"
 
     def __post_init__(self) -> None:
-        object.__setattr__(
-            self, "tol", v.positive("NewtonOptions", "tol", self.tol, error=ConfigError)
-        )
+        object.__setattr__(self, "tol", v.positive("Newton", "tol", self.tol, error=ConfigError))
         if self.tol > MAX_NEWTON_TOL:
             raise ConfigError(
-                f"NewtonOptions: tol={self.tol!r} is invalid; expected a number > 0 and "
+                f"Newton: tol={self.tol!r} is invalid; expected a number > 0 and "
                 f"<= {MAX_NEWTON_TOL:g} (a looser tolerance makes convergence meaningless)"
             )
         object.__setattr__(
-            self, "fd_step", v.positive("NewtonOptions", "fd_step", self.fd_step, error=ConfigError)
+            self, "fd_step", v.positive("Newton", "fd_step", self.fd_step, error=ConfigError)
         )
         if self.fd_step > 1e-2:
             raise ConfigError(
-                f"NewtonOptions: fd_step={self.fd_step!r} is invalid; expected a number > 0 "
-                "and <= 0.01"
+                f"Newton: fd_step={self.fd_step!r} is invalid; expected a number > 0 and <= 0.01"
             )
         if (
             not isinstance(self.max_iter, int)
@@ -216,22 +130,48 @@ class Newton:
             or not 1 <= self.max_iter <= MAX_NEWTON_ITER
         ):
             raise ConfigError(
-                f"NewtonOptions: max_iter={self.max_iter!r} is invalid; expected an integer "
+                f"Newton: max_iter={self.max_iter!r} is invalid; expected an integer "
                 f"from 1 to {MAX_NEWTON_ITER}"
             )
         if self.jacobian not in ("exact", "finite-difference"):
             raise ConfigError(
-                f"NewtonOptions: jacobian={self.jacobian!r} is invalid; "
+                f"Newton: jacobian={self.jacobian!r} is invalid; "
                 "expected 'exact' or 'finite-difference'"
             )
         if self.linear_solver not in LINEAR_SOLVERS:
             raise ConfigError(
-                f"NewtonOptions: linear_solver={self.linear_solver!r} is invalid; "
+                f"Newton: linear_solver={self.linear_solver!r} is invalid; "
                 "expected 'auto', 'dense' or 'sparse'"
             )
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
+
+    def record(self) -> dict[str, dict[str, Any]]:
+        """``{"newton": to_dict()}``: a scenario's record names Newton's options by its
+        table."""
+        return {"newton": self.to_dict()}
+
+    @classmethod
+    def from_tables(cls, tables: Mapping[str, Any], context: TableContext) -> Newton:
+        """The Newton of a scenario file's ``[newton]`` table (validated here:
+        :class:`~servoctc.ConfigError` for a value the schema lets through, such as a
+        ``tol`` above :data:`MAX_NEWTON_TOL`)."""
+        return cls(**tables["newton"].model_dump())
+
+    def for_controller(
+        self, h: float, layout: StepLayout, redundant: tuple[str, ...] = ()
+    ) -> Newton:
+        """Itself: Newton needs nothing of the controller."""
+        return self
+
+    def report_spec(self) -> None:
+        """Nothing beyond the counters."""
+        return None
+
+    def infeasible_cause(self, problem: StepProblem, z0: np.ndarray) -> None:
+        """Never: Newton has no bounds (no step is ``INFEASIBLE``)."""
+        return None
 
     @property
     def exact(self) -> bool:
@@ -302,7 +242,3 @@ class Newton:
             except np.linalg.LinAlgError:
                 return StepReport(z, Status.SINGULAR, it, res, res0, njac, nres)
         return StepReport(z, Status.MAX_ITER, self.max_iter, res, res0, njac, nres)
-
-
-#: the earlier name of :class:`Newton` (same class; scenario files and results say "newton")
-NewtonOptions = Newton
