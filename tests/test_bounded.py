@@ -346,7 +346,6 @@ def test_standalone_c_bounded_step_is_pythons(tmp_path, hard):
 
 def test_standalone_c_refuses_another_solver(tmp_path):
     from servoctc.backends.compiled import write_standalone
-
     from servoctc.solvers import StepSolver
 
     class Other(StepSolver):  # a step solver written outside servoctc (no c_method)

@@ -32,7 +32,6 @@ _EXPORTS: dict[str, str] = {
     "ServoConstraintCTC": ".control.controller",
     "StepSolution": ".control.controller",
     "Baumgarte": ".control.options",
-    "NewtonOptions": ".control.options",
     "BaumgartePlant": ".control.plant",
     "Plant": ".control.plant",
     "Model": ".model.model",
@@ -96,7 +95,7 @@ def __dir__() -> list[str]:
 if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs
     from ._core.status import Status
     from .control.controller import DesiredState, ServoConstraintCTC, StepSolution
-    from .control.options import Baumgarte, NewtonOptions
+    from .control.options import Baumgarte
     from .control.plant import BaumgartePlant, Plant
     from .model.model import Model
     from .scenario.batch import simulate_batch
@@ -129,7 +128,6 @@ __all__ = [
     "Model",
     "ModelError",
     "Newton",
-    "NewtonOptions",
     "Plant",
     "Profile",
     "Reference",

@@ -48,7 +48,10 @@ class Plant(Protocol):
     (same coordinates, inputs and points as the controller's model); ``step`` advances
     the measured state by ``h`` (s) with ``u`` held and returns the new ``(q, qdot)``,
     raising :class:`~servoctc.SimulationError` if it cannot. ``describe()`` (optional)
-    gives a JSON-serialisable description for result files.
+    gives a JSON-serialisable description for result files. A plant whose equations a
+    backend runs has ``spec`` (the values it gives the backend, a
+    :class:`~servoctc.backends.PlantSpec`) and ``backend`` (optional too): on the
+    controller's backend, :func:`native_closed_loop` runs the whole loop there.
     """
 
     model: Model
@@ -167,8 +170,10 @@ class BaumgartePlant:
 def native_closed_loop(controller: Any, plant: Any) -> Any:
     """The backend's whole-loop runner for ``controller`` and ``plant`` when both run on one
     backend that offers it (the compiled one), else ``None`` (then the loop is stepped
-    from Python, which works with any :class:`Plant`)."""
-    if not isinstance(plant, BaumgartePlant) or plant.backend is not controller.backend:
+    from Python, which works with any :class:`Plant`). The plant runs on a backend when it
+    has a ``spec`` (:class:`~servoctc.backends.PlantSpec`) and that ``backend``."""
+    spec = getattr(plant, "spec", None)
+    if not isinstance(spec, PlantSpec) or getattr(plant, "backend", None) is not controller.backend:
         return None
     closed_loop = getattr(controller.backend, "closed_loop", None)
-    return None if closed_loop is None else closed_loop(controller.spec, plant.spec)
+    return None if closed_loop is None else closed_loop(controller.spec, spec)
