@@ -472,7 +472,7 @@ def _step_solver(
     spec: ScenarioSpec, model: Model, limits: Any, errs: ErrorCollector, source: str
 ) -> Any:
     """The step solver of ``solver = "..."``, built by its class in
-    :data:`~servoctc.solvers.registry.STEP_SOLVERS` from the file's tables
+    ``servoctc.solvers.STEP_SOLVERS`` from the file's tables
     (:meth:`~servoctc.solvers.StepSolver.from_tables`); a table that only another solver
     reads is an error (``[servo_constraints]`` without ``solver = "bounded"``)."""
     chosen = step_solver(spec.solver)

@@ -139,21 +139,8 @@ class PlotHintsSpec(StrictSpec):
     motion_figure: Annotated[str, Field(pattern=r"^[\w.-]+\.(png|svg|pdf)$")] | None = None
 
 
-class _ScenarioHead(StrictSpec):
-    """The keys of a scenario file before its step solver's."""
-
-    name: str = "scenario"
-    model: ModelSpec
-    gains: GainsSpec
-    trajectory: dict[str, float | dict[str, Any]]
-    initial_state: InitialStateSpec
-    h: Positive
-    t_final: Positive
-    phases: list[float] = Field(default_factory=lambda: [0.0])
-
-
 def _solver_fields() -> dict[str, Any]:
-    """The step solvers' keys (:data:`~servoctc.solvers.registry.STEP_SOLVERS`): the
+    """The step solvers' keys (``servoctc.solvers.STEP_SOLVERS``): the
     default solver's tables (``newton``), ``solver`` (a registry key), then the other
     solvers' tables (``servo_constraints``, ``bounded``), in the registry's order: the
     order of the keys in a written scenario file and in the messages."""
@@ -167,18 +154,28 @@ def _solver_fields() -> dict[str, Any]:
     return fields
 
 
-_ScenarioSolver = create_model("_ScenarioSolver", __base__=_ScenarioHead, **_solver_fields())
-
-
-class ScenarioSpec(_ScenarioSolver):  # type: ignore[valid-type, misc]
-    """A whole scenario file (validated; cross-checks against the model happen in
-    :func:`~servoctc.scenario.files.build_scenario`). The step solver's keys (``solver``
-    and the tables of :data:`~servoctc.solvers.registry.STEP_SOLVERS`: ``[newton]``,
-    ``[servo_constraints]``, ``[bounded]``) come from the registry."""
-
-    plant: PlantSpec = Field(default_factory=PlantSpec)
-    input_limits: InputLimitsSpec | None = None
-    plot_hints: PlotHintsSpec = Field(default_factory=PlotHintsSpec)
+ScenarioSpec = create_model(
+    "ScenarioSpec",
+    __base__=StrictSpec,
+    __module__=__name__,
+    __doc__="""A whole scenario file (validated; cross-checks against the model happen in
+    :func:`~servoctc.scenario.files.build_scenario`). Built from the registry of step
+    solvers: between ``phases`` and ``plant`` come the step solver's keys, ``solver`` and
+    the tables the solvers of ``servoctc.solvers.STEP_SOLVERS`` define (``[newton]``,
+    ``[servo_constraints]``, ``[bounded]``).""",
+    name=(str, "scenario"),
+    model=(ModelSpec, ...),
+    gains=(GainsSpec, ...),
+    trajectory=(dict[str, float | dict[str, Any]], ...),
+    initial_state=(InitialStateSpec, ...),
+    h=(Positive, ...),
+    t_final=(Positive, ...),
+    phases=(list[float], Field(default_factory=lambda: [0.0])),
+    **_solver_fields(),
+    plant=(PlantSpec, Field(default_factory=PlantSpec)),
+    input_limits=(InputLimitsSpec | None, None),
+    plot_hints=(PlotHintsSpec, Field(default_factory=PlotHintsSpec)),
+)
 
 
 # -- profile tables ------------------------------------------------------------------------

@@ -4,7 +4,7 @@
   (:class:`Newton`, the paper's Newton-Raphson, is the default; :class:`Bounded` adds
   input bounds and soft servo-constraints in priority levels), behind the
   :class:`StepSolver` protocol (:mod:`~servoctc.solvers.base`, with the contract for a
-  solver author) and found by name in :data:`STEP_SOLVERS`
+  solver author) and found by name in ``STEP_SOLVERS``
   (:mod:`~servoctc.solvers.registry`);
 * integrators of ``(q', v') = f(q, v)`` over one plant step (:class:`RK4`, the paper's,
   and :class:`Heun`).

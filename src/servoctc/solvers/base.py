@@ -7,7 +7,7 @@ rule and the counters. The controller is given a solver
 (``ServoConstraintCTC(..., solver=Newton(...))``); a backend may run a solver natively (the
 compiled backend runs the solvers with a :attr:`~StepSolver.c_method` in C, with the same
 iteration and stopping rule). The solvers servoctc ships are found by name in
-:data:`servoctc.solvers.registry.STEP_SOLVERS` (a scenario file's ``solver = "..."``).
+``servoctc.solvers.STEP_SOLVERS`` (a scenario file's ``solver = "..."``).
 
 Contract for a solver author
 ----------------------------
@@ -204,7 +204,7 @@ class StepSolver(Protocol):
     #: compiled backend falls back to the VM)
     c_method: ClassVar[int | None] = None
     #: the tables of the scenario file it defines (name -> :class:`FileTable`), for a solver
-    #: in :data:`~servoctc.solvers.registry.STEP_SOLVERS`
+    #: in ``servoctc.solvers.STEP_SOLVERS``
     file_tables: ClassVar[Mapping[str, FileTable]] = {}
 
     def solve(self, problem: StepProblem, z0: np.ndarray) -> StepReport:

@@ -159,6 +159,10 @@ class BoundedSpec(StrictSpec):
 class Bounded:
     """Servo-constraint step with input bounds and priorities (see the module docstring).
 
+    A scenario file selects it with ``solver = "bounded"``: the priorities come from
+    ``[servo_constraints]``, the bounds from ``[input_limits]``, ``tol`` and ``max_iter``
+    from ``[newton]`` and the rest from ``[bounded]`` (:meth:`from_tables`).
+
     Parameters
     ----------
     priorities : mapping of output name to ``"hard"`` or ``{"level": k, "weight": w}``
@@ -172,7 +176,7 @@ class Bounded:
         Gauss-Newton updates per step at most (status ``MAX_ITER`` beyond).
     h : float or None
         The control step, s, for the ``1/h^4`` scaling of the soft weights; the
-        controller fills it in (``with_step``).
+        controller fills it in (``for_controller``).
     epsilon : float
         Regularisation weight ``eps`` (default 1e-16).
     input_weights, u_ref : mapping of input name to float
@@ -193,10 +197,6 @@ class Bounded:
         removal leaves a square step; the result does not depend on it). The controller
         fills it in from the model when empty (an input whose column of ``H(q)`` is a
         multiple of an earlier input's, such as the second fan of an opposed pair).
-
-    A scenario file selects it with ``solver = "bounded"``: the priorities come from
-    ``[servo_constraints]``, the bounds from ``[input_limits]``, ``tol`` and ``max_iter``
-    from ``[newton]`` and the rest from ``[bounded]`` (:meth:`from_tables`).
     """
 
     name: ClassVar[str] = "bounded"

@@ -64,6 +64,8 @@ class NewtonSpec(StrictSpec):
 class Newton:
     """Newton-Raphson on the Backward-Euler residual, eq. (10): ``z <- z - J(z)^-1 F(z)``.
 
+    A scenario file gives these options in its ``[newton]`` table (:class:`NewtonSpec`).
+
     Parameters
     ----------
     tol : float
@@ -90,8 +92,6 @@ class Newton:
         iterates up to round-off; much cheaper to generate, compile and run for large
         models, see docs/performance.md); ``"auto"`` (default): ``"sparse"`` from
         :data:`SPARSE_MIN_UNKNOWNS` unknowns per step on, else ``"dense"``.
-
-    A scenario file gives these options in its ``[newton]`` table (:class:`NewtonSpec`).
     """
 
     name: ClassVar[str] = "newton"

@@ -1,6 +1,6 @@
 """The step solvers by name, as scipy's ``solve_ivp`` finds its methods (``METHODS``).
 
-A scenario file's ``solver = "..."`` is a key of :data:`STEP_SOLVERS`; the scenario layer
+A scenario file's ``solver = "..."`` is a key of ``STEP_SOLVERS``; the scenario layer
 builds its schema (the tables each solver defines, :attr:`StepSolver.file_tables`) and the
 solver (:meth:`StepSolver.from_tables`) from this table alone. A new step solver is its
 module and one entry here (and its export from :mod:`servoctc.solvers` and ``servoctc``).
