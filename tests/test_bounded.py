@@ -379,7 +379,8 @@ SPATIAL_CABLES = ("F_1", "F_2", "F_3", "F_4")
 @pytest.fixture(scope="module")
 def spatial_fast():
     scen = load_scenario(SPATIAL_FAST)
-    return scen, scen.run(), scen.replace(solver=None).run()
+    unbounded = sc.Newton(tol=scen.solver.tol, max_iter=scen.solver.max_iter)  # [newton]'s
+    return scen, scen.run(), scen.replace(solver=unbounded).run()
 
 
 def _servo_errors(scen, res):
