@@ -346,7 +346,8 @@ class Bounded:
         ``tol`` and ``max_iter`` from ``[newton]`` (which must ask for the exact Jacobian,
         and is validated as Newton's table), the rest from ``[bounded]``; names checked
         against the model's outputs and inputs."""
-        nw, bd, sc = tables["newton"], tables["bounded"], tables["servo_constraints"]
+        nw, bd = tables[Newton.options_table], tables[cls.options_table]
+        sc = tables["servo_constraints"]
         lay = context.layout
         problems = 0
 

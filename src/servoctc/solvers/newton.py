@@ -157,7 +157,7 @@ class Newton:
         """The Newton of a scenario file's ``[newton]`` table (validated here:
         :class:`~servoctc.ConfigError` for a value the schema lets through, such as a
         ``tol`` above :data:`MAX_NEWTON_TOL`)."""
-        return cls(**tables["newton"].model_dump())
+        return cls(**tables[cls.options_table].model_dump())
 
     def for_controller(
         self, h: float, layout: StepLayout, redundant: tuple[str, ...] = ()
