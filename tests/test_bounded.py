@@ -346,8 +346,9 @@ def test_standalone_c_bounded_step_is_pythons(tmp_path, hard):
 
 def test_standalone_c_refuses_another_solver(tmp_path):
     from servoctc.backends.compiled import write_standalone
+    from servoctc.solvers import StepSolver
 
-    class Other:  # a step solver written outside servoctc
+    class Other(StepSolver):  # a step solver written outside servoctc (no c_method)
         def solve(self, problem, z0):  # pragma: no cover - never called
             raise AssertionError
 
@@ -378,7 +379,8 @@ SPATIAL_CABLES = ("F_1", "F_2", "F_3", "F_4")
 @pytest.fixture(scope="module")
 def spatial_fast():
     scen = load_scenario(SPATIAL_FAST)
-    return scen, scen.run(), scen.replace(solver=None).run()
+    unbounded = sc.Newton(tol=scen.solver.tol, max_iter=scen.solver.max_iter)  # [newton]'s
+    return scen, scen.run(), scen.replace(solver=unbounded).run()
 
 
 def _servo_errors(scen, res):

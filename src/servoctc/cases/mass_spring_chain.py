@@ -31,11 +31,11 @@ import casadi as ca
 import numpy as np
 
 from .._core.errors import ServoctcError
-from ..control.options import NewtonOptions
 from ..model.file import model_from_dict
 from ..model.model import Model
 from ..scenario.scenario import Scenario
 from ..simulation.simulate import steps
+from ..solvers import Newton
 from ..trajectories import Reference, T, smoothstep
 from . import scenario_builder
 
@@ -145,7 +145,7 @@ def chain_scenario(
     (springs relaxed), no feedback gains (the ideal feedforward)."""
     md = chain_model(n, masses, k)
     q0 = np.arange(n, dtype=float)
-    base = scenario(h=h, t_final=t_final, newton=NewtonOptions(tol=tol, max_iter=max_iter))
+    base = scenario(h=h, t_final=t_final, solver=Newton(tol=tol, max_iter=max_iter))
     return base.replace(
         name=f"mass_spring_chain_{n}",
         model=md,
