@@ -117,7 +117,7 @@ def test_spring_damper_force_and_file_equivalence():
         (
             "winches",
             {"drum": "x", "a": "A", "b": "A", "radius": 0.1, "inertia": 0.1},
-            "winches.s: a = b = 'A'",
+            "winches.s: Winch 's': a = b = 'A'; expected two distinct points",
         ),
         (
             "winches",

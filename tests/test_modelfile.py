@@ -121,12 +121,14 @@ MALFORMED = [
     (
         "cable between the same point",
         _set("actuators.T.b", "C"),
-        r"actuators\.T: a = b = 'C': a cable between the same point",
+        r"actuators\.T: Cable T\('C', 'C'\): both ends are the same point; expected two "
+        r"distinct points$",
     ),
     (
         "zero-length base (same point)",
         _set("bodies.rod.second", "C"),
-        r"bodies\.rod: first = second = 'C': a zero-length base",
+        r"bodies\.rod: RigidBody2D 'rod': first='C' and second='C' are the same point; a body "
+        r"needs two distinct basic points$",
     ),
     (
         "zero base length",
@@ -227,7 +229,8 @@ MALFORMED = [
     (
         "reserved local point name",
         _set("bodies.rod.local_points", {"C": [0.0, 0.0]}),
-        r"bodies\.rod\.local_points\.C: the name 'C' is reserved for the centre of mass",
+        r"bodies\.rod: RigidBody2D 'rod': local point name 'C' is reserved for the centre of "
+        r"mass$",
     ),
     (
         "inertia_about missing",
@@ -278,7 +281,7 @@ MALFORMED = [
     (
         "negative gravity",
         _set("gravity", {"g": -9.81}),
-        r"gravity\.g: -9\.81 is invalid; expected >= 0",
+        r"gravity: Gravity: g=-9\.81 is invalid; expected >= 0 \(it acts along -axis\)$",
     ),
     (
         "unknown gravity axis",

@@ -16,10 +16,12 @@ from typing import Any, ClassVar
 
 import casadi as ca
 import numpy as np
+from pydantic import Field
 
 from .._core import validate as v
 from .._core.errors import ModelError
 from .base import ActuatorElement, Kinematics
+from .schema import FileContext, FileEntry, Number
 
 __all__ = [
     "UNILATERAL_TYPES",
@@ -61,6 +63,19 @@ class LinearDrive(ActuatorElement):
 
     def describe(self) -> dict:
         return {"type": "LinearDrive", "name": self.name, "coordinate": self.coordinate}
+
+    class File(FileEntry):
+        """``[actuators.NAME] type = "linear_drive"``: ``coordinate``."""
+
+        coordinate: str
+
+        def element(self, ctx: FileContext) -> LinearDrive:
+            return ctx.make(
+                LinearDrive, ctx.coordinate("coordinate", self.coordinate), name=ctx.name
+            )
+
+    #: model-file ``type`` tags (:mod:`servoctc.elements.schema`)
+    file_types: ClassVar[dict[str, type[FileEntry]]] = {"linear_drive": File}
 
 
 @dataclass(frozen=True, slots=True)
@@ -107,6 +122,17 @@ class Cable(ActuatorElement):
 
     def describe(self) -> dict:
         return {"type": "Cable", "name": self.name, "a": self.a, "b": self.b}
+
+    class File(FileEntry):
+        """``[actuators.NAME] type = "cable"``: the ends ``a``, ``b`` (point references)."""
+
+        a: str
+        b: str
+
+        def element(self, ctx: FileContext) -> Cable:
+            return ctx.make(Cable, ctx.point("a", self.a), ctx.point("b", self.b), name=ctx.name)
+
+    file_types: ClassVar[dict[str, type[FileEntry]]] = {"cable": File}
 
 
 @dataclass(frozen=True, slots=True)
@@ -172,6 +198,28 @@ class Thruster(ActuatorElement):
             "local_point": self.local_point,
             "local_direction": list(self.local_direction),
         }
+
+    class File(FileEntry):
+        """``[actuators.NAME] type = "thruster"``: ``body``, ``point`` (a local point of the
+        body), ``direction`` (local components, one per axis; default ``[1, 0]``)."""
+
+        body: str
+        point: str
+        direction: list[Number] = Field(default_factory=lambda: [1.0, 0.0])
+
+        def element(self, ctx: FileContext) -> Thruster:
+            local = ctx.body("body", self.body)
+            if self.point not in local:
+                raise ctx.fail(
+                    f"{self.point!r} is not a local point of body {self.body!r} (its local "
+                    f"points: {sorted(local) or 'none'}); declare it in "
+                    f"bodies.{self.body}.local_points",
+                    "point",
+                )
+            d = ctx.vector("direction", self.direction, len(ctx.axes))
+            return ctx.make(Thruster, self.body, self.point, d, name=ctx.name)
+
+    file_types: ClassVar[dict[str, type[FileEntry]]] = {"thruster": File}
 
 
 #: the ``"type"`` of the actuator descriptions (``describe()``) whose input is unilateral

@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import casadi as ca
 
 from .._core import validate as v
 from .._core.errors import ModelError
 from .base import ConstraintElement, Kinematics
+from .schema import FileContext, FileEntry, Number
 
 
 @dataclass(frozen=True, slots=True)
@@ -47,6 +49,21 @@ class RigidDistance(ConstraintElement):
             "second": self.second,
             "length": self.length,
         }
+
+    class File(FileEntry):
+        """``[constraints.NAME] type = "distance"``: ``first``, ``second``, ``length``."""
+
+        first: str
+        second: str
+        length: Number
+
+        def element(self, ctx: FileContext) -> RigidDistance:
+            a, b = ctx.point("first", self.first), ctx.point("second", self.second)
+            length = ctx.positive("length", self.length, "a length > 0 (m)")
+            return ctx.make(RigidDistance, a, b, length, name=ctx.name)
+
+    #: model-file ``type`` tags (:mod:`servoctc.elements.schema`)
+    file_types: ClassVar[dict[str, type[FileEntry]]] = {"distance": File}
 
 
 @dataclass(frozen=True, slots=True)

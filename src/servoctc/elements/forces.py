@@ -35,6 +35,7 @@ from .._core.errors import ModelError
 from .actuators import LinearDrive
 from .base import ConstraintElement, InertialElement, Kinematics
 from .registry import register_element
+from .schema import FileContext, FileEntry, Number
 
 __all__ = [
     "CoordinateForce",
@@ -139,6 +140,30 @@ class SpringDamper(ForceElement):
             "damping": self.damping,
         }
 
+    class File(FileEntry):
+        """``[forces.NAME] type = "spring_damper"``: ``a``, ``b``, ``stiffness``,
+        ``rest_length``, ``damping`` (default 0)."""
+
+        a: str
+        b: str
+        stiffness: Number
+        rest_length: Number
+        damping: Number = 0.0
+
+        def element(self, ctx: FileContext) -> SpringDamper:
+            return ctx.make(
+                SpringDamper,
+                ctx.name,
+                ctx.point("a", self.a),
+                ctx.point("b", self.b),
+                stiffness=ctx.nonnegative("stiffness", self.stiffness, "a stiffness >= 0 (N/m)"),
+                rest_length=ctx.positive("rest_length", self.rest_length, "a length > 0 (m)"),
+                damping=ctx.nonnegative("damping", self.damping, "a damping >= 0 (N s/m)"),
+            )
+
+    #: model-file ``type`` tags (:mod:`servoctc.elements.schema`)
+    file_types: ClassVar[dict[str, type[FileEntry]]] = {"spring_damper": File}
+
 
 @dataclass(frozen=True, slots=True)
 class CoordinateForce(ForceElement):
@@ -183,6 +208,29 @@ class CoordinateForce(ForceElement):
             "rest": self.rest,
         }
 
+    class File(FileEntry):
+        """``[forces.NAME] type = "coordinate_force"``: ``coordinate``, ``stiffness``,
+        ``damping``, ``force``, ``rest`` (each default 0)."""
+
+        coordinate: str
+        stiffness: Number = 0.0
+        damping: Number = 0.0
+        force: Number = 0.0
+        rest: Number = 0.0
+
+        def element(self, ctx: FileContext) -> CoordinateForce:
+            return ctx.make(
+                CoordinateForce,
+                ctx.name,
+                ctx.coordinate("coordinate", self.coordinate),
+                stiffness=ctx.nonnegative("stiffness", self.stiffness, "a stiffness >= 0"),
+                damping=ctx.nonnegative("damping", self.damping, "a damping >= 0"),
+                force=ctx.number("force", self.force),
+                rest=ctx.number("rest", self.rest),
+            )
+
+    file_types: ClassVar[dict[str, type[FileEntry]]] = {"coordinate_force": File}
+
 
 @dataclass(frozen=True, slots=True)
 class CoordinateInertia(InertialElement):
@@ -216,6 +264,20 @@ class CoordinateInertia(InertialElement):
             "coordinate": self.coordinate,
             "inertia": self.inertia,
         }
+
+    class File(FileEntry):
+        """``[coordinate_inertias.NAME]``: ``coordinate``, ``inertia``."""
+
+        coordinate: str
+        inertia: Number
+
+        def element(self, ctx: FileContext) -> CoordinateInertia:
+            c = ctx.coordinate("coordinate", self.coordinate)
+            J = ctx.positive("inertia", self.inertia, "an inertia > 0 (kg m^2 or kg)")
+            return ctx.make(CoordinateInertia, ctx.name, c, J)
+
+    #: the model-file table of its entries (:mod:`servoctc.elements.schema`)
+    file_section: ClassVar[str] = "coordinate_inertias"
 
 
 @dataclass(frozen=True, slots=True)
@@ -304,3 +366,21 @@ class Winch(InertialElement):
             "radius": self.radius,
             "inertia": self.inertia,
         }
+
+    class File(FileEntry):
+        """``[winches.NAME]``: ``drum`` (a coordinate), ``a``, ``b``, ``radius``, ``inertia``."""
+
+        drum: str
+        a: str
+        b: str
+        radius: Number
+        inertia: Number
+
+        def element(self, ctx: FileContext) -> Winch:
+            drum = ctx.coordinate("drum", self.drum)
+            a, b = ctx.point("a", self.a), ctx.point("b", self.b)
+            r = ctx.positive("radius", self.radius, "a drum radius > 0 (m)")
+            J = ctx.positive("inertia", self.inertia, "a drum inertia > 0 (kg m^2)")
+            return ctx.make(Winch, ctx.name, drum, a, b, radius=r, inertia=J)
+
+    file_section: ClassVar[str] = "winches"

@@ -5,15 +5,17 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
 import casadi as ca
 import numpy as np
+from pydantic import Field
 
 from .._core import validate as v
 from .._core.errors import ModelError
 from .base import InertialElement, Kinematics
 from .constraints import NaturalConstraints3D, RigidDistance
+from .schema import FileContext, FileEntry, Number
 
 
 @dataclass(frozen=True, slots=True)
@@ -51,6 +53,21 @@ class PointMass(InertialElement):
 
     def describe(self) -> dict:
         return {"type": "PointMass", "name": self.name, "point": self.point, "mass": self.mass}
+
+    class File(FileEntry):
+        """``[point_masses.NAME]``: ``point`` (a declared point), ``mass``."""
+
+        point: str
+        mass: Number
+
+        def element(self, ctx: FileContext) -> PointMass:
+            pt = ctx.point("point", self.point, declared=True)
+            return ctx.make(
+                PointMass, ctx.name, pt, ctx.positive("mass", self.mass, "a mass > 0 (kg)")
+            )
+
+    #: the model-file table of its entries (:mod:`servoctc.elements.schema`)
+    file_section: ClassVar[str] = "point_masses"
 
 
 _S = {
@@ -263,6 +280,51 @@ class RigidBody2D(InertialElement):
             "zbar_side": self.zbar_side,
             "local_points": {k: list(p) for k, p in self.local_points.items()},
         }
+
+    class File(FileEntry):
+        """``[bodies.NAME]``: the keys of the constructor; ``first``, ``second`` are declared
+        points, ``local_points`` a table ``name = [a, b]``."""
+
+        first: str
+        second: str
+        length: Number
+        mass: Number
+        com: list[Number]
+        inertia: Number
+        inertia_about: Literal["com", "first_point"]
+        zbar_side: Literal["left", "right"] = "left"
+        local_points: dict[str, list[Number]] = Field(default_factory=dict)
+
+        def element(self, ctx: FileContext) -> RigidBody2D:
+            if len(ctx.axes) != 2:
+                raise ctx.fail(
+                    f"a planar rigid body needs two axes, the model has {list(ctx.axes)}"
+                )
+            first = ctx.point("first", self.first, declared=True)
+            second = ctx.point("second", self.second, declared=True)
+            length = ctx.positive("length", self.length, "a base length > 0 (m)")
+            mass = ctx.positive("mass", self.mass, "a mass > 0 (kg)")
+            inertia = ctx.positive("inertia", self.inertia, "a moment of inertia > 0 (kg m^2)")
+            com = ctx.vector("com", self.com, 2)
+            local = {
+                ctx.ident(f"local_points.{k}", k): ctx.vector(f"local_points.{k}", p, 2)
+                for k, p in self.local_points.items()
+            }
+            return ctx.make(
+                RigidBody2D,
+                ctx.name,
+                first,
+                second,
+                length=length,
+                mass=mass,
+                com=com,
+                inertia=inertia,
+                inertia_about=self.inertia_about,
+                zbar_side=self.zbar_side,
+                local_points=local,
+            )
+
+    file_section: ClassVar[str] = "bodies"
 
 
 class _FrozenDict(dict):
@@ -562,6 +624,55 @@ class RigidBody3D(InertialElement):
             "inertia": [list(r) for r in self.inertia],
             "local_points": {k: list(p) for k, p in self.local_points.items()},
         }
+
+    class File(FileEntry):
+        """``[spatial_bodies.NAME]``: ``points`` (three declared points), ``vector`` (three
+        coordinates), ``points_local``, ``vector_local``, ``mass``, ``com``, ``inertia`` (three
+        moments or a 3 x 3 tensor), ``local_points`` (a table ``name = [x, y, z]``)."""
+
+        points: list[str] = Field(min_length=3, max_length=3)
+        vector: list[str] = Field(min_length=3, max_length=3)
+        points_local: list[list[Number]] = Field(min_length=3, max_length=3)
+        vector_local: list[Number]
+        mass: Number
+        com: list[Number]
+        inertia: list[Number] | list[list[Number]]
+        local_points: dict[str, list[Number]] = Field(default_factory=dict)
+
+        def element(self, ctx: FileContext) -> RigidBody3D:
+            if tuple(ctx.axes) != ("x", "y", "z"):
+                raise ctx.fail(
+                    "a spatial rigid body needs axes ['x', 'y', 'z'], the model has "
+                    f"{list(ctx.axes)}"
+                )
+            pts = tuple(
+                ctx.point(f"points[{k}]", p, declared=True) for k, p in enumerate(self.points)
+            )
+            vec = tuple(ctx.coordinate(f"vector[{k}]", c) for k, c in enumerate(self.vector))
+            xs = tuple(
+                ctx.vector(f"points_local[{k}]", p, 3) for k, p in enumerate(self.points_local)
+            )
+            mass = ctx.positive("mass", self.mass, "a mass > 0 (kg)")
+            com = ctx.vector("com", self.com, 3)
+            ub = ctx.vector("vector_local", self.vector_local, 3)
+            inertia: Any = self.inertia  # three moments, or three rows
+            if inertia and isinstance(inertia[0], list):
+                inertia = [ctx.vector(f"inertia[{k}]", r, 3) for k, r in enumerate(inertia)]
+            else:
+                inertia = ctx.vector("inertia", inertia, 3)
+            local = {}
+            for k, p in self.local_points.items():
+                if "." in k or not k.strip():
+                    raise ctx.fail(
+                        "local point names must be non-empty and contain no '.'",
+                        f"local_points.{k}",
+                    )
+                local[k] = ctx.vector(f"local_points.{k}", p, 3)
+            return ctx.make(
+                RigidBody3D, ctx.name, pts, vec, xs, ub, mass, com, inertia, local_points=local
+            )
+
+    file_section: ClassVar[str] = "spatial_bodies"
 
 
 def _numeric(value: object) -> bool:

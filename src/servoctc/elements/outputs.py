@@ -4,12 +4,15 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import casadi as ca
+from pydantic import Field
 
 from .._core import validate as v
 from .._core.errors import ModelError
 from .base import Kinematics, OutputElement
+from .schema import FileContext, FileEntry, Number
 
 
 @dataclass(frozen=True, slots=True)
@@ -59,6 +62,68 @@ class LinearOutput(OutputElement):
             "unit": self.unit,
         }
 
+    # model files: four tags, each a LinearOutput ``terms`` (and ``offset``)
+    class _Terms(FileEntry):
+        def element(self, ctx: FileContext) -> LinearOutput:
+            terms, offset = self.terms_of(ctx)
+            return ctx.make(LinearOutput, ctx.name, terms, offset=offset)
+
+        def terms_of(self, ctx: FileContext) -> tuple[dict[str, float], float]:
+            raise NotImplementedError
+
+    class CoordinateFile(_Terms):
+        """``type = "coordinate"``: ``g = coordinate``."""
+
+        coordinate: str
+
+        def terms_of(self, ctx: FileContext) -> tuple[dict[str, float], float]:
+            return {ctx.coordinate("coordinate", self.coordinate): 1.0}, 0.0
+
+    class ComponentFile(_Terms):
+        """``type = "component"``: ``g = point.axis``."""
+
+        point: str
+        axis: str
+
+        def terms_of(self, ctx: FileContext) -> tuple[dict[str, float], float]:
+            pt = ctx.point("point", self.point)
+            return {f"{pt}.{ctx.axis('axis', self.axis)}": 1.0}, 0.0
+
+    class DifferenceFile(_Terms):
+        """``type = "difference"``: ``g = first.axis - second.axis``."""
+
+        first: str
+        second: str
+        axis: str
+
+        def terms_of(self, ctx: FileContext) -> tuple[dict[str, float], float]:
+            a, b = ctx.point("first", self.first), ctx.point("second", self.second)
+            ax = ctx.axis("axis", self.axis)
+            if a == b:
+                raise ctx.fail(f"first = second = {a!r}; the difference is identically 0")
+            return {f"{a}.{ax}": 1.0, f"{b}.{ax}": -1.0}, 0.0
+
+    class LinearFile(_Terms):
+        """``type = "linear"``: ``terms = { quantity = coefficient }``, ``offset``."""
+
+        terms: dict[str, Number] = Field(min_length=1)
+        offset: Number = 0.0
+
+        def terms_of(self, ctx: FileContext) -> tuple[dict[str, float], float]:
+            terms = {
+                ctx.quantity(f"terms.{q}", q): ctx.number(f"terms.{q}", c)
+                for q, c in self.terms.items()
+            }
+            return terms, ctx.number("offset", self.offset)
+
+    #: model-file ``type`` tags (:mod:`servoctc.elements.schema`)
+    file_types: ClassVar[dict[str, type[FileEntry]]] = {
+        "coordinate": CoordinateFile,
+        "component": ComponentFile,
+        "difference": DifferenceFile,
+        "linear": LinearFile,
+    }
+
 
 def Coordinate(coordinate: str, name: str = "") -> LinearOutput:
     """The output ``g = q_coordinate``."""
@@ -106,6 +171,38 @@ class FunctionOutput(OutputElement):
             "description": self.description or repr(self.function),
             "unit": self.unit,
         }
+
+    class File(FileEntry):
+        """``[outputs.NAME] type = "angle"``: the angle of the line ``first -> second`` from
+        the first axis, rad (a planar model): a FunctionOutput of :class:`LineAngle`."""
+
+        first: str
+        second: str
+
+        def element(self, ctx: FileContext) -> FunctionOutput:
+            if len(ctx.axes) != 2:
+                raise ctx.fail("an angle output needs a planar model (two axes)")
+            a, b = ctx.point("first", self.first), ctx.point("second", self.second)
+            if a == b:
+                raise ctx.fail(f"first = second = {a!r}; the angle is undefined")
+            what = f"angle of {a} -> {b} from the {ctx.axes[0]} axis (atan2)"
+            return ctx.make(FunctionOutput, ctx.name, LineAngle(a, b), what, unit="rad")
+
+    #: model-file ``type`` tags (:mod:`servoctc.elements.schema`)
+    file_types: ClassVar[dict[str, type[FileEntry]]] = {"angle": File}
+
+
+@dataclass(frozen=True)
+class LineAngle:
+    """``atan2`` of the line ``first -> second`` (rad, from the first axis towards the
+    second), the function of a model file's ``angle`` output."""
+
+    first: str
+    second: str
+
+    def __call__(self, kin: Kinematics) -> ca.SX:
+        d = kin.position(self.second) - kin.position(self.first)
+        return ca.atan2(d[1], d[0])
 
 
 @dataclass(frozen=True, slots=True)
@@ -162,6 +259,22 @@ class BodyAxisComponent(OutputElement):
             "unit": self.unit,
         }
 
+    class File(FileEntry):
+        """``[outputs.NAME] type = "axis_component"``: ``body``, ``direction`` (local),
+        ``axis``."""
+
+        body: str
+        direction: list[Number]
+        axis: str
+
+        def element(self, ctx: FileContext) -> BodyAxisComponent:
+            ctx.body("body", self.body)
+            d = ctx.vector("direction", self.direction, len(ctx.axes))
+            return ctx.make(BodyAxisComponent, ctx.name, self.body, d, ctx.axis("axis", self.axis))
+
+    #: model-file ``type`` tags (:mod:`servoctc.elements.schema`)
+    file_types: ClassVar[dict[str, type[FileEntry]]] = {"axis_component": File}
+
 
 @dataclass(frozen=True, slots=True)
 class BodyYaw(OutputElement):
@@ -200,3 +313,17 @@ class BodyYaw(OutputElement):
 
     def describe(self) -> dict:
         return {"type": "BodyYaw", "name": self.name, "body": self.body, "unit": self.unit}
+
+    class File(FileEntry):
+        """``[outputs.NAME] type = "yaw"``: ``body`` (a spatial body)."""
+
+        body: str
+
+        def element(self, ctx: FileContext) -> BodyYaw:
+            ctx.body("body", self.body)
+            if len(ctx.axes) != 3:
+                raise ctx.fail(f"{self.body!r}: a yaw needs a spatial body", "body")
+            return ctx.make(BodyYaw, ctx.name, self.body)
+
+    #: model-file ``type`` tags (:mod:`servoctc.elements.schema`)
+    file_types: ClassVar[dict[str, type[FileEntry]]] = {"yaw": File}
