@@ -1,8 +1,8 @@
 """How an element type is written in a model file: its entry's schema and its builder.
 
-An element class that model files can name declares, in its own module (:mod:`servoctc.
-model.file` iterates the registry, :mod:`servoctc.elements.registry`, and keeps no list
-of element types):
+An element class that model files can name declares, in its own module
+(:mod:`servoctc.model.file` iterates the registry, :mod:`servoctc.elements.registry`, and
+keeps no list of element types):
 
 * ``file_types`` -- for the tagged families (constraints, actuators, outputs, forces):
   the ``type`` tags it is written as, each with the schema of the entry's other keys,
@@ -10,16 +10,22 @@ of element types):
 * ``file_section`` -- for an inertial element, the table whose entries it is, e.g.
   ``"point_masses"`` for ``[point_masses.bob]``, with its schema ``File``.
 
-A schema is a :class:`FileEntry` (pydantic, unknown keys rejected); its :meth:`~FileEntry.
-element` builds the element from the validated entry with a :class:`FileContext`, which
-resolves what only the file knows: parameter names, point, coordinate, axis and body
-references, and the key path of every message. Checks of one value (a mass > 0) are
-declared where the value is resolved (``ctx.positive(key, value, "a mass > 0 (kg)")``,
-so the message shows a parameter's name); the element's own checks (two distinct points,
-a positive definite mass matrix) are made once, by its constructor: ``ctx.make`` prefixes
-its message with the key path. An element type without these attributes (such as
-:class:`~servoctc.elements.FunctionOutput` built from Python) is not in model files, except
-as the ``angle`` output it declares.
+A schema is a :class:`FileEntry` (pydantic, unknown keys rejected); its
+:meth:`~FileEntry.element` builds the element from the validated entry with a
+:class:`FileContext`, which resolves what only the file knows: parameter names, point,
+coordinate, axis and body references, and the key path of every message. The range of a
+number is stated where it is resolved (``ctx.positive("mass", self.mass, "a mass > 0
+(kg)")``), so that the message can show the parameter's name; the element's own checks
+(two distinct points, a positive definite mass matrix) are made once, by its constructor,
+and ``ctx.make`` prefixes their message with the key path.
+
+An element type without these attributes is not written in model files.
+(:class:`~servoctc.elements.FunctionOutput` takes a Python callable; it declares one tag,
+``angle``, the output that model files build as a FunctionOutput of
+:class:`~servoctc.elements.outputs.LineAngle`.)
+
+A new type is written in files with no change to :mod:`servoctc.model.file`; the files it
+touches are its own module (and :mod:`servoctc.elements` to export it).
 """
 
 from __future__ import annotations
