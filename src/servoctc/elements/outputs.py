@@ -62,8 +62,9 @@ class LinearOutput(OutputElement):
             "unit": self.unit,
         }
 
-    # model files: four tags, each a LinearOutput ``terms`` (and ``offset``)
-    class _Terms(FileEntry):
+    class TermsFile(FileEntry):
+        """Model files: the four tags below, each a ``terms`` mapping and an ``offset``."""
+
         def element(self, ctx: FileContext) -> LinearOutput:
             terms, offset = self.terms_of(ctx)
             return ctx.make(LinearOutput, ctx.name, terms, offset=offset)
@@ -71,7 +72,7 @@ class LinearOutput(OutputElement):
         def terms_of(self, ctx: FileContext) -> tuple[dict[str, float], float]:
             raise NotImplementedError
 
-    class CoordinateFile(_Terms):
+    class CoordinateFile(TermsFile):
         """``type = "coordinate"``: ``g = coordinate``."""
 
         coordinate: str
@@ -79,7 +80,7 @@ class LinearOutput(OutputElement):
         def terms_of(self, ctx: FileContext) -> tuple[dict[str, float], float]:
             return {ctx.coordinate("coordinate", self.coordinate): 1.0}, 0.0
 
-    class ComponentFile(_Terms):
+    class ComponentFile(TermsFile):
         """``type = "component"``: ``g = point.axis``."""
 
         point: str
@@ -89,7 +90,7 @@ class LinearOutput(OutputElement):
             pt = ctx.point("point", self.point)
             return {f"{pt}.{ctx.axis('axis', self.axis)}": 1.0}, 0.0
 
-    class DifferenceFile(_Terms):
+    class DifferenceFile(TermsFile):
         """``type = "difference"``: ``g = first.axis - second.axis``."""
 
         first: str
@@ -103,7 +104,7 @@ class LinearOutput(OutputElement):
                 raise ctx.fail(f"first = second = {a!r}; the difference is identically 0")
             return {f"{a}.{ax}": 1.0, f"{b}.{ax}": -1.0}, 0.0
 
-    class LinearFile(_Terms):
+    class LinearFile(TermsFile):
         """``type = "linear"``: ``terms = { quantity = coefficient }``, ``offset``."""
 
         terms: dict[str, Number] = Field(min_length=1)

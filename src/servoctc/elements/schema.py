@@ -30,7 +30,7 @@ touches are its own module (and :mod:`servoctc.elements` to export it).
 
 from __future__ import annotations
 
-from typing import Any, Protocol, TypeVar
+from typing import Any, Protocol
 
 from pydantic import BaseModel, ConfigDict, StrictFloat, StrictInt, StrictStr
 
@@ -42,8 +42,6 @@ __all__ = ["FileContext", "FileEntry", "Number", "Real", "file_types"]
 Number = StrictFloat | StrictInt | StrictStr
 #: a number
 Real = StrictFloat | StrictInt
-
-T = TypeVar("T")
 
 
 class FileEntry(BaseModel):
@@ -114,7 +112,7 @@ class FileContext(Protocol):
         """A rigid body of the file (an entry with ``local_points``); its local points."""
         ...
 
-    def make(self, cls: type[T], *args: Any, **kwargs: Any) -> T:
+    def make(self, cls: Any, *args: Any, **kwargs: Any) -> Any:
         """``cls(*args, **kwargs)``; its :class:`~servoctc.ModelError` prefixed with the
         entry's key path."""
         ...

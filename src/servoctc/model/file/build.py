@@ -8,7 +8,7 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import Any, TypeVar
+from typing import Any
 
 import numpy as np
 
@@ -19,8 +19,6 @@ from ..model import Model
 from .schema import IDENTIFIER, FileSchema
 
 __all__ = ["Builder", "EntryContext", "ModelFile"]
-
-T = TypeVar("T")
 
 #: the Model argument of each element family
 _MODEL_ARGS = {
@@ -387,7 +385,7 @@ class EntryContext:
     def body(self, key: str, name: str) -> tuple[str, ...]:
         return self.builder.body(self._key(key), name)
 
-    def make(self, cls: type[T], *args: Any, **kwargs: Any) -> T:
+    def make(self, cls: Any, *args: Any, **kwargs: Any) -> Any:
         try:
             return cls(*args, **kwargs)
         except ModelError as exc:

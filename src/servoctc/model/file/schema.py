@@ -31,6 +31,7 @@ __all__ = [
     "Number",
     "Real",
     "Section",
+    "Strict",
     "file_schema",
 ]
 
@@ -62,6 +63,8 @@ SECTIONS = (
 
 
 class Strict(BaseModel):
+    """The base of the fixed sections: unknown keys refused, frozen."""
+
     model_config = ConfigDict(extra="forbid", strict=False, frozen=True)
 
 
