@@ -16,12 +16,14 @@ from typing import Any, ClassVar
 
 import casadi as ca
 import numpy as np
+from pydantic import Field
 
 from .._core import validate as v
 from .._core.errors import ModelError
 from .base import ActuatorElement, Kinematics
 from .drawing import Arrow, BodyDirection, CoordinateDirection, Drawable, Segment
 from .registry import ELEMENT_TYPES
+from .schema import FileContext, FileEntry, Number
 
 __all__ = [
     "UNILATERAL_TYPES",
@@ -81,6 +83,19 @@ class LinearDrive(ActuatorElement):
                 "vector); a force on it is no joint motor"
             )
         ctx.motor(self.name, joint=self.coordinate, gear="1")
+
+    class File(FileEntry):
+        """``[actuators.NAME] type = "linear_drive"``: ``coordinate``."""
+
+        coordinate: str
+
+        def element(self, ctx: FileContext) -> LinearDrive:
+            return ctx.make(
+                LinearDrive, ctx.coordinate("coordinate", self.coordinate), name=ctx.name
+            )
+
+    #: model-file ``type`` tags (:mod:`servoctc.elements.schema`)
+    file_types: ClassVar[dict[str, type[FileEntry]]] = {"linear_drive": File}
 
 
 @dataclass(frozen=True, slots=True)
@@ -142,6 +157,17 @@ class Cable(ActuatorElement):
         off."""
         tendon = ctx.spatial_tendon(f"{self.name}.cable", (self.a, self.b))
         ctx.motor(self.name, tendon=tendon, gear="-1", one_sided=self.unilateral)
+
+    class File(FileEntry):
+        """``[actuators.NAME] type = "cable"``: the ends ``a``, ``b`` (point references)."""
+
+        a: str
+        b: str
+
+        def element(self, ctx: FileContext) -> Cable:
+            return ctx.make(Cable, ctx.point("a", self.a), ctx.point("b", self.b), name=ctx.name)
+
+    file_types: ClassVar[dict[str, type[FileEntry]]] = {"cable": File}
 
 
 @dataclass(frozen=True, slots=True)
@@ -215,6 +241,28 @@ class Thruster(ActuatorElement):
         direction = BodyDirection(body, tuple(float(x) for x in description["local_direction"]))
         point = f"{body}.{description['local_point']}"
         return (Arrow(name, "thrust", name, direction, point=point),)
+
+    class File(FileEntry):
+        """``[actuators.NAME] type = "thruster"``: ``body``, ``point`` (a local point of the
+        body), ``direction`` (local components, one per axis; default ``[1, 0]``)."""
+
+        body: str
+        point: str
+        direction: list[Number] = Field(default_factory=lambda: [1.0, 0.0])
+
+        def element(self, ctx: FileContext) -> Thruster:
+            local = ctx.body("body", self.body)
+            if self.point not in local:
+                raise ctx.fail(
+                    f"{self.point!r} is not a local point of body {self.body!r} (its local "
+                    f"points: {sorted(local) or 'none'}); declare it in "
+                    f"bodies.{self.body}.local_points",
+                    "point",
+                )
+            d = ctx.vector("direction", self.direction, len(ctx.axes))
+            return ctx.make(Thruster, self.body, self.point, d, name=ctx.name)
+
+    file_types: ClassVar[dict[str, type[FileEntry]]] = {"thruster": File}
 
     def mjcf(self, ctx: Any) -> None:
         """MJCF export (:mod:`servoctc.plants.mjcf`): a ``motor`` on the site of its local

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import casadi as ca
 
@@ -11,6 +11,7 @@ from .._core import validate as v
 from .._core.errors import ModelError
 from .base import ConstraintElement, Kinematics
 from .drawing import Drawable, Segment
+from .schema import FileContext, FileEntry, Number
 
 
 @dataclass(frozen=True, slots=True)
@@ -81,6 +82,21 @@ class RigidDistance(ConstraintElement):
             f"joins two separate bodies ({names[0]}, {names[1]}) that do not form a tree "
             "joint; MuJoCo could only approximate it by a soft equality constraint"
         )
+
+    class File(FileEntry):
+        """``[constraints.NAME] type = "distance"``: ``first``, ``second``, ``length``."""
+
+        first: str
+        second: str
+        length: Number
+
+        def element(self, ctx: FileContext) -> RigidDistance:
+            a, b = ctx.point("first", self.first), ctx.point("second", self.second)
+            length = ctx.positive("length", self.length, "a length > 0 (m)")
+            return ctx.make(RigidDistance, a, b, length, name=ctx.name)
+
+    #: model-file ``type`` tags (:mod:`servoctc.elements.schema`)
+    file_types: ClassVar[dict[str, type[FileEntry]]] = {"distance": File}
 
 
 @dataclass(frozen=True, slots=True)
