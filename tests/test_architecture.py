@@ -127,3 +127,21 @@ def test_no_private_name_is_imported_from_another_module():
         if n.startswith("_") and n != "__version__" and f"{target}.{n}" not in mods
     ]
     assert not bad, bad
+
+
+def test_the_cli_choices_are_the_registries_choices():
+    """The CLI keeps its option choices as light enums (``servoctc --help`` loads no
+    numerics), so a test ties each to the table it mirrors: a backend, plant kind or
+    Jacobian added to its registry without the CLI (or the reverse) fails here."""
+    import typing
+
+    from servoctc.backends.registry import BACKENDS
+    from servoctc.cli import _app
+    from servoctc.scenario.spec import PlantTableSpec
+    from servoctc.solvers.newton import Newton
+
+    assert {b.value for b in _app.Backend} == set(BACKENDS)
+    kinds = typing.get_args(PlantTableSpec.model_fields["kind"].annotation)
+    assert {k.value for k in _app.PlantKind} == set(kinds)
+    jac = typing.get_args(typing.get_type_hints(Newton)["jacobian"])
+    assert {j.value for j in _app.Jacobian} == set(jac)
