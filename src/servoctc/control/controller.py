@@ -69,6 +69,7 @@ from ..backends.vm import VMStepProblem
 from ..equations import parametric_servo_step, servo_step, unknowns
 from ..model import Model
 from ..model.linear import static_multipliers
+from ..model.structure import redundant_inputs
 from ..solvers import STEP_SOLVERS, FunctionProblem, Newton, StepSolver
 from ..solvers.base import check_solver
 from ..trajectories import Reference
@@ -127,29 +128,6 @@ def project_on_task(
     problem = FunctionProblem(residual=residual, residual_and_direction=direction)
     newton = Newton(tol=tol, max_iter=max_iter, linear_solver="sparse")
     return newton.solve(problem, q)
-
-
-def redundant_inputs(model: Model) -> tuple[str, ...]:
-    """The inputs of a redundant model whose ``H(q)`` column is a multiple of an earlier
-    input's at every pose (an opposed fan, a duplicated drive): fixing their increments
-    leaves a square step. Checked at two pseudo-random poses; empty if there are fewer such
-    inputs than ``l - l_g`` (then ``Bounded(redundant=...)`` must name them)."""
-    rng = np.random.default_rng(20260)
-    cols = [model.H(rng.uniform(-1.0, 1.0, model.n)) for _ in range(2)]
-    found: list[str] = []
-    for j in range(model.l):
-        for k in range(j):
-            if all(_parallel(H[:, j], H[:, k]) for H in cols):
-                found.append(model.input_names[j])
-                break
-    return tuple(found) if len(found) == model.l - model.l_g else ()
-
-
-def _parallel(a: np.ndarray, b: np.ndarray) -> bool:
-    na, nb = float(np.linalg.norm(a)), float(np.linalg.norm(b))
-    if na == 0.0 or nb == 0.0:
-        return False
-    return abs(abs(float(a @ b)) - na * nb) <= 1e-12 * na * nb
 
 
 @dataclass(frozen=True, slots=True)

@@ -45,7 +45,7 @@ import numpy as np
 from .._core.errors import ModelError
 from .linear import linearize_at_rest
 
-__all__ = ["StructuralCheck", "structural_check", "structural_matrix"]
+__all__ = ["StructuralCheck", "redundant_inputs", "structural_check", "structural_matrix"]
 
 
 class Model(Protocol):
@@ -267,3 +267,26 @@ def structural_check(model: Model, q: Any, *, rtol: float = 1e-10) -> Structural
         relative_degrees=None if model.redundant else degrees,
         l_g=model.l_g if model.redundant else None,
     )
+
+
+def redundant_inputs(model: Model) -> tuple[str, ...]:
+    """The inputs of a redundant model whose ``H(q)`` column is a multiple of an earlier
+    input's at every pose (an opposed fan, a duplicated drive): fixing their increments
+    leaves a square step. Checked at two pseudo-random poses; empty if there are fewer such
+    inputs than ``l - l_g`` (then ``Bounded(redundant=...)`` must name them)."""
+    rng = np.random.default_rng(20260)
+    cols = [model.H(rng.uniform(-1.0, 1.0, model.n)) for _ in range(2)]
+    found: list[str] = []
+    for j in range(model.l):
+        for k in range(j):
+            if all(_parallel(H[:, j], H[:, k]) for H in cols):
+                found.append(model.input_names[j])
+                break
+    return tuple(found) if len(found) == model.l - model.l_g else ()
+
+
+def _parallel(a: np.ndarray, b: np.ndarray) -> bool:
+    na, nb = float(np.linalg.norm(a)), float(np.linalg.norm(b))
+    if na == 0.0 or nb == 0.0:
+        return False
+    return abs(abs(float(a @ b)) - na * nb) <= 1e-12 * na * nb
