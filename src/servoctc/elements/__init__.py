@@ -9,9 +9,11 @@ from .base import ActuatorElement, ConstraintElement, InertialElement, Kinematic
 from .constraints import NaturalConstraints3D, RigidDistance
 from .forces import CoordinateForce, CoordinateInertia, ForceElement, SpringDamper, Winch, WinchRope
 from .gravity import Gravity
-from .inertia import PointMass, RigidBody2D, RigidBody3D
+from .inertia import PointMass
 from .outputs import BodyAxisComponent, BodyYaw, Coordinate, FunctionOutput, LinearOutput
 from .points import Point
+from .rigid_body_2d import RigidBody2D
+from .rigid_body_3d import RigidBody3D
 
 __all__ = [
     "ActuatorElement",
