@@ -36,3 +36,29 @@ def test_an_unknown_type_is_an_error_naming_the_known_ones():
         element_type("Rocket", family="actuator")
     with pytest.raises(ModelError, match="unknown output element type 'Cable'"):
         element_type("Cable", family="output")
+
+
+def test_a_subclass_is_registered_with_or_without_slots():
+    """A plain (not slots) dataclass element is registered as a slots one is, and the
+    family bases themselves are not element types."""
+    from dataclasses import dataclass
+
+    import casadi as ca
+
+    from servoctc.elements.base import ActuatorElement
+
+    @dataclass(frozen=True)
+    class PlainDrive(ActuatorElement):
+        name: str = "u"
+
+        def column(self, kin):
+            return ca.SX.zeros(len(kin.coordinates), 1)
+
+        def describe(self) -> dict:
+            return {"type": "PlainDrive", "name": self.name}
+
+    try:
+        assert element_type("PlainDrive", family="actuator") is PlainDrive
+        assert "ActuatorElement" not in ELEMENT_TYPES  # the family bases are not types
+    finally:
+        ELEMENT_TYPES.pop("PlainDrive", None)

@@ -29,7 +29,7 @@ import casadi as ca
 import numpy as np
 
 from .._core.errors import ModelError
-from .registry import register_element
+from .registry import RegisteredElement
 
 
 class Kinematics:
@@ -115,7 +115,7 @@ class Kinematics:
         return np.array(f(np.zeros(self.q.shape[0])), dtype=float)
 
 
-class InertialElement(ABC):
+class InertialElement(RegisteredElement, ABC):
     """Contract for elements that carry mass.
 
     A subclass implements
@@ -136,14 +136,9 @@ class InertialElement(ABC):
     """
 
     name: str
-    #: the element family (:mod:`servoctc.elements.registry`)
     family: ClassVar[str] = "inertial"
 
-    def __init_subclass__(cls, **kwargs: object) -> None:
-        super().__init_subclass__(**kwargs)
-        register_element(cls)
-
-    def register(self, kin: Kinematics) -> None:  # noqa: B027 - optional hook
+    def register(self, kin: Kinematics) -> None:
         """Add the points this element defines. Default: none."""
 
     @abstractmethod
@@ -166,7 +161,7 @@ class InertialElement(ABC):
     def describe(self) -> dict: ...
 
 
-class ConstraintElement(ABC):
+class ConstraintElement(RegisteredElement, ABC):
     """Contract for geometric (holonomic, scleronomic) constraints ``phi(q) = 0``.
 
     A subclass implements ``name`` and :meth:`expression`, returning the
@@ -176,12 +171,7 @@ class ConstraintElement(ABC):
     """
 
     name: str
-    #: the element family (:mod:`servoctc.elements.registry`)
     family: ClassVar[str] = "constraint"
-
-    def __init_subclass__(cls, **kwargs: object) -> None:
-        super().__init_subclass__(**kwargs)
-        register_element(cls)
 
     @abstractmethod
     def expression(self, kin: Kinematics) -> ca.SX: ...
@@ -190,7 +180,7 @@ class ConstraintElement(ABC):
     def describe(self) -> dict: ...
 
 
-class ActuatorElement(ABC):
+class ActuatorElement(RegisteredElement, ABC):
     """Contract for actuators: one scalar input, one column of ``H(q)``.
 
     A subclass implements ``name`` (the input's name, e.g. ``"F_1"``) and
@@ -204,12 +194,7 @@ class ActuatorElement(ABC):
     """
 
     name: str
-    #: the element family (:mod:`servoctc.elements.registry`)
     family: ClassVar[str] = "actuator"
-
-    def __init_subclass__(cls, **kwargs: object) -> None:
-        super().__init_subclass__(**kwargs)
-        register_element(cls)
 
     unilateral: ClassVar[bool] = False
 
@@ -220,7 +205,7 @@ class ActuatorElement(ABC):
     def describe(self) -> dict: ...
 
 
-class OutputElement(ABC):
+class OutputElement(RegisteredElement, ABC):
     """Contract for task outputs ``g_k(q)``, the left side of a servo-constraint
     ``g_k(q) - p_k(t) = 0``.
 
@@ -229,12 +214,7 @@ class OutputElement(ABC):
     """
 
     name: str
-    #: the element family (:mod:`servoctc.elements.registry`)
     family: ClassVar[str] = "output"
-
-    def __init_subclass__(cls, **kwargs: object) -> None:
-        super().__init_subclass__(**kwargs)
-        register_element(cls)
 
     @abstractmethod
     def expression(self, kin: Kinematics) -> ca.SX: ...

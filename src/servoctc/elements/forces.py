@@ -35,7 +35,7 @@ from .._core.errors import ModelError
 from .actuators import LinearDrive
 from .base import ConstraintElement, InertialElement, Kinematics
 from .drawing import Drawable, Segment
-from .registry import register_element
+from .registry import RegisteredElement
 from .schema import FileContext, FileEntry, Number
 
 __all__ = [
@@ -48,7 +48,7 @@ __all__ = [
 ]
 
 
-class ForceElement(ABC):
+class ForceElement(RegisteredElement, ABC):
     """Contract for applied forces that depend on the state: one term of ``Q_f(q, qdot)``.
 
     A subclass implements ``name`` and :meth:`generalized_force`, the generalised force
@@ -58,12 +58,7 @@ class ForceElement(ABC):
     """
 
     name: str
-    #: the element family (:mod:`servoctc.elements.registry`)
     family: ClassVar[str] = "force"
-
-    def __init_subclass__(cls, **kwargs: object) -> None:
-        super().__init_subclass__(**kwargs)
-        register_element(cls)
 
     @abstractmethod
     def generalized_force(self, kin: Kinematics, qdot: ca.SX) -> ca.SX: ...

@@ -12,11 +12,17 @@ by :mod:`servoctc.elements`).
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, ClassVar
 
 from .._core.errors import ModelError
 
-__all__ = ["ELEMENT_TYPES", "element_type", "element_types", "register_element"]
+__all__ = [
+    "ELEMENT_TYPES",
+    "RegisteredElement",
+    "element_type",
+    "element_types",
+    "register_element",
+]
 
 #: type name (``describe()["type"]``) -> element class, in definition order
 ELEMENT_TYPES: dict[str, type] = {}
@@ -52,3 +58,17 @@ def element_types(family: str | None = None) -> dict[str, type]:
         for k, c in ELEMENT_TYPES.items()
         if family is None or getattr(c, "family", None) == family
     }
+
+
+class RegisteredElement:
+    """The root of the element family bases (:class:`~servoctc.elements.InertialElement`,
+    ...): every concrete subclass is registered when it is defined; ``family`` names the
+    family (set by each base)."""
+
+    family: ClassVar[str]
+
+    def __init_subclass__(cls, **kwargs: object) -> None:
+        super().__init_subclass__(**kwargs)
+        if "family" in cls.__dict__:  # a family base, not an element type
+            return
+        register_element(cls)
