@@ -132,3 +132,61 @@ def test_a_rigid_rod_is_drawn_between_its_points(tmp_path):
     np.testing.assert_array_equal(
         np.array(rod.get_data()).T, [res.points["A"][5], res.points["P"][5]]
     )
+
+
+def test_a_force_fixed_in_the_world_is_drawn_along_its_direction():
+    """An actuator whose drawable is an arrow along a :class:`WorldDirection` needs no
+    change to the renderers: the scene draws it at its point, scaled by the input."""
+    from dataclasses import dataclass
+
+    import casadi as ca
+
+    import servoctc as sc
+    from servoctc.elements import Coordinate, Point, PointMass
+    from servoctc.elements.base import ActuatorElement
+    from servoctc.elements.drawing import Arrow, WorldDirection
+    from servoctc.elements.registry import ELEMENT_TYPES
+    from servoctc.output.scene import build_scene
+
+    @dataclass(frozen=True, slots=True)
+    class WorldPush(ActuatorElement):
+        point: str
+        direction: tuple[float, ...]
+        name: str = "F"
+
+        def column(self, kin):
+            d = ca.DM(list(self.direction)) / float(np.linalg.norm(self.direction))
+            return ca.mtimes(kin.point_jacobian(self.point).T, d)
+
+        def describe(self) -> dict:
+            return {"type": "WorldPush", "name": self.name, "point": self.point,
+                    "direction": list(self.direction)}  # fmt: skip
+
+        @classmethod
+        def drawables(cls, d: dict):
+            return (Arrow(d["name"], "force", d["name"], WorldDirection(tuple(d["direction"])),
+                          point=d["point"]),)  # fmt: skip
+
+    try:
+        model = sc.Model(
+            coordinates=("x", "z"),
+            points=(Point("P", ("x", "z")),),
+            bodies=(PointMass("m", "P", 2.0),),
+            actuators=(WorldPush("P", (0.0, 1.0), "Fz"), WorldPush("P", (3.0, 4.0), "Fd")),
+            outputs=(Coordinate("x"), Coordinate("z")),
+        )
+        ref = sc.Reference({"x": sc.constant(0.0), "z": sc.constant(0.0)})
+        ctrl = sc.ServoConstraintCTC(model, KP=10.0, KD=5.0, h=0.01, backend="vm")
+        plant = sc.BaumgartePlant(model, sc.Baumgarte(), backend="vm")
+        res = sc.simulate(model, ctrl, plant, ref, t_final=0.05, q0=[0.0, 0.0])
+        scene = build_scene(res, np.arange(len(res)))
+        arrows = {a["name"]: a for a in scene.arrows}
+        assert set(arrows) == {"Fz", "Fd"} and arrows["Fd"]["role"] == "force"
+        k = res.inputs.index("Fd")
+        np.testing.assert_allclose(
+            arrows["Fd"]["vector"], res.u[:, k][:, None] * np.array([0.6, 0.8]), rtol=1e-12
+        )
+        # at rest under gravity: Fz carries the weight, Fd nothing
+        np.testing.assert_allclose(res.u[-1], [2.0 * 9.81, 0.0], atol=1e-6)
+    finally:
+        ELEMENT_TYPES.pop("WorldPush", None)

@@ -62,3 +62,24 @@ def test_a_subclass_is_registered_with_or_without_slots():
         assert "ActuatorElement" not in ELEMENT_TYPES  # the family bases are not types
     finally:
         ELEMENT_TYPES.pop("PlainDrive", None)
+
+
+def test_a_type_name_taken_by_another_class_is_refused():
+    from dataclasses import dataclass
+
+    from servoctc.elements.base import ActuatorElement
+
+    with pytest.raises(ModelError, match=r"element type name 'Cable' is taken by "
+                       r"servoctc\.elements\.actuators\.Cable; give .*another name"):  # fmt: skip
+
+        @dataclass(frozen=True)
+        class Cable(ActuatorElement):  # a user's own "Cable"
+            name: str = "c"
+
+            def column(self, kin):  # pragma: no cover - never built
+                raise NotImplementedError
+
+            def describe(self) -> dict:  # pragma: no cover
+                return {"type": "Cable", "name": self.name}
+
+    assert ELEMENT_TYPES["Cable"] is el.Cable

@@ -53,6 +53,7 @@ __all__ = [
     "Marker",
     "Polygon",
     "Segment",
+    "WorldDirection",
     "model_drawables",
 ]
 
@@ -61,7 +62,7 @@ ROLES: dict[str, tuple[str, ...]] = {
     "segment": ("cable", "rope", "spring", "rod", "body"),
     "polygon": ("body",),
     "marker": ("com", "mass"),
-    "arrow": ("thrust", "drive"),
+    "arrow": ("thrust", "drive", "force"),
 }
 
 #: the sections of a model description that hold element descriptions, in drawing order
@@ -145,6 +146,14 @@ class CoordinateDirection:
     declared point that has ``coordinate`` among its components moves with it."""
 
     coordinate: str
+
+
+@dataclass(frozen=True, slots=True)
+class WorldDirection:
+    """A direction fixed in the world frame: ``components``, one per model axis (made a
+    unit vector when drawn), e.g. a force of fixed direction on a point."""
+
+    components: tuple[float, ...]
 
 
 @dataclass(frozen=True, slots=True)

@@ -31,12 +31,27 @@ ELEMENT_TYPES: dict[str, type] = {}
 def register_element(cls: type) -> type:
     """Register ``cls`` under its class name (a class decorator for elements that have no
     family base, such as :class:`~servoctc.elements.Point`; the family bases call it for
-    every concrete subclass). A class redefined under the same name replaces the earlier
-    one (``dataclass(slots=True)`` makes a second class)."""
+    every concrete subclass). The same class defined again (``dataclass(slots=True)``
+    makes a second class; a module reloaded) replaces the earlier one; another class
+    under a name already taken is a :class:`~servoctc.ModelError`: the name is the type
+    in descriptions and result files, so two types must not share it."""
     if getattr(cls, "__abstractmethods__", None):
         return cls
+    old = ELEMENT_TYPES.get(cls.__name__)
+    if old is not None and _where(old) != _where(cls):
+        raise ModelError(
+            f"element type name {cls.__name__!r} is taken by {_where(old)}; give "
+            f"{_where(cls)} another name (the name is its type in model descriptions and "
+            "result files)"
+        )
     ELEMENT_TYPES[cls.__name__] = cls
     return cls
+
+
+def _where(cls: type) -> str:
+    # module and name, not the qualified name: dataclass(slots=True) makes its second
+    # class without the first one's ``<locals>`` qualification
+    return f"{cls.__module__}.{cls.__name__}"
 
 
 def element_type(name: Any, *, family: str | None = None) -> type:

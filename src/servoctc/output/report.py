@@ -164,7 +164,7 @@ def player_note(scene: Any) -> str:
     if getattr(scene, "links", ()):
         parts.append("rods, ropes and springs as thin lines")
     if scene.arrows:
-        parts.append("input arrows (thrust, drive forces) scaled by the force")
+        parts.append("the inputs' force arrows, scaled by the force")
     parts.append("the desired configuration as a grey ghost")
     if scene.trace_point:
         parts.append(

@@ -48,7 +48,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .._core.errors import ConfigError
-from ..elements.drawing import BodyDirection, model_drawables
+from ..elements.drawing import BodyDirection, WorldDirection, model_drawables
 from ..elements.registry import ELEMENT_TYPES
 
 if TYPE_CHECKING:
@@ -91,7 +91,7 @@ PLATE_FILL = (0.85, 0.88, 0.93, 0.55)
 CEILING_FILL = (0.5, 0.5, 0.5, 0.12)
 TRACE_COLOR = "#d62728"
 #: the colour of each arrow role (:data:`servoctc.elements.drawing.ROLES`)
-ARROW_COLORS = {"thrust": "#ff7f0e", "drive": "#8c564b"}
+ARROW_COLORS = {"thrust": "#ff7f0e", "drive": "#8c564b", "force": "#9467bd"}
 #: the style of each link role (the segments that are neither cables nor bodies): colour,
 #: line width (points) and dash pattern (line widths, None: solid)
 LINK_STYLES: dict[str, dict[str, Any]] = {
@@ -501,6 +501,12 @@ class _Drawn:
                 return None
             unit = turn(body, d.direction.local, self.pts, self.rotations.get(d.direction.body))
             return None if unit is None else (d.point, unit)
+        if isinstance(d.direction, WorldDirection):  # fixed in the world, at its point
+            e = np.asarray(d.direction.components, dtype=float)
+            norm = float(np.linalg.norm(e))
+            if d.point is None or not norm > 0:
+                return None
+            return d.point, e / norm
         # along a coordinate: at the first point that has it among its components
         for p in self.info.get("points", []):
             comps = p["components"]

@@ -170,7 +170,10 @@ class FileTable(NamedTuple):
     #: its pydantic type: a :class:`~servoctc._core.schema.StrictSpec` (a table with fixed
     #: keys) or a mapping type such as ``dict[str, float]``
     annotation: Any
-    #: its value when the file leaves it out (the schema class, ``dict``, ...)
+    #: its value when the file leaves it out (the schema class, ``dict``, ...). A new
+    #: solver's own table should default to ``lambda: None``: a default value is written
+    #: into every resolved ``scenario.toml``, so with any other default the resolved files
+    #: of every existing scenario (and their sweeps' definitions) would change
     default: Callable[[], Any]
     #: what the table holds, in a message (``"priorities"``), when giving it means nothing
     #: to another solver: a file that gives it and selects another solver is then an error

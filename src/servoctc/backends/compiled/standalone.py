@@ -44,7 +44,14 @@ import numpy as np
 
 from ..._core.errors import ConfigError
 from ..._version import __version__
-from ._interface import CTRL_PARAMS, c_literal, c_method_of, c_number, ctrl_param_values
+from ._interface import (
+    C_METHODS,
+    CTRL_PARAMS,
+    c_literal,
+    c_method_of,
+    c_number,
+    ctrl_param_values,
+)
 from ._library import RUNTIME_FILES, model_sources, runtime_source
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -220,10 +227,12 @@ def write_standalone(
     md = controller.model
     method = c_method_of(controller.solver)
     if method is None:
+        names = [m.solver.__name__ for m in C_METHODS]
+        listed = " and the ".join([", ".join(names[:-1]), names[-1]] if len(names) > 1 else names)
         raise ConfigError(
-            f"write_standalone: the standalone C has the Newton and the Bounded step solvers; "
-            f"the controller's solver is {type(controller.solver).__name__} (run it with the "
-            "VM backend, or use Newton or Bounded)"
+            f"write_standalone: the standalone C has the {listed} step solvers; the "
+            f"controller's solver is {type(controller.solver).__name__} (run it with the VM "
+            f"backend, or use {' or '.join(names)})"
         )
     out = Path(out_dir)
     earlier = check_codegen_target(out)
