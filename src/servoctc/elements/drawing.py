@@ -29,7 +29,8 @@ Roles (how it looks; every renderer styles every role of :data:`ROLES`):
 * markers: ``"com"`` (a rigid body's centre of mass; ``size`` its mass, kg), ``"mass"`` (a
   point mass; ``size`` its mass, kg);
 * arrows: ``"thrust"`` (along a body-fixed direction, :class:`BodyDirection`),
-  ``"drive"`` (along a coordinate's axis, :class:`CoordinateDirection`).
+  ``"drive"`` (along a coordinate's axis, :class:`CoordinateDirection`), ``"force"``
+  (along a fixed world direction, :class:`WorldDirection`).
 
 Every drawable names the ``element`` it belongs to (the element's name): the renderers
 group a body's bar and its centre of mass by it.
@@ -167,7 +168,7 @@ class Arrow:
     element: str
     role: str
     input: str
-    direction: BodyDirection | CoordinateDirection
+    direction: BodyDirection | CoordinateDirection | WorldDirection
     point: str | None = None
 
     def __post_init__(self) -> None:
