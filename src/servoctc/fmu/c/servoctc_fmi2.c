@@ -1,0 +1,389 @@
+/* servoctc FMU: the FMI 2.0 co-simulation API around servoctc_fmu.c. Fixed text.
+ *
+ * Built against the standard's own headers (fmi2Functions.h, fmi2FunctionTypes.h,
+ * fmi2TypesPlatform.h; servoctc takes the copies the fmpy package ships). One instance is
+ * one sv_fmu2 allocated with the environment's allocateMemory; no globals, so any number
+ * of instances may live in one process. Calls outside the sequence the standard allows
+ * return fmi2Error with a logged message; a step that does not converge returns
+ * fmi2Discard, logs why and leaves the instance as it was. */
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "fmi2Functions.h"
+#include "servoctc_fmu.h"
+
+typedef struct {
+  sv_fmu_state s;
+  sv_fmu_params m;
+  fmi2CallbackFunctions cb;
+  char name[256];
+  int logging;
+} sv_fmu2;
+
+/* a saved state (fmi2GetFMUstate): a tag, then the state */
+typedef struct {
+  unsigned long tag;
+  sv_fmu_state s;
+} sv_fmu2_saved;
+#define SV_FMU2_TAG 0x5e2f3a01UL
+
+static void sv_log(sv_fmu2 *f, fmi2Status status, const char *category, const char *fmt, ...) {
+  char buf[1024];
+  va_list ap;
+  if (!f || !f->cb.logger) return;
+  if (status == fmi2OK && !f->logging) return; /* errors and discards: always */
+  va_start(ap, fmt);
+  vsnprintf(buf, sizeof buf, fmt, ap);
+  va_end(ap);
+  f->cb.logger(f->cb.componentEnvironment, f->name, status, category, "%s", buf);
+}
+
+static fmi2Status sv_fail(sv_fmu2 *f, const char *fn, const char *why) {
+  sv_log(f, fmi2Error, "logStatusError", "%s: %s", fn, why);
+  return fmi2Error;
+}
+
+/* the instance may take this call (a mask of modes) */
+#define SV_IN(modes) ((1 << f->s.mode) & (modes))
+#define SV_M_(x) (1 << (x))
+#define SV_ANY_BUT_FAILED                                                                     \
+  (SV_M_(SV_FMU_INSTANTIATED) | SV_M_(SV_FMU_INITIALIZATION) | SV_M_(SV_FMU_STEPPING) |       \
+   SV_M_(SV_FMU_TERMINATED))
+#define SV_CHECK(fn, modes)                                                                   \
+  do {                                                                                        \
+    if (!c) return fmi2Error;                                                                 \
+    if (!SV_IN(modes)) return sv_fail(f, fn, "not allowed in this state of the instance");    \
+  } while (0)
+
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+const char *fmi2GetVersion(void) { return fmi2Version; }
+
+fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
+                               const fmi2String categories[]) {
+  sv_fmu2 *f = (sv_fmu2 *)c;
+  (void)nCategories;
+  (void)categories;
+  if (!c) return fmi2Error;
+  f->logging = loggingOn ? 1 : 0;
+  return fmi2OK;
+}
+
+fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
+                              fmi2String fmuResourceLocation,
+                              const fmi2CallbackFunctions *functions, fmi2Boolean visible,
+                              fmi2Boolean loggingOn) {
+  (void)fmuResourceLocation;
+  (void)visible;
+  if (!functions || !functions->allocateMemory || !functions->freeMemory) return NULL;
+  const char *name = instanceName ? instanceName : "?";
+  if (fmuType != fmi2CoSimulation || !fmuGUID || strcmp(fmuGUID, SV_FMU_GUID) != 0) {
+    if (functions->logger)
+      functions->logger(functions->componentEnvironment, name, fmi2Error, "logStatusError",
+                        "fmi2Instantiate: %s", fmuType != fmi2CoSimulation
+                            ? "this FMU is for co-simulation only"
+                            : "the GUID is not this FMU's (" SV_FMU_GUID ")");
+    return NULL;
+  }
+  sv_fmu2 *f = (sv_fmu2 *)functions->allocateMemory(1, sizeof(sv_fmu2));
+  if (!f) return NULL;
+  memset(f, 0, sizeof *f);
+  f->cb = *functions;
+  snprintf(f->name, sizeof f->name, "%s", name);
+  f->logging = loggingOn ? 1 : 0;
+  sv_fmu_start(&f->s);
+  sv_fmu_setup(&f->m, &f->s);
+  return f;
+}
+
+void fmi2FreeInstance(fmi2Component c) {
+  sv_fmu2 *f = (sv_fmu2 *)c;
+  if (f) f->cb.freeMemory(f);
+}
+
+fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined,
+                               fmi2Real tolerance, fmi2Real startTime,
+                               fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
+  sv_fmu2 *f = (sv_fmu2 *)c;
+  (void)toleranceDefined;
+  (void)tolerance;
+  (void)stopTimeDefined;
+  (void)stopTime;
+  SV_CHECK("fmi2SetupExperiment", SV_M_(SV_FMU_INSTANTIATED));
+#ifndef SV_FMU_PLANT
+  if (startTime != 0.0)
+    return sv_fail(f, "fmi2SetupExperiment", "the controller starts at t = 0 (its desired "
+                   "start z_0 and the reference p(t) are the scenario's); startTime must be 0");
+#endif
+  f->s.t = startTime;
+  return fmi2OK;
+}
+
+fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
+  sv_fmu2 *f = (sv_fmu2 *)c;
+  SV_CHECK("fmi2EnterInitializationMode", SV_M_(SV_FMU_INSTANTIATED));
+  f->s.mode = SV_FMU_INITIALIZATION;
+  return fmi2OK;
+}
+
+fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
+  sv_fmu2 *f = (sv_fmu2 *)c;
+  SV_CHECK("fmi2ExitInitializationMode", SV_M_(SV_FMU_INITIALIZATION));
+  sv_fmu_setup(&f->m, &f->s);
+  f->s.mode = SV_FMU_STEPPING;
+  return fmi2OK;
+}
+
+fmi2Status fmi2Terminate(fmi2Component c) {
+  sv_fmu2 *f = (sv_fmu2 *)c;
+  SV_CHECK("fmi2Terminate", SV_M_(SV_FMU_STEPPING) | SV_M_(SV_FMU_INITIALIZATION));
+  f->s.mode = SV_FMU_TERMINATED;
+  return fmi2OK;
+}
+
+fmi2Status fmi2Reset(fmi2Component c) {
+  sv_fmu2 *f = (sv_fmu2 *)c;
+  if (!c) return fmi2Error;
+  sv_fmu_start(&f->s);
+  sv_fmu_setup(&f->m, &f->s);
+  return fmi2OK;
+}
+
+/* ---- getting and setting values ----------------------------------------------------- */
+
+fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                       fmi2Real value[]) {
+  sv_fmu2 *f = (sv_fmu2 *)c;
+  SV_CHECK("fmi2GetReal", SV_ANY_BUT_FAILED);
+  for (size_t k = 0; k < nvr; ++k) {
+    if (vr[k] >= SV_FMU_NREAL) return sv_fail(f, "fmi2GetReal", "unknown value reference");
+    value[k] = f->s.r[vr[k]];
+  }
+  return fmi2OK;
+}
+
+fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                          fmi2Integer value[]) {
+  sv_fmu2 *f = (sv_fmu2 *)c;
+  SV_CHECK("fmi2GetInteger", SV_ANY_BUT_FAILED);
+  for (size_t k = 0; k < nvr; ++k) {
+    if (vr[k] >= SV_FMU_NINT) return sv_fail(f, "fmi2GetInteger", "unknown value reference");
+    value[k] = f->s.i[vr[k]];
+  }
+  return fmi2OK;
+}
+
+fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                          fmi2Boolean value[]) {
+  sv_fmu2 *f = (sv_fmu2 *)c;
+  (void)value;
+  SV_CHECK("fmi2GetBoolean", SV_ANY_BUT_FAILED);
+  return nvr ? sv_fail(f, "fmi2GetBoolean", "this FMU has no Boolean variables") : fmi2OK;
+}
+
+fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                         fmi2String value[]) {
+  sv_fmu2 *f = (sv_fmu2 *)c;
+  (void)value;
+  SV_CHECK("fmi2GetString", SV_ANY_BUT_FAILED);
+  return nvr ? sv_fail(f, "fmi2GetString", "this FMU has no String variables") : fmi2OK;
+}
+
+fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                       const fmi2Real value[]) {
+  sv_fmu2 *f = (sv_fmu2 *)c;
+  char msg[512];
+  SV_CHECK("fmi2SetReal", SV_M_(SV_FMU_INSTANTIATED) | SV_M_(SV_FMU_INITIALIZATION) |
+                              SV_M_(SV_FMU_STEPPING));
+  for (size_t k = 0; k < nvr; ++k)
+    if (sv_fmu_set_real(&f->s, vr[k], value[k], msg, sizeof msg))
+      return sv_fail(f, "fmi2SetReal", msg);
+  return fmi2OK;
+}
+
+fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                          const fmi2Integer value[]) {
+  sv_fmu2 *f = (sv_fmu2 *)c;
+  (void)value;
+  SV_CHECK("fmi2SetInteger", SV_ANY_BUT_FAILED);
+  for (size_t k = 0; k < nvr; ++k)
+    if (vr[k] < SV_FMU_NINT)
+      return sv_fail(f, "fmi2SetInteger", "newton_iters and status are outputs");
+  return nvr ? sv_fail(f, "fmi2SetInteger", "unknown value reference") : fmi2OK;
+}
+
+fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                          const fmi2Boolean value[]) {
+  sv_fmu2 *f = (sv_fmu2 *)c;
+  (void)vr;
+  (void)value;
+  SV_CHECK("fmi2SetBoolean", SV_ANY_BUT_FAILED);
+  return nvr ? sv_fail(f, "fmi2SetBoolean", "this FMU has no Boolean variables") : fmi2OK;
+}
+
+fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                         const fmi2String value[]) {
+  sv_fmu2 *f = (sv_fmu2 *)c;
+  (void)vr;
+  (void)value;
+  SV_CHECK("fmi2SetString", SV_ANY_BUT_FAILED);
+  return nvr ? sv_fail(f, "fmi2SetString", "this FMU has no String variables") : fmi2OK;
+}
+
+/* ---- the FMU state -------------------------------------------------------------------- */
+
+fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
+  sv_fmu2 *f = (sv_fmu2 *)c;
+  SV_CHECK("fmi2GetFMUstate", SV_ANY_BUT_FAILED);
+  sv_fmu2_saved *saved = (sv_fmu2_saved *)*FMUstate;
+  if (!saved) {
+    saved = (sv_fmu2_saved *)f->cb.allocateMemory(1, sizeof(sv_fmu2_saved));
+    if (!saved) return sv_fail(f, "fmi2GetFMUstate", "out of memory");
+  }
+  saved->tag = SV_FMU2_TAG;
+  saved->s = f->s;
+  *FMUstate = saved;
+  return fmi2OK;
+}
+
+fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
+  sv_fmu2 *f = (sv_fmu2 *)c;
+  const sv_fmu2_saved *saved = (const sv_fmu2_saved *)FMUstate;
+  SV_CHECK("fmi2SetFMUstate", SV_ANY_BUT_FAILED);
+  if (!saved || saved->tag != SV_FMU2_TAG)
+    return sv_fail(f, "fmi2SetFMUstate", "not a state of this FMU");
+  f->s = saved->s;
+  sv_fmu_setup(&f->m, &f->s);
+  return fmi2OK;
+}
+
+fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
+  sv_fmu2 *f = (sv_fmu2 *)c;
+  if (!c) return fmi2Error;
+  if (FMUstate && *FMUstate) {
+    f->cb.freeMemory(*FMUstate);
+    *FMUstate = NULL;
+  }
+  return fmi2OK;
+}
+
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size) {
+  (void)FMUstate;
+  if (!c) return fmi2Error;
+  *size = sizeof(sv_fmu2_saved) + sizeof(SV_FMU_GUID);
+  return fmi2OK;
+}
+
+fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate,
+                                 fmi2Byte serializedState[], size_t size) {
+  sv_fmu2 *f = (sv_fmu2 *)c;
+  const sv_fmu2_saved *saved = (const sv_fmu2_saved *)FMUstate;
+  SV_CHECK("fmi2SerializeFMUstate", SV_ANY_BUT_FAILED);
+  if (!saved || saved->tag != SV_FMU2_TAG)
+    return sv_fail(f, "fmi2SerializeFMUstate", "not a state of this FMU");
+  if (size < sizeof(sv_fmu2_saved) + sizeof(SV_FMU_GUID))
+    return sv_fail(f, "fmi2SerializeFMUstate", "buffer too small");
+  memcpy(serializedState, SV_FMU_GUID, sizeof(SV_FMU_GUID));
+  memcpy(serializedState + sizeof(SV_FMU_GUID), saved, sizeof(sv_fmu2_saved));
+  return fmi2OK;
+}
+
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[],
+                                   size_t size, fmi2FMUstate *FMUstate) {
+  sv_fmu2 *f = (sv_fmu2 *)c;
+  SV_CHECK("fmi2DeSerializeFMUstate", SV_ANY_BUT_FAILED);
+  if (size != sizeof(sv_fmu2_saved) + sizeof(SV_FMU_GUID) ||
+      memcmp(serializedState, SV_FMU_GUID, sizeof(SV_FMU_GUID)) != 0)
+    return sv_fail(f, "fmi2DeSerializeFMUstate", "not a serialized state of this FMU");
+  sv_fmu2_saved *saved = (sv_fmu2_saved *)*FMUstate;
+  if (!saved) {
+    saved = (sv_fmu2_saved *)f->cb.allocateMemory(1, sizeof(sv_fmu2_saved));
+    if (!saved) return sv_fail(f, "fmi2DeSerializeFMUstate", "out of memory");
+  }
+  memcpy(saved, serializedState + sizeof(SV_FMU_GUID), sizeof(sv_fmu2_saved));
+  *FMUstate = saved;
+  return fmi2OK;
+}
+
+fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown_ref[],
+                                        size_t nUnknown, const fmi2ValueReference vKnown_ref[],
+                                        size_t nKnown, const fmi2Real dvKnown[],
+                                        fmi2Real dvUnknown[]) {
+  (void)vUnknown_ref, (void)nUnknown, (void)vKnown_ref, (void)nKnown, (void)dvKnown;
+  (void)dvUnknown;
+  return sv_fail((sv_fmu2 *)c, "fmi2GetDirectionalDerivative", "not provided by this FMU");
+}
+
+/* ---- co-simulation -------------------------------------------------------------------- */
+
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[],
+                                       size_t nvr, const fmi2Integer order[],
+                                       const fmi2Real value[]) {
+  (void)vr, (void)nvr, (void)order, (void)value;
+  return sv_fail((sv_fmu2 *)c, "fmi2SetRealInputDerivatives", "inputs are held, not "
+                 "interpolated (canInterpolateInputs is false)");
+}
+
+fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[],
+                                        size_t nvr, const fmi2Integer order[],
+                                        fmi2Real value[]) {
+  (void)vr, (void)nvr, (void)order, (void)value;
+  return sv_fail((sv_fmu2 *)c, "fmi2GetRealOutputDerivatives", "maxOutputDerivativeOrder is 0");
+}
+
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
+                      fmi2Real communicationStepSize,
+                      fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
+  sv_fmu2 *f = (sv_fmu2 *)c;
+  char msg[1024];
+  (void)noSetFMUStatePriorToCurrentPoint;
+  SV_CHECK("fmi2DoStep", SV_M_(SV_FMU_STEPPING));
+  int r = sv_fmu_step(&f->m, &f->s, currentCommunicationPoint, communicationStepSize, msg,
+                      sizeof msg);
+  if (r == SV_FMU_DISCARD) {
+    sv_log(f, fmi2Discard, "logStatusDiscard", "%s", msg);
+    return fmi2Discard;
+  }
+  if (r != SV_FMU_OK) return sv_fail(f, "fmi2DoStep", msg);
+  return fmi2OK;
+}
+
+fmi2Status fmi2CancelStep(fmi2Component c) {
+  return sv_fail((sv_fmu2 *)c, "fmi2CancelStep", "fmi2DoStep never runs asynchronously");
+}
+
+fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) {
+  (void)s, (void)value;
+  return sv_fail((sv_fmu2 *)c, "fmi2GetStatus", "fmi2DoStep never returns fmi2Pending");
+}
+
+fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value) {
+  sv_fmu2 *f = (sv_fmu2 *)c;
+  if (!c) return fmi2Error;
+  if (s == fmi2LastSuccessfulTime) {
+    *value = f->s.t;
+    return fmi2OK;
+  }
+  return sv_fail(f, "fmi2GetRealStatus", "only fmi2LastSuccessfulTime is provided");
+}
+
+fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value) {
+  (void)s, (void)value;
+  return sv_fail((sv_fmu2 *)c, "fmi2GetIntegerStatus", "not provided by this FMU");
+}
+
+fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value) {
+  sv_fmu2 *f = (sv_fmu2 *)c;
+  if (!c) return fmi2Error;
+  if (s == fmi2Terminated) {
+    *value = fmi2False; /* the FMU never asks to end the simulation */
+    return fmi2OK;
+  }
+  return sv_fail(f, "fmi2GetBooleanStatus", "only fmi2Terminated is provided");
+}
+
+fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value) {
+  (void)s, (void)value;
+  return sv_fail((sv_fmu2 *)c, "fmi2GetStringStatus", "not provided by this FMU");
+}
