@@ -29,6 +29,20 @@ typedef struct {
 } sv_fmu2_saved;
 #define SV_FMU2_TAG 0x5e2f3a01UL
 
+/* the logger's message is a format: the text is passed with each '%' doubled and no
+ * arguments, so that a logger which does not format (a ctypes callback) reads it as is */
+static void sv_emit(const fmi2CallbackFunctions *cb, const char *name, fmi2Status status,
+                    const char *category, const char *text) {
+  char esc[2048];
+  size_t k = 0;
+  for (const char *c = text; *c && k + 2 < sizeof esc; ++c) {
+    if (*c == '%') esc[k++] = '%';
+    esc[k++] = *c;
+  }
+  esc[k] = 0;
+  cb->logger(cb->componentEnvironment, name, status, category, esc);
+}
+
 static void sv_log(sv_fmu2 *f, fmi2Status status, const char *category, const char *fmt, ...) {
   char buf[1024];
   va_list ap;
@@ -37,7 +51,7 @@ static void sv_log(sv_fmu2 *f, fmi2Status status, const char *category, const ch
   va_start(ap, fmt);
   vsnprintf(buf, sizeof buf, fmt, ap);
   va_end(ap);
-  f->cb.logger(f->cb.componentEnvironment, f->name, status, category, "%s", buf);
+  sv_emit(&f->cb, f->name, status, category, buf);
 }
 
 static fmi2Status sv_fail(sv_fmu2 *f, const char *fn, const char *why) {
@@ -80,10 +94,10 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
   const char *name = instanceName ? instanceName : "?";
   if (fmuType != fmi2CoSimulation || !fmuGUID || strcmp(fmuGUID, SV_FMU_GUID) != 0) {
     if (functions->logger)
-      functions->logger(functions->componentEnvironment, name, fmi2Error, "logStatusError",
-                        "fmi2Instantiate: %s", fmuType != fmi2CoSimulation
-                            ? "this FMU is for co-simulation only"
-                            : "the GUID is not this FMU's (" SV_FMU_GUID ")");
+      sv_emit(functions, name, fmi2Error, "logStatusError",
+              fmuType != fmi2CoSimulation
+                  ? "fmi2Instantiate: this FMU is for co-simulation only"
+                  : "fmi2Instantiate: the GUID is not this FMU's (" SV_FMU_GUID ")");
     return NULL;
   }
   sv_fmu2 *f = (sv_fmu2 *)functions->allocateMemory(1, sizeof(sv_fmu2));
@@ -152,6 +166,16 @@ fmi2Status fmi2Reset(fmi2Component c) {
 
 /* ---- getting and setting values ----------------------------------------------------- */
 
+/* vr is an Integer variable's (a plant FMU has none) */
+static int sv_is_int(fmi2ValueReference vr) {
+#if SV_FMU_NINT > 0
+  return vr < SV_FMU_NINT;
+#else
+  (void)vr;
+  return 0;
+#endif
+}
+
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                        fmi2Real value[]) {
   sv_fmu2 *f = (sv_fmu2 *)c;
@@ -168,7 +192,7 @@ fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
   sv_fmu2 *f = (sv_fmu2 *)c;
   SV_CHECK("fmi2GetInteger", SV_ANY_BUT_FAILED);
   for (size_t k = 0; k < nvr; ++k) {
-    if (vr[k] >= SV_FMU_NINT) return sv_fail(f, "fmi2GetInteger", "unknown value reference");
+    if (!sv_is_int(vr[k])) return sv_fail(f, "fmi2GetInteger", "unknown value reference");
     value[k] = f->s.i[vr[k]];
   }
   return fmi2OK;
@@ -177,6 +201,7 @@ fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                           fmi2Boolean value[]) {
   sv_fmu2 *f = (sv_fmu2 *)c;
+  (void)vr;
   (void)value;
   SV_CHECK("fmi2GetBoolean", SV_ANY_BUT_FAILED);
   return nvr ? sv_fail(f, "fmi2GetBoolean", "this FMU has no Boolean variables") : fmi2OK;
@@ -185,6 +210,7 @@ fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                          fmi2String value[]) {
   sv_fmu2 *f = (sv_fmu2 *)c;
+  (void)vr;
   (void)value;
   SV_CHECK("fmi2GetString", SV_ANY_BUT_FAILED);
   return nvr ? sv_fail(f, "fmi2GetString", "this FMU has no String variables") : fmi2OK;
@@ -208,7 +234,7 @@ fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
   (void)value;
   SV_CHECK("fmi2SetInteger", SV_ANY_BUT_FAILED);
   for (size_t k = 0; k < nvr; ++k)
-    if (vr[k] < SV_FMU_NINT)
+    if (sv_is_int(vr[k]))
       return sv_fail(f, "fmi2SetInteger", "newton_iters and status are outputs");
   return nvr ? sv_fail(f, "fmi2SetInteger", "unknown value reference") : fmi2OK;
 }
