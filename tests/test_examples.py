@@ -27,7 +27,7 @@ def run_example(name: str, tmp_path, monkeypatch) -> dict:
 
 
 def test_every_example_is_tested():
-    tested = {"01", "02", "03", "04", "05", "06"}
+    tested = {"01", "02", "03", "04", "05", "06", "07"}
     assert {p.name[:2] for p in EXAMPLES} == tested
 
 
@@ -117,3 +117,14 @@ def test_06_mujoco_robot_does_what_servoctcs_does(tmp_path, monkeypatch):
     # two RK4s in different coordinates: the servo errors agree to the plant's truncation
     assert ns["difference"].max() < 1e-5
     assert own.u[:, 2:6].min() >= 5.0  # the four cables pull throughout (N)
+
+
+@pytest.mark.slow
+def test_07_two_fmus_in_fmpy_reproduce_the_run(tmp_path, monkeypatch):
+    pytest.importorskip("fmpy")
+    ns = run_example("07", tmp_path, monkeypatch)
+    assert ns["N"] == 600 and ns["Q"].shape == (601, 7)
+    assert ns["dq"] <= 1e-9 and ns["du"] <= 1e-9 * np.max(np.abs(ns["run"].u))
+    assert ns["same_iterations"]
+    assert ns["problems"] == []
+    assert (tmp_path / "out/examples/07_fmu/paper.fmu").stat().st_size > 10_000
