@@ -445,3 +445,78 @@ def test_an_fmu_servoctc_wrote_is_replaced(paper, tmp):
     assert main(["export", "fmu", str(SCENARIOS / "paper.toml"), "--out", str(copy)]) == 0
     # the same scenario gives the same FMU description (its GUID from its content)
     assert zipfile.ZipFile(copy).read("modelDescription.xml") == before
+
+
+# -- FMI 3.0 ---------------------------------------------------------------------------
+
+
+class Slave3:
+    """An FMI 3.0 instance in FMPy, with its log."""
+
+    def __init__(self, path: Path):
+        from fmpy.fmi3 import FMU3Slave
+
+        self.md = read_model_description(str(path))
+        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        self.log: list[tuple[int, str, str]] = []
+
+        def log(env, status, category, message):
+            self.log.append((status, category.decode(), message.decode()))
+
+        self.fmu = FMU3Slave(
+            guid=self.md.guid,
+            unzipDirectory=extract(str(path)),
+            modelIdentifier=self.md.coSimulation.modelIdentifier,
+        )
+        self.fmu.instantiate(logMessage=log)
+        self.fmu.enterInitializationMode(startTime=0.0)
+        self.fmu.exitInitializationMode()
+
+    def get(self, prefix: str, names) -> np.ndarray:
+        return np.array(self.fmu.getFloat64([self.vr[f"{prefix}_{n}"] for n in names]))
+
+    def set(self, prefix: str, names, values) -> None:
+        self.fmu.setFloat64([self.vr[f"{prefix}_{n}"] for n in names], [float(x) for x in values])
+
+
+@pytest.mark.slow
+def test_fmi3_fmus_validate_and_reproduce_the_run(paper, tmp):
+    ctrl = export_fmu(paper.sc, tmp / "paper3.fmu", fmi=3)
+    plant = export_fmu(paper.sc, tmp / "paper3_plant.fmu", plant=True, fmi=3)
+    assert validate_fmu(str(ctrl)) == [] and validate_fmu(str(plant)) == []
+    names = set(zipfile.ZipFile(ctrl).namelist())
+    assert "binaries/x86_64-linux/paper.so" in names and "sources/servoctc_fmi3.c" in names
+    md = read_model_description(str(ctrl))
+    assert md.fmiVersion == "3.0" and len({v.valueReference for v in md.modelVariables}) == len(
+        md.modelVariables
+    )
+    c, p = Slave3(ctrl), Slave3(plant)
+    h, N = paper.sc.h, len(paper.csv) - 1
+    Q, U = np.empty_like(paper.q), np.empty_like(paper.u)
+    for i in range(N + 1):
+        Q[i] = p.get("q", paper.coords)
+        c.set("q", paper.coords, Q[i])
+        c.set("qdot", paper.coords, p.get("qdot", paper.coords))
+        event, terminate, early, last = c.fmu.doStep(i * h, h)
+        assert (event, terminate, early) == (False, False, False)
+        assert last == pytest.approx((i + 1) * h, abs=1e-12)
+        U[i] = c.get("u", paper.inputs)
+        if i < N:
+            p.set("u", paper.inputs, U[i])
+            p.fmu.doStep(i * h, h)
+    assert np.max(np.abs(Q - paper.q)) <= 1e-9 and _rel(U, paper.u) <= 1e-9
+    assert c.fmu.getInt32([c.vr["newton_iters"], c.vr["status"]]) == [paper.iters[-1], 0]
+    with pytest.raises(FMICallException) as exc:
+        c.fmu.doStep((N + 1) * h, 2 * h)
+    assert exc.value.status == ERROR and "fmi3DoStep with step size" in c.log[-1][2]
+
+
+@pytest.mark.slow
+def test_fmi3_failed_step_discards_with_the_message(failing, tmp):
+    sc, message, _ = failing
+    slave = Slave3(export_fmu(sc, tmp / "failing3.fmu", fmi=3))
+    with pytest.raises(FMICallException) as exc:
+        slave.fmu.doStep(0.0, sc.h)
+    assert exc.value.status == DISCARD
+    assert slave.log[-1] == (DISCARD, "logStatusDiscard", message)
+    assert slave.fmu.getInt32([slave.vr["status"]]) == [1]

@@ -43,6 +43,8 @@ from ._app import TERMINATED, Failed, app, on_sigterm
 
 # isort: split
 from . import model  # noqa: F401  (servoctc model show)
+
+# isort: split
 from . import export  # noqa: F401  (servoctc export fmu)
 
 __all__ = ["BROKEN_PIPE", "MAX_ERROR_LINES", "app", "entry", "main"]

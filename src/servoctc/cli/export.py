@@ -1,5 +1,6 @@
-"""``servoctc export fmu [SCENARIO] --out NAME.fmu [--plant]``: a scenario's controller (or
-its Baumgarte plant) as an FMI 2.0 co-simulation FMU (docs/fmu.md)."""
+"""``servoctc export fmu [SCENARIO] --out NAME.fmu [--plant] [--fmi 3]``: a scenario's
+controller (or its Baumgarte plant) as an FMI 2.0 (or 3.0) co-simulation FMU
+(docs/fmu.md)."""
 
 from __future__ import annotations
 
@@ -46,6 +47,15 @@ def fmu(
             help="Export the scenario's Baumgarte plant (eq. 15, RK4) instead of its controller.",
         ),
     ] = False,
+    fmi: Annotated[
+        int,
+        typer.Option(
+            "--fmi",
+            min=2,
+            max=3,
+            help="FMI version: 2 (FMI 2.0 co-simulation) or 3 (FMI 3.0 co-simulation).",
+        ),
+    ] = 2,
     set_: Annotated[
         list[str] | None,
         typer.Option(
@@ -56,18 +66,18 @@ def fmu(
     ] = None,
 ) -> None:
     """Write the controller of a scenario (default the paper's), or with --plant its plant,
-    as an FMI 2.0 co-simulation FMU: self-contained C (no Python at run time), built for
-    this platform, with its sources. Needs fmpy (pip install 'servoctc[fmu]') for the FMI
-    headers, and a C compiler."""
+    as an FMI 2.0 (--fmi 3: 3.0) co-simulation FMU: self-contained C (no Python at run
+    time), built for this platform, with its sources. Needs fmpy (pip install
+    'servoctc[fmu]') for the FMI headers, and a C compiler."""
     from ..fmu import check_fmu_target, export_fmu, fmi_headers, model_identifier
 
     if out is not None:
         check_fmu_target(out)  # before any work: nothing of the user's is replaced
-    fmi_headers()  # fmpy missing: say so before loading the scenario
+    fmi_headers(fmi)  # fmpy missing: say so before loading the scenario
     sc = resolve_scenario(scenario_file, set_ or ())
     if out is None:
         out = Path(model_identifier(sc.name) + ("_plant" if plant else "") + ".fmu")
-    path = export_fmu(sc, out, plant=plant)
+    path = export_fmu(sc, out, plant=plant, fmi=fmi)
     what = "plant" if plant else "controller"
     size = path.stat().st_size / 1024
-    typer.echo(f"wrote the {what} of scenario {sc.name!r} to {path} ({size:.0f} KiB, FMI 2.0 CS)")
+    typer.echo(f"wrote the {what} of scenario {sc.name!r} to {path} ({size:.0f} KiB, FMI {fmi}.0)")

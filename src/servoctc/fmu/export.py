@@ -74,7 +74,12 @@ from ..equations import (
 from ..scenario import Scenario
 from ..simulation.simulate import steps
 from ..trajectories import T
-from ._description import GENERATION_TOOL, build_description, model_description_fmi2
+from ._description import (
+    GENERATION_TOOL,
+    build_description,
+    model_description_fmi2,
+    model_description_fmi3,
+)
 from ._variables import (
     CONTROLLER_BLOCKS,
     PLANT_BLOCKS,
@@ -86,10 +91,16 @@ from ._variables import (
 
 __all__ = ["check_fmu_target", "export_fmu", "fmi_headers", "model_identifier"]
 
-#: the FMI 2.0 headers the build includes (found in the installed fmpy)
-FMI2_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
-#: the fixed C of every FMU (package data, ``c/`` beside this module)
-FIXED_FILES = ("servoctc_fmu.h", "servoctc_fmu.c", "servoctc_fmi2.c")
+#: the FMI headers the build includes (found in the installed fmpy), by FMI version
+FMI_HEADERS = {
+    2: ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"),
+    3: ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h"),
+}
+#: the fixed C of every FMU (package data, ``c/`` beside this module), by FMI version
+FIXED_FILES = {
+    version: ("servoctc_fmu.h", "servoctc_fmu.c", f"servoctc_fmi{version}.c")
+    for version in FMI_HEADERS
+}
 #: the extra flag of an FMU's build: only the fmi2* functions are exported
 VISIBILITY = "-fvisibility=hidden"
 #: a sample of p(t) in the C must equal the scenario's to this (relative) tolerance
@@ -99,7 +110,9 @@ REFERENCE_RTOL = 1e-12
 def fmi_headers(version: int = 2) -> Path:
     """The folder of the FMI headers of the installed ``fmpy`` (``fmpy/c-code``); a
     :class:`~servoctc.ConfigError` saying what to install when fmpy is missing."""
-    names = FMI2_HEADERS if version == 2 else ()
+    if version not in FMI_HEADERS:
+        raise ConfigError(f"export fmu: FMI version {version!r}; expected 2 or 3")
+    names = FMI_HEADERS[version]
     try:
         import fmpy
     except ImportError:
@@ -152,16 +165,22 @@ def check_fmu_target(path: str | Path) -> Path:
     return path
 
 
-def _platform() -> tuple[str, str]:
-    """The FMI 2.0 platform folder and the shared library's suffix of this machine."""
+def _platform(version: int) -> tuple[str, str]:
+    """The platform folder (FMI 2.0's ``linux64``, FMI 3.0's ``x86_64-linux``) and the
+    shared library's suffix of this machine."""
+    machine = platform.machine().lower()
+    arch = {"amd64": "x86_64", "arm64": "aarch64"}.get(machine, machine)
+    system = {"linux": "linux", "darwin": "darwin"}.get(sys.platform.rstrip("0123456789"))
     bits64 = sys.maxsize > 2**32
-    if sys.platform.startswith("linux") and bits64:
-        return "linux64", ".so"
-    if sys.platform == "darwin" and bits64:
-        return "darwin64", ".dylib"
+    if system is not None and bits64 and arch in ("x86_64", "aarch64"):
+        suffix = ".so" if system == "linux" else ".dylib"
+        if version == 3:
+            return f"{arch}-{system}", suffix
+        if arch == "x86_64" or system == "darwin":
+            return f"{system}64", suffix
     raise ConfigError(
-        f"export fmu: builds the binary for linux64 and darwin64; this is {sys.platform} "
-        f"{platform.machine()}"
+        f"export fmu: builds FMI {version} binaries for 64-bit Linux and macOS (FMI 2.0: "
+        f"x86_64 Linux); this is {sys.platform} {platform.machine()}"
     )
 
 
@@ -243,7 +262,7 @@ def _data_sources(
     z0: np.ndarray,
     guid: str,
     identifier: str,
-    dostep: str,
+    api: str,
 ) -> dict[str, str]:
     """``servoctc_fmu_data.h`` and ``servoctc_fmu_data.c``."""
     reals = [v for v in variables if v.type == "Real"]
@@ -259,7 +278,8 @@ def _data_sources(
 
 #define SV_FMU_GUID "{guid}"
 #define SV_FMU_IDENTIFIER "{identifier}"
-#define SV_FMU_DOSTEP "{dostep}"
+#define SV_FMU_API "{api}"
+#define SV_FMU_DOSTEP "{api}DoStep"
 #define SV_FMU_NREAL {len(reals)}
 #define SV_FMU_NINT {len(ints)}
 /* the value reference of each block's first variable (-1: none) */
@@ -381,9 +401,10 @@ def _write_zip(path: Path, files: dict[str, bytes]) -> None:
         raise
 
 
-def export_fmu(scenario: Scenario, path: str | Path, *, plant: bool = False) -> Path:
+def export_fmu(scenario: Scenario, path: str | Path, *, plant: bool = False, fmi: int = 2) -> Path:
     """Write the scenario's controller (default) or plant (``plant=True``) as an FMI 2.0
-    co-simulation FMU at ``path`` (``NAME.fmu``); returns the path.
+    co-simulation FMU at ``path`` (``NAME.fmu``); returns the path. ``fmi=3``: an FMI 3.0
+    co-simulation FMU of the same variables (``Float64``, ``Int32``; no event mode).
 
     The controller FMU: inputs ``q_<coord>``, ``qdot_<coord>`` (the measured state at
     ``t_i``), outputs ``u_<input>`` (after ``fmi2DoStep(t_i, h)``: ``u_{i+1}``, to hold on
@@ -406,8 +427,8 @@ def export_fmu(scenario: Scenario, path: str | Path, *, plant: bool = False) -> 
     path = check_fmu_target(path)
     if not isinstance(scenario, Scenario):
         raise ConfigError(f"export_fmu: expected a Scenario, got {type(scenario).__name__}")
-    headers = fmi_headers(2)
-    plat, suffix = _platform()
+    headers = fmi_headers(fmi)
+    plat, suffix = _platform(fmi)
     sc = scenario.replace(backend="vm")  # nothing of the backend's is compiled here
     md = sc.model
     if plant and sc.plant_kind != "baumgarte":
@@ -481,7 +502,7 @@ def export_fmu(scenario: Scenario, path: str | Path, *, plant: bool = False) -> 
     sources = dict(gen)
     for name in runtime:
         sources[name] = runtime_source(name)
-    for name in FIXED_FILES:
+    for name in FIXED_FILES[fmi]:
         sources[name] = _fixed_source(name)
     common = {
         "plant": plant,
@@ -493,7 +514,7 @@ def export_fmu(scenario: Scenario, path: str | Path, *, plant: bool = False) -> 
         "md": md,
         "z0": z0,
         "identifier": ident,
-        "dostep": "fmi2DoStep",
+        "api": f"fmi{fmi}",
     }
     draft = _data_sources(guid="", **common)
     guid = _guid(
@@ -502,18 +523,28 @@ def export_fmu(scenario: Scenario, path: str | Path, *, plant: bool = False) -> 
     sources.update(_data_sources(guid=guid, **common))
     names = sorted(sources)
     c_files = [n for n in names if n.endswith(".c")]
-    xml = model_description_fmi2(
-        model_name=sc.name,
-        identifier=ident,
-        guid=guid,
-        description=description,
-        variables=variables,
-        sources=c_files,
-        start_time=0.0,
-        stop_time=sc.t_final,
-        step=sc.h,
-        variable_step=plant,
-    )
+    experiment = {"start_time": 0.0, "stop_time": sc.t_final, "step": sc.h}
+    if fmi == 2:
+        xml = model_description_fmi2(
+            model_name=sc.name,
+            identifier=ident,
+            guid=guid,
+            description=description,
+            variables=variables,
+            sources=c_files,
+            variable_step=plant,
+            **experiment,
+        )
+    else:
+        xml = model_description_fmi3(
+            model_name=sc.name,
+            identifier=ident,
+            token=guid,
+            description=description,
+            variables=variables,
+            variable_step=plant,
+            **experiment,
+        )
     work = Path(tempfile.mkdtemp(prefix="servoctc-fmu-"))
     try:
         library = _compile(sources, ident + suffix, headers, work)

@@ -33,8 +33,8 @@ int sv_fmu_set_real(sv_fmu_state *s, unsigned vr, double v, char *msg, size_t le
     return SV_FMU_ERROR;
   case SV_FMU_PARAMETER:
     if (s->mode != SV_FMU_INSTANTIATED && s->mode != SV_FMU_INITIALIZATION) {
-      snprintf(msg, len, "%s is a fixed parameter: set it before fmi2ExitInitializationMode "
-               "(or after fmi2Reset)", name);
+      snprintf(msg, len, "%s is a fixed parameter: set it before %sExitInitializationMode "
+               "(or after %sReset)", name, SV_FMU_API, SV_FMU_API);
       return SV_FMU_ERROR;
     }
     if (!isfinite(v)) {
