@@ -37,6 +37,7 @@ PACKAGE_DATA = (
     "model/library/*.toml",
     "scenario/library/*.toml",
     "output/templates/*",
+    "fmu/c/*",
 )
 
 
@@ -151,3 +152,8 @@ def test_installed_wheel_runs_outside_the_checkout(tmp_path, wheel):
     run(servoctc_cli, "codegen", "--out", "c", "--t-record", "0.5")
     make = run("make", "-C", str(work / "c"), "test")
     assert "error" not in make.stderr.lower()
+
+    # export fmu (package data: the FMU's fixed C), validated by fmpy
+    run(servoctc_cli, "export", "fmu", "--out", "paper.fmu")
+    check = "from fmpy.validation import validate_fmu; print(validate_fmu('paper.fmu'))"
+    assert run(str(bin_ / "python"), "-c", check).stdout.strip() == "[]"

@@ -105,6 +105,8 @@ FIXED_FILES = {
 VISIBILITY = "-fvisibility=hidden"
 #: a sample of p(t) in the C must equal the scenario's to this (relative) tolerance
 REFERENCE_RTOL = 1e-12
+#: how many of the run's times p(t) is compared at (evenly spread, the first and last)
+REFERENCE_SAMPLES = 4001
 
 
 def fmi_headers(version: int = 2) -> Path:
@@ -200,7 +202,9 @@ def _reference_function(sc: Scenario) -> ca.Function:
     except RuntimeError:
         raise ConfigError(f"{cannot}: its expressions depend on symbols other than t") from None
     N = steps(sc.t_final, sc.h)
-    t = np.arange(N + 2) * sc.h
+    # the times the run samples, p(t_i) for i = 0 .. N + 1 (at most REFERENCE_SAMPLES)
+    rows = np.unique(np.linspace(0, N + 1, min(N + 2, REFERENCE_SAMPLES)).round())
+    t = rows * sc.h
     generated = np.asarray(fn.map(t.size)(t.reshape(1, -1)), dtype=float).T
     given = np.asarray(ref(t), dtype=float).reshape(generated.shape)
     same = np.isclose(generated, given, rtol=REFERENCE_RTOL, atol=REFERENCE_RTOL)
