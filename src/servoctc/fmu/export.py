@@ -43,7 +43,7 @@ import uuid
 import zipfile
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import casadi as ca
 import numpy as np
@@ -405,6 +405,91 @@ def _write_zip(path: Path, files: dict[str, bytes]) -> None:
         raise
 
 
+class _Part(NamedTuple):
+    """What the controller or the plant puts into its FMU."""
+
+    generated: dict[str, str]  #: model_sources: the generated C
+    runtime: list[str]  #: the runtime's files it compiles
+    variables: list[Variable]
+    blocks: tuple[str, ...]  #: its blocks of variables, in value-reference order
+    struct: CStruct  #: the runtime's parameter struct it fills
+    values: dict[str, Any]  #: the struct's values, as the compiled backend passes them
+    method: str  #: what it runs, in words
+    description: str  #: modelDescription.xml's description
+
+
+def _controller_part(sc: Scenario, ctrl: Any, desired: Any, reference: ca.Function) -> _Part:
+    """The controller: eq. (8)'s residual and Jacobian as the compiled backend builds them
+    (the structured step where its Newton takes it), p(t), phi(q), ``sv_ctrl_step``."""
+    md = sc.model
+    structure = step_structure(ctrl.spec)
+    if structure is None:
+        step = parametric_servo_step(md)
+        functions = [step.F, step.FJ]
+    else:
+        st = parametric_structured_servo_step(md, structure)
+        functions = [st.F, st.FJ, st.Fdz]
+    phi = _phi_function(md)
+    functions += [reference] + ([phi] if phi is not None else [])
+    gen = model_sources(
+        functions,
+        (md.n, md.l, md.m, md.l_g),
+        controller_only=True,
+        structured=structure is not None,
+    )
+    method = c_method_of(ctrl.solver)
+    what = f"{method.label}{method.detail}"
+    return _Part(
+        gen,
+        [n for n in RUNTIME_FILES if n != "servoctc_sim.c"],
+        controller_variables(
+            md.coordinates, md.input_names, sc.q0, sc.qdot0, desired.u, ctrl.KP, ctrl.KD, ctrl.h
+        ),
+        CONTROLLER_BLOCKS,
+        CTRL_PARAMS,
+        ctrl_param_values(ctrl.spec),
+        what,
+        f"servoctc servo-constraint computed-torque controller (eq. 8) of scenario "
+        f"{sc.name!r}, model {md.name!r}, h = {ctrl.h:g} s: {what}",
+    )
+
+
+def _plant_part(sc: Scenario, ctrl: Any, desired: Any) -> _Part:
+    """The Baumgarte plant: eq. (15)'s KKT system (as the compiled closed loop of this
+    controller builds it), phi(q), ``sv_plant_step``."""
+    md = sc.model
+    pl = sc.plant()
+    why = CompiledBackend().unsupported(pl.spec)
+    if why is not None:
+        raise ConfigError(f"export fmu --plant: {why}")
+    kkt = kkt_parametric_sparse if step_structure(ctrl.spec) is not None else kkt_parametric
+    phi = _phi_function(md)
+    gen = model_sources(
+        [kkt(md)] + ([phi] if phi is not None else []), (md.n, md.l, md.m), plant_only=True
+    )
+    variables = plant_variables(
+        md.coordinates,
+        md.input_names,
+        sc.q0,
+        sc.qdot0,
+        md.phi(sc.q0),
+        desired.u,
+        pl.spec.alpha,
+        pl.spec.beta,
+    )
+    what = f"RK4 with {pl.substeps} substep(s) per communication step"
+    return _Part(
+        gen,
+        list(RUNTIME_FILES),
+        variables,
+        PLANT_BLOCKS,
+        PLANT_PARAMS,
+        plant_param_values(pl.spec),
+        what,
+        f"servoctc Baumgarte plant (eq. 15) of scenario {sc.name!r}, model {md.name!r}: {what}",
+    )
+
+
 def export_fmu(scenario: Scenario, path: str | Path, *, plant: bool = False, fmi: int = 2) -> Path:
     """Write the scenario's controller (default) or plant (``plant=True``) as an FMI 2.0
     co-simulation FMU at ``path`` (``NAME.fmu``); returns the path. ``fmi=3``: an FMI 3.0
@@ -434,7 +519,6 @@ def export_fmu(scenario: Scenario, path: str | Path, *, plant: bool = False, fmi
     headers = fmi_headers(fmi)
     plat, suffix = _platform(fmi)
     sc = scenario.replace(backend="vm")  # nothing of the backend's is compiled here
-    md = sc.model
     if plant and sc.plant_kind != "baumgarte":
         raise ConfigError(
             f"export fmu --plant: scenario {sc.name!r} runs the {sc.plant_kind} plant; the plant "
@@ -442,8 +526,7 @@ def export_fmu(scenario: Scenario, path: str | Path, *, plant: bool = False, fmi
             'plant.kind = "baumgarte"'
         )
     ctrl = sc.controller()
-    method = c_method_of(ctrl.solver)
-    if method is None:
+    if not plant and c_method_of(ctrl.solver) is None:
         raise ConfigError(
             f"export fmu: the step solver {type(ctrl.solver).__name__} of scenario {sc.name!r} "
             "has no C implementation; use Newton or the bounded solver"
@@ -451,72 +534,25 @@ def export_fmu(scenario: Scenario, path: str | Path, *, plant: bool = False, fmi
     reference = _reference_function(sc)
     sc.model.check_state(sc.q0, sc.qdot0, tol=1e-8, label="initial state q0")
     desired = ctrl.initial_state(sc.qd0, sc.yd0, p0=sc.reference(0.0), tol=1e-8)
-    z0 = desired.z
-    structure = step_structure(ctrl.spec)
-    phi = _phi_function(md)
     ident = model_identifier(sc.name) + ("_plant" if plant else "")
     if plant:
-        pl = sc.plant()
-        why = CompiledBackend().unsupported(pl.spec)
-        if why is not None:
-            raise ConfigError(f"export fmu --plant: {why}")
-        kkt = kkt_parametric_sparse if structure is not None else kkt_parametric
-        functions = [kkt(md)] + ([phi] if phi is not None else [])
-        gen = model_sources(functions, (md.n, md.l, md.m), plant_only=True)
-        runtime = list(RUNTIME_FILES)
-        variables = plant_variables(
-            md.coordinates,
-            md.input_names,
-            sc.q0,
-            sc.qdot0,
-            md.phi(sc.q0),
-            desired.u,
-            pl.spec.alpha,
-            pl.spec.beta,
-        )
-        blocks, struct, values = PLANT_BLOCKS, PLANT_PARAMS, plant_param_values(pl.spec)
-        what = f"RK4 with {pl.substeps} substep(s) per communication step"
-        description = (
-            f"servoctc Baumgarte plant (eq. 15) of scenario {sc.name!r}, model {md.name!r}: {what}"
-        )
+        part = _plant_part(sc, ctrl, desired)
     else:
-        if structure is None:
-            step = parametric_servo_step(md)
-            functions = [step.F, step.FJ]
-        else:
-            st = parametric_structured_servo_step(md, structure)
-            functions = [st.F, st.FJ, st.Fdz]
-        functions += [reference] + ([phi] if phi is not None else [])
-        gen = model_sources(
-            functions,
-            (md.n, md.l, md.m, md.l_g),
-            controller_only=True,
-            structured=structure is not None,
-        )
-        runtime = [n for n in RUNTIME_FILES if n != "servoctc_sim.c"]
-        variables = controller_variables(
-            md.coordinates, md.input_names, sc.q0, sc.qdot0, desired.u, ctrl.KP, ctrl.KD, ctrl.h
-        )
-        blocks, struct, values = CONTROLLER_BLOCKS, CTRL_PARAMS, ctrl_param_values(ctrl.spec)
-        what = f"{method.label}{method.detail}"
-        description = (
-            f"servoctc servo-constraint computed-torque controller (eq. 8) of scenario "
-            f"{sc.name!r}, model {md.name!r}, h = {ctrl.h:g} s: {what}"
-        )
-    sources = dict(gen)
-    for name in runtime:
+        part = _controller_part(sc, ctrl, desired, reference)
+    sources = dict(part.generated)
+    for name in part.runtime:
         sources[name] = runtime_source(name)
     for name in FIXED_FILES[fmi]:
         sources[name] = _fixed_source(name)
     common = {
         "plant": plant,
-        "variables": variables,
-        "blocks": blocks,
-        "struct": struct,
-        "values": values,
-        "method": what,
-        "md": md,
-        "z0": z0,
+        "variables": part.variables,
+        "blocks": part.blocks,
+        "struct": part.struct,
+        "values": part.values,
+        "method": part.method,
+        "md": sc.model,
+        "z0": desired.z,
         "identifier": ident,
         "api": f"fmi{fmi}",
     }
@@ -533,8 +569,8 @@ def export_fmu(scenario: Scenario, path: str | Path, *, plant: bool = False, fmi
             model_name=sc.name,
             identifier=ident,
             guid=guid,
-            description=description,
-            variables=variables,
+            description=part.description,
+            variables=part.variables,
             sources=c_files,
             variable_step=plant,
             **experiment,
@@ -544,8 +580,8 @@ def export_fmu(scenario: Scenario, path: str | Path, *, plant: bool = False, fmi
             model_name=sc.name,
             identifier=ident,
             token=guid,
-            description=description,
-            variables=variables,
+            description=part.description,
+            variables=part.variables,
             variable_step=plant,
             **experiment,
         )
