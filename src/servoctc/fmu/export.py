@@ -267,6 +267,7 @@ def _data_sources(
     guid: str,
     identifier: str,
     api: str,
+    solver: str,
 ) -> dict[str, str]:
     """``servoctc_fmu_data.h`` and ``servoctc_fmu_data.c``."""
     reals = [v for v in variables if v.type == "Real"]
@@ -283,6 +284,7 @@ def _data_sources(
 #define SV_FMU_GUID "{guid}"
 #define SV_FMU_IDENTIFIER "{identifier}"
 #define SV_FMU_API "{api}"
+#define SV_FMU_SOLVER {_c_strings([solver])}
 #define SV_FMU_DOSTEP "{api}DoStep"
 #define SV_FMU_NREAL {len(reals)}
 #define SV_FMU_NINT {len(ints)}
@@ -555,6 +557,7 @@ def export_fmu(scenario: Scenario, path: str | Path, *, plant: bool = False, fmi
         "z0": desired.z,
         "identifier": ident,
         "api": f"fmi{fmi}",
+        "solver": str(getattr(ctrl.solver, "label", type(ctrl.solver).__name__)),
     }
     draft = _data_sources(guid="", **common)
     guid = _guid(

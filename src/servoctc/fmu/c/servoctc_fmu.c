@@ -140,8 +140,7 @@ static void sv_fmu_failure(const sv_ctrl_params *P, const sv_step_info *info, do
                            const double *q, const double *qdot, const double *p, char *msg,
                            size_t len) {
   const int st = info->status;
-  const char *solver = P->method == SV_METHOD_BOUNDED ? "the bounded step solver"
-                                                      : "Newton-Raphson";
+  const char *solver = SV_FMU_SOLVER; /* the solver's label, as the Python error names it */
   char names[512];
   if (st == SV_BAD_INPUT) {
     char label[64];
@@ -165,7 +164,7 @@ static void sv_fmu_failure(const sv_ctrl_params *P, const sv_step_info *info, do
              names);
     return;
   }
-  if (st == SV_INFEASIBLE && P->method == SV_METHOD_BOUNDED) {
+  if (st == SV_INFEASIBLE) { /* only a solver with bounds reports it */
     snprintf(msg, len, "bounded step found no solution at t = %.6g s (iteration %d): %s; %s",
              t_next, info->iterations, sv_fmu_status_text[st][0], sv_fmu_status_text[st][2]);
     return;
