@@ -66,6 +66,7 @@ _SUBPACKAGES = frozenset(
         "control",
         "elements",
         "equations",
+        "fmu",
         "inversion",
         "model",
         "output",
