@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from .._core.bounds import WORK_BOUNDS
 from ..backends.base import step_layout
 from ..backends.compiled import library_for
 from ..cases import acroboter_spatial
@@ -226,6 +227,7 @@ def run_benchmark(
         raise ConfigError(
             f"bench: model={model!r} is invalid; expected one of {', '.join(BENCH_MODELS)}"
         )
+    WORK_BOUNDS["bench.repeats"].check("bench", "repeats", repeats)
     factory = BENCH_MODELS[model]
     sc = factory(t_final=t_final)
     meths = python_methods(sc)

@@ -104,7 +104,13 @@ def _for_controller(solver: Any, h: float, model: Model) -> Any:
             f"so {type(solver).__name__} cannot solve it; use {use}"
         )
     hint = redundant_inputs(model) if model.redundant and solver.supports_redundant else ()
-    return solver.for_controller(h, step_layout(model), hint)
+    solver = solver.for_controller(h, step_layout(model), hint)
+    redundant = model.redundant and solver.supports_redundant
+    chosen = tuple(getattr(solver, "redundant", ()) or ()) if redundant else ()
+    why = redundant_problem(model, chosen) if chosen else ""
+    if why:
+        raise ConfigError(f"{type(solver).__name__}: redundant={list(chosen)} {why}")
+    return solver
 
 
 def project_on_task(
@@ -143,6 +149,37 @@ def redundant_inputs(model: Model) -> tuple[str, ...]:
                 found.append(model.input_names[j])
                 break
     return tuple(found) if len(found) == model.l - model.l_g else ()
+
+
+def redundant_problem(model: Model, names: tuple[str, ...]) -> str:
+    """Why fixing the increments of the inputs ``names`` does not square the step of a
+    redundant model (``"makes the step singular: ..."``), or ``""``: the squared step
+    ``[J; C]`` is singular when the fixed inputs leave a combination of the others whose
+    forces cancel (``H(q) du = 0``, a redundant direction) free, i.e. when the rows
+    ``names`` of a basis of ``H``'s null space are singular. Checked at the poses of
+    :func:`redundant_inputs` (structural: at both)."""
+    idx = [model.input_names.index(n) for n in names if n in model.input_names]
+    if len(idx) != len(names) or len(idx) != model.l - model.l_g:
+        return ""  # names checked by the solver
+    rng = np.random.default_rng(20260)
+    for _ in range(2):
+        H = model.H(rng.uniform(-1.0, 1.0, model.n))
+        _, s, vt = np.linalg.svd(H)
+        rank = int(np.sum(s > 1e-10 * s[0])) if s.size else 0
+        null = vt[rank:].T  # l x (l - rank)
+        if null.shape[1] != len(idx) or np.linalg.matrix_rank(null[idx]) == len(idx):
+            return ""
+    hint = redundant_inputs(model)
+    return (
+        "makes the step singular: with the increments of these "
+        "inputs fixed, a combination of the other inputs whose forces cancel (H(q) du = 0) is "
+        "left free; name inputs that fix every such combination"
+        + (
+            f", e.g. {list(hint)} (the inputs whose forces repeat an earlier input's)"
+            if hint
+            else ""
+        )
+    )
 
 
 def _parallel(a: np.ndarray, b: np.ndarray) -> bool:

@@ -29,6 +29,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .._core import validate as v
+from .._core.bounds import WORK_BOUNDS
 from .._core.errors import ConfigError, ConvergenceError
 from .._core.fastcall import mapped
 from .._core.status import Status
@@ -80,15 +81,7 @@ class InversionOptions:
                 f"InversionOptions: tol={self.tol!r} is invalid; expected a number > 0 and <= 0.001"
             )
         object.__setattr__(self, "tol", tol)
-        if (
-            not isinstance(self.max_iter, int)
-            or isinstance(self.max_iter, bool)
-            or not (1 <= self.max_iter <= 1000)
-        ):
-            raise ConfigError(
-                f"InversionOptions: max_iter={self.max_iter!r} is invalid; expected an "
-                "integer from 1 to 1000"
-            )
+        WORK_BOUNDS["inversion.max_iter"].check("InversionOptions", "max_iter", self.max_iter)
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)

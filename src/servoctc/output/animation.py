@@ -34,6 +34,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import FancyArrowPatch, Polygon, Rectangle, Wedge
 
+from .._core.bounds import WORK_BOUNDS
 from .._core.errors import ConfigError
 from .encoders import write_gif, write_mp4
 from .scene import (
@@ -73,7 +74,7 @@ __all__ = [
 ]
 
 #: the pixel density accepted (10: 64 x 48 pixels; 1000: 6400 x 4800 per frame)
-MIN_DPI, MAX_DPI = 10, 1000
+MIN_DPI, MAX_DPI = (int(x) for x in WORK_BOUNDS["animation.dpi"][:2])
 #: the lowest frame rate accepted (a GIF stores a frame's delay in 1/100 s, at most 655 s)
 MIN_FPS = 0.1
 #: where the drawing and the tension colour bar sit in the figure (left, bottom, width,

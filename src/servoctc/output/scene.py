@@ -47,6 +47,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .._core.bounds import WORK_BOUNDS
 from .._core.errors import ConfigError
 from ..elements.drawing import BodyDirection, model_drawables
 from ..elements.registry import ELEMENT_TYPES
@@ -99,7 +100,7 @@ LINK_STYLES: dict[str, dict[str, Any]] = {
     "spring": {"color": "#4c4c4c", "width": 1.5, "dash": [1.5, 1.5]},
     "rod": {"color": "#404040", "width": 2.5, "dash": None},
 }
-MAX_FRAMES = 20_000
+MAX_FRAMES = int(WORK_BOUNDS["animation.frames"].high)
 #: the largest force of each arrow role is drawn this fraction of the drawing's size long
 ARROW_FRACTION = 0.15
 #: free space around everything drawn, as a fraction of the drawing's size

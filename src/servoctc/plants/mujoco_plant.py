@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from .._core.bounds import WORK_BOUNDS
 from .._core.errors import ConfigError, SimulationError
 from .._core.validate import integer
 from ..model import Model
@@ -88,7 +89,14 @@ class MujocoPlant:
         owner = "MujocoPlant"
         if not isinstance(model, Model):
             raise ConfigError(f"{owner}: model must be a Model, got {type(model).__name__}")
-        self.substeps = integer(owner, "substeps", substeps, 1, error=ConfigError)
+        self.substeps = integer(
+            owner,
+            "substeps",
+            substeps,
+            1,
+            maximum=int(WORK_BOUNDS["substeps"].high),
+            error=ConfigError,
+        )
         mujoco = import_mujoco(f"{owner} (--plant mujoco)")
         self._mujoco = mujoco
         self.model = model

@@ -75,7 +75,7 @@ from pydantic import ValidationError
 from .._core import tomlsafe as _toml
 from .._core.errors import ConfigError, ModelError
 from ..backends.base import step_layout
-from ..control.controller import describe_gains, gain_matrix
+from ..control.controller import describe_gains, gain_matrix, redundant_problem
 from ..control.options import Baumgarte
 from ..model.model import Model
 from ..simulation.limits import InputLimits
@@ -393,6 +393,12 @@ def _step_solver(
     except _INVALID as exc:
         raise ScenarioFileError([f"{source}: {exc}"]) from None
     errs.raise_if_any()
+    redundant = tuple(getattr(solver, "redundant", ()) or ())
+    if model.redundant and chosen.supports_redundant and redundant:
+        why = redundant_problem(model, redundant)  # what the controller would refuse
+        if why:
+            errs.add((chosen.options_table, "redundant"), f"it {why}", list(redundant))
+            errs.raise_if_any()
     return solver
 
 

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from .._core.bounds import WORK_BOUNDS
 from .._core.errors import ConfigError
 from .._core.validate import integer, positive
 from .._version import __version__
@@ -159,7 +160,15 @@ class Scenario:
                 self, key, positive(f"Scenario {self.name!r}", key, getattr(self, key))
             )
         object.__setattr__(
-            self, "substeps", integer(f"Scenario {self.name!r}", "substeps", self.substeps, 1)
+            self,
+            "substeps",
+            integer(
+                f"Scenario {self.name!r}",
+                "substeps",
+                self.substeps,
+                1,
+                maximum=int(WORK_BOUNDS["substeps"].high),
+            ),
         )
         if self.plant_kind not in PLANT_KINDS:
             raise ConfigError(

@@ -11,6 +11,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import Field, create_model, model_validator
 
+from .._core.bounds import WORK_BOUNDS
 from .._core.schema import NonNegative, Positive, StrictSpec
 from ..solvers.bounded import BoundedSpec, ServoPrioritySpec
 from ..solvers.newton import NewtonSpec
@@ -49,6 +50,10 @@ __all__ = [
 Vector = list[float] | dict[str, float]
 #: a gain: a number, a diagonal (list or table) or a matrix (list of rows)
 Gain = float | list[float] | list[list[float]] | dict[str, float]
+
+
+#: ``[plant] substeps``: bounded (:data:`~servoctc._core.bounds.WORK_BOUNDS`)
+_Substeps = WORK_BOUNDS["substeps"].schema
 
 
 # -- the sections of a scenario file -----------------------------------------------------
@@ -116,7 +121,7 @@ class PlantTableSpec(StrictSpec):
     #: the MuJoCo plant's cables cannot push (ctrlrange >= 0); false: either sign, like
     #: the Baumgarte plant's
     unilateral_cables: bool = True
-    substeps: Annotated[int, Field(ge=1)] = 1
+    substeps: _Substeps = 1
     baumgarte: BaumgarteSpec = Field(default_factory=BaumgarteSpec)
 
 

@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from .._core.bounds import WORK_BOUNDS
 from .._core.errors import ConfigError, ConvergenceError, ModelError, SimulationError
 from .._core.validate import positive
 from ..control import Plant, ServoConstraintCTC, native_closed_loop
@@ -31,7 +32,7 @@ __all__ = ["MAX_STEPS", "simulate", "steps"]
 
 
 #: the most steps one simulate() call takes (its arrays then need about 3 GB)
-MAX_STEPS = 10_000_000
+MAX_STEPS = int(WORK_BOUNDS["steps"].high)
 
 
 def steps(t_final: float, h: float) -> int:

@@ -71,16 +71,19 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
+import sys
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Annotated, Any, ClassVar, Literal, NamedTuple
+from typing import Any, ClassVar, Literal, NamedTuple
 
 import numpy as np
 from pydantic import Field
 
 from .._core import validate as v
+from .._core.bounds import MAGNITUDES, WORK_BOUNDS
 from .._core.errors import ConfigError
-from .._core.schema import NonNegative, Positive, StrictSpec
+from .._core.schema import Positive, StrictSpec
 from .._core.status import Status
 from .base import FileTable, StepLayout, StepProblem, StepReport, TableContext
 from .newton import Newton
@@ -91,8 +94,37 @@ __all__ = ["Bounded", "BoundedPlan", "BoundedSpec", "ServoPrioritySpec"]
 _OWNER = "Bounded"
 
 
-def _pairs(key: str, value: Any, check: Any = None) -> tuple[tuple[str, float], ...]:
-    return v.named_numbers(_OWNER, key, value, check=check, error=ConfigError)
+def _pairs(key: str, value: Any, bound: str = "input") -> tuple[tuple[str, float], ...]:
+    """A table ``{input: number}`` as pairs, each number in ``MAGNITUDES[bound]``."""
+    pairs = v.named_numbers(_OWNER, key, value, error=ConfigError)
+    for k, x in pairs:
+        MAGNITUDES[bound].check(_OWNER, f"{key}[{k!r}]", x)
+    return pairs
+
+
+def effective_weight(weight: float, level: int, level_ratio: float, h: float) -> float:
+    """``omega = weight * level_ratio**-(level - 1) / h**4`` (0.0 where it underflows,
+    ``inf`` where it overflows): the weight of a soft servo-constraint's squared residual
+    in the QP (the module docstring)."""
+    try:
+        return weight * level_ratio ** (1 - level) / h**4
+    except OverflowError:  # h**4 beyond a float
+        return 0.0
+
+
+def weight_problem(name: str, weight: float, level: int, level_ratio: float, h: float) -> str:
+    """Why the effective weight of soft servo-constraint ``name`` is unusable (not a
+    normal positive float: it underflows to a subnormal or 0, or overflows), or ``""``."""
+    omega = effective_weight(weight, level, level_ratio, h)
+    if sys.float_info.min <= omega < math.inf:
+        return ""
+    return (
+        f"the effective weight of soft servo-constraint {name!r}, weight * "
+        f"level_ratio^-(level - 1) / h^4 = {weight:g} * {level_ratio:g}^-{level - 1} / "
+        f"{h:g}^4 = {omega:g}, is not a normal positive number (the constraint would be "
+        "ignored or swamp the QP); give it a larger weight or a lower level, or a smaller "
+        "level_ratio"
+    )
 
 
 def _priority(name: str, spec: Any) -> tuple[str, int, float]:
@@ -113,9 +145,11 @@ def _priority(name: str, spec: Any) -> tuple[str, int, float]:
         level, weight = spec
     else:
         raise ConfigError(f"{where}; expected 'hard' or {{level = k, weight = w}}")
-    if isinstance(level, bool) or not isinstance(level, int) or level < 1:
-        raise ConfigError(f"{where}; the level must be an integer >= 1 (1 = most important)")
-    w = v.positive(_OWNER, f"priorities[{name!r}].weight", weight, error=ConfigError)
+    if not MAGNITUDES["servo.level"].holds(level):
+        raise ConfigError(
+            f"{where}; the level must be {MAGNITUDES['servo.level'].expected} (1 = most important)"
+        )
+    w = MAGNITUDES["servo.weight"].check(_OWNER, f"priorities[{name!r}].weight", weight)
     return (name, int(level), w)
 
 
@@ -133,24 +167,35 @@ class BoundedPlan(NamedTuple):
     free: np.ndarray  #: indices of the inputs that parametrise the redundant directions
 
 
+#: the file schemas of the bounded solver's numbers (their ranges:
+#: :data:`~servoctc._core.bounds.MAGNITUDES`)
+_Level = MAGNITUDES["servo.level"].schema
+_Weight = MAGNITUDES["servo.weight"].schema
+_Epsilon = MAGNITUDES["epsilon"].schema
+_LevelRatio = MAGNITUDES["level_ratio"].schema
+_StepTol = MAGNITUDES["step_tol"].schema
+_InputWeight = MAGNITUDES["input_weight"].schema
+_InputValue = MAGNITUDES["input"].schema
+
+
 class ServoPrioritySpec(StrictSpec):
     """A soft servo-constraint of ``[servo_constraints]``: its ``level`` (1 = most
     important) and ``weight`` within the level."""
 
-    level: Annotated[int, Field(ge=1)] = 1
-    weight: Positive = 1.0
+    level: _Level = 1
+    weight: _Weight = 1.0
 
 
 class BoundedSpec(StrictSpec):
     """``[bounded]``: the options of :class:`~servoctc.solvers.Bounded` beyond ``tol`` and
     ``max_iter`` (which ``[newton]`` gives)."""
 
-    epsilon: NonNegative = 1e-16
-    level_ratio: Positive = 1e4
-    step_tol: Positive = 1e-9
+    epsilon: _Epsilon = 1e-16
+    level_ratio: _LevelRatio = 1e4
+    step_tol: _StepTol = 1e-9
     release_tol: Positive = 1e-8
-    input_weights: dict[str, NonNegative] = Field(default_factory=dict)
-    u_ref: dict[str, float] = Field(default_factory=dict)
+    input_weights: dict[str, _InputWeight] = Field(default_factory=dict)
+    u_ref: dict[str, _InputValue] = Field(default_factory=dict)
     #: a redundant input set's parametrising inputs (default: found from the model)
     redundant: list[str] = Field(default_factory=list)
 
@@ -240,14 +285,8 @@ class Bounded:
         object.__setattr__(self, "priorities", items)
         object.__setattr__(self, "lower", _pairs("lower", self.lower))
         object.__setattr__(self, "upper", _pairs("upper", self.upper))
-
-        def nonneg(k: str, x: float) -> None:
-            if x < 0:
-                raise ConfigError(f"{_OWNER}: input_weights[{k!r}]={x!r} is invalid; expected >= 0")
-
-        object.__setattr__(
-            self, "input_weights", _pairs("input_weights", self.input_weights, nonneg)
-        )
+        weights = _pairs("input_weights", self.input_weights, "input_weight")
+        object.__setattr__(self, "input_weights", weights)
         object.__setattr__(self, "u_ref", _pairs("u_ref", self.u_ref))
         red = (self.redundant,) if isinstance(self.redundant, str) else self.redundant
         try:
@@ -266,19 +305,23 @@ class Bounded:
                     f"{_OWNER}: the bounds of input {k!r} are infeasible: lower {lo[k]:g} N > "
                     f"upper {hi[k]:g} N"
                 )
-        for key in ("tol", "step_tol", "release_tol", "level_ratio"):
+        for key in ("tol", "release_tol"):
             object.__setattr__(
                 self, key, v.positive(_OWNER, key, getattr(self, key), error=ConfigError)
             )
-        object.__setattr__(
-            self, "epsilon", v.non_negative(_OWNER, "epsilon", self.epsilon, error=ConfigError)
-        )
+        for key in ("level_ratio", "epsilon", "step_tol"):
+            object.__setattr__(self, key, MAGNITUDES[key].check(_OWNER, key, getattr(self, key)))
         if self.h is not None:
             object.__setattr__(self, "h", v.positive(_OWNER, "h", self.h, error=ConfigError))
-        for key in ("max_iter", "max_qp_changes"):
-            val = getattr(self, key)
-            if not isinstance(val, int) or isinstance(val, bool) or val < 1:
-                raise ConfigError(f"{_OWNER}: {key}={val!r} is invalid; expected an integer >= 1")
+            for name, lv, w in self.priorities:
+                why = lv and weight_problem(name, w, lv, self.level_ratio, self.h)
+                if why:
+                    raise ConfigError(f"{_OWNER}: {why}")
+        for key, bound in (
+            ("max_iter", "newton.max_iter"),
+            ("max_qp_changes", "bounded.max_qp_changes"),
+        ):
+            WORK_BOUNDS[bound].check(_OWNER, key, getattr(self, key))
 
     # -- what the controller and the backends read -------------------------------------
     def with_redundant(self, names: tuple[str, ...]) -> Bounded:
@@ -391,6 +434,46 @@ class Bounded:
                         f"the bounds of input {nm!r} are infeasible: lower {lo[k]:g} N > "
                         f"upper {hi[k]:g} N",
                     )
+        red = list(bd.redundant)
+        r = lay.l - lay.lg
+        if len(set(red)) < len(red):
+            report(("bounded", "redundant"), "expected distinct input names", red)
+        elif red and len(red) != r:
+            report(
+                ("bounded", "redundant"),
+                f"expected {r} input name(s): the model has {lay.l} inputs for {lay.lg} "
+                "servo-constraints"
+                + (
+                    ", so there is no redundant direction to parametrise"
+                    if r == 0
+                    else "; name the inputs that parametrise the redundant directions, e.g. "
+                    "one fan of each opposed pair"
+                ),
+                red,
+            )
+        if r > 0:  # the regularisation settles the redundant inputs (_plan's check)
+            if bd.epsilon <= 0:
+                report(
+                    ("bounded", "epsilon"),
+                    f"expected a number > 0: a redundant input set ({lay.l} inputs, "
+                    f"{lay.lg} servo-constraints) is settled by the regularisation",
+                    bd.epsilon,
+                )
+            for nm, w in bd.input_weights.items():
+                if w <= 0:
+                    report(
+                        ("bounded", "input_weights", nm),
+                        "expected a number > 0: a redundant input set is settled by the "
+                        "regularisation of every input",
+                        w,
+                    )
+        for nm, p in sc.items():
+            if p != "hard":
+                why = weight_problem(nm, p.weight, p.level, bd.level_ratio, context.h)
+                if why:
+                    report(("servo_constraints", nm), why)
+        if problems:
+            return None
         pr = {
             nm: "hard" if p == "hard" else {"level": p.level, "weight": p.weight}
             for nm, p in sc.items()
@@ -407,9 +490,8 @@ class Bounded:
                 h=context.h,
                 **opts,
             )
-        except ConfigError as exc:
-            report(("servo_constraints",), str(exc))
-        if problems:
+        except ConfigError as exc:  # what the checks above do not foresee
+            report(("bounded",), str(exc))
             return None
         Newton.from_tables(tables, context)  # [newton] is Newton's table: its checks hold
         return solver
@@ -529,7 +611,9 @@ class Bounded:
             e, status, nchg = self._qp(plan, omega, uN, G[us])
             changes += nchg
             if status != "ok":
-                st = Status.INFEASIBLE if status == "infeasible" else Status.MAX_ITER
+                st = {"infeasible": Status.INFEASIBLE, "singular": Status.SINGULAR}.get(
+                    status, Status.MAX_ITER
+                )
                 return StepReport(z, st, it, res, res0, njac, nres, changes)
             dz = dzN + G @ e
             last_step = float(np.max(np.abs(dz)))

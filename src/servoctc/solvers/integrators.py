@@ -18,13 +18,14 @@ from dataclasses import dataclass
 from typing import Any, ClassVar, Protocol
 
 from .._core import validate as v
+from .._core.bounds import WORK_BOUNDS
 from .._core.errors import ConfigError
 
 __all__ = ["MAX_SUBSTEPS", "RK4", "Heun", "Integrator"]
 
 #: the most substeps per control step: the step is unrolled symbolically, so a larger
 #: count builds an expression graph that takes minutes to generate (use a smaller h)
-MAX_SUBSTEPS = 1000
+MAX_SUBSTEPS = int(WORK_BOUNDS["substeps"].high)
 
 
 class Integrator(Protocol):

@@ -10,12 +10,12 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass
-from typing import Annotated, Any, ClassVar, Literal
+from typing import Any, ClassVar, Literal
 
 import numpy as np
-from pydantic import Field
 
 from .._core import validate as v
+from .._core.bounds import WORK_BOUNDS
 from .._core.errors import ConfigError
 from .._core.schema import Positive, StrictSpec
 from .._core.status import Status
@@ -35,7 +35,9 @@ __all__ = [
 #: ``tol = 1e10`` every step would pass with 0 iterations)
 MAX_NEWTON_TOL = 1e-3
 #: the most Newton updates per step accepted (the paper's 20 converge in 2-3)
-MAX_NEWTON_ITER = 1000
+MAX_NEWTON_ITER = int(WORK_BOUNDS["newton.max_iter"].high)
+#: the file schema of ``max_iter`` (``[newton]``)
+_MaxIter = WORK_BOUNDS["newton.max_iter"].schema
 
 JacobianKind = Literal["exact", "finite-difference"]
 LinearSolverKind = Literal["auto", "dense", "sparse"]
@@ -54,7 +56,7 @@ class NewtonSpec(StrictSpec):
     ``tol`` and ``max_iter`` too)."""
 
     tol: Positive = 1e-10
-    max_iter: Annotated[int, Field(ge=1)] = 20
+    max_iter: _MaxIter = 20
     jacobian: Literal["exact", "finite-difference"] = "exact"
     fd_step: Positive = 1e-7
     linear_solver: Literal["auto", "dense", "sparse"] = "auto"

@@ -39,7 +39,7 @@ class QPResult(NamedTuple):
     active: tuple[int, ...]  #: the active rows at the solution
     multipliers: np.ndarray  #: their multipliers (>= 0)
     changes: int  #: additions plus removals of rows
-    status: str  #: "ok", "infeasible" or "max_iter"
+    status: str  #: "ok", "infeasible", "max_iter" or "singular" (Q not positive definite)
 
 
 def dual_active_set(
@@ -54,7 +54,10 @@ def dual_active_set(
     """``min 1/2 e'Qe + c'e  s.t.  N'e <= b`` (see the module docstring). A row counts as
     violated when ``N_i'e - b_i > tol * (1 + |b_i|)``."""
     r = N.shape[1]
-    L = np.linalg.cholesky(Q)
+    try:
+        L = np.linalg.cholesky(Q)
+    except np.linalg.LinAlgError:  # Q not positive definite (a singular condensed step)
+        return QPResult(np.zeros(Q.shape[0]), (), np.zeros(0), 0, "singular")
 
     def qinv(v: np.ndarray) -> np.ndarray:
         return np.linalg.solve(L.T, np.linalg.solve(L, v))

@@ -53,6 +53,7 @@ from typing import Annotated, Any, Literal
 import numpy as np
 from pydantic import Field, ValidationError, model_validator
 
+from .._core.bounds import WORK_BOUNDS
 from .._core.errors import ConfigError, ModelError
 from ..scenario.errors import ErrorCollector, ScenarioFileError
 from ..scenario.files import (
@@ -69,7 +70,7 @@ from ..scenario.spec import StrictSpec
 __all__ = ["Sweep", "SweepSpec", "load_sweep"]
 
 #: the most cases one sweep may define
-MAX_CASES = 10_000_000
+MAX_CASES = int(WORK_BOUNDS["sweep.cases"].high)
 #: how many cases (and grid points with their scenario) a :class:`Sweep` remembers
 CASE_MEMO_SIZE = 64
 GRID_MEMO_SIZE = 16

@@ -30,6 +30,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from .._core.bounds import WORK_BOUNDS
 from .._core.errors import ModelError
 
 __all__ = [
@@ -247,7 +248,7 @@ def blended_ramp(t1: float, t2: float, blend: float) -> Profile:
 
 
 #: highest order accepted by :func:`smoothstep` (degree 2*order + 1)
-SMOOTHSTEP_MAX_ORDER = 10
+SMOOTHSTEP_MAX_ORDER = int(WORK_BOUNDS["smoothstep.order"].high)
 
 
 def smoothstep_coefficients(order: int) -> tuple[int, ...]:

@@ -228,7 +228,8 @@ static void sv_chol_solve(int k, const double *L, double *x) {
 
 /* min 1/2 e'Qe + c'e s.t. N'e <= b (k unknowns, r rows; N k x r column-major): the dual
  * active-set method of Goldfarb & Idnani, as servoctc.solvers.qp.dual_active_set.
- * Returns 0 (solved), 1 (infeasible), 2 (max_changes reached). *changes is the step's
+ * Returns 0 (solved), 1 (infeasible), 2 (max_changes reached), 3 (Q not positive
+ * definite: a singular condensed step). *changes is the step's
  * running total; max_changes caps this QP's own changes, as in Python. */
 static int sv_dual_qp(int k, int r, const double *Q, const double *c, const double *N,
                       const double *b, double tol, int max_changes, double *e, int *changes) {
@@ -238,7 +239,7 @@ static int sv_dual_qp(int k, int r, const double *Q, const double *c, const doub
   int na = 0;
   const int changes0 = *changes;
   for (int i = 0; i < k * k; ++i) L[i] = Q[i];
-  if (sv_chol(k, L)) return 1;
+  if (sv_chol(k, L)) return 3;
   for (int i = 0; i < k; ++i) e[i] = -c[i];
   sv_chol_solve(k, L, e);
   for (int i = 0; i < r; ++i) isact[i] = 0;
@@ -414,6 +415,7 @@ static int sv_bnd_step(const sv_ctrl_params *P, const double *qd_i, const double
       int qs = sv_dual_qp(nk, nr, Q, c, Nr, br, P->qp_tol, P->max_qp_changes, e, &changes);
       if (qs == 1) { status = SV_INFEASIBLE; break; }
       if (qs == 2) { status = SV_MAX_ITER; break; }
+      if (qs == 3) { status = SV_SINGULAR; break; }
     }
     double step = 0.0;
     for (int i = 0; i < SV_NZ; ++i) {
