@@ -49,7 +49,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .._core.errors import ModelError
+from .._core.bounds import WORK_BOUNDS
+from .._core.errors import ConfigError, ModelError
 from ..control.controller import ServoConstraintCTC
 from .closed_loop_map import ClosedLoopMap
 from .equilibrium import Equilibrium, equilibrium
@@ -428,6 +429,14 @@ def pose_grid(scenario: Scenario, levels: int = 3, *, samples: int = 0) -> np.nd
     t = np.linspace(0.0, scenario.t_final, 601)
     P = scenario.reference(t)
     lo, hi = P.min(axis=0), P.max(axis=0)
+    varying = int(np.sum(hi - lo > 1e-12))
+    poses, most = float(levels) ** varying + samples, WORK_BOUNDS["tune.poses"].high
+    if poses > most:  # counted before the grid is built
+        raise ConfigError(
+            f"pose grid: levels={levels!r} for {varying} varying outputs and samples="
+            f"{samples!r} make {poses:.6g} poses, more than {most:g}; choose fewer levels "
+            "or samples"
+        )
     axes = [
         np.linspace(a, b, levels) if b - a > 1e-12 else np.array([a])
         for a, b in zip(lo, hi, strict=True)

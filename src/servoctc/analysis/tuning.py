@@ -24,6 +24,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .._core.bounds import WORK_BOUNDS
 from .._core.errors import ConfigError
 from .._version import __version__
 from ..control.controller import gain_matrix
@@ -187,6 +188,7 @@ def tune(
             f"tune: target={target!r} is invalid; expected a spectral radius per step in (0, 1) "
             "(a radius >= 1 is an unstable loop)"
         )
+    WORK_BOUNDS["tune.sweeps"].check("tune", "sweeps", sweeps)
     scenario.model.require_square("gain design (tune)")
     cmap = _closed_loop(scenario)
     grid = pose_grid(scenario, levels, samples=samples)

@@ -11,7 +11,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import Field, create_model, model_validator
 
-from .._core.bounds import WORK_BOUNDS
+from .._core.bounds import MAGNITUDES, WORK_BOUNDS
 from .._core.schema import NonNegative, Positive, StrictSpec
 from ..solvers.bounded import BoundedSpec, ServoPrioritySpec
 from ..solvers.newton import NewtonSpec
@@ -54,6 +54,8 @@ Gain = float | list[float] | list[list[float]] | dict[str, float]
 
 #: ``[plant] substeps``: bounded (:data:`~servoctc._core.bounds.WORK_BOUNDS`)
 _Substeps = WORK_BOUNDS["substeps"].schema
+#: an input's value or bound, N (or N m): bounded (:data:`~servoctc._core.bounds.MAGNITUDES`)
+_Input = MAGNITUDES["input"].schema
 
 
 # -- the sections of a scenario file -----------------------------------------------------
@@ -128,10 +130,10 @@ class PlantTableSpec(StrictSpec):
 class InputLimitsSpec(StrictSpec):
     """``[input_limits]``: :class:`~servoctc.InputLimits` (N). Absent: no limits."""
 
-    min_tension: float | None = 0.0
-    max_abs: dict[str, Positive] = Field(default_factory=dict)
-    lower: dict[str, float] = Field(default_factory=dict)
-    upper: dict[str, float] = Field(default_factory=dict)
+    min_tension: _Input | None = 0.0
+    max_abs: dict[str, Annotated[_Input, Field(gt=0)]] = Field(default_factory=dict)
+    lower: dict[str, _Input] = Field(default_factory=dict)
+    upper: dict[str, _Input] = Field(default_factory=dict)
     on_violation: Literal["record", "raise"] = "record"
 
 

@@ -28,6 +28,7 @@ from typing import TYPE_CHECKING, Any, Literal
 import numpy as np
 
 from .._core import validate as v
+from .._core.bounds import MAGNITUDES
 from .._core.errors import ConfigError, SimulationError
 from .metrics import intervals
 
@@ -74,15 +75,17 @@ class InputLimits:
 
     def __post_init__(self) -> None:
         o = "InputLimits"
+        size = MAGNITUDES["input"]
         if self.min_tension is not None:
             tension = v.finite(o, "min_tension", self.min_tension, error=ConfigError)
-            object.__setattr__(self, "min_tension", tension)
+            object.__setattr__(self, "min_tension", size.check(o, "min_tension", tension))
         for key in ("max_abs", "lower", "upper"):
-            object.__setattr__(
-                self,
-                key,
-                v.named_numbers(o, key, getattr(self, key), what="input name", error=ConfigError),
+            pairs = v.named_numbers(
+                o, key, getattr(self, key), what="input name", error=ConfigError
             )
+            for k, x in pairs:
+                size.check(o, f"{key}[{k!r}]", x)
+            object.__setattr__(self, key, pairs)
         for k, x in self.max_abs:
             if x < 0:
                 raise ConfigError(f"{o}: max_abs[{k!r}]={x!r} is invalid; expected a number >= 0")
