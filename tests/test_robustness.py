@@ -116,13 +116,12 @@ NEWTON_BOUNDS = [
     ),
     (
         "newton.max_iter=1001",
-        "paper scenario: Newton: max_iter=1001 is invalid; expected an integer from 1 "
-        "to 1000",
+        "paper scenario: newton.max_iter = 1001 is invalid; expected an integer from 1 to 1000",
     ),
     (
         "newton.max_iter=1000000",
-        "paper scenario: Newton: max_iter=1000000 is invalid; expected an integer from "
-        "1 to 1000",
+        "paper scenario: newton.max_iter = 1000000 is invalid; expected an integer from 1 to "
+        "1000",
     ),
     (
         "newton.fd_step=0.5",
@@ -130,11 +129,12 @@ NEWTON_BOUNDS = [
     ),
     (
         "plant.substeps=1001",
-        "RK4: substeps=1001 is invalid; expected an integer from 1 to 1000",
+        "paper scenario: plant.substeps = 1001 is invalid; expected an integer from 1 to 1000",
     ),
     (
         "plant.substeps=100000",
-        "RK4: substeps=100000 is invalid; expected an integer from 1 to 1000",
+        "paper scenario: plant.substeps = 100000 is invalid; expected an integer from 1 to "
+        "1000",
     ),
 ]
 
@@ -165,8 +165,8 @@ def test_bounds_of_the_numerical_options(capsys, here, backend, override, messag
         (
             "--max-iter",
             "5000",
-            "paper scenario: Newton: max_iter=5000 is invalid; expected an integer "
-            "from 1 to 1000",
+            "paper scenario: newton.max_iter = 5000 is invalid; expected an integer from 1 to "
+            "1000",
         ),
     ],
 )

@@ -116,6 +116,10 @@ class Cable(ActuatorElement):
 
     #: the tension cannot be negative (a cable cannot push)
     unilateral: ClassVar[bool] = True
+    #: where :meth:`column` is undefined (``Model.check_pose``'s message)
+    undefined_where: ClassVar[str] = (
+        "its ends {a} and {b} coincide: a cable of zero length has no direction"
+    )
 
     a: str
     b: str

@@ -109,6 +109,8 @@ class SpringDamper(ForceElement):
     stiffness: float
     rest_length: float
     damping: float = 0.0
+    #: where :meth:`generalized_force` is undefined (``Model.check_pose``'s message)
+    undefined_where: ClassVar[str] = "its ends {a} and {b} coincide: no direction"
 
     def __post_init__(self) -> None:
         v.name("SpringDamper", "name", self.name)
@@ -349,6 +351,16 @@ class Winch(InertialElement):
             raise ModelError(f"{owner}: a = b = {self.a!r}; expected two distinct points")
         object.__setattr__(self, "radius", v.positive(owner, "radius", self.radius))
         object.__setattr__(self, "inertia", v.positive(owner, "inertia", self.inertia))
+
+    #: why :meth:`coordinate_signs` holds (``Model.check_pose``'s message)
+    sign_reason: ClassVar[str] = (
+        "the rope from {a} to {b} is radius * {drum} = {radius} m * {drum} long; its "
+        "squared constraint would also hold for a negative length"
+    )
+
+    def coordinate_signs(self) -> dict[str, int]:
+        """The drum angle is positive: the rope's length ``radius * beta`` (m)."""
+        return {self.drum: 1}
 
     def mass_matrix(self, kin: Kinematics) -> np.ndarray:
         return CoordinateInertia(self.name, self.drum, self.inertia).mass_matrix(kin)

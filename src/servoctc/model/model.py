@@ -258,6 +258,19 @@ class Model:
             for c, r in zip(self.constraints, phi_rows, strict=True)
             for k in range(r.shape[0])
         )
+        #: the constraint element of each row of phi
+        self._phi_owners = tuple(
+            c for c, r in zip(self.constraints, phi_rows, strict=True) for _ in range(r.shape[0])
+        )
+        #: (coordinate, sign, element) of every coordinate whose sign an element fixes
+        #: (an element's optional ``coordinate_signs()``: a winch's drum angle, whose rope
+        #: length radius * beta must be positive)
+        self._signs = tuple(
+            (c, sign, e)
+            for e in (*self.bodies, *self.constraints, *self.actuators, *self.outputs)
+            if callable(getattr(e, "coordinate_signs", None))
+            for c, sign in e.coordinate_signs().items()
+        )
         cols = _each(owner, "actuator", self.actuators, lambda a: a.column(kin))
         g_rows = _each(owner, "output", self.outputs, lambda o: o.expression(kin))
 
@@ -281,6 +294,8 @@ class Model:
         orient_col = ca.vertcat(*orient) if orient else ca.SX(0, 1)
         f_cols = _each(owner, "force", self.forces, lambda e: e.generalized_force(kin, qdot))
         Q_f = sum(f_cols[1:], f_cols[0]) if f_cols else ca.SX.zeros(n)
+        #: each force element's term of Q_f (columns), to name one undefined at a pose
+        self._force_terms = ca.Function("force_terms", [q, qdot], [ca.horzcat(*f_cols)])
 
         #: symbolic expressions (CasADi SX) of ``q`` and ``qdot``
         self.symbols: dict[str, ca.SX] = {
@@ -552,15 +567,53 @@ class Model:
             )
         return self.positions(q)[ref]
 
-    def check_state(
-        self, q: Any, qdot: Any | None = None, *, tol: float = 1e-8, label: str = "state"
-    ) -> None:
-        """Raise :class:`ModelError` if ``q`` (or ``qdot``) violates a geometric
-        constraint (or its velocity form ``Phi_q qdot = 0``) by more than ``tol``,
-        naming the constraint and the value."""
+    def check_pose(self, q: Any, *, label: str = "state") -> np.ndarray:
+        """``q`` as a coordinate vector, or :class:`ModelError` if it is not finite, if a
+        coordinate has the wrong sign for an element (an element's ``coordinate_signs()``:
+        a winch's rope length ``radius * beta`` must be positive), or if an element is
+        undefined there (a non-finite column of ``H(q)``, row of ``phi``, ``Phi_q``, ``g``,
+        ``g_q`` or term of ``Q_f``: a cable whose ends coincide has no direction), naming
+        the coordinate or the element."""
         q = self.coordinate_vector(q, label)
         if not np.all(np.isfinite(q)):
             raise ModelError(f"{label}: q contains non-finite values: {q}")
+        for c, sign, e in self._signs:
+            x = float(q[self.coordinates.index(c)])
+            if not x * sign > 0:
+                raise ModelError(
+                    f"{label}: {c} = {x:g} is invalid; expected {c} {'>' if sign > 0 else '<'} 0 "
+                    f"for {type(e).__name__} {e.name!r}{_why(e, 'sign_reason')}"
+                )
+        H, phi, Phi_q = self.H(q), self.phi(q), self.Phi_q(q)
+        g, g_q = self.g(q), self.g_q(q)
+        terms = np.array(self._force_terms(q, np.zeros(self.n)), dtype=float).reshape(self.n, -1)
+        checks = (
+            ("input", self.actuators, H.T, "its column of H(q)"),
+            ("constraint", self._phi_owners, phi[:, None], "its row of phi(q)"),
+            ("constraint", self._phi_owners, Phi_q, "its row of Phi_q(q)"),
+            ("output", self.outputs, g[:, None], "its g(q)"),
+            ("output", self.outputs, g_q, "its row of g_q(q)"),
+            ("force", self.forces, terms.T, "its term of Q_f(q, 0)"),
+        )
+        for kind, owners, rows, what in checks:
+            for e, row in zip(owners, rows, strict=True):
+                if not np.all(np.isfinite(row)):
+                    bad = row[~np.isfinite(row)][0]
+                    raise ModelError(
+                        f"{label}: {kind} {e.name!r} ({type(e).__name__}) is undefined at this "
+                        f"pose: {what} is {bad}{_why(e, 'undefined_where')}; start where it "
+                        "is defined"
+                    )
+        return q
+
+    def check_state(
+        self, q: Any, qdot: Any | None = None, *, tol: float = 1e-8, label: str = "state"
+    ) -> None:
+        """Raise :class:`ModelError` if ``q`` is not a pose of the model
+        (:meth:`check_pose`) or if ``q`` (or ``qdot``) violates a geometric constraint (or
+        its velocity form ``Phi_q qdot = 0``) by more than ``tol``, naming the constraint
+        and the value."""
+        q = self.check_pose(q, label=label)
         dist = dict(zip(self._distance_names, self._eval("distance_error", q).ravel(), strict=True))
         for name, val in zip(self._phi_labels, self.phi(q), strict=True):
             if abs(val) > tol:
@@ -633,6 +686,13 @@ class Geometry:
 
 #: keys of a body's description that are inertia, not geometry (see Model.with_inertia)
 _INERTIAL_KEYS = frozenset({"mass", "inertia", "inertia_about", "inertia_com"})
+
+
+def _why(element: Any, attribute: str) -> str:
+    """`` (why)`` from an element's optional text ``attribute`` (``str.format`` with its
+    ``describe()``), or ``""``."""
+    text = getattr(element, attribute, "")
+    return f" ({text.format(**element.describe())})" if text else ""
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:

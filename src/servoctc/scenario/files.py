@@ -493,6 +493,7 @@ def build_scenario(loaded: LoadedSpec, *, cache: bool = True) -> Scenario:
         )
         # the same check simulate() makes, reported now and naming the file's key
         model.check_state(scenario.q0, scenario.qdot0, tol=1e-8, label="initial_state q0")
+        model.check_pose(scenario.qd0, label="initial_state qd0")  # its task: the controller's
     except _INVALID as exc:
         raise ScenarioFileError([f"{source}: {exc}"]) from None
     _SOURCES[scenario] = LoadedSpec(_resolved(loaded, parameters, KP, KD), loaded.base_dir, source)
