@@ -36,7 +36,7 @@ from ..control.controller import project_on_task
 from ..equations import static_balance
 from ..model.linear import static_multipliers
 from ..model.model import Model
-from ..solvers import FunctionProblem, Newton
+from ..solvers import FunctionProblem, Newton, StepReport
 
 __all__ = ["Equilibrium", "equilibrium", "static_balance_function"]
 
@@ -85,15 +85,18 @@ def equilibrium(
             f"equilibrium: p has {p.size} entries; expected {l} ({model.output_names})"
         )
     q = model.coordinate_vector(guess, "equilibrium guess").copy()
-    q = project_on_task(model, q, p, tol=1e-13, max_iter=50).z  # the last iterate, met or not
-    u, lam = static_multipliers(model, q)
     fn = static_balance_function(model) if function is None else function
 
-    def fj(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        R, J = (np.array(a, dtype=float) for a in fn(w, p))
-        return R.ravel(), J
+    def solve(pk: np.ndarray, w0: np.ndarray) -> StepReport:
+        def fj(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            R, J = (np.array(a, dtype=float) for a in fn(w, pk))
+            return R.ravel(), J
 
-    rep = Newton(tol=tol, max_iter=max_iter).solve(FunctionProblem(fj), np.concatenate([q, u, lam]))
+        return Newton(tol=tol, max_iter=max_iter).solve(FunctionProblem(fj), w0)
+
+    rep = solve(p, _start(model, q, p))
+    if rep.status is not Status.OK and np.all(np.isfinite(q)):
+        rep = _continuation(model, p, q, solve) or rep
     if rep.status is Status.OK:
         w = rep.z
         return Equilibrium(
@@ -101,9 +104,48 @@ def equilibrium(
         )
     raise ConvergenceError(
         f"equilibrium: no static balance found for p = {p.tolist()} (residual "
-        f"{rep.residual:.3g}); the pose may be outside the workspace or statically "
-        "infeasible, or give a better guess",
+        f"{rep.residual:.3g}), from the guess nor along the path from its own task value; "
+        "the pose may be outside the workspace or statically infeasible, or give a better "
+        "guess",
         t=float("nan"),
         residual=rep.residual,
         iterations=max_iter,
     )
+
+
+def _start(model: Model, q: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """``w = [q, u, lambda]``: ``q`` projected on the task ``p`` by minimum-norm
+    Gauss-Newton, ``u, lambda`` from the least squares of the static balance there."""
+    q = project_on_task(model, q, p, tol=1e-13, max_iter=50).z  # the last iterate, met or not
+    if not np.all(np.isfinite(model.H(q))):  # an element undefined there: no multipliers
+        return np.concatenate([q, np.zeros(model.l + model.m)])
+    u, lam = static_multipliers(model, q)
+    return np.concatenate([q, u, lam])
+
+
+#: the continuation's smallest step in the task, as a fraction of the whole path
+_MIN_FRACTION = 1.0 / 1024
+
+
+def _continuation(model: Model, p: np.ndarray, q: np.ndarray, solve: Any) -> StepReport | None:
+    """The equilibrium of ``p`` followed from the guess ``q``'s own task value
+    ``g(q)`` along the straight path in the task, each step's Newton started at the
+    previous equilibrium (steps halved on failure, doubled on success): the minimum-norm
+    projection of a guess far from ``p`` moves only the output coordinates (a crane's
+    load, not its cart), from where Newton may diverge or meet an undefined element (a
+    spring of zero length). ``None`` if the path cannot be followed."""
+    p0 = model.g(q)
+    rep = solve(p0, _start(model, q, p0))
+    if rep.status is not Status.OK:
+        return None
+    s, ds = 0.0, 0.25
+    while s < 1.0:
+        s1 = min(1.0, s + ds)
+        step = solve(p0 + s1 * (p - p0), rep.z)
+        if step.status is Status.OK:
+            rep, s, ds = step, s1, 2.0 * ds
+        else:
+            ds /= 2.0
+            if ds < _MIN_FRACTION:
+                return None
+    return rep

@@ -400,12 +400,14 @@ def analyze(
     KP: Any = None,
     KD: Any = None,
     closed_loop: ClosedLoopMap | None = None,
+    guess: Any = None,
 ) -> StabilityAnalysis:
     """Stability of ``scenario``'s closed loop at the equilibrium of a frozen pose.
 
     ``pose`` is ``"start"``, ``"final"`` or a time ``T`` (s): the task is frozen at
-    ``p(T)`` and the loop linearised about its static equilibrium (found from the
-    scenario's desired start ``qd0``). ``KP, KD`` override the scenario's gains.
+    ``p(T)`` and the loop linearised about its static equilibrium (found from ``guess``,
+    a pose ``q``, default the scenario's desired start ``qd0``). ``KP, KD`` override the
+    scenario's gains.
 
     >>> from servoctc.cases.acroboter_planar import paper_scenario
     >>> a = analyze(paper_scenario(), "start")
@@ -415,7 +417,8 @@ def analyze(
     label, T = resolve_pose(scenario, pose)
     cmap = _scenario_map(scenario, KP, KD) if closed_loop is None else closed_loop
     p = scenario.reference(T)
-    return analyze_equilibrium(cmap, p, scenario.qd0, pose=label, KP=KP, KD=KD)
+    guess = scenario.qd0 if guess is None else guess
+    return analyze_equilibrium(cmap, p, guess, pose=label, KP=KP, KD=KD)
 
 
 def pose_grid(scenario: Scenario, levels: int = 3, *, samples: int = 0) -> np.ndarray:

@@ -25,7 +25,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .._core.bounds import WORK_BOUNDS
-from .._core.errors import ConfigError
+from .._core.errors import ConfigError, ModelError
 from .._version import __version__
 from ..control.controller import gain_matrix
 from ..scenario.gains_file import GainSet, matrix_entries, read_gains, write_gains
@@ -55,8 +55,13 @@ def _closed_loop(scenario: Scenario) -> ClosedLoopMap:
     return ClosedLoopMap(scenario.controller(), scenario.plant())
 
 
-def _grid_points(scenario: Scenario, cmap: ClosedLoopMap, grid: np.ndarray) -> list:
-    pts, guess = [], scenario.qd0
+def _grid_points(
+    scenario: Scenario, cmap: ClosedLoopMap, grid: np.ndarray, guess: Any = None
+) -> list:
+    """The equilibria of the poses of ``grid`` (rows of ``p``), each from the previous
+    one's (the first from ``guess``, default the scenario's desired start ``qd0``), with
+    the one-step map's rest point of each."""
+    pts, guess = [], scenario.qd0 if guess is None else guess
     for p in grid:
         eq = equilibrium(scenario.model, p, guess, function=cmap.static_function)
         guess = eq.q
@@ -140,7 +145,13 @@ def _lqr_gains(scenario: Scenario, plant: Any, eq: Any, r: float) -> tuple[np.nd
     G = np.vstack([md.g_q(eq.q), Phi])
     V = sl.null_space(G)
     S = np.hstack([md.H(eq.q), -Phi.T, -(md.M @ V)])
-    L = np.linalg.inv(S)[:l]
+    try:
+        L = np.linalg.inv(S)[:l]
+    except np.linalg.LinAlgError:
+        raise ModelError(
+            "[H, -Phi_q^T, -M V] is singular (an input drives the task's internal motion V "
+            "directly, so the controller's answer to a PD force is not unique)"
+        ) from None
     Lp = np.linalg.pinv(L)
     KP, KD = Lp @ Kq, Lp @ Kv
     for Kx in (KP, KD):  # round-off entries (rows the input cannot see) to exact zeros
@@ -159,6 +170,7 @@ def tune(
     target: float = 0.995,
     design_poses: Any = ("start", "middle", "final"),
     r_values: Any = (3e-3, 1e-3, 5e-4),
+    guess: Any = None,
 ) -> TuningResult:
     """Gains minimising the largest spectral radius over the workspace grid.
 
@@ -178,8 +190,15 @@ def tune(
     cannot damp the connector's horizontal swing (``x2``, the zero dynamics of the
     task) below ``|mu| ~ 0.9995`` per step, the full LQR matrices can.
 
-    The grid is ``pose_grid(scenario, levels, samples=samples)``. The provenance
-    records the grid, the method, the radii and whether ``target`` was met.
+    The grid is ``pose_grid(scenario, levels, samples=samples)``; its static equilibria
+    are found from ``guess`` (a pose ``q``, default the scenario's desired start ``qd0``;
+    :func:`~servoctc.analysis.equilibrium`). The provenance records the grid, the method,
+    the radii and whether ``target`` was met.
+
+    ``method="lqr"`` needs the linearised controller's map from a generalised force to
+    the inputs (``[H, -Phi_q^T, -M V]^-1``): where an input drives the task's internal
+    motion ``V`` directly (a crane's cart, the last mass of a chain) it is singular, and
+    the method is refused (ModelError) in favour of ``"diagonal"``.
     """
     if method not in ("lqr", "diagonal"):
         raise ConfigError(f"tune: method={method!r} is invalid; expected 'lqr' or 'diagonal'")
@@ -192,9 +211,9 @@ def tune(
     scenario.model.require_square("gain design (tune)")
     cmap = _closed_loop(scenario)
     grid = pose_grid(scenario, levels, samples=samples)
-    pts = _grid_points(scenario, cmap, grid)
+    pts = _grid_points(scenario, cmap, grid, guess)
     if method == "lqr":
-        KP, KD, r0, r1, evals, how = _tune_lqr(scenario, cmap, pts, design_poses, r_values)
+        KP, KD, r0, r1, evals, how = _tune_lqr(scenario, cmap, pts, design_poses, r_values, guess)
     else:
         KP, KD, r0, r1, evals, how = _tune_diagonal(scenario, cmap, pts, values, sweeps, target)
     # verify: the radii of the returned matrices, from the exact one-step map again
@@ -205,23 +224,51 @@ def tune(
 
 
 def _tune_lqr(
-    scenario: Scenario, cmap: ClosedLoopMap, pts: list, design_poses: Any, r_values: Any
+    scenario: Scenario,
+    cmap: ClosedLoopMap,
+    pts: list,
+    design_poses: Any,
+    r_values: Any,
+    guess: Any = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int, dict[str, Any]]:
     """``(KP, KD, radii before, radii after, evaluations, provenance)`` of the best LQR
-    design over ``design_poses`` x ``r_values``."""
+    design over ``design_poses`` x ``r_values`` (the equilibria from ``guess``, default
+    ``qd0``); a ModelError when no design pose admits one."""
     md = scenario.model
+    guess = scenario.qd0 if guess is None else guess
     r0 = _radii(cmap, pts, scenario.KP, scenario.KD)
     best = None
     evals = 1
+    why: dict[str, str] = {}
     for pose in design_poses:
         T = scenario.t_final / 2 if pose == "middle" else resolve_pose(scenario, pose)[1]
-        eq = equilibrium(md, scenario.reference(T), scenario.qd0, function=cmap.static_function)
+        eq = equilibrium(md, scenario.reference(T), guess, function=cmap.static_function)
         for r in r_values:
-            KP, KD = _lqr_gains(scenario, cmap.plant, eq, float(r))
+            try:
+                KP, KD = _lqr_gains(scenario, cmap.plant, eq, float(r))
+            except ModelError as exc:  # the realisation: the same at every r
+                why[str(pose)] = str(exc)
+                break
+            except np.linalg.LinAlgError:
+                why[str(pose)] = f"the discrete Riccati equation has no solution for r = {r:g}"
+                continue
             rad = _radii(cmap, pts, KP, KD)
             evals += 1
             if best is None or rad.max() < best[0].max():
                 best = (rad, KP, KD, pose, float(r))
+    if best is None:
+        by: dict[str, list[str]] = {}
+        for pose, text in why.items():
+            by.setdefault(text, []).append(pose)
+        reasons = "; ".join(
+            f"at the {_and(poses)} pose{'s' if len(poses) > 1 else ''} {text}"
+            for text, poses in by.items()
+        )
+        raise ModelError(
+            f"tune: the LQR design cannot be realised through the servo-constraint controller "
+            f"on model {md.name!r}: {reasons}; use method='diagonal' (servoctc tune --method "
+            "diagonal)"
+        )
     rad, KP, KD, pose, r = best
     how = {
         "method": (
@@ -233,6 +280,11 @@ def _tune_lqr(
         "candidates": f"poses {list(design_poses)} x r {list(r_values)}",
     }
     return KP, KD, r0, rad, evals, how
+
+
+def _and(words: list[str]) -> str:
+    """``"a, b and c"``."""
+    return words[0] if len(words) == 1 else f"{', '.join(words[:-1])} and {words[-1]}"
 
 
 def _tune_diagonal(

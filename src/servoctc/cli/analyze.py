@@ -4,6 +4,7 @@ dynamics of the task (``--zero-dynamics``)."""
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 from typing import Annotated
 
@@ -24,6 +25,43 @@ def _pose(value: str) -> str | float:
     if not t >= 0:
         raise typer.BadParameter(f"{value!r} is invalid; expected a time >= 0 s")
     return t
+
+
+def parse_guess(sc, text: str | None):
+    """``--guess "xc=2, xL=2"``: the scenario's desired start ``qd0`` with the named
+    coordinates replaced (m or rad), the start of the static-equilibrium solve; ``None``
+    without the option."""
+    if text is None:
+        return None
+    q = sc.qd0.copy()
+    coords = sc.model.coordinates
+    for item in filter(None, (s.strip() for s in text.split(","))):
+        name, eq, value = item.partition("=")
+        name = name.strip()
+        if not eq or name not in coords:
+            raise typer.BadParameter(
+                f"{item!r} is invalid; expected COORDINATE=VALUE with a coordinate of "
+                f"{list(coords)}",
+                param_hint="'--guess'",
+            )
+        try:
+            x = float(value)
+        except ValueError:
+            x = float("nan")
+        if not math.isfinite(x):
+            raise typer.BadParameter(
+                f"{item!r} is invalid; expected a finite number for {name}",
+                param_hint="'--guess'",
+            )
+        q[coords.index(name)] = x
+    return q
+
+
+#: the help of ``--guess`` (analyze, tune)
+GUESS_HELP = (
+    "Start of the static-equilibrium solve: COORDINATE=VALUE, ... (the others from the "
+    "desired start qd0)."
+)
 
 
 def scenario_with_gains(scenario, gains: Path | None, *, any_h: bool = False):
@@ -69,6 +107,7 @@ def analyze(
     any_h: Annotated[
         bool, typer.Option("--any-h", help="Accept gains designed for another step h.")
     ] = False,
+    guess: Annotated[str | None, typer.Option("--guess", help=GUESS_HELP)] = None,
     zero_dynamics: Annotated[
         bool,
         typer.Option(
@@ -97,7 +136,7 @@ def analyze(
     if zero_dynamics:
         _zero_dynamics(sc, p, as_json)
         return
-    a = run_analysis(sc, p)
+    a = run_analysis(sc, p, guess=parse_guess(sc, guess))
     if plot is not None:
         a.plot().savefig(plot, dpi=120)
     d = a.to_dict(modes=modes)

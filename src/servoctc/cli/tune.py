@@ -10,6 +10,7 @@ from typing import Annotated
 import typer
 
 from ._app import Failed, app, resolve_scenario
+from .analyze import GUESS_HELP, parse_guess
 
 
 class Method(StrEnum):
@@ -54,6 +55,7 @@ def tune(
     as_json: Annotated[
         bool, typer.Option("--json", help="Print one JSON object (the gains included).")
     ] = False,
+    guess: Annotated[str | None, typer.Option("--guess", help=GUESS_HELP)] = None,
 ) -> None:
     """Design gains for a stable loop over the task's workspace; write a gains file.
 
@@ -74,7 +76,13 @@ def tune(
         )
     sc = resolve_scenario(scenario_path)
     res = run_tune(
-        sc, method=method.value, levels=levels, samples=samples, sweeps=sweeps, target=target
+        sc,
+        method=method.value,
+        levels=levels,
+        samples=samples,
+        sweeps=sweeps,
+        target=target,
+        guess=parse_guess(sc, guess),
     )
     if not res.target_met:
         raise Failed(
