@@ -3,7 +3,7 @@ coordinates."""
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, ClassVar, Literal
 
@@ -204,7 +204,7 @@ class RigidBody2D(InertialElement):
                 f"the centre of mass (m |r_C|^2 = {steiner:.6g}); give a larger inertia or "
                 "inertia_about='com'"
             )
-        ev = np.linalg.eigvalsh(self.body_mass_matrix())
+        ev = _eigenvalues(owner, self.body_mass_matrix, self.com)
         if ev[0] <= 1e-12 * ev[-1]:
             raise ModelError(
                 f"{owner}: mass matrix is not positive definite (eigenvalues {ev[0]:.3g} .. "
@@ -589,7 +589,7 @@ class RigidBody3D(InertialElement):
                 "vector out of their plane"
             )
         object.__setattr__(self, "local_points", _local_points(owner, self.local_points, 3))
-        ev = np.linalg.eigvalsh(self.body_mass_matrix())
+        ev = _eigenvalues(owner, self.body_mass_matrix, self.com)
         if ev[0] <= 1e-12 * ev[-1]:
             raise ModelError(
                 f"{owner}: mass matrix is not positive definite (eigenvalues {ev[0]:.3g} .. "
@@ -809,19 +809,36 @@ class RigidBody3D(InertialElement):
                 inertia = [ctx.vector(f"inertia[{k}]", r, 3) for k, r in enumerate(inertia)]
             else:
                 inertia = ctx.vector("inertia", inertia, 3)
-            local = {}
-            for k, p in self.local_points.items():
-                if "." in k or not k.strip():
-                    raise ctx.fail(
-                        "local point names must be non-empty and contain no '.'",
-                        f"local_points.{k}",
-                    )
-                local[k] = ctx.vector(f"local_points.{k}", p, 3)
+            local = {  # identifiers, as a planar body's (names reach generated code)
+                ctx.ident(f"local_points.{k}", k): ctx.vector(f"local_points.{k}", p, 3)
+                for k, p in self.local_points.items()
+            }
             return ctx.make(
                 RigidBody3D, ctx.name, pts, vec, xs, ub, mass, com, inertia, local_points=local
             )
 
     file_section: ClassVar[str] = "spatial_bodies"
+
+
+def _eigenvalues(
+    owner: str, mass_matrix: Callable[[], np.ndarray], com: tuple[float, ...]
+) -> np.ndarray:
+    """The eigenvalues of a body's mass matrix (ascending), or a ModelError when it is
+    not a finite matrix whose eigenvalues can be computed: its entries (``m |x_C|^2`` and
+    the like) overflow for a centre of mass or local points far outside a float's
+    square root."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        M = mass_matrix()
+    if np.all(np.isfinite(M)):
+        try:
+            return np.linalg.eigvalsh(M)
+        except np.linalg.LinAlgError:
+            pass
+    raise ModelError(
+        f"{owner}: the mass matrix overflows (com = {[float(x) for x in com]} m: m |x_C|^2 "
+        "and the like are not finite numbers); expected a centre of mass and local points "
+        "near the body (m)"
+    )
 
 
 def _numeric(value: object) -> bool:

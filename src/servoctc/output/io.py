@@ -21,7 +21,7 @@ from .._core.errors import ConfigError, ModelError
 from .._core.fastcall import mapped
 from .._core.jsonsafe import json_safe
 from .._version import __version__
-from ..scenario.files import build_model, builtin_spec, load_scenario
+from ..scenario.files import build_model, builtin_spec, read_toml, validate_spec
 from ..scenario.library import builtin_scenarios
 from ..scenario.registry import BUILTIN_MODELS
 from ..scenario.spec import ModelSpec
@@ -351,7 +351,9 @@ def _model_for_run(path: Path, meta: dict[str, Any]) -> Model:
     resolved = Path(path) / "scenario.toml"
     if resolved.is_file():
         try:
-            model = load_scenario(resolved).model
+            # the model only (the run's own scenario, whatever else it says)
+            spec = validate_spec(read_toml(resolved), str(resolved))
+            model, _ = build_model(spec.model, resolved.parent, source=str(resolved))
         except (ConfigError, ModelError) as exc:
             lines = getattr(exc, "errors", None) or [str(exc)]
             raise ConfigError(

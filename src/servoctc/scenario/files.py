@@ -160,6 +160,7 @@ __all__ = [
     "build_scenario",
     "builtin_scenario",
     "builtin_spec",
+    "check_phases",
     "file_builtin_models",
     "get_path",
     "h_mismatch",
@@ -246,8 +247,31 @@ def load_spec(
     else:
         path = Path(path)
         raw, base_dir, source = read_toml(path), path.parent, str(path)
-    raw = apply_overrides(raw, overrides)
-    return LoadedSpec(validate_spec(raw, source), base_dir, source)
+    spec = validate_spec(apply_overrides(raw, overrides), source)
+    own = raw.get("t_final")
+    own = own if isinstance(own, int | float) and not isinstance(own, bool) else spec.t_final
+    check_phases(spec.phases, max(float(own), spec.t_final), source)
+    if spec.phases and spec.phases[-1] > spec.t_final:  # a shorter t_final: the phases cut
+        kept = [b for b in spec.phases if b <= spec.t_final] or [0.0]
+        spec = spec.model_copy(update={"phases": kept})
+    return LoadedSpec(spec, base_dir, source)
+
+
+def check_phases(phases: Iterable[Any], t_final: float, source: str) -> None:
+    """Refuse phase boundaries beyond ``t_final`` (s), the scenario file's own end (a
+    shorter ``--t-final`` on the command line cuts the phases instead: the caller passes
+    the longer of the two)."""
+    phases = list(phases)
+    numbers = [b for b in phases if isinstance(b, int | float) and not isinstance(b, bool)]
+    if any(b > t_final * (1 + 1e-12) for b in numbers):
+        errs = ErrorCollector(source)
+        errs.add(
+            ("phases",),
+            f"expected boundaries <= t_final = {t_final:g} s (the run ends there; a shorter "
+            "--t-final on the command line cuts the phases)",
+            phases,
+        )
+        errs.raise_if_any()
 
 
 def h_mismatch(designed: float | None, h: float, where: str, *, override: str, allow: bool) -> None:

@@ -169,7 +169,8 @@ def build_model(
         if not path.is_file():
             errs.add(
                 ("model", "file"),
-                f"expected a model file (TOML, see docs/models.md); {path} does not exist",
+                f"expected a model file (TOML, see docs/models.md); {path} "
+                + ("is a folder" if path.is_dir() else "does not exist"),
                 spec.file,
             )
             errs.raise_if_any()

@@ -59,6 +59,7 @@ from ..scenario.errors import ErrorCollector, ScenarioFileError
 from ..scenario.files import (
     LoadedSpec,
     build_scenario,
+    check_phases,
     read_toml,
     scenario_to_toml,
     validate_spec,
@@ -408,6 +409,9 @@ def _base_scenario(
     that each relative or offset draw has a number to start from."""
     base_path = folder / spec.base
     base_raw = read_toml(base_path, "base scenario")
+    own, phases = base_raw.get("t_final"), base_raw.get("phases")
+    if isinstance(own, int | float) and not isinstance(own, bool) and isinstance(phases, list):
+        check_phases(phases, float(own), str(base_path))  # the base file's own (cases cut them)
     try:
         base_raw = apply_overrides(base_raw, spec.fixed.items())
     except _INPUT_ERRORS as exc:
