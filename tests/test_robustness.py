@@ -120,8 +120,7 @@ NEWTON_BOUNDS = [
     ),
     (
         "newton.max_iter=1000000",
-        "paper scenario: newton.max_iter = 1000000 is invalid; expected an integer from 1 to "
-        "1000",
+        "paper scenario: newton.max_iter = 1000000 is invalid; expected an integer from 1 to 1000",
     ),
     (
         "newton.fd_step=0.5",
@@ -133,8 +132,7 @@ NEWTON_BOUNDS = [
     ),
     (
         "plant.substeps=100000",
-        "paper scenario: plant.substeps = 100000 is invalid; expected an integer from 1 to "
-        "1000",
+        "paper scenario: plant.substeps = 100000 is invalid; expected an integer from 1 to 1000",
     ),
 ]
 
@@ -165,8 +163,7 @@ def test_bounds_of_the_numerical_options(capsys, here, backend, override, messag
         (
             "--max-iter",
             "5000",
-            "paper scenario: newton.max_iter = 5000 is invalid; expected an integer from 1 to "
-            "1000",
+            "paper scenario: newton.max_iter = 5000 is invalid; expected an integer from 1 to 1000",
         ),
     ],
 )
@@ -1898,3 +1895,432 @@ def test_a_sweep_counts_the_cases_whose_cables_would_push(capsys, here):
     )
     assert cli(capsys, "sweep", "sb.toml", "--out", "sb", "--executor", "serial", "-q") == (0, [])
     assert SweepStore.open("sb").read()["pushing_cables"].tolist() == [0, 0]
+
+
+# == issue 25: bounds at the file boundary, one line naming the key ======================
+def _scenario(name: str) -> str:
+    """The shipped scenario ``name`` copied into the working folder (messages name it
+    relatively)."""
+    Path(f"{name}.toml").write_text((ROOT / "scenarios" / f"{name}.toml").read_text())
+    return f"{name}.toml"
+
+
+BOUNDED_MAGNITUDES = [
+    # soft weights and levels whose effective weight underflowed to 0 (z_SU fell 77 m)
+    (
+        "servo_constraints.z_SU.level=100",
+        "servo_constraints.z_SU.level = 100 is invalid; expected an integer from 1 to 10",
+    ),
+    (
+        "servo_constraints.z_SU.weight=1e-320",
+        "servo_constraints.z_SU.weight = 1e-320 is invalid; expected a number from 1e-12 to 1e+12",
+    ),
+    # huge values: overflow warnings and misleading numerical messages before
+    (
+        "servo_constraints.z_SU.weight=1e308",
+        "servo_constraints.z_SU.weight = 1e+308 is invalid; expected a number from 1e-12 to 1e+12",
+    ),
+    ("bounded.epsilon=1e300", "bounded.epsilon = 1e+300 is invalid; expected a number from 0 to 1"),
+    (
+        "bounded.input_weights.F_1=1e300",
+        "bounded.input_weights.F_1 = 1e+300 is invalid; expected a number from 0 to 1e+06",
+    ),
+    (
+        "input_limits.min_tension=1e300",
+        "input_limits.min_tension = 1e+300 is invalid; expected a number from -1e+09 to 1e+09",
+    ),
+    (
+        "bounded.level_ratio=1e-310",
+        "bounded.level_ratio = 1e-310 is invalid; expected a number from 1 to 1e+08",
+    ),
+    (
+        "bounded.u_ref.F_2=-1e12",
+        "bounded.u_ref.F_2 = -1000000000000.0 is invalid; expected a number from -1e+09 to 1e+09",
+    ),
+    (
+        "bounded.step_tol=1.0",
+        "bounded.step_tol = 1.0 is invalid; expected a number > 0 and <= 0.001",
+    ),
+]
+
+
+@pytest.mark.parametrize(("override", "message"), BOUNDED_MAGNITUDES)
+def test_bounded_solver_numbers_are_bounded_at_the_file(capsys, here, override, message):
+    s = _scenario("paper_bounded")
+    args = ["run", s, "--set", override, "--no-figure", "-q", "--out", "x"]
+    expect(capsys, args, 2, f"{s}: {message}")
+    assert not Path("x").exists()
+
+
+def test_every_effective_soft_weight_is_a_normal_number():
+    """In code too: the levels and weights in their ranges, and the effective weight
+    ``weight * level_ratio^-(level - 1) / h^4`` a normal positive float (here a step of
+    1e60 s makes it 1e-324: 0)."""
+    from servoctc.solvers import Bounded
+
+    soft = {"z_SU": {"level": 10, "weight": 1e-12}}
+    assert Bounded(priorities=soft, level_ratio=1e8, h=0.01).priorities == (("z_SU", 10, 1e-12),)
+    with pytest.raises(ConfigError) as exc:
+        Bounded(priorities=soft, level_ratio=1e8, h=1e60)
+    assert str(exc.value) == (
+        "Bounded: the effective weight of soft servo-constraint 'z_SU', weight * "
+        "level_ratio^-(level - 1) / h^4 = 1e-12 * 1e+08^-9 / 1e+60^4 = 0, is not a normal "
+        "positive number (the constraint would be ignored or swamp the QP); give it a larger "
+        "weight or a lower level, or a smaller level_ratio"
+    )
+    for kwargs, message in (
+        (
+            {"priorities": {"z_SU": {"level": 11, "weight": 1.0}}},
+            "Bounded: priorities['z_SU']={'level': 11, 'weight': 1.0} is invalid; the level "
+            "must be an integer from 1 to 10 (1 = most important)",
+        ),
+        (
+            {"priorities": {"z_SU": {"level": 1, "weight": 1e-320}}},
+            "Bounded: priorities['z_SU'].weight=1e-320 is invalid; expected a number from "
+            "1e-12 to 1e+12",
+        ),
+        ({"epsilon": 2.0}, "Bounded: epsilon=2.0 is invalid; expected a number from 0 to 1"),
+        (
+            {"lower": {"F_1": 1e300}},
+            "Bounded: lower['F_1']=1e+300 is invalid; expected a number from -1e+09 to 1e+09",
+        ),
+    ):
+        with pytest.raises(ConfigError) as exc:
+            Bounded(**kwargs)
+        assert str(exc.value) == message
+
+
+def test_the_work_bounds_are_one_table():
+    """Every option that sets work reads its bound from WORK_BOUNDS: the public constants
+    are its entries, and the MuJoCo plant (unbounded: 2,000,000 substeps hung) refuses
+    what the Baumgarte plant's integrator refuses."""
+    from servoctc._core.bounds import WORK_BOUNDS
+    from servoctc.output.animation import MAX_DPI, MIN_DPI
+    from servoctc.output.scene import MAX_FRAMES
+    from servoctc.simulation.simulate import MAX_STEPS
+    from servoctc.solvers.integrators import MAX_SUBSTEPS
+    from servoctc.solvers.newton import MAX_NEWTON_ITER
+    from servoctc.sweep.spec import MAX_CASES
+    from servoctc.trajectories import SMOOTHSTEP_MAX_ORDER
+
+    high = {k: b.high for k, b in WORK_BOUNDS.items()}
+    assert (MAX_SUBSTEPS, MAX_NEWTON_ITER, MAX_STEPS, MAX_CASES, MAX_FRAMES) == (
+        high["substeps"],
+        high["newton.max_iter"],
+        high["steps"],
+        high["sweep.cases"],
+        high["animation.frames"],
+    )
+    assert (SMOOTHSTEP_MAX_ORDER, MIN_DPI, MAX_DPI) == (
+        high["smoothstep.order"],
+        WORK_BOUNDS["animation.dpi"].low,
+        high["animation.dpi"],
+    )
+    from servoctc.inversion import InversionOptions
+    from servoctc.scenario.scenario import Scenario  # noqa: F401 - the scenario's own check
+
+    with pytest.raises(ConfigError) as exc:
+        InversionOptions(max_iter=1001)
+    assert str(exc.value) == (
+        "InversionOptions: max_iter=1001 is invalid; expected an integer from 1 to 1000"
+    )
+    pytest.importorskip("mujoco")
+    from servoctc.cases.crane import scenario
+    from servoctc.plants import MujocoPlant
+
+    with pytest.raises(ConfigError) as exc:
+        MujocoPlant(scenario().model, substeps=2_000_000)
+    assert str(exc.value) == (
+        "MujocoPlant: substeps=2000000 is invalid; expected an integer from 1 to 1000"
+    )
+
+
+@pytest.mark.parametrize("plant", ["mujoco", "baumgarte"])
+def test_plant_substeps_are_bounded_at_the_file(capsys, here, plant):
+    """``--plant mujoco --set plant.substeps=2000000`` hung with no output."""
+    s = _scenario("crane")
+    args = ["run", s, "--plant", plant, "--set", "plant.substeps=2000000", "-q", "--out", "x"]
+    expect(
+        capsys,
+        args,
+        2,
+        f"{s}: plant.substeps = 2000000 is invalid; expected an integer from 1 to 1000",
+    )
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (
+            ["tune", "--levels", "100", "--out", "g.toml"],
+            "pose grid: levels=100 for 4 varying outputs and samples=7 make 1e+08 poses, more "
+            "than 10000; choose fewer levels or samples",
+        ),
+        (
+            ["tune", "--method", "diagonal", "--sweeps", "1000", "--out", "g.toml"],
+            "tune: sweeps=1000 is invalid; expected an integer from 1 to 100",
+        ),
+    ],
+)
+def test_tune_work_is_bounded_before_any(capsys, here, args, message):
+    expect(capsys, args, 2, message)
+    assert not Path("g.toml").exists()
+
+
+# == issue 25: states against the elements' conventions ==================================
+@pytest.mark.parametrize("key", ["q0", "qd0"])
+def test_a_negative_rope_length_is_refused(capsys, here, key):
+    """``|C - L|^2 = (r beta)^2`` holds for beta = -40 too: the run ran with a rope of
+    -4 m. The winch says its drum angle is positive; the scenario checks its states."""
+    s = _scenario("crane_winch")
+    expect(
+        capsys,
+        ["run", s, "--set", f"initial_state.{key}.beta=-40", "-q", "--out", "x"],
+        2,
+        f"{s}: initial_state {key}: beta = -40 is invalid; expected beta > 0 for Winch "
+        "'hoist' (the rope from C to L is radius * beta = 0.1 m * beta long; its squared "
+        "constraint would also hold for a negative length)",
+    )
+
+
+@pytest.mark.parametrize(
+    "command", [["run", "-q", "--out", "x"], ["check"], ["analyze"], ["codegen", "--out", "c"]]
+)
+def test_a_crane_starting_with_zero_cable_length_names_the_cable(capsys, here, command):
+    """NaN in H(q0) (the cable's direction of a zero length) gave an lstsq traceback."""
+    text = Path(_scenario("crane")).read_text()
+    for old, new in (
+        ("zL = -2.0 }", "zL = 0.0 }"),
+        ("start = -2.0, rise = 0.5", "start = 0.0, rise = -0.5"),
+    ):
+        assert old in text
+        text = text.replace(old, new)
+    Path("z.toml").write_text(text)
+    expect(
+        capsys,
+        [command[0], "z.toml", *command[1:]],
+        2,
+        "z.toml: initial_state q0: input 'T' (Cable) is undefined at this pose: its column of "
+        "H(q) is nan (its ends C and L coincide: a cable of zero length has no direction); "
+        "start where it is defined",
+    )
+    assert not Path("x").exists() and not Path("c").exists()
+
+
+def test_a_spring_of_zero_length_is_named_in_code():
+    """The same check in the API (``simulate`` checks q0 with it): the chain's spring of
+    zero length has no direction."""
+    from servoctc._core.errors import ModelError
+    from servoctc.cases.mass_spring_chain import scenario
+
+    md = scenario().model
+    with pytest.raises(ModelError) as exc:
+        md.check_state([0.5, 0.5], label="q")
+    assert str(exc.value) == (
+        "q: force 'spring1' (SpringDamper) is undefined at this pose: its term of Q_f(q, 0) "
+        "is nan (its ends P1 and P2 coincide: no direction); start where it is defined"
+    )
+    md.check_state([0.5, 1.5])  # any other pose is one
+
+
+# == issue 25: tracebacks removed ========================================================
+def test_tune_refuses_an_lqr_design_the_controller_cannot_realise(capsys, here):
+    """``tune scenarios/crane_winch.toml`` (a shipped scenario) ended in a 'Singular
+    matrix' traceback: at rest the trolley's motion is the task's internal motion and the
+    trolley force drives it directly, so [H, -Phi_q^T, -M V] is singular."""
+    for name in ("crane_winch", "crane", "mass_spring_chain"):
+        expect(
+            capsys,
+            ["tune", _scenario(name), "--out", "g.toml"],
+            2,
+            "tune: the LQR design cannot be realised through the servo-constraint controller "
+            f"on model {name!r}: at the start, middle and final poses [H, -Phi_q^T, -M V] is "
+            "singular (an input drives the task's internal motion V directly, so the "
+            "controller's answer to a PD force is not unique); use method='diagonal' "
+            "(servoctc tune --method diagonal)",
+        )
+    assert not Path("g.toml").exists()
+
+
+@pytest.mark.parametrize(
+    ("name", "guess", "equilibrium"),
+    [
+        # the load hangs under the cart: xc = xL = 2 m, zL = -1.5 m
+        ("crane", None, {"xc": 2.0, "xL": 2.0, "zL": -1.5}),
+        ("crane", "xc=2", {"xc": 2.0, "xL": 2.0, "zL": -1.5}),
+        # no gravity, no force: the spring at its rest length 1 m
+        ("mass_spring_chain", None, {"x1": 1.0, "x2": 2.0}),
+    ],
+)
+def test_the_static_balance_of_a_reachable_pose_is_found(capsys, here, name, guess, equilibrium):
+    """``analyze --pose final`` said "no static balance found" (residual 49.1, or nan):
+    the projected guess moved the load, not the cart (or shrank the spring to zero); the
+    balance is now followed along the task from the guess's own pose, or from a guess."""
+    args = ["analyze", _scenario(name), "--pose", "final", "--json"]
+    assert main([*args, *(["--guess", guess] if guess else [])]) == 0
+    got = json.loads(capsys.readouterr().out)["equilibrium"]
+    assert got.keys() == equilibrium.keys()
+    np.testing.assert_allclose(list(got.values()), list(equilibrium.values()), atol=1e-9)
+
+
+@pytest.mark.parametrize(
+    ("guess", "message"),
+    [
+        (
+            "xq=2",
+            "'xq=2' is invalid; expected COORDINATE=VALUE with a coordinate of ['xc', 'xL', 'zL']",
+        ),
+        ("xc=inf", "'xc=inf' is invalid; expected a finite number for xc"),
+    ],
+)
+def test_a_bad_guess_is_one_line(capsys, here, guess, message):
+    expect(
+        capsys,
+        ["analyze", _scenario("crane"), "--guess", guess],
+        2,
+        f"Invalid value for '--guess': {message}",
+    )
+
+
+@pytest.mark.parametrize("kind", ["planar", "spatial"])
+def test_a_body_whose_mass_matrix_overflows_is_one_line(capsys, here, kind):
+    """``model show`` of a body with a centre of mass at 1e300 m: an eigvalsh
+    traceback ("Eigenvalues did not converge")."""
+    lib = ROOT / "src" / "servoctc" / "model" / "library"
+    file, key, owner, com = {
+        "planar": ("acroboter_planar", "bodies.SU", "RigidBody2D", [0.2, 0.05]),
+        "spatial": ("acroboter_spatial", "spatial_bodies.SU", "RigidBody3D", [0.0, 0.0, -0.05]),
+    }[kind]
+    text, huge = (lib / f"{file}.toml").read_text(), [1e300, *com[1:]]
+    assert f"com = {com}" in text
+    Path("m.toml").write_text(text.replace(f"com = {com}", f"com = {huge}"))
+    expect(
+        capsys,
+        ["model", "show", "m.toml"],
+        2,
+        f"m.toml: {key}: {owner} 'SU': the mass matrix overflows (com = {huge} m: m |x_C|^2 "
+        "and the like are not finite numbers); expected a centre of mass and local points "
+        "near the body (m)",
+    )
+
+
+# == issue 25: one problem, one line =====================================================
+@pytest.mark.parametrize(
+    ("edit", "message"),
+    [
+        (
+            ["--set", "input_limits.upper.F_1=-10"],  # printed twice (the solver's copy)
+            "input_limits: the bounds of input 'F_1' are infeasible: lower 5 N > upper -10 N",
+        ),
+        (
+            ["--set", "servo_constraints.x_SU={level = 1, weight = -1.0}"],
+            "servo_constraints.x_SU.weight = -1.0 is invalid; expected a number from 1e-12 to "
+            "1e+12",
+        ),
+        (  # reported under servo_constraints, without the file's key
+            ["--set", 'bounded.redundant=["F_1", "F_1"]'],
+            "bounded.redundant = ['F_1', 'F_1'] is invalid; expected distinct input names",
+        ),
+        (  # no file, no key: "Bounded: the model has 5 inputs for 5 servo-constraints..."
+            ["--set", 'bounded.redundant=["F_1"]'],
+            "bounded.redundant = ['F_1'] is invalid; expected 0 input name(s): the model has 5 "
+            "inputs for 5 servo-constraints, so there is no redundant direction to parametrise",
+        ),
+    ],
+)
+def test_a_bounded_solver_problem_is_one_line_under_its_key(capsys, here, edit, message):
+    s = _scenario("paper_bounded")
+    expect(capsys, ["run", s, *edit, "-q", "--out", "x"], 2, f"{s}: {message}")
+
+
+def test_a_redundant_choice_that_makes_the_step_singular_names_redundant(capsys, here):
+    """Both fans of one pair fixed leave that pair's opposed thrust free: the step was
+    singular, the QP's Hessian not definite, and the run ended in a Cholesky traceback."""
+    s = _scenario("spatial_6fans")
+    _scenario("spatial_gains")  # the gains file it names
+    why = (
+        "makes the step singular: with the increments of these inputs fixed, a combination "
+        "of the other inputs whose forces cancel (H(q) du = 0) is left free; name inputs "
+        "that fix every such combination, e.g. ['F_T1m', 'F_T2m', 'F_T3m'] (the inputs whose "
+        "forces repeat an earlier input's)"
+    )
+    bad = ["F_T1p", "F_T1m", "F_T2m"]
+    expect(
+        capsys,
+        ["run", s, "--set", f"bounded.redundant={json.dumps(bad)}", "-q", "--out", "x"],
+        2,
+        f"{s}: bounded.redundant = {bad!r} is invalid; it {why}",
+    )
+    from servoctc import ServoConstraintCTC
+    from servoctc.scenario.files import load_scenario
+    from servoctc.solvers import Bounded
+
+    sc = load_scenario(s)
+    with pytest.raises(ConfigError) as exc:
+        ServoConstraintCTC(sc.model, sc.KP, sc.KD, sc.h, solver=Bounded(redundant=tuple(bad)))
+    assert str(exc.value) == f"Bounded: redundant={bad!r} {why}"
+    ServoConstraintCTC(
+        sc.model, sc.KP, sc.KD, sc.h, solver=Bounded(redundant=("F_T1p", "F_T2m", "F_T3p"))
+    )
+
+
+def test_a_qp_without_a_definite_hessian_is_a_singular_step():
+    from servoctc.solvers.qp import dual_active_set
+
+    r = dual_active_set(
+        np.array([[1.0, 0.0], [0.0, -1.0]]), np.zeros(2), np.zeros((2, 0)), np.zeros(0)
+    )
+    assert r.status == "singular"
+
+
+# == issue 25: the right words ===========================================================
+def test_a_model_file_that_is_a_folder_is_called_a_folder(capsys, here):
+    Path("mf").mkdir()
+    text = Path(_scenario("crane")).read_text().replace('name = "crane"  ', 'file = "mf"  ', 1)
+    assert 'file = "mf"' in text
+    Path("c.toml").write_text(text)
+    expect(
+        capsys,
+        ["check", "c.toml"],
+        2,
+        "c.toml: model.file = 'mf' is invalid; expected a model file (TOML, see "
+        "docs/models.md); mf is a folder",
+    )
+
+
+def test_phases_beyond_the_files_own_end_are_refused(capsys, here):
+    """A file whose phases end after its own t_final is refused; a shorter --t-final on the
+    command line cuts them (the resolved scenario.toml holds the cut phases and runs)."""
+    text = Path(_scenario("crane")).read_text()
+    Path("p.toml").write_text(text.replace("phases = [0.0, 0.5, 4.5]", "phases = [0.0, 0.5, 7.5]"))
+    expect(
+        capsys,
+        ["run", "p.toml", "-q", "--out", "x"],
+        2,
+        "p.toml: phases = [0.0, 0.5, 7.5] is invalid; expected boundaries <= t_final = 6 s "
+        "(the run ends there; a shorter --t-final on the command line cuts the phases)",
+    )
+    assert main(["run", "crane.toml", "--t-final", "0.3", "--no-figure", "-q", "--out", "y"]) == 0
+    assert json.loads(Path("y/result.json").read_text())["scenario"]["phases"] == [0.0]
+    assert main(["run", "y/scenario.toml", "--no-figure", "-q", "--out", "z"]) == 0
+
+    def rows(d: str) -> list[list[str]]:  # result.csv without its wall-time column
+        lines = [ln.split(",") for ln in Path(d, "result.csv").read_text().splitlines()]
+        k = lines[0].index("step_time_s")
+        return [ln[:k] + ln[k + 1 :] for ln in lines]
+
+    assert rows("y") == rows("z") and len(rows("y")) == 32  # the header and 31 steps
+
+
+@pytest.mark.parametrize("bad", BAD_NAMES)
+def test_spatial_body_point_names_are_identifiers(capsys, here, bad):
+    lib = ROOT / "src" / "servoctc" / "model" / "library"
+    text = (lib / "acroboter_spatial.toml").read_text()
+    assert "T1 = [0.125" in text
+    Path("m.toml").write_text(text.replace("T1 = [0.125", f"{json.dumps(bad)} = [0.125", 1))
+    expect(
+        capsys,
+        ["model", "show", "m.toml"],
+        2,
+        f"m.toml: spatial_bodies.SU.local_points.{bad}: name {bad!r} {IDENT}",
+    )

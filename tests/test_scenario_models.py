@@ -155,6 +155,7 @@ def pendulum_scenario(tmp_path):
     raw["model"] = {"file": "../models/pendulum.toml", "parameters": {"L": 0.8, "m_bob": 1}}
     raw["initial_state"]["q0"]["zb"] = -0.8
     raw["t_final"] = 0.5
+    raw["phases"] = [b for b in raw["phases"] if b <= 0.5]  # within the file's own end
     import tomli_w
 
     (tmp_path / "scen").mkdir()

@@ -134,8 +134,15 @@ def test_file_built_bounded_solver_names_each_key():
         f"{path}: Newton: tol=0.01 is invalid; expected a number > 0 and <= 0.001 (a looser "
         "tolerance makes convergence meaningless)"
     ]
-    scen = load_scenario(path, ["bounded.redundant=['F_1']"])  # checked by the controller
-    with pytest.raises(ConfigError) as exc:
+    with pytest.raises(ScenarioFileError) as exc:  # the count: at the file (issue 25)
+        load_scenario(path, ["bounded.redundant=['F_1']"])
+    assert exc.value.errors == [
+        f"{path}: bounded.redundant = ['F_1'] is invalid; expected 0 input name(s): the model "
+        "has 5 inputs for 5 servo-constraints, so there is no redundant direction to "
+        "parametrise"
+    ]
+    scen = load_scenario(path).replace(solver=Bounded(redundant=("F_1",)))
+    with pytest.raises(ConfigError) as exc:  # in code: checked by the controller
         scen.controller()
     assert str(exc.value) == (
         "Bounded: the model has 5 inputs for 5 servo-constraints, so redundant must name 0 "
