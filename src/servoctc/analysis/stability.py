@@ -49,7 +49,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .._core.errors import ModelError
+from .._core.bounds import WORK_BOUNDS
+from .._core.errors import ConfigError, ModelError
 from ..control.controller import ServoConstraintCTC
 from .closed_loop_map import ClosedLoopMap
 from .equilibrium import Equilibrium, equilibrium
@@ -399,12 +400,14 @@ def analyze(
     KP: Any = None,
     KD: Any = None,
     closed_loop: ClosedLoopMap | None = None,
+    guess: Any = None,
 ) -> StabilityAnalysis:
     """Stability of ``scenario``'s closed loop at the equilibrium of a frozen pose.
 
     ``pose`` is ``"start"``, ``"final"`` or a time ``T`` (s): the task is frozen at
-    ``p(T)`` and the loop linearised about its static equilibrium (found from the
-    scenario's desired start ``qd0``). ``KP, KD`` override the scenario's gains.
+    ``p(T)`` and the loop linearised about its static equilibrium (found from ``guess``,
+    a pose ``q``, default the scenario's desired start ``qd0``). ``KP, KD`` override the
+    scenario's gains.
 
     >>> from servoctc.cases.acroboter_planar import paper_scenario
     >>> a = analyze(paper_scenario(), "start")
@@ -414,7 +417,8 @@ def analyze(
     label, T = resolve_pose(scenario, pose)
     cmap = _scenario_map(scenario, KP, KD) if closed_loop is None else closed_loop
     p = scenario.reference(T)
-    return analyze_equilibrium(cmap, p, scenario.qd0, pose=label, KP=KP, KD=KD)
+    guess = scenario.qd0 if guess is None else guess
+    return analyze_equilibrium(cmap, p, guess, pose=label, KP=KP, KD=KD)
 
 
 def pose_grid(scenario: Scenario, levels: int = 3, *, samples: int = 0) -> np.ndarray:
@@ -428,6 +432,14 @@ def pose_grid(scenario: Scenario, levels: int = 3, *, samples: int = 0) -> np.nd
     t = np.linspace(0.0, scenario.t_final, 601)
     P = scenario.reference(t)
     lo, hi = P.min(axis=0), P.max(axis=0)
+    varying = int(np.sum(hi - lo > 1e-12))
+    poses, most = float(levels) ** varying + samples, WORK_BOUNDS["tune.poses"].high
+    if poses > most:  # counted before the grid is built
+        raise ConfigError(
+            f"pose grid: levels={levels!r} for {varying} varying outputs and samples="
+            f"{samples!r} make {poses:.6g} poses, more than {most:g}; choose fewer levels "
+            "or samples"
+        )
     axes = [
         np.linspace(a, b, levels) if b - a > 1e-12 else np.array([a])
         for a, b in zip(lo, hi, strict=True)

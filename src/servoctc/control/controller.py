@@ -69,7 +69,7 @@ from ..backends.vm import VMStepProblem
 from ..equations import parametric_servo_step, servo_step, unknowns
 from ..model import Model
 from ..model.linear import static_multipliers
-from ..model.structure import redundant_inputs
+from ..model.structure import redundant_inputs, redundant_problem
 from ..solvers import STEP_SOLVERS, FunctionProblem, Newton, StepSolver
 from ..solvers.base import check_solver
 from ..trajectories import Reference
@@ -105,7 +105,13 @@ def _for_controller(solver: Any, h: float, model: Model) -> Any:
             f"so {type(solver).__name__} cannot solve it; use {use}"
         )
     hint = redundant_inputs(model) if model.redundant and solver.supports_redundant else ()
-    return solver.for_controller(h, step_layout(model), hint)
+    solver = solver.for_controller(h, step_layout(model), hint)
+    redundant = model.redundant and solver.supports_redundant
+    chosen = tuple(getattr(solver, "redundant", ()) or ()) if redundant else ()
+    why = redundant_problem(model, chosen) if chosen else ""
+    if why:
+        raise ConfigError(f"{type(solver).__name__}: redundant={list(chosen)} {why}")
+    return solver
 
 
 def project_on_task(

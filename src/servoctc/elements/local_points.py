@@ -1,14 +1,17 @@
-"""The local points of a rigid body: named body-fixed points, checked once, read-only."""
+"""What the rigid bodies share: their local points (named body-fixed points, checked once,
+read-only) and the checked eigenvalues of their mass matrices."""
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
+
+import numpy as np
 
 from .._core import validate as v
 from .._core.errors import ModelError
 
-__all__ = ["FrozenDict", "local_points_of"]
+__all__ = ["FrozenDict", "body_eigenvalues", "local_points_of"]
 
 
 class FrozenDict(dict):
@@ -38,3 +41,24 @@ def local_points_of(owner: str, value: Any, dim: int) -> Mapping[str, tuple[floa
             raise ModelError(f"{owner}: local point name 'C' is reserved for the centre of mass")
         pts[key] = v.vector(owner, f"local_points[{key!r}]", val, dim)
     return FrozenDict(pts)
+
+
+def body_eigenvalues(
+    owner: str, mass_matrix: Callable[[], np.ndarray], com: tuple[float, ...]
+) -> np.ndarray:
+    """The eigenvalues of a body's mass matrix (ascending), or a ModelError when it is
+    not a finite matrix whose eigenvalues can be computed: its entries (``m |x_C|^2`` and
+    the like) overflow for a centre of mass or local points far outside a float's
+    square root."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        M = mass_matrix()
+    if np.all(np.isfinite(M)):
+        try:
+            return np.linalg.eigvalsh(M)
+        except np.linalg.LinAlgError:
+            pass
+    raise ModelError(
+        f"{owner}: the mass matrix overflows (com = {[float(x) for x in com]} m: m |x_C|^2 "
+        "and the like are not finite numbers); expected a centre of mass and local points "
+        "near the body (m)"
+    )

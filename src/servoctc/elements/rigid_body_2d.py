@@ -15,7 +15,7 @@ from .._core.errors import ModelError
 from .base import InertialElement, Kinematics
 from .constraints import RigidDistance
 from .drawing import Drawable, Marker, Segment
-from .local_points import local_points_of
+from .local_points import body_eigenvalues, local_points_of
 from .schema import FileContext, FileEntry, Number
 
 __all__ = ["RigidBody2D"]
@@ -128,7 +128,7 @@ class RigidBody2D(InertialElement):
                 f"the centre of mass (m |r_C|^2 = {steiner:.6g}); give a larger inertia or "
                 "inertia_about='com'"
             )
-        ev = np.linalg.eigvalsh(self.body_mass_matrix())
+        ev = body_eigenvalues(owner, self.body_mass_matrix, self.com)
         if ev[0] <= 1e-12 * ev[-1]:
             raise ModelError(
                 f"{owner}: mass matrix is not positive definite (eigenvalues {ev[0]:.3g} .. "

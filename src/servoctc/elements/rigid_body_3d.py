@@ -15,7 +15,7 @@ from .._core.errors import ModelError
 from .base import InertialElement, Kinematics
 from .constraints import NaturalConstraints3D
 from .drawing import Drawable, Marker, Polygon
-from .local_points import local_points_of
+from .local_points import body_eigenvalues, local_points_of
 from .schema import FileContext, FileEntry, Number
 
 __all__ = ["RigidBody3D"]
@@ -159,7 +159,7 @@ class RigidBody3D(InertialElement):
                 "vector out of their plane"
             )
         object.__setattr__(self, "local_points", local_points_of(owner, self.local_points, 3))
-        ev = np.linalg.eigvalsh(self.body_mass_matrix())
+        ev = body_eigenvalues(owner, self.body_mass_matrix, self.com)
         if ev[0] <= 1e-12 * ev[-1]:
             raise ModelError(
                 f"{owner}: mass matrix is not positive definite (eigenvalues {ev[0]:.3g} .. "
@@ -379,14 +379,10 @@ class RigidBody3D(InertialElement):
                 inertia = [ctx.vector(f"inertia[{k}]", r, 3) for k, r in enumerate(inertia)]
             else:
                 inertia = ctx.vector("inertia", inertia, 3)
-            local = {}
-            for k, p in self.local_points.items():
-                if "." in k or not k.strip():
-                    raise ctx.fail(
-                        "local point names must be non-empty and contain no '.'",
-                        f"local_points.{k}",
-                    )
-                local[k] = ctx.vector(f"local_points.{k}", p, 3)
+            local = {  # identifiers, as a planar body's (names reach generated code)
+                ctx.ident(f"local_points.{k}", k): ctx.vector(f"local_points.{k}", p, 3)
+                for k, p in self.local_points.items()
+            }
             return ctx.make(
                 RigidBody3D, ctx.name, pts, vec, xs, ub, mass, com, inertia, local_points=local
             )

@@ -78,6 +78,7 @@ from ..backends.base import step_layout
 from ..control.controller import describe_gains, gain_matrix
 from ..control.options import Baumgarte
 from ..model.model import Model
+from ..model.structure import redundant_problem
 from ..simulation.limits import InputLimits
 from ..solvers import TableContext
 from ..solvers.registry import solver_tables, step_solver
@@ -160,6 +161,7 @@ __all__ = [
     "build_scenario",
     "builtin_scenario",
     "builtin_spec",
+    "check_phases",
     "file_builtin_models",
     "get_path",
     "h_mismatch",
@@ -246,8 +248,31 @@ def load_spec(
     else:
         path = Path(path)
         raw, base_dir, source = read_toml(path), path.parent, str(path)
-    raw = apply_overrides(raw, overrides)
-    return LoadedSpec(validate_spec(raw, source), base_dir, source)
+    spec = validate_spec(apply_overrides(raw, overrides), source)
+    own = raw.get("t_final")
+    own = own if isinstance(own, int | float) and not isinstance(own, bool) else spec.t_final
+    check_phases(spec.phases, max(float(own), spec.t_final), source)
+    if spec.phases and spec.phases[-1] > spec.t_final:  # a shorter t_final: the phases cut
+        kept = [b for b in spec.phases if b <= spec.t_final] or [0.0]
+        spec = spec.model_copy(update={"phases": kept})
+    return LoadedSpec(spec, base_dir, source)
+
+
+def check_phases(phases: Iterable[Any], t_final: float, source: str) -> None:
+    """Refuse phase boundaries beyond ``t_final`` (s), the scenario file's own end (a
+    shorter ``--t-final`` on the command line cuts the phases instead: the caller passes
+    the longer of the two)."""
+    phases = list(phases)
+    numbers = [b for b in phases if isinstance(b, int | float) and not isinstance(b, bool)]
+    if any(b > t_final * (1 + 1e-12) for b in numbers):
+        errs = ErrorCollector(source)
+        errs.add(
+            ("phases",),
+            f"expected boundaries <= t_final = {t_final:g} s (the run ends there; a shorter "
+            "--t-final on the command line cuts the phases)",
+            phases,
+        )
+        errs.raise_if_any()
 
 
 def h_mismatch(designed: float | None, h: float, where: str, *, override: str, allow: bool) -> None:
@@ -393,6 +418,12 @@ def _step_solver(
     except _INVALID as exc:
         raise ScenarioFileError([f"{source}: {exc}"]) from None
     errs.raise_if_any()
+    redundant = tuple(getattr(solver, "redundant", ()) or ())
+    if model.redundant and chosen.supports_redundant and redundant:
+        why = redundant_problem(model, redundant)  # what the controller would refuse
+        if why:
+            errs.add((chosen.options_table, "redundant"), f"it {why}", list(redundant))
+            errs.raise_if_any()
     return solver
 
 
@@ -487,6 +518,7 @@ def build_scenario(loaded: LoadedSpec, *, cache: bool = True) -> Scenario:
         )
         # the same check simulate() makes, reported now and naming the file's key
         model.check_state(scenario.q0, scenario.qdot0, tol=1e-8, label="initial_state q0")
+        model.check_pose(scenario.qd0, label="initial_state qd0")  # its task: the controller's
     except _INVALID as exc:
         raise ScenarioFileError([f"{source}: {exc}"]) from None
     _SOURCES[scenario] = LoadedSpec(_resolved(loaded, parameters, KP, KD), loaded.base_dir, source)

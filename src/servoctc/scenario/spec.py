@@ -11,6 +11,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import Field, create_model, model_validator
 
+from .._core.bounds import MAGNITUDES, WORK_BOUNDS
 from .._core.schema import NonNegative, Positive, StrictSpec
 from ..solvers.bounded import BoundedSpec, ServoPrioritySpec
 from ..solvers.newton import NewtonSpec
@@ -49,6 +50,12 @@ __all__ = [
 Vector = list[float] | dict[str, float]
 #: a gain: a number, a diagonal (list or table) or a matrix (list of rows)
 Gain = float | list[float] | list[list[float]] | dict[str, float]
+
+
+#: ``[plant] substeps``: bounded (:data:`~servoctc._core.bounds.WORK_BOUNDS`)
+_Substeps = WORK_BOUNDS["substeps"].schema
+#: an input's value or bound, N (or N m): bounded (:data:`~servoctc._core.bounds.MAGNITUDES`)
+_Input = MAGNITUDES["input"].schema
 
 
 # -- the sections of a scenario file -----------------------------------------------------
@@ -116,17 +123,17 @@ class PlantTableSpec(StrictSpec):
     #: the MuJoCo plant's cables cannot push (ctrlrange >= 0); false: either sign, like
     #: the Baumgarte plant's
     unilateral_cables: bool = True
-    substeps: Annotated[int, Field(ge=1)] = 1
+    substeps: _Substeps = 1
     baumgarte: BaumgarteSpec = Field(default_factory=BaumgarteSpec)
 
 
 class InputLimitsSpec(StrictSpec):
     """``[input_limits]``: :class:`~servoctc.InputLimits` (N). Absent: no limits."""
 
-    min_tension: float | None = 0.0
-    max_abs: dict[str, Positive] = Field(default_factory=dict)
-    lower: dict[str, float] = Field(default_factory=dict)
-    upper: dict[str, float] = Field(default_factory=dict)
+    min_tension: _Input | None = 0.0
+    max_abs: dict[str, Annotated[_Input, Field(gt=0)]] = Field(default_factory=dict)
+    lower: dict[str, _Input] = Field(default_factory=dict)
+    upper: dict[str, _Input] = Field(default_factory=dict)
     on_violation: Literal["record", "raise"] = "record"
 
 

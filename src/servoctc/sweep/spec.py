@@ -53,11 +53,13 @@ from typing import Annotated, Any, Literal
 import numpy as np
 from pydantic import Field, ValidationError, model_validator
 
+from .._core.bounds import WORK_BOUNDS
 from .._core.errors import ConfigError, ModelError
 from ..scenario.errors import ErrorCollector, ScenarioFileError
 from ..scenario.files import (
     LoadedSpec,
     build_scenario,
+    check_phases,
     read_toml,
     scenario_to_toml,
     validate_spec,
@@ -69,7 +71,7 @@ from ..scenario.spec import StrictSpec
 __all__ = ["Sweep", "SweepSpec", "load_sweep"]
 
 #: the most cases one sweep may define
-MAX_CASES = 10_000_000
+MAX_CASES = int(WORK_BOUNDS["sweep.cases"].high)
 #: how many cases (and grid points with their scenario) a :class:`Sweep` remembers
 CASE_MEMO_SIZE = 64
 GRID_MEMO_SIZE = 16
@@ -407,6 +409,9 @@ def _base_scenario(
     that each relative or offset draw has a number to start from."""
     base_path = folder / spec.base
     base_raw = read_toml(base_path, "base scenario")
+    own, phases = base_raw.get("t_final"), base_raw.get("phases")
+    if isinstance(own, int | float) and not isinstance(own, bool) and isinstance(phases, list):
+        check_phases(phases, float(own), str(base_path))  # the base file's own (cases cut them)
     try:
         base_raw = apply_overrides(base_raw, spec.fixed.items())
     except _INPUT_ERRORS as exc:
