@@ -135,9 +135,9 @@ def shell_commands(text: str) -> list[str]:
     for raw in text.splitlines():
         line = strip_comment(raw)
         if line.endswith("\\"):
-            cur += line[:-1] + " "
+            cur += line[:-1].strip() + " "
             continue
-        cmd = (cur + line).strip()
+        cmd = (cur + line.strip()).strip()
         cur = ""
         if cmd:
             cmds.append(cmd)
@@ -353,7 +353,7 @@ def test_harness_parses_commands():
     )
     assert shell_commands(text) == [
         "servoctc run --out out/a",
-        "servoctc report out/a  -o 'x # y.html'",
+        "servoctc report out/a -o 'x # y.html'",
     ]
     assert console_commands("$ a  # c\nline 1\n\n$ b\n") == [("a", "line 1\n"), ("b", "")]
     assert skip_reason("make run") and skip_reason("pip install .") and not skip_reason("ls")
