@@ -335,6 +335,18 @@ def output_units(result) -> dict[str, str]:
     }
 
 
+def constraint_line(s: dict, has_metres: bool, has_constraints: bool) -> str:
+    """The summary's line of the geometric constraint violation: in mm with the constraint
+    where it is worst (``s`` a run's summary), the residual where the constraints say
+    nothing in metres, or that there are none."""
+    if has_metres:
+        v, worst = s["max_constraint_violation_m"], s.get("worst_constraint")
+        return f"max constraint violation: {v * 1e3:.3g} mm" + (f" ({worst})" if worst else "")
+    if has_constraints:
+        return f"max constraint residual |phi|: {s['max_constraint_residual']:.3g} (its own units)"
+    return "max constraint violation: none (the model has no geometric constraints)"
+
+
 def _print_summary(result, paths) -> None:
     from rich.console import Console
     from rich.table import Table
@@ -372,7 +384,7 @@ def _print_summary(result, paths) -> None:
             f"plant: MuJoCo {plant.get('mujoco_version')} (RK4); the constraint violation "
             "below is zero by construction (joint coordinates)"
         )
-    con.print(f"max constraint violation: {s['max_constraint_violation_m'] * 1e3:.3g} mm")
+    con.print(constraint_line(s, bool(result.distance_constraints), bool(result.phi.shape[1])))
     con.print(f"Newton iterations per step (iterations: steps): {hist}")
     _print_bounded(con, s.get("bounded"))
     con.print(

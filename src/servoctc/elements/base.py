@@ -173,6 +173,10 @@ class ConstraintElement(ABC):
     constraint's rows as an SX column of the context's ``q``. Its Jacobian and
     the convective term ``dPhi_q/dt qdot`` are derived by the model with
     algorithmic differentiation; a constraint never supplies them by hand.
+
+    Optionally :meth:`violation_m`: what the constraint's violation means in metres, the
+    geometric violation that results report (``max_constraint_violation_m`` and
+    ``worst_constraint`` of a run's summary; ``SimulationResult.distance_error``).
     """
 
     name: str
@@ -185,6 +189,13 @@ class ConstraintElement(ABC):
 
     @abstractmethod
     def expression(self, kin: Kinematics) -> ca.SX: ...
+
+    def violation_m(self, kin: Kinematics) -> tuple[tuple[str, ca.SX], ...]:
+        """The geometric violation of the constraint in metres, zero exactly where
+        :meth:`expression` is: ``(label, scalar SX of q)`` per quantity, the label saying
+        what is measured (a distance error ``|r_i - r_j| - L``, ...). Default: none (a
+        constraint whose rows have no length; only its residual ``phi`` is reported)."""
+        return ()
 
     @abstractmethod
     def describe(self) -> dict: ...

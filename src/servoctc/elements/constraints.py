@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+import os
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -41,6 +43,11 @@ class RigidDistance(ConstraintElement):
     def expression(self, kin: Kinematics) -> ca.SX:
         d = kin.position(self.first) - kin.position(self.second)
         return ca.dot(d, d) - self.length**2
+
+    def violation_m(self, kin: Kinematics) -> tuple[tuple[str, ca.SX], ...]:
+        """The distance error ``|r_i - r_j| - L`` (m), labelled with the constraint's name."""
+        d = kin.position(self.first) - kin.position(self.second)
+        return ((self.name, ca.norm_2(d) - self.length),)
 
     def describe(self) -> dict:
         return {
@@ -108,6 +115,12 @@ class NaturalConstraints3D(ConstraintElement):
                 u.u - 1,  u.(r1-r0) - c1,  u.(r2-r0) - c2 ]               (1, m)
 
     ``values = (d01, d02, d12, 1, c1, c2)``; ``vector`` names the three coordinates of ``u``.
+
+    The violation in metres (:meth:`violation_m`), one quantity per row: the three edge
+    errors ``|r_b - r_a| - sqrt(d_ab)``; the unit vector's length error at the body's
+    size, ``(|u| - 1) L`` with ``L`` the longest edge (how far a point at distance ``L``
+    along ``u`` would be off); and the errors of the edges' components along ``u``,
+    ``u.(r_k - r_0)/|u| - c_k``.
     """
 
     name: str
@@ -128,6 +141,26 @@ class NaturalConstraints3D(ConstraintElement):
             ca.dot(u, d2),
         )
         return ca.vertcat(*(r - c for r, c in zip(rows, self.values, strict=True)))
+
+    def violation_m(self, kin: Kinematics) -> tuple[tuple[str, ca.SX], ...]:
+        """Edge lengths, the unit vector's length and the edges' components along it, in
+        metres (class docstring); labels like ``"SU.rigid |A2-A1|"``, ``"SU.rigid |e3|"``,
+        ``"SU.rigid e3.(A2-A1)"``."""
+        p0, p1, p2 = self.points
+        r0, r1, r2 = (kin.position(p) for p in self.points)
+        u = ca.vertcat(*(kin.coordinate(c) for c in self.vector))
+        vec = os.path.commonprefix(list(self.vector)).rstrip("_") or "u"
+        d01, d02, d12, _, c1, c2 = self.values
+        size = math.sqrt(max(d01, d02, d12))
+        norm_u = ca.norm_2(u)
+        return (
+            (f"{self.name} |{p1}-{p0}|", ca.norm_2(r1 - r0) - math.sqrt(d01)),
+            (f"{self.name} |{p2}-{p0}|", ca.norm_2(r2 - r0) - math.sqrt(d02)),
+            (f"{self.name} |{p2}-{p1}|", ca.norm_2(r2 - r1) - math.sqrt(d12)),
+            (f"{self.name} |{vec}|", (norm_u - 1.0) * size),
+            (f"{self.name} {vec}.({p1}-{p0})", ca.dot(u, r1 - r0) / norm_u - c1),
+            (f"{self.name} {vec}.({p2}-{p0})", ca.dot(u, r2 - r0) / norm_u - c2),
+        )
 
     def describe(self) -> dict:
         return {

@@ -303,6 +303,11 @@ class WinchRope(ConstraintElement):
         length = self.radius * kin.coordinate(self.drum)
         return ca.dot(d, d) - length**2
 
+    def violation_m(self, kin: Kinematics) -> tuple[tuple[str, ca.SX], ...]:
+        """The rope's length error ``|r_a - r_b| - radius beta`` (m)."""
+        d = kin.position(self.a) - kin.position(self.b)
+        return ((self.name, ca.norm_2(d) - self.radius * kin.coordinate(self.drum)),)
+
     def describe(self) -> dict:
         return {
             "type": "WinchRope",

@@ -267,11 +267,14 @@ class Model:
         gamma = ca.mtimes(ca.jacobian(ca.mtimes(Phi_q, qdot), q), qdot)
         H = ca.horzcat(*cols) if cols else ca.SX(n, 0)
         g = ca.vertcat(*g_rows) if g_rows else ca.SX(0, 1)
-        distances = [c for c in self.constraints if isinstance(c, RigidDistance)]
-        dist_rows = [
-            ca.norm_2(kin.position(c.first) - kin.position(c.second)) - c.length for c in distances
+        # every constraint's geometric violation in metres, as its element defines it
+        violations = [
+            row
+            for rows in _each(owner, "constraint", self.constraints, lambda c: c.violation_m(kin))
+            for row in rows
         ]
-        self._distance_names = tuple(c.name for c in distances)
+        dist_rows = [expr for _, expr in violations]
+        self._distance_names = tuple(label for label, _ in violations)
         self._point_names = kin.point_names
         pos = ca.horzcat(*[kin.position(p) for p in self._point_names])
         oriented = [b for b in self.bodies if callable(getattr(b, "orientation", None))]
@@ -452,8 +455,10 @@ class Model:
 
     @property
     def distance_constraint_names(self) -> tuple[str, ...]:
-        """Names of the :class:`~servoctc.elements.RigidDistance` constraints, the columns
-        of ``SimulationResult.distance_error``."""
+        """Labels of the geometric violations in metres that the constraint elements
+        define (:meth:`~servoctc.elements.base.ConstraintElement.violation_m`: a
+        :class:`~servoctc.elements.RigidDistance`'s name, a spatial body's edges and unit
+        vector), the columns of ``SimulationResult.distance_error``."""
         return self._distance_names
 
     @property

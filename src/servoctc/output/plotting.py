@@ -381,7 +381,7 @@ def plot_motion(
     if de.shape[1]:
         for k, name in enumerate(result.distance_constraints):
             ax_b.plot(t, de[:, k] * _MM, lw=1.0, label=name)
-        ax_b.set_ylabel("|r_j - r_i| - L [mm]")
+        ax_b.set_ylabel("constraint violation [mm]")
     elif result.phi.shape[1]:
         ax_b.plot(t, result.phi, lw=1.0)
         ax_b.set_ylabel("phi (constraint units)")
@@ -435,10 +435,10 @@ def plot_overview(result: SimulationResult) -> Figure:
     shade_bounded_intervals(result, inputs=axs[1], errors=(axs[0],))
     de = result.distance_error
     if de.shape[1]:
-        axs[2].plot(t, np.abs(de).max(axis=1) * _MM, lw=1.0, label="over all distance constraints")
+        axs[2].plot(t, np.abs(de).max(axis=1) * _MM, lw=1.0, label="over all constraints")
     else:
-        axs[2].text(0.5, 0.5, "no distance constraints", ha="center", transform=axs[2].transAxes)
-    axs[2].set_ylabel("max |distance error| [mm]")
+        axs[2].text(0.5, 0.5, "no geometric constraints", ha="center", transform=axs[2].transAxes)
+    axs[2].set_ylabel("max |constraint violation| [mm]")
     axs[3].step(t, result.newton_iters, where="post", lw=1.0, label="iterations per step")
     axs[3].set_ylabel("Newton iterations")
     axs[3].set_xlabel("t [s]")

@@ -323,8 +323,9 @@ def _summary(result: SimulationResult) -> str:
     hist = ", ".join(f"{k}: {v}" for k, v in s["newton_iterations"].items())
     other = [
         [
-            "max constraint violation | |r_j - r_i| - L |",
-            f"{s['max_constraint_violation_m']:.3g} m",
+            "max geometric constraint violation (m)",
+            f"{s['max_constraint_violation_m']:.3g} m"
+            + (f" ({s['worst_constraint']})" if s.get("worst_constraint") else ""),
         ],
         ["max |phi(q)| (constraint units)", f"{s['max_constraint_residual']:.3g}"],
         ["Newton iterations per step (iterations: steps)", hist],

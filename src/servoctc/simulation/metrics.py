@@ -20,7 +20,9 @@ i.e. a cable)::
     servo_error_final       max over outputs of servo_error_final.<o>
     settled.<o>, settled    see below; ``settled`` = every output settled
     settling_time.<o>       s, NaN if not settled; ``settling_time`` the latest
-    max_constraint_violation_m   max_t max_k | |r_i - r_j| - L_k |, m
+    max_constraint_violation_m   max_t max_k |v_k(q)|, m: v_k the geometric violations
+                            the constraint elements define (distance errors, a
+                            spatial body's edges and unit vector; summarize())
     min_tension.<c>, min_cable_tension   min_t of the cable tensions u_c, N
                             (negative = the cable would have to push)
     pushing_cables          how many cables would have to push at some row
@@ -62,6 +64,7 @@ __all__ = [
     "settling",
     "settling_time",
     "summarize",
+    "worst_constraint",
 ]
 
 #: slack of the phase boundaries and of the settling hold (s), against round-off of t_i = i h
@@ -214,8 +217,13 @@ def summarize(result: SimulationResult, phases: tuple[float, ...] | None = None)
 
     Returns a dict with
 
-    * ``max_constraint_violation_m`` -- ``max_t max_k | |r_i - r_j| - L_k |`` over the
-      distance constraints (m), at the measured states;
+    * ``max_constraint_violation_m`` -- the largest geometric violation in metres at the
+      measured states, over every quantity the constraint elements define
+      (:meth:`~servoctc.elements.base.ConstraintElement.violation_m`: a distance error
+      ``| |r_i - r_j| - L |``, a spatial body's edge lengths and unit vector; the columns
+      of ``result.distance_error``); 0 for a model without constraints;
+    * ``worst_constraint`` -- the label of that quantity (e.g. ``"SU.length"``,
+      ``"SU.rigid |A3-A2|"``), ``None`` without constraints or rows;
     * ``max_constraint_residual`` -- ``max_t |phi(q)|`` in the constraints' own units;
     * ``servo_error_max`` -- per servo-constraint, ``max |g_k(q) - p_k(t)|`` over each
       phase ``(a, b]`` (keys like ``"(0,2]"``; ``t = 0`` belongs to no phase) and over
@@ -258,6 +266,7 @@ def summarize(result: SimulationResult, phases: tuple[float, ...] | None = None)
         "max_constraint_violation_m": _reduce(np.max, np.abs(result.distance_error))
         if result.distance_error.shape[1] or not t.size
         else 0.0,
+        "worst_constraint": worst_constraint(result.distance_error, result.distance_constraints),
         "max_constraint_residual": _reduce(np.max, np.abs(result.phi))
         if result.phi.shape[1] or not t.size
         else 0.0,
@@ -279,6 +288,17 @@ def summarize(result: SimulationResult, phases: tuple[float, ...] | None = None)
         "cable_push_intervals": push_intervals(result),
         **({} if result.info.bounded is None else {"bounded": _bounded_summary(result)}),
     }
+
+
+def worst_constraint(distance_error: Any, labels: Sequence[str]) -> str | None:
+    """The label of the column of ``distance_error`` (rows x quantities, m) with the
+    largest ``|value|``: where the geometric constraints are violated most. ``None``
+    without columns, rows or a finite value; the first such column on a tie."""
+    e = np.abs(np.asarray(distance_error, float))
+    if e.ndim != 2 or not e.size or not np.isfinite(e).any():
+        return None
+    col = np.where(np.isfinite(e), e, -np.inf).max(axis=0)
+    return str(labels[int(np.argmax(col))])
 
 
 def _bounded_summary(result: SimulationResult) -> dict[str, Any]:

@@ -69,7 +69,10 @@ class SimulationResult:
     tracked: read :meth:`summary` (servo errors, constraint violation, inputs).
 
     ``constraints`` labels the columns of ``phi`` (one per constraint row) and
-    ``distance_constraints`` those of ``distance_error`` (m).
+    ``distance_constraints`` those of ``distance_error``: the geometric violations in
+    metres that the constraint elements define (a distance constraint's error
+    ``|r_i - r_j| - L``, a spatial body's edges and unit vector;
+    :meth:`servoctc.elements.base.ConstraintElement.violation_m`).
 
     ``info`` is the run's typed metadata, a :class:`~servoctc.simulation.run_info.RunInfo`
     (``result.info.scenario``, ``result.info.plot_hints``, ...); a plain dict given as
@@ -380,7 +383,7 @@ class SimulationResult:
                 ("time", "distance_constraint"),
                 self.distance_error,
                 "m",
-                "distance-constraint violation",
+                "geometric constraint violation in metres (distance errors, ...)",
             ),
             "newton_iters": (T, self.newton_iters, "1", "Newton iterations of the step"),
             "newton_residual": (T, self.newton_residual, "1", "final residual norm"),
