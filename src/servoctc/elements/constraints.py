@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
 import math
-import os
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -149,7 +149,9 @@ class NaturalConstraints3D(ConstraintElement):
         p0, p1, p2 = self.points
         r0, r1, r2 = (kin.position(p) for p in self.points)
         u = ca.vertcat(*(kin.coordinate(c) for c in self.vector))
-        vec = os.path.commonprefix(list(self.vector)).rstrip("_") or "u"
+        # the vector's name: its coordinates' common prefix ("e3" of e3x, e3y, e3z)
+        same = itertools.takewhile(lambda cs: len(set(cs)) == 1, zip(*self.vector))
+        vec = "".join(cs[0] for cs in same).rstrip("_") or "u"
         d01, d02, d12, _, c1, c2 = self.values
         size = math.sqrt(max(d01, d02, d12))
         norm_u = ca.norm_2(u)
