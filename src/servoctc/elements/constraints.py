@@ -150,7 +150,7 @@ class NaturalConstraints3D(ConstraintElement):
         r0, r1, r2 = (kin.position(p) for p in self.points)
         u = ca.vertcat(*(kin.coordinate(c) for c in self.vector))
         # the vector's name: its coordinates' common prefix ("e3" of e3x, e3y, e3z)
-        same = itertools.takewhile(lambda cs: len(set(cs)) == 1, zip(*self.vector))
+        same = itertools.takewhile(lambda cs: len(set(cs)) == 1, zip(*self.vector, strict=False))
         vec = "".join(cs[0] for cs in same).rstrip("_") or "u"
         d01, d02, d12, _, c1, c2 = self.values
         size = math.sqrt(max(d01, d02, d12))
