@@ -379,3 +379,40 @@ def test_a_store_being_created_by_another_process_is_said_so(tmp_path):
     (tmp_path / "mine" / "notes.txt").write_text("x")  # a lock among other files: not ours
     with pytest.raises(ConfigError, match="non-empty folder that is not a sweep store"):
         run_sweep(sw, tmp_path / "mine", executor=SerialExecutor())
+
+
+def test_sweep_report_figures_use_the_sweep_summarys_units(tmp_path, capsys):
+    """The summary of `servoctc sweep` and the figures of `sweep-report` show a metric in
+    one unit (servo errors and the constraint violation in mm), from one table (issue 25)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from servoctc.cli import main
+    from servoctc.cli.sweep_report import store_output_units
+    from servoctc.output.plotting_sweeps import plot_sweep_heatmap, plot_sweep_metric
+
+    grid = "gains.KP.x1 = [100.0, 200.0]\nmodel.parameters.m_su = [9.3, 10.0]\n"
+    sw = write_sweep(tmp_path, "[fixed]\nt_final = 0.2\n[grid]\n" + grid)
+    store = tmp_path / "store"
+    assert main(["sweep", str(sw), "--out", str(store), "--executor", "serial"]) == 0
+    labels = [
+        ln.split("│")[1].strip()
+        for ln in capsys.readouterr().out.splitlines()
+        if ln.count("│") == 5
+    ]
+    st = SweepStore.open(store)
+    units = store_output_units(st)
+    assert units == {o: "m" for o in ("x_CU", "h_CC", "x_SU", "z_SU", "dz_SU")}
+    df = st.read()
+    for metric in ("servo_error_final", "max_constraint_violation_m"):
+        fig = plot_sweep_metric(df, "gains.KP.x1", metric, units=units)
+        ax = fig.axes[0]
+        shown = metric.removesuffix("_m") + " (mm)"
+        assert ax.get_ylabel() == shown and shown in labels
+        np.testing.assert_array_equal(ax.lines[0].get_ydata(), df[metric].to_numpy() * 1e3)
+    fig = plot_sweep_heatmap(
+        df, "gains.KP.x1", "model.parameters.m_su", "servo_error_max", units=units
+    )
+    assert fig.axes[1].get_ylabel() == "servo_error_max (mm)"
+    cell = fig.axes[0].images[0].get_array()
+    assert np.nanmax(cell) == pytest.approx(df["servo_error_max"].max() * 1e3, rel=1e-12)

@@ -315,24 +315,11 @@ def _print_bounded(con, rec) -> None:
         con.print("bounded solver: no bound active, every soft servo-constraint met")
 
 
-#: how an output's unit is shown in the summary: (label, scale from SI, format)
-DISPLAY_UNITS = {"m": ("mm", 1e3, ".3f"), "rad": ("mrad", 1e3, ".3f"), "1": ("1", 1.0, ".3e")}
-
-
-def display_unit(unit: str) -> tuple[str, float, str]:
-    """The summary's unit for an output in ``unit`` (SI): lengths in mm, angles in mrad,
-    dimensionless outputs (a tilt, a component of a unit vector) as they are."""
-    return DISPLAY_UNITS.get(unit, (unit or "1", 1.0, ".4g"))
-
-
 def output_units(result) -> dict[str, str]:
     """Each output's unit, from the model description the result carries."""
-    info = result.info.model or {}
-    return {
-        o.get("name"): str(o.get("unit", "m"))
-        for o in info.get("outputs", [])
-        if isinstance(o, dict)
-    }
+    from ..simulation.metrics import output_units as units_of
+
+    return units_of(result.info.model)
 
 
 def constraint_line(s: dict, has_metres: bool, has_constraints: bool) -> str:
@@ -360,6 +347,8 @@ def _print_summary(result, paths) -> None:
     for k in keys:
         tab.add_column(f"max {k} s", justify="right")
     tab.add_column("final", justify="right")
+    from ..simulation.metrics import display_unit
+
     units = output_units(result)
     for name, row in s["servo_error_max"].items():
         label, scale, fmt = display_unit(units.get(name, ""))

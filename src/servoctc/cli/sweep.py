@@ -167,7 +167,9 @@ def _print_summary(report) -> None:
     from rich.console import Console
     from rich.table import Table
 
+    from ..simulation.metrics import metric_display
     from ..sweep import SweepStore
+    from .sweep_report import store_output_units
 
     df = SweepStore.open(report.store).read()
     con = Console(markup=False)  # texts with [brackets] (a scenario table) print as they are
@@ -204,16 +206,17 @@ def _print_summary(report) -> None:
         met = Table(title="metrics over the completed cases")
         for c in ("metric", "min", "median", "max"):
             met.add_column(c, justify="right" if c != "metric" else "left")
-        for m, scale, unit in (
-            ("servo_error_max", 1e3, "mm"),
-            ("servo_error_final", 1e3, "mm"),
-            ("max_constraint_violation_m", 1e3, "mm"),
-            ("min_cable_tension", 1.0, "N"),
-            ("settling_time", 1.0, "s"),
-            ("newton_iterations_max", 1.0, ""),
+        units = store_output_units(SweepStore.open(report.store))
+        for m in (
+            "servo_error_max",
+            "servo_error_final",
+            "max_constraint_violation_m",
+            "min_cable_tension",
+            "settling_time",
+            "newton_iterations_max",
         ):
+            label, scale = metric_display(m, units)  # the units of sweep-report's figures
             v = ok[m].astype(float) * scale
-            label = m.removesuffix("_m") + (f" ({unit})" if unit else "")
             met.add_row(label, f"{v.min():.4g}", f"{v.median():.4g}", f"{v.max():.4g}")
         met.add_row("settled", "", f"{int(ok['settled'].sum())} of {len(ok)}", "")
         con.print(met)

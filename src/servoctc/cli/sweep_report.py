@@ -11,6 +11,29 @@ import typer
 from ._app import app
 
 
+def store_output_units(store) -> dict[str, str] | None:
+    """The units of the outputs of a sweep store's base model (``{output: SI unit}``), in
+    which the sweep summary and the figures show the servo errors; ``None`` where the
+    store alone cannot rebuild the model (a model file: the store does not record its
+    folder), and the servo errors count as lengths."""
+    from pydantic import ValidationError
+
+    from .._core.errors import ServoctcError
+    from ..scenario.registry import build_model
+    from ..scenario.spec import ModelSpec
+    from ..simulation.metrics import output_units
+
+    raw = (store.meta.get("definition") or {}).get("base_scenario") or {}
+    try:
+        spec = ModelSpec.model_validate(raw.get("model") or {})
+        if spec.file is not None:
+            return None
+        model, _ = build_model(spec)
+    except (ServoctcError, ValidationError, OSError, TypeError, ValueError):
+        return None
+    return output_units(model.describe())
+
+
 @app.command("sweep-report")
 def sweep_report(
     store: Annotated[Path, typer.Argument(metavar="STORE", help="A sweep's --out folder.")],
@@ -48,14 +71,15 @@ def sweep_report(
     written: list[Path] = []
     grid = list(st.meta["definition"]["sweep"]["grid"])
     numeric = [p for p in st.parameters if len(df) and df[p].dtype.kind in "if"]
+    units = store_output_units(st)  # the servo errors in the sweep summary's units
     if len(df):
         for x, y in itertools.combinations([p for p in grid if p in numeric], 2):
-            fig = plot_sweep_heatmap(df, x, y, metric)
+            fig = plot_sweep_heatmap(df, x, y, metric, units=units)
             written.append(folder / f"heatmap_{metric}__{x}__{y}.png")
             fig.savefig(written[-1], dpi=120)
             plt.close(fig)
         for p in numeric:
-            fig = plot_sweep_metric(df, p, metric)
+            fig = plot_sweep_metric(df, p, metric, units=units)
             written.append(folder / f"{metric}__vs__{p}.png")
             fig.savefig(written[-1], dpi=120)
             plt.close(fig)

@@ -8,9 +8,12 @@ matplotlib figure.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
+
+from ..simulation.metrics import metric_display
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -19,16 +22,11 @@ if TYPE_CHECKING:
 __all__ = ["metric_label", "plot_sweep_heatmap", "plot_sweep_metric"]
 
 
-def metric_label(metric: str) -> str:
-    """An axis label with the unit of a metric column."""
-    unit = ""
-    if metric.startswith(("servo_error", "max_constraint_violation")):
-        unit = " (m)"
-    elif metric.startswith(("min_tension", "min_cable_tension", "peak_input")):
-        unit = " (N)"
-    elif metric.startswith(("settling_time", "wall_time")):
-        unit = " (s)"
-    return metric + unit
+def metric_label(metric: str, units: Mapping[str, str] | None = None) -> str:
+    """An axis label with the display unit of a metric column, the sweep summary's
+    (:func:`servoctc.simulation.metrics.metric_display`: lengths in mm, angles in mrad;
+    ``units`` the outputs' SI units, default m)."""
+    return metric_display(metric, units)[0]
 
 
 def plot_sweep_heatmap(
@@ -38,8 +36,10 @@ def plot_sweep_heatmap(
     metric: str = "servo_error_final",
     *,
     reduce: Literal["max", "mean", "min"] = "max",
+    units: Mapping[str, str] | None = None,
 ) -> Figure:
-    """Heat map of ``metric`` over two parameters ``x`` and ``y``.
+    """Heat map of ``metric`` over two parameters ``x`` and ``y``, in the metric's display
+    unit (:func:`metric_label`; ``units`` the outputs' SI units, default m).
 
     Cases sharing ``(x, y)`` (other parameters, Monte Carlo samples) are reduced
     with ``reduce`` (default the worst case, ``max``); failed cases count as NaN
@@ -53,7 +53,8 @@ def plot_sweep_heatmap(
                 f"plot_sweep_heatmap: no column {col!r}; columns are {list(df.columns)}"
             )
     ok = df["status"] == "success"
-    vals = df[metric].where(ok).astype(float)
+    label, scale = metric_display(metric, units)
+    vals = df[metric].where(ok).astype(float) * scale
     table = vals.groupby([df[y], df[x]]).agg(reduce).unstack(x)
     xs, ys = list(table.columns), list(table.index)
     fig, ax = plt.subplots(figsize=(1.2 * len(xs) + 3, 0.8 * len(ys) + 2.2), layout="constrained")
@@ -77,15 +78,21 @@ def plot_sweep_heatmap(
     ax.set_ylabel(y)
     others = "" if table.size * 1 == len(df) else f" ({reduce} over the other parameters)"
     ax.set_title(f"{metric}{others}", fontsize=10)
-    fig.colorbar(im, ax=ax, label=metric_label(metric))
+    fig.colorbar(im, ax=ax, label=label)
     return fig
 
 
 def plot_sweep_metric(
-    df: pd.DataFrame, parameter: str, metric: str = "servo_error_final", **kwargs: Any
+    df: pd.DataFrame,
+    parameter: str,
+    metric: str = "servo_error_final",
+    *,
+    units: Mapping[str, str] | None = None,
+    **kwargs: Any,
 ) -> Figure:
-    """``metric`` against one ``parameter``, every case a dot; failed cases are marked
-    with red crosses on the axis (they have no metric)."""
+    """``metric`` against one ``parameter``, every case a dot, in the metric's display unit
+    (:func:`metric_label`; ``units`` the outputs' SI units, default m); failed cases are
+    marked with red crosses on the axis (they have no metric)."""
     import matplotlib.pyplot as plt
 
     for col in (parameter, metric):
@@ -94,10 +101,11 @@ def plot_sweep_metric(
                 f"plot_sweep_metric: no column {col!r}; columns are {list(df.columns)}"
             )
     ok = df["status"] == "success"
+    label, scale = metric_display(metric, units)
     fig, ax = plt.subplots(figsize=(6, 4), layout="constrained")
     ax.plot(
         df.loc[ok, parameter],
-        df.loc[ok, metric].astype(float),
+        df.loc[ok, metric].astype(float) * scale,
         "o",
         ms=4,
         alpha=0.7,
@@ -105,7 +113,7 @@ def plot_sweep_metric(
         **kwargs,
     )
     if (~ok).any():
-        base = float(np.nanmin(df.loc[ok, metric])) if ok.any() else 0.0
+        base = float(np.nanmin(df.loc[ok, metric])) * scale if ok.any() else 0.0
         ax.plot(
             df.loc[~ok, parameter],
             np.full(int((~ok).sum()), base),
@@ -114,7 +122,7 @@ def plot_sweep_metric(
             label=f"failed ({int((~ok).sum())})",
         )
     ax.set_xlabel(parameter)
-    ax.set_ylabel(metric_label(metric))
+    ax.set_ylabel(label)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     return fig

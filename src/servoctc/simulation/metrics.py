@@ -56,9 +56,13 @@ __all__ = [
     "case_metrics",
     "chunk_metrics",
     "comparison_row",
+    "display_unit",
     "failed_metrics",
     "intervals",
     "metric_columns",
+    "metric_display",
+    "metric_unit",
+    "output_units",
     "phase_intervals",
     "push_intervals",
     "settling",
@@ -390,6 +394,68 @@ def chunk_metrics(
     return _metrics_of_runs(
         t, phis, distance_error, u, newton_iters, names, settle_tol, settle_hold
     )
+
+
+# -- display units: one table for the run summary, the sweep summary and sweep figures ---
+
+#: how a value in an SI unit is shown: (label, scale from SI, number format) -- lengths in
+#: mm, angles in mrad, dimensionless values (a tilt, a component of a unit vector) as they
+#: are; any other unit (N, s) as it is. The run summary's table, the sweep summary and the
+#: sweep-report figures all show values in these units.
+DISPLAY_UNITS: dict[str, tuple[str, float, str]] = {
+    "m": ("mm", 1e3, ".3f"),
+    "rad": ("mrad", 1e3, ".3f"),
+    "1": ("1", 1.0, ".3e"),
+}
+
+
+def display_unit(unit: str) -> tuple[str, float, str]:
+    """``(label, scale, format)`` of a value in the SI ``unit`` (:data:`DISPLAY_UNITS`;
+    another unit is shown as it is, ``""`` as ``"1"``)."""
+    return DISPLAY_UNITS.get(unit, (unit or "1", 1.0, ".4g"))
+
+
+def metric_unit(column: str, output_units: Mapping[str, str] | None = None) -> str:
+    """The SI unit of a flat metric column (the module docstring's table): a servo error
+    of output ``o`` in ``o``'s unit (``output_units``, e.g. from the model description;
+    default m), the largest over the outputs in their common unit (``"output units"``
+    where they differ), ``max_constraint_violation_m`` in m, tensions and peak inputs in
+    N, times in s, counts and flags ``""``."""
+    units = dict(output_units or {})
+    name, _, output = column.partition(".")
+    if name in ("servo_error_max", "servo_error_final"):
+        if output:
+            return units.get(output, "m")
+        common = set(units.values()) or {"m"}
+        return common.pop() if len(common) == 1 else "output units"
+    if name == "max_constraint_violation_m":
+        return "m"
+    if name in ("min_tension", "min_cable_tension", "peak_input"):
+        return "N"
+    if name in ("settling_time", "wall_time_s", "cpu_time_s", "failed_at_s"):
+        return "s"
+    return ""
+
+
+def metric_display(column: str, output_units: Mapping[str, str] | None = None) -> tuple[str, float]:
+    """``(label, scale)`` of a metric column as shown: the column's name without a
+    ``_m``/``_s`` unit suffix and its display unit, e.g. ``("max_constraint_violation
+    (mm)", 1e3)``, ``("newton_iterations_max", 1.0)`` (:func:`metric_unit`,
+    :func:`display_unit`)."""
+    unit = metric_unit(column, output_units)
+    if not unit:
+        return column, 1.0
+    label, scale, _ = display_unit(unit)
+    name = column.removesuffix("_m") if unit == "m" else column
+    name = name.removesuffix("_s") if unit == "s" else name
+    return f"{name} ({label})", scale
+
+
+def output_units(model_description: Mapping[str, Any] | None) -> dict[str, str]:
+    """Each output's SI unit from a model description (``Model.describe()``, the
+    ``model`` of a result's record): ``{output: unit}`` (m where none is given)."""
+    outs = (model_description or {}).get("outputs", [])
+    return {str(o.get("name")): str(o.get("unit", "m")) for o in outs if isinstance(o, Mapping)}
 
 
 def _metrics_of_runs(
