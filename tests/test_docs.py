@@ -5,6 +5,7 @@ Each page runs on its own in a fresh temporary folder, its blocks in the order t
 gives them (the conventions are in docs/architecture.md, "Documentation pages are tests"):
 
 * ```` ```python ```` blocks run in one namespace per page, as a reader would paste them;
+  ```` ```pycon ```` blocks (``>>> `` lines and their output) run as doctests in it;
 * ```` ```sh ```` / ```` ```bash ```` blocks run line by line (comments stripped, a
   trailing ``\\`` joins lines); each command must exit with 0;
 * ```` ```console ```` blocks are ``$ command`` lines, each followed by the output it
@@ -239,6 +240,17 @@ class Folder:
         )
 
 
+def run_pycon(text: str, namespace: dict, where: str) -> None:
+    """A ```pycon block (``>>> `` lines and their output) as a doctest in the page's
+    namespace, with ELLIPSIS and NORMALIZE_WHITESPACE."""
+    test = doctest.DocTestParser().get_doctest(text, namespace, where, where, 0)
+    runner = doctest.DocTestRunner(optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
+    report: list[str] = []
+    runner.run(test, out=report.append, clear_globs=False)
+    namespace.update(test.globs)  # DocTest works on a copy of the namespace
+    assert runner.failures == 0, "".join(report)
+
+
 def _where(path: Path, block: Block) -> str:
     return f"{path.relative_to(ROOT)}:{block.line}"
 
@@ -247,10 +259,13 @@ def run_page(path: Path, folder: Folder, namespace: dict) -> None:
     """Every block of ``path`` in order (see the module docstring)."""
     for block in page_blocks(path):
         where = _where(path, block)
-        if block.skip or block.lang not in ("python", "console", *SHELL):
+        if block.skip or block.lang not in ("python", "pycon", "console", *SHELL):
             continue
         if block.lang == "python":
             exec(compile(block.text, f"{where} (python block)", "exec"), namespace)
+            continue
+        if block.lang == "pycon":
+            run_pycon(block.text, namespace, where)
             continue
         if block.lang in SHELL:
             steps = [(cmd, None) for cmd in shell_commands(block.text)]
@@ -327,7 +342,7 @@ def test_page_blocks_are_labelled(path):
     no unlabelled (or ```text) block starts with ``$ `` or ``>>> ``; a skip marker has a
     reason."""
     for block in page_blocks(path):
-        if block.lang in ("python", "console", *SHELL):
+        if block.lang in ("python", "pycon", "console", *SHELL):
             continue
         first = next((ln for ln in block.text.splitlines() if ln.strip()), "")
         assert not first.startswith(("$ ", ">>> ")), (
@@ -362,6 +377,11 @@ def test_harness_parses_commands():
     )
     assert got == "wall time: <time> (median step <time>)\nservoctc <version> in out"
     assert matches("a b ... d", "a   b\nc c d") and not matches("a b", "a c")
+    ns: dict = {}
+    run_pycon(">>> x = 6 * 7\n>>> print(x, [1, 2])\n42 [1, ...]\n", ns, "made-up")
+    assert ns["x"] == 42
+    with pytest.raises(AssertionError, match="Expected"):
+        run_pycon(">>> print(x)\n41\n", ns, "made-up")
 
 
 @pytest.mark.parametrize(
