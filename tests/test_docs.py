@@ -333,7 +333,7 @@ SKIPPED = _skipped()
 @pytest.mark.parametrize("command, reason", SKIPPED, ids=[c for c, _ in SKIPPED])
 def test_skipped_commands(command, reason):
     """Each command the pages do not run, with its reason (``pytest -rs`` lists them)."""
-    pytest.skip(reason)
+    pytest.skip(f"{command}: {reason}")
 
 
 @pytest.mark.parametrize("path", PAGES, ids=[p.name for p in PAGES])
