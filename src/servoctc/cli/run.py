@@ -330,13 +330,16 @@ def constraint_line(s: dict, has_metres: bool, has_constraints: bool) -> str:
         v, worst = s["max_constraint_violation_m"], s.get("worst_constraint")
         return f"max constraint violation: {v * 1e3:.3g} mm" + (f" ({worst})" if worst else "")
     if has_constraints:
-        return f"max constraint residual |phi|: {s['max_constraint_residual']:.3g} (its own units)"
+        res = s["max_constraint_residual"]
+        return f"max constraint residual |phi|: {res:.3g} (constraint units)"
     return "max constraint violation: none (the model has no geometric constraints)"
 
 
 def _print_summary(result, paths) -> None:
     from rich.console import Console
     from rich.table import Table
+
+    from ..simulation.metrics import display_unit
 
     s = result.summary()
     con = Console(markup=False)  # texts with [brackets] (a scenario table) print as they are
@@ -347,8 +350,6 @@ def _print_summary(result, paths) -> None:
     for k in keys:
         tab.add_column(f"max {k} s", justify="right")
     tab.add_column("final", justify="right")
-    from ..simulation.metrics import display_unit
-
     units = output_units(result)
     for name, row in s["servo_error_max"].items():
         label, scale, fmt = display_unit(units.get(name, ""))
