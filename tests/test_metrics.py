@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import dataclasses
+import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -195,3 +197,23 @@ def test_display_units_of_metric_columns():
     assert metric_display("min_tension.F_1") == ("min_tension.F_1 (N)", 1.0)
     assert metric_display("wall_time_s") == ("wall_time (s)", 1.0)
     assert metric_display("newton_iterations_max") == ("newton_iterations_max", 1.0)
+
+
+@pytest.mark.parametrize(
+    ("scenario", "line"),
+    [
+        ("crane_winch", r"max constraint violation: [0-9.e+-]+ mm \(hoist\.rope\)"),
+        ("crane", r"max constraint violation: none \(the model has no geometric constraints\)"),
+        ("two_link_arm", r"max constraint violation: [0-9.e+-]+ mm \(link[12]\.length\)"),
+    ],
+)
+def test_run_summary_line_names_the_worst_constraint(scenario, line, tmp_path, capsys):
+    """The run summary's constraint line: in mm with the constraint where it is worst, or
+    that the model has none (the spatial body's line is shown and checked in README.md)."""
+    from servoctc.cli import main
+
+    path = Path(__file__).resolve().parents[1] / "scenarios" / f"{scenario}.toml"
+    args = ["run", str(path), "--t-final", "0.5", "--no-figure", "--out", str(tmp_path / "o")]
+    assert main(args) == 0
+    found = [ln for ln in capsys.readouterr().out.splitlines() if "constraint" in ln]
+    assert any(re.fullmatch(line, ln) for ln in found), found
