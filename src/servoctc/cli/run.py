@@ -315,29 +315,31 @@ def _print_bounded(con, rec) -> None:
         con.print("bounded solver: no bound active, every soft servo-constraint met")
 
 
-#: how an output's unit is shown in the summary: (label, scale from SI, format)
-DISPLAY_UNITS = {"m": ("mm", 1e3, ".3f"), "rad": ("mrad", 1e3, ".3f"), "1": ("1", 1.0, ".3e")}
-
-
-def display_unit(unit: str) -> tuple[str, float, str]:
-    """The summary's unit for an output in ``unit`` (SI): lengths in mm, angles in mrad,
-    dimensionless outputs (a tilt, a component of a unit vector) as they are."""
-    return DISPLAY_UNITS.get(unit, (unit or "1", 1.0, ".4g"))
-
-
 def output_units(result) -> dict[str, str]:
     """Each output's unit, from the model description the result carries."""
-    info = result.info.model or {}
-    return {
-        o.get("name"): str(o.get("unit", "m"))
-        for o in info.get("outputs", [])
-        if isinstance(o, dict)
-    }
+    from ..simulation.metrics import output_units as units_of
+
+    return units_of(result.info.model)
+
+
+def constraint_line(s: dict, has_metres: bool, has_constraints: bool) -> str:
+    """The summary's line of the geometric constraint violation: in mm with the constraint
+    where it is worst (``s`` a run's summary), the residual where the constraints say
+    nothing in metres, or that there are none."""
+    if has_metres:
+        v, worst = s["max_constraint_violation_m"], s.get("worst_constraint")
+        return f"max constraint violation: {v * 1e3:.3g} mm" + (f" ({worst})" if worst else "")
+    if has_constraints:
+        res = s["max_constraint_residual"]
+        return f"max constraint residual |phi|: {res:.3g} (constraint units)"
+    return "max constraint violation: none (the model has no geometric constraints)"
 
 
 def _print_summary(result, paths) -> None:
     from rich.console import Console
     from rich.table import Table
+
+    from ..simulation.metrics import display_unit
 
     s = result.summary()
     con = Console(markup=False)  # texts with [brackets] (a scenario table) print as they are
@@ -372,7 +374,7 @@ def _print_summary(result, paths) -> None:
             f"plant: MuJoCo {plant.get('mujoco_version')} (RK4); the constraint violation "
             "below is zero by construction (joint coordinates)"
         )
-    con.print(f"max constraint violation: {s['max_constraint_violation_m'] * 1e3:.3g} mm")
+    con.print(constraint_line(s, bool(result.distance_constraints), bool(result.phi.shape[1])))
     con.print(f"Newton iterations per step (iterations: steps): {hist}")
     _print_bounded(con, s.get("bounded"))
     con.print(
