@@ -301,3 +301,18 @@ def test_an_animation_without_cables_has_no_tension_colour_bar(tmp_path):
     # the colour bar's box (right edge of the frame) holds no viridis colours: grey/white only
     right = frame[:, int(0.86 * frame.shape[1]) :, :]
     assert np.max(np.ptp(right, axis=2)) < 60
+
+
+def test_the_report_says_which_cables_would_have_to_push():
+    """As ``servoctc run`` says it (issue 25): the paper's default run, not the bounded
+    one."""
+    from servoctc.cases.acroboter_planar import paper_scenario
+    from servoctc.output.report import report_html
+    from servoctc.scenario.files import load_scenario
+
+    html_paper = report_html(paper_scenario(t_final=4.5).run())
+    assert '<p class="warning">Warning: cables F_1 (t in [4, 4.01] s, down to -105.99 N)' in (
+        html_paper
+    )
+    bounded = load_scenario("scenarios/paper_bounded.toml").replace(t_final=4.5)
+    assert 'class="warning"' not in report_html(bounded.run())

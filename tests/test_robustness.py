@@ -2324,3 +2324,32 @@ def test_spatial_body_point_names_are_identifiers(capsys, here, bad):
         2,
         f"m.toml: spatial_bodies.SU.local_points.{bad}: name {bad!r} {IDENT}",
     )
+
+
+def test_a_released_soft_constraint_is_reported_in_its_unit(capsys, tmp_path):
+    """``bound active`` / ``soft servo-constraint released`` lines: the worst error in the
+    output's own unit (it was a bare number in m)."""
+    bounded = ROOT / "scenarios" / "paper_bounded.toml"
+    assert main(["run", str(bounded), "--t-final", "4.5", "--no-figure", "--out",
+                 str(tmp_path / "b")]) == 0  # fmt: skip
+    out = " ".join(capsys.readouterr().out.split())
+    assert (
+        "soft servo-constraint released: z_SU for 7 steps, t in [4.01, 4.08] s, max |g - p| "
+        "1.46 mm at t = 4.02 s"
+    ) in out
+
+
+@pytest.mark.parametrize(
+    ("key", "message"),
+    [
+        ("KP", "paper.toml: gains.KP.x1 = nan is invalid; expected a finite number"),
+        ("q0", "paper.toml: initial_state.q0.x1 = nan is invalid; expected a finite number"),
+    ],
+)
+def test_a_nan_in_a_gains_table_or_an_initial_state_is_one_line(capsys, here, key, message):
+    """A NaN printed a second, wrong line ("expected a number or a list") (issue 25)."""
+    lines = PAPER.read_text().splitlines()
+    k = next(i for i, ln in enumerate(lines) if ln.startswith(f"{key} = {{ x1 = "))
+    lines[k] = re.sub(r"x1 = [-0-9.]+", "x1 = nan", lines[k], count=1)
+    Path("paper.toml").write_text("\n".join(lines) + "\n")
+    expect(capsys, ["run", "paper.toml", "--no-figure", "-q", "--out", "o"], 2, message)

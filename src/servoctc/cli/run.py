@@ -164,32 +164,13 @@ def run(
     result = _run_with_progress(scenario.replace(backend=backend.value), quiet)
     paths = write_run(result, out, figure=figure, scenario_toml=resolved)
     summary = result.summary()
+    from ..simulation.metrics import push_warning
+
     warning = push_warning(summary)
     if warning:  # said even with -q: it changes what the run means
         typer.echo(f"warning: {warning}", err=True)
     if not quiet:
         _print_summary(result, paths)
-
-
-def push_warning(summary: dict) -> str:
-    """One line on the cables that would have to push in a run (``summary`` of
-    :meth:`~servoctc.SimulationResult.summary`): which, when, the worst tension and the
-    remedy; empty when none does."""
-    pushing = {c: iv for c, iv in summary.get("cable_push_intervals", {}).items() if iv}
-    if not pushing:
-        return ""
-    worst = summary.get("min_cable_tension", {})
-    parts = [
-        f"{c} (t in {_spans(iv)} s, down to {force_text(worst.get(c, float('nan')))} N)"
-        for c, iv in pushing.items()
-    ]
-    many = len(parts) > 1
-    return (
-        f"{'cables' if many else 'cable'} {', '.join(parts)} would have to push; a cable "
-        "cannot, and the plant was given the computed tension: bound it with the bounded "
-        'step solver (solver = "bounded" and [input_limits] min_tension; for the paper\'s '
-        "task scenarios/paper_bounded.toml)"
-    )
 
 
 def _default_out(name: str) -> Path:
@@ -296,7 +277,15 @@ def _spans(intervals) -> str:
     return ", ".join(f"[{a:g}, {b:g}]" for a, b in intervals) or "none"
 
 
-def _print_bounded(con, rec) -> None:
+def _in_unit(value: float, unit: str | None) -> str:
+    """A servo error in its output's display unit (mm, mrad, 1), e.g. ``1.46 mm``."""
+    from ..simulation.metrics import display_unit
+
+    label, scale, _ = display_unit(unit or "")
+    return f"{value * scale:.3g} {label}"
+
+
+def _print_bounded(con, rec, units=None) -> None:
     """The bounded step solver's active bounds and released soft servo-constraints."""
     if rec is None:
         return
@@ -307,9 +296,10 @@ def _print_bounded(con, rec) -> None:
                 f"t in {_spans(r['intervals'])} s"
             )
     for nm, r in rec["released_soft_constraints"].items():
+        worst = _in_unit(r["max_abs"], (units or {}).get(nm))
         con.print(
             f"soft servo-constraint released: {nm} for {r['steps']} steps, t in "
-            f"{_spans(r['intervals'])} s, max |g - p| {r['max_abs']:.3g} at t = {r['t_max']:g} s"
+            f"{_spans(r['intervals'])} s, max |g - p| {worst} at t = {r['t_max']:g} s"
         )
     if not rec["active_bounds"] and not rec["released_soft_constraints"]:
         con.print("bounded solver: no bound active, every soft servo-constraint met")
@@ -376,7 +366,7 @@ def _print_summary(result, paths) -> None:
         )
     con.print(constraint_line(s, bool(result.distance_constraints), bool(result.phi.shape[1])))
     con.print(f"Newton iterations per step (iterations: steps): {hist}")
-    _print_bounded(con, s.get("bounded"))
+    _print_bounded(con, s.get("bounded"), units)
     con.print(
         f"wall time: {s['wall_time_s']:.3f} s "
         f"(median step {s['step_time_s']['median'] * 1e6:.0f} us)"

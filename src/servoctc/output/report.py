@@ -37,6 +37,7 @@ import numpy as np
 from .._core.errors import ConfigError
 from .._core.jsonsafe import json_safe
 from .._version import __version__
+from ..simulation.metrics import push_warning
 from . import plotting
 from .scene import build_scene
 
@@ -287,7 +288,11 @@ def _summary(result: SimulationResult) -> str:
                 _num(s["servo_error_final"][name] * scale, "{:+.3f}"),
             ]
         )
-    out = [
+    out = []
+    warning = push_warning(s)
+    if warning:  # as servoctc run says it
+        out.append(f'<p class="warning">Warning: {html.escape(warning)}</p>')
+    out += [
         "<h3>Servo-constraint errors |g(q) - p(t)|</h3>",
         _table(
             [

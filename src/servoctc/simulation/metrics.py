@@ -65,6 +65,7 @@ __all__ = [
     "output_units",
     "phase_intervals",
     "push_intervals",
+    "push_warning",
     "settling",
     "settling_time",
     "summarize",
@@ -554,3 +555,34 @@ def comparison_row(
         for k, o in enumerate(result.outputs):
             row[f"resid_{o}"] = float(np.abs(result.phis[sel, k]).max()) if sel.any() else np.nan
     return row
+
+
+def _force_text(x: float) -> str:
+    """A force to 0.01 N; round-off at a 0-N bound prints as 0.00, not -0.00."""
+    text = f"{x:.2f}"
+    return text[1:] if text.startswith("-") and float(text) == 0.0 else text
+
+
+def _span_text(intervals: Any) -> str:
+    return ", ".join(f"[{a:g}, {b:g}]" for a, b in intervals) or "none"
+
+
+def push_warning(summary: dict) -> str:
+    """One line on the cables that would have to push in a run (``summary`` of
+    :meth:`~servoctc.SimulationResult.summary`): which, when, the worst tension and the
+    remedy; empty when none does."""
+    pushing = {c: iv for c, iv in summary.get("cable_push_intervals", {}).items() if iv}
+    if not pushing:
+        return ""
+    worst = summary.get("min_cable_tension", {})
+    parts = [
+        f"{c} (t in {_span_text(iv)} s, down to {_force_text(worst.get(c, float('nan')))} N)"
+        for c, iv in pushing.items()
+    ]
+    many = len(parts) > 1
+    return (
+        f"{'cables' if many else 'cable'} {', '.join(parts)} would have to push; a cable "
+        "cannot, and the plant was given the computed tension: bound it with the bounded "
+        'step solver (solver = "bounded" and [input_limits] min_tension; for the paper\'s '
+        "task scenarios/paper_bounded.toml)"
+    )
