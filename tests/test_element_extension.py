@@ -130,14 +130,14 @@ def test_an_element_type_with_no_exporter_is_refused_by_name(registry):
     with pytest.raises(
         MjcfExportError,
         match=r"^MJCF export: actuator 'T' \(Tether\) is not supported; the export knows "
-        r"LinearDrive, Cable and Thruster$",
+        r"LinearDrive, Cable, Thruster and JointTorque$",
     ):
         to_mjcf(_bob_on_tether(_tether_class(exports=False)))
     from servoctc.model.library import load_builtin
 
     with pytest.raises(
         MjcfExportError,
-        match=r"^MJCF export: Winch 'hoist' is not supported; the export knows PointMass, "
-        r"RigidBody2D and RigidBody3D$",
+        match=r"^MJCF export: Winch 'hoist' is not supported; the export knows "
+        r"CoordinateInertia, PointMass, RigidBody2D, RigidBody3D and JointArmature$",
     ):
         to_mjcf(load_builtin("crane_winch"))

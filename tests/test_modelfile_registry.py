@@ -121,7 +121,7 @@ def test_a_new_actuator_type_is_written_in_model_files(point_force, rng):
         model_from_dict(d)
     assert str(exc.value) == (
         "<dict>: actuators.push.type='pointforce' is invalid; expected one of "
-        "'linear_drive', 'cable', 'thruster', 'point_force'"
+        "'linear_drive', 'cable', 'thruster', 'joint_torque', 'point_force'"
     )
 
 
@@ -138,12 +138,13 @@ def test_the_schema_follows_the_registry(point_force):
     ("section", "known"),
     [
         ("constraints", "'distance'"),
-        ("actuators", "'linear_drive', 'cable', 'thruster'"),
+        ("actuators", "'linear_drive', 'cable', 'thruster', 'joint_torque'"),
         (
             "outputs",
-            "'coordinate', 'component', 'difference', 'linear', 'angle', 'axis_component', 'yaw'",
+            "'coordinate', 'component', 'difference', 'linear', 'angle', 'axis_component', 'yaw', "
+            "'joint_angle'",
         ),
-        ("forces", "'spring_damper', 'coordinate_force'"),
+        ("forces", "'spring_damper', 'coordinate_force', 'joint_spring_damper'"),
     ],
 )
 def test_an_unknown_type_tag_is_one_line_naming_the_known_tags(section, known):

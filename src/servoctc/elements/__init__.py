@@ -10,6 +10,7 @@ from .constraints import NaturalConstraints3D, RigidDistance
 from .forces import CoordinateForce, CoordinateInertia, ForceElement, SpringDamper, Winch, WinchRope
 from .gravity import Gravity
 from .inertia import PointMass, RigidBody2D, RigidBody3D
+from .joints import JointAngle, JointArmature, JointSpringDamper, JointTorque
 from .outputs import BodyAxisComponent, BodyYaw, Coordinate, FunctionOutput, LinearOutput
 from .points import Point
 
@@ -26,6 +27,10 @@ __all__ = [
     "FunctionOutput",
     "Gravity",
     "InertialElement",
+    "JointAngle",
+    "JointArmature",
+    "JointSpringDamper",
+    "JointTorque",
     "Kinematics",
     "LinearDrive",
     "LinearOutput",

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import casadi as ca
 import numpy as np
@@ -215,6 +215,19 @@ class CoordinateForce(ForceElement):
             "rest": self.rest,
         }
 
+    def mjcf(self, ctx: Any) -> None:
+        """MJCF export (:mod:`servoctc.plants.mjcf`): the ``stiffness``, ``springref``
+        (= ``rest``) and ``damping`` of the slide joint of its coordinate; a constant
+        ``force`` has no joint attribute and is refused."""
+        owner = f"CoordinateForce {self.name!r}"
+        if not ctx.is_slide(self.coordinate):
+            raise ctx.error(f"{owner}: coordinate {self.coordinate!r} is not a slide joint")
+        if self.force != 0:
+            raise ctx.error(f"{owner}: a constant force={self.force} has no MJCF joint attribute")
+        ctx.joint_option(
+            self.coordinate, stiffness=self.stiffness, damping=self.damping, springref=self.rest
+        )
+
     class File(FileEntry):
         """``[forces.NAME] type = "coordinate_force"``: ``coordinate``, ``stiffness``,
         ``damping``, ``force``, ``rest`` (each default 0)."""
@@ -271,6 +284,26 @@ class CoordinateInertia(InertialElement):
             "coordinate": self.coordinate,
             "inertia": self.inertia,
         }
+
+    #: MJCF export (:mod:`servoctc.plants.mjcf`): placed after the bodies
+    mjcf_stage: ClassVar[int] = 3
+
+    def mjcf_place(self, ctx: Any, *, root: bool) -> bool:
+        """MJCF export: the ``armature`` of the slide joint of its coordinate, once that is
+        placed."""
+        if root or not ctx.is_slide(self.coordinate):
+            return False
+        ctx.joint_option(self.coordinate, armature=self.inertia)
+        return True
+
+    def mjcf_root_cost(self, ctx: Any) -> int:
+        return 0
+
+    def mjcf_unplaceable(self) -> str:
+        return (
+            f"CoordinateInertia {self.name!r}: coordinate {self.coordinate!r} is not a slide "
+            "joint of the export (MuJoCo's armature is a joint's)"
+        )
 
     class File(FileEntry):
         """``[coordinate_inertias.NAME]``: ``coordinate``, ``inertia``."""

@@ -215,7 +215,8 @@ class MjcfContext(BodyTree):
             el = ET.SubElement(up, "body", name=body.name, pos=_fmt(body.pos))
             elements[id(body)] = el
             for name, kind, axis in body.joints:
-                ET.SubElement(el, "joint", name=name, type=kind, axis=_fmt(axis))
+                extra = {k: repr(float(x)) for k, x in self.joint_attrib.get(name, {}).items()}
+                ET.SubElement(el, "joint", name=name, type=kind, axis=_fmt(axis), **extra)
             if body.free:
                 ET.SubElement(el, "freejoint", name=f"{body.name}.free")
                 m, c, tensor = _combine_spatial(body.masses)

@@ -127,6 +127,8 @@ class BodyTree:
             if c.name not in self.implied and callable(getattr(c, "mjcf_rod", None))
         ]
         self.consumed: set[str] = set()  # distance constraints that became hinges
+        #: joint -> attributes the joint elements set (:meth:`joint_option`)
+        self.joint_attrib: dict[str, dict[str, float]] = {}
 
     def error(self, message: str) -> MjcfExportError:
         """The :class:`MjcfExportError` to raise: ``"MJCF export: <message>"``."""
@@ -216,6 +218,38 @@ class BodyTree:
     def distance(self, a: str, b: str) -> float:
         """The distance (m) of the sites of ``a`` and ``b`` (of one body)."""
         return float(np.linalg.norm(self.site_of[a][1] - self.site_of[b][1]))
+
+    def is_placed(self, name: str) -> bool:
+        """Whether the rigid body ``name`` is an exported MuJoCo body yet."""
+        return name in self.body_of_rigid
+
+    def hinge_joint(self, owner: str, body_a: str, body_b: str | None) -> str:
+        """The hinge of the exported rigid body ``body_a`` on ``body_b`` (None: on the world
+        or on a body that only translates), for a joint element
+        (:mod:`servoctc.elements.joints`); refused when ``body_a`` hangs elsewhere."""
+        child = self.body_of_rigid.get(body_a)
+        if child is None or child.hinge is None:
+            raise self.error(f"{owner}: body {body_a!r} is not an exported hinged body")
+        parent = child.parent
+        if body_b is not None:
+            ok = parent is not None and parent is self.body_of_rigid.get(body_b)
+        else:
+            ok = True
+            while parent is not None:
+                ok = ok and parent.hinge is None and not parent.free
+                parent = parent.parent
+        if not ok:
+            where = "the ground" if body_b is None else f"body {body_b!r}"
+            raise self.error(
+                f"{owner}: body {body_a!r} is not hinged on {where} in the export (its hinge "
+                f"{child.hinge!r} is on {child.parent.name if child.parent else 'the world'!r})"
+            )
+        return child.hinge
+
+    def joint_option(self, joint: str, **attrib: float) -> None:
+        """Attributes (``stiffness``, ``damping``, ``springref``, ``armature``) of the
+        exported joint ``joint``, written with it."""
+        self.joint_attrib.setdefault(joint, {}).update(attrib)
 
     def rigid_body(self, name: str, owner: str) -> Any:
         """The model's rigid body element ``name``, exported as a MuJoCo body."""
