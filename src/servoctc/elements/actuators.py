@@ -38,8 +38,10 @@ __all__ = [
 class LinearDrive(ActuatorElement):
     """A generalised force acting directly on one coordinate (N for a length).
 
-    ``H[:, k] = e_coordinate``: a positive input pushes the coordinate in its
-    positive direction. The climbing unit's drive ``F_L`` on ``x1`` is one.
+    ``H[:, k] = gear e_coordinate``: a positive input pushes the coordinate in its
+    positive direction. The climbing unit's drive ``F_L`` on ``x1`` is one. ``gear``
+    (default 1) is the force per unit input, MuJoCo's: an imported ``motor`` on a slide
+    keeps its ``ctrl`` as the input.
     """
 
     #: the input may take either sign
@@ -47,9 +49,13 @@ class LinearDrive(ActuatorElement):
 
     coordinate: str
     name: str = ""
+    gear: float = 1.0
 
     def __post_init__(self) -> None:
         v.name("LinearDrive", "coordinate", self.coordinate)
+        object.__setattr__(self, "gear", v.finite("LinearDrive", "gear", self.gear))
+        if self.gear == 0:
+            raise ModelError("LinearDrive: gear=0 is invalid; expected a non-zero gear")
         if not self.name:
             object.__setattr__(self, "name", f"F_{self.coordinate}")
 
@@ -60,11 +66,12 @@ class LinearDrive(ActuatorElement):
                 f"the model's coordinates are {list(kin.coordinates)}"
             )
         col = ca.SX.zeros(kin.q.shape[0])
-        col[kin.index[self.coordinate]] = 1.0
+        col[kin.index[self.coordinate]] = self.gear
         return col
 
     def describe(self) -> dict:
-        return {"type": "LinearDrive", "name": self.name, "coordinate": self.coordinate}
+        extra = {} if self.gear == 1.0 else {"gear": self.gear}
+        return {"type": "LinearDrive", "name": self.name, "coordinate": self.coordinate, **extra}
 
     @classmethod
     def drawables(cls, description: dict) -> tuple[Drawable, ...]:
@@ -82,16 +89,22 @@ class LinearDrive(ActuatorElement):
                 "second point, a pendulum's bob, a spatial body's basic points or "
                 "vector); a force on it is no joint motor"
             )
-        ctx.motor(self.name, joint=self.coordinate, gear="1")
+        ctx.motor(
+            self.name, joint=self.coordinate, gear="1" if self.gear == 1.0 else repr(self.gear)
+        )
 
     class File(FileEntry):
-        """``[actuators.NAME] type = "linear_drive"``: ``coordinate``."""
+        """``[actuators.NAME] type = "linear_drive"``: ``coordinate``, ``gear`` (default 1)."""
 
         coordinate: str
+        gear: Number = 1.0
 
         def element(self, ctx: FileContext) -> LinearDrive:
             return ctx.make(
-                LinearDrive, ctx.coordinate("coordinate", self.coordinate), name=ctx.name
+                LinearDrive,
+                ctx.coordinate("coordinate", self.coordinate),
+                name=ctx.name,
+                gear=ctx.number("gear", self.gear),
             )
 
     #: model-file ``type`` tags (:mod:`servoctc.elements.schema`)

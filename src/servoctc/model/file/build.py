@@ -293,9 +293,16 @@ class Builder:
                     elements[family].append(entry.element(ctx))
 
         g = spec.gravity
-        gravity = EntryContext(self, "gravity", "gravity").make(
-            Gravity, self.num("gravity.g", g.g), self.axis("gravity.axis", g.axis)
-        )
+        gctx = EntryContext(self, "gravity", "gravity")
+        if g.vector is not None:
+            if "g" in g.model_fields_set or "axis" in g.model_fields_set:
+                raise gctx.fail("give either vector or g and axis, not both")
+            vec = gctx.vector("vector", g.vector, len(self.axes))
+            gravity = gctx.make(Gravity.from_vector, vec, tuple(self.axes))
+        else:
+            gravity = gctx.make(
+                Gravity, self.num("gravity.g", g.g), self.axis("gravity.axis", g.axis)
+            )
         forces = elements.pop("force")
         try:
             model = Model(

@@ -78,6 +78,8 @@ class Header(Strict):
 class GravityEntry(Strict):
     g: Number = 9.81
     axis: str = "z"
+    #: the acceleration vector, one component per axis (m/s^2), instead of ``g``, ``axis``
+    vector: list[Number] | None = None
 
 
 @dataclass(frozen=True)
