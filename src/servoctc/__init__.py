@@ -35,6 +35,7 @@ _EXPORTS: dict[str, str] = {
     "BaumgartePlant": ".control.plant",
     "Plant": ".control.plant",
     "Model": ".model.model",
+    "from_mjcf": ".plants.mjcf_import",
     "simulate_batch": ".scenario.batch",
     "Scenario": ".scenario.scenario",
     "InputLimits": ".simulation.limits",
@@ -102,6 +103,7 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs
     from .control.plant import BaumgartePlant, Plant
     from .inversion import invert
     from .model.model import Model
+    from .plants.mjcf_import import from_mjcf
     from .scenario.batch import simulate_batch
     from .scenario.scenario import Scenario
     from .simulation.limits import InputLimits
@@ -145,6 +147,7 @@ __all__ = [
     "__version__",
     "blended_ramp",
     "constant",
+    "from_mjcf",
     "invert",
     "profile",
     "quintic",

@@ -233,3 +233,36 @@ def export(
             raise
         raise OSError(exc.errno, exc.strerror or str(exc), str(mjcf)) from None
     typer.echo(f"wrote {path} (MJCF of model {mf.model.name!r})")
+
+
+@model_app.command("import")
+def import_(
+    robot: Annotated[
+        Path,
+        typer.Argument(metavar="ROBOT.xml", help="A MuJoCo model file (MJCF, or URDF)."),
+    ],
+    out: Annotated[
+        Path,
+        typer.Option("--out", metavar="MODEL.toml", help="Write the servoctc model file here."),
+    ],
+) -> None:
+    """Read a MuJoCo model with MuJoCo itself and write it as a servoctc model file in
+    natural coordinates (planar trees: hinges about y, slides along x or z): a point per
+    body, sites as points, inertia, gravity, joint damping/stiffness/armature, motors as
+    inputs of MuJoCo's ctrl. What it cannot represent exactly is refused by name; limited
+    joints are warned about. The file has no outputs: add [outputs.NAME] for the task, and
+    run MuJoCo on the original file with [plant] kind = "mujoco", mjcf = "ROBOT.xml"."""
+    from ..plants import from_mjcf
+
+    if out.exists() and out.is_dir():
+        raise typer.BadParameter(f"{str(out)!r} is a folder; expected a file", param_hint="'--out'")
+    imp = from_mjcf(robot)
+    for w in imp.warnings:
+        typer.echo(f"warning: {w}", err=True)
+    path = imp.write(out)
+    md = imp.model
+    typer.echo(
+        f"wrote {path} (model {md.name!r} from {robot.name}: {md.n} coordinates, {md.m} "
+        f"constraints, {md.dof} degrees of freedom, inputs {', '.join(md.input_names) or 'none'}"
+        "); add its task as [outputs.NAME]"
+    )

@@ -458,6 +458,17 @@ def build_scenario(loaded: LoadedSpec, *, cache: bool = True) -> Scenario:
             f"expected a point of model {model.name!r} ({', '.join(model.point_names)})",
             trace,
         )
+    mjcf = spec.plant.mjcf
+    if mjcf is not None:
+        if spec.plant.kind != "mujoco":
+            errs.add(("plant", "mjcf"), 'expected it only with kind = "mujoco"', mjcf)
+        mjcf = str(Path(mjcf) if loaded.base_dir is None else (loaded.base_dir / mjcf).resolve())
+        if not Path(mjcf).is_file():
+            errs.add(
+                ("plant", "mjcf"),
+                f"expected a MuJoCo model file; {mjcf!r} is none",
+                spec.plant.mjcf,
+            )
     errs.raise_if_any()
     limits = _limits(spec.input_limits, model, errs)
     errs.raise_if_any()
@@ -479,6 +490,7 @@ def build_scenario(loaded: LoadedSpec, *, cache: bool = True) -> Scenario:
             substeps=spec.plant.substeps,
             plant_kind=spec.plant.kind,
             unilateral_cables=spec.plant.unilateral_cables,
+            mjcf=mjcf,
             phases=tuple(spec.phases),
             parameters=parameters,
             plot_hints=spec.plot_hints.model_dump(exclude_none=True),

@@ -23,7 +23,7 @@ from ..control.controller import ServoConstraintCTC, describe_gains, gain_matrix
 from ..control.options import Baumgarte
 from ..control.plant import BaumgartePlant
 from ..model.model import Model
-from ..plants import MujocoPlant
+from ..plants import MujocoFilePlant, MujocoPlant
 from ..simulation.limits import InputLimits
 from ..simulation.result import SimulationResult
 from ..simulation.simulate import simulate
@@ -77,6 +77,9 @@ class Scenario:
     unilateral_cables : bool
         The MuJoCo plant's cables cannot push (default); False: either sign, like the
         Baumgarte plant's.
+    mjcf : str, optional
+        With ``plant_kind="mujoco"``: MuJoCo runs this file itself, the one the model was
+        imported from (:class:`~servoctc.plants.MujocoFilePlant`), not the model's export.
     parameters : dict
         Physical parameters of the model, recorded with the results.
     phases : tuple of float
@@ -113,6 +116,7 @@ class Scenario:
     limits: Any = None
     plant_kind: str = "baumgarte"
     unilateral_cables: bool = True
+    mjcf: str | None = None
 
     def __post_init__(self) -> None:
         md = self.model
@@ -187,8 +191,10 @@ class Scenario:
             backend=self.backend,
         )
 
-    def plant(self) -> BaumgartePlant | MujocoPlant:
+    def plant(self) -> BaumgartePlant | MujocoPlant:  # MujocoFilePlant is a MujocoPlant
         """The plant of :attr:`plant_kind`."""
+        if self.plant_kind == "mujoco" and self.mjcf is not None:
+            return MujocoFilePlant(self.model, self.mjcf, substeps=self.substeps)
         if self.plant_kind == "mujoco":
             return MujocoPlant(
                 self.model, substeps=self.substeps, unilateral_cables=self.unilateral_cables
@@ -252,6 +258,7 @@ class Scenario:
                     if self.plant_kind == "mujoco"
                     else {}
                 ),
+                **({"mjcf": self.mjcf} if self.mjcf is not None else {}),
                 "integrator": "RK4",
                 "baumgarte": self.baumgarte.to_dict(),
                 "substeps": self.substeps,

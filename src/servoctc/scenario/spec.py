@@ -110,9 +110,13 @@ class PlantTableSpec(StrictSpec):
     equations of motion, or ``"mujoco"``, MuJoCo's simulation of the model's MJCF:
     :class:`~servoctc.plants.MujocoPlant`), whether the MuJoCo plant's cables are
     ``unilateral_cables`` (default true), RK4 ``substeps`` per control step (either kind)
-    and the Baumgarte parameters (the Baumgarte plant's)."""
+    and the Baumgarte parameters (the Baumgarte plant's). ``mjcf``: with ``kind =
+    "mujoco"``, MuJoCo runs this file (MJCF or URDF; relative to the scenario file) itself,
+    the file the model was imported from (``servoctc model import``:
+    :class:`~servoctc.plants.MujocoFilePlant`), instead of the model's MJCF export."""
 
     kind: Literal["baumgarte", "mujoco"] = "baumgarte"
+    mjcf: str | None = None
     #: the MuJoCo plant's cables cannot push (ctrlrange >= 0); false: either sign, like
     #: the Baumgarte plant's
     unilateral_cables: bool = True
