@@ -175,11 +175,36 @@ class BodyTree:
         fixed point (the world, position in world coordinates); None if neither (yet)."""
         if ref not in self.points:
             return None
+        self._twin_site(ref)
         if ref in self.site_of and self.site_of[ref][0] is not None:
             return self.site_of[ref]
         if self._fixed(ref):
             return None, self._fixed_position(ref)
         return None
+
+    def _hangs_on_other(self, name: str, first: str) -> bool:
+        """Whether ``first`` is the second point of another planar body not placed yet
+        (then this body hangs on that one, a chain's next link, and is no root)."""
+        return any(
+            getattr(b, "second", None) == first and b.name != name
+            for b in self.model.bodies
+            if b.name not in self.body_of_rigid
+        )
+
+    def _twin_site(self, ref: str) -> bool:
+        """A declared point whose components are those of a point already a site of a
+        placed body is the same point: a site there too (an imported body's origin on its
+        parent's, :mod:`servoctc.plants.mjcf_import`). False if there is none."""
+        if ref in self.site_of or ref not in self.points:
+            return ref in self.site_of
+        comps = self.points[ref].components
+        for other, (body, pos) in list(self.site_of.items()):
+            p = self.points.get(other)
+            if body is not None and p is not None and p.components == comps:
+                body.sites[ref] = pos
+                self.site_of[ref] = (body, pos)
+                return True
+        return False
 
     def _add_body(self, body: Body) -> None:
         self.bodies.append(body)
@@ -279,7 +304,7 @@ class BodyTree:
         anchor = self._anchor(first)
         if anchor is not None:
             body = Body(name, anchor[0], anchor[1])
-        elif root and self._free(first):
+        elif root and self._free(first) and not self._hangs_on_other(name, first):
             body = Body(name, None, np.zeros(3))
             self._slides(body, first, owner)
         else:
@@ -424,6 +449,8 @@ class BodyTree:
                 continue
             if self._fixed(ref):
                 self.site_of[ref] = (None, self._fixed_position(ref))
+                continue
+            if self._twin_site(ref):
                 continue
             raise self.error(
                 f"point {ref!r} is not carried by a point mass or a rigid body "
