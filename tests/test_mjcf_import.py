@@ -382,3 +382,37 @@ def test_stiffness_springref_and_armature_of_a_hinge_are_imported(tmp_path):
             [qpos - eps * qvel + 0.5 * eps**2 * d.qacc[0]], [qvel - eps * d.qacc[0]]
         )
         np.testing.assert_allclose((plus[1] - minus[1]) / (2 * eps), qdd, rtol=0, atol=1e-7)
+
+
+def test_the_mujoco_plant_records_the_inputs_it_applied(tmp_path):
+    """MuJoCo clamps ctrl to ctrlrange: a cart moved 0.3 m in 0.4 s needs more than the
+    cart-pole's ctrl of 1 (10 N). The run records what MuJoCo applied where it differs
+    (``u_applied_slide`` = the command clipped to [-1, 1]) and ``servoctc run`` says when,
+    in one line (issue 25)."""
+    _, on_file = _scenario_files(tmp_path, "cartpole")
+    fast = tmp_path / "fast.toml"
+    fast.write_text(on_file.read_text().replace("t1 = 0.5, t2 = 2.0", "t1 = 0.5, t2 = 0.9"))
+    res = subprocess.run(
+        [sys.executable, "-m", "servoctc", "run", str(fast), "--out", "o", "-q", "--no-figure"],
+        capture_output=True,
+        text=True,
+        check=False,
+        cwd=tmp_path,
+    )
+    assert res.returncode == 0, res.stderr
+    lines = res.stderr.splitlines()
+    assert lines[-1].startswith(
+        "warning: the plant applied other inputs than the controller commanded: slide (t in ["
+    ), lines
+    assert lines[-1].endswith(
+        "s) (MuJoCo clamps ctrl to its ctrlrange); result.csv records them as u_applied_<input>"
+    )
+    import pandas as pd
+
+    df = pd.read_csv(tmp_path / "o" / "result.csv")
+    u, ua = df["u_slide"].to_numpy(), df["u_applied_slide"].to_numpy()
+    np.testing.assert_array_equal(ua, np.clip(u, -1.0, 1.0))
+    assert np.abs(u).max() > 1.0
+    # the Baumgarte plant applies what it is given: no such column
+    r = load_scenario(fast).replace(plant_kind="baumgarte", mjcf=None).run()
+    assert r.u_applied is None and "u_applied_slide" not in r.columns()

@@ -167,6 +167,9 @@ def run(
     warning = push_warning(summary)
     if warning:  # said even with -q: it changes what the run means
         typer.echo(f"warning: {warning}", err=True)
+    warning = applied_warning(result)
+    if warning:
+        typer.echo(f"warning: {warning}", err=True)
     if not quiet:
         _print_summary(result, paths)
 
@@ -189,6 +192,25 @@ def push_warning(summary: dict) -> str:
         "cannot, and the plant was given the computed tension: bound it with the bounded "
         'step solver (solver = "bounded" and [input_limits] min_tension; for the paper\'s '
         "task scenarios/paper_bounded.toml)"
+    )
+
+
+def applied_warning(result) -> str:
+    """One line on the inputs the plant applied otherwise than commanded (the MuJoCo
+    plant clamps ``ctrl`` to ``ctrlrange``: a cable's negative tension to 0, a motor to its
+    range), with the intervals; empty when it applied every input as given."""
+    from ..simulation.metrics import intervals
+
+    if result.u_applied is None:
+        return ""
+    parts = []
+    for k, c in enumerate(result.inputs):
+        mask = result.u_applied[:, k] != result.u[:, k]
+        if mask.any():
+            parts.append(f"{c} (t in {_spans(intervals(result.t, mask))} s)")
+    return (
+        f"the plant applied other inputs than the controller commanded: {', '.join(parts)} "
+        "(MuJoCo clamps ctrl to its ctrlrange); result.csv records them as u_applied_<input>"
     )
 
 

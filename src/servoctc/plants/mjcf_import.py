@@ -77,10 +77,11 @@ from .mujoco_plant import MujocoPlant, import_mujoco
 __all__ = ["ImportMap", "ImportedMjcf", "MjcfImportError", "MujocoFilePlant", "from_mjcf"]
 
 _EPS = 1e-9
-# MuJoCo's mjtDisableBit values (stable across versions since 2.x)
-_DSBL_CONSTRAINT, _DSBL_GRAVITY, _DSBL_CONTACT = 1 << 0, 1 << 6, 1 << 4
-_DSBL_SPRING, _DSBL_DAMPER, _DSBL_CLAMPCTRL = 1 << 8, 1 << 9, 1 << 11
-_DSBL_FILTERPARENT = 1 << 10
+
+
+def _off(mujoco: Any, m: Any, flag: str) -> bool:
+    """Whether MuJoCo's ``<flag {flag}="disable"/>`` is set in ``m``."""
+    return bool(m.opt.disableflags & int(getattr(mujoco.mjtDisableBit, f"mjDSBL_{flag}")))
 
 
 class MjcfImportError(ModelError):
@@ -246,8 +247,7 @@ def _check_unsupported(path: Path, mujoco: Any, m: Any, name: Any) -> None:
         )
     if m.ntendon:
         raise _fail(path, f"tendon {name('tendon', 0)!r} is not supported")
-    off = m.opt.disableflags
-    contacts_on = not (off & _DSBL_CONSTRAINT or off & _DSBL_CONTACT)
+    contacts_on = not (_off(mujoco, m, "CONSTRAINT") or _off(mujoco, m, "CONTACT"))
     if contacts_on and m.npair:
         raise _fail(path, f"contact pair {name('pair', 0)!r} is enabled; servoctc has no contacts")
     if contacts_on:
@@ -260,7 +260,8 @@ def _check_unsupported(path: Path, mujoco: Any, m: Any, name: Any) -> None:
                 if wi == wj:
                     continue
                 pi, pj = int(weld[parent[wi]]), int(weld[parent[wj]])
-                if not off & _DSBL_FILTERPARENT and ((pi == wj and wj) or (pj == wi and wi)):
+                filtered = not _off(mujoco, m, "FILTERPARENT")
+                if filtered and ((pi == wj and wj) or (pj == wi and wi)):
                     continue
                 if ((min(bi, bj) << 16) + max(bi, bj)) in excluded:
                     continue
@@ -561,13 +562,14 @@ class _Importer:
 
     def joints(self, groups: list[_Group], data: dict[str, Any]) -> None:
         m = self.m
-        off = m.opt.disableflags
+        no_spring = _off(self.mujoco, m, "SPRING")
+        no_damper = _off(self.mujoco, m, "DAMPER")
         for g in groups:
             for j, axis, sign in g.slides:
                 dof, jn = int(m.jnt_dofadr[j]), self.name("joint", j)
                 coord = self.points[g.name][axis]
-                k = 0.0 if off & _DSBL_SPRING else float(m.jnt_stiffness[j])
-                c = 0.0 if off & _DSBL_DAMPER else float(m.dof_damping[dof])
+                k = 0.0 if no_spring else float(m.jnt_stiffness[j])
+                c = 0.0 if no_damper else float(m.dof_damping[dof])
                 if k or c:
                     ref = float(m.qpos_spring[m.jnt_qposadr[j]]) - float(m.qpos0[m.jnt_qposadr[j]])
                     rest = float(g.origin0[axis]) + sign * ref if k else 0.0
@@ -587,8 +589,8 @@ class _Importer:
             j, s = g.hinge
             dof, jn = int(m.jnt_dofadr[j]), self.name("joint", j)
             pair = {"body_a": g.element, **self._body_b(g)}
-            k = 0.0 if off & _DSBL_SPRING else float(m.jnt_stiffness[j])
-            c = 0.0 if off & _DSBL_DAMPER else float(m.dof_damping[dof])
+            k = 0.0 if no_spring else float(m.jnt_stiffness[j])
+            c = 0.0 if no_damper else float(m.dof_damping[dof])
             if k or c:
                 ref = float(m.qpos_spring[m.jnt_qposadr[j]]) - float(m.qpos0[m.jnt_qposadr[j]])
                 data.setdefault("forces", {})[_ident(jn, "joint", self.forces_taken)] = {
@@ -632,7 +634,7 @@ class _Importer:
             else:
                 entry = {"type": "joint_torque", "body_a": g.element, **self._body_b(g)}
             data.setdefault("actuators", {})[nm] = {**entry, "gear": gear}
-            if m.actuator_ctrllimited[a] and not m.opt.disableflags & _DSBL_CLAMPCTRL:
+            if m.actuator_ctrllimited[a] and not _off(self.mujoco, m, "CLAMPCTRL"):
                 ranges[nm] = tuple(float(x) for x in m.actuator_ctrlrange[a])  # type: ignore[assignment]
             if m.actuator_forcelimited[a]:
                 self.warnings.append(
@@ -743,7 +745,7 @@ class _Importer:
                 self.site_points[sn] = key
         gvec = (
             [0.0, 0.0]
-            if m.opt.disableflags & _DSBL_GRAVITY
+            if _off(self.mujoco, m, "GRAVITY")
             else [float(m.opt.gravity[0]), float(m.opt.gravity[2])]
         )
         model_name = _ident(model_name or self.path.stem, "model", set())

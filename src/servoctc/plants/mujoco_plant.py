@@ -9,7 +9,8 @@ h)``:
    quaternion, its linear velocity in the world frame and its angular velocity in the body
    frame);
 2. sets ``ctrl = u`` (the model's input order), held over the step (zero-order hold); a
-   cable's negative tension is clamped to zero by its ``ctrlrange``;
+   cable's negative tension is clamped to zero by its ``ctrlrange`` (:meth:`MujocoPlant.applied`
+   says what MuJoCo applies; runs record it where it differs, ``u_applied_<input>``);
 3. integrates ``substeps`` steps of MuJoCo's RK4 (``mjINT_RK4``) with time step
    ``h / substeps``;
 4. returns the measured ``(q, qdot)`` in natural coordinates, which satisfy the geometric
@@ -136,6 +137,20 @@ class MujocoPlant:
         if not math.isfinite(float(qpos.sum() + qvel.sum())):
             raise SimulationError("the MuJoCo plant's state is not finite", t=float("nan"))
         return self.coordinates.from_mujoco(qpos, qvel)
+
+    def applied(self, u: Any) -> np.ndarray:
+        """The inputs MuJoCo applies for the command ``u``: ``ctrl`` clamped to each
+        actuator's ``ctrlrange`` where it is limited (a cable's ``[0, inf]``: a negative
+        tension is 0), as ``mj_step`` does; ``u`` elsewhere."""
+        lim = getattr(self, "_ctrl_limits", None)
+        if lim is None:
+            m = self.mj_model
+            clamp = not (m.opt.disableflags & self._mujoco.mjtDisableBit.mjDSBL_CLAMPCTRL)
+            on = np.asarray(m.actuator_ctrllimited, dtype=bool) & clamp
+            lo = np.where(on, m.actuator_ctrlrange[:, 0], -np.inf)
+            hi = np.where(on, m.actuator_ctrlrange[:, 1], np.inf)
+            lim = self._ctrl_limits = (lo, hi)
+        return np.clip(np.asarray(u, dtype=float), lim[0], lim[1])
 
     def site_positions(self, q: Any, qdot: Any | None = None) -> dict[str, np.ndarray]:
         """World positions (m, in the model's axes) of every point of the model as MuJoCo

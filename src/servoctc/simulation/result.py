@@ -114,6 +114,10 @@ class SimulationResult:
     #: bounded step solver only: per row, the desired servo errors ``g(q^d_i) - p(t_i)`` of
     #: the soft servo-constraints (``info.bounded["soft"]``), output units
     soft_error: np.ndarray | None = None
+    #: the inputs the plant applied (``rows x l``), when they differ from ``u`` in some row
+    #: (the MuJoCo plant clamps ``ctrl`` to ``ctrlrange``: a cable's negative tension is
+    #: 0); None when the plant applied ``u``
+    u_applied: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.info, RunInfo):
@@ -291,9 +295,10 @@ class SimulationResult:
 
     def columns(self) -> dict[str, np.ndarray]:
         """The tabular view, in the order of ``result.csv``: ``t, q_<c>, qdot_<c>,
-        qdes_<c>, u_<input>, phi_<i>, phis_<i>, newton_iters, step_time_s`` (``i``
-        counts from 1, as the paper's phi_s,1 ... phi_s,5), then the measured pose in
-        world coordinates, whatever the model's coordinates:
+        qdes_<c>, u_<input>`` (then ``u_applied_<input>`` for each input the plant applied
+        otherwise in some row, :attr:`u_applied`), ``phi_<i>, phis_<i>, newton_iters,
+        step_time_s`` (``i`` counts from 1, as the paper's phi_s,1 ... phi_s,5), then the
+        measured pose in world coordinates, whatever the model's coordinates:
 
         * ``pos_<point>_<axis>`` for every named point (axes ``x, y, z`` in space, ``x, z``
           in the vertical plane), m; a body's local point is named without its body
@@ -310,6 +315,10 @@ class SimulationResult:
         for prefix, arr in (("q", self.q), ("qdot", self.qdot), ("qdes", self.qd)):
             cols.update({f"{prefix}_{c}": arr[:, k] for k, c in enumerate(self.coordinates)})
         cols.update({f"u_{c}": self.u[:, k] for k, c in enumerate(self.inputs)})
+        if self.u_applied is not None:  # only the inputs the plant did not apply as given
+            for k, c in enumerate(self.inputs):
+                if np.any(self.u_applied[:, k] != self.u[:, k]):
+                    cols[f"u_applied_{c}"] = self.u_applied[:, k]
         cols.update({f"phi_{k + 1}": self.phi[:, k] for k in range(self.phi.shape[1])})
         cols.update({f"phis_{k + 1}": self.phis[:, k] for k in range(self.phis.shape[1])})
         cols["newton_iters"] = self.newton_iters

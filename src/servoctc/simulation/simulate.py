@@ -214,6 +214,7 @@ def _run_stepped(
 ) -> SimulationResult:
     """The loop of Fig. 2 stepped from Python: any plant, any backend."""
     model, h = trace.model, loop.controller.h
+    applied = getattr(plant, "applied", None)  # a plant that may apply other inputs
     for i in range(N + 1):
         trace.state(i, q, qdot, loop.desired)
         try:
@@ -222,6 +223,8 @@ def _run_stepped(
             exc.result = trace.result(i, "failed", str(exc))
             raise
         trace.step(i, sol)
+        if callable(applied):
+            trace.applied(i, applied(sol.u))
         if limits is not None and limits.on_violation == "raise":
             try:
                 limits.check(i * h, sol.u, model)

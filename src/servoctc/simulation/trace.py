@@ -3,6 +3,7 @@ its result (the same result, or the same error, as the stepped loop gives)."""
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from typing import Any
 
@@ -127,6 +128,8 @@ class Trace:
             0,
         )
         self.wall0 = time.perf_counter()
+        #: the inputs the plant applied, per row (a plant with ``applied(u)``), or None
+        self.Ua: np.ndarray | None = None
 
     def state(self, i: int, q: np.ndarray, qdot: np.ndarray, desired: Any) -> None:
         self.Q[i], self.Qdot[i], self.Qd[i], self.Yd[i] = q, qdot, desired.qd, desired.yd
@@ -142,9 +145,22 @@ class Trace:
         if "active_set_changes" in c:
             c["active_set_changes"] += sol.active_set_changes
 
+    def applied(self, i: int, u_applied: np.ndarray) -> None:
+        """Row ``i``'s inputs as the plant applied them (its ``applied(u)``)."""
+        if self.Ua is None:
+            self.Ua = np.full_like(self.U, np.nan)
+        self.Ua[i] = u_applied
+
     def result(self, rows: int, status: str, message: str) -> SimulationResult:
-        """The first ``rows`` rows (those with a solved step) as a result."""
+        """The first ``rows`` rows (those with a solved step) as a result; with the
+        applied inputs where the plant applied other inputs than the commanded ones."""
         k = rows
+        res = self._result(k, status, message)
+        if self.Ua is not None and np.any(self.Ua[:k] != self.U[:k]):
+            res = dataclasses.replace(res, u_applied=self.Ua[:k].copy())
+        return res
+
+    def _result(self, k: int, status: str, message: str) -> SimulationResult:
         return SimulationResult.from_states(
             self.model,
             plant_model=self.plant_model,
