@@ -27,7 +27,7 @@ def run_example(name: str, tmp_path, monkeypatch) -> dict:
 
 
 def test_every_example_is_tested():
-    tested = {"01", "02", "03", "04", "05", "06"}
+    tested = {"01", "02", "03", "04", "05", "06", "07"}
     assert {p.name[:2] for p in EXAMPLES} == tested
 
 
@@ -117,3 +117,17 @@ def test_06_mujoco_robot_does_what_servoctcs_does(tmp_path, monkeypatch):
     # two RK4s in different coordinates: the servo errors agree to the plant's truncation
     assert ns["difference"].max() < 1e-5
     assert own.u[:, 2:6].min() >= 5.0  # the four cables pull throughout (N)
+
+
+@pytest.mark.slow
+def test_07_own_robot_from_mjcf_runs_on_its_own_file(tmp_path, monkeypatch):
+    pytest.importorskip("mujoco")
+    ns = run_example("07", tmp_path, monkeypatch)
+    res = ns["on_mujoco"]
+    assert res.success and res.info.plant["mjcf"] == str(tmp_path / "arm.xml")
+    assert ns["on_servoctc"].info.plant["type"] == "BaumgartePlant"
+    # the two plants agree far below the Backward-Euler lag of the tracking (about 1.4 mm)
+    assert ns["difference"] < 1e-5
+    assert 5e-4 < np.abs(res.phis).max() < 5e-3
+    assert (ns["check"].dof, ns["check"].l, ns["check"].underactuation) == (3, 2, 1)
+    assert (tmp_path / "out/arm/result.csv").exists()
