@@ -38,7 +38,9 @@ import numpy as np
 import servoctc as sc
 from servoctc.scenario.files import load_scenario
 
-Path("arm.xml").write_text("""
+work = Path("out/examples/07_own_robot")  # the files of this example
+work.mkdir(parents=True, exist_ok=True)
+(work / "arm.xml").write_text("""
 <mujoco model="arm">
   <option><flag contact="disable"/></option>
   <default>
@@ -71,7 +73,11 @@ Path("arm.xml").write_text("""
 def servoctc(*args: str) -> str:
     """Run a servoctc command as a user would, and show what it says."""
     out = subprocess.run(
-        [sys.executable, "-m", "servoctc", *args], capture_output=True, text=True, check=True
+        [sys.executable, "-m", "servoctc", *args],
+        capture_output=True,
+        text=True,
+        check=True,
+        cwd=work,
     )
     print(f"$ servoctc {' '.join(args)}\n{out.stderr}{out.stdout}")
     return out.stdout
@@ -81,13 +87,13 @@ def servoctc(*args: str) -> str:
 # 1. Import
 # ---------
 servoctc("model", "import", "arm.xml", "--out", "arm.toml")
-print(Path("arm.toml").read_text()[:900], "...")
+print((work / "arm.toml").read_text()[:900], "...")
 
 # %%
 # 2. The task
 # -----------
 # The wrist is the origin of MuJoCo's body ``link3``: the point ``link3``.
-with Path("arm.toml").open("a") as f:
+with (work / "arm.toml").open("a") as f:
     f.write(
         '\n[outputs.wrist_x]\ntype = "component"\npoint = "link3"\naxis = "x"\n'
         '\n[outputs.wrist_z]\ntype = "component"\npoint = "link3"\naxis = "z"\n'
@@ -95,11 +101,11 @@ with Path("arm.toml").open("a") as f:
 
 # The start: link1 down at -45 deg, link2 at -90 deg, the passive link hanging (MuJoCo's
 # qpos), in natural coordinates by the import's map.
-imported = sc.from_mjcf("arm.xml")
+imported = sc.from_mjcf(work / "arm.xml")
 q0, _ = imported.to_natural([-np.pi / 4, -np.pi / 4, 0.0], np.zeros(3))
 x0, z0 = (float(c) for c in imported.model.positions(q0)["link3"])
 coords = imported.model.coordinates
-Path("arm_task.toml").write_text(f"""
+(work / "arm_task.toml").write_text(f"""
 name = "arm_wrist"
 h = 0.01
 t_final = 3.0
@@ -134,7 +140,7 @@ servoctc("run", "arm_task.toml", "--out", "out/arm", "-q", "--no-figure")
 # The same scenario with servoctc's own plant: the servo errors agree to the two RK4s'
 # difference in their coordinates, far below the tracking error itself (the Backward-Euler
 # lag at h = 10 ms).
-case = load_scenario("arm_task.toml")
+case = load_scenario(work / "arm_task.toml")
 on_mujoco = case.run()
 on_servoctc = case.replace(plant_kind="baumgarte", mjcf=None).run()
 difference = float(np.abs(on_mujoco.phis - on_servoctc.phis).max())

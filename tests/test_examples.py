@@ -124,10 +124,11 @@ def test_07_own_robot_from_mjcf_runs_on_its_own_file(tmp_path, monkeypatch):
     pytest.importorskip("mujoco")
     ns = run_example("07", tmp_path, monkeypatch)
     res = ns["on_mujoco"]
-    assert res.success and res.info.plant["mjcf"] == str(tmp_path / "arm.xml")
+    work = tmp_path / "out/examples/07_own_robot"
+    assert res.success and res.info.plant["mjcf"] == str(work / "arm.xml")
     assert ns["on_servoctc"].info.plant["type"] == "BaumgartePlant"
     # the two plants agree far below the Backward-Euler lag of the tracking (about 1.4 mm)
     assert ns["difference"] < 1e-5
     assert 5e-4 < np.abs(res.phis).max() < 5e-3
     assert (ns["check"].dof, ns["check"].l, ns["check"].underactuation) == (3, 2, 1)
-    assert (tmp_path / "out/arm/result.csv").exists()
+    assert (work / "out/arm/result.csv").exists()

@@ -58,7 +58,14 @@ from .forces import ForceElement
 from .outputs import BodyYaw  # noqa: F401 - the older output types register first (file tags)
 from .schema import FileContext, FileEntry, Number
 
-__all__ = ["JointAngle", "JointArmature", "JointSpringDamper", "JointTorque", "joint_angle"]
+__all__ = [
+    "JointAngle",
+    "JointArmature",
+    "JointEntry",
+    "JointSpringDamper",
+    "JointTorque",
+    "joint_angle",
+]
 
 
 def _axis(kin: Kinematics, owner: str, body: str) -> ca.SX:
@@ -100,7 +107,7 @@ def _describe(el: Any, kind: str, **extra: Any) -> dict:
     return {"type": kind, "name": el.name, "body_a": el.body_a, "body_b": el.body_b, **extra}
 
 
-class _JointFile(FileEntry):
+class JointEntry(FileEntry):
     """The keys every joint entry has: ``body_a`` (the child), ``body_b`` (the parent;
     absent: the ground)."""
 
@@ -154,7 +161,7 @@ class JointTorque(ActuatorElement):
         joint = ctx.hinge_joint(f"JointTorque {self.name!r}", self.body_a, self.body_b)
         ctx.motor(self.name, joint=joint, gear=repr(float(self.gear)))
 
-    class File(_JointFile):
+    class File(JointEntry):
         """``[actuators.NAME] type = "joint_torque"``: ``body_a``, ``body_b`` (absent: the
         ground), ``gear`` (default 1)."""
 
@@ -191,7 +198,7 @@ class JointAngle(OutputElement):
     def describe(self) -> dict:
         return _describe(self, "JointAngle", offset=self.offset, unit=self.unit)
 
-    class File(_JointFile):
+    class File(JointEntry):
         """``[outputs.NAME] type = "joint_angle"``: ``body_a``, ``body_b``, ``offset`` (rad,
         default 0)."""
 
@@ -250,7 +257,7 @@ class JointSpringDamper(ForceElement):
         joint = ctx.hinge_joint(f"JointSpringDamper {self.name!r}", self.body_a, self.body_b)
         ctx.joint_option(joint, stiffness=self.stiffness, damping=self.damping, springref=self.rest)
 
-    class File(_JointFile):
+    class File(JointEntry):
         """``[forces.NAME] type = "joint_spring_damper"``: ``body_a``, ``body_b``,
         ``stiffness``, ``damping``, ``rest`` (each default 0)."""
 
@@ -333,7 +340,7 @@ class JointArmature(InertialElement):
     def mjcf_unplaceable(self) -> str:
         return f"JointArmature {self.name!r}: body {self.body_a!r} is not an exported body"
 
-    class File(_JointFile):
+    class File(JointEntry):
         """``[joint_armatures.NAME]``: ``body_a``, ``body_b`` (absent: the ground),
         ``inertia`` (kg m^2)."""
 
