@@ -413,6 +413,11 @@ def test_the_mujoco_plant_records_the_inputs_it_applied(tmp_path):
     u, ua = df["u_slide"].to_numpy(), df["u_applied_slide"].to_numpy()
     np.testing.assert_array_equal(ua, np.clip(u, -1.0, 1.0))
     assert np.abs(u).max() > 1.0
+    from servoctc.output.io import load_run
+
+    loaded = load_run(tmp_path / "o")
+    np.testing.assert_array_equal(loaded.u_applied[:, 0], ua)
+    assert list(loaded.columns()) == list(df.columns)
     # the Baumgarte plant applies what it is given: no such column
     r = load_scenario(fast).replace(plant_kind="baumgarte", mjcf=None).run()
     assert r.u_applied is None and "u_applied_slide" not in r.columns()

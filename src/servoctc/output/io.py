@@ -245,6 +245,13 @@ def _result_from(folder: Path, meta: dict[str, Any], model: Model, df: Any) -> S
         counters=dict(meta.get("counters") or {}),
         info=_loaded_info(folder, meta, model),
     )
+    applied = {k: f"u_applied_{nm}" for k, nm in enumerate(model.input_names)}
+    if any(c in df.columns for c in applied.values()):  # what the plant applied otherwise
+        ua = result.u.copy()
+        for k, c in applied.items():
+            if c in df.columns:
+                ua[:, k] = df[c].to_numpy(dtype=float)
+        result = dataclasses.replace(result, u_applied=ua)
     rec = meta.get("bounded")
     if rec is None:
         return result
