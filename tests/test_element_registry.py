@@ -28,7 +28,7 @@ def test_descriptions_name_the_registered_type():
 def test_families_partition_the_types():
     fams = {c.family for c in ELEMENT_TYPES.values()}
     assert fams == {"inertial", "constraint", "actuator", "output", "force", "point", "gravity"}
-    assert set(element_types("actuator")) == {"Cable", "LinearDrive", "Thruster"}
+    assert set(element_types("actuator")) == {"Cable", "LinearDrive", "Thruster", "JointTorque"}
 
 
 def test_an_unknown_type_is_an_error_naming_the_known_ones():
