@@ -70,7 +70,7 @@ import casadi as ca
 import numpy as np
 
 from .._core.errors import ConfigError, ModelError
-from .._core.fastcall import FastFunction
+from .._core.fastcall import FastFunction, densified
 from ..model import Model
 from .mujoco_plant import MujocoPlant, import_mujoco
 
@@ -122,25 +122,43 @@ class _Group:
         return self.hinge is not None or (self.parent is not None and self.parent.turns)
 
 
+class _Bound:
+    """A CasADi function evaluated into and from fixed arrays (``Function.buffer()`` bound
+    once: no allocation per call); ``ins``, ``outs``: contiguous float arrays, kept alive
+    here (MuJoCo's ``qpos``, ``qvel`` among them)."""
+
+    def __init__(self, f: ca.Function, ins: list[np.ndarray], outs: list[np.ndarray]) -> None:
+        self.function = densified(f)
+        self.arrays = (ins, outs)
+        self.buf, self.trigger = self.function.buffer()
+        for i, a in enumerate(ins):
+            self.buf.set_arg(i, memoryview(a))
+        for i, a in enumerate(outs):
+            self.buf.set_res(i, memoryview(a))
+
+
 @dataclass(frozen=True)
 class ImportMap:
     """Natural coordinates ``q, qdot`` <-> MuJoCo's ``qpos, qvel`` of an imported file,
-    generated from CasADi expressions (module docstring). ``hinges``: the indices of the
-    hinge joints in ``qpos`` (their angles are wrapped to ``(-pi, pi]`` about ``qpos0``;
-    :meth:`to_mujoco` with ``near`` unwraps them next to a previous ``qpos``)."""
+    generated from CasADi expressions (module docstring): ``natural(qpos, qvel) -> (q,
+    qdot)`` and ``mujoco(q, qdot, near) -> (qpos, qvel)``, whose hinge angles are the ones
+    next to those of ``near`` (a previous ``qpos``: a joint that has turned more than half
+    a turn keeps its count of turns; MuJoCo's ``qpos0`` when not given). ``hinges``: the
+    indices of the hinge joints in ``qpos``."""
 
     n: int
     nq: int
+    qpos0: np.ndarray
     hinges: np.ndarray
     natural: ca.Function
     mujoco: ca.Function
     _fast: dict[str, FastFunction] = field(default_factory=dict, compare=False)
 
-    def _call(self, key: str, a: Any, b: Any) -> tuple[np.ndarray, np.ndarray]:
+    def _call(self, key: str, *args: Any) -> tuple[np.ndarray, np.ndarray]:
         f = self._fast.get(key)
         if f is None:
             f = self._fast[key] = FastFunction(self.natural if key == "n" else self.mujoco)
-        x, y = f(np.asarray(a, dtype=float), np.asarray(b, dtype=float))
+        x, y = f(*(np.asarray(a, dtype=float) for a in args))
         return x.copy(), y.copy()
 
     def to_natural(self, qpos: Any, qvel: Any) -> tuple[np.ndarray, np.ndarray]:
@@ -150,13 +168,20 @@ class ImportMap:
     def to_mujoco(
         self, q: Any, qdot: Any, near: Any | None = None
     ) -> tuple[np.ndarray, np.ndarray]:
-        """``(qpos, qvel)`` of ``(q, qdot)``; ``near``: a ``qpos`` whose hinge angles the
-        result's are unwrapped next to (a joint that has turned more than half a turn)."""
-        qpos, qvel = self._call("m", q, qdot)
-        if near is not None and self.hinges.size:
-            h, prev = self.hinges, np.asarray(near, dtype=float)[self.hinges]
-            qpos[h] = prev + np.remainder(qpos[h] - prev + math.pi, 2 * math.pi) - math.pi
-        return qpos, qvel
+        """``(qpos, qvel)`` of ``(q, qdot)``; the hinge angles next to ``near``'s."""
+        return self._call("m", q, qdot, self.qpos0 if near is None else near)
+
+    def bind(self, qpos: np.ndarray, qvel: np.ndarray) -> tuple[Any, Any, tuple[np.ndarray, ...]]:
+        """Both maps bound to MuJoCo's own ``qpos``, ``qvel`` (MjData's arrays): ``(to_mj,
+        to_nat, (q, qdot, near, q_out, qdot_out))``; ``to_mj.trigger()`` maps the arrays
+        ``q``, ``qdot`` (hinges next to ``near``) into ``qpos``, ``qvel``,
+        ``to_nat.trigger()`` maps those back into ``q_out``, ``qdot_out`` (the plant's step,
+        with no allocation)."""
+        arrays = tuple(np.zeros(k) for k in (self.n, self.n, self.nq, self.n, self.n))
+        q, qd, near, qo, qdo = arrays
+        to_mj = _Bound(self.mujoco, [q, qd, near], [qpos, qvel])
+        to_nat = _Bound(self.natural, [qpos, qvel], [qo, qdo])
+        return to_mj, to_nat, arrays
 
     # the CoordinateMap interface of MujocoPlant
     from_mujoco = to_natural
@@ -701,6 +726,7 @@ class _Importer:
             )
 
         out = [ca.SX(float(x)) for x in qpos0]
+        near = ca.SX.sym("near", nq)
         hinges = []
         for g in groups:
             for j, axis, sign in g.slides:
@@ -722,8 +748,14 @@ class _Importer:
             out[adr] = qpos0[adr] + s * ca.atan2(sn * c0 - cs * s0, cs * c0 + sn * s0)
             hinges.append(adr)
         qp = ca.vertcat(*out)
-        mujoco_f = ca.Function("to_mujoco", [qs, qds], [qp, ca.mtimes(ca.jacobian(qp, qs), qds)])
-        return ImportMap(model.n, nq, np.array(sorted(hinges), dtype=int), natural, mujoco_f)
+        qv = ca.mtimes(ca.jacobian(qp, qs), qds)
+        for adr in hinges:  # the angle next to near's: qpos_h = near + wrap(qpos_h - near)
+            d = qp[adr] - near[adr]
+            qp[adr] = near[adr] + ca.atan2(ca.sin(d), ca.cos(d))
+        mujoco_f = ca.Function("to_mujoco", [qs, qds, near], [qp, qv])
+        return ImportMap(
+            model.n, nq, qpos0.copy(), np.array(sorted(hinges), dtype=int), natural, mujoco_f
+        )
 
     def build(self, model_name: str) -> ImportedMjcf:
         from ..model.file import model_file_from_dict
@@ -833,7 +865,9 @@ class MujocoFilePlant(MujocoPlant):
         d = self.mj_data
         self._views = (d.qpos, d.qvel, d.ctrl)
         self._mj_step = mujoco.mj_step
-        self._last = np.asarray(self.mj_model.qpos0, dtype=float).copy()
+        self._to_mj, self._to_nat, arrays = self.coordinates.bind(d.qpos, d.qvel)
+        self._q, self._qd, self._last, self._qo, self._qdo = arrays
+        self._last[:] = self.mj_model.qpos0
 
     def step(self, q: Any, qdot: Any, u: Any, h: float) -> tuple[np.ndarray, np.ndarray]:
         from .._core.errors import SimulationError
@@ -843,13 +877,15 @@ class MujocoFilePlant(MujocoPlant):
             m.opt.timestep = h / self.substeps
             self._h = h
         qpos, qvel, ctrl = self._views
-        qpos[:], qvel[:] = self.coordinates.to_mujoco(q, qdot, near=self._last)
+        self._q[:], self._qd[:] = q, qdot
+        self._to_mj.trigger()  # qpos, qvel of q, qdot (the hinges next to the last step's)
         ctrl[:] = u
         self._mj_step(m, self.mj_data, self.substeps)
         if not math.isfinite(float(qpos.sum() + qvel.sum())):
             raise SimulationError("the MuJoCo plant's state is not finite", t=float("nan"))
         self._last[:] = qpos
-        return self.coordinates.to_natural(qpos, qvel)
+        self._to_nat.trigger()
+        return self._qo.copy(), self._qdo.copy()
 
     def site_positions(self, q: Any, qdot: Any | None = None) -> dict[str, np.ndarray]:
         """World positions (x, z) of the file's bodies and sites as MuJoCo computes them at
