@@ -421,3 +421,89 @@ def test_the_mujoco_plant_records_the_inputs_it_applied(tmp_path):
     # the Baumgarte plant applies what it is given: no such column
     r = load_scenario(fast).replace(plant_kind="baumgarte", mjcf=None).run()
     assert r.u_applied is None and "u_applied_slide" not in r.columns()
+
+
+def _accelerations_agree(imp, path, states) -> None:
+    """MuJoCo's qacc, carried into natural coordinates by the import's map, equals the
+    imported model's accelerations (its KKT system) at each ``(qpos, qvel, ctrl)``."""
+    m = mujoco.MjModel.from_xml_path(str(path))
+    d = mujoco.MjData(m)
+    md = imp.model
+    for qpos, qvel, u in states:
+        d.qpos[:], d.qvel[:], d.ctrl[:] = qpos, qvel, u
+        mujoco.mj_forward(m, d)
+        q, qd = imp.to_natural(d.qpos, d.qvel)
+        A = np.block([[md.M, md.Phi_q(q).T], [md.Phi_q(q), np.zeros((md.m, md.m))]])
+        rhs = np.r_[md.Q_g + md.Q_f(q, qd) + md.H(q) @ np.atleast_1d(u), -md.gamma(q, qd)]
+        qdd = np.linalg.solve(A, rhs)[: md.n]
+        eps = 1e-6
+        a, v, x = d.qacc.copy(), d.qvel.copy(), d.qpos.copy()
+        plus = imp.to_natural(x + eps * v + 0.5 * eps**2 * a, v + eps * a)[1]
+        minus = imp.to_natural(x - eps * v + 0.5 * eps**2 * a, v - eps * a)[1]
+        np.testing.assert_allclose((plus - minus) / (2 * eps), qdd, rtol=0, atol=1e-6)
+
+
+def test_welded_bodies_and_a_body_free_in_the_plane(tmp_path):
+    """A body on slides x and z and a hinge (free in the plane), a welded 'hand' body with
+    a site on its child link, a body welded to the world, gravity with an x component."""
+    path = tmp_path / "free.xml"
+    path.write_text(
+        '<mujoco model="free"><option gravity="0.5 0 -9.81"><flag contact="disable"/>'
+        '</option><worldbody><body name="post" pos="1 0 0"><geom type="box" size=".1 .1 .1"/>'
+        '</body><body name="base" pos="0.2 0 1"><joint name="bx" type="slide" axis="1 0 0"/>'
+        '<joint name="bz" type="slide" axis="0 0 1" damping="0.3"/>'
+        '<joint name="bth" type="hinge" axis="0 -1 0"/>'
+        '<geom type="box" size="0.2 0.05 0.1" mass="2"/>'
+        '<body name="arm" pos="0.2 0 0"><joint name="j" type="hinge" axis="0 1 0" '
+        'damping="0.05"/><geom type="capsule" fromto="0 0 0 0.4 0 0.1" size="0.02" mass="0.5"/>'
+        '<body name="hand" pos="0.4 0 0.1" euler="0 30 0"><geom type="sphere" size="0.05" '
+        'mass="0.2" pos="0.05 0 0"/><site name="finger" pos="0.1 0 0.02"/></body></body>'
+        '</body></worldbody><actuator><motor name="push_x" joint="bx"/>'
+        '<motor name="tau" joint="j" gear="0.5"/></actuator></mujoco>'
+    )
+    imp = from_mjcf(path)
+    md = imp.model
+    assert imp.body_points["post"] == "post" and imp.body_points["hand"] == "arm_body.hand"
+    assert imp.site_points["finger"] == "finger"  # the arm's second basic point
+    assert md.gravity.vector(("x", "z")).tolist() == [0.5, -9.81]
+    assert (md.n, md.m, md.dof) == (6, 2, 4)
+    _accelerations_agree(
+        imp,
+        path,
+        [
+            ([0.1, -0.2, 0.3, 0.8], [0.5, -0.4, 1.0, -2.0], [1.0, -0.3]),
+            ([0, 0, -2.5, 2.0], [0, 1.0, 0.2, 3.0], [0.0, 2.0]),
+        ],
+    )
+    m = mujoco.MjModel.from_xml_path(str(path))
+    d = mujoco.MjData(m)
+    d.qpos[:] = [0.1, -0.2, 0.3, 0.8]
+    mujoco.mj_kinematics(m, d)
+    q, _ = imp.to_natural(d.qpos, d.qvel)
+    pos = md.positions(q)
+    for name, ref in imp.body_points.items():
+        xz = d.xpos[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, name)][[0, 2]]
+        np.testing.assert_allclose(pos[ref], xz, rtol=0, atol=1e-14)
+    xz = d.site_xpos[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "finger")][[0, 2]]
+    np.testing.assert_allclose(pos["finger"], xz, rtol=0, atol=1e-14)
+
+
+def test_gravity_as_a_vector_in_a_model_file():
+    from servoctc.model.file import model_file_from_dict
+
+    data = {
+        "model": {"name": "m", "coordinates": ["x", "z"]},
+        "gravity": {"vector": [1.0, -9.0]},
+        "points": {"P": ["x", "z"]},
+        "point_masses": {"b": {"point": "P", "mass": 2.0}},
+    }
+    md = model_file_from_dict(data).model
+    assert md.Q_g.tolist() == [2.0, -18.0]
+    assert md.describe()["gravity"] == {
+        "g": math.hypot(1.0, 9.0),
+        "axis": "z",
+        "vector": [1.0, -9.0],
+    }
+    data["gravity"]["g"] = 9.81
+    with pytest.raises(sc.ModelError, match=r"m.toml: gravity: give either vector or g and axis"):
+        model_file_from_dict(data, source="m.toml")
