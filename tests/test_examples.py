@@ -27,7 +27,7 @@ def run_example(name: str, tmp_path, monkeypatch) -> dict:
 
 
 def test_every_example_is_tested():
-    tested = {"01", "02", "03", "04", "05", "06", "07"}
+    tested = {"01", "02", "03", "04", "05", "06", "07", "08"}
     assert {p.name[:2] for p in EXAMPLES} == tested
 
 
@@ -128,3 +128,17 @@ def test_07_two_fmus_in_fmpy_reproduce_the_run(tmp_path, monkeypatch):
     assert ns["same_iterations"]
     assert ns["problems"] == []
     assert (tmp_path / "out/examples/07_fmu/paper.fmu").stat().st_size > 10_000
+
+
+def test_08_own_robot_from_mjcf_runs_on_its_own_file(tmp_path, monkeypatch):
+    pytest.importorskip("mujoco")
+    ns = run_example("08", tmp_path, monkeypatch)
+    res = ns["on_mujoco"]
+    work = tmp_path / "out/examples/08_own_robot"
+    assert res.success and res.info.plant["mjcf"] == str(work / "arm.xml")
+    assert ns["on_servoctc"].info.plant["type"] == "BaumgartePlant"
+    # the two plants agree far below the Backward-Euler lag of the tracking (about 1.4 mm)
+    assert ns["difference"] < 1e-5
+    assert 5e-4 < np.abs(res.phis).max() < 5e-3
+    assert (ns["check"].dof, ns["check"].l, ns["check"].underactuation) == (3, 2, 1)
+    assert (work / "out/arm/result.csv").exists()

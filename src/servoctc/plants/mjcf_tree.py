@@ -127,6 +127,8 @@ class BodyTree:
             if c.name not in self.implied and callable(getattr(c, "mjcf_rod", None))
         ]
         self.consumed: set[str] = set()  # distance constraints that became hinges
+        #: joint -> attributes the joint elements set (:meth:`joint_option`)
+        self.joint_attrib: dict[str, dict[str, float]] = {}
 
     def error(self, message: str) -> MjcfExportError:
         """The :class:`MjcfExportError` to raise: ``"MJCF export: <message>"``."""
@@ -173,11 +175,36 @@ class BodyTree:
         fixed point (the world, position in world coordinates); None if neither (yet)."""
         if ref not in self.points:
             return None
+        self._twin_site(ref)
         if ref in self.site_of and self.site_of[ref][0] is not None:
             return self.site_of[ref]
         if self._fixed(ref):
             return None, self._fixed_position(ref)
         return None
+
+    def _hangs_on_other(self, name: str, first: str) -> bool:
+        """Whether ``first`` is the second point of another planar body not placed yet
+        (then this body hangs on that one, a chain's next link, and is no root)."""
+        return any(
+            getattr(b, "second", None) == first and b.name != name
+            for b in self.model.bodies
+            if b.name not in self.body_of_rigid
+        )
+
+    def _twin_site(self, ref: str) -> bool:
+        """A declared point whose components are those of a point already a site of a
+        placed body is the same point: a site there too (an imported body's origin on its
+        parent's, :mod:`servoctc.plants.mjcf_import`). False if there is none."""
+        if ref in self.site_of or ref not in self.points:
+            return ref in self.site_of
+        comps = self.points[ref].components
+        for other, (body, pos) in list(self.site_of.items()):
+            p = self.points.get(other)
+            if body is not None and p is not None and p.components == comps:
+                body.sites[ref] = pos
+                self.site_of[ref] = (body, pos)
+                return True
+        return False
 
     def _add_body(self, body: Body) -> None:
         self.bodies.append(body)
@@ -217,6 +244,38 @@ class BodyTree:
         """The distance (m) of the sites of ``a`` and ``b`` (of one body)."""
         return float(np.linalg.norm(self.site_of[a][1] - self.site_of[b][1]))
 
+    def is_placed(self, name: str) -> bool:
+        """Whether the rigid body ``name`` is an exported MuJoCo body yet."""
+        return name in self.body_of_rigid
+
+    def hinge_joint(self, owner: str, body_a: str, body_b: str | None) -> str:
+        """The hinge of the exported rigid body ``body_a`` on ``body_b`` (None: on the world
+        or on a body that only translates), for a joint element
+        (:mod:`servoctc.elements.joints`); refused when ``body_a`` hangs elsewhere."""
+        child = self.body_of_rigid.get(body_a)
+        if child is None or child.hinge is None:
+            raise self.error(f"{owner}: body {body_a!r} is not an exported hinged body")
+        parent = child.parent
+        if body_b is not None:
+            ok = parent is not None and parent is self.body_of_rigid.get(body_b)
+        else:
+            ok = True
+            while parent is not None:
+                ok = ok and parent.hinge is None and not parent.free
+                parent = parent.parent
+        if not ok:
+            where = "the ground" if body_b is None else f"body {body_b!r}"
+            raise self.error(
+                f"{owner}: body {body_a!r} is not hinged on {where} in the export (its hinge "
+                f"{child.hinge!r} is on {child.parent.name if child.parent else 'the world'!r})"
+            )
+        return child.hinge
+
+    def joint_option(self, joint: str, **attrib: float) -> None:
+        """Attributes (``stiffness``, ``damping``, ``springref``, ``armature``) of the
+        exported joint ``joint``, written with it."""
+        self.joint_attrib.setdefault(joint, {}).update(attrib)
+
     def rigid_body(self, name: str, owner: str) -> Any:
         """The model's rigid body element ``name``, exported as a MuJoCo body."""
         if name not in self.body_of_rigid:
@@ -245,7 +304,7 @@ class BodyTree:
         anchor = self._anchor(first)
         if anchor is not None:
             body = Body(name, anchor[0], anchor[1])
-        elif root and self._free(first):
+        elif root and self._free(first) and not self._hangs_on_other(name, first):
             body = Body(name, None, np.zeros(3))
             self._slides(body, first, owner)
         else:
@@ -390,6 +449,8 @@ class BodyTree:
                 continue
             if self._fixed(ref):
                 self.site_of[ref] = (None, self._fixed_position(ref))
+                continue
+            if self._twin_site(ref):
                 continue
             raise self.error(
                 f"point {ref!r} is not carried by a point mass or a rigid body "
