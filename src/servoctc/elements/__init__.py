@@ -10,11 +10,15 @@ from .constraints import NaturalConstraints3D, RigidDistance
 from .forces import CoordinateForce, CoordinateInertia, ForceElement, SpringDamper, Winch, WinchRope
 from .gravity import Gravity
 from .inertia import PointMass
-from .joints import JointAngle, JointArmature, JointSpringDamper, JointTorque
 from .outputs import BodyAxisComponent, BodyYaw, Coordinate, FunctionOutput, LinearOutput
 from .points import Point
 from .rigid_body_2d import RigidBody2D
 from .rigid_body_3d import RigidBody3D
+
+# isort: split
+# after the bodies: the joints' registration (and so the order of known types in
+# messages) follows theirs
+from .joints import JointAngle, JointArmature, JointSpringDamper, JointTorque
 
 __all__ = [
     "ActuatorElement",
