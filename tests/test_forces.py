@@ -216,7 +216,9 @@ def test_force_elements_vm_and_compiled_agree():
 def test_chain_window_closes_as_n_grows():
     """docs/benchmarks.md: with the 20 s move, h = 0.2 s is usable (< 10 % of max |F|) for
     n = 2, 3, 4 at tol 1e-10, while h = 0.05 s is for n = 2 and 3 (at 1e-12) but not
-    n = 4, where the residual amplification (about delta/h^8) dominates."""
+    n = 4, where the residual amplification (about delta/h^8) dominates: a warm start
+    accepted within tol (the default min_iter = 0; tests/test_high_index.py has the
+    remedy, min_iter = 1)."""
     umax = {2: 0.0627, 3: 0.0710, 4: 0.0852}  # N, max |F| of the flat inverse
     err = mass_spring_chain.feedforward_error
     for n in (2, 3, 4):
@@ -224,5 +226,5 @@ def test_chain_window_closes_as_n_grows():
     assert err(2, 0.05, 1e-12, duration=20.0) < 0.03 * umax[2]
     assert err(3, 0.05, 1e-12, duration=20.0) < 0.1 * umax[3]
     assert err(3, 0.05, 1e-8, duration=20.0) > 10 * umax[3]  # the tolerance matters
-    assert err(4, 0.05, 1e-12, duration=20.0) > 100 * umax[4]
+    assert err(4, 0.05, 1e-12, duration=20.0) > 10 * umax[4]
     assert [mass_spring_chain.index(n) for n in (2, 3, 4)] == [5, 7, 9]

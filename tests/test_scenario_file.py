@@ -577,7 +577,7 @@ def test_cli_prints_one_line_per_error_and_exits_2(tmp_path):
     assert lines == [
         f"servoctc: error: {path}: h = -1.0 is invalid; expected a number greater than 0",
         f"servoctc: error: {path}: newton.bogus: unknown key; expected one of tol, max_iter, "
-        "jacobian, fd_step, linear_solver",
+        "jacobian, fd_step, linear_solver, min_iter",
     ]
     missing = servoctc("run", str(tmp_path / "none.toml"), "--out", str(tmp_path / "o"))
     assert missing.returncode == 2

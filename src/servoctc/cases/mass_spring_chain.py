@@ -139,13 +139,16 @@ def chain_scenario(
     max_iter: int = 20,
     masses: Sequence[float] | None = None,
     k: float = 1.0,
+    min_iter: int = 0,
 ) -> Scenario:
     """The scenario of the built-in file for a chain of ``n`` masses: the model of
     :func:`chain_model`, the reference of :func:`chain_reference`, at rest at the start
-    (springs relaxed), no feedback gains (the ideal feedforward)."""
+    (springs relaxed), no feedback gains (the ideal feedforward); Newton with ``tol``,
+    ``max_iter`` and ``min_iter`` (:class:`~servoctc.solvers.Newton`)."""
     md = chain_model(n, masses, k)
     q0 = np.arange(n, dtype=float)
-    base = scenario(h=h, t_final=t_final, solver=Newton(tol=tol, max_iter=max_iter))
+    solver = Newton(tol=tol, max_iter=max_iter, min_iter=min_iter)
+    base = scenario(h=h, t_final=t_final, solver=solver)
     return base.replace(
         name=f"mass_spring_chain_{n}",
         model=md,
@@ -167,18 +170,27 @@ scenario = scenario_builder(
 
 
 def feedforward_error(
-    n: int, h: float, tol: float, *, duration: float = 10.0, max_iter: int = 20
+    n: int,
+    h: float,
+    tol: float,
+    *,
+    duration: float = 10.0,
+    max_iter: int = 20,
+    min_iter: int = 0,
+    reference: Reference | None = None,
 ) -> float:
     """``max_i |F_BE,i - F_flat(t_{i+1})|`` (N): the ideal feedforward of the chain of ``n``
     masses (the controller with the measured state equal to the desired one, no gains:
     ``servoctc.analysis.feasibility.ideal_inputs``)
     against :func:`flat_inverse`, for the move of :func:`chain_reference` lasting
-    ``duration`` (s). ``inf`` if a Newton step fails (the residual cannot reach ``tol``)."""
+    ``duration`` (s), or ``reference`` (an ``x_first`` starting at rest at 0 by
+    ``duration + 2`` s). ``inf`` if a Newton step fails (the residual cannot reach ``tol``).
+    ``min_iter = 1`` makes every step take a Newton update (docs/inversion.md)."""
     t1 = 0.5
-    ref = chain_reference(n, t1=t1, t2=t1 + duration)
-    sc = chain_scenario(n, h=h, tol=tol, max_iter=max_iter, t_final=duration + 2.0).replace(
-        reference=ref
-    )
+    ref = chain_reference(n, t1=t1, t2=t1 + duration) if reference is None else reference
+    sc = chain_scenario(
+        n, h=h, tol=tol, max_iter=max_iter, min_iter=min_iter, t_final=duration + 2.0
+    ).replace(reference=ref)
     flat = flat_inverse(ref, n)
     loop = sc.controller().loop(sc.reference, sc.qd0, sc.yd0)
     worst = 0.0

@@ -432,7 +432,10 @@ class ServoConstraintCTC:
                 cause = self.solver.infeasible_cause(pb, np.asarray(z_i, dtype=float))
             return bounded_failure(self.model, t_next, it, cause)
         tol = float(getattr(self.solver, "tol", float("nan")))
-        return step_failure(status, self.model, tol, t_next, it, res, res0, q, self.solver.label)
+        desired = None if context is None else context[0]
+        return step_failure(
+            status, self.model, tol, t_next, it, res, res0, q, self.solver.label, desired
+        )
 
     def loop(
         self,

@@ -26,7 +26,7 @@ A scenario file holds everything :class:`~servoctc.scenario.Scenario` needs::
     [initial_state]               # q0 (required), qdot0, qd0, yd0: lists or tables
     q0 = { x1 = 0.0, ... }
 
-    [newton]                      # tol, max_iter, jacobian, fd_step, linear_solver
+    [newton]                      # tol, max_iter, jacobian, fd_step, linear_solver, min_iter
     [plant]                       # kind = "baumgarte" | "mujoco", substeps,
                                   # unilateral_cables (mujoco), baumgarte = { alpha, beta }
     [input_limits]                # min_tension, max_abs/lower/upper = { input = N },

@@ -58,6 +58,8 @@ class NewtonSpec(StrictSpec):
     jacobian: Literal["exact", "finite-difference"] = "exact"
     fd_step: Positive = 1e-7
     linear_solver: Literal["auto", "dense", "sparse"] = "auto"
+    #: left out (None) means 0, and a file written back leaves it out too
+    min_iter: Annotated[int, Field(ge=0)] | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -92,6 +94,14 @@ class Newton:
         iterates up to round-off; much cheaper to generate, compile and run for large
         models, see docs/performance.md); ``"auto"`` (default): ``"sparse"`` from
         :data:`SPARSE_MIN_UNKNOWNS` unknowns per step on, else ``"dense"``.
+    min_iter : int
+        The fewest Newton updates per control step (``0 <= min_iter <= max_iter``). With
+        ``0`` (default, the paper's) a warm start that meets ``tol`` is returned as it is.
+        On a task of high index (``r + 1 >= 7``: a residual ``delta`` of the step reaches
+        the inputs as about ``2^r delta / h^r``) that acceptance costs the inputs up to
+        ``2^r tol / h^r``: 100 N at ``tol = 1e-10``, ``h = 0.01`` s and index 7. With ``1``
+        every step takes a Newton update, which brings the residual to round-off, so that
+        the default tolerance serves any index (docs/inversion.md, "High-index tasks").
     """
 
     name: ClassVar[str] = "newton"
@@ -109,6 +119,7 @@ class Newton:
     jacobian: JacobianKind = "exact"
     fd_step: float = 1e-7
     linear_solver: LinearSolverKind = "auto"
+    min_iter: int = 0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "tol", v.positive("Newton", "tol", self.tol, error=ConfigError))
@@ -133,6 +144,15 @@ class Newton:
                 f"Newton: max_iter={self.max_iter!r} is invalid; expected an integer "
                 f"from 1 to {MAX_NEWTON_ITER}"
             )
+        if (
+            not isinstance(self.min_iter, int)
+            or isinstance(self.min_iter, bool)
+            or not 0 <= self.min_iter <= self.max_iter
+        ):
+            raise ConfigError(
+                f"Newton: min_iter={self.min_iter!r} is invalid; expected an integer from 0 "
+                f"to max_iter = {self.max_iter}"
+            )
         if self.jacobian not in ("exact", "finite-difference"):
             raise ConfigError(
                 f"Newton: jacobian={self.jacobian!r} is invalid; "
@@ -145,7 +165,12 @@ class Newton:
             )
 
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        """The options; ``min_iter`` only when it is not 0 (the records of the earlier
+        releases stay as they were)."""
+        d = asdict(self)
+        if not self.min_iter:
+            del d["min_iter"]
+        return d
 
     def record(self) -> dict[str, dict[str, Any]]:
         """``{"newton": to_dict()}``: a scenario's record names Newton's options by its
@@ -157,7 +182,7 @@ class Newton:
         """The Newton of a scenario file's ``[newton]`` table (validated here:
         :class:`~servoctc.ConfigError` for a value the schema lets through, such as a
         ``tol`` above :data:`MAX_NEWTON_TOL`)."""
-        return cls(**tables[cls.options_table].model_dump())
+        return cls(**tables[cls.options_table].model_dump(exclude_none=True))
 
     def for_controller(
         self, h: float, layout: StepLayout, redundant: tuple[str, ...] = ()
@@ -222,7 +247,7 @@ class Newton:
                 res0 = res
             if not np.isfinite(res):
                 return StepReport(z, Status.NONFINITE, it, res, res0, njac, nres)
-            if res <= self.tol:
+            if res <= self.tol and it >= self.min_iter:
                 return StepReport(z, Status.OK, it, res, res0, njac, nres)
             if it == self.max_iter:
                 break

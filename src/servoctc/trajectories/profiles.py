@@ -248,6 +248,10 @@ def blended_ramp(t1: float, t2: float, blend: float) -> Profile:
 
 #: highest order accepted by :func:`smoothstep` (degree 2*order + 1)
 SMOOTHSTEP_MAX_ORDER = 10
+#: from this order on :func:`smoothstep` is evaluated in its Bernstein form (its terms all
+#: positive, accurate to a few ulps); below it by Horner's rule on its coefficients, whose
+#: rounding (at most 5e-14 for order 4) the index-5 tasks do not feel
+SMOOTHSTEP_BERNSTEIN_ORDER = 5
 
 
 def smoothstep_coefficients(order: int) -> tuple[int, ...]:
@@ -294,7 +298,12 @@ def smoothstep(t1: float, t2: float, *, order: int) -> Profile:
     It is the unique polynomial of that degree with these end conditions; it is
     antisymmetric about the midpoint (``s(1/2) = 1/2``) and its derivative of order
     ``order + 1`` jumps at the ends. Derivatives are exact (algorithmic
-    differentiation of the expression, evaluated by Horner's rule). Use order 4 where
+    differentiation of the expression). Orders up to 4 are evaluated by Horner's rule;
+    from order 5 on (:data:`SMOOTHSTEP_BERNSTEIN_ORDER`) by the Bernstein form
+    ``sum_{j > k} C(2k+1, j) tau^j (1 - tau)^(2k+1-j)``, whose terms are all positive, so
+    that the value is accurate to a few ulps (Horner's rule on the alternating
+    coefficients, up to 1.2e6 for order 8, would lose 1e-10, which the index-9 task of
+    order 8 amplifies by 2^8/h^8 in its inputs). Use order 4 where
     the inverse dynamics needs the 4th derivative of the path, as the overhead crane's
     does (:mod:`servoctc.cases.crane`); ``quintic(t1, t2)`` is order 2 with the
     polynomial written out.
@@ -311,10 +320,33 @@ def smoothstep(t1: float, t2: float, *, order: int) -> Profile:
     a, b = _num(t1, "smoothstep t1"), _num(t2, "smoothstep t2")
     if b <= a:
         raise ModelError(f"smoothstep: t2={t2!r} must be greater than t1={t1!r}")
-    coef = smoothstep_coefficients(k)
     tau = _clip01((T - a) / (b - a))
+    if k >= SMOOTHSTEP_BERNSTEIN_ORDER:
+        return Profile(_binomial_tail(tau, k), f"smoothstep{k}({_fmt(a)}, {_fmt(b)})")
+    coef = smoothstep_coefficients(k)
     poly = coef[-2] + coef[-1] * tau  # Horner's rule, innermost first
     for c in reversed(coef[:-2]):
         poly = c + tau * poly
     expr = tau ** (k + 1) * poly
     return Profile(expr, f"smoothstep{k}({_fmt(a)}, {_fmt(b)})")
+
+
+def _binomial_tail(tau: ca.SX, k: int) -> ca.SX:
+    """The smoothstep of order ``k`` in its Bernstein form, the binomial tail::
+
+        s = sum_{j=k+1..2k+1} C(2k+1, j) tau^j (1 - tau)^(2k+1-j)
+
+    (the regularised incomplete beta function ``I_tau(k+1, k+1)``, the same polynomial).
+    Every term is ``>= 0`` on ``[0, 1]``, so ``s`` is evaluated to a few units in the last
+    place, where Horner's rule on the alternating coefficients loses their size: up to
+    1.5e-12 for order 6 and 1.2e-10 for order 8, which a task of index ``r + 1`` amplifies
+    by about ``2^r / h^r`` in its inputs (docs/inversion.md)."""
+    n = 2 * k + 1
+    up, down = [ca.SX(1.0)], [ca.SX(1.0)]
+    for _ in range(n):
+        up.append(up[-1] * tau)
+        down.append(down[-1] * (1.0 - tau))
+    expr = ca.SX(0.0)
+    for j in range(k + 1, n + 1):
+        expr = expr + math.comb(n, j) * up[j] * down[n - j]
+    return expr

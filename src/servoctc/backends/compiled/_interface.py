@@ -213,6 +213,7 @@ CTRL_PARAMS = CStruct(
         Field("tol", "double", "Newton tolerance on ||F||_inf"),
         Field("fd_step", "double", "relative finite-difference step (exact == 0 only)"),
         Field("max_iter", "int", "Newton updates at most"),
+        Field("min_iter", "int", "Newton updates at least (0: a warm start within tol stands)"),
         Field("exact", "int", "1: exact Jacobian, 0: forward differences"),
         _METHOD,
         Field("nsoft", "int", "soft servo-constraints, 0..SV_L", _BND),
@@ -269,6 +270,7 @@ def _newton_values(spec: ControllerSpec) -> dict[str, Any]:
         "tol": nw.tol,
         "fd_step": nw.fd_step,
         "max_iter": nw.max_iter,
+        "min_iter": nw.min_iter,
         "exact": 1 if nw.exact else 0,
     }
 
@@ -280,6 +282,7 @@ def _bounded_values(spec: ControllerSpec) -> dict[str, Any]:
         "tol": bd.tol,
         "fd_step": 1e-7,  # not read: the bounded solver takes the exact Jacobian
         "max_iter": bd.max_iter,
+        "min_iter": 0,  # not read: the bounded solver's own stopping rule
         "exact": 1,
         "nsoft": plan.soft.size,
         "soft": plan.soft,

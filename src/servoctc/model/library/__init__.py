@@ -13,6 +13,8 @@ built-in cases built on them are in :mod:`servoctc.cases`:
   that push in opposite directions (``F_Tkp``, ``F_Tkm``, thrust >= 0): 12 inputs for 9
   servo-constraints, a redundant input set that only the bounded solver runs;
 * ``crane`` -- overhead crane with hoist (:mod:`servoctc.cases.crane`);
+* ``double_pendulum_crane`` -- a cart with a hook on a 1 m rope and a load on a 0.5 m
+  sling, one force on the cart, the load's x as the output (index 7 at rest);
 * ``two_link_arm`` -- fully actuated two-link arm (:mod:`servoctc.cases.two_link_arm`);
 * ``cart_pole`` -- cart-pole with the cart position as the output
   (:mod:`servoctc.cases.cart_pole`);

@@ -15,12 +15,14 @@ a file added there is one), except the gains files ``*_gains.toml`` that scenari
 * ``spatial_6fans`` -- the spatial task on the six-fan robot (``acroboter_spatial_6fans``:
   12 inputs for 9 servo-constraints, fans 0..40 N), solved by the bounded step solver;
 * ``crane``, ``two_link_arm``, ``cart_pole`` -- the benchmark systems
-  (:func:`servoctc.cases.crane.scenario` and so on).
+  (:func:`servoctc.cases.crane.scenario` and so on);
+* ``double_pendulum_crane`` -- a load on a double pendulum below a cart: index 7 at rest,
+  non-minimum phase in motion (docs/inversion.md, "High-index tasks at the usual step").
 
 The repository's ``scenarios/<name>.toml`` are symbolic links to these files.
 
 >>> builtin_scenarios()[:5]
-('cart_pole', 'crane', 'crane_winch', 'mass_spring_chain', 'paper')
+('cart_pole', 'crane', 'crane_winch', 'double_pendulum_crane', 'mass_spring_chain')
 >>> builtin_scenario_path("crane").name
 'crane.toml'
 """

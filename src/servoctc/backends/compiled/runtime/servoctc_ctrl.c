@@ -474,7 +474,7 @@ int sv_ctrl_step(const sv_ctrl_params *P, const double *qd_i, const double *yd_i
     r = sv_norm_inf(SV_NZ, F);
     if (it == 0) r0 = r;
     if (!isfinite(r)) { status = SV_NONFINITE; break; }
-    if (r <= P->tol) { status = SV_OK; break; }
+    if (r <= P->tol && it >= P->min_iter) { status = SV_OK; break; }
     if (it == P->max_iter) { status = SV_MAX_ITER; break; }
 #ifdef SV_STRUCTURED
     if (P->exact) {
