@@ -81,14 +81,14 @@ def zero_dynamics_table() -> None:
 
 
 def chain_table() -> None:
-    hs = (0.4, 0.2, 0.1, 0.05, 0.02, 0.01)
-    tols = (1e-8, 1e-10, 1e-12)
+    hs = (0.4, 0.2, 0.1, 0.05, 0.02, 0.01, 0.005)
+    # (tol, min_iter): the paper's Newton at three tolerances, then every step updated
+    runs = ((1e-8, 0), (1e-10, 0), (1e-12, 0), (1e-10, 1))
     for duration in (10.0, 20.0):
         print(f"\nchain, x_1 moving 1 m in {duration:g} s (smoothstep of order 2n)")
-        print(
-            "| n | index | max abs F [N] | h [s] | " + " | ".join(f"tol {t:g}" for t in tols) + " |"
-        )
-        print("|---|---|---|---|" + "---|" * len(tols))
+        heads = [f"tol {t:g}" + (f", min_iter {m}" if m else "") for t, m in runs]
+        print("| n | index | max abs F [N] | h [s] | " + " | ".join(heads) + " |")
+        print("|---|---|---|---|" + "---|" * len(runs))
         for n in (2, 3, 4):
             flat = mass_spring_chain.flat_inverse(
                 mass_spring_chain.chain_reference(n, t1=0.5, t2=0.5 + duration), n
@@ -96,11 +96,17 @@ def chain_table() -> None:
             umax = max(abs(float(flat(t)[1])) for t in np.linspace(0, duration + 1, 4001))
             for h in hs:
                 errs = [
-                    mass_spring_chain.feedforward_error(n, h, tol, duration=duration)
-                    for tol in tols
+                    mass_spring_chain.feedforward_error(
+                        n, h, tol, duration=duration, min_iter=min_iter
+                    )
+                    for tol, min_iter in runs
                 ]
                 cells = " | ".join(
-                    "fails" if not np.isfinite(e) else f"{e:.3g} ({100 * e / umax:.0f} %)"
+                    "fails"
+                    if not np.isfinite(e)
+                    else f"{e:.3g} ({100 * e / umax:.0f} %)"
+                    if e < 100 * umax
+                    else f"{e:.3g}"
                     for e in errs
                 )
                 print(f"| {n} | {2 * n + 1} | {umax:.3g} | {h:g} | {cells} |")

@@ -99,7 +99,7 @@ class Newton:
         ``0`` (default, the paper's) a warm start that meets ``tol`` is returned as it is.
         On a task of high index (``r + 1 >= 7``: a residual ``delta`` of the step reaches
         the inputs as about ``2^r delta / h^r``) that acceptance costs the inputs up to
-        ``2^r tol / h^r``: 100 N at ``tol = 1e-10``, ``h = 0.01`` s and index 7. With ``1``
+        ``2^r tol / h^r``: 6 N at ``tol = 1e-10``, ``h = 0.01`` s and index 7. With ``1``
         every step takes a Newton update, which brings the residual to round-off, so that
         the default tolerance serves any index (docs/inversion.md, "High-index tasks").
     """
