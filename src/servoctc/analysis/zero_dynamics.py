@@ -16,7 +16,8 @@ their eigenvalues classify the task::
     non-minimum phase   some in the right half-plane: the computed desired motion
                         diverges whatever the gains; such tasks need stable inversion
                         (a non-causal solution of the internal dynamics), which the
-                        paper's forward-in-time method does not do
+                        paper's forward-in-time method does not do: a scenario file's
+                        ``[inversion] method = "stable"`` (docs/inversion.md)
 
 The same linearisation gives the **index** ``r + 1`` (``r`` the largest relative degree,
 the highest derivative of ``p`` in the inputs), so the reference must be ``C^r`` for
@@ -110,7 +111,7 @@ class ZeroDynamics:
             return (
                 f"non-minimum-phase task: a zero-dynamics eigenvalue at Re s = {worst:+.4g} 1/s; "
                 "the computed desired motion diverges whatever the gains (needs stable "
-                "inversion)"
+                'inversion: [inversion] method = "stable", docs/inversion.md)'
             )
         if self.classification == "marginal":
             f = ", ".join(f"{w:.4g}" for w in self.frequencies) or "0"
@@ -120,9 +121,16 @@ class ZeroDynamics:
             )
         return f"minimum-phase task: the internal dynamics decay (slowest Re s = {worst:.4g} 1/s)"
 
+    @property
+    def recommended_method(self) -> str:
+        """The inversion a scenario of this task should use (``[inversion] method``):
+        ``"stable"`` for a non-minimum-phase task, else ``"forward"``, the paper's."""
+        return "stable" if self.non_minimum_phase else "forward"
+
     def to_dict(self) -> dict[str, Any]:
         return {
             "classification": self.classification,
+            "recommended_method": self.recommended_method,
             "eigenvalues": [[float(z.real), float(z.imag)] for z in self.eigenvalues],
             "frequencies_rad_s": self.frequencies.tolist(),
             "relative_degrees": None
@@ -217,9 +225,10 @@ def reference_smoothness(
 
 def task_warnings(scenario: Scenario, *, smoothness: bool = True) -> list[str]:
     """One-line warnings about whether the paper's method applies to ``scenario``: a
-    non-minimum-phase task (at its start), and (``smoothness``) a reference less smooth
-    than the index needs. Empty when neither applies or the task cannot be linearised
-    (no equilibrium at the start)."""
+    non-minimum-phase task (at its start) inverted by the forward method (the line names
+    ``[inversion] method = "stable"``; a scenario that has it is not warned), and
+    (``smoothness``) a reference less smooth than the index needs. Empty when neither
+    applies or the task cannot be linearised (no equilibrium at the start)."""
     from .._core.errors import ServoctcError
 
     out: list[str] = []
@@ -227,7 +236,7 @@ def task_warnings(scenario: Scenario, *, smoothness: bool = True) -> list[str]:
         zd = scenario_zero_dynamics(scenario, "start")
     except (ServoctcError, np.linalg.LinAlgError, ValueError):
         return out
-    if zd.non_minimum_phase:
+    if zd.non_minimum_phase and scenario.inversion == "forward":
         out.append(zd.message)
     r = zd.required_smoothness
     if smoothness and r is not None:

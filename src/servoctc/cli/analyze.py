@@ -181,6 +181,11 @@ def _zero_dynamics(sc, pose, as_json: bool) -> None:
         return
     typer.echo(f"scenario {sc.name}, pose {pose}: {zd.classification}; index {zd.index}")
     typer.echo(f"  {zd.message}")
+    if zd.non_minimum_phase:
+        typer.echo(
+            '  recommended: [inversion] method = "stable" in the scenario file (the stable '
+            "inverse as feedforward with a time-varying LQR; docs/inversion.md)"
+        )
     if zd.eigenvalues.size:
         typer.echo("  zero-dynamics eigenvalues (1/s):")
         for z in zd.eigenvalues:

@@ -254,7 +254,13 @@ def _interactive() -> bool:
 def _run_with_progress(scenario, quiet: bool):
     """``scenario.run()``, with a progress bar (rich, with ETA) when the run is predicted
     to be long (:func:`progress_bar_wanted`); never with ``-q`` or when stdout or stderr
-    is not a terminal."""
+    is not a terminal. A scenario of ``[inversion] method = "stable"`` runs the stable
+    inverse as feedforward with its time-varying LQR (:func:`servoctc.inversion.track`;
+    its gains are designed before the loop, which is quick: no progress bar)."""
+    if scenario.inversion == "stable":
+        from ..inversion import track
+
+        return track(scenario)
     if quiet or not _interactive():
         return scenario.run()
     state: dict = {"t0": None, "i0": 0, "prog": None, "task": None}
@@ -373,7 +379,18 @@ def _print_summary(result, paths) -> None:
             "below is zero by construction (joint coordinates)"
         )
     con.print(f"max constraint violation: {s['max_constraint_violation_m'] * 1e3:.3g} mm")
-    con.print(f"Newton iterations per step (iterations: steps): {hist}")
+    ctrl = result.info.controller or {}
+    if ctrl.get("type") == "TrackingLoop":  # [inversion] method = "stable"
+        ff, fb = ctrl["feedforward"], ctrl["feedback"]
+        con.print(
+            f"controller: the {ff['method']} inverse ({ff['iterations']} Newton updates of "
+            f"the whole horizon, {ff['wall_time_s']:.3g} s; pre-actuation "
+            f"{_spans([ff['pre_actuation']])} s, post-actuation {_spans([ff['post_actuation']])}"
+            f" s) as feedforward, time-varying LQR (||K|| {fb['gain_norm'][0]:.3g} to "
+            f"{fb['gain_norm'][1]:.3g}) as feedback"
+        )
+    else:
+        con.print(f"Newton iterations per step (iterations: steps): {hist}")
     _print_bounded(con, s.get("bounded"))
     con.print(
         f"wall time: {s['wall_time_s']:.3f} s "

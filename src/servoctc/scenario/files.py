@@ -29,6 +29,7 @@ A scenario file holds everything :class:`~servoctc.scenario.Scenario` needs::
     [newton]                      # tol, max_iter, jacobian, fd_step, linear_solver, min_iter
     [plant]                       # kind = "baumgarte" | "mujoco", substeps,
                                   # unilateral_cables (mujoco), baumgarte = { alpha, beta }
+    [inversion]                   # method = "forward" (default) | "stable"
     [input_limits]                # min_tension, max_abs/lower/upper = { input = N },
                                   # on_violation = "record" | "raise" (InputLimits)
     [plot_hints]                  # trace_point, phase_times, ceiling_z, motion_figure
@@ -484,6 +485,7 @@ def build_scenario(loaded: LoadedSpec, *, cache: bool = True) -> Scenario:
             plot_hints=spec.plot_hints.model_dump(exclude_none=True),
             limits=limits,
             solver=solver,
+            inversion="forward" if spec.inversion is None else spec.inversion.method,
         )
         # the same check simulate() makes, reported now and naming the file's key
         model.check_state(scenario.q0, scenario.qdot0, tol=1e-8, label="initial_state q0")

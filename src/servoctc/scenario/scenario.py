@@ -31,10 +31,12 @@ from ..solvers import Newton
 from ..solvers.base import check_solver
 from ..trajectories import Reference
 
-__all__ = ["PLANT_KINDS", "Scenario"]
+__all__ = ["INVERSION_METHODS", "PLANT_KINDS", "Scenario"]
 
 #: the plants a scenario can run: servoctc's Baumgarte plant, MuJoCo
 PLANT_KINDS = ("baumgarte", "mujoco")
+#: how a scenario's task is inverted (a scenario file's ``[inversion] method``)
+INVERSION_METHODS = ("forward", "stable")
 
 
 @dataclass(frozen=True, eq=False, repr=False)
@@ -77,6 +79,11 @@ class Scenario:
     unilateral_cables : bool
         The MuJoCo plant's cables cannot push (default); False: either sign, like the
         Baumgarte plant's.
+    inversion : {"forward", "stable"}
+        How the task is inverted: ``"forward"`` (default), the paper's step in the
+        controller, run by :meth:`run`; ``"stable"``, the stable inverse as feedforward
+        with a time-varying LQR as feedback, run by :func:`servoctc.inversion.track`
+        (``servoctc run`` does; :meth:`run` refuses it, docs/inversion.md).
     parameters : dict
         Physical parameters of the model, recorded with the results.
     phases : tuple of float
@@ -113,6 +120,7 @@ class Scenario:
     limits: Any = None
     plant_kind: str = "baumgarte"
     unilateral_cables: bool = True
+    inversion: str = "forward"
 
     def __post_init__(self) -> None:
         md = self.model
@@ -166,6 +174,11 @@ class Scenario:
                 f"Scenario {self.name!r}: plant_kind={self.plant_kind!r} is invalid; expected "
                 f"one of {', '.join(PLANT_KINDS)}"
             )
+        if self.inversion not in INVERSION_METHODS:
+            raise ConfigError(
+                f"Scenario {self.name!r}: inversion={self.inversion!r} is invalid; expected "
+                f"one of {', '.join(INVERSION_METHODS)}"
+            )
 
     def replace(self, **changes: Any) -> Scenario:
         """A copy with some fields changed (validated like a new scenario)."""
@@ -202,7 +215,14 @@ class Scenario:
     ) -> SimulationResult:
         """Simulate the scenario; the result's ``info["scenario"]`` is :meth:`to_dict`.
         ``limits`` (:class:`~servoctc.simulation.limits.InputLimits`, default the scenario's) is
-        passed to ``simulate``."""
+        passed to ``simulate``. The forward method only: a scenario of ``inversion =
+        "stable"`` runs with :func:`servoctc.inversion.track` (a ConfigError says so)."""
+        if self.inversion != "forward":
+            raise ConfigError(
+                f"Scenario {self.name!r}: inversion={self.inversion!r}: Scenario.run runs the "
+                "forward method; run it with servoctc.inversion.track(scenario) (what "
+                "servoctc run does)"
+            )
         ctrl, plant = self.controller(), self.plant()
         return simulate(
             self.model,
@@ -244,6 +264,8 @@ class Scenario:
                 "yd0": dict(zip(coords, self.yd0.tolist(), strict=True)),
             },
             **self.solver.record(),  # "newton" (and "solver" for other solvers)
+            # recorded when it is not the paper's forward step (earlier records unchanged)
+            **({"inversion": {"method": self.inversion}} if self.inversion != "forward" else {}),
             "input_limits": None if self.limits is None else self.limits.to_dict(),
             "plant": {
                 "kind": self.plant_kind,

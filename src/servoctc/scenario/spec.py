@@ -26,6 +26,7 @@ __all__ = [
     "GainsSpec",
     "InitialStateSpec",
     "InputLimitsSpec",
+    "InversionSpec",
     "ModelSpec",
     "NewtonSpec",
     "NonNegative",
@@ -141,6 +142,16 @@ class PlotHintsSpec(StrictSpec):
     motion_figure: Annotated[str, Field(pattern=r"^[\w.-]+\.(png|svg|pdf)$")] | None = None
 
 
+class InversionSpec(StrictSpec):
+    """``[inversion]``: how the task is inverted. ``method = "forward"`` (the default): the
+    paper's Backward-Euler step, forward in time, in the controller of eq. (8);
+    ``"stable"``: the stable inverse over the whole horizon as feedforward with a
+    time-varying LQR about it as feedback (:func:`servoctc.inversion.track`,
+    docs/inversion.md), for non-minimum-phase tasks. Left out: ``"forward"``."""
+
+    method: Literal["forward", "stable"] = "forward"
+
+
 def _solver_fields() -> dict[str, Any]:
     """The step solvers' keys (``servoctc.solvers.STEP_SOLVERS``): the
     default solver's tables (``newton``), ``solver`` (a registry key), then the other
@@ -175,6 +186,7 @@ ScenarioSpec = create_model(
     phases=(list[float], Field(default_factory=lambda: [0.0])),
     **_solver_fields(),
     plant=(PlantTableSpec, Field(default_factory=PlantTableSpec)),
+    inversion=(InversionSpec | None, None),
     input_limits=(InputLimitsSpec | None, None),
     plot_hints=(PlotHintsSpec, Field(default_factory=PlotHintsSpec)),
 )
