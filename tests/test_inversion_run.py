@@ -97,3 +97,21 @@ def test_stable_by_override_and_the_recommendation(tmp_path, capsys):
     assert json.loads(capsys.readouterr().out)["recommended_method"] == "forward"
     assert scenario_zero_dynamics(load_scenario(STABLE)).recommended_method == "stable"
     assert task_warnings(load_scenario(STABLE), smoothness=False) == []
+
+
+def test_the_tracking_loop_runs_in_c_on_the_compiled_backend():
+    """The stable inverse's loop on a compiled plant is one call of ``sv_track`` (tables,
+    no Python per step), with the stepped loop's result to round-off."""
+    from servoctc.inversion import invert, track, tracking_gains
+
+    for name in ("two_mass_nmp_stable", "cart_pole"):
+        sc = load_scenario(ROOT / "scenarios" / f"{name}.toml")
+        ff = invert(sc.replace(backend="vm"))
+        gains = tracking_gains(sc, ff)
+        a = track(sc.replace(backend="vm"), ff, gains=gains)
+        b = track(sc.replace(backend="compiled"), ff, gains=gains)
+        assert a.info.controller["loop"] == "stepped" and b.info.controller["loop"] == "compiled"
+        assert a.success and b.success and len(a.t) == len(b.t) == len(ff)
+        assert np.abs(a.q - b.q).max() < 1e-12 and np.abs(a.u - b.u).max() < 1e-10
+        assert np.array_equal(a.qd, b.qd) and np.array_equal(a.lam_d, b.lam_d)
+        assert b.counters["plant_steps"] == len(ff) - 1 == b.counters["controller_steps"] - 1

@@ -7,7 +7,7 @@ Imports backends, equations, solvers, model, trajectories, elements and _core.
 from .controller import ControlLoop, DesiredState, ServoConstraintCTC, StepSolution
 from .gains import describe_gains, gain_matrix
 from .options import Baumgarte
-from .plant import BaumgartePlant, Plant, native_closed_loop
+from .plant import BaumgartePlant, Plant, native_closed_loop, native_tracking_loop
 
 __all__ = [
     "Baumgarte",
@@ -20,4 +20,5 @@ __all__ = [
     "describe_gains",
     "gain_matrix",
     "native_closed_loop",
+    "native_tracking_loop",
 ]

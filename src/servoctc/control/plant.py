@@ -177,3 +177,17 @@ def native_closed_loop(controller: Any, plant: Any) -> Any:
         return None
     closed_loop = getattr(controller.backend, "closed_loop", None)
     return None if closed_loop is None else closed_loop(controller.spec, spec)
+
+
+def native_tracking_loop(plant: Any) -> Any:
+    """The backend's whole tracking loop of the stable inverse for ``plant``
+    (:func:`servoctc.inversion.track`: the feedforward and the gains as tables the
+    backend's loop reads) when the plant runs on a backend that offers it (the compiled
+    one: ``tracking_loop``), else ``None`` (then the loop is stepped from Python, which
+    works with any :class:`Plant`)."""
+    spec = getattr(plant, "spec", None)
+    backend = getattr(plant, "backend", None)
+    if not isinstance(spec, PlantSpec) or backend is None:
+        return None
+    tracking_loop = getattr(backend, "tracking_loop", None)
+    return None if tracking_loop is None else tracking_loop(spec)

@@ -27,7 +27,10 @@ and the control law, at ``t_i`` with the measured ``x_i``, holds on ``[t_i, t_{i
     u_i = u^ff_{i+1} - K_i W_i^T (x_i - x^d_i)
 
 The gains are computed once, before the run (a table of ``N`` matrices ``l x 2 n``);
-each step is a table lookup and one matrix-vector product. The feedforward is first
+each step is a table lookup and one matrix-vector product. On a plant of the compiled
+backend the whole loop runs in C (``sv_track``: the desired motion, the feedforward and
+the gains as tables the C loop reads, no Python per step); on any other plant (the VM's,
+MuJoCo) it is stepped from Python. The feedforward is first
 order in ``h`` (Backward Euler against the plant's RK4), so the tracking error is too;
 the feedback keeps it from growing along the unstable zero dynamics, which the
 feedforward alone (open loop) cannot.
@@ -51,9 +54,10 @@ import scipy.linalg
 
 from .._core import validate as v
 from .._core.errors import ConfigError, SimulationError
+from .._core.status import Status
 from ..control.controller import DesiredState, StepSolution
 from ..control.diagnostics import plant_failure
-from ..control.plant import BaumgartePlant
+from ..control.plant import BaumgartePlant, native_tracking_loop
 from ..simulation.trace import Trace
 from .invert import invert
 from .result import FeedforwardResult
@@ -202,12 +206,15 @@ def track(
     qdot = np.array(scenario.qdot0, dtype=float)
     plant.model.check_state(q, qdot, tol=1e-8, label="initial state q0")
     feedforward = {"method": ff.method, "h": ff.h, "t_final": ff.t_final, **ff.to_dict()}
+    native = native_tracking_loop(plant)
     info = {
         "controller": {
             "type": "TrackingLoop",
             "h": h,
             "feedforward": feedforward,
             "feedback": gains.describe(),
+            # where the loop runs: in the compiled backend's C, or stepped from Python
+            "loop": "compiled" if native is not None else "stepped",
         },
         "plant": _describe(plant),
         "scenario": scenario.to_dict(),
@@ -216,6 +223,8 @@ def track(
     }
     trace = Trace(md, plant.model, scenario.reference, ff.t, info)
     Xd = np.hstack([ff.q, ff.qdot])
+    if native is not None:
+        return _track_native(native, trace, ff, gains, Xd, q, qdot)
     for i in range(N + 1):
         t0 = time.perf_counter()
         desired = DesiredState(ff.q[i], ff.qdot[i], ff.u[i], ff.lam[i])
@@ -240,6 +249,40 @@ def track(
                 err.result = trace.result(i + 1, "failed", str(err))
                 raise err from None
             trace.counters["plant_steps"] += 1
+    return trace.result(N + 1, "success", f"completed {N} steps of h = {h:g} s (tracking)")
+
+
+def _track_native(
+    native: Any,
+    trace: Trace,
+    ff: FeedforwardResult,
+    gains: TrackingGains,
+    Xd: np.ndarray,
+    q: np.ndarray,
+    qdot: np.ndarray,
+) -> SimulationResult:
+    """The loop of :func:`track` in the backend (``sv_track``), its rows copied into
+    ``trace``: the result, or the plant's error, as the stepped loop gives them (to
+    round-off: the same control law, summed in C)."""
+    N, h = len(ff) - 1, ff.h
+    n, l = q.size, ff.u.shape[1]
+    Q, Qdot = np.empty((N + 1, n)), np.empty((N + 1, n))
+    Q[0], Qdot[0] = q, qdot
+    U, tstep = np.empty((N + 1, l)), np.empty(N + 1)
+    tables = (np.ascontiguousarray(a, dtype=float) for a in (Xd, ff.u, gains.K))
+    k, status = native.run(N, h, *tables, Q, Qdot, U, tstep)
+    trace.Q[:k], trace.Qdot[:k] = Q[:k], Qdot[:k]
+    trace.Qd[:k], trace.Yd[:k] = ff.q[:k], ff.qdot[:k]
+    trace.U[:k], trace.Lam[:k] = U[:k], ff.lam[np.minimum(np.arange(k) + 1, N)]
+    trace.resid[:k], trace.tstep[:k] = 0.0, tstep[:k]
+    c = trace.counters
+    c["controller_steps"] = k
+    if status is not Status.OK:
+        c["plant_steps"] = k - 1
+        err = plant_failure(status, k * h)
+        err.result = trace.result(k, "failed", str(err))
+        raise err
+    c["plant_steps"] = N
     return trace.result(N + 1, "success", f"completed {N} steps of h = {h:g} s (tracking)")
 
 

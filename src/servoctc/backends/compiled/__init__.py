@@ -5,7 +5,7 @@ What is generated, and from what::
     Model (CasADi SX) -> residual F(z) of eq. (8), dF/dz (AD) -+
                       -> KKT system of eq. (15)               -+-> servoctc_model.c
     runtime/servoctc_ctrl.c  Newton loop, dense LU (partial pivoting), the bounded solver
-    runtime/servoctc_sim.c   RK4 step, closed loop, batch of runs
+    runtime/servoctc_sim.c   RK4 step, closed loop, batch of runs, the tracking loop
     _interface.py (the structs' fields, the solvers' codes) -----> servoctc_params_types.h
     all of them, cc -O3 -------------------------------------------> libservoctc_model.so
 

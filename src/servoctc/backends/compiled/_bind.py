@@ -32,6 +32,7 @@ __all__ = [
     "ClosedLoopBinding",
     "ControllerBinding",
     "PlantBinding",
+    "TrackingLoopBinding",
     "address",
     "ctrl_params",
     "plant_params",
@@ -152,6 +153,35 @@ class PlantBinding:
         np.concatenate((q, qdot, u), out=self._inputs)
         status = self._call(self._pa, *self._ptrs, h, *self._out)
         return BY_CODE[status], self.q1, self.qdot1
+
+
+class TrackingLoopBinding:
+    """``sv_track`` for one plant: the two-degree-of-freedom loop of the stable inverse
+    (feedforward and time-varying LQR gains as tables the C loop reads,
+    :func:`servoctc.inversion.track`) in one call."""
+
+    def __init__(self, spec: PlantSpec) -> None:
+        self.lib: Library = _plant_library(spec.model)
+        self._keep: list = []
+        self.params = plant_params(spec, self._keep)
+        self.status = ctypes.c_int(0)
+
+    def run(self, N, h, Xd, Uff, K, Q, Qdot, U, tstep) -> tuple[int, Status]:
+        """Rows ``0 .. N`` (see ``sv_track`` in ``servoctc_rt.h``); returns ``(rows
+        completed, status)``: ``Status.OK``, or the plant's failure."""
+        for a in (Xd, Uff, K, Q, Qdot, U, tstep):
+            if not (a.flags.c_contiguous and a.dtype == float):
+                raise TypeError("compiled tracking loop: arrays must be C-contiguous float64")
+        done = self.lib.track(
+            address(self.params),
+            0,
+            N + 1,
+            N,
+            h,
+            *(a.ctypes.data for a in (Xd, Uff, K, Q, Qdot, U, tstep)),
+            ctypes.addressof(self.status),
+        )
+        return int(done), BY_CODE[self.status.value]
 
 
 def _plant_library(md) -> Library:

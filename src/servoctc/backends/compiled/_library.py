@@ -223,6 +223,9 @@ class Library:
         self.simulate_batch = lib.sv_simulate_batch
         self.simulate_batch.argtypes = [c_long, vp, vp, c_long, *([vp] * 9)]
         self.simulate_batch.restype = None
+        self.track = lib.sv_track
+        self.track.argtypes = [vp, c_long, c_long, c_long, c_double, *([vp] * 8)]
+        self.track.restype = c_long
 
     @property
     def path(self):

@@ -7,7 +7,13 @@ from __future__ import annotations
 import numpy as np
 
 from ..base import ControllerSpec, PlantSpec, native_methods
-from ._bind import ClosedLoopBinding, ControllerBinding, PlantBinding, simulate_batch
+from ._bind import (
+    ClosedLoopBinding,
+    ControllerBinding,
+    PlantBinding,
+    TrackingLoopBinding,
+    simulate_batch,
+)
 from ._library import StepInfo
 
 __all__ = ["CompiledBackend", "CompilerWarning"]
@@ -38,6 +44,11 @@ class CompiledBackend:
     def closed_loop(self, cspec: ControllerSpec, pspec: PlantSpec) -> ClosedLoopBinding:
         """The whole loop of controller and plant in one call per chunk of rows."""
         return ClosedLoopBinding(cspec, pspec)
+
+    def tracking_loop(self, pspec: PlantSpec) -> TrackingLoopBinding:
+        """The stable inverse's tracking loop (feedforward and LQR gains as tables) with
+        the plant of ``pspec``, in one call (:func:`servoctc.inversion.track`)."""
+        return TrackingLoopBinding(pspec)
 
     def simulate_batch(
         self,

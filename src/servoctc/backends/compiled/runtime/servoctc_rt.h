@@ -70,6 +70,18 @@ long sv_simulate(const sv_ctrl_params *C, const sv_plant_params *P, long i0, lon
 void sv_simulate_batch(long ncases, const sv_ctrl_params *C, const sv_plant_params *P, long N,
                        const double *p_all, double *Q, double *Qdot, double *Z, int *iters,
                        double *resid, double *tstep, long *rows, sv_step_info *fail);
+
+/* The two-degree-of-freedom loop of the stable inverse (servoctc.inversion.track) for rows
+ * i0 <= i < i1 of a run of N >= 1 steps of h: at row i, with the measured x_i = [q_i, qdot_i],
+ *   u_i = Uff[min(i+1, N)] - K[min(i, N-1)] (x_i - Xd[i]),   held on [t_i, t_{i+1}],
+ * then (i < N) the plant step to row i+1. Tables, row-major: Xd (N+1) x 2n (q^d, qdot^d),
+ * Uff (N+1) x l, K N x l x 2n; Q, Qdot (N+1) x n with row i0 the state on entry; U
+ * (N+1) x l receives u_i, tstep the control law's time per row (s). Returns the rows
+ * completed; *status is SV_OK, or the plant's failure code (the returned row is then the
+ * one whose state the failed plant step did not reach). */
+long sv_track(const sv_plant_params *P, long i0, long i1, long N, double h, const double *Xd,
+              const double *Uff, const double *K, double *Q, double *Qdot, double *U,
+              double *tstep, int *status);
 #endif
 #endif
 

@@ -148,4 +148,33 @@ void sv_simulate_batch(long ncases, const sv_ctrl_params *C, const sv_plant_para
                           tstep + k * (N + 1), fail + k);
   }
 }
+
+long sv_track(const sv_plant_params *P, long i0, long i1, long N, double h, const double *Xd,
+              const double *Uff, const double *K, double *Q, double *Qdot, double *U,
+              double *tstep, int *status) {
+  double dx[2 * SV_N + 1];
+  for (long i = i0; i < i1; ++i) {
+    double *q = Q + i * SV_N, *qdot = Qdot + i * SV_N, *u = U + i * SV_L;
+    const double *xd = Xd + i * 2 * SV_N;
+    const long j = i < N ? i + 1 : N;          /* u_ff[i+1], held on [t_i, t_{i+1}] */
+    const double *Ki = K + (i < N ? i : N - 1) * SV_L * 2 * SV_N;
+    double t0 = sv_now();
+    for (int c = 0; c < SV_N; ++c) {
+      dx[c] = q[c] - xd[c];
+      dx[SV_N + c] = qdot[c] - xd[SV_N + c];
+    }
+    for (int r = 0; r < SV_L; ++r) {
+      double s = 0.0;
+      for (int c = 0; c < 2 * SV_N; ++c) s += Ki[r * 2 * SV_N + c] * dx[c];
+      u[r] = Uff[j * SV_L + r] - s;
+    }
+    tstep[i] = sv_now() - t0;
+    if (i < N) {
+      int st = sv_plant_step(P, q, qdot, u, h, q + SV_N, qdot + SV_N);
+      if (st) { *status = st; return i + 1; }
+    }
+  }
+  *status = SV_OK;
+  return i1;
+}
 #endif /* SV_PLANT_ONLY */
