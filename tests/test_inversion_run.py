@@ -115,3 +115,13 @@ def test_the_tracking_loop_runs_in_c_on_the_compiled_backend():
         assert np.abs(a.q - b.q).max() < 1e-12 and np.abs(a.u - b.u).max() < 1e-10
         assert np.array_equal(a.qd, b.qd) and np.array_equal(a.lam_d, b.lam_d)
         assert b.counters["plant_steps"] == len(ff) - 1 == b.counters["controller_steps"] - 1
+
+
+def test_batches_refuse_a_stable_scenario():
+    # the compiled batch runs the forward controller's loop: a stable case is refused, not
+    # run with the wrong method
+    from servoctc import simulate_batch
+
+    sc = load_scenario(STABLE)
+    with pytest.raises(ConfigError, match=r"case 0 \('two_mass_nmp_stable'\) has inversion="):
+        simulate_batch([sc])

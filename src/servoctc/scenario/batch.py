@@ -120,6 +120,11 @@ def simulate_batch(scenarios: Sequence[Scenario]) -> list[SimulationResult]:
     for k, sc in enumerate(scenarios):
         if not isinstance(sc, Scenario):
             raise ConfigError(f"simulate_batch: case {k} is {type(sc).__name__}, not a Scenario")
+        if sc.inversion != "forward":  # the batch runs the forward controller's loop
+            raise ConfigError(
+                f"simulate_batch: case {k} ({sc.name!r}) has inversion={sc.inversion!r}; the "
+                "batch runs the forward method (run it with servoctc.inversion.track)"
+            )
     t0 = time.perf_counter()
     tpl = scenarios[0]
     for k, sc in enumerate(scenarios[1:], start=1):
