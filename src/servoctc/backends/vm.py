@@ -10,7 +10,7 @@ import numpy as np
 
 from .._core.fastcall import FastFunction
 from .._core.status import Status
-from ..equations import plant_step, servo_step, structured_servo_step
+from ..equations import plant_step, plant_step_forced, servo_step, structured_servo_step
 from ..solvers import StepReport
 from .base import ControllerSpec, PlantSpec, step_layout, step_structure
 
@@ -81,12 +81,25 @@ class _VMStepRunner:
 
 class _VMPlantRunner:
     def __init__(self, spec: PlantSpec) -> None:
+        self.spec = spec
         self._step = FastFunction(
             plant_step(spec.model, spec.alpha, spec.beta, spec.integrator, spec.linear_solver)
         )
+        self._forced: FastFunction | None = None
 
     def step(self, q, qdot, u, h) -> tuple[Status, np.ndarray, np.ndarray]:
         q1, v1 = self._step(q, qdot, u, h)
+        if not (np.all(np.isfinite(q1)) and np.all(np.isfinite(v1))):
+            return Status.PLANT_NONFINITE, q1, v1
+        return Status.OK, q1, v1
+
+    def step_forced(self, q, qdot, u, Q_ext, h) -> tuple[Status, np.ndarray, np.ndarray]:
+        """:meth:`step` with the external generalised force ``Q_ext`` (n) added to ``Q_g``."""
+        if self._forced is None:
+            sp = self.spec
+            f = plant_step_forced(sp.model, sp.alpha, sp.beta, sp.integrator, sp.linear_solver)
+            self._forced = FastFunction(f)
+        q1, v1 = self._forced(q, qdot, u, Q_ext, h)
         if not (np.all(np.isfinite(q1)) and np.all(np.isfinite(v1))):
             return Status.PLANT_NONFINITE, q1, v1
         return Status.OK, q1, v1

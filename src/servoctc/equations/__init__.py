@@ -4,7 +4,13 @@ AD Jacobian, the Baumgarte-stabilised KKT system of eq. (15) with RK4, and the s
 Imports model, trajectories, elements and _core.
 """
 
-from .baumgarte import acceleration, kkt_parametric, kkt_parametric_sparse, plant_step
+from .baumgarte import (
+    acceleration,
+    kkt_parametric,
+    kkt_parametric_sparse,
+    plant_step,
+    plant_step_forced,
+)
 from .cache import DerivedCache, of_geometry, of_model
 from .servo_step import (
     GAIN_STRUCTURES,
@@ -36,6 +42,7 @@ __all__ = [
     "parametric_servo_step",
     "parametric_structured_servo_step",
     "plant_step",
+    "plant_step_forced",
     "residual_rows",
     "servo_step",
     "static_balance",

@@ -25,6 +25,7 @@ __all__ = [
     "kkt_parametric",
     "kkt_parametric_sparse",
     "plant_step",
+    "plant_step_forced",
 ]
 
 
@@ -126,4 +127,40 @@ def _build_step(
     qq, vv = integrator.symbolic_step(rhs, Q, Qd, Hs)
     return ca.Function(
         "rk4_step", [Q, Qd, U, Hs], [qq, vv], ["q", "qdot", "u", "h"], ["q_next", "qdot_next"]
+    )
+
+
+def plant_step_forced(
+    model: Model, alpha: float, beta: float, integrator: SymbolicIntegrator, linear_solver: str
+) -> ca.Function:
+    """``rk4_step_forced: (q, qdot, u, Q_ext, h) -> (q_next, qdot_next)``: :func:`plant_step`
+    with an external generalised force ``Q_ext`` (n, held over the step) added to ``Q_g``
+    (the generalised force of disturbances, :mod:`servoctc.control.realism`)."""
+    key = ("plant_step_forced", float(alpha), float(beta), integrator, linear_solver)
+    return of_model(model).get(
+        key, lambda: _build_step_forced(model, alpha, beta, integrator, linear_solver)
+    )
+
+
+def _build_step_forced(
+    md: Model, al: float, be: float, integrator: SymbolicIntegrator, linear_solver: str
+) -> ca.Function:
+    n, l = md.n, md.l
+    q, qdot, u, qe = (ca.SX.sym(s, k) for s, k in (("q", n), ("qdot", n), ("u", l), ("Qe", n)))
+    A, b = _kkt_system(md, q, qdot, u, ca.DM(md.M), ca.DM(md.Q_g) + qe, al, be)
+    kkt = ca.Function("kkt_forced", [q, qdot, u, qe], [A, b])
+    Q, Qd, U, QE = ca.MX.sym("q", n), ca.MX.sym("qdot", n), ca.MX.sym("u", l), ca.MX.sym("Qe", n)
+    Hs = ca.MX.sym("h")
+
+    def rhs(qq: ca.MX, vv: ca.MX) -> tuple[ca.MX, ca.MX]:
+        A_mx, b_mx = kkt(qq, vv, U, QE)
+        return vv, ca.solve(A_mx, b_mx, linear_solver)[:n]
+
+    qq, vv = integrator.symbolic_step(rhs, Q, Qd, Hs)
+    return ca.Function(
+        "rk4_step_forced",
+        [Q, Qd, U, QE, Hs],
+        [qq, vv],
+        ["q", "qdot", "u", "Q_ext", "h"],
+        ["q_next", "qdot_next"],
     )

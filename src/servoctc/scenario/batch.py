@@ -129,7 +129,7 @@ def simulate_batch(scenarios: Sequence[Scenario]) -> list[SimulationResult]:
     run_batch = getattr(ctrl.backend, "simulate_batch", None)
     if (
         run_batch is None
-        or any(sc.plant_kind != "baumgarte" for sc in scenarios)
+        or any(sc.plant_kind != "baumgarte" or sc.real_loop for sc in scenarios)
         or plant.backend is not ctrl.backend
     ):  # e.g. no compiler, or another plant: one by one
         return [_run_one(sc) for sc in scenarios]

@@ -32,6 +32,11 @@ A scenario file holds everything :class:`~servoctc.scenario.Scenario` needs::
     [input_limits]                # min_tension, max_abs/lower/upper = { input = N },
                                   # on_violation = "record" | "raise" (InputLimits)
     [plot_hints]                  # trace_point, phase_times, ceiling_z, motion_figure
+    [sensor]                      # the real loop (servoctc.control.realism): delay_steps,
+                                  # noise_std, velocity_noise_std, quantum, velocity, seed
+    [actuator_dynamics]           # time_constant, rate_limit, lower, upper, dead_time_steps
+    [[disturbances.forces]]       # point, force, kind = step|pulse|sinusoid|random, start
+    [[disturbances.payload]]      # body, mass, time
 
 Unknown keys are errors; so are wrong types, wrong vector lengths, non-finite
 numbers and physically meaningless values. All problems of a file are reported
@@ -77,6 +82,14 @@ from .._core.errors import ConfigError, ModelError
 from ..backends.base import step_layout
 from ..control.controller import describe_gains, gain_matrix
 from ..control.options import Baumgarte
+from ..control.realism import (
+    ActuatorOptions,
+    DisturbanceOptions,
+    ExternalForce,
+    PayloadStep,
+    SensorOptions,
+    problems,
+)
 from ..model.model import Model
 from ..simulation.limits import InputLimits
 from ..solvers import TableContext
@@ -373,6 +386,31 @@ def _limits(spec: InputLimitsSpec | None, model: Model, errs: ErrorCollector) ->
         return None
 
 
+def _real_loop(spec: ScenarioSpec, model: Model, errs: ErrorCollector) -> dict[str, Any]:
+    """The options of ``[sensor]``, ``[actuator_dynamics]`` and ``[disturbances]``
+    (:mod:`servoctc.control.realism`), checked against the model (errors name the key)."""
+    out: dict[str, Any] = {}
+    builders = {
+        "sensor": lambda t: SensorOptions(**t.model_dump()),
+        "actuator_dynamics": lambda t: ActuatorOptions(**t.model_dump()),
+        "disturbances": lambda t: DisturbanceOptions(
+            forces=tuple(ExternalForce(**f.model_dump()) for f in t.forces),
+            payload=tuple(PayloadStep(**p.model_dump()) for p in t.payload),
+        ),
+    }
+    for key, build in builders.items():
+        table = getattr(spec, key)
+        if table is None:
+            continue
+        try:
+            out[key] = build(table)
+        except _INVALID as exc:
+            errs.add((key,), str(exc))
+    for loc, msg in problems(model, *(out.get(k) for k in builders)):
+        errs.add(loc, msg)
+    return out
+
+
 def _step_solver(
     spec: ScenarioSpec, model: Model, limits: Any, errs: ErrorCollector, source: str
 ) -> Any:
@@ -460,6 +498,7 @@ def build_scenario(loaded: LoadedSpec, *, cache: bool = True) -> Scenario:
         )
     errs.raise_if_any()
     limits = _limits(spec.input_limits, model, errs)
+    real = _real_loop(spec, model, errs)
     errs.raise_if_any()
     solver = _step_solver(spec, model, limits, errs, source)
     try:
@@ -484,6 +523,9 @@ def build_scenario(loaded: LoadedSpec, *, cache: bool = True) -> Scenario:
             plot_hints=spec.plot_hints.model_dump(exclude_none=True),
             limits=limits,
             solver=solver,
+            sensor=real.get("sensor"),
+            actuator_dynamics=real.get("actuator_dynamics"),
+            disturbances=real.get("disturbances"),
         )
         # the same check simulate() makes, reported now and naming the file's key
         model.check_state(scenario.q0, scenario.qdot0, tol=1e-8, label="initial_state q0")

@@ -22,6 +22,13 @@ from .._version import __version__
 from ..control.controller import ServoConstraintCTC, describe_gains, gain_matrix
 from ..control.options import Baumgarte
 from ..control.plant import BaumgartePlant
+from ..control.realism import (
+    ActuatorOptions,
+    DisturbanceOptions,
+    SensorOptions,
+    problems,
+    real_plant,
+)
 from ..model.model import Model
 from ..plants import MujocoPlant
 from ..simulation.limits import InputLimits
@@ -90,6 +97,13 @@ class Scenario:
     plot_hints : dict
         Optional hints for figures: ``trace_point`` (a point whose path is drawn),
         ``phase_times`` (times marked in the time plots), ``ceiling_z``.
+    sensor, actuator_dynamics, disturbances : optional
+        The real loop (:mod:`servoctc.control.realism`): what the controller measures
+        (:class:`~servoctc.control.realism.SensorOptions`), what the plant gets of the
+        command (:class:`~servoctc.control.realism.ActuatorOptions`), external forces
+        and payload steps (:class:`~servoctc.control.realism.DisturbanceOptions`);
+        :meth:`run` wraps the plant in them (:meth:`loop_plant`). Default: none (the
+        exact state, the input applied at once).
     """
 
     name: str
@@ -113,6 +127,9 @@ class Scenario:
     limits: Any = None
     plant_kind: str = "baumgarte"
     unilateral_cables: bool = True
+    sensor: Any = None
+    actuator_dynamics: Any = None
+    disturbances: Any = None
 
     def __post_init__(self) -> None:
         md = self.model
@@ -161,6 +178,21 @@ class Scenario:
         object.__setattr__(
             self, "substeps", integer(f"Scenario {self.name!r}", "substeps", self.substeps, 1)
         )
+        for key, cls in (
+            ("sensor", SensorOptions),
+            ("actuator_dynamics", ActuatorOptions),
+            ("disturbances", DisturbanceOptions),
+        ):
+            val = getattr(self, key)
+            if val is not None and not isinstance(val, cls):
+                raise ConfigError(
+                    f"Scenario {self.name!r}: {key} must be servoctc.control.realism."
+                    f"{cls.__name__}, got {type(val).__name__}"
+                )
+        found = problems(md, self.sensor, self.actuator_dynamics, self.disturbances)
+        if found:
+            loc, msg = found[0]
+            raise ConfigError(f"Scenario {self.name!r}: {'.'.join(str(x) for x in loc)}: {msg}")
         if self.plant_kind not in PLANT_KINDS:
             raise ConfigError(
                 f"Scenario {self.name!r}: plant_kind={self.plant_kind!r} is invalid; expected "
@@ -197,13 +229,23 @@ class Scenario:
             self.model, self.baumgarte, substeps=self.substeps, backend=self.backend
         )
 
+    @property
+    def real_loop(self) -> bool:
+        """Whether the scenario has a sensor, actuator dynamics or disturbances."""
+        return any(x is not None for x in (self.sensor, self.actuator_dynamics, self.disturbances))
+
+    def loop_plant(self) -> Any:
+        """:meth:`plant` in the scenario's real loop
+        (:func:`~servoctc.control.realism.real_plant`; the plant itself without one)."""
+        return real_plant(self.plant(), self.sensor, self.actuator_dynamics, self.disturbances)
+
     def run(
         self, *, callback: Callable[[int, int], None] | None = None, limits: Any = None
     ) -> SimulationResult:
         """Simulate the scenario; the result's ``info["scenario"]`` is :meth:`to_dict`.
         ``limits`` (:class:`~servoctc.simulation.limits.InputLimits`, default the scenario's) is
         passed to ``simulate``."""
-        ctrl, plant = self.controller(), self.plant()
+        ctrl, plant = self.controller(), self.loop_plant()
         return simulate(
             self.model,
             ctrl,
@@ -227,6 +269,11 @@ class Scenario:
         """The fully resolved scenario (JSON-serialisable)."""
 
         coords = list(self.model.coordinates)
+        real = {
+            key: getattr(self, key).to_dict()
+            for key in ("sensor", "actuator_dynamics", "disturbances")
+            if getattr(self, key) is not None
+        }
         return {
             "servoctc_version": __version__,
             "name": self.name,
@@ -258,4 +305,5 @@ class Scenario:
                 "input_hold": "zero-order",
             },
             "timing": "causal: e uses the measured (q_i, qdot_i); u_{i+1} held on [t_i, t_{i+1}]",
+            **real,
         }

@@ -18,10 +18,13 @@ from ..solvers.registry import STEP_SOLVERS, solver_tables
 from ..trajectories import SMOOTHSTEP_MAX_ORDER
 
 __all__ = [
+    "ActuatorDynamicsSpec",
     "BaumgarteSpec",
     "BlendedRampSpec",
     "BoundedSpec",
     "ConstantSpec",
+    "DisturbancesSpec",
+    "ExternalForceSpec",
     "Gain",
     "GainsSpec",
     "InitialStateSpec",
@@ -29,6 +32,7 @@ __all__ = [
     "ModelSpec",
     "NewtonSpec",
     "NonNegative",
+    "PayloadStepSpec",
     "PlantTableSpec",
     "PlotHintsSpec",
     "Positive",
@@ -36,6 +40,7 @@ __all__ = [
     "QuinticSpec",
     "RampSpec",
     "ScenarioSpec",
+    "SensorSpec",
     "ServoPrioritySpec",
     "SmoothstepSpec",
     "StepSpec",
@@ -141,6 +146,73 @@ class PlotHintsSpec(StrictSpec):
     motion_figure: Annotated[str, Field(pattern=r"^[\w.-]+\.(png|svg|pdf)$")] | None = None
 
 
+#: a number for every coordinate (input), or a table ``{name = number}``
+PerName = float | dict[str, float]
+#: the same, >= 0
+PerNameNonNegative = NonNegative | dict[str, NonNegative]
+
+
+class SensorSpec(StrictSpec):
+    """``[sensor]``: what the controller measures (:class:`~servoctc.control.realism.
+    SensorOptions`): ``delay_steps = K`` (the controller at ``t_i`` sees the state of
+    ``t_{i-K}``), Gaussian ``noise_std`` (m) and ``velocity_noise_std`` (m/s), the
+    ``quantum`` of the positions (m), ``velocity = "measured" | "difference" | "filter"``
+    with ``filter_time_constant`` (s), the noise ``seed``. Absent: the exact state."""
+
+    delay_steps: Annotated[int, Field(ge=0, le=100_000)] = 0
+    noise_std: PerNameNonNegative = 0.0
+    velocity_noise_std: PerNameNonNegative = 0.0
+    quantum: PerNameNonNegative = 0.0
+    velocity: Literal["measured", "difference", "filter"] = "measured"
+    filter_time_constant: NonNegative = 0.0
+    seed: Annotated[int, Field(ge=0, lt=2**63)] = 0
+
+
+class ActuatorDynamicsSpec(StrictSpec):
+    """``[actuator_dynamics]``: what the plant gets of the command
+    (:class:`~servoctc.control.realism.ActuatorOptions`): first-order lag
+    ``time_constant`` (s), ``rate_limit`` (N/s), saturation ``lower``/``upper`` at the
+    plant (N), ``dead_time_steps``; numbers for every input or tables per input."""
+
+    time_constant: PerNameNonNegative = 0.0
+    rate_limit: Positive | dict[str, Positive] | None = None
+    lower: dict[str, float] = Field(default_factory=dict)
+    upper: dict[str, float] = Field(default_factory=dict)
+    dead_time_steps: Annotated[int, Field(ge=0, le=100_000)] = 0
+
+
+class ExternalForceSpec(StrictSpec):
+    """One ``[[disturbances.forces]]``: a force on ``point`` (N, along the model's axes;
+    :class:`~servoctc.control.realism.ExternalForce`)."""
+
+    point: str
+    force: list[float] = Field(min_length=1, max_length=3)
+    kind: Literal["step", "pulse", "sinusoid", "random"] = "step"
+    start: float = 0.0
+    duration: Positive | None = None
+    frequency_hz: Positive | None = None
+    phase: float = 0.0
+    cutoff_hz: Positive | None = None
+    seed: Annotated[int, Field(ge=0, lt=2**63)] = 0
+    components: Annotated[int, Field(ge=1, le=4096)] = 32
+
+
+class PayloadStepSpec(StrictSpec):
+    """One ``[[disturbances.payload]]``: ``mass`` (kg) added to ``body`` at its centre of
+    mass from ``time`` (s) on."""
+
+    body: str
+    mass: Positive
+    time: NonNegative
+
+
+class DisturbancesSpec(StrictSpec):
+    """``[disturbances]``: ``[[disturbances.forces]]`` and ``[[disturbances.payload]]``."""
+
+    forces: list[ExternalForceSpec] = Field(default_factory=list)
+    payload: list[PayloadStepSpec] = Field(default_factory=list)
+
+
 def _solver_fields() -> dict[str, Any]:
     """The step solvers' keys (``servoctc.solvers.STEP_SOLVERS``): the
     default solver's tables (``newton``), ``solver`` (a registry key), then the other
@@ -177,6 +249,9 @@ ScenarioSpec = create_model(
     plant=(PlantTableSpec, Field(default_factory=PlantTableSpec)),
     input_limits=(InputLimitsSpec | None, None),
     plot_hints=(PlotHintsSpec, Field(default_factory=PlotHintsSpec)),
+    sensor=(SensorSpec | None, None),
+    actuator_dynamics=(ActuatorDynamicsSpec | None, None),
+    disturbances=(DisturbancesSpec | None, None),
 )
 
 

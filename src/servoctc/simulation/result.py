@@ -114,6 +114,13 @@ class SimulationResult:
     #: bounded step solver only: per row, the desired servo errors ``g(q^d_i) - p(t_i)`` of
     #: the soft servo-constraints (``info.bounded["soft"]``), output units
     soft_error: np.ndarray | None = None
+    #: a run with a sensor (:mod:`servoctc.control.realism`): per row, the measured state
+    #: the controller got (``q``, ``qdot`` are the true state), m and m/s
+    q_meas: np.ndarray | None = None
+    qdot_meas: np.ndarray | None = None
+    #: a run with actuator dynamics: per row, the input applied to the plant on
+    #: ``[t_i, t_{i+1}]`` (``u`` is the commanded one), N
+    u_applied: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.info, RunInfo):
@@ -148,6 +155,9 @@ class SimulationResult:
         counters: Mapping[str, int] | None = None,
         info: RunInfo | Mapping[str, Any] | None = None,
         bounded: Mapping[str, Any] | None = None,
+        q_meas: Any = None,
+        qdot_meas: Any = None,
+        u_applied: Any = None,
     ) -> SimulationResult:
         """A result from the rows of a run (arrays with one row per time ``t``; they
         are copied), with the derived columns computed row by row:
@@ -170,6 +180,10 @@ class SimulationResult:
         :meth:`servoctc.solvers.Bounded.report_spec`) adds the per-row active bounds and
         soft servo errors (:attr:`bound_active`, :attr:`soft_error`) and their intervals
         (``info.bounded``); it needs ``reference``.
+
+        ``q_meas``, ``qdot_meas`` (the measured state of a run with a sensor) and
+        ``u_applied`` (the applied input of a run with actuator dynamics) are kept as
+        given (one row per ``t``).
         """
         plant = model if plant_model is None else plant_model
         t = np.array(t, dtype=float)
@@ -256,6 +270,9 @@ class SimulationResult:
             orientations=orientations,
             bound_active=act,
             soft_error=soft,
+            q_meas=_rows(q_meas, k, model.n),
+            qdot_meas=_rows(qdot_meas, k, model.n),
+            u_applied=_rows(u_applied, k, model.l),
         )
 
     def with_info(self, **fields: Any) -> SimulationResult:
@@ -305,6 +322,9 @@ class SimulationResult:
         * for a run of the bounded step solver, ``active_<input>`` (-1 at the lower bound,
           +1 at the upper, 0 between) for each bounded input and ``soft_<output>``
           (``g(q^d) - p``, the desired servo error) for each soft servo-constraint.
+        * for a run in a real loop (:mod:`servoctc.control.realism`), the measured state
+          ``q_meas_<c>``, ``qdot_meas_<c>`` and the applied input ``u_applied_<input>``,
+          each only where it differs from ``q_<c>``, ``qdot_<c>``, ``u_<input>`` in some row.
         """
         cols: dict[str, np.ndarray] = {"t": self.t}
         for prefix, arr in (("q", self.q), ("qdot", self.qdot), ("qdes", self.qd)):
@@ -333,6 +353,14 @@ class SimulationResult:
         if self.soft_error is not None:
             for j, nm in enumerate(rec.get("soft", [])):
                 cols[f"soft_{nm}"] = self.soft_error[:, j]
+        for prefix, meas, true, names in (
+            ("q_meas", self.q_meas, self.q, self.coordinates),
+            ("qdot_meas", self.qdot_meas, self.qdot, self.coordinates),
+            ("u_applied", self.u_applied, self.u, self.inputs),
+        ):
+            if meas is not None:
+                differ = np.any(meas != true, axis=0)
+                cols.update({f"{prefix}_{c}": meas[:, k] for k, c in enumerate(names) if differ[k]})
         return cols
 
     def to_pandas(self) -> pd.DataFrame:
@@ -403,6 +431,13 @@ class SimulationResult:
                 "active input bound: -1 lower, +1 upper, 0 none",
             )
             extra_coords["bounded_input"] = (list(rec.get("inputs", [])), {})
+        for key, arr, dims, unit, what in (
+            ("q_meas", self.q_meas, C, "m", "measured coordinates the controller got"),
+            ("qdot_meas", self.qdot_meas, C, "m/s", "measured velocities the controller got"),
+            ("u_applied", self.u_applied, ("time", "input"), "N", "input applied to the plant"),
+        ):
+            if arr is not None:
+                data[key] = (dims, arr, unit, what)
         if self.soft_error is not None:
             data["soft_error"] = (
                 ("time", "soft_output"),
@@ -517,6 +552,11 @@ class SimulationResult:
     def summary(self, phases: tuple[float, ...] | None = None) -> dict[str, Any]:
         """Summary metrics (see :func:`servoctc.simulation.metrics.summarize`)."""
         return summarize(self, phases=phases)
+
+
+def _rows(a: Any, k: int, width: int) -> np.ndarray | None:
+    """An optional per-row array as ``(k, width)`` floats (a copy), or None."""
+    return None if a is None else np.array(a, dtype=float).reshape(k, width)
 
 
 def _or_empty(value: Mapping[str, Any] | None) -> Mapping[str, Any]:

@@ -212,12 +212,21 @@ def _run_stepped(
     callback: Callable[[int, int], None] | None,
     limits: InputLimits | None,
 ) -> SimulationResult:
-    """The loop of Fig. 2 stepped from Python: any plant, any backend."""
+    """The loop of Fig. 2 stepped from Python: any plant, any backend. A plant in a real
+    loop (:mod:`servoctc.control.realism`: it has ``measure``) gives the controller its
+    measurement of the true state, and records it and the applied input."""
     model, h = trace.model, loop.controller.h
+    measure = getattr(plant, "measure", None)
+    if callable(measure):
+        plant.loop_start(q, qdot, loop.desired.u, h, N)  # type: ignore[attr-defined]
+        trace.loop_plant = plant
+    else:
+        measure = None
     for i in range(N + 1):
         trace.state(i, q, qdot, loop.desired)
+        qm, vm = (q, qdot) if measure is None else measure(q, qdot)
         try:
-            sol = loop.step(q, qdot, p_all[i + 1])
+            sol = loop.step(qm, vm, p_all[i + 1])
         except ConvergenceError as exc:
             exc.result = trace.result(i, "failed", str(exc))
             raise
@@ -238,6 +247,8 @@ def _run_stepped(
             trace.counters["plant_steps"] += 1
         if callback is not None:
             callback(i, N)
+    if measure is not None:
+        trace.record = plant.loop_record(sol.u)  # type: ignore[attr-defined]
     if limits is not None:
         trace.info["input_limits"] = limits.record(trace.t, trace.U, model, h)
     _check_tolerance(trace, loop.controller, N)

@@ -127,6 +127,9 @@ class Trace:
             0,
         )
         self.wall0 = time.perf_counter()
+        #: a plant in a real loop (it has ``loop_record``), and its record once complete
+        self.loop_plant: Any = None
+        self.record: Any = None
 
     def state(self, i: int, q: np.ndarray, qdot: np.ndarray, desired: Any) -> None:
         self.Q[i], self.Qdot[i], self.Qd[i], self.Yd[i] = q, qdot, desired.qd, desired.yd
@@ -145,6 +148,13 @@ class Trace:
     def result(self, rows: int, status: str, message: str) -> SimulationResult:
         """The first ``rows`` rows (those with a solved step) as a result."""
         k = rows
+        rec = self.record
+        if rec is None and self.loop_plant is not None:
+            rec = self.loop_plant.loop_record(None)
+        meas = {}
+        if rec is not None:
+            rec = rec.rows(k)
+            meas = {"q_meas": rec.q_meas, "qdot_meas": rec.qdot_meas, "u_applied": rec.u_applied}
         return SimulationResult.from_states(
             self.model,
             plant_model=self.plant_model,
@@ -165,4 +175,5 @@ class Trace:
             counters=self.counters,
             info=self.info,
             bounded=self.bounded,
+            **meas,
         )

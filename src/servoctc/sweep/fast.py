@@ -168,6 +168,8 @@ def _make_plan(sweep: Sweep) -> FastPlan | str:
         return f"the plant is {tpl.plant_kind!r}; the compiled batch runs the Baumgarte plant"
     if tpl.limits is not None:
         return "the scenario has [input_limits]; their record is per case"
+    if tpl.real_loop:
+        return "the scenario has a real loop ([sensor], [actuator_dynamics], [disturbances])"
     if tpl.solver.supports_bounds:
         return (
             f"the scenario's solver is {tpl.solver.name!r}; its bounds and priorities are "

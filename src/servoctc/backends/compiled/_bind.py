@@ -132,6 +132,7 @@ class PlantBinding:
 
     def __init__(self, spec: PlantSpec) -> None:
         md = spec.model
+        self.spec = spec
         # a model with task outputs shares the library of its controllers: one already
         # built in this process, else that of the default Newton with diagonal gains
         self.lib: Library = _plant_library(md)
@@ -147,10 +148,26 @@ class PlantBinding:
         self._ptrs = (base, base + n * it, base + 2 * n * it)
         self._out = (base + (2 * n + l) * it, base + (3 * n + l) * it)
         self._call = self.lib.plant_step
+        self._forced: PlantParams | None = None
 
     def step(self, q, qdot, u, h: float) -> tuple[Status, np.ndarray, np.ndarray]:
         np.concatenate((q, qdot, u), out=self._inputs)
         status = self._call(self._pa, *self._ptrs, h, *self._out)
+        return BY_CODE[status], self.q1, self.qdot1
+
+    def step_forced(self, q, qdot, u, Q_ext, h: float) -> tuple[Status, np.ndarray, np.ndarray]:
+        """:meth:`step` with the external generalised force ``Q_ext`` (n) added to ``Q_g``
+        (a second parameter struct whose ``Qg`` is a buffer of ``Q_g + Q_ext``)."""
+        if self._forced is None:
+            values = plant_param_values(self.spec)
+            self._qg = values["Qg"]
+            self._qg_buf = self._qg.copy()
+            self._forced = plant_params(self.spec, self._keep)
+            self._forced.Qg = self._qg_buf.ctypes.data
+            self._fa = address(self._forced)
+        np.add(self._qg, Q_ext, out=self._qg_buf)
+        np.concatenate((q, qdot, u), out=self._inputs)
+        status = self._call(self._fa, *self._ptrs, h, *self._out)
         return BY_CODE[status], self.q1, self.qdot1
 
 
