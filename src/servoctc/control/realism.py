@@ -698,9 +698,9 @@ class Actuators(_Wrapper):
         self.dead_time_steps = o.dead_time_steps
 
     def coefficients(self, h: float) -> np.ndarray:
-        """``a = exp(-h / tau)`` per input (0 where ``tau = 0``)."""
-        tau = self.time_constant
-        return np.where(tau > 0, np.exp(-h / np.where(tau > 0, tau, 1.0)), 0.0)
+        """``a = exp(-h / tau)`` per input (0 where ``tau = 0``; the C library's ``exp``,
+        as the compiled loop takes it from here)."""
+        return np.array([math.exp(-h / tau) if tau > 0 else 0.0 for tau in self.time_constant])
 
     def loop_start(self, q0: Any, qdot0: Any, u0: Any, h: float, N: int) -> None:
         super().loop_start(q0, qdot0, u0, h, N)
