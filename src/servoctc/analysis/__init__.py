@@ -5,6 +5,14 @@ Imports scenario and everything below; plotting only through ``.plot()`` delegat
 """
 
 from .closed_loop_map import ClosedLoopMap
+from .delay import (
+    DelayAnalysis,
+    analyze_delay,
+    delay_margin,
+    lag_margin,
+    simulated_delay_margin,
+    simulated_lag_margin,
+)
 from .equilibrium import Equilibrium, equilibrium
 from .stability import (
     Mode,
@@ -18,13 +26,19 @@ from .stability import (
 
 __all__ = [
     "ClosedLoopMap",
+    "DelayAnalysis",
     "Equilibrium",
     "Mode",
     "StabilityAnalysis",
     "analyze",
+    "analyze_delay",
     "analyze_equilibrium",
     "analyze_run",
+    "delay_margin",
     "equilibrium",
+    "lag_margin",
     "pose_grid",
     "resolve_pose",
+    "simulated_delay_margin",
+    "simulated_lag_margin",
 ]

@@ -77,6 +77,44 @@ def analyze(
             "its classification (flat, minimum phase, marginal, non-minimum phase) and index.",
         ),
     ] = False,
+    delay: Annotated[
+        int,
+        typer.Option(
+            "--delay",
+            min=0,
+            help="Samples of measurement delay K (the controller at t_i sees the state of "
+            "t_{i-K}): the spectral radius of the loop augmented with the delay line.",
+        ),
+    ] = 0,
+    dead_time: Annotated[
+        int, typer.Option("--dead-time", min=0, help="Samples of actuator dead time.")
+    ] = 0,
+    lag: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--lag",
+            help="First-order actuator lag: TAU_SECONDS (every input) or INPUT=TAU_SECONDS; "
+            "repeatable.",
+        ),
+    ] = None,
+    with_delay_margin: Annotated[
+        bool,
+        typer.Option(
+            "--delay-margin",
+            help="Also the largest delay K that stays stable at the pose (delay_margin_steps).",
+        ),
+    ] = False,
+    with_lag_margin: Annotated[
+        bool,
+        typer.Option(
+            "--lag-margin",
+            help="Also the largest stable lag time constant, s, of --lag-inputs (lag_margin_s).",
+        ),
+    ] = False,
+    lag_inputs: Annotated[
+        str | None,
+        typer.Option("--lag-inputs", help="Comma-separated inputs of --lag-margin (default all)."),
+    ] = None,
 ) -> None:
     """Stability of the sampled closed loop at the equilibrium of a pose.
 
@@ -93,9 +131,28 @@ def analyze(
         )
     if plot is not None:
         _check_plot_path(plot)
+    real = bool(delay or dead_time or lag or with_delay_margin or with_lag_margin)
+    if real and (zero_dynamics or plot is not None):
+        raise typer.BadParameter(
+            "the delay and lag analysis reports a spectral radius and margins only; drop "
+            "--zero-dynamics and --plot",
+            param_hint="'--delay'",
+        )
     sc = scenario_with_gains(resolve_scenario(scenario_path), gains, any_h=any_h)
     if zero_dynamics:
         _zero_dynamics(sc, p, as_json)
+        return
+    if real:
+        d = _delay(
+            sc, p, delay, dead_time, _lags(lag), with_delay_margin, with_lag_margin, lag_inputs
+        )
+        _show_delay(d, as_json)
+        if strict and not d["stable"]:
+            raise Failed(
+                f"analyze --strict: the loop is unstable at pose {d['pose']} with "
+                f"{d['delay_steps']} samples of delay: spectral radius "
+                f"{d['spectral_radius']:.6f} >= 1 per step of h = {d['h']:g} s"
+            )
         return
     a = run_analysis(sc, p)
     if plot is not None:
@@ -187,3 +244,72 @@ def _zero_dynamics(sc, pose, as_json: bool) -> None:
             typer.echo(f"    {z.real:+.6g} {z.imag:+.6g}i")
     else:
         typer.echo(f"  no internal dynamics: all {2 * zd.dof} states follow from the outputs")
+
+
+def _lags(values: list[str] | None) -> float | dict[str, float]:
+    """``--lag`` values: one TAU for every input, or INPUT=TAU entries."""
+    if not values:
+        return 0.0
+    out: dict[str, float] = {}
+    for v in values:
+        name, eq, tau = v.rpartition("=")
+        try:
+            t = float(tau)
+        except ValueError:
+            t = float("nan")
+        if not t >= 0 or not (eq or len(values) == 1):
+            raise typer.BadParameter(
+                f"{v!r} is invalid; expected TAU_SECONDS >= 0 (every input) or INPUT=TAU_SECONDS",
+                param_hint="'--lag'",
+            )
+        if not eq:
+            return t
+        out[name] = t
+    return out
+
+
+def _delay(sc, pose, delay, dead_time, lag, with_delay_margin, with_lag_margin, lag_inputs):
+    from ..analysis.delay import analyze_delay, delay_margin, lag_margin, linearise
+
+    lin = linearise(sc, pose)
+    d = analyze_delay(
+        sc, pose, delay=delay, dead_time=dead_time, time_constant=lag, linearisation=lin
+    ).to_dict()
+    d["equilibrium"] = dict(zip(sc.model.coordinates, map(float, lin.equilibrium.q), strict=True))
+    if with_delay_margin:
+        d["delay_margin_steps"] = delay_margin(
+            sc, pose, dead_time=dead_time, time_constant=lag, linearisation=lin
+        )
+    if with_lag_margin:
+        names = None if lag_inputs is None else [x.strip() for x in lag_inputs.split(",")]
+        d["lag_margin_s"] = lag_margin(sc, pose, inputs=names, delay=delay, linearisation=lin)
+        d["lag_inputs"] = list(sc.model.input_names) if names is None else names
+    return d
+
+
+def _show_delay(d: dict, as_json: bool) -> None:
+    if as_json:
+        typer.echo(json.dumps(d))
+        return
+    lags = ", ".join(f"{k} {v * 1e3:g} ms" for k, v in d["time_constant"].items()) or "none"
+    typer.echo(
+        f"pose {d['pose']}: {d['delay_steps']} samples of measurement delay, "
+        f"{d['dead_time_steps']} of actuator dead time, lag {lags}: spectral radius "
+        f"{d['spectral_radius']:.6f} per step of h = {d['h']:g} s ({d['states']} states): "
+        f"{'STABLE' if d['stable'] else 'UNSTABLE'}"
+    )
+    if "delay_margin_steps" in d:
+        m = d["delay_margin_steps"]
+        typer.echo(
+            "  delay margin: unstable without delay"
+            if m is None
+            else f"  delay margin: {m} samples ({m * d['h'] * 1e3:g} ms)"
+        )
+    if "lag_margin_s" in d:
+        m = d["lag_margin_s"]
+        what = ", ".join(d["lag_inputs"])
+        typer.echo(
+            f"  lag margin ({what}): unstable without lag"
+            if m is None
+            else f"  lag margin ({what}): {m * 1e3:.4g} ms"
+        )
