@@ -6,7 +6,7 @@ Backends are given values (:class:`ControllerSpec`, :class:`PlantSpec`), never c
 or plant objects. Imports equations, solvers, model and _core; never control or above.
 """
 
-from .base import Backend, ControllerSpec, PlantRunner, PlantSpec, StepRunner
+from .base import Backend, ControllerSpec, PlantRunner, PlantSpec, RealLoopSpec, StepRunner
 from .compiled.backend import CompiledBackend, CompilerWarning
 from .registry import BACKENDS, resolve_backend
 from .vm import VMBackend
@@ -19,6 +19,7 @@ __all__ = [
     "ControllerSpec",
     "PlantRunner",
     "PlantSpec",
+    "RealLoopSpec",
     "StepRunner",
     "VMBackend",
     "resolve_backend",

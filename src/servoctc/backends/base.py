@@ -29,6 +29,7 @@ __all__ = [
     "ControllerSpec",
     "PlantRunner",
     "PlantSpec",
+    "RealLoopSpec",
     "StepRunner",
     "cm",
     "step_layout",
@@ -68,6 +69,25 @@ class PlantSpec:
 
     def for_case(self, model: Model) -> PlantSpec:
         return PlantSpec(model, self.alpha, self.beta, self.integrator, self.linear_solver)
+
+
+@dataclass(frozen=True, eq=False)
+class RealLoopSpec:
+    """The numbers of one run's real loop (:mod:`servoctc.control.realism`) for a backend's
+    whole-loop call: what each wrapper does, per coordinate (n) or input (l), and the
+    disturbances per row (``N + 1`` rows). A part that is absent is ``None``.
+
+    ``sensor``: ``delay`` (samples), ``velocity`` (0 measured, 1 the filtered difference of
+    the readings), ``tau_f`` (s), ``key`` (the noise stream's 64-bit key), ``sq``, ``sv``
+    (noise std, m and m/s), ``quantum`` (m). ``actuators``: ``dead`` (samples), ``lag``
+    (``exp(-h / tau)``, 0 for none), ``rate`` (N/s, inf for none), ``lo``, ``hi`` (N).
+    ``disturbances``: ``qext`` (``(N + 1) x n``, the generalised force of each row's
+    forces), ``stage`` (``N + 1``, the payload stage of each row) and ``stages`` (the
+    model of each stage: its ``M``, ``M^-1``, ``Q_g``)."""
+
+    sensor: dict[str, Any] | None = None
+    actuators: dict[str, Any] | None = None
+    disturbances: dict[str, Any] | None = None
 
 
 class StepRunner(Protocol):

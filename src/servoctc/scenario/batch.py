@@ -20,7 +20,9 @@ from typing import Any
 import numpy as np
 
 from .._core.errors import ConfigError, ConvergenceError, ModelError, SimulationError
+from ..backends import RealLoopSpec
 from ..control import describe_gains
+from ..control.realism import loop_record_of, real_loop_values
 from ..equations import of_geometry
 from ..simulation import SimulationResult
 from ..simulation.run_info import BatchPosition, RunError
@@ -129,12 +131,19 @@ def simulate_batch(scenarios: Sequence[Scenario]) -> list[SimulationResult]:
     run_batch = getattr(ctrl.backend, "simulate_batch", None)
     if (
         run_batch is None
-        or any(sc.plant_kind != "baumgarte" or sc.real_loop for sc in scenarios)
+        or any(sc.plant_kind != "baumgarte" for sc in scenarios)
         or plant.backend is not ctrl.backend
     ):  # e.g. no compiler, or another plant: one by one
         return [_run_one(sc) for sc in scenarios]
     md, h = tpl.model, tpl.h
     N = steps(tpl.t_final, h)
+    rspecs = None
+    if any(sc.real_loop for sc in scenarios):  # sensors, actuators, disturbances
+        rspecs = [_real_spec(sc, h, N) for sc in scenarios]
+        if getattr(ctrl.backend, "simulate_real_batch", None) is None or any(
+            r is None for r in rspecs
+        ):
+            return [_run_one(sc) for sc in scenarios]
     K, l = len(scenarios), md.l_g  # p has one column per servo-constraint
     t = np.arange(N + 1) * h
     tp = np.arange(N + 2) * h
@@ -156,7 +165,7 @@ def simulate_batch(scenarios: Sequence[Scenario]) -> list[SimulationResult]:
         models.append(cm)
         KP.append(sc.KP)
         KD.append(sc.KD)
-    arrays = run_arrays(ctrl, plant, models, KP, KD, P, Z0, Q0, Qdot0, N)
+    arrays = run_arrays(ctrl, plant, models, KP, KD, P, Z0, Q0, Qdot0, N, rspecs=rspecs)
     fails = arrays["fails"]
     Q, Qdot, Z = arrays["Q"], arrays["Qdot"], arrays["Z"]
     iters, resid, tstep, rows = arrays["iters"], arrays["resid"], arrays["tstep"], arrays["rows"]
@@ -179,6 +188,11 @@ def simulate_batch(scenarios: Sequence[Scenario]) -> list[SimulationResult]:
         if active:
             trace.counters["active_set_changes"] = int(fails[k].active_changes)
         trace.Q, trace.Qdot, trace.resid, trace.tstep = Q[k], Qdot[k], resid[k], tstep[k]
+        if rspecs is not None and sc.real_loop:
+            trace.info["plant"] = sc.loop_plant().describe()
+            trace.record = loop_record_of(
+                rspecs[k], arrays["Rq"][k], arrays["Rv"][k], arrays["W"][k]
+            )
         fail = fails[k]
         try:
             res = finish_native(trace, ctrl, Z[k], iters[k], int(rows[k]), fail, N, sc.limits)
@@ -199,6 +213,8 @@ def run_arrays(
     Q0: Sequence[np.ndarray],
     Qdot0: Sequence[np.ndarray],
     N: int,
+    *,
+    rspecs: Sequence[Any] | None = None,
 ) -> dict[str, Any]:
     """Cases given as arrays, in one call of the backend's compiled closed loop.
 
@@ -216,6 +232,10 @@ def run_arrays(
     (rows completed: ``N + 1`` for a run that finished), ``fails`` (each case's failure
     record, status ``OK`` for a finished run) and ``loop_s``, the wall time of the batch
     call itself.
+
+    ``rspecs`` (one :class:`~servoctc.backends.RealLoopSpec` per case, or None): the cases'
+    real loops (the backend's ``simulate_real_batch``); the arrays then also hold the
+    sensor's readings ``Rq``, ``Rv`` and the applied inputs ``W``.
     """
     K, md = len(models), ctrl.model
     n, nz = md.n, ctrl.nz
@@ -235,9 +255,22 @@ def run_arrays(
     cspecs = [ctrl.spec.for_case(cm, kp, kd) for cm, kp, kd in zip(models, KP, KD, strict=True)]
     pspecs = [plant.spec.for_case(cm) for cm in models]
     t0 = time.perf_counter()
-    arrays["fails"] = ctrl.backend.simulate_batch(cspecs, pspecs, N, arrays)
+    if rspecs is None:
+        arrays["fails"] = ctrl.backend.simulate_batch(cspecs, pspecs, N, arrays)
+    else:
+        arrays["Rq"] = np.full((K, N + 1, n), np.nan)
+        arrays["Rv"] = np.full((K, N + 1, n), np.nan)
+        arrays["W"] = np.full((K, N + 1, md.l), np.nan)
+        arrays["fails"] = ctrl.backend.simulate_real_batch(cspecs, pspecs, list(rspecs), N, arrays)
     arrays["loop_s"] = time.perf_counter() - t0
     return arrays
+
+
+def _real_spec(sc: Scenario, h: float, N: int) -> Any:
+    """The real loop of a case as a backend runs it (an empty one for a case without)."""
+    if not sc.real_loop:
+        return RealLoopSpec()
+    return real_loop_values(sc.model, sc.sensor, sc.actuator_dynamics, sc.disturbances, h, N)
 
 
 def _run_one(sc: Scenario) -> SimulationResult:

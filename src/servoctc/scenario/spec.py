@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from pydantic import Field, create_model, model_validator
+from pydantic import BeforeValidator, Field, create_model, model_validator
 
 from .._core.schema import NonNegative, Positive, StrictSpec
 from ..solvers.bounded import BoundedSpec, ServoPrioritySpec
@@ -146,6 +146,13 @@ class PlotHintsSpec(StrictSpec):
     motion_figure: Annotated[str, Field(pattern=r"^[\w.-]+\.(png|svg|pdf)$")] | None = None
 
 
+def _whole(v: Any) -> Any:
+    """A float with an integral value as that integer (a sweep's range gives floats)."""
+    return int(v) if isinstance(v, float) and v.is_integer() else v
+
+
+#: a whole number: an integer, or a float with an integral value (``2.0``)
+WholeNumber = Annotated[int, BeforeValidator(_whole)]
 #: a number for every coordinate (input), or a table ``{name = number}``
 PerName = float | dict[str, float]
 #: the same, >= 0
@@ -159,13 +166,13 @@ class SensorSpec(StrictSpec):
     ``quantum`` of the positions (m), ``velocity = "measured" | "difference" | "filter"``
     with ``filter_time_constant`` (s), the noise ``seed``. Absent: the exact state."""
 
-    delay_steps: Annotated[int, Field(ge=0, le=100_000)] = 0
+    delay_steps: Annotated[WholeNumber, Field(ge=0, le=100_000)] = 0
     noise_std: PerNameNonNegative = 0.0
     velocity_noise_std: PerNameNonNegative = 0.0
     quantum: PerNameNonNegative = 0.0
     velocity: Literal["measured", "difference", "filter"] = "measured"
     filter_time_constant: NonNegative = 0.0
-    seed: Annotated[int, Field(ge=0, lt=2**63)] = 0
+    seed: Annotated[WholeNumber, Field(ge=0, lt=2**63)] = 0
 
 
 class ActuatorDynamicsSpec(StrictSpec):
@@ -178,7 +185,7 @@ class ActuatorDynamicsSpec(StrictSpec):
     rate_limit: Positive | dict[str, Positive] | None = None
     lower: dict[str, float] = Field(default_factory=dict)
     upper: dict[str, float] = Field(default_factory=dict)
-    dead_time_steps: Annotated[int, Field(ge=0, le=100_000)] = 0
+    dead_time_steps: Annotated[WholeNumber, Field(ge=0, le=100_000)] = 0
 
 
 class ExternalForceSpec(StrictSpec):
@@ -193,7 +200,7 @@ class ExternalForceSpec(StrictSpec):
     frequency_hz: Positive | None = None
     phase: float = 0.0
     cutoff_hz: Positive | None = None
-    seed: Annotated[int, Field(ge=0, lt=2**63)] = 0
+    seed: Annotated[WholeNumber, Field(ge=0, lt=2**63)] = 0
     components: Annotated[int, Field(ge=1, le=4096)] = 32
 
 

@@ -21,6 +21,7 @@ from .._core.errors import ConfigError, ConvergenceError, ModelError, Simulation
 from .._core.validate import positive
 from ..control import Plant, ServoConstraintCTC, native_closed_loop
 from ..control.diagnostics import plant_failure
+from ..control.realism import native_real_loop
 from ..model import Model
 from ..trajectories import Reference
 from .limits import InputLimits
@@ -134,6 +135,8 @@ def simulate(
         trace.counters["active_set_changes"] = 0
         trace.bounded = controller.solver.report_spec()
     native = native_closed_loop(controller, plant)
+    if native is None:  # a real loop (sensor, actuators, disturbances) on the backend
+        native = native_real_loop(controller, plant, N)
     if native is not None:
         return _run_native(
             native, trace, controller, loop.desired, q, qdot, p_all, N, callback, limits
@@ -308,4 +311,7 @@ def _run_native(
             callback(i1 - 1, N)
     if "active_set_changes" in trace.counters:
         trace.counters["active_set_changes"] = int(getattr(native, "active_changes", 0))
+    record = getattr(native, "loop_record", None)
+    if callable(record):  # a real loop: the measured state and the applied input
+        trace.record = record()
     return finish_native(trace, controller, Z, iters, rows, fail, N, limits)

@@ -18,11 +18,12 @@ from ..._core.status import BY_CODE, Status
 from ...equations import unknowns
 from ...solvers import Newton, StepReport
 from ..base import ControllerSpec, PlantSpec, step_structure
-from ._interface import ctrl_param_values, plant_param_values
+from ._interface import ctrl_param_values, plant_param_values, real_param_values
 from ._library import (
     CtrlParams,
     Library,
     PlantParams,
+    RealParams,
     StepInfo,
     library_for,
     loaded_structures,
@@ -32,9 +33,11 @@ __all__ = [
     "ClosedLoopBinding",
     "ControllerBinding",
     "PlantBinding",
+    "RealLoopBinding",
     "address",
     "ctrl_params",
     "plant_params",
+    "real_params",
 ]
 
 
@@ -57,6 +60,11 @@ def ctrl_params(spec: ControllerSpec, keep: list) -> CtrlParams:
 def plant_params(spec: PlantSpec, keep: list) -> PlantParams:
     """The runtime's parameter struct of ``spec`` (its integrator must be an RK4)."""
     return _struct(PlantParams, plant_param_values(spec), keep)
+
+
+def real_params(spec, keep: list) -> RealParams:
+    """The runtime's struct of a :class:`~servoctc.backends.base.RealLoopSpec`."""
+    return _struct(RealParams, real_param_values(spec), keep)
 
 
 def _struct(cls: type[S], values: dict, keep: list) -> S:
@@ -211,6 +219,72 @@ class ClosedLoopBinding:
         )
         self.active_changes += self.fail.active_changes
         return int(done), (None if self.fail.status == Status.OK else self.fail)
+
+
+class RealLoopBinding(ClosedLoopBinding):
+    """``sv_simulate_real``: the closed loop with a real loop's sensor, actuators and
+    disturbances (``rspec``, a :class:`~servoctc.backends.base.RealLoopSpec` of a run of
+    ``N`` steps); :meth:`run` as :class:`ClosedLoopBinding`'s, and the readings and the
+    applied inputs in :attr:`Rq`, :attr:`Rv`, :attr:`W`."""
+
+    def __init__(self, cspec: ControllerSpec, pspec: PlantSpec, rspec, N: int) -> None:
+        super().__init__(cspec, pspec)
+        self.rspec = rspec
+        self.rparams = real_params(rspec, self._keep)
+        md = cspec.model
+        self.Rq = np.full((N + 1, md.n), np.nan)
+        self.Rv = np.full((N + 1, md.n), np.nan)
+        self.W = np.full((N + 1, md.l), np.nan)
+        self._fixed = (address(self.cparams), address(self.pparams), address(self.rparams))
+
+    def run(self, i0, i1, N, p_all, Q, Qdot, Z, iters, resid, tstep):
+        _check_arrays(p_all, Q, Qdot, Z, resid, tstep, self.Rq, self.Rv, self.W, iters=iters)
+        done = self.lib.simulate_real(
+            *self._fixed,
+            i0,
+            i1,
+            N,
+            *(a.ctypes.data for a in (p_all, Q, Qdot, Z, iters, resid, tstep)),
+            *(a.ctypes.data for a in (self.Rq, self.Rv, self.W)),
+            address(self.fail),
+        )
+        self.active_changes += self.fail.active_changes
+        return int(done), (None if self.fail.status == Status.OK else self.fail)
+
+
+def simulate_real_batch(
+    cspecs: list[ControllerSpec],
+    pspecs: list[PlantSpec],
+    rspecs: list,
+    N: int,
+    a: dict[str, np.ndarray],
+) -> list[StepInfo]:
+    """``sv_simulate_real_batch``: :func:`simulate_batch` with case ``k``'s real loop
+    ``rspecs[k]``; ``a`` also holds ``Rq``, ``Rv``, ``W`` (cases along the first axis)."""
+    K = len(cspecs)
+    structures = {step_structure(c) for c in cspecs}
+    structure = structures.pop() if len(structures) == 1 else "full"
+    lib = library_for(cspecs[0].model, pspecs[0].model, structure=structure)
+    cps, pps, rps = (CtrlParams * K)(), (PlantParams * K)(), (RealParams * K)()
+    fails = (StepInfo * K)()
+    keep: list = []
+    for k in range(K):
+        cps[k] = ctrl_params(cspecs[k], keep)
+        pps[k] = plant_params(pspecs[k], keep)
+        rps[k] = real_params(rspecs[k], keep)
+    names = ("P", "Q", "Qdot", "Z", "resid", "tstep", "Rq", "Rv", "W")
+    _check_arrays(*(a[nm] for nm in names), iters=a["iters"])
+    lib.simulate_real_batch(
+        K,
+        address(cps),
+        address(pps),
+        address(rps),
+        N,
+        *(a[nm].ctypes.data for nm in ("P", "Q", "Qdot", "Z", "iters", "resid", "tstep")),
+        *(a[nm].ctypes.data for nm in ("Rq", "Rv", "W", "rows")),
+        address(fails),
+    )
+    return list(fails)
 
 
 def _check_arrays(*floats: np.ndarray, iters: np.ndarray) -> None:

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import ctypes
 import threading
-from ctypes import c_double, c_int, c_long, c_void_p
+from ctypes import c_double, c_int, c_long, c_ulonglong, c_void_p
 from importlib import resources
 
 import casadi as ca
@@ -29,7 +29,7 @@ from ...equations import (
     parametric_structured_servo_step,
 )
 from ...model import Model
-from ._interface import CTRL_PARAMS, HEADER, PLANT_PARAMS, STEP_INFO
+from ._interface import CTRL_PARAMS, HEADER, PLANT_PARAMS, REAL_PARAMS, STEP_INFO
 from ._interface import c_header as interface_header
 from ._toolchain import BuildInfo, CompilerError, build_library, discard_entry, find_compiler
 
@@ -38,6 +38,7 @@ __all__ = [
     "CtrlParams",
     "Library",
     "PlantParams",
+    "RealParams",
     "StepInfo",
     "compiler_available",
     "library_for",
@@ -53,6 +54,7 @@ RUNTIME_FILES = (
     "servoctc_rt.h",
     "servoctc_ctrl.c",
     "servoctc_sim.c",
+    "servoctc_real.c",
 )
 
 
@@ -82,6 +84,12 @@ class PlantParams(ctypes.Structure):
     """``sv_plant_params`` (fields: :data:`~._interface.PLANT_PARAMS`)."""
 
     _fields_ = PLANT_PARAMS.ctypes_fields()
+
+
+class RealParams(ctypes.Structure):
+    """``sv_real_params``: the real loop of one run (``_interface.REAL_PARAMS``)."""
+
+    _fields_ = REAL_PARAMS.ctypes_fields()
 
 
 class StepInfo(ctypes.Structure):
@@ -223,6 +231,15 @@ class Library:
         self.simulate_batch = lib.sv_simulate_batch
         self.simulate_batch.argtypes = [c_long, vp, vp, c_long, *([vp] * 9)]
         self.simulate_batch.restype = None
+        self.simulate_real = lib.sv_simulate_real
+        self.simulate_real.argtypes = [vp, vp, vp, c_long, c_long, c_long, *([vp] * 11)]
+        self.simulate_real.restype = c_long
+        self.simulate_real_batch = lib.sv_simulate_real_batch
+        self.simulate_real_batch.argtypes = [c_long, vp, vp, vp, c_long, *([vp] * 12)]
+        self.simulate_real_batch.restype = None
+        self.normal = lib.sv_normal
+        self.normal.argtypes = [c_ulonglong, c_ulonglong]
+        self.normal.restype = c_double
 
     @property
     def path(self):

@@ -6,8 +6,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..base import ControllerSpec, PlantSpec, native_methods
-from ._bind import ClosedLoopBinding, ControllerBinding, PlantBinding, simulate_batch
+from ..base import ControllerSpec, PlantSpec, RealLoopSpec, native_methods
+from ._bind import (
+    ClosedLoopBinding,
+    ControllerBinding,
+    PlantBinding,
+    RealLoopBinding,
+    simulate_batch,
+    simulate_real_batch,
+)
 from ._library import StepInfo
 
 __all__ = ["CompiledBackend", "CompilerWarning"]
@@ -38,6 +45,25 @@ class CompiledBackend:
     def closed_loop(self, cspec: ControllerSpec, pspec: PlantSpec) -> ClosedLoopBinding:
         """The whole loop of controller and plant in one call per chunk of rows."""
         return ClosedLoopBinding(cspec, pspec)
+
+    def closed_loop_real(
+        self, cspec: ControllerSpec, pspec: PlantSpec, rspec: RealLoopSpec, N: int
+    ) -> RealLoopBinding:
+        """The whole loop with a real loop's sensor, actuators and disturbances
+        (:mod:`servoctc.control.realism`) for a run of ``N`` steps, in one call per chunk."""
+        return RealLoopBinding(cspec, pspec, rspec, N)
+
+    def simulate_real_batch(
+        self,
+        cspecs: list[ControllerSpec],
+        pspecs: list[PlantSpec],
+        rspecs: list[RealLoopSpec],
+        N: int,
+        arrays: dict[str, np.ndarray],
+    ) -> list[StepInfo]:
+        """:meth:`simulate_batch` with each case's real loop; ``arrays`` also holds ``Rq``,
+        ``Rv`` (readings) and ``W`` (applied inputs), cases along the first axis."""
+        return simulate_real_batch(cspecs, pspecs, rspecs, N, arrays)
 
     def simulate_batch(
         self,

@@ -236,7 +236,8 @@ def write_standalone(
         controller_only=True,
     )
     for name in RUNTIME_FILES:
-        if name != "servoctc_sim.c":  # the plant and the closed loop: not on the target
+        # the plant and the closed loops (also the real loop's): not on the target
+        if name not in ("servoctc_sim.c", "servoctc_real.c"):
             files[name] = runtime_source(name)
     files["servoctc_params.h"] = _fill("params.h", **_names(md))
     files["servoctc_params.c"] = _params_source(controller)

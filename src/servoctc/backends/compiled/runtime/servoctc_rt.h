@@ -70,6 +70,20 @@ long sv_simulate(const sv_ctrl_params *C, const sv_plant_params *P, long i0, lon
 void sv_simulate_batch(long ncases, const sv_ctrl_params *C, const sv_plant_params *P, long N,
                        const double *p_all, double *Q, double *Qdot, double *Z, int *iters,
                        double *resid, double *tstep, long *rows, sv_step_info *fail);
+
+/* The real loop (servoctc_real.c, servoctc.control.realism): sv_simulate with the sensor,
+   actuators and disturbances of R; Rq, Rv (N+1 x n) receive the sensor's readings of each
+   row (the controller at row i gets row max(i - delay, 0)), W (N+1 x l) the input applied
+   on [t_i, t_{i+1}]. sv_normal is the k-th standard normal of a noise stream. */
+double sv_normal(unsigned long long key, unsigned long long k);
+long sv_simulate_real(const sv_ctrl_params *C, const sv_plant_params *P,
+                      const sv_real_params *R, long i0, long i1, long N, const double *p_all,
+                      double *Q, double *Qdot, double *Z, int *iters, double *resid,
+                      double *tstep, double *Rq, double *Rv, double *W, sv_step_info *fail);
+void sv_simulate_real_batch(long ncases, const sv_ctrl_params *C, const sv_plant_params *P,
+                            const sv_real_params *R, long N, const double *p_all, double *Q,
+                            double *Qdot, double *Z, int *iters, double *resid, double *tstep,
+                            double *Rq, double *Rv, double *W, long *rows, sv_step_info *fail);
 #endif
 #endif
 
