@@ -19,6 +19,9 @@ the batch call takes as arrays, this module skips all of that:
                                               moment of inertia of a built-in model:
                                               registry.inertia_variant, Model.with_inertia
                                               on the template's model)
+      sensor.<key>[.<c>],                 ->  the case's real loop (RealLoopSpec: the noise
+      actuator_dynamics.<key>[.<input>]       seed, the delay, the lags, ...), in the C
+                                              real loop (sv_simulate_real_batch)
 
 * the chunk's cases run in one call of the compiled loop
   (:func:`servoctc.scenario.batch.run_arrays`), the desired starts solved once for
@@ -40,9 +43,10 @@ says why, and the sweep's report records which path ran.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -51,6 +55,7 @@ import numpy as np
 from .._core.errors import ConfigError, ModelError
 from .._core.fastcall import mapped
 from .._core.status import Status
+from ..control.realism import real_loop_values
 from ..scenario.batch import run_arrays
 from ..scenario.overrides import get_path, parse_path
 from ..scenario.registry import BUILTIN_MODELS, inertia_variant, inertial_fields
@@ -68,7 +73,31 @@ STATE_VECTORS = ("q0", "qdot0", "qd0", "yd0")
 #: the key paths the fast path takes, for messages
 FAST_KEYS = (
     "gains.KP.<coordinate>, gains.KD.<coordinate>, initial_state.<q0|qdot0|qd0|yd0>."
-    "<coordinate>, model.parameters.<inertial parameter of a built-in model>"
+    "<coordinate>, model.parameters.<inertial parameter of a built-in model>, "
+    "sensor.<key>[.<coordinate>], actuator_dynamics.<key>[.<input>]"
+)
+#: the keys of the real loop's tables a case may set (a number, or an entry of a table
+#: per coordinate or input); the integers among them
+REAL_KEYS = {
+    "sensor": (
+        "delay_steps",
+        "seed",
+        "noise_std",
+        "velocity_noise_std",
+        "quantum",
+        "filter_time_constant",
+    ),
+    "actuator_dynamics": ("time_constant", "rate_limit", "lower", "upper", "dead_time_steps"),
+}
+REAL_INTEGERS = ("delay_steps", "seed", "dead_time_steps")
+REAL_TABLES = (
+    "noise_std",
+    "velocity_noise_std",
+    "quantum",
+    "time_constant",
+    "rate_limit",
+    "lower",
+    "upper",
 )
 
 
@@ -125,9 +154,13 @@ def _slot(key: str, raw: dict[str, Any], coords: tuple[str, ...]) -> Slot | str:
         loc = parse_path(key)
     except (ConfigError, ModelError):
         return f"parameter {key!r} is not a key path"
+    if loc and loc[0] in REAL_KEYS:
+        return _real_slot(key, loc)
     if len(loc) != 3 or not all(isinstance(p, str) for p in loc):
         return f"parameter {key!r} is not one of {FAST_KEYS}"
     section, what, name = loc
+    if section in REAL_KEYS:
+        return _real_slot(key, loc)
     if (section == "gains" and what in ("KP", "KD")) or section == "initial_state":
         if section == "initial_state" and what not in STATE_VECTORS:
             return f"parameter {key!r} is not one of {FAST_KEYS}"
@@ -156,6 +189,20 @@ def _slot(key: str, raw: dict[str, Any], coords: tuple[str, ...]) -> Slot | str:
     return f"parameter {key!r} is not one of {FAST_KEYS}"
 
 
+def _real_slot(key: str, loc: tuple) -> Slot | str:
+    """The slot of a key of ``[sensor]`` or ``[actuator_dynamics]`` (kind ``"real"``,
+    index ``(table, key, name or None)``)."""
+    table, what = loc[0], loc[1] if len(loc) > 1 else None
+    name = loc[2] if len(loc) == 3 else None
+    if (
+        what not in REAL_KEYS[table]
+        or len(loc) > 3
+        or (name is not None and (not isinstance(name, str) or what not in REAL_TABLES))
+    ):
+        return f"parameter {key!r} is not one of {FAST_KEYS}"
+    return Slot(key, "real", (table, what, name))
+
+
 def _make_plan(sweep: Sweep) -> FastPlan | str:
     sel = sweep.spec.store.trajectories
     if sel == "all":
@@ -168,8 +215,8 @@ def _make_plan(sweep: Sweep) -> FastPlan | str:
         return f"the plant is {tpl.plant_kind!r}; the compiled batch runs the Baumgarte plant"
     if tpl.limits is not None:
         return "the scenario has [input_limits]; their record is per case"
-    if tpl.real_loop:
-        return "the scenario has a real loop ([sensor], [actuator_dynamics], [disturbances])"
+    if tpl.real_loop and getattr(tpl.controller().backend, "simulate_real_batch", None) is None:
+        return "the real loop ([sensor], [actuator_dynamics], [disturbances]) has no batch call"
     if tpl.solver.supports_bounds:
         return (
             f"the scenario's solver is {tpl.solver.name!r}; its bounds and priorities are "
@@ -225,6 +272,40 @@ class _Case:
     KP: np.ndarray
     KD: np.ndarray
     vec: dict[str, np.ndarray]
+    real: dict[str, Any] | None = None  # the case's sensor and actuator options
+
+
+def _real_options(tpl: Scenario, real: dict[tuple, float]) -> dict[str, Any] | None:
+    """The case's ``sensor`` and ``actuator_dynamics`` options: the template's with the
+    case's values written in (None if they make invalid options)."""
+    from ..control.realism import ActuatorOptions, SensorOptions
+
+    out: dict[str, Any] = {"sensor": tpl.sensor, "actuator_dynamics": tpl.actuator_dynamics}
+    for table, cls in (("sensor", SensorOptions), ("actuator_dynamics", ActuatorOptions)):
+        changes: dict[str, Any] = {}
+        base = out[table] if out[table] is not None else cls()
+        for (tb, what, name), x in real.items():
+            if tb != table:
+                continue
+            if what in REAL_INTEGERS:
+                if not float(x).is_integer():
+                    return None
+                x = int(x)
+            if name is None:
+                changes[what] = x
+            else:
+                cur = changes.get(what, getattr(base, what))
+                table_of = dict(cur) if isinstance(cur, Mapping) else {}
+                if cur is not None and not isinstance(cur, Mapping):
+                    return None  # a number for all, a case entry for one: per case
+                table_of[name] = x
+                changes[what] = table_of
+        if changes:
+            try:
+                out[table] = dataclasses.replace(base, **changes)
+            except (ConfigError, ModelError, TypeError):
+                return None
+    return out
 
 
 def _build(sweep: Sweep, p: FastPlan, index: int) -> _Case | None:
@@ -235,11 +316,14 @@ def _build(sweep: Sweep, p: FastPlan, index: int) -> _Case | None:
     KP, KD = tpl.KP, tpl.KD
     vec = {v: getattr(tpl, v) for v in STATE_VECTORS}
     params: dict[str, Any] = {}
+    real: dict[tuple, float] = {}
     for s in p.slots:
         x = _number(values[s.key])
         if x is None:
             return None
-        if s.kind == "param":
+        if s.kind == "real":
+            real[s.index] = x  # type: ignore[index]
+        elif s.kind == "param":
             params[str(s.index)] = values[s.key]
         elif s.kind in ("KP", "KD"):
             if s.kind == "KP":
@@ -264,7 +348,12 @@ def _build(sweep: Sweep, p: FastPlan, index: int) -> _Case | None:
             )
         except (ConfigError, ModelError):
             return None
-    return _Case(index, values, model, KP, KD, vec)
+    options = None
+    if real or tpl.real_loop:
+        options = _real_options(tpl, real)
+        if options is None:
+            return None
+    return _Case(index, values, model, KP, KD, vec, options)
 
 
 def run_fast(
@@ -317,6 +406,25 @@ def run_fast(
             Z0.append(d.z)
         cases = ok
     rows: list[dict[str, Any]] = []
+    rspecs = None
+    if cases and cases[0].real is not None:  # the real loop of each case, as values
+        keep, rspecs = [], []
+        for j, c in enumerate(cases):
+            assert c.real is not None
+            r = real_loop_values(
+                c.model,
+                c.real["sensor"],
+                c.real["actuator_dynamics"],
+                tpl.disturbances,
+                tpl.h,
+                p.N,
+            )
+            if r is None:
+                rest.append(c.index)
+                continue
+            keep.append(j)
+            rspecs.append(r)
+        cases, Z0 = [cases[j] for j in keep], [Z0[j] for j in keep]
     if cases:
         K, N = len(cases), p.N
         P = np.repeat(p.P[None], K, axis=0)
@@ -331,6 +439,7 @@ def run_fast(
             [c.vec["q0"] for c in cases],
             [c.vec["qdot0"] for c in cases],
             N,
+            rspecs=rspecs,
         )
         rows = _rows(sweep, p, cases, arrays, rest)
         wall = (time.perf_counter() - t0) / K
