@@ -27,7 +27,7 @@ def run_example(name: str, tmp_path, monkeypatch) -> dict:
 
 
 def test_every_example_is_tested():
-    tested = {"01", "02", "03", "04", "05", "06"}
+    tested = {"01", "02", "03", "04", "05", "06", "07"}
     assert {p.name[:2] for p in EXAMPLES} == tested
 
 
@@ -117,3 +117,22 @@ def test_06_mujoco_robot_does_what_servoctcs_does(tmp_path, monkeypatch):
     # two RK4s in different coordinates: the servo errors agree to the plant's truncation
     assert ns["difference"].max() < 1e-5
     assert own.u[:, 2:6].min() >= 5.0  # the four cables pull throughout (N)
+
+
+@pytest.mark.slow
+def test_07_real_loop_margins_and_studies(tmp_path, monkeypatch):
+    """docs/realloop.md's numbers: the delay margins (1 sample, predicted and simulated,
+    for both scenarios), the lag margins, the Monte Carlo on the fast path, and the
+    delay x fan-lag map whose stable cells are the predicted ones."""
+    ns = run_example("07", tmp_path, monkeypatch)
+    for name in ("paper", "spatial"):
+        m = ns["margins"][name]
+        assert m["predicted"] == m["simulated"] == 1
+    assert abs(ns["margins"]["paper"]["lag_all_inputs_s"] - 0.2792) < 1e-3
+    assert abs(ns["margins"]["spatial"]["lag_all_inputs_s"] - 0.01936) < 1e-4
+    assert ns["report"].path == {"chunked": 200, "per_case": 0, "reason": None}
+    assert (ns["mc_df"]["status"] == "success").all()
+    assert ns["agree"] and ns["stable_sim"].sum() == 22
+    q = ns["quantiles"]  # mm: 5 %, 50 %, 95 % x phases x outputs
+    assert np.all(q[0] <= q[1]) and np.all(q[1] <= q[2])
+    assert abs(q[1, 0, 3] - 30.0) < 0.01  # the start offset dominates z_SU in (0, 2]

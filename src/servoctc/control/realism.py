@@ -262,6 +262,10 @@ class ActuatorOptions:
         the bounded solver's bounds (``[input_limits]``), which the controller knows.
     dead_time_steps : int
         ``k``: the actuator acts on the command of ``k`` samples earlier (default 0).
+    inputs : sequence of str, optional
+        The inputs a *number* given as ``time_constant`` or ``rate_limit`` applies to
+        (default all; a table names its inputs itself): ``time_constant = 0.05, inputs =
+        ("F_T1", "F_T2", "F_T3")`` lags the three fans alike.
     """
 
     time_constant: PerName = 0.0
@@ -269,6 +273,7 @@ class ActuatorOptions:
     lower: Mapping[str, float] = field(default_factory=dict)
     upper: Mapping[str, float] = field(default_factory=dict)
     dead_time_steps: int = 0
+    inputs: tuple[str, ...] | None = None
 
     def __post_init__(self) -> None:
         o = "ActuatorOptions"
@@ -297,6 +302,10 @@ class ActuatorOptions:
             "dead_time_steps",
             v.integer(o, "dead_time_steps", self.dead_time_steps, 0, error=ConfigError),
         )
+        if self.inputs is not None:
+            if isinstance(self.inputs, str) or not all(isinstance(x, str) for x in self.inputs):
+                raise ConfigError(f"{o}: inputs={self.inputs!r} is invalid; expected input names")
+            set_(self, "inputs", tuple(self.inputs))
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -305,6 +314,7 @@ class ActuatorOptions:
             "lower": dict(self.lower),
             "upper": dict(self.upper),
             "dead_time_steps": self.dead_time_steps,
+            **({} if self.inputs is None else {"inputs": list(self.inputs)}),
         }
 
 
@@ -477,6 +487,14 @@ def problems(
     if actuators is not None:
         for key in ("time_constant", "rate_limit", "lower", "upper"):
             names("actuator_dynamics", key, getattr(actuators, key), model.input_names, "input")
+        for k, nm in enumerate(actuators.inputs or ()):
+            if nm not in model.input_names:
+                out.append(
+                    (
+                        ("actuator_dynamics", "inputs", k),
+                        f"{nm!r} is not an input; the model's inputs are {list(model.input_names)}",
+                    )
+                )
     if disturbances is not None:
         for k, f in enumerate(disturbances.forces):
             loc = ("disturbances", "forces", k)
@@ -697,6 +715,12 @@ class Actuators(_Wrapper):
         self.time_constant = _resolve(own, "time_constant", o.time_constant, names, "input", 0.0)
         rate = math.inf if o.rate_limit is None else o.rate_limit
         self.rate_limit = _resolve(own, "rate_limit", rate, names, "input", math.inf)
+        if o.inputs is not None:  # a number applies to these inputs only
+            off = np.array([nm not in o.inputs for nm in names])
+            if not isinstance(o.time_constant, Mapping):
+                self.time_constant[off] = 0.0
+            if not isinstance(rate, Mapping):
+                self.rate_limit[off] = math.inf
         self.lower = _resolve(own, "lower", o.lower, names, "input", -math.inf)
         self.upper = _resolve(own, "upper", o.upper, names, "input", math.inf)
         self.dead_time_steps = o.dead_time_steps

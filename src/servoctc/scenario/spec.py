@@ -179,13 +179,16 @@ class ActuatorDynamicsSpec(StrictSpec):
     """``[actuator_dynamics]``: what the plant gets of the command
     (:class:`~servoctc.control.realism.ActuatorOptions`): first-order lag
     ``time_constant`` (s), ``rate_limit`` (N/s), saturation ``lower``/``upper`` at the
-    plant (N), ``dead_time_steps``; numbers for every input or tables per input."""
+    plant (N), ``dead_time_steps``; numbers for every input (or for ``inputs``) or tables
+    per input."""
 
     time_constant: PerNameNonNegative = 0.0
     rate_limit: Positive | dict[str, Positive] | None = None
     lower: dict[str, float] = Field(default_factory=dict)
     upper: dict[str, float] = Field(default_factory=dict)
     dead_time_steps: Annotated[WholeNumber, Field(ge=0, le=100_000)] = 0
+    #: the inputs a number given as time_constant or rate_limit applies to (default all)
+    inputs: list[str] | None = None
 
 
 class ExternalForceSpec(StrictSpec):
