@@ -475,3 +475,34 @@ def test_wrappers_compose_in_any_order():
     b = _run(s, Disturbances(Sensor(Actuators(s.plant(), ao), so), do))
     for name in ("q", "u", "q_meas", "u_applied"):
         assert np.array_equal(getattr(a, name), getattr(b, name)), name
+
+
+@pytest.mark.skipif(not HAVE_MUJOCO, reason="mujoco is not installed")
+def test_every_wrapper_around_mujoco_matches_the_baumgarte_plant():
+    """The same real loop (a delayed noisy sensor, a fan lag, a force pulse and a payload
+    step) around MuJoCo (cables of either sign) and around the Baumgarte plant: the two
+    runs agree to 1e-8 m over 2 s (they differ by the plants' integration only)."""
+    from servoctc.scenario.files import load_scenario
+
+    s = load_scenario(
+        None,
+        [
+            "t_final=2.0",
+            'plant.kind="mujoco"',
+            "plant.unilateral_cables=false",
+            "sensor.delay_steps=1",
+            "sensor.noise_std=1e-5",
+            "actuator_dynamics.time_constant.F_T=0.02",
+            'disturbances.payload=[{body = "SU", mass = 1.0, time = 1.0}]',
+            'disturbances.forces=[{point = "SU.O", force = [2.0, 0.0], kind = "pulse", '
+            "start = 0.5, duration = 0.2}]",
+        ],
+    )
+    mj = s.run()
+    bg = s.replace(plant_kind="baumgarte").run()
+    assert mj.info.plant["type"] == "MujocoPlant" and mj.success and bg.success
+    assert np.abs(mj.q - bg.q).max() < 1e-8
+    assert np.abs(mj.q_meas - bg.q_meas).max() < 1e-8
+    # the pulse and the payload moved the robot: against the loop without them
+    calm = s.replace(plant_kind="baumgarte", disturbances=None).run()
+    assert np.abs(calm.q - bg.q).max() > 1e-3

@@ -202,3 +202,15 @@ def test_sweep_over_seeds_delays_and_lags_takes_the_fast_path(tmp_path):
             assert x == y or (isinstance(x, float) and math.isnan(x) and math.isnan(y)), col
     # the seeds and delays changed the runs
     assert len({r["servo_error_max.h_CC"] for r in fast}) == 20
+
+
+def test_same_seed_same_noise_on_both_backends():
+    """The VM backend draws the same noise from the same seed: the injected noise agrees
+    with the compiled run's to round-off and the runs to 1e-9 m."""
+    s = paper_scenario(t_final=1.0)
+    so = SensorOptions(noise_std=1e-4, velocity_noise_std=1e-3, seed=12)
+    c = _run(s, real_plant(s.plant(), so))
+    v = _run(s.replace(backend="vm"), real_plant(s.replace(backend="vm").plant(), so))
+    assert c.info.plant["backend"] == "compiled" and v.info.plant["backend"] == "vm"
+    assert np.abs((c.q_meas - c.q) - (v.q_meas - v.q)).max() < 1e-15
+    assert np.abs(c.q - v.q).max() < 1e-9 and np.abs(c.u - v.u).max() < 1e-6

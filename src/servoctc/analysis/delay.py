@@ -57,6 +57,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "DelayAnalysis",
+    "LoopBlocks",
     "PoseLinearisation",
     "analyze_delay",
     "delay_margin",

@@ -103,6 +103,7 @@ __all__ = [
     "ExternalForce",
     "LoopRecord",
     "PayloadStep",
+    "PlantWrapper",
     "Sensor",
     "SensorOptions",
     "loop_record_of",
@@ -561,8 +562,10 @@ class LoopRecord:
 
 
 # -- the wrappers ---------------------------------------------------------------------------
-class _Wrapper:
-    """What every wrapper forwards to the plant it holds."""
+class PlantWrapper:
+    """The base of the wrappers: a plant around ``plant`` (its ``model``); what a wrapper
+    does not change it forwards (the loop's protocol: :meth:`loop_start`, :meth:`measure`,
+    :meth:`step`, :meth:`step_loaded`, :meth:`loop_record`)."""
 
     kind = "wrapper"
 
@@ -623,7 +626,7 @@ class _Wrapper:
         return self._h
 
 
-class Sensor(_Wrapper):
+class Sensor(PlantWrapper):
     """The plant measured by a sensor (:class:`SensorOptions`; timing in the module doc)."""
 
     kind = "sensor"
@@ -698,7 +701,7 @@ class Sensor(_Wrapper):
         return own.merged(super().loop_record(u_last))
 
 
-class Actuators(_Wrapper):
+class Actuators(PlantWrapper):
     """The plant driven through actuator dynamics (:class:`ActuatorOptions`)."""
 
     kind = "actuator_dynamics"
@@ -781,7 +784,7 @@ class _Load:
     payload: tuple[PayloadStep, ...]
 
 
-class Disturbances(_Wrapper):
+class Disturbances(PlantWrapper):
     """The plant under external forces and payload steps (:class:`DisturbanceOptions`)."""
 
     kind = "disturbances"
@@ -802,7 +805,7 @@ class Disturbances(_Wrapper):
         self._t = t
         self._i = 0
 
-    def load(self, i: int) -> _Load:
+    def _load(self, i: int) -> _Load:
         """The loads of row ``i``."""
         forces = tuple((f.point, F[i]) for f, F in zip(self.options.forces, self.F, strict=True))
         ti = self._t[i] if i < self._t.size else i * float(self._h or 0.0)
@@ -813,7 +816,7 @@ class Disturbances(_Wrapper):
         self, q: Any, qdot: Any, u: Any, h: float, loads: Sequence[Any]
     ) -> tuple[np.ndarray, np.ndarray]:
         self._require_started()
-        own = self.load(self._i)
+        own = self._load(self._i)
         self._i += 1
         return _step_loaded(self.plant, q, qdot, u, h, (*loads, own))
 
@@ -1010,12 +1013,12 @@ class _MujocoLoads:
 
 
 # -- the whole loop on a backend ------------------------------------------------------------
-def _parts(plant: Any) -> tuple[dict[str, _Wrapper], Any] | None:
+def _parts(plant: Any) -> tuple[dict[str, PlantWrapper], Any] | None:
     """The wrappers around the innermost plant by kind, and that plant (None if a kind
     appears twice)."""
-    parts: dict[str, _Wrapper] = {}
+    parts: dict[str, PlantWrapper] = {}
     p = plant
-    while isinstance(p, _Wrapper):
+    while isinstance(p, PlantWrapper):
         if p.kind in parts:
             return None
         parts[p.kind] = p

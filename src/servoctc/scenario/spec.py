@@ -160,11 +160,12 @@ PerNameNonNegative = NonNegative | dict[str, NonNegative]
 
 
 class SensorSpec(StrictSpec):
-    """``[sensor]``: what the controller measures (:class:`~servoctc.control.realism.
-    SensorOptions`): ``delay_steps = K`` (the controller at ``t_i`` sees the state of
-    ``t_{i-K}``), Gaussian ``noise_std`` (m) and ``velocity_noise_std`` (m/s), the
-    ``quantum`` of the positions (m), ``velocity = "measured" | "difference" | "filter"``
-    with ``filter_time_constant`` (s), the noise ``seed``. Absent: the exact state."""
+    """``[sensor]``: what the controller measures
+    (:class:`~servoctc.control.realism.SensorOptions`): ``delay_steps = K`` (the controller
+    at ``t_i`` sees the state of ``t_{i-K}``), Gaussian ``noise_std`` (m) and
+    ``velocity_noise_std`` (m/s), the ``quantum`` of the positions (m), ``velocity =
+    "measured" | "difference" | "filter"`` with ``filter_time_constant`` (s), the noise
+    ``seed``. Absent: the exact state."""
 
     delay_steps: Annotated[WholeNumber, Field(ge=0, le=100_000)] = 0
     noise_std: PerNameNonNegative = 0.0
