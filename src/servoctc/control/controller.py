@@ -37,6 +37,11 @@ hold)::
           |<========== u_{i+1} held ============>|
                                                  | measure (q_{i+1}, qdot_{i+1}) ...
 
+In a real loop (:mod:`servoctc.control.realism`) the measured ``(q_i, qdot_i)`` is the
+sensor's reading of ``t_{i-K}`` (``delay_steps = K``; noise, quantisation, an estimated
+velocity) and the plant gets the actuators' output of ``u`` (dead time, lag, rate limit,
+saturation) held on the same interval; that module's docstring draws the sketch with them.
+
 The Newton iteration starts from the previous solution ``z_i``
 (warm start). The desired start ``q^d_0, y^d_0`` must satisfy the servo- and
 geometric constraints; the initial guess of ``u, lambda`` comes from static
