@@ -45,11 +45,12 @@ import numpy as np
 import scipy.linalg
 
 from .._core.errors import ConfigError, ConvergenceError, ModelError, SimulationError
+from ..control.gains import gain_matrix
 from ..control.realism import ActuatorOptions, SensorOptions, real_plant
 from ..trajectories import Reference
 from .closed_loop_map import ClosedLoopMap
 from .equilibrium import Equilibrium, equilibrium
-from .stability import _scenario_map, resolve_pose
+from .stability import resolve_pose
 
 if TYPE_CHECKING:
     from ..scenario.scenario import Scenario
@@ -217,13 +218,18 @@ def linearise(
     """The loop of ``scenario`` linearised at the equilibrium of ``pose`` (``"start"``,
     ``"final"`` or a time, as :func:`~servoctc.analysis.stability.analyze`)."""
     label, T = resolve_pose(scenario, pose)
-    cmap = _scenario_map(scenario, KP, KD) if closed_loop is None else closed_loop
+    if closed_loop is None:
+        scenario.model.require_square("the delay analysis")
+        gains = {k: v for k, v in (("KP", KP), ("KD", KD)) if v is not None}
+        closed_loop = ClosedLoopMap(scenario.replace(**gains).controller(), scenario.plant())
+    cmap = closed_loop
     md = cmap.model
+    n = md.n
     p = scenario.reference(T)
     eq = equilibrium(md, p, scenario.qd0, function=cmap.static_function)
     x, z = cmap.equilibrium_point(eq)
-    KPm, KDm = cmap._gains(KP, KD)
-    n = md.n
+    KPm = cmap.controller.KP if KP is None else gain_matrix(KP, n, "KP")
+    KDm = cmap.controller.KD if KD is None else gain_matrix(KD, n, "KD")
     fn = _blocks_function(cmap)
     Zm, Zd, Ps, Pu, F = (
         np.array(a, dtype=float)
