@@ -42,7 +42,6 @@ from typing import TYPE_CHECKING, Any
 
 import casadi as ca
 import numpy as np
-import scipy.linalg
 
 from .._core.errors import ConfigError, ConvergenceError, ModelError, SimulationError
 from ..control.gains import gain_matrix
@@ -400,6 +399,8 @@ def simulate_at_pose(
     d = np.zeros(md.n) if offset is None else md.coordinate_vector(offset, "offset")
     q0 = eq.q + d
     if excite:
+        import scipy.linalg  # this path only: `servoctc run` imports no scipy
+
         N = scipy.linalg.null_space(md.Phi_q(q0))
         v = N @ np.random.default_rng(20100607).standard_normal(N.shape[1])
         q0 = q0 + excite * v / np.abs(v).max()
