@@ -23,6 +23,13 @@ from .._version import __version__
 from ..control.controller import ServoConstraintCTC, describe_gains, gain_matrix
 from ..control.options import Baumgarte
 from ..control.plant import BaumgartePlant
+from ..control.realism import (
+    ActuatorOptions,
+    DisturbanceOptions,
+    SensorOptions,
+    problems,
+    real_plant,
+)
 from ..model.model import Model
 from ..plants import MujocoFilePlant, MujocoPlant
 from ..simulation.limits import InputLimits
@@ -101,6 +108,13 @@ class Scenario:
     plot_hints : dict
         Optional hints for figures: ``trace_point`` (a point whose path is drawn),
         ``phase_times`` (times marked in the time plots), ``ceiling_z``.
+    sensor, actuator_dynamics, disturbances : optional
+        The real loop (:mod:`servoctc.control.realism`): what the controller measures
+        (:class:`~servoctc.control.realism.SensorOptions`), what the plant gets of the
+        command (:class:`~servoctc.control.realism.ActuatorOptions`), external forces
+        and payload steps (:class:`~servoctc.control.realism.DisturbanceOptions`);
+        :meth:`run` wraps the plant in them (:meth:`loop_plant`). Default: none (the
+        exact state, the input applied at once).
     """
 
     name: str
@@ -126,6 +140,9 @@ class Scenario:
     unilateral_cables: bool = True
     mjcf: str | None = None
     inversion: str = "forward"
+    sensor: Any = None
+    actuator_dynamics: Any = None
+    disturbances: Any = None
 
     def __post_init__(self) -> None:
         md = self.model
@@ -182,6 +199,21 @@ class Scenario:
                 maximum=int(WORK_BOUNDS["substeps"].high),
             ),
         )
+        for key, cls in (
+            ("sensor", SensorOptions),
+            ("actuator_dynamics", ActuatorOptions),
+            ("disturbances", DisturbanceOptions),
+        ):
+            val = getattr(self, key)
+            if val is not None and not isinstance(val, cls):
+                raise ConfigError(
+                    f"Scenario {self.name!r}: {key} must be servoctc.control.realism."
+                    f"{cls.__name__}, got {type(val).__name__}"
+                )
+        found = problems(md, self.sensor, self.actuator_dynamics, self.disturbances)
+        if found:
+            loc, msg = found[0]
+            raise ConfigError(f"Scenario {self.name!r}: {'.'.join(str(x) for x in loc)}: {msg}")
         if self.plant_kind not in PLANT_KINDS:
             raise ConfigError(
                 f"Scenario {self.name!r}: plant_kind={self.plant_kind!r} is invalid; expected "
@@ -225,6 +257,16 @@ class Scenario:
             self.model, self.baumgarte, substeps=self.substeps, backend=self.backend
         )
 
+    @property
+    def real_loop(self) -> bool:
+        """Whether the scenario has a sensor, actuator dynamics or disturbances."""
+        return any(x is not None for x in (self.sensor, self.actuator_dynamics, self.disturbances))
+
+    def loop_plant(self) -> Any:
+        """:meth:`plant` in the scenario's real loop
+        (:func:`~servoctc.control.realism.real_plant`; the plant itself without one)."""
+        return real_plant(self.plant(), self.sensor, self.actuator_dynamics, self.disturbances)
+
     def run(
         self, *, callback: Callable[[int, int], None] | None = None, limits: Any = None
     ) -> SimulationResult:
@@ -238,7 +280,7 @@ class Scenario:
                 "forward method; run it with servoctc.inversion.track(scenario) (what "
                 "servoctc run does)"
             )
-        ctrl, plant = self.controller(), self.plant()
+        ctrl, plant = self.controller(), self.loop_plant()
         return simulate(
             self.model,
             ctrl,
@@ -262,6 +304,11 @@ class Scenario:
         """The fully resolved scenario (JSON-serialisable)."""
 
         coords = list(self.model.coordinates)
+        real = {
+            key: getattr(self, key).to_dict()
+            for key in ("sensor", "actuator_dynamics", "disturbances")
+            if getattr(self, key) is not None
+        }
         return {
             "servoctc_version": __version__,
             "name": self.name,
@@ -296,4 +343,5 @@ class Scenario:
                 "input_hold": "zero-order",
             },
             "timing": "causal: e uses the measured (q_i, qdot_i); u_{i+1} held on [t_i, t_{i+1}]",
+            **real,
         }

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from pydantic import Field, create_model, model_validator
+from pydantic import BeforeValidator, Field, create_model, model_validator
 
 from .._core.bounds import MAGNITUDES, WORK_BOUNDS
 from .._core.schema import NonNegative, Positive, StrictSpec
@@ -19,10 +19,13 @@ from ..solvers.registry import STEP_SOLVERS, solver_tables
 from ..trajectories import SMOOTHSTEP_MAX_ORDER
 
 __all__ = [
+    "ActuatorDynamicsSpec",
     "BaumgarteSpec",
     "BlendedRampSpec",
     "BoundedSpec",
     "ConstantSpec",
+    "DisturbancesSpec",
+    "ExternalForceSpec",
     "Gain",
     "GainsSpec",
     "InitialStateSpec",
@@ -31,6 +34,7 @@ __all__ = [
     "ModelSpec",
     "NewtonSpec",
     "NonNegative",
+    "PayloadStepSpec",
     "PlantTableSpec",
     "PlotHintsSpec",
     "Positive",
@@ -38,6 +42,7 @@ __all__ = [
     "QuinticSpec",
     "RampSpec",
     "ScenarioSpec",
+    "SensorSpec",
     "ServoPrioritySpec",
     "SmoothstepSpec",
     "StepSpec",
@@ -163,6 +168,84 @@ class InversionSpec(StrictSpec):
     method: Literal["forward", "stable"] = "forward"
 
 
+def _whole(v: Any) -> Any:
+    """A float with an integral value as that integer (a sweep's range gives floats)."""
+    return int(v) if isinstance(v, float) and v.is_integer() else v
+
+
+#: a whole number: an integer, or a float with an integral value (``2.0``)
+WholeNumber = Annotated[int, BeforeValidator(_whole)]
+#: a number for every coordinate (input), or a table ``{name = number}``
+PerName = float | dict[str, float]
+#: the same, >= 0
+PerNameNonNegative = NonNegative | dict[str, NonNegative]
+
+
+class SensorSpec(StrictSpec):
+    """``[sensor]``: what the controller measures
+    (:class:`~servoctc.control.realism.SensorOptions`): ``delay_steps = K`` (the controller
+    at ``t_i`` sees the state of ``t_{i-K}``), Gaussian ``noise_std`` (m) and
+    ``velocity_noise_std`` (m/s), the ``quantum`` of the positions (m), ``velocity =
+    "measured" | "difference" | "filter"`` with ``filter_time_constant`` (s), the noise
+    ``seed``. Absent: the exact state."""
+
+    delay_steps: Annotated[WholeNumber, Field(ge=0, le=100_000)] = 0
+    noise_std: PerNameNonNegative = 0.0
+    velocity_noise_std: PerNameNonNegative = 0.0
+    quantum: PerNameNonNegative = 0.0
+    velocity: Literal["measured", "difference", "filter"] = "measured"
+    filter_time_constant: NonNegative = 0.0
+    seed: Annotated[WholeNumber, Field(ge=0, lt=2**63)] = 0
+
+
+class ActuatorDynamicsSpec(StrictSpec):
+    """``[actuator_dynamics]``: what the plant gets of the command
+    (:class:`~servoctc.control.realism.ActuatorOptions`): first-order lag
+    ``time_constant`` (s), ``rate_limit`` (N/s), saturation ``lower``/``upper`` at the
+    plant (N), ``dead_time_steps``; numbers for every input (or for ``inputs``) or tables
+    per input."""
+
+    time_constant: PerNameNonNegative = 0.0
+    rate_limit: Positive | dict[str, Positive] | None = None
+    lower: dict[str, float] = Field(default_factory=dict)
+    upper: dict[str, float] = Field(default_factory=dict)
+    dead_time_steps: Annotated[WholeNumber, Field(ge=0, le=100_000)] = 0
+    #: the inputs a number given as time_constant or rate_limit applies to (default all)
+    inputs: list[str] | None = None
+
+
+class ExternalForceSpec(StrictSpec):
+    """One ``[[disturbances.forces]]``: a force on ``point`` (N, along the model's axes;
+    :class:`~servoctc.control.realism.ExternalForce`)."""
+
+    point: str
+    force: list[float] = Field(min_length=1, max_length=3)
+    kind: Literal["step", "pulse", "sinusoid", "random"] = "step"
+    start: float = 0.0
+    duration: Positive | None = None
+    frequency_hz: Positive | None = None
+    phase: float = 0.0
+    cutoff_hz: Positive | None = None
+    seed: Annotated[WholeNumber, Field(ge=0, lt=2**63)] = 0
+    components: Annotated[int, Field(ge=1, le=4096)] = 32
+
+
+class PayloadStepSpec(StrictSpec):
+    """One ``[[disturbances.payload]]``: ``mass`` (kg) added to ``body`` at its centre of
+    mass from ``time`` (s) on."""
+
+    body: str
+    mass: Positive
+    time: NonNegative
+
+
+class DisturbancesSpec(StrictSpec):
+    """``[disturbances]``: ``[[disturbances.forces]]`` and ``[[disturbances.payload]]``."""
+
+    forces: list[ExternalForceSpec] = Field(default_factory=list)
+    payload: list[PayloadStepSpec] = Field(default_factory=list)
+
+
 def _solver_fields() -> dict[str, Any]:
     """The step solvers' keys (``servoctc.solvers.STEP_SOLVERS``): the
     default solver's tables (``newton``), ``solver`` (a registry key), then the other
@@ -200,6 +283,9 @@ ScenarioSpec = create_model(
     inversion=(InversionSpec | None, None),
     input_limits=(InputLimitsSpec | None, None),
     plot_hints=(PlotHintsSpec, Field(default_factory=PlotHintsSpec)),
+    sensor=(SensorSpec | None, None),
+    actuator_dynamics=(ActuatorDynamicsSpec | None, None),
+    disturbances=(DisturbancesSpec | None, None),
 )
 
 

@@ -22,6 +22,7 @@ from .._core.errors import ConfigError, ConvergenceError, ModelError, Simulation
 from .._core.validate import positive
 from ..control import Plant, ServoConstraintCTC, native_closed_loop
 from ..control.diagnostics import plant_failure
+from ..control.realism import native_real_loop
 from ..model import Model
 from ..trajectories import Reference
 from .limits import InputLimits
@@ -135,6 +136,8 @@ def simulate(
         trace.counters["active_set_changes"] = 0
         trace.bounded = controller.solver.report_spec()
     native = native_closed_loop(controller, plant)
+    if native is None:  # a real loop (sensor, actuators, disturbances) on the backend
+        native = native_real_loop(controller, plant, N)
     if native is not None:
         return _run_native(
             native, trace, controller, loop.desired, q, qdot, p_all, N, callback, limits
@@ -213,13 +216,22 @@ def _run_stepped(
     callback: Callable[[int, int], None] | None,
     limits: InputLimits | None,
 ) -> SimulationResult:
-    """The loop of Fig. 2 stepped from Python: any plant, any backend."""
+    """The loop of Fig. 2 stepped from Python: any plant, any backend. A plant in a real
+    loop (:mod:`servoctc.control.realism`: it has ``measure``) gives the controller its
+    measurement of the true state, and records it and the applied input."""
     model, h = trace.model, loop.controller.h
     applied = getattr(plant, "applied", None)  # a plant that may apply other inputs
+    measure = getattr(plant, "measure", None)
+    if callable(measure):
+        plant.loop_start(q, qdot, loop.desired.u, h, N)  # type: ignore[attr-defined]
+        trace.loop_plant = plant
+    else:
+        measure = None
     for i in range(N + 1):
         trace.state(i, q, qdot, loop.desired)
+        qm, vm = (q, qdot) if measure is None else measure(q, qdot)
         try:
-            sol = loop.step(q, qdot, p_all[i + 1])
+            sol = loop.step(qm, vm, p_all[i + 1])
         except ConvergenceError as exc:
             exc.result = trace.result(i, "failed", str(exc))
             raise
@@ -242,6 +254,8 @@ def _run_stepped(
             trace.counters["plant_steps"] += 1
         if callback is not None:
             callback(i, N)
+    if measure is not None:
+        trace.record = plant.loop_record(sol.u)  # type: ignore[attr-defined]
     if limits is not None:
         trace.info["input_limits"] = limits.record(trace.t, trace.U, model, h)
     _check_tolerance(trace, loop.controller, N)
@@ -301,4 +315,7 @@ def _run_native(
             callback(i1 - 1, N)
     if "active_set_changes" in trace.counters:
         trace.counters["active_set_changes"] = int(getattr(native, "active_changes", 0))
+    record = getattr(native, "loop_record", None)
+    if callable(record):  # a real loop: the measured state and the applied input
+        trace.record = record()
     return finish_native(trace, controller, Z, iters, rows, fail, N, limits)

@@ -130,6 +130,9 @@ class Trace:
         self.wall0 = time.perf_counter()
         #: the inputs the plant applied, per row (a plant with ``applied(u)``), or None
         self.Ua: np.ndarray | None = None
+        #: a plant in a real loop (it has ``loop_record``), and its record once complete
+        self.loop_plant: Any = None
+        self.record: Any = None
 
     def state(self, i: int, q: np.ndarray, qdot: np.ndarray, desired: Any) -> None:
         self.Q[i], self.Qdot[i], self.Qd[i], self.Yd[i] = q, qdot, desired.qd, desired.yd
@@ -161,6 +164,13 @@ class Trace:
         return res
 
     def _result(self, k: int, status: str, message: str) -> SimulationResult:
+        rec = self.record
+        if rec is None and self.loop_plant is not None:
+            rec = self.loop_plant.loop_record(None)
+        meas = {}
+        if rec is not None:
+            rec = rec.rows(k)
+            meas = {"q_meas": rec.q_meas, "qdot_meas": rec.qdot_meas, "u_applied": rec.u_applied}
         return SimulationResult.from_states(
             self.model,
             plant_model=self.plant_model,
@@ -181,4 +191,5 @@ class Trace:
             counters=self.counters,
             info=self.info,
             bounded=self.bounded,
+            **meas,
         )
