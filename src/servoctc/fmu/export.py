@@ -62,7 +62,12 @@ from ..backends.compiled._interface import (
     ctrl_param_values,
     plant_param_values,
 )
-from ..backends.compiled._library import RUNTIME_FILES, model_sources, runtime_source
+from ..backends.compiled._library import (
+    CONTROLLER_RUNTIME_FILES,
+    RUNTIME_FILES,
+    model_sources,
+    runtime_source,
+)
 from ..backends.compiled._toolchain import compile_flags
 from ..control.diagnostics import OFF_CONSTRAINTS, RESIDUAL_GROWTH
 from ..equations import (
@@ -443,7 +448,7 @@ def _controller_part(sc: Scenario, ctrl: Any, desired: Any, reference: ca.Functi
     what = f"{method.label}{method.detail}"
     return _Part(
         gen,
-        [n for n in RUNTIME_FILES if n != "servoctc_sim.c"],
+        list(CONTROLLER_RUNTIME_FILES),
         controller_variables(
             md.coordinates, md.input_names, sc.q0, sc.qdot0, desired.u, ctrl.KP, ctrl.KD, ctrl.h
         ),

@@ -34,6 +34,7 @@ from ._interface import c_header as interface_header
 from ._toolchain import BuildInfo, CompilerError, build_library, discard_entry, find_compiler
 
 __all__ = [
+    "CONTROLLER_RUNTIME_FILES",
     "RUNTIME_FILES",
     "CtrlParams",
     "Library",
@@ -55,6 +56,11 @@ RUNTIME_FILES = (
     "servoctc_ctrl.c",
     "servoctc_sim.c",
     "servoctc_real.c",
+)
+#: the runtime files of the controller step alone (the standalone C, the controller FMU):
+#: the plant and the closed loops (the real loop's too) stay on the host
+CONTROLLER_RUNTIME_FILES = tuple(
+    n for n in RUNTIME_FILES if n not in ("servoctc_sim.c", "servoctc_real.c")
 )
 
 

@@ -52,7 +52,7 @@ from ._interface import (
     c_number,
     ctrl_param_values,
 )
-from ._library import RUNTIME_FILES, model_sources, runtime_source
+from ._library import CONTROLLER_RUNTIME_FILES, model_sources, runtime_source
 
 if TYPE_CHECKING:  # pragma: no cover
     from ...control.controller import DesiredState, ServoConstraintCTC, StepSolution
@@ -244,10 +244,8 @@ def write_standalone(
         (md.n, md.l, md.m, md.l_g if md.outputs else md.l),
         controller_only=True,
     )
-    for name in RUNTIME_FILES:
-        # the plant and the closed loops (also the real loop's): not on the target
-        if name not in ("servoctc_sim.c", "servoctc_real.c"):
-            files[name] = runtime_source(name)
+    for name in CONTROLLER_RUNTIME_FILES:  # the plant and the closed loops: not on the target
+        files[name] = runtime_source(name)
     files["servoctc_params.h"] = _fill("params.h", **_names(md))
     files["servoctc_params.c"] = _params_source(controller)
     generated = sorted(k for k in files if k.startswith("servoctc_gen_"))
