@@ -366,7 +366,7 @@ BAD_SCENARIOS = [
         "unknown profile kind",
         _set(["trajectory", "x_CU", "kind"], "spline"),
         "trajectory.x_CU.kind = 'spline' is invalid; expected one of 'constant', 'ramp', "
-        "'quintic', 'blended_ramp', 'smoothstep', 'sum'",
+        "'quintic', 'blended_ramp', 'smoothstep', 'sum', 'table'",
     ),
     (
         "smoothstep without order",

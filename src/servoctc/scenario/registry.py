@@ -45,6 +45,7 @@ from .spec import (
     StrictSpec,
     SumSpec,
 )
+from .table_profile import TableSpec, table_profile
 
 __all__ = [
     "BUILTIN_MODELS",
@@ -430,6 +431,9 @@ def _sum(s: SumSpec) -> Profile:
     for term in s.terms[1:]:
         out = out + build_profile(term)
     return out
+
+
+register_profile("table", TableSpec)(table_profile)
 
 
 def validate_profile(raw: Any, loc: Loc, errs: ErrorCollector) -> dict[str, Any] | None:
