@@ -1,0 +1,554 @@
+r"""``plan(scenario)``: the fastest feasible rest-to-rest move of a scenario's task.
+
+1. **The move and its limits** (:func:`~servoctc.planning.task.move_task`): from each
+   output's start value to its final value, rest at both ends, the scenario's
+   ``[input_limits]``.
+2. **The warm start**: the scaled smoothstep that first meets the limits, found by
+   bisection on its move time ``T_s`` (:func:`~servoctc.planning.task.smoothstep_time`).
+   An input without a limit (a fan or a drive with no ``max_abs``, a cable's upper
+   tension) is held to the largest magnitude that smoothstep needs (times
+   ``free_input_scale``): without any bound the fastest move would use unbounded inputs
+   for an impulse, and with these bounds the smoothstep is feasible, so the plan is never
+   slower than it.
+3. **The transcription** (:mod:`~servoctc.planning.transcription`), ``N`` steps
+   (``ceil(T_s / dt)``, or ``steps``), warm-started from the inverse of that smoothstep at
+   the step ``T_s / N``; for the free path it is first solved on the straight line (a
+   well-conditioned problem: one unknown per row for the path), and the free path is
+   solved from there.
+4. **The result** (:class:`PlanResult`): the rows, the move time, the active limits and
+   their intervals, IPOPT's status and iterations; :meth:`PlanResult.trajectory` is
+   ``p(t)`` as ``kind = "table"`` profiles (C2 quintic Hermite pieces through the rows:
+   values ``g(q_i)``, rates and accelerations by central differences, zero at both
+   ends).
+
+A solve that fails (IPOPT's status other than ``Solve_Succeeded`` or
+``Solved_To_Acceptable_Level``, a residual above ``1e-6`` or a limit broken by more than
+``1e-6`` of its scale) raises :class:`~servoctc.ConvergenceError`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from .._core import validate as v
+from .._core.errors import ConfigError, ConvergenceError
+from .task import MoveTask, SmoothstepFit, move_task, smoothstep_inverse, smoothstep_time
+from .transcription import PATHS, Transcription, TranscriptionResult, input_scales
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+    from ..scenario.scenario import Scenario
+    from ..scenario.spec import ScenarioSpec
+
+__all__ = ["ACTIVE_TOL", "PlanOptions", "PlanResult", "plan", "planned_spec"]
+
+#: an input within this fraction of its scale ``U_k`` of a limit counts as at the limit
+ACTIVE_TOL = 1e-6
+#: IPOPT statuses accepted as a solution
+ACCEPTED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+
+
+@dataclass(frozen=True)
+class PlanOptions:
+    """Options of :func:`plan` (module docstring).
+
+    Parameters
+    ----------
+    dt : float
+        The target step of the transcription, s: ``N = ceil(T_s / dt)``.
+    steps : int, optional
+        ``N`` itself (overrides ``dt``).
+    path : {"free", "line"}
+        The outputs free between the ends (each in the box of its move, widened by
+        ``path_margin`` times its move; an output that does not move stays), or on the
+        straight line between them.
+    path_margin : float
+        See ``path``.
+    smoothness : float
+        Weight of ``int (du/dt / U)^2 dt`` in the objective, s^2 (0: the time alone).
+    smoothstep_order : int
+        The order of the warm start's smoothstep (2: the quintic).
+    free_input_scale : float
+        The bound of an input without a limit, as a multiple of the smoothstep's peak.
+    tol : float
+        IPOPT's tolerance (``tol`` and ``constr_viol_tol``).
+    max_iter : int
+        IPOPT's iterations, per solve.
+    """
+
+    dt: float = 0.02
+    steps: int | None = None
+    path: str = "free"
+    path_margin: float = 0.25
+    smoothness: float = 1e-6
+    smoothstep_order: int = 2
+    free_input_scale: float = 1.0
+    tol: float = 1e-9
+    max_iter: int = 3000
+    polish: bool = True
+    time_slack: float = 0.05
+    reserve: float = 0.0
+
+    def __post_init__(self) -> None:
+        o = "PlanOptions"
+        object.__setattr__(self, "dt", v.positive(o, "dt", self.dt, error=ConfigError))
+        if self.steps is not None:
+            object.__setattr__(
+                self, "steps", v.integer(o, "steps", self.steps, 2, error=ConfigError)
+            )
+        v.choice(o, "path", self.path, PATHS, error=ConfigError)
+        s = v.finite(o, "smoothness", self.smoothness, error=ConfigError)
+        if s < 0:
+            raise ConfigError(f"{o}: smoothness={self.smoothness!r} is invalid; expected >= 0")
+        object.__setattr__(self, "smoothness", s)
+        object.__setattr__(
+            self,
+            "smoothstep_order",
+            v.integer(
+                o, "smoothstep_order", self.smoothstep_order, 1, maximum=10, error=ConfigError
+            ),
+        )
+        object.__setattr__(
+            self,
+            "free_input_scale",
+            v.positive(o, "free_input_scale", self.free_input_scale, error=ConfigError),
+        )
+        object.__setattr__(self, "tol", v.positive(o, "tol", self.tol, error=ConfigError))
+        object.__setattr__(
+            self, "max_iter", v.integer(o, "max_iter", self.max_iter, 1, error=ConfigError)
+        )
+        if not isinstance(self.polish, bool):
+            raise ConfigError(f"{o}: polish={self.polish!r} is invalid; expected true or false")
+        for key in ("time_slack", "reserve", "path_margin"):
+            val = v.non_negative(o, key, getattr(self, key), error=ConfigError)
+            object.__setattr__(self, key, val)
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def _intervals(mask: np.ndarray, t: np.ndarray, h: float) -> list[list[float]]:
+    """Rows ``i`` with ``mask[i]`` as time intervals: row ``i``'s input acts on
+    ``[t_i - h, t_i]`` (Backward Euler's input at the end of its step)."""
+    out: list[list[float]] = []
+    i, n = 0, mask.size
+    while i < n:
+        if mask[i]:
+            j = i
+            while j + 1 < n and mask[j + 1]:
+                j += 1
+            out.append([float(max(t[i] - h, t[0])), float(t[j])])
+            i = j + 1
+        else:
+            i += 1
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class PlanResult:
+    """The plan (module docstring). Rows ``i = 0 .. N`` at ``t_i = i h`` from the start
+    of the move (row 0 the start's rest; row ``i``'s input acts on ``[t_{i-1}, t_i]``)."""
+
+    scenario: str
+    model_name: str
+    coordinates: tuple[str, ...]
+    inputs: tuple[str, ...]
+    outputs: tuple[str, ...]
+    constraints: int
+    t: np.ndarray
+    q: np.ndarray
+    qdot: np.ndarray
+    u: np.ndarray
+    lam: np.ndarray
+    p: np.ndarray
+    h: float
+    lower: np.ndarray  #: the limits planned with (N)
+    upper: np.ndarray
+    limit_source: dict[str, dict[str, str]]
+    task: MoveTask = field(repr=False)
+    smoothstep: SmoothstepFit = field(repr=False)
+    solves: tuple[dict[str, Any], ...]
+    options: PlanOptions
+    wall_time_s: float
+
+    @property
+    def steps(self) -> int:
+        return int(self.t.size - 1)
+
+    @property
+    def move_time_s(self) -> float:
+        return float(self.steps * self.h)
+
+    @property
+    def status(self) -> str:
+        return str(self.solves[-1]["status"])
+
+    @property
+    def iterations(self) -> int:
+        return int(sum(s["iterations"] for s in self.solves))
+
+    def active_limits(self) -> dict[str, dict[str, Any]]:
+        """Per input and side, the rows at the limit (within :data:`ACTIVE_TOL` of the
+        input's scale) as intervals (s, from the start of the move) and their count."""
+        U = input_scales(self.task)
+        out: dict[str, dict[str, Any]] = {}
+        for k, name in enumerate(self.inputs):
+            for side, bound in (("lower", self.lower[k]), ("upper", self.upper[k])):
+                if not np.isfinite(bound):
+                    continue
+                at = np.abs(self.u[1:, k] - bound) <= ACTIVE_TOL * U[k]
+                if not np.any(at):
+                    continue
+                mask = np.r_[False, at]
+                out.setdefault(name, {})[side] = {
+                    "limit": float(bound),
+                    "source": self.limit_source[name][side],
+                    "steps": int(np.count_nonzero(at)),
+                    "intervals": _intervals(mask, self.t, self.h),
+                }
+        return out
+
+    def trajectory(self, t0: float = 0.0) -> dict[str, Any]:
+        """``p(t)`` as scenario-file profiles, the move starting at ``t0`` (s): a
+        ``kind = "table"`` entry per output (C2: values, central-difference rates and
+        accelerations, zero at both ends), a number for an output that does not move."""
+        h, P = self.h, self.p
+        rate = np.zeros_like(P)
+        accel = np.zeros_like(P)
+        rate[1:-1] = (P[2:] - P[:-2]) / (2 * h)
+        accel[1:-1] = (P[2:] - 2 * P[1:-1] + P[:-2]) / h**2
+        t = (t0 + self.t).tolist()
+        out: dict[str, Any] = {}
+        for k, name in enumerate(self.outputs):
+            col = P[:, k]
+            if np.all(col == col[0]):
+                out[name] = float(col[0])
+                continue
+            out[name] = {
+                "kind": "table",
+                "t": t,
+                "value": col.tolist(),
+                "rate": rate[:, k].tolist(),
+                "accel": accel[:, k].tolist(),
+            }
+        return out
+
+    def to_dict(self) -> dict[str, Any]:
+        """``plan.json``: the move time and how it was found."""
+        last = self.solves[-1]
+        return {
+            "scenario": self.scenario,
+            "model": self.model_name,
+            "move_time_s": self.move_time_s,
+            "status": last["status"],
+            "iterations": self.iterations,
+            "solves": list(self.solves),
+            "steps": self.steps,
+            "h": self.h,
+            "path": self.options.path,
+            "start": dict(zip(self.outputs, self.task.start.tolist(), strict=True)),
+            "end": dict(zip(self.outputs, self.task.end.tolist(), strict=True)),
+            "move_start_s": self.task.t_start,
+            "limits": {
+                name: {
+                    side: (
+                        {"limit": float(b[k]), "source": self.limit_source[name][side]}
+                        if np.isfinite(b[k])
+                        else None
+                    )
+                    for side, b in (("lower", self.lower), ("upper", self.upper))
+                }
+                for k, name in enumerate(self.inputs)
+            },
+            "active_limits": self.active_limits(),
+            "smoothstep": self.smoothstep.to_dict(),
+            "speedup": self.smoothstep.move_time_s / self.move_time_s,
+            "smoothness_term_s": last["smoothness_term_s"],
+            "max_residual": last["max_residual"],
+            "options": self.options.to_dict(),
+            "wall_time_s": self.wall_time_s,
+        }
+
+    def to_pandas(self) -> pd.DataFrame:
+        """The rows: ``t``, ``q_*``, ``qdot_*``, ``u_*``, ``lambda_*``, ``p_*``."""
+        import pandas as pd
+
+        cols: dict[str, Any] = {"t": self.t}
+        for k, c in enumerate(self.coordinates):
+            cols[f"q_{c}"] = self.q[:, k]
+        for k, c in enumerate(self.coordinates):
+            cols[f"qdot_{c}"] = self.qdot[:, k]
+        for k, c in enumerate(self.inputs):
+            cols[f"u_{c}"] = self.u[:, k]
+        for k in range(self.lam.shape[1]):
+            cols[f"lambda_{k}"] = self.lam[:, k]
+        for k, c in enumerate(self.outputs):
+            cols[f"p_{c}"] = self.p[:, k]
+        return pd.DataFrame(cols)
+
+
+def _bounds(
+    task: MoveTask, fit: SmoothstepFit, scale: float
+) -> tuple[np.ndarray, np.ndarray, dict[str, dict[str, str]]]:
+    peak = np.max(np.abs(fit.feedforward.u), axis=0) * scale
+    lo, hi = task.lower.copy(), task.upper.copy()
+    src: dict[str, dict[str, str]] = {}
+    for k, name in enumerate(task.model.input_names):
+        s = src[name] = {}
+        for side, b in (("lower", lo), ("upper", hi)):
+            if np.isfinite(b[k]):
+                s[side] = "input_limits"
+            else:
+                b[k] = -peak[k] if side == "lower" else peak[k]
+                s[side] = "smoothstep peak"
+        if lo[k] > hi[k]:  # a one-sided limit beyond the smoothstep's peak (cannot be)
+            hi[k] = lo[k]
+    return lo, hi, src
+
+
+def _solve(
+    task: MoveTask,
+    N: int,
+    path: str,
+    opts: PlanOptions,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    T_ref: float,
+    h0: float,
+    Z0: np.ndarray,
+    P0: np.ndarray,
+) -> TranscriptionResult:
+    ipopt = {
+        "tol": opts.tol,
+        "constr_viol_tol": opts.tol,
+        "max_iter": opts.max_iter,
+        "mu_strategy": "adaptive",
+    }
+    tr = Transcription(
+        task,
+        N,
+        path=path,
+        smoothness=opts.smoothness,
+        lower=lo,
+        upper=hi,
+        h_bounds=(0.05 * T_ref / N, 20.0 * T_ref / N),
+        time_scale=T_ref,
+        path_margin=opts.path_margin,
+        ipopt=ipopt,
+    )
+    return tr.solve(tr.pack(h0, Z0, P0))
+
+
+def _record(path: str, r: TranscriptionResult) -> dict[str, Any]:
+    return {
+        "path": path,
+        "status": r.status,
+        "iterations": r.iterations,
+        "move_time_s": r.move_time,
+        "smoothness_term_s": r.smoothness_term,
+        "max_residual": r.max_residual,
+        "wall_time_s": r.wall_time_s,
+        "build_time_s": r.build_time_s,
+    }
+
+
+def _accepted(r: TranscriptionResult, lo: np.ndarray, hi: np.ndarray, U: np.ndarray) -> bool:
+    if r.status not in ACCEPTED or not np.all(np.isfinite(r.u)) or r.max_residual > 1e-6:
+        return False
+    over = np.maximum(lo - r.u[1:], r.u[1:] - hi) / U
+    return bool(np.max(over) <= 1e-6)
+
+
+def _failed(r: TranscriptionResult) -> ConvergenceError:
+    return ConvergenceError(
+        f"plan: IPOPT did not solve the transcription ({r.status} after {r.iterations} "
+        f"iterations, constraint residual {r.max_residual:.3g}); try more steps "
+        "(--steps/--dt), a larger --smoothness, or --path line",
+        t=0.0,
+        residual=r.max_residual,
+        iterations=r.iterations,
+    )
+
+
+#: the polish tries this many more steps when the rounded-up move time is not feasible
+POLISH_TRIES = 3
+
+
+def _polish(
+    h: float,
+    task: MoveTask,
+    opts: PlanOptions,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    r: TranscriptionResult,
+    Ts: float,
+    solves: list[dict[str, Any]],
+) -> TranscriptionResult:
+    """The second stage: the controller's step ``h`` fixed, ``N = ceil(T (1 + slack) /
+    h)`` steps, the smoothness alone minimised (module docstring); warm-started from the
+    first stage's rows interpolated in time (the end's rest held after its move)."""
+    t1 = np.arange(r.steps + 1) * r.h
+    rows1 = np.hstack([r.q, r.y, r.u, r.lam, r.p])
+    N2 = max(2, math.ceil(r.move_time * (1.0 + opts.time_slack) / h - 1e-9))
+    nz = rows1.shape[1] - task.model.l
+    ipopt = {
+        "tol": opts.tol,
+        "constr_viol_tol": opts.tol,
+        "max_iter": opts.max_iter,
+        "mu_strategy": "adaptive",
+    }
+    last = r
+    for N in range(N2, N2 + POLISH_TRIES):
+        t2 = np.arange(1, N + 1) * h
+        rows2 = np.column_stack([np.interp(t2, t1, rows1[:, k]) for k in range(rows1.shape[1])])
+        tr = Transcription(
+            task,
+            N,
+            path=opts.path,
+            smoothness=1.0,
+            lower=lo,
+            upper=hi,
+            h_bounds=(h, h),
+            time_scale=1.0,
+            time_weight=0.0,
+            path_margin=opts.path_margin,
+            ipopt=ipopt,
+        )
+        last = tr.solve(tr.pack(h, rows2[:, :nz], rows2[:, nz:]))
+        rec = _record("polish", last)
+        rec["smoothness_term_s"] = opts.smoothness * last.smoothness_term
+        solves.append(rec)
+        if _accepted(last, lo, hi, input_scales(task)):
+            return last
+    raise _failed(last)
+
+
+def plan(
+    scenario: Scenario,
+    options: PlanOptions | None = None,
+    *,
+    start: Any = None,
+    end: Any = None,
+) -> PlanResult:
+    """The fastest feasible rest-to-rest move of ``scenario``'s task (module docstring).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Its model (square), reference (the ends of the move, by default, and its window),
+        ``[input_limits]``, desired start ``qd0`` (the guess of the start's rest pose)
+        and step ``h`` (of the smoothstep's bisection).
+    options : PlanOptions, optional
+    start, end : mapping of output name to float, optional
+        Replace the trajectory's start and final values of the named outputs.
+
+    Raises
+    ------
+    ConvergenceError
+        If IPOPT does not solve the transcription (module docstring), or no smoothstep
+        meets the limits.
+    ConfigError, ModelError
+        For bad options, a task that does not move, or ends without a static balance.
+    """
+    opts = PlanOptions() if options is None else options
+    if not isinstance(opts, PlanOptions):
+        raise ConfigError(f"plan: options={options!r} is invalid; expected PlanOptions(...)")
+    t0 = time.perf_counter()
+    md = scenario.model
+    task = move_task(scenario, start=start, end=end)
+    fit = smoothstep_time(scenario, task, order=opts.smoothstep_order, rtol=1e-4)
+    lo, hi, src = _bounds(task, fit, opts.free_input_scale)
+    Ts = fit.move_time_s
+    N = opts.steps if opts.steps is not None else max(4, math.ceil(Ts / opts.dt - 1e-9))
+    ff = smoothstep_inverse(scenario, task, Ts, order=opts.smoothstep_order, h=Ts / N, hold=0.0)
+    Z0 = np.hstack([ff.q, ff.qdot, ff.u, ff.lam])[1 : N + 1]
+    P0 = ff.p[1 : N + 1]
+    U = input_scales(task)
+    # the reserve: the scenario's own limits tightened (the smoothstep peaks are not limits)
+    plo, phi = lo.copy(), hi.copy()
+    for k, name in enumerate(md.input_names):
+        if src[name]["lower"] == "input_limits":
+            plo[k] += opts.reserve
+        if src[name]["upper"] == "input_limits":
+            phi[k] -= opts.reserve
+    if np.any(plo > phi):
+        raise ConfigError(
+            f"plan: reserve={opts.reserve!r} N leaves no room between the limits of "
+            f"{[n for k, n in enumerate(md.input_names) if plo[k] > phi[k]]}"
+        )
+    solves: list[dict[str, Any]] = []
+    r = _solve(task, N, "line", opts, plo, phi, Ts, Ts / N, Z0, P0)
+    solves.append(_record("line", r))
+    ok = _accepted(r, plo, phi, U)
+    if opts.path == "free":
+        if ok:  # from the straight line's optimum
+            h0, Z0, P0 = r.h, np.hstack([r.q, r.y, r.u, r.lam])[1:], r.p[1:]
+        r = _solve(task, N, "free", opts, plo, phi, Ts, h0 if ok else Ts / N, Z0, P0)
+        solves.append(_record("free", r))
+        ok = _accepted(r, plo, phi, U)
+    if not ok:
+        raise _failed(r)
+    if opts.polish:
+        r = _polish(scenario.h, task, opts, plo, phi, r, Ts, solves)
+    N1 = r.steps
+    return PlanResult(
+        scenario=scenario.name,
+        model_name=md.name,
+        coordinates=tuple(md.coordinates),
+        inputs=tuple(md.input_names),
+        outputs=tuple(md.output_names),
+        constraints=md.m,
+        t=np.arange(N1 + 1) * r.h,
+        q=r.q,
+        qdot=r.y,
+        u=r.u,
+        lam=r.lam,
+        p=r.p,
+        h=r.h,
+        lower=plo,
+        upper=phi,
+        limit_source=src,
+        task=task,
+        smoothstep=fit,
+        solves=tuple(solves),
+        options=opts,
+        wall_time_s=time.perf_counter() - t0,
+    )
+
+
+def planned_spec(scenario: Scenario, result: PlanResult) -> ScenarioSpec:
+    """The scenario file of the plan: ``scenario``'s (it must come from a scenario file)
+    with ``[trajectory]`` the plan's tables, the move starting where the scenario's
+    starts (``t_start``) and held for the scenario's time after its move; ``t_final`` a
+    whole number of steps; phases and ``phase_times`` at the start and end of the move;
+    ``name`` with ``_plan`` appended. Everything else (model, gains, initial state,
+    solver, limits, plant) is the scenario's."""
+    from ..scenario.files import source_of
+
+    spec = source_of(scenario)
+    if spec is None:
+        raise ConfigError(
+            "plan: the scenario was not read from a scenario file, so no scenario.toml can "
+            "be written for the plan; load it with servoctc.scenario.files.load_scenario"
+        )
+    t0, T, h = result.task.t_start, result.move_time_s, spec.h
+    steps = math.ceil((t0 + T + result.task.hold) / h - 1e-9)
+    t_final = round(steps * h, 12)
+    t_end = round(t0 + T, 9)
+    phases = sorted({0.0, float(t0), t_end})
+    hints = spec.plot_hints.model_copy(update={"phase_times": sorted({float(t0), t_end})})
+    return spec.model_copy(
+        update={
+            "name": f"{spec.name}_plan",
+            "trajectory": result.trajectory(t0),
+            "t_final": t_final,
+            "phases": phases,
+            "plot_hints": hints,
+        }
+    )
