@@ -34,11 +34,13 @@ from . import (  # noqa: F401
     check,
     codegen,
     invert,
+    plan,
     report,
     run,
     sweep,
     sweep_report,
     tune,
+    workspace,
 )
 from ._app import TERMINATED, Failed, app, on_sigterm
 

@@ -6,9 +6,10 @@ Sits above :mod:`servoctc.inversion` (it reuses the horizon's rows of eq. (8) an
 stable inverse for its warm start) and below the output layer; computation only.
 """
 
-from .plan import ACTIVE_TOL, PlanOptions, PlanResult, plan
+from .plan import ACTIVE_TOL, PlanOptions, PlanResult, plan, planned_spec
 from .task import MoveTask, SmoothstepFit, move_task, smoothstep_reference, smoothstep_time
 from .transcription import PATHS, Transcription, TranscriptionResult
+from .workspace import WorkspaceResult, workspace
 
 __all__ = [
     "ACTIVE_TOL",
@@ -19,8 +20,11 @@ __all__ = [
     "SmoothstepFit",
     "Transcription",
     "TranscriptionResult",
+    "WorkspaceResult",
     "move_task",
     "plan",
+    "planned_spec",
     "smoothstep_reference",
     "smoothstep_time",
+    "workspace",
 ]

@@ -1,0 +1,187 @@
+"""``servoctc plan SCENARIO --out DIR``: the fastest feasible rest-to-rest move."""
+
+from __future__ import annotations
+
+from enum import StrEnum
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from ._app import app, positive_or_none, resolve_scenario
+
+
+class PathShape(StrEnum):
+    free = "free"
+    line = "line"
+
+
+def _named(values: list[str] | None, option: str) -> dict[str, float] | None:
+    """``NAME=VALUE`` strings as a dict (a bad one is a usage error naming it)."""
+    if not values:
+        return None
+    out = {}
+    for text in values:
+        name, sep, val = text.partition("=")
+        try:
+            if not sep or not name.strip():
+                raise ValueError
+            out[name.strip()] = float(val)
+        except ValueError:
+            raise typer.BadParameter(
+                f"{text!r} is invalid; expected OUTPUT=VALUE (a number, e.g. z_SU=-1.2)",
+                param_hint=f"'{option}'",
+            ) from None
+    return out
+
+
+@app.command()
+def plan(
+    out: Annotated[
+        Path,
+        typer.Option("--out", help="Output folder (scenario.toml, plan.csv, plan.png, plan.json)."),
+    ],
+    scenario_path: Annotated[
+        Path | None,
+        typer.Argument(
+            metavar="SCENARIO", help="Scenario file (default: paper).", show_default=False
+        ),
+    ] = None,
+    set_: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--set",
+            metavar="KEY.PATH=VALUE",
+            help="Override a scenario field, e.g. --set input_limits.min_tension=20 (repeatable).",
+        ),
+    ] = None,
+    start: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--start",
+            metavar="OUTPUT=VALUE",
+            help="Start of the move of an output (default: its trajectory's start value; "
+            "repeatable).",
+        ),
+    ] = None,
+    end: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--end",
+            metavar="OUTPUT=VALUE",
+            help="End of the move of an output (default: its trajectory's final value; "
+            "repeatable).",
+        ),
+    ] = None,
+    path: Annotated[
+        PathShape,
+        typer.Option(
+            "--path",
+            help="free: the outputs free (each within the box of its move); line: on the "
+            "straight line between the ends.",
+        ),
+    ] = PathShape.free,
+    dt: Annotated[
+        float | None,
+        typer.Option(
+            "--dt",
+            callback=positive_or_none,
+            help="Target step of the free-time transcription, s (default 0.02).",
+            show_default=False,
+        ),
+    ] = None,
+    steps: Annotated[
+        int | None,
+        typer.Option("--steps", min=2, help="Steps N of the transcription (overrides --dt)."),
+    ] = None,
+    smoothness: Annotated[
+        float | None,
+        typer.Option(
+            "--smoothness",
+            min=0.0,
+            help="Weight of the inputs' smoothness beside the move time, s^2 (default 1e-6).",
+            show_default=False,
+        ),
+    ] = None,
+    reserve: Annotated[
+        float | None,
+        typer.Option(
+            "--reserve",
+            min=0.0,
+            help="Plan this far (N) inside every [input_limits] limit, for the feedback "
+            "(default 0).",
+            show_default=False,
+        ),
+    ] = None,
+    time_slack: Annotated[
+        float | None,
+        typer.Option(
+            "--time-slack",
+            min=0.0,
+            help="The polish on the scenario's step may take this fraction longer than "
+            "the minimum time, for smoother inputs (default 0.05).",
+            show_default=False,
+        ),
+    ] = None,
+    no_polish: Annotated[
+        bool,
+        typer.Option(
+            "--no-polish",
+            help="Keep the free-time solution (its step, not the scenario's).",
+        ),
+    ] = False,
+    no_figure: Annotated[bool, typer.Option("--no-figure", help="No plan.png.")] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No summary.")] = False,
+) -> None:
+    """Plan the fastest rest-to-rest move of the scenario's task that meets its
+    [input_limits] at every step (a direct transcription of the servo-constraint DAE
+    solved by IPOPT), and write it as a scenario that runs it (scenario.toml, the move as
+    kind = "table" trajectories), its rows (plan.csv) and its summary (plan.json).
+    A failed solve exits with code 1 and leaves --out as it was."""
+    from ..output.atomic import check_target
+    from ..output.planning_files import PLAN_JSON, write_plan
+    from ..planning import PlanOptions
+    from ..planning import plan as run_plan
+    from ..planning.plan import planned_spec
+    from ..scenario.files import scenario_to_toml
+
+    if out.exists() and not out.is_dir():
+        raise typer.BadParameter(f"{str(out)!r} is a file; expected a folder", param_hint="'--out'")
+    check_target(out, PLAN_JSON)  # refused before the solve, not after it
+    given = {
+        "dt": dt,
+        "steps": steps,
+        "smoothness": smoothness,
+        "reserve": reserve,
+        "time_slack": time_slack,
+    }
+    opts = PlanOptions(
+        path=path.value,
+        polish=not no_polish,
+        **{k: val for k, val in given.items() if val is not None},
+    )
+    starts, ends = _named(start, "--start"), _named(end, "--end")
+    scenario = resolve_scenario(scenario_path, set_ or [])
+    res = run_plan(scenario, opts, start=starts, end=ends)
+    text = scenario_to_toml(planned_spec(scenario, res))
+    paths = write_plan(res, text, out, figure=not no_figure)
+    if not quiet:
+        _print(res, paths)
+
+
+def _print(res, paths) -> None:
+    d = res.to_dict()
+    typer.echo(
+        f"{res.scenario}: move in {d['move_time_s']:.4g} s ({d['steps']} steps of "
+        f"{d['h']:.4g} s, path {d['path']}); the smoothstep that first meets the limits "
+        f"takes {d['smoothstep']['move_time_s']:.4g} s"
+    )
+    typer.echo(
+        f"  IPOPT: {d['status']}, {d['iterations']} iterations over {len(d['solves'])} "
+        f"solves, {d['wall_time_s']:.3g} s"
+    )
+    for name, sides in d["active_limits"].items():
+        for side, a in sides.items():
+            iv = ", ".join(f"[{x:.3g}, {y:.3g}]" for x, y in a["intervals"])
+            typer.echo(f"  {name} at its {side} limit {a['limit']:.4g} N ({a['source']}): {iv} s")
+    typer.echo(f"  wrote {paths['scenario']}, {paths['csv']} and {paths['json']}")
