@@ -217,7 +217,8 @@ class PlanResult:
     def trajectory(self, t0: float = 0.0) -> dict[str, Any]:
         """``p(t)`` as scenario-file profiles, the move starting at ``t0`` (s): a
         ``kind = "table"`` entry per output (C2: values, central-difference rates and
-        accelerations, zero at both ends), a number for an output that does not move."""
+        accelerations, zero at both ends), a number for an output that does not move (the
+        free path holds an output whose start and end agree)."""
         h, P = self.h, self.p
         rate = np.zeros_like(P)
         accel = np.zeros_like(P)
@@ -227,6 +228,9 @@ class PlanResult:
         out: dict[str, Any] = {}
         for k, name in enumerate(self.outputs):
             col = P[:, k]
+            if self.task.start[k] == self.task.end[k] and self.options.path == "free":
+                out[name] = float(self.task.start[k])  # held by the plan (to round-off)
+                continue
             if np.all(col == col[0]):
                 out[name] = float(col[0])
                 continue

@@ -20,7 +20,9 @@ inverse over the move and the hold after it (:func:`servoctc.inversion.invert`, 
 scenario's step ``h``), so that the swing it leaves behind is checked too. The shortest
 ``T`` whose inputs meet every limit at every step is found by bisection on ``T``
 (doubling or halving from the scenario's own move time until the limits change sides,
-then halving the bracket to a relative width of ``rtol``).
+then halving the bracket to a relative width of ``rtol``; the hold checked after the move
+is at most :data:`CHECK_HOLD`). Both ends' static balances must meet the limits, or no
+motion from rest to rest can (a ConfigError says which input).
 """
 
 from __future__ import annotations
@@ -52,6 +54,8 @@ __all__ = [
 
 #: how far an input may be beyond its limit and still count as meeting it (N)
 LIMIT_TOL = 1e-9
+#: the bisection gives up beyond this multiple of the scenario's own move time
+MAX_SCALE = 64
 #: the steps of the continuation to the end's rest pose
 CONTINUATION_STEPS = 8
 
@@ -174,6 +178,17 @@ def move_task(scenario: Scenario, *, start: Any = None, end: Any = None) -> Move
     else:
         lo = np.array([0.0 if n in md.unilateral_inputs else -np.inf for n in md.input_names])
         hi = np.full(md.l, np.inf)
+    for label, rest in (("start", rs), ("end", re)):
+        over = np.maximum(lo - rest.u, rest.u - hi)
+        if np.max(over) > LIMIT_TOL:
+            k = int(np.argmax(over))
+            side = "lower" if rest.u[k] < lo[k] else "upper"
+            raise ConfigError(
+                f"plan: the static balance at the {label} of the move needs "
+                f"{md.input_names[k]} = {rest.u[k]:.6g}, beyond its {side} limit "
+                f"{(lo if side == 'lower' else hi)[k]:.6g}; no motion from rest to rest meets "
+                "the limits (check [input_limits])"
+            )
     src = {
         n: "input_limits"
         for k, n in enumerate(md.input_names)
@@ -233,7 +248,7 @@ class SmoothstepFit:
         }
 
 
-#: the longest hold after the move that the bisection checks, s
+#: the longest hold after the move that the bisection checks (the swing left behind), s
 CHECK_HOLD = 1.0
 
 
@@ -241,7 +256,7 @@ def _check(
     scenario: Scenario, task: MoveTask, T: float, order: int
 ) -> tuple[bool, FeedforwardResult | None]:
     try:
-        hold = min(task.hold, max(CHECK_HOLD, T))
+        hold = min(task.hold, CHECK_HOLD)
         ff = smoothstep_inverse(scenario, task, T, order=order, hold=hold)
     except ConvergenceError:
         return False, None
@@ -252,7 +267,7 @@ def smoothstep_time(
     scenario: Scenario, task: MoveTask, *, order: int = 2, rtol: float = 1e-3, max_evals: int = 60
 ) -> SmoothstepFit:
     """The bisection of the module docstring. Raises ConvergenceError when no smoothstep
-    up to 2^10 times the scenario's move time meets the limits."""
+    up to :data:`MAX_SCALE` times the scenario's move time meets the limits."""
     T_hi = max(task.scenario_move_time, 10 * scenario.h)
     ok, ff = _check(scenario, task, T_hi, order)
     evals = 1
@@ -261,10 +276,10 @@ def smoothstep_time(
         T_lo, T_hi = T_hi, 2 * T_hi
         ok, ff = _check(scenario, task, T_hi, order)
         evals += 1
-        if T_hi > 1024 * max(task.scenario_move_time, scenario.h) or evals > max_evals:
+        if T_hi > MAX_SCALE * max(task.scenario_move_time, 10 * scenario.h) or evals > max_evals:
             raise ConvergenceError(
-                f"plan: no smoothstep of up to {T_hi:g} s meets the input limits; the limits "
-                "may not hold even at rest (check the static balance at both ends)",
+                f"plan: no smoothstep of up to {T_hi:g} s meets the input limits; the move "
+                "needs more than the limits give (widen [input_limits] or shorten the move)",
                 t=0.0,
                 residual=float("nan"),
                 iterations=evals,
