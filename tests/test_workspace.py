@@ -1,0 +1,163 @@
+"""``servoctc workspace``: the static workspace.
+
+* the centred, level swinging unit of the spatial robot: its static balance by hand
+  (F_1 carries the connector and the unit, the three orienting cables share the unit's
+  weight along their slope) and so its margin, exactly;
+* a grid symmetric about the robot's mirror plane gives mirrored margins;
+* shrinking T_max shrinks the feasible region, each region inside the one before;
+* the executors give the same balances; the command line writes its folder.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from servoctc._core.errors import ConfigError
+from servoctc.cli import main
+from servoctc.planning.workspace import parse_axis, workspace
+from servoctc.scenario.files import load_scenario
+from servoctc.sweep.executors import ProcessExecutor
+
+ROOT = Path(__file__).resolve().parents[1]
+SPATIAL = ROOT / "scenarios" / "spatial.toml"
+PAPER_BOUNDED = ROOT / "scenarios" / "paper_bounded.toml"
+CABLES = ("F_1", "F_2", "F_3", "F_4")
+FANS = ("F_T1", "F_T2", "F_T3")
+
+
+@pytest.fixture(scope="module")
+def spatial():
+    return load_scenario(SPATIAL)
+
+
+@pytest.fixture(scope="module")
+def planar():
+    return load_scenario(PAPER_BOUNDED)
+
+
+def _hand_balance(sc):
+    """The centred, level unit: F_1 = (m_cc + m_su) g; each orienting cable holds m_su g / 3
+    along its slope, from an attachment point 0.2 m from the plate's centre to the
+    connector 0.8 m above (the scenario's desired start: z2 = -0.7 m, zA = -1.5 m)."""
+    p = sc.parameters
+    g, m_cc, m_su = p["g"], p["m_cc"], p["m_su"]
+    q = dict(zip(sc.model.coordinates, sc.qd0, strict=True))
+    r = math.hypot(q["xA1"], q["yA1"])
+    dz = q["z2"] - q["zA1"]
+    return (m_cc + m_su) * g, m_su * g / 3 / (dz / math.hypot(r, dz))
+
+
+def test_the_centred_level_unit_has_the_hand_computed_balance_and_margin(spatial):
+    F1, Fk = _hand_balance(spatial)
+    assert (round(F1, 3), round(Fk, 3)) == (96.138, 31.347)
+    lower = {**{c: 5.0 for c in CABLES}, **{f: -40.0 for f in FANS}}
+    upper = {**{c: 100.0 for c in CABLES}, **{f: 40.0 for f in FANS}}
+    r = workspace(spatial, {"x_SU": [0.0], "y_SU": [0.0], "z_SU": [-1.5]}, lower=lower, upper=upper)
+    u = dict(zip(r.inputs, r.u.reshape(-1), strict=True))
+    assert u["F_1"] == pytest.approx(F1, abs=1e-9)
+    for c in ("F_2", "F_3", "F_4"):
+        assert u[c] == pytest.approx(Fk, abs=1e-9)
+    for f in (*FANS, "F_Lx", "F_Ly"):
+        assert abs(u[f]) < 1e-9
+    # the margin: the nearest limit is F_1's T_max (100 - 96.138 N), then the orienting
+    # cables' T_min (31.347 - 5 N)
+    assert r.margin.item() == pytest.approx(100.0 - F1, abs=1e-9)
+    r2 = workspace(spatial, {"x_SU": [0.0]}, at={"y_SU": 0.0}, lower={c: 5.0 for c in CABLES})
+    assert r2.margin.item() == pytest.approx(Fk - 5.0, abs=1e-9)
+    assert r2.at["z_SU"] == -1.5 and r2.at["h_CC"] == 0.8 and r2.feasible.item()
+
+
+def test_a_grid_symmetric_about_the_mirror_plane_gives_mirrored_margins(planar, spatial):
+    # planar: mirror x -> -x (P3 <-> P4, F_2 <-> F_3, F_T -> -F_T; the climbing unit at 0)
+    x = np.linspace(-0.6, 0.6, 13)
+    fan = {"F_T": 30.0}
+    r = workspace(
+        planar,
+        {"x_SU": x, "z_SU": np.linspace(-1.9, -1.0, 7)},
+        lower={"F_T": -30.0},
+        upper={"F_1": 150.0, **fan},
+    )
+    assert r.balanced.all() and 0 < np.count_nonzero(r.feasible) < r.feasible.size
+    assert np.abs(r.margin - r.margin[::-1]).max() < 1e-9
+    F2, F3 = r.inputs.index("F_2"), r.inputs.index("F_3")
+    assert np.abs(r.u[..., F2] - r.u[::-1, :, F3]).max() < 1e-8
+    # spatial: mirror y -> -y (A2 <-> A3), the fans limited alike
+    lim = {f: 20.0 for f in FANS}
+    y = np.linspace(-0.5, 0.5, 5)
+    s = workspace(
+        spatial,
+        {"x_SU": np.linspace(-0.5, 0.5, 3), "y_SU": y},
+        lower={**{c: 5.0 for c in CABLES}, **{f: -20.0 for f in FANS}},
+        upper=lim,
+    )
+    assert s.balanced.all()
+    assert np.abs(s.margin - s.margin[:, ::-1]).max() < 1e-9
+
+
+def test_shrinking_t_max_shrinks_the_region_monotonically(planar):
+    grid = {"x_SU": np.linspace(-1.2, 1.2, 25), "z_SU": np.linspace(-2.2, -0.9, 14)}
+    regions, margins = [], []
+    for t_max in (400.0, 150.0, 120.0, 110.0, 100.0):
+        r = workspace(planar, grid, upper={c: t_max for c in ("F_1", "F_2", "F_3")})
+        regions.append(r.feasible)
+        margins.append(r.margin)
+    counts = [int(np.count_nonzero(f)) for f in regions]
+    assert counts == sorted(counts, reverse=True) and counts[0] > counts[-1] > 0
+    for big, small in itertools.pairwise(regions):
+        assert not np.any(small & ~big)  # each region inside the one before
+    for big, small in itertools.pairwise(margins):
+        assert np.all(small <= big + 1e-12)
+
+
+def test_the_feasible_volume_is_the_trapezoidal_rule_of_the_region(planar):
+    r = workspace(planar, {"x_SU": np.linspace(-0.2, 0.2, 5), "z_SU": np.linspace(-1.6, -1.4, 3)})
+    assert r.feasible.all()
+    assert r.feasible_measure == pytest.approx(0.4 * 0.2, rel=1e-12)
+    assert r.to_dict()["feasible_area"] == pytest.approx(0.08) and r.measure_unit == "m^2"
+
+
+def test_parse_axis_and_errors(planar):
+    name, vals = parse_axis("x_SU=-0.5:0.5:11")
+    assert name == "x_SU" and vals.tolist() == np.linspace(-0.5, 0.5, 11).tolist()
+    assert parse_axis("z_SU=-1.2")[1].tolist() == [-1.2]
+    for bad in ("x_SU", "x_SU=1:0:3", "x_SU=0:1:0", "x_SU=a:b:c", "=0:1:2", "x_SU=0:1"):
+        with pytest.raises(ConfigError, match="START:STOP:NUM"):
+            parse_axis(bad)
+    with pytest.raises(ConfigError, match="names output 'x'"):
+        workspace(planar, {"x": [0.0]})
+    with pytest.raises(ConfigError, match="names input 'F_9'"):
+        workspace(planar, {"x_SU": [0.0]}, upper={"F_9": 1.0})
+
+
+@pytest.mark.slow
+def test_processes_give_the_serial_balances(planar):
+    grid = {"x_SU": np.linspace(-0.6, 0.6, 31), "z_SU": np.linspace(-1.9, -1.0, 19)}
+    a = workspace(planar, grid)
+    with ProcessExecutor(2) as ex:
+        b = workspace(planar, grid, executor=ex)
+    assert b.executor["executor"] == "processes" and b.executor["chunks"] == 3
+    assert np.array_equal(a.u, b.u) and np.array_equal(a.margin, b.margin, equal_nan=True)
+
+
+def test_servoctc_workspace_writes_its_folder(tmp_path):
+    out = tmp_path / "ws"
+    args = ["workspace", str(PAPER_BOUNDED), "--out", str(out), "-q"]
+    grid = ["--grid", "x_SU=-0.6:0.6:7", "--grid", "z_SU=-1.8:-1.2:4", "--t-max", "150"]
+    assert main([*args, *grid]) == 0
+    assert {p.name for p in out.iterdir()} == {
+        "workspace.csv",
+        "workspace.json",
+        "slices.png",
+        "volume.png",
+    }
+    js = json.loads((out / "workspace.json").read_text())
+    assert js["poses"] == 28 and js["limits"]["F_1"] == {"lower": 5.0, "upper": 150.0}
+    assert js["grid"]["x_SU"] == {"start": -0.6, "stop": 0.6, "num": 7}
+    assert (out / "workspace.csv").read_text().count("\n") == 29
+    assert main([*args, "--grid", "x_SU=0:1"]) == 2
