@@ -99,7 +99,7 @@ def plan(
         typer.Option(
             "--smoothness",
             min=0.0,
-            help="Weight of the inputs' smoothness beside the move time, s^2 (default 1e-6).",
+            help="Weight of the inputs' smoothness beside the move time, s^2 (default 1e-7).",
             show_default=False,
         ),
     ] = None,

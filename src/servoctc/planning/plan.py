@@ -86,7 +86,7 @@ class PlanOptions:
     steps: int | None = None
     path: str = "free"
     path_margin: float = 0.25
-    smoothness: float = 1e-6
+    smoothness: float = 1e-7
     smoothstep_order: int = 2
     free_input_scale: float = 1.0
     tol: float = 1e-9
@@ -469,7 +469,10 @@ def plan(
     fit = smoothstep_time(scenario, task, order=opts.smoothstep_order, rtol=1e-4)
     lo, hi, src = _bounds(task, fit, opts.free_input_scale)
     Ts = fit.move_time_s
-    N = opts.steps if opts.steps is not None else max(4, math.ceil(Ts / opts.dt - 1e-9))
+    # at least 2 (n - m) steps: the line's one unknown per row must reach the rest's
+    # 2 (n - m) end conditions
+    N = opts.steps if opts.steps is not None else math.ceil(Ts / opts.dt - 1e-9)
+    N = max(N, 2 * (md.n - md.m))
     ff = smoothstep_inverse(scenario, task, Ts, order=opts.smoothstep_order, h=Ts / N, hold=0.0)
     Z0 = np.hstack([ff.q, ff.qdot, ff.u, ff.lam])[1 : N + 1]
     P0 = ff.p[1 : N + 1]
@@ -487,17 +490,27 @@ def plan(
             f"{[n for k, n in enumerate(md.input_names) if plo[k] > phi[k]]}"
         )
     solves: list[dict[str, Any]] = []
-    r = _solve(task, N, "line", opts, plo, phi, Ts, Ts / N, Z0, P0)
-    solves.append(_record("line", r))
-    ok = _accepted(r, plo, phi, U)
+    line = _solve(task, N, "line", opts, plo, phi, Ts, Ts / N, Z0, P0)
+    solves.append(_record("line", line))
+    found = [line] if _accepted(line, plo, phi, U) else []
+    r = line
     if opts.path == "free":
-        if ok:  # from the straight line's optimum
-            h0, Z0, P0 = r.h, np.hstack([r.q, r.y, r.u, r.lam])[1:], r.p[1:]
-        r = _solve(task, N, "free", opts, plo, phi, Ts, h0 if ok else Ts / N, Z0, P0)
+        # from the smoothstep; and from the line's optimum where that did not do better
+        # than the line (the free problem is not convex: the two starts find its basins)
+        r = _solve(task, N, "free", opts, plo, phi, Ts, Ts / N, Z0, P0)
         solves.append(_record("free", r))
-        ok = _accepted(r, plo, phi, U)
-    if not ok:
+        good = _accepted(r, plo, phi, U)
+        if good:
+            found.append(r)
+        if line in found and (not good or r.move_time > line.move_time):
+            Zl = np.hstack([line.q, line.y, line.u, line.lam])[1:]
+            r2 = _solve(task, N, "free", opts, plo, phi, Ts, line.h, Zl, line.p[1:])
+            solves.append(_record("free", r2))
+            if _accepted(r2, plo, phi, U):
+                found.append(r2)
+    if not found:
         raise _failed(r)
+    r = min(found, key=lambda x: x.move_time)  # the line is a path of the free problem too
     if opts.polish:
         r = _polish(scenario.h, task, opts, plo, phi, r, Ts, solves)
     N1 = r.steps
