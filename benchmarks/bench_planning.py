@@ -6,7 +6,7 @@ A benchmark, not a test: ``python benchmarks/bench_planning.py [--cases paper sp
 transcription (``N = ceil(T_s / dt)`` steps) the plan is solved, its polish on the
 scenario's step included. Reported per case and ``dt``:
 
-``N``                 the free-time stage's steps (its unknowns: ``N (nz + moving outputs) + 1``);
+``N``                 the free-time stage's steps, ``max(ceil(T_s / dt), 2 (n - m))``;
 ``line``, ``free``, ``polish``
     per stage: IPOPT's iterations and its wall time (s), summed over the stage's solves
     (the free stage runs from the smoothstep and, where that is not faster than the line,
@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import time
 from pathlib import Path
 
@@ -55,7 +54,7 @@ def run(case: str, dts: list[float]) -> list[dict]:
         row = {
             "case": case,
             "dt": dt,
-            "N": math.ceil(r.smoothstep.move_time_s / dt - 1e-9),
+            "N": r.solves[0]["steps"],  # at least 2 (n - m): the line's end conditions
             "T_s": r.smoothstep.move_time_s,
             "T_free": free["move_time_s"],
             "T": r.move_time_s,

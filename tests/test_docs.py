@@ -11,6 +11,7 @@ import pytest
 import servoctc.scenario.overrides
 import servoctc.trajectories.profiles
 import servoctc.trajectories.reference
+import servoctc.trajectories.tables
 
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
@@ -45,7 +46,12 @@ def test_readme_has_examples():
 
 @pytest.mark.parametrize(
     "module",
-    [servoctc.trajectories.profiles, servoctc.trajectories.reference, servoctc.scenario.overrides],
+    [
+        servoctc.trajectories.profiles,
+        servoctc.trajectories.reference,
+        servoctc.trajectories.tables,
+        servoctc.scenario.overrides,
+    ],
 )
 def test_doctests(module):
     failed, attempted = doctest.testmod(module)

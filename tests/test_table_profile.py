@@ -11,7 +11,7 @@ from servoctc.scenario.errors import ScenarioFileError
 from servoctc.scenario.files import build_scenario, load_spec
 from servoctc.scenario.registry import PROFILE_KINDS, build_profile
 from servoctc.trajectories import quintic, table
-from servoctc.trajectories.table import table_coefficients
+from servoctc.trajectories.tables import table_coefficients
 
 EPS = 1e-9
 

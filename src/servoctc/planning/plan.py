@@ -11,11 +11,18 @@ r"""``plan(scenario)``: the fastest feasible rest-to-rest move of a scenario's t
    for an impulse, and with these bounds the smoothstep is feasible, so the plan is never
    slower than it.
 3. **The transcription** (:mod:`~servoctc.planning.transcription`), ``N`` steps
-   (``ceil(T_s / dt)``, or ``steps``), warm-started from the inverse of that smoothstep at
-   the step ``T_s / N``; for the free path it is first solved on the straight line (a
-   well-conditioned problem: one unknown per row for the path), and the free path is
-   solved from there.
-4. **The result** (:class:`PlanResult`): the rows, the move time, the active limits and
+   (``ceil(T_s / dt)``, or ``steps``; at least ``2 (n - m)``), warm-started from the
+   inverse of that smoothstep at the step ``T_s / N``, the step free. It is solved on the
+   straight line (well conditioned: one unknown per row for the path) and, for the free
+   path, from the smoothstep and, where that is not faster than the line, again from the
+   line's optimum (the free problem is not convex); the fastest accepted solution is
+   kept.
+4. **The polish** (``polish``, default on): the same problem on the scenario's step
+   ``h`` with ``ceil(T (1 + time_slack) / h)`` steps, the smoothness alone minimised. Its
+   rows are those the scenario's controller solves at its steps, so the controller's
+   ideal feedforward of the written reference is the plan (every limit met to round-off).
+   ``reserve`` (N) plans that far inside the scenario's own limits, for the feedback.
+5. **The result** (:class:`PlanResult`): the rows, the move time, the active limits and
    their intervals, IPOPT's status and iterations; :meth:`PlanResult.trajectory` is
    ``p(t)`` as ``kind = "table"`` profiles (C2 quintic Hermite pieces through the rows:
    values ``g(q_i)``, rates and accelerations by central differences, zero at both
@@ -80,6 +87,15 @@ class PlanOptions:
         IPOPT's tolerance (``tol`` and ``constr_viol_tol``).
     max_iter : int
         IPOPT's iterations, per solve.
+    polish : bool
+        Solve once more on the scenario's step (module docstring); off: the free-time
+        solution, on its own step.
+    time_slack : float
+        The polish's move time may exceed the free-time minimum by this fraction (then
+        rounded up to whole steps), room for smoother inputs.
+    reserve : float
+        Plan this far (N) inside every limit of ``[input_limits]`` (not the smoothstep's
+        peaks), for the closed loop's feedback.
     """
 
     dt: float = 0.02
@@ -352,6 +368,7 @@ def _solve(
 def _record(path: str, r: TranscriptionResult) -> dict[str, Any]:
     return {
         "path": path,
+        "steps": r.steps,
         "status": r.status,
         "iterations": r.iterations,
         "move_time_s": r.move_time,

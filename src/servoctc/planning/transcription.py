@@ -14,8 +14,9 @@ unknowns ``z_i = [q_i, y_i, u_i, lambda_i]`` and, the outputs being free now, ``
 The end condition is written in the ``n - m`` directions along the constraint manifold
 only (``phi(q_N) = 0`` and ``phi(q_{N-1}) = 0`` hold already), so that the constraints'
 Jacobian keeps full row rank. With the path ``"line"``, ``p_i = p_s + s_i (p_e - p_s)``
-with one unknown ``s_i`` per row instead of ``p_i``; with the path ``"free"`` each output
-stays in the box of its move (``path_margin``).
+with one unknown ``s_i`` per row instead of ``p_i`` (so ``N + 1 >= 2 (n - m)``); with the
+path ``"free"`` the outputs that move are the unknowns ``p_i``, each in the box of its
+move (``path_margin``), and the others stay at their value.
 
 The step ``h = T / N`` is an unknown (free final time). The objective, in seconds::
 
@@ -29,7 +30,9 @@ allow. The unknowns are scaled (the inputs by ``U_k``, the multipliers by the re
 the objective by the warm start's move time.
 
 IPOPT (shipped in the casadi wheel, with MUMPS) runs on the exact Hessian of the
-Lagrangian (CasADi's AD through a ``map`` of the rows).
+Lagrangian (CasADi's AD through a ``map`` of the rows, expanded to SX). With equal
+``h_bounds`` the step is fixed and ``time_weight = 0`` leaves the smoothness alone: the
+polish of :func:`servoctc.planning.plan`.
 """
 
 from __future__ import annotations
@@ -201,6 +204,7 @@ class Transcription:
             "ipopt.tol": 1e-9,
             "ipopt.constr_viol_tol": 1e-9,
             "ipopt.max_iter": 3000,
+            "ipopt.honor_original_bounds": "yes",  # the limits met exactly at the solution
         }
         for k, val in (ipopt or {}).items():
             opts[f"ipopt.{k}"] = val

@@ -4,7 +4,7 @@
   ``SX`` expression of one time symbol :data:`T`, so that it can be evaluated,
   differentiated exactly and code-generated together with the model; rest-to-rest steps
   :func:`ramp` (the paper's), :func:`quintic`, :func:`blended_ramp`, :func:`smoothstep`;
-* :mod:`.table` -- :func:`table`, a profile through tabulated knots (values, rates,
+* :mod:`.tables` -- :func:`table`, a profile through tabulated knots (values, rates,
   accelerations: linear, C1 or C2 Hermite pieces), what a plan writes;
 * :mod:`.reference` -- a :class:`Reference` pairs one profile with each task output of a
   model.
@@ -23,7 +23,7 @@ from .profiles import (
     smoothstep_coefficients,
 )
 from .reference import Reference
-from .table import table
+from .tables import table
 
 __all__ = [
     "SMOOTHSTEP_MAX_ORDER",
