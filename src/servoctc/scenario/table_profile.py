@@ -1,5 +1,5 @@
 """The ``kind = "table"`` trajectory profile: its schema and builder, registered in
-:data:`servoctc.scenario.registry.PROFILE_KINDS` (see
+``servoctc.scenario.registry.PROFILE_KINDS`` (see
 :func:`servoctc.trajectories.table`)::
 
     z_SU = { kind = "table", t = [2.0, 2.05, ...], value = [-1.5, -1.4999, ...],

@@ -2,7 +2,7 @@ r"""A tabulated profile: values (and derivatives) at knots, interpolated by Herm
 
 ``table(t, value, rate=None, accel=None)`` is the profile through the knots
 ``(t_k, value_k)``, ``k = 0 .. K``, as one CasADi ``SX`` expression of the time symbol
-:data:`~servoctc.trajectories.profiles.T` (so that it is evaluated, differentiated and
+``servoctc.trajectories.T`` (so that it is evaluated, differentiated and
 sampled like every other profile, on every backend). On the segment
 ``[t_k, t_{k+1}]`` of width ``H_k``, with ``s = (t - t_k) / H_k``:
 
