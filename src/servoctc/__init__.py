@@ -70,6 +70,7 @@ _SUBPACKAGES = frozenset(
         "inversion",
         "model",
         "output",
+        "planning",
         "plants",
         "scenario",
         "simulation",
