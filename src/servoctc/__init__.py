@@ -71,6 +71,7 @@ _SUBPACKAGES = frozenset(
         "inversion",
         "model",
         "output",
+        "planning",
         "plants",
         "scenario",
         "simulation",
