@@ -22,10 +22,11 @@ from ._app import (
 
 
 def force_text(x: float) -> str:
-    """An input (N) to 0.01 N for the summary table; round-off below it (a fan or a slack
-    cable at its 0-N bound, -1e-12 N) prints as 0.00, not -0.00."""
-    text = f"{x:.2f}"
-    return text[1:] if text.startswith("-") and float(text) == 0.0 else text
+    """:func:`servoctc.simulation.metrics.force_text` (imported when called: ``--help``
+    loads no numerics)."""
+    from ..simulation.metrics import force_text as text
+
+    return text(x)
 
 
 @app.command()
@@ -302,7 +303,9 @@ def _run_with_progress(scenario, quiet: bool):
 
 
 def _spans(intervals) -> str:
-    return ", ".join(f"[{a:g}, {b:g}]" for a, b in intervals) or "none"
+    from ..simulation.metrics import span_text
+
+    return span_text(intervals)
 
 
 def _in_unit(value: float, unit: str | None) -> str:

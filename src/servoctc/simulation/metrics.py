@@ -58,6 +58,7 @@ __all__ = [
     "comparison_row",
     "display_unit",
     "failed_metrics",
+    "force_text",
     "intervals",
     "metric_columns",
     "metric_display",
@@ -68,6 +69,7 @@ __all__ = [
     "push_warning",
     "settling",
     "settling_time",
+    "span_text",
     "summarize",
     "worst_constraint",
 ]
@@ -557,13 +559,15 @@ def comparison_row(
     return row
 
 
-def _force_text(x: float) -> str:
-    """A force to 0.01 N; round-off at a 0-N bound prints as 0.00, not -0.00."""
+def force_text(x: float) -> str:
+    """An input (N) to 0.01 N, as the summaries print it; round-off below it (a fan or a
+    slack cable at its 0-N bound, -1e-12 N) prints as 0.00, not -0.00."""
     text = f"{x:.2f}"
     return text[1:] if text.startswith("-") and float(text) == 0.0 else text
 
 
-def _span_text(intervals: Any) -> str:
+def span_text(intervals: Any) -> str:
+    """Intervals ``[[a, b], ...]`` (s) as ``[a, b], ...`` (``none`` when empty)."""
     return ", ".join(f"[{a:g}, {b:g}]" for a, b in intervals) or "none"
 
 
@@ -576,7 +580,7 @@ def push_warning(summary: dict) -> str:
         return ""
     worst = summary.get("min_cable_tension", {})
     parts = [
-        f"{c} (t in {_span_text(iv)} s, down to {_force_text(worst.get(c, float('nan')))} N)"
+        f"{c} (t in {span_text(iv)} s, down to {force_text(worst.get(c, float('nan')))} N)"
         for c, iv in pushing.items()
     ]
     many = len(parts) > 1
