@@ -14,10 +14,14 @@ and ``N_i`` an orthonormal basis of ``null(Phi_q(q^d_i))``::
 
     xi_{i+1} = W_{i+1}^T A_i W_i xi_i + W_{i+1}^T B_i du
 
-The finite-horizon discrete LQR of that time-varying system (state weights
-``q_weight`` 1/m^2 on positions and ``v_weight`` s^2/m^2 on velocities, input weight
-``r`` per input; the final cost the stationary LQR's at the end's rest pose, the
-discrete algebraic Riccati equation) is the backward Riccati recursion::
+The finite-horizon discrete LQR of that time-varying system, with the stage cost
+``xi^T Q xi + du^T R du`` (:class:`TrackingOptions`: ``Q = diag(q_weight I, v_weight I)``
+on the position and velocity deviations, in the coordinates' units^-2 and (s/unit)^2,
+``R = r I`` on the inputs', in their units^-2; a scenario file's ``[inversion]``
+``tracking_q_weight``, ``tracking_v_weight``, ``tracking_r``, ``Scenario.tracking``)
+and the final cost the stationary LQR's at the end's rest pose
+(``P_N`` of the discrete algebraic Riccati equation), is the backward Riccati
+recursion::
 
     K_i = (R + B_i^T P_{i+1} B_i)^-1 B_i^T P_{i+1} A_i
     P_i = Q + A_i^T P_{i+1} (A_i - B_i K_i)
@@ -45,18 +49,18 @@ feedback (weights, the gains' range).
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import casadi as ca
 import numpy as np
 import scipy.linalg
 
-from .._core import validate as v
 from .._core.errors import ConfigError, SimulationError
 from .._core.status import Status
 from ..control.controller import DesiredState, StepSolution
 from ..control.diagnostics import plant_failure
+from ..control.options import TrackingOptions
 from ..control.plant import BaumgartePlant, native_tracking_loop
 from ..simulation.trace import Trace
 from .invert import invert
@@ -68,33 +72,6 @@ if TYPE_CHECKING:
     from ..simulation.result import SimulationResult
 
 __all__ = ["TrackingGains", "TrackingOptions", "track", "tracking_gains"]
-
-
-@dataclass(frozen=True)
-class TrackingOptions:
-    """Weights of the time-varying LQR (module docstring).
-
-    Parameters
-    ----------
-    q_weight : float
-        On the position deviations on the constraint manifold, 1/m^2.
-    v_weight : float
-        On the velocity deviations, s^2/m^2.
-    r : float
-        On each input, 1/N^2 (the inputs' own units^-2).
-    """
-
-    q_weight: float = 1.0
-    v_weight: float = 1.0
-    r: float = 1e-3
-
-    def __post_init__(self) -> None:
-        for key in ("q_weight", "v_weight", "r"):
-            value = v.positive("TrackingOptions", key, getattr(self, key), error=ConfigError)
-            object.__setattr__(self, key, value)
-
-    def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
 
 
 @dataclass(frozen=True, eq=False)
@@ -128,8 +105,15 @@ def tracking_gains(
     scenario: Scenario, ff: FeedforwardResult, options: TrackingOptions | None = None
 ) -> TrackingGains:
     """The time-varying LQR gains along ``ff`` on ``scenario``'s Baumgarte plant (the
-    module docstring), designed whatever plant the loop will run."""
-    opts = TrackingOptions() if options is None else options
+    module docstring), designed whatever plant the loop will run, with the weights
+    ``options`` (default ``scenario.tracking``: a scenario file's ``[inversion]``
+    ``tracking_*`` keys, else :class:`TrackingOptions`'s defaults)."""
+    opts = scenario.tracking if options is None else options
+    if not isinstance(opts, TrackingOptions):
+        raise ConfigError(
+            f"tracking_gains: options={opts!r} is invalid; expected a "
+            "servoctc.inversion.TrackingOptions"
+        )
     md, h = scenario.model, ff.h
     n, l = md.n, md.l
     N = len(ff) - 1
@@ -180,7 +164,8 @@ def track(
 ) -> SimulationResult:
     """Run ``scenario`` in the two-degree-of-freedom loop (module docstring): ``ff``
     (default ``invert(scenario)``) as feedforward, the time-varying LQR ``gains``
-    (default :func:`tracking_gains` with ``options``) as feedback, on ``plant`` (default
+    (default :func:`tracking_gains` with ``options``, by default ``scenario.tracking``)
+    as feedback, on ``plant`` (default
     ``scenario.plant()``: the Baumgarte plant on the scenario's backend, or MuJoCo),
     from the scenario's actual initial state ``q0``, ``qdot0``.
 

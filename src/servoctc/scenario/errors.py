@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Iterable, Sequence
-from typing import Any
+from typing import Any, get_args
 
 from pydantic import BaseModel, ValidationError
 
@@ -166,7 +166,15 @@ def _allowed_keys(model: Any, loc: Loc) -> list[str]:
         field = cls.model_fields.get(str(part))
         if field is None:
             return []
-        cls = field.annotation
+        # an optional table (``InversionSpec | None``): its model
+        cls = next(
+            (
+                a
+                for a in get_args(field.annotation)
+                if isinstance(a, type) and issubclass(a, BaseModel)
+            ),
+            field.annotation,
+        )
     if isinstance(cls, type) and issubclass(cls, BaseModel):
         return list(cls.model_fields)
     return []

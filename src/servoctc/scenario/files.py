@@ -29,7 +29,9 @@ A scenario file holds everything :class:`~servoctc.scenario.Scenario` needs::
     [newton]                      # tol, max_iter, jacobian, fd_step, linear_solver, min_iter
     [plant]                       # kind = "baumgarte" | "mujoco", substeps,
                                   # unilateral_cables (mujoco), baumgarte = { alpha, beta }
-    [inversion]                   # method = "forward" (default) | "stable"
+    [inversion]                   # method = "forward" (default) | "stable"; the stable
+                                  # method's LQR weights tracking_q_weight, tracking_v_weight,
+                                  # tracking_r (TrackingOptions)
     [input_limits]                # min_tension, max_abs/lower/upper = { input = N },
                                   # on_violation = "record" | "raise" (InputLimits)
     [plot_hints]                  # trace_point, phase_times, ceiling_z, motion_figure
@@ -82,7 +84,7 @@ from .._core import tomlsafe as _toml
 from .._core.errors import ConfigError, ModelError
 from ..backends.base import step_layout
 from ..control.controller import describe_gains, gain_matrix
-from ..control.options import Baumgarte
+from ..control.options import Baumgarte, TrackingOptions
 from ..control.realism import (
     ActuatorOptions,
     DisturbanceOptions,
@@ -123,6 +125,7 @@ from .spec import (
     GainsSpec,
     InitialStateSpec,
     InputLimitsSpec,
+    InversionSpec,
     ModelSpec,
     NewtonSpec,
     NonNegative,
@@ -505,6 +508,11 @@ def _initial_state(
     }
 
 
+def _tracking(spec: InversionSpec | None) -> TrackingOptions:
+    """The stable method's LQR weights of ``[inversion]`` (its ``tracking_*`` keys)."""
+    return TrackingOptions(**({} if spec is None else spec.tracking()))
+
+
 _SOURCES: weakref.WeakKeyDictionary[Scenario, LoadedSpec] = weakref.WeakKeyDictionary()
 
 
@@ -568,6 +576,7 @@ def build_scenario(loaded: LoadedSpec, *, cache: bool = True) -> Scenario:
             limits=limits,
             solver=solver,
             inversion="forward" if spec.inversion is None else spec.inversion.method,
+            tracking=_tracking(spec.inversion),
             sensor=real.get("sensor"),
             actuator_dynamics=real.get("actuator_dynamics"),
             disturbances=real.get("disturbances"),

@@ -21,7 +21,7 @@ from .._core.errors import ConfigError
 from .._core.validate import integer, positive
 from .._version import __version__
 from ..control.controller import ServoConstraintCTC, describe_gains, gain_matrix
-from ..control.options import Baumgarte
+from ..control.options import Baumgarte, TrackingOptions
 from ..control.plant import BaumgartePlant
 from ..control.realism import (
     ActuatorOptions,
@@ -95,6 +95,10 @@ class Scenario:
         controller, run by :meth:`run`; ``"stable"``, the stable inverse as feedforward
         with a time-varying LQR as feedback, run by :func:`servoctc.inversion.track`
         (``servoctc run`` does; :meth:`run` refuses it, docs/inversion.md).
+    tracking : servoctc.inversion.TrackingOptions, optional
+        The weights of that time-varying LQR (a scenario file's ``[inversion]``
+        ``tracking_q_weight``, ``tracking_v_weight``, ``tracking_r``); default
+        ``TrackingOptions()``. Unused by the forward method.
     parameters : dict
         Physical parameters of the model, recorded with the results.
     phases : tuple of float
@@ -143,6 +147,7 @@ class Scenario:
     sensor: Any = None
     actuator_dynamics: Any = None
     disturbances: Any = None
+    tracking: Any = None
 
     def __post_init__(self) -> None:
         md = self.model
@@ -224,6 +229,13 @@ class Scenario:
                 f"Scenario {self.name!r}: inversion={self.inversion!r} is invalid; expected "
                 f"one of {', '.join(INVERSION_METHODS)}"
             )
+        tracking = TrackingOptions() if self.tracking is None else self.tracking
+        if not isinstance(tracking, TrackingOptions):
+            raise ConfigError(
+                f"Scenario {self.name!r}: tracking={self.tracking!r} is invalid; expected "
+                "servoctc.inversion.TrackingOptions (the weights of the stable method's LQR)"
+            )
+        object.__setattr__(self, "tracking", tracking)
 
     def replace(self, **changes: Any) -> Scenario:
         """A copy with some fields changed (validated like a new scenario)."""
@@ -300,6 +312,18 @@ class Scenario:
             },
         )
 
+    def _records_inversion(self) -> bool:
+        return self.inversion != "forward" or self.tracking != TrackingOptions()
+
+    def _inversion_record(self) -> dict[str, Any]:
+        """``[inversion]`` as a scenario file writes it: the method, and the LQR's weights
+        (``tracking_<weight>``) when they are not the defaults (the records of the default
+        weights unchanged; the run's ``controller.feedback.weights`` has them always)."""
+        if self.tracking == TrackingOptions():
+            return {"method": self.inversion}
+        weights = {f"tracking_{k}": val for k, val in self.tracking.to_dict().items()}
+        return {"method": self.inversion, **weights}
+
     def to_dict(self) -> dict[str, Any]:
         """The fully resolved scenario (JSON-serialisable)."""
 
@@ -327,7 +351,7 @@ class Scenario:
             },
             **self.solver.record(),  # "newton" (and "solver" for other solvers)
             # recorded when it is not the paper's forward step (earlier records unchanged)
-            **({"inversion": {"method": self.inversion}} if self.inversion != "forward" else {}),
+            **({"inversion": self._inversion_record()} if self._records_inversion() else {}),
             "input_limits": None if self.limits is None else self.limits.to_dict(),
             "plant": {
                 "kind": self.plant_kind,

@@ -163,9 +163,27 @@ class InversionSpec(StrictSpec):
     paper's Backward-Euler step, forward in time, in the controller of eq. (8);
     ``"stable"``: the stable inverse over the whole horizon as feedforward with a
     time-varying LQR about it as feedback (:func:`servoctc.inversion.track`,
-    docs/inversion.md), for non-minimum-phase tasks. Left out: ``"forward"``."""
+    docs/inversion.md), for non-minimum-phase tasks. Left out: ``"forward"``.
+
+    The weights of the stable method's time-varying LQR
+    (:class:`~servoctc.inversion.TrackingOptions`; left out: its defaults, 1, 1 and
+    1e-3): ``tracking_q_weight`` on the position deviations (the coordinates'
+    units^-2), ``tracking_v_weight`` on the velocity deviations ((s/unit)^2),
+    ``tracking_r`` on each input (its unit^-2). The forward method does not use them."""
 
     method: Literal["forward", "stable"] = "forward"
+    tracking_q_weight: Positive | None = None
+    tracking_v_weight: Positive | None = None
+    tracking_r: Positive | None = None
+
+    def tracking(self) -> dict[str, float]:
+        """The weights given, as the keywords of ``TrackingOptions``."""
+        prefix = "tracking_"
+        return {
+            key[len(prefix) :]: val
+            for key, val in self.model_dump(exclude_none=True).items()
+            if key.startswith(prefix)
+        }
 
 
 def _whole(v: Any) -> Any:
