@@ -6,7 +6,15 @@ Backends are given values (:class:`ControllerSpec`, :class:`PlantSpec`), never c
 or plant objects. Imports equations, solvers, model and _core; never control or above.
 """
 
-from .base import Backend, ControllerSpec, PlantRunner, PlantSpec, RealLoopSpec, StepRunner
+from .base import (
+    Backend,
+    ControllerSpec,
+    MujocoLoopSpec,
+    PlantRunner,
+    PlantSpec,
+    RealLoopSpec,
+    StepRunner,
+)
 from .compiled.backend import CompiledBackend, CompilerWarning
 from .registry import BACKENDS, resolve_backend
 from .vm import VMBackend
@@ -17,6 +25,7 @@ __all__ = [
     "CompiledBackend",
     "CompilerWarning",
     "ControllerSpec",
+    "MujocoLoopSpec",
     "PlantRunner",
     "PlantSpec",
     "RealLoopSpec",

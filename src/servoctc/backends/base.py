@@ -27,6 +27,7 @@ from ..solvers import RK4, StepLayout, StepReport
 __all__ = [
     "Backend",
     "ControllerSpec",
+    "MujocoLoopSpec",
     "PlantRunner",
     "PlantSpec",
     "RealLoopSpec",
@@ -88,6 +89,35 @@ class RealLoopSpec:
     sensor: dict[str, Any] | None = None
     actuators: dict[str, Any] | None = None
     disturbances: dict[str, Any] | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class MujocoLoopSpec:
+    """MuJoCo as the plant of a backend's whole loop (:class:`servoctc.plants.MujocoPlant`,
+    ``backend.mujoco_loop(cspec, spec)``).
+
+    ``to_mujoco(q, qdot, near) -> (qpos, qvel[, ok])`` and ``to_natural(qpos, qvel) ->
+    (q, qdot)``: the plant's coordinate maps as CasADi functions (``ok`` 0 where the plant
+    maps that state in Python instead); ``model``, ``data``: the addresses of MuJoCo's
+    ``mjModel`` and ``mjData``; ``qpos``, ``qvel``, ``ctrl``: MjData's arrays (numpy views
+    of its memory); ``near`` (``nq``): the ``qpos`` the hinge angles are unwrapped next to,
+    set to ``qpos`` after each step; ``mj_step``: the address of libmujoco's ``mj_step``,
+    called ``substeps`` times per control step (``opt.timestep`` set by the plant);
+    ``python_step(q, qdot, u, h)``: the plant's own step, for a row whose ``ok`` is 0;
+    ``applied(U)``: the inputs MuJoCo applies for the commands ``U`` (rows)."""
+
+    to_mujoco: Any
+    to_natural: Any
+    model: int
+    data: int
+    qpos: np.ndarray
+    qvel: np.ndarray
+    ctrl: np.ndarray
+    near: np.ndarray
+    mj_step: int
+    substeps: int
+    python_step: Any
+    applied: Any
 
 
 class StepRunner(Protocol):

@@ -171,7 +171,12 @@ def native_closed_loop(controller: Any, plant: Any) -> Any:
     """The backend's whole-loop runner for ``controller`` and ``plant`` when both run on one
     backend that offers it (the compiled one), else ``None`` (then the loop is stepped
     from Python, which works with any :class:`Plant`). The plant runs on a backend when it
-    has a ``spec`` (:class:`~servoctc.backends.PlantSpec`) and that ``backend``."""
+    has a ``spec`` (:class:`~servoctc.backends.PlantSpec`) and that ``backend``; a plant
+    that runs its own whole loop has ``closed_loop(controller)``, which gives its runner or
+    ``None`` (the MuJoCo plant)."""
+    own = getattr(plant, "closed_loop", None)
+    if callable(own):
+        return own(controller)
     spec = getattr(plant, "spec", None)
     if not isinstance(spec, PlantSpec) or getattr(plant, "backend", None) is not controller.backend:
         return None

@@ -70,8 +70,9 @@ import casadi as ca
 import numpy as np
 
 from .._core.errors import ConfigError, ModelError
-from .._core.fastcall import FastFunction, densified
+from .._core.fastcall import FastFunction
 from ..model import Model
+from .mujoco_plant import BoundFunction as _Bound
 from .mujoco_plant import MujocoPlant, import_mujoco
 
 __all__ = ["ImportMap", "ImportedMjcf", "MjcfImportError", "MujocoFilePlant", "from_mjcf"]
@@ -122,21 +123,6 @@ class _Group:
         return self.hinge is not None or (self.parent is not None and self.parent.turns)
 
 
-class _Bound:
-    """A CasADi function evaluated into and from fixed arrays (``Function.buffer()`` bound
-    once: no allocation per call); ``ins``, ``outs``: contiguous float arrays, kept alive
-    here (MuJoCo's ``qpos``, ``qvel`` among them)."""
-
-    def __init__(self, f: ca.Function, ins: list[np.ndarray], outs: list[np.ndarray]) -> None:
-        self.function = densified(f)
-        self.arrays = (ins, outs)
-        self.buf, self.trigger = self.function.buffer()
-        for i, a in enumerate(ins):
-            self.buf.set_arg(i, memoryview(a))
-        for i, a in enumerate(outs):
-            self.buf.set_res(i, memoryview(a))
-
-
 @dataclass(frozen=True)
 class ImportMap:
     """Natural coordinates ``q, qdot`` <-> MuJoCo's ``qpos, qvel`` of an imported file,
@@ -182,6 +168,10 @@ class ImportMap:
         to_mj = _Bound(self.mujoco, [q, qd, near], [qpos, qvel])
         to_nat = _Bound(self.natural, [qpos, qvel], [qo, qdo])
         return to_mj, to_nat, arrays
+
+    def functions(self) -> tuple[ca.Function, ca.Function]:
+        """The maps as CasADi functions, ``(mujoco, natural)`` (the MuJoCo plant's C loop)."""
+        return self.mujoco, self.natural
 
     # the CoordinateMap interface of MujocoPlant
     from_mujoco = to_natural
@@ -868,6 +858,7 @@ class MujocoFilePlant(MujocoPlant):
         self._to_mj, self._to_nat, arrays = self.coordinates.bind(d.qpos, d.qvel)
         self._q, self._qd, self._last, self._qo, self._qdo = arrays
         self._last[:] = self.mj_model.qpos0
+        self._near = self._last  # the C loop unwraps next to it too
 
     def step(self, q: Any, qdot: Any, u: Any, h: float) -> tuple[np.ndarray, np.ndarray]:
         from .._core.errors import SimulationError

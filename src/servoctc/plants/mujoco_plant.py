@@ -16,6 +16,17 @@ h)``:
 4. returns the measured ``(q, qdot)`` in natural coordinates, which satisfy the geometric
    constraints exactly (to round-off) by construction.
 
+The two maps are CasADi functions generated from the map's own code
+(:meth:`~servoctc.plants.coordinate_map.CoordinateMap.functions`), bound once to MjData's
+``qpos`` and ``qvel`` (no Python per element, no allocation per step). With a compiled
+controller, :func:`servoctc.simulate` runs the whole loop in C (:meth:`MujocoPlant.closed_loop`:
+the controller step, the maps as generated C and ``mj_step`` of the libmujoco the
+``mujoco`` package loaded, many rows per call), with the same numbers as the loop stepped
+from Python; the run's ``info["plant"]["loop"]`` says which loop ran, and why not the C
+one when it did not (another backend, ``native_loop = False``, wrappers of
+:mod:`servoctc.control.realism` around the plant, no libmujoco or header beside the
+``mujoco`` package).
+
 The MuJoCo model is the MJCF of :func:`~servoctc.plants.mjcf.to_mjcf`, loaded with
 ``mujoco.MjModel.from_xml_string``. ``mujoco`` is an optional dependency
 (``pip install 'servoctc[mujoco]'``).
@@ -23,7 +34,10 @@ The MuJoCo model is the MJCF of :func:`~servoctc.plants.mjcf.to_mjcf`, loaded wi
 
 from __future__ import annotations
 
+import ctypes
 import math
+import os
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -31,10 +45,11 @@ import numpy as np
 from .._core.bounds import WORK_BOUNDS
 from .._core.errors import ConfigError, SimulationError
 from .._core.validate import integer
+from ..backends import MujocoLoopSpec
 from ..model import Model
 from .mjcf import MjcfExport, to_mjcf
 
-__all__ = ["MUJOCO_EXTRA", "MujocoPlant", "import_mujoco", "mujoco_version"]
+__all__ = ["MUJOCO_EXTRA", "BoundFunction", "MujocoPlant", "import_mujoco", "mujoco_version"]
 
 #: what to install for the MuJoCo plant
 MUJOCO_EXTRA = "pip install 'servoctc[mujoco]'"
@@ -51,6 +66,64 @@ def import_mujoco(owner: str = "the MuJoCo plant") -> Any:
             f"install the extra: {MUJOCO_EXTRA}"
         ) from None
     return mujoco
+
+
+class BoundFunction:
+    """A CasADi function evaluated into and from fixed arrays (``Function.buffer()`` bound
+    once: no allocation per call); ``ins``, ``outs``: contiguous float arrays, kept alive
+    here (MuJoCo's ``qpos``, ``qvel`` among them); :meth:`trigger` evaluates."""
+
+    def __init__(self, f: Any, ins: list[np.ndarray], outs: list[np.ndarray]) -> None:
+        from .._core.fastcall import densified
+
+        self.function = densified(f)
+        self.arrays = (ins, outs)
+        self.buf, self.trigger = self.function.buffer()
+        for i, a in enumerate(ins):
+            self.buf.set_arg(i, memoryview(a))
+        for i, a in enumerate(outs):
+            self.buf.set_res(i, memoryview(a))
+
+
+_MJ_STEP: dict[str, tuple[int | None, str | None]] = {}
+#: mj_step's declaration in mujoco.h, the signature the C loop calls it with
+_MJ_STEP_DECL = "MJAPI void mj_step(const mjModel* m, mjData* d);"
+
+
+def mj_step_address(mujoco: Any) -> tuple[int | None, str | None]:
+    """The address of ``mj_step`` in the libmujoco the ``mujoco`` package loaded (its
+    folder's ``libmujoco.so*``, ``.dylib`` or ``.dll``, opened only if already loaded: the
+    same library as the bindings'), checked against its header ``include/mujoco/mujoco.h``
+    (the declaration the C loop calls) and its version; or ``(None, why not)``."""
+    folder = Path(mujoco.__file__).parent
+    key = str(folder)
+    if key in _MJ_STEP:
+        return _MJ_STEP[key]
+    header = folder / "include" / "mujoco" / "mujoco.h"
+    libs = [*sorted(folder.glob("libmujoco.so*")), *sorted(folder.glob("libmujoco*.dylib"))]
+    libs += sorted(folder.glob("mujoco.dll"))
+    out: tuple[int | None, str | None]
+    if not header.is_file():
+        out = None, f"MuJoCo's header {header} is absent"
+    elif _MJ_STEP_DECL not in header.read_text(errors="replace"):
+        out = None, f"{header} does not declare {_MJ_STEP_DECL!r}"
+    elif not libs:
+        out = None, f"no libmujoco shared library in {folder}"
+    else:
+        try:
+            mode = getattr(os, "RTLD_NOLOAD", 0) | getattr(os, "RTLD_LAZY", 0)
+            lib = ctypes.CDLL(str(libs[0]), mode=mode)
+            lib.mj_versionString.restype = ctypes.c_char_p
+            version = lib.mj_versionString().decode()
+        except (OSError, AttributeError) as exc:
+            out = None, f"{libs[0].name} is not the library the mujoco package loaded ({exc})"
+        else:
+            if version != str(mujoco.__version__):
+                out = None, f"{libs[0].name} is MuJoCo {version}, the package {mujoco.__version__}"
+            else:
+                out = ctypes.cast(lib.mj_step, ctypes.c_void_p).value, None
+    _MJ_STEP[key] = out
+    return out
 
 
 def mujoco_version() -> str | None:
@@ -84,7 +157,18 @@ class MujocoPlant:
         MuJoCo's ``MjModel`` and ``MjData``.
     export : MjcfExport
         The MJCF text and the coordinate map.
+    native_loop : bool
+        A class attribute, settable per plant: True (default), with a controller on the
+        compiled backend :func:`servoctc.simulate` runs the whole loop in C
+        (:meth:`closed_loop`); False: the loop stepped from Python (the same numbers; for
+        comparing the two).
     """
+
+    native_loop = True
+    #: True: the C loop records the seconds of mj_step, of the maps and of each row
+    #: (``loop_runner.times``, the last C loop's runner; for benchmarks)
+    record_loop_times = False
+    loop_runner: Any = None
 
     def __init__(self, model: Model, *, substeps: int = 1, unilateral_cables: bool = True) -> None:
         owner = "MujocoPlant"
@@ -124,6 +208,16 @@ class MujocoPlant:
         #: MjData's arrays (numpy views of MuJoCo's memory, valid as long as mj_data)
         self._views = (d.qpos, d.qvel, d.ctrl)
         self._mj_step = mujoco.mj_step
+        # the maps generated from the map's code, bound to MjData's qpos and qvel
+        self._maps = self.coordinates.functions()
+        self._near = np.array(m.qpos0, dtype=float)  # not read by the exported model's map
+        self._q, self._qd, self._qo, self._qdo = (np.zeros(model.n) for _ in range(4))
+        self._ok = np.ones(1)
+        to_mj, to_nat = self._maps
+        self._to_mj = BoundFunction(
+            to_mj, [self._q, self._qd, self._near], [d.qpos, d.qvel, self._ok]
+        )
+        self._to_nat = BoundFunction(to_nat, [d.qpos, d.qvel], [self._qo, self._qdo])
 
     @property
     def version(self) -> str:
@@ -139,12 +233,77 @@ class MujocoPlant:
             m.opt.timestep = h / self.substeps
             self._h = h
         qpos, qvel, ctrl = self._views
-        qpos[:], qvel[:] = self.coordinates.to_mujoco(q, qdot)
+        self._q[:], self._qd[:] = q, qdot
+        self._to_mj.trigger()  # qpos, qvel of q, qdot
+        if not self._ok[0]:  # a frame far off a rotation: the float map's SVD
+            qpos[:], qvel[:] = self.coordinates.to_mujoco(q, qdot)
         ctrl[:] = u
         self._mj_step(m, self.mj_data, self.substeps)
         if not math.isfinite(float(qpos.sum() + qvel.sum())):
             raise SimulationError("the MuJoCo plant's state is not finite", t=float("nan"))
-        return self.coordinates.from_mujoco(qpos, qvel)
+        self._to_nat.trigger()
+        return self._qo.copy(), self._qdo.copy()
+
+    def closed_loop(self, controller: Any) -> Any:
+        """The whole loop of ``controller`` and this plant in C (its backend's
+        ``mujoco_loop``: the compiled one), or ``None`` (then :func:`servoctc.simulate`
+        steps it from Python); :meth:`describe`'s ``loop`` says which, and why."""
+        runner, why = None, self._native_reason(controller)
+        if why is None:
+            mujoco = self._mujoco
+            address, why = mj_step_address(mujoco)
+        if why is None:
+            try:
+                to_mj, to_nat = self._functions()
+            except Exception as exc:  # a map without a symbolic form
+                why = f"the coordinate map has no generated form ({exc})"
+        if why is None:
+            m, d = self.mj_model, self.mj_data
+            if controller.h != self._h:
+                m.opt.timestep = controller.h / self.substeps
+                self._h = controller.h
+            qpos, qvel, ctrl = self._views
+            spec = MujocoLoopSpec(
+                to_mujoco=to_mj,
+                to_natural=to_nat,
+                model=int(m._address),
+                data=int(d._address),
+                qpos=qpos,
+                qvel=qvel,
+                ctrl=ctrl,
+                near=self._near,
+                mj_step=int(address),
+                substeps=self.substeps,
+                python_step=self.step,
+                applied=self.applied,
+            )
+            runner = controller.backend.mujoco_loop(controller.spec, spec)
+            runner.record_times(self.record_loop_times)
+            self.loop_runner = runner
+        self._loop = (
+            "C: the controller step, the maps and mj_step in one call"
+            if runner is not None
+            else f"Python: {why}"
+        )
+        return runner
+
+    def _native_reason(self, controller: Any) -> str | None:
+        """Why the whole loop cannot run in C with ``controller``, or None."""
+        if not self.native_loop:
+            return "native_loop = False"
+        backend = getattr(controller, "backend", None)
+        if not callable(getattr(backend, "mujoco_loop", None)):
+            name = getattr(backend, "name", type(backend).__name__)
+            return f"the controller's backend {name!r} runs no loop with MuJoCo in C"
+        return None
+
+    def _functions(self) -> tuple[Any, Any]:
+        """The coordinate maps as CasADi functions (``to_mujoco(q, qdot, near) -> (qpos,
+        qvel[, ok])``, ``to_natural``)."""
+        maps = getattr(self, "_maps", None)
+        if maps is None:
+            maps = self._maps = self.coordinates.functions()
+        return maps
 
     def applied(self, u: Any) -> np.ndarray:
         """The inputs MuJoCo applies for the command ``u``: ``ctrl`` clamped to each
@@ -190,4 +349,13 @@ class MujocoPlant:
             "substeps": self.substeps,
             "unilateral_cables": self.unilateral_cables,
             "input_hold": "zero-order",
+            "loop": self._loop_taken(),
         }
+
+    def _loop_taken(self) -> str:
+        """Which loop the run being set up takes (:meth:`closed_loop` decides it for a plant
+        given to :func:`servoctc.simulate` itself; wrapped, the plant is stepped)."""
+        loop, self._loop = getattr(self, "_loop", None), None
+        if loop is None:
+            return "Python: stepped from Python (wrapped, or not given to simulate)"
+        return str(loop)

@@ -130,14 +130,15 @@ def simulate(
         if qd0 is not None
         else "desired start qd0 (defaulted to q0; pass qd0=...)",
     )
+    native = native_closed_loop(controller, plant)
+    if native is None:  # a real loop (sensor, actuators, disturbances) on the backend
+        native = native_real_loop(controller, plant, N)
+    # described after the choice of the loop (a MuJoCo plant says which loop runs)
     run_info = {"controller": controller.describe(), "plant": _describe(plant), **(info or {})}
     trace = Trace(model, plant_model, reference, np.arange(N + 1) * h, run_info)
     if controller.solver.reports_active_set:
         trace.counters["active_set_changes"] = 0
         trace.bounded = controller.solver.report_spec()
-    native = native_closed_loop(controller, plant)
-    if native is None:  # a real loop (sensor, actuators, disturbances) on the backend
-        native = native_real_loop(controller, plant, N)
     if native is not None:
         return _run_native(
             native, trace, controller, loop.desired, q, qdot, p_all, N, callback, limits
@@ -318,4 +319,5 @@ def _run_native(
     record = getattr(native, "loop_record", None)
     if callable(record):  # a real loop: the measured state and the applied input
         trace.record = record()
-    return finish_native(trace, controller, Z, iters, rows, fail, N, limits)
+    applied = getattr(native, "applied", None)  # a plant that may apply other inputs
+    return finish_native(trace, controller, Z, iters, rows, fail, N, limits, applied)

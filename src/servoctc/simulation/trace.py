@@ -30,17 +30,23 @@ def finish_native(
     fail: Any,
     N: int,
     limits: InputLimits | None = None,
+    applied: Any = None,
 ) -> SimulationResult:
     """Copy a backend's closed-loop arrays into ``trace``; the result, or the error with
     it, as the stepped loop would give them (input limits are checked on the input history: a run
     with ``on_violation="raise"`` stops at the first violating row, as it does step by
-    step)."""
+    step). ``applied(U)``: the inputs the plant applied for the rows of commands ``U``
+    (a plant with ``applied``, as the stepped loop records them); a failure with a
+    ``message`` is a plant's own (as its step would have raised it)."""
     model = controller.model
     n, l, h = model.n, model.l, controller.h
     k = rows
     trace.Qd[:k], trace.Yd[:k] = Z[:k, :n], Z[:k, n : 2 * n]
     trace.U[:k], trace.Lam[:k] = Z[1 : k + 1, 2 * n : 2 * n + l], Z[1 : k + 1, 2 * n + l :]
     trace.iters[:k] = iters[:k]
+    if applied is not None:
+        trace.Ua = np.full_like(trace.U, np.nan)
+        trace.Ua[:k] = applied(trace.U[:k])
 
     def count(solved: int, plant_steps: int) -> None:
         c = trace.counters
@@ -70,7 +76,7 @@ def finish_native(
         return trace.result(N + 1, "success", f"completed {N} steps of h = {h:g} s")
     if status.is_plant:
         count(k, k - 1)
-        err = plant_failure(status, k * h)
+        err = plant_failure(getattr(fail, "message", None) or status, k * h)
         err.result = trace.result(k, "failed", str(err))
         raise err
     count(k, k)

@@ -73,6 +73,9 @@ _TYPES: dict[str, tuple[Any, Any]] = {
     "unsigned long long": (c_ulonglong, None),
     "const double *": (c_void_p, np.float64),
     "const int *": (c_void_p, np.intc),
+    # an address given as an int, of memory owned elsewhere (MuJoCo's, a library's)
+    "void *": (c_void_p, None),
+    "double *": (c_void_p, None),
 }
 
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..base import ControllerSpec, PlantSpec, RealLoopSpec, native_methods
+from ..base import ControllerSpec, MujocoLoopSpec, PlantSpec, RealLoopSpec, native_methods
 from ._bind import (
     ClosedLoopBinding,
     ControllerBinding,
@@ -17,6 +17,7 @@ from ._bind import (
     simulate_real_batch,
 )
 from ._library import StepInfo
+from ._mujoco import MujocoLoopBinding
 
 __all__ = ["CompiledBackend", "CompilerWarning"]
 
@@ -46,6 +47,11 @@ class CompiledBackend:
     def closed_loop(self, cspec: ControllerSpec, pspec: PlantSpec) -> ClosedLoopBinding:
         """The whole loop of controller and plant in one call per chunk of rows."""
         return ClosedLoopBinding(cspec, pspec)
+
+    def mujoco_loop(self, cspec: ControllerSpec, spec: MujocoLoopSpec) -> MujocoLoopBinding:
+        """The whole loop of the controller and a MuJoCo plant (its maps generated as C,
+        ``mj_step`` called in the loop) in one call per chunk of rows."""
+        return MujocoLoopBinding(cspec, spec)
 
     def tracking_loop(self, pspec: PlantSpec) -> TrackingLoopBinding:
         """The stable inverse's tracking loop (feedforward and LQR gains as tables) with

@@ -1,0 +1,305 @@
+"""The closed loop with MuJoCo as the plant in one C call (``runtime/servoctc_mj.c``).
+
+A small library per MuJoCo plant, built and cached as every generated library is
+(:func:`~._toolchain.build_library`: the same compiler, flags and on-disk cache): the
+plant's two coordinate maps (CasADi code generation of its
+:class:`~servoctc.backends.MujocoLoopSpec` functions), the sizes, and the loop. The
+controller step is the controller's own compiled library's ``sv_ctrl_step`` and
+``mj_step`` the one of the libmujoco the ``mujoco`` package loaded, both called through
+their addresses (:data:`MJ_PARAMS`), so that the library needs neither MuJoCo's headers
+nor a second copy of the controller's code.
+
+Each row does what :meth:`servoctc.plants.MujocoPlant.step` does from Python, in the same
+order on the same memory: the same numbers. A row whose state the generated map cannot
+take (``ok`` = 0: a spatial body's frame far off a rotation, which the float map projects
+by the SVD) has its plant step taken by the plant in Python, and the loop goes on in C.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import threading
+from ctypes import c_long, c_void_p
+from dataclasses import dataclass
+from importlib import resources
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from ..._core.errors import SimulationError
+from ..._core.status import Status
+from ..._core.status import c_header as status_header
+from ..base import ControllerSpec, MujocoLoopSpec, step_structure
+from ._bind import address, ctrl_params
+from ._interface import HEADER, CStruct, Field
+from ._interface import c_header as interface_header
+from ._library import StepInfo, library_for
+from ._toolchain import build_library, find_compiler
+
+__all__ = ["MJ_MAP", "MJ_PARAMS", "MujocoLoopBinding", "mujoco_loop_sources"]
+
+#: ``fail.status`` of a row whose state the generated map cannot take (not a Status: the
+#: binding steps that row in Python and goes on), and of a map that reported an error
+MJ_MAP, MJ_MAP_ERROR = 100, 101
+
+MJ_PARAMS = CStruct(
+    "sv_mj_params",
+    "the closed loop with MuJoCo as the plant (sv_simulate_mujoco)",
+    (
+        Field("ctrl_step", "void *", "sv_ctrl_step of the controller's library"),
+        Field("ctrl", "void *", "its sv_ctrl_params"),
+        Field("mj_step", "void *", "libmujoco's mj_step(const mjModel *, mjData *)"),
+        Field("mj_model", "void *", "MuJoCo's mjModel (opt.timestep = h / substeps)"),
+        Field("mj_data", "void *", "its mjData"),
+        Field("qpos", "double *", "mjData's qpos, nq (rad, m, unit quaternions)"),
+        Field("qvel", "double *", "mjData's qvel, nv (rad/s, m/s)"),
+        Field("ctrl_in", "double *", "mjData's ctrl, nu = SV_L (the model's inputs)"),
+        Field("near", "double *", "the qpos the hinge angles are unwrapped next to, nq"),
+        Field("substeps", "int", "mj_step calls per control step"),
+    ),
+)
+
+
+class MjParams(ctypes.Structure):
+    """``sv_mj_params`` (fields: :data:`MJ_PARAMS`)."""
+
+    _fields_ = MJ_PARAMS.ctypes_fields()
+
+
+def _named(f: ca.Function, name: str, with_ok: bool) -> ca.Function:
+    """``f`` as an SX function named ``name`` with dense outputs; a map to MuJoCo gets the
+    input ``near`` (unread) if it has none and the output ``ok`` (1) if it has none."""
+    ins = [ca.SX.sym(f.name_in(i), f.sparsity_in(i)) for i in range(f.n_in())]
+    outs = list(f.call(ins))
+    if with_ok:
+        if len(ins) == 2:
+            ins.append(ca.SX.sym("near", outs[0].numel()))
+        if len(outs) == 2:
+            outs.append(ca.SX(1.0))
+    return ca.Function(name, ins, [ca.densify(o) for o in outs])
+
+
+def mujoco_loop_sources(cspec: ControllerSpec, spec: MujocoLoopSpec) -> dict[str, str]:
+    """The library's files: the runtime's headers, ``servoctc_mj_types.h``
+    (:data:`MJ_PARAMS`), ``servoctc_mj_model.h`` (sizes, the maps' declarations),
+    ``servoctc_gen_mjmap.c`` (the maps) and ``servoctc_mj.c`` (the loop)."""
+    md = cspec.model
+    to_mj = _named(spec.to_mujoco, "sv_map_mj", True)
+    to_nat = _named(spec.to_natural, "sv_map_nat", False)
+    cg = ca.CodeGenerator(
+        "servoctc_gen_mjmap", {"casadi_int": "long long int", "with_header": False}
+    )
+    cg.add(to_mj)
+    cg.add(to_nat)
+    fs = (to_mj, to_nat)
+
+    def most(attr: str) -> int:
+        return max(1, *(int(getattr(f, attr)()) for f in fs))
+
+    sizes = {
+        "SV_N": md.n,
+        "SV_L": md.l,
+        "SV_LG": md.l_g if md.outputs else md.l,
+        "SV_NZ": cspec.nz,
+        "SV_NQ": int(spec.qpos.size),
+        "SV_NV": int(spec.qvel.size),
+        "SV_NU": int(spec.ctrl.size),
+        "SV_MAP_SZ_ARG": most("sz_arg"),
+        "SV_MAP_SZ_RES": most("sz_res"),
+        "SV_MAP_SZ_IW": most("sz_iw"),
+        "SV_MAP_SZ_W": most("sz_w"),
+        "SV_MJ_MAP": MJ_MAP,
+        "SV_MJ_MAP_ERROR": MJ_MAP_ERROR,
+    }
+    decl = "int {}(const double **arg, double **res, sv_casadi_int *iw, double *w, int mem);"
+    model_h = "\n".join(
+        [
+            "/* Generated by servoctc for one MuJoCo plant; do not edit. */",
+            "#ifndef SERVOCTC_MJ_MODEL_H",
+            "#define SERVOCTC_MJ_MODEL_H",
+            *(f"#define {k} {v}" for k, v in sizes.items()),
+            "typedef long long int sv_casadi_int;",
+            decl.format("sv_map_mj"),
+            decl.format("sv_map_nat"),
+            "#endif",
+            "",
+        ]
+    )
+    types_h = "\n".join(
+        [
+            "/* Generated by servoctc from servoctc.backends.compiled._mujoco; do not edit. */",
+            "#ifndef SERVOCTC_MJ_TYPES_H",
+            "#define SERVOCTC_MJ_TYPES_H",
+            MJ_PARAMS.typedef(),
+            "#endif",
+            "",
+        ]
+    )
+    runtime = resources.files(__package__).joinpath("runtime", "servoctc_mj.c").read_text()
+    return {
+        "servoctc_status.h": status_header(),
+        HEADER: interface_header(),
+        "servoctc_mj_types.h": types_h,
+        "servoctc_mj_model.h": model_h,
+        "servoctc_gen_mjmap.c": cg.dump(),
+        "servoctc_mj.c": runtime,
+    }
+
+
+_LOCK = threading.Lock()
+_LOADED: dict[str, ctypes.CDLL] = {}
+#: the library of a plant's maps and sizes, by the maps' identity (they are kept here)
+_BY_MAPS: dict[tuple, tuple[Any, Any, ctypes.CDLL]] = {}
+
+
+def _loop_library(cspec: ControllerSpec, spec: MujocoLoopSpec) -> ctypes.CDLL:
+    """The library of ``spec``'s maps with ``cspec``'s sizes (generated, hashed and loaded
+    once per pair of map functions in a process; built once per machine)."""
+    md = cspec.model
+    sizes = (md.n, md.l, md.l_g, cspec.nz, spec.qpos.size, spec.qvel.size, spec.ctrl.size)
+    key = (id(spec.to_mujoco), id(spec.to_natural), sizes)
+    hit = _BY_MAPS.get(key)
+    if hit is not None and hit[0] is spec.to_mujoco and hit[1] is spec.to_natural:
+        return hit[2]
+    lib = _library(mujoco_loop_sources(cspec, spec))
+    if len(_BY_MAPS) > 64:
+        _BY_MAPS.clear()
+    _BY_MAPS[key] = (spec.to_mujoco, spec.to_natural, lib)
+    return lib
+
+
+def _library(sources: dict[str, str]) -> ctypes.CDLL:
+    cc = find_compiler()
+    if cc is None:
+        raise RuntimeError("the MuJoCo loop needs a C compiler (the compiled backend has one)")
+    mains = tuple(k for k in sorted(sources) if k.endswith(".c"))
+    with _LOCK:
+        info = build_library(sources, cc, mains)
+        lib = _LOADED.get(info.key)
+        if lib is None:
+            lib = ctypes.CDLL(str(info.path))
+            fn = lib.sv_simulate_mujoco
+            fn.argtypes = [c_void_p, c_long, c_long, c_long, *([c_void_p] * 9)]
+            fn.restype = c_long
+            _LOADED[info.key] = lib
+    return lib
+
+
+@dataclass
+class _Failure:
+    """What a failed row reports to :func:`servoctc.simulation.trace.finish_native` (the
+    fields of ``sv_step_info``, and the plant's own message for a plant failure)."""
+
+    status: int
+    iterations: int
+    residual: float
+    residual0: float
+    active_changes: int
+    message: str | None = None
+
+
+#: the plant's message for a failed plant step, by status (as MujocoPlant.step says it)
+_PLANT_MESSAGE = {
+    int(Status.PLANT_NONFINITE): "the MuJoCo plant's state is not finite",
+    MJ_MAP_ERROR: "the MuJoCo plant's generated coordinate map reported an error",
+}
+
+
+class MujocoLoopBinding:
+    """``sv_simulate_mujoco`` for one controller and one MuJoCo plant: :meth:`run` as
+    :class:`~._bind.ClosedLoopBinding`'s; :attr:`times` (rows x 3, when
+    :meth:`record_times` was called) the seconds of ``mj_step``, of the two maps and of
+    the whole row (controller and plant step) per row (NaN where not run); :meth:`applied`
+    the inputs MuJoCo applied."""
+
+    def __init__(self, cspec: ControllerSpec, spec: MujocoLoopSpec) -> None:
+        self.cspec, self.spec = cspec, spec
+        for a in (spec.qpos, spec.qvel, spec.ctrl, spec.near):
+            if not (a.flags.c_contiguous and a.dtype == float):
+                raise TypeError("MuJoCo loop: MjData's arrays must be C-contiguous float64")
+        if spec.ctrl.size != cspec.model.l:
+            raise ValueError(
+                f"MuJoCo loop: MuJoCo has {spec.ctrl.size} actuators, the model "
+                f"{cspec.model.l} inputs"
+            )
+        ctrl_lib = library_for(cspec.model, structure=step_structure(cspec))
+        self.lib = _loop_library(cspec, spec)
+        self._keep: list = [ctrl_lib]
+        self.cparams = ctrl_params(cspec, self._keep)
+        values = MJ_PARAMS.complete(
+            {
+                "ctrl_step": ctypes.cast(ctrl_lib.ctrl_step, c_void_p).value,
+                "ctrl": address(self.cparams),
+                "mj_step": spec.mj_step,
+                "mj_model": spec.model,
+                "mj_data": spec.data,
+                "qpos": spec.qpos.ctypes.data,
+                "qvel": spec.qvel.ctypes.data,
+                "ctrl_in": spec.ctrl.ctypes.data,
+                "near": spec.near.ctypes.data,
+                "substeps": spec.substeps,
+            }
+        )
+        self.params = MjParams(**values)
+        self.info = StepInfo()
+        self.active_changes = 0
+        self.times: np.ndarray | None = None
+        self._record = False
+
+    def record_times(self, on: bool = True) -> None:
+        """Record the seconds of ``mj_step``, of the maps and of each row in :attr:`times`."""
+        self._record = bool(on)
+
+    def applied(self, U: np.ndarray) -> np.ndarray:
+        return self.spec.applied(U)
+
+    def run(self, i0, i1, N, p_all, Q, Qdot, Z, iters, resid, tstep):
+        """Rows ``i0 <= i < i1``; returns ``(rows completed, None or the failure)``."""
+        for a in (p_all, Q, Qdot, Z, resid, tstep):
+            if not (a.flags.c_contiguous and a.dtype == float):
+                raise TypeError("compiled closed loop: arrays must be C-contiguous float64")
+        if not (iters.flags.c_contiguous and iters.dtype == np.intc):
+            raise TypeError("compiled closed loop: iteration counts must be C-contiguous intc")
+        if self._record and (self.times is None or self.times.shape[0] != N + 1):
+            self.times = np.full((N + 1, 3), np.nan)
+        times = self.times.ctypes.data if self._record and self.times is not None else None
+        n, l = self.cspec.model.n, self.cspec.model.l
+        h = self.cspec.h
+        i, info = i0, self.info
+        while True:
+            done = int(
+                self.lib.sv_simulate_mujoco(
+                    address(self.params),
+                    i,
+                    i1,
+                    N,
+                    *(a.ctypes.data for a in (p_all, Q, Qdot, Z, iters, resid, tstep)),
+                    times,
+                    address(info),
+                )
+            )
+            self.active_changes += info.active_changes
+            if info.status != MJ_MAP:
+                break
+            r = done - 1  # its controller step done; its plant step in Python
+            u = Z[r + 1, 2 * n : 2 * n + l]
+            try:
+                Q[r + 1], Qdot[r + 1] = self.spec.python_step(Q[r], Qdot[r], u, h)
+            except SimulationError as exc:
+                return done, _Failure(int(Status.PLANT_NONFINITE), 0, np.nan, np.nan, 0, str(exc))
+            if done >= i1:
+                return done, None
+            i = done
+        status = int(info.status)
+        if status == Status.OK:
+            return done, None
+        message = _PLANT_MESSAGE.get(status)  # a plant failure (the controller's are Status)
+        return done, _Failure(
+            int(Status.PLANT_NONFINITE) if message else status,
+            int(info.iterations),
+            float(info.residual),
+            float(info.residual0),
+            int(info.active_changes),
+            message,
+        )
