@@ -10,7 +10,8 @@ The controller is the compiled one in every row; the plants:
 * ``baumgarte, stepped``: the same plant stepped from Python (as any other plant is);
 * ``mujoco, bilateral cables``: :class:`servoctc.plants.MujocoPlant` (RK4) with cables
   that may push, as the Baumgarte plant's: the same problem (``max |dq|`` against the
-  first row), stepped from Python;
+  first row), the whole loop in C (controller, generated maps, ``mj_step``);
+* ``mujoco, stepped``: the same plant stepped from Python (``native_loop = False``);
 * ``mujoco, unilateral cables``: real cables (``ctrlrange >= 0``): from t = 4 s, where the
   paper's controller commands negative tensions, another trajectory (the spatial
   scenario's cables never go slack: the same trajectory).
@@ -77,12 +78,15 @@ if __name__ == "__main__":
     case = paper_scenario() if args.scenario == "paper" else acroboter_spatial.scenario()
     bg = case.plant()
     mj = MujocoPlant(case.model, unilateral_cables=False)
+    mj_stepped = MujocoPlant(case.model, unilateral_cables=False)
+    mj_stepped.native_loop = False
     mj_uni = MujocoPlant(case.model)
     _, ref = run(case, bg, 1)  # compile and warm up
     rows = [
         ("baumgarte, whole loop in C", bg, bg),
         ("baumgarte, stepped", Stepped(bg), bg),
         ("mujoco, bilateral cables", mj, mj),
+        ("mujoco, stepped", mj_stepped, mj_stepped),
         ("mujoco, unilateral cables", mj_uni, mj_uni),
     ]
     steps = round(case.t_final / case.h)

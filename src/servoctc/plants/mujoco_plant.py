@@ -46,6 +46,7 @@ from .._core.bounds import WORK_BOUNDS
 from .._core.errors import ConfigError, SimulationError
 from .._core.validate import integer
 from ..backends import MujocoLoopSpec
+from ..backends.compiled import CompilerError
 from ..model import Model
 from .mjcf import MjcfExport, to_mjcf
 
@@ -277,9 +278,13 @@ class MujocoPlant:
                 python_step=self.step,
                 applied=self.applied,
             )
-            runner = controller.backend.mujoco_loop(controller.spec, spec)
-            runner.record_times(self.record_loop_times)
-            self.loop_runner = runner
+            try:
+                runner = controller.backend.mujoco_loop(controller.spec, spec)
+            except (CompilerError, OSError) as exc:  # not built or not loadable: said
+                why = f"the C loop's library could not be built or loaded ({exc})"
+            else:
+                runner.record_times(self.record_loop_times)
+                self.loop_runner = runner
         self._loop = (
             "C: the controller step, the maps and mj_step in one call"
             if runner is not None
