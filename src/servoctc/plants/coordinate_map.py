@@ -199,6 +199,10 @@ class Frame:
     binv: tuple[tuple[float, float, float], ...] = ()
 
 
+#: CoordinateMap.functions() by map (its frames and MuJoCo addresses)
+_FUNCTIONS: dict[tuple, tuple[ca.Function, ca.Function]] = {}
+
+
 @dataclass(frozen=True)
 class CoordinateMap:
     """Natural coordinates ``q, qdot`` <-> MuJoCo's ``qpos, qvel``.
@@ -375,7 +379,21 @@ class CoordinateMap:
         the constraints), where the caller maps with the float form instead. The same
         operations as the float map in the same order: they agree with it bit for bit but
         for the sign of a zero (CasADi folds ``0 * x`` to ``0``, and ``if_else`` adds a
-        ``+0``)."""
+        ``+0``). Built once per map (frames and addresses) in a process."""
+        key = (
+            self.n,
+            self.frames,
+            tuple(sorted(self._adr.items())),
+            tuple(sorted(self._vadr.items())),
+        )
+        hit = _FUNCTIONS.get(key)
+        if hit is None:
+            if len(_FUNCTIONS) > 64:
+                _FUNCTIONS.clear()
+            hit = _FUNCTIONS[key] = self._build_functions()
+        return hit
+
+    def _build_functions(self) -> tuple[ca.Function, ca.Function]:
         _, _, nq, nv = self._layout()
         q, qd = ca.SX.sym("q", self.n), ca.SX.sym("qdot", self.n)
         near = ca.SX.sym("near", nq)
