@@ -113,9 +113,7 @@ def test_backends_and_finite_difference_jacobian_agree(spatial_runs):
     """VM, compiled (first build: tens of seconds) and the finite-difference Jacobian."""
     case, runs = spatial_runs
     runs = dict(runs)
-    runs["vm_fd"] = case.replace(
-        backend="vm", solver=Newton(jacobian="finite-difference")
-    ).run()
+    runs["vm_fd"] = case.replace(backend="vm", solver=Newton(jacobian="finite-difference")).run()
     if servoctc.backends.compiled.compiler_available():
         runs["compiled"] = case.run()
         assert runs["compiled"].info["controller"]["backend"] == "compiled"

@@ -271,3 +271,24 @@ def test_the_libmujoco_found_is_the_one_the_bindings_loaded():
         None,
         "MuJoCo's header /nonexistent/mujoco/include/mujoco/mujoco.h is absent",
     )
+
+
+def test_a_map_without_a_generated_form_steps_with_the_float_map(monkeypatch):
+    """A kind of frame written for floats only (its ``functions()`` fails): the plant maps
+    with the float form from Python, the result says why, the numbers are the same."""
+    from servoctc.plants.coordinate_map import CoordinateMap
+
+    s = paper_scenario()
+    ref, _, _ = _run(s, MujocoPlant(s.model))
+
+    def floats_only(self):
+        raise TypeError("must be real number, not SX")
+
+    monkeypatch.setattr(CoordinateMap, "functions", floats_only)
+    plant = MujocoPlant(s.model)
+    assert plant._to_mj is None
+    res, _, _ = _run(s, plant)
+    assert res.info["plant"]["loop"] == (
+        "Python: the coordinate map has no generated form (must be real number, not SX)"
+    )
+    _same(res, ref)

@@ -210,15 +210,21 @@ class MujocoPlant:
         self._views = (d.qpos, d.qvel, d.ctrl)
         self._mj_step = mujoco.mj_step
         # the maps generated from the map's code, bound to MjData's qpos and qvel
-        self._maps = self.coordinates.functions()
         self._near = np.array(m.qpos0, dtype=float)  # not read by the exported model's map
         self._q, self._qd, self._qo, self._qdo = (np.zeros(model.n) for _ in range(4))
         self._ok = np.ones(1)
-        to_mj, to_nat = self._maps
-        self._to_mj = BoundFunction(
-            to_mj, [self._q, self._qd, self._near], [d.qpos, d.qvel, self._ok]
-        )
-        self._to_nat = BoundFunction(to_nat, [d.qpos, d.qvel], [self._qo, self._qdo])
+        self._to_mj: BoundFunction | None = None
+        self._to_nat: BoundFunction | None = None
+        try:
+            self._maps = self.coordinates.functions()
+        except Exception:  # a kind of frame written for floats only: the float map
+            self._maps = None  # (closed_loop says why there is no C loop)
+        else:
+            to_mj, to_nat = self._maps
+            self._to_mj = BoundFunction(
+                to_mj, [self._q, self._qd, self._near], [d.qpos, d.qvel, self._ok]
+            )
+            self._to_nat = BoundFunction(to_nat, [d.qpos, d.qvel], [self._qo, self._qdo])
 
     @property
     def version(self) -> str:
@@ -234,15 +240,19 @@ class MujocoPlant:
             m.opt.timestep = h / self.substeps
             self._h = h
         qpos, qvel, ctrl = self._views
-        self._q[:], self._qd[:] = q, qdot
-        self._to_mj.trigger()  # qpos, qvel of q, qdot
-        if not self._ok[0]:  # a frame far off a rotation: the float map's SVD
-            qpos[:], qvel[:] = self.coordinates.to_mujoco(q, qdot)
+        to_mj, to_nat = self._to_mj, self._to_nat
+        if to_mj is not None:
+            self._q[:], self._qd[:] = q, qdot
+            to_mj.trigger()  # qpos, qvel of q, qdot
+        if to_mj is None or not self._ok[0]:  # the float map (a frame far off a rotation:
+            qpos[:], qvel[:] = self.coordinates.to_mujoco(q, qdot)  # its SVD)
         ctrl[:] = u
         self._mj_step(m, self.mj_data, self.substeps)
         if not math.isfinite(float(qpos.sum() + qvel.sum())):
             raise SimulationError("the MuJoCo plant's state is not finite", t=float("nan"))
-        self._to_nat.trigger()
+        if to_nat is None:
+            return self.coordinates.from_mujoco(qpos, qvel)
+        to_nat.trigger()
         return self._qo.copy(), self._qdo.copy()
 
     def closed_loop(self, controller: Any) -> Any:
