@@ -127,6 +127,11 @@ def test_the_clamped_cables_are_recorded_as_by_the_python_loop():
     assert clamped.any()
     assert np.all(rc.u_applied[clamped] == 0.0) and np.all(rc.u[clamped] < 0.0)
     _same(rc, rp)
+    # in chunks (a progress callback): the same
+    calls: list[int] = []
+    rk, _, _ = _run(s, MujocoPlant(s.model), callback=lambda i, N: calls.append(i))
+    assert len(calls) > 50
+    _same(rk, rc)
 
 
 def _package_file(package: str, relative: str) -> Path:
