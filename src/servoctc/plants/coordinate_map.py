@@ -424,8 +424,8 @@ class CoordinateMap:
 
 
 # -- spatial bodies: natural coordinates <-> pose and twist --------------------------------
-# plain floats and nested lists: these run every plant step, on a few numbers (numpy's
-# per-call overhead would be most of a MuJoCo step)
+# nested lists of scalars (floats, or CasADi SX for the generated form): the same code
+# gives both; the helpers use only + and *, the rest goes through ``ops``
 Mat3 = list[list[float]]
 Vec3 = list[float]
 
