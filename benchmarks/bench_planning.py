@@ -40,7 +40,7 @@ def run(case: str, dts: list[float]) -> list[dict]:
     rows = []
     for dt in dts:
         t0 = time.perf_counter()
-        r = plan(sc, PlanOptions(dt=dt))
+        r = plan(sc, PlanOptions(dt=dt, reserve=0.0, check=False))  # the transcription alone
         total = time.perf_counter() - t0
         stages: dict[str, dict] = {}
         for s in r.solves:  # the free stage may run twice (from the smoothstep, the line)

@@ -76,6 +76,8 @@ max_abs = { F = 4.0 }
 """
 
 M, D, F = 2.0, 0.5, 4.0  # kg, m, N
+#: the transcription alone: no reserve, no closed-loop check
+RAW = {"reserve": 0.0, "check": False}
 T_BANG = 2 * math.sqrt(D * M / F)  # 1 s
 
 
@@ -117,7 +119,7 @@ def test_the_scaled_smoothstep_of_a_mass_is_its_quintic_at_the_force_limit(mass)
 
 @pytest.mark.parametrize("N", [4, 10, 20, 5, 11, 21, 41])
 def test_a_mass_under_a_force_limit_moves_bang_bang_in_2_sqrt_dm_over_f(mass, N):
-    opts = PlanOptions(steps=N, smoothness=0.0, polish=False, tol=1e-10)
+    opts = PlanOptions(steps=N, smoothness=0.0, polish=False, tol=1e-10, **RAW)
     r = plan(mass, opts)
     assert r.move_time_s == pytest.approx(_bang_bang_time(N), rel=1e-7)
     # the discretisation error: 0 for an even N, about 1 / (2 N^2) for an odd N
@@ -133,7 +135,7 @@ def test_a_mass_under_a_force_limit_moves_bang_bang_in_2_sqrt_dm_over_f(mass, N)
 def test_the_odd_step_error_converges_at_second_order(mass):
     errs = []
     for N in (5, 11, 23):
-        r = plan(mass, PlanOptions(steps=N, smoothness=0.0, polish=False, tol=1e-10))
+        r = plan(mass, PlanOptions(steps=N, smoothness=0.0, polish=False, tol=1e-10, **RAW))
         errs.append(r.move_time_s - T_BANG)
     rates = [math.log(errs[k] / errs[k + 1]) / math.log((2 * k + 11) / (2 * k + 5)) for k in (0,)]
     assert errs[0] > errs[1] > errs[2] > 0
@@ -142,8 +144,8 @@ def test_the_odd_step_error_converges_at_second_order(mass):
 
 
 def test_the_free_path_of_one_output_is_its_line(mass):
-    a = plan(mass, PlanOptions(steps=10, smoothness=0.0, polish=False, path="line"))
-    b = plan(mass, PlanOptions(steps=10, smoothness=0.0, polish=False, path="free"))
+    a = plan(mass, PlanOptions(steps=10, smoothness=0.0, polish=False, path="line", **RAW))
+    b = plan(mass, PlanOptions(steps=10, smoothness=0.0, polish=False, path="free", **RAW))
     assert a.move_time_s == pytest.approx(b.move_time_s, rel=1e-8)
 
 
@@ -155,6 +157,11 @@ def test_plan_options_reject_bad_values():
         ({"steps": 1}, "steps"),
         ({"polish": 1}, "polish"),
         ({"reserve": -2.0}, "reserve"),
+        ({"reserve": "some"}, "reserve='some' is invalid"),
+        ({"reserve": "auto", "check": False}, "needs the closed-loop check"),
+        ({"reserve_rounds": 0}, "reserve_rounds"),
+        ({"check_tol": -0.1}, "check_tol"),
+        ({"check": "yes"}, "check"),
     ]:
         with pytest.raises(ConfigError, match=msg):
             PlanOptions(**kw)
@@ -250,6 +257,70 @@ def test_the_paper_plan_closed_loop_keeps_every_cable_above_t_min_less_half_a_ne
     assert bounded.u[:, cab].min() >= 5.0 - 1e-6
 
 
+@pytest.fixture(scope="module")
+def paper_auto(paper):
+    """The default plan: the reserve found by the closed-loop check."""
+    return plan(paper, PlanOptions())
+
+
+@pytest.mark.slow
+def test_the_auto_reserve_raises_the_reserve_of_the_limit_the_closed_loop_passes(paper, paper_auto):
+    """Round 1 (no reserve) dips to 3.742 N on F_3 (0.758 N below T_min - 0.5 N, the
+    closed loop's feedback on top of the plan's 5 N); round 2 plans F_3 that excess plus
+    the 0.25 N margin inside T_min and passes; the move time stays the free-time plan's
+    0.52 s, below the bisected smoothstep's 0.5827 s."""
+    r = paper_auto
+    assert [rd["round"] for rd in r.rounds] == [1, 2]
+    first, second = (rd["closed_loop"] for rd in r.rounds)
+    assert not first["passed"] and second["passed"]
+    assert first["min_cable_tension"]["F_3"] == pytest.approx(3.7422, abs=1e-3)
+    excess = first["limits"]["F_3"]["lower"]["excess"]
+    assert excess == pytest.approx((5.0 - 0.5) - first["min_cable_tension"]["F_3"], abs=1e-12)
+    # only F_3 passed its limit: only F_3 gets a reserve, its excess plus the margin
+    assert r.rounds[1]["reserve"] == {
+        "F_1": {"lower": 0.0},
+        "F_2": {"lower": 0.0},
+        "F_3": {"lower": pytest.approx(excess + 0.25, abs=1e-12)},
+    }
+    assert r.reserve() == r.rounds[1]["reserve"]
+    md = paper.model
+    cab = [md.input_names.index(c) for c in md.unilateral_inputs]
+    k3 = md.input_names.index("F_3")
+    assert r.lower[k3] == pytest.approx(5.0 + excess + 0.25, abs=1e-12)
+    assert r.u[1:, k3].min() >= r.lower[k3] - 1e-7  # planned inside the reserve
+    cl = r.closed_loop
+    assert cl is not None and cl.passed and cl.status == "success"
+    assert min(cl.min_cable_tension.values()) >= 5.0 - 0.5
+    assert cl.min_cable_tension["F_3"] == pytest.approx(4.7546, abs=1e-3)
+    assert r.move_time_s == pytest.approx(0.52, abs=1e-12)
+    assert r.move_time_s <= r.smoothstep.move_time_s
+    assert "holds after 2 round(s)" in r.reserve_note
+    # the check is the written scenario run with the paper's controller, independently
+    res = _paper_controller(scenario_to_toml(planned_spec(paper, r))).run()
+    assert res.status == "success"
+    assert res.u[:, cab].min() == pytest.approx(min(cl.min_cable_tension.values()), abs=1e-9)
+    d = r.to_dict()
+    assert d["reserve_mode"] == "auto" and len(d["rounds"]) == 2
+    assert d["closed_loop"]["passed"] and d["closed_loop"]["servo_error_max"]["z_SU"] < 0.03
+    assert json.loads(json.dumps(d)) == json.loads(json.dumps(d))  # JSON as it is
+
+
+@pytest.mark.slow
+def test_the_auto_reserve_stops_after_its_rounds_and_says_so(paper, paper_auto):
+    """One round allowed: the plan without reserve is kept, its failed check recorded."""
+    r = plan(paper, PlanOptions(reserve_rounds=1))
+    assert len(r.rounds) == 1 and not r.closed_loop.passed
+    assert "still fails after 1 rounds" in r.reserve_note
+    assert r.reserve()["F_3"]["lower"] == 0.0
+    assert r.closed_loop.to_dict() == paper_auto.rounds[0]["closed_loop"] | {
+        "wall_time_s": r.closed_loop.wall_time_s
+    }
+    # a fixed reserve plans once and checks once
+    z = plan(paper, PlanOptions(reserve=0.0))
+    assert len(z.rounds) == 1 and "fixed reserve" in z.reserve_note
+    assert np.array_equal(z.u, r.u)
+
+
 def load_scenario_text(text: str):
     return build_scenario(LoadedSpec(validate_spec(tomllib.loads(text)), None, "plan"))
 
@@ -262,6 +333,10 @@ def test_servoctc_plan_writes_a_scenario_that_servoctc_run_runs(tmp_path):
     assert {p.name for p in out.iterdir()} == {"scenario.toml", "plan.csv", "plan.json", "plan.png"}
     js = json.loads((out / "plan.json").read_text())
     assert js["status"] == "Solve_Succeeded" and js["iterations"] > 0
+    # the default reserve is auto: two rounds, the closed loop's lowest cable >= 4.5 N
+    assert js["reserve_mode"] == "auto" and [rd["round"] for rd in js["rounds"]] == [1, 2]
+    assert js["closed_loop"]["passed"] and js["reserve"]["F_3"]["lower"] > 0.75
+    assert min(js["closed_loop"]["min_cable_tension"].values()) >= 4.5
     assert js["move_time_s"] <= js["smoothstep"]["move_time_s"]
     assert "F_3" in js["active_limits"]
     spec = tomllib.loads((out / "scenario.toml").read_text())
@@ -289,6 +364,10 @@ def test_plan_errors_are_one_line_with_exit_codes(tmp_path, capsys, mass_file):
     assert "static balance at the start of the move needs F_3 = 47.0204" in err
     assert err.count("\n") == 1 and not (tmp_path / "o").exists()
     # a force too weak for the move: no smoothstep meets the limit, a failed solve (exit 1)
+    for bad in (["--reserve", "much"], ["--reserve", "-1"], ["--no-check"]):
+        assert main(["plan", str(mass_file), "--out", str(tmp_path / "o"), *bad]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and ("--reserve" in err or "--no-check" in err)
     args = ["--set", "input_limits.max_abs.F=1e-9", "--out", str(tmp_path / "o")]
     assert main(["plan", str(mass_file), *args]) == 1
     err = capsys.readouterr().err
@@ -298,4 +377,4 @@ def test_plan_errors_are_one_line_with_exit_codes(tmp_path, capsys, mass_file):
 def test_a_force_too_weak_for_any_smoothstep_is_a_convergence_error(mass):
     sc = mass.replace(limits=type(mass.limits)(max_abs={"F": 1e-9}))
     with pytest.raises(ConvergenceError, match="no smoothstep of up to 256 s"):
-        plan(sc, PlanOptions(steps=4))
+        plan(sc, PlanOptions(steps=4, **RAW))

@@ -35,6 +35,19 @@ def _named(values: list[str] | None, option: str) -> dict[str, float] | None:
     return out
 
 
+def _reserve(value: str | None) -> float | str | None:
+    """``--reserve``: a number of newtons >= 0 or ``auto``."""
+    if value is None or value == "auto":
+        return value
+    try:
+        x = float(value)
+    except ValueError:
+        x = float("nan")
+    if not x >= 0 or x == float("inf"):
+        raise typer.BadParameter(f"{value!r} is invalid; expected a number >= 0 (N) or auto")
+    return x
+
+
 @app.command()
 def plan(
     out: Annotated[
@@ -104,15 +117,24 @@ def plan(
         ),
     ] = None,
     reserve: Annotated[
-        float | None,
+        str | None,
         typer.Option(
             "--reserve",
-            min=0.0,
-            help="Plan this far (N) inside every [input_limits] limit, for the feedback "
-            "(default 0).",
+            metavar="N|auto",
+            callback=_reserve,
+            help="Plan this far (N) inside every [input_limits] limit, for the feedback; "
+            "auto (default): raised per limit, round by round, until the plan's closed loop "
+            "(the paper's controller) keeps every limit to 0.5 N (--reserve 0: none).",
             show_default=False,
         ),
     ] = None,
+    no_check: Annotated[
+        bool,
+        typer.Option(
+            "--no-check",
+            help="No closed-loop check (needs a reserve in N, e.g. --reserve 0).",
+        ),
+    ] = False,
     time_slack: Annotated[
         float | None,
         typer.Option(
@@ -155,9 +177,15 @@ def plan(
         "reserve": reserve,
         "time_slack": time_slack,
     }
+    if no_check and reserve in (None, "auto"):
+        raise typer.BadParameter(
+            "the auto reserve needs the closed-loop check; give --reserve N with --no-check",
+            param_hint="'--no-check'",
+        )
     opts = PlanOptions(
         path=path.value,
         polish=not no_polish,
+        check=not no_check,
         **{k: val for k, val in given.items() if val is not None},
     )
     starts, ends = _named(start, "--start"), _named(end, "--end")
@@ -184,4 +212,32 @@ def _print(res, paths) -> None:
         for side, a in sides.items():
             iv = ", ".join(f"[{x:.3g}, {y:.3g}]" for x, y in a["intervals"])
             typer.echo(f"  {name} at its {side} limit {a['limit']:.4g} N ({a['source']}): {iv} s")
+    for rd in d["rounds"]:
+        reserve = ", ".join(
+            f"{name} {side} {r:.3g}"
+            for name, sides in rd["reserve"].items()
+            for side, r in sides.items()
+            if r
+        )
+        cl = rd["closed_loop"]
+        verdict = "" if cl is None else _verdict(cl)
+        typer.echo(
+            f"  round {rd['round']}: reserve {reserve or 'none'} (N); move in "
+            f"{rd['move_time_s']:.4g} s{verdict}"
+        )
+    if d["reserve_note"]:
+        typer.echo(f"  {d['reserve_note']}")
     typer.echo(f"  wrote {paths['scenario']}, {paths['csv']} and {paths['json']}")
+
+
+def _verdict(cl: dict) -> str:
+    """The closed-loop check of a round, in a few words."""
+    cables = ", ".join(f"{c} {x:.4g}" for c, x in cl["min_cable_tension"].items())
+    text = f"; closed loop {'holds' if cl['passed'] else 'fails'}"
+    if cl["status"] != "success":
+        text += f" ({cl['status']}: {cl['message']})"
+    if cables:
+        text += f", lowest cables {cables} N"
+    if cl["worst_excess_N"] is not None and cl["worst_excess_N"] > 0:
+        text += f", {cl['worst_excess_N']:.3g} N beyond a limit and its {cl['tol_N']:g}-N tolerance"
+    return text

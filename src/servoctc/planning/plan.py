@@ -22,7 +22,20 @@ r"""``plan(scenario)``: the fastest feasible rest-to-rest move of a scenario's t
    rows are those the scenario's controller solves at its steps, so the controller's
    ideal feedforward of the written reference is the plan (every limit met to round-off).
    ``reserve`` (N) plans that far inside the scenario's own limits, for the feedback.
-5. **The result** (:class:`PlanResult`): the rows, the move time, the active limits and
+5. **The closed-loop check** (``check``, default on;
+   :mod:`~servoctc.planning.closed_loop`): the written scenario run with the paper's
+   controller (Newton, no bounds); per limit of ``[input_limits]`` the closed loop's
+   extreme input and its excess beyond the limit widened by ``check_tol`` (0.5 N).
+6. **The reserve's rounds** (``reserve="auto"``, the default). Round 1 plans with no
+   reserve and checks. While the check fails, the reserve of each limit the closed loop
+   passes is raised by its excess plus ``reserve_margin`` (0.25 N), and the move is
+   planned again from the same smoothstep (stages 3-5). The rounds stop when the check
+   holds, after ``reserve_rounds`` (4) plans, when a round does not reduce the largest
+   excess, or when a round cannot plan (no room between the limits, IPOPT fails); the
+   plan kept is the one with the smallest largest excess, and
+   :attr:`PlanResult.reserve_note` says which and why. A number (``reserve=2.0``, ``0``)
+   plans once with that reserve on every limit (and checks, unless ``check=False``).
+7. **The result** (:class:`PlanResult`): the rows, the move time, the active limits and
    their intervals, IPOPT's status and iterations; :meth:`PlanResult.trajectory` is
    ``p(t)`` as ``kind = "table"`` profiles (C2 quintic Hermite pieces through the rows:
    values ``g(q_i)``, rates and accelerations by central differences, zero at both
@@ -44,6 +57,7 @@ import numpy as np
 
 from .._core import validate as v
 from .._core.errors import ConfigError, ConvergenceError
+from .closed_loop import CHECK_TOL, ClosedLoopCheck, Schedule, closed_loop_check
 from .task import MoveTask, SmoothstepFit, move_task, smoothstep_inverse, smoothstep_time
 from .transcription import PATHS, Transcription, TranscriptionResult, input_scales
 
@@ -93,9 +107,20 @@ class PlanOptions:
     time_slack : float
         The polish's move time may exceed the free-time minimum by this fraction (then
         rounded up to whole steps), room for smoother inputs.
-    reserve : float
+    reserve : float or "auto"
         Plan this far (N) inside every limit of ``[input_limits]`` (not the smoothstep's
-        peaks), for the closed loop's feedback.
+        peaks), for the closed loop's feedback; ``"auto"`` (the default): found by the
+        closed-loop check, per limit (module docstring, 6.).
+    reserve_margin : float
+        With ``reserve="auto"``: the reserve of a limit the closed loop passes is raised
+        by its excess plus this, N.
+    reserve_rounds : int
+        With ``reserve="auto"``: at most this many plans.
+    check : bool
+        Run the closed-loop check after the plan (:mod:`~servoctc.planning.closed_loop`);
+        ``reserve="auto"`` needs it.
+    check_tol : float
+        The closed loop may pass a limit by this much, N.
     """
 
     dt: float = 0.02
@@ -109,7 +134,11 @@ class PlanOptions:
     max_iter: int = 3000
     polish: bool = True
     time_slack: float = 0.05
-    reserve: float = 0.0
+    reserve: float | str = "auto"
+    reserve_margin: float = 0.25
+    reserve_rounds: int = 4
+    check: bool = True
+    check_tol: float = CHECK_TOL
 
     def __post_init__(self) -> None:
         o = "PlanOptions"
@@ -139,11 +168,34 @@ class PlanOptions:
         object.__setattr__(
             self, "max_iter", v.integer(o, "max_iter", self.max_iter, 1, error=ConfigError)
         )
-        if not isinstance(self.polish, bool):
-            raise ConfigError(f"{o}: polish={self.polish!r} is invalid; expected true or false")
-        for key in ("time_slack", "reserve", "path_margin"):
+        for key in ("polish", "check"):
+            if not isinstance(getattr(self, key), bool):
+                raise ConfigError(
+                    f"{o}: {key}={getattr(self, key)!r} is invalid; expected true or false"
+                )
+        if isinstance(self.reserve, str):
+            if self.reserve != "auto":
+                raise ConfigError(
+                    f"{o}: reserve={self.reserve!r} is invalid; expected a number >= 0 (N) "
+                    'or "auto"'
+                )
+            if not self.check:
+                raise ConfigError(
+                    f'{o}: reserve="auto" needs the closed-loop check; check=False goes with '
+                    "a reserve in N"
+                )
+        else:
+            object.__setattr__(
+                self, "reserve", v.non_negative(o, "reserve", self.reserve, error=ConfigError)
+            )
+        for key in ("time_slack", "path_margin", "reserve_margin", "check_tol"):
             val = v.non_negative(o, key, getattr(self, key), error=ConfigError)
             object.__setattr__(self, key, val)
+        object.__setattr__(
+            self,
+            "reserve_rounds",
+            v.integer(o, "reserve_rounds", self.reserve_rounds, 1, error=ConfigError),
+        )
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -163,6 +215,34 @@ def _intervals(mask: np.ndarray, t: np.ndarray, h: float) -> list[list[float]]:
             i = j + 1
         else:
             i += 1
+    return out
+
+
+def _trajectory(
+    task: MoveTask, path: str, t: np.ndarray, P: np.ndarray, h: float, t0: float
+) -> dict[str, Any]:
+    """:meth:`PlanResult.trajectory` of the rows ``t``, ``P`` (step ``h``)."""
+    rate = np.zeros_like(P)
+    accel = np.zeros_like(P)
+    rate[1:-1] = (P[2:] - P[:-2]) / (2 * h)
+    accel[1:-1] = (P[2:] - 2 * P[1:-1] + P[:-2]) / h**2
+    times = (t0 + t).tolist()
+    out: dict[str, Any] = {}
+    for k, name in enumerate(task.model.output_names):
+        col = P[:, k]
+        if task.start[k] == task.end[k] and path == "free":
+            out[name] = float(task.start[k])  # held by the plan (to round-off)
+            continue
+        if np.all(col == col[0]):
+            out[name] = float(col[0])
+            continue
+        out[name] = {
+            "kind": "table",
+            "t": times,
+            "value": col.tolist(),
+            "rate": rate[:, k].tolist(),
+            "accel": accel[:, k].tolist(),
+        }
     return out
 
 
@@ -192,6 +272,12 @@ class PlanResult:
     solves: tuple[dict[str, Any], ...]
     options: PlanOptions
     wall_time_s: float
+    #: the reserves planned with, N per input (0 where the limit is not [input_limits]'s)
+    reserve_lower: np.ndarray | None = None
+    reserve_upper: np.ndarray | None = None
+    rounds: tuple[dict[str, Any], ...] = ()  #: the reserve's rounds (``plan.json``)
+    closed_loop: ClosedLoopCheck | None = field(default=None, repr=False)  #: the kept plan's
+    reserve_note: str = ""  #: what the rounds did, one line
 
     @property
     def steps(self) -> int:
@@ -235,29 +321,7 @@ class PlanResult:
         ``kind = "table"`` entry per output (C2: values, central-difference rates and
         accelerations, zero at both ends), a number for an output that does not move (the
         free path holds an output whose start and end agree)."""
-        h, P = self.h, self.p
-        rate = np.zeros_like(P)
-        accel = np.zeros_like(P)
-        rate[1:-1] = (P[2:] - P[:-2]) / (2 * h)
-        accel[1:-1] = (P[2:] - 2 * P[1:-1] + P[:-2]) / h**2
-        t = (t0 + self.t).tolist()
-        out: dict[str, Any] = {}
-        for k, name in enumerate(self.outputs):
-            col = P[:, k]
-            if self.task.start[k] == self.task.end[k] and self.options.path == "free":
-                out[name] = float(self.task.start[k])  # held by the plan (to round-off)
-                continue
-            if np.all(col == col[0]):
-                out[name] = float(col[0])
-                continue
-            out[name] = {
-                "kind": "table",
-                "t": t,
-                "value": col.tolist(),
-                "rate": rate[:, k].tolist(),
-                "accel": accel[:, k].tolist(),
-            }
-        return out
+        return _trajectory(self.task, self.options.path, self.t, self.p, self.h, t0)
 
     def to_dict(self) -> dict[str, Any]:
         """``plan.json``: the move time and how it was found."""
@@ -291,9 +355,22 @@ class PlanResult:
             "speedup": self.smoothstep.move_time_s / self.move_time_s,
             "smoothness_term_s": last["smoothness_term_s"],
             "max_residual": last["max_residual"],
+            "reserve_mode": "auto" if self.options.reserve == "auto" else "fixed",
+            "reserve": self.reserve(),
+            "reserve_note": self.reserve_note,
+            "rounds": list(self.rounds),
+            "closed_loop": None if self.closed_loop is None else self.closed_loop.to_dict(),
             "options": self.options.to_dict(),
             "wall_time_s": self.wall_time_s,
         }
+
+    def reserve(self) -> dict[str, dict[str, float]]:
+        """The reserve planned with, per input and side of an ``[input_limits]`` limit,
+        N."""
+        zero = np.zeros(len(self.inputs))
+        rlo = zero if self.reserve_lower is None else self.reserve_lower
+        rhi = zero if self.reserve_upper is None else self.reserve_upper
+        return _reserve_table(self.inputs, self.limit_source, rlo, rhi)
 
     def to_pandas(self) -> pd.DataFrame:
         """The rows: ``t``, ``q_*``, ``qdot_*``, ``u_*``, ``lambda_*``, ``p_*``."""
@@ -450,62 +527,39 @@ def _polish(
     raise _failed(last)
 
 
-def plan(
-    scenario: Scenario,
-    options: PlanOptions | None = None,
-    *,
-    start: Any = None,
-    end: Any = None,
-) -> PlanResult:
-    """The fastest feasible rest-to-rest move of ``scenario``'s task (module docstring).
-
-    Parameters
-    ----------
-    scenario : Scenario
-        Its model (square), reference (the ends of the move, by default, and its window),
-        ``[input_limits]``, desired start ``qd0`` (the guess of the start's rest pose)
-        and step ``h`` (of the smoothstep's bisection).
-    options : PlanOptions, optional
-    start, end : mapping of output name to float, optional
-        Replace the trajectory's start and final values of the named outputs.
-
-    Raises
-    ------
-    ConvergenceError
-        If IPOPT does not solve the transcription (module docstring), or no smoothstep
-        meets the limits.
-    ConfigError, ModelError
-        For bad options, a task that does not move, or ends without a static balance.
-    """
-    opts = PlanOptions() if options is None else options
-    if not isinstance(opts, PlanOptions):
-        raise ConfigError(f"plan: options={options!r} is invalid; expected PlanOptions(...)")
-    t0 = time.perf_counter()
-    md = scenario.model
-    task = move_task(scenario, start=start, end=end)
-    fit = smoothstep_time(scenario, task, order=opts.smoothstep_order, rtol=1e-4)
-    lo, hi, src = _bounds(task, fit, opts.free_input_scale)
-    Ts = fit.move_time_s
-    # at least 2 (n - m) steps: the line's one unknown per row must reach the rest's
-    # 2 (n - m) end conditions
-    N = opts.steps if opts.steps is not None else math.ceil(Ts / opts.dt - 1e-9)
-    N = max(N, 2 * (md.n - md.m))
-    ff = smoothstep_inverse(scenario, task, Ts, order=opts.smoothstep_order, h=Ts / N, hold=0.0)
-    Z0 = np.hstack([ff.q, ff.qdot, ff.u, ff.lam])[1 : N + 1]
-    P0 = ff.p[1 : N + 1]
-    U = input_scales(task)
-    # the reserve: the scenario's own limits tightened (the smoothstep peaks are not limits)
-    plo, phi = lo.copy(), hi.copy()
-    for k, name in enumerate(md.input_names):
-        if src[name]["lower"] == "input_limits":
-            plo[k] += opts.reserve
-        if src[name]["upper"] == "input_limits":
-            phi[k] -= opts.reserve
+def _round_bounds(
+    md: Any, opts_reserve: Any, lo: np.ndarray, hi: np.ndarray, rlo: np.ndarray, rhi: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The limits planned with: the scenario's own limits tightened by the reserves (the
+    smoothstep peaks are not limits, ``rlo``/``rhi`` are 0 there)."""
+    plo, phi = lo + rlo, hi - rhi
     if np.any(plo > phi):
+        bad = {
+            n: [float(rlo[k]), float(rhi[k])]
+            for k, n in enumerate(md.input_names)
+            if plo[k] > phi[k]
+        }
         raise ConfigError(
-            f"plan: reserve={opts.reserve!r} N leaves no room between the limits of "
-            f"{[n for k, n in enumerate(md.input_names) if plo[k] > phi[k]]}"
+            f"plan: reserve={opts_reserve!r} leaves no room between the limits of "
+            f"{list(bad)} (reserves [lower, upper] {bad} N)"
         )
+    return plo, phi
+
+
+def _plan_round(
+    scenario: Scenario,
+    task: MoveTask,
+    opts: PlanOptions,
+    plo: np.ndarray,
+    phi: np.ndarray,
+    N: int,
+    Ts: float,
+    Z0: np.ndarray,
+    P0: np.ndarray,
+) -> tuple[TranscriptionResult, list[dict[str, Any]]]:
+    """The stages of the module docstring (3 and 4) within ``plo``/``phi``: the accepted
+    fastest solution (polished) and the record of every solve."""
+    U = input_scales(task)
     solves: list[dict[str, Any]] = []
     line = _solve(task, N, "line", opts, plo, phi, Ts, Ts / N, Z0, P0)
     solves.append(_record("line", line))
@@ -530,6 +584,147 @@ def plan(
     r = min(found, key=lambda x: x.move_time)  # the line is a path of the free problem too
     if opts.polish:
         r = _polish(scenario.h, task, opts, plo, phi, r, Ts, solves)
+    return r, solves
+
+
+def _round_record(
+    j: int,
+    names: tuple[str, ...],
+    src: dict[str, dict[str, str]],
+    rlo: np.ndarray,
+    rhi: np.ndarray,
+    r: TranscriptionResult,
+    solves: list[dict[str, Any]],
+    check: ClosedLoopCheck | None,
+) -> dict[str, Any]:
+    """One round of the reserve (``plan.json``'s ``rounds``)."""
+    return {
+        "round": j,
+        "reserve": _reserve_table(names, src, rlo, rhi),
+        "move_time_s": float(r.steps * r.h),
+        "iterations": int(sum(s["iterations"] for s in solves)),
+        "closed_loop": None if check is None else check.to_dict(),
+    }
+
+
+def _reserve_table(
+    names: tuple[str, ...], src: dict[str, dict[str, str]], rlo: np.ndarray, rhi: np.ndarray
+) -> dict[str, dict[str, float]]:
+    """The reserves per input and side of an [input_limits] limit, N."""
+    out: dict[str, dict[str, float]] = {}
+    for k, name in enumerate(names):
+        for side, r in (("lower", rlo), ("upper", rhi)):
+            if src[name][side] == "input_limits":
+                out.setdefault(name, {})[side] = float(r[k])
+    return out
+
+
+def plan(
+    scenario: Scenario,
+    options: PlanOptions | None = None,
+    *,
+    start: Any = None,
+    end: Any = None,
+) -> PlanResult:
+    """The fastest feasible rest-to-rest move of ``scenario``'s task (module docstring).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Its model (square), reference (the ends of the move, by default, and its window),
+        ``[input_limits]``, desired start ``qd0`` (the guess of the start's rest pose)
+        and step ``h`` (of the smoothstep's bisection); its controller, plant and initial
+        state for the closed-loop check.
+    options : PlanOptions, optional
+    start, end : mapping of output name to float, optional
+        Replace the trajectory's start and final values of the named outputs.
+
+    Raises
+    ------
+    ConvergenceError
+        If IPOPT does not solve the transcription of the first round (module docstring),
+        or no smoothstep meets the limits.
+    ConfigError, ModelError
+        For bad options, a task that does not move, or ends without a static balance.
+    """
+    opts = PlanOptions() if options is None else options
+    if not isinstance(opts, PlanOptions):
+        raise ConfigError(f"plan: options={options!r} is invalid; expected PlanOptions(...)")
+    t0 = time.perf_counter()
+    md = scenario.model
+    task = move_task(scenario, start=start, end=end)
+    fit = smoothstep_time(scenario, task, order=opts.smoothstep_order, rtol=1e-4)
+    lo, hi, src = _bounds(task, fit, opts.free_input_scale)
+    Ts = fit.move_time_s
+    # at least 2 (n - m) steps: the line's one unknown per row must reach the rest's
+    # 2 (n - m) end conditions
+    N = opts.steps if opts.steps is not None else math.ceil(Ts / opts.dt - 1e-9)
+    N = max(N, 2 * (md.n - md.m))
+    ff = smoothstep_inverse(scenario, task, Ts, order=opts.smoothstep_order, h=Ts / N, hold=0.0)
+    Z0 = np.hstack([ff.q, ff.qdot, ff.u, ff.lam])[1 : N + 1]
+    P0 = ff.p[1 : N + 1]
+    # the reserve, per limit of [input_limits] (0 on the smoothstep peaks)
+    limited_lo = np.array([src[n]["lower"] == "input_limits" for n in md.input_names])
+    limited_hi = np.array([src[n]["upper"] == "input_limits" for n in md.input_names])
+    auto = opts.reserve == "auto"
+    r0 = 0.0 if auto else float(opts.reserve)
+    rlo, rhi = np.where(limited_lo, r0, 0.0), np.where(limited_hi, r0, 0.0)
+    rounds: list[dict[str, Any]] = []
+    kept: dict[str, Any] | None = None  # the round kept: the best closed loop so far
+    note = ""
+    for j in range(1, (opts.reserve_rounds if auto else 1) + 1):
+        try:
+            plo, phi = _round_bounds(md, opts.reserve, lo, hi, rlo, rhi)
+            r, solves = _plan_round(scenario, task, opts, plo, phi, N, Ts, Z0, P0)
+        except (ConfigError, ConvergenceError) as exc:
+            if kept is None:
+                raise
+            note = f"round {j} did not plan ({exc}); kept round {kept['round']}'s plan"
+            break
+        check = None
+        if opts.check:
+            T = r.steps * r.h
+            check = closed_loop_check(
+                scenario,
+                _trajectory(task, opts.path, np.arange(r.steps + 1) * r.h, r.p, r.h, task.t_start),
+                Schedule.of(task.t_start, T, task.hold, scenario.h),
+                lo,
+                hi,
+                src,
+                tol=opts.check_tol,
+            )
+        rounds.append(_round_record(j, md.input_names, src, rlo, rhi, r, solves, check))
+        prev = kept
+        if prev is None or check is None or check.worst_excess < prev["check"].worst_excess:
+            kept = {"round": j, "r": r, "solves": solves, "bounds": (plo, phi), "check": check}
+            kept["reserve"] = (rlo, rhi)
+        if check is None:
+            break
+        if check.passed:
+            note = f"the closed-loop check holds after {j} round(s)"
+            break
+        if not auto:
+            note = "the closed-loop check fails (a fixed reserve: one round)"
+            break
+        if prev is not None and not check.worst_excess < prev["check"].worst_excess:
+            note = (
+                f"round {j} did not reduce the closed loop's largest excess "
+                f"({check.worst_excess:.3g} N, round {prev['round']}: "
+                f"{prev['check'].worst_excess:.3g} N); kept round {prev['round']}'s plan"
+            )
+            break
+        if j == opts.reserve_rounds:
+            note = (
+                f"the closed-loop check still fails after {j} rounds; kept round "
+                f"{kept['round']}'s plan (the smallest excess)"
+            )
+            break
+        exlo, exhi = check.excess(md.input_names)
+        rlo = rlo + np.where(exlo > 0, exlo + opts.reserve_margin, 0.0)
+        rhi = rhi + np.where(exhi > 0, exhi + opts.reserve_margin, 0.0)
+    assert kept is not None
+    r, solves, check = kept["r"], kept["solves"], kept["check"]
+    (plo, phi), (rlo, rhi) = kept["bounds"], kept["reserve"]
     N1 = r.steps
     return PlanResult(
         scenario=scenario.name,
@@ -553,6 +748,11 @@ def plan(
         solves=tuple(solves),
         options=opts,
         wall_time_s=time.perf_counter() - t0,
+        reserve_lower=rlo,
+        reserve_upper=rhi,
+        rounds=tuple(rounds),
+        closed_loop=check,
+        reserve_note=note,
     )
 
 
@@ -571,18 +771,15 @@ def planned_spec(scenario: Scenario, result: PlanResult) -> ScenarioSpec:
             "plan: the scenario was not read from a scenario file, so no scenario.toml can "
             "be written for the plan; load it with servoctc.scenario.files.load_scenario"
         )
-    t0, T, h = result.task.t_start, result.move_time_s, spec.h
-    steps = math.ceil((t0 + T + result.task.hold) / h - 1e-9)
-    t_final = round(steps * h, 12)
-    t_end = round(t0 + T, 9)
-    phases = sorted({0.0, float(t0), t_end})
-    hints = spec.plot_hints.model_copy(update={"phase_times": sorted({float(t0), t_end})})
+    task = result.task
+    sched = Schedule.of(task.t_start, result.move_time_s, task.hold, spec.h)
+    hints = spec.plot_hints.model_copy(update={"phase_times": sched.phase_times})
     return spec.model_copy(
         update={
             "name": f"{spec.name}_plan",
-            "trajectory": result.trajectory(t0),
-            "t_final": t_final,
-            "phases": phases,
+            "trajectory": result.trajectory(task.t_start),
+            "t_final": sched.t_final,
+            "phases": sched.phases,
             "plot_hints": hints,
         }
     )
