@@ -295,6 +295,10 @@ def test_cli_invert_writes_the_feedforward(tmp_path, capsys):
                "--dt", "0.02", "--t-final", "5"])  # fmt: skip
     assert rc == 0 and len(pd.read_csv(out / "feedforward.csv")) == 251
     assert json.loads((out / "feedforward.json").read_text())["h"] == 0.02
+    # --set, as for servoctc run: the same rows as --t-final
+    rc = main(["invert", str(SCENARIOS / "two_mass_nmp.toml"), "--out", str(out), "-q",
+               "--dt", "0.02", "--set", "t_final=5"])  # fmt: skip
+    assert rc == 0 and len(pd.read_csv(out / "feedforward.csv")) == 251
 
 
 @pytest.mark.parametrize(

@@ -88,6 +88,80 @@ def positive_or_none(value: float | None) -> float | None:
     return None if value is None else positive(value)
 
 
+# -- the declarations the commands share --------------------------------------------------
+#: ``SCENARIO``: a scenario file, default the built-in paper scenario (:func:`resolve_scenario`)
+ScenarioArgument = Annotated[
+    Path | None,
+    typer.Argument(
+        metavar="SCENARIO",
+        help="Scenario file (TOML, see docs/scenarios.md); default the paper scenario.",
+        show_default=False,
+    ),
+]
+#: ``--set KEY.PATH=VALUE``: scenario fields overridden (:func:`resolve_scenario`)
+SetOption = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--set",
+        metavar="KEY.PATH=VALUE",
+        help="Override a scenario field, e.g. --set h=0.02, --set gains.KP.x1=120, --set "
+        "input_limits.min_tension=20 (repeatable).",
+    ),
+]
+#: ``--t-final``: the scenario's final time (the horizon) replaced, s
+TFinalOption = Annotated[
+    float | None,
+    typer.Option(
+        "--t-final",
+        callback=positive_or_none,
+        help="Final time, s. Default: the scenario's (paper: 6); a whole number of steps.",
+        show_default=False,
+    ),
+]
+#: ``--dt``: the scenario's step ``h`` replaced, s
+StepOption = Annotated[
+    float | None,
+    typer.Option(
+        "--dt",
+        callback=positive_or_none,
+        help="Control and plant step h, s. Default: the scenario's (paper: 0.01).",
+        show_default=False,
+    ),
+]
+
+
+def check_out_folder(out: Path, marker: str) -> None:
+    """``--out`` of a command that writes a folder marked by ``marker``: a file is a usage
+    error, and a folder servoctc did not write is refused
+    (:func:`servoctc.output.atomic.check_target`), before the command's work, not after
+    it."""
+    from ..output.atomic import check_target
+
+    if out.exists() and not out.is_dir():
+        raise typer.BadParameter(f"{str(out)!r} is a file; expected a folder", param_hint="'--out'")
+    check_target(out, marker)
+
+
+def parse_assignments(
+    values: Sequence[str] | None, option: str, what: str, example: str = ""
+) -> dict[str, float]:
+    """``NAME=VALUE`` strings (``--start``, ``--at``, ``--max-abs``) as a dict; a bad one
+    is a usage error naming ``option`` and the form ``{what}=VALUE`` (and ``example``)."""
+    form = f"a number, e.g. {example}" if example else "a number"
+    out: dict[str, float] = {}
+    for text in values or []:
+        name, sep, val = text.partition("=")
+        try:
+            if not sep or not name.strip():
+                raise ValueError
+            out[name.strip()] = float(val)
+        except ValueError:
+            raise typer.BadParameter(
+                f"{text!r} is invalid; expected {what}=VALUE ({form})", param_hint=f"'{option}'"
+            ) from None
+    return out
+
+
 def version_text() -> str:
     """What ``servoctc --version`` prints: the version, CasADi's and the C compiler found.
 

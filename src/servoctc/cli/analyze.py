@@ -10,7 +10,7 @@ from typing import Annotated
 
 import typer
 
-from ._app import Failed, app, resolve_scenario
+from ._app import Failed, ScenarioArgument, app, resolve_scenario
 
 
 def _pose(value: str) -> str | float:
@@ -80,9 +80,7 @@ def scenario_with_gains(scenario, gains: Path | None, *, any_h: bool = False):
 
 @app.command()
 def analyze(
-    scenario_path: Annotated[
-        Path | None, typer.Argument(metavar="SCENARIO", help="Scenario file (default: paper).")
-    ] = None,
+    scenario_path: ScenarioArgument = None,
     pose: Annotated[
         str, typer.Option("--pose", help="start | final | T_SECONDS (task frozen at p(T)).")
     ] = "start",

@@ -8,29 +8,12 @@ from typing import Annotated
 
 import typer
 
-from ._app import app, resolve_scenario
-
-
-def _max_abs(items: list[str]) -> dict[str, float]:
-    out = {}
-    for it in items:
-        name, sep, val = it.partition("=")
-        try:
-            if not sep:
-                raise ValueError
-            out[name.strip()] = float(val)
-        except ValueError:
-            raise typer.BadParameter(
-                f"{it!r} is invalid; expected INPUT=NEWTONS, e.g. F_T=30", param_hint="'--max-abs'"
-            ) from None
-    return out
+from ._app import ScenarioArgument, app, parse_assignments, resolve_scenario
 
 
 @app.command()
 def check(
-    scenario_path: Annotated[
-        Path | None, typer.Argument(metavar="SCENARIO", help="Scenario file (default: paper).")
-    ] = None,
+    scenario_path: ScenarioArgument = None,
     min_tension: Annotated[
         float, typer.Option("--min-tension", help="Lowest admissible cable tension, N.")
     ] = 0.0,
@@ -56,7 +39,8 @@ def check(
     from .analyze import scenario_with_gains
 
     sc = scenario_with_gains(resolve_scenario(scenario_path), gains)
-    lim = InputLimits(min_tension=min_tension, max_abs=_max_abs(max_abs or []))
+    limits = parse_assignments(max_abs, "--max-abs", "INPUT", "F_T=30")
+    lim = InputLimits(min_tension=min_tension, max_abs=limits)
     rep = feasibility(sc, lim)
     rep["warnings"] = task_warnings(sc)
     if as_json:

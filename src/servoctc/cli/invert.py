@@ -8,7 +8,16 @@ from typing import Annotated
 
 import typer
 
-from ._app import app, positive_or_none, resolve_scenario
+from ._app import (
+    ScenarioArgument,
+    SetOption,
+    StepOption,
+    TFinalOption,
+    app,
+    check_out_folder,
+    positive_or_none,
+    resolve_scenario,
+)
 
 
 class Method(StrEnum):
@@ -22,30 +31,10 @@ def invert(
         Path,
         typer.Option("--out", help="Output folder (feedforward.csv, feedforward.json)."),
     ],
-    scenario_path: Annotated[
-        Path | None,
-        typer.Argument(
-            metavar="SCENARIO", help="Scenario file (default: paper).", show_default=False
-        ),
-    ] = None,
-    dt: Annotated[
-        float | None,
-        typer.Option(
-            "--dt",
-            callback=positive_or_none,
-            help="Step h, s. Default: the scenario's.",
-            show_default=False,
-        ),
-    ] = None,
-    t_final: Annotated[
-        float | None,
-        typer.Option(
-            "--t-final",
-            callback=positive_or_none,
-            help="Horizon, s (a whole number of steps). Default: the scenario's.",
-            show_default=False,
-        ),
-    ] = None,
+    scenario_path: ScenarioArgument = None,
+    set_: SetOption = None,
+    dt: StepOption = None,
+    t_final: TFinalOption = None,
     method: Annotated[
         Method,
         typer.Option(
@@ -79,15 +68,12 @@ def invert(
     A failure to converge exits with code 1 and leaves --out as it was."""
     from ..inversion import InversionOptions
     from ..inversion import invert as run_inversion  # the API, loaded by the command only
-    from ..output.atomic import check_target
     from ..output.feedforward import FEEDFORWARD_JSON, write_feedforward
 
-    if out.exists() and not out.is_dir():
-        raise typer.BadParameter(f"{str(out)!r} is a file; expected a folder", param_hint="'--out'")
-    check_target(out, FEEDFORWARD_JSON)  # refused before the solve, not after it
+    check_out_folder(out, FEEDFORWARD_JSON)
     given = {"tol": tol, "max_iter": max_iter}
     opts = InversionOptions(**{k: val for k, val in given.items() if val is not None})
-    scenario = resolve_scenario(scenario_path)
+    scenario = resolve_scenario(scenario_path, set_ or [])
     res = run_inversion(scenario, method.value, h=dt, t_final=t_final, options=opts)
     for w in res.warnings:
         typer.echo(f"warning: {w}", err=True)

@@ -8,31 +8,20 @@ from typing import Annotated
 
 import typer
 
-from ._app import app, positive_or_none, resolve_scenario
+from ._app import (
+    ScenarioArgument,
+    SetOption,
+    app,
+    check_out_folder,
+    parse_assignments,
+    positive_or_none,
+    resolve_scenario,
+)
 
 
 class PathShape(StrEnum):
     free = "free"
     line = "line"
-
-
-def _named(values: list[str] | None, option: str) -> dict[str, float] | None:
-    """``NAME=VALUE`` strings as a dict (a bad one is a usage error naming it)."""
-    if not values:
-        return None
-    out = {}
-    for text in values:
-        name, sep, val = text.partition("=")
-        try:
-            if not sep or not name.strip():
-                raise ValueError
-            out[name.strip()] = float(val)
-        except ValueError:
-            raise typer.BadParameter(
-                f"{text!r} is invalid; expected OUTPUT=VALUE (a number, e.g. z_SU=-1.2)",
-                param_hint=f"'{option}'",
-            ) from None
-    return out
 
 
 def _reserve(value: str | None) -> float | str | None:
@@ -54,20 +43,8 @@ def plan(
         Path,
         typer.Option("--out", help="Output folder (scenario.toml, plan.csv, plan.png, plan.json)."),
     ],
-    scenario_path: Annotated[
-        Path | None,
-        typer.Argument(
-            metavar="SCENARIO", help="Scenario file (default: paper).", show_default=False
-        ),
-    ] = None,
-    set_: Annotated[
-        list[str] | None,
-        typer.Option(
-            "--set",
-            metavar="KEY.PATH=VALUE",
-            help="Override a scenario field, e.g. --set input_limits.min_tension=20 (repeatable).",
-        ),
-    ] = None,
+    scenario_path: ScenarioArgument = None,
+    set_: SetOption = None,
     start: Annotated[
         list[str] | None,
         typer.Option(
@@ -160,16 +137,13 @@ def plan(
     solved by IPOPT), and write it as a scenario that runs it (scenario.toml, the move as
     kind = "table" trajectories), its rows (plan.csv) and its summary (plan.json).
     A failed solve exits with code 1 and leaves --out as it was."""
-    from ..output.atomic import check_target
     from ..output.planning_files import PLAN_JSON, write_plan
     from ..planning import PlanOptions
     from ..planning import plan as run_plan
     from ..planning.plan import planned_spec
     from ..scenario.files import scenario_to_toml
 
-    if out.exists() and not out.is_dir():
-        raise typer.BadParameter(f"{str(out)!r} is a file; expected a folder", param_hint="'--out'")
-    check_target(out, PLAN_JSON)  # refused before the solve, not after it
+    check_out_folder(out, PLAN_JSON)
     given = {
         "dt": dt,
         "steps": steps,
@@ -188,7 +162,8 @@ def plan(
         check=not no_check,
         **{k: val for k, val in given.items() if val is not None},
     )
-    starts, ends = _named(start, "--start"), _named(end, "--end")
+    starts = parse_assignments(start, "--start", "OUTPUT", "z_SU=-1.2") or None
+    ends = parse_assignments(end, "--end", "OUTPUT", "z_SU=-1.2") or None
     scenario = resolve_scenario(scenario_path, set_ or [])
     res = run_plan(scenario, opts, start=starts, end=ends)
     text = scenario_to_toml(planned_spec(scenario, res))

@@ -15,6 +15,10 @@ from ._app import (
     InertiaAbout,
     Jacobian,
     PlantKind,
+    ScenarioArgument,
+    SetOption,
+    StepOption,
+    TFinalOption,
     app,
     positive_or_none,
     resolve_scenario,
@@ -31,41 +35,10 @@ def force_text(x: float) -> str:
 
 @app.command()
 def run(
-    scenario_file: Annotated[
-        Path | None,
-        typer.Argument(
-            metavar="SCENARIO",
-            help="Scenario file (TOML, see docs/scenarios.md); default the paper scenario.",
-            show_default=False,
-        ),
-    ] = None,
-    set_: Annotated[
-        list[str] | None,
-        typer.Option(
-            "--set",
-            metavar="KEY.PATH=VALUE",
-            help="Override a scenario field, e.g. --set h=0.02 --set gains.KP.x1=120 "
-            "(repeatable; applied after the options below).",
-        ),
-    ] = None,
-    t_final: Annotated[
-        float | None,
-        typer.Option(
-            "--t-final",
-            callback=positive_or_none,
-            help="Final time, s. Default: the scenario's (paper: 6).",
-            show_default=False,
-        ),
-    ] = None,
-    dt: Annotated[
-        float | None,
-        typer.Option(
-            "--dt",
-            callback=positive_or_none,
-            help="Control and plant step h, s. Default: the scenario's (paper: 0.01).",
-            show_default=False,
-        ),
-    ] = None,
+    scenario_file: ScenarioArgument = None,
+    set_: SetOption = None,
+    t_final: TFinalOption = None,
+    dt: StepOption = None,
     jacobian: Annotated[
         Jacobian | None,
         typer.Option("--jacobian", help="Newton Jacobian (paper: exact).", show_default=False),

@@ -9,7 +9,7 @@ from typing import Annotated
 
 import typer
 
-from ._app import Failed, app, resolve_scenario
+from ._app import Failed, ScenarioArgument, app, resolve_scenario
 from .analyze import GUESS_HELP, parse_guess
 
 
@@ -29,9 +29,7 @@ def _radius(value: float) -> float:
 
 @app.command()
 def tune(
-    scenario_path: Annotated[
-        Path | None, typer.Argument(metavar="SCENARIO", help="Scenario file (default: paper).")
-    ] = None,
+    scenario_path: ScenarioArgument = None,
     out: Annotated[Path, typer.Option("--out", help="Gains file to write (TOML).")] = Path(
         "gains.toml"
     ),

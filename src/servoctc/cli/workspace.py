@@ -8,28 +8,14 @@ from typing import Annotated
 
 import typer
 
-from ._app import app, resolve_scenario
+from ._app import ScenarioArgument, SetOption, app, resolve_scenario
+from ._app import parse_assignments as _pairs
 
 
 class ExecutorKind(StrEnum):
     serial = "serial"
     processes = "processes"
     dask = "dask"
-
-
-def _pairs(values: list[str] | None, option: str, what: str) -> dict[str, float]:
-    out: dict[str, float] = {}
-    for text in values or []:
-        name, sep, val = text.partition("=")
-        try:
-            if not sep or not name.strip():
-                raise ValueError
-            out[name.strip()] = float(val)
-        except ValueError:
-            raise typer.BadParameter(
-                f"{text!r} is invalid; expected {what}=VALUE (a number)", param_hint=f"'{option}'"
-            ) from None
-    return out
 
 
 @app.command()
@@ -49,16 +35,8 @@ def workspace(
             "the figures).",
         ),
     ],
-    scenario_path: Annotated[
-        Path | None,
-        typer.Argument(
-            metavar="SCENARIO", help="Scenario file (default: paper).", show_default=False
-        ),
-    ] = None,
-    set_: Annotated[
-        list[str] | None,
-        typer.Option("--set", metavar="KEY.PATH=VALUE", help="Override a scenario field."),
-    ] = None,
+    scenario_path: ScenarioArgument = None,
+    set_: SetOption = None,
     at: Annotated[
         list[str] | None,
         typer.Option(
