@@ -134,6 +134,9 @@ def test_analyze_delay_record_and_errors(paper, paper_start):
     d = analyze_delay(paper, delay=2, time_constant={"F_T": 0.05}, linearisation=paper_start)
     assert d.delay_steps == 2 and d.time_constant == {"F_T": 0.05}
     assert d.size == 28 + 2 * 14 + 1 and not d.stable
+    # the size without the matrix: the states of the matrix, for every kind of state
+    for K, k, tau in ((0, 0, 0.0), (2, 0, {"F_T": 0.05}), (1, 3, 0.02), (0, 2, {"F_1": 0.1})):
+        assert paper_start.size(K, k, tau) == paper_start.matrix(K, k, tau).shape[0]
     assert set(d.to_dict()) >= {"pose", "delay_steps", "spectral_radius", "stable", "states"}
     from servoctc import ConfigError
 

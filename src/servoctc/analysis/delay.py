@@ -124,6 +124,12 @@ class PoseLinearisation:
         tau = _per_input(time_constant, self.input_names)
         return np.array([math.exp(-self.h / t) if t > 0 else 0.0 for t in tau])
 
+    def size(self, delay: int = 0, dead_time: int = 0, time_constant: Any = 0.0) -> int:
+        """The states of :meth:`matrix`: ``4n + 2n K + l k`` and one per lagged input."""
+        K, k = _steps("delay", delay), _steps("dead_time", dead_time)
+        nl = int(np.count_nonzero(self.lag_coefficients(time_constant) > 0))
+        return 4 * self.blocks.n + 2 * self.blocks.n * K + self.blocks.l * k + nl
+
     def matrix(self, delay: int = 0, dead_time: int = 0, time_constant: Any = 0.0) -> np.ndarray:
         """The augmented map ``x_{i+1} = A x_i`` (see the module doc)."""
         K, k = _steps("delay", delay), _steps("dead_time", dead_time)
@@ -132,7 +138,7 @@ class PoseLinearisation:
         a = self.lag_coefficients(time_constant)
         lagged = np.flatnonzero(a > 0)
         nl = lagged.size
-        size = 2 * n2 + n2 * K + l * k + nl
+        size = self.size(K, k, time_constant)
         A = np.zeros((size, size))
         S, D = slice(0, n2), slice(n2, 2 * n2)
 
@@ -245,6 +251,13 @@ def linearise(
     return PoseLinearisation(label, eq, blocks, cmap.h, tuple(md.input_names))
 
 
+def _linearised(
+    scenario: Scenario, pose: Any, KP: Any, KD: Any, given: PoseLinearisation | None
+) -> PoseLinearisation:
+    """``given``, or :func:`linearise` of the scenario at ``pose`` with the gains."""
+    return linearise(scenario, pose, KP=KP, KD=KD) if given is None else given
+
+
 @dataclass(frozen=True)
 class DelayAnalysis:
     """The spectral radius of the real loop's linearised map at a pose."""
@@ -288,8 +301,7 @@ def analyze_delay(
     """The spectral radius of ``scenario``'s loop at ``pose`` with ``delay`` samples of
     measurement delay, ``dead_time`` samples of actuator dead time and first-order
     actuator lags ``time_constant`` (s; a number for every input or a table)."""
-    lin = linearise(scenario, pose, KP=KP, KD=KD) if linearisation is None else linearisation
-    A = lin.matrix(delay, dead_time, time_constant)
+    lin = _linearised(scenario, pose, KP, KD, linearisation)
     tau = _per_input(time_constant, lin.input_names)
     return DelayAnalysis(
         lin.pose,
@@ -298,7 +310,7 @@ def analyze_delay(
         {nm: float(t) for nm, t in zip(lin.input_names, tau, strict=True) if t > 0},
         lin.radius(delay, dead_time, time_constant),
         lin.h,
-        A.shape[0],
+        lin.size(delay, dead_time, time_constant),
     )
 
 
@@ -316,7 +328,7 @@ def delay_margin(
     """The largest ``K`` such that the loop is stable with every measurement delay
     ``0 .. K`` samples; ``None`` if it is unstable without delay, ``max_delay`` if it is
     stable up to it."""
-    lin = linearise(scenario, pose, KP=KP, KD=KD) if linearisation is None else linearisation
+    lin = _linearised(scenario, pose, KP, KD, linearisation)
     for K in range(_steps("max_delay", max_delay) + 1):
         if not lin.radius(K, dead_time, time_constant) < 1.0:
             return None if K == 0 else K - 1
@@ -341,7 +353,7 @@ def lag_margin(
     steps up to ``tau_max``, then bisection on the first crossing to ``rtol``. ``None`` if
     the loop is unstable without lag, ``tau_max`` (``inf`` is not claimed) if it stays
     stable up to it."""
-    lin = linearise(scenario, pose, KP=KP, KD=KD) if linearisation is None else linearisation
+    lin = _linearised(scenario, pose, KP, KD, linearisation)
     names = lin.input_names if inputs is None else tuple(inputs)
     for nm in names:
         if nm not in lin.input_names:
