@@ -37,6 +37,26 @@ def _text(root: ET.Element) -> str:
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
 
 
+def _categories_and_experiment(
+    root: ET.Element, version: int, start_time: float, stop_time: float, step: float
+) -> None:
+    """``LogCategories`` (:data:`_CATEGORIES`, their statuses named as FMI ``version``
+    names them) and ``DefaultExperiment``, the same in both versions."""
+    cats = ET.SubElement(root, "LogCategories")
+    for name, what in _CATEGORIES:
+        text = what.replace("2", str(version))
+        ET.SubElement(cats, "Category", {"name": name, "description": text})
+    ET.SubElement(
+        root,
+        "DefaultExperiment",
+        {
+            "startTime": repr(float(start_time)),
+            "stopTime": repr(float(stop_time)),
+            "stepSize": repr(float(step)),
+        },
+    )
+
+
 def model_description_fmi2(
     *,
     model_name: str,
@@ -85,18 +105,7 @@ def model_description_fmi2(
     files = ET.SubElement(cs, "SourceFiles")
     for name in sources:
         ET.SubElement(files, "File", {"name": name})
-    cats = ET.SubElement(root, "LogCategories")
-    for name, what in _CATEGORIES:
-        ET.SubElement(cats, "Category", {"name": name, "description": what})
-    ET.SubElement(
-        root,
-        "DefaultExperiment",
-        {
-            "startTime": repr(float(start_time)),
-            "stopTime": repr(float(stop_time)),
-            "stepSize": repr(float(step)),
-        },
-    )
+    _categories_and_experiment(root, 2, start_time, stop_time, step)
     mv = ET.SubElement(root, "ModelVariables")
     vr = value_references(list(variables))
     for v in variables:
@@ -182,18 +191,7 @@ def model_description_fmi3(
             "providesEvaluateDiscreteStates": "false",
         },
     )
-    cats = ET.SubElement(root, "LogCategories")
-    for name, what in _CATEGORIES:
-        ET.SubElement(cats, "Category", {"name": name, "description": what.replace("2", "3")})
-    ET.SubElement(
-        root,
-        "DefaultExperiment",
-        {
-            "startTime": repr(float(start_time)),
-            "stopTime": repr(float(stop_time)),
-            "stepSize": repr(float(step)),
-        },
-    )
+    _categories_and_experiment(root, 3, start_time, stop_time, step)
     mv = ET.SubElement(root, "ModelVariables")
     vr = value_references_fmi3(variables)
     ET.SubElement(

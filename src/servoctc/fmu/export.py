@@ -14,7 +14,8 @@ r"""A scenario's controller, or its plant, as an FMI 2.0 co-simulation FMU.
       servoctc_fmu_data.c/.h               generated: every parameter value, the desired
                                            start z_0, the variables' tables
       servoctc_fmu.c/.h, servoctc_fmi2.c   the fixed FMU code (package data beside this
-                                           module, ``c/``)
+      (servoctc_fmi3.c), servoctc_fmi_glue.h  module, ``c/``; the glue header holds the
+                                           logging, step and state code both APIs share)
 
 The FMI headers are not in the FMU and not in servoctc: the build takes the copies the
 ``fmpy`` package ships (``fmpy/c-code/fmi2Functions.h`` and its two companions), and
@@ -103,7 +104,7 @@ FMI_HEADERS = {
 }
 #: the fixed C of every FMU (package data, ``c/`` beside this module), by FMI version
 FIXED_FILES = {
-    version: ("servoctc_fmu.h", "servoctc_fmu.c", f"servoctc_fmi{version}.c")
+    version: ("servoctc_fmu.h", "servoctc_fmu.c", "servoctc_fmi_glue.h", f"servoctc_fmi{version}.c")
     for version in FMI_HEADERS
 }
 #: the extra flag of an FMU's build: only the fmi2* functions are exported

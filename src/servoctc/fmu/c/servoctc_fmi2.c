@@ -7,7 +7,6 @@
  * return fmi2Error with a logged message; a step that does not converge returns
  * fmi2Discard, logs why and leaves the instance as it was. */
 #include <math.h>
-#include <stdarg.h>
 #include <stdio.h>
 #include <string.h>
 
@@ -21,13 +20,6 @@ typedef struct {
   char name[256];
   int logging;
 } sv_fmu2;
-
-/* a saved state (fmi2GetFMUstate): a tag, then the state */
-typedef struct {
-  unsigned long tag;
-  sv_fmu_state s;
-} sv_fmu2_saved;
-#define SV_FMU2_TAG 0x5e2f3a01UL
 
 /* the logger's message is a format: the text is passed with each '%' doubled and no
  * arguments, so that a logger which does not format (a ctypes callback) reads it as is */
@@ -43,33 +35,22 @@ static void sv_emit(const fmi2CallbackFunctions *cb, const char *name, fmi2Statu
   cb->logger(cb->componentEnvironment, name, status, category, esc);
 }
 
-static void sv_log(sv_fmu2 *f, fmi2Status status, const char *category, const char *fmt, ...) {
-  char buf[1024];
-  va_list ap;
-  if (!f || !f->cb.logger) return;
-  if (status == fmi2OK && !f->logging) return; /* errors and discards: always */
-  va_start(ap, fmt);
-  vsnprintf(buf, sizeof buf, fmt, ap);
-  va_end(ap);
-  sv_emit(&f->cb, f->name, status, category, buf);
-}
+/* what servoctc_fmi_glue.h needs */
+#define SV_STATUS fmi2Status
+#define SV_OK fmi2OK
+#define SV_DISCARD fmi2Discard
+#define SV_ERROR fmi2Error
+#define SV_HANDLE c
+#define SV_SAVED_TAG 0x5e2f3a01UL
+typedef sv_fmu2 sv_inst;
 
-static fmi2Status sv_fail(sv_fmu2 *f, const char *fn, const char *why) {
-  sv_log(f, fmi2Error, "logStatusError", "%s: %s", fn, why);
-  return fmi2Error;
+static void sv_emit_text(sv_inst *f, fmi2Status status, const char *category, const char *text) {
+  if (f->cb.logger) sv_emit(&f->cb, f->name, status, category, text);
 }
+static void *sv_alloc(sv_inst *f, size_t size) { return f->cb.allocateMemory(1, size); }
+static void sv_release(sv_inst *f, void *p) { f->cb.freeMemory(p); }
 
-/* the instance may take this call (a mask of modes) */
-#define SV_IN(modes) ((1 << f->s.mode) & (modes))
-#define SV_M_(x) (1 << (x))
-#define SV_ANY_BUT_FAILED                                                                     \
-  (SV_M_(SV_FMU_INSTANTIATED) | SV_M_(SV_FMU_INITIALIZATION) | SV_M_(SV_FMU_STEPPING) |       \
-   SV_M_(SV_FMU_TERMINATED))
-#define SV_CHECK(fn, modes)                                                                   \
-  do {                                                                                        \
-    if (!c) return fmi2Error;                                                                 \
-    if (!SV_IN(modes)) return sv_fail(f, fn, "not allowed in this state of the instance");    \
-  } while (0)
+#include "servoctc_fmi_glue.h"
 
 const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
 const char *fmi2GetVersion(void) { return fmi2Version; }
@@ -262,74 +243,40 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
   sv_fmu2 *f = (sv_fmu2 *)c;
   SV_CHECK("fmi2GetFMUstate", SV_ANY_BUT_FAILED);
-  sv_fmu2_saved *saved = (sv_fmu2_saved *)*FMUstate;
-  if (!saved) {
-    saved = (sv_fmu2_saved *)f->cb.allocateMemory(1, sizeof(sv_fmu2_saved));
-    if (!saved) return sv_fail(f, "fmi2GetFMUstate", "out of memory");
-  }
-  saved->tag = SV_FMU2_TAG;
-  saved->s = f->s;
-  *FMUstate = saved;
-  return fmi2OK;
+  return sv_state_get(f, "fmi2GetFMUstate", FMUstate);
 }
 
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
   sv_fmu2 *f = (sv_fmu2 *)c;
-  const sv_fmu2_saved *saved = (const sv_fmu2_saved *)FMUstate;
   SV_CHECK("fmi2SetFMUstate", SV_ANY_BUT_FAILED);
-  if (!saved || saved->tag != SV_FMU2_TAG)
-    return sv_fail(f, "fmi2SetFMUstate", "not a state of this FMU");
-  f->s = saved->s;
-  sv_fmu_setup(&f->m, &f->s);
-  return fmi2OK;
+  return sv_state_set(f, "fmi2SetFMUstate", FMUstate);
 }
 
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
-  sv_fmu2 *f = (sv_fmu2 *)c;
   if (!c) return fmi2Error;
-  if (FMUstate && *FMUstate) {
-    f->cb.freeMemory(*FMUstate);
-    *FMUstate = NULL;
-  }
+  sv_state_free((sv_fmu2 *)c, FMUstate);
   return fmi2OK;
 }
 
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size) {
   (void)FMUstate;
   if (!c) return fmi2Error;
-  *size = sizeof(sv_fmu2_saved) + sizeof(SV_FMU_GUID);
+  *size = SV_SERIALIZED_SIZE;
   return fmi2OK;
 }
 
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate,
                                  fmi2Byte serializedState[], size_t size) {
   sv_fmu2 *f = (sv_fmu2 *)c;
-  const sv_fmu2_saved *saved = (const sv_fmu2_saved *)FMUstate;
   SV_CHECK("fmi2SerializeFMUstate", SV_ANY_BUT_FAILED);
-  if (!saved || saved->tag != SV_FMU2_TAG)
-    return sv_fail(f, "fmi2SerializeFMUstate", "not a state of this FMU");
-  if (size < sizeof(sv_fmu2_saved) + sizeof(SV_FMU_GUID))
-    return sv_fail(f, "fmi2SerializeFMUstate", "buffer too small");
-  memcpy(serializedState, SV_FMU_GUID, sizeof(SV_FMU_GUID));
-  memcpy(serializedState + sizeof(SV_FMU_GUID), saved, sizeof(sv_fmu2_saved));
-  return fmi2OK;
+  return sv_state_serialize(f, "fmi2SerializeFMUstate", FMUstate, serializedState, size);
 }
 
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[],
                                    size_t size, fmi2FMUstate *FMUstate) {
   sv_fmu2 *f = (sv_fmu2 *)c;
   SV_CHECK("fmi2DeSerializeFMUstate", SV_ANY_BUT_FAILED);
-  if (size != sizeof(sv_fmu2_saved) + sizeof(SV_FMU_GUID) ||
-      memcmp(serializedState, SV_FMU_GUID, sizeof(SV_FMU_GUID)) != 0)
-    return sv_fail(f, "fmi2DeSerializeFMUstate", "not a serialized state of this FMU");
-  sv_fmu2_saved *saved = (sv_fmu2_saved *)*FMUstate;
-  if (!saved) {
-    saved = (sv_fmu2_saved *)f->cb.allocateMemory(1, sizeof(sv_fmu2_saved));
-    if (!saved) return sv_fail(f, "fmi2DeSerializeFMUstate", "out of memory");
-  }
-  memcpy(saved, serializedState + sizeof(SV_FMU_GUID), sizeof(sv_fmu2_saved));
-  *FMUstate = saved;
-  return fmi2OK;
+  return sv_state_deserialize(f, "fmi2DeSerializeFMUstate", serializedState, size, FMUstate);
 }
 
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown_ref[],
@@ -362,17 +309,9 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
                       fmi2Real communicationStepSize,
                       fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
   sv_fmu2 *f = (sv_fmu2 *)c;
-  char msg[1024];
   (void)noSetFMUStatePriorToCurrentPoint;
   SV_CHECK("fmi2DoStep", SV_M_(SV_FMU_STEPPING));
-  int r = sv_fmu_step(&f->m, &f->s, currentCommunicationPoint, communicationStepSize, msg,
-                      sizeof msg);
-  if (r == SV_FMU_DISCARD) {
-    sv_log(f, fmi2Discard, "logStatusDiscard", "%s", msg);
-    return fmi2Discard;
-  }
-  if (r != SV_FMU_OK) return sv_fail(f, "fmi2DoStep", msg);
-  return fmi2OK;
+  return sv_do_step(f, "fmi2DoStep", currentCommunicationPoint, communicationStepSize);
 }
 
 fmi2Status fmi2CancelStep(fmi2Component c) {

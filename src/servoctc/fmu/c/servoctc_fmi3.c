@@ -7,7 +7,6 @@
  * event mode, clocks or intermediate updates; the other interface types' functions are
  * there and return fmi3Error. One instance is one malloc'd sv_fmu3; no globals. */
 #include <math.h>
-#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -27,38 +26,30 @@ typedef struct {
   int logging;
 } sv_fmu3;
 
-typedef struct {
-  unsigned long tag;
-  sv_fmu_state s;
-} sv_fmu3_saved;
-#define SV_FMU3_TAG 0x5e3f3a01UL
+/* what servoctc_fmi_glue.h needs */
+#define SV_STATUS fmi3Status
+#define SV_OK fmi3OK
+#define SV_DISCARD fmi3Discard
+#define SV_ERROR fmi3Error
+#define SV_HANDLE instance
+#define SV_SAVED_TAG 0x5e3f3a01UL
+typedef sv_fmu3 sv_inst;
 
-static void sv_log(sv_fmu3 *f, fmi3Status status, const char *category, const char *fmt, ...) {
-  char buf[1024];
-  va_list ap;
-  if (!f || !f->log) return;
-  if (status == fmi3OK && !f->logging) return; /* errors and discards: always */
-  va_start(ap, fmt);
-  vsnprintf(buf, sizeof buf, fmt, ap);
-  va_end(ap);
-  f->log(f->env, status, category, buf);
+/* the message is plain text in FMI 3.0 (not a format) */
+static void sv_emit_text(sv_inst *f, fmi3Status status, const char *category, const char *text) {
+  if (f->log) f->log(f->env, status, category, text);
+}
+static void *sv_alloc(sv_inst *f, size_t size) {
+  (void)f;
+  return calloc(1, size);
+}
+static void sv_release(sv_inst *f, void *p) {
+  (void)f;
+  free(p);
 }
 
-static fmi3Status sv_fail(sv_fmu3 *f, const char *fn, const char *why) {
-  sv_log(f, fmi3Error, "logStatusError", "%s: %s", fn, why);
-  return fmi3Error;
-}
+#include "servoctc_fmi_glue.h"
 
-#define SV_M_(x) (1 << (x))
-#define SV_ANY_BUT_FAILED                                                                     \
-  (SV_M_(SV_FMU_INSTANTIATED) | SV_M_(SV_FMU_INITIALIZATION) | SV_M_(SV_FMU_STEPPING) |       \
-   SV_M_(SV_FMU_TERMINATED))
-#define SV_CHECK(fn, modes)                                                                   \
-  do {                                                                                        \
-    if (!instance) return fmi3Error;                                                          \
-    if (!((1 << f->s.mode) & (modes)))                                                        \
-      return sv_fail(f, fn, "not allowed in this state of the instance");                    \
-  } while (0)
 #define SV_SELF sv_fmu3 *f = (sv_fmu3 *)instance
 
 const char *fmi3GetVersion(void) { return fmi3Version; }
@@ -323,34 +314,18 @@ fmi3Status fmi3GetVariableDependencies(fmi3Instance instance, fmi3ValueReference
 fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState *FMUState) {
   SV_SELF;
   SV_CHECK("fmi3GetFMUState", SV_ANY_BUT_FAILED);
-  sv_fmu3_saved *saved = (sv_fmu3_saved *)*FMUState;
-  if (!saved) {
-    saved = (sv_fmu3_saved *)calloc(1, sizeof(sv_fmu3_saved));
-    if (!saved) return sv_fail(f, "fmi3GetFMUState", "out of memory");
-  }
-  saved->tag = SV_FMU3_TAG;
-  saved->s = f->s;
-  *FMUState = saved;
-  return fmi3OK;
+  return sv_state_get(f, "fmi3GetFMUState", FMUState);
 }
 
 fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState FMUState) {
   SV_SELF;
-  const sv_fmu3_saved *saved = (const sv_fmu3_saved *)FMUState;
   SV_CHECK("fmi3SetFMUState", SV_ANY_BUT_FAILED);
-  if (!saved || saved->tag != SV_FMU3_TAG)
-    return sv_fail(f, "fmi3SetFMUState", "not a state of this FMU");
-  f->s = saved->s;
-  sv_fmu_setup(&f->m, &f->s);
-  return fmi3OK;
+  return sv_state_set(f, "fmi3SetFMUState", FMUState);
 }
 
 fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState *FMUState) {
   if (!instance) return fmi3Error;
-  if (FMUState && *FMUState) {
-    free(*FMUState);
-    *FMUState = NULL;
-  }
+  sv_state_free((sv_fmu3 *)instance, FMUState);
   return fmi3OK;
 }
 
@@ -358,39 +333,22 @@ fmi3Status fmi3SerializedFMUStateSize(fmi3Instance instance, fmi3FMUState FMUSta
                                       size_t *size) {
   (void)FMUState;
   if (!instance) return fmi3Error;
-  *size = sizeof(sv_fmu3_saved) + sizeof(SV_FMU_GUID);
+  *size = SV_SERIALIZED_SIZE;
   return fmi3OK;
 }
 
 fmi3Status fmi3SerializeFMUState(fmi3Instance instance, fmi3FMUState FMUState,
                                  fmi3Byte serializedState[], size_t size) {
   SV_SELF;
-  const sv_fmu3_saved *saved = (const sv_fmu3_saved *)FMUState;
   SV_CHECK("fmi3SerializeFMUState", SV_ANY_BUT_FAILED);
-  if (!saved || saved->tag != SV_FMU3_TAG)
-    return sv_fail(f, "fmi3SerializeFMUState", "not a state of this FMU");
-  if (size < sizeof(sv_fmu3_saved) + sizeof(SV_FMU_GUID))
-    return sv_fail(f, "fmi3SerializeFMUState", "buffer too small");
-  memcpy(serializedState, SV_FMU_GUID, sizeof(SV_FMU_GUID));
-  memcpy(serializedState + sizeof(SV_FMU_GUID), saved, sizeof(sv_fmu3_saved));
-  return fmi3OK;
+  return sv_state_serialize(f, "fmi3SerializeFMUState", FMUState, serializedState, size);
 }
 
 fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte serializedState[],
                                    size_t size, fmi3FMUState *FMUState) {
   SV_SELF;
   SV_CHECK("fmi3DeserializeFMUState", SV_ANY_BUT_FAILED);
-  if (size != sizeof(sv_fmu3_saved) + sizeof(SV_FMU_GUID) ||
-      memcmp(serializedState, SV_FMU_GUID, sizeof(SV_FMU_GUID)) != 0)
-    return sv_fail(f, "fmi3DeserializeFMUState", "not a serialized state of this FMU");
-  sv_fmu3_saved *saved = (sv_fmu3_saved *)*FMUState;
-  if (!saved) {
-    saved = (sv_fmu3_saved *)calloc(1, sizeof(sv_fmu3_saved));
-    if (!saved) return sv_fail(f, "fmi3DeserializeFMUState", "out of memory");
-  }
-  memcpy(saved, serializedState + sizeof(SV_FMU_GUID), sizeof(sv_fmu3_saved));
-  *FMUState = saved;
-  return fmi3OK;
+  return sv_state_deserialize(f, "fmi3DeserializeFMUState", serializedState, size, FMUState);
 }
 
 /* ---- what this FMU does not provide ---------------------------------------------------- */
@@ -595,19 +553,12 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
                       fmi3Boolean *eventHandlingNeeded, fmi3Boolean *terminateSimulation,
                       fmi3Boolean *earlyReturn, fmi3Float64 *lastSuccessfulTime) {
   SV_SELF;
-  char msg[1024];
   (void)noSetFMUStatePriorToCurrentPoint;
   SV_CHECK("fmi3DoStep", SV_M_(SV_FMU_STEPPING));
-  int r = sv_fmu_step(&f->m, &f->s, currentCommunicationPoint, communicationStepSize, msg,
-                      sizeof msg);
+  fmi3Status st = sv_do_step(f, "fmi3DoStep", currentCommunicationPoint, communicationStepSize);
   if (eventHandlingNeeded) *eventHandlingNeeded = fmi3False;
   if (terminateSimulation) *terminateSimulation = fmi3False;
   if (earlyReturn) *earlyReturn = fmi3False;
   if (lastSuccessfulTime) *lastSuccessfulTime = f->s.t;
-  if (r == SV_FMU_DISCARD) {
-    sv_log(f, fmi3Discard, "logStatusDiscard", "%s", msg);
-    return fmi3Discard;
-  }
-  if (r != SV_FMU_OK) return sv_fail(f, "fmi3DoStep", msg);
-  return fmi3OK;
+  return st;
 }

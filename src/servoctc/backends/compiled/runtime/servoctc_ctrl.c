@@ -5,98 +5,6 @@
 
 #include "servoctc_rt.h"
 
-int sv_lu_solve(int n, double *restrict A, double *restrict b) {
-  for (int k = 0; k < n; ++k) {
-    double *restrict ck = A + (long)k * n;
-    int p = k;
-    double amax = fabs(ck[k]);
-    for (int i = k + 1; i < n; ++i) {
-      double v = fabs(ck[i]);
-      if (!(v <= amax)) { amax = v; p = i; } /* a NaN wins and propagates, as in LAPACK */
-    }
-    if (amax == 0.0) return 1;
-    if (p != k) {
-      for (int j = k; j < n; ++j) {
-        double *cj = A + (long)j * n, t = cj[k];
-        cj[k] = cj[p]; cj[p] = t;
-      }
-      double t = b[k]; b[k] = b[p]; b[p] = t;
-    }
-    double inv = 1.0 / ck[k];
-    for (int i = k + 1; i < n; ++i) ck[i] *= inv; /* multipliers l_ik */
-    for (int j = k + 1; j < n; ++j) {
-      double *restrict cj = A + (long)j * n;
-      double akj = cj[k];
-      if (akj != 0.0)
-        for (int i = k + 1; i < n; ++i) cj[i] -= ck[i] * akj;
-    }
-    double bk = b[k];
-    if (bk != 0.0)
-      for (int i = k + 1; i < n; ++i) b[i] -= ck[i] * bk;
-  }
-  for (int k = n - 1; k >= 0; --k) {
-    double *ck = A + (long)k * n;
-    b[k] /= ck[k];
-    double bk = b[k];
-    for (int i = 0; i < k; ++i) b[i] -= ck[i] * bk;
-  }
-  return 0;
-}
-
-#ifndef SV_PLANT_ONLY
-static double sv_norm_inf(int n, const double *x) {
-  double r = 0.0;
-  for (int i = 0; i < n; ++i) {
-    double a = fabs(x[i]);
-    if (!(a <= r)) r = a; /* propagates NaN */
-  }
-  return r;
-}
-
-/* The Newton direction: solve J x = F in place (x in F). The first SV_N rows of eq. (8),
- * q^d_{i+1} - q^d_i - h y^d_{i+1} = 0, give J = [[I, C], [D, E]] with the identity on the
- * q^d columns; then x2 = (E - D C)^-1 (F2 - D F1) and x1 = F1 - C x2, an LU of order
- * SV_NZ - SV_N instead of SV_NZ (the same step, fewer flops). If the block is not exactly
- * the identity (a residual of another form), the dense LU of J is used. */
-static int sv_newton_direction(double *J, double *F) {
-  enum { n = SV_N, r = SV_NZ - SV_N };
-  for (int j = 0; j < n; ++j)
-    for (int i = 0; i < n; ++i)
-      if (J[i + j * SV_NZ] != (i == j ? 1.0 : 0.0)) return sv_lu_solve(SV_NZ, J, F);
-  double R[r * r + 1], b[r + 1];
-  for (int j = 0; j < r; ++j) {
-    const double *Cj = J + (long)(n + j) * SV_NZ;    /* column n + j, rows 0..n-1 */
-    const double *Ej = Cj + n;                        /* column n + j, rows n.. */
-    double *Rj = R + (long)j * r;
-    for (int i = 0; i < r; ++i) Rj[i] = Ej[i];
-    for (int k = 0; k < n; ++k) {
-      double c = Cj[k];
-      if (c != 0.0) {
-        const double *Dk = J + (long)k * SV_NZ + n;   /* column k, rows n.. */
-        for (int i = 0; i < r; ++i) Rj[i] -= Dk[i] * c;
-      }
-    }
-  }
-  for (int i = 0; i < r; ++i) b[i] = F[n + i];
-  for (int k = 0; k < n; ++k) {
-    double f = F[k];
-    if (f != 0.0) {
-      const double *Dk = J + (long)k * SV_NZ + n;
-      for (int i = 0; i < r; ++i) b[i] -= Dk[i] * f;
-    }
-  }
-  if (sv_lu_solve(r, R, b)) return 1;
-  for (int k = 0; k < n; ++k) {
-    double x = F[k];
-    for (int j = 0; j < r; ++j) x -= J[k + (long)(n + j) * SV_NZ] * b[j];
-    F[k] = x;
-  }
-  for (int i = 0; i < r; ++i) F[n + i] = b[i];
-  return 0;
-}
-
-/* ---- the bounded step solver (servoctc.solvers.Bounded; see its docstring) ---------- */
-
 /* LU with partial pivoting of A (n x n, column-major, overwritten) applied to the nrhs
  * columns of B (n x nrhs, overwritten by the solutions). Returns 1 on a zero pivot. */
 static int sv_lu_solve_many(int n, double *restrict A, double *restrict B, int nrhs) {
@@ -106,7 +14,7 @@ static int sv_lu_solve_many(int n, double *restrict A, double *restrict B, int n
     double amax = fabs(ck[k]);
     for (int i = k + 1; i < n; ++i) {
       double v = fabs(ck[i]);
-      if (!(v <= amax)) { amax = v; p = i; }
+      if (!(v <= amax)) { amax = v; p = i; } /* a NaN wins and propagates, as in LAPACK */
     }
     if (amax == 0.0) return 1;
     if (p != k) {
@@ -146,10 +54,25 @@ static int sv_lu_solve_many(int n, double *restrict A, double *restrict B, int n
   return 0;
 }
 
-/* J X = B for nrhs columns of B (overwritten by X), with the structure of eq. (8) that
- * sv_newton_direction uses: J = [[I, C], [D, E]] with the identity on the q^d columns,
- * X2 = (E - D C)^-1 (B2 - D B1), X1 = B1 - C X2 (an LU of order SV_NZ - SV_N); the dense
- * LU of J when the block is not exactly the identity. */
+/* the one right-hand side b (overwritten by the solution) */
+int sv_lu_solve(int n, double *restrict A, double *restrict b) {
+  return sv_lu_solve_many(n, A, b, 1);
+}
+
+#ifndef SV_PLANT_ONLY
+static double sv_norm_inf(int n, const double *x) {
+  double r = 0.0;
+  for (int i = 0; i < n; ++i) {
+    double a = fabs(x[i]);
+    if (!(a <= r)) r = a; /* propagates NaN */
+  }
+  return r;
+}
+
+/* J X = B for nrhs <= SV_L + 1 columns of B (overwritten by X), with the structure of
+ * eq. (8) (sv_newton_direction): J = [[I, C], [D, E]] with the identity on the q^d
+ * columns, X2 = (E - D C)^-1 (B2 - D B1), X1 = B1 - C X2 (an LU of order SV_NZ - SV_N);
+ * the dense LU of J when the block is not exactly the identity. */
 static int sv_direction_many(double *J, double *B, int nrhs) {
   enum { n = SV_N, r = SV_NZ - SV_N };
   for (int j = 0; j < n; ++j)
@@ -194,6 +117,16 @@ static int sv_direction_many(double *J, double *B, int nrhs) {
   }
   return 0;
 }
+
+/* The Newton direction: solve J x = F in place (x in F). The first SV_N rows of eq. (8),
+ * q^d_{i+1} - q^d_i - h y^d_{i+1} = 0, give J = [[I, C], [D, E]] with the identity on the
+ * q^d columns; then x2 = (E - D C)^-1 (F2 - D F1) and x1 = F1 - C x2, an LU of order
+ * SV_NZ - SV_N instead of SV_NZ (the same step, fewer flops). If the block is not exactly
+ * the identity (a residual of another form), the dense LU of J is used. One column of
+ * sv_direction_many. */
+static int sv_newton_direction(double *J, double *F) { return sv_direction_many(J, F, 1); }
+
+/* ---- the bounded step solver (servoctc.solvers.Bounded; see its docstring) ---------- */
 
 /* Cholesky A = L L^T in place (lower triangle, column-major k x k); 1 if not PD. */
 static int sv_chol(int k, double *A) {
@@ -315,6 +248,18 @@ static int sv_dual_qp(int k, int r, const double *Q, const double *c, const doub
   }
 }
 
+/* a step's record (its status returned): iterations, residuals (NAN: none) and the
+ * active-set changes of the bounded solver's QPs */
+static int sv_step_done(sv_step_info *info, int status, int iterations, double residual,
+                        double residual0, int changes) {
+  info->iterations = iterations;
+  info->status = status;
+  info->residual = residual;
+  info->residual0 = residual0;
+  info->active_changes = changes;
+  return status;
+}
+
 /* With a redundant input set (SV_LG < SV_L) F has NF = SV_NZ - NR rows and the generated
  * J is NF x SV_NZ; the step squares it with the NR rows C dz = w that fix the increments of
  * the inputs P->free (servoctc.solvers.Bounded's docstring), and the QP's unknowns are
@@ -427,19 +372,9 @@ static int sv_bnd_step(const sv_ctrl_params *P, const double *qd_i, const double
     }
     last = step;
   }
-  info->iterations = it;
-  info->status = status;
-  info->residual = r;
-  info->residual0 = r0;
-  info->active_changes = changes;
-  return status;
+  return sv_step_done(info, status, it, r, r0, changes);
 bad_input:
-  info->iterations = 0;
-  info->status = SV_BAD_INPUT;
-  info->residual = NAN;
-  info->residual0 = NAN;
-  info->active_changes = 0;
-  return SV_BAD_INPUT;
+  return sv_step_done(info, SV_BAD_INPUT, 0, NAN, NAN, 0);
 }
 
 int sv_ctrl_step(const sv_ctrl_params *P, const double *qd_i, const double *yd_i,
@@ -502,18 +437,8 @@ int sv_ctrl_step(const sv_ctrl_params *P, const double *qd_i, const double *yd_i
   }
   goto done;
 bad_input:
-  info->active_changes = 0;
-  info->iterations = 0;
-  info->status = SV_BAD_INPUT;
-  info->residual = NAN;
-  info->residual0 = NAN;
-  return SV_BAD_INPUT;
+  return sv_step_done(info, SV_BAD_INPUT, 0, NAN, NAN, 0);
 done:
-  info->active_changes = 0;
-  info->iterations = it;
-  info->status = status;
-  info->residual = r;
-  info->residual0 = r0;
-  return status;
+  return sv_step_done(info, status, it, r, r0, 0);
 }
 #endif /* SV_PLANT_ONLY */

@@ -4,19 +4,12 @@
  * force per row added to Q_g, payload stages), as servoctc.control.realism steps them
  * from Python: the same operations in the same order, so the same numbers bit for bit.
  * The conventions are that module's; see servoctc_rt.h. */
-#define _POSIX_C_SOURCE 199309L /* clock_gettime */
 #include <math.h>
 #include <string.h>
-#include <time.h>
 
 #include "servoctc_rt.h"
 
 #ifndef SV_PLANT_ONLY
-static double sv_real_now(void) {
-  struct timespec ts;
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
 
 /* splitmix64's finaliser (servoctc.control.noise) */
 static unsigned long long sv_mix(unsigned long long z) {
@@ -91,28 +84,28 @@ long sv_simulate_real(const sv_ctrl_params *C, const sv_plant_params *P,
     double *z1 = Z + (i + 1) * SV_NZ;
     double *q = Q + i * SV_N, *qdot = Qdot + i * SV_N;
     const double *qm = q, *vm = qdot;
-    if (R->sense) {
+    if (R && R->sense) {
       sv_read(R, i, h, q, qdot, Rq, Rv);
       const long src = i - R->delay < 0 ? 0 : i - R->delay;
       qm = Rq + src * SV_N;
       vm = Rv + src * SV_N;
     }
     memcpy(z1, zi, sizeof(double) * SV_NZ);
-    double t0 = sv_real_now();
+    double t0 = sv_monotonic_s();
     int st = sv_ctrl_step(C, zi, zi + SV_N, qm, vm, p_all + (i + 1) * SV_LG, z1, &info);
-    tstep[i] = sv_real_now() - t0;
+    tstep[i] = sv_monotonic_s() - t0;
     iters[i] = info.iterations;
     resid[i] = info.residual;
     changes += info.active_changes;
     if (st) { *fail = info; fail->active_changes = changes; return i; }
     const double *u = z1 + 2 * SV_N;
-    if (R->actuate) {
+    if (R && R->actuate) {
       sv_actuate(R, i, h, Z, W);
       u = W + i * SV_L;
     }
     if (i < N) {
       const sv_plant_params *Pu = P;
-      if (R->disturb) {
+      if (R && R->disturb) {
         const long s = R->stage[i];
         Pi.M = R->stage_M + s * SV_N * SV_N;
         Pi.Minv = R->stage_Minv + s * SV_N * SV_N;
@@ -138,12 +131,14 @@ void sv_simulate_real_batch(long ncases, const sv_ctrl_params *C, const sv_plant
                             const sv_real_params *R, long N, const double *p_all, double *Q,
                             double *Qdot, double *Z, int *iters, double *resid, double *tstep,
                             double *Rq, double *Rv, double *W, long *rows, sv_step_info *fail) {
+  /* R NULL (sv_simulate_batch): no real loop, and no Rq, Rv, W */
   for (long k = 0; k < ncases; ++k) {
-    rows[k] = sv_simulate_real(C + k, P + k, R + k, 0, N + 1, N, p_all + k * (N + 2) * SV_LG,
-                               Q + k * (N + 1) * SV_N, Qdot + k * (N + 1) * SV_N,
-                               Z + k * (N + 2) * SV_NZ, iters + k * (N + 1), resid + k * (N + 1),
-                               tstep + k * (N + 1), Rq + k * (N + 1) * SV_N,
-                               Rv + k * (N + 1) * SV_N, W + k * (N + 1) * SV_L, fail + k);
+    const long r = k * (N + 1);
+    rows[k] = sv_simulate_real(C + k, P + k, R ? R + k : NULL, 0, N + 1, N,
+                               p_all + k * (N + 2) * SV_LG, Q + r * SV_N, Qdot + r * SV_N,
+                               Z + k * (N + 2) * SV_NZ, iters + r, resid + r, tstep + r,
+                               R ? Rq + r * SV_N : NULL, R ? Rv + r * SV_N : NULL,
+                               R ? W + r * SV_L : NULL, fail + k);
   }
 }
 #endif /* SV_PLANT_ONLY */

@@ -86,8 +86,12 @@ long sv_track(const sv_plant_params *P, long i0, long i1, long N, double h, cons
 /* The real loop (servoctc_real.c, servoctc.control.realism): sv_simulate with the sensor,
    actuators and disturbances of R; Rq, Rv (N+1 x n) receive the sensor's readings of each
    row (the controller at row i gets row max(i - delay, 0)), W (N+1 x l) the input applied
-   on [t_i, t_{i+1}]. sv_normal is the k-th standard normal of a noise stream. */
+   on [t_i, t_{i+1}]. R NULL: none of them (Rq, Rv, W unused), the loop of sv_simulate,
+   which is this one (as sv_simulate_batch is sv_simulate_real_batch with R NULL).
+   sv_normal is the k-th standard normal of a noise stream; sv_monotonic_s the monotonic
+   clock, s (the controller's solve time per row). */
 double sv_normal(unsigned long long key, unsigned long long k);
+double sv_monotonic_s(void);
 long sv_simulate_real(const sv_ctrl_params *C, const sv_plant_params *P,
                       const sv_real_params *R, long i0, long i1, long N, const double *p_all,
                       double *Q, double *Qdot, double *Z, int *iters, double *resid,

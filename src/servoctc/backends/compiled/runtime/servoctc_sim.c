@@ -100,53 +100,26 @@ int sv_plant_step(const sv_plant_params *P, const double *q, const double *qdot,
 }
 
 #ifndef SV_PLANT_ONLY
-static double sv_now(void) {
+double sv_monotonic_s(void) {
   struct timespec ts;
   clock_gettime(CLOCK_MONOTONIC, &ts);
   return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
+/* the closed loop is the real loop's (servoctc_real.c) without sensor, actuators and
+ * disturbances: one loop, one case loop */
 long sv_simulate(const sv_ctrl_params *C, const sv_plant_params *P, long i0, long i1, long N,
                  const double *p_all, double *Q, double *Qdot, double *Z, int *iters,
                  double *resid, double *tstep, sv_step_info *fail) {
-  sv_step_info info;
-  int changes = 0;
-  for (long i = i0; i < i1; ++i) {
-    const double *zi = Z + i * SV_NZ;
-    double *z1 = Z + (i + 1) * SV_NZ;
-    double *q = Q + i * SV_N, *qdot = Qdot + i * SV_N;
-    memcpy(z1, zi, sizeof(double) * SV_NZ);
-    double t0 = sv_now();
-    int st = sv_ctrl_step(C, zi, zi + SV_N, q, qdot, p_all + (i + 1) * SV_LG, z1, &info);
-    tstep[i] = sv_now() - t0;
-    iters[i] = info.iterations;
-    resid[i] = info.residual;
-    changes += info.active_changes;
-    if (st) { *fail = info; fail->active_changes = changes; return i; }
-    if (i < N) {
-      st = sv_plant_step(P, q, qdot, z1 + 2 * SV_N, C->h, q + SV_N, qdot + SV_N);
-      if (st) {
-        fail->status = st; fail->iterations = 0;
-        fail->residual = NAN; fail->residual0 = NAN;
-        fail->active_changes = changes;
-        return i + 1;
-      }
-    }
-  }
-  fail->status = SV_OK;
-  fail->active_changes = changes;
-  return i1;
+  return sv_simulate_real(C, P, NULL, i0, i1, N, p_all, Q, Qdot, Z, iters, resid, tstep, NULL,
+                          NULL, NULL, fail);
 }
 
 void sv_simulate_batch(long ncases, const sv_ctrl_params *C, const sv_plant_params *P, long N,
                        const double *p_all, double *Q, double *Qdot, double *Z, int *iters,
                        double *resid, double *tstep, long *rows, sv_step_info *fail) {
-  for (long k = 0; k < ncases; ++k) {
-    rows[k] = sv_simulate(C + k, P + k, 0, N + 1, N, p_all + k * (N + 2) * SV_LG,
-                          Q + k * (N + 1) * SV_N, Qdot + k * (N + 1) * SV_N,
-                          Z + k * (N + 2) * SV_NZ, iters + k * (N + 1), resid + k * (N + 1),
-                          tstep + k * (N + 1), fail + k);
-  }
+  sv_simulate_real_batch(ncases, C, P, NULL, N, p_all, Q, Qdot, Z, iters, resid, tstep, NULL,
+                         NULL, NULL, rows, fail);
 }
 
 long sv_track(const sv_plant_params *P, long i0, long i1, long N, double h, const double *Xd,
@@ -158,7 +131,7 @@ long sv_track(const sv_plant_params *P, long i0, long i1, long N, double h, cons
     const double *xd = Xd + i * 2 * SV_N;
     const long j = i < N ? i + 1 : N;          /* u_ff[i+1], held on [t_i, t_{i+1}] */
     const double *Ki = K + (i < N ? i : N - 1) * SV_L * 2 * SV_N;
-    double t0 = sv_now();
+    double t0 = sv_monotonic_s();
     for (int c = 0; c < SV_N; ++c) {
       dx[c] = q[c] - xd[c];
       dx[SV_N + c] = qdot[c] - xd[SV_N + c];
@@ -168,7 +141,7 @@ long sv_track(const sv_plant_params *P, long i0, long i1, long N, double h, cons
       for (int c = 0; c < 2 * SV_N; ++c) s += Ki[r * 2 * SV_N + c] * dx[c];
       u[r] = Uff[j * SV_L + r] - s;
     }
-    tstep[i] = sv_now() - t0;
+    tstep[i] = sv_monotonic_s() - t0;
     if (i < N) {
       int st = sv_plant_step(P, q, qdot, u, h, q + SV_N, qdot + SV_N);
       if (st) { *status = st; return i + 1; }
