@@ -61,6 +61,14 @@ class Jacobian(StrEnum):
     finite_difference = "finite-difference"
 
 
+class ExecutorKind(StrEnum):
+    """Where the chunks of a sweep or a workspace run (:mod:`servoctc.sweep.executors`)."""
+
+    serial = "serial"
+    processes = "processes"
+    dask = "dask"
+
+
 class Backend(StrEnum):
     compiled = "compiled"
     vm = "vm"
@@ -143,10 +151,11 @@ def check_out_folder(out: Path, marker: str) -> None:
 
 
 def parse_assignments(
-    values: Sequence[str] | None, option: str, what: str, example: str = ""
+    values: Sequence[str] | None, option: str, what: str, example: str = "", value: str = "VALUE"
 ) -> dict[str, float]:
-    """``NAME=VALUE`` strings (``--start``, ``--at``, ``--max-abs``) as a dict; a bad one
-    is a usage error naming ``option`` and the form ``{what}=VALUE`` (and ``example``)."""
+    """``NAME=VALUE`` strings (``--start``, ``--at``, ``--max-abs``, ``model --set``) as a
+    dict; a bad one is a usage error naming ``option`` and the form ``{what}={value}``
+    (and ``example``)."""
     form = f"a number, e.g. {example}" if example else "a number"
     out: dict[str, float] = {}
     for text in values or []:
@@ -157,7 +166,7 @@ def parse_assignments(
             out[name.strip()] = float(val)
         except ValueError:
             raise typer.BadParameter(
-                f"{text!r} is invalid; expected {what}=VALUE ({form})", param_hint=f"'{option}'"
+                f"{text!r} is invalid; expected {what}={value} ({form})", param_hint=f"'{option}'"
             ) from None
     return out
 

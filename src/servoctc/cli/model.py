@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
-from ._app import app
+from ._app import app, parse_assignments
 
 if TYPE_CHECKING:
     import numpy as np
@@ -27,18 +27,18 @@ app.add_typer(model_app, name="model")
 
 
 def _overrides(items: list[str]) -> dict[str, float] | None:
-    out: dict[str, float] = {}
-    for item in items:
-        name, eq, value = item.partition("=")
-        try:
-            if not eq or not name.strip():
-                raise ValueError
-            out[name.strip()] = float(value)
-        except ValueError:
-            raise typer.BadParameter(
-                f"{item!r} is invalid; expected NAME=NUMBER, e.g. m_load=8", param_hint="'--set'"
-            ) from None
-    return out or None
+    return parse_assignments(items, "--set", "NAME", "m_load=8", value="NUMBER") or None
+
+
+#: ``--set NAME=VALUE``: a [parameters] entry of the model file overridden
+ParameterOption = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--set",
+        metavar="NAME=VALUE",
+        help="Override a [parameters] entry of the file (repeatable).",
+    ),
+]
 
 
 def _read(source: str, parameters: dict[str, float] | None = None):
@@ -168,14 +168,7 @@ def show(
         str, typer.Argument(metavar="MODEL", help="A model file (.toml) or a built-in model name.")
     ],
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON instead of text.")] = False,
-    set_: Annotated[
-        list[str] | None,
-        typer.Option(
-            "--set",
-            metavar="NAME=VALUE",
-            help="Override a [parameters] entry of the file (repeatable).",
-        ),
-    ] = None,
+    set_: ParameterOption = None,
 ) -> None:
     """Coordinates, M, constraints, H(q) at the reference pose, counts and the structural
     check of the servo-constraint method."""
@@ -205,14 +198,7 @@ def export(
         Path,
         typer.Option("--mjcf", metavar="OUT.xml", help="Write the model as MuJoCo MJCF here."),
     ],
-    set_: Annotated[
-        list[str] | None,
-        typer.Option(
-            "--set",
-            metavar="NAME=VALUE",
-            help="Override a [parameters] entry of the file (repeatable).",
-        ),
-    ] = None,
+    set_: ParameterOption = None,
 ) -> None:
     """Write the model as MJCF for MuJoCo (point masses and planar bodies with slide and
     hinge joints, spatial bodies with free joints, drives as joint motors, cables as

@@ -3,20 +3,13 @@
 from __future__ import annotations
 
 import sys
-from enum import StrEnum
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
 from . import _app
-from ._app import TERMINATED, Failed, app
-
-
-class ExecutorKind(StrEnum):
-    serial = "serial"
-    processes = "processes"
-    dask = "dask"
+from ._app import TERMINATED, ExecutorKind, Failed, app
 
 
 @app.command()

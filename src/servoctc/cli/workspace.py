@@ -2,20 +2,13 @@
 
 from __future__ import annotations
 
-from enum import StrEnum
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
-from ._app import ScenarioArgument, SetOption, app, resolve_scenario
+from ._app import ExecutorKind, ScenarioArgument, SetOption, app, resolve_scenario
 from ._app import parse_assignments as _pairs
-
-
-class ExecutorKind(StrEnum):
-    serial = "serial"
-    processes = "processes"
-    dask = "dask"
 
 
 @app.command()
