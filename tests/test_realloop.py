@@ -506,3 +506,33 @@ def test_every_wrapper_around_mujoco_matches_the_baumgarte_plant():
     # the pulse and the payload moved the robot: against the loop without them
     calm = s.replace(plant_kind="baumgarte", disturbances=None).run()
     assert np.abs(calm.q - bg.q).max() > 1e-3
+
+
+def test_load_run_reads_the_measured_state_and_the_applied_input_back(tmp_path):
+    """A run with a delayed, noisy sensor and a lagged fan, written by write_run and read
+    by load_run: q_meas, qdot_meas and u_applied are the run's, bit for bit (the columns
+    hold them where they differ from q, qdot, u; elsewhere they are those); a run without
+    a real loop reads back without them."""
+    from servoctc.output.io import load_run, write_run
+    from servoctc.scenario.files import load_scenario, scenario_to_toml
+
+    s = load_scenario(
+        None,
+        [
+            "t_final=0.5",
+            "sensor.delay_steps=2",
+            "sensor.noise_std=1e-4",
+            "actuator_dynamics.time_constant.F_T=0.05",
+        ],
+    )
+    res = s.run()
+    write_run(res, tmp_path / "real", figure=False, scenario_toml=scenario_to_toml(s))
+    back = load_run(tmp_path / "real")
+    for key in ("q_meas", "qdot_meas", "u_applied"):
+        assert np.array_equal(getattr(back, key), getattr(res, key)), key
+    assert not np.array_equal(back.q_meas, back.q)  # the delay and the noise are there
+    plain = load_scenario(None, ["t_final=0.2"])
+    r0 = plain.run()
+    write_run(r0, tmp_path / "plain", figure=False, scenario_toml=scenario_to_toml(plain))
+    b0 = load_run(tmp_path / "plain")
+    assert b0.q_meas is None and b0.qdot_meas is None and b0.u_applied is None

@@ -163,7 +163,9 @@ def load_run(path: str | Path) -> SimulationResult:
     those arrays are NaN in the loaded result, and ``info.loaded_from`` names
     them (``not_recorded``) with the folder. Everything else (time, states,
     inputs, constraint and servo errors, Newton iterations, step times, status,
-    counters, plot hints) is as recorded.
+    counters, plot hints; a real loop's measured state ``q_meas``, ``qdot_meas`` and
+    applied input ``u_applied``, None where the file has none of their columns) is as
+    recorded.
 
     Raises
     ------
@@ -245,13 +247,23 @@ def _result_from(folder: Path, meta: dict[str, Any], model: Model, df: Any) -> S
         counters=dict(meta.get("counters") or {}),
         info=_loaded_info(folder, meta, model),
     )
-    applied = {k: f"u_applied_{nm}" for k, nm in enumerate(model.input_names)}
-    if any(c in df.columns for c in applied.values()):  # what the plant applied otherwise
-        ua = result.u.copy()
-        for k, c in applied.items():
-            if c in df.columns:
-                ua[:, k] = df[c].to_numpy(dtype=float)
-        result = dataclasses.replace(result, u_applied=ua)
+    # the real loop's measured state and applied input: a column where they differ from
+    # q, qdot, u in some row (SimulationResult.columns), those elsewhere
+    loop = {}
+    for key, base, names in (
+        ("q_meas", result.q, model.coordinates),
+        ("qdot_meas", result.qdot, model.coordinates),
+        ("u_applied", result.u, model.input_names),
+    ):
+        cols = {k: f"{key}_{nm}" for k, nm in enumerate(names)}
+        if any(c in df.columns for c in cols.values()):
+            arr = base.copy()
+            for k, c in cols.items():
+                if c in df.columns:
+                    arr[:, k] = df[c].to_numpy(dtype=float)
+            loop[key] = arr
+    if loop:
+        result = dataclasses.replace(result, **loop)
     rec = meta.get("bounded")
     if rec is None:
         return result
