@@ -155,3 +155,21 @@ def test_cli_analyze_delay_margin_json():
     assert r.returncode == 1 and json.loads(r.stdout)["spectral_radius"] > 1.0
     r = servoctc("analyze", "--lag", "F_T=0.1", "--lag-margin", "--lag-inputs", "F_T")
     assert r.returncode == 0 and "lag margin (F_T)" in r.stdout
+
+
+def test_cli_analyze_takes_the_scenarios_sensor_delay(tmp_path):
+    """A scenario with [sensor] delay_steps = 2: analyze reports the loop with that delay
+    (the radius of --delay 2 on the scenario without the sensor); --delay 0 the loop
+    without it."""
+    from servoctc.scenario.files import load_scenario, scenario_to_toml
+
+    path = tmp_path / "delayed.toml"
+    path.write_text(scenario_to_toml(load_scenario(None, ["sensor.delay_steps=2"])))
+    own = json.loads(servoctc("analyze", str(path), "--json").stdout)
+    given = json.loads(servoctc("analyze", "--delay", "2", "--json").stdout)
+    assert own["delay_steps"] == 2 and own["spectral_radius"] == given["spectral_radius"] > 1
+    plain = servoctc("analyze", "--json").stdout
+    zero = servoctc("analyze", str(path), "--delay", "0", "--json").stdout
+    assert json.loads(zero)["spectral_radius"] == json.loads(plain)["spectral_radius"] < 1
+    r = servoctc("analyze", str(path), "--strict")
+    assert r.returncode == 1 and "2 samples of delay" in r.stderr

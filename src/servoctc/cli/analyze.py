@@ -115,14 +115,16 @@ def analyze(
         ),
     ] = False,
     delay: Annotated[
-        int,
+        int | None,
         typer.Option(
             "--delay",
             min=0,
             help="Samples of measurement delay K (the controller at t_i sees the state of "
-            "t_{i-K}): the spectral radius of the loop augmented with the delay line.",
+            "t_{i-K}): the spectral radius of the loop augmented with the delay line. "
+            "Default: the scenario's [sensor] delay_steps (none: 0); --delay 0: without.",
+            show_default=False,
         ),
-    ] = 0,
+    ] = None,
     dead_time: Annotated[
         int, typer.Option("--dead-time", min=0, help="Samples of actuator dead time.")
     ] = 0,
@@ -168,14 +170,25 @@ def analyze(
         )
     if plot is not None:
         _check_plot_path(plot)
-    real = bool(delay or dead_time or lag or with_delay_margin or with_lag_margin)
-    if real and (zero_dynamics or plot is not None):
+    given = bool(delay or dead_time or lag or with_delay_margin or with_lag_margin)
+    if given and (zero_dynamics or plot is not None):
         raise typer.BadParameter(
             "the delay and lag analysis reports a spectral radius and margins only; drop "
             "--zero-dynamics and --plot",
             param_hint="'--delay'",
         )
     sc = scenario_with_gains(resolve_scenario(scenario_path), gains, any_h=any_h)
+    if delay is None:  # the scenario's own measurement delay (its real loop's sensor)
+        delay = 0 if sc.sensor is None else int(sc.sensor.delay_steps)
+        if delay and (zero_dynamics or plot is not None):  # these are of the ideal loop
+            typer.echo(
+                f"note: the scenario's {delay} samples of sensor delay are not in "
+                f"{'the zero dynamics' if zero_dynamics else 'the plot'} (the loop without "
+                "delay; analyze without --plot gives the radius with it)",
+                err=True,
+            )
+            delay = 0
+    real = bool(delay or given)
     if zero_dynamics:
         _zero_dynamics(sc, p, as_json)
         return
