@@ -9,7 +9,7 @@ from typing import Annotated
 
 import typer
 
-from ._app import app, resolve_scenario
+from ._app import SetOption, app, resolve_scenario
 
 export_app = typer.Typer(
     help="Export a scenario for other tools (FMI co-simulation FMUs).",
@@ -56,14 +56,7 @@ def fmu(
             help="FMI version: 2 (FMI 2.0 co-simulation) or 3 (FMI 3.0 co-simulation).",
         ),
     ] = 2,
-    set_: Annotated[
-        list[str] | None,
-        typer.Option(
-            "--set",
-            metavar="KEY.PATH=VALUE",
-            help="Override a scenario field, e.g. --set h=0.02 (repeatable).",
-        ),
-    ] = None,
+    set_: SetOption = None,
 ) -> None:
     """Write the controller of a scenario (default the paper's), or with --plant its plant,
     as an FMI 2.0 (--fmi 3: 3.0) co-simulation FMU: self-contained C (no Python at run

@@ -37,6 +37,20 @@ def _text(root: ET.Element) -> str:
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
 
 
+def _variable_attributes(v: Variable, vr: int) -> dict[str, str]:
+    """A variable's attributes in both versions (FMI 3.0 adds its ``start``)."""
+    attrs = {
+        "name": v.name,
+        "valueReference": str(vr),
+        "description": v.description,
+        "causality": v.causality,
+        "variability": v.variability,
+    }
+    if v.causality != "input":
+        attrs["initial"] = v.initial or ""
+    return attrs
+
+
 def _categories_and_experiment(
     root: ET.Element, version: int, start_time: float, stop_time: float, step: float
 ) -> None:
@@ -109,15 +123,7 @@ def model_description_fmi2(
     mv = ET.SubElement(root, "ModelVariables")
     vr = value_references(list(variables))
     for v in variables:
-        attrs = {
-            "name": v.name,
-            "valueReference": str(vr[v.name]),
-            "description": v.description,
-            "causality": v.causality,
-            "variability": v.variability,
-        }
-        if v.causality != "input":
-            attrs["initial"] = v.initial or ""
+        attrs = _variable_attributes(v, vr[v.name])
         sv = ET.SubElement(mv, "ScalarVariable", attrs)
         ET.SubElement(sv, v.type, {} if v.initial == "calculated" else {"start": _start(v)})
     ms = ET.SubElement(root, "ModelStructure")
@@ -206,15 +212,7 @@ def model_description_fmi3(
         },
     )
     for v in variables:
-        attrs = {
-            "name": v.name,
-            "valueReference": str(vr[v.name]),
-            "description": v.description,
-            "causality": v.causality,
-            "variability": v.variability,
-        }
-        if v.causality != "input":
-            attrs["initial"] = v.initial or ""
+        attrs = _variable_attributes(v, vr[v.name])
         if v.initial != "calculated":
             attrs["start"] = _start(v)
         ET.SubElement(mv, _FMI3_TYPE[v.type], attrs)
