@@ -321,6 +321,18 @@ def test_the_auto_reserve_stops_after_its_rounds_and_says_so(paper, paper_auto):
     assert np.array_equal(z.u, r.u)
 
 
+@pytest.mark.slow
+def test_a_closed_loop_that_fails_is_recorded_and_ends_the_rounds():
+    """Newton allowed one iteration: the check's run fails at its first step of the move
+    (its rows so far checked, every limit kept), so no reserve can be raised."""
+    sc = load_scenario(PAPER_BOUNDED, ["newton.max_iter=1"])
+    r = plan(sc, PlanOptions())
+    cl = r.closed_loop
+    assert cl.status == "failed" and not cl.passed and "did not converge" in cl.message
+    assert cl.worst_excess < 0 and len(r.rounds) == 1
+    assert "no reserve to raise" in r.reserve_note and r.reserve()["F_3"]["lower"] == 0.0
+
+
 def load_scenario_text(text: str):
     return build_scenario(LoadedSpec(validate_spec(tomllib.loads(text)), None, "plan"))
 

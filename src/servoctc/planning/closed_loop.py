@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .._core.errors import ConvergenceError, SimulationError
 from ..scenario.registry import build_profile
 from ..solvers import Newton
 from ..trajectories import Reference
@@ -152,7 +153,12 @@ def closed_loop_check(
     input order) where ``source`` names the limit ``"input_limits"`` (module
     docstring). A run that fails is checked on its rows so far (``status "failed"``)."""
     sc = checked_scenario(scenario, trajectory, schedule)
-    res = sc.run()
+    try:
+        res = sc.run()
+    except (ConvergenceError, SimulationError) as exc:  # its rows so far, status "failed"
+        if getattr(exc, "result", None) is None:
+            raise
+        res = exc.result
     md = sc.model
     t, u = res.t, res.u
     rows = t.size > 0

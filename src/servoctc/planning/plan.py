@@ -31,7 +31,8 @@ r"""``plan(scenario)``: the fastest feasible rest-to-rest move of a scenario's t
    passes is raised by its excess plus ``reserve_margin`` (0.25 N), and the move is
    planned again from the same smoothstep (stages 3-5). The rounds stop when the check
    holds, after ``reserve_rounds`` (4) plans, when a round does not reduce the largest
-   excess, or when a round cannot plan (no room between the limits, IPOPT fails); the
+   excess, when a round cannot plan (no room between the limits, IPOPT fails), or when
+   the closed loop fails with no limit passed (nothing to raise); the
    plan kept is the one with the smallest largest excess, and
    :attr:`PlanResult.reserve_note` says which and why. A number (``reserve=2.0``, ``0``)
    plans once with that reserve on every limit (and checks, unless ``check=False``).
@@ -705,6 +706,12 @@ def plan(
             break
         if not auto:
             note = "the closed-loop check fails (a fixed reserve: one round)"
+            break
+        if not check.worst_excess > 0:  # the run failed with every limit kept so far
+            note = (
+                f"the closed loop of round {j} failed ({check.message}) with no limit "
+                "passed: no reserve to raise"
+            )
             break
         if prev is not None and not check.worst_excess < prev["check"].worst_excess:
             note = (
