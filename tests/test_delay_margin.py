@@ -134,6 +134,9 @@ def test_analyze_delay_record_and_errors(paper, paper_start):
     d = analyze_delay(paper, delay=2, time_constant={"F_T": 0.05}, linearisation=paper_start)
     assert d.delay_steps == 2 and d.time_constant == {"F_T": 0.05}
     assert d.size == 28 + 2 * 14 + 1 and not d.stable
+    # the size without the matrix: the states of the matrix, for every kind of state
+    for K, k, tau in ((0, 0, 0.0), (2, 0, {"F_T": 0.05}), (1, 3, 0.02), (0, 2, {"F_1": 0.1})):
+        assert paper_start.size(K, k, tau) == paper_start.matrix(K, k, tau).shape[0]
     assert set(d.to_dict()) >= {"pose", "delay_steps", "spectral_radius", "stable", "states"}
     from servoctc import ConfigError
 
@@ -152,3 +155,21 @@ def test_cli_analyze_delay_margin_json():
     assert r.returncode == 1 and json.loads(r.stdout)["spectral_radius"] > 1.0
     r = servoctc("analyze", "--lag", "F_T=0.1", "--lag-margin", "--lag-inputs", "F_T")
     assert r.returncode == 0 and "lag margin (F_T)" in r.stdout
+
+
+def test_cli_analyze_takes_the_scenarios_sensor_delay(tmp_path):
+    """A scenario with [sensor] delay_steps = 2: analyze reports the loop with that delay
+    (the radius of --delay 2 on the scenario without the sensor); --delay 0 the loop
+    without it."""
+    from servoctc.scenario.files import load_scenario, scenario_to_toml
+
+    path = tmp_path / "delayed.toml"
+    path.write_text(scenario_to_toml(load_scenario(None, ["sensor.delay_steps=2"])))
+    own = json.loads(servoctc("analyze", str(path), "--json").stdout)
+    given = json.loads(servoctc("analyze", "--delay", "2", "--json").stdout)
+    assert own["delay_steps"] == 2 and own["spectral_radius"] == given["spectral_radius"] > 1
+    plain = servoctc("analyze", "--json").stdout
+    zero = servoctc("analyze", str(path), "--delay", "0", "--json").stdout
+    assert json.loads(zero)["spectral_radius"] == json.loads(plain)["spectral_radius"] < 1
+    r = servoctc("analyze", str(path), "--strict")
+    assert r.returncode == 1 and "2 samples of delay" in r.stderr

@@ -8,7 +8,15 @@ from typing import Annotated
 
 import typer
 
-from ._app import app, positive_or_none, resolve_scenario
+from ._app import (
+    ScenarioArgument,
+    SetOption,
+    app,
+    check_out_folder,
+    parse_assignments,
+    positive_or_none,
+    resolve_scenario,
+)
 
 
 class PathShape(StrEnum):
@@ -16,23 +24,17 @@ class PathShape(StrEnum):
     line = "line"
 
 
-def _named(values: list[str] | None, option: str) -> dict[str, float] | None:
-    """``NAME=VALUE`` strings as a dict (a bad one is a usage error naming it)."""
-    if not values:
-        return None
-    out = {}
-    for text in values:
-        name, sep, val = text.partition("=")
-        try:
-            if not sep or not name.strip():
-                raise ValueError
-            out[name.strip()] = float(val)
-        except ValueError:
-            raise typer.BadParameter(
-                f"{text!r} is invalid; expected OUTPUT=VALUE (a number, e.g. z_SU=-1.2)",
-                param_hint=f"'{option}'",
-            ) from None
-    return out
+def _reserve(value: str | None) -> float | str | None:
+    """``--reserve``: a number of newtons >= 0 or ``auto``."""
+    if value is None or value == "auto":
+        return value
+    try:
+        x = float(value)
+    except ValueError:
+        x = float("nan")
+    if not x >= 0 or x == float("inf"):
+        raise typer.BadParameter(f"{value!r} is invalid; expected a number >= 0 (N) or auto")
+    return x
 
 
 @app.command()
@@ -41,20 +43,8 @@ def plan(
         Path,
         typer.Option("--out", help="Output folder (scenario.toml, plan.csv, plan.png, plan.json)."),
     ],
-    scenario_path: Annotated[
-        Path | None,
-        typer.Argument(
-            metavar="SCENARIO", help="Scenario file (default: paper).", show_default=False
-        ),
-    ] = None,
-    set_: Annotated[
-        list[str] | None,
-        typer.Option(
-            "--set",
-            metavar="KEY.PATH=VALUE",
-            help="Override a scenario field, e.g. --set input_limits.min_tension=20 (repeatable).",
-        ),
-    ] = None,
+    scenario_path: ScenarioArgument = None,
+    set_: SetOption = None,
     start: Annotated[
         list[str] | None,
         typer.Option(
@@ -104,15 +94,24 @@ def plan(
         ),
     ] = None,
     reserve: Annotated[
-        float | None,
+        str | None,
         typer.Option(
             "--reserve",
-            min=0.0,
-            help="Plan this far (N) inside every [input_limits] limit, for the feedback "
-            "(default 0).",
+            metavar="N|auto",
+            callback=_reserve,
+            help="Plan this far (N) inside every [input_limits] limit, for the feedback; "
+            "auto (default): raised per limit, round by round, until the plan's closed loop "
+            "(the paper's controller) keeps every limit to 0.5 N (--reserve 0: none).",
             show_default=False,
         ),
     ] = None,
+    no_check: Annotated[
+        bool,
+        typer.Option(
+            "--no-check",
+            help="No closed-loop check (needs a reserve in N, e.g. --reserve 0).",
+        ),
+    ] = False,
     time_slack: Annotated[
         float | None,
         typer.Option(
@@ -138,16 +137,13 @@ def plan(
     solved by IPOPT), and write it as a scenario that runs it (scenario.toml, the move as
     kind = "table" trajectories), its rows (plan.csv) and its summary (plan.json).
     A failed solve exits with code 1 and leaves --out as it was."""
-    from ..output.atomic import check_target
     from ..output.planning_files import PLAN_JSON, write_plan
     from ..planning import PlanOptions
     from ..planning import plan as run_plan
     from ..planning.plan import planned_spec
     from ..scenario.files import scenario_to_toml
 
-    if out.exists() and not out.is_dir():
-        raise typer.BadParameter(f"{str(out)!r} is a file; expected a folder", param_hint="'--out'")
-    check_target(out, PLAN_JSON)  # refused before the solve, not after it
+    check_out_folder(out, PLAN_JSON)
     given = {
         "dt": dt,
         "steps": steps,
@@ -155,12 +151,19 @@ def plan(
         "reserve": reserve,
         "time_slack": time_slack,
     }
+    if no_check and reserve in (None, "auto"):
+        raise typer.BadParameter(
+            "the auto reserve needs the closed-loop check; give --reserve N with --no-check",
+            param_hint="'--no-check'",
+        )
     opts = PlanOptions(
         path=path.value,
         polish=not no_polish,
+        check=not no_check,
         **{k: val for k, val in given.items() if val is not None},
     )
-    starts, ends = _named(start, "--start"), _named(end, "--end")
+    starts = parse_assignments(start, "--start", "OUTPUT", "z_SU=-1.2") or None
+    ends = parse_assignments(end, "--end", "OUTPUT", "z_SU=-1.2") or None
     scenario = resolve_scenario(scenario_path, set_ or [])
     res = run_plan(scenario, opts, start=starts, end=ends)
     text = scenario_to_toml(planned_spec(scenario, res))
@@ -184,4 +187,32 @@ def _print(res, paths) -> None:
         for side, a in sides.items():
             iv = ", ".join(f"[{x:.3g}, {y:.3g}]" for x, y in a["intervals"])
             typer.echo(f"  {name} at its {side} limit {a['limit']:.4g} N ({a['source']}): {iv} s")
+    for rd in d["rounds"]:
+        reserve = ", ".join(
+            f"{name} {side} {r:.3g}"
+            for name, sides in rd["reserve"].items()
+            for side, r in sides.items()
+            if r
+        )
+        cl = rd["closed_loop"]
+        verdict = "" if cl is None else _verdict(cl)
+        typer.echo(
+            f"  round {rd['round']}: reserve {reserve or 'none'} (N); move in "
+            f"{rd['move_time_s']:.4g} s{verdict}"
+        )
+    if d["reserve_note"]:
+        typer.echo(f"  {d['reserve_note']}")
     typer.echo(f"  wrote {paths['scenario']}, {paths['csv']} and {paths['json']}")
+
+
+def _verdict(cl: dict) -> str:
+    """The closed-loop check of a round, in a few words."""
+    cables = ", ".join(f"{c} {x:.4g}" for c, x in cl["min_cable_tension"].items())
+    text = f"; closed loop {'holds' if cl['passed'] else 'fails'}"
+    if cl["status"] != "success":
+        text += f" ({cl['status']}: {cl['message']})"
+    if cables:
+        text += f", lowest cables {cables} N"
+    if cl["worst_excess_N"] is not None and cl["worst_excess_N"] > 0:
+        text += f", {cl['worst_excess_N']:.3g} N beyond a limit and its {cl['tol_N']:g}-N tolerance"
+    return text

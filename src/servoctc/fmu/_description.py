@@ -37,6 +37,40 @@ def _text(root: ET.Element) -> str:
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
 
 
+def _variable_attributes(v: Variable, vr: int) -> dict[str, str]:
+    """A variable's attributes in both versions (FMI 3.0 adds its ``start``)."""
+    attrs = {
+        "name": v.name,
+        "valueReference": str(vr),
+        "description": v.description,
+        "causality": v.causality,
+        "variability": v.variability,
+    }
+    if v.causality != "input":
+        attrs["initial"] = v.initial or ""
+    return attrs
+
+
+def _categories_and_experiment(
+    root: ET.Element, version: int, start_time: float, stop_time: float, step: float
+) -> None:
+    """``LogCategories`` (:data:`_CATEGORIES`, their statuses named as FMI ``version``
+    names them) and ``DefaultExperiment``, the same in both versions."""
+    cats = ET.SubElement(root, "LogCategories")
+    for name, what in _CATEGORIES:
+        text = what.replace("2", str(version))
+        ET.SubElement(cats, "Category", {"name": name, "description": text})
+    ET.SubElement(
+        root,
+        "DefaultExperiment",
+        {
+            "startTime": repr(float(start_time)),
+            "stopTime": repr(float(stop_time)),
+            "stepSize": repr(float(step)),
+        },
+    )
+
+
 def model_description_fmi2(
     *,
     model_name: str,
@@ -85,30 +119,11 @@ def model_description_fmi2(
     files = ET.SubElement(cs, "SourceFiles")
     for name in sources:
         ET.SubElement(files, "File", {"name": name})
-    cats = ET.SubElement(root, "LogCategories")
-    for name, what in _CATEGORIES:
-        ET.SubElement(cats, "Category", {"name": name, "description": what})
-    ET.SubElement(
-        root,
-        "DefaultExperiment",
-        {
-            "startTime": repr(float(start_time)),
-            "stopTime": repr(float(stop_time)),
-            "stepSize": repr(float(step)),
-        },
-    )
+    _categories_and_experiment(root, 2, start_time, stop_time, step)
     mv = ET.SubElement(root, "ModelVariables")
     vr = value_references(list(variables))
     for v in variables:
-        attrs = {
-            "name": v.name,
-            "valueReference": str(vr[v.name]),
-            "description": v.description,
-            "causality": v.causality,
-            "variability": v.variability,
-        }
-        if v.causality != "input":
-            attrs["initial"] = v.initial or ""
+        attrs = _variable_attributes(v, vr[v.name])
         sv = ET.SubElement(mv, "ScalarVariable", attrs)
         ET.SubElement(sv, v.type, {} if v.initial == "calculated" else {"start": _start(v)})
     ms = ET.SubElement(root, "ModelStructure")
@@ -182,18 +197,7 @@ def model_description_fmi3(
             "providesEvaluateDiscreteStates": "false",
         },
     )
-    cats = ET.SubElement(root, "LogCategories")
-    for name, what in _CATEGORIES:
-        ET.SubElement(cats, "Category", {"name": name, "description": what.replace("2", "3")})
-    ET.SubElement(
-        root,
-        "DefaultExperiment",
-        {
-            "startTime": repr(float(start_time)),
-            "stopTime": repr(float(stop_time)),
-            "stepSize": repr(float(step)),
-        },
-    )
+    _categories_and_experiment(root, 3, start_time, stop_time, step)
     mv = ET.SubElement(root, "ModelVariables")
     vr = value_references_fmi3(variables)
     ET.SubElement(
@@ -208,15 +212,7 @@ def model_description_fmi3(
         },
     )
     for v in variables:
-        attrs = {
-            "name": v.name,
-            "valueReference": str(vr[v.name]),
-            "description": v.description,
-            "causality": v.causality,
-            "variability": v.variability,
-        }
-        if v.causality != "input":
-            attrs["initial"] = v.initial or ""
+        attrs = _variable_attributes(v, vr[v.name])
         if v.initial != "calculated":
             attrs["start"] = _start(v)
         ET.SubElement(mv, _FMI3_TYPE[v.type], attrs)
