@@ -27,6 +27,7 @@ from dataclasses import asdict, dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import scipy.linalg
 
 from .._core import validate as v
 from .._core.bounds import WORK_BOUNDS
@@ -41,6 +42,7 @@ from ..simulation.simulate import steps
 from ..solvers import Newton
 from .boundary import ModeSplit, mode_split
 from .horizon import HorizonProblem, solve_horizon
+from .optimal import OptimalProblem
 from .result import FeedforwardResult
 
 if TYPE_CHECKING:
@@ -50,7 +52,7 @@ if TYPE_CHECKING:
 __all__ = ["METHODS", "InversionOptions", "invert"]
 
 #: the methods of :func:`invert`
-METHODS = ("stable", "forward")
+METHODS = ("stable", "forward", "optimal")
 
 #: the deviation from rest at an end (relative to the motion's largest) above which the
 #: result warns that the horizon cuts the pre- or post-actuation off
@@ -69,10 +71,17 @@ class InversionOptions:
         m and m/s); the forward method's Newton tolerance per step.
     max_iter : int
         Newton updates of the whole horizon (forward: per step).
+    output_weight, input_weight : float
+        ``method="optimal"`` only: the weights ``W_y`` (1/output unit^2, on every output)
+        and ``W_u`` (1/input unit^2, on every input) of its least-squares cost
+        (:mod:`~servoctc.inversion.optimal`); the input weight is a regularisation, small
+        against the output weight (docs/inversion.md).
     """
 
     tol: float = 1e-10
     max_iter: int = 50
+    output_weight: float = 1.0
+    input_weight: float = 1e-12
 
     def __post_init__(self) -> None:
         tol = v.positive("InversionOptions", "tol", self.tol, error=ConfigError)
@@ -82,6 +91,9 @@ class InversionOptions:
             )
         object.__setattr__(self, "tol", tol)
         WORK_BOUNDS["inversion.max_iter"].check("InversionOptions", "max_iter", self.max_iter)
+        for key in ("output_weight", "input_weight"):
+            value = v.positive("InversionOptions", key, getattr(self, key), error=ConfigError)
+            object.__setattr__(self, key, value)
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -147,6 +159,8 @@ def invert(
     split = mode_split(start, end)
     if method == "forward":
         return _forward(scenario, split, h, t, P, opts)
+    if method == "optimal":
+        return _optimal(scenario, split, h, t, P, path, opts)
     return _stable(scenario, split, h, t, P, path, opts)
 
 
@@ -243,6 +257,67 @@ def _stable(
         rep.iterations,
         rep.time_s,
     )
+
+
+def _optimal(
+    scenario: Scenario,
+    split: ModeSplit,
+    h: float,
+    t: np.ndarray,
+    P: np.ndarray,
+    path: tuple[np.ndarray, np.ndarray],
+    opts: InversionOptions,
+) -> FeedforwardResult:
+    """The optimal-control inversion (:mod:`~servoctc.inversion.optimal`) from the
+    quasi-static guess, zero multipliers."""
+    md = scenario.model
+    n, l = md.n, md.l
+    xs, xe = _rest_state(split.start.q), _rest_state(split.end.q)
+    Nb = scipy.linalg.null_space(md.Phi_q(split.end.q)) if md.m else np.eye(n)
+    L = scipy.linalg.block_diag(Nb, Nb).T  # the end's independent components
+    prob = OptimalProblem(
+        md,
+        h,
+        P,
+        xs,
+        xe,
+        L,
+        np.full(md.l_g, opts.output_weight),
+        np.full(l, opts.input_weight),
+        split.start.u,
+    )
+    guess = _guess(md, split, h, P, path)[: t.size * unknowns(md)].reshape(t.size, -1)
+    rep = solve_horizon(prob, prob.pack(guess), tol=opts.tol, max_iter=opts.max_iter)
+    if rep.status is not Status.OK:
+        raise ConvergenceError(
+            f"invert (optimal): Newton on the optimality conditions {rep.status.verb} after "
+            f"{rep.iterations} iterations (||KKT||_inf = {rep.residual:.3g} > tol "
+            f"{opts.tol:g}, from {rep.residual0:.3g} at the initial guess); "
+            + _advice(rep.status),
+            t=float(t[-1]),
+            residual=rep.residual,
+            iterations=rep.iterations,
+        )
+    Z, _, _ = prob.unpack(rep.w)
+    res = _result(
+        scenario,
+        split,
+        "optimal",
+        h,
+        t,
+        P,
+        np.ascontiguousarray(Z),
+        split.n_stable,
+        split.n_unstable,
+        rep.iterations,
+        rep.time_s,
+    )
+    weights = {
+        "output_weight": opts.output_weight,
+        "input_weight": opts.input_weight,
+        "cost": prob.cost,
+    }
+    return dataclasses.replace(res, weights=weights)
 
 
 def _advice(status: Status) -> str:

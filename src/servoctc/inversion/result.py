@@ -57,8 +57,9 @@ class FeedforwardResult:
     Attributes
     ----------
     method : str
-        ``"stable"`` (the horizon solve with split boundary conditions) or ``"forward"``
-        (the paper's step forward in time, zero gains).
+        ``"stable"`` (the horizon solve with split boundary conditions), ``"forward"``
+        (the paper's step forward in time, zero gains) or ``"optimal"`` (the servo rows
+        relaxed to a least-squares output error, rest at both ends).
     status : str
         ``"converged"``: a result is returned only when the solve converged (otherwise
         :func:`~servoctc.inversion.invert` raises :class:`~servoctc.ConvergenceError`).
@@ -92,6 +93,10 @@ class FeedforwardResult:
     warnings : tuple of str
         One line each: a horizon too short for the pre- or post-actuation, a reference
         not at rest at an end, the forward method on a non-minimum-phase task.
+    weights : dict or None
+        ``method="optimal"`` only: its ``output_weight``, ``input_weight`` and the cost
+        at the solution (:mod:`~servoctc.inversion.optimal`); ``feedforward.json`` then
+        has the key ``weights`` after those of :data:`JSON_KEYS`.
     """
 
     method: str
@@ -117,6 +122,7 @@ class FeedforwardResult:
     servo_error: np.ndarray = field(repr=False)
     warnings: tuple[str, ...] = ()
     scenario: str = ""
+    weights: dict[str, float] | None = None
 
     @classmethod
     def from_rows(
@@ -226,6 +232,8 @@ class FeedforwardResult:
             "iterations": self.iterations,
             "wall_time_s": self.wall_time_s,
         }
+        if self.weights is not None:
+            out["weights"] = dict(self.weights)
         return json_safe(out)
 
     def plot(self, **kwargs: Any) -> Figure:
