@@ -14,6 +14,7 @@ from ._app import app, positive_or_none, resolve_scenario
 class Method(StrEnum):
     stable = "stable"
     forward = "forward"
+    optimal = "optimal"
 
 
 @app.command()
@@ -51,7 +52,8 @@ def invert(
         typer.Option(
             "--method",
             help="stable: the horizon solve (unstable internal modes end at rest at "
-            "t_final: pre-actuation); forward: the paper's step forward in time, zero gains.",
+            "t_final: pre-actuation); forward: the paper's step forward in time, zero gains; "
+            "optimal: the servo-constraints relaxed to least squares, rest at both ends.",
         ),
     ] = Method.stable,
     tol: Annotated[

@@ -261,7 +261,7 @@ def _run_with_progress(scenario, quiet: bool):
     is not a terminal. A scenario of ``[inversion] method = "stable"`` runs the stable
     inverse as feedforward with its time-varying LQR (:func:`servoctc.inversion.track`;
     its gains are designed before the loop, which is quick: no progress bar)."""
-    if scenario.inversion == "stable":
+    if scenario.inversion != "forward":
         from ..inversion import track
 
         return track(scenario)

@@ -292,8 +292,7 @@ def _optimal(
         raise ConvergenceError(
             f"invert (optimal): Newton on the optimality conditions {rep.status.verb} after "
             f"{rep.iterations} iterations (||KKT||_inf = {rep.residual:.3g} > tol "
-            f"{opts.tol:g}, from {rep.residual0:.3g} at the initial guess); "
-            + _advice(rep.status),
+            f"{opts.tol:g}, from {rep.residual0:.3g} at the initial guess); " + _advice(rep.status),
             t=float(t[-1]),
             residual=rep.residual,
             iterations=rep.iterations,

@@ -136,7 +136,8 @@ class OptimalProblem:
         self.nz, self.nc, self.ne = unknowns(model), n2 + model.m, self.L.shape[0]
         self.b = b = self.nz + self.nc  # a row's unknowns: z_i, then mu_i
         self.size = K * b + self.ne
-        self._map = optimal_block(model).map("inversion_optimal_blocks", "serial", K, [3, 5, 6, 7], [])
+        shared = [3, 5, 6, 7]  # h and the weights: the same for every row
+        self._map = optimal_block(model).map("inversion_optimal_blocks", "serial", K, shared, [])
         nz, nc, ne = self.nz, self.nc, self.ne
         base = np.arange(K, dtype=np.int64) * b
         lo, hi = base[:-1], base[1:]

@@ -186,7 +186,8 @@ def track(
 
     Raises :class:`~servoctc.SimulationError` if the plant fails (with the rows so far
     as ``exc.result``)."""
-    ff = invert(scenario) if ff is None else ff
+    if ff is None:  # a scenario's own method over the horizon, else the stable inverse
+        ff = invert(scenario, "optimal" if scenario.inversion == "optimal" else "stable")
     if not isinstance(ff, FeedforwardResult):
         raise ConfigError(f"track: ff must be a FeedforwardResult, got {type(ff).__name__}")
     md, h = scenario.model, ff.h

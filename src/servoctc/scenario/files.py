@@ -29,7 +29,7 @@ A scenario file holds everything :class:`~servoctc.scenario.Scenario` needs::
     [newton]                      # tol, max_iter, jacobian, fd_step, linear_solver, min_iter
     [plant]                       # kind = "baumgarte" | "mujoco", substeps,
                                   # unilateral_cables (mujoco), baumgarte = { alpha, beta }
-    [inversion]                   # method = "forward" (default) | "stable"
+    [inversion]                   # method = "forward" (default) | "stable" | "optimal"
     [input_limits]                # min_tension, max_abs/lower/upper = { input = N },
                                   # on_violation = "record" | "raise" (InputLimits)
     [plot_hints]                  # trace_point, phase_times, ceiling_z, motion_figure

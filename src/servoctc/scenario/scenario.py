@@ -44,7 +44,7 @@ __all__ = ["INVERSION_METHODS", "PLANT_KINDS", "Scenario"]
 #: the plants a scenario can run: servoctc's Baumgarte plant, MuJoCo
 PLANT_KINDS = ("baumgarte", "mujoco")
 #: how a scenario's task is inverted (a scenario file's ``[inversion] method``)
-INVERSION_METHODS = ("forward", "stable")
+INVERSION_METHODS = ("forward", "stable", "optimal")
 
 
 @dataclass(frozen=True, eq=False, repr=False)
@@ -90,11 +90,12 @@ class Scenario:
     mjcf : str, optional
         With ``plant_kind="mujoco"``: MuJoCo runs this file itself, the one the model was
         imported from (:class:`~servoctc.plants.MujocoFilePlant`), not the model's export.
-    inversion : {"forward", "stable"}
+    inversion : {"forward", "stable", "optimal"}
         How the task is inverted: ``"forward"`` (default), the paper's step in the
         controller, run by :meth:`run`; ``"stable"``, the stable inverse as feedforward
         with a time-varying LQR as feedback, run by :func:`servoctc.inversion.track`
-        (``servoctc run`` does; :meth:`run` refuses it, docs/inversion.md).
+        (``servoctc run`` does; :meth:`run` refuses it, docs/inversion.md); ``"optimal"``,
+        the same loop about the optimal-control inverse.
     parameters : dict
         Physical parameters of the model, recorded with the results.
     phases : tuple of float

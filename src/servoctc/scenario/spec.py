@@ -163,9 +163,11 @@ class InversionSpec(StrictSpec):
     paper's Backward-Euler step, forward in time, in the controller of eq. (8);
     ``"stable"``: the stable inverse over the whole horizon as feedforward with a
     time-varying LQR about it as feedback (:func:`servoctc.inversion.track`,
-    docs/inversion.md), for non-minimum-phase tasks. Left out: ``"forward"``."""
+    docs/inversion.md), for non-minimum-phase tasks; ``"optimal"``: the same loop about
+    the optimal-control inverse (servo rows relaxed to least squares, rest at both ends),
+    for tasks unstable only in motion. Left out: ``"forward"``."""
 
-    method: Literal["forward", "stable"] = "forward"
+    method: Literal["forward", "stable", "optimal"] = "forward"
 
 
 def _whole(v: Any) -> Any:
