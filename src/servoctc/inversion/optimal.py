@@ -34,7 +34,8 @@ sparse LU of :func:`~servoctc.inversion.horizon.solve_horizon`.
 
 from __future__ import annotations
 
-from typing import Any
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import casadi as ca
 import numpy as np
@@ -43,8 +44,12 @@ import scipy.sparse
 from ..equations import servo_step, unknowns
 from ..equations.cache import of_model
 from ..model import Model
+from .horizon import horizon_block
 
-__all__ = ["OptimalProblem", "optimal_block"]
+if TYPE_CHECKING:
+    from .result import FeedforwardResult
+
+__all__ = ["OptimalProblem", "StepGrowth", "optimal_block", "step_growth"]
 
 
 def optimal_block(model: Model) -> ca.Function:
@@ -220,3 +225,55 @@ class OptimalProblem:
 
     def residual_and_jacobian(self, w: np.ndarray) -> tuple[np.ndarray, scipy.sparse.csc_matrix]:
         return self._evaluate(w, True)
+
+
+@dataclass(frozen=True)
+class StepGrowth:
+    """How the exact rows of eq. (8) (the servo rows kept: the forward step, or the
+    square horizon solve) propagate a perturbation along an inverse (:func:`step_growth`).
+
+    Attributes
+    ----------
+    t : numpy.ndarray
+        ``t_1 .. t_N``, s.
+    radius : numpy.ndarray
+        The spectral radius of the one-step map ``Phi_i = dx_i/dx_{i-1}`` at each row.
+    log_growth : numpy.ndarray
+        ``t_0 .. t_N``: the cumulative natural log of the growth of the most amplified
+        direction of ``Phi_i ... Phi_1`` (QR iteration), 0 at ``t_0``.
+    """
+
+    t: np.ndarray
+    radius: np.ndarray
+    log_growth: np.ndarray
+
+    @property
+    def window(self) -> float:
+        """The largest growth over any interval, natural log: a perturbation of the
+        rows is amplified up to ``exp(window)``."""
+        L = self.log_growth
+        return float(np.max(L - np.minimum.accumulate(L), initial=0.0))
+
+
+def step_growth(model: Model, ff: FeedforwardResult) -> StepGrowth:
+    """The one-step maps ``Phi_i = -(dF/dz_i)^-1 dF/dx_{i-1}`` (their ``x`` part) of the
+    exact rows of eq. (8) (:func:`~servoctc.inversion.horizon.horizon_block`), linearised
+    along the rows of ``ff``, and the growth of their product (:class:`StepGrowth`): where
+    it exceeds ``1/eps``, the forward step diverges from round-off, and no boundary
+    condition of the square horizon system can bound it (docs/inversion.md)."""
+    n2 = 2 * model.n
+    blk = horizon_block(model)
+    Z = np.hstack([ff.q, ff.qdot, ff.u, ff.lam])
+    X = np.vstack([np.r_[ff.q[0], np.zeros(model.n)], Z[:-1, :n2]])
+    _, Jz, Jx = blk.map(len(ff), "serial")(Z.T, X.T, ff.p.T, ff.h)
+    nz = Z.shape[1]
+    Jz = np.asarray(ca.densify(Jz), dtype=float).reshape(nz, len(ff), nz).transpose(1, 0, 2)
+    Jx = np.asarray(ca.densify(Jx), dtype=float).reshape(nz, len(ff), n2).transpose(1, 0, 2)
+    maps = -np.linalg.solve(Jz[1:], Jx[1:])[:, :n2]
+    radius = np.max(np.abs(np.linalg.eigvals(maps)), axis=1)
+    Q = np.linalg.qr(np.random.default_rng(0).standard_normal((n2, 2)))[0]
+    logs = np.empty(maps.shape[0])
+    for i, P in enumerate(maps):
+        Q, R = np.linalg.qr(P @ Q)
+        logs[i] = np.log(abs(R[0, 0]))
+    return StepGrowth(ff.t[1:].copy(), radius, np.concatenate([[0.0], np.cumsum(logs)]))
