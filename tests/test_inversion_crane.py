@@ -18,8 +18,8 @@ from servoctc.cli import main
 from servoctc.control.plant import BaumgartePlant
 from servoctc.inversion import InversionOptions, invert, step_growth, track
 from servoctc.scenario.files import builtin_scenario, load_scenario
-from test_high_index import _linear_flat  # the crane linearised at rest, in closed form
-from test_inversion import cart_pole_tip  # a task non-minimum phase at rest
+from tests.test_high_index import _linear_flat  # the crane linearised at rest, in closed form
+from tests.test_inversion import cart_pole_tip  # a task non-minimum phase at rest
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "scenarios" / "double_pendulum_crane_stable.toml"
