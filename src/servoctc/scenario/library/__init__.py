@@ -17,12 +17,14 @@ a file added there is one), except the gains files ``*_gains.toml`` that scenari
 * ``crane``, ``two_link_arm``, ``cart_pole`` -- the benchmark systems
   (:func:`servoctc.cases.crane.scenario` and so on);
 * ``double_pendulum_crane`` -- a load on a double pendulum below a cart: index 7 at rest,
-  non-minimum phase in motion (docs/inversion.md, "High-index tasks at the usual step").
+  non-minimum phase in motion (docs/inversion.md, "High-index tasks at the usual step");
+  ``double_pendulum_crane_stable`` -- its move at h = 0.01 s by the optimal-control
+  inverse in closed loop (``[inversion] method = "optimal"``).
 
 The repository's ``scenarios/<name>.toml`` are symbolic links to these files.
 
 >>> builtin_scenarios()[:5]
-('cart_pole', 'crane', 'crane_winch', 'double_pendulum_crane', 'mass_spring_chain')
+('cart_pole', 'crane', 'crane_winch', 'double_pendulum_crane', 'double_pendulum_crane_stable')
 >>> builtin_scenario_path("crane").name
 'crane.toml'
 """
