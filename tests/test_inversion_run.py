@@ -29,7 +29,7 @@ def _output_error(df: pd.DataFrame, sc) -> float:
 
 
 def test_the_inversion_table(tmp_path):
-    assert INVERSION_METHODS == ("forward", "stable")
+    assert INVERSION_METHODS == ("forward", "stable", "optimal")
     sc = load_scenario(STABLE)
     assert sc.inversion == "stable" and sc.to_dict()["inversion"] == {"method": "stable"}
     # the forward method is the default and is not recorded (records as before)
@@ -43,7 +43,7 @@ def test_the_inversion_table(tmp_path):
     raw = STABLE.read_text().replace('method = "stable"', 'method = "backward"')
     bad = tmp_path / "bad.toml"
     bad.write_text(raw)
-    with pytest.raises(ConfigError, match=r"inversion\.method.*'forward' or 'stable'"):
+    with pytest.raises(ConfigError, match=r"inversion\.method.*'forward', 'stable' or 'optimal'"):
         load_scenario(bad)
     with pytest.raises(ConfigError, match=r"inversion='bogus' is invalid; expected one of"):
         fw.replace(inversion="bogus")

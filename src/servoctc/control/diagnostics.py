@@ -69,7 +69,8 @@ def task_hint(model: Model, z: np.ndarray | None) -> str | None:
             f"and Backward Euler damps them only for h above about {h_damp:.2g} s (2 Re s/|s|^2), "
             "so a smaller h makes it worse; try a slower or smaller move, a larger h, or an "
             "output without unstable internal dynamics (servoctc analyze --zero-dynamics; "
-            '[inversion] method = "stable" where they are unstable at rest)'
+            '[inversion] method = "stable" where they are unstable at rest, "optimal" where '
+            "only in motion)"
         )
     if degrees and max(degrees) + 1 >= HIGH_INDEX:
         r = max(degrees)
