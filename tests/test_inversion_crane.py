@@ -186,6 +186,12 @@ def test_servoctc_run_and_invert(tmp_path):
 
     df = pd.read_csv(out / "feedforward.csv")
     assert len(df) == 801 and abs(df["u_F"]).max() == pytest.approx(9.4819, abs=1e-4)
+    args = ["invert", str(SCENARIO), "--method", "optimal", "--dt", "0.04", "-q"]
+    rc = main([*args, "--out", str(tmp_path / "w"), "--input-weight", "1e-8"])
+    assert rc == 0
+    js = json.loads((tmp_path / "w" / "feedforward.json").read_text())
+    assert js["weights"]["input_weight"] == 1e-8 and js["max_servo_error"] > 1e-6
+    assert main([*args, "--out", str(tmp_path / "x"), "--input-weight", "0"]) == 2
 
 
 def test_options_and_method_names(crane):

@@ -71,6 +71,24 @@ def invert(
             "--max-iter", min=1, help="Newton iterations (default 50).", show_default=False
         ),
     ] = None,
+    input_weight: Annotated[
+        float | None,
+        typer.Option(
+            "--input-weight",
+            callback=positive_or_none,
+            help="optimal: the least-squares weight on every input, 1/unit^2 (default 1e-12).",
+            show_default=False,
+        ),
+    ] = None,
+    output_weight: Annotated[
+        float | None,
+        typer.Option(
+            "--output-weight",
+            callback=positive_or_none,
+            help="optimal: the weight on every output's error, 1/unit^2 (default 1).",
+            show_default=False,
+        ),
+    ] = None,
     quiet: Annotated[
         bool, typer.Option("--quiet", "-q", help="No summary (warnings are still printed).")
     ] = False,
@@ -87,7 +105,12 @@ def invert(
     if out.exists() and not out.is_dir():
         raise typer.BadParameter(f"{str(out)!r} is a file; expected a folder", param_hint="'--out'")
     check_target(out, FEEDFORWARD_JSON)  # refused before the solve, not after it
-    given = {"tol": tol, "max_iter": max_iter}
+    given = {
+        "tol": tol,
+        "max_iter": max_iter,
+        "input_weight": input_weight,
+        "output_weight": output_weight,
+    }
     opts = InversionOptions(**{k: val for k, val in given.items() if val is not None})
     scenario = resolve_scenario(scenario_path)
     res = run_inversion(scenario, method.value, h=dt, t_final=t_final, options=opts)
