@@ -23,6 +23,7 @@ from ._app import (
 class Method(StrEnum):
     stable = "stable"
     forward = "forward"
+    optimal = "optimal"
 
 
 @app.command()
@@ -40,7 +41,8 @@ def invert(
         typer.Option(
             "--method",
             help="stable: the horizon solve (unstable internal modes end at rest at "
-            "t_final: pre-actuation); forward: the paper's step forward in time, zero gains.",
+            "t_final: pre-actuation); forward: the paper's step forward in time, zero gains; "
+            "optimal: the servo-constraints relaxed to least squares, rest at both ends.",
         ),
     ] = Method.stable,
     tol: Annotated[
@@ -58,6 +60,24 @@ def invert(
             "--max-iter", min=1, help="Newton iterations (default 50).", show_default=False
         ),
     ] = None,
+    input_weight: Annotated[
+        float | None,
+        typer.Option(
+            "--input-weight",
+            callback=positive_or_none,
+            help="optimal: the least-squares weight on every input, 1/unit^2 (default 1e-12).",
+            show_default=False,
+        ),
+    ] = None,
+    output_weight: Annotated[
+        float | None,
+        typer.Option(
+            "--output-weight",
+            callback=positive_or_none,
+            help="optimal: the weight on every output's error, 1/unit^2 (default 1).",
+            show_default=False,
+        ),
+    ] = None,
     quiet: Annotated[
         bool, typer.Option("--quiet", "-q", help="No summary (warnings are still printed).")
     ] = False,
@@ -71,7 +91,12 @@ def invert(
     from ..output.feedforward import FEEDFORWARD_JSON, write_feedforward
 
     check_out_folder(out, FEEDFORWARD_JSON)
-    given = {"tol": tol, "max_iter": max_iter}
+    given = {
+        "tol": tol,
+        "max_iter": max_iter,
+        "input_weight": input_weight,
+        "output_weight": output_weight,
+    }
     opts = InversionOptions(**{k: val for k, val in given.items() if val is not None})
     scenario = resolve_scenario(scenario_path, set_ or [])
     res = run_inversion(scenario, method.value, h=dt, t_final=t_final, options=opts)

@@ -29,8 +29,8 @@ A scenario file holds everything :class:`~servoctc.scenario.Scenario` needs::
     [newton]                      # tol, max_iter, jacobian, fd_step, linear_solver, min_iter
     [plant]                       # kind = "baumgarte" | "mujoco", substeps,
                                   # unilateral_cables (mujoco), baumgarte = { alpha, beta }
-    [inversion]                   # method = "forward" (default) | "stable"; the stable
-                                  # method's LQR weights tracking_q_weight, tracking_v_weight,
+    [inversion]                   # method = "forward" (default) | "stable" | "optimal";
+                                  # the LQR weights tracking_q_weight, tracking_v_weight,
                                   # tracking_r (TrackingOptions)
     [input_limits]                # min_tension, max_abs/lower/upper = { input = N },
                                   # on_violation = "record" | "raise" (InputLimits)
