@@ -126,6 +126,7 @@ def project_on_task(
     ``phi(q) = 0``: :class:`~servoctc.solvers.Newton` on the underdetermined system, whose
     direction is the least squares ``[g_q; Phi_q]^+ r``. A
     :class:`~servoctc.solvers.StepReport` (``z`` is the last iterate whatever the status)."""
+    model.require_position_outputs("project_on_task (g(q) = p)")
     p = np.asarray(p, dtype=float)
 
     def residual(x: np.ndarray) -> np.ndarray:
@@ -326,7 +327,8 @@ class ServoConstraintCTC:
         yd0 = np.zeros(md.n) if yd0 is None else md.coordinate_vector(yd0, "desired start yd0")
         md.check_state(qd0, yd0, tol=tol, label=label)
         if p0 is not None:
-            err = md.g(qd0) - np.asarray(p0, dtype=float)
+            g0 = md.servo(qd0, yd0) if md.rate_outputs else md.g(qd0)
+            err = g0 - np.asarray(p0, dtype=float)
             bad = [nm for nm, e in zip(md.output_names, err, strict=True) if not np.isfinite(e)]
             if bad:
                 raise ModelError(f"reference p(0) is not finite for output(s) {bad}")

@@ -18,7 +18,7 @@ from .rigid_body_3d import RigidBody3D
 # isort: split
 # after the bodies: the joints' registration (and so the order of known types in
 # messages) follows theirs
-from .joints import JointAngle, JointArmature, JointSpringDamper, JointTorque
+from .joints import JointAngle, JointAngleRate, JointArmature, JointSpringDamper, JointTorque
 
 __all__ = [
     "ActuatorElement",
@@ -34,6 +34,7 @@ __all__ = [
     "Gravity",
     "InertialElement",
     "JointAngle",
+    "JointAngleRate",
     "JointArmature",
     "JointSpringDamper",
     "JointTorque",

@@ -60,6 +60,7 @@ from .schema import FileContext, FileEntry, Number
 
 __all__ = [
     "JointAngle",
+    "JointAngleRate",
     "JointArmature",
     "JointEntry",
     "JointSpringDamper",
@@ -353,3 +354,55 @@ class JointArmature(InertialElement):
 
     #: the model-file table of its entries (:mod:`servoctc.elements.schema`)
     file_section: ClassVar[str] = "joint_armatures"
+
+
+@dataclass(frozen=True, slots=True)
+class JointAngleRate(OutputElement):
+    r"""The relative angular rate ``omega`` (rad/s) of the revolute joint of ``body_a`` on
+    ``body_b`` (None: the ground), counter-clockwise positive (module docstring): a
+    **velocity-level** servo-constraint::
+
+        g_v(q, qdot) = J(q) qdot - p(t) = 0,        J(q) = d theta / d q  (1 x n)
+
+    with ``theta`` the relative angle of :class:`JointAngle` (offset 0) and ``p`` a rate
+    profile (rad/s). ``servo_level = 1`` is the capability the model asks
+    (:attr:`servoctc.Model.output_levels`): in the Backward-Euler step of eq. (8) its row
+    is ``J(q^d_{i+1}) y^d_{i+1} - p(t_{i+1})`` instead of ``g(q^d_{i+1}) - p(t_{i+1})``,
+    generated from the same SX. The row of ``Model.g(q)`` it occupies is ``theta`` itself
+    (the quantity whose rate is constrained, not the servo-constraint), and its row of
+    ``g_q`` is ``J`` (= ``d g_v / d qdot``, what the structural condition needs: ``d g_v
+    / dt = J qdd + ...``, the inputs appear after one differentiation). The angle is not
+    constrained: it follows the integral of the rate."""
+
+    name: str
+    body_a: str
+    body_b: str | None = None
+    unit: str = "rad/s"
+
+    #: a velocity-level servo-constraint: its row is :meth:`rate_expression` of ``(q, qdot)``
+    servo_level: ClassVar[int] = 1
+
+    def __post_init__(self) -> None:
+        v.name("JointAngleRate", "name", self.name)
+        _bodies(f"JointAngleRate {self.name!r}", self.body_a, self.body_b)
+
+    def expression(self, kin: Kinematics) -> ca.SX:
+        """``theta`` (rad), the angle whose rate this output is (the class docstring)."""
+        return joint_angle(kin, f"JointAngleRate {self.name!r}", self.body_a, self.body_b)
+
+    def rate_expression(self, kin: Kinematics, qdot: ca.SX) -> ca.SX:
+        """``omega = (d theta / d q) qdot`` (rad/s, 1 x 1 SX of ``q`` and ``qdot``)."""
+        return ca.mtimes(ca.jacobian(self.expression(kin), kin.q), qdot)
+
+    def describe(self) -> dict:
+        return _describe(self, "JointAngleRate", unit=self.unit)
+
+    class File(JointEntry):
+        """``[outputs.NAME] type = "joint_angle_rate"``: ``body_a``, ``body_b`` (absent:
+        the ground); the task's reference is a rate (rad/s)."""
+
+        def element(self, ctx: FileContext) -> JointAngleRate:
+            a, b = self.joint_bodies(ctx)
+            return ctx.make(JointAngleRate, ctx.name, a, b)
+
+    file_types: ClassVar[dict[str, type[FileEntry]]] = {"joint_angle_rate": File}

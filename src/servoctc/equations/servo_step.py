@@ -9,6 +9,9 @@ For the unknowns ``z = [q^d, y^d, u, lambda^d]`` of step ``i -> i+1``::
              g(q^d_{i+1}) - p(t_{i+1})
              phi(q^d_{i+1}) ]
 
+(a velocity-level output, :class:`~servoctc.elements.JointAngleRate`, has the row
+``g_v(q^d_{i+1}, y^d_{i+1}) - p(t_{i+1})``, ``g_v = J(q) qdot``, instead of its
+``g(q^d_{i+1}) - p(t_{i+1})``; ``Model.output_levels``)
 with ``K e = K_P (q^d_{i+1} - q_i) + K_D (y^d_{i+1} - qdot_i)`` (eq. 9) and the exact
 Jacobian ``dF/dz`` by algorithmic differentiation. ``Q_f`` (force elements) is present
 only in models that have force elements (``Model.has_forces``); it is a function of the
@@ -134,7 +137,7 @@ class _Symbols:
         self.KP, self.KD = ca.SX.sym("KP", n, n), ca.SX.sym("KD", n, n)
         self.h = ca.SX.sym("h")
         f = md.functions
-        self.f = f
+        self.f, self.md = f, md
         self.Phi_q = f["Phi_q"](self.qd1)
         self.H = f["H"](self.qd1)
         self.Q_f = f["Q_f"](self.qd1, self.yd1) if md.has_forces else None
@@ -158,9 +161,16 @@ class _Symbols:
         return ca.vertcat(
             self.qd1 - self.qd0 - self.h * self.yd1,
             self.yd1 - self.yd0 - self.h * ca.mtimes(Minv, force),
-            self.f["g"](self.qd1) - self.p,
+            self.servo() - self.p,
             self.f["phi"](self.qd1),
         )
+
+    def servo(self) -> ca.SX:
+        """The servo-constraints' left sides at step ``i+1``: ``g(q^d_{i+1})``, and for
+        velocity-level outputs (``Model.rate_outputs``) ``g_v(q^d_{i+1}, y^d_{i+1})``."""
+        if not self.md.rate_outputs:  # the position-level step, as it always was
+            return self.f["g"](self.qd1)
+        return self.f["servo"](self.qd1, self.yd1)
 
 
 def servo_step(model: Model) -> ServoStepFunctions:

@@ -25,6 +25,7 @@ def _build(model: Model) -> ca.Function:
     n, l, m = model.n, model.l, model.m
     w = ca.SX.sym("w", n + l + m)
     model.require_square("the static problem of a constant task")
+    model.require_position_outputs("the static problem of a constant task")
     p = ca.SX.sym("p", l)
     q, u, lam = w[:n], w[n : n + l], w[n + l :]
     f = model.functions

@@ -4,7 +4,8 @@ At a configuration ``q0`` at rest (``qdot = 0``) with inputs ``u0`` and multipli
 ``lambda0`` (a static balance), small motions on the constraint manifold,
 ``dq = N xi`` with ``N`` an orthonormal basis of ``null(Phi_q(q0))``, obey::
 
-    M_r xi'' + C_r xi' + K_r xi = B_r du,        dy = G_r xi
+    M_r xi'' + C_r xi' + K_r xi = B_r du,        dy = G_r xi   (dy = G_r xi' for a
+                                                              velocity-level output)
 
     M_r = N^T M N,   C_r = -N^T (dQ_f/dqdot) N,   B_r = N^T H(q0),   G_r = g_q(q0) N
     K_r = N^T d/dq [ Phi_q^T lambda0 - Q_f(q, 0) - H(q) u0 ] N    (geometric stiffness
@@ -76,6 +77,9 @@ class LinearTask:
     K: np.ndarray  #: d x d, stiffness
     B: np.ndarray  #: d x l
     G: np.ndarray  #: l x d
+    #: the outputs' servo levels (``Model.output_levels``; empty: all position-level): a
+    #: velocity-level output's row of ``G`` measures ``xi'``, not ``xi``
+    levels: tuple[int, ...] = ()
 
     @property
     def dof(self) -> int:
@@ -88,6 +92,9 @@ class LinearTask:
         A = np.block([[np.zeros((d, d)), np.eye(d)], [-Mi @ self.K, -Mi @ self.C]])
         B = np.vstack([np.zeros((d, l)), Mi @ self.B])
         C = np.hstack([self.G, np.zeros((self.G.shape[0], d))])
+        if any(self.levels):  # dy = G_r xi' for a velocity-level output
+            rate = np.asarray(self.levels, dtype=bool)
+            C[rate] = np.hstack([np.zeros((int(rate.sum()), d)), self.G[rate]])
         return A, B, C
 
     def time_scale(self) -> float:
@@ -237,4 +244,5 @@ def linearize_at_rest(model: Any, q0: Any, u0: Any = None, lam0: Any = None) -> 
         K=N.T @ Kq @ N,
         B=N.T @ model.H(q0),
         G=model.g_q(q0) @ N,
+        levels=tuple(getattr(model, "output_levels", ())),
     )

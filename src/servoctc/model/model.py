@@ -280,6 +280,16 @@ class Model:
         gamma = ca.mtimes(ca.jacobian(ca.mtimes(Phi_q, qdot), q), qdot)
         H = ca.horzcat(*cols) if cols else ca.SX(n, 0)
         g = ca.vertcat(*g_rows) if g_rows else ca.SX(0, 1)
+        # the servo-constraints' left sides: g(q) for position-level outputs, an output's
+        # rate_expression(kin, qdot) for velocity-level ones (servo_level = 1)
+        self.output_levels: tuple[int, ...] = tuple(
+            int(getattr(o, "servo_level", 0)) for o in self.outputs
+        )
+        servo_rows = [
+            o.rate_expression(kin, qdot) if lv else row
+            for o, row, lv in zip(self.outputs, g_rows, self.output_levels, strict=True)
+        ]
+        g_servo = ca.vertcat(*servo_rows) if servo_rows else ca.SX(0, 1)
         # every constraint's geometric violation in metres, as its element defines it
         violations = [
             row
@@ -309,6 +319,7 @@ class Model:
             "gamma": gamma,
             "H": H,
             "g": g,
+            "g_servo": g_servo,
             "Q_f": Q_f,
         }
         F = ca.Function
@@ -326,6 +337,7 @@ class Model:
             "positions": F("positions", [q], [pos], ["q"], ["positions"]),
             "orientations": F("orientations", [q], [orient_col], ["q"], ["orientations"]),
             "Q_f": F("Q_f", [q, qdot], [Q_f], ["q", "qdot"], ["Q_f"]),
+            "servo": F("servo", [q, qdot], [g_servo], ["q", "qdot"], ["g_servo"]),
         }
 
     def with_inertia(self, bodies: Sequence[InertialElement], *, name: str | None = None) -> Model:
@@ -540,8 +552,44 @@ class Model:
         return self.Q_g + self.Q_f(q, qdot) if self.has_forces else self.Q_g
 
     def g(self, q: Any) -> np.ndarray:
-        """Task outputs ``g(q)``."""
+        """Task outputs ``g(q)`` (of a velocity-level output, the quantity whose rate it
+        constrains: a :class:`~servoctc.elements.JointAngleRate`'s angle; :meth:`servo`
+        gives every servo-constraint's left side)."""
         return self._eval("g", self.coordinate_vector(q)).reshape(-1)
+
+    @property
+    def rate_outputs(self) -> tuple[str, ...]:
+        """The velocity-level servo-constraint outputs (``output_levels`` 1: a
+        :class:`~servoctc.elements.JointAngleRate`), whose servo-constraint is
+        ``g_v(q, qdot) - p(t) = 0`` (:meth:`servo`); empty for most models."""
+        return tuple(
+            o.name for o, lv in zip(self.outputs, self.output_levels, strict=True) if lv
+        )
+
+    def require_position_outputs(self, what: str) -> None:
+        """Raise a ModelError naming ``what`` if the model has velocity-level outputs
+        (:attr:`rate_outputs`): ``what`` needs servo-constraints ``g(q) - p = 0``."""
+        if self.rate_outputs:
+            raise ModelError(
+                f"{what} needs position-level servo-constraints g(q) - p = 0; model "
+                f"{self.name!r} has the velocity-level output(s) {list(self.rate_outputs)} "
+                "(g_v(q, qdot) - p = 0)"
+            )
+
+    def servo(self, q: Any, qdot: Any) -> np.ndarray:
+        """The servo-constraints' left sides: ``g(q)`` of position-level outputs and
+        ``g_v(q, qdot)`` of velocity-level ones (:attr:`output_levels`), in output order."""
+        return self._eval(
+            "servo", self.coordinate_vector(q), self.coordinate_vector(qdot, "qdot")
+        ).reshape(-1)
+
+    def servo_rows(self, Q: Any, Qdot: Any) -> np.ndarray:
+        """:meth:`servo` of every row of ``Q``, ``Qdot`` (k x n each): k x ``l_g``."""
+        Q, Qd = np.asarray(Q, dtype=float), np.asarray(Qdot, dtype=float)
+        if Q.shape[0] == 0:
+            return np.zeros((0, self.l_g))
+        out = self.functions["servo"].map(Q.shape[0])(Q.T, Qd.T)
+        return np.array(out, dtype=float).reshape(self.l_g, Q.shape[0]).T.copy()
 
     def g_q(self, q: Any) -> np.ndarray:
         """Output Jacobian (l x n)."""

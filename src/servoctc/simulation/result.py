@@ -207,7 +207,10 @@ class SimulationResult:
             phi = mapped(fp["phi"], Q) if phi is None else phi
             dist = mapped(fp["distance_error"], Q)
             P = mapped(fp["positions"], Q)
-            phis = mapped(f["g"], Q) - reference(t) if phis is None else phis
+            if phis is None:
+                phis = (
+                    model.servo_rows(Q, qdot) if model.rate_outputs else mapped(f["g"], Q)
+                ) - reference(t)
             Pd = mapped(f["positions"], Qd)
             O = mapped(fp["orientations"], Q).reshape(k, -1)
         else:
@@ -233,7 +236,8 @@ class SimulationResult:
         if bounded is not None and reference is not None:
             idx = [model.output_names.index(nm) for nm in bounded.get("soft", [])]
             if k:
-                soft = (mapped(f["g"], Qd) - reference(t))[:, idx]
+                gd = model.servo_rows(Qd, yd) if model.rate_outputs else mapped(f["g"], Qd)
+                soft = (gd - reference(t))[:, idx]
             else:
                 soft = np.zeros((0, len(idx)))
             h = float(t[1] - t[0]) if k > 1 else None
