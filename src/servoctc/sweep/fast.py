@@ -238,6 +238,8 @@ def _make_plan(sweep: Sweep) -> FastPlan | str:
     spec = None
     if any(s.kind == "param" for s in slots):
         spec = ModelSpec.model_validate(dict(raw_model))
+    if tpl.model.rate_outputs:  # its servo errors are g(q) - p, of position-level outputs
+        return f"the model has velocity-level outputs {list(tpl.model.rate_outputs)}"
     N = steps(tpl.t_final, tpl.h)
     t = np.arange(N + 1) * tpl.h
     P = tpl.reference(np.arange(N + 2) * tpl.h)
