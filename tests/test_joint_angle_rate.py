@@ -80,7 +80,7 @@ def _errors(res) -> tuple[float, float, float]:
 
 
 def test_the_step_row_is_the_rate_and_the_desired_motion_meets_it():
-    md, ctrl, res = _run(1e-3)
+    md, _, res = _run(1e-3)
     assert md.output_levels == (1,) and md.rate_outputs == ("w",)
     ref = Reference({"w": W * quintic(0.0, 1.0)})
     # the desired state of every step meets J(q^d) y^d = p(t) to Newton's tolerance

@@ -562,9 +562,7 @@ class Model:
         """The velocity-level servo-constraint outputs (``output_levels`` 1: a
         :class:`~servoctc.elements.JointAngleRate`), whose servo-constraint is
         ``g_v(q, qdot) - p(t) = 0`` (:meth:`servo`); empty for most models."""
-        return tuple(
-            o.name for o, lv in zip(self.outputs, self.output_levels, strict=True) if lv
-        )
+        return tuple(o.name for o, lv in zip(self.outputs, self.output_levels, strict=True) if lv)
 
     def require_position_outputs(self, what: str) -> None:
         """Raise a ModelError naming ``what`` if the model has velocity-level outputs
