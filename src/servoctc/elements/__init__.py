@@ -20,6 +20,10 @@ from .rigid_body_3d import RigidBody3D
 # messages) follows theirs
 from .joints import JointAngle, JointAngleRate, JointArmature, JointSpringDamper, JointTorque
 
+# isort: split
+# last: a newer constraint type registers after the older ones (file tags, messages)
+from .coincidence import PointCoincidence
+
 __all__ = [
     "ActuatorElement",
     "BodyAxisComponent",
@@ -44,6 +48,7 @@ __all__ = [
     "NaturalConstraints3D",
     "OutputElement",
     "Point",
+    "PointCoincidence",
     "PointMass",
     "RigidBody2D",
     "RigidBody3D",

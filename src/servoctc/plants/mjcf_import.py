@@ -40,7 +40,9 @@ relative angle of the bodies' x-bar axes (:mod:`servoctc.elements.joints`) and `
 its value at MuJoCo's ``qpos0``.
 
 What cannot be represented exactly is refused by name, in one line
-(:class:`MjcfImportError`, exit code 2): equality constraints, contacts that can happen
+(:class:`MjcfImportError`, exit code 2): equality constraints other than a ``connect``
+between two bodies of a planar tree (which closes a loop: :mod:`.mjcf_equality`), contacts
+that can happen
 (contact and constraint flags on, and two geoms of different bodies whose ``contype`` and
 ``conaffinity`` match, or an explicit contact pair), actuators other than motors
 (position and velocity servos, actuator dynamics) or not on a joint, tendons, ball and free
@@ -72,6 +74,7 @@ import numpy as np
 from .._core.errors import ConfigError, ModelError
 from .._core.fastcall import FastFunction, densified
 from ..model import Model
+from .mjcf_equality import check_equalities, connect_constraints
 from .mujoco_plant import MujocoPlant, import_mujoco
 
 __all__ = ["ImportMap", "ImportedMjcf", "MjcfImportError", "MujocoFilePlant", "from_mjcf"]
@@ -262,14 +265,7 @@ def _compile(path: Path) -> tuple[Any, Any, str]:
 
 def _check_unsupported(path: Path, mujoco: Any, m: Any, name: Any) -> None:
     """Refuse by name what the planar import cannot represent exactly (module docstring)."""
-    if m.neq:
-        kinds = {int(mujoco.mjtEq.mjEQ_CONNECT): "connect", int(mujoco.mjtEq.mjEQ_WELD): "weld"}
-        k = int(m.eq_type[0])
-        raise _fail(
-            path,
-            f"equality constraint {name('equality', 0)!r} ({kinds.get(k, 'joint/tendon')}) is "
-            "not supported (the import maps kinematic trees)",
-        )
+    check_equalities(path, mujoco, m, name, lambda msg: _fail(path, msg))  # mjcf_equality
     if m.ntendon:
         raise _fail(path, f"tendon {name('tendon', 0)!r} is not supported")
     contacts_on = not (_off(mujoco, m, "CONSTRAINT") or _off(mujoco, m, "CONTACT"))
@@ -769,6 +765,7 @@ class _Importer:
         self.bodies(groups, data)
         self.joints(groups, data)
         ranges = self.actuators(groups, data)
+        connect_constraints(self, data, _ident)  # loops closed by connects (mjcf_equality)
         for s in range(m.nsite):  # sites welded to the world
             sn = self.name("site", s)
             if int(m.body_weldid[m.site_bodyid[s]]) == 0 and sn not in self.site_points:
@@ -795,6 +792,7 @@ class _Importer:
             "coordinate_inertias",
             "actuators",
             "forces",
+            "constraints",
         ):
             if key in data:
                 ordered[key] = data[key]
