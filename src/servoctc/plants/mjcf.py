@@ -111,6 +111,10 @@ class MjcfExport:
 
 
 # -- the export -----------------------------------------------------------------------------
+#: the impedance of an exported connect: MuJoCo's largest (mjMAXIMP), at every violation
+_CONNECT_SOLIMP = "0.9999 0.9999 0.001 0.5 2"
+
+
 def _fmt(x: Any) -> str:
     return " ".join(repr(float(v) + 0.0) for v in np.atleast_1d(x))
 
@@ -131,6 +135,7 @@ class MjcfContext(BodyTree):
         self.pose = None if pose is None else model.coordinate_vector(pose, "pose")
         self.actuator = ET.Element("actuator")
         self.tendon = ET.Element("tendon")
+        self.equality = ET.Element("equality")
 
     # -- actuators --
     def spatial_tendon(self, name: str, sites: tuple[str, ...]) -> str:
@@ -148,6 +153,22 @@ class MjcfContext(BodyTree):
         if one_sided and self.unilateral_cables:
             attrib.update(ctrllimited="true", ctrlrange="0 inf")
         ET.SubElement(self.actuator, "motor", attrib)
+
+    def connect(self, name: str, first: str, second: str) -> None:
+        """A ``connect`` equality ``name`` between the sites of the points ``first`` and
+        ``second`` (a loop-closing joint). MuJoCo enforces it softly; servoctc's constraint
+        is exact, so it is written as stiff as MuJoCo allows: ``solref`` time constant
+        ``2 timestep`` (the smallest MuJoCo accepts), ``solimp`` 0.9999 (its largest
+        impedance)."""
+        ET.SubElement(
+            self.equality,
+            "connect",
+            name=name,
+            site1=first,
+            site2=second,
+            solref=f"{2 * self.timestep!r} 1",
+            solimp=_CONNECT_SOLIMP,
+        )
 
     def constraints(self) -> None:
         """Each constraint that no body implies and that did not become a hinge checks
@@ -233,6 +254,8 @@ class MjcfContext(BodyTree):
             for ref, pos in body.sites.items():
                 ET.SubElement(el, "site", name=ref, pos=_fmt(pos), size=repr(_SITE_SIZE))
         names = self.actuators()
+        if len(self.equality):
+            root.append(self.equality)
         if len(self.tendon):
             root.append(self.tendon)
         if len(self.actuator):

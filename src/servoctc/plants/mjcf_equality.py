@@ -85,31 +85,46 @@ def check_equalities(
         )
 
 
-def _ends(imp: Any, k: int) -> list[tuple[int, np.ndarray]]:
-    """The MuJoCo body and the world position (3-D, at ``qpos0``) of each point of the
-    connect ``k``."""
+def _ends(imp: Any, k: int) -> list[tuple[int, np.ndarray, str | None]]:
+    """The MuJoCo body, the world position (3-D, at ``qpos0``) and the site name (None for
+    a connect between bodies) of each point of the connect ``k``."""
     m, d, mj = imp.m, imp.d, imp.mujoco
     if int(m.eq_objtype[k]) == int(mj.mjtObj.mjOBJ_SITE):
         sites = (int(m.eq_obj1id[k]), int(m.eq_obj2id[k]))
-        return [(int(m.site_bodyid[s]), np.array(d.site_xpos[s], dtype=float)) for s in sites]
+        return [
+            (int(m.site_bodyid[s]), np.array(d.site_xpos[s], dtype=float), imp.name("site", s))
+            for s in sites
+        ]
     out = []
     ends = ((int(m.eq_obj1id[k]), m.eq_data[k][0:3]), (int(m.eq_obj2id[k]), m.eq_data[k][3:6]))
     for body, local in ends:
         R = np.asarray(d.xmat[body], dtype=float).reshape(3, 3)
-        out.append((body, np.asarray(d.xpos[body], dtype=float) + R @ np.asarray(local, float)))
+        p = np.asarray(d.xpos[body], dtype=float) + R @ np.asarray(local, float)
+        out.append((body, p, None))
     return out
 
 
 def _point_on(
-    imp: Any, data: dict[str, Any], body: int, p: np.ndarray, key: str, ident: Any
+    imp: Any,
+    data: dict[str, Any],
+    body: int,
+    p: np.ndarray,
+    key: str,
+    ident: Any,
+    site: str | None = None,
 ) -> str:
     """The point reference of the point fixed on MuJoCo body ``body`` at ``p`` (x, z):
-    a basic point, a new local point ``key`` of its rigid body, or a new fixed point."""
+    the point of ``site`` when the import has one, a basic point, a new local point
+    ``key`` of its rigid body, or a new fixed point (``site``'s, named after it)."""
     m = imp.m
+    if site is not None and site in imp.site_points:
+        return str(imp.site_points[site])
     w = int(m.body_weldid[body])
     if w == 0:  # the world, or a body welded to it: a fixed point
-        ref = ident(key, "point", imp.taken)
+        ref = ident(site or key, "point", imp.taken)
         imp.points[ref] = [float(p[0]), float(p[1])]
+        if site is not None:  # the import's points of world sites then skip it
+            imp.site_points[site] = ref
         return ref
     g = imp.by_root[w]
     if np.linalg.norm(p - g.origin0) <= _EPS:
@@ -135,7 +150,8 @@ def connect_constraints(imp: Any, data: dict[str, Any], ident: Any) -> None:
     """Add to the model file ``data`` a ``coincidence`` constraint per active connect of
     the import ``imp`` (a :class:`~servoctc.plants.mjcf_import._Importer` after its
     bodies: it reads ``m``, ``d``, ``mujoco``, ``name``, ``by_root`` and the weld groups'
-    points, and adds to ``points``, ``taken`` and ``warnings``), with its points (module
+    points, and adds to ``points``, ``taken``, ``site_points`` and ``warnings``), with its
+    points (module
     docstring). ``ident(name, fallback, taken)`` makes a name an identifier unique in
     ``taken`` (the import's)."""
     m = imp.m
@@ -147,7 +163,7 @@ def connect_constraints(imp: Any, data: dict[str, Any], ident: Any) -> None:
                 f'equality constraint {en!r} is inactive (active="false"); not imported'
             )
             continue
-        (b1, p1), (b2, p2) = _ends(imp, k)
+        (b1, p1, s1), (b2, p2, s2) = _ends(imp, k)
         if abs(p1[1] - p2[1]) > _EPS:
             raise imp.fail(
                 f"equality constraint {en!r} (connect): its two points differ in y by "
@@ -160,8 +176,8 @@ def connect_constraints(imp: Any, data: dict[str, Any], ident: Any) -> None:
             )
         cn = ident(en if not en.startswith("equality #") else "connect", "connect", taken)
         refs = [
-            _point_on(imp, data, b, imp.xz(p), f"{cn}_{i}", ident)
-            for i, (b, p) in enumerate(((b1, p1), (b2, p2)), start=1)
+            _point_on(imp, data, b, imp.xz(p), f"{cn}_{i}", ident, site)
+            for i, (b, p, site) in enumerate(((b1, p1, s1), (b2, p2, s2)), start=1)
         ]
         if refs[0] == refs[1]:  # pragma: no cover - distinct weld groups share no point
             continue

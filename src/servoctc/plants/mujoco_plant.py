@@ -137,6 +137,8 @@ class MujocoPlant:
         m = self.mj_model
         if h != self._h:
             m.opt.timestep = h / self.substeps
+            if m.neq:  # exported connects as stiff as MuJoCo allows at this step (to_mjcf)
+                m.eq_solref[:, 0] = 2 * m.opt.timestep
             self._h = h
         qpos, qvel, ctrl = self._views
         qpos[:], qvel[:] = self.coordinates.to_mujoco(q, qdot)
