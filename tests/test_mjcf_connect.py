@@ -120,8 +120,8 @@ def _open_loop(path, seconds: float = 1.0, h: float = 1e-3):
 
 def test_the_baumgarte_plant_moves_like_mujoco_on_the_original_file(files):
     """Stiff connect: 9.9e-7 m over 1 s (MuJoCo's own violation of the loop 2.7e-7 m);
-    MuJoCo's default softness (solref 0.02, solimp 0.9-0.95): 3.2 mm, of which the sag
-    of the loop under gravity (0.70 mm) is the cause: the bound is MuJoCo's softness."""
+    MuJoCo's default softness (solref 0.02, solimp 0.9-0.95): 3.2 mm, with the loop
+    opening by up to 0.70 mm in MuJoCo: the bound is MuJoCo's softness, not the map."""
     err_stiff, viol_stiff = _open_loop(files[1])
     assert err_stiff < 1.5e-6 and viol_stiff < 5e-7
     err_soft, viol_soft = _open_loop(files[0])
@@ -130,7 +130,8 @@ def test_the_baumgarte_plant_moves_like_mujoco_on_the_original_file(files):
 
 def test_closed_loop_on_both_plants(files):
     """The crank angle raised by 0.3 rad in 1 s, on the Baumgarte plant and on MuJoCo
-    running the (stiff) original file: the same tracking to 1e-5 rad."""
+    running the (stiff) original file: both track to 0.661 mrad, and agree to 2.1e-9 rad
+    (3.3e-9 m in q); with MuJoCo's default softness they differ by 6.3e-5 rad."""
     imp = sc.from_mjcf(files[1])
     data = {**imp.data, "outputs": {"th": {"type": "joint_angle", "body_a": "crank_body"}}}
     md = model_file_from_dict(data, source="fourbar.toml").model
@@ -143,8 +144,9 @@ def test_closed_loop_on_both_plants(files):
         ctrl = sc.ServoConstraintCTC(md, KP=50.0, KD=10.0, h=1e-3)
         runs[kind] = sc.simulate(md, ctrl, plant, ref, t_final=1.5, q0=q0)
     e_bg, e_mj = (np.abs(r.phis[:, 0]).max() for r in runs.values())
-    assert e_bg < 5e-3 and abs(e_mj - e_bg) < 1e-5
-    np.testing.assert_allclose(runs["mj"].phis, runs["bg"].phis, atol=1e-5)
+    assert 6e-4 < e_bg < 7e-4 and abs(e_mj - e_bg) < 1e-8
+    np.testing.assert_allclose(runs["mj"].phis, runs["bg"].phis, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(runs["mj"].q, runs["bg"].q, rtol=0, atol=1e-8)
 
 
 def test_model_export_round_trip(files, tmp_path):

@@ -15,8 +15,10 @@ nothing of this module):
   joints; a planar rigid body hangs on a hinge at its first point, or is a root free in
   the plane; a spatial rigid body is a root on a free joint);
 * a constraint that a body does not imply, and that did not become a hinge, checks itself
-  with ``mjcf(ctx)`` (a distance is exact only inside one MuJoCo body); a constraint that
-  can become a pendulum's hinge says so with ``mjcf_rod()``;
+  with ``mjcf(ctx)`` (a distance is exact only inside one MuJoCo body; a
+  :class:`~servoctc.elements.PointCoincidence` that closes a loop writes a ``connect``
+  between its points' sites with :meth:`MjcfContext.connect`, as stiff as MuJoCo allows);
+  a constraint that can become a pendulum's hinge says so with ``mjcf_rod()``;
 * an actuator writes its motor (and tendon) with ``mjcf(ctx)``: a linear drive a
   ``motor`` on its slide joint (gear 1); a cable a spatial tendon through the sites of its
   ends with a ``motor`` of gear -1 (MuJoCo's tendon force is positive when it lengthens
