@@ -289,3 +289,43 @@ def test_an_inactive_connect_is_left_out_with_a_warning(tmp_path):
     path.write_text(fourbar('active="false"'))
     imp = sc.from_mjcf(path)
     assert imp.model.m == 3 and any("inactive" in w for w in imp.warnings)
+
+
+def test_a_scenario_runs_the_loop_on_mujoco_with_the_original_file(files, tmp_path):
+    """import, add the task, run with `[plant] kind = "mujoco"` on the original file."""
+    import pandas as pd
+
+    toml = tmp_path / "fourbar.toml"
+    assert servoctc("model", "import", str(files[1]), "--out", str(toml)).returncode == 0
+    toml.write_text(
+        toml.read_text() + '\n[outputs.th]\ntype = "joint_angle"\nbody_a = "crank_body"\n'
+    )
+    imp = sc.from_mjcf(files[1])
+    coords = zip(imp.model.coordinates, imp.reference_pose, strict=True)
+    state = ", ".join(f"{c} = {float(x)!r}" for c, x in coords)
+    (tmp_path / "sc.toml").write_text(
+        f"""name = "fourbar"
+h = 0.001
+t_final = 1.5
+[model]
+file = "fourbar.toml"
+[gains]
+KP = 50.0
+KD = 10.0
+[trajectory]
+th = {{ kind = "smoothstep", t1 = 0.0, t2 = 1.0, order = 2, start = 1.0, rise = 0.3 }}
+[initial_state]
+q0 = {{ {state} }}
+[plant]
+kind = "mujoco"
+mjcf = "{files[1].name}"
+"""
+    )
+    (tmp_path / files[1].name).write_text(files[1].read_text())
+    out = tmp_path / "out"
+    p = servoctc("run", str(tmp_path / "sc.toml"), "--out", str(out), "--no-figure")
+    assert p.returncode == 0, p.stderr
+    assert "soft enforcement of its connect" in " ".join(p.stdout.split())
+    df = pd.read_csv(out / "result.csv")
+    assert np.abs(df.phis_1).max() < 7e-4  # the crank angle, rad (0.661 mrad)
+    assert np.abs(df[[c for c in df if c.startswith("phi_")]].to_numpy()).max() < 1e-6

@@ -391,9 +391,14 @@ def _print_summary(result, paths) -> None:
     hist = ", ".join(f"{k}: {v}" for k, v in s["newton_iterations"].items())
     plant = result.info.plant or {}
     if plant.get("type") == "MujocoPlant":
+        why = (
+            "is MuJoCo's soft enforcement of its connect equalities"
+            if plant.get("soft_equalities")
+            else "is zero by construction (joint coordinates)"
+        )
         con.print(
             f"plant: MuJoCo {plant.get('mujoco_version')} (RK4); the constraint violation "
-            "below is zero by construction (joint coordinates)"
+            f"below {why}"
         )
     con.print(constraint_line(s, bool(result.distance_constraints), bool(result.phi.shape[1])))
     ctrl = result.info.controller or {}

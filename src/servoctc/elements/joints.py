@@ -366,7 +366,7 @@ class JointAngleRate(OutputElement):
 
     with ``theta`` the relative angle of :class:`JointAngle` (offset 0) and ``p`` a rate
     profile (rad/s). ``servo_level = 1`` is the capability the model asks
-    (:attr:`servoctc.Model.output_levels`): in the Backward-Euler step of eq. (8) its row
+    (``Model.output_levels``): in the Backward-Euler step of eq. (8) its row
     is ``J(q^d_{i+1}) y^d_{i+1} - p(t_{i+1})`` instead of ``g(q^d_{i+1}) - p(t_{i+1})``,
     generated from the same SX. The row of ``Model.g(q)`` it occupies is ``theta`` itself
     (the quantity whose rate is constrained, not the servo-constraint), and its row of

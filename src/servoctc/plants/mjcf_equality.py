@@ -148,7 +148,7 @@ def _point_on(
 
 def connect_constraints(imp: Any, data: dict[str, Any], ident: Any) -> None:
     """Add to the model file ``data`` a ``coincidence`` constraint per active connect of
-    the import ``imp`` (a :class:`~servoctc.plants.mjcf_import._Importer` after its
+    the import ``imp`` (the ``_Importer`` of :mod:`.mjcf_import`, after its
     bodies: it reads ``m``, ``d``, ``mujoco``, ``name``, ``by_root`` and the weld groups'
     points, and adds to ``points``, ``taken``, ``site_points`` and ``warnings``), with its
     points (module

@@ -192,4 +192,6 @@ class MujocoPlant:
             "substeps": self.substeps,
             "unilateral_cables": self.unilateral_cables,
             "input_hold": "zero-order",
+            # soft equalities (connects closing loops): MuJoCo violates them a little
+            **({"soft_equalities": int(self.mj_model.neq)} if self.mj_model.neq else {}),
         }
