@@ -295,9 +295,9 @@ REFUSED = [
         HEAD
         + ARM.format(inner="")
         + '<body name="b" pos="1 0 1"><joint type="hinge" axis="0 1 0"/>'
-        '<geom type="sphere" size="0.1"/></body></worldbody><equality><connect name="loop" '
-        'body1="a" body2="b" anchor="0 0 -1"/></equality></mujoco>',
-        "equality constraint 'loop' (connect) is not supported",
+        '<geom type="sphere" size="0.1"/></body></worldbody><equality><weld name="loop" '
+        'body1="a" body2="b"/></equality></mujoco>',
+        "equality constraint 'loop' (weld) is not supported",
     ),
     (
         '<mujoco><worldbody><geom name="floor" type="plane" size="2 2 .1"/>'
