@@ -132,6 +132,18 @@ def _constraint_lines(md: Model, q: np.ndarray) -> list[str]:
     return lines
 
 
+def _outputs_text(md: Model, q: np.ndarray) -> str:
+    """``name = g(q)`` per output; a velocity-level output's value at rest and its angle."""
+    levels = md.output_levels
+    rest = md.servo(q, 0.0 * q) if any(levels) else md.g(q)
+    return ", ".join(
+        f"{o.name} = {r:.6g} at rest (a rate, J(q) qdot; its angle {x:.6g})"
+        if lv
+        else f"{o.name} = {x:.6g}"
+        for o, x, r, lv in zip(md.outputs, md.g(q), rest, levels, strict=True)
+    )
+
+
 def _servo_lines(md: Model, q: np.ndarray, chk: StructuralCheck) -> list[str]:
     """Inputs, H(q), the servo-constraint outputs, the counts and the structural check."""
     coords = list(md.coordinates)
@@ -141,8 +153,7 @@ def _servo_lines(md: Model, q: np.ndarray, chk: StructuralCheck) -> list[str]:
         "H(q) at the reference pose:",
         _matrix(md.H(q), coords, md.input_names),
         "",
-        "servo-constraint outputs g(q): "
-        + ", ".join(f"{o.name} = {x:.6g}" for o, x in zip(md.outputs, md.g(q), strict=True)),
+        "servo-constraint outputs g(q): " + _outputs_text(md, q),
         "",
         f"counts: {chk.n} coordinates, {chk.m} geometric constraints "
         f"({chk.constraint_rank} independent at the pose), DoF = {chk.dof}, "
