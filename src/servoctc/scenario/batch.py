@@ -39,7 +39,8 @@ def _check_geometry(template: Scenario, case: Scenario, k: int) -> None:
     """Case ``k`` must have the template's structure and geometry (compared numerically at
     the case's initial state: phi, its Jacobian, H, g and the point positions)."""
     a, b = template.model, case.model
-    for what in ("coordinates", "input_names", "output_names", "point_names", "axes"):
+    structure = ("coordinates", "input_names", "output_names", "output_levels", "point_names")
+    for what in (*structure, "axes"):
         if tuple(getattr(a, what)) != tuple(getattr(b, what)):
             raise ConfigError(
                 f"simulate_batch: case {k} ({case.name!r}) differs from case 0 in {what}; "
