@@ -185,7 +185,7 @@ def test_what_needs_position_level_outputs_refuses_by_name():
         project_on_task(md, np.array([0.0, -L]), [0.0])
     ctrl = sc.ServoConstraintCTC(md, KP=0.0, KD=0.0, h=1e-3, backend="vm")
     # the desired start is checked against the rate: J(qd0) yd0 = p(0)
-    with pytest.raises(ModelError, match="violates servo-constraint 'w'"):
+    with pytest.raises(ModelError, match=r"violates servo-constraint .w.*J\(qd0\) yd0 = p\(0\)"):
         ctrl.initial_state([0.0, -L], [0.1, 0.0], p0=[0.0])
     d = ctrl.initial_state([0.0, -L], [0.9, 0.0], p0=[1.0])  # omega = 0.9 * 0.9 / 0.81 = 1
     assert d.u.shape == (1,)

@@ -334,10 +334,15 @@ class ServoConstraintCTC:
                 raise ModelError(f"reference p(0) is not finite for output(s) {bad}")
             k = int(np.argmax(np.abs(err)))
             if abs(err[k]) > tol:
+                hint = (
+                    "give the desired start velocity yd0 on it (a velocity-level output: "
+                    "J(qd0) yd0 = p(0))"
+                    if md.output_levels[k]
+                    else "choose qd0 on the task or use ServoConstraintCTC.project_desired_start"
+                )
                 raise ModelError(
                     f"{label} violates servo-constraint {md.output_names[k]!r}: "
-                    f"g - p(0) = {err[k]:.6g} (tolerance {tol:g}); choose qd0 on the task or use "
-                    "ServoConstraintCTC.project_desired_start"
+                    f"g - p(0) = {err[k]:.6g} (tolerance {tol:g}); {hint}"
                 )
         return qd0, yd0, np.hstack([md.H(qd0), -md.Phi_q(qd0).T])
 
