@@ -137,12 +137,12 @@ def test_the_schema_follows_the_registry(point_force):
 @pytest.mark.parametrize(
     ("section", "known"),
     [
-        ("constraints", "'distance'"),
+        ("constraints", "'distance', 'coincidence'"),
         ("actuators", "'linear_drive', 'cable', 'thruster', 'joint_torque'"),
         (
             "outputs",
             "'coordinate', 'component', 'difference', 'linear', 'angle', 'axis_component', 'yaw', "
-            "'joint_angle'",
+            "'joint_angle', 'joint_angle_rate'",
         ),
         ("forces", "'spring_damper', 'coordinate_force', 'joint_spring_damper'"),
     ],
