@@ -169,7 +169,8 @@ class SimulationResult:
 
         * ``phi`` (constraint values), ``distance_error`` and the measured ``points``
           on ``plant_model`` (default ``model``), the robot that was measured;
-        * ``phis = g(q) - p(t)`` (servo errors) on ``model`` with ``reference``, and
+        * ``phis = g(q) - p(t)`` (servo errors; ``g_v(q, qdot) - p(t)`` of a velocity-level
+          output, ``Model.servo``) on ``model`` with ``reference``, and
           ``points_desired`` of ``qd`` on ``model``.
 
         ``phi`` and ``phis`` may be given instead (as recorded in a file); ``phis``
