@@ -31,7 +31,6 @@ enforce it unless it is switched on).
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -61,7 +60,7 @@ def is_spatial(mujoco: Any, m: Any) -> bool:
 
 
 def check_equalities(
-    path: Path, mujoco: Any, m: Any, name: Any, fail: Any, *, spatial: bool | None = None
+    mujoco: Any, m: Any, name: Any, fail: Any, *, spatial: bool | None = None
 ) -> None:
     """Refuse by name (``fail(message)`` is the one-line error to raise) every equality of
     ``m`` that the import cannot represent exactly (module docstring). ``spatial``: whether

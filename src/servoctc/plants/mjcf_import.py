@@ -265,7 +265,7 @@ def _compile(path: Path) -> tuple[Any, Any, str]:
 
 def _check_unsupported(path: Path, mujoco: Any, m: Any, name: Any) -> None:
     """Refuse by name what the planar import cannot represent exactly (module docstring)."""
-    check_equalities(path, mujoco, m, name, lambda msg: _fail(path, msg))  # mjcf_equality
+    check_equalities(mujoco, m, name, lambda msg: _fail(path, msg))  # mjcf_equality
     if m.ntendon:
         raise _fail(path, f"tendon {name('tendon', 0)!r} is not supported")
     contacts_on = not (_off(mujoco, m, "CONSTRAINT") or _off(mujoco, m, "CONTACT"))
