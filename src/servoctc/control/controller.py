@@ -126,6 +126,7 @@ def project_on_task(
     ``phi(q) = 0``: :class:`~servoctc.solvers.Newton` on the underdetermined system, whose
     direction is the least squares ``[g_q; Phi_q]^+ r``. A
     :class:`~servoctc.solvers.StepReport` (``z`` is the last iterate whatever the status)."""
+    model.require_position_outputs("project_on_task (g(q) = p)")
     p = np.asarray(p, dtype=float)
 
     def residual(x: np.ndarray) -> np.ndarray:
@@ -326,16 +327,22 @@ class ServoConstraintCTC:
         yd0 = np.zeros(md.n) if yd0 is None else md.coordinate_vector(yd0, "desired start yd0")
         md.check_state(qd0, yd0, tol=tol, label=label)
         if p0 is not None:
-            err = md.g(qd0) - np.asarray(p0, dtype=float)
+            g0 = md.servo(qd0, yd0) if md.rate_outputs else md.g(qd0)
+            err = g0 - np.asarray(p0, dtype=float)
             bad = [nm for nm, e in zip(md.output_names, err, strict=True) if not np.isfinite(e)]
             if bad:
                 raise ModelError(f"reference p(0) is not finite for output(s) {bad}")
             k = int(np.argmax(np.abs(err)))
             if abs(err[k]) > tol:
+                hint = (
+                    "give the desired start velocity yd0 on it (a velocity-level output: "
+                    "J(qd0) yd0 = p(0))"
+                    if md.output_levels[k]
+                    else "choose qd0 on the task or use ServoConstraintCTC.project_desired_start"
+                )
                 raise ModelError(
                     f"{label} violates servo-constraint {md.output_names[k]!r}: "
-                    f"g - p(0) = {err[k]:.6g} (tolerance {tol:g}); choose qd0 on the task or use "
-                    "ServoConstraintCTC.project_desired_start"
+                    f"g - p(0) = {err[k]:.6g} (tolerance {tol:g}); {hint}"
                 )
         return qd0, yd0, np.hstack([md.H(qd0), -md.Phi_q(qd0).T])
 

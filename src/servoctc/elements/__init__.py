@@ -18,7 +18,11 @@ from .rigid_body_3d import RigidBody3D
 # isort: split
 # after the bodies: the joints' registration (and so the order of known types in
 # messages) follows theirs
-from .joints import JointAngle, JointArmature, JointSpringDamper, JointTorque
+from .joints import JointAngle, JointAngleRate, JointArmature, JointSpringDamper, JointTorque
+
+# isort: split
+# last: a newer constraint type registers after the older ones (file tags, messages)
+from .coincidence import PointCoincidence
 
 __all__ = [
     "ActuatorElement",
@@ -34,6 +38,7 @@ __all__ = [
     "Gravity",
     "InertialElement",
     "JointAngle",
+    "JointAngleRate",
     "JointArmature",
     "JointSpringDamper",
     "JointTorque",
@@ -43,6 +48,7 @@ __all__ = [
     "NaturalConstraints3D",
     "OutputElement",
     "Point",
+    "PointCoincidence",
     "PointMass",
     "RigidBody2D",
     "RigidBody3D",

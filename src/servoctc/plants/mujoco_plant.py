@@ -238,6 +238,8 @@ class MujocoPlant:
         m = self.mj_model
         if h != self._h:
             m.opt.timestep = h / self.substeps
+            if m.neq:  # exported connects as stiff as MuJoCo allows at this step (to_mjcf)
+                m.eq_solref[:, 0] = 2 * m.opt.timestep
             self._h = h
         qpos, qvel, ctrl = self._views
         to_mj, to_nat = self._to_mj, self._to_nat
@@ -365,6 +367,8 @@ class MujocoPlant:
             "unilateral_cables": self.unilateral_cables,
             "input_hold": "zero-order",
             "loop": self._loop_taken(),
+            # soft equalities (connects closing loops): MuJoCo violates them a little
+            **({"soft_equalities": int(self.mj_model.neq)} if self.mj_model.neq else {}),
         }
 
     def _loop_taken(self) -> str:
