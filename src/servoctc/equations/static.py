@@ -17,15 +17,16 @@ __all__ = ["static_balance"]
 
 
 def static_balance(model: Model) -> ca.Function:
-    """``static_balance: (w, p) -> (R, dR/dw)`` (built once per model)."""
+    """``static_balance: (w, p) -> (R, dR/dw)`` (built once per model). A redundant model
+    (``l > l_g`` inputs) gives the ``(n + l_g + m) x (n + l + m)`` Jacobian of its
+    underdetermined balance; callers that need it square check ``require_square``."""
     return of_model(model).get("static_balance", lambda: _build(model))
 
 
 def _build(model: Model) -> ca.Function:
     n, l, m = model.n, model.l, model.m
     w = ca.SX.sym("w", n + l + m)
-    model.require_square("the static problem of a constant task")
-    p = ca.SX.sym("p", l)
+    p = ca.SX.sym("p", model.l_g)  # l_g = l for a square model; R is l_g + m + n rows
     q, u, lam = w[:n], w[n : n + l], w[n + l :]
     f = model.functions
     force = ca.DM(model.Q_g)

@@ -7,25 +7,20 @@ constant task ``p`` (:func:`servoctc.equations.static_balance`)::
 
     g(q) = p,   phi(q) = 0,   Q_g + Q_f(q, 0) + H(q) u - Phi_q(q)^T lambda = 0
 
-is solved for ``(q, u, lambda)``. The model is square (as many inputs as outputs), so a
-balance, where there is one, fixes the inputs: the question "is there a static balance
-with every cable within ``[T_min, T_max]`` and every fan within its thrust" is whether
-that balance's inputs meet the limits, and the **margin** is the smallest distance of an
-input to its limit (N)::
+is solved for ``(q, u, lambda)``, and the **margin** is the largest ``t`` with a balance
+whose inputs keep ``t`` from every finite limit (N)::
 
-    margin = min_k min(u_k - lower_k, upper_k - u_k)      (over the finite limits)
+    maximise t   subject to   the balance,   lower + t <= u <= upper - t
 
-feasible where ``margin >= 0``. (The small LP this is in general, maximise ``t`` subject
-to the balance and ``lower + t <= u <= upper - t``, has the balance's ``u`` as its only
-point for a square model, so its optimum is this minimum.)
+feasible where ``margin >= 0``. For a square model (as many inputs as outputs) the
+balance fixes the inputs and the margin is ``min_k min(u_k - lower_k, upper_k - u_k)``;
+for a redundant one (the six-fan robot) it is an LP over the redundant inputs
+(:mod:`servoctc.planning.workspace_balance`, vectorised and on the executors).
 
-**Vectorised.** All poses of a chunk are solved at once: Newton's method on the stacked
-balances (the model's CasADi function ``map``-ped over the poses, a batched dense solve
-of the ``(n + l + m)``-square systems), by continuation from the scenario's start pose
-(``CONTINUATION`` stages along the straight line to each pose, so that a far pose starts
-from a near one's balance). A pose whose Newton iteration does not converge has no
-balance (``balanced`` false, margin NaN): beyond the cables' reach, or a configuration
-where the equations are singular.
+**The climbing unit free within its reach** (``free``): per pose the best margin over the
+climbing unit's places in its reach, and that place
+(:mod:`servoctc.planning.workspace_free`: the exact translation invariance along the
+ceiling, a lattice search and a refinement by SciPy).
 
 **Executors.** The grid is cut into chunks that run on :mod:`servoctc.sweep`'s executors
 (serial, local processes or Dask); each worker builds the model once.
@@ -46,8 +41,17 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .._core.errors import ConfigError
-from ..equations import static_balance
 from .task import rest_of
+from .workspace_balance import (
+    CHUNK,
+    CONTINUATION,
+    MAX_ITER,
+    TOL,
+    balance_poses,
+    chunk_worker,
+    margins,
+)
+from .workspace_free import search_free
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -55,15 +59,17 @@ if TYPE_CHECKING:
     from ..model import Model
     from ..scenario.scenario import Scenario
 
-__all__ = ["WorkspaceResult", "balance_poses", "parse_axis", "workspace"]
-
-#: the stages of the continuation from the start pose to each pose
-CONTINUATION = 4
-#: Newton's tolerance on the balance's residual (infinity norm) and its iterations per stage
-TOL = 1e-10
-MAX_ITER = 30
-#: poses per chunk of work
-CHUNK = 256
+__all__ = [
+    "CHUNK",
+    "CONTINUATION",
+    "MAX_ITER",
+    "TOL",
+    "WorkspaceResult",
+    "balance_poses",
+    "climbing_outputs",
+    "parse_axis",
+    "workspace",
+]
 
 
 def parse_axis(text: str) -> tuple[str, np.ndarray]:
@@ -87,66 +93,6 @@ def parse_axis(text: str) -> tuple[str, np.ndarray]:
     return name.strip(), np.linspace(a, b, num)
 
 
-def _solve_chunk(md: Model, P: np.ndarray, w0: np.ndarray, p0: np.ndarray) -> tuple:
-    """The balances of the rows of ``P`` (K x l) by continuation from ``(w0, p0)``:
-    ``(W, ok)``, W K x (n + l + m)."""
-    fn = static_balance(md)
-    K, nw = P.shape[0], w0.size
-    fmap = fn.map(K, "serial")
-    W = np.tile(w0, (K, 1))
-    ok = np.ones(K, dtype=bool)
-    for stage in range(1, CONTINUATION + 1):
-        Ps = p0 + (P - p0) * (stage / CONTINUATION)
-        conv = np.zeros(K, dtype=bool)
-        for it in range(MAX_ITER + 1):
-            R, J = fmap(W.T, Ps.T)
-            R = np.asarray(R, float).T  # K x nw
-            res = np.max(np.abs(R), axis=1)
-            conv = np.isfinite(res) & (res <= TOL)
-            active = ok & ~conv & np.isfinite(res)
-            if not np.any(active) or it == MAX_ITER:
-                break
-            Jb = np.asarray(J.full(), float).reshape(nw, K, nw).transpose(1, 0, 2)
-            idx = np.flatnonzero(active)
-            try:
-                dW = np.linalg.solve(Jb[idx], R[idx][:, :, None])[:, :, 0]
-            except np.linalg.LinAlgError:  # some singular: one by one
-                dW = np.zeros((idx.size, nw))
-                for j, i in enumerate(idx):
-                    try:
-                        dW[j] = np.linalg.solve(Jb[i], R[i])
-                    except np.linalg.LinAlgError:
-                        ok[i] = False
-            W[idx] -= dW
-        ok &= conv
-        W[~ok] = np.nan
-    return W, ok
-
-
-def balance_poses(model: Model, P: np.ndarray, w0: np.ndarray, p0: np.ndarray) -> tuple:
-    """The static balances of the poses ``P`` (K x l, the model's output order) by the
-    vectorised continuation of the module docstring from the balance ``w0 = [q, u,
-    lambda]`` of ``p0``: ``(W, ok)``; rows without a balance are NaN."""
-    P = np.atleast_2d(np.asarray(P, float))
-    W = np.empty((P.shape[0], w0.size))
-    ok = np.zeros(P.shape[0], dtype=bool)
-    for a in range(0, P.shape[0], CHUNK):
-        W[a : a + CHUNK], ok[a : a + CHUNK] = _solve_chunk(model, P[a : a + CHUNK], w0, p0)
-    return W, ok
-
-
-def _worker(item: tuple) -> tuple:
-    """One chunk on an executor: the model built (once per process) from its ``[model]``
-    spec, then :func:`_solve_chunk`."""
-    from ..scenario.files import build_model
-    from ..scenario.spec import ModelSpec
-
-    start, model_spec, base_dir, P, w0, p0 = item
-    md, _ = build_model(ModelSpec.model_validate(model_spec), base_dir)
-    W, ok = _solve_chunk(md, P, w0, p0)
-    return start, W, ok
-
-
 @dataclass(frozen=True, eq=False)
 class WorkspaceResult:
     """The static workspace on a grid (module docstring). Arrays of the grid's shape
@@ -156,7 +102,7 @@ class WorkspaceResult:
     model_name: str
     axes: tuple[str, ...]  #: the gridded outputs
     values: tuple[np.ndarray, ...]  #: their grid values
-    at: dict[str, float]  #: the other outputs' values
+    at: dict[str, float]  #: the other outputs' values (the free ones: the start values)
     inputs: tuple[str, ...]
     lower: np.ndarray
     upper: np.ndarray
@@ -165,6 +111,14 @@ class WorkspaceResult:
     u: np.ndarray  #: grid shape + (l,), N
     wall_time_s: float
     executor: dict[str, Any] = field(default_factory=dict)
+    #: the free outputs and their reach (m): ``{name: (lo, hi)}``; empty: none free
+    free: dict[str, tuple[float, float]] = field(default_factory=dict)
+    #: the best place of the free outputs per pose: grid shape + (len(free),), m
+    place: np.ndarray | None = None
+    #: the position of ``point_name`` in each pose's balance: grid shape + (dim,), m
+    points: np.ndarray | None = None
+    point_name: str | None = None
+    redundant: bool = False  #: the margin is the LP over redundant inputs
 
     @property
     def feasible(self) -> np.ndarray:
@@ -203,7 +157,8 @@ class WorkspaceResult:
             }
             for k, n in enumerate(self.inputs)
         }
-        return {
+        found = bool(M.size and np.isfinite(M[best]))
+        out = {
             "scenario": self.scenario,
             "model": self.model_name,
             "grid": {
@@ -212,20 +167,28 @@ class WorkspaceResult:
             },
             "at": self.at,
             "limits": lim,
+            "margin": "lp" if self.redundant else "balance",
             "poses": int(self.margin.size),
             "balanced": int(np.count_nonzero(self.balanced)),
             "feasible": int(np.count_nonzero(f)),
             f"feasible_{self.measure_name}": self.feasible_measure,
             "unit": self.measure_unit,
-            "max_margin": float(M[best]) if M.size and np.isfinite(M[best]) else None,
+            "max_margin": float(M[best]) if found else None,
             "max_margin_at": (
                 {a: float(v[i]) for a, v, i in zip(self.axes, self.values, best, strict=True)}
-                if M.size and np.isfinite(M[best])
+                if found
                 else None
             ),
-            "wall_time_s": self.wall_time_s,
-            **self.executor,
         }
+        if self.free:
+            out["free"] = {k: [float(lo), float(hi)] for k, (lo, hi) in self.free.items()}
+            if found and self.place is not None:
+                out["max_margin_place"] = {
+                    k: float(self.place[best][j]) for j, k in enumerate(self.free)
+                }
+        out["wall_time_s"] = self.wall_time_s
+        out.update(self.executor)
+        return out
 
     def to_pandas(self) -> pd.DataFrame:
         import pandas as pd
@@ -235,9 +198,28 @@ class WorkspaceResult:
         cols["balanced"] = self.balanced.ravel()
         cols["feasible"] = self.feasible.ravel()
         cols["margin"] = self.margin.ravel()
+        if self.free and self.place is not None:
+            for j, k in enumerate(self.free):
+                cols[f"best_{k}"] = self.place.reshape(-1, len(self.free))[:, j]
         for k, n in enumerate(self.inputs):
             cols[f"u_{n}"] = self.u.reshape(-1, len(self.inputs))[:, k]
         return pd.DataFrame(cols)
+
+
+def climbing_outputs(model: Model, q: Any) -> tuple[str, ...]:
+    """The outputs that are a coordinate a drive acts on directly (the climbing unit's
+    place: ``x_CU``, ``y_CU``): the rows of ``g_q`` that are a unit row ``e_j`` at a
+    column ``j`` where some input's column of ``H`` is a multiple of ``e_j``; found from
+    the model's own functions at the configuration ``q`` (no element classes asked)."""
+    q = np.asarray(model.coordinate_vector(q), float)
+    Gq, H = np.asarray(model.g_q(q), float), np.asarray(model.H(q), float)
+    driven = {int(np.flatnonzero(col)[0]) for col in H.T if np.count_nonzero(col) == 1}
+    out = []
+    for k, row in enumerate(Gq):
+        nz = np.flatnonzero(row)
+        if nz.size == 1 and abs(row[nz[0]]) == 1.0 and int(nz[0]) in driven:
+            out.append(model.output_names[k])
+    return tuple(out)
 
 
 def workspace(
@@ -247,6 +229,7 @@ def workspace(
     at: Mapping[str, float] | None = None,
     lower: Mapping[str, float] | None = None,
     upper: Mapping[str, float] | None = None,
+    free: Mapping[str, Sequence[float] | None] | None = None,
     executor: Any = None,
 ) -> WorkspaceResult:
     """The static workspace of ``scenario``'s model on ``grid`` (module docstring).
@@ -254,33 +237,42 @@ def workspace(
     Parameters
     ----------
     scenario : Scenario
-        Its model (square), ``[input_limits]`` (cables ``>= 0`` without them), its
-        reference's start values (the outputs the grid leaves fixed) and desired start
-        ``qd0`` (the guess of the first balance).
+        Its model (square, or redundant: the LP margin), ``[input_limits]`` (cables
+        ``>= 0`` without them), its reference's start values (the outputs the grid leaves
+        fixed) and desired start ``qd0`` (the guess of the first balance).
     grid : mapping of output name to values
         The gridded outputs (1 to 3 of them for the figures; any number computes).
     at : mapping of output name to float, optional
         Values of outputs that are not gridded (default: the trajectory's start values).
     lower, upper : mapping of input name to float, optional
         Replace the scenario's limits of the named inputs (N).
+    free : mapping of output name to ``(lo, hi)`` or None, optional
+        Outputs free within their reach, m (:mod:`servoctc.planning.workspace_free`): per
+        pose the best margin over them. ``None``: the reach is the grid's range of the
+        gridded output it carries along (the ceiling above the grid). Each must carry one
+        gridded output along (``x_CU`` carries ``x_SU``).
     executor : servoctc.sweep.executors.Executor, optional
         Where the chunks run (default: in this process). Processes and Dask need a
         scenario read from a file (the workers rebuild its model).
     """
     t0 = time.perf_counter()
     md = scenario.model
-    md.require_square("the static workspace (servoctc workspace)")
+    if md.l_g == 0 or md.l_g > md.l:
+        md.require_square("the static workspace (servoctc workspace)")
     names = tuple(md.output_names)
     if not grid:
         raise ConfigError(
             f"workspace: the grid names no output; the model's outputs are {list(names)}"
         )
-    for key, table in (("grid", grid), ("at", at or {})):
+    for key, table in (("grid", grid), ("at", at or {}), ("free", free or {})):
         for k in table:
             if k not in names:
                 raise ConfigError(
                     f"workspace: {key} names output {k!r}; the model's outputs are {list(names)}"
                 )
+    both = sorted(set(grid) & set(free or {}))
+    if both:
+        raise ConfigError(f"workspace: {both} are both gridded and free; expected one or the other")
     axes = tuple(grid)
     values = tuple(np.asarray(grid[a], float).ravel() for a in axes)
     p0 = np.asarray(scenario.reference(0.0), float)
@@ -290,26 +282,41 @@ def workspace(
     lo, hi = _limits(scenario, lower, upper)
     G = np.meshgrid(*values, indexing="ij")
     shape = G[0].shape
-    P = np.tile(base, (G[0].size, 1))
-    for a, g in zip(axes, G, strict=True):
-        P[:, names.index(a)] = g.ravel()
-    rest = rest_of(md, p0, scenario.qd0)
+    rest = rest_of(md, p0, scenario.qd0) if not md.redundant else _rest_redundant(md, p0, scenario)
     w0 = np.concatenate([rest.q, rest.u, rest.lam])
-    if executor is None or getattr(executor, "name", "serial") == "serial":
-        W, ok = balance_poses(md, P, w0, p0)
-        info = {"executor": "serial", "workers": 1, "chunks": -(-P.shape[0] // CHUNK)}
+    chunks = [0]
+
+    def solve(P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        chunks[0] += -(-P.shape[0] // CHUNK)
+        if executor is None or getattr(executor, "name", "serial") == "serial":
+            return balance_poses(md, P, w0, p0)
+        return _on_executor(scenario, P, w0, p0, executor)
+
+    place = None
+    reach: dict[str, tuple[float, float]] = {}
+    extra: dict[str, Any] = {}
+    if free:
+        reach = _reach(free, axes, values)
+        fs = search_free(md, axes, values, base, reach, lo, hi, w0, p0, solve)
+        ok, margin, U, W = fs.ok, fs.margin, fs.U, fs.W
+        reach = {k: tuple(v) for k, v in fs.info["free"].items()}  # type: ignore[misc]
+        place = fs.place.reshape((*shape, len(reach)))
+        extra = {k: v for k, v in fs.info.items() if k != "free"}
     else:
-        W, ok = _on_executor(scenario, P, w0, p0, executor)
-        info = {**executor.describe(), "chunks": -(-P.shape[0] // CHUNK)}
-    n, l = md.n, md.l
-    U = W[:, n : n + l]
-    with np.errstate(invalid="ignore"):
-        gaps = np.concatenate([U - lo, hi - U], axis=1)
-    gaps = np.where(np.isfinite(gaps), gaps, np.inf)
-    margin = np.min(gaps, axis=1)
-    margin = np.where(ok, margin, np.nan)
-    margin[np.isinf(margin)] = np.nan  # no finite limit at all: no margin to report
+        P = np.tile(base, (G[0].size, 1))
+        for a, g in zip(axes, G, strict=True):
+            P[:, names.index(a)] = g.ravel()
+        W, ok = solve(P)
+        margin, U = margins(md, W, ok, P, lo, hi)
+    if executor is None or getattr(executor, "name", "serial") == "serial":
+        info = {"executor": "serial", "workers": 1, "chunks": chunks[0]}
+    else:
+        info = {**executor.describe(), "chunks": chunks[0]}
+    info.update(extra)
+    point = scenario.plot_hints.get("trace_point")
+    points = _points(md, W[:, : md.n], point) if point in md.point_names else None
     at_used = {k: float(base[names.index(k)]) for k in names if k not in axes}
+    l = md.l
     return WorkspaceResult(
         scenario=scenario.name,
         model_name=md.name,
@@ -324,7 +331,62 @@ def workspace(
         u=U.reshape((*shape, l)),
         wall_time_s=time.perf_counter() - t0,
         executor=info,
+        free=reach,
+        place=place,
+        points=None if points is None else points.reshape((*shape, -1)),
+        point_name=point if points is not None else None,
+        redundant=md.redundant,
     )
+
+
+def _reach(
+    free: Mapping[str, Sequence[float] | None],
+    axes: Sequence[str],
+    values: Sequence[np.ndarray],
+) -> dict[str, Any]:
+    """The reach of each free output: given, or None (filled in by the search from the
+    paired axis's range; here only checked)."""
+    out: dict[str, Any] = {}
+    for k, r in free.items():
+        if r is None:
+            out[k] = None
+            continue
+        try:
+            a, b = (float(x) for x in r)
+        except (TypeError, ValueError):
+            raise ConfigError(
+                f"workspace: the reach of {k!r} is {r!r}; expected (lo, hi) in m"
+            ) from None
+        if not (np.isfinite(a) and np.isfinite(b) and a <= b):
+            raise ConfigError(
+                f"workspace: the reach of {k!r} is ({a}, {b}); expected finite lo <= hi (m)"
+            )
+        out[k] = (a, b)
+    return out
+
+
+def _rest_redundant(md: Model, p0: np.ndarray, scenario: Scenario) -> Any:
+    """The start balance of a redundant model: the minimum-norm Newton iteration from the
+    desired start with zero inputs and multipliers."""
+    from types import SimpleNamespace
+
+    w = np.concatenate([np.asarray(scenario.qd0, float), np.zeros(md.l + md.m)])
+    W, ok = balance_poses(md, p0[None], w, p0)
+    if not ok[0]:
+        raise ConfigError(f"workspace: no static balance of {md.name!r} at the start pose")
+    n, l = md.n, md.l
+    return SimpleNamespace(q=W[0, :n], u=W[0, n : n + l], lam=W[0, n + l :])
+
+
+def _points(md: Model, Q: np.ndarray, name: str) -> np.ndarray:
+    """The position of point ``name`` at the rows of ``Q`` (K x n; NaN rows stay NaN)."""
+    fn = md.functions["positions"].map(Q.shape[0], "serial")
+    P = np.asarray(fn(np.nan_to_num(Q.T)), float)  # (dim * points) x K
+    dim, k = len(md.axes), md.point_names.index(name)
+    npts = len(md.point_names)
+    out = P.reshape(dim, Q.shape[0], npts)[:, :, k].T.copy()
+    out[~np.all(np.isfinite(Q), axis=1)] = np.nan
+    return out
 
 
 def _limits(
@@ -365,6 +427,6 @@ def _on_executor(
     items = [(a, model_spec, None, P[a : a + CHUNK], w0, p0) for a in range(0, P.shape[0], CHUNK)]
     W = np.empty((P.shape[0], w0.size))
     ok = np.zeros(P.shape[0], dtype=bool)
-    for a, Wc, okc in executor.imap_unordered(_worker, items):
+    for a, Wc, okc in executor.imap_unordered(chunk_worker, items):
         W[a : a + Wc.shape[0]], ok[a : a + Wc.shape[0]] = Wc, okc
     return W, ok

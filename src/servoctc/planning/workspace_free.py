@@ -1,0 +1,397 @@
+r"""The climbing unit "free within its reach" (docs/planning.md).
+
+For every pose of the grid: the best margin over the climbing unit's places ``c`` within
+its reach ``[lo_j, hi_j]`` (one interval per free output, e.g. ``x_CU`` and ``y_CU``),
+and the place that gives it::
+
+    margin_free(p) = max_{c in reach} margin(p, c)
+
+**Translation invariance (exact, checked).** The ceiling is a plane and gravity is
+vertical: moving the whole robot by ``s`` along the ceiling moves every point by ``s``
+and leaves every input and multiplier as it was. So the balance at ``(p_a, c)`` is the
+balance at ``(p_a - c, 0)`` translated, with the same inputs, and::
+
+    margin_free(p) = max_{c in reach} margin_0(p_a - c)
+
+with ``margin_0`` the margin with the climbing unit at 0. The free output ``f`` pairs with
+the gridded output ``a`` it carries along (``x_CU`` with ``x_SU``); :func:`pair_free` finds
+the pair and checks the invariance numerically: the balance at ``p_0`` with ``f`` and
+``a`` both moved by ``s`` is the start balance with its coordinates moved by ``s tau``
+(``tau`` a 0/1 vector: the coordinates along that axis), to the balance's tolerance, and
+the same inputs.
+
+**Coarse search: the offsets' lattice.** The climbing unit's places on the lattice
+``c_k = lo + k Delta`` (``Delta`` the grid's spacing along ``a``; ``FREE_LATTICE`` points
+across the reach where ``a`` has one value) give offsets ``p_a - c_k`` on one lattice of
+``N + K - 1`` points: ``margin_0`` on it is one fixed-climbing-unit workspace (vectorised
+and on the executors, as any other), and each pose's best lattice place is a
+sliding-window maximum over its ``K`` offsets.
+
+**Refinement.** From each pose's best lattice offset the margin is maximised over the
+continuous offsets in the reach: for a square model SLSQP (:func:`scipy.optimize.minimize`)
+on the epigraph form ``max t  s.t.  gap_k(d) >= t`` with the gaps' exact gradients
+(implicit differentiation of the balance: ``dw/dp = (dR/dw)^-1 [I; 0; 0]``), for a
+redundant model Nelder-Mead on the LP margin. Poses with the same level (their other
+grid values) and the same best lattice offset share one refinement, in the intersection
+of their reaches (so its optimum is valid for each of them). The refined place is kept
+only where it is better than the lattice's, so the result is never below the coarse
+search's, and it is the true maximum wherever the local maximum found is the global one
+(the coarse lattice is as fine as the grid).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from .._core.errors import ConfigError
+from ..equations import static_balance
+from .workspace_balance import MAX_ITER, TOL, balance_poses, margins
+
+if TYPE_CHECKING:
+    from ..model import Model
+
+__all__ = ["FREE_LATTICE", "FreeSearch", "pair_free", "search_free"]
+
+#: lattice points across the reach of a free output whose paired axis has one value
+FREE_LATTICE = 21
+#: the shift of the invariance check (m)
+PAIR_STEP = 0.1
+#: refinements at most (the rest keep their lattice optimum)
+MAX_REFINE = 20000
+
+
+def pair_free(
+    md: Model, free: Sequence[str], axes: Sequence[str], w0: np.ndarray, p0: np.ndarray
+) -> dict[str, tuple[str, np.ndarray]]:
+    """For each free output, the gridded output it carries along and ``tau`` (module
+    docstring); ConfigError if the balance is not invariant under moving it with any."""
+    names = tuple(md.output_names)
+    fn = static_balance(md)
+    n = md.n
+    out: dict[str, tuple[str, np.ndarray]] = {}
+    for f in free:
+        found = None
+        for a in axes:
+            if a in free or a in (v[0] for v in out.values()):
+                continue
+            p1 = p0.copy()
+            p1[names.index(f)] += PAIR_STEP
+            p1[names.index(a)] += PAIR_STEP
+            W1, ok = balance_poses(md, p1[None], w0, p0)
+            if not ok[0]:
+                continue
+            tau = (W1[0, :n] - w0[:n]) / PAIR_STEP
+            if np.max(np.abs(tau - np.round(tau))) > 1e-6:
+                continue
+            tau = np.round(tau)
+            w1 = w0.copy()
+            w1[:n] += PAIR_STEP * tau
+            R, _ = fn(w1, p1)
+            if float(np.max(np.abs(np.asarray(R, float)))) <= 1e3 * TOL:
+                found = (a, tau)
+                break
+        if found is None:
+            raise ConfigError(
+                f"workspace: the free output {f!r} carries no gridded output along (the "
+                f"grid's outputs are {list(axes)}): the static balance is not invariant "
+                f"under moving {f!r} together with one of them; a free climbing unit needs "
+                "the swinging unit's position along the same axis in the grid"
+            )
+        out[f] = found
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class FreeSearch:
+    """The result of :func:`search_free`: per pose (flat, the grid's order) the best
+    margin, its inputs, its balance (translated to the pose) and the climbing unit's
+    place (K x len(free)), and the numbers of the search."""
+
+    margin: np.ndarray
+    U: np.ndarray
+    W: np.ndarray
+    ok: np.ndarray
+    place: np.ndarray
+    info: dict[str, Any]
+
+
+def search_free(
+    md: Model,
+    axes: Sequence[str],
+    values: Sequence[np.ndarray],
+    base: np.ndarray,
+    reach: Mapping[str, tuple[float, float] | None],
+    lo: np.ndarray,
+    hi: np.ndarray,
+    w0: np.ndarray,
+    p0: np.ndarray,
+    solve: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
+) -> FreeSearch:
+    """The free climbing unit's search (module docstring) on the grid ``axes x values``
+    (the other outputs at ``base``); ``solve(P) -> (W, ok)`` computes balances (on the
+    executor)."""
+    names = tuple(md.output_names)
+    free = tuple(reach)
+    pairs = pair_free(md, free, axes, w0, p0)
+    shape = tuple(v.size for v in values)
+    # the offsets' lattice of each free output's axis
+    ext_values = [np.asarray(v, float) for v in values]
+    lat: dict[str, dict[str, Any]] = {}
+    for f in free:
+        a, tau = pairs[f]
+        k_ax = list(axes).index(a)
+        v = np.asarray(values[k_ax], float)
+        if reach[f] is None:  # the ceiling above the grid: the paired axis's range
+            if v.size < 2:
+                raise ConfigError(
+                    f"workspace: the free output {f!r} needs its reach: the grid has one "
+                    f"value of {a!r}, the output it carries along"
+                )
+            reach = {**reach, f: (float(v[0]), float(v[-1]))}
+        rlo, rhi = reach[f]
+        if v.size >= 2:
+            step = (v[-1] - v[0]) / (v.size - 1)
+        else:
+            step = (rhi - rlo) / (FREE_LATTICE - 1) if rhi > rlo else 1.0
+        K = int(np.floor((rhi - rlo) / step + 1e-9)) + 1
+        d = v[0] - (rlo + (K - 1) * step) + step * np.arange(v.size + K - 1)
+        ext_values[k_ax] = d
+        lat[f] = {"axis": a, "k": k_ax, "tau": tau, "K": K, "step": step, "v": v, "d": d}
+    # margin_0 on the extended grid, the free outputs at 0
+    G = np.meshgrid(*ext_values, indexing="ij")
+    ext_shape = G[0].shape
+    P = np.tile(base, (G[0].size, 1))
+    for a, g in zip(axes, G, strict=True):
+        P[:, names.index(a)] = g.ravel()
+    for f in free:
+        P[:, names.index(f)] = 0.0
+    W_ext, ok_ext = solve(P)
+    M_ext, U_ext = margins(md, W_ext, ok_ext, P, lo, hi)
+    # sliding-window maxima along each paired axis, tracking the chosen offsets
+    best = np.where(ok_ext & np.isfinite(M_ext), M_ext, -np.inf).reshape(ext_shape)
+    args = {f: np.broadcast_to(_iota(ext_shape, lat[f]["k"]), ext_shape) for f in free}
+    for f in free:
+        k_ax, K, N = lat[f]["k"], lat[f]["K"], shape[lat[f]["k"]]
+        cur = np.full((*best.shape[:k_ax], N, *best.shape[k_ax + 1 :]), -np.inf)
+        cur_args = {g: np.zeros(cur.shape, dtype=int) for g in free}
+        for s in range(K):
+            window = np.take(best, np.arange(s, s + N), axis=k_ax)
+            better = window > cur
+            cur = np.where(better, window, cur)
+            for g in free:
+                cur_args[g] = np.where(
+                    better, np.take(args[g], np.arange(s, s + N), axis=k_ax), cur_args[g]
+                )
+        best, args = cur, cur_args
+    best_flat = best.ravel()
+    m_idx = {f: args[f].ravel() for f in free}
+    # the flat index into the extended grid of each pose's best lattice offset
+    grid_idx = np.unravel_index(np.arange(best_flat.size), shape)
+    ext_idx = list(grid_idx)
+    for f in free:
+        ext_idx[lat[f]["k"]] = m_idx[f]
+    flat = np.ravel_multi_index(tuple(ext_idx), ext_shape)
+    ok = np.isfinite(best_flat)
+    W = W_ext[flat].copy()
+    U = U_ext[flat].copy()
+    margin = np.where(ok, best_flat, np.nan)
+    offs = np.stack([lat[f]["d"][m_idx[f]] for f in free], axis=1)  # K x J
+    pose_vals = np.stack([lat[f]["v"][grid_idx[lat[f]["k"]]] for f in free], axis=1)
+    refined = _refine(
+        md,
+        names,
+        free,
+        lat,
+        reach,
+        ok,
+        offs,
+        pose_vals,
+        grid_idx,
+        axes,
+        shape,
+        W,
+        U,
+        margin,
+        P[flat],
+        lo,
+        hi,
+    )
+    place = pose_vals - offs
+    place[~ok] = np.nan
+    # the balance translated to the pose: q + sum_j c_j tau_j
+    for j, f in enumerate(free):
+        W[:, : md.n] += place[:, j : j + 1] * lat[f]["tau"][None, :]
+    W[~ok] = np.nan
+    U[~ok] = np.nan
+    info = {
+        "free": {f: [float(reach[f][0]), float(reach[f][1])] for f in free},
+        "free_pairs": {f: lat[f]["axis"] for f in free},
+        "free_lattice": {f: int(lat[f]["K"]) for f in free},
+        "free_offsets_solved": int(P.shape[0]),
+        "free_refined": refined,
+    }
+    return FreeSearch(margin, U, W, ok, place, info)
+
+
+def _iota(shape: tuple[int, ...], axis: int) -> np.ndarray:
+    r = [1] * len(shape)
+    r[axis] = shape[axis]
+    return np.arange(shape[axis]).reshape(r)
+
+
+def _refine(
+    md,
+    names,
+    free,
+    lat,
+    reach,
+    ok,
+    offs,
+    pose_vals,
+    grid_idx,
+    axes,
+    shape,
+    W,
+    U,
+    margin,
+    P_best,
+    lo,
+    hi,
+) -> int:
+    """Refine the best offsets in place (``offs``, ``W``, ``U``, ``margin``), one
+    refinement per group of poses (module docstring); the number of refinements."""
+    paired = {lat[f]["k"] for f in free}
+    level_axes = [k for k in range(len(shape)) if k not in paired]
+    keys = (
+        np.stack(
+            [grid_idx[k] for k in level_axes]
+            + [np.round(offs[:, j] / lat[f]["step"]).astype(np.int64) for j, f in enumerate(free)],
+            axis=1,
+        )
+        if offs.size
+        else None
+    )
+    idx = np.flatnonzero(ok)
+    if idx.size == 0:
+        return 0
+    _, inverse = np.unique(keys[idx], axis=0, return_inverse=True)
+    inverse = np.asarray(inverse).ravel()
+    groups = [idx[inverse == g] for g in range(int(inverse.max()) + 1)]
+    groups.sort(key=lambda g: -g.size)
+    count = 0
+    for members in groups[:MAX_REFINE]:
+        # the members' reaches in offsets: d_j in [v - hi_j, v - lo_j]; their intersection
+        box_lo = np.max(pose_vals[members] - np.array([reach[f][1] for f in free]), axis=0)
+        box_hi = np.min(pose_vals[members] - np.array([reach[f][0] for f in free]), axis=0)
+        i0 = members[0]
+        p_base = P_best[i0].copy()
+        cols = [names.index(lat[f]["axis"]) for f in free]
+        got = _refine_one(md, p_base, cols, offs[i0], W[i0], margin[i0], box_lo, box_hi, lo, hi)
+        count += 1
+        if got is None:
+            continue
+        d, w, m, u = got
+        for i in members:
+            if m > margin[i]:
+                offs[i], W[i], U[i], margin[i] = d, w, u, m
+    return count
+
+
+def _newton(fn: Any, w: np.ndarray, p: np.ndarray, square: bool) -> tuple | None:
+    """One balance by Newton's method from ``w``: ``(w, J)`` or None."""
+    for _ in range(MAX_ITER):
+        R, J = fn(w, p)
+        R = np.asarray(R, float).ravel()
+        J = np.asarray(J, float)
+        if not np.all(np.isfinite(R)):
+            return None
+        if np.max(np.abs(R)) <= TOL:
+            return w, J
+        try:
+            dw = np.linalg.solve(J, R) if square else np.linalg.pinv(J) @ R
+        except np.linalg.LinAlgError:
+            return None
+        w = w - dw
+    return None
+
+
+def _refine_one(md, p_base, cols, d0, w0, m0, box_lo, box_hi, lo, hi) -> tuple | None:
+    """Maximise the margin over the offsets ``d`` (at ``p_base``'s columns ``cols``) in
+    the box, from ``(d0, w0)`` with margin ``m0``; the best found ``(d, w, margin, u)``."""
+    from scipy.optimize import minimize
+
+    fn = static_balance(md)
+    square = not md.redundant
+    n, l = md.n, md.l
+    fin_lo, fin_hi = np.isfinite(lo), np.isfinite(hi)
+    ng = int(fin_lo.sum() + fin_hi.sum())
+    state = {"w": w0.copy(), "best": (d0.copy(), w0.copy(), m0, w0[n : n + l].copy())}
+    cache: dict[bytes, Any] = {}
+
+    def at(d: np.ndarray) -> Any:
+        key = np.asarray(d, float).tobytes()
+        if key in cache:
+            return cache[key]
+        p = p_base.copy()
+        p[cols] = d
+        got = _newton(fn, state["w"], p, square)
+        if got is None:
+            cache[key] = None
+            return None
+        w, J = got
+        state["w"] = w
+        if square:
+            u = w[n : n + l]
+            m = float(np.min(np.concatenate([(u - lo)[fin_lo], (hi - u)[fin_hi]])))
+            E = np.zeros((J.shape[0], len(cols)))
+            E[cols, np.arange(len(cols))] = 1.0  # dR/dp = [-I; 0; 0]: dw/dp = J^-1 E
+            du = np.linalg.solve(J, E)[n : n + l]
+            gaps = np.concatenate([(u - lo)[fin_lo], (hi - u)[fin_hi]])
+            dg = np.concatenate([du[fin_lo], -du[fin_hi]])
+        else:
+            mm, uu = margins(md, w[None], np.array([True]), p[None], lo, hi)
+            m, u, gaps, dg = float(mm[0]), uu[0], None, None
+        inside = np.all(d >= box_lo - 1e-12) and np.all(d <= box_hi + 1e-12)
+        if inside and m > state["best"][2]:
+            state["best"] = (np.asarray(d, float).copy(), w.copy(), m, np.asarray(u).copy())
+        cache[key] = (m, gaps, dg)
+        return cache[key]
+
+    bounds = list(zip(box_lo, box_hi, strict=True))
+    try:
+        if square:
+
+            def cons(x):
+                r = at(x[:-1])
+                return np.full(ng, -1e3) if r is None else r[1] - x[-1]
+
+            def cons_jac(x):
+                r = at(x[:-1])
+                if r is None:
+                    return np.zeros((ng, x.size))
+                return np.hstack([r[2], -np.ones((r[2].shape[0], 1))])
+
+            minimize(
+                lambda x: -x[-1],
+                np.append(d0, m0),
+                jac=lambda x: np.append(np.zeros(x.size - 1), -1.0),
+                method="SLSQP",
+                bounds=[*bounds, (None, None)],
+                constraints=[{"type": "ineq", "fun": cons, "jac": cons_jac}],
+                options={"maxiter": 60, "ftol": 1e-10},
+            )
+        else:
+            minimize(
+                lambda d: 1e3 if at(d) is None else -at(d)[0],
+                d0,
+                method="Nelder-Mead",
+                bounds=bounds,
+                options={"xatol": 1e-5, "fatol": 1e-7, "maxiter": 200},
+            )
+    except (ValueError, np.linalg.LinAlgError):
+        pass
+    return state["best"]
