@@ -161,3 +161,129 @@ def test_servoctc_workspace_writes_its_folder(tmp_path):
     assert js["grid"]["x_SU"] == {"start": -0.6, "stop": 0.6, "num": 7}
     assert (out / "workspace.csv").read_text().count("\n") == 29
     assert main([*args, "--grid", "x_SU=0:1"]) == 2
+
+
+# -- the climbing unit free within its reach ------------------------------------------
+SIX_FANS = ROOT / "scenarios" / "spatial_6fans.toml"
+PAIRS = ("F_T1", "F_T2", "F_T3")
+
+
+def _spatial_limits(t_min=5.0, fan=40.0):
+    return {
+        "lower": {**{c: t_min for c in CABLES}, **{f: -fan for f in FANS}},
+        "upper": {f: fan for f in FANS},
+    }
+
+
+def test_free_climbing_unit_is_the_brute_force_maximum_over_its_reach(planar, spatial):
+    # planar: the climbing unit on a dense line of places (the fixed workspace gridded
+    # over x_CU itself: no translation argument), against the free search
+    lim = {"upper": {"F_T": 30.0, "F_1": 110.0}, "lower": {"F_T": -30.0}}
+    c = np.linspace(-0.3, 0.3, 3001)
+    for xs, zs in ((0.9, -1.5), (0.25, -1.9)):
+        free = workspace(
+            planar, {"x_SU": [xs], "z_SU": [zs]}, free={"x_CU": (-0.3, 0.3)}, **lim
+        )
+        brute = workspace(planar, {"x_CU": c}, at={"x_SU": xs, "z_SU": zs}, **lim)
+        M = np.where(brute.balanced, brute.margin, -np.inf)
+        assert M.max() <= free.margin.item() + 1e-9
+        assert free.margin.item() - M.max() < 2e-3  # the dense grid's spacing: 0.2 mm
+        assert abs(free.place.item() - c[np.argmax(M)]) < 1e-3
+    # spatial: an interior optimum (the off-centre peak of the margin, away from the
+    # reach's edges), brute force on a 2-cm grid of places, then 1 mm about the found place
+    lim = _spatial_limits()
+    pose = {"x_SU": 0.1, "y_SU": 0.05, "z_SU": -2.0}
+    free = workspace(
+        spatial,
+        {k: [v] for k, v in pose.items()},
+        free={"x_CU": (-0.6, 0.6), "y_CU": (-0.6, 0.6)},
+        **lim,
+    )
+    cx, cy = free.place.reshape(2)
+    assert -0.55 < cx < 0.55 and -0.55 < cy < 0.55  # interior
+    coarse = np.linspace(-0.6, 0.6, 61)
+    b = workspace(spatial, {"x_CU": coarse, "y_CU": coarse}, at=pose, **lim)
+    assert np.nanmax(b.margin) <= free.margin.item() + 1e-9
+    fine_x, fine_y = np.linspace(cx - 0.01, cx + 0.01, 21), np.linspace(cy - 0.01, cy + 0.01, 21)
+    f = workspace(spatial, {"x_CU": fine_x, "y_CU": fine_y}, at=pose, **lim)
+    assert np.nanmax(f.margin) <= free.margin.item() + 1e-9
+    assert free.margin.item() - np.nanmax(f.margin) < 1e-3
+    assert free.margin.item() > 26.37  # above the centred place's 31.347 - 5 N
+    # the reported place holds the reported balance with the climbing unit fixed there
+    at = workspace(spatial, {"x_CU": [cx], "y_CU": [cy]}, at=pose, **lim)
+    assert at.margin.item() == pytest.approx(free.margin.item(), abs=1e-8)
+    np.testing.assert_allclose(at.u.reshape(-1), free.u.reshape(-1), atol=1e-7)
+    assert free.points.reshape(3) == pytest.approx([0.1, 0.05, -2.0], abs=1e-9)
+
+
+def test_free_is_never_below_the_fixed_place_and_the_region_only_grows(planar):
+    grid = {"x_SU": np.linspace(-1.2, 1.2, 25), "z_SU": np.linspace(-2.2, -0.9, 14)}
+    lim = {"upper": {"F_T": 30.0, "F_1": 120.0}, "lower": {"F_T": -30.0}}
+    fixed = workspace(planar, grid, **lim)  # the climbing unit at 0, inside the reach
+    free = workspace(planar, grid, free={"x_CU": (-0.4, 0.4)}, **lim)
+    wide = workspace(planar, grid, free={"x_CU": None}, **lim)  # the reach: the grid's x
+    assert free.free == {"x_CU": (-0.4, 0.4)} and wide.free == {"x_CU": (-1.2, 1.2)}
+    assert free.balanced.all() and fixed.balanced.all()
+    assert np.all(free.margin >= fixed.margin - 1e-9)
+    assert np.all(wide.margin >= free.margin - 1e-9)
+    assert not np.any(fixed.feasible & ~free.feasible)
+    assert not np.any(free.feasible & ~wide.feasible)
+    counts = [int(np.count_nonzero(r.feasible)) for r in (fixed, free, wide)]
+    assert counts[0] < counts[1] < counts[2]
+    assert np.all(np.abs(free.place) <= 0.4 + 1e-12)
+    # translation along the ceiling: a pose and its place shifted together keep the margin
+    i, j = 20, 5
+    x, c = grid["x_SU"][i], free.place[i, j, 0]
+    again = workspace(planar, {"x_SU": [x - c]}, at={"z_SU": grid["z_SU"][j], "x_CU": 0.0}, **lim)
+    assert again.margin.item() == pytest.approx(free.margin[i, j], abs=1e-9)
+    d = free.to_dict()
+    assert d["free"] == {"x_CU": [-0.4, 0.4]} and d["free_pairs"] == {"x_CU": "x_SU"}
+    assert "best_x_CU" in free.to_pandas().columns
+
+
+def test_a_free_output_must_carry_a_gridded_output_along(planar):
+    with pytest.raises(ConfigError, match="carries no gridded output along"):
+        workspace(planar, {"z_SU": [-1.5, -1.4]}, free={"x_CU": (-0.2, 0.2)})
+    with pytest.raises(ConfigError, match="both gridded and free"):
+        workspace(planar, {"x_CU": [0.0]}, free={"x_CU": (-0.2, 0.2)})
+    with pytest.raises(ConfigError, match="expected finite lo <= hi"):
+        workspace(planar, {"x_SU": [0.0]}, free={"x_CU": (0.2, -0.2)})
+
+
+# -- the six-fan robot: the LP over the redundant inputs ------------------------------
+def test_six_fans_lp_margin_is_the_three_pair_margin_with_half_the_fan_room(spatial):
+    """A pair of opposed fans of 0..40 N gives the net thrust F of the three-pair robot's
+    signed fan (|F| <= 40 N) with the margin max_{p - m = F} min(p, m, 40 - p, 40 - m) =
+    (40 - |F|)/2; the cables and drives are the three-pair robot's. So the regions are
+    the same and the margin is min(cable gaps, (40 - |F_k|)/2), exactly."""
+    six = load_scenario(SIX_FANS)
+    assert six.model.redundant
+    grid = {"x_SU": np.linspace(-1.0, 1.0, 9), "y_SU": np.linspace(-1.0, 1.0, 9),
+            "z_SU": [-1.5, -2.1]}
+    r3 = workspace(spatial, grid, **_spatial_limits())
+    r6 = workspace(six, grid)  # its scenario's limits: T_min = 5 N, each fan 0..40 N
+    assert r6.redundant and r6.to_dict()["margin"] == "lp"
+    I3, I6 = list(r3.inputs), list(r6.inputs)
+    assert np.array_equal(r3.balanced, r6.balanced) and r3.balanced.any()
+    assert np.array_equal(r3.feasible, r6.feasible) and 0 < r6.feasible.sum() < r6.feasible.size
+    cab = np.min([r3.u[..., I3.index(c)] - 5.0 for c in CABLES], axis=0)
+    fan = np.min([(40.0 - np.abs(r3.u[..., I3.index(f)])) / 2 for f in PAIRS], axis=0)
+    np.testing.assert_allclose(r6.margin, np.minimum(cab, fan), atol=1e-9)
+    for f in PAIRS:  # the net thrust is the three-pair robot's fan
+        net = r6.u[..., I6.index(f + "p")] - r6.u[..., I6.index(f + "m")]
+        np.testing.assert_allclose(net, r3.u[..., I3.index(f)], atol=1e-8)
+    for c in CABLES:
+        np.testing.assert_allclose(r6.u[..., I6.index(c)], r3.u[..., I3.index(c)], atol=1e-8)
+    # the centred, level unit: no net thrust, every fan at 20 N, the margin 20 N (the
+    # orienting cables' 31.347 - 5 N is farther)
+    c = workspace(six, {"x_SU": [0.0], "y_SU": [0.0], "z_SU": [-1.5]})
+    u = dict(zip(c.inputs, c.u.reshape(-1), strict=True))
+    assert c.margin.item() == pytest.approx(20.0, abs=1e-9)
+    for f in PAIRS:
+        assert u[f + "p"] == pytest.approx(20.0, abs=1e-8)
+        assert u[f + "m"] == pytest.approx(20.0, abs=1e-8)
+    # free climbing unit on the six-fan robot: never below the fixed place
+    g2 = {"x_SU": np.linspace(-0.8, 0.8, 5), "y_SU": [0.0, 0.4]}
+    fx = workspace(six, g2)
+    fr = workspace(six, g2, free={"x_CU": (-0.2, 0.2), "y_CU": (-0.2, 0.2)})
+    assert np.all(fr.margin >= fx.margin - 1e-7)

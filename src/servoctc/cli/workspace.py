@@ -32,6 +32,53 @@ def _pairs(values: list[str] | None, option: str, what: str) -> dict[str, float]
     return out
 
 
+def _at_free(
+    at: list[str] | None, reach: list[str] | None, scenario
+) -> tuple[dict[str, float], dict[str, tuple[float, float] | None]]:
+    """``--at`` and ``--reach``: the fixed outputs' values and the free outputs' reach
+    (None: the default reach). ``--at free`` frees the climbing unit's outputs
+    (:func:`servoctc.planning.workspace.climbing_outputs`), ``--at x_CU=free`` one."""
+    from ..planning.workspace import climbing_outputs
+
+    fixed_text, free_names = [], []
+    for text in at or []:
+        name, sep, val = str(text).partition("=")
+        if not sep and name.strip() == "free":
+            got = climbing_outputs(scenario.model, scenario.qd0)
+            if not got:
+                raise typer.BadParameter(
+                    f"'free': the model {scenario.model.name!r} has no climbing unit (no "
+                    "output that is a driven coordinate); name the outputs, OUTPUT=free",
+                    param_hint="'--at'",
+                )
+            free_names += got
+        elif sep and val.strip() == "free":
+            free_names.append(name.strip())
+        else:
+            fixed_text.append(text)
+    free: dict[str, tuple[float, float] | None] = dict.fromkeys(free_names)
+    for text in reach or []:
+        name, sep, rng = str(text).partition("=")
+        parts = rng.split(":")
+        try:
+            if not sep or len(parts) != 2:
+                raise ValueError
+            lo, hi = float(parts[0]), float(parts[1])
+        except ValueError:
+            raise typer.BadParameter(
+                f"{text!r} is invalid; expected OUTPUT=LO:HI (m, e.g. x_CU=-1:1)",
+                param_hint="'--reach'",
+            ) from None
+        if name.strip() not in free:
+            raise typer.BadParameter(
+                f"{text!r}: {name.strip()!r} is not free; free it with --at free or "
+                f"--at {name.strip()}=free",
+                param_hint="'--reach'",
+            )
+        free[name.strip()] = (lo, hi)
+    return _pairs(fixed_text, "--at", "OUTPUT"), free
+
+
 @app.command()
 def workspace(
     out: Annotated[
@@ -65,7 +112,18 @@ def workspace(
             "--at",
             metavar="OUTPUT=VALUE",
             help="Value of an output that is not gridded (default: its trajectory's start "
-            "value, e.g. the climbing unit's place, h_CC, the orientation; repeatable).",
+            "value, e.g. the climbing unit's place, h_CC, the orientation; repeatable). "
+            "'free': the climbing unit free within its reach (best margin per pose); "
+            "OUTPUT=free: that output free.",
+        ),
+    ] = None,
+    reach: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--reach",
+            metavar="OUTPUT=LO:HI",
+            help="The reach of a free output, m, e.g. --reach x_CU=-1:1 (with --at free; "
+            "default: the grid's range of the output it carries along, x_SU for x_CU).",
         ),
     ] = None,
     t_min: Annotated[
@@ -119,12 +177,14 @@ def workspace(
             upper[name] = t_max
     for name, x in _pairs(max_abs, "--max-abs", "INPUT").items():
         lower[name], upper[name] = -abs(x), abs(x)
+    fixed, free = _at_free(at, reach, scenario)
     ex = make_executor(executor.value, workers=workers)
     with ex:
         res = run_workspace(
             scenario,
             axes,
-            at=_pairs(at, "--at", "OUTPUT") or None,
+            at=fixed or None,
+            free=free or None,
             lower=lower or None,
             upper=upper or None,
             executor=ex,
@@ -140,5 +200,14 @@ def workspace(
         )
         if d["max_margin"] is not None:
             where = ", ".join(f"{k} = {v:.4g}" for k, v in d["max_margin_at"].items())
-            typer.echo(f"  largest margin {d['max_margin']:.4g} N at {where}")
+            place = ", ".join(f"{k} = {v:.4g}" for k, v in d.get("max_margin_place", {}).items())
+            typer.echo(
+                f"  largest margin {d['max_margin']:.4g} N at {where}"
+                + (f" (climbing unit at {place})" if place else "")
+            )
+        if res.free:
+            typer.echo(
+                "  free within "
+                + ", ".join(f"{k} in [{a:.4g}, {b:.4g}] m" for k, (a, b) in res.free.items())
+            )
         typer.echo(f"  wrote {paths['csv']} and {paths['json']}")

@@ -62,6 +62,8 @@ FREE_LATTICE = 21
 PAIR_STEP = 0.1
 #: refinements at most (the rest keep their lattice optimum)
 MAX_REFINE = 20000
+#: refined local maxima of the offsets' landscape per level at most
+MAX_PEAKS = 16
 
 
 def pair_free(
@@ -220,6 +222,9 @@ def search_free(
         lo,
         hi,
     )
+    peaks = _peaks(md, free, lat, reach, ext_shape, M_ext, ok_ext, W_ext, P, lo, hi)
+    _take_peaks(free, lat, reach, shape, grid_idx, peaks, offs, pose_vals, W, U, margin)
+    ok = np.isfinite(margin)
     place = pose_vals - offs
     place[~ok] = np.nan
     # the balance translated to the pose: q + sum_j c_j tau_j
@@ -232,7 +237,8 @@ def search_free(
         "free_pairs": {f: lat[f]["axis"] for f in free},
         "free_lattice": {f: int(lat[f]["K"]) for f in free},
         "free_offsets_solved": int(P.shape[0]),
-        "free_refined": refined,
+        "free_refined": refined + sum(len(v) for v in peaks.values()),
+        "free_peaks": sum(len(v) for v in peaks.values()),
     }
     return FreeSearch(margin, U, W, ok, place, info)
 
@@ -266,14 +272,25 @@ def _refine(
     refinement per group of poses (module docstring); the number of refinements."""
     paired = {lat[f]["k"] for f in free}
     level_axes = [k for k in range(len(shape)) if k not in paired]
-    keys = (
-        np.stack(
-            [grid_idx[k] for k in level_axes]
-            + [np.round(offs[:, j] / lat[f]["step"]).astype(np.int64) for j, f in enumerate(free)],
-            axis=1,
-        )
-        if offs.size
-        else None
+    # the faces of its reach a pose's best lattice offset lies on (d = v - hi, d = v - lo)
+    rlo = np.array([reach[f][0] for f in free])
+    rhi = np.array([reach[f][1] for f in free])
+    tol = 1e-9 * (1.0 + np.abs(pose_vals).max())
+    on_lo = np.abs(offs - (pose_vals - rhi)) <= tol
+    on_hi = np.abs(offs - (pose_vals - rlo)) <= tol
+    keys = np.concatenate(
+        [
+            np.array([grid_idx[k] for k in level_axes], dtype=np.int64).T.reshape(
+                offs.shape[0], -1
+            ),
+            np.round(
+                (offs - np.array([lat[f]["d"][0] for f in free]))
+                / np.array([lat[f]["step"] for f in free])
+            ).astype(np.int64),
+            on_lo.astype(np.int64),
+            on_hi.astype(np.int64),
+        ],
+        axis=1,
     )
     idx = np.flatnonzero(ok)
     if idx.size == 0:
@@ -283,6 +300,7 @@ def _refine(
     groups = [idx[inverse == g] for g in range(int(inverse.max()) + 1)]
     groups.sort(key=lambda g: -g.size)
     count = 0
+    steps = np.array([lat[f]["step"] for f in free])
     for members in groups[:MAX_REFINE]:
         # the members' reaches in offsets: d_j in [v - hi_j, v - lo_j]; their intersection
         box_lo = np.max(pose_vals[members] - np.array([reach[f][1] for f in free]), axis=0)
@@ -290,7 +308,9 @@ def _refine(
         i0 = members[0]
         p_base = P_best[i0].copy()
         cols = [names.index(lat[f]["axis"]) for f in free]
-        got = _refine_one(md, p_base, cols, offs[i0], W[i0], margin[i0], box_lo, box_hi, lo, hi)
+        got = _refine_one(
+            md, p_base, cols, offs[i0], W[i0], margin[i0], box_lo, box_hi, lo, hi, steps
+        )
         count += 1
         if got is None:
             continue
@@ -299,6 +319,87 @@ def _refine(
             if m > margin[i]:
                 offs[i], W[i], U[i], margin[i] = d, w, u, m
     return count
+
+
+def _peaks(md, free, lat, reach, ext_shape, M_ext, ok_ext, W_ext, P, lo, hi) -> dict:
+    """Per level (the indices of the grid's other axes): the refined local maxima of the
+    offsets' landscape ``margin_0`` (the lattice points not below any of their 3^J - 1
+    neighbours, at most ``MAX_PEAKS`` per level, the highest), each refined over the
+    lattice's whole extent: ``{level: [(d, w, margin, u), ...]}``."""
+    from scipy.ndimage import maximum_filter
+
+    names = tuple(md.output_names)
+    paired = [lat[f]["k"] for f in free]
+    level_axes = [k for k in range(len(ext_shape)) if k not in paired]
+    M = np.where(ok_ext & np.isfinite(M_ext), M_ext, -np.inf).reshape(ext_shape)
+    order = level_axes + paired
+    Mt = np.transpose(M, order)
+    lvl_shape = tuple(ext_shape[k] for k in level_axes)
+    box_lo = np.array([lat[f]["d"][0] for f in free])
+    box_hi = np.array([lat[f]["d"][-1] for f in free])
+    cols = [names.index(lat[f]["axis"]) for f in free]
+    steps = np.array([lat[f]["step"] for f in free])
+    out: dict[tuple, list] = {}
+    for level in np.ndindex(*lvl_shape) if lvl_shape else [()]:
+        A = Mt[level]
+        peak = np.isfinite(A) & (A >= maximum_filter(A, size=3, mode="constant", cval=-np.inf))
+        cand = np.argwhere(peak)
+        if cand.size == 0:
+            out[level] = []
+            continue
+        cand = cand[np.argsort(-A[tuple(cand.T)])][:MAX_PEAKS]
+        got = []
+        for c in cand:
+            ext = [0] * len(ext_shape)
+            for k, i in zip(level_axes, level, strict=True):
+                ext[k] = i
+            for k, i in zip(paired, c, strict=True):
+                ext[k] = int(i)
+            fl = int(np.ravel_multi_index(tuple(ext), ext_shape))
+            d0 = np.array([lat[f]["d"][int(i)] for f, i in zip(free, c, strict=True)])
+            r = _refine_one(
+                md,
+                P[fl].copy(),
+                cols,
+                d0,
+                W_ext[fl],
+                float(A[tuple(c)]),
+                box_lo,
+                box_hi,
+                lo,
+                hi,
+                steps,
+            )
+            if r is not None:
+                got.append(r)
+        out[level] = got
+    return out
+
+
+def _take_peaks(free, lat, reach, shape, grid_idx, peaks, offs, pose_vals, W, U, margin) -> None:
+    """Each pose takes the best refined peak of its level inside its reach (in offsets,
+    ``[v - hi, v - lo]``) where it beats the pose's own best (in place)."""
+    paired = [lat[f]["k"] for f in free]
+    level_axes = [k for k in range(len(shape)) if k not in paired]
+    lvl = (
+        np.stack([grid_idx[k] for k in level_axes], axis=1)
+        if level_axes
+        else np.zeros((offs.shape[0], 0), dtype=int)
+    )
+    rlo = np.array([reach[f][0] for f in free])
+    rhi = np.array([reach[f][1] for f in free])
+    for level, got in peaks.items():
+        at = (
+            np.flatnonzero(np.all(lvl == np.array(level, dtype=int), axis=1))
+            if level
+            else (np.arange(offs.shape[0]))
+        )
+        for d, w, m, u in got:
+            inside = np.all(
+                (d >= pose_vals[at] - rhi - 1e-12) & (d <= pose_vals[at] - rlo + 1e-12), axis=1
+            )
+            take = at[inside & ~(np.nan_to_num(margin[at], nan=-np.inf) >= m)]
+            offs[take], W[take], U[take], margin[take] = d, w, u, m
 
 
 def _newton(fn: Any, w: np.ndarray, p: np.ndarray, square: bool) -> tuple | None:
@@ -319,9 +420,10 @@ def _newton(fn: Any, w: np.ndarray, p: np.ndarray, square: bool) -> tuple | None
     return None
 
 
-def _refine_one(md, p_base, cols, d0, w0, m0, box_lo, box_hi, lo, hi) -> tuple | None:
+def _refine_one(md, p_base, cols, d0, w0, m0, box_lo, box_hi, lo, hi, step) -> tuple | None:
     """Maximise the margin over the offsets ``d`` (at ``p_base``'s columns ``cols``) in
-    the box, from ``(d0, w0)`` with margin ``m0``; the best found ``(d, w, margin, u)``."""
+    the box, from ``(d0, w0)`` with margin ``m0`` (``step``: the lattice's spacings); the
+    best found ``(d, w, margin, u)``."""
     from scipy.optimize import minimize
 
     fn = static_balance(md)
@@ -385,13 +487,31 @@ def _refine_one(md, p_base, cols, d0, w0, m0, box_lo, box_hi, lo, hi) -> tuple |
                 options={"maxiter": 60, "ftol": 1e-10},
             )
         else:
-            minimize(
-                lambda d: 1e3 if at(d) is None else -at(d)[0],
-                d0,
-                method="Nelder-Mead",
-                bounds=bounds,
-                options={"xatol": 1e-5, "fatol": 1e-7, "maxiter": 200},
-            )
+            # restarts from the best found with shrinking simplices (a step of a
+            # lattice spacing, a quarter, a sixteenth along each axis, into the box: a
+            # start on a face must not give a flat simplex), the remedy for the method's
+            # stalls on a kinked margin
+            for size in (1.0, 0.25, 1.0 / 16):
+                x0 = state["best"][0]
+                simplex = [np.asarray(x0, float)]
+                for j in range(x0.size):
+                    e = np.array(x0, float)
+                    up, down = box_hi[j] - x0[j], x0[j] - box_lo[j]
+                    h = size * step[j]
+                    e[j] += min(h, up) if up >= down else -min(h, down)
+                    simplex.append(e)
+                minimize(
+                    lambda d: 1e3 if at(d) is None else -at(d)[0],
+                    x0,
+                    method="Nelder-Mead",
+                    bounds=bounds,
+                    options={
+                        "xatol": 1e-6,
+                        "fatol": 1e-9,
+                        "maxiter": 300,
+                        "initial_simplex": np.array(simplex),
+                    },
+                )
     except (ValueError, np.linalg.LinAlgError):
         pass
     return state["best"]
