@@ -479,7 +479,7 @@ def _refine_one(md, p_base, cols, d0, w0, m0, box_lo, box_hi, lo, hi, step) -> t
 
             minimize(
                 lambda x: -x[-1],
-                np.append(d0, m0),
+                np.append(np.clip(d0, box_lo, box_hi), m0),
                 jac=lambda x: np.append(np.zeros(x.size - 1), -1.0),
                 method="SLSQP",
                 bounds=[*bounds, (None, None)],
@@ -492,7 +492,7 @@ def _refine_one(md, p_base, cols, d0, w0, m0, box_lo, box_hi, lo, hi, step) -> t
             # start on a face must not give a flat simplex), the remedy for the method's
             # stalls on a kinked margin
             for size in (1.0, 0.25, 1.0 / 16):
-                x0 = state["best"][0]
+                x0 = np.clip(state["best"][0], box_lo, box_hi)
                 simplex = [np.asarray(x0, float)]
                 for j in range(x0.size):
                     e = np.array(x0, float)
