@@ -84,7 +84,9 @@ def workspace(
     out: Annotated[
         Path,
         typer.Option(
-            "--out", help="Output folder (workspace.csv, slices.png, volume.png, workspace.json)."
+            "--out",
+            help="Output folder (workspace.csv, slices.png, volume.png, workspace.html, "
+            "workspace.json).",
         ),
     ],
     grid: Annotated[
@@ -156,7 +158,8 @@ def workspace(
     """For every pose of the grid (the other outputs at their start values, or --at), is
     there a static balance with every input within its limits, and how far is the
     nearest input from its limit (the margin, N)? Writes workspace.csv, slices.png,
-    volume.png and workspace.json (the feasible volume) into --out."""
+    volume.png, workspace.html (the feasible poses in the report's player) and
+    workspace.json (the feasible volume) into --out."""
     from ..output.atomic import check_target
     from ..output.planning_files import WORKSPACE_JSON, write_workspace
     from ..planning.workspace import parse_axis
@@ -189,7 +192,7 @@ def workspace(
             upper=upper or None,
             executor=ex,
         )
-    paths = write_workspace(res, out, figures=not no_figures)
+    paths = write_workspace(res, out, figures=not no_figures, scenario=scenario)
     if not quiet:
         d = res.to_dict()
         typer.echo(
@@ -211,3 +214,5 @@ def workspace(
                 + ", ".join(f"{k} in [{a:.4g}, {b:.4g}] m" for k, (a, b) in res.free.items())
             )
         typer.echo(f"  wrote {paths['csv']} and {paths['json']}")
+        if "html" in paths:
+            typer.echo(f"  the feasible poses in the player: {paths['html']}")

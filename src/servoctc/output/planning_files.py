@@ -14,6 +14,8 @@ A workspace's folder::
     workspace.csv   one row per pose: the grid's outputs, feasible, margin, the inputs
     slices.png      slices coloured by margin
     volume.png      the feasible poses and the feasible volume
+    workspace.html  the feasible poses coloured by margin in the report's player, with the
+                    robot at its start (given the scenario; servoctc.output.workspace_view)
     workspace.json  WorkspaceResult.to_dict(), written last
 """
 
@@ -21,7 +23,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from .atomic import atomic_folder
 
@@ -59,9 +61,11 @@ def write_plan(
 
 
 def write_workspace(
-    result: WorkspaceResult, out: str | Path, *, figures: bool = True
+    result: WorkspaceResult, out: str | Path, *, figures: bool = True, scenario: Any = None
 ) -> dict[str, Path]:
-    """Write a workspace's folder (module docstring); the paths written."""
+    """Write a workspace's folder (module docstring); the paths written. ``scenario``
+    (the workspace's): also ``workspace.html`` (with the figures, where the result has
+    points)."""
     out = Path(out)
     with atomic_folder(out, marker=WORKSPACE_JSON) as tmp:
         result.to_pandas().to_csv(tmp / "workspace.csv", index=False, float_format="%.17g")
@@ -70,8 +74,15 @@ def write_workspace(
 
             _save(workspace_slices(result), tmp / "slices.png")
             _save(workspace_volume(result), tmp / "volume.png")
+        view = figures and scenario is not None and result.points is not None
+        if view:
+            from .workspace_view import WORKSPACE_HTML, workspace_html
+
+            (tmp / WORKSPACE_HTML).write_text(workspace_html(result, scenario), encoding="utf-8")
         (tmp / WORKSPACE_JSON).write_text(json.dumps(result.to_dict(), indent=2) + "\n")
     paths = {"csv": out / "workspace.csv", "json": out / WORKSPACE_JSON}
     if figures:
         paths.update(slices=out / "slices.png", volume=out / "volume.png")
+    if view:
+        paths["html"] = out / "workspace.html"
     return paths

@@ -125,6 +125,34 @@
     }
     ctx.font = "12px sans-serif"; ctx.fillText(label, x1 + 6, z1 - 4);
   }
+  // the workspace's feasible poses (servoctc workspace's workspace.html): points coloured
+  // by margin, drawn far to near (a spatial view), and the margin's colour bar
+  var ws = scene.workspace || null, wsStops = ws ? ws.stops.map(hexToRgb) : null;
+  function marginColor(m) {
+    var u = Math.max(0, Math.min(1, ws.margin_max > 0 ? m / ws.margin_max : 1)) * (wsStops.length - 1);
+    var i = Math.min(wsStops.length - 2, Math.floor(u)), f = u - i, a = wsStops[i], c = wsStops[i + 1];
+    return "rgb(" + [0, 1, 2].map(function (k) { return Math.round(a[k] + f * (c[k] - a[k])); }).join(",") + ")";
+  }
+  function drawWorkspace() {
+    var pts = ws.points, order = pts.map(function (_, i) { return i; });
+    if (is3d) {
+      var D3 = cam.B[2];
+      var depth = pts.map(function (p) { return D3[0] * p[0] + D3[1] * p[1] + D3[2] * p[2]; });
+      order.sort(function (a, c) { return depth[a] - depth[c]; });
+    }
+    var r = pts.length > 5000 ? 1.5 : 2.5;
+    order.forEach(function (i) {
+      var c = proj(pts[i]);
+      ctx.fillStyle = marginColor(ws.margin[i]); ctx.fillRect(c[0] - r, c[1] - r, 2 * r, 2 * r);
+    });
+    var bx = 12, by = 40, bw = 160;
+    for (var k = 0; k < bw; k++) { ctx.fillStyle = marginColor(ws.margin_max * k / (bw - 1)); ctx.fillRect(bx + k, by, 1, 10); }
+    ctx.strokeStyle = "#333"; ctx.lineWidth = 1; ctx.strokeRect(bx, by, bw, 10);
+    ctx.fillStyle = "#000"; ctx.font = "11px sans-serif";
+    ctx.fillText("0 N", bx, by + 22); ctx.textAlign = "right";
+    ctx.fillText(ws.margin_max.toFixed(2) + " N", bx + bw, by + 22); ctx.textAlign = "left";
+    ctx.fillText("margin of the " + ws.count + " feasible poses", bx, by + 36);
+  }
   function P(name, j) { return scene.points[name][j]; }
   function D(name, j) { return scene.desired[name][j]; }
 
@@ -154,6 +182,7 @@
       ctx.strokeStyle = "#333"; ctx.lineWidth = 3;
       ctx.beginPath(); ctx.moveTo(0, zc); ctx.lineTo(canvas.width, zc); ctx.stroke();
     }
+    if (ws) drawWorkspace();
     if (scene.trace_desired) path(scene.trace_desired, scene.trace_desired.length, "#595959", 1.2, [6, 4]);
     // ghost: desired configuration
     scene.cables.forEach(function (c) { line(D(c.a, j), D(c.b, j), "rgba(154,154,154,0.55)", 1.5); });
@@ -325,6 +354,7 @@
   scene.arrows.forEach(function (a) {
     items.push([C.arrows[a.role] || "#000", "solid", a.name + " (longest arrow = " + a.max_N.toPrecision(3) + " N)"]);
   });
+  if (ws) items.push([marginColor(0.5 * ws.margin_max), "solid", "feasible pose at " + ws.point + ", colour = margin (bar top left)"]);
   var legend = document.getElementById("legend");
   items.forEach(function (it) {
     var item = document.createElement("span"), sw = document.createElement("span");
@@ -332,6 +362,7 @@
     item.appendChild(sw); item.appendChild(document.createTextNode(it[2])); legend.appendChild(item);
   });
   var api = { frames: n, dim: is3d ? 3 : 2, show: show, get frame() { return frame; }, get playing() { return playing; } };
+  if (ws) api.workspace = { count: ws.points.length, margin_max: ws.margin_max };
   if (is3d) orbitControls(api);
   window.servoctcPlayer = api;
   show(0);
