@@ -13,6 +13,7 @@ from __future__ import annotations
 import itertools
 import json
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -153,6 +154,7 @@ def test_servoctc_workspace_writes_its_folder(tmp_path):
     assert {p.name for p in out.iterdir()} == {
         "workspace.csv",
         "workspace.json",
+        "workspace.html",
         "slices.png",
         "volume.png",
     }
@@ -181,9 +183,7 @@ def test_free_climbing_unit_is_the_brute_force_maximum_over_its_reach(planar, sp
     lim = {"upper": {"F_T": 30.0, "F_1": 110.0}, "lower": {"F_T": -30.0}}
     c = np.linspace(-0.3, 0.3, 3001)
     for xs, zs in ((0.9, -1.5), (0.25, -1.9)):
-        free = workspace(
-            planar, {"x_SU": [xs], "z_SU": [zs]}, free={"x_CU": (-0.3, 0.3)}, **lim
-        )
+        free = workspace(planar, {"x_SU": [xs], "z_SU": [zs]}, free={"x_CU": (-0.3, 0.3)}, **lim)
         brute = workspace(planar, {"x_CU": c}, at={"x_SU": xs, "z_SU": zs}, **lim)
         M = np.where(brute.balanced, brute.margin, -np.inf)
         assert M.max() <= free.margin.item() + 1e-9
@@ -258,8 +258,11 @@ def test_six_fans_lp_margin_is_the_three_pair_margin_with_half_the_fan_room(spat
     the same and the margin is min(cable gaps, (40 - |F_k|)/2), exactly."""
     six = load_scenario(SIX_FANS)
     assert six.model.redundant
-    grid = {"x_SU": np.linspace(-1.0, 1.0, 9), "y_SU": np.linspace(-1.0, 1.0, 9),
-            "z_SU": [-1.5, -2.1]}
+    grid = {
+        "x_SU": np.linspace(-1.0, 1.0, 9),
+        "y_SU": np.linspace(-1.0, 1.0, 9),
+        "z_SU": [-1.5, -2.1],
+    }
     r3 = workspace(spatial, grid, **_spatial_limits())
     r6 = workspace(six, grid)  # its scenario's limits: T_min = 5 N, each fan 0..40 N
     assert r6.redundant and r6.to_dict()["margin"] == "lp"
@@ -287,3 +290,44 @@ def test_six_fans_lp_margin_is_the_three_pair_margin_with_half_the_fan_room(spat
     fx = workspace(six, g2)
     fr = workspace(six, g2, free={"x_CU": (-0.2, 0.2), "y_CU": (-0.2, 0.2)})
     assert np.all(fr.margin >= fx.margin - 1e-7)
+
+
+# -- the view in the report's player ---------------------------------------------------
+def _page_scene(path):
+    text = path.read_text(encoding="utf-8")
+    m = re.search(r'<script type="application/json" id="scene-data">(.*?)</script>', text, re.S)
+    return json.loads(m.group(1).replace("<\\/", "</"))
+
+
+def test_the_view_carries_the_feasible_poses_and_margins_of_the_csv(tmp_path):
+    """workspace.html's scene.workspace: one point per feasible row of workspace.csv, at
+    its SU.O (here the grid's x_SU, y_SU, z_SU), with its margin; --at free writes the
+    climbing unit's best place per pose too, and its view uses the same rows."""
+    import pandas as pd
+
+    out = tmp_path / "ws"
+    args = ["workspace", str(SPATIAL), "--out", str(out), "-q", "--t-min", "5"]
+    grid = ["--grid", "x_SU=-1:1:5", "--grid", "y_SU=-1:1:5", "--grid", "z_SU=-2.2:-1.2:3"]
+    fans = ["--max-abs", "F_T1=40", "--max-abs", "F_T2=40", "--max-abs", "F_T3=40"]
+    free = ["--at", "free", "--reach", "x_CU=-0.3:0.3", "--reach", "y_CU=-0.3:0.3"]
+    for extra in ([], free):
+        assert main([*args, *grid, *fans, *extra]) == 0
+        df = pd.read_csv(out / "workspace.csv")
+        ws = _page_scene(out / "workspace.html")["workspace"]
+        feas = df[df["feasible"]]
+        assert (
+            ws["count"] == len(feas) == json.loads((out / "workspace.json").read_text())["feasible"]
+        )
+        assert 0 < ws["count"] < len(df)
+        np.testing.assert_allclose(
+            ws["points"], feas[["x_SU", "y_SU", "z_SU"]].to_numpy(), atol=1e-5 / 2 + 1e-12
+        )
+        np.testing.assert_allclose(ws["margin"], feas["margin"], atol=1e-4 / 2 + 1e-12)
+        assert ws["margin_max"] == pytest.approx(feas["margin"].max(), abs=1e-12)
+        assert ws["point"] == "SU.O" and ws["axes"] == ["x_SU", "y_SU", "z_SU"]
+    assert {"best_x_CU", "best_y_CU"} <= set(df.columns)
+    assert np.all(np.abs(df[["best_x_CU", "best_y_CU"]].to_numpy()) <= 0.3 + 1e-12)
+    assert ws["free"] == {"x_CU": [-0.3, 0.3], "y_CU": [-0.3, 0.3]}
+    # the CLI's errors name the option
+    assert main([*args, *grid, "--reach", "x_CU=-1:1"]) == 2  # not free
+    assert main([*args, *grid, *free[:2], "--reach", "x_CU=1"]) == 2

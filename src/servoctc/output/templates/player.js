@@ -362,7 +362,7 @@
     item.appendChild(sw); item.appendChild(document.createTextNode(it[2])); legend.appendChild(item);
   });
   var api = { frames: n, dim: is3d ? 3 : 2, show: show, get frame() { return frame; }, get playing() { return playing; } };
-  if (ws) api.workspace = { count: ws.points.length, margin_max: ws.margin_max };
+  if (ws) api.workspace = { count: ws.points.length, margin_max: ws.margin_max, points: ws.points, margins: ws.margin, color: marginColor };
   if (is3d) orbitControls(api);
   window.servoctcPlayer = api;
   show(0);
