@@ -331,3 +331,36 @@ def test_the_view_carries_the_feasible_poses_and_margins_of_the_csv(tmp_path):
     # the CLI's errors name the option
     assert main([*args, *grid, "--reach", "x_CU=-1:1"]) == 2  # not free
     assert main([*args, *grid, *free[:2], "--reach", "x_CU=1"]) == 2
+
+
+# -- the dynamic variant: the balance of a translating robot ---------------------------
+def test_the_dynamic_variant_is_the_balance_of_the_accelerated_robot(spatial):
+    """Two independent checks of ``accel``: a vertical acceleration a of the swinging unit
+    and the connector is the static workspace under gravity g + a (the model rebuilt with
+    that g); a horizontal one of the whole robot (the climbing unit along) needs the
+    horizontal external forces, the drive and the fans, to be the robot's mass times a."""
+    lim = _spatial_limits()
+    grid = {"x_SU": np.linspace(-0.6, 0.6, 5), "y_SU": [0.0, 0.3], "z_SU": [-1.5, -1.9]}
+    up = workspace(spatial, grid, accel={"z_SU": 2.0}, **lim)
+    assert up.executor["accel_family"] == {"z_SU": ["z_SU"]}
+    heavy = load_scenario(SPATIAL, ["model.parameters.g=11.81"])
+    ref = workspace(heavy, grid, **lim)
+    np.testing.assert_allclose(up.u, ref.u, atol=1e-8)
+    np.testing.assert_allclose(up.margin, ref.margin, atol=1e-8)
+    side = workspace(spatial, grid, accel={"x_SU": 1.5}, **lim)
+    assert side.executor["accel_family"] == {"x_SU": ["x_SU", "x_CU"]}
+    p = spatial.parameters
+    I = list(side.inputs)
+    t_x = {"F_T1": -math.sqrt(3) / 2, "F_T2": 0.0, "F_T3": math.sqrt(3) / 2}  # fans' x
+    fx = side.u[..., I.index("F_Lx")] + sum(side.u[..., I.index(f)] * t_x[f] for f in FANS)
+    np.testing.assert_allclose(fx, (p["m_cu"] + p["m_cc"] + p["m_su"]) * 1.5, atol=1e-8)
+    t_y = {"F_T1": 0.5, "F_T2": -1.0, "F_T3": 0.5}  # and no force along y
+    fy = side.u[..., I.index("F_Ly")] + sum(side.u[..., I.index(f)] * t_y[f] for f in FANS)
+    np.testing.assert_allclose(fy, 0.0, atol=1e-8)
+    # no acceleration: the static workspace; an acceleration changes the margins
+    still = workspace(spatial, grid, accel={"x_SU": 0.0}, **lim)
+    static = workspace(spatial, grid, **lim)
+    np.testing.assert_array_equal(still.margin, static.margin)
+    assert np.max(np.abs(side.margin - static.margin)) > 0.1
+    with pytest.raises(ConfigError, match="does not translate the balance"):
+        workspace(spatial, grid, accel={"h_CC": 1.0}, **lim)

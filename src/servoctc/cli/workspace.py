@@ -128,6 +128,16 @@ def workspace(
             "default: the grid's range of the output it carries along, x_SU for x_CU).",
         ),
     ] = None,
+    accel: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--accel",
+            metavar="OUTPUT=A",
+            help="The dynamic variant: the robot translating with acceleration A (m/s^2) of "
+            "the output, e.g. --accel x_SU=1 (the climbing unit along), --accel z_SU=-2 "
+            "(repeatable; default: the static balance).",
+        ),
+    ] = None,
     t_min: Annotated[
         float | None,
         typer.Option("--t-min", help="Every cable's lowest tension, N (default: the scenario's)."),
@@ -188,6 +198,7 @@ def workspace(
             axes,
             at=fixed or None,
             free=free or None,
+            accel=_pairs(accel, "--accel", "OUTPUT") or None,
             lower=lower or None,
             upper=upper or None,
             executor=ex,

@@ -51,7 +51,7 @@ from .workspace_balance import (
     chunk_worker,
     margins,
 )
-from .workspace_free import search_free
+from .workspace_free import search_free, translation
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -230,6 +230,7 @@ def workspace(
     lower: Mapping[str, float] | None = None,
     upper: Mapping[str, float] | None = None,
     free: Mapping[str, Sequence[float] | None] | None = None,
+    accel: Mapping[str, float] | None = None,
     executor: Any = None,
 ) -> WorkspaceResult:
     """The static workspace of ``scenario``'s model on ``grid`` (module docstring).
@@ -251,6 +252,10 @@ def workspace(
         pose the best margin over them. ``None``: the reach is the grid's range of the
         gridded output it carries along (the ceiling above the grid). Each must carry one
         gridded output along (``x_CU`` carries ``x_SU``).
+    accel : mapping of output name to float, optional
+        The dynamic variant (m/s^2): the balance of the motion family in which the robot
+        translates with these accelerations of the named outputs, at rest at the pose
+        (module docstring); default: the static balance.
     executor : servoctc.sweep.executors.Executor, optional
         Where the chunks run (default: in this process). Processes and Dask need a
         scenario read from a file (the workers rebuild its model).
@@ -264,7 +269,12 @@ def workspace(
         raise ConfigError(
             f"workspace: the grid names no output; the model's outputs are {list(names)}"
         )
-    for key, table in (("grid", grid), ("at", at or {}), ("free", free or {})):
+    for key, table in (
+        ("grid", grid),
+        ("at", at or {}),
+        ("free", free or {}),
+        ("accel", accel or {}),
+    ):
         for k in table:
             if k not in names:
                 raise ConfigError(
@@ -284,20 +294,30 @@ def workspace(
     shape = G[0].shape
     rest = rest_of(md, p0, scenario.qd0) if not md.redundant else _rest_redundant(md, p0, scenario)
     w0 = np.concatenate([rest.q, rest.u, rest.lam])
+    shift, family = None, {}
+    if accel:
+        shift, family = _accel_shift(scenario, accel, w0, p0)
+        W0, ok0 = balance_poses(md, p0[None], w0, p0, shift)
+        if not ok0[0]:
+            raise ConfigError(
+                f"workspace: no balance of the accelerated motion {dict(accel)} at the start "
+                "pose; expected smaller accelerations"
+            )
+        w0 = W0[0]
     chunks = [0]
 
     def solve(P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         chunks[0] += -(-P.shape[0] // CHUNK)
         if executor is None or getattr(executor, "name", "serial") == "serial":
-            return balance_poses(md, P, w0, p0)
-        return _on_executor(scenario, P, w0, p0, executor)
+            return balance_poses(md, P, w0, p0, shift)
+        return _on_executor(scenario, P, w0, p0, executor, shift)
 
     place = None
     reach: dict[str, tuple[float, float]] = {}
     extra: dict[str, Any] = {}
     if free:
         reach = _reach(free, axes, values)
-        fs = search_free(md, axes, values, base, reach, lo, hi, w0, p0, solve)
+        fs = search_free(md, axes, values, base, reach, lo, hi, w0, p0, solve, shift)
         ok, margin, U, W = fs.ok, fs.margin, fs.U, fs.W
         reach = {k: tuple(v) for k, v in fs.info["free"].items()}  # type: ignore[misc]
         place = fs.place.reshape((*shape, len(reach)))
@@ -313,6 +333,9 @@ def workspace(
     else:
         info = {**executor.describe(), "chunks": chunks[0]}
     info.update(extra)
+    if accel:
+        info["accel"] = {k: float(v) for k, v in accel.items()}
+        info["accel_family"] = family
     point = scenario.plot_hints.get("trace_point")
     points = _points(md, W[:, : md.n], point) if point in md.point_names else None
     at_used = {k: float(base[names.index(k)]) for k in names if k not in axes}
@@ -365,6 +388,36 @@ def _reach(
     return out
 
 
+def _accel_shift(
+    scenario: Scenario, accel: Mapping[str, float], w0: np.ndarray, p0: np.ndarray
+) -> tuple[np.ndarray, dict[str, list[str]]]:
+    """The dynamic variant's residual shift ``[0; 0; M qdd]`` and the outputs each named
+    output moves with: ``qdd = sum_k a_k tau_k``, ``tau_k`` the rigid translation of the
+    balance when output ``k`` moves, alone or with a climbing-unit output that carries it
+    (:func:`servoctc.planning.workspace_free.translation`, checked)."""
+    md = scenario.model
+    climbing = climbing_outputs(md, scenario.qd0)
+    qdd = np.zeros(md.n)
+    family: dict[str, list[str]] = {}
+    for k, a in accel.items():
+        tau = None
+        for group in [(k,)] + [(k, f) for f in climbing if f != k]:
+            tau = translation(md, group, w0, p0)
+            if tau is not None:
+                family[k] = list(group)
+                break
+        if tau is None:
+            raise ConfigError(
+                f"workspace: accel names {k!r}, but moving it (alone or with the climbing "
+                f"unit's {list(climbing)}) does not translate the balance; the dynamic "
+                "variant needs a rigid translation (e.g. x_SU, y_SU, z_SU)"
+            )
+        qdd += float(a) * tau
+    shift = np.zeros(md.n + md.l_g + md.m)
+    shift[md.l_g + md.m :] = np.asarray(md.M, float) @ qdd
+    return shift, family
+
+
 def _rest_redundant(md: Model, p0: np.ndarray, scenario: Scenario) -> Any:
     """The start balance of a redundant model: the minimum-norm Newton iteration from the
     desired start with zero inputs and multipliers."""
@@ -413,7 +466,12 @@ def _limits(
 
 
 def _on_executor(
-    scenario: Scenario, P: np.ndarray, w0: np.ndarray, p0: np.ndarray, executor: Any
+    scenario: Scenario,
+    P: np.ndarray,
+    w0: np.ndarray,
+    p0: np.ndarray,
+    executor: Any,
+    shift: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     from ..scenario.files import source_of
 
@@ -424,7 +482,9 @@ def _on_executor(
             "rebuild its model); use the serial executor for a scenario built in code"
         )
     model_spec = spec.model.model_dump(mode="json", exclude_none=True)
-    items = [(a, model_spec, None, P[a : a + CHUNK], w0, p0) for a in range(0, P.shape[0], CHUNK)]
+    items = [
+        (a, model_spec, None, P[a : a + CHUNK], w0, p0, shift) for a in range(0, P.shape[0], CHUNK)
+    ]
     W = np.empty((P.shape[0], w0.size))
     ok = np.zeros(P.shape[0], dtype=bool)
     for a, Wc, okc in executor.imap_unordered(chunk_worker, items):

@@ -76,9 +76,12 @@ def _step(Jb: np.ndarray, R: np.ndarray, square: bool) -> np.ndarray:
     return np.einsum("kij,kj->ki", np.linalg.pinv(Jb), R)
 
 
-def solve_chunk(md: Model, P: np.ndarray, w0: np.ndarray, p0: np.ndarray) -> tuple:
+def solve_chunk(
+    md: Model, P: np.ndarray, w0: np.ndarray, p0: np.ndarray, shift: np.ndarray | None = None
+) -> tuple:
     """The balances of the rows of ``P`` (K x l_g) by continuation from ``(w0, p0)``:
-    ``(W, ok)``, W K x (n + l + m); rows without a balance are NaN."""
+    ``(W, ok)``, W K x (n + l + m); rows without a balance are NaN. ``shift``: a constant
+    subtracted from the residual (the dynamic variant's ``[0; 0; M qdd]``)."""
     fn = static_balance(md)
     square = not md.redundant
     K, nw = P.shape[0], w0.size
@@ -92,6 +95,8 @@ def solve_chunk(md: Model, P: np.ndarray, w0: np.ndarray, p0: np.ndarray) -> tup
         for it in range(MAX_ITER + 1):
             R, J = fmap(W.T, Ps.T)
             R = np.asarray(R, float).T  # K x nr
+            if shift is not None:
+                R = R - shift
             res = np.max(np.abs(R), axis=1)
             conv = np.isfinite(res) & (res <= TOL)
             active = ok & ~conv & np.isfinite(res)
@@ -114,7 +119,13 @@ def solve_chunk(md: Model, P: np.ndarray, w0: np.ndarray, p0: np.ndarray) -> tup
     return W, ok
 
 
-def balance_poses(model: Model, P: np.ndarray, w0: np.ndarray, p0: np.ndarray) -> tuple:
+def balance_poses(
+    model: Model,
+    P: np.ndarray,
+    w0: np.ndarray,
+    p0: np.ndarray,
+    shift: np.ndarray | None = None,
+) -> tuple:
     """The static balances of the poses ``P`` (K x l_g, the model's output order) by the
     vectorised continuation of the module docstring from the balance ``w0 = [q, u,
     lambda]`` of ``p0``: ``(W, ok)``; rows without a balance are NaN."""
@@ -122,7 +133,7 @@ def balance_poses(model: Model, P: np.ndarray, w0: np.ndarray, p0: np.ndarray) -
     W = np.empty((P.shape[0], w0.size))
     ok = np.zeros(P.shape[0], dtype=bool)
     for a in range(0, P.shape[0], CHUNK):
-        W[a : a + CHUNK], ok[a : a + CHUNK] = solve_chunk(model, P[a : a + CHUNK], w0, p0)
+        W[a : a + CHUNK], ok[a : a + CHUNK] = solve_chunk(model, P[a : a + CHUNK], w0, p0, shift)
     return W, ok
 
 
@@ -132,9 +143,9 @@ def chunk_worker(item: tuple) -> tuple:
     from ..scenario.files import build_model
     from ..scenario.spec import ModelSpec
 
-    start, model_spec, base_dir, P, w0, p0 = item
+    start, model_spec, base_dir, P, w0, p0, shift = item
     md, _ = build_model(ModelSpec.model_validate(model_spec), base_dir)
-    W, ok = solve_chunk(md, P, w0, p0)
+    W, ok = solve_chunk(md, P, w0, p0, shift)
     return start, W, ok
 
 

@@ -67,33 +67,23 @@ MAX_PEAKS = 16
 
 
 def pair_free(
-    md: Model, free: Sequence[str], axes: Sequence[str], w0: np.ndarray, p0: np.ndarray
+    md: Model,
+    free: Sequence[str],
+    axes: Sequence[str],
+    w0: np.ndarray,
+    p0: np.ndarray,
+    shift: np.ndarray | None = None,
 ) -> dict[str, tuple[str, np.ndarray]]:
     """For each free output, the gridded output it carries along and ``tau`` (module
     docstring); ConfigError if the balance is not invariant under moving it with any."""
-    names = tuple(md.output_names)
-    fn = static_balance(md)
-    n = md.n
     out: dict[str, tuple[str, np.ndarray]] = {}
     for f in free:
         found = None
         for a in axes:
             if a in free or a in (v[0] for v in out.values()):
                 continue
-            p1 = p0.copy()
-            p1[names.index(f)] += PAIR_STEP
-            p1[names.index(a)] += PAIR_STEP
-            W1, ok = balance_poses(md, p1[None], w0, p0)
-            if not ok[0]:
-                continue
-            tau = (W1[0, :n] - w0[:n]) / PAIR_STEP
-            if np.max(np.abs(tau - np.round(tau))) > 1e-6:
-                continue
-            tau = np.round(tau)
-            w1 = w0.copy()
-            w1[:n] += PAIR_STEP * tau
-            R, _ = fn(w1, p1)
-            if float(np.max(np.abs(np.asarray(R, float)))) <= 1e3 * TOL:
+            tau = translation(md, (f, a), w0, p0, shift)
+            if tau is not None:
                 found = (a, tau)
                 break
         if found is None:
@@ -105,6 +95,36 @@ def pair_free(
             )
         out[f] = found
     return out
+
+
+def translation(
+    md: Model,
+    outputs: Sequence[str],
+    w0: np.ndarray,
+    p0: np.ndarray,
+    shift: np.ndarray | None = None,
+) -> np.ndarray | None:
+    """``tau`` if moving ``outputs`` together by ``s`` moves the balance ``w0`` of ``p0``
+    by ``s tau`` in its coordinates, ``tau`` a 0/1 vector, with the same inputs and
+    multipliers (to the balance's tolerance); else None."""
+    names = tuple(md.output_names)
+    n = md.n
+    p1 = p0.copy()
+    for o in outputs:
+        p1[names.index(o)] += PAIR_STEP
+    W1, ok = balance_poses(md, p1[None], w0, p0, shift)
+    if not ok[0]:
+        return None
+    tau = (W1[0, :n] - w0[:n]) / PAIR_STEP
+    if np.max(np.abs(tau - np.round(tau))) > 1e-6:
+        return None
+    tau = np.round(tau)
+    w1 = w0.copy()
+    w1[:n] += PAIR_STEP * tau
+    R = np.asarray(static_balance(md)(w1, p1)[0], float).ravel()
+    if shift is not None:
+        R = R - shift
+    return tau if float(np.max(np.abs(R))) <= 1e3 * TOL else None
 
 
 @dataclass(frozen=True, eq=False)
@@ -132,13 +152,14 @@ def search_free(
     w0: np.ndarray,
     p0: np.ndarray,
     solve: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
+    shift: np.ndarray | None = None,
 ) -> FreeSearch:
     """The free climbing unit's search (module docstring) on the grid ``axes x values``
     (the other outputs at ``base``); ``solve(P) -> (W, ok)`` computes balances (on the
     executor)."""
     names = tuple(md.output_names)
     free = tuple(reach)
-    pairs = pair_free(md, free, axes, w0, p0)
+    pairs = pair_free(md, free, axes, w0, p0, shift)
     shape = tuple(v.size for v in values)
     # the offsets' lattice of each free output's axis
     ext_values = [np.asarray(v, float) for v in values]
@@ -204,6 +225,7 @@ def search_free(
     offs = np.stack([lat[f]["d"][m_idx[f]] for f in free], axis=1)  # K x J
     pose_vals = np.stack([lat[f]["v"][grid_idx[lat[f]["k"]]] for f in free], axis=1)
     refined = _refine(
+        shift,
         md,
         names,
         free,
@@ -222,7 +244,7 @@ def search_free(
         lo,
         hi,
     )
-    peaks = _peaks(md, free, lat, reach, ext_shape, M_ext, ok_ext, W_ext, P, lo, hi)
+    peaks = _peaks(md, free, lat, reach, ext_shape, M_ext, ok_ext, W_ext, P, lo, hi, shift)
     _take_peaks(free, lat, reach, shape, grid_idx, peaks, offs, pose_vals, W, U, margin)
     ok = np.isfinite(margin)
     place = pose_vals - offs
@@ -250,6 +272,7 @@ def _iota(shape: tuple[int, ...], axis: int) -> np.ndarray:
 
 
 def _refine(
+    shift,
     md,
     names,
     free,
@@ -309,7 +332,7 @@ def _refine(
         p_base = P_best[i0].copy()
         cols = [names.index(lat[f]["axis"]) for f in free]
         got = _refine_one(
-            md, p_base, cols, offs[i0], W[i0], margin[i0], box_lo, box_hi, lo, hi, steps
+            md, p_base, cols, offs[i0], W[i0], margin[i0], box_lo, box_hi, lo, hi, steps, shift
         )
         count += 1
         if got is None:
@@ -321,7 +344,7 @@ def _refine(
     return count
 
 
-def _peaks(md, free, lat, reach, ext_shape, M_ext, ok_ext, W_ext, P, lo, hi) -> dict:
+def _peaks(md, free, lat, reach, ext_shape, M_ext, ok_ext, W_ext, P, lo, hi, shift) -> dict:
     """Per level (the indices of the grid's other axes): the refined local maxima of the
     offsets' landscape ``margin_0`` (the lattice points not below any of their 3^J - 1
     neighbours, at most ``MAX_PEAKS`` per level, the highest), each refined over the
@@ -369,6 +392,7 @@ def _peaks(md, free, lat, reach, ext_shape, M_ext, ok_ext, W_ext, P, lo, hi) -> 
                 lo,
                 hi,
                 steps,
+                shift,
             )
             if r is not None:
                 got.append(r)
@@ -402,11 +426,13 @@ def _take_peaks(free, lat, reach, shape, grid_idx, peaks, offs, pose_vals, W, U,
             offs[take], W[take], U[take], margin[take] = d, w, u, m
 
 
-def _newton(fn: Any, w: np.ndarray, p: np.ndarray, square: bool) -> tuple | None:
+def _newton(fn: Any, w: np.ndarray, p: np.ndarray, square: bool, shift: Any) -> tuple | None:
     """One balance by Newton's method from ``w``: ``(w, J)`` or None."""
     for _ in range(MAX_ITER):
         R, J = fn(w, p)
         R = np.asarray(R, float).ravel()
+        if shift is not None:
+            R = R - shift
         J = np.asarray(J, float)
         if not np.all(np.isfinite(R)):
             return None
@@ -420,7 +446,9 @@ def _newton(fn: Any, w: np.ndarray, p: np.ndarray, square: bool) -> tuple | None
     return None
 
 
-def _refine_one(md, p_base, cols, d0, w0, m0, box_lo, box_hi, lo, hi, step) -> tuple | None:
+def _refine_one(
+    md, p_base, cols, d0, w0, m0, box_lo, box_hi, lo, hi, step, shift=None
+) -> tuple | None:
     """Maximise the margin over the offsets ``d`` (at ``p_base``'s columns ``cols``) in
     the box, from ``(d0, w0)`` with margin ``m0`` (``step``: the lattice's spacings); the
     best found ``(d, w, margin, u)``."""
@@ -440,7 +468,7 @@ def _refine_one(md, p_base, cols, d0, w0, m0, box_lo, box_hi, lo, hi, step) -> t
             return cache[key]
         p = p_base.copy()
         p[cols] = d
-        got = _newton(fn, state["w"], p, square)
+        got = _newton(fn, state["w"], p, square, shift)
         if got is None:
             cache[key] = None
             return None
