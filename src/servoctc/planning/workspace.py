@@ -338,7 +338,9 @@ def workspace(
         info["accel_family"] = family
     point = scenario.plot_hints.get("trace_point")
     points = _points(md, W[:, : md.n], point) if point in md.point_names else None
-    at_used = {k: float(base[names.index(k)]) for k in names if k not in axes}
+    at_used = {
+        k: float(base[names.index(k)]) for k in names if k not in axes and k not in reach
+    }
     l = md.l
     return WorkspaceResult(
         scenario=scenario.name,
