@@ -27,16 +27,25 @@ across the reach where ``a`` has one value) give offsets ``p_a - c_k`` on one la
 and on the executors, as any other), and each pose's best lattice place is a
 sliding-window maximum over its ``K`` offsets.
 
-**Refinement.** From each pose's best lattice offset the margin is maximised over the
-continuous offsets in the reach: for a square model SLSQP (:func:`scipy.optimize.minimize`)
-on the epigraph form ``max t  s.t.  gap_k(d) >= t`` with the gaps' exact gradients
-(implicit differentiation of the balance: ``dw/dp = (dR/dw)^-1 [I; 0; 0]``), for a
-redundant model Nelder-Mead on the LP margin. Poses with the same level (their other
-grid values) and the same best lattice offset share one refinement, in the intersection
-of their reaches (so its optimum is valid for each of them). The refined place is kept
-only where it is better than the lattice's, so the result is never below the coarse
-search's, and it is the true maximum wherever the local maximum found is the global one
-(the coarse lattice is as fine as the grid).
+**Refinement.** The margin is maximised over the continuous offsets by SciPy
+(:func:`scipy.optimize.minimize`): for a square model SLSQP on the epigraph form ``max t
+s.t. gap_k(d) >= t`` with the gaps' exact gradients (implicit differentiation of the
+balance: ``dw/dp = (dR/dw)^-1 [I; 0; 0]``), for a redundant model Nelder-Mead on the LP
+margin, restarted from its best with smaller simplices. The landscape is not concave (the
+spatial robot's has a plateau at the centred place and narrow peaks off it), so the
+refinement starts
+
+* from every local maximum of the offsets' lattice, per level (the grid's other values;
+  the ``MAX_PEAKS`` highest), over the lattice's whole extent: each pose takes the best
+  refined peak inside its reach;
+* from each pose's own best lattice offset, once per group of poses with the same level,
+  the same offset and the same faces of their reaches touched, in the intersection of
+  their reaches (so its optimum is valid for each of them): the optima on a reach's edge.
+
+A refined place is kept only where it is better than the lattice's, so the result is
+never below the coarse search's; it is the maximum over the reach wherever the best local
+maximum is among those refined (a peak narrower than the lattice, which is as fine as the
+grid, can be missed).
 """
 
 from __future__ import annotations
