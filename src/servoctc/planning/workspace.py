@@ -102,7 +102,7 @@ class WorkspaceResult:
     model_name: str
     axes: tuple[str, ...]  #: the gridded outputs
     values: tuple[np.ndarray, ...]  #: their grid values
-    at: dict[str, float]  #: the other outputs' values (the free ones: the start values)
+    at: dict[str, float]  #: the values of the outputs neither gridded nor free
     inputs: tuple[str, ...]
     lower: np.ndarray
     upper: np.ndarray
@@ -111,11 +111,11 @@ class WorkspaceResult:
     u: np.ndarray  #: grid shape + (l,), N
     wall_time_s: float
     executor: dict[str, Any] = field(default_factory=dict)
-    #: the free outputs and their reach (m): ``{name: (lo, hi)}``; empty: none free
+    #: the free outputs and their reach in metres, ``{name: (lo, hi)}``; empty: none free
     free: dict[str, tuple[float, float]] = field(default_factory=dict)
-    #: the best place of the free outputs per pose: grid shape + (len(free),), m
+    #: the best place of the free outputs per pose in metres: grid shape + (len(free),)
     place: np.ndarray | None = None
-    #: the position of ``point_name`` in each pose's balance: grid shape + (dim,), m
+    #: the position of ``point_name`` in each pose's balance in metres: grid shape + (dim,)
     points: np.ndarray | None = None
     point_name: str | None = None
     redundant: bool = False  #: the margin is the LP over redundant inputs
