@@ -19,9 +19,11 @@ from .rigid_body_3d import RigidBody3D
 # after the bodies: the joints' registration (and so the order of known types in
 # messages) follows theirs
 from .joints import JointAngle, JointArmature, JointSpringDamper, JointTorque
+from .joints_3d import BallJoint3D, RevoluteJoint3D
 
 __all__ = [
     "ActuatorElement",
+    "BallJoint3D",
     "BodyAxisComponent",
     "BodyYaw",
     "Cable",
@@ -44,6 +46,7 @@ __all__ = [
     "OutputElement",
     "Point",
     "PointMass",
+    "RevoluteJoint3D",
     "RigidBody2D",
     "RigidBody3D",
     "RigidDistance",

@@ -51,6 +51,10 @@ class Kinematics:
         self.index = {c: i for i, c in enumerate(coordinates)}
         self._points: dict[str, ca.SX] = {}
         self.bodies: dict[str, InertialElement] = {}
+        #: the joints between rigid bodies that constraint elements register
+        #: (:meth:`ConstraintElement.register`), by ``(body_a, body_b)`` (``body_b`` None: the
+        #: ground): what the joint elements of spatial bodies act about
+        self.joints: dict[tuple[str, str | None], ConstraintElement] = {}
 
     # -- registration (used by Model) --------------------------------------
     def add_point(self, name: str, position: ca.SX) -> None:
@@ -176,6 +180,10 @@ class ConstraintElement(RegisteredElement, ABC):
 
     name: str
     family: ClassVar[str] = "constraint"
+
+    def register(self, kin: Kinematics) -> None:
+        """Make itself known to the context before any expression is built (a spatial
+        joint registers in :attr:`Kinematics.joints`). Default: nothing."""
 
     @abstractmethod
     def expression(self, kin: Kinematics) -> ca.SX: ...

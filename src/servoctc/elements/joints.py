@@ -55,6 +55,7 @@ from .._core import validate as v
 from .._core.errors import ModelError
 from .base import ActuatorElement, InertialElement, Kinematics, OutputElement
 from .forces import ForceElement
+from .joints_3d import spatial_joint
 from .outputs import BodyYaw  # noqa: F401 - the older output types register first (file tags)
 from .schema import FileContext, FileEntry, Number
 
@@ -83,7 +84,11 @@ def joint_angle(
     kin: Kinematics, owner: str, body_a: str, body_b: str | None, offset: float = 0.0
 ) -> ca.SX:
     """The relative angle (rad, 1 x 1 SX) of ``body_a`` from ``body_b`` (None: the ground)
-    less ``offset``, wrapped to ``(-pi, pi]`` (the module docstring)."""
+    less ``offset``, wrapped to ``(-pi, pi]`` (the module docstring); in a spatial model
+    the angle about the axis of their revolute joint
+    (:meth:`~servoctc.elements.RevoluteJoint3D.angle`)."""
+    if kin.dim == 3:
+        return spatial_joint(kin, owner, body_a, body_b).angle(kin, offset)
     ea = _axis(kin, owner, body_a)
     eb = ca.DM([1.0, 0.0]) if body_b is None else _axis(kin, owner, body_b)
     s = eb[0] * ea[1] - eb[1] * ea[0]
@@ -115,8 +120,11 @@ class JointEntry(FileEntry):
     body_b: str | None = None
 
     def joint_bodies(self, ctx: FileContext) -> tuple[str, str | None]:
-        if len(ctx.axes) != 2:
-            raise ctx.fail(f"a joint element needs a planar model, the model has {list(ctx.axes)}")
+        if len(ctx.axes) != 2 and tuple(ctx.axes) != ("x", "y", "z"):
+            raise ctx.fail(
+                "a joint element needs a planar model or axes ['x', 'y', 'z'], the model has "
+                f"{list(ctx.axes)}"
+            )
         ctx.body("body_a", self.body_a)
         if self.body_b is not None:
             ctx.body("body_b", self.body_b)
@@ -301,6 +309,8 @@ class JointArmature(InertialElement):
 
     def _basic(self, kin: Kinematics) -> tuple[np.ndarray, float]:
         owner = f"JointArmature {self.name!r}"
+        if kin.dim == 3:
+            return self._spatial(kin, owner), 1.0
         _axis(kin, owner, self.body_a)  # a planar rigid body, or a ModelError
         if self.body_b is not None:
             raise ModelError(
@@ -312,6 +322,22 @@ class JointArmature(InertialElement):
         body = kin.bodies[self.body_a]
         E = kin.selection(body.first, body.second)
         return E[2:] - E[:2], float(body.length)
+
+    def _spatial(self, kin: Kinematics, owner: str) -> np.ndarray:
+        """``d e / d q`` (3 x n, constant) of the reference vector ``e = R_a reference_a``
+        of the joint to the ground: on a fixed axis ``w``, ``e`` is normal to it and
+        ``e_dot = omega x e`` with ``omega = theta_dot w``, so ``T = J theta_dot^2 / 2 =
+        J |e_dot|^2 / 2`` exactly (module docstring)."""
+        joint = spatial_joint(kin, owner, self.body_a, self.body_b)
+        if self.body_b is not None:
+            raise ModelError(
+                f"{owner}: an armature between two moving bodies ({self.body_a!r} on "
+                f"{self.body_b!r}) has a configuration-dependent mass matrix in natural "
+                "coordinates; only an armature on a joint to the ground (body_b=None) is "
+                "supported"
+            )
+        e = kin.bodies[self.body_a].direction(kin, joint.reference_a)
+        return kin.constant_matrix(ca.jacobian(e, kin.q))
 
     def mass_matrix(self, kin: Kinematics) -> np.ndarray:
         D, L = self._basic(kin)

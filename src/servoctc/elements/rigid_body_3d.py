@@ -229,6 +229,19 @@ class RigidBody3D(InertialElement):
             )
         return ca.mtimes(self.rotation(kin), ca.DM(d))
 
+    def local_position(self, ref: str) -> tuple[float, float, float] | None:
+        """The local position (m) of the point reference ``ref`` if it is a point of this
+        body (a basic point, ``"<name>.C"`` or ``"<name>.<local point>"``), else None."""
+        if ref in self.points:
+            return tuple(self.points_local[self.points.index(ref)])  # type: ignore[return-value]
+        body, _, key = ref.partition(".")
+        if body != self.name:
+            return None
+        if key == "C":
+            return tuple(self.com)  # type: ignore[return-value]
+        got = self.local_points.get(key)
+        return None if got is None else tuple(got)  # type: ignore[return-value]
+
     def orientation(self, kin: Kinematics) -> ca.SX:
         """``R`` flattened row by row (9 x 1): ``R_11, R_12, R_13, R_21, ...``."""
         return ca.reshape(self.rotation(kin).T, 9, 1)

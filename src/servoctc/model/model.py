@@ -156,6 +156,7 @@ class Model:
         self.forces: tuple[ForceElement, ...] = _as_tuple(owner, "forces", forces, ForceElement)
         _unique(owner, "forces", [f.name for f in self.forces])
         self._set_task(owner, user_constraints)
+        _each(owner, "constraint", self.constraints, lambda c: c.register(kin))
         self._build_expressions(owner, kin)
 
     # -- construction steps -----------------------------------------------------------

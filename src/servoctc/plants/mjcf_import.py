@@ -3,7 +3,13 @@ r"""MJCF import: a MuJoCo model file (MJCF or URDF) as a servoctc model in natur
 :func:`from_mjcf` reads the file with MuJoCo itself (``mujoco.MjSpec.from_file`` and the
 compiled ``MjModel``), so that includes, defaults, ``inertiafromgeom`` and URDF behave
 exactly as in MuJoCo, and maps a **planar kinematic tree** (every hinge about the world's
-``y`` axis, every slide along ``x`` or ``z``) to a planar model in ``(x, z)``:
+``y`` axis, every slide along ``x`` or ``z``; :mod:`servoctc.plants.mjcf_planar`) to a
+planar model in ``(x, z)`` as below, and any other tree (hinges that are not all about
+``y``, ball and free joints) to a spatial model in ``(x, y, z)``
+(:mod:`servoctc.plants.mjcf_spatial`: each weld group a
+:class:`~servoctc.elements.RigidBody3D`, hinges and ball joints
+:class:`~servoctc.elements.RevoluteJoint3D` and :class:`~servoctc.elements.BallJoint3D`).
+The planar mapping:
 
 * each MuJoCo body is a point at its frame origin, named after the body; bodies welded
   together (no joint between them) are one rigid body, and bodies welded to the world are
@@ -43,8 +49,8 @@ What cannot be represented exactly is refused by name, in one line
 (:class:`MjcfImportError`, exit code 2): equality constraints, contacts that can happen
 (contact and constraint flags on, and two geoms of different bodies whose ``contype`` and
 ``conaffinity`` match, or an explicit contact pair), actuators other than motors
-(position and velocity servos, actuator dynamics) or not on a joint, tendons, ball and free
-joints (spatial trees), joints out of the plane, a slide on a body that is not a root,
+(position and velocity servos, actuator dynamics) or not on a joint, tendons, a slide on a
+body that is not a root (planar) or in a spatial tree,
 a hinge away from its body's origin, a branch (a second hinged child away from both basic
 points of its parent), friction loss, fluid forces, gravity compensation, an armature
 between two turning bodies. A limited joint is warned about: servoctc does not model joint
@@ -71,6 +77,7 @@ from ..model import Model
 from .import_map import ImportMap
 from .mjcf_common import ImportedMjcf, MjcfImportError, _fail, _off
 from .mjcf_planar import PlanarImporter
+from .mjcf_spatial import SpatialImporter, is_spatial
 from .mujoco_plant import MujocoPlant, import_mujoco
 
 __all__ = ["ImportMap", "ImportedMjcf", "MjcfImportError", "MujocoFilePlant", "from_mjcf"]
@@ -129,14 +136,6 @@ def _check_unsupported(path: Path, mujoco: Any, m: Any, name: Any) -> None:
                         '<flag contact="disable"/>, or contype/conaffinity 0)',
                     )
     for j in range(m.njnt):
-        jt = int(m.jnt_type[j])
-        if jt in (int(mujoco.mjtJoint.mjJNT_FREE), int(mujoco.mjtJoint.mjJNT_BALL)):
-            kind = "free" if jt == int(mujoco.mjtJoint.mjJNT_FREE) else "ball"
-            raise _fail(
-                path,
-                f"{kind} joint {name('joint', j)!r}: spatial trees are not supported yet (the "
-                "import maps planar trees: hinges about y, slides along x or z)",
-            )
         dof = int(m.jnt_dofadr[j])
         if m.dof_frictionloss[dof] > 0:
             raise _fail(path, f"joint {name('joint', j)!r} has frictionloss; not supported")
@@ -180,6 +179,8 @@ def from_mjcf(path: str | Path) -> ImportedMjcf:
         return mujoco.mj_id2name(m, obj[kind], k) or f"{kind} #{k}"
 
     _check_unsupported(path, mujoco, m, name)
+    if is_spatial(mujoco, m):
+        return SpatialImporter(path, mujoco, m, name).build(model_name)
     return PlanarImporter(path, mujoco, m, name).build(model_name)
 
 
