@@ -317,17 +317,29 @@ REFUSED = [
         "</spatial></tendon></mujoco>",
         "tendon 'rope' is not supported",
     ),
-    (
+    (  # spatial trees (tests/test_mjcf_spatial.py): what they cannot map
         HEAD
-        + ARM.format(inner="").replace('type="hinge" axis="0 1 0"', 'type="ball"')
+        + ARM.format(inner="").replace('type="hinge" axis="0 1 0"', 'type="ball" damping="0.1"')
         + "</worldbody></mujoco>",
-        "ball joint 'j': spatial trees are not supported yet",
+        "ball joint 'j' has damping; not supported",
     ),
     (
         HEAD
-        + ARM.format(inner="").replace('axis="0 1 0"', 'axis="0 0 1"')
+        + ARM.format(
+            inner='<body name="c" pos="0 0 -1"><joint name="k" type="slide" axis="1 0 0"/>'
+            '<geom type="sphere" size="0.1"/></body>'
+        ).replace('axis="0 1 0"', 'axis="0 0 1"')
         + "</worldbody></mujoco>",
-        "hinge 'j' has the world axis [0.0, 0.0, 1.0], not y",
+        "slide 'k' in a spatial tree is not supported",
+    ),
+    (
+        HEAD
+        + ARM.format(inner="").replace(
+            '<joint name="j" type="hinge" axis="0 1 0"/>',
+            '<joint name="j" type="hinge" axis="1 0 0"/><joint name="j2" type="hinge" axis="0 1 0"/>',
+        )
+        + "</worldbody></mujoco>",
+        "body 'a' has 2 joints; the spatial import maps one hinge, ball or free joint per body",
     ),
 ]
 

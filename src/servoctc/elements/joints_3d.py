@@ -258,6 +258,11 @@ class RevoluteJoint3D(_PointJoint):
             "reference_b": list(self.reference_b or ()),
         }
 
+    def mjcf_joint(self) -> dict[str, Any]:
+        """MJCF export: what :meth:`~servoctc.plants.mjcf_tree.BodyTree.spatial_child` needs
+        (a ``hinge`` of axis ``axis_a`` at ``point``)."""
+        return {**self.describe(), "kind": "hinge"}
+
     def mjcf(self, ctx: Any) -> None:
         """MJCF export: the joint became ``body_a``'s hinge in the tree of bodies
         (:meth:`servoctc.plants.mjcf_tree.BodyTree.spatial_child`), or it closes a loop,
@@ -326,6 +331,11 @@ class BallJoint3D(_PointJoint):
             "point": self.point,
             "anchor": self.anchor,
         }
+
+    def mjcf_joint(self) -> dict[str, Any]:
+        """MJCF export: a ``ball`` joint at ``point`` (the child's frame is the parent's at
+        the unit quaternion)."""
+        return {**self.describe(), "kind": "ball", "axis_a": [0.0, 0.0, 1.0]}
 
     def mjcf(self, ctx: Any) -> None:
         """MJCF export: as :meth:`RevoluteJoint3D.mjcf` (a ``ball`` joint)."""

@@ -337,10 +337,24 @@ class RigidBody3D(InertialElement):
     def mjcf_place(self, ctx: Any, *, root: bool) -> bool:
         """MJCF export: a root body on a free joint ``"<name>.free"`` whose frame is the
         local frame; its basic points and vector must be coordinates of its own (its six
-        constraints disappear into the body)."""
+        constraints disappear into the body). The child of a spatial joint
+        (:class:`~servoctc.elements.RevoluteJoint3D`, :class:`~servoctc.elements.BallJoint3D`)
+        is a body on that hinge or ball joint once its parent is placed
+        (:meth:`~servoctc.plants.mjcf_tree.BodyTree.spatial_child`)."""
         sites = dict(zip(self.points, self.points_local, strict=True))
         for key, xb in {"C": self.com, **self.local_points}.items():
             sites[f"{self.name}.{key}"] = xb
+        joint = ctx.tree_joint(self.name)
+        if joint is not None:  # a child on its hinge or ball joint, once its parent is placed
+            return bool(
+                ctx.spatial_child(
+                    f"RigidBody3D {self.name!r}",
+                    self,
+                    joint,
+                    mass=(self.mass, self.com, self.inertia_tensor),
+                    sites=sites,
+                )
+            )
         ctx.free_body(
             f"RigidBody3D {self.name!r}",
             self.name,

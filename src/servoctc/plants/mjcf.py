@@ -213,12 +213,18 @@ class MjcfContext(BodyTree):
         for body in self.bodies:
             up = world if body.parent is None else elements[id(body.parent)]
             el = ET.SubElement(up, "body", name=body.name, pos=_fmt(body.pos))
+            if body.rot is not None:
+                el.set("quat", _fmt(quaternion(body.rot)))
             elements[id(body)] = el
             for name, kind, axis in body.joints:
                 extra = {k: repr(float(x)) for k, x in self.joint_attrib.get(name, {}).items()}
-                ET.SubElement(el, "joint", name=name, type=kind, axis=_fmt(axis), **extra)
+                at = {"pos": _fmt(body.joint_pos[name])} if name in body.joint_pos else {}
+                if kind != "ball":
+                    at["axis"] = _fmt(axis)
+                ET.SubElement(el, "joint", name=name, type=kind, **at, **extra)
             if body.free:
                 ET.SubElement(el, "freejoint", name=f"{body.name}.free")
+            if body.free or body.spatial:
                 m, c, tensor = _combine_spatial(body.masses)
                 full = tensor[[0, 1, 2, 0, 0, 1], [0, 1, 2, 1, 2, 2]]  # xx yy zz xy xz yz
                 ET.SubElement(el, "inertial", pos=_fmt(c), mass=repr(m), fullinertia=_fmt(full))
@@ -241,7 +247,7 @@ class MjcfContext(BodyTree):
             f"<!-- MJCF of servoctc model {md.name!r}, written by servoctc.plants.to_mjcf. "
             f"Coordinates: {', '.join(md.coordinates)}. -->\n"
         )
-        cmap = CoordinateMap(md.n, self.frames())
+        cmap = self.coordinate_map()
         missing = [c for c in md.coordinates if c not in self.owner]
         if missing:
             raise self.error(

@@ -201,12 +201,29 @@ class SpatialImporter:
                 self.own_point(c.name)
                 p1 = c.name
             else:
-                x1 = np.array([self.size(g), 0.0, 0.0])
-                p1 = self.own_point(_ident(f"{g.name}_1", "p", self.taken))
+                p1, x1 = self.second_point(g)
             x2 = float(np.linalg.norm(x1)) * np.array(perpendicular(x1))
             p2 = self.own_point(_ident(f"{g.name}_2", "p", self.taken))
             g.points = [g.name, p1, p2]
             g.local = [np.zeros(3), x1, x2]
+
+    def second_point(self, g: _Group) -> tuple[str, np.ndarray]:
+        """``P1`` of a body with no child at its origin to share: its first site away from
+        its origin (a point named after the site), else its centre of mass (``<body>_com``),
+        else a point ``<body>_1`` on its local x axis (module docstring)."""
+        m, d = self.m, self.d
+        for s in range(m.nsite):
+            x = g.to_local(d.site_xpos[s])
+            if int(m.site_bodyid[s]) in g.bodies and np.linalg.norm(x) > _EPS:
+                sn = self.name("site", s)
+                name = self.own_point(_ident(sn, "site", self.taken))
+                self.site_points[sn] = name
+                return name, x
+        com = self.inertia(g)[1]
+        if np.linalg.norm(com) > _EPS:
+            return self.own_point(_ident(f"{g.name}_com", "com", self.taken)), com
+        x = np.array([self.size(g), 0.0, 0.0])
+        return self.own_point(_ident(f"{g.name}_1", "p", self.taken)), x
 
     def size(self, g: _Group) -> float:
         """A length of the body (m): its farthest centre of mass, site or welded body from
@@ -255,8 +272,8 @@ class SpatialImporter:
                     g, self.name("body", b), d.xpos[b]
                 )
             for s in range(m.nsite):
-                if int(m.site_bodyid[s]) in g.bodies:
-                    sn = self.name("site", s)
+                sn = self.name("site", s)
+                if int(m.site_bodyid[s]) in g.bodies and sn not in self.site_points:
                     self.site_points[sn] = self.local_point(g, sn, d.site_xpos[s])
         for g in groups:
             self.joint(g)

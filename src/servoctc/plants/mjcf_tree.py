@@ -42,7 +42,8 @@ import numpy as np
 from .._core.errors import ModelError
 from ..elements.registry import element_types
 from ..model import Model
-from .coordinate_map import Frame, Term
+from .coordinate_map import CoordinateMap, Frame, Term
+from .spatial_map import TreeBody, TreeJoint, TreeMap, tree_map
 
 __all__ = ["Body", "BodyTree", "MjcfExportError", "depth_first", "known_types"]
 
@@ -78,6 +79,13 @@ class Body:
     basic: list[int] = field(default_factory=list)
     local: tuple[tuple[float, ...], ...] = ()
     binv: tuple[tuple[float, ...], ...] = ()
+    #: a spatial rigid body hinged or balled on its parent (:meth:`BodyTree.spatial_child`):
+    #: its frame's rotation in the parent's at zero joint angle, its joint's position in its
+    #: frame; ``element`` the RigidBody3D (spatial bodies)
+    spatial: bool = False
+    rot: np.ndarray | None = None
+    joint_pos: dict[str, np.ndarray] = field(default_factory=dict)
+    element: Any = None
 
 
 def known_types(family: str, method: str) -> str:
@@ -357,8 +365,82 @@ class BodyTree:
         body.masses.append((mass[0], np.array(mass[1]), mass[2]))
         for ref, pos in sites.items():
             body.sites[ref] = np.array(pos)
+        body.element = self.rigid_element(name)
         self._add_body(body)
         self.body_of_rigid[name] = body
+
+    def rigid_element(self, name: str) -> Any:
+        return next(b for b in self.model.bodies if b.name == name)
+
+    def tree_joint(self, body: str) -> Any:
+        """The spatial joint (a constraint that offers ``mjcf_joint()``) whose child is the
+        rigid body ``body``, or None."""
+        for c in self.model.constraints:
+            joint = getattr(c, "mjcf_joint", None)
+            if callable(joint) and joint()["body_a"] == body:
+                return c
+        return None
+
+    def spatial_child(
+        self,
+        owner: str,
+        element: Any,
+        joint: Any,
+        *,
+        mass: tuple[float, Any, Any],
+        sites: dict[str, Any],
+    ) -> bool:
+        """A spatial rigid body ``element`` (its frame its local frame) on the hinge or ball
+        ``joint`` (``joint.mjcf_joint()``: kind, bodies, point, anchor, axes, references) on
+        its parent's placed body or on the world: ``pos`` and ``quat`` its frame in the
+        parent's at zero angle (a hinge's axes and references agree there, a ball's frame is
+        the parent's), the joint at the point's local position; its basic coordinates but
+        those of a point it shares with the parent are dependent ones, the joint's
+        constraints disappear into MuJoCo's joint. False while the parent is not placed."""
+        spec = joint.mjcf_joint()
+        parent: Body | None = None
+        if spec["body_b"] is None:
+            if not self._fixed(spec["anchor"]):
+                raise self.error(f"{owner}: the anchor {spec['anchor']!r} of {joint.name!r} moves")
+            anchor = self._fixed_position(spec["anchor"])
+        else:
+            parent = self.body_of_rigid.get(spec["body_b"])
+            if parent is None:
+                return False
+            if not (parent.free or parent.spatial):
+                raise self.error(f"{owner}: its parent {spec['body_b']!r} is no spatial body")
+            anchor = np.array(parent.element.local_position(spec["anchor"]))
+        point = np.array(element.local_position(spec["point"]))
+        if spec["kind"] == "hinge":
+            fa = _frame(spec["axis_a"], spec["reference_a"])
+            fb = _frame(spec["axis_b"], spec["reference_b"])
+            rot = fb @ fa.T
+        else:
+            rot = np.eye(3)
+        body = Body(element.name, parent, anchor - rot @ point, spatial=True, rot=rot)
+        body.element = element
+        jn = joint.name
+        body.joints.append((jn, spec["kind"], np.array(spec["axis_a"])))
+        body.joint_pos[jn] = point
+        if spec["kind"] == "hinge":
+            body.hinge = jn
+        shared = spec["point"] if spec["point"] == spec["anchor"] else None
+        for ref in element.points:
+            if ref == shared:
+                continue
+            for c in self.points[ref].components:
+                if isinstance(c, str):
+                    self._own(c, owner)
+        for c in element.vector:
+            self._own(c, owner)
+        body.masses.append((mass[0], np.array(mass[1]), mass[2]))
+        for ref, pos in sites.items():
+            if ref not in self.site_of:
+                body.sites[ref] = np.array(pos)
+        self._add_body(body)
+        self.body_of_rigid[element.name] = body
+        self.consumed.add(jn)
+        return True
 
     def merge_mass(self, point: str, mass: float) -> bool:
         """A mass on a point of a placed body joins it; on a fixed point it has no
@@ -366,7 +448,8 @@ class BodyTree:
         if point in self.site_of:
             body, pos = self.site_of[point]
             if body is not None:
-                body.masses.append((mass, pos, np.zeros((3, 3)) if body.free else 0.0))
+                spatial = body.free or body.spatial
+                body.masses.append((mass, pos, np.zeros((3, 3)) if spatial else 0.0))
             return True
         if self._fixed(point):  # moves with no coordinate: no dynamics
             self.site_of[point] = (None, self._fixed_position(point))
@@ -457,6 +540,51 @@ class BodyTree:
                 "(MuJoCo has no massless degrees of freedom)"
             )
 
+    def coordinate_map(self) -> Any:
+        """The map of the exported tree: a :class:`CoordinateMap` of its frames, or, for a
+        tree with spatial bodies on hinges or balls, the generated
+        :class:`~servoctc.plants.spatial_map.TreeMap`."""
+        if not any(b.spatial for b in self.bodies):
+            return CoordinateMap(self.model.n, self.frames())
+        size = {"free": (7, 6), "ball": (4, 3), "hinge": (1, 1), "slide": (1, 1)}
+        index = {id(b): k for k, b in enumerate(self.bodies)}
+        qadr: dict[str, int] = {}
+        vadr: dict[str, int] = {}
+        kinds: dict[str, str] = {}
+        tree = []
+        nq = nv = 0
+        for b in self.bodies:
+            joints = [(j, k) for j, k, _ in b.joints] + ([(f"{b.name}.free", "free")] if b.free else [])
+            if b.element is None or len(joints) != 1 or joints[0][1] == "slide":
+                raise self.error(
+                    f"body {b.name!r}: a model with spatial joints is exported with spatial "
+                    "rigid bodies only, each on one free, ball or hinge joint"
+                )
+            (jn, kind), axis = joints[0], (b.joints[0][2] if b.joints else np.zeros(3))
+            qadr[jn], vadr[jn], kinds[jn] = nq, nv, kind
+            tj = TreeJoint(
+                kind,
+                jn,
+                nq,
+                nv,
+                tuple(float(x) for x in b.joint_pos.get(jn, np.zeros(3))),  # type: ignore[arg-type]
+                tuple(float(x) for x in axis),  # type: ignore[arg-type]
+            )
+            nq, nv = nq + size[kind][0], nv + size[kind][1]
+            rot = np.eye(3) if b.rot is None else b.rot
+            parent = -1 if b.parent is None else index[id(b.parent)]
+            tree.append(
+                TreeBody(
+                    b.name,
+                    parent,
+                    tuple(float(x) for x in b.pos),
+                    tuple(tuple(float(x) for x in r) for r in rot),
+                    tj,
+                    b.element,
+                )
+            )
+        return TreeMap(self.model.n, tree_map(self.model, tree, nq, nv), qadr, vadr, kinds)
+
     def frames(self) -> tuple[Frame, ...]:
         order = {id(b): k for k, b in enumerate(self.bodies)}
         dims = [0, 2] if self.planar else [0, 1, 2]
@@ -474,6 +602,12 @@ class BodyTree:
             )
             for b in self.bodies
         )
+
+
+def _frame(axis: Any, reference: Any) -> np.ndarray:
+    """The orthonormal columns ``[axis, reference, axis x reference]``."""
+    a, r = np.asarray(axis, dtype=float), np.asarray(reference, dtype=float)
+    return np.column_stack([a, r, np.cross(a, r)])
 
 
 def depth_first(bodies: list[Body]) -> list[Body]:
