@@ -150,13 +150,15 @@ class Model:
             [p.name for p in self.points] + [b.name for b in self.bodies],
         )
         _each(owner, "body", self.bodies, lambda b: b.register(kin))
+        user_constraints = _as_tuple(owner, "constraints", constraints, ConstraintElement)
+        # the joints the constraints are (before any mass matrix: an armature turns with one)
+        implied = [c for b in self.bodies for c in b.constraints()]
+        _each(owner, "constraint", [*implied, *user_constraints], lambda c: c.register(kin))
         self._set_mass_pattern(owner, kin)
         self._set_inertia(owner, self.bodies)
-        user_constraints = _as_tuple(owner, "constraints", constraints, ConstraintElement)
         self.forces: tuple[ForceElement, ...] = _as_tuple(owner, "forces", forces, ForceElement)
         _unique(owner, "forces", [f.name for f in self.forces])
         self._set_task(owner, user_constraints)
-        _each(owner, "constraint", self.constraints, lambda c: c.register(kin))
         self._build_expressions(owner, kin)
 
     # -- construction steps -----------------------------------------------------------

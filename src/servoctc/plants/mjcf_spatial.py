@@ -254,7 +254,9 @@ class SpatialImporter:
             tensor += R @ np.diag(m.body_inertia[b]) @ R.T
             tensor += mb * (float(r @ r) * np.eye(3) - np.outer(r, r))
         local = g.R0.T @ tensor @ g.R0
-        return mass, g.to_local(com), 0.5 * (local + local.T)
+        local = 0.5 * (local + local.T)
+        local[np.abs(local) < 1e-14 * np.trace(local)] = 0.0  # round-off of the rotations
+        return mass, g.to_local(com), local
 
     # -- the model file -----------------------------------------------------------------
     def local_point(self, g: _Group, name: str, world: Any) -> str:
@@ -491,7 +493,7 @@ class SpatialImporter:
         cmap = tree_map(probe, self.tree(groups, probe), int(m.nq), int(m.nv), m.qpos0)
         q0, _ = cmap.to_natural(m.qpos0, np.zeros(m.nv))
         ordered["reference_pose"] = {
-            c: float(x) for c, x in zip(probe.coordinates, q0, strict=True)
+            c: float(x) + 0.0 for c, x in zip(probe.coordinates, q0, strict=True)
         }
         mf = model_file_from_dict(ordered, source=self.path.name)
         return ImportedMjcf(

@@ -554,7 +554,9 @@ class BodyTree:
         tree = []
         nq = nv = 0
         for b in self.bodies:
-            joints = [(j, k) for j, k, _ in b.joints] + ([(f"{b.name}.free", "free")] if b.free else [])
+            joints = [(j, k) for j, k, _ in b.joints] + (
+                [(f"{b.name}.free", "free")] if b.free else []
+            )
             if b.element is None or len(joints) != 1 or joints[0][1] == "slide":
                 raise self.error(
                     f"body {b.name!r}: a model with spatial joints is exported with spatial "
