@@ -336,7 +336,8 @@ REFUSED = [
         HEAD
         + ARM.format(inner="").replace(
             '<joint name="j" type="hinge" axis="0 1 0"/>',
-            '<joint name="j" type="hinge" axis="1 0 0"/><joint name="j2" type="hinge" axis="0 1 0"/>',
+            '<joint name="j" type="hinge" axis="1 0 0"/>'
+            '<joint name="j2" type="hinge" axis="0 1 0"/>',
         )
         + "</worldbody></mujoco>",
         "body 'a' has 2 joints; the spatial import maps one hinge, ball or free joint per body",
