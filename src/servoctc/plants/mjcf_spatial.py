@@ -6,8 +6,11 @@ free joints, as a spatial model in natural coordinates (axes ``x, y, z``).
   MuJoCo body's frame; bodies welded to the world are fixed points;
 * its basic points: ``P0`` the body's origin, a point named after the body; ``P1`` the
   origin of its first child hinged or balled at that child's origin (the child's own
-  ``P0``: the two bodies share it), else a point ``<body>_1``; ``P2`` a point ``<body>_2``
-  normal to ``P1`` in the body frame; its vector ``u`` (coordinates ``ux_<body>``, ...) the
+  ``P0``: the two bodies share it), else its first site away from the origin (a point
+  named after the site), else its centre of mass (``<body>_com``), else a point
+  ``<body>_1``; ``P2`` a point ``<body>_2`` normal to ``P1`` in the body frame, a quarter
+  as far from the origin (figures draw the triangle: its bar ``P0 -> P1`` is the link);
+  its vector ``u`` (coordinates ``ux_<body>``, ...) the
   unit normal of their plane. A point's coordinates are ``x_<point>, y_<point>,
   z_<point>``; the origin of a body hinged or balled at its origin on the world is a fixed
   point;
@@ -202,7 +205,7 @@ class SpatialImporter:
                 p1 = c.name
             else:
                 p1, x1 = self.second_point(g)
-            x2 = float(np.linalg.norm(x1)) * np.array(perpendicular(x1))
+            x2 = 0.25 * float(np.linalg.norm(x1)) * np.array(perpendicular(x1))
             p2 = self.own_point(_ident(f"{g.name}_2", "p", self.taken))
             g.points = [g.name, p1, p2]
             g.local = [np.zeros(3), x1, x2]
