@@ -3,7 +3,8 @@ chains, on files written here: a Furuta pendulum (examples/furuta.xml: a hinge a
 then an offset hinge about the arm's axis), a spherical pendulum on a ball joint, a
 free-floating body, a free body with a hinged child (the hinge away from the child's
 origin, with stiffness, springref, damping and a motor), and a branched tree (hinges about
-three axes, a ball joint below one of them, a welded head).
+three axes, a ball joint below one of them, a welded head); and dm_control's
+``suite/reacher.xml`` as it is installed (two hinges about z: no planar tree in x-z).
 
 * every state map is MuJoCo's: ``to_natural`` then ``to_mujoco`` gives ``qpos, qvel``
   back, and the natural rates are the derivatives along MuJoCo's own ``mj_integratePos``
@@ -20,6 +21,7 @@ three axes, a ball joint below one of them, a welded head).
 
 from __future__ import annotations
 
+import importlib.util
 import math
 import subprocess
 import sys
@@ -98,12 +100,17 @@ FILES = {
       <motor name="t_r" joint="rhip"/>
     </actuator></mujoco>""",
 }
-KEYS = ["furuta", *FILES]
+KEYS = ["furuta", *FILES, "reacher"]
 
 
 def _file(tmp_path: Path, key: str) -> Path:
     if key == "furuta":
         return FURUTA
+    if key == "reacher":  # dm_control's, unmodified: two hinges about z (the test-models extra)
+        spec = importlib.util.find_spec("dm_control")
+        if spec is None or not spec.submodule_search_locations:
+            pytest.skip("dm_control is not installed (pip install 'servoctc[test-models]')")
+        return Path(next(iter(spec.submodule_search_locations))) / "suite" / "reacher.xml"
     path = tmp_path / f"{key}.xml"
     path.write_text(FILES[key])
     return path

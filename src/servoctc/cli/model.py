@@ -215,7 +215,8 @@ def export(
     ] = None,
 ) -> None:
     """Write the model as MJCF for MuJoCo (point masses and planar bodies with slide and
-    hinge joints, spatial bodies with free joints, drives as joint motors, cables as
+    hinge joints, spatial bodies with free joints or on the hinge and ball joints of their
+    revolute and ball joint elements, drives and joint torques as joint motors, cables as
     spatial tendons, thrusters as site motors, gravity; the file's reference pose as the
     keyframe "reference_pose"). An element MuJoCo cannot represent exactly is refused,
     naming it."""

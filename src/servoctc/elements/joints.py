@@ -40,6 +40,19 @@ is the child body's rotation in its parent's frame.
 Each element exports itself to MJCF (:mod:`servoctc.plants.mjcf`) as an attribute or a
 motor of the hinge of ``body_a``, which must be hinged on ``body_b`` (or, for the ground,
 on the world or on a body that only translates).
+
+**Spatial models.** Between two :class:`~servoctc.elements.RigidBody3D` (or one and the
+ground) the same four elements act about the axis of the revolute joint of ``body_a`` on
+``body_b``, a :class:`~servoctc.elements.RevoluteJoint3D` of the model
+(:mod:`servoctc.elements.joints_3d`, which draws the angle): ``theta`` is its angle,
+right-handed about the joint axis ``w``, zero where the two bodies' reference vectors
+agree, and the torque, the spring-damper and the column of ``H`` follow from it as above
+(a couple ``tau w`` does the work ``tau d theta``). The armature of a joint to the ground:
+the reference vector ``e = R_a reference_a`` of ``body_a`` is normal to the fixed axis and
+``e_dot = theta_dot w x e``, so ``T = J |e_dot|^2 / 2`` exactly and ``M += J (de/dq)^T
+(de/dq)``, constant (``e`` is linear in ``q``); between two moving bodies it is refused
+as in the plane. The MJCF export writes them on the hinge of the child body
+(``qpos = theta``).
 """
 
 from __future__ import annotations
@@ -114,7 +127,7 @@ def _describe(el: Any, kind: str, **extra: Any) -> dict:
 
 class JointEntry(FileEntry):
     """The keys every joint entry has: ``body_a`` (the child), ``body_b`` (the parent;
-    absent: the ground)."""
+    absent: the ground); planar bodies, or spatial ones joined by a ``revolute_joint``."""
 
     body_a: str
     body_b: str | None = None
