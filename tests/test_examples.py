@@ -27,7 +27,7 @@ def run_example(name: str, tmp_path, monkeypatch) -> dict:
 
 
 def test_every_example_is_tested():
-    tested = {"01", "02", "03", "04", "05", "06", "07", "08", "09"}
+    tested = {"01", "02", "03", "04", "05", "06", "07", "08", "09", "10"}
     assert {p.name[:2] for p in EXAMPLES} == tested
 
 
@@ -142,6 +142,22 @@ def test_08_own_robot_from_mjcf_runs_on_its_own_file(tmp_path, monkeypatch):
     assert 5e-4 < np.abs(res.phis).max() < 5e-3
     assert (ns["check"].dof, ns["check"].l, ns["check"].underactuation) == (3, 2, 1)
     assert (work / "out/arm/result.csv").exists()
+
+
+def test_10_furuta_spatial_from_mjcf_runs_on_its_own_file(tmp_path, monkeypatch):
+    pytest.importorskip("mujoco")
+    ns = run_example("10", tmp_path, monkeypatch)
+    res = ns["on_mujoco"]
+    work = tmp_path / "out/examples/10_furuta"
+    assert res.success and res.info.plant["mjcf"] == str(work / "furuta.xml")
+    assert ns["on_servoctc"].info.plant["type"] == "BaumgartePlant"
+    # the two plants agree far below the Backward-Euler lag of the tracking (0.016 rad)
+    assert ns["difference"] < 1e-5
+    assert 0.01 < np.abs(res.phis).max() < 0.02
+    assert (ns["check"].dof, ns["check"].l, ns["check"].underactuation) == (2, 1, 1)
+    assert 0.1 < np.abs(ns["swing"]).max() < 0.5  # the passive pendulum swung
+    assert ns["zd"].classification == "minimum phase"
+    assert (work / "out/furuta/result.csv").exists()
 
 
 def test_09_real_loop_margins_and_studies(tmp_path, monkeypatch):
