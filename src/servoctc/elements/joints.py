@@ -306,8 +306,10 @@ class JointArmature(InertialElement):
     """A rotor of inertia ``inertia`` (kg m^2) turning with the joint of ``body_a`` to the
     ground (MuJoCo's ``armature``): ``T = inertia theta_dot^2 / 2``, the constant ``M +=
     (J / L^2) E^T [[1, -1], [-1, 1]] E`` on the body's basic points (module docstring), no
-    weight. ``body_b`` (a joint between two moving bodies) is refused when the model is
-    built: its ``theta_dot^2`` has no constant mass matrix in natural coordinates."""
+    weight (spatial: ``M += J (de/dq)^T (de/dq)``, ``e`` the reference vector of the
+    revolute joint of ``body_a`` to the ground). ``body_b`` (a joint between two moving
+    bodies) is refused when the model is built: its ``theta_dot^2`` has no constant mass
+    matrix in natural coordinates."""
 
     name: str
     body_a: str

@@ -371,6 +371,13 @@ class RigidBody3D(InertialElement):
         """MJCF export: placed as a root in any case."""
         return 0
 
+    def mjcf_unplaceable(self) -> str:
+        """MJCF export: why the child of a spatial joint could not be placed."""
+        return (
+            f"RigidBody3D {self.name!r} cannot be placed: it is the child (body_a) of a "
+            "spatial joint whose parent is not an exported spatial body"
+        )
+
     class File(FileEntry):
         """``[spatial_bodies.NAME]``: ``points`` (three declared points), ``vector`` (three
         coordinates), ``points_local``, ``vector_local``, ``mass``, ``com``, ``inertia`` (three

@@ -13,7 +13,8 @@ nothing of this module):
   ``mjcf_place(ctx, root=...)`` (:mod:`servoctc.plants.mjcf_tree`: a point mass joins
   the body that carries its point, or hangs as a pendulum's bob, or is a root on slide
   joints; a planar rigid body hangs on a hinge at its first point, or is a root free in
-  the plane; a spatial rigid body is a root on a free joint);
+  the plane; a spatial rigid body is a root on a free joint, or the child of its spatial
+  joint's parent on a hinge or ball joint: spatial chains, offset hinges, branches);
 * a constraint that a body does not imply, and that did not become a hinge, checks itself
   with ``mjcf(ctx)`` (a distance is exact only inside one MuJoCo body); a constraint that
   can become a pendulum's hinge says so with ``mjcf_rod()``;

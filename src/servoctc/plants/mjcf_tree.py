@@ -21,7 +21,13 @@ type places itself with ``mjcf_place(ctx, root=...)`` through the primitives her
   MuJoCo: 1e-12 kg m^2, beside its ``m L^2``;
 * :meth:`BodyTree.free_body`: a spatial rigid body as a root on a free joint
   ``"<body>.free"`` whose frame is the element's local frame; its twelve basic coordinates
-  are dependent ones (:mod:`servoctc.plants.coordinate_map`).
+  are dependent ones (:mod:`servoctc.plants.coordinate_map`);
+* :meth:`BodyTree.spatial_child`: a spatial rigid body that is the child of a spatial joint
+  (:class:`~servoctc.elements.RevoluteJoint3D`, :class:`~servoctc.elements.BallJoint3D`:
+  ``mjcf_joint()``) on its parent's body or the world, on a ``hinge`` (named after the
+  joint, ``qpos`` the joint angle) or a ``ball``; the joint's constraints disappear into
+  MuJoCo's joint. A tree with such bodies has the generated map of
+  :mod:`servoctc.plants.spatial_map` (:meth:`BodyTree.coordinate_map`).
 
 :meth:`BodyTree.tree` places the bodies round by round: each round, stage by stage
 (``mjcf_stage``: spatial bodies, planar bodies, point masses), every body that can hang on
@@ -43,7 +49,7 @@ from .._core.errors import ModelError
 from ..elements.registry import element_types
 from ..model import Model
 from .coordinate_map import CoordinateMap, Frame, Term
-from .spatial_map import TreeBody, TreeJoint, TreeMap, tree_map
+from .spatial_map import export_map
 
 __all__ = ["Body", "BodyTree", "MjcfExportError", "depth_first", "known_types"]
 
@@ -543,49 +549,10 @@ class BodyTree:
     def coordinate_map(self) -> Any:
         """The map of the exported tree: a :class:`CoordinateMap` of its frames, or, for a
         tree with spatial bodies on hinges or balls, the generated
-        :class:`~servoctc.plants.spatial_map.TreeMap`."""
+        :class:`~servoctc.plants.spatial_map.TreeMap` (:func:`export_map`)."""
         if not any(b.spatial for b in self.bodies):
             return CoordinateMap(self.model.n, self.frames())
-        size = {"free": (7, 6), "ball": (4, 3), "hinge": (1, 1), "slide": (1, 1)}
-        index = {id(b): k for k, b in enumerate(self.bodies)}
-        qadr: dict[str, int] = {}
-        vadr: dict[str, int] = {}
-        kinds: dict[str, str] = {}
-        tree = []
-        nq = nv = 0
-        for b in self.bodies:
-            joints = [(j, k) for j, k, _ in b.joints] + (
-                [(f"{b.name}.free", "free")] if b.free else []
-            )
-            if b.element is None or len(joints) != 1 or joints[0][1] == "slide":
-                raise self.error(
-                    f"body {b.name!r}: a model with spatial joints is exported with spatial "
-                    "rigid bodies only, each on one free, ball or hinge joint"
-                )
-            (jn, kind), axis = joints[0], (b.joints[0][2] if b.joints else np.zeros(3))
-            qadr[jn], vadr[jn], kinds[jn] = nq, nv, kind
-            tj = TreeJoint(
-                kind,
-                jn,
-                nq,
-                nv,
-                tuple(float(x) for x in b.joint_pos.get(jn, np.zeros(3))),  # type: ignore[arg-type]
-                tuple(float(x) for x in axis),  # type: ignore[arg-type]
-            )
-            nq, nv = nq + size[kind][0], nv + size[kind][1]
-            rot = np.eye(3) if b.rot is None else b.rot
-            parent = -1 if b.parent is None else index[id(b.parent)]
-            tree.append(
-                TreeBody(
-                    b.name,
-                    parent,
-                    tuple(float(x) for x in b.pos),
-                    tuple(tuple(float(x) for x in r) for r in rot),
-                    tj,
-                    b.element,
-                )
-            )
-        return TreeMap(self.model.n, tree_map(self.model, tree, nq, nv), qadr, vadr, kinds)
+        return export_map(self.model, self.bodies, self.error)
 
     def frames(self) -> tuple[Frame, ...]:
         order = {id(b): k for k, b in enumerate(self.bodies)}

@@ -44,7 +44,15 @@ from .._core.errors import ModelError
 from ..model import Model
 from .import_map import ImportMap
 
-__all__ = ["TreeBody", "TreeJoint", "TreeMap", "quat_of", "rotation_of", "tree_map"]
+__all__ = [
+    "TreeBody",
+    "TreeJoint",
+    "TreeMap",
+    "export_map",
+    "quat_of",
+    "rotation_of",
+    "tree_map",
+]
 
 
 @dataclass(frozen=True)
@@ -339,3 +347,48 @@ class TreeMap:
 
     def from_mujoco(self, qpos: Any, qvel: Any) -> tuple[np.ndarray, np.ndarray]:
         return self.map.to_natural(qpos, qvel)
+
+
+def export_map(model: Model, bodies: list[Any], error: Any) -> TreeMap:
+    """The :class:`TreeMap` of the MJCF export's tree of ``bodies``
+    (:class:`servoctc.plants.mjcf_tree.Body`, parents first: each a spatial rigid body on
+    one free, ball or hinge joint); their addresses in ``qpos`` and ``qvel`` follow the tree
+    order, as MuJoCo's do. ``error(message)``: the exception to raise for another tree."""
+    size = {"free": (7, 6), "ball": (4, 3), "hinge": (1, 1), "slide": (1, 1)}
+    index = {id(b): k for k, b in enumerate(bodies)}
+    qadr: dict[str, int] = {}
+    vadr: dict[str, int] = {}
+    kinds: dict[str, str] = {}
+    tree = []
+    nq = nv = 0
+    for b in bodies:
+        joints = [(j, k) for j, k, _ in b.joints] + ([(f"{b.name}.free", "free")] if b.free else [])
+        if b.element is None or len(joints) != 1 or joints[0][1] == "slide":
+            raise error(
+                f"body {b.name!r}: a model with spatial joints is exported with spatial "
+                "rigid bodies only, each on one free, ball or hinge joint"
+            )
+        (jn, kind), axis = joints[0], (b.joints[0][2] if b.joints else np.zeros(3))
+        qadr[jn], vadr[jn], kinds[jn] = nq, nv, kind
+        tj = TreeJoint(
+            kind,
+            jn,
+            nq,
+            nv,
+            tuple(float(x) for x in b.joint_pos.get(jn, np.zeros(3))),  # type: ignore[arg-type]
+            tuple(float(x) for x in axis),  # type: ignore[arg-type]
+        )
+        nq, nv = nq + size[kind][0], nv + size[kind][1]
+        rot = np.eye(3) if b.rot is None else b.rot
+        parent = -1 if b.parent is None else index[id(b.parent)]
+        tree.append(
+            TreeBody(
+                b.name,
+                parent,
+                tuple(float(x) for x in b.pos),
+                tuple(tuple(float(x) for x in r) for r in rot),
+                tj,
+                b.element,
+            )
+        )
+    return TreeMap(model.n, tree_map(model, tree, nq, nv), qadr, vadr, kinds)
