@@ -309,3 +309,37 @@ def test_what_is_not_a_spatial_joint_is_refused_by_name():
     )
     with pytest.raises(sc.plants.MjcfExportError, match="RigidDistance 'tether'"):
         sc.plants.to_mjcf(md)
+
+
+def test_a_spatial_tree_is_checked_drawn_animated_and_reported(tmp_path):
+    """The structural check counts it; figures, the animation's scene and the report draw
+    the bodies' outlines and the rods of the joints at two points (the offset hinge, the
+    ball branch)."""
+    from servoctc.elements.drawing import Segment, model_drawables
+    from servoctc.output.report import write_report
+    from servoctc.output.scene import build_scene
+    from servoctc.simulation import simulate
+
+    md = tree_model(outputs=(JointAngle("base", "arm"), JointAngle("swing", "pend", "arm")))
+    q0 = _pose(0.0, 0.0, np.eye(3))
+    check = md.structural_check(q0)
+    assert (check.dof, check.l, check.underactuation) == (5, 2, 3)
+    drawn = model_drawables(md.describe())
+    rods = {(d.element, d.a, d.b) for d in drawn if isinstance(d, Segment)}
+    assert rods == {("swing", "arm.h1", "P"), ("knee", "arm.h2", "Q")}
+    assert {d.element for d in drawn if d.kind == "polygon"} == {"arm", "pend", "leg"}
+    w = 10.0
+    from servoctc.trajectories.profiles import smoothstep
+
+    ref = sc.Reference({"base": 0.5 * smoothstep(0.1, 0.5, order=4), "swing": 0.0})
+    ctrl = sc.ServoConstraintCTC(md, w * w * md.M, 2 * w * md.M, 0.01)
+    res = simulate(md, ctrl, sc.BaumgartePlant(md), ref, q0=q0, t_final=0.6)
+    assert res.success
+    fig = res.plot("motion")
+    assert len(fig.axes) >= 3
+    scene = build_scene(res)
+    assert scene.dim == 3 and scene.frames == len(res.t)
+    assert {b["name"] for b in scene.bodies} == {"arm", "pend", "leg"}
+    assert {(k["name"], k["a"], k["b"]) for k in scene.links} == rods
+    info = write_report(res, tmp_path / "report.html")
+    assert (tmp_path / "report.html").stat().st_size > 1000 and info is not None
