@@ -14,12 +14,12 @@ from .._core.errors import ModelError
 from ..model import Model
 from .import_map import ImportMap
 
-__all__ = ["ImportedMjcf", "MjcfImportError"]
+__all__ = ["EPS", "ImportedMjcf", "MjcfImportError", "disabled", "identifier", "import_error"]
 
-_EPS = 1e-9
+EPS = 1e-9
 
 
-def _off(mujoco: Any, m: Any, flag: str) -> bool:
+def disabled(mujoco: Any, m: Any, flag: str) -> bool:
     """Whether MuJoCo's ``<flag {flag}="disable"/>`` is set in ``m``."""
     return bool(m.opt.disableflags & int(getattr(mujoco.mjtDisableBit, f"mjDSBL_{flag}")))
 
@@ -28,7 +28,7 @@ class MjcfImportError(ModelError):
     """An element of an MJCF file that servoctc cannot represent exactly."""
 
 
-def _ident(name: str, fallback: str, taken: set[str]) -> str:
+def identifier(name: str, fallback: str, taken: set[str]) -> str:
     """``name`` made an identifier (other characters become ``_``), unique in ``taken``."""
     s = re.sub(r"\W", "_", name or "") or fallback
     if s[0].isdigit():
@@ -96,5 +96,5 @@ class ImportedMjcf:
         return path
 
 
-def _fail(path: Path, message: str) -> MjcfImportError:
+def import_error(path: Path, message: str) -> MjcfImportError:
     return MjcfImportError(f"MJCF import: {path.name}: {message}")

@@ -75,7 +75,7 @@ import numpy as np
 from .._core.errors import ConfigError
 from ..model import Model
 from .import_map import ImportMap
-from .mjcf_common import ImportedMjcf, MjcfImportError, _fail, _off
+from .mjcf_common import ImportedMjcf, MjcfImportError, disabled, import_error
 from .mjcf_planar import PlanarImporter
 from .mjcf_spatial import SpatialImporter, is_spatial
 from .mujoco_plant import MujocoPlant, import_mujoco
@@ -92,7 +92,7 @@ def _compile(path: Path) -> tuple[Any, Any, str]:
         m = spec.compile()
     except Exception as exc:  # MuJoCo's own message, in one line
         msg = " ".join(str(exc).split())
-        raise _fail(path, f"MuJoCo cannot load it: {msg}") from None
+        raise import_error(path, f"MuJoCo cannot load it: {msg}") from None
     return mujoco, m, str(spec.modelname or "")
 
 
@@ -101,16 +101,18 @@ def _check_unsupported(path: Path, mujoco: Any, m: Any, name: Any) -> None:
     if m.neq:
         kinds = {int(mujoco.mjtEq.mjEQ_CONNECT): "connect", int(mujoco.mjtEq.mjEQ_WELD): "weld"}
         k = int(m.eq_type[0])
-        raise _fail(
+        raise import_error(
             path,
             f"equality constraint {name('equality', 0)!r} ({kinds.get(k, 'joint/tendon')}) is "
             "not supported (the import maps kinematic trees)",
         )
     if m.ntendon:
-        raise _fail(path, f"tendon {name('tendon', 0)!r} is not supported")
-    contacts_on = not (_off(mujoco, m, "CONSTRAINT") or _off(mujoco, m, "CONTACT"))
+        raise import_error(path, f"tendon {name('tendon', 0)!r} is not supported")
+    contacts_on = not (disabled(mujoco, m, "CONSTRAINT") or disabled(mujoco, m, "CONTACT"))
     if contacts_on and m.npair:
-        raise _fail(path, f"contact pair {name('pair', 0)!r} is enabled; servoctc has no contacts")
+        raise import_error(
+            path, f"contact pair {name('pair', 0)!r} is enabled; servoctc has no contacts"
+        )
     if contacts_on:
         weld, parent = m.body_weldid, m.body_parentid
         excluded = {int(s) for s in m.exclude_signature} if m.nexclude else set()
@@ -121,7 +123,7 @@ def _check_unsupported(path: Path, mujoco: Any, m: Any, name: Any) -> None:
                 if wi == wj:
                     continue
                 pi, pj = int(weld[parent[wi]]), int(weld[parent[wj]])
-                filtered = not _off(mujoco, m, "FILTERPARENT")
+                filtered = not disabled(mujoco, m, "FILTERPARENT")
                 if filtered and ((pi == wj and wj) or (pj == wi and wi)):
                     continue
                 if ((min(bi, bj) << 16) + max(bi, bj)) in excluded:
@@ -129,7 +131,7 @@ def _check_unsupported(path: Path, mujoco: Any, m: Any, name: Any) -> None:
                 if (m.geom_contype[i] & m.geom_conaffinity[j]) or (
                     m.geom_contype[j] & m.geom_conaffinity[i]
                 ):
-                    raise _fail(
+                    raise import_error(
                         path,
                         f"contacts are enabled between geoms {name('geom', i)!r} and "
                         f"{name('geom', j)!r}; servoctc has no contacts (disable them: "
@@ -138,22 +140,22 @@ def _check_unsupported(path: Path, mujoco: Any, m: Any, name: Any) -> None:
     for j in range(m.njnt):
         dof = int(m.jnt_dofadr[j])
         if m.dof_frictionloss[dof] > 0:
-            raise _fail(path, f"joint {name('joint', j)!r} has frictionloss; not supported")
+            raise import_error(path, f"joint {name('joint', j)!r} has frictionloss; not supported")
     if m.opt.density > 0 or m.opt.viscosity > 0 or np.any(m.opt.wind != 0):
-        raise _fail(path, "fluid forces (density, viscosity, wind) are not supported")
+        raise import_error(path, "fluid forces (density, viscosity, wind) are not supported")
     if np.any(m.body_gravcomp != 0):
         k = int(np.flatnonzero(m.body_gravcomp)[0])
-        raise _fail(path, f"body {name('body', k)!r} has gravcomp; not supported")
+        raise import_error(path, f"body {name('body', k)!r} has gravcomp; not supported")
     for a in range(m.nu):
         if int(m.actuator_trntype[a]) != int(mujoco.mjtTrn.mjTRN_JOINT):
-            raise _fail(path, f"actuator {name('actuator', a)!r} does not act on a joint")
+            raise import_error(path, f"actuator {name('actuator', a)!r} does not act on a joint")
         motor = (
             int(m.actuator_dyntype[a]) == int(mujoco.mjtDyn.mjDYN_NONE)
             and int(m.actuator_gaintype[a]) == int(mujoco.mjtGain.mjGAIN_FIXED)
             and int(m.actuator_biastype[a]) == int(mujoco.mjtBias.mjBIAS_NONE)
         )
         if not motor:
-            raise _fail(
+            raise import_error(
                 path,
                 f"actuator {name('actuator', a)!r} is not a motor (a position or velocity "
                 "servo, or actuator dynamics); servoctc's inputs are forces and torques",

@@ -13,7 +13,7 @@ import numpy as np
 
 from ..model import Model
 from .import_map import ImportMap
-from .mjcf_common import _EPS, ImportedMjcf, MjcfImportError, _fail, _ident, _off
+from .mjcf_common import EPS, ImportedMjcf, MjcfImportError, disabled, identifier, import_error
 
 __all__ = ["PlanarImporter"]
 
@@ -61,7 +61,7 @@ class PlanarImporter:
         self.site_points: dict[str, str] = {}
 
     def fail(self, message: str) -> MjcfImportError:
-        return _fail(self.path, message)
+        return import_error(self.path, message)
 
     def xz(self, v: Any) -> np.ndarray:
         return np.array([float(v[0]), float(v[2])])
@@ -79,22 +79,24 @@ class PlanarImporter:
                 by_root[w].bodies.append(b)
                 continue
             pw = int(m.body_weldid[m.body_parentid[w]])
-            g = _Group(w, [b], by_root.get(pw), _ident(self.name("body", w), "body", self.taken))
+            g = _Group(
+                w, [b], by_root.get(pw), identifier(self.name("body", w), "body", self.taken)
+            )
             g.origin0 = self.xz(self.d.xpos[w])
             for j in range(m.body_jntadr[w], m.body_jntadr[w] + m.body_jntnum[w]):
                 axis = np.asarray(self.d.xaxis[j], dtype=float)
                 jn = self.name("joint", j)
                 if int(m.jnt_type[j]) == int(mj.mjtJoint.mjJNT_HINGE):
-                    if abs(abs(axis[1]) - 1) > _EPS:
+                    if abs(abs(axis[1]) - 1) > EPS:
                         raise self.fail(f"hinge {jn!r} has the world axis {axis.tolist()}, not y")
-                    if np.linalg.norm(m.jnt_pos[j]) > _EPS:
+                    if np.linalg.norm(m.jnt_pos[j]) > EPS:
                         raise self.fail(f"hinge {jn!r} is not at its body's origin (pos != 0)")
                     if g.hinge is not None:
                         raise self.fail(f"body {g.name!r} has two hinges")
                     g.hinge = (j, -float(np.sign(axis[1])))
                 else:  # a slide
                     k = int(np.argmax(np.abs(axis)))
-                    if k == 1 or abs(abs(axis[k]) - 1) > _EPS:
+                    if k == 1 or abs(abs(axis[k]) - 1) > EPS:
                         raise self.fail(
                             f"slide {jn!r} has the world axis {axis.tolist()}; the import maps "
                             "slides along x or z"
@@ -143,15 +145,17 @@ class PlanarImporter:
                 continue
             w = int(m.body_weldid[b])
             if w == 0:
-                self.points[_ident(nm, "body", self.taken)] = [*map(float, self.xz(self.d.xpos[b]))]
+                self.points[identifier(nm, "body", self.taken)] = [
+                    *map(float, self.xz(self.d.xpos[b]))
+                ]
                 self.body_points[nm] = next(reversed(self.points))
 
     def anchor(self, g: _Group, p: _Group) -> str:
         """The parent's point where ``g`` is hinged: its origin, or its second point."""
         here = g.origin0
-        if np.linalg.norm(here - p.origin0) <= _EPS:
+        if np.linalg.norm(here - p.origin0) <= EPS:
             return p.name
-        if p.turns and p.second and np.linalg.norm(here - p.second0) <= _EPS:
+        if p.turns and p.second and np.linalg.norm(here - p.second0) <= EPS:
             return p.second
         raise self.fail(
             f"body {g.name!r} is hinged away from both basic points of its parent "
@@ -159,7 +163,7 @@ class PlanarImporter:
         )
 
     def coordinate(self, axis: str, point: str) -> str:
-        c = _ident(f"{axis}_{point}", "q", self.coords_taken)
+        c = identifier(f"{axis}_{point}", "q", self.coords_taken)
         self.coords.append(c)
         return c
 
@@ -168,26 +172,26 @@ class PlanarImporter:
         else its first site, else its centre of mass (module docstring)."""
         m = self.m
         for c in self.by_root.values():
-            if c.parent is g and np.linalg.norm(c.origin0 - g.origin0) > _EPS:
+            if c.parent is g and np.linalg.norm(c.origin0 - g.origin0) > EPS:
                 g.second, g.second0 = c.name, c.origin0
                 break
         else:
             for s in range(m.nsite):
                 if int(m.site_bodyid[s]) in g.bodies:
                     pos = self.xz(self.d.site_xpos[s])
-                    if np.linalg.norm(pos - g.origin0) > _EPS:
-                        g.second = _ident(self.name("site", s), "site", self.taken)
+                    if np.linalg.norm(pos - g.origin0) > EPS:
+                        g.second = identifier(self.name("site", s), "site", self.taken)
                         g.second0 = pos
                         self.site_points[self.name("site", s)] = g.second
                         break
             else:
                 _, com, _ = self.inertia(g)
-                if np.linalg.norm(com - g.origin0) <= _EPS:
+                if np.linalg.norm(com - g.origin0) <= EPS:
                     raise self.fail(
                         f"body {g.name!r} turns but has no child, site or centre of mass away "
                         "from its origin to be its second basic point; add a site"
                     )
-                g.second = _ident(f"{g.name}_com", "com", self.taken)
+                g.second = identifier(f"{g.name}_com", "com", self.taken)
                 g.second0 = com
         self.points[g.second] = [
             self.coordinate("x", g.second),
@@ -216,12 +220,12 @@ class PlanarImporter:
         for g in groups:
             mass, com, iy = self.inertia(g)
             if not g.turns:
-                g.element = _ident(f"{g.name}_mass", "mass", self.taken)
+                g.element = identifier(f"{g.name}_mass", "mass", self.taken)
                 data.setdefault("point_masses", {})[g.element] = {"point": g.name, "mass": mass}
                 for s in range(m.nsite):
                     if int(m.site_bodyid[s]) in g.bodies:
                         pos = self.xz(d.site_xpos[s])
-                        if np.linalg.norm(pos - g.origin0) <= _EPS:
+                        if np.linalg.norm(pos - g.origin0) <= EPS:
                             self.site_points[self.name("site", s)] = g.name
                         else:
                             self.warnings.append(
@@ -229,7 +233,7 @@ class PlanarImporter:
                                 "translates, is not imported (away from its origin)"
                             )
                 continue
-            g.element = _ident(f"{g.name}_body", "body", self.taken)
+            g.element = identifier(f"{g.name}_body", "body", self.taken)
             r1, r2 = g.origin0, g.second0
             L = float(np.linalg.norm(r2 - r1))
             ex = (r2 - r1) / L
@@ -241,13 +245,13 @@ class PlanarImporter:
             local_points: dict[str, list[float]] = {}
             keys: set[str] = {"C"}
             for b in g.bodies[1:]:
-                key = _ident(self.name("body", b), "body", keys)
+                key = identifier(self.name("body", b), "body", keys)
                 local_points[key] = local(self.xz(d.xpos[b]))
                 self.body_points[self.name("body", b)] = f"{g.element}.{key}"
             for s in range(m.nsite):
                 sn = self.name("site", s)
                 if int(m.site_bodyid[s]) in g.bodies and sn not in self.site_points:
-                    key = _ident(sn, "site", keys)
+                    key = identifier(sn, "site", keys)
                     local_points[key] = local(self.xz(d.site_xpos[s]))
                     self.site_points[sn] = f"{g.element}.{key}"
             entry: dict[str, Any] = {
@@ -273,8 +277,8 @@ class PlanarImporter:
 
     def joints(self, groups: list[_Group], data: dict[str, Any]) -> None:
         m = self.m
-        no_spring = _off(self.mujoco, m, "SPRING")
-        no_damper = _off(self.mujoco, m, "DAMPER")
+        no_spring = disabled(self.mujoco, m, "SPRING")
+        no_damper = disabled(self.mujoco, m, "DAMPER")
         for g in groups:
             for j, axis, sign in g.slides:
                 dof, jn = int(m.jnt_dofadr[j]), self.name("joint", j)
@@ -284,7 +288,7 @@ class PlanarImporter:
                 if k or c:
                     ref = float(m.qpos_spring[m.jnt_qposadr[j]]) - float(m.qpos0[m.jnt_qposadr[j]])
                     rest = float(g.origin0[axis]) + sign * ref if k else 0.0
-                    data.setdefault("forces", {})[_ident(jn, "joint", self.forces_taken)] = {
+                    data.setdefault("forces", {})[identifier(jn, "joint", self.forces_taken)] = {
                         "type": "coordinate_force",
                         "coordinate": coord,
                         "stiffness": k,
@@ -293,7 +297,7 @@ class PlanarImporter:
                     }
                 if m.dof_armature[dof] > 0:
                     data.setdefault("coordinate_inertias", {})[
-                        _ident(f"{jn}_armature", "armature", self.taken)
+                        identifier(f"{jn}_armature", "armature", self.taken)
                     ] = {"coordinate": coord, "inertia": float(m.dof_armature[dof])}
             if g.hinge is None:
                 continue
@@ -304,7 +308,7 @@ class PlanarImporter:
             c = 0.0 if no_damper else float(m.dof_damping[dof])
             if k or c:
                 ref = float(m.qpos_spring[m.jnt_qposadr[j]]) - float(m.qpos0[m.jnt_qposadr[j]])
-                data.setdefault("forces", {})[_ident(jn, "joint", self.forces_taken)] = {
+                data.setdefault("forces", {})[identifier(jn, "joint", self.forces_taken)] = {
                     "type": "joint_spring_damper",
                     **pair,
                     "stiffness": k,
@@ -318,7 +322,7 @@ class PlanarImporter:
                         "no constant mass matrix in natural coordinates; not supported"
                     )
                 data.setdefault("joint_armatures", {})[
-                    _ident(f"{jn}_armature", "armature", self.taken)
+                    identifier(f"{jn}_armature", "armature", self.taken)
                 ] = {**pair, "inertia": float(m.dof_armature[dof])}
 
     def _body_b(self, g: _Group) -> dict[str, str]:
@@ -339,13 +343,13 @@ class PlanarImporter:
             j = int(m.actuator_trnid[a][0])
             kind, g, axis, sign = owner[j]
             gear = float(m.actuator_gainprm[a][0]) * float(m.actuator_gear[a][0]) * sign
-            nm = _ident(an, "u", self.inputs_taken)
+            nm = identifier(an, "u", self.inputs_taken)
             if kind == "slide":
                 entry = {"type": "linear_drive", "coordinate": self.points[g.name][axis]}
             else:
                 entry = {"type": "joint_torque", "body_a": g.element, **self._body_b(g)}
             data.setdefault("actuators", {})[nm] = {**entry, "gear": gear}
-            if m.actuator_ctrllimited[a] and not _off(self.mujoco, m, "CLAMPCTRL"):
+            if m.actuator_ctrllimited[a] and not disabled(self.mujoco, m, "CLAMPCTRL"):
                 ranges[nm] = tuple(float(x) for x in m.actuator_ctrlrange[a])  # type: ignore[assignment]
             if m.actuator_forcelimited[a]:
                 self.warnings.append(
@@ -458,15 +462,15 @@ class PlanarImporter:
         for s in range(m.nsite):  # sites welded to the world
             sn = self.name("site", s)
             if int(m.body_weldid[m.site_bodyid[s]]) == 0 and sn not in self.site_points:
-                key = _ident(sn, "site", self.taken)
+                key = identifier(sn, "site", self.taken)
                 self.points[key] = [*map(float, self.xz(self.d.site_xpos[s]))]
                 self.site_points[sn] = key
         gvec = (
             [0.0, 0.0]
-            if _off(self.mujoco, m, "GRAVITY")
+            if disabled(self.mujoco, m, "GRAVITY")
             else [float(m.opt.gravity[0]), float(m.opt.gravity[2])]
         )
-        model_name = _ident(model_name or self.path.stem, "model", set())
+        model_name = identifier(model_name or self.path.stem, "model", set())
         header = {
             "name": model_name,
             "description": f"imported from {self.path.name} by servoctc model import",

@@ -48,7 +48,7 @@ from typing import Any
 import numpy as np
 
 from ..elements.joints_3d import perpendicular
-from .mjcf_common import _EPS, ImportedMjcf, MjcfImportError, _fail, _ident, _off
+from .mjcf_common import EPS, ImportedMjcf, MjcfImportError, disabled, identifier, import_error
 from .spatial_map import TreeBody, TreeJoint, tree_map
 
 __all__ = ["SpatialImporter", "is_spatial"]
@@ -65,9 +65,9 @@ def is_spatial(mujoco: Any, m: Any) -> bool:
         if kind in (int(mujoco.mjtJoint.mjJNT_FREE), int(mujoco.mjtJoint.mjJNT_BALL)):
             return True
         axis = np.asarray(d.xaxis[j], dtype=float)
-        if kind == int(mujoco.mjtJoint.mjJNT_HINGE) and abs(abs(axis[1]) - 1) > _EPS:
+        if kind == int(mujoco.mjtJoint.mjJNT_HINGE) and abs(abs(axis[1]) - 1) > EPS:
             return True
-        if kind == int(mujoco.mjtJoint.mjJNT_SLIDE) and abs(axis[1]) > _EPS:
+        if kind == int(mujoco.mjtJoint.mjJNT_SLIDE) and abs(axis[1]) > EPS:
             return True
     return False
 
@@ -117,7 +117,7 @@ class SpatialImporter:
         self.data: dict[str, Any] = {}
 
     def fail(self, message: str) -> MjcfImportError:
-        return _fail(self.path, message)
+        return import_error(self.path, message)
 
     # -- the tree -----------------------------------------------------------------------
     def groups(self) -> list[_Group]:
@@ -138,7 +138,7 @@ class SpatialImporter:
                 by_root[w].bodies.append(b)
                 continue
             pw = int(m.body_weldid[m.body_parentid[w]])
-            name = _ident(self.name("body", w), "body", self.taken)
+            name = identifier(self.name("body", w), "body", self.taken)
             g = _Group(w, [b], by_root.get(pw), name, len(out))
             g.R0 = np.asarray(d.xmat[w], dtype=float).reshape(3, 3).copy()
             g.o0 = np.asarray(d.xpos[w], dtype=float).copy()
@@ -169,7 +169,7 @@ class SpatialImporter:
         return np.asarray(self.m.jnt_pos[g.joint], dtype=float)
 
     def coordinate(self, prefix: str, point: str) -> str:
-        c = _ident(f"{prefix}_{point}", "q", self.coords_taken)
+        c = identifier(f"{prefix}_{point}", "q", self.coords_taken)
         self.coords.append(c)
         return c
 
@@ -181,7 +181,7 @@ class SpatialImporter:
         """The basic points of every body (module docstring)."""
         for g in groups:
             self.body_points[self.name("body", g.root)] = g.name
-            at_origin = g.kind in ("hinge", "ball") and np.linalg.norm(self._jpos(g)) <= _EPS
+            at_origin = g.kind in ("hinge", "ball") and np.linalg.norm(self._jpos(g)) <= EPS
             p = g.parent
             if g.name in self.points:  # the P1 of its parent: shared
                 pass
@@ -194,8 +194,8 @@ class SpatialImporter:
                 for c in groups
                 if c.parent is g
                 and c.kind in ("hinge", "ball")
-                and np.linalg.norm(self._jpos(c)) <= _EPS
-                and np.linalg.norm(g.to_local(c.o0)) > _EPS
+                and np.linalg.norm(self._jpos(c)) <= EPS
+                and np.linalg.norm(g.to_local(c.o0)) > EPS
             ]
             if children:
                 c = children[0]
@@ -206,7 +206,7 @@ class SpatialImporter:
             else:
                 p1, x1 = self.second_point(g)
             x2 = 0.25 * float(np.linalg.norm(x1)) * np.array(perpendicular(x1))
-            p2 = self.own_point(_ident(f"{g.name}_2", "p", self.taken))
+            p2 = self.own_point(identifier(f"{g.name}_2", "p", self.taken))
             g.points = [g.name, p1, p2]
             g.local = [np.zeros(3), x1, x2]
 
@@ -217,16 +217,16 @@ class SpatialImporter:
         m, d = self.m, self.d
         for s in range(m.nsite):
             x = g.to_local(d.site_xpos[s])
-            if int(m.site_bodyid[s]) in g.bodies and np.linalg.norm(x) > _EPS:
+            if int(m.site_bodyid[s]) in g.bodies and np.linalg.norm(x) > EPS:
                 sn = self.name("site", s)
-                name = self.own_point(_ident(sn, "site", self.taken))
+                name = self.own_point(identifier(sn, "site", self.taken))
                 self.site_points[sn] = name
                 return name, x
         com = self.inertia(g)[1]
-        if np.linalg.norm(com) > _EPS:
-            return self.own_point(_ident(f"{g.name}_com", "com", self.taken)), com
+        if np.linalg.norm(com) > EPS:
+            return self.own_point(identifier(f"{g.name}_com", "com", self.taken)), com
         x = np.array([self.size(g), 0.0, 0.0])
-        return self.own_point(_ident(f"{g.name}_1", "p", self.taken)), x
+        return self.own_point(identifier(f"{g.name}_1", "p", self.taken)), x
 
     def size(self, g: _Group) -> float:
         """A length of the body (m): its farthest centre of mass, site or welded body from
@@ -263,14 +263,14 @@ class SpatialImporter:
 
     # -- the model file -----------------------------------------------------------------
     def local_point(self, g: _Group, name: str, world: Any) -> str:
-        key = _ident(name, "p", g.keys)
+        key = identifier(name, "p", g.keys)
         g.local_points[key] = [float(x) for x in g.to_local(world)]
         return f"{g.element}.{key}"
 
     def bodies(self, groups: list[_Group]) -> None:
         m, d = self.m, self.d
         for g in groups:
-            g.element = _ident(f"{g.name}_body", "body", self.taken)
+            g.element = identifier(f"{g.name}_body", "body", self.taken)
         for g in groups:
             for b in g.bodies[1:]:
                 self.body_points[self.name("body", b)] = self.local_point(
@@ -301,13 +301,13 @@ class SpatialImporter:
         for b in range(1, m.nbody):  # bodies welded to the world: fixed points
             nm = self.name("body", b)
             if int(m.body_weldid[b]) == 0 and nm not in self.body_points:
-                key = _ident(nm, "body", self.taken)
+                key = identifier(nm, "body", self.taken)
                 self.points[key] = [float(x) for x in d.xpos[b]]
                 self.body_points[nm] = key
         for s in range(m.nsite):
             sn = self.name("site", s)
             if int(m.body_weldid[m.site_bodyid[s]]) == 0 and sn not in self.site_points:
-                key = _ident(sn, "site", self.taken)
+                key = identifier(sn, "site", self.taken)
                 self.points[key] = [float(x) for x in d.site_xpos[s]]
                 self.site_points[sn] = key
 
@@ -318,14 +318,16 @@ class SpatialImporter:
         jn = self.name("joint", j)
         if g.kind == "free":
             dof = int(m.jnt_dofadr[j])
-            damped = np.any(m.dof_damping[dof : dof + 6] > 0) and not _off(self.mujoco, m, "DAMPER")
+            damped = np.any(m.dof_damping[dof : dof + 6] > 0) and not disabled(
+                self.mujoco, m, "DAMPER"
+            )
             if damped or np.any(m.dof_armature[dof : dof + 6] > 0):
                 raise self.fail(f"free joint {jn!r} has damping or armature; not supported")
             return
         jpos = self._jpos(g)
         p = g.parent
         world = g.o0 + g.R0 @ jpos
-        if np.linalg.norm(jpos) <= _EPS:
+        if np.linalg.norm(jpos) <= EPS:
             point = g.name
         else:
             point = self.local_point(g, jn, world)
@@ -333,13 +335,13 @@ class SpatialImporter:
             if point == g.name and isinstance(self.points[g.name][0], float):
                 anchor = point
             else:
-                anchor = _ident(jn, "joint", self.taken)
+                anchor = identifier(jn, "joint", self.taken)
                 self.points[anchor] = [float(x) for x in world]
         elif p.shared_child is g:
             anchor = point
         else:
             anchor = self.local_point(p, g.name if point == g.name else jn, world)
-        name = _ident(jn, "joint", self.constraints_taken)
+        name = identifier(jn, "joint", self.constraints_taken)
         pair = {"body_a": g.element, **({} if p is None else {"body_b": p.element})}
         kind = "revolute_joint" if g.kind == "hinge" else "ball_joint"
         entry: dict[str, Any] = {"type": kind, **pair, "point": point}
@@ -374,19 +376,19 @@ class SpatialImporter:
             ]
             if float(m.jnt_stiffness[j]) > 0:
                 what.append("stiffness")
-            if what and not (what == ["damping"] and _off(self.mujoco, m, "DAMPER")):
+            if what and not (what == ["damping"] and disabled(self.mujoco, m, "DAMPER")):
                 raise self.fail(f"ball joint {jn!r} has {', '.join(what)}; not supported")
         self.data.setdefault("constraints", {})[name] = entry
 
     def hinge_extras(self, g: _Group, j: int, jn: str, pair: dict[str, str]) -> None:
         m = self.m
         dof = int(m.jnt_dofadr[j])
-        k = 0.0 if _off(self.mujoco, m, "SPRING") else float(m.jnt_stiffness[j])
-        c = 0.0 if _off(self.mujoco, m, "DAMPER") else float(m.dof_damping[dof])
+        k = 0.0 if disabled(self.mujoco, m, "SPRING") else float(m.jnt_stiffness[j])
+        c = 0.0 if disabled(self.mujoco, m, "DAMPER") else float(m.dof_damping[dof])
         if k or c:
             adr = int(m.jnt_qposadr[j])
             rest = float(m.qpos_spring[adr]) - float(m.qpos0[adr])
-            self.data.setdefault("forces", {})[_ident(jn, "joint", self.forces_taken)] = {
+            self.data.setdefault("forces", {})[identifier(jn, "joint", self.forces_taken)] = {
                 "type": "joint_spring_damper",
                 **pair,
                 "stiffness": k,
@@ -400,7 +402,7 @@ class SpatialImporter:
                     "constant mass matrix in natural coordinates; not supported"
                 )
             self.data.setdefault("joint_armatures", {})[
-                _ident(f"{jn}_armature", "armature", self.taken)
+                identifier(f"{jn}_armature", "armature", self.taken)
             ] = {**pair, "inertia": float(m.dof_armature[dof])}
 
     def actuators(self, groups: list[_Group]) -> dict[str, tuple[float, float]]:
@@ -417,7 +419,7 @@ class SpatialImporter:
                     "the spatial import maps motors on hinges"
                 )
             gear = float(m.actuator_gainprm[a][0]) * float(m.actuator_gear[a][0])
-            nm = _ident(an, "u", self.inputs_taken)
+            nm = identifier(an, "u", self.inputs_taken)
             pair = {"body_a": g.element}
             if g.parent is not None:
                 pair["body_b"] = g.parent.element
@@ -426,7 +428,7 @@ class SpatialImporter:
                 **pair,
                 "gear": gear,
             }
-            if m.actuator_ctrllimited[a] and not _off(self.mujoco, m, "CLAMPCTRL"):
+            if m.actuator_ctrllimited[a] and not disabled(self.mujoco, m, "CLAMPCTRL"):
                 ranges[nm] = (float(m.actuator_ctrlrange[a][0]), float(m.actuator_ctrlrange[a][1]))
             if m.actuator_forcelimited[a]:
                 self.warnings.append(
@@ -482,9 +484,11 @@ class SpatialImporter:
         self.place(groups)
         self.bodies(groups)
         ranges = self.actuators(groups)
-        gvec = [0.0] * 3 if _off(self.mujoco, m, "GRAVITY") else [float(x) for x in m.opt.gravity]
+        gvec = (
+            [0.0] * 3 if disabled(self.mujoco, m, "GRAVITY") else [float(x) for x in m.opt.gravity]
+        )
         header = {
-            "name": _ident(model_name or self.path.stem, "model", set()),
+            "name": identifier(model_name or self.path.stem, "model", set()),
             "description": f"imported from {self.path.name} by servoctc model import",
             "coordinates": list(self.coords),
             "axes": ["x", "y", "z"],
