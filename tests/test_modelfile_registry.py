@@ -137,7 +137,7 @@ def test_the_schema_follows_the_registry(point_force):
 @pytest.mark.parametrize(
     ("section", "known"),
     [
-        ("constraints", "'distance'"),
+        ("constraints", "'distance', 'revolute_joint', 'ball_joint'"),
         ("actuators", "'linear_drive', 'cable', 'thruster', 'joint_torque'"),
         (
             "outputs",

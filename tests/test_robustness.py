@@ -1427,7 +1427,8 @@ def test_an_error_in_a_model_file_is_blamed_on_the_file(capsys, here):
         ["check", "s.toml"],
         2,
         "s.toml: model.file = 'm.toml' is invalid; expected a valid model file; m.toml: "
-        "constraints.rod.type='distanse' is invalid; expected one of 'distance'",
+        "constraints.rod.type='distanse' is invalid; expected one of 'distance', "
+        "'revolute_joint', 'ball_joint'",
     )
 
 
