@@ -62,7 +62,7 @@ from .base import ConstraintElement, Kinematics
 from .drawing import Drawable, Segment
 from .schema import FileContext, FileEntry, Number
 
-__all__ = ["BallJoint3D", "RevoluteJoint3D", "perpendicular", "spatial_joint"]
+__all__ = ["BallJoint3D", "PointJoint3D", "RevoluteJoint3D", "perpendicular", "spatial_joint"]
 
 
 def perpendicular(axis: Any) -> tuple[float, float, float]:
@@ -127,8 +127,12 @@ def _check_bodies(owner: str, body_a: Any, body_b: Any) -> None:
 
 
 @dataclass(frozen=True, slots=True)
-class _PointJoint(ConstraintElement):
-    """What both joints have: the bodies and the shared point (module docstring)."""
+class PointJoint3D:
+    """What both spatial joints have (an abstract base, no element type of its own): the
+    bodies ``body_a`` (child) and ``body_b`` (parent; None: the ground), the shared point
+    (``point`` of ``body_a`` = ``anchor`` of ``body_b``), its registration in the
+    kinematics, its rows, violation and drawing (module docstring). A mixin of the joints'
+    dataclasses, before :class:`~servoctc.elements.ConstraintElement` in their bases."""
 
     name: str
     body_a: str
@@ -193,7 +197,7 @@ class _PointJoint(ConstraintElement):
 
 
 @dataclass(frozen=True, slots=True)
-class RevoluteJoint3D(_PointJoint):
+class RevoluteJoint3D(PointJoint3D, ConstraintElement):
     """A revolute joint (a hinge) of the spatial rigid body ``body_a`` on ``body_b`` (None:
     the ground) at ``point`` (a point of ``body_a``) = ``anchor`` (a point of ``body_b``
     or a fixed point; default ``point``: one shared point), about ``axis_a`` (components
@@ -309,7 +313,7 @@ class RevoluteJoint3D(_PointJoint):
 
 
 @dataclass(frozen=True, slots=True)
-class BallJoint3D(_PointJoint):
+class BallJoint3D(PointJoint3D, ConstraintElement):
     """A ball joint of the spatial rigid body ``body_a`` on ``body_b`` (None: the ground):
     ``point`` (of ``body_a``) = ``anchor`` (of ``body_b``, or a fixed point; default
     ``point``). Rows: ``r_point - r_anchor`` (3; none for one shared point, when the

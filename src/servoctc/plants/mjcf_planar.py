@@ -15,16 +15,16 @@ from ..model import Model
 from .import_map import ImportMap
 from .mjcf_common import EPS, ImportedMjcf, MjcfImportError, disabled, identifier, import_error
 
-__all__ = ["PlanarImporter"]
+__all__ = ["PlanarGroup", "PlanarImporter"]
 
 
 @dataclass(eq=False)
-class _Group:
+class PlanarGroup:
     """A weld group: the bodies that move as one, rooted at the MuJoCo body ``root``."""
 
     root: int
     bodies: list[int]
-    parent: _Group | None
+    parent: PlanarGroup | None
     name: str  # the root body's point name
     slides: list[tuple[int, int, float]] = field(default_factory=list)  # joint, axis, sign
     hinge: tuple[int, float] | None = None  # joint, sign s
@@ -67,10 +67,10 @@ class PlanarImporter:
         return np.array([float(v[0]), float(v[2])])
 
     # -- the tree ---------------------------------------------------------------------
-    def groups(self) -> list[_Group]:
+    def groups(self) -> list[PlanarGroup]:
         m, mj = self.m, self.mujoco
-        by_root: dict[int, _Group] = {}
-        out: list[_Group] = []
+        by_root: dict[int, PlanarGroup] = {}
+        out: list[PlanarGroup] = []
         for b in range(1, m.nbody):
             w = int(m.body_weldid[b])
             if w == 0:
@@ -79,7 +79,7 @@ class PlanarImporter:
                 by_root[w].bodies.append(b)
                 continue
             pw = int(m.body_weldid[m.body_parentid[w]])
-            g = _Group(
+            g = PlanarGroup(
                 w, [b], by_root.get(pw), identifier(self.name("body", w), "body", self.taken)
             )
             g.origin0 = self.xz(self.d.xpos[w])
@@ -122,7 +122,7 @@ class PlanarImporter:
         self.by_root = by_root
         return out
 
-    def place(self, groups: list[_Group]) -> None:
+    def place(self, groups: list[PlanarGroup]) -> None:
         """The points of the bodies (module docstring)."""
         m = self.m
         for g in groups:
@@ -150,7 +150,7 @@ class PlanarImporter:
                 ]
                 self.body_points[nm] = next(reversed(self.points))
 
-    def anchor(self, g: _Group, p: _Group) -> str:
+    def anchor(self, g: PlanarGroup, p: PlanarGroup) -> str:
         """The parent's point where ``g`` is hinged: its origin, or its second point."""
         here = g.origin0
         if np.linalg.norm(here - p.origin0) <= EPS:
@@ -167,7 +167,7 @@ class PlanarImporter:
         self.coords.append(c)
         return c
 
-    def second_point(self, g: _Group) -> None:
+    def second_point(self, g: PlanarGroup) -> None:
         """Its second basic point: the first hinged child's origin away from the first,
         else its first site, else its centre of mass (module docstring)."""
         m = self.m
@@ -198,7 +198,7 @@ class PlanarImporter:
             self.coordinate("z", g.second),
         ]
 
-    def inertia(self, g: _Group) -> tuple[float, np.ndarray, float]:
+    def inertia(self, g: PlanarGroup) -> tuple[float, np.ndarray, float]:
         """Mass, centre of mass (x, z) and moment of inertia about the y axis through it of
         a weld group at ``qpos0``."""
         m, d = self.m, self.d
@@ -215,7 +215,7 @@ class PlanarImporter:
         return mass, com, iy
 
     # -- the model file ---------------------------------------------------------------
-    def bodies(self, groups: list[_Group], data: dict[str, Any]) -> None:
+    def bodies(self, groups: list[PlanarGroup], data: dict[str, Any]) -> None:
         m, d = self.m, self.d
         for g in groups:
             mass, com, iy = self.inertia(g)
@@ -271,11 +271,11 @@ class PlanarImporter:
             ep = np.array([1.0, 0.0]) if p is None or not p.turns else _unit(p.second0 - p.origin0)
             g.theta0 = math.atan2(ep[0] * ex[1] - ep[1] * ex[0], ep @ ex)
 
-    def parent_element(self, g: _Group) -> str | None:
+    def parent_element(self, g: PlanarGroup) -> str | None:
         p = g.parent
         return p.element if p is not None and p.turns else None
 
-    def joints(self, groups: list[_Group], data: dict[str, Any]) -> None:
+    def joints(self, groups: list[PlanarGroup], data: dict[str, Any]) -> None:
         m = self.m
         no_spring = disabled(self.mujoco, m, "SPRING")
         no_damper = disabled(self.mujoco, m, "DAMPER")
@@ -325,11 +325,11 @@ class PlanarImporter:
                     identifier(f"{jn}_armature", "armature", self.taken)
                 ] = {**pair, "inertia": float(m.dof_armature[dof])}
 
-    def _body_b(self, g: _Group) -> dict[str, str]:
+    def _body_b(self, g: PlanarGroup) -> dict[str, str]:
         b = self.parent_element(g)
         return {} if b is None else {"body_b": b}
 
-    def actuators(self, groups: list[_Group], data: dict[str, Any]) -> dict:
+    def actuators(self, groups: list[PlanarGroup], data: dict[str, Any]) -> dict:
         m = self.m
         owner = {}
         for g in groups:
@@ -359,16 +359,16 @@ class PlanarImporter:
         return ranges
 
     # -- the maps ---------------------------------------------------------------------
-    def maps(self, groups: list[_Group], model: Model) -> ImportMap:
+    def maps(self, groups: list[PlanarGroup], model: Model) -> ImportMap:
         m = self.m
         nq = int(m.nq)
         qpos = ca.SX.sym("qpos", nq)
         qvel = ca.SX.sym("qvel", nq)
         qpos0 = np.asarray(m.qpos0, dtype=float)
         pose: dict[int, tuple[ca.SX, ca.SX]] = {}  # group -> (anchor, rotation angle)
-        where: dict[str, tuple[_Group, np.ndarray]] = {}  # point -> (group, position at qpos0)
+        where: dict[str, tuple[PlanarGroup, np.ndarray]] = {}  # point -> (group, position at qpos0)
 
-        def at(g: _Group, p0: np.ndarray) -> ca.SX:
+        def at(g: PlanarGroup, p0: np.ndarray) -> ca.SX:
             A, phi = pose[id(g)]
             r = p0 - g.origin0
             c, s = ca.cos(phi), ca.sin(phi)

@@ -51,7 +51,7 @@ from ..elements.joints_3d import perpendicular
 from .mjcf_common import EPS, ImportedMjcf, MjcfImportError, disabled, identifier, import_error
 from .spatial_map import TreeBody, TreeJoint, tree_map
 
-__all__ = ["SpatialImporter", "is_spatial"]
+__all__ = ["SpatialGroup", "SpatialImporter", "is_spatial"]
 
 
 def is_spatial(mujoco: Any, m: Any) -> bool:
@@ -73,12 +73,12 @@ def is_spatial(mujoco: Any, m: Any) -> bool:
 
 
 @dataclass(eq=False)
-class _Group:
+class SpatialGroup:
     """A weld group rooted at MuJoCo body ``root``; its frame at ``qpos0`` (world)."""
 
     root: int
     bodies: list[int]
-    parent: _Group | None
+    parent: SpatialGroup | None
     name: str
     index: int
     joint: int | None = None  # the MuJoCo joint of the root body
@@ -90,7 +90,7 @@ class _Group:
     local: list[np.ndarray] = field(default_factory=list)  # their local positions
     local_points: dict[str, list[float]] = field(default_factory=dict)
     keys: set[str] = field(default_factory=lambda: {"C"})
-    shared_child: _Group | None = None  # the child whose origin is P1
+    shared_child: SpatialGroup | None = None  # the child whose origin is P1
 
     def to_local(self, p: Any) -> np.ndarray:
         return self.R0.T @ (np.asarray(p, dtype=float) - self.o0)
@@ -120,7 +120,7 @@ class SpatialImporter:
         return import_error(self.path, message)
 
     # -- the tree -----------------------------------------------------------------------
-    def groups(self) -> list[_Group]:
+    def groups(self) -> list[SpatialGroup]:
         m, mj, d = self.m, self.mujoco, self.d
         kinds = {
             int(mj.mjtJoint.mjJNT_HINGE): "hinge",
@@ -128,8 +128,8 @@ class SpatialImporter:
             int(mj.mjtJoint.mjJNT_FREE): "free",
             int(mj.mjtJoint.mjJNT_SLIDE): "slide",
         }
-        by_root: dict[int, _Group] = {}
-        out: list[_Group] = []
+        by_root: dict[int, SpatialGroup] = {}
+        out: list[SpatialGroup] = []
         for b in range(1, m.nbody):
             w = int(m.body_weldid[b])
             if w == 0:
@@ -139,7 +139,7 @@ class SpatialImporter:
                 continue
             pw = int(m.body_weldid[m.body_parentid[w]])
             name = identifier(self.name("body", w), "body", self.taken)
-            g = _Group(w, [b], by_root.get(pw), name, len(out))
+            g = SpatialGroup(w, [b], by_root.get(pw), name, len(out))
             g.R0 = np.asarray(d.xmat[w], dtype=float).reshape(3, 3).copy()
             g.o0 = np.asarray(d.xpos[w], dtype=float).copy()
             nj = int(m.body_jntnum[w])
@@ -165,7 +165,7 @@ class SpatialImporter:
             out.append(g)
         return out
 
-    def _jpos(self, g: _Group) -> np.ndarray:
+    def _jpos(self, g: SpatialGroup) -> np.ndarray:
         return np.asarray(self.m.jnt_pos[g.joint], dtype=float)
 
     def coordinate(self, prefix: str, point: str) -> str:
@@ -177,7 +177,7 @@ class SpatialImporter:
         self.points[name] = [self.coordinate(a, name) for a in ("x", "y", "z")]
         return name
 
-    def place(self, groups: list[_Group]) -> None:
+    def place(self, groups: list[SpatialGroup]) -> None:
         """The basic points of every body (module docstring)."""
         for g in groups:
             self.body_points[self.name("body", g.root)] = g.name
@@ -210,7 +210,7 @@ class SpatialImporter:
             g.points = [g.name, p1, p2]
             g.local = [np.zeros(3), x1, x2]
 
-    def second_point(self, g: _Group) -> tuple[str, np.ndarray]:
+    def second_point(self, g: SpatialGroup) -> tuple[str, np.ndarray]:
         """``P1`` of a body with no child at its origin to share: its first site away from
         its origin (a point named after the site), else its centre of mass (``<body>_com``),
         else a point ``<body>_1`` on its local x axis (module docstring)."""
@@ -228,7 +228,7 @@ class SpatialImporter:
         x = np.array([self.size(g), 0.0, 0.0])
         return self.own_point(identifier(f"{g.name}_1", "p", self.taken)), x
 
-    def size(self, g: _Group) -> float:
+    def size(self, g: SpatialGroup) -> float:
         """A length of the body (m): its farthest centre of mass, site or welded body from
         its origin, 0.1 m if all are at it."""
         m, d = self.m, self.d
@@ -242,7 +242,7 @@ class SpatialImporter:
         size = max(far, default=0.0)
         return float(size) if size > 1e-6 else 0.1
 
-    def inertia(self, g: _Group) -> tuple[float, np.ndarray, np.ndarray]:
+    def inertia(self, g: SpatialGroup) -> tuple[float, np.ndarray, np.ndarray]:
         """Mass, centre of mass and inertia tensor about it, in the group's local frame."""
         m, d = self.m, self.d
         mass = sum(float(m.body_mass[b]) for b in g.bodies)
@@ -262,12 +262,12 @@ class SpatialImporter:
         return mass, g.to_local(com), local
 
     # -- the model file -----------------------------------------------------------------
-    def local_point(self, g: _Group, name: str, world: Any) -> str:
+    def local_point(self, g: SpatialGroup, name: str, world: Any) -> str:
         key = identifier(name, "p", g.keys)
         g.local_points[key] = [float(x) for x in g.to_local(world)]
         return f"{g.element}.{key}"
 
-    def bodies(self, groups: list[_Group]) -> None:
+    def bodies(self, groups: list[SpatialGroup]) -> None:
         m, d = self.m, self.d
         for g in groups:
             g.element = identifier(f"{g.name}_body", "body", self.taken)
@@ -311,7 +311,7 @@ class SpatialImporter:
                 self.points[key] = [float(x) for x in d.site_xpos[s]]
                 self.site_points[sn] = key
 
-    def joint(self, g: _Group) -> None:
+    def joint(self, g: SpatialGroup) -> None:
         """The joint element of ``g`` on its parent (module docstring)."""
         m = self.m
         j = int(g.joint)  # type: ignore[arg-type]
@@ -380,7 +380,7 @@ class SpatialImporter:
                 raise self.fail(f"ball joint {jn!r} has {', '.join(what)}; not supported")
         self.data.setdefault("constraints", {})[name] = entry
 
-    def hinge_extras(self, g: _Group, j: int, jn: str, pair: dict[str, str]) -> None:
+    def hinge_extras(self, g: SpatialGroup, j: int, jn: str, pair: dict[str, str]) -> None:
         m = self.m
         dof = int(m.jnt_dofadr[j])
         k = 0.0 if disabled(self.mujoco, m, "SPRING") else float(m.jnt_stiffness[j])
@@ -405,7 +405,7 @@ class SpatialImporter:
                 identifier(f"{jn}_armature", "armature", self.taken)
             ] = {**pair, "inertia": float(m.dof_armature[dof])}
 
-    def actuators(self, groups: list[_Group]) -> dict[str, tuple[float, float]]:
+    def actuators(self, groups: list[SpatialGroup]) -> dict[str, tuple[float, float]]:
         m = self.m
         owner = {g.joint: g for g in groups}
         ranges: dict[str, tuple[float, float]] = {}
@@ -437,7 +437,7 @@ class SpatialImporter:
                 )
         return ranges
 
-    def tree(self, groups: list[_Group], model: Any) -> list[TreeBody]:
+    def tree(self, groups: list[SpatialGroup], model: Any) -> list[TreeBody]:
         m = self.m
         by_name = {b.name: b for b in model.bodies}
         out = []
