@@ -41,6 +41,7 @@ import casadi as ca
 import numpy as np
 
 from .._core.errors import ModelError
+from ..elements.joints_3d import perpendicular
 from ..model import Model
 from .import_map import ImportMap
 
@@ -143,13 +144,6 @@ def _axis_angle(axis: tuple[float, ...], angle: ca.SX) -> ca.SX:
 
 def _np_skew(a: np.ndarray) -> np.ndarray:
     return np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]], dtype=float)
-
-
-def _perpendicular(axis: tuple[float, ...]) -> np.ndarray:
-    a = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
-    e = np.eye(3)[int(np.argmin(np.abs(a)))]
-    p = e - (e @ a) * a
-    return p / np.linalg.norm(p)
 
 
 def _element_pose(kin: Any, el: Any) -> tuple[ca.SX, ca.SX]:
@@ -280,7 +274,7 @@ def tree_map(
             for k, x in enumerate(ca.vertsplit(_vee(ca.mtimes(Rj.T, Rjd)))):
                 vel[j.vadr + k] = x
             continue
-        e = ca.DM(list(_perpendicular(j.axis)))
+        e = ca.DM(list(perpendicular(j.axis)))
         w = ca.mtimes(R, ca.DM(list(j.axis)))
         ei, ep = ca.mtimes(R, e), ca.mtimes(R0, e)
         theta = ca.atan2(ca.dot(w, ca.cross(ep, ei)), ca.dot(ep, ei))
