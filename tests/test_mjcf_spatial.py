@@ -381,3 +381,18 @@ def test_closed_loop_the_furuta_arm_tracks_alike_on_mujoco_and_on_the_baumgarte_
         f"swing up to {np.abs(swing).max():.3f} rad; zero dynamics {zd.classification} "
         f"{np.round(zd.eigenvalues, 4)}"
     )
+
+
+def test_the_generated_spatial_maps_run_in_the_mujoco_c_loop(tmp_path):
+    """The spatial import's maps (and the export's of a spatial tree) are CasADi functions:
+    the whole closed loop with MuJoCo on the file runs in C, as the Python loop does."""
+    _, on_file = furuta_scenarios(tmp_path)
+    s = load_scenario(on_file)
+    in_c = s.replace(backend="compiled").run()
+    in_python = s.replace(backend="vm").run()
+    assert in_c.info.plant["loop"].startswith("C:"), in_c.info.plant["loop"]
+    assert in_python.info.plant["loop"].startswith("Python:")
+    np.testing.assert_allclose(in_c.q, in_python.q, rtol=0, atol=1e-12)
+    # the export of the imported model: its tree map has a generated form too
+    to_mj, to_nat = MujocoPlant(s.model).coordinates.functions()
+    assert (to_mj.n_out(), to_nat.n_out()) == (3, 2)

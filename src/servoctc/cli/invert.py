@@ -8,12 +8,22 @@ from typing import Annotated
 
 import typer
 
-from ._app import app, positive_or_none, resolve_scenario
+from ._app import (
+    ScenarioArgument,
+    SetOption,
+    StepOption,
+    TFinalOption,
+    app,
+    check_out_folder,
+    positive_or_none,
+    resolve_scenario,
+)
 
 
 class Method(StrEnum):
     stable = "stable"
     forward = "forward"
+    optimal = "optimal"
 
 
 @app.command()
@@ -22,36 +32,17 @@ def invert(
         Path,
         typer.Option("--out", help="Output folder (feedforward.csv, feedforward.json)."),
     ],
-    scenario_path: Annotated[
-        Path | None,
-        typer.Argument(
-            metavar="SCENARIO", help="Scenario file (default: paper).", show_default=False
-        ),
-    ] = None,
-    dt: Annotated[
-        float | None,
-        typer.Option(
-            "--dt",
-            callback=positive_or_none,
-            help="Step h, s. Default: the scenario's.",
-            show_default=False,
-        ),
-    ] = None,
-    t_final: Annotated[
-        float | None,
-        typer.Option(
-            "--t-final",
-            callback=positive_or_none,
-            help="Horizon, s (a whole number of steps). Default: the scenario's.",
-            show_default=False,
-        ),
-    ] = None,
+    scenario_path: ScenarioArgument = None,
+    set_: SetOption = None,
+    dt: StepOption = None,
+    t_final: TFinalOption = None,
     method: Annotated[
         Method,
         typer.Option(
             "--method",
             help="stable: the horizon solve (unstable internal modes end at rest at "
-            "t_final: pre-actuation); forward: the paper's step forward in time, zero gains.",
+            "t_final: pre-actuation); forward: the paper's step forward in time, zero gains; "
+            "optimal: the servo-constraints relaxed to least squares, rest at both ends.",
         ),
     ] = Method.stable,
     tol: Annotated[
@@ -69,6 +60,24 @@ def invert(
             "--max-iter", min=1, help="Newton iterations (default 50).", show_default=False
         ),
     ] = None,
+    input_weight: Annotated[
+        float | None,
+        typer.Option(
+            "--input-weight",
+            callback=positive_or_none,
+            help="optimal: the least-squares weight on every input, 1/unit^2 (default 1e-12).",
+            show_default=False,
+        ),
+    ] = None,
+    output_weight: Annotated[
+        float | None,
+        typer.Option(
+            "--output-weight",
+            callback=positive_or_none,
+            help="optimal: the weight on every output's error, 1/unit^2 (default 1).",
+            show_default=False,
+        ),
+    ] = None,
     quiet: Annotated[
         bool, typer.Option("--quiet", "-q", help="No summary (warnings are still printed).")
     ] = False,
@@ -79,15 +88,17 @@ def invert(
     A failure to converge exits with code 1 and leaves --out as it was."""
     from ..inversion import InversionOptions
     from ..inversion import invert as run_inversion  # the API, loaded by the command only
-    from ..output.atomic import check_target
     from ..output.feedforward import FEEDFORWARD_JSON, write_feedforward
 
-    if out.exists() and not out.is_dir():
-        raise typer.BadParameter(f"{str(out)!r} is a file; expected a folder", param_hint="'--out'")
-    check_target(out, FEEDFORWARD_JSON)  # refused before the solve, not after it
-    given = {"tol": tol, "max_iter": max_iter}
+    check_out_folder(out, FEEDFORWARD_JSON)
+    given = {
+        "tol": tol,
+        "max_iter": max_iter,
+        "input_weight": input_weight,
+        "output_weight": output_weight,
+    }
     opts = InversionOptions(**{k: val for k, val in given.items() if val is not None})
-    scenario = resolve_scenario(scenario_path)
+    scenario = resolve_scenario(scenario_path, set_ or [])
     res = run_inversion(scenario, method.value, h=dt, t_final=t_final, options=opts)
     for w in res.warnings:
         typer.echo(f"warning: {w}", err=True)

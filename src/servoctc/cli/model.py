@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
-from ._app import app
+from ._app import app, parse_assignments
 
 if TYPE_CHECKING:
     import numpy as np
@@ -27,18 +27,18 @@ app.add_typer(model_app, name="model")
 
 
 def _overrides(items: list[str]) -> dict[str, float] | None:
-    out: dict[str, float] = {}
-    for item in items:
-        name, eq, value = item.partition("=")
-        try:
-            if not eq or not name.strip():
-                raise ValueError
-            out[name.strip()] = float(value)
-        except ValueError:
-            raise typer.BadParameter(
-                f"{item!r} is invalid; expected NAME=NUMBER, e.g. m_load=8", param_hint="'--set'"
-            ) from None
-    return out or None
+    return parse_assignments(items, "--set", "NAME", "m_load=8", value="NUMBER") or None
+
+
+#: ``--set NAME=VALUE``: a [parameters] entry of the model file overridden
+ParameterOption = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--set",
+        metavar="NAME=VALUE",
+        help="Override a [parameters] entry of the file (repeatable).",
+    ),
+]
 
 
 def _read(source: str, parameters: dict[str, float] | None = None):
@@ -132,6 +132,18 @@ def _constraint_lines(md: Model, q: np.ndarray) -> list[str]:
     return lines
 
 
+def _outputs_text(md: Model, q: np.ndarray) -> str:
+    """``name = g(q)`` per output; a velocity-level output's value at rest and its angle."""
+    levels = md.output_levels
+    rest = md.servo(q, 0.0 * q) if any(levels) else md.g(q)
+    return ", ".join(
+        f"{o.name} = {r:.6g} at rest (a rate, J(q) qdot; its angle {x:.6g})"
+        if lv
+        else f"{o.name} = {x:.6g}"
+        for o, x, r, lv in zip(md.outputs, md.g(q), rest, levels, strict=True)
+    )
+
+
 def _servo_lines(md: Model, q: np.ndarray, chk: StructuralCheck) -> list[str]:
     """Inputs, H(q), the servo-constraint outputs, the counts and the structural check."""
     coords = list(md.coordinates)
@@ -141,8 +153,7 @@ def _servo_lines(md: Model, q: np.ndarray, chk: StructuralCheck) -> list[str]:
         "H(q) at the reference pose:",
         _matrix(md.H(q), coords, md.input_names),
         "",
-        "servo-constraint outputs g(q): "
-        + ", ".join(f"{o.name} = {x:.6g}" for o, x in zip(md.outputs, md.g(q), strict=True)),
+        "servo-constraint outputs g(q): " + _outputs_text(md, q),
         "",
         f"counts: {chk.n} coordinates, {chk.m} geometric constraints "
         f"({chk.constraint_rank} independent at the pose), DoF = {chk.dof}, "
@@ -168,14 +179,7 @@ def show(
         str, typer.Argument(metavar="MODEL", help="A model file (.toml) or a built-in model name.")
     ],
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON instead of text.")] = False,
-    set_: Annotated[
-        list[str] | None,
-        typer.Option(
-            "--set",
-            metavar="NAME=VALUE",
-            help="Override a [parameters] entry of the file (repeatable).",
-        ),
-    ] = None,
+    set_: ParameterOption = None,
 ) -> None:
     """Coordinates, M, constraints, H(q) at the reference pose, counts and the structural
     check of the servo-constraint method."""
@@ -205,14 +209,7 @@ def export(
         Path,
         typer.Option("--mjcf", metavar="OUT.xml", help="Write the model as MuJoCo MJCF here."),
     ],
-    set_: Annotated[
-        list[str] | None,
-        typer.Option(
-            "--set",
-            metavar="NAME=VALUE",
-            help="Override a [parameters] entry of the file (repeatable).",
-        ),
-    ] = None,
+    set_: ParameterOption = None,
 ) -> None:
     """Write the model as MJCF for MuJoCo (point masses and planar bodies with slide and
     hinge joints, spatial bodies with free joints or on the hinge and ball joints of their

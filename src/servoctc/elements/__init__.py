@@ -18,8 +18,12 @@ from .rigid_body_3d import RigidBody3D
 # isort: split
 # after the bodies: the joints' registration (and so the order of known types in
 # messages) follows theirs
-from .joints import JointAngle, JointArmature, JointSpringDamper, JointTorque
+from .joints import JointAngle, JointAngleRate, JointArmature, JointSpringDamper, JointTorque
 from .joints_3d import BallJoint3D, RevoluteJoint3D
+
+# isort: split
+# last: a newer constraint type registers after the older ones (file tags, messages)
+from .coincidence import PointCoincidence
 
 __all__ = [
     "ActuatorElement",
@@ -36,6 +40,7 @@ __all__ = [
     "Gravity",
     "InertialElement",
     "JointAngle",
+    "JointAngleRate",
     "JointArmature",
     "JointSpringDamper",
     "JointTorque",
@@ -45,6 +50,7 @@ __all__ = [
     "NaturalConstraints3D",
     "OutputElement",
     "Point",
+    "PointCoincidence",
     "PointMass",
     "RevoluteJoint3D",
     "RigidBody2D",

@@ -14,15 +14,15 @@ import numpy as np
 
 from .._core.fastcall import FastFunction, densified
 
-__all__ = ["ImportMap"]
+__all__ = ["BoundFunction", "ImportMap"]
 
 
-class _Bound:
+class BoundFunction:
     """A CasADi function evaluated into and from fixed arrays (``Function.buffer()`` bound
     once: no allocation per call); ``ins``, ``outs``: contiguous float arrays, kept alive
-    here (MuJoCo's ``qpos``, ``qvel`` among them)."""
+    here (MuJoCo's ``qpos``, ``qvel`` among them); :meth:`trigger` evaluates."""
 
-    def __init__(self, f: ca.Function, ins: list[np.ndarray], outs: list[np.ndarray]) -> None:
+    def __init__(self, f: Any, ins: list[np.ndarray], outs: list[np.ndarray]) -> None:
         self.function = densified(f)
         self.arrays = (ins, outs)
         self.buf, self.trigger = self.function.buffer()
@@ -74,9 +74,13 @@ class ImportMap:
         with no allocation)."""
         arrays = tuple(np.zeros(k) for k in (self.n, self.n, self.nq, self.n, self.n))
         q, qd, near, qo, qdo = arrays
-        to_mj = _Bound(self.mujoco, [q, qd, near], [qpos, qvel])
-        to_nat = _Bound(self.natural, [qpos, qvel], [qo, qdo])
+        to_mj = BoundFunction(self.mujoco, [q, qd, near], [qpos, qvel])
+        to_nat = BoundFunction(self.natural, [qpos, qvel], [qo, qdo])
         return to_mj, to_nat, arrays
+
+    def functions(self) -> tuple[ca.Function, ca.Function]:
+        """The maps as CasADi functions, ``(mujoco, natural)`` (the MuJoCo plant's C loop)."""
+        return self.mujoco, self.natural
 
     # the CoordinateMap interface of MujocoPlant
     from_mujoco = to_natural

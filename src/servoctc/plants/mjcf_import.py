@@ -46,12 +46,13 @@ relative angle of the bodies' x-bar axes (:mod:`servoctc.elements.joints`) and `
 its value at MuJoCo's ``qpos0``.
 
 What cannot be represented exactly is refused by name, in one line
-(:class:`MjcfImportError`, exit code 2): equality constraints, contacts that can happen
-(contact and constraint flags on, and two geoms of different bodies whose ``contype`` and
-``conaffinity`` match, or an explicit contact pair), actuators other than motors
-(position and velocity servos, actuator dynamics) or not on a joint, tendons, a slide on a
-body that is not a root (planar) or in a spatial tree,
-a hinge away from its body's origin, a branch (a second hinged child away from both basic
+(:class:`MjcfImportError`, exit code 2): equality constraints other than a ``connect``
+between two bodies of a planar tree (which closes a loop: :mod:`.mjcf_equality`), contacts
+that can happen (contact and constraint flags on, and two geoms of different bodies whose
+``contype`` and ``conaffinity`` match, or an explicit contact pair), actuators other than
+motors (position and velocity servos, actuator dynamics) or not on a joint, tendons, a
+slide on a body that is not a root (planar) or in a spatial tree, a hinge away from its
+body's origin (planar), a branch (planar: a second hinged child away from both basic
 points of its parent), friction loss, fluid forces, gravity compensation, an armature
 between two turning bodies. A limited joint is warned about: servoctc does not model joint
 limits (MuJoCo applies them where the motion reaches them).
@@ -76,8 +77,9 @@ from .._core.errors import ConfigError
 from ..model import Model
 from .import_map import ImportMap
 from .mjcf_common import ImportedMjcf, MjcfImportError, disabled, import_error
+from .mjcf_equality import check_equalities, is_spatial
 from .mjcf_planar import PlanarImporter
-from .mjcf_spatial import SpatialImporter, is_spatial
+from .mjcf_spatial import SpatialImporter
 from .mujoco_plant import MujocoPlant, import_mujoco
 
 __all__ = ["ImportMap", "ImportedMjcf", "MjcfImportError", "MujocoFilePlant", "from_mjcf"]
@@ -96,16 +98,10 @@ def _compile(path: Path) -> tuple[Any, Any, str]:
     return mujoco, m, str(spec.modelname or "")
 
 
-def _check_unsupported(path: Path, mujoco: Any, m: Any, name: Any) -> None:
-    """Refuse by name what the planar import cannot represent exactly (module docstring)."""
-    if m.neq:
-        kinds = {int(mujoco.mjtEq.mjEQ_CONNECT): "connect", int(mujoco.mjtEq.mjEQ_WELD): "weld"}
-        k = int(m.eq_type[0])
-        raise import_error(
-            path,
-            f"equality constraint {name('equality', 0)!r} ({kinds.get(k, 'joint/tendon')}) is "
-            "not supported (the import maps kinematic trees)",
-        )
+def _check_unsupported(path: Path, mujoco: Any, m: Any, name: Any, spatial: bool) -> None:
+    """Refuse by name what the import cannot represent exactly (module docstring)."""
+    fail = lambda msg: import_error(path, msg)  # noqa: E731
+    check_equalities(mujoco, m, name, fail, spatial=spatial)  # mjcf_equality
     if m.ntendon:
         raise import_error(path, f"tendon {name('tendon', 0)!r} is not supported")
     contacts_on = not (disabled(mujoco, m, "CONSTRAINT") or disabled(mujoco, m, "CONTACT"))
@@ -180,8 +176,9 @@ def from_mjcf(path: str | Path) -> ImportedMjcf:
     def name(kind: str, k: int) -> str:
         return mujoco.mj_id2name(m, obj[kind], k) or f"{kind} #{k}"
 
-    _check_unsupported(path, mujoco, m, name)
-    if is_spatial(mujoco, m):
+    spatial = is_spatial(mujoco, m)
+    _check_unsupported(path, mujoco, m, name, spatial)
+    if spatial:
         return SpatialImporter(path, mujoco, m, name).build(model_name)
     return PlanarImporter(path, mujoco, m, name).build(model_name)
 
@@ -232,6 +229,7 @@ class MujocoFilePlant(MujocoPlant):
         self._to_mj, self._to_nat, arrays = self.coordinates.bind(d.qpos, d.qvel)
         self._q, self._qd, self._last, self._qo, self._qdo = arrays
         self._last[:] = self.mj_model.qpos0
+        self._near = self._last  # the C loop unwraps next to it too
 
     def step(self, q: Any, qdot: Any, u: Any, h: float) -> tuple[np.ndarray, np.ndarray]:
         from .._core.errors import SimulationError

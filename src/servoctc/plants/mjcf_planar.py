@@ -14,6 +14,7 @@ import numpy as np
 from ..model import Model
 from .import_map import ImportMap
 from .mjcf_common import EPS, ImportedMjcf, MjcfImportError, disabled, identifier, import_error
+from .mjcf_equality import connect_constraints
 
 __all__ = ["PlanarGroup", "PlanarImporter"]
 
@@ -459,6 +460,7 @@ class PlanarImporter:
         self.bodies(groups, data)
         self.joints(groups, data)
         ranges = self.actuators(groups, data)
+        connect_constraints(self, data, identifier)  # loops closed by connects (mjcf_equality)
         for s in range(m.nsite):  # sites welded to the world
             sn = self.name("site", s)
             if int(m.body_weldid[m.site_bodyid[s]]) == 0 and sn not in self.site_points:
@@ -485,6 +487,7 @@ class PlanarImporter:
             "coordinate_inertias",
             "actuators",
             "forces",
+            "constraints",
         ):
             if key in data:
                 ordered[key] = data[key]

@@ -339,6 +339,16 @@ class TreeMap:
     def to_mujoco(self, q: Any, qdot: Any) -> tuple[np.ndarray, np.ndarray]:
         return self.map.to_mujoco(q, qdot)
 
+    def functions(self) -> tuple[ca.Function, ca.Function]:
+        """The maps as CasADi functions for the MuJoCo plant's bound step and C loop:
+        ``to_mujoco(q, qdot, near) -> (qpos, qvel, ok)`` (``ok`` = 1: the generated map
+        takes every state) and ``to_natural(qpos, qvel) -> (q, qdot)``."""
+        f = self.map.mujoco
+        args = f.sx_in()
+        qpos, qvel = f.call(args)
+        to_mj = ca.Function("to_mujoco", args, [qpos, qvel, ca.SX(1.0)])
+        return to_mj, self.map.natural
+
     def from_mujoco(self, qpos: Any, qvel: Any) -> tuple[np.ndarray, np.ndarray]:
         return self.map.to_natural(qpos, qvel)
 
