@@ -343,3 +343,15 @@ def test_a_spatial_tree_is_checked_drawn_animated_and_reported(tmp_path):
     assert {(k["name"], k["a"], k["b"]) for k in scene.links} == rods
     info = write_report(res, tmp_path / "report.html")
     assert (tmp_path / "report.html").stat().st_size > 1000 and info is not None
+
+
+def test_the_joint_angle_rate_of_a_spatial_hinge_is_mujocos():
+    """JointAngleRate (a velocity-level output) about a RevoluteJoint3D: MuJoCo's qvel of
+    the exported hinge."""
+    from servoctc.elements import JointAngleRate
+
+    md = tree_model(outputs=(JointAngleRate("w", "pend", "arm"),))
+    assert md.rate_outputs == ("w",)
+    for m, _, qvel, q, qd in _states(md, 5):
+        j = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "swing")
+        assert float(md.servo(q, qd)[0]) == pytest.approx(qvel[m.jnt_dofadr[j]], abs=1e-12)
