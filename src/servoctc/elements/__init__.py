@@ -19,6 +19,7 @@ from .rigid_body_3d import RigidBody3D
 # after the bodies: the joints' registration (and so the order of known types in
 # messages) follows theirs
 from .joints import JointAngle, JointAngleRate, JointArmature, JointSpringDamper, JointTorque
+from .joints_3d import BallJoint3D, RevoluteJoint3D
 
 # isort: split
 # last: a newer constraint type registers after the older ones (file tags, messages)
@@ -26,6 +27,7 @@ from .coincidence import PointCoincidence
 
 __all__ = [
     "ActuatorElement",
+    "BallJoint3D",
     "BodyAxisComponent",
     "BodyYaw",
     "Cable",
@@ -50,6 +52,7 @@ __all__ = [
     "Point",
     "PointCoincidence",
     "PointMass",
+    "RevoluteJoint3D",
     "RigidBody2D",
     "RigidBody3D",
     "RigidDistance",

@@ -40,6 +40,19 @@ is the child body's rotation in its parent's frame.
 Each element exports itself to MJCF (:mod:`servoctc.plants.mjcf`) as an attribute or a
 motor of the hinge of ``body_a``, which must be hinged on ``body_b`` (or, for the ground,
 on the world or on a body that only translates).
+
+**Spatial models.** Between two :class:`~servoctc.elements.RigidBody3D` (or one and the
+ground) the same four elements act about the axis of the revolute joint of ``body_a`` on
+``body_b``, a :class:`~servoctc.elements.RevoluteJoint3D` of the model
+(:mod:`servoctc.elements.joints_3d`, which draws the angle): ``theta`` is its angle,
+right-handed about the joint axis ``w``, zero where the two bodies' reference vectors
+agree, and the torque, the spring-damper and the column of ``H`` follow from it as above
+(a couple ``tau w`` does the work ``tau d theta``). The armature of a joint to the ground:
+the reference vector ``e = R_a reference_a`` of ``body_a`` is normal to the fixed axis and
+``e_dot = theta_dot w x e``, so ``T = J |e_dot|^2 / 2`` exactly and ``M += J (de/dq)^T
+(de/dq)``, constant (``e`` is linear in ``q``); between two moving bodies it is refused
+as in the plane. The MJCF export writes them on the hinge of the child body
+(``qpos = theta``).
 """
 
 from __future__ import annotations
@@ -55,6 +68,7 @@ from .._core import validate as v
 from .._core.errors import ModelError
 from .base import ActuatorElement, InertialElement, Kinematics, OutputElement
 from .forces import ForceElement
+from .joints_3d import spatial_joint
 from .outputs import BodyYaw  # noqa: F401 - the older output types register first (file tags)
 from .schema import FileContext, FileEntry, Number
 
@@ -84,7 +98,11 @@ def joint_angle(
     kin: Kinematics, owner: str, body_a: str, body_b: str | None, offset: float = 0.0
 ) -> ca.SX:
     """The relative angle (rad, 1 x 1 SX) of ``body_a`` from ``body_b`` (None: the ground)
-    less ``offset``, wrapped to ``(-pi, pi]`` (the module docstring)."""
+    less ``offset``, wrapped to ``(-pi, pi]`` (the module docstring); in a spatial model
+    the angle about the axis of their revolute joint
+    (:meth:`~servoctc.elements.RevoluteJoint3D.angle`)."""
+    if kin.dim == 3:
+        return spatial_joint(kin, owner, body_a, body_b).angle(kin, offset)
     ea = _axis(kin, owner, body_a)
     eb = ca.DM([1.0, 0.0]) if body_b is None else _axis(kin, owner, body_b)
     s = eb[0] * ea[1] - eb[1] * ea[0]
@@ -110,14 +128,17 @@ def _describe(el: Any, kind: str, **extra: Any) -> dict:
 
 class JointEntry(FileEntry):
     """The keys every joint entry has: ``body_a`` (the child), ``body_b`` (the parent;
-    absent: the ground)."""
+    absent: the ground); planar bodies, or spatial ones joined by a ``revolute_joint``."""
 
     body_a: str
     body_b: str | None = None
 
     def joint_bodies(self, ctx: FileContext) -> tuple[str, str | None]:
-        if len(ctx.axes) != 2:
-            raise ctx.fail(f"a joint element needs a planar model, the model has {list(ctx.axes)}")
+        if len(ctx.axes) != 2 and tuple(ctx.axes) != ("x", "y", "z"):
+            raise ctx.fail(
+                "a joint element needs a planar model or axes ['x', 'y', 'z'], the model has "
+                f"{list(ctx.axes)}"
+            )
         ctx.body("body_a", self.body_a)
         if self.body_b is not None:
             ctx.body("body_b", self.body_b)
@@ -286,8 +307,10 @@ class JointArmature(InertialElement):
     """A rotor of inertia ``inertia`` (kg m^2) turning with the joint of ``body_a`` to the
     ground (MuJoCo's ``armature``): ``T = inertia theta_dot^2 / 2``, the constant ``M +=
     (J / L^2) E^T [[1, -1], [-1, 1]] E`` on the body's basic points (module docstring), no
-    weight. ``body_b`` (a joint between two moving bodies) is refused when the model is
-    built: its ``theta_dot^2`` has no constant mass matrix in natural coordinates."""
+    weight (spatial: ``M += J (de/dq)^T (de/dq)``, ``e`` the reference vector of the
+    revolute joint of ``body_a`` to the ground). ``body_b`` (a joint between two moving
+    bodies) is refused when the model is built: its ``theta_dot^2`` has no constant mass
+    matrix in natural coordinates."""
 
     name: str
     body_a: str
@@ -302,6 +325,8 @@ class JointArmature(InertialElement):
 
     def _basic(self, kin: Kinematics) -> tuple[np.ndarray, float]:
         owner = f"JointArmature {self.name!r}"
+        if kin.dim == 3:
+            return self._spatial(kin, owner), 1.0
         _axis(kin, owner, self.body_a)  # a planar rigid body, or a ModelError
         if self.body_b is not None:
             raise ModelError(
@@ -313,6 +338,22 @@ class JointArmature(InertialElement):
         body = kin.bodies[self.body_a]
         E = kin.selection(body.first, body.second)
         return E[2:] - E[:2], float(body.length)
+
+    def _spatial(self, kin: Kinematics, owner: str) -> np.ndarray:
+        """``d e / d q`` (3 x n, constant) of the reference vector ``e = R_a reference_a``
+        of the joint to the ground: on a fixed axis ``w``, ``e`` is normal to it and
+        ``e_dot = omega x e`` with ``omega = theta_dot w``, so ``T = J theta_dot^2 / 2 =
+        J |e_dot|^2 / 2`` exactly (module docstring)."""
+        joint = spatial_joint(kin, owner, self.body_a, self.body_b)
+        if self.body_b is not None:
+            raise ModelError(
+                f"{owner}: an armature between two moving bodies ({self.body_a!r} on "
+                f"{self.body_b!r}) has a configuration-dependent mass matrix in natural "
+                "coordinates; only an armature on a joint to the ground (body_b=None) is "
+                "supported"
+            )
+        e = kin.bodies[self.body_a].direction(kin, joint.reference_a)
+        return kin.constant_matrix(ca.jacobian(e, kin.q))
 
     def mass_matrix(self, kin: Kinematics) -> np.ndarray:
         D, L = self._basic(kin)

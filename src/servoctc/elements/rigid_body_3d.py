@@ -229,6 +229,19 @@ class RigidBody3D(InertialElement):
             )
         return ca.mtimes(self.rotation(kin), ca.DM(d))
 
+    def local_position(self, ref: str) -> tuple[float, float, float] | None:
+        """The local position (m) of the point reference ``ref`` if it is a point of this
+        body (a basic point, ``"<name>.C"`` or ``"<name>.<local point>"``), else None."""
+        if ref in self.points:
+            return tuple(self.points_local[self.points.index(ref)])  # type: ignore[return-value]
+        body, _, key = ref.partition(".")
+        if body != self.name:
+            return None
+        if key == "C":
+            return tuple(self.com)  # type: ignore[return-value]
+        got = self.local_points.get(key)
+        return None if got is None else tuple(got)  # type: ignore[return-value]
+
     def orientation(self, kin: Kinematics) -> ca.SX:
         """``R`` flattened row by row (9 x 1): ``R_11, R_12, R_13, R_21, ...``."""
         return ca.reshape(self.rotation(kin).T, 9, 1)
@@ -324,10 +337,24 @@ class RigidBody3D(InertialElement):
     def mjcf_place(self, ctx: Any, *, root: bool) -> bool:
         """MJCF export: a root body on a free joint ``"<name>.free"`` whose frame is the
         local frame; its basic points and vector must be coordinates of its own (its six
-        constraints disappear into the body)."""
+        constraints disappear into the body). The child of a spatial joint
+        (:class:`~servoctc.elements.RevoluteJoint3D`, :class:`~servoctc.elements.BallJoint3D`)
+        is a body on that hinge or ball joint once its parent is placed
+        (:meth:`~servoctc.plants.mjcf_tree.BodyTree.spatial_child`)."""
         sites = dict(zip(self.points, self.points_local, strict=True))
         for key, xb in {"C": self.com, **self.local_points}.items():
             sites[f"{self.name}.{key}"] = xb
+        joint = ctx.tree_joint(self.name)
+        if joint is not None:  # a child on its hinge or ball joint, once its parent is placed
+            return bool(
+                ctx.spatial_child(
+                    f"RigidBody3D {self.name!r}",
+                    self,
+                    joint,
+                    mass=(self.mass, self.com, self.inertia_tensor),
+                    sites=sites,
+                )
+            )
         ctx.free_body(
             f"RigidBody3D {self.name!r}",
             self.name,
@@ -343,6 +370,13 @@ class RigidBody3D(InertialElement):
     def mjcf_root_cost(self, ctx: Any) -> int:
         """MJCF export: placed as a root in any case."""
         return 0
+
+    def mjcf_unplaceable(self) -> str:
+        """MJCF export: why the child of a spatial joint could not be placed."""
+        return (
+            f"RigidBody3D {self.name!r} cannot be placed: it is the child (body_a) of a "
+            "spatial joint whose parent is not an exported spatial body"
+        )
 
     class File(FileEntry):
         """``[spatial_bodies.NAME]``: ``points`` (three declared points), ``vector`` (three

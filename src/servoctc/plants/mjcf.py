@@ -13,7 +13,8 @@ nothing of this module):
   ``mjcf_place(ctx, root=...)`` (:mod:`servoctc.plants.mjcf_tree`: a point mass joins
   the body that carries its point, or hangs as a pendulum's bob, or is a root on slide
   joints; a planar rigid body hangs on a hinge at its first point, or is a root free in
-  the plane; a spatial rigid body is a root on a free joint);
+  the plane; a spatial rigid body is a root on a free joint, or the child of its spatial
+  joint's parent on a hinge or ball joint: spatial chains, offset hinges, branches);
 * a constraint that a body does not imply, and that did not become a hinge, checks itself
   with ``mjcf(ctx)`` (a distance is exact only inside one MuJoCo body; a
   :class:`~servoctc.elements.PointCoincidence` that closes a loop writes a ``connect``
@@ -236,12 +237,18 @@ class MjcfContext(BodyTree):
         for body in self.bodies:
             up = world if body.parent is None else elements[id(body.parent)]
             el = ET.SubElement(up, "body", name=body.name, pos=_fmt(body.pos))
+            if body.rot is not None:
+                el.set("quat", _fmt(quaternion(body.rot)))
             elements[id(body)] = el
             for name, kind, axis in body.joints:
                 extra = {k: repr(float(x)) for k, x in self.joint_attrib.get(name, {}).items()}
-                ET.SubElement(el, "joint", name=name, type=kind, axis=_fmt(axis), **extra)
+                at = {"pos": _fmt(body.joint_pos[name])} if name in body.joint_pos else {}
+                if kind != "ball":
+                    at["axis"] = _fmt(axis)
+                ET.SubElement(el, "joint", name=name, type=kind, **at, **extra)
             if body.free:
                 ET.SubElement(el, "freejoint", name=f"{body.name}.free")
+            if body.free or body.spatial:
                 m, c, tensor = _combine_spatial(body.masses)
                 full = tensor[[0, 1, 2, 0, 0, 1], [0, 1, 2, 1, 2, 2]]  # xx yy zz xy xz yz
                 ET.SubElement(el, "inertial", pos=_fmt(c), mass=repr(m), fullinertia=_fmt(full))
@@ -266,7 +273,7 @@ class MjcfContext(BodyTree):
             f"<!-- MJCF of servoctc model {md.name!r}, written by servoctc.plants.to_mjcf. "
             f"Coordinates: {', '.join(md.coordinates)}. -->\n"
         )
-        cmap = CoordinateMap(md.n, self.frames())
+        cmap = self.coordinate_map()
         missing = [c for c in md.coordinates if c not in self.owner]
         if missing:
             raise self.error(

@@ -48,6 +48,7 @@ from .._core.validate import integer
 from ..backends import MujocoLoopSpec
 from ..backends.compiled import CompilerError
 from ..model import Model
+from .import_map import BoundFunction
 from .mjcf import MjcfExport, to_mjcf
 
 __all__ = ["MUJOCO_EXTRA", "BoundFunction", "MujocoPlant", "import_mujoco", "mujoco_version"]
@@ -67,23 +68,6 @@ def import_mujoco(owner: str = "the MuJoCo plant") -> Any:
             f"install the extra: {MUJOCO_EXTRA}"
         ) from None
     return mujoco
-
-
-class BoundFunction:
-    """A CasADi function evaluated into and from fixed arrays (``Function.buffer()`` bound
-    once: no allocation per call); ``ins``, ``outs``: contiguous float arrays, kept alive
-    here (MuJoCo's ``qpos``, ``qvel`` among them); :meth:`trigger` evaluates."""
-
-    def __init__(self, f: Any, ins: list[np.ndarray], outs: list[np.ndarray]) -> None:
-        from .._core.fastcall import densified
-
-        self.function = densified(f)
-        self.arrays = (ins, outs)
-        self.buf, self.trigger = self.function.buffer()
-        for i, a in enumerate(ins):
-            self.buf.set_arg(i, memoryview(a))
-        for i, a in enumerate(outs):
-            self.buf.set_res(i, memoryview(a))
 
 
 _MJ_STEP: dict[str, tuple[int | None, str | None]] = {}
