@@ -203,7 +203,8 @@ def test_the_weights_from_a_scenario_file_and_back(tmp_path):
         ("inversion.tracking_v_weight=inf", r"inversion\.tracking_v_weight = inf is invalid; "
          r"expected a finite number"),
         ("inversion.tracking_qweight=1", r"inversion\.tracking_qweight: unknown key; expected "
-         r"one of method, tracking_q_weight, tracking_v_weight, tracking_r$"),
+         r"one of method, tracking_q_weight, tracking_v_weight, tracking_r, output_weight, "
+         r"input_weight$"),
     ],
 )  # fmt: skip
 def test_a_bad_weight_names_the_key_the_value_and_what_was_expected(override, message):

@@ -65,7 +65,8 @@ def invert(
         typer.Option(
             "--input-weight",
             callback=positive_or_none,
-            help="optimal: the least-squares weight on every input, 1/unit^2 (default 1e-12).",
+            help="optimal: the least-squares weight on every input, 1/unit^2 (default the "
+            "scenario's [inversion] input_weight, else 1e-12).",
             show_default=False,
         ),
     ] = None,
@@ -74,7 +75,8 @@ def invert(
         typer.Option(
             "--output-weight",
             callback=positive_or_none,
-            help="optimal: the weight on every output's error, 1/unit^2 (default 1).",
+            help="optimal: the weight on every output's error, 1/unit^2 (default the "
+            "scenario's [inversion] output_weight, else 1).",
             show_default=False,
         ),
     ] = None,
@@ -91,14 +93,22 @@ def invert(
     from ..output.feedforward import FEEDFORWARD_JSON, write_feedforward
 
     check_out_folder(out, FEEDFORWARD_JSON)
-    given = {
-        "tol": tol,
-        "max_iter": max_iter,
-        "input_weight": input_weight,
-        "output_weight": output_weight,
-    }
-    opts = InversionOptions(**{k: val for k, val in given.items() if val is not None})
+    for flag, val in (("--input-weight", input_weight), ("--output-weight", output_weight)):
+        if val is not None and method is not Method.optimal:
+            raise typer.BadParameter(
+                f"{val!r} with --method {method.value}: the weight is the optimal method's "
+                "cost; expected --method optimal",
+                param_hint=f"'{flag}'",
+            )
     scenario = resolve_scenario(scenario_path, set_ or [])
+    # the scenario's [inversion] output_weight, input_weight, overridden by those given
+    opts = InversionOptions.for_scenario(
+        scenario,
+        tol=tol,
+        max_iter=max_iter,
+        input_weight=input_weight,
+        output_weight=output_weight,
+    )
     res = run_inversion(scenario, method.value, h=dt, t_final=t_final, options=opts)
     for w in res.warnings:
         typer.echo(f"warning: {w}", err=True)

@@ -75,7 +75,10 @@ class InversionOptions:
         ``method="optimal"`` only: the weights ``W_y`` (1/output unit^2, on every output)
         and ``W_u`` (1/input unit^2, on every input) of its least-squares cost
         (:mod:`~servoctc.inversion.optimal`); the input weight is a regularisation, small
-        against the output weight (docs/inversion.md).
+        against the output weight (docs/inversion.md). A scenario's values (a scenario
+        file's ``[inversion]`` ``output_weight``, ``input_weight``;
+        ``Scenario.optimal_weights``) are those of :meth:`for_scenario`, which
+        :func:`invert` uses when it is given no options.
     """
 
     tol: float = 1e-10
@@ -98,6 +101,16 @@ class InversionOptions:
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
 
+    @classmethod
+    def for_scenario(cls, scenario: Scenario, **given: Any) -> InversionOptions:
+        """The options of ``scenario``: its optimal method's weights
+        (``scenario.optimal_weights``, a scenario file's ``[inversion]`` ``output_weight``,
+        ``input_weight``) and the defaults, each replaced by the value of ``given`` (the
+        keywords of the class; ``None`` values ignored: what ``servoctc invert``'s
+        options do)."""
+        given = {k: val for k, val in given.items() if val is not None}
+        return cls(**{**dict(scenario.optimal_weights), **given})
+
 
 def invert(
     scenario: Scenario,
@@ -115,10 +128,15 @@ def invert(
         Its model (square: as many outputs as inputs), reference, desired start ``qd0``
         (the guess of the rest pose of ``p(0)``; the forward method starts there, with
         ``yd0``), ``h`` and ``t_final``. Gains, plant and step solver are not used.
-    method : {"stable", "forward"}
+    method : {"stable", "forward", "optimal"}
     h, t_final : float, optional
         Override the scenario's step and horizon (s); ``t_final`` a whole number of steps.
     options : InversionOptions, optional
+        Default ``InversionOptions.for_scenario(scenario)``: the scenario's optimal
+        weights (its file's ``[inversion]`` ``output_weight``, ``input_weight``), else the
+        defaults. Options given are used as they are, the scenario's weights not looked
+        at: ``InversionOptions.for_scenario(scenario, tol=...)`` changes one option and
+        keeps them.
 
     Raises
     ------
@@ -130,7 +148,7 @@ def invert(
     """
     if method not in METHODS:
         raise ConfigError(f"invert: method={method!r} is invalid; expected one of {METHODS}")
-    opts = InversionOptions() if options is None else options
+    opts = InversionOptions.for_scenario(scenario) if options is None else options
     if not isinstance(opts, InversionOptions):
         raise ConfigError(
             f"invert: options={options!r} is invalid; expected servoctc.inversion."

@@ -163,7 +163,9 @@ def track(
     gains: TrackingGains | None = None,
 ) -> SimulationResult:
     """Run ``scenario`` in the two-degree-of-freedom loop (module docstring): ``ff``
-    (default ``invert(scenario)``) as feedforward, the time-varying LQR ``gains``
+    (default: ``invert(scenario, "optimal")``, with the scenario's weights
+    ``scenario.optimal_weights``, for ``inversion = "optimal"``, else ``invert(scenario)``)
+    as feedforward, the time-varying LQR ``gains``
     (default :func:`tracking_gains` with ``options``, by default ``scenario.tracking``)
     as feedback, on ``plant`` (default
     ``scenario.plant()``: the Baumgarte plant on the scenario's backend, or MuJoCo),

@@ -31,7 +31,8 @@ A scenario file holds everything :class:`~servoctc.scenario.Scenario` needs::
                                   # unilateral_cables (mujoco), baumgarte = { alpha, beta }
     [inversion]                   # method = "forward" (default) | "stable" | "optimal";
                                   # the LQR weights tracking_q_weight, tracking_v_weight,
-                                  # tracking_r (TrackingOptions)
+                                  # tracking_r (TrackingOptions); method = "optimal"
+                                  # only: output_weight, input_weight (InversionOptions)
     [input_limits]                # min_tension, max_abs/lower/upper = { input = N },
                                   # on_violation = "record" | "raise" (InputLimits)
     [plot_hints]                  # trace_point, phase_times, ceiling_z, motion_figure
@@ -547,6 +548,15 @@ def build_scenario(loaded: LoadedSpec, *, cache: bool = True) -> Scenario:
                 f"expected a MuJoCo model file; {mjcf!r} is none",
                 spec.plant.mjcf,
             )
+    inv = spec.inversion
+    for key, val in ({} if inv is None else inv.optimal_weights()).items():
+        if inv.method != "optimal":
+            errs.add(
+                ("inversion", key),
+                f'expected it only with method = "optimal" (the {inv.method} method has no '
+                "cost to weight)",
+                val,
+            )
     errs.raise_if_any()
     limits = _limits(spec.input_limits, model, errs)
     real = _real_loop(spec, model, errs)
@@ -577,6 +587,7 @@ def build_scenario(loaded: LoadedSpec, *, cache: bool = True) -> Scenario:
             solver=solver,
             inversion="forward" if spec.inversion is None else spec.inversion.method,
             tracking=_tracking(spec.inversion),
+            optimal_weights={} if spec.inversion is None else spec.inversion.optimal_weights(),
             sensor=real.get("sensor"),
             actuator_dynamics=real.get("actuator_dynamics"),
             disturbances=real.get("disturbances"),

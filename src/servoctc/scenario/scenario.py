@@ -39,12 +39,15 @@ from ..solvers import Newton
 from ..solvers.base import check_solver
 from ..trajectories import Reference
 
-__all__ = ["INVERSION_METHODS", "PLANT_KINDS", "Scenario"]
+__all__ = ["INVERSION_METHODS", "OPTIMAL_WEIGHTS", "PLANT_KINDS", "Scenario"]
 
 #: the plants a scenario can run: servoctc's Baumgarte plant, MuJoCo
 PLANT_KINDS = ("baumgarte", "mujoco")
 #: how a scenario's task is inverted (a scenario file's ``[inversion] method``)
 INVERSION_METHODS = ("forward", "stable", "optimal")
+
+#: the optimal method's weights a scenario carries (``InversionOptions``' keywords)
+OPTIMAL_WEIGHTS = ("output_weight", "input_weight")
 
 
 @dataclass(frozen=True, eq=False, repr=False)
@@ -100,6 +103,12 @@ class Scenario:
         The weights of that time-varying LQR (a scenario file's ``[inversion]``
         ``tracking_q_weight``, ``tracking_v_weight``, ``tracking_r``); default
         ``TrackingOptions()``. Unused by the forward method.
+    optimal_weights : dict, optional
+        The optimal method's weights of its least-squares cost given (a scenario file's
+        ``[inversion]`` ``output_weight``, ``input_weight``; the keywords of
+        :class:`~servoctc.inversion.InversionOptions`, which
+        :func:`~servoctc.inversion.invert` takes from here), each > 0; left out:
+        ``InversionOptions``' defaults. Only with ``inversion="optimal"``.
     parameters : dict
         Physical parameters of the model, recorded with the results.
     phases : tuple of float
@@ -149,6 +158,7 @@ class Scenario:
     actuator_dynamics: Any = None
     disturbances: Any = None
     tracking: Any = None
+    optimal_weights: Mapping[str, float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         md = self.model
@@ -237,6 +247,29 @@ class Scenario:
                 "servoctc.inversion.TrackingOptions (the weights of the stable method's LQR)"
             )
         object.__setattr__(self, "tracking", tracking)
+        object.__setattr__(self, "optimal_weights", self._checked_optimal_weights())
+
+    def _checked_optimal_weights(self) -> Mapping[str, float]:
+        """:attr:`optimal_weights` validated: known keys, numbers > 0, the optimal method."""
+        label = f"Scenario {self.name!r}"
+        given = self.optimal_weights
+        if not isinstance(given, Mapping) or set(given) - set(OPTIMAL_WEIGHTS):
+            raise ConfigError(
+                f"{label}: optimal_weights={given!r} is invalid; expected a mapping with "
+                f"the keys {', '.join(OPTIMAL_WEIGHTS)} (numbers > 0)"
+            )
+        weights = {
+            k: positive(label, f"optimal_weights.{k}", given[k], error=ConfigError)
+            for k in OPTIMAL_WEIGHTS
+            if k in given
+        }
+        if weights and self.inversion != "optimal":
+            raise ConfigError(
+                f"{label}: optimal_weights={weights!r} with inversion={self.inversion!r}: "
+                'the weights are the optimal method\'s cost; expected inversion="optimal" '
+                "(the other methods have no cost to weight)"
+            )
+        return MappingProxyType(weights)
 
     def replace(self, **changes: Any) -> Scenario:
         """A copy with some fields changed (validated like a new scenario)."""
@@ -314,16 +347,23 @@ class Scenario:
         )
 
     def _records_inversion(self) -> bool:
-        return self.inversion != "forward" or self.tracking != TrackingOptions()
+        return (
+            self.inversion != "forward"
+            or self.tracking != TrackingOptions()
+            or bool(self.optimal_weights)
+        )
 
     def _inversion_record(self) -> dict[str, Any]:
         """``[inversion]`` as a scenario file writes it: the method, and the LQR's weights
-        (``tracking_<weight>``) when they are not the defaults (the records of the default
-        weights unchanged; the run's ``controller.feedback.weights`` has them always)."""
+        (``tracking_<weight>``) when they are not the defaults, and the optimal method's
+        weights given (``output_weight``, ``input_weight``; the records of the default
+        weights unchanged; the run's ``controller.feedback.weights`` and
+        ``controller.feedforward.weights`` have them always)."""
+        optimal = dict(self.optimal_weights)
         if self.tracking == TrackingOptions():
-            return {"method": self.inversion}
+            return {"method": self.inversion, **optimal}
         weights = {f"tracking_{k}": val for k, val in self.tracking.to_dict().items()}
-        return {"method": self.inversion, **weights}
+        return {"method": self.inversion, **weights, **optimal}
 
     def to_dict(self) -> dict[str, Any]:
         """The fully resolved scenario (JSON-serialisable)."""

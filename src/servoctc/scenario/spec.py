@@ -171,12 +171,20 @@ class InversionSpec(StrictSpec):
     (:class:`~servoctc.inversion.TrackingOptions`; left out: its defaults, 1, 1 and
     1e-3): ``tracking_q_weight`` on the position deviations (the coordinates'
     units^-2), ``tracking_v_weight`` on the velocity deviations ((s/unit)^2),
-    ``tracking_r`` on each input (its unit^-2). The forward method does not use them."""
+    ``tracking_r`` on each input (its unit^-2). The forward method does not use them.
+
+    The weights of the optimal method's least-squares cost
+    (:class:`~servoctc.inversion.InversionOptions`; left out: its defaults, 1 and 1e-12):
+    ``output_weight`` on every output's error (1/output unit^2), ``input_weight`` on
+    every input (1/input unit^2); only with ``method = "optimal"`` (the other methods
+    have no cost to weight: an error, not weights silently unused)."""
 
     method: Literal["forward", "stable", "optimal"] = "forward"
     tracking_q_weight: Positive | None = None
     tracking_v_weight: Positive | None = None
     tracking_r: Positive | None = None
+    output_weight: Positive | None = None
+    input_weight: Positive | None = None
 
     def tracking(self) -> dict[str, float]:
         """The weights given, as the keywords of ``TrackingOptions``."""
@@ -186,6 +194,11 @@ class InversionSpec(StrictSpec):
             for key, val in self.model_dump(exclude_none=True).items()
             if key.startswith(prefix)
         }
+
+    def optimal_weights(self) -> dict[str, float]:
+        """The optimal method's weights given, as the keywords of ``InversionOptions``."""
+        keys = ("output_weight", "input_weight")
+        return {key: val for key in keys if (val := getattr(self, key)) is not None}
 
 
 def _whole(v: Any) -> Any:
