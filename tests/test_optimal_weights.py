@@ -22,6 +22,7 @@ the defaults reproduce the inverse of the file without the keys; the keys are re
 
 from __future__ import annotations
 
+import itertools
 import json
 import tomllib
 from pathlib import Path
@@ -61,9 +62,9 @@ def test_a_larger_input_weight_trades_output_error_for_smaller_inputs(by_weight)
     err = [by_weight[w].max_servo_error for w in ws]
     umax = [float(np.abs(by_weight[w].u).max()) for w in ws]
     urms = [float(np.sqrt(np.mean(by_weight[w].u ** 2))) for w in ws]
-    assert all(a < b for a, b in zip(err, err[1:], strict=False)), err
-    assert all(a > b for a, b in zip(umax, umax[1:], strict=False)), umax
-    assert all(a > b for a, b in zip(urms, urms[1:], strict=False)), urms
+    assert all(a < b for a, b in itertools.pairwise(err)), err
+    assert all(a > b for a, b in itertools.pairwise(umax)), umax
+    assert all(a > b for a, b in itertools.pairwise(urms)), urms
     # the default's error is the relaxation's floor, ~2.4e-9 m; above it e ~ w_u / w_y
     assert 2e-9 < err[0] < 3e-9
     assert err[3] / err[2] == pytest.approx(100.0, rel=0.05)
@@ -145,7 +146,7 @@ def test_the_cli_options_override_the_file(tmp_path):
     assert over_csv == ref_csv and over_w["input_weight"] == 1e-6
     assert over_csv != file_csv
     # --output-weight overrides too, and keeps the file's input weight
-    out_csv, out_w = run("out", str(weighted), "--output-weight", "2")
+    _, out_w = run("out", str(weighted), "--output-weight", "2")
     assert out_w["output_weight"] == 2.0 and out_w["input_weight"] == 1e-8
     # the weights are the optimal method's: with another method, a usage error
     for method in ("stable", "forward"):
