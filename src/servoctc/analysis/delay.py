@@ -59,6 +59,7 @@ __all__ = [
     "DelayAnalysis",
     "LoopBlocks",
     "PoseLinearisation",
+    "actuator_lags",
     "analyze_delay",
     "delay_margin",
     "grows",
@@ -341,6 +342,8 @@ def lag_margin(
     *,
     inputs: Sequence[str] | None = None,
     delay: int = 0,
+    dead_time: int = 0,
+    time_constant: Any = 0.0,
     tau_max: float = 1.0,
     scan: int = 100,
     rtol: float = 1e-3,
@@ -352,7 +355,9 @@ def lag_margin(
     all) such that every ``tau' <= tau`` keeps the loop stable: a scan of ``scan`` equal
     steps up to ``tau_max``, then bisection on the first crossing to ``rtol``. ``None`` if
     the loop is unstable without lag, ``tau_max`` (``inf`` is not claimed) if it stays
-    stable up to it."""
+    stable up to it. With ``delay`` samples of measurement delay, ``dead_time`` samples of
+    actuator dead time, and the lags ``time_constant`` (s, a number for every input or a
+    table) on the other inputs (those of ``inputs`` take the scanned ``tau``)."""
     lin = _linearised(scenario, pose, KP, KD, linearisation)
     names = lin.input_names if inputs is None else tuple(inputs)
     for nm in names:
@@ -362,8 +367,10 @@ def lag_margin(
                 f"{list(lin.input_names)}"
             )
 
+    base = dict(zip(lin.input_names, _per_input(time_constant, lin.input_names), strict=True))
+
     def stable(tau: float) -> bool:
-        return lin.radius(delay, 0, dict.fromkeys(names, tau)) < 1.0
+        return lin.radius(delay, dead_time, {**base, **dict.fromkeys(names, tau)}) < 1.0
 
     if not stable(0.0):
         return None
@@ -380,6 +387,24 @@ def lag_margin(
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if stable(mid) else (lo, mid)
     return float(lo)
+
+
+def actuator_lags(scenario: Scenario) -> tuple[int, dict[str, float]]:
+    """``(dead_time, time_constant)``: the scenario's ``[actuator_dynamics]`` as the linear
+    loop takes them, its dead time in samples and its lags per input (s, those > 0; a
+    number applies to the options' ``inputs``, default all, as
+    :class:`~servoctc.control.realism.Actuators` applies it); ``(0, {})`` without
+    actuator dynamics. Rate limits and saturation are not linear: not in the map."""
+    a = scenario.actuator_dynamics
+    if a is None:
+        return 0, {}
+    names = scenario.model.input_names
+    if isinstance(a.time_constant, Mapping):
+        tau = {k: float(t) for k, t in a.time_constant.items()}
+    else:
+        on = names if a.inputs is None else a.inputs
+        tau = dict.fromkeys(on, float(a.time_constant))
+    return int(a.dead_time_steps), {k: t for k, t in tau.items() if t > 0}
 
 
 # -- simulated margins ------------------------------------------------------------------------

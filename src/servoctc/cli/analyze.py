@@ -126,14 +126,22 @@ def analyze(
         ),
     ] = None,
     dead_time: Annotated[
-        int, typer.Option("--dead-time", min=0, help="Samples of actuator dead time.")
-    ] = 0,
+        int | None,
+        typer.Option(
+            "--dead-time",
+            min=0,
+            help="Samples of actuator dead time. Default: the scenario's [actuator_dynamics] "
+            "dead_time_steps (none: 0); --dead-time 0: without.",
+            show_default=False,
+        ),
+    ] = None,
     lag: Annotated[
         list[str] | None,
         typer.Option(
             "--lag",
             help="First-order actuator lag: TAU_SECONDS (every input) or INPUT=TAU_SECONDS; "
-            "repeatable.",
+            "repeatable. Default: the scenario's [actuator_dynamics] time_constant (none: no "
+            "lag); --lag 0: without.",
         ),
     ] = None,
     with_delay_margin: Annotated[
@@ -178,29 +186,33 @@ def analyze(
             param_hint="'--delay'",
         )
     sc = scenario_with_gains(resolve_scenario(scenario_path), gains, any_h=any_h)
-    if delay is None:  # the scenario's own measurement delay (its real loop's sensor)
-        delay = 0 if sc.sensor is None else int(sc.sensor.delay_steps)
-        if delay and (zero_dynamics or plot is not None):  # these are of the ideal loop
-            typer.echo(
-                f"note: the scenario's {delay} samples of sensor delay are not in "
-                f"{'the zero dynamics' if zero_dynamics else 'the plot'} (the loop without "
-                "delay; analyze without --plot gives the radius with it)",
-                err=True,
-            )
-            delay = 0
-    real = bool(delay or given)
+    # where no option is given, the scenario's own real loop: its sensor's delay, its
+    # actuators' dead time and lags
+    loop = _loop_values(sc, delay, dead_time, None if lag is None else _lags(lag))
+    own = [LOOP_TERMS[k] for k, (val, src) in loop.items() if val and src == SCENARIO_KEYS[k]]
+    if own and (zero_dynamics or plot is not None):  # these are of the ideal loop
+        typer.echo(
+            f"note: the scenario's {' and '.join(own)} are not in "
+            f"{'the zero dynamics' if zero_dynamics else 'the plot'} (the loop without "
+            f"them; analyze without {'--zero-dynamics' if zero_dynamics else '--plot'} gives "
+            "the radius with them)",
+            err=True,
+        )
+        loop = {k: (0, src) for k, (_, src) in loop.items()}
+    _note_nonlinear(sc)
+    delay, dead_time, tau = (loop[k][0] for k in LOOP_OPTIONS)
     if zero_dynamics:
         _zero_dynamics(sc, p, as_json)
         return
-    if real:
-        d = _delay(
-            sc, p, delay, dead_time, _lags(lag), with_delay_margin, with_lag_margin, lag_inputs
-        )
+    if delay or dead_time or tau or given:
+        d = _delay(sc, p, delay, dead_time, tau, with_delay_margin, with_lag_margin, lag_inputs)
+        d["sources"] = {k: src for k, (_, src) in loop.items()}
         _show_delay(d, as_json)
         if strict and not d["stable"]:
             raise Failed(
                 f"analyze --strict: the loop is unstable at pose {d['pose']} with "
-                f"{d['delay_steps']} samples of delay: spectral radius "
+                f"{d['delay_steps']} samples of delay, {d['dead_time_steps']} of dead time"
+                f"{', the lag' if d['time_constant'] else ''}: spectral radius "
                 f"{d['spectral_radius']:.6f} >= 1 per step of h = {d['h']:g} s"
             )
         return
@@ -323,6 +335,58 @@ def _lags(values: list[str] | None) -> float | dict[str, float]:
     return out
 
 
+#: the scenario's keys ``analyze`` takes, by the key of its record's ``sources``
+SCENARIO_KEYS = {
+    "delay_steps": "scenario [sensor] delay_steps",
+    "dead_time_steps": "scenario [actuator_dynamics] dead_time_steps",
+    "time_constant": "scenario [actuator_dynamics] time_constant",
+}
+#: the options that override them
+LOOP_OPTIONS = {
+    "delay_steps": "--delay",
+    "dead_time_steps": "--dead-time",
+    "time_constant": "--lag",
+}
+#: their names in the text output
+LOOP_TERMS = {"delay_steps": "delay", "dead_time_steps": "dead time", "time_constant": "lag"}
+
+
+def _loop_values(sc, delay, dead_time, lag) -> dict[str, tuple]:
+    """``{"delay_steps", "dead_time_steps", "time_constant": (value, where from)}``: the option
+    given, else the scenario's ``[sensor] delay_steps``, ``[actuator_dynamics]
+    dead_time_steps`` and ``time_constant`` (per input,
+    :func:`~servoctc.analysis.delay.actuator_lags`), else none."""
+    from ..analysis.delay import actuator_lags
+
+    k, tau = actuator_lags(sc)
+    act = sc.actuator_dynamics
+    own = {  # (the scenario's value, its section or None)
+        "delay_steps": (0 if sc.sensor is None else int(sc.sensor.delay_steps), sc.sensor),
+        "dead_time_steps": (k, act),
+        "time_constant": (tau or 0.0, act),
+    }
+    given = {"delay_steps": delay, "dead_time_steps": dead_time, "time_constant": lag}
+    out = {}
+    for key, (val, section) in own.items():
+        if given[key] is not None:
+            out[key] = (given[key], f"option {LOOP_OPTIONS[key]}")
+        elif section is not None:
+            out[key] = (val, SCENARIO_KEYS[key])
+        else:
+            out[key] = (val, f"none (no {SCENARIO_KEYS[key].split()[1]} in the scenario)")
+    return out
+
+
+def _note_nonlinear(sc) -> None:
+    a = sc.actuator_dynamics
+    if a is not None and (a.rate_limit is not None or a.lower or a.upper):
+        typer.echo(
+            "note: the scenario's actuator rate limits and saturation are not linear; they "
+            "are not in the linearised loop",
+            err=True,
+        )
+
+
 def _delay(sc, pose, delay, dead_time, lag, with_delay_margin, with_lag_margin, lag_inputs):
     from ..analysis.delay import analyze_delay, delay_margin, lag_margin, linearise
 
@@ -337,7 +401,15 @@ def _delay(sc, pose, delay, dead_time, lag, with_delay_margin, with_lag_margin, 
         )
     if with_lag_margin:
         names = None if lag_inputs is None else [x.strip() for x in lag_inputs.split(",")]
-        d["lag_margin_s"] = lag_margin(sc, pose, inputs=names, delay=delay, linearisation=lin)
+        d["lag_margin_s"] = lag_margin(
+            sc,
+            pose,
+            inputs=names,
+            delay=delay,
+            dead_time=dead_time,
+            time_constant=lag,
+            linearisation=lin,
+        )
         d["lag_inputs"] = list(sc.model.input_names) if names is None else names
     return d
 
@@ -353,6 +425,7 @@ def _show_delay(d: dict, as_json: bool) -> None:
         f"{d['spectral_radius']:.6f} per step of h = {d['h']:g} s ({d['states']} states): "
         f"{'STABLE' if d['stable'] else 'UNSTABLE'}"
     )
+    typer.echo("  from: " + "; ".join(f"{LOOP_TERMS[k]}: {src}" for k, src in d["sources"].items()))
     if "delay_margin_steps" in d:
         m = d["delay_margin_steps"]
         typer.echo(
