@@ -41,7 +41,11 @@ from servoctc.scenario.files import load_scenario
 
 work = Path("out/examples/10_furuta")  # the files of this example
 work.mkdir(parents=True, exist_ok=True)
-shutil.copy(Path(__file__).resolve().parent / "furuta.xml", work / "furuta.xml")
+try:
+    here = Path(__file__).resolve().parent
+except NameError:  # sphinx-gallery runs an example in its own folder, without __file__
+    here = Path.cwd()
+shutil.copy(here / "furuta.xml", work / "furuta.xml")
 print((work / "furuta.xml").read_text())
 
 

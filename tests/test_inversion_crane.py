@@ -178,10 +178,13 @@ def test_servoctc_run_and_invert(tmp_path):
     assert ff["weights"]["input_weight"] == 1e-12 and ff["max_servo_error"] < 3e-9
     assert meta["scenario"]["inversion"] == {"method": "optimal"}
     out = tmp_path / "ff"
-    rc = main(["invert", str(SCENARIO), "--out", str(out), "--method", "optimal", "-q"])
+    rc = main(["invert", str(SCENARIO), "--out", str(out), "-q"])  # the file's own method
     assert rc == 0
     js = json.loads((out / "feedforward.json").read_text())
     assert js["method"] == "optimal" and list(js)[-1] == "weights"
+    forward_file = ROOT / "scenarios" / "two_mass_nmp.toml"  # method "forward": inverted stably
+    assert main(["invert", str(forward_file), "--out", str(tmp_path / "nmp"), "-q"]) == 0
+    assert json.loads((tmp_path / "nmp" / "feedforward.json").read_text())["method"] == "stable"
     import pandas as pd
 
     df = pd.read_csv(out / "feedforward.csv")

@@ -37,14 +37,17 @@ def invert(
     dt: StepOption = None,
     t_final: TFinalOption = None,
     method: Annotated[
-        Method,
+        Method | None,
         typer.Option(
             "--method",
             help="stable: the horizon solve (unstable internal modes end at rest at "
             "t_final: pre-actuation); forward: the paper's step forward in time, zero gains; "
-            "optimal: the servo-constraints relaxed to least squares, rest at both ends.",
+            "optimal: the servo-constraints relaxed to least squares, rest at both ends. "
+            "Default: the scenario's [inversion] method when it is stable or optimal, "
+            "else stable.",
+            show_default=False,
         ),
-    ] = Method.stable,
+    ] = None,
     tol: Annotated[
         float | None,
         typer.Option(
@@ -93,6 +96,9 @@ def invert(
     from ..output.feedforward import FEEDFORWARD_JSON, write_feedforward
 
     check_out_folder(out, FEEDFORWARD_JSON)
+    scenario = resolve_scenario(scenario_path, set_ or [])
+    if method is None:  # the scenario's own inverse, else the stable one
+        method = Method(scenario.inversion if scenario.inversion != "forward" else "stable")
     for flag, val in (("--input-weight", input_weight), ("--output-weight", output_weight)):
         if val is not None and method is not Method.optimal:
             raise typer.BadParameter(
@@ -100,7 +106,6 @@ def invert(
                 "cost; expected --method optimal",
                 param_hint=f"'{flag}'",
             )
-    scenario = resolve_scenario(scenario_path, set_ or [])
     # the scenario's [inversion] output_weight, input_weight, overridden by those given
     opts = InversionOptions.for_scenario(
         scenario,
