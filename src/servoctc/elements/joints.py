@@ -68,6 +68,7 @@ from .._core import validate as v
 from .._core.errors import ModelError
 from .base import ActuatorElement, InertialElement, Kinematics, OutputElement
 from .forces import ForceElement
+from .joints_3d import check_bodies as _bodies  # a joint's two bodies, or one and the ground
 from .joints_3d import spatial_joint
 from .outputs import BodyYaw  # noqa: F401 - the older output types register first (file tags)
 from .schema import FileContext, FileEntry, Number
@@ -109,17 +110,6 @@ def joint_angle(
     c = eb[0] * ea[0] + eb[1] * ea[1]
     co, so = math.cos(offset), math.sin(offset)
     return ca.atan2(s * co - c * so, c * co + s * so)
-
-
-def _bodies(owner: str, body_a: Any, body_b: Any) -> None:
-    v.name(owner, "body_a", body_a)
-    if body_b is not None:
-        v.name(owner, "body_b", body_b)
-        if body_b == body_a:
-            raise ModelError(
-                f"{owner}: body_a = body_b = {body_a!r}; expected two bodies (body_b=None: "
-                "the ground)"
-            )
 
 
 def _describe(el: Any, kind: str, **extra: Any) -> dict:

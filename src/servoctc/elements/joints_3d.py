@@ -115,7 +115,8 @@ def _world(kin: Kinematics, owner: str, body: str | None, local: tuple[float, ..
     return _spatial_body(kin, owner, body).direction(kin, local)
 
 
-def _check_bodies(owner: str, body_a: Any, body_b: Any) -> None:
+def check_bodies(owner: str, body_a: Any, body_b: Any) -> None:
+    """``body_a`` and ``body_b`` (None: the ground) name two different bodies."""
     v.name(owner, "body_a", body_a)
     if body_b is not None:
         v.name(owner, "body_b", body_b)
@@ -143,7 +144,7 @@ class PointJoint3D:
     def _check(self) -> str:
         owner = f"{type(self).__name__} {self.name!r}"
         v.name(type(self).__name__, "name", self.name)
-        _check_bodies(owner, self.body_a, self.body_b)
+        check_bodies(owner, self.body_a, self.body_b)
         v.name(owner, "point", self.point)
         if not self.anchor:
             object.__setattr__(self, "anchor", self.point)
