@@ -111,6 +111,14 @@ class LinearDrive(ActuatorElement):
     file_types: ClassVar[dict[str, type[FileEntry]]] = {"linear_drive": File}
 
 
+class _PositiveGear:
+    """``Cable.unilateral``: True on the class (a cable's tension cannot be negative); on
+    a cable, whether its input has its tension's sign (``gear > 0``)."""
+
+    def __get__(self, obj: Any, cls: Any = None) -> bool:
+        return True if obj is None else obj.gear > 0
+
+
 @dataclass(frozen=True, slots=True)
 class Cable(ActuatorElement):
     """A cable (or any tension element) between points ``a`` and ``b``.
@@ -122,13 +130,22 @@ class Cable(ActuatorElement):
               T n                     -T n        n = (r_b - r_a) / |r_b - r_a|
 
     The unit vector ``n`` is taken from the *actual* attachment positions, so
-    ``H[:, k] = J_a^T n - J_b^T n`` with ``J_P = d r_P / d q``. A cable cannot
+    ``H[:, k] = gear (J_a^T n - J_b^T n)`` with ``J_P = d r_P / d q``. A cable cannot
     push: a negative computed tension means the motion is not feasible with a
     real cable (the controller does not forbid it).
+
+    ``gear`` (default 1: the input is the tension) is the tension per unit input,
+    ``T = gear u``. An imported MuJoCo ``motor`` on a two-site tendon
+    (:mod:`servoctc.plants.mjcf_tendon`) has ``gear = -gain * gear_MuJoCo`` so that its
+    input stays MuJoCo's ``ctrl`` (a tendon's force is positive lengthening it): it pulls
+    under a negative input. Only a cable of positive gear is ``unilateral`` (the
+    package's cables are inputs that must stay ``>= 0``); one of negative gear may take
+    either sign, as MuJoCo's tendon motor, unless its input limits (MuJoCo's
+    ``ctrlrange``, ``[-F, 0]``) say it cannot push.
     """
 
-    #: the tension cannot be negative (a cable cannot push)
-    unilateral: ClassVar[bool] = True
+    #: the tension cannot be negative (a cable cannot push); per cable: its gear > 0
+    unilateral = _PositiveGear()
     #: where :meth:`column` is undefined (``Model.check_pose``'s message)
     undefined_where: ClassVar[str] = (
         "its ends {a} and {b} coincide: a cable of zero length has no direction"
@@ -137,10 +154,17 @@ class Cable(ActuatorElement):
     a: str
     b: str
     name: str = ""
+    gear: float = 1.0
 
     def __post_init__(self) -> None:
         v.name("Cable", "a", self.a)
         v.name("Cable", "b", self.b)
+        object.__setattr__(self, "gear", v.finite("Cable", "gear", self.gear))
+        if self.gear == 0:
+            raise ModelError(
+                f"Cable {self.name or ''!s}({self.a!r}, {self.b!r}): gear=0 is invalid; "
+                "expected a non-zero gear"
+            )
         if self.a == self.b:
             raise ModelError(
                 f"Cable {self.name or ''!s}({self.a!r}, {self.b!r}): both ends are the same point; "
@@ -153,12 +177,14 @@ class Cable(ActuatorElement):
         ra, rb = kin.position(self.a), kin.position(self.b)
         d = rb - ra
         n = d / ca.norm_2(d)
-        return ca.mtimes(kin.point_jacobian(self.a).T, n) - ca.mtimes(
+        col = ca.mtimes(kin.point_jacobian(self.a).T, n) - ca.mtimes(
             kin.point_jacobian(self.b).T, n
         )
+        return col if self.gear == 1.0 else self.gear * col
 
     def describe(self) -> dict:
-        return {"type": "Cable", "name": self.name, "a": self.a, "b": self.b}
+        extra = {} if self.gear == 1.0 else {"gear": self.gear}
+        return {"type": "Cable", "name": self.name, "a": self.a, "b": self.b, **extra}
 
     @classmethod
     def drawables(cls, description: dict) -> tuple[Drawable, ...]:
@@ -171,18 +197,28 @@ class Cable(ActuatorElement):
         through the sites of its ends and a ``motor`` of gear -1 on it (a tendon's force
         is positive lengthening it, the tension pulls the ends together), its control
         limited to ``>= 0`` (a slack cable) unless the export's ``unilateral_cables`` is
-        off."""
+        off. A cable of gear ``g`` other than 1 has a motor of gear ``-g`` (its control
+        unlimited when ``g < 0``: an imported tendon motor, whose input is ``ctrl``)."""
         tendon = ctx.spatial_tendon(f"{self.name}.cable", (self.a, self.b))
-        ctx.motor(self.name, tendon=tendon, gear="-1", one_sided=self.unilateral)
+        gear = "-1" if self.gear == 1.0 else repr(-self.gear)
+        ctx.motor(self.name, tendon=tendon, gear=gear, one_sided=self.unilateral)
 
     class File(FileEntry):
-        """``[actuators.NAME] type = "cable"``: the ends ``a``, ``b`` (point references)."""
+        """``[actuators.NAME] type = "cable"``: the ends ``a``, ``b`` (point references),
+        ``gear`` (default 1: the input is the tension; ``T = gear u``)."""
 
         a: str
         b: str
+        gear: Number = 1.0
 
         def element(self, ctx: FileContext) -> Cable:
-            return ctx.make(Cable, ctx.point("a", self.a), ctx.point("b", self.b), name=ctx.name)
+            return ctx.make(
+                Cable,
+                ctx.point("a", self.a),
+                ctx.point("b", self.b),
+                name=ctx.name,
+                gear=ctx.number("gear", self.gear),
+            )
 
     file_types: ClassVar[dict[str, type[FileEntry]]] = {"cable": File}
 
@@ -306,5 +342,6 @@ def unilateral_names(descriptions: Iterable[Mapping[str, Any]]) -> tuple[str, ..
         str(d["name"])
         for d in descriptions
         if getattr(ELEMENT_TYPES.get(d.get("type")), "unilateral", False)  # type: ignore[arg-type]
+        and float(d.get("gear", 1.0)) > 0  # a cable of negative gear is not (Cable)
         and d.get("name") is not None
     )

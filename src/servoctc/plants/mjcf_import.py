@@ -80,6 +80,7 @@ from .mjcf_common import ImportedMjcf, MjcfImportError, disabled, import_error
 from .mjcf_equality import check_equalities, is_spatial
 from .mjcf_planar import PlanarImporter
 from .mjcf_spatial import SpatialImporter
+from .mjcf_tendon import check_tendons, is_tendon_actuator
 from .mujoco_plant import MujocoPlant, import_mujoco
 
 __all__ = ["ImportMap", "ImportedMjcf", "MjcfImportError", "MujocoFilePlant", "from_mjcf"]
@@ -102,8 +103,7 @@ def _check_unsupported(path: Path, mujoco: Any, m: Any, name: Any, spatial: bool
     """Refuse by name what the import cannot represent exactly (module docstring)."""
     fail = lambda msg: import_error(path, msg)  # noqa: E731
     check_equalities(mujoco, m, name, fail, spatial=spatial)  # mjcf_equality
-    if m.ntendon:
-        raise import_error(path, f"tendon {name('tendon', 0)!r} is not supported")
+    check_tendons(mujoco, m, name, fail)  # mjcf_tendon: two-site spatial tendons only
     contacts_on = not (disabled(mujoco, m, "CONSTRAINT") or disabled(mujoco, m, "CONTACT"))
     if contacts_on and m.npair:
         raise import_error(
@@ -143,8 +143,12 @@ def _check_unsupported(path: Path, mujoco: Any, m: Any, name: Any, spatial: bool
         k = int(np.flatnonzero(m.body_gravcomp)[0])
         raise import_error(path, f"body {name('body', k)!r} has gravcomp; not supported")
     for a in range(m.nu):
-        if int(m.actuator_trntype[a]) != int(mujoco.mjtTrn.mjTRN_JOINT):
-            raise import_error(path, f"actuator {name('actuator', a)!r} does not act on a joint")
+        if int(m.actuator_trntype[a]) != int(mujoco.mjtTrn.mjTRN_JOINT) and not (
+            is_tendon_actuator(mujoco, m, a)
+        ):
+            raise import_error(
+                path, f"actuator {name('actuator', a)!r} does not act on a joint or a tendon"
+            )
         motor = (
             int(m.actuator_dyntype[a]) == int(mujoco.mjtDyn.mjDYN_NONE)
             and int(m.actuator_gaintype[a]) == int(mujoco.mjtGain.mjGAIN_FIXED)

@@ -15,6 +15,7 @@ from ..model import Model
 from .import_map import ImportMap
 from .mjcf_common import EPS, ImportedMjcf, MjcfImportError, disabled, identifier, import_error
 from .mjcf_equality import connect_constraints
+from .mjcf_tendon import cable_entry, is_tendon_actuator, tendon_forces
 
 __all__ = ["PlanarGroup", "PlanarImporter"]
 
@@ -66,6 +67,10 @@ class PlanarImporter:
 
     def xz(self, v: Any) -> np.ndarray:
         return np.array([float(v[0]), float(v[2])])
+
+    def world(self, v: Any) -> list[float]:
+        """A fixed point's components of the world position ``v``."""
+        return [float(v[0]), float(v[2])]
 
     # -- the tree ---------------------------------------------------------------------
     def groups(self) -> list[PlanarGroup]:
@@ -341,15 +346,19 @@ class PlanarImporter:
         ranges: dict[str, tuple[float, float]] = {}
         for a in range(m.nu):
             an = self.name("actuator", a)
-            j = int(m.actuator_trnid[a][0])
-            kind, g, axis, sign = owner[j]
-            gear = float(m.actuator_gainprm[a][0]) * float(m.actuator_gear[a][0]) * sign
-            nm = identifier(an, "u", self.inputs_taken)
-            if kind == "slide":
-                entry = {"type": "linear_drive", "coordinate": self.points[g.name][axis]}
+            if is_tendon_actuator(self.mujoco, m, a):  # a cable (mjcf_tendon)
+                nm = identifier(an, "u", self.inputs_taken)
+                data.setdefault("actuators", {})[nm] = cable_entry(self, a, self.world)
             else:
-                entry = {"type": "joint_torque", "body_a": g.element, **self._body_b(g)}
-            data.setdefault("actuators", {})[nm] = {**entry, "gear": gear}
+                j = int(m.actuator_trnid[a][0])
+                kind, g, axis, sign = owner[j]
+                gear = float(m.actuator_gainprm[a][0]) * float(m.actuator_gear[a][0]) * sign
+                nm = identifier(an, "u", self.inputs_taken)
+                if kind == "slide":
+                    entry = {"type": "linear_drive", "coordinate": self.points[g.name][axis]}
+                else:
+                    entry = {"type": "joint_torque", "body_a": g.element, **self._body_b(g)}
+                data.setdefault("actuators", {})[nm] = {**entry, "gear": gear}
             if m.actuator_ctrllimited[a] and not disabled(self.mujoco, m, "CLAMPCTRL"):
                 ranges[nm] = tuple(float(x) for x in m.actuator_ctrlrange[a])  # type: ignore[assignment]
             if m.actuator_forcelimited[a]:
@@ -460,6 +469,7 @@ class PlanarImporter:
         self.bodies(groups, data)
         self.joints(groups, data)
         ranges = self.actuators(groups, data)
+        tendon_forces(self, data, self.world)  # tendons' springs and dampers (mjcf_tendon)
         connect_constraints(self, data, identifier)  # loops closed by connects (mjcf_equality)
         for s in range(m.nsite):  # sites welded to the world
             sn = self.name("site", s)

@@ -50,6 +50,7 @@ import numpy as np
 
 from ..elements.joints_3d import perpendicular
 from .mjcf_common import EPS, ImportedMjcf, MjcfImportError, disabled, identifier, import_error
+from .mjcf_tendon import cable_entry, is_tendon_actuator, tendon_forces
 from .spatial_map import TreeBody, TreeJoint, tree_map
 
 __all__ = ["SpatialGroup", "SpatialImporter"]
@@ -101,6 +102,10 @@ class SpatialImporter:
 
     def fail(self, message: str) -> MjcfImportError:
         return import_error(self.path, message)
+
+    def world(self, v: Any) -> list[float]:
+        """A fixed point's components of the world position ``v``."""
+        return [float(x) for x in v]
 
     # -- the tree -----------------------------------------------------------------------
     def groups(self) -> list[SpatialGroup]:
@@ -394,6 +399,11 @@ class SpatialImporter:
         ranges: dict[str, tuple[float, float]] = {}
         for a in range(m.nu):
             an = self.name("actuator", a)
+            if is_tendon_actuator(self.mujoco, m, a):  # a cable (mjcf_tendon)
+                nm = identifier(an, "u", self.inputs_taken)
+                self.data.setdefault("actuators", {})[nm] = cable_entry(self, a, self.world)
+                self._limits(a, an, nm, ranges)
+                continue
             j = int(m.actuator_trnid[a][0])
             g = owner[j]
             if g.kind != "hinge":
@@ -411,14 +421,19 @@ class SpatialImporter:
                 **pair,
                 "gear": gear,
             }
-            if m.actuator_ctrllimited[a] and not disabled(self.mujoco, m, "CLAMPCTRL"):
-                ranges[nm] = (float(m.actuator_ctrlrange[a][0]), float(m.actuator_ctrlrange[a][1]))
-            if m.actuator_forcelimited[a]:
-                self.warnings.append(
-                    f"actuator {an!r} has a forcerange, which MuJoCo applies and servoctc "
-                    "does not model"
-                )
+            self._limits(a, an, nm, ranges)
         return ranges
+
+    def _limits(self, a: int, an: str, nm: str, ranges: dict[str, tuple[float, float]]) -> None:
+        """Actuator ``a``'s ``ctrlrange`` as its input's limits; its forcerange warned about."""
+        m = self.m
+        if m.actuator_ctrllimited[a] and not disabled(self.mujoco, m, "CLAMPCTRL"):
+            ranges[nm] = (float(m.actuator_ctrlrange[a][0]), float(m.actuator_ctrlrange[a][1]))
+        if m.actuator_forcelimited[a]:
+            self.warnings.append(
+                f"actuator {an!r} has a forcerange, which MuJoCo applies and servoctc "
+                "does not model"
+            )
 
     def tree(self, groups: list[SpatialGroup], model: Any) -> list[TreeBody]:
         m = self.m
@@ -462,6 +477,7 @@ class SpatialImporter:
         self.place(groups)
         self.bodies(groups)
         ranges = self.actuators(groups)
+        tendon_forces(self, self.data, self.world)  # tendons' springs, dampers (mjcf_tendon)
         gvec = (
             [0.0] * 3 if disabled(self.mujoco, m, "GRAVITY") else [float(x) for x in m.opt.gravity]
         )
