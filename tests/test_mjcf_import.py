@@ -313,9 +313,9 @@ REFUSED = [
     (
         HEAD
         + ARM.format(inner='<site name="s1"/><site name="s2" pos="0 0 -1"/>')
-        + '</worldbody><tendon><spatial name="rope"><site site="s1"/><site site="s2"/>'
-        "</spatial></tendon></mujoco>",
-        "tendon 'rope' is not supported",
+        + '</worldbody><tendon><spatial name="rope" range="0 1"><site site="s1"/>'
+        '<site site="s2"/></spatial></tendon></mujoco>',
+        "tendon 'rope' is limited to [0, 1]; servoctc does not model tendon limits",
     ),
     (  # spatial trees (tests/test_mjcf_spatial.py): what they cannot map
         HEAD

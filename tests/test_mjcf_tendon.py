@@ -213,9 +213,7 @@ PENDULUM = (
 
 
 @pytest.mark.parametrize(("gear", "gain"), [(1.0, 1.0), (2.5, 0.4), (-1.0, 1.0)])
-def test_the_ctrl_that_holds_the_rod_horizontal_is_the_input_of_that_balance(
-    tmp_path, gear, gain
-):
+def test_the_ctrl_that_holds_the_rod_horizontal_is_the_input_of_that_balance(tmp_path, gear, gain):
     """The horizontal rod (mass 2 kg, length 0.8 m) from the origin, the rope from its tip
     to the hook (0.3, 0.5): the moment balance about the pivot, T L n_z = m g L / 2, gives
     the tension, and ctrl = -T / (gain gear)."""
@@ -275,7 +273,8 @@ def _scenarios(tmp_path: Path) -> tuple[Path, Path, Path]:
 def test_closed_loop_mujoco_on_the_file_with_a_cable_tracks_as_the_baumgarte_plant(tmp_path):
     path, baumgarte, on_file = _scenarios(tmp_path)
     s1, s2 = load_scenario(baumgarte), load_scenario(on_file)
-    assert isinstance(s2.plant(), MujocoFilePlant)
+    plant = s2.plant()
+    assert isinstance(plant, MujocoFilePlant) and plant.describe()["mjcf"] == str(path.resolve())
     r1, r2 = s1.run(), s2.run()
     assert r1.success and r2.success
     diff = float(np.abs(r1.phis - r2.phis).max())
@@ -323,8 +322,7 @@ def _arm(tendon: str, *, world: str = SITES, extra: str = "", slide: bool = Fals
         else '<joint name="j" type="hinge" axis="0 1 0"/>'
     )
     return (
-        HEAD.format(name="t")
-        + f"<worldbody>{world}<body name=\"a\">{joint}"
+        HEAD.format(name="t") + f'<worldbody>{world}<body name="a">{joint}'
         '<geom name="g" type="capsule" fromto="0 0 0 0.5 0 0" size="0.03" mass="1"/>'
         '<site name="s2" pos="0.5 0 0"/></body>'
         '<body name="w" pos="1 0 0"><geom name="drum" type="sphere" size="0.05" mass="0"/>'
@@ -337,8 +335,10 @@ TWO = '<site site="s1"/><site site="s2"/>'
 REFUSED = [
     (_arm('<fixed name="f"><joint joint="j" coef="1"/></fixed>'), "tendon 'f' is a fixed tendon"),
     (
-        _arm(f'<spatial name="p">{TWO}<pulley divisor="2"/><site site="s3"/><site site="s2"/>'
-             "</spatial>"),
+        _arm(
+            f'<spatial name="p">{TWO}<pulley divisor="2"/><site site="s3"/><site site="s2"/>'
+            "</spatial>"
+        ),
         "tendon 'p' goes through a pulley",
     ),
     (

@@ -151,9 +151,7 @@ def tendon_forces(imp: Any, data: dict[str, Any], world: Callable[[Any], list[fl
     """Each tendon's stiffness and damping as a spring-damper named after it; a tendon
     with no force (no motor, spring or damper) warned about and not imported."""
     m, mujoco = imp.m, imp.mujoco
-    driven = {
-        int(m.actuator_trnid[a][0]) for a in range(m.nu) if is_tendon_actuator(mujoco, m, a)
-    }
+    driven = {int(m.actuator_trnid[a][0]) for a in range(m.nu) if is_tendon_actuator(mujoco, m, a)}
     for t in range(m.ntendon):
         tn = imp.name("tendon", t)
         k = 0.0 if disabled(mujoco, m, "SPRING") else float(m.tendon_stiffness[t])
