@@ -37,7 +37,13 @@ The planar mapping:
   after the actuator whose value is MuJoCo's ``ctrl``: a
   :class:`~servoctc.elements.JointTorque` of gear ``gain * gear`` on a hinge, a
   :class:`~servoctc.elements.LinearDrive` of that gear on a slide; ``ctrlrange`` is kept
-  as the input's limits (:attr:`ImportedMjcf.ctrl_range`; MuJoCo clamps ``ctrl`` to it).
+  as the input's limits (:attr:`ImportedMjcf.ctrl_range`; MuJoCo clamps ``ctrl`` to it);
+* a ``motor`` on a spatial tendon through exactly two sites is a
+  :class:`~servoctc.elements.Cable` named after the actuator between the two sites' points,
+  of gear ``-gain * gear`` so that its input is ``ctrl`` (MuJoCo's tendon force lengthens
+  the tendon: a pulling cable is a negative ``ctrl``); the tendon's stiffness,
+  ``springlength`` and damping a :class:`~servoctc.elements.SpringDamper` named after it;
+  in planar and spatial trees alike (:mod:`.mjcf_tendon`, which says what it refuses).
 
 Sign conventions: servoctc's angles are counter-clockwise in the x-right, z-up view, a
 rotation about ``-y``; a hinge of axis ``+y`` turns the other way, ``s = -a_y`` with ``a``
@@ -50,8 +56,9 @@ What cannot be represented exactly is refused by name, in one line
 between two bodies of a planar tree (which closes a loop: :mod:`.mjcf_equality`), contacts
 that can happen (contact and constraint flags on, and two geoms of different bodies whose
 ``contype`` and ``conaffinity`` match, or an explicit contact pair), actuators other than
-motors (position and velocity servos, actuator dynamics) or not on a joint, tendons, a
-slide on a body that is not a root (planar) or in a spatial tree, a hinge away from its
+motors (position and velocity servos, actuator dynamics) or not on a joint or a tendon,
+tendons other than two-site spatial ones (fixed tendons, wrapping, pulleys, limits,
+friction: :mod:`.mjcf_tendon`), a slide on a body that is not a root (planar) or in a spatial tree, a hinge away from its
 body's origin (planar), a branch (planar: a second hinged child away from both basic
 points of its parent), friction loss, fluid forces, gravity compensation, an armature
 between two turning bodies. A limited joint is warned about: servoctc does not model joint
