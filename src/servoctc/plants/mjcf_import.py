@@ -58,11 +58,12 @@ that can happen (contact and constraint flags on, and two geoms of different bod
 ``contype`` and ``conaffinity`` match, or an explicit contact pair), actuators other than
 motors (position and velocity servos, actuator dynamics) or not on a joint or a tendon,
 tendons other than two-site spatial ones (fixed tendons, wrapping, pulleys, limits,
-friction: :mod:`.mjcf_tendon`), a slide on a body that is not a root (planar) or in a spatial tree, a hinge away from its
-body's origin (planar), a branch (planar: a second hinged child away from both basic
-points of its parent), friction loss, fluid forces, gravity compensation, an armature
-between two turning bodies. A limited joint is warned about: servoctc does not model joint
-limits (MuJoCo applies them where the motion reaches them).
+friction: :mod:`.mjcf_tendon`), a slide on a body that is not a root (planar) or in a
+spatial tree, a hinge away from its body's origin (planar), a branch (planar: a second
+hinged child away from both basic points of its parent), friction loss, fluid forces,
+gravity compensation, an armature between two turning bodies. A limited joint is warned
+about: servoctc does not model joint limits (MuJoCo applies them where the motion reaches
+them).
 
 The maps between natural coordinates and MuJoCo's ``qpos, qvel`` are CasADi functions
 generated from the planar kinematics (``to_natural``: the points' positions as functions

@@ -30,9 +30,10 @@ geom and no pulley:
 Refused by name, in one line: fixed tendons (on joint coordinates), wrapping geoms
 (spheres, cylinders), pulleys, more or fewer than two sites, a limited tendon (a length
 range: servoctc models no tendon limits), its friction loss, armature, polynomial or
-plastic stiffness and damping, a dead-band spring (two different ``springlength``
-values), an actuator force range on it, and (planar import) two sites that are not in
-one ``x``-``z`` plane, or a site on a body that only translates, away from its origin.
+plastic stiffness and damping, slip or caps, a dead-band spring (two different
+``springlength`` values), an actuator force range on it, and (planar import) two sites
+that are not in one ``x``-``z`` plane, or a site on a body that only translates, away
+from its origin.
 """
 
 from __future__ import annotations
@@ -85,14 +86,19 @@ def check_tendons(mujoco: Any, m: Any, name: Any, fail: Callable[[str], Exceptio
                 f"tendon {tn!r} is limited to [{lo:g}, {hi:g}]; servoctc does not model "
                 "tendon limits"
             )
-        extras = [
-            ("frictionloss", m.tendon_frictionloss[t]),
-            ("armature", m.tendon_armature[t]),
-            ("polynomial stiffness", m.tendon_stiffnesspoly[t]),
-            ("polynomial damping", m.tendon_dampingpoly[t]),
+        extras = [  # (what, MjModel field, its value when absent)
+            ("frictionloss", "tendon_frictionloss", 0),
+            ("armature", "tendon_armature", 0),
+            ("polynomial stiffness", "tendon_stiffnesspoly", 0),
+            ("polynomial damping", "tendon_dampingpoly", 0),
+            ("a spring yield (plasticity)", "tendon_springyield", 0),
+            ("plasticity", "tendon_plasticadr", -1),
+            ("slip", "tendon_slipadr", -1),
+            ("caps", "tendon_capnum", 0),
         ]
-        for what, value in extras:
-            if np.any(np.asarray(value) != 0):
+        for what, field, absent in extras:
+            value = getattr(m, field, None)  # fields of some MuJoCo versions only
+            if value is not None and np.any(np.asarray(value[t]) != absent):
                 raise fail(f"tendon {tn!r} has {what}; not supported")
         if m.tendon_actfrclimited[t]:
             raise fail(f"tendon {tn!r} has an actuator force range; not supported")
