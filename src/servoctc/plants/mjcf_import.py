@@ -37,7 +37,13 @@ The planar mapping:
   after the actuator whose value is MuJoCo's ``ctrl``: a
   :class:`~servoctc.elements.JointTorque` of gear ``gain * gear`` on a hinge, a
   :class:`~servoctc.elements.LinearDrive` of that gear on a slide; ``ctrlrange`` is kept
-  as the input's limits (:attr:`ImportedMjcf.ctrl_range`; MuJoCo clamps ``ctrl`` to it).
+  as the input's limits (:attr:`ImportedMjcf.ctrl_range`; MuJoCo clamps ``ctrl`` to it);
+* a ``motor`` on a spatial tendon through exactly two sites is a
+  :class:`~servoctc.elements.Cable` named after the actuator between the two sites' points,
+  of gear ``-gain * gear`` so that its input is ``ctrl`` (MuJoCo's tendon force lengthens
+  the tendon: a pulling cable is a negative ``ctrl``); the tendon's stiffness,
+  ``springlength`` and damping a :class:`~servoctc.elements.SpringDamper` named after it;
+  in planar and spatial trees alike (:mod:`.mjcf_tendon`, which says what it refuses).
 
 Sign conventions: servoctc's angles are counter-clockwise in the x-right, z-up view, a
 rotation about ``-y``; a hinge of axis ``+y`` turns the other way, ``s = -a_y`` with ``a``
@@ -50,12 +56,14 @@ What cannot be represented exactly is refused by name, in one line
 between two bodies of a planar tree (which closes a loop: :mod:`.mjcf_equality`), contacts
 that can happen (contact and constraint flags on, and two geoms of different bodies whose
 ``contype`` and ``conaffinity`` match, or an explicit contact pair), actuators other than
-motors (position and velocity servos, actuator dynamics) or not on a joint, tendons, a
-slide on a body that is not a root (planar) or in a spatial tree, a hinge away from its
-body's origin (planar), a branch (planar: a second hinged child away from both basic
-points of its parent), friction loss, fluid forces, gravity compensation, an armature
-between two turning bodies. A limited joint is warned about: servoctc does not model joint
-limits (MuJoCo applies them where the motion reaches them).
+motors (position and velocity servos, actuator dynamics) or not on a joint or a tendon,
+tendons other than two-site spatial ones (fixed tendons, wrapping, pulleys, limits,
+friction: :mod:`.mjcf_tendon`), a slide on a body that is not a root (planar) or in a
+spatial tree, a hinge away from its body's origin (planar), a branch (planar: a second
+hinged child away from both basic points of its parent), friction loss, fluid forces,
+gravity compensation, an armature between two turning bodies. A limited joint is warned
+about: servoctc does not model joint limits (MuJoCo applies them where the motion reaches
+them).
 
 The maps between natural coordinates and MuJoCo's ``qpos, qvel`` are CasADi functions
 generated from the planar kinematics (``to_natural``: the points' positions as functions
@@ -80,6 +88,7 @@ from .mjcf_common import ImportedMjcf, MjcfImportError, disabled, import_error
 from .mjcf_equality import check_equalities, is_spatial
 from .mjcf_planar import PlanarImporter
 from .mjcf_spatial import SpatialImporter
+from .mjcf_tendon import check_tendons, is_tendon_actuator
 from .mujoco_plant import MujocoPlant, import_mujoco
 
 __all__ = ["ImportMap", "ImportedMjcf", "MjcfImportError", "MujocoFilePlant", "from_mjcf"]
@@ -102,8 +111,7 @@ def _check_unsupported(path: Path, mujoco: Any, m: Any, name: Any, spatial: bool
     """Refuse by name what the import cannot represent exactly (module docstring)."""
     fail = lambda msg: import_error(path, msg)  # noqa: E731
     check_equalities(mujoco, m, name, fail, spatial=spatial)  # mjcf_equality
-    if m.ntendon:
-        raise import_error(path, f"tendon {name('tendon', 0)!r} is not supported")
+    check_tendons(mujoco, m, name, fail)  # mjcf_tendon: two-site spatial tendons only
     contacts_on = not (disabled(mujoco, m, "CONSTRAINT") or disabled(mujoco, m, "CONTACT"))
     if contacts_on and m.npair:
         raise import_error(
@@ -143,8 +151,12 @@ def _check_unsupported(path: Path, mujoco: Any, m: Any, name: Any, spatial: bool
         k = int(np.flatnonzero(m.body_gravcomp)[0])
         raise import_error(path, f"body {name('body', k)!r} has gravcomp; not supported")
     for a in range(m.nu):
-        if int(m.actuator_trntype[a]) != int(mujoco.mjtTrn.mjTRN_JOINT):
-            raise import_error(path, f"actuator {name('actuator', a)!r} does not act on a joint")
+        if int(m.actuator_trntype[a]) != int(mujoco.mjtTrn.mjTRN_JOINT) and not (
+            is_tendon_actuator(mujoco, m, a)
+        ):
+            raise import_error(
+                path, f"actuator {name('actuator', a)!r} does not act on a joint or a tendon"
+            )
         motor = (
             int(m.actuator_dyntype[a]) == int(mujoco.mjtDyn.mjDYN_NONE)
             and int(m.actuator_gaintype[a]) == int(mujoco.mjtGain.mjGAIN_FIXED)
