@@ -22,6 +22,7 @@ import casadi as ca
 from .._core import validate as v
 from .._core.errors import ModelError
 from .base import ConstraintElement, Kinematics
+from .drawing import Drawable, Joint
 from .schema import FileContext, FileEntry
 
 __all__ = ["PointCoincidence"]
@@ -59,6 +60,12 @@ class PointCoincidence(ConstraintElement):
             "first": self.first,
             "second": self.second,
         }
+
+    @classmethod
+    def drawables(cls, description: dict) -> tuple[Drawable, ...]:
+        """A joint's marker at ``first`` (``second`` coincides with it)."""
+        d = description
+        return (Joint(d["name"], "coincidence", d["first"], d["second"]),)
 
     def mjcf(self, ctx: Any) -> None:
         """MJCF export (:mod:`servoctc.plants.mjcf`): a ``connect`` equality between the

@@ -67,6 +67,7 @@ import numpy as np
 from .._core import validate as v
 from .._core.errors import ModelError
 from .base import ActuatorElement, InertialElement, Kinematics, OutputElement
+from .drawing import Drawable, Joint
 from .forces import ForceElement
 from .joints_3d import spatial_joint
 from .outputs import BodyYaw  # noqa: F401 - the older output types register first (file tags)
@@ -177,6 +178,13 @@ class JointTorque(ActuatorElement):
     def describe(self) -> dict:
         return _describe(self, "JointTorque", gear=self.gear)
 
+    @classmethod
+    def drawables(cls, description: dict) -> tuple[Drawable, ...]:
+        """Its joint drawn as actuated (found by the two bodies)."""
+        d = description
+        name = d["name"]
+        return (Joint(name, "torque", body_a=d["body_a"], body_b=d["body_b"], input=name),)
+
     def mjcf(self, ctx: Any) -> None:
         """MJCF export (:mod:`servoctc.plants.mjcf`): a ``motor`` of gear ``gear`` on the
         hinge of ``body_a`` (axis ``-y``: counter-clockwise positive, as here)."""
@@ -272,6 +280,15 @@ class JointSpringDamper(ForceElement):
             damping=self.damping,
             rest=self.rest,
         )
+
+    @classmethod
+    def drawables(cls, description: dict) -> tuple[Drawable, ...]:
+        """A spiral at its joint (a ring when it only damps; nothing when both are 0)."""
+        d = description
+        role = "spring" if d["stiffness"] > 0 else "damper" if d["damping"] > 0 else None
+        if role is None:
+            return ()
+        return (Joint(d["name"], role, body_a=d["body_a"], body_b=d["body_b"]),)
 
     def mjcf(self, ctx: Any) -> None:
         """MJCF export: the hinge's ``stiffness``, ``springref`` (= ``rest``) and

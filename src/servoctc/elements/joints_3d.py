@@ -59,7 +59,7 @@ from pydantic import Field
 from .._core import validate as v
 from .._core.errors import ModelError
 from .base import ConstraintElement, Kinematics
-from .drawing import Drawable, Segment
+from .drawing import Drawable, Joint
 from .schema import FileContext, FileEntry, Number
 
 __all__ = ["BallJoint3D", "PointJoint3D", "RevoluteJoint3D", "perpendicular", "spatial_joint"]
@@ -188,12 +188,12 @@ class PointJoint3D:
 
     @classmethod
     def drawables(cls, description: dict) -> tuple[Drawable, ...]:
-        """A rod from the anchor to the point, where they are two points (a joint away from
-        the bodies' shared basic points: it shows where the child hangs)."""
+        """The joint's marker at its point (the anchor coincides with it), with the
+        parent's link to it where the anchor is a local point of the parent
+        (:func:`~servoctc.elements.drawing.model_drawables`)."""
         d = description
-        if d["point"] == d["anchor"]:
-            return ()
-        return (Segment(d["name"], "rod", d["anchor"], d["point"]),)
+        role = "ball" if d["type"] == "BallJoint3D" else "revolute"
+        return (Joint(d["name"], role, d["point"], d["anchor"], d["body_a"], d.get("body_b")),)
 
 
 @dataclass(frozen=True, slots=True)
