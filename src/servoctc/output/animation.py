@@ -8,8 +8,9 @@ moving artists are updated per frame, and encodes the frames
 coloured by their tension (colour bar in N; dashed red where the tension is negative),
 the other segments (ropes, springs, rods) in their role's style, rigid bodies as a bar
 with the quartered centre-of-mass symbol (a spatial body: its translucent plate), point
-masses as discs or trolleys, force arrows with their value, the desired configuration as
-a grey ghost, the traced path, the ceiling and the clock.
+masses as discs or trolleys, the joints' markers (a circle, filled when driven, a spiral
+for a spring) with the parent's link to a branch's joint, force arrows with their value,
+the desired configuration as a grey ghost, the traced path, the ceiling and the clock.
 
 Timing: frame ``j`` shows the result row nearest to ``t = j * speed / fps``,
 so ``speed = 1`` plays in real time. GIF frame delays are whole hundredths of
@@ -33,6 +34,7 @@ from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import FancyArrowPatch, Polygon, Rectangle, Wedge
+from matplotlib.path import Path as MplPath
 
 from .._core.bounds import WORK_BOUNDS
 from .._core.errors import ConfigError
@@ -42,6 +44,7 @@ from .scene import (
     BODY_COLOR,
     CEILING_FILL,
     GHOST_COLOR,
+    JOINT_STYLES,
     LINK_STYLES,
     PLATE_FILL,
     PUSH_COLOR,
@@ -52,6 +55,7 @@ from .scene import (
     View,
     build_scene,
     frame_rows,
+    spiral,
     view_of,
 )
 
@@ -104,6 +108,7 @@ class _Renderer:
         self._add_cables()
         self._add_bodies(width)
         self._add_masses(width)
+        self._add_joints()
         self._add_arrows()
         self._add_trace_and_clock()
         self._add_legend()
@@ -302,6 +307,14 @@ class _Renderer:
                 (mk,) = ax.plot([], [], "o", color="0.25", mec="k", ms=self._ms(m), zorder=6)
                 self.masses[m["name"]] = ("disc", mk, 0, 0)
 
+    def _add_joints(self) -> None:
+        """Each joint: the parent's link to it (a bar as a body's, thinner), the spiral of
+        a spring or the ring of a damper, the joint's circle (filled in the torque's
+        colour when driven; a dot in a loop's coincidence)."""
+        self.joint_art: list[tuple[dict[str, Any], list[Line2D], list[Line2D]]] = []
+        for jt in self.scene.joints:
+            self.joint_art.append((jt, joint_links(self.ax, jt), joint_markers(self.ax, jt)))
+
     def _add_arrows(self) -> None:
         """Each thruster and linear drive: an arrow and its value."""
         ax = self.ax
@@ -363,6 +376,7 @@ class _Renderer:
             + list(self.plates.values())
             + [w for ws in self.coms.values() for w in ws]
             + [m[1] for m in self.masses.values()]
+            + [a for _, links, marks in self.joint_art for a in (*links, *marks)]
             + [x for pair in self.arrows.values() for x in pair],
             key=lambda a: a.get_zorder(),
         )
@@ -420,6 +434,13 @@ class _Renderer:
                 art.set_xy((p[0] - w / 2, p[1] - (h / 2 if m.get("centred") else h)))
             else:
                 art.set_data([p[0]], [p[1]])
+        for jt, links, marks in self.joint_art:
+            p = P(jt["point"])
+            for ln in links:
+                a = P(jt["parent"])
+                ln.set_data([a[0], p[0]], [a[1], p[1]])
+            for mk in marks:
+                mk.set_data([p[0]], [p[1]])
         for a in sc.arrows:
             patch, label = self.arrows[a["name"]]
             p, v = P(a["point"]), a["vector"][j] * a["scale"]
@@ -438,6 +459,81 @@ class _Renderer:
         for art in self.dynamic:
             self.ax.draw_artist(art)
         return np.asarray(self.canvas.buffer_rgba())[:, :, :3].copy()
+
+
+def joint_links(ax: Any, joint: dict[str, Any], *, zorder: float = 5.0) -> list[Line2D]:
+    """The parent's link to ``joint`` (a scene's joint entry): an outlined bar, empty (to be
+    placed with ``set_data``); none when the joint has no ``parent``."""
+    if not joint.get("parent"):
+        return []
+    st = JOINT_STYLES["link"]
+    w = st["width"]
+    edge = ax.plot([], [], color="k", lw=w + 2, solid_capstyle="round", zorder=zorder)[0]
+    fill = ax.plot([], [], color=st["color"], lw=w, solid_capstyle="round", zorder=zorder + 1)
+    return [edge, fill[0]]
+
+
+def joint_markers(
+    ax: Any, joint: dict[str, Any], *, scale: float = 1.0, zorder: float = 7.4
+) -> list[Line2D]:
+    """The markers of ``joint`` (a scene's joint entry), empty (placed with ``set_data``):
+    the spring's spiral or the damper's ring, the joint's circle in its role's style
+    (:data:`~servoctc.output.scene.JOINT_STYLES`; filled in the torque's colour when
+    driven) and a loop coincidence's dot; ``scale`` multiplies the sizes."""
+    r = JOINT_STYLES["radius"] * scale
+    style = JOINT_STYLES[joint["role"]]
+    out = []
+    spring = joint.get("spring")
+    if spring == "spring":
+        path = MplPath(spiral())
+        lim = float(np.abs(spiral()).max())
+        out += ax.plot(
+            [],
+            [],
+            ls="none",
+            marker=path,
+            ms=2 * r * lim,
+            mfc="none",
+            mec=JOINT_STYLES["spring"]["color"],
+            mew=1.3 * scale,
+            zorder=zorder,
+        )
+    elif spring == "damper":
+        out += ax.plot(
+            [],
+            [],
+            ls="none",
+            marker="o",
+            ms=2 * r * 1.7,
+            mfc="none",
+            mec=JOINT_STYLES["damper"]["color"],
+            mew=1.3 * scale,
+            zorder=zorder,
+        )
+    fill = JOINT_STYLES["torque"]["fill"] if joint.get("torque") else style["fill"]
+    out += ax.plot(
+        [],
+        [],
+        ls="none",
+        marker="o",
+        ms=2 * r,
+        mfc=fill,
+        mec=style["edge"],
+        mew=1.2 * scale,
+        zorder=zorder + 0.1,
+    )
+    if joint["role"] == "coincidence":
+        out += ax.plot(
+            [],
+            [],
+            ls="none",
+            marker="o",
+            ms=0.8 * r,
+            mfc=style["edge"],
+            mec=style["edge"],
+            zorder=zorder + 0.2,
+        )
+    return out
 
 
 def _fit_equal(

@@ -19,6 +19,11 @@ type:
 * **arrows** of the inputs that are forces at a point (thrusters along their body-fixed
   direction, linear drives along their coordinate's axis), length proportional to the
   force (per role, the largest force of the run is 15 % of the drawing's size);
+* **joints** (:class:`~servoctc.elements.drawing.JointSite`): a small circle (a revolute
+  joint; a grey sphere for a ball joint, a dotted circle for a loop's coincidence) at the
+  joint's point, filled in :data:`JOINT_STYLES` ``"torque"`` colour when a joint torque
+  drives it, a spiral around it for a torsion spring (a ring for a damper), and the
+  parent's link to it (from ``parent``) where the parent's own drawing does not reach it;
 * the **desired configuration** (from ``q^d``) as a faint grey ghost;
 * the path of the traced point (``plot_hints["trace_point"]``): realised up to
   now (red) against the whole desired path (grey dashed);
@@ -53,11 +58,12 @@ from ..elements.drawing import BodyDirection, WorldDirection, model_drawables
 from ..elements.registry import ELEMENT_TYPES
 
 if TYPE_CHECKING:
-    from ..elements.drawing import Arrow
+    from ..elements.drawing import Arrow, JointSite
     from ..simulation.result import SimulationResult
 
 __all__ = [
     "ARROW_COLORS",
+    "JOINT_STYLES",
     "LINK_STYLES",
     "MAX_FRAMES",
     "PUSH_COLOR",
@@ -100,6 +106,33 @@ LINK_STYLES: dict[str, dict[str, Any]] = {
     "spring": {"color": "#4c4c4c", "width": 1.5, "dash": [1.5, 1.5]},
     "rod": {"color": "#404040", "width": 2.5, "dash": None},
 }
+#: the style of the joints: the marker of each joint role (fill, edge colour), the fill of
+#: a driven joint (``"torque"``), the spiral of a spring and the ring of a damper (colour),
+#: the parent's link (colour, line width in points) and the marker's radius (points)
+JOINT_STYLES: dict[str, Any] = {
+    "revolute": {"fill": "#ffffff", "edge": "#1a1a1a"},
+    "ball": {"fill": "#9aa5b1", "edge": "#1a1a1a"},
+    "coincidence": {"fill": "#ffffff", "edge": "#1a1a1a"},
+    "torque": {"fill": "#ff7f0e"},
+    "spring": {"color": "#2ca02c"},
+    "damper": {"color": "#2ca02c"},
+    "link": {"color": BODY_COLOR, "width": 3.0},
+    "radius": 4.5,
+}
+#: the spiral of a torsion spring around a joint: radii from 1.25 to 2.2 marker radii over
+#: 1.75 turns
+SPIRAL_RADII, SPIRAL_TURNS = (1.25, 2.2), 1.75
+
+
+def spiral(samples: int = 48) -> np.ndarray:
+    """The points ``(samples, 2)`` of a torsion spring's spiral around a joint, in marker
+    radii (:data:`SPIRAL_RADII`, :data:`SPIRAL_TURNS`), starting to the right."""
+    f = np.linspace(0.0, 1.0, samples)
+    r = SPIRAL_RADII[0] + (SPIRAL_RADII[1] - SPIRAL_RADII[0]) * f
+    a = 2 * np.pi * SPIRAL_TURNS * f
+    return np.column_stack([r * np.cos(a), r * np.sin(a)])
+
+
 MAX_FRAMES = int(WORK_BOUNDS["animation.frames"].high)
 #: the largest force of each arrow role is drawn this fraction of the drawing's size long
 ARROW_FRACTION = 0.15
@@ -283,6 +316,10 @@ class Scene:
     #: segments that are neither cables nor bodies: ``name`` (the element), ``role``
     #: (a key of :data:`LINK_STYLES`), ends ``a`` and ``b``
     links: tuple[dict[str, Any], ...] = ()
+    #: the joints: ``name``, ``role`` (``"revolute"``, ``"ball"``, ``"coincidence"``),
+    #: ``point``, ``parent`` (the point of the parent's link to it, or None), ``torque``
+    #: (the driving input, or None) and ``spring`` (``"spring"``, ``"damper"`` or None)
+    joints: tuple[dict[str, Any], ...] = ()
 
     @property
     def frames(self) -> int:
@@ -357,6 +394,7 @@ class Scene:
             ],
             "trace_point": self.trace_point,
             "trace_desired": None if self.trace_desired is None else arr(self.trace_desired),
+            **({"joints": list(self.joints)} if self.joints else {}),
             "ceiling_z": self.ceiling_z,
             "bounds": list(self.bounds),
             "tension_max": self.tension_max,
@@ -370,6 +408,7 @@ class Scene:
                 "arrows": ARROW_COLORS,
                 "links": LINK_STYLES,
                 "tension": list(TENSION_STOPS),
+                **({"joints": JOINT_STYLES} if self.joints else {}),
             },
         }
 
@@ -446,6 +485,7 @@ class _Drawn:
         self.bodies: dict[str, dict[str, Any]] = {}
         self.masses: list[dict[str, Any]] = []
         self.arrows: list[dict[str, Any]] = []
+        self.joints: list[dict[str, Any]] = []
         for owner, d in model_drawables(info, owners=True):
             getattr(self, f"_{d.kind}")(owner, d)
 
@@ -471,6 +511,20 @@ class _Drawn:
         on_rail = ceiling is not None and bool(np.all(np.abs(z - ceiling) < ON_RAIL_TOL))
         self.masses.append(
             {"name": d.element, "point": d.point, "mass": d.size, "on_rail": on_rail}
+        )
+
+    def _joint(self, owner: dict[str, Any], d: JointSite) -> None:
+        if d.point not in self.pts or (d.parent is not None and d.parent not in self.pts):
+            return
+        self.joints.append(
+            {
+                "name": d.element,
+                "role": d.role,
+                "point": d.point,
+                "parent": d.parent,
+                "torque": d.torque if d.torque in self.inputs else None,
+                "spring": d.spring,
+            }
         )
 
     def _arrow(self, owner: dict[str, Any], d: Arrow) -> None:
@@ -598,6 +652,7 @@ def build_scene(result: SimulationResult, rows: Any = None) -> Scene:
         masses=tuple(masses),
         arrows=tuple(arrows),
         links=tuple(drawn.links),
+        joints=tuple(drawn.joints),
         trace_point=trace,
         trace_desired=None if trace is None else np.asarray(result.points_desired[trace]),
         ceiling_z=ceiling,
