@@ -18,9 +18,11 @@ from typing import TYPE_CHECKING, Any, TypeVar
 import matplotlib
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.path import Path as MplPath
 
 from ..elements.drawing import model_drawables
 from ..simulation.metrics import push_intervals
+from .scene import JOINT_STYLES, SPIRAL_RADII, spiral
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -178,7 +180,9 @@ def draw_configuration(
     (:func:`servoctc.elements.drawing.model_drawables`) by role -- cables and ropes as
     thin lines between their ends, spring-dampers dotted, rods as lines, rigid bodies as
     thick lines (a spatial body's outline) with their centre of mass, point masses as
-    markers (a square from 5 kg on). Force arrows are not drawn."""
+    markers (a square from 5 kg on), joints as small circles (filled when a torque drives
+    them, a spiral for a spring, a ring for a damper) with the parent's link to a branch's
+    joint. Force arrows are not drawn."""
 
     def xy(ref: str) -> np.ndarray:
         return points[ref][k]
@@ -222,6 +226,61 @@ def draw_configuration(
                 alpha=alpha,
                 mfc=color if ls == "-" else "none",
             )
+        elif d.kind == "joint" and d.point in points:
+            _draw_joint(
+                ax,
+                d,
+                [xy(d.point)],
+                xy(d.parent) if d.parent in points else None,
+                color=color,
+                alpha=alpha,
+                lw=lw,
+            )
+
+
+def _draw_joint(
+    ax: Any, d: Any, at: list[Any], parent: Any, *, color: Any, alpha: float, lw: float
+) -> None:
+    """A joint (:class:`~servoctc.elements.drawing.JointSite`) of a configuration at the
+    coordinates ``at`` (``[x, z]``, or ``[x, y, z]`` on a 3D axes) in ``color``: the
+    parent's link from ``parent``, the spring's spiral or the damper's ring, the circle
+    (white, filled in ``color`` when driven, a grey sphere for a ball joint)."""
+    p = np.asarray(at[0], dtype=float)
+    coords = [[float(c)] for c in p]
+    if parent is not None:
+        a = np.asarray(parent, dtype=float)
+        ax.plot(
+            *[[float(u), float(v)] for u, v in zip(a, p, strict=True)],
+            color=color,
+            lw=_POLYGON_LW * lw,
+            alpha=alpha,
+            solid_capstyle="round",
+        )
+    r = 0.6 * JOINT_STYLES["radius"]
+    if d.spring == "spring":
+        ax.plot(
+            *coords,
+            ls="none",
+            marker=MplPath(spiral()),
+            ms=2 * r * SPIRAL_RADII[1],
+            mfc="none",
+            mec=color,
+            mew=0.8,
+            alpha=alpha,
+        )
+    elif d.spring == "damper":
+        ax.plot(
+            *coords,
+            ls="none",
+            marker="o",
+            ms=2 * r * 1.7,
+            mfc="none",
+            mec=color,
+            mew=0.8,
+            alpha=alpha,
+        )
+    fill = color if d.torque else JOINT_STYLES["ball"]["fill"] if d.role == "ball" else "w"
+    ax.plot(*coords, ls="none", marker="o", ms=2 * r, mfc=fill, mec=color, mew=0.9, alpha=alpha)
 
 
 def draw_configuration_3d(
@@ -253,6 +312,9 @@ def draw_configuration_3d(
             marker, ms = ("o", _COM_MS) if d.role == "com" else _mass_marker(d.size)
             extra = {} if d.role == "com" else {"mfc": color if ls == "-" else "none"}
             ax.plot([p[0]], [p[1]], [p[2]], marker=marker, ms=ms, color=color, alpha=alpha, **extra)
+        elif d.kind == "joint" and d.point in points:
+            parent = points[d.parent][k] if d.parent in points else None
+            _draw_joint(ax, d, [points[d.point][k]], parent, color=color, alpha=alpha, lw=lw)
 
 
 def _strobe_3d(
