@@ -39,7 +39,7 @@ from .._core.jsonsafe import json_safe
 from .._version import __version__
 from ..simulation.metrics import push_warning
 from . import plotting
-from .scene import build_scene
+from .scene import build_scene, joint_blocks
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -113,7 +113,7 @@ def _render(result: SimulationResult) -> tuple[str, int]:
         "@@SCENARIO@@": _scenario(result),
         # JSON inside <script>: "</" must not appear literally
         "@@SCENE_JSON@@": scene_json.replace("</", "<\\/"),
-        "@@PLAYER_JS@@": _template("player.js"),
+        "@@PLAYER_JS@@": joint_blocks(_template("player.js"), bool(scene.joints)),
         "@@PLAYER_HINT@@": _PLAYER_HINT_3D if scene.dim == 3 else "",
         "@@PLAYER_NOTE@@": html.escape(player_note(scene)),
         "@@MOTION_FIGURE_NAV@@": "Fig. 3" if _is_paper(result) else "Motion figure",

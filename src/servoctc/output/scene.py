@@ -47,6 +47,7 @@ form (:meth:`Scene.to_json`). This module imports no plotting library.
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any
 
@@ -72,6 +73,7 @@ __all__ = [
     "View",
     "build_scene",
     "frame_rows",
+    "joint_blocks",
     "view_of",
 ]
 
@@ -107,21 +109,23 @@ LINK_STYLES: dict[str, dict[str, Any]] = {
     "rod": {"color": "#404040", "width": 2.5, "dash": None},
 }
 #: the style of the joints: the marker of each joint role (fill, edge colour), the fill of
-#: a driven joint (``"torque"``), the spiral of a spring and the ring of a damper (colour),
+#: a driven joint (``"torque"``), the spiral of a spring (colour, radii in marker radii,
+#: turns) and the ring of a damper (colour),
 #: the parent's link (colour, line width in points) and the marker's radius (points)
 JOINT_STYLES: dict[str, Any] = {
     "revolute": {"fill": "#ffffff", "edge": "#1a1a1a"},
     "ball": {"fill": "#9aa5b1", "edge": "#1a1a1a"},
     "coincidence": {"fill": "#ffffff", "edge": "#1a1a1a"},
     "torque": {"fill": "#ff7f0e"},
-    "spring": {"color": "#2ca02c"},
+    "spring": {"color": "#2ca02c", "radii": [1.25, 2.2], "turns": 1.75},
     "damper": {"color": "#2ca02c"},
     "link": {"color": BODY_COLOR, "width": 3.0},
     "radius": 4.5,
 }
-#: the spiral of a torsion spring around a joint: radii from 1.25 to 2.2 marker radii over
-#: 1.75 turns
-SPIRAL_RADII, SPIRAL_TURNS = (1.25, 2.2), 1.75
+#: the spiral of a torsion spring around a joint: its radii (from, to; in marker radii) and
+#: its turns (the report's player draws it from :data:`JOINT_STYLES` too)
+SPIRAL_RADII = tuple(JOINT_STYLES["spring"]["radii"])
+SPIRAL_TURNS = float(JOINT_STYLES["spring"]["turns"])
 
 
 def spiral(samples: int = 48) -> np.ndarray:
@@ -422,6 +426,18 @@ class Scene:
             "view": {"name": v.name, "azim": v.azim, "elev": v.elev},
             "views": {k: [w.azim, w.elev] for k, w in VIEWS.items()},
         }
+
+
+#: the lines of the report's player that draw joints: between ``//@@joints`` and ``//@@end``
+_JOINT_BLOCK = re.compile(r"^[ ]*//@@joints\n(.*?)^[ ]*//@@end\n", re.S | re.M)
+
+
+def joint_blocks(script: str, keep: bool) -> str:
+    """The report's player script (``templates/player.js``) for a scene with joints
+    (``keep``: the joint blocks kept, their marker lines dropped) or without (the blocks
+    dropped whole: the script, and so the report, of a model without joints is what it
+    was before joints were drawn)."""
+    return _JOINT_BLOCK.sub(lambda m: m.group(1) if keep else "", script)
 
 
 def frame_rows(result: SimulationResult, *, speed: float = 1.0, fps: float = 25.0) -> np.ndarray:

@@ -125,6 +125,45 @@
     }
     ctx.font = "12px sans-serif"; ctx.fillText(label, x1 + 6, z1 - 4);
   }
+  //@@joints
+  // the joints (scene.joints; their style C.joints): the parent's link to a branch's joint
+  // as a body's bar, a circle at each joint (filled when a torque drives it, a grey sphere
+  // for a ball joint, a dot for a loop's coincidence), a spiral for a spring, a ring for a
+  // damper; sizes in marker radii (C.joints.radius points = 1.5 canvas pixels each)
+  var joints = scene.joints || [], JS = C.joints;
+  function drawJointLinks(j) {
+    joints.forEach(function (jt) {
+      if (!jt.parent) return;
+      var w = 1.5 * JS.link.width;
+      line(P(jt.parent, j), P(jt.point, j), "#000", w + 3, null, "round");
+      line(P(jt.parent, j), P(jt.point, j), JS.link.color, w, null, "round");
+    });
+  }
+  function drawJoints(j) {
+    var r = 1.5 * JS.radius, sp = JS.spring;
+    joints.forEach(function (jt) {
+      var c = proj(P(jt.point, j)), st = JS[jt.role];
+      ctx.lineWidth = 1.8;
+      if (jt.spring === "spring") {
+        ctx.beginPath(); ctx.strokeStyle = sp.color;
+        for (var k = 0; k < 48; k++) {
+          var f = k / 47, rr = r * (sp.radii[0] + (sp.radii[1] - sp.radii[0]) * f);
+          var a = 2 * Math.PI * sp.turns * f, x = c[0] + rr * Math.cos(a), y = c[1] - rr * Math.sin(a);
+          if (k) ctx.lineTo(x, y); else ctx.moveTo(x, y);
+        }
+        ctx.stroke();
+      } else if (jt.spring === "damper") {
+        ctx.beginPath(); ctx.strokeStyle = JS.damper.color; ctx.arc(c[0], c[1], 1.7 * r, 0, 2 * Math.PI); ctx.stroke();
+      }
+      ctx.beginPath(); ctx.arc(c[0], c[1], r, 0, 2 * Math.PI);
+      ctx.fillStyle = jt.torque ? JS.torque.fill : st.fill; ctx.fill();
+      ctx.strokeStyle = st.edge; ctx.stroke();
+      if (jt.role === "coincidence") {
+        ctx.beginPath(); ctx.arc(c[0], c[1], 0.4 * r, 0, 2 * Math.PI); ctx.fillStyle = st.edge; ctx.fill();
+      }
+    });
+  }
+  //@@end
   // the workspace's feasible poses (servoctc workspace's workspace.html): points coloured
   // by margin, drawn far to near (a spatial view), and the margin's colour bar
   var ws = scene.workspace || null, wsStops = ws ? ws.stops.map(hexToRgb) : null;
@@ -212,6 +251,9 @@
       if (T < 0) line(P(c.a, j), P(c.b, j), C.push, 2.5, [8, 5]);
       else line(P(c.a, j), P(c.b, j), tensionColor(T), 2.5);
     });
+    //@@joints
+    drawJointLinks(j);
+    //@@end
     scene.bodies.forEach(function (bd) {
       if (!bd.outline) {
         line(P(bd.first, j), P(bd.second, j), "#000", 12, null, "round");
@@ -230,6 +272,9 @@
         ctx.beginPath(); ctx.arc(p[0], p[1], r, 0, 2 * Math.PI); ctx.fill(); ctx.stroke();
       }
     });
+    //@@joints
+    drawJoints(j);
+    //@@end
     scene.arrows.forEach(function (a) {
       var v = a.vector[j], f = scene.inputs[a.name][j];
       arrow(P(a.point, j), v.map(function (x) { return x * a.scale; }), C.arrows[a.role] || "#000",
@@ -354,6 +399,11 @@
   scene.arrows.forEach(function (a) {
     items.push([C.arrows[a.role] || "#000", "solid", a.name + " (longest arrow = " + a.max_N.toPrecision(3) + " N)"]);
   });
+  //@@joints
+  if (joints.some(function (jt) { return jt.torque; })) items.push([JS.torque.fill, "solid", "joint driven by a torque (filled circle)"]);
+  if (joints.some(function (jt) { return jt.spring === "spring"; })) items.push([JS.spring.color, "solid", "joint spring (spiral)"]);
+  if (joints.some(function (jt) { return jt.spring === "damper"; })) items.push([JS.damper.color, "solid", "joint damper (ring)"]);
+  //@@end
   if (ws) items.push([marginColor(0.5 * ws.margin_max), "solid", "feasible pose at " + ws.point + ", colour = margin (bar top left)"]);
   var legend = document.getElementById("legend");
   items.forEach(function (it) {
@@ -362,6 +412,10 @@
     item.appendChild(sw); item.appendChild(document.createTextNode(it[2])); legend.appendChild(item);
   });
   var api = { frames: n, dim: is3d ? 3 : 2, show: show, get frame() { return frame; }, get playing() { return playing; } };
+  //@@joints
+  api.joints = joints.map(function (jt) { return { name: jt.name, point: jt.point, role: jt.role, torque: jt.torque, spring: jt.spring }; });
+  api.jointPixels = function () { return joints.map(function (jt) { return proj(P(jt.point, frame)); }); };
+  //@@end
   if (ws) api.workspace = { count: ws.points.length, margin_max: ws.margin_max, points: ws.points, margins: ws.margin, color: marginColor };
   if (is3d) orbitControls(api);
   window.servoctcPlayer = api;
