@@ -33,9 +33,10 @@ def mujoco_run(
     names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in range(m.njnt)]
     t, Q, Qd, U = [], [], [], []
     anchors: dict[str, list[np.ndarray]] = {n: [] for n in names}
-    steps = int(round(t_final / m.opt.timestep))
+    steps = round(t_final / m.opt.timestep)
     for k in range(steps + 1):
         if k % every == 0:
+            mujoco.mj_kinematics(m, d)  # xanchor of this qpos (mj_step leaves an RK stage's)
             q, qdot = imp.to_natural(d.qpos.copy(), d.qvel.copy())
             t.append(d.time)
             Q.append(q)
