@@ -38,10 +38,13 @@ def test_drawables_of_every_builtin_model_refer_to_its_points_and_inputs(name):
             "polygon": lambda x: list(x.points),
             "marker": lambda x: [x.point],
             "arrow": lambda x: [x.point] if x.point else [],
+            "joint": lambda x: [x.point] + ([x.parent] if x.parent else []),
         }[d.kind](d)
         assert set(refs) <= points, (d, refs)
         if d.kind == "arrow" or (d.kind == "segment" and d.role == "cable"):
             assert d.input in inputs
+        if d.kind == "joint" and d.torque:
+            assert d.torque in inputs
     # every actuator that is a cable (one-directional) is drawn as a cable segment
     cables = {d.input for d in drawn if d.kind == "segment" and d.role == "cable"}
     assert cables == set(model.unilateral_inputs)

@@ -204,3 +204,60 @@ def test_spatial_report_player_orbits_zooms_and_plays(tmp_path):
     _check_playback(obs, 8.0, "report-player-spatial")
     for name in ("report-player-spatial-dragged.png", "report-player-spatial-top.png"):
         assert (ARTIFACTS / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
+
+
+def _drive_joints(report: Path, name: str, cwd: Path) -> dict:
+    """Run tests/browser/joint_check.cjs on ``report`` (screenshot ``NAME.png`` and the
+    observations ``NAME.json`` in out/test-artifacts/)."""
+    chromium, driver, node = _tools()
+    ARTIFACTS.mkdir(parents=True, exist_ok=True)
+    shot = ARTIFACTS / f"{name}.png"
+    env = {**os.environ, "PLAYWRIGHT_CORE": str(driver), "CHROMIUM": chromium}
+    p = subprocess.run(
+        [node, str(ROOT / "tests" / "browser" / "joint_check.cjs"), str(report), str(shot)],
+        capture_output=True,
+        text=True,
+        timeout=180,
+        env=env,
+        cwd=cwd,
+    )
+    assert p.returncode == 0, f"driver failed:\n{p.stderr}"
+    obs = json.loads(p.stdout.strip().splitlines()[-1])
+    (ARTIFACTS / f"{name}.json").write_text(json.dumps(obs, indent=2) + "\n")
+    return obs
+
+
+@pytest.mark.slow
+def test_report_player_draws_the_joints(tmp_path):
+    """dm_control's acrobot, imported, run open loop by MuJoCo: the player draws the
+    shoulder (passive, white) and the elbow (driven: the torque's orange) at their points,
+    the vector between them on the canvas along the arm's (equal scales, z up)."""
+    _tools()
+    pytest.importorskip("mujoco")
+    dm_control = pytest.importorskip("dm_control")
+    import numpy as np
+
+    from servoctc.output.report import write_report
+    from servoctc.output.scene import JOINT_STYLES
+    from tests.joint_runs import mujoco_run
+
+    xml = Path(dm_control.__file__).parent / "suite" / "acrobot.xml"
+    res, _ = mujoco_run(xml, qpos0=np.array([0.5, 0.8]), t_final=1.0)
+    info = write_report(res, tmp_path / "report.html")
+    obs = _drive_joints(info.path, "report-player-joints", tmp_path)
+
+    assert obs["console_errors"] == [] and obs["page_errors"] == [] and obs["requests"] == []
+    assert [(j["name"], j["torque"], j["spring"]) for j in obs["joints"]] == [
+        ("upper_arm", None, "damper"),
+        ("lower_arm", "elbow", "damper"),
+    ]
+    orange = [int(JOINT_STYLES["torque"]["fill"][k : k + 2], 16) for k in (1, 3, 5)]
+    for seen, row in ((obs["first"], 0), (obs["last"], -1)):
+        assert seen["colors"] == [[255, 255, 255], orange]
+        (xs, ys), (xe, ye) = seen["pixels"]
+        dx, dz = res.points["lower_arm"][row] - res.points["upper_arm"][row]
+        # the canvas' y grows downwards; the scene holds positions to 1e-5 m
+        assert np.arctan2(-(ye - ys), xe - xs) == pytest.approx(np.arctan2(dz, dx), abs=1e-4)
+        assert np.hypot(xe - xs, ye - ys) > 50
+    assert obs["first"]["pixels"][1] != obs["last"]["pixels"][1]  # the elbow moved
+    assert "joint driven by a torque" in obs["legend"] and "joint damper" in obs["legend"]
