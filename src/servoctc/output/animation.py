@@ -363,6 +363,19 @@ class _Renderer:
                     label=f"{a['name']} (max {a['max_N']:.3g} N)",
                 )
             )
+        joints = scene.joints
+        if any(j["torque"] for j in joints):
+            handles.append(
+                Line2D([], [], ls="none", marker="o", mfc=JOINT_STYLES["torque"]["fill"],
+                       mec="k", label="joint driven by a torque")
+            )  # fmt: skip
+        for kind, label, marker in (("spring", "joint spring", MplPath(spiral())),
+                                    ("damper", "joint damper", "o")):  # fmt: skip
+            if any(j["spring"] == kind for j in joints):
+                handles.append(
+                    Line2D([], [], ls="none", marker=marker, ms=9, mfc="none",
+                           mec=JOINT_STYLES[kind]["color"], label=label)
+                )  # fmt: skip
         self.ax.legend(handles=handles, loc="lower right", fontsize=7, framealpha=0.85)
 
     def _freeze_background(self) -> None:
