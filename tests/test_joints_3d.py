@@ -313,9 +313,10 @@ def test_what_is_not_a_spatial_joint_is_refused_by_name():
 
 def test_a_spatial_tree_is_checked_drawn_animated_and_reported(tmp_path):
     """The structural check counts it; figures, the animation's scene and the report draw
-    the bodies' outlines and the rods of the joints at two points (the offset hinge, the
-    ball branch)."""
-    from servoctc.elements.drawing import Segment, model_drawables
+    the bodies' outlines and the joints: the offset hinge and the ball branch at their
+    points, with the arm's links to them from its first point O (they sit at local points
+    of the arm), the driven, sprung hinge and the driven base."""
+    from servoctc.elements.drawing import JointSite, model_drawables
     from servoctc.output.report import write_report
     from servoctc.output.scene import build_scene
     from servoctc.simulation import simulate
@@ -325,8 +326,12 @@ def test_a_spatial_tree_is_checked_drawn_animated_and_reported(tmp_path):
     check = md.structural_check(q0)
     assert (check.dof, check.l, check.underactuation) == (5, 2, 3)
     drawn = model_drawables(md.describe())
-    rods = {(d.element, d.a, d.b) for d in drawn if isinstance(d, Segment)}
-    assert rods == {("swing", "arm.h1", "P"), ("knee", "arm.h2", "Q")}
+    assert [d for d in drawn if d.kind == "joint"] == [
+        JointSite("base", "revolute", "O", None, "tau_base"),
+        JointSite("swing", "revolute", "P", "O", "tau_swing", "spring"),
+        JointSite("knee", "ball", "Q", "O"),
+    ]
+    assert not [d for d in drawn if d.kind == "segment"]  # no zero-length rods
     assert {d.element for d in drawn if d.kind == "polygon"} == {"arm", "pend", "leg"}
     w = 10.0
     from servoctc.trajectories.profiles import smoothstep
@@ -340,7 +345,15 @@ def test_a_spatial_tree_is_checked_drawn_animated_and_reported(tmp_path):
     scene = build_scene(res)
     assert scene.dim == 3 and scene.frames == len(res.t)
     assert {b["name"] for b in scene.bodies} == {"arm", "pend", "leg"}
-    assert {(k["name"], k["a"], k["b"]) for k in scene.links} == rods
+    assert scene.links == ()
+    assert [(j["name"], j["point"], j["parent"]) for j in scene.joints] == [
+        ("base", "O", None),
+        ("swing", "P", "O"),
+        ("knee", "Q", "O"),
+    ]
+    # the joints at the arm's local points h1, h2, which P and Q follow
+    for name, local in (("P", "arm.h1"), ("Q", "arm.h2")):
+        np.testing.assert_allclose(scene.points[name], scene.points[local], atol=1e-6)
     info = write_report(res, tmp_path / "report.html")
     assert (tmp_path / "report.html").stat().st_size > 1000 and info is not None
 
