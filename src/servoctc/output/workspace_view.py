@@ -28,7 +28,7 @@ import numpy as np
 from .._core.errors import ConfigError
 from .._core.jsonsafe import json_safe
 from .._version import __version__
-from .scene import build_scene
+from .scene import build_scene, joint_blocks
 
 if TYPE_CHECKING:
     from ..planning.workspace import WorkspaceResult
@@ -137,7 +137,7 @@ def workspace_html(result: WorkspaceResult, scenario: Scenario) -> str:
             else ""
         ),
         "@@SCENE_JSON@@": text.replace("</", "<\\/"),
-        "@@PLAYER_JS@@": _template("player.js"),
+        "@@PLAYER_JS@@": joint_blocks(_template("player.js"), bool(scene.joints)),
     }
     page = _template("workspace.html")
     for k, v in parts.items():

@@ -132,6 +132,7 @@
   // damper; sizes in marker radii (C.joints.radius points = 1.5 canvas pixels each)
   var joints = scene.joints || [], JS = C.joints;
   function drawJointLinks(j) {
+    if (!joints.length) return;
     joints.forEach(function (jt) {
       if (!jt.parent) return;
       var w = 1.5 * JS.link.width;
@@ -140,6 +141,7 @@
     });
   }
   function drawJoints(j) {
+    if (!joints.length) return;
     var r = 1.5 * JS.radius, sp = JS.spring;
     joints.forEach(function (jt) {
       var c = proj(P(jt.point, j)), st = JS[jt.role];
