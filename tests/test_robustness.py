@@ -1192,6 +1192,33 @@ def test_ctrl_c_says_the_finished_cases_are_kept(tmp_path):
     )
 
 
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")  # the drop
+def test_an_interrupt_that_a_finaliser_swallowed_still_stops_the_sweep():
+    # Python raises KeyboardInterrupt wherever the main thread is; inside a __del__ it is
+    # printed and dropped ("Exception ignored in"), and the sweep would run to its end.
+    # servoctc sweep's handler records it, and the check after each chunk raises it again.
+    import gc
+    import os
+
+    from servoctc.cli.sweep import _Interrupt
+
+    class Finalised:
+        def __del__(self):
+            os.kill(os.getpid(), signal.SIGINT)  # lands while the finaliser runs
+            for _ in range(1000):  # the handler runs here, its KeyboardInterrupt dropped
+                pass
+
+    before = signal.getsignal(signal.SIGINT)
+    with _Interrupt() as interrupt:
+        interrupt.check()  # nothing seen: no-op
+        Finalised()
+        gc.collect()
+        assert interrupt.seen
+        with pytest.raises(KeyboardInterrupt):
+            interrupt.check(1, 2)
+    assert signal.getsignal(signal.SIGINT) is before
+
+
 # == 7. generated C and the compiled cache ==============================================
 CART_POLE = ROOT / "src" / "servoctc" / "model" / "library" / "cart_pole.toml"
 IDENT = (

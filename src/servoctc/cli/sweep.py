@@ -63,10 +63,18 @@ def sweep(
         dask_scheduler=dask_scheduler,
     )
     try:
-        if quiet or not sys.stderr.isatty():
-            report = run_sweep(sw, out, executor=ex, overwrite=overwrite, chunk_size=chunk_size)
-        else:
-            report = _with_progress(sw, out, ex, overwrite, chunk_size)
+        with _Interrupt() as interrupt:
+            if quiet or not sys.stderr.isatty():
+                report = run_sweep(
+                    sw,
+                    out,
+                    executor=ex,
+                    overwrite=overwrite,
+                    chunk_size=chunk_size,
+                    progress=interrupt.check,
+                )
+            else:
+                report = _with_progress(sw, out, ex, overwrite, chunk_size, interrupt.check)
     except KeyboardInterrupt:
         ex.close()
         ended = _app.sigterm_seen
@@ -119,7 +127,39 @@ def _kept(out: Path) -> int:
         return 0
 
 
-def _with_progress(sw, out, ex, overwrite, chunk_size):
+class _Interrupt:
+    """Ctrl-C during a sweep is never lost. Python raises ``KeyboardInterrupt`` wherever
+    the main thread is when the signal lands, and where that is a finaliser (``__del__``
+    of a CasADi or other library object, run by the garbage collector between cases) the
+    exception is printed and dropped, so the sweep would go on to its end. The handler
+    also records the signal, and :meth:`check` (called after every chunk) raises it
+    again."""
+
+    def __init__(self) -> None:
+        self.seen = False
+        self._previous = None
+
+    def _on_sigint(self, signum, frame) -> None:
+        self.seen = True
+        raise KeyboardInterrupt
+
+    def check(self, done: int = 0, total: int = 0) -> None:
+        if self.seen:
+            raise KeyboardInterrupt
+
+    def __enter__(self) -> _Interrupt:
+        import signal
+
+        self._previous = signal.signal(signal.SIGINT, self._on_sigint)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        import signal
+
+        signal.signal(signal.SIGINT, self._previous)
+
+
+def _with_progress(sw, out, ex, overwrite, chunk_size, check):
     from rich.progress import (
         BarColumn,
         MofNCompleteColumn,
@@ -150,6 +190,7 @@ def _with_progress(sw, out, ex, overwrite, chunk_size):
 
         def cb(done: int, total: int) -> None:
             prog.update(task, completed=done, total=total)
+            check()
 
         return run_sweep(
             sw, out, executor=ex, overwrite=overwrite, chunk_size=chunk_size, progress=cb
