@@ -596,7 +596,8 @@ def plot_solver(result: SimulationResult) -> Figure:
     med = float(np.nanmedian(us))
     ax_t.axhline(med, color="k", lw=0.9, ls="--", label=f"median {med:.0f} us")
     ax_t.set_ylabel("solve time [us]")
-    ax_t.set_yscale("log")
+    if np.nanmax(us, initial=0.0) > 0:  # a result of no controller steps has no times
+        ax_t.set_yscale("log")
     ax_t.set_xlabel("t [s]")
     for ax in (ax_n, ax_t):
         _mark_phases(ax, result, label=ax is ax_n)
