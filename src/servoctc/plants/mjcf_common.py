@@ -14,7 +14,15 @@ from .._core.errors import ModelError
 from ..model import Model
 from .import_map import ImportMap
 
-__all__ = ["EPS", "ImportedMjcf", "MjcfImportError", "disabled", "identifier", "import_error"]
+__all__ = [
+    "EPS",
+    "ImportedMjcf",
+    "Importer",
+    "MjcfImportError",
+    "disabled",
+    "identifier",
+    "import_error",
+]
 
 EPS = 1e-9
 
@@ -98,3 +106,29 @@ class ImportedMjcf:
 
 def import_error(path: Path, message: str) -> MjcfImportError:
     return MjcfImportError(f"MJCF import: {path.name}: {message}")
+
+
+class Importer:
+    """What the planar and the spatial import share: the file's compiled model posed at
+    ``qpos0`` (``self.d``), the names taken in each namespace of the model file written
+    (points and inertial elements, coordinates, inputs, forces, constraints), the
+    warnings, and the points, coordinates and the bodies' and sites' points so far."""
+
+    def __init__(self, path: Path, mujoco: Any, m: Any, name: Any) -> None:
+        self.path, self.mujoco, self.m, self.name = path, mujoco, m, name
+        self.d = mujoco.MjData(m)
+        self.d.qpos[:] = m.qpos0
+        mujoco.mj_kinematics(m, self.d)
+        self.taken: set[str] = set()
+        self.coords_taken: set[str] = set()
+        self.inputs_taken: set[str] = set()
+        self.forces_taken: set[str] = set()
+        self.constraints_taken: set[str] = set()
+        self.warnings: list[str] = []
+        self.points: dict[str, list[Any]] = {}
+        self.coords: list[str] = []
+        self.body_points: dict[str, str] = {}
+        self.site_points: dict[str, str] = {}
+
+    def fail(self, message: str) -> MjcfImportError:
+        return import_error(self.path, message)

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import casadi as ca
@@ -13,7 +12,13 @@ import numpy as np
 
 from ..model import Model
 from .import_map import ImportMap
-from .mjcf_common import EPS, ImportedMjcf, MjcfImportError, disabled, identifier, import_error
+from .mjcf_common import (
+    EPS,
+    ImportedMjcf,
+    Importer,
+    disabled,
+    identifier,
+)
 from .mjcf_equality import connect_constraints
 from .mjcf_tendon import cable_entry, is_tendon_actuator, tendon_forces
 
@@ -42,28 +47,8 @@ class PlanarGroup:
         return self.hinge is not None or (self.parent is not None and self.parent.turns)
 
 
-class PlanarImporter:
+class PlanarImporter(Importer):
     """One import (module docstring): the weld groups, the points and elements, the maps."""
-
-    def __init__(self, path: Path, mujoco: Any, m: Any, name: Any) -> None:
-        self.path, self.mujoco, self.m, self.name = path, mujoco, m, name
-        self.d = mujoco.MjData(m)
-        self.d.qpos[:] = m.qpos0
-        mujoco.mj_kinematics(m, self.d)
-        #: the names taken in each namespace of a model file (points and inertial elements,
-        #: coordinates, inputs, forces, local points)
-        self.taken: set[str] = set()
-        self.coords_taken: set[str] = set()
-        self.inputs_taken: set[str] = set()
-        self.forces_taken: set[str] = set()
-        self.warnings: list[str] = []
-        self.points: dict[str, list[Any]] = {}
-        self.coords: list[str] = []
-        self.body_points: dict[str, str] = {}
-        self.site_points: dict[str, str] = {}
-
-    def fail(self, message: str) -> MjcfImportError:
-        return import_error(self.path, message)
 
     def xz(self, v: Any) -> np.ndarray:
         return np.array([float(v[0]), float(v[2])])

@@ -49,7 +49,13 @@ from typing import Any
 import numpy as np
 
 from ..elements.joints_3d import perpendicular
-from .mjcf_common import EPS, ImportedMjcf, MjcfImportError, disabled, identifier, import_error
+from .mjcf_common import (
+    EPS,
+    ImportedMjcf,
+    Importer,
+    disabled,
+    identifier,
+)
 from .mjcf_tendon import cable_entry, is_tendon_actuator, tendon_forces
 from .spatial_map import TreeBody, TreeJoint, tree_map
 
@@ -80,28 +86,12 @@ class SpatialGroup:
         return self.R0.T @ (np.asarray(p, dtype=float) - self.o0)
 
 
-class SpatialImporter:
+class SpatialImporter(Importer):
     """One spatial import (module docstring)."""
 
     def __init__(self, path: Path, mujoco: Any, m: Any, name: Any) -> None:
-        self.path, self.mujoco, self.m, self.name = path, mujoco, m, name
-        self.d = mujoco.MjData(m)
-        self.d.qpos[:] = m.qpos0
-        mujoco.mj_kinematics(m, self.d)
-        self.taken: set[str] = set()
-        self.coords_taken: set[str] = set()
-        self.inputs_taken: set[str] = set()
-        self.forces_taken: set[str] = set()
-        self.constraints_taken: set[str] = set()
-        self.warnings: list[str] = []
-        self.points: dict[str, list[Any]] = {}
-        self.coords: list[str] = []
-        self.body_points: dict[str, str] = {}
-        self.site_points: dict[str, str] = {}
+        super().__init__(path, mujoco, m, name)
         self.data: dict[str, Any] = {}
-
-    def fail(self, message: str) -> MjcfImportError:
-        return import_error(self.path, message)
 
     def world(self, v: Any) -> list[float]:
         """A fixed point's components of the world position ``v``."""
