@@ -5,34 +5,14 @@
 // usage: node joint_check.cjs REPORT.html SCREENSHOT.png
 // env: PLAYWRIGHT_CORE (path of the playwright-core package), CHROMIUM (browser binary)
 "use strict";
-const fs = require("fs");
-const os = require("os");
-const path = require("path");
-const { chromium } = require(process.env.PLAYWRIGHT_CORE || "playwright-core");
-
-const FLAGS = [
-  "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
-  "--disable-background-networking", "--disable-component-update", "--disable-sync",
-  "--disable-quic",
-];
+const { launch, openPlayer } = require("./browser.cjs");
 
 async function main() {
   const [report, shot] = process.argv.slice(2);
-  const profile = fs.mkdtempSync(path.join(os.tmpdir(), "servoctc-chromium-"));
   const out = { console_errors: [], page_errors: [], requests: [] };
-  const context = await chromium.launchPersistentContext(profile, {
-    executablePath: process.env.CHROMIUM || "/usr/bin/chromium",
-    headless: true,
-    args: FLAGS,
-    viewport: { width: 1200, height: 900 },
-  });
+  const browser = await launch({ width: 1200, height: 900 });
   try {
-    const page = context.pages()[0] || (await context.newPage());
-    page.on("console", (m) => { if (m.type() === "error") out.console_errors.push(m.text()); });
-    page.on("pageerror", (e) => out.page_errors.push(String(e)));
-    page.on("request", (r) => { if (!r.url().startsWith("file:")) out.requests.push(r.url()); });
-    await page.goto("file://" + path.resolve(report), { waitUntil: "load" });
-    await page.waitForFunction(() => window.servoctcPlayer !== undefined, null, { timeout: 10000 });
+    const page = await openPlayer(browser.context, report, out);
     const look = () => page.evaluate(() => {
       const api = window.servoctcPlayer, c = document.getElementById("stage");
       const g = c.getContext("2d");
@@ -53,8 +33,7 @@ async function main() {
     out.legend = await page.textContent("#legend");
     await page.locator("#stage").screenshot({ path: shot });
   } finally {
-    await context.close();
-    fs.rmSync(profile, { recursive: true, force: true });
+    await browser.close();
   }
   console.log(JSON.stringify(out));
 }

@@ -4,34 +4,17 @@
 // usage: node site_check.cjs SITE_DIR SHOT_DIR PAGE...   (PAGE relative to SITE_DIR)
 // env: PLAYWRIGHT_CORE (path of the playwright-core package), CHROMIUM (browser binary)
 "use strict";
-const fs = require("fs");
-const os = require("os");
 const path = require("path");
-const { chromium } = require(process.env.PLAYWRIGHT_CORE || "playwright-core");
-
-const FLAGS = [
-  "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
-  "--disable-background-networking", "--disable-component-update", "--disable-sync",
-  "--disable-quic",
-];
+const { launch, watch } = require("./browser.cjs");
 
 async function main() {
   const [site, shots, ...pages] = process.argv.slice(2);
-  const profile = fs.mkdtempSync(path.join(os.tmpdir(), "servoctc-chromium-"));
-  const context = await chromium.launchPersistentContext(profile, {
-    executablePath: process.env.CHROMIUM || "/usr/bin/chromium",
-    headless: true,
-    args: FLAGS,
-    viewport: { width: 1280, height: 1000 },
-  });
+  const browser = await launch({ width: 1280, height: 1000 });
   const results = {};
   try {
     for (const rel of pages) {
       const out = { console_errors: [], page_errors: [], requests: [], failed: [] };
-      const page = await context.newPage();
-      page.on("console", (m) => { if (m.type() === "error") out.console_errors.push(m.text()); });
-      page.on("pageerror", (e) => out.page_errors.push(String(e)));
-      page.on("request", (r) => { if (!r.url().startsWith("file:")) out.requests.push(r.url()); });
+      const page = watch(await browser.context.newPage(), out);
       page.on("requestfailed", (r) => out.failed.push(r.url()));
       const [file, query] = rel.split("?");
       const url = "file://" + path.resolve(site, file) + (query ? "?" + query : "");
@@ -57,8 +40,7 @@ async function main() {
       await page.close();
     }
   } finally {
-    await context.close();
-    fs.rmSync(profile, { recursive: true, force: true });
+    await browser.close();
   }
   process.stdout.write(JSON.stringify(results) + "\n");
 }
