@@ -21,6 +21,22 @@ def servoctc(*args, cwd=None, timeout=300) -> subprocess.CompletedProcess:
     )
 
 
+def assert_import_refused(path: Path, message: str) -> None:
+    """``from_mjcf(path)`` and ``servoctc model import`` refuse the MJCF file by name, in
+    one line starting with ``message``; the command exits with 2 and writes nothing."""
+    import pytest
+
+    from servoctc.plants import MjcfImportError, from_mjcf
+
+    with pytest.raises(MjcfImportError) as exc:
+        from_mjcf(path)
+    assert str(exc.value).startswith(f"MJCF import: {path.name}: {message}")
+    assert "\n" not in str(exc.value)
+    res = servoctc("model", "import", str(path), "--out", "x.toml", cwd=path.parent)
+    assert res.returncode == 2 and len(res.stderr.splitlines()) == 1
+    assert message in res.stderr and not (path.parent / "x.toml").exists()
+
+
 def pendulum_model(mass: float = 1.5, length: float = 1.0):
     """The README's example: a bob on a rod from a fixed pivot, pushed horizontally; the
     task is its x position."""

@@ -30,8 +30,9 @@ mujoco = pytest.importorskip("mujoco")
 import servoctc as sc  # noqa: E402
 from servoctc.analysis.zero_dynamics import scenario_zero_dynamics  # noqa: E402
 from servoctc.model.file import read_model_file  # noqa: E402
-from servoctc.plants import MjcfImportError, MujocoFilePlant, from_mjcf, to_mjcf  # noqa: E402
+from servoctc.plants import MujocoFilePlant, from_mjcf, to_mjcf  # noqa: E402
 from servoctc.scenario.files import load_scenario  # noqa: E402
+from tests.helpers import assert_import_refused  # noqa: E402
 
 
 def _package_file(package: str, relative: str) -> Path:
@@ -349,19 +350,7 @@ REFUSED = [
 def test_what_cannot_be_represented_is_refused_by_name_in_one_line(tmp_path, xml, message):
     path = tmp_path / "robot.xml"
     path.write_text(xml)
-    with pytest.raises(MjcfImportError) as exc:
-        from_mjcf(path)
-    assert str(exc.value).startswith(f"MJCF import: robot.xml: {message}")
-    assert "\n" not in str(exc.value)
-    res = subprocess.run(
-        [sys.executable, "-m", "servoctc", "model", "import", str(path), "--out", "x.toml"],
-        capture_output=True,
-        text=True,
-        check=False,
-        cwd=tmp_path,
-    )
-    assert res.returncode == 2 and len(res.stderr.splitlines()) == 1
-    assert message in res.stderr and not (tmp_path / "x.toml").exists()
+    assert_import_refused(path, message)
 
 
 def test_stiffness_springref_and_armature_of_a_hinge_are_imported(tmp_path):

@@ -17,8 +17,6 @@ on MJCF files written here:
 from __future__ import annotations
 
 import math
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -30,8 +28,9 @@ import servoctc as sc  # noqa: E402
 from servoctc.elements import Cable  # noqa: E402
 from servoctc.elements.actuators import unilateral_names  # noqa: E402
 from servoctc.model.file import read_model_file  # noqa: E402
-from servoctc.plants import MjcfImportError, MujocoFilePlant, from_mjcf, to_mjcf  # noqa: E402
+from servoctc.plants import MujocoFilePlant, from_mjcf, to_mjcf  # noqa: E402
 from servoctc.scenario.files import load_scenario  # noqa: E402
+from tests.helpers import assert_import_refused  # noqa: E402
 
 HEAD = '<mujoco model="{name}"><option gravity="0 0 -9.81"><flag contact="disable"/></option>'
 
@@ -378,19 +377,7 @@ REFUSED = [
 @pytest.mark.parametrize(("xml", "message"), REFUSED)
 def test_what_a_tendon_cannot_map_is_refused_by_name_in_one_line(tmp_path, xml, message):
     path = _write(tmp_path, xml)
-    with pytest.raises(MjcfImportError) as exc:
-        from_mjcf(path)
-    assert str(exc.value).startswith(f"MJCF import: robot.xml: {message}")
-    assert "\n" not in str(exc.value)
-    res = subprocess.run(
-        [sys.executable, "-m", "servoctc", "model", "import", str(path), "--out", "x.toml"],
-        capture_output=True,
-        text=True,
-        check=False,
-        cwd=tmp_path,
-    )
-    assert res.returncode == 2 and len(res.stderr.splitlines()) == 1
-    assert message in res.stderr and not (tmp_path / "x.toml").exists()
+    assert_import_refused(path, message)
 
 
 def test_a_tendon_that_exerts_no_force_is_warned_about_and_not_imported(tmp_path):
