@@ -27,7 +27,6 @@ import io
 import json
 import time
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -39,7 +38,8 @@ from .._core.jsonsafe import json_safe
 from .._version import __version__
 from ..simulation.metrics import push_warning
 from . import plotting
-from .scene import build_scene, joint_blocks
+from .page import fill, player_js, template, view_controls
+from .scene import build_scene
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -84,11 +84,6 @@ def report_html(result: SimulationResult) -> str:
 
 
 # -- assembly ------------------------------------------------------------------------
-def _template(name: str) -> str:
-    path = resources.files("servoctc.output").joinpath("templates", name)
-    return path.read_text(encoding="utf-8")
-
-
 def _render(result: SimulationResult) -> tuple[str, int]:
     if len(result) == 0:
         raise ConfigError(f"report: the result has no rows (status {result.status!r})")
@@ -104,7 +99,7 @@ def _render(result: SimulationResult) -> tuple[str, int]:
         "@@VERSION@@": html.escape(__version__),
         "@@TITLE@@": html.escape(title),
         "@@META@@": _meta(result),
-        "@@CSS@@": _template("report.css"),
+        "@@CSS@@": template("report.css"),
         "@@SUMMARY@@": _summary(result),
         "@@FIG_FIGURE3@@": _svg(plotting.plot_figure3(result)),
         "@@INPUT_NOTE@@": _input_note(result),
@@ -113,7 +108,7 @@ def _render(result: SimulationResult) -> tuple[str, int]:
         "@@SCENARIO@@": _scenario(result),
         # JSON inside <script>: "</" must not appear literally
         "@@SCENE_JSON@@": scene_json.replace("</", "<\\/"),
-        "@@PLAYER_JS@@": joint_blocks(_template("player.js"), bool(scene.joints)),
+        "@@PLAYER_JS@@": player_js(scene),
         "@@PLAYER_HINT@@": _PLAYER_HINT_3D if scene.dim == 3 else "",
         "@@PLAYER_NOTE@@": html.escape(player_note(scene)),
         "@@MOTION_FIGURE_NAV@@": "Fig. 3" if _is_paper(result) else "Motion figure",
@@ -122,12 +117,9 @@ def _render(result: SimulationResult) -> tuple[str, int]:
             if _is_paper(result)
             else "Motion, constraint violation and servo-constraint errors"
         ),
-        "@@VIEW_CONTROLS@@": _VIEW_CONTROLS_3D if scene.dim == 3 else "",
+        "@@VIEW_CONTROLS@@": view_controls(scene),
     }
-    text = _template("report.html")
-    for key, value in parts.items():
-        text = text.replace(key, value)
-    return text, scene.frames
+    return fill("report.html", parts), scene.frames
 
 
 def _is_paper(result: SimulationResult) -> bool:
@@ -182,10 +174,6 @@ _PLAYER_HINT_3D = (
     " back to the first view, or pick a named view below (iso, top: x-y, side: x-z, front:"
     " y-z); with the drawing focused, the arrow keys orbit, + and - zoom and 0 resets. The"
     " plate is translucent; items are drawn in a fixed order, not by depth."
-)
-_VIEW_CONTROLS_3D = (
-    '\n<div id="views" class="controls" aria-label="view">view'
-    '\n<span id="view" class="time"></span>\n</div>'
 )
 
 

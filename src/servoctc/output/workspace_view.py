@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import html
 import json
-from importlib import resources
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -28,7 +27,8 @@ import numpy as np
 from .._core.errors import ConfigError
 from .._core.jsonsafe import json_safe
 from .._version import __version__
-from .scene import build_scene, joint_blocks
+from .page import fill, player_js, template, view_controls
+from .scene import build_scene
 
 if TYPE_CHECKING:
     from ..planning.workspace import WorkspaceResult
@@ -39,10 +39,6 @@ __all__ = ["WORKSPACE_HTML", "workspace_data", "workspace_html"]
 WORKSPACE_HTML = "workspace.html"
 #: the colour scale of the margin (matplotlib's viridis at 9 stops)
 STOPS = 9
-
-
-def _template(name: str) -> str:
-    return resources.files("servoctc.output").joinpath("templates", name).read_text("utf-8")
 
 
 def workspace_data(result: WorkspaceResult) -> dict[str, Any]:
@@ -127,19 +123,11 @@ def workspace_html(result: WorkspaceResult, scenario: Scenario) -> str:
     parts = {
         "@@VERSION@@": html.escape(__version__),
         "@@TITLE@@": html.escape(f"servoctc workspace: {result.scenario}"),
-        "@@CSS@@": _template("report.css"),
+        "@@CSS@@": template("report.css"),
         "@@NOTE@@": note,
         "@@SUMMARY@@": f"<table>{table}</table>",
-        "@@VIEW_CONTROLS@@": (
-            '\n<div id="views" class="controls" aria-label="view">view'
-            '\n<span id="view" class="time"></span>\n</div>'
-            if scene.dim == 3
-            else ""
-        ),
+        "@@VIEW_CONTROLS@@": view_controls(scene),
         "@@SCENE_JSON@@": text.replace("</", "<\\/"),
-        "@@PLAYER_JS@@": joint_blocks(_template("player.js"), bool(scene.joints)),
+        "@@PLAYER_JS@@": player_js(scene),
     }
-    page = _template("workspace.html")
-    for k, v in parts.items():
-        page = page.replace(k, v)
-    return page
+    return fill("workspace.html", parts)
